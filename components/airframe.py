@@ -1,0 +1,140 @@
+"""6-DOF rigid-body airframe of the ANCE (Eqs 14-23), body axes x fwd, y right, z down.
+
+State x = [u v w p q r phi theta psi x_N x_E x_D] (m/s, rad/s, rad, m).
+Controls are surface deflections (rad) after the actuators; thrust in N.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .aerodynamics import AeroCoefficients, coefficients
+from .atmosphere import G_MPS2, density
+
+STATE_NAMES = ("u_mps", "v_mps", "w_mps", "p_radps", "q_radps", "r_radps",
+               "phi_rad", "theta_rad", "psi_rad", "north_m", "east_m", "down_m")
+U, V, W, P, Q, R, PHI, THETA, PSI, NORTH, EAST, DOWN = range(12)
+
+
+@dataclass(frozen=True)
+class AirframeParams:
+    """Table 1 mass, inertia and geometry; thrust line (alpha_F, z_F) assumed 0."""
+    mass_kg: float = 182.055
+    Ixx_kgm2: float = 150.0
+    Iyy_kgm2: float = 400.0
+    Izz_kgm2: float = 400.0
+    Ixz_kgm2: float = 0.0
+    wing_area_m2: float = 3.1329
+    span_m: float = 5.187
+    chord_m: float = 0.604
+    thrust_angle_rad: float = 0.0
+    thrust_offset_m: float = 0.0
+    gravity_mps2: float = G_MPS2
+    aero: AeroCoefficients = field(default_factory=AeroCoefficients)
+
+
+@dataclass(frozen=True)
+class AirData:
+    """Eqs 18-20: airspeed, incidence angles and dynamic pressure."""
+    airspeed_mps: float
+    alpha_rad: float
+    beta_rad: float
+    dynamic_pressure_Pa: float
+
+
+def air_data(x, altitude_m: float | None = None) -> AirData:
+    u, v, w = x[U], x[V], x[W]
+    vt = math.sqrt(u * u + v * v + w * w)
+    h = -x[DOWN] if altitude_m is None else altitude_m
+    return AirData(vt, math.atan2(w, u), math.asin(v / vt), 0.5 * density(h) * vt * vt)
+
+
+def forces_and_moments(x, thrust_N: float, elevator_rad: float, aileron_rad: float,
+                       rudder_rad: float, params: AirframeParams):
+    """Eqs 22-23: body-axis force (N) and moment (N m) vectors as two 3-tuples."""
+    ad = air_data(x)
+    vt, alpha, beta, qbar = ad.airspeed_mps, ad.alpha_rad, ad.beta_rad, ad.dynamic_pressure_Pa
+    b, c = params.span_m, params.chord_m
+    cl, cd, cy, cl_roll, cm, cn = coefficients(
+        params.aero, alpha, beta, x[P] * b / (2 * vt), x[Q] * c / (2 * vt), x[R] * b / (2 * vt),
+        elevator_rad, aileron_rad, rudder_rad)
+    qs = qbar * params.wing_area_m2
+    drag, side, lift = qs * cd, qs * cy, qs * cl
+    ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
+    # C_bw [-D, Y, -L]
+    fx = -drag * ca * cb - side * ca * sb + lift * sa
+    fy = -drag * sb + side * cb
+    fz = -drag * sa * cb - side * sa * sb - lift * ca
+    mg = params.mass_kg * params.gravity_mps2
+    cth, sth, cph, sph = math.cos(x[THETA]), math.sin(x[THETA]), math.cos(x[PHI]), math.sin(x[PHI])
+    af = params.thrust_angle_rad
+    fx += thrust_N * math.cos(af) - mg * sth
+    fy += mg * cth * sph
+    fz += -thrust_N * math.sin(af) + mg * cth * cph
+    moments = (qs * b * cl_roll, qs * c * cm + params.thrust_offset_m * thrust_N, qs * b * cn)
+    return (fx, fy, fz), moments
+
+
+def rigid_body_derivatives(x, forces, moments, params: AirframeParams) -> np.ndarray:
+    """Eqs 14-17 plus navigation: dx/dt for the 12 rigid-body states."""
+    u, v, w, p, q, r, phi, theta, psi = x[:9]
+    m = params.mass_kg
+    fx, fy, fz = forces
+    el, em, en = moments
+    ixx, iyy, izz, ixz = params.Ixx_kgm2, params.Iyy_kgm2, params.Izz_kgm2, params.Ixz_kgm2
+    gamma = ixx * izz - ixz * ixz
+    cph, sph, cth, sth = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
+    cps, sps = math.cos(psi), math.sin(psi)
+    return np.array([
+        fx / m - q * w + r * v,                                                   # Eq. 14
+        fy / m - r * u + p * w,
+        fz / m - p * v + q * u,
+        (ixz * (ixx - iyy + izz) * p * q - (izz * (izz - iyy) + ixz * ixz) * q * r
+         + izz * el + ixz * en) / gamma,                                          # Eq. 15
+        ((izz - ixx) * p * r - ixz * (p * p - r * r) + em) / iyy,
+        (((ixx - iyy) * ixx + ixz * ixz) * p * q - ixz * (ixx - iyy + izz) * q * r
+         + ixz * el + ixx * en) / gamma,
+        p + sth / cth * (q * sph + r * cph),                                      # Eqs 16-17
+        q * cph - r * sph,
+        (q * sph + r * cph) / cth,
+        u * cth * cps + v * (sph * sth * cps - cph * sps) + w * (cph * sth * cps + sph * sps),
+        u * cth * sps + v * (sph * sth * sps + cph * cps) + w * (cph * sth * sps - sph * cps),
+        -u * sth + v * sph * cth + w * cph * cth,
+    ])
+
+
+def derivatives(x, thrust_N: float, elevator_rad: float, aileron_rad: float, rudder_rad: float,
+                params: AirframeParams) -> np.ndarray:
+    """dx/dt of the airframe for given thrust and surface deflections."""
+    forces, moments = forces_and_moments(x, thrust_N, elevator_rad, aileron_rad, rudder_rad, params)
+    return rigid_body_derivatives(x, forces, moments, params)
+
+
+def flight_path_angle(x) -> float:
+    """gamma = asin(-dx_D/dt / V): climb angle of the velocity vector (rad)."""
+    u, v, w, phi, theta = x[U], x[V], x[W], x[PHI], x[THETA]
+    climb = u * math.sin(theta) - v * math.sin(phi) * math.cos(theta) - w * math.cos(phi) * math.cos(theta)
+    return math.asin(climb / math.sqrt(u * u + v * v + w * w))
+
+
+def load_factors(x, forces, thrust_N: float, params: AirframeParams):
+    """Body-axis load factors n = (F - m g)/(m g), i.e. specific force over g."""
+    mg = params.mass_kg * params.gravity_mps2
+    cth, sth, cph, sph = math.cos(x[THETA]), math.sin(x[THETA]), math.cos(x[PHI]), math.sin(x[PHI])
+    fx, fy, fz = forces
+    return ((fx + mg * sth) / mg, (fy - mg * cth * sph) / mg, (fz - mg * cth * cph) / mg)
+
+
+def state_from_flight(airspeed_mps: float, alpha_rad: float, theta_rad: float,
+                      altitude_m: float, beta_rad: float = 0.0, phi_rad: float = 0.0,
+                      psi_rad: float = 0.0) -> np.ndarray:
+    """Rigid-body state for a wings-level steady condition at the given air data."""
+    x = np.zeros(12)
+    x[U] = airspeed_mps * math.cos(alpha_rad) * math.cos(beta_rad)
+    x[V] = airspeed_mps * math.sin(beta_rad)
+    x[W] = airspeed_mps * math.sin(alpha_rad) * math.cos(beta_rad)
+    x[PHI], x[THETA], x[PSI] = phi_rad, theta_rad, psi_rad
+    x[DOWN] = -altitude_m
+    return x

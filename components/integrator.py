@@ -1,0 +1,27 @@
+"""Fixed-step classical Runge-Kutta (RK4), global error O(h^4)."""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+Derivative = Callable[[float, np.ndarray], np.ndarray]
+
+
+def rk4_step(f: Derivative, t: float, x: np.ndarray, h: float) -> np.ndarray:
+    k1 = f(t, x)
+    k2 = f(t + 0.5 * h, x + 0.5 * h * k1)
+    k3 = f(t + 0.5 * h, x + 0.5 * h * k2)
+    k4 = f(t + h, x + h * k3)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def advance(f: Derivative, t: float, x: np.ndarray, duration: float, max_step: float) -> np.ndarray:
+    """Integrate over ``duration`` with equal RK4 steps no longer than ``max_step``."""
+    if duration <= 0.0:
+        return x
+    n = max(1, int(np.ceil(duration / max_step - 1e-9)))
+    h = duration / n
+    for i in range(n):
+        x = rk4_step(f, t + i * h, x, h)
+    return x
