@@ -81,11 +81,24 @@ class SimpleEngine:
 
 
 # --------------------------------------------------------------------------- complex model
-def read_table(name: str) -> np.ndarray:
-    """A numeric CSV of components/data: '#' comments, one header line, then rows."""
-    with open(DATA_DIR / name, encoding="utf-8") as f:
+def _parse_table(path: Path) -> np.ndarray:
+    """A numeric CSV: '#' comments, one header line, then rows."""
+    with open(path, encoding="utf-8") as f:
         rows = [line for line in f if line.strip() and not line.startswith("#")]
     return np.loadtxt(rows[1:], delimiter=",", ndmin=2)
+
+
+# Read once at import: an FMU keeps working after its unpacked folder is removed.
+TABLES = {path.name: _parse_table(path) for path in sorted(DATA_DIR.glob("*.csv"))}
+
+
+def read_table(name: str) -> np.ndarray:
+    """A data table of components/data by file name."""
+    try:
+        return TABLES[name]
+    except KeyError:
+        raise EngineInputError(
+            f"data table {name!r} is unknown (expected one of {', '.join(TABLES)})") from None
 
 
 @dataclass(frozen=True)
@@ -171,9 +184,9 @@ def fit_power_curve(points: PowerCurvePoints) -> np.ndarray:
 class ComplexEngine:
     """Engine chart + propeller chart (Eqs 3-11, 24).
 
-    The cubic coefficients of P_av(V) are computed once on an altitude grid
-    (``altitude_step_m``) from 0 to 11 km and linearly interpolated between
-    nodes: continuous in altitude, and one polyval per call.
+    The cubic coefficients of P_av(V) are computed once on a uniform altitude
+    grid from 0 to 11 km (spacing at most ``altitude_step_m``) and linearly
+    interpolated between nodes: continuous in altitude, one polyval per call.
     """
 
     def __init__(self, params: ComplexEngineParams = ComplexEngineParams()):
@@ -185,8 +198,10 @@ class ComplexEngine:
 
     def _interpolate(self, altitude_m: float) -> np.ndarray:
         check_altitude(altitude_m)
-        k = min(int(altitude_m / self.params.altitude_step_m), len(self.altitude_grid_m) - 2)
-        f = (altitude_m - self.altitude_grid_m[k]) / self.params.altitude_step_m
+        grid = self.altitude_grid_m
+        width = grid[1] - grid[0]  # uniform, at most altitude_step_m
+        k = min(int(altitude_m / width), len(grid) - 2)
+        f = (altitude_m - grid[k]) / width
         return (1.0 - f) * self.coefficients[k] + f * self.coefficients[k + 1]
 
     def power_coefficients(self, altitude_m: float) -> np.ndarray:
@@ -223,8 +238,8 @@ class ComplexEngine:
 def _coefficient_table(params: ComplexEngineParams) -> tuple[np.ndarray, np.ndarray]:
     fits = fit_propeller(params)
     table = read_table(params.engine_table)
-    grid = np.arange(0.0, 11000.0 + 0.5 * params.altitude_step_m, params.altitude_step_m)
-    grid[-1] = min(grid[-1], 11000.0)
+    cells = max(1, math.ceil(11000.0 / params.altitude_step_m - 1e-9))
+    grid = np.linspace(0.0, 11000.0, cells + 1)  # uniform nodes, last one exactly at 11 km
     coefficients = np.array([fit_power_curve(engine_points(params, fits, table, h)) for h in grid])
     return grid, coefficients
 

@@ -95,6 +95,18 @@ def cmd_table4(args) -> None:
           f"{'':>10}{100 * points['complex'].throttle_norm:>10.2f}")
 
 
+def cmd_build(args) -> None:
+    from .build import build
+    for path in build(args.out):
+        print(path)
+
+
+def cmd_env(args) -> None:
+    from .hostenv import shell_lines
+    print("# settings for a C/C++ FMI host loading the cruisefmu FMUs (see README)")
+    print("\n".join(shell_lines()))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cruisefmu", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -106,6 +118,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_linearize)
     p = sub.add_parser("table4", help="trim of both engines beside the paper's Table 4")
     p.set_defaults(func=cmd_table4)
+    p = sub.add_parser("build", help="build the four FMUs")
+    p.add_argument("--out", default="fmus", metavar="DIR", help="output folder (default fmus/)")
+    p.set_defaults(func=cmd_build)
+    p = sub.add_parser("env", help="environment a non-Python FMI host needs for the FMUs")
+    p.set_defaults(func=cmd_env)
     return parser
 
 

@@ -1,0 +1,141 @@
+"""Cruise autopilot law of Fig. 1: compensators on the tracking errors plus
+state feedback about the trim, and a wings-level lateral hold.
+
+    e_gamma = gamma_ref - gamma          e_V = V_ref - V
+    v_e = Tf_gamma(s) e_gamma             v_t = Tf_V(s) e_V             (Eq. 38 structure)
+    dy  = [V - V0, alpha - alpha0, q, theta - theta0]
+    elevator_cmd = elevator0 + v_e - K_e . dy
+    throttle_cmd = throttle0 + v_t - K_t . dy                          (u = v - K y)
+    aileron_cmd  = -(k_phi phi + k_p p),  rudder_cmd = -(k_r r + k_beta beta)
+
+Tf_gamma(s) = (n2 s^2 + n1 s + n0)/(d2 s^2 + d1 s + d0), Tf_V(s) = (n1 s + n0)/(d1 s + d0).
+The compensator states are advanced exactly for inputs held over a step (zero-order hold).
+The same realization feeds the design tools (``cruisefmu.design``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from functools import lru_cache
+
+import numpy as np
+from scipy.linalg import expm
+from scipy.signal import tf2ss
+
+FEEDBACK_SIGNALS = ("airspeed", "alpha", "q", "theta")
+
+
+@dataclass(frozen=True)
+class AutopilotParams:
+    """Gains in SI units (rad, m/s, s); defaults: MODEL.md's reading of Eq. 38, no feedback."""
+    airspeed_trim_mps: float = 54.0
+    alpha_trim_rad: float = 0.0
+    theta_trim_rad: float = 0.0
+    elevator_trim_rad: float = 0.0
+    throttle_trim_norm: float = 0.5
+    k_elevator_airspeed: float = 0.0
+    k_elevator_alpha: float = 0.0
+    k_elevator_q: float = 0.0
+    k_elevator_theta: float = 0.0
+    k_throttle_airspeed: float = 0.0
+    k_throttle_alpha: float = 0.0
+    k_throttle_q: float = 0.0
+    k_throttle_theta: float = 0.0
+    gamma_num_2: float = -22.5506
+    gamma_num_1: float = -2.1
+    gamma_num_0: float = -1.339
+    gamma_den_2: float = 1.0
+    gamma_den_1: float = 10.0
+    gamma_den_0: float = 0.0
+    speed_num_1: float = 6.5
+    speed_num_0: float = 33.8485
+    speed_den_1: float = 1.0
+    speed_den_0: float = 8.0
+    k_aileron_phi: float = 0.5
+    k_aileron_p: float = 0.1
+    k_rudder_r: float = 0.3
+    k_rudder_beta: float = 0.0
+
+    @property
+    def gamma_tf(self):
+        return ((self.gamma_num_2, self.gamma_num_1, self.gamma_num_0),
+                (self.gamma_den_2, self.gamma_den_1, self.gamma_den_0))
+
+    @property
+    def speed_tf(self):
+        return (self.speed_num_1, self.speed_num_0), (self.speed_den_1, self.speed_den_0)
+
+    def gains(self) -> np.ndarray:
+        """K as a 2x4 array: rows (elevator, throttle), columns FEEDBACK_SIGNALS."""
+        return np.array([[getattr(self, f"k_{u}_{y}") for y in FEEDBACK_SIGNALS]
+                         for u in ("elevator", "throttle")])
+
+    @classmethod
+    def names(cls) -> tuple:
+        return tuple(f.name for f in fields(cls))
+
+
+def realize(num, den):
+    """(A, B, C, D) of num(s)/den(s), leading zeros stripped; D is a scalar."""
+    num, den = np.trim_zeros(np.asarray(num, float), "f"), np.trim_zeros(np.asarray(den, float), "f")
+    if den.size == 0:
+        raise ValueError("compensator denominator is all zeros")
+    if num.size > den.size:
+        raise ValueError("compensator is improper (numerator degree above denominator)")
+    if num.size == 0:
+        num = np.zeros(1)
+    a, b, c, d = tf2ss(num, den)
+    return a, b.ravel(), c.ravel(), float(np.ravel(d)[0])
+
+
+@lru_cache(maxsize=64)
+def _zoh(a_bytes: bytes, b_bytes: bytes, n: int, step_s: float):
+    a = np.frombuffer(a_bytes).reshape(n, n)
+    b = np.frombuffer(b_bytes).reshape(n, 1)
+    m = np.zeros((n + 1, n + 1))
+    m[:n, :n], m[:n, n:] = a * step_s, b * step_s
+    e = expm(m)
+    return e[:n, :n], e[:n, n]
+
+
+class Compensator:
+    """One SISO compensator with exact zero-order-hold state update."""
+
+    def __init__(self, num, den):
+        self.a, self.b, self.c, self.d = realize(num, den)
+        self.x = np.zeros(len(self.b))
+
+    def output(self, error: float) -> float:
+        return float(self.c @ self.x + self.d * error) if self.x.size else self.d * error
+
+    def advance(self, error: float, step_s: float) -> None:
+        if self.x.size:
+            phi, gam = _zoh(np.ascontiguousarray(self.a).tobytes(), self.b.tobytes(),
+                            len(self.b), step_s)
+            self.x = phi @ self.x + gam * error
+
+
+@dataclass(frozen=True)
+class Measurements:
+    airspeed_mps: float
+    alpha_rad: float
+    beta_rad: float
+    p_radps: float
+    q_radps: float
+    r_radps: float
+    phi_rad: float
+    theta_rad: float
+    flight_path_rad: float
+
+
+def feedback_deviation(p: AutopilotParams, m: Measurements) -> np.ndarray:
+    return np.array([m.airspeed_mps - p.airspeed_trim_mps, m.alpha_rad - p.alpha_trim_rad,
+                     m.q_radps, m.theta_rad - p.theta_trim_rad])
+
+
+def commands(p: AutopilotParams, m: Measurements, v_elevator: float, v_throttle: float):
+    """(elevator_cmd_rad, throttle_cmd_norm, aileron_cmd_rad, rudder_cmd_rad)."""
+    k_dy = p.gains() @ feedback_deviation(p, m)
+    return (p.elevator_trim_rad + v_elevator - k_dy[0],
+            p.throttle_trim_norm + v_throttle - k_dy[1],
+            -(p.k_aileron_phi * m.phi_rad + p.k_aileron_p * m.p_radps),
+            -(p.k_rudder_r * m.r_radps + p.k_rudder_beta * m.beta_rad))

@@ -1,0 +1,1 @@
+"""pythonfmu slaves: one thin class per FMU mapping ports to the model functions."""

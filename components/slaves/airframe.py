@@ -1,0 +1,140 @@
+"""Airframe FMU: ANCE 6-DOF rigid body (Eqs 14-23) with surface actuators inside.
+
+Inputs  thrust_N, elevator_cmd_rad, aileron_cmd_rad, rudder_cmd_rad
+Outputs air data, body rates, attitude, flight-path angle, altitude, position,
+        load factors and the actual surface positions.
+The 12 rigid-body states and 3 actuator states are integrated together with
+RK4, inputs held over the communication step, internal step no longer than
+``integration_step_s``. The start state is a wings-level condition given by
+the *_start parameters (``cruisefmu`` writes a trim there).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import actuators
+from .. import airframe as af
+from ..atmosphere import ALTITUDE_MAX_M, ALTITUDE_MIN_M
+from ..integrator import advance
+from .base import InputError, ModelSlave
+
+SURFACES = ("elevator", "aileron", "rudder")
+DEFAULT_ACTUATORS = {"elevator": actuators.ELEVATOR, "aileron": actuators.AILERON,
+                     "rudder": actuators.RUDDER}
+
+
+class Airframe(ModelSlave):
+    description = "ANCE UAV 6-DOF rigid-body airframe with first-order surface actuators"
+    feedthrough = {"load_factor_x": ("thrust_N",), "load_factor_z": ("thrust_N",)}
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.input("thrust_N", 0.0, "Propeller thrust along the thrust line")
+        for s in SURFACES:
+            self.input(f"{s}_cmd_rad", 0.0, f"{s.capitalize()} command to its actuator")
+        starts = [("airspeed_start_mps", 54.0, "Initial true airspeed"),
+                  ("alpha_start_rad", 0.0, "Initial angle of attack"),
+                  ("beta_start_rad", 0.0, "Initial sideslip angle"),
+                  ("theta_start_rad", 0.0, "Initial pitch angle"),
+                  ("phi_start_rad", 0.0, "Initial bank angle"),
+                  ("psi_start_rad", 0.0, "Initial heading"),
+                  ("altitude_start_m", 2438.0, "Initial altitude"),
+                  ("elevator_start_rad", 0.0, "Initial elevator position"),
+                  ("aileron_start_rad", 0.0, "Initial aileron position"),
+                  ("rudder_start_rad", 0.0, "Initial rudder position")]
+        for name, value, doc in starts:
+            self.parameter(name, value, doc)
+        p = af.AirframeParams()
+        self.parameter("mass_kg", p.mass_kg, "Mass (Table 1)")
+        self.parameter("integration_step_s", 0.005, "Largest internal RK4 step")
+        for s, act in DEFAULT_ACTUATORS.items():
+            self.parameter(f"{s}_time_constant_s", act.time_constant_s, f"{s} actuator lag")
+            self.parameter(f"{s}_min_rad", act.position_min, f"{s} lower position limit")
+            self.parameter(f"{s}_max_rad", act.position_max, f"{s} upper position limit")
+            self.parameter(f"{s}_rate_limit_radps", act.rate_limit_per_s, f"{s} rate limit")
+        outputs = [("airspeed_mps", "True airspeed"), ("alpha_rad", "Angle of attack"),
+                   ("beta_rad", "Sideslip angle"), ("p_radps", "Roll rate"),
+                   ("q_radps", "Pitch rate"), ("r_radps", "Yaw rate"), ("phi_rad", "Bank angle"),
+                   ("theta_rad", "Pitch angle"), ("psi_rad", "Heading"),
+                   ("flight_path_rad", "Flight-path angle gamma"), ("altitude_m", "Altitude"),
+                   ("north_m", "North position"), ("east_m", "East position"),
+                   ("load_factor_x", "Body x load factor (specific force / g)"),
+                   ("load_factor_y", "Body y load factor (specific force / g)"),
+                   ("load_factor_z", "Body z load factor (specific force / g, -1 in level flight)"),
+                   ("elevator_rad", "Elevator position"), ("aileron_rad", "Aileron position"),
+                   ("rudder_rad", "Rudder position")]
+        for name, doc in outputs:
+            self.output(name, doc)
+        self._x = None
+
+    # ----------------------------------------------------------------- model
+    def params(self) -> af.AirframeParams:
+        return af.AirframeParams(mass_kg=self.mass_kg)
+
+    def surface_actuators(self):
+        return [actuators.ActuatorParams(getattr(self, f"{s}_time_constant_s"),
+                                         getattr(self, f"{s}_min_rad"), getattr(self, f"{s}_max_rad"),
+                                         getattr(self, f"{s}_rate_limit_radps")) for s in SURFACES]
+
+    def initial_state(self) -> np.ndarray:
+        self.finite(*(n for n in self._parameter_names()))
+        if self.airspeed_start_mps <= 0.0:
+            raise InputError(f"airspeed_start_mps={self.airspeed_start_mps!r} must be > 0")
+        rb = af.state_from_flight(self.airspeed_start_mps, self.alpha_start_rad, self.theta_start_rad,
+                                  self.altitude_start_m, self.beta_start_rad, self.phi_start_rad,
+                                  self.psi_start_rad)
+        return np.concatenate([rb, [getattr(self, f"{s}_start_rad") for s in SURFACES]])
+
+    def _parameter_names(self):
+        return [v.name for v in self.vars.values() if v.causality.name == "parameter"]
+
+    def state(self) -> np.ndarray:
+        return self._x if self._running else self.initial_state()
+
+    def compute_outputs(self):
+        x = self.state()
+        params = self.params()
+        forces, _ = af.forces_and_moments(x[:12], self.thrust_N, *x[12:15], params)
+        nx, ny, nz = af.load_factors(x[:12], forces, self.thrust_N, params)
+        ad = af.air_data(x[:12])
+        return {"airspeed_mps": ad.airspeed_mps, "alpha_rad": ad.alpha_rad, "beta_rad": ad.beta_rad,
+                "p_radps": x[af.P], "q_radps": x[af.Q], "r_radps": x[af.R], "phi_rad": x[af.PHI],
+                "theta_rad": x[af.THETA], "psi_rad": x[af.PSI],
+                "flight_path_rad": af.flight_path_angle(x[:12]), "altitude_m": -x[af.DOWN],
+                "north_m": x[af.NORTH], "east_m": x[af.EAST], "load_factor_x": nx,
+                "load_factor_y": ny, "load_factor_z": nz, "elevator_rad": x[12],
+                "aileron_rad": x[13], "rudder_rad": x[14]}
+
+    def start(self):
+        self._x = self.initial_state()
+
+    def advance(self, current_time, step_size):
+        self.finite("thrust_N", "elevator_cmd_rad", "aileron_cmd_rad", "rudder_cmd_rad")
+        params, acts = self.params(), self.surface_actuators()
+        thrust = self.thrust_N
+        commands = (self.elevator_cmd_rad, self.aileron_cmd_rad, self.rudder_cmd_rad)
+
+        def f(t, x):
+            dx = np.empty(15)
+            dx[:12] = af.derivatives(x[:12], thrust, x[12], x[13], x[14], params)
+            for i, (act, cmd) in enumerate(zip(acts, commands)):
+                dx[12 + i] = act.derivative(x[12 + i], cmd)
+            return dx
+
+        x = advance(f, current_time, self._x, step_size, self.integration_step_s)
+        if not np.all(np.isfinite(x)):
+            raise InputError("the state became non-finite")
+        altitude = -x[af.DOWN]
+        if not ALTITUDE_MIN_M <= altitude <= ALTITUDE_MAX_M:
+            raise InputError(f"altitude_m={altitude:.1f} left the atmosphere model (0..11000 m)")
+        if not math.sqrt(x[0] ** 2 + x[1] ** 2 + x[2] ** 2) > 1.0:
+            raise InputError("airspeed fell below 1 m/s")
+        self._x = x
+
+    def internal_state(self):
+        return {"x": None if self._x is None else [float(v) for v in self._x]}
+
+    def restore_internal_state(self, state):
+        self._x = None if state["x"] is None else np.array(state["x"])

@@ -1,0 +1,92 @@
+"""Autopilot FMU: the cruise law of components.autopilot with all gains as parameters.
+
+Inputs  measured outputs of the airframe and the references airspeed_ref_mps,
+        flight_path_ref_rad. Outputs the four actuator commands (direct
+        feedthrough: commands follow the current inputs).
+"""
+from __future__ import annotations
+
+from dataclasses import fields
+
+from ..autopilot import AutopilotParams, Compensator, Measurements, commands
+from .base import InputError, ModelSlave
+
+MEASURED = {"airspeed_mps": "Measured true airspeed", "alpha_rad": "Measured angle of attack",
+            "beta_rad": "Measured sideslip", "p_radps": "Measured roll rate",
+            "q_radps": "Measured pitch rate", "r_radps": "Measured yaw rate",
+            "phi_rad": "Measured bank angle", "theta_rad": "Measured pitch angle",
+            "flight_path_rad": "Measured flight-path angle"}
+
+
+class Autopilot(ModelSlave):
+    description = "ANCE cruise autopilot: airspeed and flight-path angle tracking (LQR + compensators)"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        defaults = AutopilotParams()
+        for name, doc in MEASURED.items():
+            start = defaults.airspeed_trim_mps if name == "airspeed_mps" else 0.0
+            self.input(name, start, doc)
+        self.input("airspeed_ref_mps", defaults.airspeed_trim_mps, "Airspeed reference")
+        self.input("flight_path_ref_rad", 0.0, "Flight-path angle reference")
+        for f in fields(AutopilotParams):
+            unit = "suffix" if f.name.endswith(("_mps", "_rad", "_norm")) else None
+            self.tunable(f.name, getattr(defaults, f.name), f"Autopilot parameter {f.name}", unit)
+        self.output("elevator_cmd_rad", "Elevator command")
+        self.output("throttle_cmd_norm", "Throttle command (may exceed 0..1; the actuator saturates)")
+        self.output("aileron_cmd_rad", "Aileron command")
+        self.output("rudder_cmd_rad", "Rudder command")
+        self._gamma = self._speed = None
+        self._key = None
+
+    def params(self) -> AutopilotParams:
+        return AutopilotParams(**{f.name: getattr(self, f.name) for f in fields(AutopilotParams)})
+
+    def _compensators(self):
+        """Compensators for the current coefficients; rebuilt (state kept) when they change."""
+        p = self.params()
+        key = (p.gamma_tf, p.speed_tf)
+        if key != self._key:
+            try:
+                gamma, speed = Compensator(*p.gamma_tf), Compensator(*p.speed_tf)
+            except ValueError as exc:
+                raise InputError(str(exc)) from None
+            for new, old in ((gamma, self._gamma), (speed, self._speed)):
+                if old is not None and old.x.shape == new.x.shape:
+                    new.x = old.x
+            self._gamma, self._speed, self._key = gamma, speed, key
+        return p, self._gamma, self._speed
+
+    def _errors(self):
+        self.finite(*MEASURED, "airspeed_ref_mps", "flight_path_ref_rad")
+        return (self.flight_path_ref_rad - self.flight_path_rad,
+                self.airspeed_ref_mps - self.airspeed_mps)
+
+    def compute_outputs(self):
+        p, gamma, speed = self._compensators()
+        e_gamma, e_speed = self._errors()
+        m = Measurements(**{name: getattr(self, name) for name in MEASURED})
+        out = commands(p, m, gamma.output(e_gamma), speed.output(e_speed))
+        return dict(zip(("elevator_cmd_rad", "throttle_cmd_norm", "aileron_cmd_rad",
+                         "rudder_cmd_rad"), out))
+
+    def start(self):
+        self._gamma = self._speed = self._key = None
+        self._compensators()
+
+    def advance(self, current_time, step_size):
+        _, gamma, speed = self._compensators()
+        e_gamma, e_speed = self._errors()
+        gamma.advance(e_gamma, step_size)
+        speed.advance(e_speed, step_size)
+
+    def internal_state(self):
+        if self._gamma is None:
+            return {"gamma": None, "speed": None}
+        return {"gamma": [float(v) for v in self._gamma.x], "speed": [float(v) for v in self._speed.x]}
+
+    def restore_internal_state(self, state):
+        import numpy as np
+        self._compensators()
+        if state["gamma"] is not None:
+            self._gamma.x, self._speed.x = np.array(state["gamma"]), np.array(state["speed"])

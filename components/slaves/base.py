@@ -1,0 +1,212 @@
+"""Common machinery of the cruisefmu slaves (pythonfmu 0.7).
+
+* Ports are Real variables whose FMI unit follows from the name's suffix
+  (``UNIT_SUFFIXES``); ``cruisefmu.build`` writes the units into the XML.
+* Outputs are computed on demand from the current inputs and internal state,
+  so they are valid right after initialization and reflect direct
+  feedthrough (pythonfmu would otherwise serve stale values until doStep).
+* The FMU state (``fmi2GetFMUstate``/serialize) holds every variable and the
+  internal state returned by ``internal_state``; JSON keeps floats exact.
+* Log messages always carry a category and never contain ``%`` (a C host
+  would treat it as a printf directive).
+"""
+from __future__ import annotations
+
+import math
+import uuid
+from typing import Any, Callable, Dict, Optional
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+UNIT_SUFFIXES = {
+    "_mps": "m/s", "_m": "m", "_rad": "rad", "_radps": "rad/s", "_N": "N", "_W": "W",
+    "_norm": "1", "_s": "s", "_kg": "kg", "_kgm2": "kg.m2", "_m2": "m2", "_per_s": "1/s",
+}
+
+
+BASE_UNITS = {  # FMI 2.0 BaseUnit exponents of each unit used
+    "m/s": {"m": 1, "s": -1}, "m": {"m": 1}, "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1},
+    "N": {"kg": 1, "m": 1, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3}, "1": {}, "s": {"s": 1},
+    "kg": {"kg": 1}, "kg.m2": {"kg": 1, "m": 2}, "m2": {"m": 2}, "1/s": {"s": -1},
+}
+
+
+def unit_of(name: str) -> str:
+    """FMI unit of a port named with an SI suffix; dimensionless otherwise."""
+    for suffix in sorted(UNIT_SUFFIXES, key=len, reverse=True):
+        if name.endswith(suffix):
+            return UNIT_SUFFIXES[suffix]
+    return "1"
+
+
+class InputError(ValueError):
+    """An input or parameter value the model cannot accept (becomes fmi2Discard)."""
+
+
+class ModelSlave(Fmi2Slave):
+    """Base of every cruisefmu slave; subclasses declare ports in ``__init__``."""
+
+    author = "cruisefmu"
+    license = "MIT"
+
+    # output name -> input names it depends on directly; None = every input
+    feedthrough: Optional[Dict[str, tuple]] = None
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.units: Dict[str, Optional[str]] = {}
+        self._dirty = True
+        self._running = False
+        self._outputs: Dict[str, float] = {}
+
+    # ------------------------------------------------------------------ ports
+    def _add(self, name: str, value: float, causality, description: str, variability=None,
+             initial=None, getter: Optional[Callable[[], float]] = None, unit="suffix") -> None:
+        setattr(self, name, float(value))
+        self.units[name] = unit_of(name) if unit == "suffix" else unit
+
+        def setter(v, _name=name):
+            setattr(self, _name, float(v))
+            self._dirty = True
+
+        self.register_variable(Real(name, causality=causality, description=description,
+                                    variability=variability, initial=initial,
+                                    getter=getter, setter=setter), nested=False)
+
+    def parameter(self, name: str, value: float, description: str) -> None:
+        self._add(name, value, Fmi2Causality.parameter, description, Fmi2Variability.fixed,
+                  Fmi2Initial.exact)
+
+    def tunable(self, name: str, value: float, description: str, unit="suffix") -> None:
+        self._add(name, value, Fmi2Causality.parameter, description, Fmi2Variability.tunable,
+                  Fmi2Initial.exact, unit=unit)
+
+    def input(self, name: str, value: float, description: str) -> None:
+        self._add(name, value, Fmi2Causality.input, description, Fmi2Variability.continuous)
+
+    def output(self, name: str, description: str) -> None:
+        self._outputs[name] = 0.0
+        self.units[name] = unit_of(name)
+        self.register_variable(Real(name, causality=Fmi2Causality.output, description=description,
+                                    variability=Fmi2Variability.continuous,
+                                    getter=lambda _n=name: self._output(_n)), nested=False)
+
+    def _output(self, name: str) -> float:
+        if self._dirty:
+            try:
+                self._outputs.update(self.compute_outputs())
+                self._dirty = False
+            except (InputError, ValueError) as exc:  # keep the last valid outputs
+                self.warn(str(exc))
+        return self._outputs[name]
+
+    # ------------------------------------------------------------ model description
+    def to_xml(self, model_options: Dict[str, str] = dict()) -> Element:
+        """pythonfmu's XML plus what it leaves out: units, UnitDefinitions,
+        output dependencies, InitialUnknowns, state capabilities, a GUID
+        derived from the bundled code (so a build is reproducible)."""
+        options = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True, **model_options}
+        root = super().to_xml(options)
+        bundle = (__package__ or "components").split(".")[0]
+        root.set("guid", "{%s}" % uuid.uuid5(uuid.NAMESPACE_URL, f"cruisefmu:{bundle}:{self.modelName}"))
+        variables = root.find("ModelVariables")
+        index = {}
+        used = set()
+        for i, sv in enumerate(variables, start=1):
+            name = sv.get("name")
+            index[name] = i
+            unit = self.units.get(name)
+            if unit is not None:
+                sv[0].set("unit", unit)
+                used.add(unit)
+        units = Element("UnitDefinitions")
+        for unit in sorted(used):
+            u = SubElement(units, "Unit", name=unit)
+            if BASE_UNITS[unit]:
+                SubElement(u, "BaseUnit", {k: str(v) for k, v in BASE_UNITS[unit].items()})
+        position = list(root).index(root.find("CoSimulation")) + 1
+        root.insert(position, units)
+        structure = root.find("ModelStructure")
+        for child in list(structure):
+            structure.remove(child)
+        inputs = [n for n, v in ((v.name, v) for v in self.vars.values())
+                  if v.causality == Fmi2Causality.input]
+        outputs = SubElement(structure, "Outputs")
+        initial = SubElement(structure, "InitialUnknowns")
+        for v in self.vars.values():
+            if v.causality != Fmi2Causality.output:
+                continue
+            deps = inputs if self.feedthrough is None else self.feedthrough.get(v.name, ())
+            attrs = {"index": str(index[v.name]),
+                     "dependencies": " ".join(str(index[d]) for d in deps)}
+            if deps:
+                attrs["dependenciesKind"] = " ".join("dependent" for _ in deps)
+            SubElement(outputs, "Unknown", attrs)
+            SubElement(initial, "Unknown", {"index": str(index[v.name])})
+        return root
+
+    # ------------------------------------------------------------ to override
+    def compute_outputs(self) -> Dict[str, float]:
+        """Outputs from the current inputs, parameters and internal state."""
+        raise NotImplementedError
+
+    def start(self) -> None:
+        """Build the internal state from the parameters (end of initialization)."""
+
+    def advance(self, current_time: float, step_size: float) -> None:
+        """Integrate the internal state over one communication step."""
+
+    def internal_state(self) -> Dict[str, Any]:
+        return {}
+
+    def restore_internal_state(self, state: Dict[str, Any]) -> None:
+        pass
+
+    # ------------------------------------------------------------ FMI calls
+    def exit_initialization_mode(self):
+        self.start()
+        self._running = True
+        self._dirty = True
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        try:
+            self.advance(current_time, step_size)
+        except (InputError, ValueError, ArithmeticError) as exc:
+            self.log(self._clean(f"{self.instance_name} at t={current_time:g} s: {exc}"),
+                     Fmi2Status.discard, "logStatusDiscard")
+            return False
+        self._dirty = True
+        return True
+
+    def _get_fmu_state(self) -> Dict[str, Any]:
+        values = {}
+        for var in self.vars.values():
+            if var.causality != Fmi2Causality.output:
+                values[var.name] = var.getter()
+        return {"variables": values, "internal": self.internal_state(),
+                "running": self._running}
+
+    def _set_fmu_state(self, state: Dict[str, Any]):
+        by_name = {v.name: v for v in self.vars.values()}
+        for name, value in state["variables"].items():
+            by_name[name].setter(value)
+        self.restore_internal_state(state["internal"])
+        self._running = state["running"]
+        self._dirty = True
+
+    # ------------------------------------------------------------ helpers
+    @staticmethod
+    def _clean(msg: str) -> str:
+        return msg.replace("%", " percent")
+
+    def warn(self, msg: str) -> None:
+        self.log(self._clean(msg), Fmi2Status.warning, "logStatusWarning")
+
+    def finite(self, *names: str) -> None:
+        """Raise InputError naming the first variable that is NaN or infinite."""
+        for name in names:
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise InputError(f"{name}={value!r} is not a finite number")

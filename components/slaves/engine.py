@@ -1,0 +1,106 @@
+"""Engine FMUs: the common port contract of both engine models.
+
+Inputs  throttle_norm (command, 0..1), airspeed_mps (true), altitude_m
+Outputs thrust_N, power_available_W, propeller_efficiency_norm,
+        throttle_position_norm (after the throttle actuator)
+A first-order throttle actuator (components.actuators) sits between the
+command and the engine; commands outside 0..1 saturate there, as a real
+throttle servo does. Negative, NaN or infinite airspeed and altitudes
+outside 0..11 km make doStep return fmi2Discard with a message.
+"""
+from __future__ import annotations
+
+from dataclasses import fields
+
+import numpy as np
+
+from .. import actuators
+from ..atmosphere import AtmosphereRangeError, check_altitude
+from ..engines import EngineInputError
+from ..integrator import advance
+from .base import InputError, ModelSlave
+
+
+class EngineSlave(ModelSlave):
+    """Subclasses set ``engine_class``, ``params_class`` and ``param_docs``."""
+
+    engine_class = None
+    params_class = None
+    param_docs: dict = {}
+    feedthrough = {name: ("airspeed_mps", "altitude_m") for name in
+                   ("thrust_N", "power_available_W", "propeller_efficiency_norm")}
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.input("throttle_norm", 0.5, "Throttle command, 0..1 (saturates outside)")
+        self.input("airspeed_mps", 54.0, "True airspeed")
+        self.input("altitude_m", 2438.0, "Altitude above sea level (ISA)")
+        defaults = self.params_class()
+        for f in fields(self.params_class):
+            if f.name in self.param_docs:
+                self.parameter(f.name, getattr(defaults, f.name), self.param_docs[f.name])
+        act = actuators.THROTTLE
+        self.parameter("throttle_start_norm", 0.5, "Initial throttle actuator position")
+        self.parameter("throttle_time_constant_s", act.time_constant_s, "Throttle actuator lag")
+        self.parameter("throttle_rate_limit_per_s", act.rate_limit_per_s, "Throttle actuator rate limit")
+        self.parameter("integration_step_s", 0.01, "Largest internal RK4 step of the actuator")
+        self.output("thrust_N", "Propeller thrust along the thrust line")
+        self.output("power_available_W", "Power available at the current throttle")
+        self.output("propeller_efficiency_norm", "Propeller efficiency")
+        self.output("throttle_position_norm", "Throttle actuator position")
+        self._engine = None
+        self._engine_key = None
+        self._throttle = 0.5
+
+    def engine(self):
+        """The engine model for the current parameter values (rebuilt when they change)."""
+        values = {name: getattr(self, name) for name in self.param_docs}
+        key = tuple(sorted(values.items()))
+        if key != self._engine_key:
+            self._engine = self.engine_class(self.params_class(**values))
+            self._engine_key = key
+        return self._engine
+
+    def actuator(self) -> actuators.ActuatorParams:
+        return actuators.ActuatorParams(self.throttle_time_constant_s, 0.0, 1.0,
+                                        self.throttle_rate_limit_per_s)
+
+    def throttle_position(self) -> float:
+        return self._throttle if self._running else min(max(self.throttle_start_norm, 0.0), 1.0)
+
+    def _check(self) -> None:
+        self.finite("throttle_norm", "airspeed_mps", "altitude_m")
+        if self.airspeed_mps < 0.0:
+            raise InputError(f"airspeed_mps={self.airspeed_mps!r} must be >= 0")
+        try:
+            check_altitude(self.altitude_m)
+        except AtmosphereRangeError as exc:
+            raise InputError(str(exc)) from None
+
+    def compute_outputs(self):
+        self._check()
+        position = self.throttle_position()
+        try:
+            out = self.engine().evaluate(position, self.airspeed_mps, self.altitude_m)
+        except EngineInputError as exc:
+            raise InputError(str(exc)) from None
+        return {"thrust_N": out.thrust_N, "power_available_W": out.power_available_W,
+                "propeller_efficiency_norm": out.propeller_efficiency,
+                "throttle_position_norm": position}
+
+    def start(self):
+        self._throttle = min(max(self.throttle_start_norm, 0.0), 1.0)
+        self.engine()
+
+    def advance(self, current_time, step_size):
+        self._check()
+        act, command = self.actuator(), self.throttle_norm
+        x = advance(lambda t, x: np.array([act.derivative(x[0], command)]), current_time,
+                    np.array([self._throttle]), step_size, self.integration_step_s)
+        self._throttle = min(max(float(x[0]), 0.0), 1.0)
+
+    def internal_state(self):
+        return {"throttle": self._throttle}
+
+    def restore_internal_state(self, state):
+        self._throttle = state["throttle"]

@@ -1,0 +1,14 @@
+"""EngineSimple FMU: constant brake power and efficiency (Eqs 1, 2, 4, 24)."""
+from ..engines import SimpleEngine, SimpleEngineParams
+from .engine import EngineSlave
+
+
+class EngineSimple(EngineSlave):
+    description = "ANCE simple piston engine model: constant brake power and propeller efficiency"
+    engine_class = SimpleEngine
+    params_class = SimpleEngineParams
+    param_docs = {
+        "brake_power_W": "Maximum brake power at sea level (Table 2)",
+        "propeller_efficiency": "Constant propeller efficiency (calibrated to Table 4)",
+        "min_airspeed_mps": "Below this speed thrust is held at its value here",
+    }

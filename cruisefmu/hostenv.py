@@ -1,0 +1,24 @@
+"""What a non-Python FMI host needs to run the pythonfmu FMUs.
+
+The FMU binary calls the Python C-API but does not link libpython: the host
+must load libpython first (LD_PRELOAD), and the embedded interpreter needs
+its home (PYTHONHOME) and the site-packages holding numpy and scipy
+(PYTHONPATH). ``cruisefmu env`` prints these for the current interpreter.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import sysconfig
+
+
+def host_environment() -> dict[str, str]:
+    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
+    site = sysconfig.get_paths()["purelib"]
+    return {"LD_PRELOAD": os.path.join(libdir, soname), "PYTHONHOME": sys.base_prefix,
+            "PYTHONPATH": site}
+
+
+def shell_lines() -> list[str]:
+    return [f"export {k}={v}" for k, v in host_environment().items()]
