@@ -43,45 +43,68 @@ class TrimPoint:
         return asdict(self)
 
 
-def trim(aircraft: Aircraft, airspeed_mps: float, altitude_m: float,
-         flight_path_rad: float = 0.0) -> TrimPoint:
-    """Solve u' = w' = q' = 0 for (alpha, elevator, throttle) with theta = alpha + gamma.
+@dataclass(frozen=True)
+class AirframeTrim:
+    """Trim of the airframe alone: the thrust it needs instead of a throttle."""
+    alpha_rad: float
+    elevator_rad: float
+    thrust_N: float
+    residual: float
 
-    Raises TrimError if the throttle needed lies outside 0..1 or no solution is found.
-    """
+
+def _check_condition(airspeed_mps: float, altitude_m: float, flight_path_rad: float) -> None:
     if not (math.isfinite(airspeed_mps) and airspeed_mps > 0.0):
         raise TrimError(f"speed {airspeed_mps!r} m/s must be a finite number > 0")
     check_altitude(altitude_m)
     if not abs(flight_path_rad) < math.pi / 4:
         raise TrimError(f"flight-path angle {math.degrees(flight_path_rad):g} deg is outside +-45 deg")
 
-    def state(alpha: float) -> np.ndarray:
-        return af.state_from_flight(airspeed_mps, alpha, alpha + flight_path_rad, altitude_m)
 
-    full_thrust = aircraft.thrust_N(state(0.0), 1.0)
-    if full_thrust <= 0.0:
-        raise TrimError(f"the engine gives no thrust at {airspeed_mps:g} m/s, {altitude_m:g} m")
+def trim_airframe(params: af.AirframeParams, airspeed_mps: float, altitude_m: float,
+                  flight_path_rad: float = 0.0) -> AirframeTrim:
+    """Solve u' = w' = q' = 0 (Eq. 25) for (alpha, elevator, thrust), theta = alpha + gamma."""
+    _check_condition(airspeed_mps, altitude_m, flight_path_rad)
 
     def residual(z: np.ndarray) -> np.ndarray:
-        alpha, elevator, throttle = z
-        dx = af.derivatives(state(alpha), throttle * full_thrust, elevator, 0.0, 0.0,
-                            aircraft.airframe)
+        alpha, elevator, thrust = z
+        x = af.state_from_flight(airspeed_mps, alpha, alpha + flight_path_rad, altitude_m)
+        dx = af.derivatives(x, thrust, elevator, 0.0, 0.0, params)
         return np.array([dx[af.U], dx[af.W], dx[af.Q]])
 
-    sol = root(residual, np.array([0.02, -0.05, 0.5]), method="hybr", options={"xtol": 1e-13})
-    alpha, elevator, throttle = sol.x
+    guess = np.array([0.02, -0.05, 0.05 * params.mass_kg * params.gravity_mps2])
+    sol = root(residual, guess, method="hybr", options={"xtol": 1e-13})
     res = float(np.max(np.abs(residual(sol.x))))
-    if res > 1e-8 or abs(alpha) > 0.35:
+    if res > 1e-8 or abs(sol.x[0]) > 0.35:
         reason = " ".join(str(sol.message).split())
         raise TrimError(f"no trim at {airspeed_mps:g} m/s, {altitude_m:g} m: {reason}")
+    return AirframeTrim(float(sol.x[0]), float(sol.x[1]), float(sol.x[2]), res)
+
+
+def throttle_for_thrust(thrust_N: float, full_thrust_N: float, airspeed_mps: float,
+                        altitude_m: float, flight_path_rad: float) -> float:
+    """Throttle giving thrust_N when thrust is linear in throttle (Eq. 24); 0..1 or TrimError."""
+    if full_thrust_N <= 0.0:
+        raise TrimError(f"the engine gives no thrust at {airspeed_mps:g} m/s, {altitude_m:g} m")
+    throttle = thrust_N / full_thrust_N
+    condition = (f"{airspeed_mps:g} m/s at {altitude_m:g} m, gamma "
+                 f"{math.degrees(flight_path_rad):g} deg")
     if throttle > 1.0:
-        raise TrimError(
-            f"power is insufficient for {airspeed_mps:g} m/s at {altitude_m:g} m, "
-            f"gamma {math.degrees(flight_path_rad):g} deg: throttle would be {throttle:.3f} (> 1)")
+        raise TrimError(f"power is insufficient for {condition}: throttle would be "
+                        f"{throttle:.3f} (> 1)")
     if throttle < 0.0:
-        raise TrimError(
-            f"no trim at {airspeed_mps:g} m/s, {altitude_m:g} m, gamma "
-            f"{math.degrees(flight_path_rad):g} deg: throttle would be {throttle:.3f} (< 0)")
-    return TrimPoint(airspeed_mps, altitude_m, flight_path_rad, float(alpha),
-                     float(alpha + flight_path_rad), float(elevator), float(throttle),
-                     float(throttle * full_thrust), res)
+        raise TrimError(f"no trim at {condition}: throttle would be {throttle:.3f} (< 0)")
+    return throttle
+
+
+def trim(aircraft: Aircraft, airspeed_mps: float, altitude_m: float,
+         flight_path_rad: float = 0.0) -> TrimPoint:
+    """Steady wings-level flight at the given speed, altitude and flight-path angle.
+
+    Raises TrimError if the throttle needed lies outside 0..1 or no solution is found.
+    """
+    a = trim_airframe(aircraft.airframe, airspeed_mps, altitude_m, flight_path_rad)
+    x = af.state_from_flight(airspeed_mps, a.alpha_rad, a.alpha_rad + flight_path_rad, altitude_m)
+    throttle = throttle_for_thrust(a.thrust_N, aircraft.thrust_N(x, 1.0), airspeed_mps,
+                                   altitude_m, flight_path_rad)
+    return TrimPoint(airspeed_mps, altitude_m, flight_path_rad, a.alpha_rad,
+                     a.alpha_rad + flight_path_rad, a.elevator_rad, throttle, a.thrust_N, a.residual)

@@ -1,0 +1,321 @@
+"""Fixed-step co-simulation master on fmpy's FMU2Slave.
+
+Call order, per communication step [t, t + h] (see docs/master.md):
+
+1. apply the reference events due at t to their (unconnected) inputs;
+2. Gauss-Seidel: for each instance in ``System.order`` (a topological order of
+   the direct-feedthrough graph): set all its connected inputs in one
+   fmi2SetReal from the latest outputs, fmi2DoStep(t, h), read all its outputs
+   in one fmi2GetReal.  Jacobi: every instance takes inputs from time t;
+3. record every ``record_stride`` steps.
+
+Initialization: instantiate, set parameters and start values (the trim of
+``cruisefmu.trim`` where the scenario asks for one), enter initialization
+mode, propagate outputs through the connections in call order, exit, and
+propagate once more before t = start is recorded.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import shutil
+import time as wallclock
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fmpy import extract
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2ValueReference)
+
+from components import airframe as af
+
+from .errors import UserError
+from .scenario import Port, Scenario
+from .system import System, build_system
+from .trim import TrimError, throttle_for_thrust, trim_airframe
+
+STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+
+
+class SimulationError(Exception):
+    """An FMU failed during the run; the message has the instance, time and FMU log."""
+
+
+class _Buffers:
+    """Preallocated ctypes arrays for one batched fmi2SetReal/fmi2GetReal."""
+
+    def __init__(self, vrs):
+        self.n = len(vrs)
+        self.vr = (fmi2ValueReference * self.n)(*vrs)
+        self.value = (fmi2Real * self.n)()
+
+
+class Instance:
+    """One instantiated FMU with its wiring resolved to value references."""
+
+    def __init__(self, name: str, system: System, log_all: bool = False):
+        info = system.fmus[name]
+        self.name, self.info = name, info
+        self.messages: list[str] = []
+        self.unzipdir = extract(str(info.path))
+        md = info.description
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        libc = ctypes.CDLL(None)
+        libc.calloc.restype = ctypes.c_void_p
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(libc.calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(libc.free)
+        try:
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=log_all)
+        except Exception as exc:
+            self.cleanup()
+            raise SimulationError(f"instance {name!r}: instantiation of {info.path.name} failed: "
+                                  f"{self.last_message() or exc}") from None
+        self.inputs = system.inputs_of[name]
+        self.in_buf = _Buffers([info.variables[v].valueReference for v, _ in self.inputs])
+        self.outputs = info.outputs()
+        self.out_buf = _Buffers([info.variables[v].valueReference for v in self.outputs])
+        self.values: dict[str, float] = {}
+
+    def _log(self, env, instance, status, category, message):
+        text = (message or b"").decode("utf-8", "replace").strip()
+        cat = (category or b"").decode("utf-8", "replace")
+        self.messages.append(f"[{STATUS[status] if 0 <= status < 6 else status}] {cat}: {text}")
+
+    def last_message(self) -> str:
+        return self.messages[-1] if self.messages else ""
+
+    def vr(self, variable: str) -> int:
+        return self.info.variables[variable].valueReference
+
+    def set(self, variable: str, value: float) -> None:
+        self.fmu.setReal([self.vr(variable)], [float(value)])
+
+    def get(self, variable: str) -> float:
+        return self.fmu.getReal([self.vr(variable)])[0]
+
+    def set_inputs(self, outputs: dict) -> None:
+        if self.in_buf.n:
+            buf = self.in_buf
+            for i, (_, src) in enumerate(self.inputs):
+                buf.value[i] = outputs[src.instance].values[src.variable]
+            self.fmu.fmi2SetReal(self.fmu.component, buf.vr, buf.n, buf.value)
+
+    def read_outputs(self) -> None:
+        buf = self.out_buf
+        if buf.n:
+            self.fmu.fmi2GetReal(self.fmu.component, buf.vr, buf.n, buf.value)
+            self.values = dict(zip(self.outputs, buf.value))
+
+    def cleanup(self) -> None:
+        shutil.rmtree(self.unzipdir, ignore_errors=True)
+
+    def free(self) -> None:
+        for call in (self.fmu.terminate, self.fmu.freeInstance):
+            try:
+                call()
+            except Exception:
+                pass
+        self.cleanup()
+
+
+@dataclass
+class RunState:
+    """What the master reports while and after running."""
+    status: str = "running"
+    message: str = ""
+    time_s: float = 0.0
+    steps: int = 0
+    start_values: dict = field(default_factory=dict)
+    trim: dict = field(default_factory=dict)
+    wall_time_s: float = 0.0
+
+
+def _trim_start_values(system: System, instances: dict) -> tuple[dict, dict]:
+    """Trim with the flight model core; the engine's thrust comes from its own FMU."""
+    spec = system.scenario.trim
+    airframe_params = system.scenario.instances[spec.airframe].parameters
+    params = af.AirframeParams(mass_kg=airframe_params.get("mass_kg", af.AirframeParams().mass_kg))
+    a = trim_airframe(params, spec.airspeed_mps, spec.altitude_m, spec.flight_path_rad)
+    engine = instances[spec.engine]
+    engine.set("airspeed_mps", spec.airspeed_mps)
+    engine.set("altitude_m", spec.altitude_m)
+    has_start = "throttle_start_norm" in engine.info.variables
+
+    def thrust(throttle: float) -> float:
+        engine.set("throttle_norm", throttle)
+        if has_start:
+            engine.set("throttle_start_norm", throttle)
+        return engine.get("thrust_N")
+
+    full = thrust(1.0)
+    throttle = throttle_for_thrust(a.thrust_N, full, spec.airspeed_mps, spec.altitude_m,
+                                   spec.flight_path_rad)
+    if abs(thrust(throttle) - a.thrust_N) > 1e-6 * max(1.0, a.thrust_N):  # nonlinear engine
+        from scipy.optimize import brentq
+        throttle = brentq(lambda d: thrust(d) - a.thrust_N, 0.0, 1.0, xtol=1e-14)
+    theta = a.alpha_rad + spec.flight_path_rad
+    values = {
+        Port(spec.airframe, "airspeed_start_mps"): spec.airspeed_mps,
+        Port(spec.airframe, "alpha_start_rad"): a.alpha_rad,
+        Port(spec.airframe, "theta_start_rad"): theta,
+        Port(spec.airframe, "altitude_start_m"): spec.altitude_m,
+        Port(spec.airframe, "elevator_start_rad"): a.elevator_rad,
+        Port(spec.engine, "throttle_norm"): throttle,
+    }
+    if has_start:
+        values[Port(spec.engine, "throttle_start_norm")] = throttle
+    if spec.autopilot is not None:
+        ap = spec.autopilot
+        values.update({Port(ap, "airspeed_trim_mps"): spec.airspeed_mps,
+                       Port(ap, "alpha_trim_rad"): a.alpha_rad, Port(ap, "theta_trim_rad"): theta,
+                       Port(ap, "elevator_trim_rad"): a.elevator_rad,
+                       Port(ap, "throttle_trim_norm"): throttle,
+                       Port(ap, "airspeed_ref_mps"): spec.airspeed_mps,
+                       Port(ap, "flight_path_ref_rad"): spec.flight_path_rad})
+    trim = {"airspeed_mps": spec.airspeed_mps, "altitude_m": spec.altitude_m,
+            "flight_path_deg": math.degrees(spec.flight_path_rad),
+            "alpha_deg": math.degrees(a.alpha_rad), "theta_deg": math.degrees(theta),
+            "elevator_deg": math.degrees(a.elevator_rad), "throttle_norm": throttle,
+            "thrust_N": a.thrust_N, "residual": a.residual}
+    return {p: v for p, v in values.items() if p.variable in instances[p.instance].info.variables}, trim
+
+
+class Master:
+    """Runs a System; ``run`` yields nothing, it calls ``record(t, values)`` per sample."""
+
+    def __init__(self, system: System):
+        self.system = system
+        self.scenario: Scenario = system.scenario
+        self.instances: dict[str, Instance] = {}
+        self.state = RunState()
+
+    # ------------------------------------------------------------------ setup
+    def instantiate(self) -> None:
+        for name in self.system.order:
+            self.instances[name] = Instance(name, self.system)
+
+    def _call(self, inst: Instance, what: str, fn, *args):
+        try:
+            return fn(*args)
+        except FMICallException as exc:
+            raise SimulationError(
+                f"instance {inst.name!r} at t={self.state.time_s:g} s: {what} returned "
+                f"{STATUS[exc.status] if 0 <= exc.status < 6 else exc.status}"
+                f"{': ' + inst.last_message() if inst.messages else ''}") from None
+
+    def initialize(self) -> None:
+        sc = self.scenario
+        alg = sc.algorithm
+        for name, inst in self.instances.items():
+            self._call(inst, "fmi2SetupExperiment", inst.fmu.setupExperiment, None, alg.start_time_s)
+            for param, value in sc.instances[name].parameters.items():
+                self._call(inst, f"setting {name}.{param}", inst.set, param, value)
+        for name, inst in self.instances.items():
+            self._call(inst, "fmi2EnterInitializationMode", inst.fmu.enterInitializationMode)
+        start_values = dict(sc.start_values)
+        if sc.trim is not None:
+            values, self.state.trim = _trim_start_values(self.system, self.instances)
+            start_values = {**values, **start_values}
+        for port, value in start_values.items():
+            inst = self.instances[port.instance]
+            self._call(inst, f"setting {port}", inst.set, port.variable, value)
+        self.state.start_values = {str(p): v for p, v in start_values.items()}
+        self._propagate()
+        for inst in self.instances.values():
+            self._call(inst, "fmi2ExitInitializationMode", inst.fmu.exitInitializationMode)
+        self._propagate()
+        self.initial_inputs = {ref.port: self.instances[ref.port.instance].get(ref.port.variable)
+                               for ref in sc.references}
+
+    def _propagate(self) -> None:
+        for inst in self.instances.values():
+            self._call(inst, "fmi2GetReal", inst.read_outputs)
+        for _ in range(2):  # twice: inputs of early instances may come from later ones
+            for name in self.system.order:
+                inst = self.instances[name]
+                self._call(inst, "fmi2SetReal", inst.set_inputs, self.instances)
+                self._call(inst, "fmi2GetReal", inst.read_outputs)
+
+    # ------------------------------------------------------------------ stepping
+    def apply_events(self, t: float) -> None:
+        for ref in self.scenario.references:
+            level = ref.level(t, self.initial_inputs[ref.port])
+            if level is not None:
+                inst = self.instances[ref.port.instance]
+                self._call(inst, f"setting {ref.port}", inst.set, ref.port.variable, level)
+
+    def step(self, t: float, h: float) -> None:
+        order = [self.instances[n] for n in self.system.order]
+        if self.scenario.algorithm.method == "jacobi":
+            for inst in order:
+                self._call(inst, "fmi2SetReal", inst.set_inputs, self.instances)
+            for inst in order:
+                self._call(inst, "fmi2DoStep", inst.fmu.doStep, t, h)
+            for inst in order:
+                self._call(inst, "fmi2GetReal", inst.read_outputs)
+        else:
+            for inst in order:
+                self._call(inst, "fmi2SetReal", inst.set_inputs, self.instances)
+                self._call(inst, "fmi2DoStep", inst.fmu.doStep, t, h)
+                self._call(inst, "fmi2GetReal", inst.read_outputs)
+
+    def snapshot(self, ports) -> list[float]:
+        out = []
+        for p in ports:
+            inst = self.instances[p.instance]
+            out.append(inst.values[p.variable] if p.variable in inst.values else inst.get(p.variable))
+        return out
+
+    def run(self, record, progress=None) -> RunState:
+        """Initialize and step to the stop time, calling record(t, row) every stride."""
+        alg = self.scenario.algorithm
+        started = wallclock.perf_counter()
+        try:
+            self.instantiate()
+            self.initialize()
+            ports = record_ports(self.system)
+            t = alg.start_time_s
+            self.state.time_s = t
+            self.apply_events(t)
+            record(t, self.snapshot(ports))
+            for k in range(alg.steps):
+                t = alg.start_time_s + k * alg.step_s
+                self.state.time_s = t
+                self.apply_events(t)
+                self.step(t, alg.step_s)
+                self.state.steps = k + 1
+                self.state.time_s = alg.start_time_s + (k + 1) * alg.step_s
+                if (k + 1) % alg.record_stride == 0 or k + 1 == alg.steps:
+                    record(self.state.time_s, self.snapshot(ports))
+                if progress is not None:
+                    progress(1)
+            self.state.status = "completed"
+        except (SimulationError, TrimError, UserError) as exc:
+            self.state.status, self.state.message = "failed", str(exc)
+        except KeyboardInterrupt:
+            self.state.status = "interrupted"
+            self.state.message = f"interrupted by the user at t={self.state.time_s:g} s"
+        finally:
+            self.state.wall_time_s = wallclock.perf_counter() - started
+            self.close()
+        return self.state
+
+    def close(self) -> None:
+        for inst in self.instances.values():
+            inst.free()
+        self.instances = {}
+
+
+def record_ports(system: System) -> list[Port]:
+    """Recorded variables: the scenario's list, or every output of every instance."""
+    if system.scenario.record:
+        return list(system.scenario.record)
+    return [Port(name, v) for name in system.fmus for v in system.fmus[name].outputs()]
+
+
+def units(system: System, ports) -> list[str]:
+    return [system.fmus[p.instance].unit(p.variable) or "" for p in ports]
