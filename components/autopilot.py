@@ -3,9 +3,13 @@ state feedback about the trim, and a wings-level lateral hold.
 
     e_gamma = gamma_ref - gamma          e_V = V_ref - V
     v_e = Tf_gamma(s) e_gamma             v_t = Tf_V(s) e_V             (Eq. 38 structure)
-    dy  = [V - V0, alpha - alpha0, q, theta - theta0]
+    dy  = [V - V_ref, alpha - alpha0, q, theta - theta0 - (gamma_ref - gamma0)]
     elevator_cmd = elevator0 + v_e - K_e . dy
     throttle_cmd = throttle0 + v_t - K_t . dy                          (u = v - K y)
+
+with gamma0 = theta0 - alpha0. The state feedback acts about the commanded
+condition (V_ref, theta0 + gamma_ref - gamma0): the -L feedforward of Fig. 1, so
+the stability augmentation does not fight the reference.
     aileron_cmd  = -(k_phi phi + k_p p),  rudder_cmd = -(k_r r + k_beta beta)
 
 Tf_gamma(s) = (n2 s^2 + n1 s + n0)/(d2 s^2 + d1 s + d0), Tf_V(s) = (n1 s + n0)/(d1 s + d0).
@@ -127,14 +131,17 @@ class Measurements:
     flight_path_rad: float
 
 
-def feedback_deviation(p: AutopilotParams, m: Measurements) -> np.ndarray:
-    return np.array([m.airspeed_mps - p.airspeed_trim_mps, m.alpha_rad - p.alpha_trim_rad,
-                     m.q_radps, m.theta_rad - p.theta_trim_rad])
+def feedback_deviation(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
+                       flight_path_ref_rad: float) -> np.ndarray:
+    gamma_trim = p.theta_trim_rad - p.alpha_trim_rad
+    return np.array([m.airspeed_mps - airspeed_ref_mps, m.alpha_rad - p.alpha_trim_rad,
+                     m.q_radps, m.theta_rad - p.theta_trim_rad - (flight_path_ref_rad - gamma_trim)])
 
 
-def commands(p: AutopilotParams, m: Measurements, v_elevator: float, v_throttle: float):
+def commands(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
+             flight_path_ref_rad: float, v_elevator: float, v_throttle: float):
     """(elevator_cmd_rad, throttle_cmd_norm, aileron_cmd_rad, rudder_cmd_rad)."""
-    k_dy = p.gains() @ feedback_deviation(p, m)
+    k_dy = p.gains() @ feedback_deviation(p, m, airspeed_ref_mps, flight_path_ref_rad)
     return (p.elevator_trim_rad + v_elevator - k_dy[0],
             p.throttle_trim_norm + v_throttle - k_dy[1],
             -(p.k_aileron_phi * m.phi_rad + p.k_aileron_p * m.p_radps),

@@ -1,0 +1,62 @@
+"""An engine given only as an FMU, behind the model interface ``evaluate``.
+
+So trim, linearization and the autopilot design can run against any engine FMU
+with the common ports (inputs throttle_norm, airspeed_mps, altitude_m; output
+thrust_N; optional parameter throttle_start_norm, optional outputs
+power_available_W and propeller_efficiency_norm). The FMU is held in
+initialization mode and queried there: inputs (and the throttle actuator's
+start position when it has one) are set and the outputs read, which FMI 2.0
+allows for outputs depending on inputs. Each query is a few FMI calls.
+"""
+from __future__ import annotations
+
+import shutil
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+
+from components.engines import EngineOutput, check_inputs
+
+from .errors import UserError
+
+
+class FmuEngine:
+    def __init__(self, path):
+        try:
+            md = read_model_description(str(path), validate=False)
+        except Exception as exc:
+            raise UserError(f"{path}: not a readable FMU ({exc})") from None
+        self.variables = {v.name: v for v in md.modelVariables}
+        for name in ("throttle_norm", "airspeed_mps", "altitude_m", "thrust_N"):
+            if name not in self.variables:
+                raise UserError(f"{path}: engine FMU has no variable {name!r} "
+                                "(expected the engine port contract, see README)")
+        self.path = path
+        self._dir = extract(str(path))
+        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
+                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName="engine")
+        self.fmu.instantiate()
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        names = ["throttle_norm", "airspeed_mps", "altitude_m"]
+        if "throttle_start_norm" in self.variables:
+            names.append("throttle_start_norm")
+        self._in = [self.variables[n].valueReference for n in names]
+        outs = ("thrust_N", "power_available_W", "propeller_efficiency_norm")
+        self._out_names = [n for n in outs if n in self.variables]
+        self._out = [self.variables[n].valueReference for n in self._out_names]
+
+    def evaluate(self, throttle_norm: float, airspeed_mps: float, altitude_m: float) -> EngineOutput:
+        check_inputs(throttle_norm, airspeed_mps, altitude_m)
+        values = [throttle_norm, airspeed_mps, altitude_m, throttle_norm][:len(self._in)]
+        self.fmu.setReal(self._in, values)
+        out = dict(zip(self._out_names, self.fmu.getReal(self._out)))
+        return EngineOutput(out["thrust_N"], out.get("power_available_W", float("nan")),
+                            out.get("propeller_efficiency_norm", float("nan")))
+
+    def close(self) -> None:
+        try:
+            self.fmu.terminate()
+            self.fmu.freeInstance()
+        finally:
+            shutil.rmtree(self._dir, ignore_errors=True)
