@@ -107,6 +107,31 @@ def cmd_env(args) -> None:
     print("\n".join(shell_lines()))
 
 
+def cmd_design(args) -> None:
+    from .design import design, write_design
+    from .plant import Aircraft
+    if args.engine_fmu:
+        from .fmu_engine import FmuEngine
+        engine = FmuEngine(args.engine_fmu)
+        aircraft, name = Aircraft(engine), str(args.engine_fmu)
+    else:
+        engine, aircraft, name = None, Aircraft.with_engine(args.engine), args.engine
+    try:
+        d = design(aircraft, name, args.speed, args.altitude)
+    finally:
+        if engine is not None:
+            engine.close()
+    write_design(d, args.out)
+    gm, sm = d.gamma_margins, d.speed_margins
+    print(f"autopilot design for the {name} engine at {args.speed:g} m/s, {args.altitude:g} m -> {args.out}")
+    print(f"  flight-path loop: gain margin {gm.gain_margin_dB:.1f} dB, phase margin {gm.phase_margin_deg:.1f} deg")
+    print(f"  airspeed loop:    gain margin {sm.gain_margin_dB:.1f} dB, phase margin {sm.phase_margin_deg:.1f} deg")
+    print(f"  gamma step: overshoot {100 * d.gamma_step.overshoot:.1f} percent, settling {d.gamma_step.settling_time_s:.2f} s")
+    print(f"  speed step: overshoot {100 * d.speed_step.overshoot:.1f} percent, settling {d.speed_step.settling_time_s:.2f} s")
+    print(f"  slowest closed-loop pole: {max(z.real for z in d.poles):.4f} 1/s;"
+          f" constraints met: {d.optimizer['constraints_met']}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cruisefmu", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -121,6 +146,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("build", help="build the four FMUs")
     p.add_argument("--out", default="fmus", metavar="DIR", help="output folder (default fmus/)")
     p.set_defaults(func=cmd_build)
+    p = sub.add_parser("design", help="design the cruise autopilot for an engine")
+    p.add_argument("--engine", choices=("simple", "complex"), default="complex")
+    p.add_argument("--engine-fmu", metavar="PATH.fmu", help="design against an engine FMU instead")
+    p.add_argument("--speed", type=float, default=54.0, metavar="M_S")
+    p.add_argument("--altitude", type=float, default=2438.0, metavar="M")
+    p.add_argument("--out", required=True, metavar="DESIGN.toml")
+    p.set_defaults(func=cmd_design)
     p = sub.add_parser("env", help="environment a non-Python FMI host needs for the FMUs")
     p.set_defaults(func=cmd_env)
     return parser
