@@ -13,6 +13,9 @@ $(BIN)/.installed: pyproject.toml
 
 demo: $(BIN)/.installed
 	$(BIN)/cruisefmu table4
+	$(BIN)/cruisefmu build
+	$(BIN)/cruisefmu paper --out out/paper
+	@echo "report: out/paper/report.md (self-contained: out/paper/report.html)"
 
 test: $(BIN)/.installed
 	$(BIN)/python -m pytest -q -m "not slow"

@@ -132,6 +132,15 @@ def cmd_design(args) -> None:
           f" constraints met: {d.optimizer['constraints_met']}")
 
 
+def cmd_paper(args) -> None:
+    from pathlib import Path
+    from .paper import run_study
+    out = Path(args.out)
+    metrics = run_study(out, Path(args.fmus), Path(args.scenarios))
+    print(f"report: {out / 'report.md'} and {out / 'report.html'}; metrics: {out / 'metrics.json'} "
+          f"({metrics['wall_time_s']:.0f} s)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cruisefmu", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -153,6 +162,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--altitude", type=float, default=2438.0, metavar="M")
     p.add_argument("--out", required=True, metavar="DESIGN.toml")
     p.set_defaults(func=cmd_design)
+    p = sub.add_parser("paper", help="the paper's three experiments with both engines, and a report")
+    p.add_argument("--out", default="out/paper", metavar="DIR")
+    p.add_argument("--fmus", default="fmus", metavar="DIR", help="folder of the built FMUs")
+    p.add_argument("--scenarios", default="scenarios", metavar="DIR")
+    p.set_defaults(func=cmd_paper)
     p = sub.add_parser("env", help="environment a non-Python FMI host needs for the FMUs")
     p.set_defaults(func=cmd_env)
     return parser
