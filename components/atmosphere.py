@@ -28,7 +28,7 @@ def check_altitude(altitude_m: float) -> None:
     """Raise AtmosphereRangeError unless 0 <= altitude_m <= 11000 and finite."""
     if not (ALTITUDE_MIN_M <= altitude_m <= ALTITUDE_MAX_M):
         raise AtmosphereRangeError(
-            f"altitude_m={altitude_m!r} is outside the ISA troposphere model "
+            f"altitude_m={float(altitude_m)!r} is outside the ISA troposphere model "
             f"(expected {ALTITUDE_MIN_M:g}..{ALTITUDE_MAX_M:g} m)")
 
 

@@ -43,9 +43,9 @@ class EngineOutput:
 def check_inputs(throttle_norm: float, airspeed_mps: float, altitude_m: float) -> None:
     """Raise EngineInputError/AtmosphereRangeError naming the bad input."""
     if not (0.0 <= throttle_norm <= 1.0):
-        raise EngineInputError(f"throttle_norm={throttle_norm!r} is outside 0..1")
+        raise EngineInputError(f"throttle_norm={float(throttle_norm)!r} is outside 0..1")
     if not (airspeed_mps >= 0.0 and math.isfinite(airspeed_mps)):
-        raise EngineInputError(f"airspeed_mps={airspeed_mps!r} must be finite and >= 0")
+        raise EngineInputError(f"airspeed_mps={float(airspeed_mps)!r} must be finite and >= 0")
     check_altitude(altitude_m)
 
 

@@ -241,8 +241,14 @@ def _tuning(z) -> Tuning:
     return Tuning(-math.exp(z[0]), *np.exp(z[1:6]).tolist())
 
 
+# COBYLA is local: the design runs from each of these and keeps the best feasible result.
+STARTS = (Tuning(), Tuning(gamma_gain=-3.0, speed_gain=1.0, weight_speed=0.05, weight_gamma=1.0),
+          Tuning(gamma_gain=-1.5, speed_gain=1.5, weight_speed=0.02, weight_gamma=4.0,
+                 gamma_b1=0.3, gamma_b0=0.3))
+
+
 def design(aircraft: Aircraft, engine: str, airspeed_mps: float = 54.0, altitude_m: float = 2438.0,
-           criteria: Criteria = Criteria(), start: Tuning = Tuning(), maxiter: int = 200) -> Design:
+           criteria: Criteria = Criteria(), starts=STARTS, maxiter: int = 200) -> Design:
     point = trim(aircraft, airspeed_mps, altitude_m)
     A, B = longitudinal_measured(linearize(aircraft, point), point)
     metrics = _constraints(A, B, point, criteria)
@@ -270,17 +276,25 @@ def design(aircraft: Aircraft, engine: str, airspeed_mps: float = 54.0, altitude
                 c.max_elevator_per_gamma - g.peak_elevator_rad,
                 c.max_throttle_per_speed - v.peak_throttle]
 
-    z0 = np.log([-start.gamma_gain, start.speed_gain, start.weight_speed, start.weight_gamma,
-                 start.gamma_b1, start.gamma_b0])
-    res = minimize(cost, z0, method="COBYLA", constraints=[{"type": "ineq", "fun": con}],
-                   options={"maxiter": maxiter, "rhobeg": 0.5, "tol": 1e-4})
+    best, best_key, evaluations = None, None, 0
+    for start in starts:
+        z0 = np.log([-start.gamma_gain, start.speed_gain, start.weight_speed, start.weight_gamma,
+                     start.gamma_b1, start.gamma_b0])
+        res = minimize(cost, z0, method="COBYLA", constraints=[{"type": "ineq", "fun": con}],
+                       options={"maxiter": maxiter, "rhobeg": 0.5, "tol": 1e-4})
+        evaluations += int(res.nfev)
+        violation = max(0.0, -min(con(res.x)))
+        key = (violation > 1e-6, violation, float(res.fun))
+        if best is None or key < best_key:
+            best, best_key = res, key
+    res = best
     tuning = _tuning(res.x)
     p, sys, poles = evaluate(A, B, point, tuning)
     g, v = step_metrics(sys, 1, 1), step_metrics(sys, 0, 0)
     return Design(engine, point, tuning, p, g, v, loop_margins(A, B, p, "de"),
                   loop_margins(A, B, p, "dt"), sorted(poles.tolist(), key=lambda z: z.real),
                   {"success": bool(res.success), "message": str(res.message),
-                   "evaluations": int(res.nfev), "cost": float(res.fun),
+                   "evaluations": evaluations, "starts": len(starts), "cost": float(res.fun),
                    "constraints_met": bool(min(con(res.x)) >= -1e-6)})
 
 

@@ -8,6 +8,7 @@ import control
 import numpy as np
 
 from components import airframe as af
+from components.atmosphere import ALTITUDE_MAX_M
 
 from .plant import INPUT_NAMES, OUTPUT_NAMES, Aircraft
 from .trim import TrimPoint
@@ -58,8 +59,13 @@ class Mode:
 
 
 def linearize(aircraft: Aircraft, point: TrimPoint) -> LinearModel:
-    """Full 12-state model about a trim, by control.linearize of the nonlinear plant."""
-    lin = control.linearize(aircraft.iosys(), point.state(), point.inputs())
+    """Full 12-state model about a trim, by control.linearize of the nonlinear plant.
+
+    control.linearize takes one-sided differences of step ``eps`` in every state;
+    the sign is chosen so that the down_m step stays inside the 0..11 km atmosphere
+    (a trim at 0 m would otherwise be evaluated at -1e-6 m and fail)."""
+    eps = -1e-6 if point.altitude_m < 0.5 * ALTITUDE_MAX_M else 1e-6
+    lin = control.linearize(aircraft.iosys(), point.state(), point.inputs(), eps=eps)
     return LinearModel(np.asarray(lin.A), np.asarray(lin.B), np.asarray(lin.C),
                        np.asarray(lin.D), af.STATE_NAMES, INPUT_NAMES, OUTPUT_NAMES)
 
