@@ -74,6 +74,10 @@ def trim_airframe(params: af.AirframeParams, airspeed_mps: float, altitude_m: fl
     guess = np.array([0.02, -0.05, 0.05 * params.mass_kg * params.gravity_mps2])
     sol = root(residual, guess, method="hybr", options={"xtol": 1e-13})
     res = float(np.max(np.abs(residual(sol.x))))
+    if abs(sol.x[0]) > 0.35 and res <= 1e-8:
+        raise TrimError(f"no trim at {airspeed_mps:g} m/s, {altitude_m:g} m: the angle of attack would "
+                        f"be {math.degrees(sol.x[0]):.1f} deg, beyond the +-20 deg of the linear "
+                        "aerodynamic model (speed too low)")
     if res > 1e-8 or abs(sol.x[0]) > 0.35:
         reason = " ".join(str(sol.message).split())
         raise TrimError(f"no trim at {airspeed_mps:g} m/s, {altitude_m:g} m: {reason}")
