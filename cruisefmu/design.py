@@ -99,8 +99,21 @@ def autopilot_params(point: TrimPoint, K: np.ndarray, tuning: Tuning) -> Autopil
                    speed_den_0=SPEED_POLE, **gains)
 
 
+# The co-simulation feeds the commands back one communication step (0.01 s) late
+# and holds them over the step: about 1.5 steps of delay, modelled by a Pade
+# approximation in each actuator channel. It is what makes the gain margins finite.
+LOOP_DELAY_S = 0.015
+
+
+def _actuator(tau: float, delay_s: float, name: str, u: str):
+    num, den = control.pade(delay_s, 2) if delay_s > 0 else ([1.0], [1.0])
+    return control.tf2ss(control.tf([1], [tau, 1]) * control.tf(num, den), inputs=f"{u}_c",
+                         outputs=u, name=name)
+
+
 def closed_loop(A, B, p: AutopilotParams, elevator_tau=actuators.ELEVATOR.time_constant_s,
-                throttle_tau=actuators.THROTTLE.time_constant_s, open_at: str | None = None):
+                throttle_tau=actuators.THROTTLE.time_constant_s, open_at: str | None = None,
+                delay_s: float = LOOP_DELAY_S):
     """Linear closed loop of Fig. 1 with actuators, inputs [V_ref, gamma_ref].
 
     With ``open_at`` = 'de' or 'dt' that actuator command is cut: the system has
@@ -108,8 +121,8 @@ def closed_loop(A, B, p: AutopilotParams, elevator_tau=actuators.ELEVATOR.time_c
     controller), for loop-at-a-time margins."""
     plant = control.ss(A, B, np.eye(4), np.zeros((4, 2)), inputs=list(U_NAMES),
                        outputs=list(Y_NAMES), name="plant")
-    act_e = control.tf2ss(control.tf([1], [elevator_tau, 1]), inputs="de_c", outputs="de", name="act_e")
-    act_t = control.tf2ss(control.tf([1], [throttle_tau, 1]), inputs="dt_c", outputs="dt", name="act_t")
+    act_e = _actuator(elevator_tau, delay_s, "act_e", "de")
+    act_t = _actuator(throttle_tau, delay_s, "act_t", "dt")
     (n_g, d_g), (n_v, d_v) = p.gamma_tf, p.speed_tf
     comp_g = control.tf2ss(control.tf(n_g, d_g), inputs="e_g", outputs="v_e", name="comp_g")
     comp_v = control.tf2ss(control.tf(n_v, d_v), inputs="e_V", outputs="v_t", name="comp_v")
@@ -301,9 +314,10 @@ def design(aircraft: Aircraft, engine: str, airspeed_mps: float = 54.0, altitude
 def _toml_value(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return "nan" if isinstance(v, float) and math.isnan(v) else \
-            ("inf" if v == math.inf else repr(float(v)))
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return "nan" if math.isnan(v) else ("inf" if v == math.inf else repr(v))
     return '"' + str(v).replace("\\", "\\\\").replace('"', '\\"') + '"'
 
 
@@ -323,7 +337,7 @@ def write_design(d: Design, path) -> None:
     lines = [f"# Autopilot design for the {d.engine} engine, written by `cruisefmu design`.",
              "# [parameters] are the Autopilot FMU's parameters (scenario: parameter_file = ...).",
              "", "[parameters]"]
-    lines += [f"{k} = {_toml_value(v)}" for k, v in asdict(d.params).items()]
+    lines += [f"{k} = {_toml_value(float(v))}" for k, v in asdict(d.params).items()]
     rec = design_record(d)
     lines += ["", "[design]", f"engine = {_toml_value(d.engine)}",
               f"airspeed_mps = {_toml_value(d.point.airspeed_mps)}",
