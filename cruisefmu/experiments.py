@@ -62,9 +62,15 @@ def step_response(t: np.ndarray, y: np.ndarray, t_step: float, y0: float, y1: fl
 
 
 def run_metrics(r: dict, exp: Experiment, t_step: float = 1.0) -> dict:
+    return response_metrics(r, exp.speed_step_mps, exp.gamma_step_deg, t_step)
+
+
+def response_metrics(r: dict, speed_step_mps: float, gamma_step_deg: float,
+                     t_step: float = 1.0) -> dict:
+    """Tracking, saturation and steady-throttle metrics of one closed-loop run."""
     t = r["time_s"]
     v, g = r[V], r[GAMMA]
-    v_ref, g_ref = v[0] + exp.speed_step_mps, g[0] + math.radians(exp.gamma_step_deg)
+    v_ref, g_ref = v[0] + speed_step_mps, g[0] + math.radians(gamma_step_deg)
     steady = t >= t[-1] - STEADY_WINDOW_S
     dt = np.diff(t, prepend=t[0])
     throttle = r[THROTTLE]
