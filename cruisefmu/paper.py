@@ -126,11 +126,12 @@ def _report(m: dict, figures: dict) -> str:
                      f"{d['speed_step']['settling_time_s']:.2f} | {d['optimizer']['constraints_met']} |")
     lines += ["", "The paper reports a gain margin of 27.4 dB and a phase margin of 60.8 deg for its "
               "flight-path loop. Margins here are loop-at-a-time, broken at the actuator command "
-              "with the other loop closed; an infinite gain margin means the loop phase never "
-              "crosses -180 deg (first-order actuators, no delay).", ""]
+              "with the other loop closed, on the linear model with first-order actuators and the "
+              "co-simulation's loop delay (docs/design.md).", ""]
     for e, d in m["designs"].items():
-        poles = ", ".join(f"{re:.3f}{im:+.3f}j" for re, im in d["closed_loop_poles"])
-        lines.append(f"Closed-loop poles, designed with the {e} engine: {poles}")
+        poles = ", ".join(f"{re:.3f}{im:+.3f}j" for re, im in d["closed_loop_poles"] if re > -100)
+        lines.append(f"Closed-loop poles, designed with the {e} engine (the Pade delay poles "
+                     f"near -200 1/s left out): {poles}")
         lines.append("")
     for exp in ex.EXPERIMENTS:
         entry = m["experiments"][exp.key]
