@@ -180,7 +180,11 @@ def load_sweep(path: Path | str) -> Sweep:
         raise _fail(path, "stop_time_s", "a number > 0", stop)
     sweep = Sweep(path, str(data.get("name", path.stem)), (path.parent / base).resolve(), parsed,
                   tuple(metrics), None if stop is None else float(stop))
-    apply_case(load(sweep.base), sweep, sweep.cases()[0])  # check every target on the base scenario
+    try:  # check the base scenario and every target on it, FMU variables included
+        from .system import build_system
+        build_system(apply_case(load(sweep.base), sweep, sweep.cases()[0]))
+    except UserError as exc:
+        raise UserError(f"{path}: base {base!r}: {exc}") from None
     return sweep
 
 
