@@ -141,6 +141,156 @@ def cmd_paper(args) -> None:
           f"({metrics['wall_time_s']:.0f} s)")
 
 
+# ----------------------------------------------------------------- scenarios: run, compare, export-ssp
+def _split(item: str, option: str, form: str, sep: str = "=") -> tuple[str, str]:
+    left, found, right = item.partition(sep)
+    if not found or not left or not right:
+        raise UserError(f"{option} {item!r}: expected {form}")
+    return left, right
+
+
+def _scenario_from_args(args):
+    """The scenario file with --swap, --set and --stop-time applied (file untouched)."""
+    from .scenario import load, parse_port
+    sc = load(args.scenario)
+    for item in args.swap or ():
+        instance, path = _split(item, "--swap", "INSTANCE=PATH.fmu")
+        sc = sc.with_fmu(instance, path)
+    for item in args.set or ():
+        lhs, text = _split(item, "--set", "INSTANCE.VARIABLE=VALUE")
+        port = parse_port(lhs, f"--set {item}")
+        try:
+            value = float(text)
+        except ValueError:
+            raise UserError(f"--set {item}: {text!r} is not a number") from None
+        sc = sc.with_setting(port, value)
+    if args.stop_time is not None:
+        sc = sc.with_stop_time(args.stop_time)
+    return sc
+
+
+def _draw_run(out, label: str) -> list:
+    """outputs.png and commands.png of one run (nothing if fewer than two samples)."""
+    from .plots import commands_figure, outputs_figure
+    from .results import read_results
+    data = read_results(out / "results.csv")
+    if len(data["time_s"]) < 2:
+        return []
+    return [outputs_figure({label: data}, out / "outputs.png", title=f"{label}: measured outputs"),
+            commands_figure({label: data}, out / "commands.png", title=f"{label}: commands")]
+
+
+def _status_line(sc, state) -> str:
+    return (f"status: {state.status} at t = {state.time_s:g} s of {sc.algorithm.stop_time_s:g} s "
+            f"({state.steps} steps of {sc.algorithm.step_s:g} s, {state.wall_time_s:.1f} s wall)")
+
+
+def _exit_status(state) -> int:
+    return {"completed": 0, "interrupted": 130}.get(state.status, 1)
+
+
+def cmd_run(args) -> int:
+    from pathlib import Path
+    from .results import run_scenario
+    sc = _scenario_from_args(args)
+    out = Path(args.out) if args.out else Path("out") / sc.name
+    state, out = run_scenario(sc, out, progress=not args.quiet)
+    swapped = [f"{n}={spec.fmu.stem}" for n, spec in sc.instances.items() if spec.original_fmu]
+    label = sc.name + (f" ({', '.join(swapped)})" if swapped else "")
+    figures = [] if args.no_plots else _draw_run(out, label)
+    print(f"results: {out / 'results.csv'}, record: {out / 'run.json'}"
+          + (f", figures: {', '.join(str(f) for f in figures)}" if figures else ""))
+    print(_status_line(sc, state))
+    if state.status != "completed":
+        print(f"cruisefmu run: {state.status}: {state.message}", file=sys.stderr)
+    return _exit_status(state)
+
+
+def _variant_names(paths) -> list[str]:
+    from pathlib import Path
+    names = []
+    for p in paths:
+        stem, name, k = Path(p).stem, Path(p).stem, 2
+        while name in names:
+            name, k = f"{stem}_{k}", k + 1
+        names.append(name)
+    return names
+
+
+def cmd_compare(args) -> int:
+    from pathlib import Path
+    from .plots import compare_figure
+    from .results import read_results, run_scenario
+    from .system import build_system
+    sc = _scenario_from_args(args)
+    instance, files = _split(args.swap_each, "--swap-each", "INSTANCE=A.fmu,B.fmu")
+    paths = [f for f in files.split(",") if f.strip()]
+    if not paths:
+        raise UserError(f"--swap-each {args.swap_each!r}: expected INSTANCE=A.fmu,B.fmu")
+    variants = {name: sc.with_fmu(instance, path) for name, path in zip(_variant_names(paths), paths)}
+    for variant in variants.values():  # every user error before the first run
+        build_system(variant)
+    out = Path(args.out) if args.out else Path("out") / f"{sc.name}_compare"
+    data, status = {}, 0
+    for name, variant in variants.items():
+        state, run_dir = run_scenario(variant, out / name, progress=not args.quiet)
+        print(f"{name}: {run_dir / 'results.csv'}; {_status_line(variant, state)}")
+        if state.status != "completed":
+            print(f"cruisefmu compare: {name}: {state.status}: {state.message}", file=sys.stderr)
+            status = max(status, _exit_status(state))
+        result = read_results(run_dir / "results.csv")
+        if len(result["time_s"]) >= 2:
+            data[name] = result
+    if data:
+        figure = compare_figure(data, out / "compare.png",
+                                title=f"{sc.name}: {instance} = {', '.join(data)}")
+        print(f"figure: {figure}")
+    return status
+
+
+def cmd_export_ssp(args) -> int:
+    from .master import SimulationError
+    from .ssp import export_ssp
+    sc = _scenario_from_args(args)
+    try:
+        path = export_ssp(sc, args.out)
+    except SimulationError as exc:
+        print(f"cruisefmu export-ssp: failed while computing the start values: {exc}",
+              file=sys.stderr)
+        return 1
+    print(f"{path}: SSP 1.0 package of {sc.name} ({len(sc.instances)} components, "
+          f"start {sc.algorithm.start_time_s:g} s, stop {sc.algorithm.stop_time_s:g} s)")
+    return 0
+
+
+def _scenario_args(p: argparse.ArgumentParser, out_help: str | None) -> None:
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML, docs/scenarios.md)")
+    p.add_argument("--swap", action="append", metavar="INSTANCE=PATH.fmu",
+                   help="run an instance from another FMU file (repeatable)")
+    p.add_argument("--set", action="append", metavar="INSTANCE.VARIABLE=VALUE",
+                   help="set a parameter or an unconnected input's start value (repeatable)")
+    p.add_argument("--stop-time", type=float, metavar="S", help="stop time instead of the scenario's")
+    if out_help is not None:
+        p.add_argument("--out", metavar="DIR", help=out_help)
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def add_scenario_commands(sub) -> None:
+    p = sub.add_parser("run", help="run a scenario: results.csv, run.json, outputs.png, commands.png")
+    _scenario_args(p, "output folder (default out/<scenario name>)")
+    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser("compare", help="run a scenario once per FMU of one instance, overlay figure")
+    _scenario_args(p, "output folder (default out/<scenario name>_compare)")
+    p.add_argument("--swap-each", required=True, metavar="INSTANCE=A.fmu,B.fmu",
+                   help="the instance and the FMU files to run it from, one run each")
+    p.set_defaults(func=cmd_compare)
+    p = sub.add_parser("export-ssp", help="write the scenario as an SSP 1.0 package")
+    _scenario_args(p, None)
+    p.add_argument("out", metavar="OUT.ssp")
+    p.set_defaults(func=cmd_export_ssp)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="cruisefmu", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -167,6 +317,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fmus", default="fmus", metavar="DIR", help="folder of the built FMUs")
     p.add_argument("--scenarios", default="scenarios", metavar="DIR")
     p.set_defaults(func=cmd_paper)
+    add_scenario_commands(sub)
     p = sub.add_parser("env", help="environment a non-Python FMI host needs for the FMUs")
     p.set_defaults(func=cmd_env)
     return parser
@@ -176,14 +327,17 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        args.func(args)
+        status = args.func(args)
     except USER_ERRORS as exc:
         print(f"cruisefmu {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into e.g. head
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print(f"cruisefmu {args.command}: interrupted", file=sys.stderr)
         return 130
-    return 0
+    return status or 0
 
 
 if __name__ == "__main__":

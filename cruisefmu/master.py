@@ -7,17 +7,23 @@ Call order, per communication step [t, t + h] (see docs/master.md):
    the direct-feedthrough graph): set all its connected inputs in one
    fmi2SetReal from the latest outputs, fmi2DoStep(t, h), read all its outputs
    in one fmi2GetReal.  Jacobi: every instance takes inputs from time t;
-3. record every ``record_stride`` steps.
+3. record every ``record_stride`` steps: a sample at t + h holds the values at
+   the end of the step, before the events of t + h (a step event at t_e first
+   shows in the sample at t_e + h).
 
-Initialization: instantiate, set parameters and start values (the trim of
-``cruisefmu.trim`` where the scenario asks for one), enter initialization
-mode, propagate outputs through the connections in call order, exit, and
-propagate once more before t = start is recorded.
+Initialization: instantiate, fmi2SetupExperiment, set parameters (parameter
+file, then inline, then ``--set``), enter initialization mode, set the start
+values (the trim computed by ``trim_start_values`` where the scenario asks
+for one, except variables given by ``--set``; then ``initial.start_values``
+and ``--set`` inputs), propagate outputs through the connections in call
+order, exit, and propagate once more before t = start is recorded.
+``initial_values(system)`` runs just this part (used by the SSP export).
 """
 from __future__ import annotations
 
 import ctypes
 import math
+from collections import deque
 import shutil
 import time as wallclock
 from dataclasses import dataclass, field
@@ -31,7 +37,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 from components import airframe as af
 
 from .errors import UserError
-from .scenario import Port, Scenario
+from .scenario import Port, Scenario, reference_level
 from .system import System, build_system
 from .trim import TrimError, throttle_for_thrust, trim_airframe
 
@@ -54,14 +60,23 @@ class _Buffers:
 class Instance:
     """One instantiated FMU with its wiring resolved to value references."""
 
-    def __init__(self, name: str, system: System, log_all: bool = False):
+    # loggingOn: pythonfmu drops an FMU's messages unless logging is on (no measurable cost)
+    def __init__(self, name: str, system: System, log_all: bool = True):
         info = system.fmus[name]
         self.name, self.info = name, info
-        self.messages: list[str] = []
-        self.unzipdir = extract(str(info.path))
+        self.messages: deque[str] = deque(maxlen=200)
+        try:
+            self.unzipdir = extract(str(info.path))
+        except Exception as exc:
+            raise SimulationError(f"instance {name!r}: cannot unpack {info.path.name}: {exc}") from None
         md = info.description
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        try:
+            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
+                                 modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        except Exception as exc:  # e.g. no binary for this platform
+            self.cleanup()
+            raise SimulationError(f"instance {name!r}: cannot load {info.path.name}: "
+                                  f"{' '.join(str(exc).split())}") from None
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
         libc = ctypes.CDLL(None)
@@ -132,12 +147,19 @@ class RunState:
     start_values: dict = field(default_factory=dict)
     trim: dict = field(default_factory=dict)
     wall_time_s: float = 0.0
+    fmu_log: dict = field(default_factory=dict)  # instance -> last log messages
 
 
-def _trim_start_values(system: System, instances: dict) -> tuple[dict, dict]:
-    """Trim with the flight model core; the engine's thrust comes from its own FMU."""
+def trim_start_values(system: System, instances: dict) -> tuple[dict, dict]:
+    """Trim with the flight model core; the engine's thrust comes from its own FMU
+    (instantiated, parameters set, in initialization mode).
+
+    Returns ({Port: start value}, trim record): the airframe's start state and
+    elevator (also as the command when airframe.elevator_cmd_rad is unconnected),
+    the engine's throttle, and the autopilot's trim and references. Connected
+    inputs are left out (their value comes from the connection)."""
     spec = system.scenario.trim
-    airframe_params = system.scenario.instances[spec.airframe].parameters
+    airframe_params = system.parameters[spec.airframe]
     params = af.AirframeParams(mass_kg=airframe_params.get("mass_kg", af.AirframeParams().mass_kg))
     a = trim_airframe(params, spec.airspeed_mps, spec.altitude_m, spec.flight_path_rad)
     engine = instances[spec.engine]
@@ -168,6 +190,7 @@ def _trim_start_values(system: System, instances: dict) -> tuple[dict, dict]:
     }
     if has_start:
         values[Port(spec.engine, "throttle_start_norm")] = throttle
+    values[Port(spec.airframe, "elevator_cmd_rad")] = a.elevator_rad
     if spec.autopilot is not None:
         ap = spec.autopilot
         values.update({Port(ap, "airspeed_trim_mps"): spec.airspeed_mps,
@@ -181,7 +204,12 @@ def _trim_start_values(system: System, instances: dict) -> tuple[dict, dict]:
             "alpha_deg": math.degrees(a.alpha_rad), "theta_deg": math.degrees(theta),
             "elevator_deg": math.degrees(a.elevator_rad), "throttle_norm": throttle,
             "thrust_N": a.thrust_N, "residual": a.residual}
-    return {p: v for p, v in values.items() if p.variable in instances[p.instance].info.variables}, trim
+    kept = {p: v for p, v in values.items()
+            if p.variable in instances[p.instance].info.variables and p not in system.connected}
+    return kept, trim
+
+
+_trim_start_values = trim_start_values  # former name
 
 
 class Master:
@@ -192,6 +220,7 @@ class Master:
         self.scenario: Scenario = system.scenario
         self.instances: dict[str, Instance] = {}
         self.state = RunState()
+        self.start_values: dict[Port, float] = {}
 
     # ------------------------------------------------------------------ setup
     def instantiate(self) -> None:
@@ -210,26 +239,39 @@ class Master:
     def initialize(self) -> None:
         sc = self.scenario
         alg = sc.algorithm
+        self.state.time_s = alg.start_time_s
         for name, inst in self.instances.items():
             self._call(inst, "fmi2SetupExperiment", inst.fmu.setupExperiment, None, alg.start_time_s)
-            for param, value in sc.instances[name].parameters.items():
+            for param, value in self.system.parameters[name].items():
                 self._call(inst, f"setting {name}.{param}", inst.set, param, value)
         for name, inst in self.instances.items():
             self._call(inst, "fmi2EnterInitializationMode", inst.fmu.enterInitializationMode)
-        start_values = dict(sc.start_values)
+        start_values = {}
         if sc.trim is not None:
-            values, self.state.trim = _trim_start_values(self.system, self.instances)
-            start_values = {**values, **start_values}
+            engine = self.instances[sc.trim.engine]
+            try:
+                values, self.state.trim = trim_start_values(self.system, self.instances)
+            except FMICallException as exc:
+                raise SimulationError(
+                    f"instance {engine.name!r}: the trim's thrust query returned "
+                    f"{STATUS[exc.status] if 0 <= exc.status < 6 else exc.status}"
+                    f"{': ' + engine.last_message() if engine.messages else ''}") from None
+            # a --set value beats the trim's (the trim may have written the
+            # variable while searching, so it is set again)
+            start_values = {p: self.system.explicit.get(p, v) for p, v in values.items()}
+        start_values.update(sc.start_values)
+        start_values.update(self.system.overrides)
         for port, value in start_values.items():
             inst = self.instances[port.instance]
             self._call(inst, f"setting {port}", inst.set, port.variable, value)
+        self.start_values = start_values
         self.state.start_values = {str(p): v for p, v in start_values.items()}
         self._propagate()
         for inst in self.instances.values():
             self._call(inst, "fmi2ExitInitializationMode", inst.fmu.exitInitializationMode)
         self._propagate()
-        self.initial_inputs = {ref.port: self.instances[ref.port.instance].get(ref.port.variable)
-                               for ref in sc.references}
+        self.initial_inputs = {port: self.instances[port.instance].get(port.variable)
+                               for port in self.system.references}
 
     def _propagate(self) -> None:
         for inst in self.instances.values():
@@ -242,11 +284,11 @@ class Master:
 
     # ------------------------------------------------------------------ stepping
     def apply_events(self, t: float) -> None:
-        for ref in self.scenario.references:
-            level = ref.level(t, self.initial_inputs[ref.port])
+        for port, events in self.system.references.items():
+            level = reference_level(events, t, self.initial_inputs[port])
             if level is not None:
-                inst = self.instances[ref.port.instance]
-                self._call(inst, f"setting {ref.port}", inst.set, ref.port.variable, level)
+                inst = self.instances[port.instance]
+                self._call(inst, f"setting {port}", inst.set, port.variable, level)
 
     def step(self, t: float, h: float) -> None:
         order = [self.instances[n] for n in self.system.order]
@@ -280,7 +322,7 @@ class Master:
             ports = record_ports(self.system)
             t = alg.start_time_s
             self.state.time_s = t
-            self.apply_events(t)
+            # a sample at t shows the end of the step ending at t, before t's events
             record(t, self.snapshot(ports))
             for k in range(alg.steps):
                 t = alg.start_time_s + k * alg.step_s
@@ -299,15 +341,33 @@ class Master:
         except KeyboardInterrupt:
             self.state.status = "interrupted"
             self.state.message = f"interrupted by the user at t={self.state.time_s:g} s"
+        except Exception as exc:  # an unexpected error still ends with a record of it
+            self.state.status = "failed"
+            self.state.message = (f"internal error at t={self.state.time_s:g} s: "
+                                  f"{type(exc).__name__}: {' '.join(str(exc).split())}")
         finally:
             self.state.wall_time_s = wallclock.perf_counter() - started
             self.close()
         return self.state
 
     def close(self) -> None:
-        for inst in self.instances.values():
+        for name, inst in self.instances.items():
+            if inst.messages:
+                self.state.fmu_log[name] = list(inst.messages)[-20:]
             inst.free()
         self.instances = {}
+
+
+def initial_values(system: System) -> tuple[dict, dict]:
+    """The start values the master would set (trim included) and the trim record,
+    by instantiating and initializing the system without stepping it."""
+    master = Master(system)
+    try:
+        master.instantiate()
+        master.initialize()
+        return dict(master.start_values), dict(master.state.trim)
+    finally:
+        master.close()
 
 
 def record_ports(system: System) -> list[Port]:

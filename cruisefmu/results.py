@@ -1,9 +1,11 @@
 """Run outputs: results.csv written as the run goes, run.json at start and end.
 
 results.csv: ``time_s [s]`` then ``instance.variable [unit]`` per recorded variable.
-run.json: scenario, resolved parameters and start values, FMU files with GUID
-and SHA-256, algorithm, wall time and status (``running``, ``completed``,
-``failed`` with the message, or ``interrupted``), so a stopped run says so.
+run.json: scenario, resolved parameters (with the parameter file and its
+SHA-256) and start values, FMU files with GUID and SHA-256 (and the file a
+``--swap`` replaced), ``--set`` values, algorithm, wall time, the FMUs' last
+log messages and status (``running``, ``completed``, ``failed`` with the
+message, or ``interrupted``), so a stopped run says so.
 """
 from __future__ import annotations
 
@@ -50,18 +52,31 @@ def run_record(system: System, state: RunState, out_dir: Path) -> dict:
         "time_reached_s": state.time_s, "steps": state.steps,
         "wall_time_s": state.wall_time_s,
         "algorithm": asdict(sc.algorithm) | {"order": list(system.order)},
-        "instances": {name: {"fmu": str(info.path), "fmu_file": info.path.name, "guid": info.guid,
-                             "sha256": info.sha256, "model": info.description.modelName,
-                             "parameters": sc.instances[name].parameters}
-                      for name, info in system.fmus.items()},
+        "instances": {name: _instance_record(system, name) for name in system.fmus},
+        "settings": {str(p): v for p, v in sc.settings.items()},
         "connections": [{"from": str(c.source), "to": [str(t) for t in c.targets]}
                         for c in sc.connections],
         "trim": state.trim, "start_values": state.start_values,
         "references": [{"variable": str(r.port), "kind": r.kind, "time_s": r.time_s,
                         "duration_s": r.duration_s, "delta": r.delta, "value": r.value}
                        for r in sc.references],
+        "fmu_log": state.fmu_log,
         "results": "results.csv", "machine": platform.platform(),
     }
+
+
+def _instance_record(system: System, name: str) -> dict:
+    info, spec = system.fmus[name], system.scenario.instances[name]
+    rec = {"fmu": str(info.path), "fmu_file": info.path.name, "guid": info.guid,
+           "sha256": info.sha256, "model": info.description.modelName,
+           "swapped_from": str(spec.original_fmu) if spec.original_fmu is not None else None,
+           "parameters": system.parameters.get(name, spec.all_parameters),
+           "parameter_file": None}
+    if spec.parameter_file is not None:
+        rec["parameter_file"] = {"path": str(spec.parameter_file),
+                                 "sha256": spec.parameter_file_sha256,
+                                 "parameters": spec.file_parameters}
+    return rec
 
 
 def write_json(path: Path, data: dict) -> None:

@@ -1,13 +1,20 @@
 """Scenario files (TOML): typed records, parsed apart from running.
 
-A scenario declares FMU instances, connections, parameters, the initial
-condition (a trim or explicit start values), reference signals as timed
-events on unconnected inputs, the algorithm and what to record. See
-docs/scenarios.md for the format; every error names the file and key.
+A scenario declares FMU instances (each with parameters written inline or
+read from a separate ``parameter_file``), connections, the initial condition
+(a trim and/or explicit start values), reference signals as timed events on
+unconnected inputs, the algorithm and what to record. See docs/scenarios.md
+for the format; every error names the file and key.
+
+Command-line changes (``--swap``, ``--set``, ``--stop-time``) are applied to
+the parsed record with ``with_fmu``, ``with_setting`` and ``with_stop_time``;
+the file itself is never edited.
 """
 from __future__ import annotations
 
+import hashlib
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -15,6 +22,7 @@ from pathlib import Path
 from .errors import UserError
 
 METHODS = ("gauss-seidel", "jacobi")
+NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
 @dataclass(frozen=True)
@@ -28,9 +36,20 @@ class Port:
 
 @dataclass(frozen=True)
 class InstanceSpec:
+    """One FMU instance. ``parameters`` are the ones written in the scenario;
+    ``file_parameters`` come from ``parameter_file`` and are overridden by them."""
     name: str
     fmu: Path
     parameters: dict = field(default_factory=dict)
+    parameter_file: Path | None = None
+    file_parameters: dict = field(default_factory=dict)
+    parameter_file_sha256: str | None = None
+    original_fmu: Path | None = None   # the scenario's FMU when --swap replaced it
+
+    @property
+    def all_parameters(self) -> dict:
+        """File parameters overridden by the inline ones."""
+        return {**self.file_parameters, **self.parameters}
 
 
 @dataclass(frozen=True)
@@ -42,22 +61,42 @@ class Connection:
 @dataclass(frozen=True)
 class Reference:
     """A timed change of an unconnected input: a step at time_s or a ramp from
-    time_s over duration_s; by ``delta`` from its initial value or to ``value``."""
+    time_s over duration_s; by ``delta`` from the input's initial value or to
+    ``value`` (SI units; ``in_degrees`` records that the file gave degrees)."""
     port: Port
     kind: str
     time_s: float
     duration_s: float = 0.0
     delta: float | None = None
     value: float | None = None
+    in_degrees: bool = False
+
+    def target(self, initial: float) -> float:
+        return initial + self.delta if self.delta is not None else self.value
 
     def level(self, t: float, initial: float) -> float | None:
-        """Value at time t, or None before the event starts."""
-        if t < self.time_s - 1e-9:
-            return None
-        final = initial + self.delta if self.delta is not None else self.value
-        if self.kind == "step" or t >= self.time_s + self.duration_s:
-            return final
-        return initial + (final - initial) * (t - self.time_s) / self.duration_s
+        """Value at time t of this event alone, or None before it starts."""
+        return reference_level((self,), t, initial)
+
+
+def reference_level(events, t: float, initial: float) -> float | None:
+    """Value at time t of one input driven by ``events`` (sorted by time), or
+    None before the first one. A later event takes over from the level reached
+    when it starts, so a ramp begins where the previous event left the input."""
+    level = None
+    for i, ev in enumerate(events):
+        if t < ev.time_s - 1e-9:
+            break
+        start = initial if level is None else level
+        # this event is in charge until the next one starts
+        until = events[i + 1].time_s if i + 1 < len(events) else math.inf
+        tt = min(t, until)
+        final = ev.target(initial)
+        if ev.kind == "step" or tt >= ev.time_s + ev.duration_s - 1e-12:
+            level = final
+        else:
+            level = start + (final - start) * (tt - ev.time_s) / ev.duration_s
+    return level
 
 
 @dataclass(frozen=True)
@@ -96,23 +135,51 @@ class Scenario:
     start_values: dict = field(default_factory=dict)
     references: tuple = ()
     record: tuple = ()
+    settings: dict = field(default_factory=dict)   # --set: Port -> value, checked by the system
 
-    def with_fmu(self, instance: str, fmu: Path) -> "Scenario":
+    def with_fmu(self, instance: str, fmu: Path | str) -> "Scenario":
         """The same scenario with one instance's FMU file swapped."""
         if instance not in self.instances:
             raise UserError(f"--swap {instance}=...: no instance {instance!r} in {self.path} "
                             f"(instances: {', '.join(self.instances)})")
         instances = dict(self.instances)
-        instances[instance] = replace(instances[instance], fmu=Path(fmu))
+        spec = instances[instance]
+        instances[instance] = replace(spec, fmu=Path(fmu).resolve(),
+                                      original_fmu=spec.original_fmu or spec.fmu)
         return replace(self, instances=instances)
 
+    def with_setting(self, port: Port, value: float) -> "Scenario":
+        """``--set``: a parameter or an unconnected input's start value, applied last
+        (after the parameter file, the inline parameters and the trim)."""
+        if port.instance not in self.instances:
+            raise UserError(f"--set {port}: no instance {port.instance!r} in {self.path} "
+                            f"(instances: {', '.join(self.instances)})")
+        if not math.isfinite(value):
+            raise UserError(f"--set {port}={value!r}: expected a finite number")
+        return replace(self, settings={**self.settings, port: float(value)})
+
     def with_parameter(self, port: Port, value: float) -> "Scenario":
+        """The same scenario with one more inline parameter."""
         if port.instance not in self.instances:
             raise UserError(f"--set {port}: no instance {port.instance!r} in {self.path}")
         instances = dict(self.instances)
         spec = instances[port.instance]
         instances[port.instance] = replace(spec, parameters={**spec.parameters, port.variable: value})
         return replace(self, instances=instances)
+
+    def with_stop_time(self, stop_time_s: float) -> "Scenario":
+        where = f"--stop-time {stop_time_s:g}"
+        alg = self.algorithm
+        _check_times(alg.step_s, alg.start_time_s, stop_time_s, where)
+        return replace(self, algorithm=replace(alg, stop_time_s=float(stop_time_s)))
+
+
+def _check_times(step: float, start: float, stop: float, where: str) -> None:
+    if not math.isfinite(stop) or stop <= start:
+        raise UserError(f"{where}: expected a stop time after start_time_s={start:g}, got {stop!r}")
+    n = (stop - start) / step
+    if abs(n - round(n)) > 1e-6 * max(1.0, n):
+        raise UserError(f"{where}: expected a whole number of steps of {step:g} s, got {stop!r}")
 
 
 # ----------------------------------------------------------------------------- parsing
@@ -175,18 +242,42 @@ def parse_port(text, where: str) -> Port:
     return Port(instance, variable)
 
 
+def _read_toml(path: Path, what: str) -> dict:
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise UserError(f"{path}: {what} not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: cannot read {what} ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UserError(f"{path}: not valid TOML: {exc}") from None
+
+
 def load(path: Path | str) -> Scenario:
     """Read and check a scenario file (structure only; FMUs are checked by the system)."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise UserError(f"{path}: scenario file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot read scenario file ({exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{path}: not valid TOML: {exc}") from None
-    return parse(data, path)
+    return parse(_read_toml(path, "scenario file"), path)
+
+
+def load_parameter_file(path: Path, where: str) -> tuple[dict, str]:
+    """A parameter file: TOML with a ``[parameters]`` table name -> number.
+    Other top-level tables (e.g. the design tool's ``[design]`` record) are
+    ignored. Returns (parameters, sha256 of the file)."""
+    if not path.is_file():
+        raise UserError(f"{where}: parameter file {path} not found"
+                        + (" (written by 'cruisefmu design')" if path.parent.name == "designs" else ""))
+    data = _read_toml(path, "parameter file")
+    table = data.get("parameters")
+    if not isinstance(table, dict):
+        raise UserError(f"{path}: parameters: expected a [parameters] table of name = number")
+    r = _Reader(path, table, "parameters")
+    values = {name: r.number(name) for name in table}
+    return values, hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _resolve(base: Path, text: str) -> Path:
+    p = Path(text).expanduser()
+    return p if p.is_absolute() else (base / p).resolve()
 
 
 def parse(data: dict, path: Path) -> Scenario:
@@ -199,13 +290,19 @@ def parse(data: dict, path: Path) -> Scenario:
     if not inst_table.table:
         raise root.fail("instances", "at least one instance")
     for name in inst_table.table:
+        if not NAME_RE.match(name):
+            raise UserError(f"{path}: instances.{name}: an instance name is letters, digits "
+                            f"and '_' (no dots)")
         r = inst_table.sub(name, required=True)
-        r.unknown({"fmu", "parameters"})
-        fmu = (base / r.string("fmu")).resolve() if not Path(r.string("fmu")).is_absolute() \
-            else Path(r.string("fmu"))
+        r.unknown({"fmu", "parameters", "parameter_file"})
+        fmu = _resolve(base, r.string("fmu"))
         params = r.sub("parameters")
         values = {k: params.number(k) for k in params.table}
-        instances[name] = InstanceSpec(name, fmu, values)
+        pfile, file_values, digest = None, {}, None
+        if "parameter_file" in r.table:
+            pfile = _resolve(base, r.string("parameter_file"))
+            file_values, digest = load_parameter_file(pfile, r._where("parameter_file"))
+        instances[name] = InstanceSpec(name, fmu, values, pfile, file_values, digest)
 
     connections = []
     raw = data.get("connections", [])
@@ -232,17 +329,14 @@ def parse(data: dict, path: Path) -> Scenario:
         raise alg.fail("step_s", "a communication step > 0", step)
     start = alg.number("start_time_s", 0.0)
     stop = alg.number("stop_time_s", 30.0)
-    if stop <= start:
-        raise alg.fail("stop_time_s", f"a stop time after start_time_s={start:g}", stop)
-    n = (stop - start) / step
-    if abs(n - round(n)) > 1e-6 * max(1.0, n):
-        raise alg.fail("stop_time_s", f"a whole number of steps of {step:g} s", stop)
+    _check_times(step, start, stop, alg._where("stop_time_s"))
     stride = alg.number("record_stride", 1)
     if stride < 1 or stride != int(stride):
         raise alg.fail("record_stride", "a whole number >= 1", stride)
     order = alg.table.get("order", [])
-    if not isinstance(order, list) or any(o not in instances for o in order):
-        raise alg.fail("order", f"a list of instance names ({', '.join(instances)})", order)
+    if (not isinstance(order, list) or any(o not in instances for o in order)
+            or len(set(order)) != len(order)):
+        raise alg.fail("order", f"a list of distinct instance names ({', '.join(instances)})", order)
     algorithm = Algorithm(step, start, stop, alg.string("method", "gauss-seidel", METHODS),
                           int(stride), tuple(order))
 
@@ -250,18 +344,29 @@ def parse(data: dict, path: Path) -> Scenario:
     init.unknown({"trim", "airspeed_mps", "altitude_m", "flight_path_deg", "airframe", "engine",
                   "autopilot", "start_values"})
     trim = None
-    if init.table.get("trim", False) is True:
+    trim_flag = init.table.get("trim", False)
+    if not isinstance(trim_flag, bool):
+        raise init.fail("trim", "true or false", trim_flag)
+    if trim_flag:
+        roles = {}
+        for role in ("airframe", "engine"):
+            roles[role] = init.string(role, role)
+            if roles[role] not in instances:
+                raise init.fail(role, f"an instance name ({', '.join(instances)})", roles[role])
+        autopilot = init.table.get("autopilot", "autopilot" if "autopilot" in instances else False)
+        if autopilot is False:
+            autopilot = None
+        elif not isinstance(autopilot, str) or autopilot not in instances:
+            raise init.fail("autopilot", f"an instance name ({', '.join(instances)}) or false",
+                            autopilot)
         trim = TrimSpec(init.number("airspeed_mps", positive=True), init.number("altitude_m"),
                         math.radians(init.number("flight_path_deg", 0.0)),
-                        init.string("airframe", "airframe"), init.string("engine", "engine"),
-                        init.table.get("autopilot", "autopilot"))
-        for role in ("airframe", "engine"):
-            if getattr(trim, role) not in instances:
-                raise init.fail(role, f"an instance name ({', '.join(instances)})", getattr(trim, role))
-        if trim.autopilot is not None and trim.autopilot not in instances:
-            trim = replace(trim, autopilot=None)
-    elif "trim" in init.table and init.table["trim"] is not False:
-        raise init.fail("trim", "true or false", init.table["trim"])
+                        roles["airframe"], roles["engine"], autopilot)
+    else:
+        for key in ("airspeed_mps", "altitude_m", "flight_path_deg", "airframe", "engine",
+                    "autopilot"):
+            if key in init.table:
+                raise UserError(f"{init._where(key)}: only used with trim = true")
     sv = init.sub("start_values")
     start_values = {parse_port(k, f"{path}: initial.start_values.{k}"): sv.number(k)
                     for k in sv.table}
@@ -274,31 +379,46 @@ def parse(data: dict, path: Path) -> Scenario:
         if not isinstance(item, dict):
             raise UserError(f"{path}: references[{i}]: expected a table")
         r = _Reader(path, item, f"references[{i}]")
-        r.unknown({"variable", "kind", "time_s", "duration_s", "delta", "value"})
+        r.unknown({"variable", "kind", "time_s", "duration_s", "delta", "value", "delta_deg",
+                   "value_deg"})
         kind = r.string("kind", "step", ("step", "ramp"))
         time_s = r.number("time_s", 0.0)
+        if time_s < start:
+            raise r.fail("time_s", f"a time >= start_time_s={start:g}", time_s)
         k = (time_s - start) / step
-        if abs(k - round(k)) > 1e-6:
+        if abs(k - round(k)) > 1e-6 * max(1.0, k):
             raise r.fail("time_s", f"a communication point (a multiple of step_s={step:g} s)", time_s)
         duration = r.number("duration_s", 0.0)
         if kind == "ramp" and duration <= 0:
             raise r.fail("duration_s", "a ramp duration > 0", duration)
-        has_delta, has_value = "delta" in item, "value" in item
-        if has_delta == has_value:
-            raise UserError(f"{path}: references[{i}]: expected exactly one of 'delta' or 'value'")
-        references.append(Reference(parse_port(item.get("variable"), f"{path}: references[{i}].variable"),
-                                    kind, time_s, duration,
-                                    r.number("delta") if has_delta else None,
-                                    r.number("value") if has_value else None))
+        if kind == "step" and duration != 0:
+            raise r.fail("duration_s", "no duration for a step (kind = 'ramp' has one)", duration)
+        given = [key for key in ("delta", "value", "delta_deg", "value_deg") if key in item]
+        if len(given) != 1:
+            raise UserError(f"{path}: references[{i}]: expected exactly one of 'delta', 'value', "
+                            f"'delta_deg' or 'value_deg'")
+        key = given[0]
+        amount = r.number(key)
+        degrees = key.endswith("_deg")
+        if degrees:
+            amount = math.radians(amount)
+        is_delta = key.startswith("delta")
+        references.append(Reference(parse_port(item.get("variable"),
+                                               f"{path}: references[{i}].variable"),
+                                    kind, time_s, duration, amount if is_delta else None,
+                                    None if is_delta else amount, degrees))
 
     rec = data.get("record", {})
     if not isinstance(rec, dict):
         raise root.fail("record", "a table with 'variables'", rec)
+    _Reader(path, rec, "record").unknown({"variables"})
     variables = rec.get("variables", [])
     if not isinstance(variables, list):
         raise UserError(f"{path}: record.variables: expected a list of 'instance.variable'")
     record = tuple(parse_port(v, f"{path}: record.variables") for v in variables)
 
     name = root.string("name", path.stem)
+    if not name.strip() or any(c in name for c in "/\\") or name in (".", ".."):
+        raise root.fail("name", "a name usable as a folder name (no '/')", name)
     return Scenario(name, path, instances, tuple(connections), algorithm,
                     root.string("description", ""), trim, start_values, tuple(references), record)

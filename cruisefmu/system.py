@@ -3,20 +3,35 @@
 Kept apart from running (``cruisefmu.master``): nothing here instantiates an FMU.
 Checks: every FMU file readable and Co-Simulation; every connected or
 recorded variable exists with the right causality; Real to Real; equal
-declared units; no input connected twice; parameters exist and are tunable
-or fixed (not constant, not calculated).
+declared units; no input connected twice; parameters (inline, from a
+parameter file or ``--set``) exist and are tunable or fixed (not constant,
+not calculated, not an input or output); start values and ``--set`` target
+parameters or unconnected inputs; references drive unconnected inputs or
+tunable parameters; the trim's instances have the variables the trim writes.
+
+Value layers, lowest first (docs/scenarios.md): parameter file, inline
+parameters, ``--set`` parameters (all set before initialization), then in
+initialization mode the trim (which overwrites file and inline values of the
+variables it writes, but not a ``--set`` value), ``initial.start_values``
+and ``--set`` inputs.
 """
 from __future__ import annotations
 
 import hashlib
-import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from fmpy import read_model_description
 
 from .errors import UserError
 from .scenario import Port, Scenario
+
+# Variables the trim (cruisefmu.master.trim_start_values) reads or writes, by role.
+TRIM_VARIABLES = {
+    "airframe": ("airspeed_start_mps", "alpha_start_rad", "theta_start_rad", "altitude_start_m",
+                 "elevator_start_rad"),
+    "engine": ("throttle_norm", "airspeed_mps", "altitude_m", "thrust_N"),
+}
 
 
 @dataclass(frozen=True)
@@ -50,17 +65,22 @@ class FmuInfo:
         return result
 
 
-def read_fmu(path: Path, instance: str) -> FmuInfo:
+def read_fmu(path: Path, instance: str, where: str | None = None) -> FmuInfo:
+    """The model description of an FMU file; ``where`` names the key that gave it."""
     path = Path(path)
+    w = where or f"instance {instance!r}"
     if not path.is_file():
-        raise UserError(f"instance {instance!r}: FMU file {path} not found"
+        raise UserError(f"{w}: FMU file {path} not found"
                         + (" (run 'cruisefmu build' first)" if path.parent.name == "fmus" else ""))
     try:
         md = read_model_description(str(path), validate=False)
-    except (zipfile.BadZipFile, KeyError, OSError, ValueError, Exception) as exc:  # fmpy raises bare Exception
-        raise UserError(f"instance {instance!r}: {path} is not a readable FMU ({exc})") from None
+    except Exception as exc:  # BadZipFile, KeyError, XML errors; fmpy raises bare Exception
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        raise UserError(f"{w}: {path} is not a readable FMU ({reason})") from None
+    if md.fmiVersion != "2.0":
+        raise UserError(f"{w}: {path} is FMI {md.fmiVersion}, expected FMI 2.0")
     if md.coSimulation is None:
-        raise UserError(f"instance {instance!r}: {path} does not support co-simulation")
+        raise UserError(f"{w}: {path} does not support co-simulation")
     digest = hashlib.sha256(path.read_bytes()).hexdigest()
     return FmuInfo(path, md, {v.name: v for v in md.modelVariables}, digest)
 
@@ -71,6 +91,11 @@ class System:
     fmus: dict          # instance -> FmuInfo
     order: tuple        # instance names in Gauss-Seidel call order
     inputs_of: dict     # instance -> list of (input variable, source Port)
+    parameters: dict = field(default_factory=dict)  # instance -> {name: value}, all layers merged
+    explicit: dict = field(default_factory=dict)    # Port -> value of a --set parameter
+    overrides: dict = field(default_factory=dict)   # Port -> value: --set of unconnected inputs
+    references: dict = field(default_factory=dict)  # Port -> events sorted by time
+    connected: dict = field(default_factory=dict)   # input Port -> source Port
 
     def variable(self, port: Port):
         return self.fmus[port.instance].variables[port.variable]
@@ -85,12 +110,36 @@ def _require(fmus: dict, port: Port, where: str, causalities=None):
         raise UserError(f"{where}: {info.path.name} has no variable {port.variable!r}")
     v = info.variables[port.variable]
     if causalities and v.causality not in causalities:
-        raise UserError(f"{where}: {port} is a {v.causality}, expected {' or '.join(causalities)}")
+        raise UserError(f"{where}: {port} is a{'n' if v.causality[0] in 'aeiou' else ''} "
+                        f"{v.causality}, expected {' or '.join(causalities)}")
     return v
 
 
+def _check_parameter(fmus: dict, port: Port, where: str) -> None:
+    v = _require(fmus, port, where)
+    if v.causality != "parameter" or v.variability not in ("fixed", "tunable"):
+        raise UserError(f"{where}: {port} is not a tunable or fixed parameter (causality "
+                        f"{v.causality}, variability {v.variability})")
+
+
+def _check_settable(fmus: dict, connected: dict, port: Port, where: str) -> str:
+    """A start value target: a fixed/tunable parameter or an unconnected input.
+    Returns the causality."""
+    v = _require(fmus, port, where)
+    if v.causality == "input":
+        if port in connected:
+            raise UserError(f"{where}: {port} is connected from {connected[port]}; its value "
+                            f"comes from the connection")
+        return "input"
+    if v.causality == "parameter" and v.variability in ("fixed", "tunable"):
+        return "parameter"
+    raise UserError(f"{where}: {port} is not a tunable or fixed parameter or an unconnected "
+                    f"input (causality {v.causality}, variability {v.variability})")
+
+
 def _order(scenario: Scenario, fmus: dict, edges: list) -> tuple:
-    """Topological order of the direct-feedthrough graph; declaration order breaks ties."""
+    """Topological order of the direct-feedthrough graph; declaration order breaks ties
+    and cycles (docs/master.md)."""
     if scenario.algorithm.order:
         rest = [n for n in fmus if n not in scenario.algorithm.order]
         return tuple(scenario.algorithm.order) + tuple(rest)
@@ -102,7 +151,7 @@ def _order(scenario: Scenario, fmus: dict, edges: list) -> tuple:
     order = []
     while len(order) < len(names):
         ready = [n for n in names if n not in order and after[n] <= set(order)]
-        if not ready:  # an algebraic loop: fall back to declaration order for the rest
+        if not ready:  # a cycle: fall back to declaration order for the rest
             ready = [n for n in names if n not in order][:1]
         order.append(ready[0])
     return tuple(order)
@@ -110,7 +159,11 @@ def _order(scenario: Scenario, fmus: dict, edges: list) -> tuple:
 
 def build_system(scenario: Scenario) -> System:
     where = str(scenario.path)
-    fmus = {name: read_fmu(spec.fmu, name) for name, spec in scenario.instances.items()}
+    fmus = {}
+    for name, spec in scenario.instances.items():
+        key = (f"--swap {name}=..." if spec.original_fmu is not None
+               else f"{where}: instances.{name}.fmu")
+        fmus[name] = read_fmu(spec.fmu, name, key)
     inputs_of = {name: [] for name in fmus}
     connected = {}
     edges = []
@@ -132,20 +185,50 @@ def build_system(scenario: Scenario) -> System:
             inputs_of[target.instance].append((target.variable, c.source))
             if any(target.variable in deps for deps in feed[target.instance].values()):
                 edges.append((c.source.instance, target.instance))
+
+    parameters, explicit, overrides = {}, {}, {}
     for name, spec in scenario.instances.items():
+        if spec.parameter_file is not None:
+            for param in spec.file_parameters:
+                _check_parameter(fmus, Port(name, param), f"{spec.parameter_file}: parameters.{param}")
         for param in spec.parameters:
-            v = _require(fmus, Port(name, param), f"{where}: instances.{name}.parameters.{param}")
-            if v.causality != "parameter" or v.variability not in ("fixed", "tunable"):
-                raise UserError(f"{where}: instances.{name}.parameters.{param}: {name}.{param} is "
-                                f"not a tunable or fixed parameter (causality {v.causality}, "
-                                f"variability {v.variability})")
+            _check_parameter(fmus, Port(name, param), f"{where}: instances.{name}.parameters.{param}")
+        parameters[name] = dict(spec.all_parameters)
+    for port, value in scenario.settings.items():
+        kind = _check_settable(fmus, connected, port, f"--set {port}")
+        if kind == "parameter":
+            parameters[port.instance][port.variable] = value
+            explicit[port] = value
+        else:
+            overrides[port] = value
     for port in scenario.start_values:
-        _require(fmus, port, f"{where}: initial.start_values.{port}")
+        _check_settable(fmus, connected, port, f"{where}: initial.start_values.{port}")
+
+    if scenario.trim is not None:
+        for role, names in TRIM_VARIABLES.items():
+            instance = getattr(scenario.trim, role)
+            missing = [n for n in names if n not in fmus[instance].variables]
+            if missing:
+                raise UserError(f"{where}: initial.{role}: instance {instance!r} "
+                                f"({fmus[instance].path.name}) is not an {role} for the trim: "
+                                f"no variable {', '.join(missing)}")
+
+    references = {}
     for i, ref in enumerate(scenario.references):
-        _require(fmus, ref.port, f"{where}: references[{i}].variable", ("input", "parameter"))
+        w = f"{where}: references[{i}].variable"
+        v = _require(fmus, ref.port, w, ("input", "parameter"))
+        if v.causality == "parameter" and v.variability != "tunable":
+            raise UserError(f"{w}: {ref.port} is a {v.variability} parameter; references drive "
+                            f"unconnected inputs or tunable parameters")
         if ref.port in connected:
-            raise UserError(f"{where}: references[{i}].variable: {ref.port} is connected from "
+            raise UserError(f"{w}: {ref.port} is connected from "
                             f"{connected[ref.port]}; references drive unconnected inputs only")
+        if ref.in_degrees and fmus[ref.port.instance].unit(ref.port.variable) not in ("rad", "rad/s"):
+            raise UserError(f"{where}: references[{i}]: delta_deg/value_deg need a variable in "
+                            f"rad, {ref.port} is in {fmus[ref.port.instance].unit(ref.port.variable)!r}")
+        references.setdefault(ref.port, []).append(ref)
+    references = {p: tuple(sorted(evs, key=lambda e: e.time_s)) for p, evs in references.items()}
     for port in scenario.record:
         _require(fmus, port, f"{where}: record.variables")
-    return System(scenario, fmus, _order(scenario, fmus, edges), inputs_of)
+    return System(scenario, fmus, _order(scenario, fmus, edges), inputs_of, parameters, explicit,
+                  overrides, references, connected)

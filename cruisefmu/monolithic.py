@@ -1,0 +1,192 @@
+"""The flight model core as one system: a monolithic reference for the co-simulation.
+
+Airframe (12 rigid-body states), the three surface actuators and the throttle
+actuator of ``components`` in one state vector (16 states), integrated with
+the RK4 of ``components.integrator`` at a fixed step. Same model functions and
+the same default actuator parameters as the FMUs (components/slaves): the
+only thing the co-simulation adds is the coupling (the thrust, and the
+commands, held over each communication step). ``convergence`` measures how
+the co-simulation approaches this reference as the communication step shrinks
+(docs/master.md).
+
+Commands are functions of time, held over each integration step at their
+value at the start of it (so a step command at a grid time is exact).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Callable
+
+import numpy as np
+
+from components import actuators
+from components import airframe as af
+from components.engines import make_engine
+from components.integrator import rk4_step
+
+COMMANDS = ("elevator_cmd_rad", "aileron_cmd_rad", "rudder_cmd_rad", "throttle_norm")
+# recorded signals, named as the FMU outputs (airframe.*, engine.*)
+OUTPUTS = ("airspeed_mps", "alpha_rad", "beta_rad", "p_radps", "q_radps", "r_radps", "phi_rad",
+           "theta_rad", "psi_rad", "flight_path_rad", "altitude_m", "north_m", "east_m",
+           "elevator_rad", "aileron_rad", "rudder_rad", "thrust_N", "throttle_position_norm")
+SURFACE_ACTUATORS = (actuators.ELEVATOR, actuators.AILERON, actuators.RUDDER)
+N_STATES = 16  # 12 rigid body, elevator, aileron, rudder, throttle position
+
+
+def _constant(value: float) -> Callable[[float], float]:
+    return lambda t: value
+
+
+def _outputs(x: np.ndarray, thrust: float) -> list:
+    ad = af.air_data(x[:12])
+    return [ad.airspeed_mps, ad.alpha_rad, ad.beta_rad, x[af.P], x[af.Q], x[af.R], x[af.PHI],
+            x[af.THETA], x[af.PSI], af.flight_path_angle(x[:12]), -x[af.DOWN], x[af.NORTH],
+            x[af.EAST], x[12], x[13], x[14], thrust, x[15]]
+
+
+def simulate(engine, point, commands: dict | None = None, duration_s: float = 10.0,
+             step_s: float = 0.001, airframe: af.AirframeParams | None = None,
+             throttle_actuator: actuators.ActuatorParams = actuators.THROTTLE,
+             record_every: int = 1) -> dict:
+    """Integrate airframe + engine + actuators from a trim point.
+
+    engine: a name ('simple', 'complex') or a model with ``evaluate``;
+    point: a ``cruisefmu.trim.TrimPoint`` (start state and held controls);
+    commands: {name: f(t)} for any of COMMANDS (elevator_cmd_rad,
+    aileron_cmd_rad, rudder_cmd_rad in rad, throttle_norm 0..1); the others
+    hold the trim. Returns {"time_s": ..., output name: array} sampled every
+    ``record_every`` steps.
+    """
+    model = make_engine(engine) if isinstance(engine, str) else engine
+    params = airframe or af.AirframeParams()
+    n = int(round(duration_s / step_s))
+    if n < 1 or abs(n * step_s - duration_s) > 1e-9 * max(1.0, duration_s):
+        raise ValueError(f"duration {duration_s!r} s is not a whole number of steps of {step_s!r} s")
+    held = {"elevator_cmd_rad": _constant(point.elevator_rad), "aileron_cmd_rad": _constant(0.0),
+            "rudder_cmd_rad": _constant(0.0), "throttle_norm": _constant(point.throttle_norm)}
+    unknown = set(commands or ()) - set(COMMANDS)
+    if unknown:
+        raise ValueError(f"unknown command(s) {', '.join(sorted(unknown))} (expected {', '.join(COMMANDS)})")
+    funcs = [({**held, **(commands or {})})[c] for c in COMMANDS]
+
+    def thrust_of(x) -> float:
+        ad = af.air_data(x[:12])
+        position = min(max(x[15], 0.0), 1.0)
+        return model.evaluate(position, ad.airspeed_mps, -x[af.DOWN]).thrust_N
+
+    x = np.concatenate([point.state(), [point.elevator_rad, 0.0, 0.0, point.throttle_norm]])
+    times, rows = [0.0], [_outputs(x, thrust_of(x))]
+    for k in range(n):
+        t = k * step_s
+        cmd = [f(t) for f in funcs]
+
+        def f(_t, s, cmd=cmd):
+            ds = np.empty(N_STATES)
+            ds[:12] = af.derivatives(s[:12], thrust_of(s), s[12], s[13], s[14], params)
+            for i, act in enumerate(SURFACE_ACTUATORS):
+                ds[12 + i] = act.derivative(s[12 + i], cmd[i])
+            ds[15] = throttle_actuator.derivative(s[15], cmd[3])
+            return ds
+
+        x = rk4_step(f, t, x, step_s)
+        x[15] = min(max(x[15], 0.0), 1.0)   # as the engine FMU clamps its actuator
+        if (k + 1) % record_every == 0 or k + 1 == n:
+            times.append((k + 1) * step_s)
+            rows.append(_outputs(x, thrust_of(x)))
+    data = np.array(rows)
+    return {"time_s": np.array(times), **{name: data[:, i] for i, name in enumerate(OUTPUTS)}}
+
+
+def piecewise(initial: float, events) -> Callable[[float], float]:
+    """A piecewise-constant command: ``initial`` until the first (time, value) event."""
+    events = sorted(events)
+
+    def command(t: float) -> float:
+        value = initial
+        for time_s, v in events:
+            if t >= time_s - 1e-9:
+                value = v
+        return value
+    return command
+
+
+# --------------------------------------------------------------------- convergence study
+COMPARED = {"airspeed_mps": 1.0, "alpha_rad": math.degrees(1.0), "theta_rad": math.degrees(1.0),
+            "q_radps": math.degrees(1.0), "flight_path_rad": math.degrees(1.0), "altitude_m": 1.0}
+"""Signals compared, with the factor to the reported unit (m/s, deg, deg/s, m)."""
+
+
+@dataclass(frozen=True)
+class ConvergencePoint:
+    step_s: float
+    errors: dict          # signal -> max |co-sim - monolithic| over the run (reported units)
+    wall_time_s: float
+    relative: dict = None  # signal -> error / peak-to-peak excursion of the monolithic signal
+
+    @property
+    def error(self) -> float:
+        """Largest of the errors (each in its reported unit)."""
+        return max(self.errors.values())
+
+
+def observed_orders(points) -> list[float]:
+    """log2-type order between successive steps: log(e1/e2)/log(h1/h2)."""
+    return [math.log(a.error / b.error) / math.log(a.step_s / b.step_s)
+            for a, b in zip(points, points[1:])]
+
+
+def convergence(scenario, engine: str, steps=(0.04, 0.02, 0.01, 0.005), reference_step_s=0.001,
+                internal_step_s: float | None = None, elevator_events=((1.0, -0.035), (2.0, 0.035),
+                                                                          (3.0, 0.0))
+                ) -> tuple[list, dict]:
+    """Co-simulate an open-loop scenario (airframe + engine, controls at the trim) at
+    each communication step with an elevator command sequence on
+    airframe.elevator_cmd_rad (deltas from the trim, rad, at the given times) and
+    compare with ``simulate`` at ``reference_step_s``. ``internal_step_s`` sets the
+    airframe FMU's integration_step_s (the reference step by default, so only the
+    coupling differs). Returns (points, monolithic result)."""
+    import time
+
+    from .master import Master, record_ports
+    from .plant import Aircraft
+    from .scenario import Port, Reference
+    from .system import build_system
+    from .trim import trim
+
+    spec = scenario.trim
+    if spec is None:
+        raise ValueError(f"{scenario.path}: the convergence study needs a trimmed scenario")
+    point = trim(Aircraft.with_engine(engine), spec.airspeed_mps, spec.altitude_m,
+                 spec.flight_path_rad)
+    duration = scenario.algorithm.stop_time_s - scenario.algorithm.start_time_s
+    command = piecewise(point.elevator_rad, [(t, point.elevator_rad + d) for t, d in elevator_events])
+    mono = simulate(engine, point, {"elevator_cmd_rad": command}, duration, reference_step_s)
+    port = Port(spec.airframe, "elevator_cmd_rad")
+    refs = tuple(Reference(port, "step", scenario.algorithm.start_time_s + t, delta=d)
+                 for t, d in elevator_events)
+    sc = replace(scenario, references=scenario.references + refs, record=())
+    sc = sc.with_setting(Port(spec.airframe, "integration_step_s"),
+                         internal_step_s or reference_step_s)
+    points = []
+    for h in steps:
+        run = replace(sc, algorithm=replace(sc.algorithm, step_s=h, record_stride=1))
+        system = build_system(run)
+        ports = record_ports(system)
+        rows = []
+        started = time.perf_counter()
+        state = Master(system).run(lambda t, row: rows.append([t] + row))
+        if state.status != "completed":
+            raise RuntimeError(f"co-simulation at step {h:g} s {state.status}: {state.message}")
+        wall = time.perf_counter() - started
+        data = np.array(rows)
+        t = data[:, 0]
+        idx = np.rint((t - scenario.algorithm.start_time_s) / reference_step_s).astype(int)
+        errors, relative = {}, {}
+        for name, factor in COMPARED.items():
+            col = 1 + ports.index(Port(spec.airframe, name))
+            diff = float(np.max(np.abs(data[:, col] - mono[name][idx])))
+            errors[name] = diff * factor
+            relative[name] = diff / max(float(np.ptp(mono[name])), 1e-300)
+        points.append(ConvergencePoint(h, errors, wall, relative))
+    return points, mono

@@ -1,0 +1,218 @@
+"""``cruisefmu export-ssp``: a scenario as an SSP 1.0 package (System Structure and
+Parameterization, Modelica Association).
+
+OUT.ssp is a zip with
+
+* ``SystemStructure.ssd``: one System named after the scenario; a Component
+  per instance (``resources/<file>.fmu``, implementation CoSimulation) whose
+  Connectors are the FMU's outputs, its connected inputs and the parameters
+  the scenario sets (kind output, input, parameter; each with ``ssc:Real``
+  and its unit); the Connections; the Units used; a DefaultExperiment with the
+  start and stop time; a system ParameterBinding to the parameter set;
+* ``resources/<scenario>.ssv``: the ParameterSet (SSP1
+  SystemStructureParameterValues) of every parameter (parameter file, inline,
+  ``--set``) and every start value the master sets, the trim included
+  (``cruisefmu.master.initial_values``), named ``instance.variable``;
+* ``resources/*.fmu``: the FMUs.
+
+What SSP 1.0 cannot say goes into annotations of type
+``org.cruisefmu.scenario`` (the master's step, method and call order, and the
+reference events). Unconnected inputs are not exposed as connectors (an SSP
+master would drive every exposed input, fmpy's from a connection or 0.0);
+their start values are in the parameter set. See docs/master.md.
+"""
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from . import __version__
+from .errors import UserError
+from .master import initial_values
+from .scenario import Port, Scenario
+from .system import System, build_system
+
+NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+      "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+      "cf": "urn:cruisefmu:scenario"}
+ANNOTATION_TYPE = "org.cruisefmu.scenario"
+for _prefix, _uri in NS.items():
+    ET.register_namespace(_prefix, _uri)
+
+
+def _q(prefix: str, tag: str) -> str:
+    return f"{{{NS[prefix]}}}{tag}"
+
+
+def _num(value: float) -> str:
+    return repr(float(value))
+
+
+def _resource_names(system: System) -> dict:
+    """instance -> resources/<file>.fmu, one entry per distinct FMU file."""
+    by_digest, taken, names = {}, set(), {}
+    for name, info in system.fmus.items():
+        if info.sha256 not in by_digest:
+            stem, candidate, k = info.path.stem, info.path.name, 2
+            while candidate in taken:
+                candidate, k = f"{stem}_{k}.fmu", k + 1
+            taken.add(candidate)
+            by_digest[info.sha256] = f"resources/{candidate}"
+        names[name] = by_digest[info.sha256]
+    return names
+
+
+def _unit_element(parent, fmus, unit: str) -> None:
+    base = None
+    for info in fmus:
+        for u in info.description.unitDefinitions:
+            if u.name == unit:
+                base = u.baseUnit
+                break
+        if base is not None:
+            break
+    u = ET.SubElement(parent, _q("ssc", "Unit"), name=unit)
+    attrs = {}
+    if base is not None:
+        attrs = {k: str(getattr(base, k)) for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+                 if getattr(base, k)}
+        if base.factor != 1.0:
+            attrs["factor"] = _num(base.factor)
+        if base.offset != 0.0:
+            attrs["offset"] = _num(base.offset)
+    ET.SubElement(u, _q("ssc", "BaseUnit"), attrs)
+
+
+def parameter_values(system: System, start_values: dict) -> dict:
+    """Port -> value: every parameter, then the start values set in initialization mode."""
+    values = {}
+    for name in system.fmus:
+        for param, value in system.parameters[name].items():
+            values[Port(name, param)] = value
+    values.update(start_values)
+    return values
+
+
+def ssd_document(system: System, values: dict, resources: dict, ssv_name: str) -> ET.Element:
+    sc = system.scenario
+    root = ET.Element(_q("ssd", "SystemStructureDescription"),
+                      {"version": "1.0", "name": sc.name, "generationTool": f"cruisefmu {__version__}"})
+    if sc.description:
+        root.set("description", sc.description)
+    sysel = ET.SubElement(root, _q("ssd", "System"), name=sc.name)
+    bindings = ET.SubElement(sysel, _q("ssd", "ParameterBindings"))
+    ET.SubElement(bindings, _q("ssd", "ParameterBinding"), source=f"resources/{ssv_name}")
+    elements = ET.SubElement(sysel, _q("ssd", "Elements"))
+    units = set()
+    for name in system.fmus:
+        info = system.fmus[name]
+        comp = ET.SubElement(elements, _q("ssd", "Component"),
+                             {"name": name, "source": resources[name],
+                              "implementation": "CoSimulation"})
+        connectors = ET.SubElement(comp, _q("ssd", "Connectors"))
+        connected = {var for var, _ in system.inputs_of[name]}
+        for var, v in info.variables.items():
+            port = Port(name, var)
+            if v.causality == "output":
+                kind = "output"
+            elif v.causality == "input" and var in connected:
+                kind = "input"
+            elif v.causality == "parameter" and port in values:
+                kind = "parameter"
+            else:
+                continue
+            c = ET.SubElement(connectors, _q("ssd", "Connector"), name=var, kind=kind)
+            unit = info.unit(var)
+            typed = ET.SubElement(c, _q("ssc", v.type if v.type in ("Real", "Integer", "Boolean",
+                                                                     "String") else "Real"))
+            if v.type == "Real" and unit:
+                typed.set("unit", unit)
+                units.add(unit)
+    connections = ET.SubElement(sysel, _q("ssd", "Connections"))
+    for c in sc.connections:
+        for target in c.targets:
+            ET.SubElement(connections, _q("ssd", "Connection"),
+                          {"startElement": c.source.instance, "startConnector": c.source.variable,
+                           "endElement": target.instance, "endConnector": target.variable})
+    if not len(connections):
+        sysel.remove(connections)
+    ann = ET.SubElement(ET.SubElement(sysel, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
+                        type=ANNOTATION_TYPE)
+    refs = ET.SubElement(ann, _q("cf", "References"))
+    for r in sc.references:
+        attrs = {"variable": str(r.port), "kind": r.kind, "time": _num(r.time_s)}
+        if r.kind == "ramp":
+            attrs["duration"] = _num(r.duration_s)
+        if r.delta is not None:
+            attrs["delta"] = _num(r.delta)
+        else:
+            attrs["value"] = _num(r.value)
+        ET.SubElement(refs, _q("cf", "Reference"), attrs)
+    if units:
+        unit_el = ET.SubElement(root, _q("ssd", "Units"))
+        for unit in sorted(units):
+            _unit_element(unit_el, system.fmus.values(), unit)
+    alg = sc.algorithm
+    exp = ET.SubElement(root, _q("ssd", "DefaultExperiment"),
+                        startTime=_num(alg.start_time_s), stopTime=_num(alg.stop_time_s))
+    ann = ET.SubElement(ET.SubElement(exp, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
+                        type=ANNOTATION_TYPE)
+    ET.SubElement(ann, _q("cf", "Master"), {"stepSize": _num(alg.step_s), "method": alg.method,
+                                             "order": " ".join(system.order),
+                                             "recordStride": str(alg.record_stride)})
+    return root
+
+
+def ssv_document(system: System, values: dict, name: str) -> ET.Element:
+    root = ET.Element(_q("ssv", "ParameterSet"),
+                      {"version": "1.0", "name": name, "generationTool": f"cruisefmu {__version__}"})
+    params = ET.SubElement(root, _q("ssv", "Parameters"))
+    units = set()
+    for port, value in values.items():
+        p = ET.SubElement(params, _q("ssv", "Parameter"), name=str(port))
+        real = ET.SubElement(p, _q("ssv", "Real"), value=_num(value))
+        unit = system.fmus[port.instance].unit(port.variable)
+        if unit:
+            real.set("unit", unit)
+            units.add(unit)
+    if units:
+        unit_el = ET.SubElement(root, _q("ssv", "Units"))
+        for unit in sorted(units):
+            _unit_element(unit_el, system.fmus.values(), unit)
+    return root
+
+
+def _xml(root: ET.Element) -> bytes:
+    ET.indent(root)
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
+
+
+def export_ssp(scenario: Scenario, out_path: Path | str) -> Path:
+    """Write the scenario as an SSP 1.0 package; returns the path.
+
+    Raises UserError for a bad scenario and SimulationError if an FMU fails
+    while the start values (the trim) are computed."""
+    out_path = Path(out_path)
+    if out_path.suffix.lower() != ".ssp":
+        raise UserError(f"{out_path}: the SSP package name must end in .ssp")
+    system = build_system(scenario)
+    start_values, _ = initial_values(system)
+    values = parameter_values(system, start_values)
+    resources = _resource_names(system)
+    ssv_name = f"{scenario.name}.ssv"
+    ssd = _xml(ssd_document(system, values, resources, ssv_name))
+    ssv = _xml(ssv_document(system, values, scenario.name))
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out_path.with_name(out_path.name + ".part")
+    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("SystemStructure.ssd", ssd)
+        z.writestr(f"resources/{ssv_name}", ssv)
+        written = set()
+        for name, resource in resources.items():
+            if resource not in written:
+                z.write(system.fmus[name].path, resource)
+                written.add(resource)
+    tmp.replace(out_path)
+    return out_path
