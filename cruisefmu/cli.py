@@ -141,6 +141,20 @@ def cmd_paper(args) -> None:
           f"({metrics['wall_time_s']:.0f} s)")
 
 
+def cmd_sweep(args) -> int:
+    from pathlib import Path
+    from .sweep import load_sweep, run_sweep
+    sweep = load_sweep(args.sweep)
+    if args.workers < 1:
+        raise UserError(f"--workers {args.workers}: expected a whole number >= 1")
+    out = Path(args.out) if args.out else Path("out") / "sweeps" / sweep.name
+    counts = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler,
+                       progress=not args.quiet)
+    print(f"summary: {out / 'summary.csv'} ({counts['total']} runs: {counts['completed']} completed, "
+          f"{counts['failed']} failed, {counts['skipped']} already done; {counts['wall_time_s']:.1f} s)")
+    return 0
+
+
 # ----------------------------------------------------------------- scenarios: run, compare, export-ssp
 def _split(item: str, option: str, form: str, sep: str = "=") -> tuple[str, str]:
     left, found, right = item.partition(sep)
@@ -318,6 +332,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenarios", default="scenarios", metavar="DIR")
     p.set_defaults(func=cmd_paper)
     add_scenario_commands(sub)
+    p = sub.add_parser("sweep", help="many runs of a scenario on Dask: summary.csv and plots")
+    p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (docs/sweeps.md)")
+    p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler instead")
+    p.add_argument("--out", metavar="DIR", help="output folder (default out/sweeps/<name>)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("env", help="environment a non-Python FMI host needs for the FMUs")
     p.set_defaults(func=cmd_env)
     return parser
