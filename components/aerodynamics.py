@@ -10,7 +10,8 @@ with p^ = p b/(2V), q^ = q c/(2V), r^ = r b/(2V). Signs as restored in docs/mode
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import astuple, dataclass
+from functools import cached_property
 
 
 @dataclass(frozen=True)
@@ -42,16 +43,21 @@ class AeroCoefficients:
     Cn_rudder: float = -0.017189
 
 
+    @cached_property
+    def values(self) -> tuple:
+        """All coefficients in field order (computed once; the dataclass is frozen)."""
+        return astuple(self)
+
+
 def coefficients(c: AeroCoefficients, alpha: float, beta: float, p_hat: float, q_hat: float,
                  r_hat: float, elevator: float, aileron: float, rudder: float):
     """Return (C_L, C_D, C_Y, C_l, C_m, C_n) of Table 3."""
-    cl = c.CL0 + c.CL_alpha * alpha + c.CL_q * q_hat + c.CL_elevator * elevator
-    cd = c.CD0 + c.CD_k * cl * cl
-    cm = c.Cm0 + c.Cm_alpha * alpha + c.Cm_elevator * elevator + c.Cm_q * q_hat
-    cy = (c.CY_beta * beta + c.CY_rudder * rudder + c.CY_aileron * aileron
-          + c.CY_p * p_hat + c.CY_r * r_hat)
-    cl_roll = (c.Cl_beta * beta + c.Cl_p * p_hat + c.Cl_r * r_hat
-               + c.Cl_aileron * aileron + c.Cl_rudder * rudder)
-    cn = (c.Cn_beta * beta + c.Cn_p * p_hat + c.Cn_r * r_hat
-          + c.Cn_aileron * aileron + c.Cn_rudder * rudder)
+    (CL0, CLa, CLq, CLde, CD0, CDk, Cm0, Cma, Cmde, Cmq, CYb, CYdr, CYda, CYp, CYr,
+     Clb, Clp, Clr, Clda, Cldr, Cnb, Cnp, Cnr, Cnda, Cndr) = c.values
+    cl = CL0 + CLa * alpha + CLq * q_hat + CLde * elevator
+    cd = CD0 + CDk * cl * cl
+    cm = Cm0 + Cma * alpha + Cmde * elevator + Cmq * q_hat
+    cy = CYb * beta + CYdr * rudder + CYda * aileron + CYp * p_hat + CYr * r_hat
+    cl_roll = Clb * beta + Clp * p_hat + Clr * r_hat + Clda * aileron + Cldr * rudder
+    cn = Cnb * beta + Cnp * p_hat + Cnr * r_hat + Cnda * aileron + Cndr * rudder
     return cl, cd, cy, cl_roll, cm, cn

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
@@ -34,9 +36,16 @@ class AirframeParams:
     gravity_mps2: float = G_MPS2
     aero: AeroCoefficients = field(default_factory=AeroCoefficients)
 
+    @cached_property
+    def constants(self) -> tuple:
+        """(m, Ixx, Iyy, Izz, Ixz, Ixx Izz - Ixz^2, S, b, c, alpha_F, z_F, g), computed once."""
+        return (self.mass_kg, self.Ixx_kgm2, self.Iyy_kgm2, self.Izz_kgm2, self.Ixz_kgm2,
+                self.Ixx_kgm2 * self.Izz_kgm2 - self.Ixz_kgm2 ** 2, self.wing_area_m2,
+                self.span_m, self.chord_m, self.thrust_angle_rad, self.thrust_offset_m,
+                self.gravity_mps2)
 
-@dataclass(frozen=True)
-class AirData:
+
+class AirData(NamedTuple):
     """Eqs 18-20: airspeed, incidence angles and dynamic pressure."""
     airspeed_mps: float
     alpha_rad: float
@@ -54,40 +63,38 @@ def air_data(x, altitude_m: float | None = None) -> AirData:
 def forces_and_moments(x, thrust_N: float, elevator_rad: float, aileron_rad: float,
                        rudder_rad: float, params: AirframeParams):
     """Eqs 22-23: body-axis force (N) and moment (N m) vectors as two 3-tuples."""
-    ad = air_data(x)
-    vt, alpha, beta, qbar = ad.airspeed_mps, ad.alpha_rad, ad.beta_rad, ad.dynamic_pressure_Pa
-    b, c = params.span_m, params.chord_m
+    m, _, _, _, _, _, S, b, c, af, zf, g = params.constants
+    u, v, w = x[U], x[V], x[W]
+    vt2 = u * u + v * v + w * w
+    vt = math.sqrt(vt2)
+    alpha, beta = math.atan2(w, u), math.asin(v / vt)
+    qs = 0.5 * density(-x[DOWN]) * vt2 * S
+    k = 0.5 / vt
     cl, cd, cy, cl_roll, cm, cn = coefficients(
-        params.aero, alpha, beta, x[P] * b / (2 * vt), x[Q] * c / (2 * vt), x[R] * b / (2 * vt),
+        params.aero, alpha, beta, x[P] * b * k, x[Q] * c * k, x[R] * b * k,
         elevator_rad, aileron_rad, rudder_rad)
-    qs = qbar * params.wing_area_m2
     drag, side, lift = qs * cd, qs * cy, qs * cl
     ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
-    # C_bw [-D, Y, -L]
-    fx = -drag * ca * cb - side * ca * sb + lift * sa
-    fy = -drag * sb + side * cb
-    fz = -drag * sa * cb - side * sa * sb - lift * ca
-    mg = params.mass_kg * params.gravity_mps2
-    cth, sth, cph, sph = math.cos(x[THETA]), math.sin(x[THETA]), math.cos(x[PHI]), math.sin(x[PHI])
-    af = params.thrust_angle_rad
-    fx += thrust_N * math.cos(af) - mg * sth
-    fy += mg * cth * sph
-    fz += -thrust_N * math.sin(af) + mg * cth * cph
-    moments = (qs * b * cl_roll, qs * c * cm + params.thrust_offset_m * thrust_N, qs * b * cn)
-    return (fx, fy, fz), moments
+    mg = m * g
+    theta, phi = x[THETA], x[PHI]
+    cth, sth, cph, sph = math.cos(theta), math.sin(theta), math.cos(phi), math.sin(phi)
+    # C_bw [-D, Y, -L] + thrust + gravity
+    fx = -drag * ca * cb - side * ca * sb + lift * sa + thrust_N * math.cos(af) - mg * sth
+    fy = -drag * sb + side * cb + mg * cth * sph
+    fz = -drag * sa * cb - side * sa * sb - lift * ca - thrust_N * math.sin(af) + mg * cth * cph
+    return (fx, fy, fz), (qs * b * cl_roll, qs * c * cm + zf * thrust_N, qs * b * cn)
 
 
-def rigid_body_derivatives(x, forces, moments, params: AirframeParams) -> np.ndarray:
-    """Eqs 14-17 plus navigation: dx/dt for the 12 rigid-body states."""
+def rigid_body_derivatives(x, forces, moments, params: AirframeParams) -> list:
+    """Eqs 14-17 plus navigation: dx/dt for the 12 rigid-body states (a list)."""
     u, v, w, p, q, r, phi, theta, psi = x[:9]
-    m = params.mass_kg
+    m, ixx, iyy, izz, ixz, gamma = params.constants[:6]
     fx, fy, fz = forces
     el, em, en = moments
-    ixx, iyy, izz, ixz = params.Ixx_kgm2, params.Iyy_kgm2, params.Izz_kgm2, params.Ixz_kgm2
-    gamma = ixx * izz - ixz * ixz
     cph, sph, cth, sth = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
     cps, sps = math.cos(psi), math.sin(psi)
-    return np.array([
+    qs_rc = q * sph + r * cph
+    return [
         fx / m - q * w + r * v,                                                   # Eq. 14
         fy / m - r * u + p * w,
         fz / m - p * v + q * u,
@@ -96,20 +103,22 @@ def rigid_body_derivatives(x, forces, moments, params: AirframeParams) -> np.nda
         ((izz - ixx) * p * r - ixz * (p * p - r * r) + em) / iyy,
         (((ixx - iyy) * ixx + ixz * ixz) * p * q - ixz * (ixx - iyy + izz) * q * r
          + ixz * el + ixx * en) / gamma,
-        p + sth / cth * (q * sph + r * cph),                                      # Eqs 16-17
+        p + sth / cth * qs_rc,                                                    # Eqs 16-17
         q * cph - r * sph,
-        (q * sph + r * cph) / cth,
+        qs_rc / cth,
         u * cth * cps + v * (sph * sth * cps - cph * sps) + w * (cph * sth * cps + sph * sps),
         u * cth * sps + v * (sph * sth * sps + cph * cps) + w * (cph * sth * sps - sph * cps),
         -u * sth + v * sph * cth + w * cph * cth,
-    ])
+    ]
 
 
 def derivatives(x, thrust_N: float, elevator_rad: float, aileron_rad: float, rudder_rad: float,
                 params: AirframeParams) -> np.ndarray:
     """dx/dt of the airframe for given thrust and surface deflections."""
+    if isinstance(x, np.ndarray):  # Python floats: scalar math on numpy scalars is ~5x slower
+        x = x.tolist()
     forces, moments = forces_and_moments(x, thrust_N, elevator_rad, aileron_rad, rudder_rad, params)
-    return rigid_body_derivatives(x, forces, moments, params)
+    return np.array(rigid_body_derivatives(x, forces, moments, params))
 
 
 def flight_path_angle(x) -> float:
@@ -138,3 +147,16 @@ def state_from_flight(airspeed_mps: float, alpha_rad: float, theta_rad: float,
     x[PHI], x[THETA], x[PSI] = phi_rad, theta_rad, psi_rad
     x[DOWN] = -altitude_m
     return x
+
+
+def derivatives_with_actuators(x, thrust_N: float, commands, params: AirframeParams,
+                               surface_actuators) -> np.ndarray:
+    """dx/dt of the 15 states [12 rigid body, elevator, aileron, rudder] for surface
+    commands (elevator, aileron, rudder) through first-order actuators (components.actuators)."""
+    xs = x.tolist() if isinstance(x, np.ndarray) else list(x)
+    forces, moments = forces_and_moments(xs, thrust_N, xs[12], xs[13], xs[14], params)
+    dx = rigid_body_derivatives(xs, forces, moments, params)
+    e, a, r = surface_actuators
+    dx += (e.derivative(xs[12], commands[0]), a.derivative(xs[13], commands[1]),
+           r.derivative(xs[14], commands[2]))
+    return np.array(dx)

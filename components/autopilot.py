@@ -19,7 +19,6 @@ The same realization feeds the design tools (``cruisefmu.design``).
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from functools import lru_cache
 
 import numpy as np
 from scipy.linalg import expm
@@ -91,12 +90,11 @@ def realize(num, den):
     return a, b.ravel(), c.ravel(), float(np.ravel(d)[0])
 
 
-@lru_cache(maxsize=64)
-def _zoh(a_bytes: bytes, b_bytes: bytes, n: int, step_s: float):
-    a = np.frombuffer(a_bytes).reshape(n, n)
-    b = np.frombuffer(b_bytes).reshape(n, 1)
+def zoh(a: np.ndarray, b: np.ndarray, step_s: float):
+    """Exact discretization for an input held over step_s: (Phi, Gamma)."""
+    n = len(b)
     m = np.zeros((n + 1, n + 1))
-    m[:n, :n], m[:n, n:] = a * step_s, b * step_s
+    m[:n, :n], m[:n, n] = a * step_s, b * step_s
     e = expm(m)
     return e[:n, :n], e[:n, n]
 
@@ -107,15 +105,17 @@ class Compensator:
     def __init__(self, num, den):
         self.a, self.b, self.c, self.d = realize(num, den)
         self.x = np.zeros(len(self.b))
+        self._step = None
 
     def output(self, error: float) -> float:
         return float(self.c @ self.x + self.d * error) if self.x.size else self.d * error
 
     def advance(self, error: float, step_s: float) -> None:
         if self.x.size:
-            phi, gam = _zoh(np.ascontiguousarray(self.a).tobytes(), self.b.tobytes(),
-                            len(self.b), step_s)
-            self.x = phi @ self.x + gam * error
+            if step_s != self._step:  # the communication step rarely changes
+                self._phi, self._gamma = zoh(self.a, self.b, step_s)
+                self._step = step_s
+            self.x = self._phi @ self.x + self._gamma * error
 
 
 @dataclass(frozen=True)

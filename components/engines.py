@@ -195,43 +195,51 @@ class ComplexEngine:
         self.table = read_table(params.engine_table)
         self.max_brake_power_W = float(self.table[:, 1].max() * HP_W)
         self.altitude_grid_m, self.coefficients = _coefficient_table(params)
+        self._rows = self.coefficients.tolist()  # Python floats: fast scalar arithmetic
+        self._grid = self.altitude_grid_m.tolist()
 
-    def _interpolate(self, altitude_m: float) -> np.ndarray:
+    def _interpolate(self, altitude_m: float) -> list:
+        """The 8 coefficients (P_av cubic, eta cubic) at altitude_m, as floats."""
         check_altitude(altitude_m)
-        grid = self.altitude_grid_m
+        grid = self._grid
         width = grid[1] - grid[0]  # uniform, at most altitude_step_m
         k = min(int(altitude_m / width), len(grid) - 2)
         f = (altitude_m - grid[k]) / width
-        return (1.0 - f) * self.coefficients[k] + f * self.coefficients[k + 1]
+        lo, hi = self._rows[k], self._rows[k + 1]
+        return [a + f * (b - a) for a, b in zip(lo, hi)]
 
     def power_coefficients(self, altitude_m: float) -> np.ndarray:
         """Interpolated P_av(V) cubic coefficients (highest power first)."""
-        return self._interpolate(altitude_m)[:4]
+        return np.array(self._interpolate(altitude_m)[:4])
+
+    def _clamped_speed(self, airspeed_mps: float) -> float:
+        p = self.params
+        return min(max(airspeed_mps, p.speed_min_mps), p.speed_max_mps)
+
+    def _curves(self, airspeed_mps: float, altitude_m: float) -> tuple[float, float]:
+        """(full-throttle P_av bounded to 0..phi*P_brake,max, eta) at this speed and altitude."""
+        c0, c1, c2, c3, e0, e1, e2, e3 = self._interpolate(altitude_m)
+        v = self._clamped_speed(airspeed_mps)
+        power = ((c0 * v + c1) * v + c2) * v + c3
+        ceiling = power_altitude_factor(altitude_m) * self.max_brake_power_W
+        efficiency = ((e0 * v + e1) * v + e2) * v + e3
+        return min(max(power, 0.0), ceiling), min(max(efficiency, 0.0), 1.0)
 
     def efficiency(self, airspeed_mps: float, altitude_m: float) -> float:
         """Propeller efficiency of the full-throttle equilibrium at this speed.
 
         A weighted cubic eta(V) through the same engine points as Eq. 11."""
-        c = self._interpolate(altitude_m)[4:]
-        p = self.params
-        v = min(max(airspeed_mps, p.speed_min_mps), p.speed_max_mps)
-        return float(min(max(((c[0] * v + c[1]) * v + c[2]) * v + c[3], 0.0), 1.0))
+        return self._curves(airspeed_mps, altitude_m)[1]
 
     def power_available_W(self, airspeed_mps: float, altitude_m: float) -> float:
         """Full-throttle P_av(V, H), bounded to 0..phi*P_brake,max."""
-        p = self.params
-        c = self.power_coefficients(altitude_m)
-        v = min(max(airspeed_mps, p.speed_min_mps), p.speed_max_mps)
-        power = float(((c[0] * v + c[1]) * v + c[2]) * v + c[3])
-        ceiling = power_altitude_factor(altitude_m) * self.max_brake_power_W
-        return min(max(power, 0.0), ceiling)
+        return self._curves(airspeed_mps, altitude_m)[0]
 
     def evaluate(self, throttle_norm: float, airspeed_mps: float, altitude_m: float) -> EngineOutput:
         check_inputs(throttle_norm, airspeed_mps, altitude_m)
-        power = self.power_available_W(airspeed_mps, altitude_m)
-        floor = self.params.min_airspeed_mps
-        thrust = _thrust(throttle_norm, power, airspeed_mps, floor)
-        return EngineOutput(thrust, throttle_norm * power, self.efficiency(airspeed_mps, altitude_m))
+        power, efficiency = self._curves(airspeed_mps, altitude_m)
+        thrust = _thrust(throttle_norm, power, airspeed_mps, self.params.min_airspeed_mps)
+        return EngineOutput(thrust, throttle_norm * power, efficiency)
 
 
 @lru_cache(maxsize=8)

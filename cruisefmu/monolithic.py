@@ -190,3 +190,63 @@ def convergence(scenario, engine: str, steps=(0.04, 0.02, 0.01, 0.005), referenc
             relative[name] = diff / max(float(np.ptp(mono[name])), 1e-300)
         points.append(ConvergencePoint(h, errors, wall, relative))
     return points, mono
+
+
+# --------------------------------------------------------------------- closed loop, in-process
+def simulate_closed_loop(engine, point, autopilot, speed_ref, gamma_ref, duration_s: float = 30.0,
+                         comm_step_s: float = 0.01, airframe_step_s: float = 0.005,
+                         engine_step_s: float = 0.01) -> dict:
+    """The co-simulated system computed in one process without FMI: the physics floor.
+
+    Same models and the same sampled structure as the FMUs wired by the master
+    (Gauss-Seidel order airframe, engine, autopilot): every ``comm_step_s`` the
+    airframe advances with thrust and commands held (RK4 steps <= airframe_step_s),
+    then the engine's throttle actuator, then the autopilot's compensators (exact
+    zero-order hold), and the next commands and thrust follow from the new state.
+    speed_ref, gamma_ref: functions of time (m/s, rad). Returns time, V, gamma,
+    altitude, throttle position and elevator position arrays.
+    """
+    from components.autopilot import Compensator, Measurements, commands as law
+    from components.integrator import advance
+    model = make_engine(engine) if isinstance(engine, str) else engine
+    params = af.AirframeParams()
+    acts = SURFACE_ACTUATORS
+    thr_act = actuators.THROTTLE
+    gamma_c, speed_c = Compensator(*autopilot.gamma_tf), Compensator(*autopilot.speed_tf)
+    x = np.concatenate([point.state(), [point.elevator_rad, 0.0, 0.0]])
+    throttle = point.throttle_norm
+
+    def measure(x):
+        ad = af.air_data(x[:12])
+        return Measurements(ad.airspeed_mps, ad.alpha_rad, ad.beta_rad, x[af.P], x[af.Q], x[af.R],
+                            x[af.PHI], x[af.THETA], af.flight_path_angle(x[:12])), ad
+
+    n = int(round(duration_s / comm_step_s))
+    m, ad = measure(x)
+    thrust = model.evaluate(throttle, ad.airspeed_mps, -x[af.DOWN]).thrust_N
+    vr, gr = speed_ref(0.0), gamma_ref(0.0)
+    cmd = law(autopilot, m, vr, gr, gamma_c.output(gr - m.flight_path_rad),
+              speed_c.output(vr - m.airspeed_mps))
+    out = np.empty((n + 1, 6))
+    out[0] = (0.0, ad.airspeed_mps, m.flight_path_rad, -x[af.DOWN], throttle, x[12])
+    for k in range(n):
+        t = k * comm_step_s
+        vr, gr = speed_ref(t), gamma_ref(t)
+        c, held_thrust = cmd, thrust
+
+        def f(_t, s, surfaces=(c[0], c[2], c[3]), thrust=held_thrust):
+            return af.derivatives_with_actuators(s, thrust, surfaces, params, acts)
+
+        x = advance(f, t, x, comm_step_s, airframe_step_s)
+        m, ad = measure(x)
+        throttle = min(max(float(advance(lambda _t, s: thr_act.derivative(s, c[1]), t, throttle,
+                                         comm_step_s, engine_step_s)), 0.0), 1.0)
+        thrust = model.evaluate(throttle, ad.airspeed_mps, -x[af.DOWN]).thrust_N
+        e_g, e_v = gr - m.flight_path_rad, vr - m.airspeed_mps
+        gamma_c.advance(e_g, comm_step_s)
+        speed_c.advance(e_v, comm_step_s)
+        cmd = law(autopilot, m, vr, gr, gamma_c.output(e_g), speed_c.output(e_v))
+        out[k + 1] = (t + comm_step_s, ad.airspeed_mps, m.flight_path_rad, -x[af.DOWN], throttle, x[12])
+    return {name: out[:, i] for i, name in enumerate(
+        ("time_s", "airspeed_mps", "flight_path_rad", "altitude_m", "throttle_position_norm",
+         "elevator_rad"))}
