@@ -94,6 +94,7 @@ class Airframe(ModelSlave):
         return self._x if self._running else self.initial_state()
 
     def compute_outputs(self):
+        self.finite("thrust_N")  # else the load factors would turn NaN without a word
         x = self.state()
         params = self.params()
         forces, _ = af.forces_and_moments(x[:12], self.thrust_N, *x[12:15], params)

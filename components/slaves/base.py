@@ -98,7 +98,8 @@ class ModelSlave(Fmi2Slave):
             try:
                 self._outputs.update(self.compute_outputs())
                 self._dirty = False
-            except (InputError, ValueError) as exc:  # keep the last valid outputs
+            except (InputError, ValueError, ArithmeticError) as exc:  # keep the last valid outputs
+                # (an exception escaping to pythonfmu would be fmi2Fatal for the instance)
                 self.warn(str(exc))
         return self._outputs[name]
 
