@@ -19,6 +19,7 @@ The same realization feeds the design tools (``cruisefmu.design``).
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from functools import cached_property
 
 import numpy as np
 from scipy.linalg import expm
@@ -69,8 +70,13 @@ class AutopilotParams:
 
     def gains(self) -> np.ndarray:
         """K as a 2x4 array: rows (elevator, throttle), columns FEEDBACK_SIGNALS."""
-        return np.array([[getattr(self, f"k_{u}_{y}") for y in FEEDBACK_SIGNALS]
-                         for u in ("elevator", "throttle")])
+        return np.array(self.gain_rows)
+
+    @cached_property
+    def gain_rows(self) -> tuple:
+        """K as two tuples of floats (computed once; the dataclass is frozen)."""
+        return tuple(tuple(getattr(self, f"k_{u}_{y}") for y in FEEDBACK_SIGNALS)
+                     for u in ("elevator", "throttle"))
 
     @classmethod
     def names(cls) -> tuple:
@@ -141,7 +147,8 @@ def feedback_deviation(p: AutopilotParams, m: Measurements, airspeed_ref_mps: fl
 def commands(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
              flight_path_ref_rad: float, v_elevator: float, v_throttle: float):
     """(elevator_cmd_rad, throttle_cmd_norm, aileron_cmd_rad, rudder_cmd_rad)."""
-    k_dy = p.gains() @ feedback_deviation(p, m, airspeed_ref_mps, flight_path_ref_rad)
+    dy = feedback_deviation(p, m, airspeed_ref_mps, flight_path_ref_rad).tolist()
+    k_dy = [sum(k * d for k, d in zip(row, dy)) for row in p.gain_rows]
     return (p.elevator_trim_rad + v_elevator - k_dy[0],
             p.throttle_trim_norm + v_throttle - k_dy[1],
             -(p.k_aileron_phi * m.phi_rad + p.k_aileron_p * m.p_radps),

@@ -1,6 +1,7 @@
 """Fixed-step classical Runge-Kutta (RK4), global error O(h^4)."""
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import numpy as np
@@ -20,7 +21,7 @@ def advance(f: Derivative, t: float, x: np.ndarray, duration: float, max_step: f
     """Integrate over ``duration`` with equal RK4 steps no longer than ``max_step``."""
     if duration <= 0.0:
         return x
-    n = max(1, int(np.ceil(duration / max_step - 1e-9)))
+    n = max(1, math.ceil(duration / max_step - 1e-9))
     h = duration / n
     for i in range(n):
         x = rk4_step(f, t + i * h, x, h)

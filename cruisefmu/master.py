@@ -94,6 +94,8 @@ class Instance:
         self.outputs = info.outputs()
         self.out_buf = _Buffers([info.variables[v].valueReference for v in self.outputs])
         self.values: dict[str, float] = {}
+        self._set_real, self._get_real = self._raw("fmi2SetReal"), self._raw("fmi2GetReal")
+        self._do_step = self._raw("fmi2DoStep")
 
     def _log(self, env, instance, status, category, message):
         text = (message or b"").decode("utf-8", "replace").strip()
@@ -112,17 +114,29 @@ class Instance:
     def get(self, variable: str) -> float:
         return self.fmu.getReal([self.vr(variable)])[0]
 
+    def _raw(self, name: str):
+        """The bare ctypes function (fmpy's wrapper logs and checks on every call)."""
+        return self.fmu._functions[name]
+
+    def _check(self, name: str, status: int) -> None:
+        if status > 1:  # worse than fmi2Warning
+            raise FMICallException(function=name, status=status)
+
     def set_inputs(self, outputs: dict) -> None:
         if self.in_buf.n:
             buf = self.in_buf
+            value = buf.value
             for i, (_, src) in enumerate(self.inputs):
-                buf.value[i] = outputs[src.instance].values[src.variable]
-            self.fmu.fmi2SetReal(self.fmu.component, buf.vr, buf.n, buf.value)
+                value[i] = outputs[src.instance].values[src.variable]
+            self._check("fmi2SetReal", self._set_real(self.fmu.component, buf.vr, buf.n, value))
+
+    def do_step(self, t: float, h: float) -> None:
+        self._check("fmi2DoStep", self._do_step(self.fmu.component, t, h, 1))
 
     def read_outputs(self) -> None:
         buf = self.out_buf
         if buf.n:
-            self.fmu.fmi2GetReal(self.fmu.component, buf.vr, buf.n, buf.value)
+            self._check("fmi2GetReal", self._get_real(self.fmu.component, buf.vr, buf.n, buf.value))
             self.values = dict(zip(self.outputs, buf.value))
 
     def cleanup(self) -> None:
@@ -296,13 +310,13 @@ class Master:
             for inst in order:
                 self._call(inst, "fmi2SetReal", inst.set_inputs, self.instances)
             for inst in order:
-                self._call(inst, "fmi2DoStep", inst.fmu.doStep, t, h)
+                self._call(inst, "fmi2DoStep", inst.do_step, t, h)
             for inst in order:
                 self._call(inst, "fmi2GetReal", inst.read_outputs)
         else:
             for inst in order:
                 self._call(inst, "fmi2SetReal", inst.set_inputs, self.instances)
-                self._call(inst, "fmi2DoStep", inst.fmu.doStep, t, h)
+                self._call(inst, "fmi2DoStep", inst.do_step, t, h)
                 self._call(inst, "fmi2GetReal", inst.read_outputs)
 
     def snapshot(self, ports) -> list[float]:

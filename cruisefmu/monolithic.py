@@ -194,7 +194,7 @@ def convergence(scenario, engine: str, steps=(0.04, 0.02, 0.01, 0.005), referenc
 
 # --------------------------------------------------------------------- closed loop, in-process
 def simulate_closed_loop(engine, point, autopilot, speed_ref, gamma_ref, duration_s: float = 30.0,
-                         comm_step_s: float = 0.01, airframe_step_s: float = 0.005,
+                         comm_step_s: float = 0.01, airframe_step_s: float = 0.01,
                          engine_step_s: float = 0.01) -> dict:
     """The co-simulated system computed in one process without FMI: the physics floor.
 

@@ -456,7 +456,7 @@ def test_airframe_elevator_step_matches_in_process_integration(unzipped, trim_po
     cmd = trim_point.elevator_rad + step
     n, h = 40, 0.05
     expected = _airframe_in_process(trim_point, (cmd, 0.0, 0.0), n, h)
-    with Instance(unzipped, "Airframe", **_trim_start(trim_point)) as fmu:
+    with Instance(unzipped, "Airframe", integration_step_s=0.005, **_trim_start(trim_point)) as fmu:
         fmu.set(elevator_cmd_rad=cmd)
         got = [dict(zip(fmu.output_names, row)) for row in fmu.run(n, h)]
     for g, e in zip(got, expected):

@@ -48,7 +48,7 @@ class Airframe(ModelSlave):
             self.parameter(name, value, doc)
         p = af.AirframeParams()
         self.parameter("mass_kg", p.mass_kg, "Mass (Table 1)")
-        self.parameter("integration_step_s", 0.005, "Largest internal RK4 step")
+        self.parameter("integration_step_s", 0.01, "Largest internal RK4 step")
         for s, act in DEFAULT_ACTUATORS.items():
             self.parameter(f"{s}_time_constant_s", act.time_constant_s, f"{s} actuator lag")
             self.parameter(f"{s}_min_rad", act.position_min, f"{s} lower position limit")
@@ -68,6 +68,7 @@ class Airframe(ModelSlave):
         for name, doc in outputs:
             self.output(name, doc)
         self._x = None
+        self._model = None
 
     # ----------------------------------------------------------------- model
     def params(self) -> af.AirframeParams:
@@ -95,34 +96,34 @@ class Airframe(ModelSlave):
 
     def compute_outputs(self):
         self.finite("thrust_N")  # else the load factors would turn NaN without a word
-        x = self.state()
-        params = self.params()
-        forces, _ = af.forces_and_moments(x[:12], self.thrust_N, *x[12:15], params)
-        nx, ny, nz = af.load_factors(x[:12], forces, self.thrust_N, params)
-        ad = af.air_data(x[:12])
+        x = self.state().tolist()
+        params = self.params() if self._model is None else self._model[0]
+        forces, _ = af.forces_and_moments(x, self.thrust_N, x[12], x[13], x[14], params)
+        nx, ny, nz = af.load_factors(x, forces, self.thrust_N, params)
+        ad = af.air_data(x)
         return {"airspeed_mps": ad.airspeed_mps, "alpha_rad": ad.alpha_rad, "beta_rad": ad.beta_rad,
                 "p_radps": x[af.P], "q_radps": x[af.Q], "r_radps": x[af.R], "phi_rad": x[af.PHI],
                 "theta_rad": x[af.THETA], "psi_rad": x[af.PSI],
-                "flight_path_rad": af.flight_path_angle(x[:12]), "altitude_m": -x[af.DOWN],
+                "flight_path_rad": af.flight_path_angle(x), "altitude_m": -x[af.DOWN],
                 "north_m": x[af.NORTH], "east_m": x[af.EAST], "load_factor_x": nx,
                 "load_factor_y": ny, "load_factor_z": nz, "elevator_rad": x[12],
                 "aileron_rad": x[13], "rudder_rad": x[14]}
 
     def start(self):
         self._x = self.initial_state()
+        self._model = None
 
     def advance(self, current_time, step_size):
         self.finite("thrust_N", "elevator_cmd_rad", "aileron_cmd_rad", "rudder_cmd_rad")
-        params, acts = self.params(), self.surface_actuators()
+        if self.parameters_changed or self._model is None:
+            self._model = (self.params(), self.surface_actuators())
+            self.parameters_changed = False
+        params, acts = self._model
         thrust = self.thrust_N
         commands = (self.elevator_cmd_rad, self.aileron_cmd_rad, self.rudder_cmd_rad)
 
         def f(t, x):
-            dx = np.empty(15)
-            dx[:12] = af.derivatives(x[:12], thrust, x[12], x[13], x[14], params)
-            for i, (act, cmd) in enumerate(zip(acts, commands)):
-                dx[12 + i] = act.derivative(x[12 + i], cmd)
-            return dx
+            return af.derivatives_with_actuators(x, thrust, commands, params, acts)
 
         x = advance(f, current_time, self._x, step_size, self.integration_step_s)
         if not np.all(np.isfinite(x)):

@@ -44,7 +44,10 @@ class Autopilot(ModelSlave):
 
     def _compensators(self):
         """Compensators for the current coefficients; rebuilt (state kept) when they change."""
-        p = self.params()
+        if not self.parameters_changed and self._gamma is not None:
+            return self._params, self._gamma, self._speed
+        p = self._params = self.params()
+        self.parameters_changed = False
         key = (p.gamma_tf, p.speed_tf)
         if key != self._key:
             try:

@@ -60,6 +60,10 @@ class ModelSlave(Fmi2Slave):
         self._dirty = True
         self._running = False
         self._outputs: Dict[str, float] = {}
+        self._real_table = None
+        self._names = None
+        self._failed: Optional[str] = None
+        self.parameters_changed = True  # set by every setReal; slaves may cache on it
 
     # ------------------------------------------------------------------ ports
     def _add(self, name: str, value: float, causality, description: str, variability=None,
@@ -70,6 +74,7 @@ class ModelSlave(Fmi2Slave):
         def setter(v, _name=name):
             setattr(self, _name, float(v))
             self._dirty = True
+            self.parameters_changed = True
 
         self.register_variable(Real(name, causality=causality, description=description,
                                     variability=variability, initial=initial,
@@ -93,14 +98,50 @@ class ModelSlave(Fmi2Slave):
                                     variability=Fmi2Variability.continuous,
                                     getter=lambda _n=name: self._output(_n)), nested=False)
 
+    # ------------------------------------------------------------ fast FMI access
+    def get_real(self, vrs):
+        """pythonfmu's get_real without a Python call per variable: outputs are
+        refreshed once, then read from the cache."""
+        if self._dirty:
+            self._refresh()
+        table = self._real_table
+        if table is None:
+            table = self._real_table = {vr: (v.name, v.causality == Fmi2Causality.output)
+                                        for vr, v in self.vars.items() if isinstance(v, Real)}
+        outputs = self._outputs
+        try:
+            return [float(outputs[name] if is_out else getattr(self, name))
+                    for name, is_out in (table[vr] for vr in vrs)]
+        except KeyError:
+            return super().get_real(vrs)  # not a Real: pythonfmu's own error
+
+    def set_real(self, vrs, values):
+        names = self._names
+        if names is None:
+            names = self._names = {vr: v.name for vr, v in self.vars.items()
+                                   if isinstance(v, Real) and v.causality != Fmi2Causality.output}
+            self._parameter_vrs = {vr for vr, v in self.vars.items()
+                                   if v.causality == Fmi2Causality.parameter}
+        try:
+            for vr, value in zip(vrs, values):
+                setattr(self, names[vr], float(value))
+        except KeyError:
+            return super().set_real(vrs, values)  # an output or not a Real: pythonfmu's error
+        self._dirty = True
+        if not self._parameter_vrs.isdisjoint(vrs):
+            self.parameters_changed = True
+
+    def _refresh(self) -> None:
+        try:
+            self._outputs.update(self.compute_outputs())
+            self._dirty = False
+        except (InputError, ValueError, ArithmeticError) as exc:  # keep the last valid outputs
+            # (an exception escaping to pythonfmu would be fmi2Fatal for the instance)
+            self.warn(str(exc))
+
     def _output(self, name: str) -> float:
         if self._dirty:
-            try:
-                self._outputs.update(self.compute_outputs())
-                self._dirty = False
-            except (InputError, ValueError, ArithmeticError) as exc:  # keep the last valid outputs
-                # (an exception escaping to pythonfmu would be fmi2Fatal for the instance)
-                self.warn(str(exc))
+            self._refresh()
         return self._outputs[name]
 
     # ------------------------------------------------------------ model description
@@ -167,11 +208,20 @@ class ModelSlave(Fmi2Slave):
 
     # ------------------------------------------------------------ FMI calls
     def exit_initialization_mode(self):
-        self.start()
+        try:
+            self.start()
+        except (InputError, ValueError, ArithmeticError) as exc:
+            # pythonfmu can only report an exception here as fmi2Fatal, after which the
+            # instance is unusable; report an error and refuse every step instead.
+            self._failed = self._clean(f"{self.instance_name}: initialization failed: {exc}")
+            self.log(self._failed, Fmi2Status.error, "logStatusError")
         self._running = True
         self._dirty = True
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        if self._failed is not None:
+            self.log(self._failed, Fmi2Status.discard, "logStatusDiscard")
+            return False
         try:
             self.advance(current_time, step_size)
         except (InputError, ValueError, ArithmeticError) as exc:

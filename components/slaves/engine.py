@@ -12,8 +12,6 @@ from __future__ import annotations
 
 from dataclasses import fields
 
-import numpy as np
-
 from .. import actuators
 from ..atmosphere import AtmosphereRangeError, check_altitude
 from ..engines import EngineInputError
@@ -54,16 +52,20 @@ class EngineSlave(ModelSlave):
 
     def engine(self):
         """The engine model for the current parameter values (rebuilt when they change)."""
-        values = {name: getattr(self, name) for name in self.param_docs}
-        key = tuple(sorted(values.items()))
-        if key != self._engine_key:
-            self._engine = self.engine_class(self.params_class(**values))
-            self._engine_key = key
+        if self.parameters_changed or self._engine is None:
+            values = {name: getattr(self, name) for name in self.param_docs}
+            key = tuple(sorted(values.items()))
+            if key != self._engine_key:
+                self._engine = self.engine_class(self.params_class(**values))
+                self._engine_key = key
+            self._actuator = actuators.ActuatorParams(self.throttle_time_constant_s, 0.0, 1.0,
+                                                      self.throttle_rate_limit_per_s)
+            self.parameters_changed = False
         return self._engine
 
     def actuator(self) -> actuators.ActuatorParams:
-        return actuators.ActuatorParams(self.throttle_time_constant_s, 0.0, 1.0,
-                                        self.throttle_rate_limit_per_s)
+        self.engine()
+        return self._actuator
 
     def throttle_position(self) -> float:
         return self._throttle if self._running else min(max(self.throttle_start_norm, 0.0), 1.0)
@@ -95,9 +97,9 @@ class EngineSlave(ModelSlave):
     def advance(self, current_time, step_size):
         self._check()
         act, command = self.actuator(), self.throttle_norm
-        x = advance(lambda t, x: np.array([act.derivative(x[0], command)]), current_time,
-                    np.array([self._throttle]), step_size, self.integration_step_s)
-        self._throttle = min(max(float(x[0]), 0.0), 1.0)
+        x = advance(lambda t, x: act.derivative(x, command), current_time, self._throttle,
+                    step_size, self.integration_step_s)
+        self._throttle = min(max(float(x), 0.0), 1.0)
 
     def internal_state(self):
         return {"throttle": self._throttle}
