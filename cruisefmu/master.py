@@ -89,13 +89,19 @@ class Instance:
             self.cleanup()
             raise SimulationError(f"instance {name!r}: instantiation of {info.path.name} failed: "
                                   f"{self.last_message() or exc}") from None
-        self.inputs = system.inputs_of[name]
+        self._set_real, self._get_real = self._raw("fmi2SetReal"), self._raw("fmi2GetReal")
+        self._do_step = self._raw("fmi2DoStep")
+        self.wire(system)
+
+    def wire(self, system: System) -> None:
+        """Resolve this instance's connections in ``system`` to value references."""
+        info = self.info
+        self.inputs = system.inputs_of[self.name]
+        self._sources = [(src.instance, src.variable) for _, src in self.inputs]
         self.in_buf = _Buffers([info.variables[v].valueReference for v, _ in self.inputs])
         self.outputs = info.outputs()
         self.out_buf = _Buffers([info.variables[v].valueReference for v in self.outputs])
         self.values: dict[str, float] = {}
-        self._set_real, self._get_real = self._raw("fmi2SetReal"), self._raw("fmi2GetReal")
-        self._do_step = self._raw("fmi2DoStep")
 
     def _log(self, env, instance, status, category, message):
         text = (message or b"").decode("utf-8", "replace").strip()
@@ -123,12 +129,10 @@ class Instance:
             raise FMICallException(function=name, status=status)
 
     def set_inputs(self, outputs: dict) -> None:
-        if self.in_buf.n:
-            buf = self.in_buf
-            value = buf.value
-            for i, (_, src) in enumerate(self.inputs):
-                value[i] = outputs[src.instance].values[src.variable]
-            self._check("fmi2SetReal", self._set_real(self.fmu.component, buf.vr, buf.n, value))
+        buf = self.in_buf
+        if buf.n:
+            buf.value[:] = [outputs[inst].values[var] for inst, var in self._sources]
+            self._check("fmi2SetReal", self._set_real(self.fmu.component, buf.vr, buf.n, buf.value))
 
     def do_step(self, t: float, h: float) -> None:
         self._check("fmi2DoStep", self._do_step(self.fmu.component, t, h, 1))
@@ -137,7 +141,7 @@ class Instance:
         buf = self.out_buf
         if buf.n:
             self._check("fmi2GetReal", self._get_real(self.fmu.component, buf.vr, buf.n, buf.value))
-            self.values = dict(zip(self.outputs, buf.value))
+            self.values = dict(zip(self.outputs, buf.value[:]))  # a slice copies at C speed
 
     def cleanup(self) -> None:
         shutil.rmtree(self.unzipdir, ignore_errors=True)
@@ -226,11 +230,48 @@ def trim_start_values(system: System, instances: dict) -> tuple[dict, dict]:
 _trim_start_values = trim_start_values  # former name
 
 
+class InstancePool:
+    """FMU instances kept across runs in one process (a sweep worker): a run takes
+    an idle instance of the same FMU file (same SHA-256) and instance name, which
+    was terminated and fmi2Reset when the previous run ended. A reset costs about
+    2 ms against about 9 ms for a fresh instantiation (docs/benchmarks.md)."""
+
+    def __init__(self):
+        self._idle: dict[tuple, list] = {}
+
+    def acquire(self, name: str, system: System) -> Instance:
+        key = (name, system.fmus[name].sha256)
+        idle = self._idle.get(key)
+        if idle:
+            inst = idle.pop()
+            inst.info = system.fmus[name]
+            inst.messages.clear()
+            inst.wire(system)
+            return inst
+        return Instance(name, system)
+
+    def release(self, inst: Instance) -> None:
+        try:
+            inst.fmu.terminate()
+            inst.fmu.reset()
+        except Exception:  # an instance that cannot be reset is not kept
+            inst.free()
+            return
+        self._idle.setdefault((inst.name, inst.info.sha256), []).append(inst)
+
+    def close(self) -> None:
+        for idle in self._idle.values():
+            for inst in idle:
+                inst.free()
+        self._idle.clear()
+
+
 class Master:
     """Runs a System; ``run`` yields nothing, it calls ``record(t, values)`` per sample."""
 
-    def __init__(self, system: System):
+    def __init__(self, system: System, pool: InstancePool | None = None):
         self.system = system
+        self.pool = pool
         self.scenario: Scenario = system.scenario
         self.instances: dict[str, Instance] = {}
         self.state = RunState()
@@ -239,7 +280,8 @@ class Master:
     # ------------------------------------------------------------------ setup
     def instantiate(self) -> None:
         for name in self.system.order:
-            self.instances[name] = Instance(name, self.system)
+            self.instances[name] = (self.pool.acquire(name, self.system) if self.pool is not None
+                                    else Instance(name, self.system))
 
     def _call(self, inst: Instance, what: str, fn, *args):
         try:
@@ -368,7 +410,10 @@ class Master:
         for name, inst in self.instances.items():
             if inst.messages:
                 self.state.fmu_log[name] = list(inst.messages)[-20:]
-            inst.free()
+            if self.pool is not None and self.state.status == "completed":
+                self.pool.release(inst)
+            else:
+                inst.free()
         self.instances = {}
 
 

@@ -238,8 +238,20 @@ def _steps(sc) -> tuple[float, float]:
     return speed, gamma
 
 
-def run_case(sweep: Sweep, case: dict) -> dict:
-    """Run one case in this process; never raises for a failed run."""
+_POOL = None  # this process's InstancePool: a worker loads each FMU once
+
+
+def _pool():
+    global _POOL
+    if _POOL is None:
+        from .master import InstancePool
+        _POOL = InstancePool()
+    return _POOL
+
+
+def run_case(sweep: Sweep, case: dict, reuse: bool = True) -> dict:
+    """Run one case in this process; never raises for a failed run. With ``reuse``
+    the FMU instances are reset and kept for the next run in this process."""
     from .experiments import response_metrics
     from .master import Master, record_ports
     from .system import build_system
@@ -251,7 +263,8 @@ def run_case(sweep: Sweep, case: dict) -> dict:
         ports = record_ports(system)
         names = [str(p) for p in ports]
         rows = []
-        state = Master(system).run(lambda t, values: rows.append([t, *values]))
+        master = Master(system, _pool() if reuse else None)
+        state = master.run(lambda t, values: rows.append([t, *values]))
         metrics = {}
         if state.trim:
             metrics.update(trim_throttle=state.trim["throttle_norm"],
@@ -319,12 +332,15 @@ def run_sweep(sweep: Sweep, out_dir: Path | str, workers: int = 2, scheduler: st
     started = time.perf_counter()
     if todo:
         cluster = None
+        t_start = time.perf_counter()
         if scheduler:
             client = Client(scheduler)
         else:
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    dashboard_address=None)
             client = Client(cluster)
+            client.wait_for_workers(workers)
+        counts["cluster_start_s"] = time.perf_counter() - t_start
         bar = None
         if progress:
             from tqdm import tqdm
