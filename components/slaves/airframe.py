@@ -92,7 +92,11 @@ class Airframe(ModelSlave):
         return [v.name for v in self.vars.values() if v.causality.name == "parameter"]
 
     def state(self) -> np.ndarray:
-        return self._x if self._running else self.initial_state()
+        if not self._running:
+            return self.initial_state()
+        if self._x is None:  # initialization failed (logged); outputs keep their last values
+            raise InputError("no state: the initialization failed")
+        return self._x
 
     def compute_outputs(self):
         self.finite("thrust_N")  # else the load factors would turn NaN without a word
