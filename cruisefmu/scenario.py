@@ -242,7 +242,8 @@ def parse_port(text, where: str) -> Port:
     return Port(instance, variable)
 
 
-def _read_toml(path: Path, what: str) -> dict:
+def read_toml(path: Path, what: str) -> dict:
+    """A TOML file as a dict; a one-line UserError naming the file otherwise."""
     try:
         return tomllib.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -256,7 +257,7 @@ def _read_toml(path: Path, what: str) -> dict:
 def load(path: Path | str) -> Scenario:
     """Read and check a scenario file (structure only; FMUs are checked by the system)."""
     path = Path(path)
-    return parse(_read_toml(path, "scenario file"), path)
+    return parse(read_toml(path, "scenario file"), path)
 
 
 def load_parameter_file(path: Path, where: str) -> tuple[dict, str]:
@@ -266,7 +267,7 @@ def load_parameter_file(path: Path, where: str) -> tuple[dict, str]:
     if not path.is_file():
         raise UserError(f"{where}: parameter file {path} not found"
                         + (" (written by 'cruisefmu design')" if path.parent.name == "designs" else ""))
-    data = _read_toml(path, "parameter file")
+    data = read_toml(path, "parameter file")
     table = data.get("parameters")
     if not isinstance(table, dict):
         raise UserError(f"{path}: parameters: expected a [parameters] table of name = number")

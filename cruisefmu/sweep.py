@@ -16,14 +16,13 @@ import itertools
 import json
 import math
 import time
-import tomllib
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from .errors import UserError
-from .scenario import Port, load
+from .scenario import Port, load, read_toml
 
 METRICS = ("trim_throttle", "trim_alpha_deg", "trim_elevator_deg", "steady_throttle",
            "final_speed_error_mps", "final_gamma_error_deg", "time_at_full_throttle_s",
@@ -147,14 +146,7 @@ def _axis(path: Path, i: int, item) -> Axis:
 
 def load_sweep(path: Path | str) -> Sweep:
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise UserError(f"{path}: sweep file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot read sweep file ({exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{path}: not valid TOML: {exc}") from None
+    data = read_toml(path, "sweep file")
     allowed = {"name", "base", "axes", "metrics", "stop_time_s"}
     for k in data:
         if k not in allowed:
