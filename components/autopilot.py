@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import expm
@@ -124,8 +125,8 @@ class Compensator:
             self.x = self._phi @ self.x + self._gamma * error
 
 
-@dataclass(frozen=True)
-class Measurements:
+class Measurements(NamedTuple):
+    """The airframe outputs the law uses (SI units)."""
     airspeed_mps: float
     alpha_rad: float
     beta_rad: float
@@ -138,16 +139,17 @@ class Measurements:
 
 
 def feedback_deviation(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
-                       flight_path_ref_rad: float) -> np.ndarray:
+                       flight_path_ref_rad: float) -> list:
+    """dy of the law, in the order of FEEDBACK_SIGNALS."""
     gamma_trim = p.theta_trim_rad - p.alpha_trim_rad
-    return np.array([m.airspeed_mps - airspeed_ref_mps, m.alpha_rad - p.alpha_trim_rad,
-                     m.q_radps, m.theta_rad - p.theta_trim_rad - (flight_path_ref_rad - gamma_trim)])
+    return [m.airspeed_mps - airspeed_ref_mps, m.alpha_rad - p.alpha_trim_rad,
+            m.q_radps, m.theta_rad - p.theta_trim_rad - (flight_path_ref_rad - gamma_trim)]
 
 
 def commands(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
              flight_path_ref_rad: float, v_elevator: float, v_throttle: float):
     """(elevator_cmd_rad, throttle_cmd_norm, aileron_cmd_rad, rudder_cmd_rad)."""
-    dy = feedback_deviation(p, m, airspeed_ref_mps, flight_path_ref_rad).tolist()
+    dy = feedback_deviation(p, m, airspeed_ref_mps, flight_path_ref_rad)
     k_dy = [sum(k * d for k, d in zip(row, dy)) for row in p.gain_rows]
     return (p.elevator_trim_rad + v_elevator - k_dy[0],
             p.throttle_trim_norm + v_throttle - k_dy[1],

@@ -68,7 +68,7 @@ class Autopilot(ModelSlave):
     def compute_outputs(self):
         p, gamma, speed = self._compensators()
         e_gamma, e_speed = self._errors()
-        m = Measurements(**{name: getattr(self, name) for name in MEASURED})
+        m = Measurements(*[getattr(self, name) for name in MEASURED])
         out = commands(p, m, self.airspeed_ref_mps, self.flight_path_ref_rad,
                        gamma.output(e_gamma), speed.output(e_speed))
         return dict(zip(("elevator_cmd_rad", "throttle_cmd_norm", "aileron_cmd_rad",
