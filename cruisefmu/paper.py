@@ -32,6 +32,10 @@ def _with_design(sc, design_file: Path):
     return sc
 
 
+def _design_for(engine: str):
+    return design(Aircraft.with_engine(engine), engine)
+
+
 def run_study(out_dir: Path, fmu_dir: Path, scenarios_dir: Path, stop_time_s: float | None = None,
               log=print) -> dict:
     out_dir, fmu_dir = Path(out_dir), Path(fmu_dir)
@@ -41,8 +45,14 @@ def run_study(out_dir: Path, fmu_dir: Path, scenarios_dir: Path, stop_time_s: fl
         raise UserError(f"{fmu_dir}: missing {', '.join(missing)} (run 'cruisefmu build' first)")
     started = time.perf_counter()
     designs = {}
+    # the two designs are independent: one process each ("spawn": no state of this
+    # process, e.g. a loaded FMU, is copied into the children)
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+    with ProcessPoolExecutor(len(ENGINES), mp_context=multiprocessing.get_context("spawn")) as pool:
+        done = dict(zip(ENGINES, pool.map(_design_for, ENGINES)))
     for engine in ENGINES:
-        d = design(Aircraft.with_engine(engine), engine)
+        d = done[engine]
         path = out_dir / "designs" / f"autopilot_{engine}.toml"
         write_design(d, path)
         designs[engine] = {"file": path, "record": design_record(d)}
