@@ -178,11 +178,19 @@ def _check_times(step: float, start: float, stop: float, where: str) -> None:
     if not math.isfinite(stop) or stop <= start:
         raise UserError(f"{where}: expected a stop time after start_time_s={start:g}, got {stop!r}")
     n = (stop - start) / step
+    if not math.isfinite(n):
+        raise UserError(f"{where}: expected a finite number of steps of {step:g} s, got {stop!r}")
     if abs(n - round(n)) > 1e-6 * max(1.0, n):
         raise UserError(f"{where}: expected a whole number of steps of {step:g} s, got {stop!r}")
 
 
 # ----------------------------------------------------------------------------- parsing
+def _show(name: str) -> str:
+    """A key as written in a message: quoted if it is empty or not printable
+    (a newline in a key must not break the one-line message)."""
+    return name if name and name.isprintable() else repr(name)
+
+
 class _Reader:
     """Typed access to a TOML table with errors that name the file and key."""
 
@@ -190,7 +198,7 @@ class _Reader:
         self.path, self.table, self.key = path, table, key
 
     def _where(self, name: str) -> str:
-        return f"{self.path}: {self.key + '.' if self.key else ''}{name}"
+        return f"{self.path}: {self.key + '.' if self.key else ''}{_show(name)}"
 
     def fail(self, name: str, expected: str, got=None) -> UserError:
         tail = f", got {got!r}" if got is not None else ""
@@ -204,7 +212,7 @@ class _Reader:
             value = {}
         if not isinstance(value, dict):
             raise self.fail(name, "a table", value)
-        return _Reader(self.path, value, f"{self.key + '.' if self.key else ''}{name}")
+        return _Reader(self.path, value, f"{self.key + '.' if self.key else ''}{_show(name)}")
 
     def number(self, name: str, default=None, positive=False, finite=True) -> float:
         value = self.table.get(name, default)
@@ -212,7 +220,10 @@ class _Reader:
             raise self.fail(name, "a number")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.fail(name, "a number", value)
-        value = float(value)
+        try:
+            value = float(value)
+        except OverflowError:  # an integer beyond the float range
+            raise self.fail(name, "a finite number", value) from None
         if finite and not math.isfinite(value):
             raise self.fail(name, "a finite number", value)
         if positive and value <= 0:
@@ -236,7 +247,8 @@ class _Reader:
 
 
 def parse_port(text, where: str) -> Port:
-    if not isinstance(text, str) or text.count(".") != 1 or not all(text.split(".")):
+    if (not isinstance(text, str) or text.count(".") != 1 or not all(text.split("."))
+            or not text.isprintable()):
         raise UserError(f"{where}: expected 'instance.variable', got {text!r}")
     instance, variable = text.split(".")
     return Port(instance, variable)
@@ -264,7 +276,11 @@ def load_parameter_file(path: Path, where: str) -> tuple[dict, str]:
     """A parameter file: TOML with a ``[parameters]`` table name -> number.
     Other top-level tables (e.g. the design tool's ``[design]`` record) are
     ignored. Returns (parameters, sha256 of the file)."""
-    if not path.is_file():
+    try:
+        found = path.is_file()
+    except OSError as exc:  # e.g. a file name too long
+        raise UserError(f"{where}: cannot read parameter file {path} ({exc.strerror})") from None
+    if not found:
         raise UserError(f"{where}: parameter file {path} not found"
                         + (" (written by 'cruisefmu design')" if path.parent.name == "designs" else ""))
     data = read_toml(path, "parameter file")
@@ -276,9 +292,12 @@ def load_parameter_file(path: Path, where: str) -> tuple[dict, str]:
     return values, hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _resolve(base: Path, text: str) -> Path:
-    p = Path(text).expanduser()
-    return p if p.is_absolute() else (base / p).resolve()
+def _resolve(base: Path, text: str, where: str) -> Path:
+    try:
+        p = Path(text).expanduser()
+        return p if p.is_absolute() else (base / p).resolve()
+    except (RuntimeError, ValueError, OSError) as exc:  # ~unknown_user, a NUL byte
+        raise UserError(f"{where}: not a usable path {text!r} ({exc})") from None
 
 
 def parse(data: dict, path: Path) -> Scenario:
@@ -291,17 +310,17 @@ def parse(data: dict, path: Path) -> Scenario:
     if not inst_table.table:
         raise root.fail("instances", "at least one instance")
     for name in inst_table.table:
-        if not NAME_RE.match(name):
-            raise UserError(f"{path}: instances.{name}: an instance name is letters, digits "
+        if not NAME_RE.fullmatch(name):
+            raise UserError(f"{path}: instances.{_show(name)}: an instance name is letters, digits "
                             f"and '_' (no dots)")
         r = inst_table.sub(name, required=True)
         r.unknown({"fmu", "parameters", "parameter_file"})
-        fmu = _resolve(base, r.string("fmu"))
+        fmu = _resolve(base, r.string("fmu"), r._where("fmu"))
         params = r.sub("parameters")
         values = {k: params.number(k) for k in params.table}
         pfile, file_values, digest = None, {}, None
         if "parameter_file" in r.table:
-            pfile = _resolve(base, r.string("parameter_file"))
+            pfile = _resolve(base, r.string("parameter_file"), r._where("parameter_file"))
             file_values, digest = load_parameter_file(pfile, r._where("parameter_file"))
         instances[name] = InstanceSpec(name, fmu, values, pfile, file_values, digest)
 
@@ -335,7 +354,8 @@ def parse(data: dict, path: Path) -> Scenario:
     if stride < 1 or stride != int(stride):
         raise alg.fail("record_stride", "a whole number >= 1", stride)
     order = alg.table.get("order", [])
-    if (not isinstance(order, list) or any(o not in instances for o in order)
+    if (not isinstance(order, list) or any(not isinstance(o, str) or o not in instances
+                                           for o in order)
             or len(set(order)) != len(order)):
         raise alg.fail("order", f"a list of distinct instance names ({', '.join(instances)})", order)
     algorithm = Algorithm(step, start, stop, alg.string("method", "gauss-seidel", METHODS),
@@ -369,7 +389,7 @@ def parse(data: dict, path: Path) -> Scenario:
             if key in init.table:
                 raise UserError(f"{init._where(key)}: only used with trim = true")
     sv = init.sub("start_values")
-    start_values = {parse_port(k, f"{path}: initial.start_values.{k}"): sv.number(k)
+    start_values = {parse_port(k, f"{path}: initial.start_values.{_show(k)}"): sv.number(k)
                     for k in sv.table}
 
     references = []
@@ -387,7 +407,7 @@ def parse(data: dict, path: Path) -> Scenario:
         if time_s < start:
             raise r.fail("time_s", f"a time >= start_time_s={start:g}", time_s)
         k = (time_s - start) / step
-        if abs(k - round(k)) > 1e-6 * max(1.0, k):
+        if not math.isfinite(k) or abs(k - round(k)) > 1e-6 * max(1.0, k):
             raise r.fail("time_s", f"a communication point (a multiple of step_s={step:g} s)", time_s)
         duration = r.number("duration_s", 0.0)
         if kind == "ramp" and duration <= 0:

@@ -22,13 +22,14 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UserError
-from .scenario import Port, load, read_toml
+from .scenario import Port, _check_times, _show, load, read_toml
 
 METRICS = ("trim_throttle", "trim_alpha_deg", "trim_elevator_deg", "steady_throttle",
            "final_speed_error_mps", "final_gamma_error_deg", "time_at_full_throttle_s",
            "speed_rise_time_s", "speed_settling_time_s", "speed_overshoot_percent",
            "gamma_settling_time_s", "altitude_change_m", "peak_throttle_command")
 TRIM_TARGETS = ("trim.airspeed_mps", "trim.altitude_m", "trim.flight_path_deg")
+MAX_RUNS = 100_000   # more is a typo, and would not fit in memory as a list of cases
 
 
 @dataclass(frozen=True)
@@ -74,11 +75,32 @@ def _fail(path, key, expected, got=None) -> UserError:
     return UserError(f"{path}: {key}: expected {expected}" + (f", got {got!r}" if got is not None else ""))
 
 
+def _finite(v) -> bool:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return False
+    try:
+        return math.isfinite(v)
+    except OverflowError:  # an integer beyond the float range
+        return False
+
+
 def _number_list(path, key, values) -> tuple:
-    if not isinstance(values, list) or not values or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in values):
+    if not isinstance(values, list) or not values or not all(_finite(v) for v in values):
         raise _fail(path, key, "a non-empty list of finite numbers", values)
     return tuple(float(v) for v in values)
+
+
+def _count(path, key, n) -> int:
+    if not isinstance(n, int) or isinstance(n, bool) or not 1 <= n <= MAX_RUNS:
+        raise _fail(path, key, f"a whole number from 1 to {MAX_RUNS}", n)
+    return n
+
+
+def _resolved(path, key, text: str) -> Path:
+    try:
+        return (path.parent / text).resolve()
+    except (ValueError, OSError) as exc:  # a NUL byte
+        raise _fail(path, key, f"a usable path ({exc})", text) from None
 
 
 def _axis(path: Path, i: int, item) -> Axis:
@@ -88,7 +110,7 @@ def _axis(path: Path, i: int, item) -> Axis:
     allowed = {"name", "target", "values", "labels", "grid", "random"}
     for k in item:
         if k not in allowed:
-            raise _fail(path, f"{key}.{k}", f"one of {', '.join(sorted(allowed))} (unknown key)")
+            raise _fail(path, f"{key}.{_show(k)}", f"one of {', '.join(sorted(allowed))} (unknown key)")
     target = item.get("target")
     if not isinstance(target, str) or not target:
         raise _fail(path, f"{key}.target", "a string such as trim.airspeed_mps, fmu:engine, "
@@ -105,7 +127,7 @@ def _axis(path: Path, i: int, item) -> Axis:
         if given != ["values"] or not isinstance(vals, list) or not vals or \
                 not all(isinstance(v, str) for v in vals):
             raise _fail(path, f"{key}.values", "a list of FMU file paths", vals)
-        values = tuple(str((path.parent / v).resolve()) for v in vals)
+        values = tuple(str(_resolved(path, f"{key}.values", v)) for v in vals)
         labels = item.get("labels", [Path(v).stem for v in vals])
         if not isinstance(labels, list) or len(labels) != len(values):
             raise _fail(path, f"{key}.labels", f"a list of {len(values)} names", labels)
@@ -116,27 +138,27 @@ def _axis(path: Path, i: int, item) -> Axis:
         g = item["grid"]
         if not isinstance(g, dict) or not {"start", "stop", "num"} <= set(g):
             raise _fail(path, f"{key}.grid", "a table {start, stop, num}", g)
-        num = g["num"]
-        if not isinstance(num, int) or num < 1:
-            raise _fail(path, f"{key}.grid.num", "a whole number >= 1", num)
+        num = _count(path, f"{key}.grid.num", g["num"])
         start, stop = _number_list(path, f"{key}.grid", [g["start"], g["stop"]])
         values = tuple(float(v) for v in np.linspace(start, stop, num))
     else:
         r = item["random"]
         if not isinstance(r, dict):
             raise _fail(path, f"{key}.random", "a table {distribution, samples, seed, ...}", r)
-        n, seed = r.get("samples"), r.get("seed", 0)
-        if not isinstance(n, int) or n < 1:
-            raise _fail(path, f"{key}.random.samples", "a whole number >= 1", n)
-        if not isinstance(seed, int):
-            raise _fail(path, f"{key}.random.seed", "a whole number", seed)
+        n, seed = _count(path, f"{key}.random.samples", r.get("samples")), r.get("seed", 0)
+        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+            raise _fail(path, f"{key}.random.seed", "a whole number >= 0", seed)
         rng = np.random.default_rng(seed)
         dist = r.get("distribution", "uniform")
         if dist == "uniform":
             lo, hi = _number_list(path, f"{key}.random", [r.get("low"), r.get("high")])
+            if not math.isfinite(hi - lo):
+                raise _fail(path, f"{key}.random", "low and high less than 1e308 apart", [lo, hi])
             values = tuple(float(v) for v in rng.uniform(lo, hi, n))
         elif dist == "normal":
             mean, std = _number_list(path, f"{key}.random", [r.get("mean"), r.get("std")])
+            if std < 0:
+                raise _fail(path, f"{key}.random.std", "a number >= 0", std)
             values = tuple(float(v) for v in rng.normal(mean, std, n))
         else:
             raise _fail(path, f"{key}.random.distribution", "uniform or normal", dist)
@@ -150,7 +172,7 @@ def load_sweep(path: Path | str) -> Sweep:
     allowed = {"name", "base", "axes", "metrics", "stop_time_s"}
     for k in data:
         if k not in allowed:
-            raise _fail(path, k, f"one of {', '.join(sorted(allowed))} (unknown key)")
+            raise _fail(path, _show(k), f"one of {', '.join(sorted(allowed))} (unknown key)")
     base = data.get("base")
     if not isinstance(base, str):
         raise _fail(path, "base", "the path of a scenario file", base)
@@ -164,13 +186,20 @@ def load_sweep(path: Path | str) -> Sweep:
     rand = [a for a in parsed if a.random]
     if len({len(a.values) for a in rand}) > 1:
         raise _fail(path, "axes", "the same number of samples in every random axis")
+    runs = math.prod(len(a.values) for a in parsed if not a.random) * (len(rand[0].values) if rand else 1)
+    if runs > MAX_RUNS:
+        raise _fail(path, "axes", f"at most {MAX_RUNS} runs", runs)
     metrics = data.get("metrics", list(METRICS))
     if not isinstance(metrics, list) or any(m not in METRICS for m in metrics):
         raise _fail(path, "metrics", f"a list of metric names ({', '.join(METRICS)})", metrics)
     stop = data.get("stop_time_s")
-    if stop is not None and (isinstance(stop, bool) or not isinstance(stop, (int, float)) or stop <= 0):
-        raise _fail(path, "stop_time_s", "a number > 0", stop)
-    sweep = Sweep(path, str(data.get("name", path.stem)), (path.parent / base).resolve(), parsed,
+    if stop is not None and (not _finite(stop) or stop <= 0):
+        raise _fail(path, "stop_time_s", "a finite number > 0", stop)
+    name = data.get("name", path.stem)   # the default output folder is out/sweeps/<name>
+    if (not isinstance(name, str) or not name.strip() or not name.isprintable()
+            or any(c in name for c in "/\\") or name in (".", "..")):
+        raise _fail(path, "name", "a name usable as a folder name (no '/')", name)
+    sweep = Sweep(path, name, _resolved(path, "base", base), parsed,
                   tuple(metrics), None if stop is None else float(stop))
     try:  # check the base scenario and every target on it, FMU variables included
         from .system import build_system
@@ -184,7 +213,9 @@ def load_sweep(path: Path | str) -> Sweep:
 def apply_case(sc, sweep: Sweep, case: dict):
     """The base scenario with this case's axis values applied."""
     if sweep.stop_time_s is not None:
-        sc = replace(sc, algorithm=replace(sc.algorithm, stop_time_s=sweep.stop_time_s))
+        alg = sc.algorithm
+        _check_times(alg.step_s, alg.start_time_s, sweep.stop_time_s, f"{sweep.path}: stop_time_s")
+        sc = replace(sc, algorithm=replace(alg, stop_time_s=sweep.stop_time_s))
     where = f"{sweep.path}: axis"
     for axis in sweep.axes:
         value = case[axis.name][0]

@@ -69,7 +69,11 @@ def read_fmu(path: Path, instance: str, where: str | None = None) -> FmuInfo:
     """The model description of an FMU file; ``where`` names the key that gave it."""
     path = Path(path)
     w = where or f"instance {instance!r}"
-    if not path.is_file():
+    try:
+        found = path.is_file()
+    except OSError as exc:  # e.g. a file name too long
+        raise UserError(f"{w}: cannot read FMU file {path} ({exc.strerror})") from None
+    if not found:
         raise UserError(f"{w}: FMU file {path} not found"
                         + (" (run 'cruisefmu build' first)" if path.parent.name == "fmus" else ""))
     try:

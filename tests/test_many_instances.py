@@ -1,0 +1,95 @@
+"""Instantiating and freeing each FMU hundreds of times in one process: no crash, no leak.
+
+Each FMU runs in a process of its own (tests/fmu_fuzz.py ``cycle``): N times
+instantiate, setupExperiment, initialization, one doStep, getReal of every
+output (equal each time), terminate, freeInstance. The four run at the same time.
+
+Leak bound: RSS after cycle 300 minus RSS after cycle 100 below 6 MB (2000 and
+500 in the slow run: below 10 MB). Measured growth over those 200 cycles
+0.2..2.4 MB (EngineSimple 0.7, EngineComplex 2.3, Airframe 1.6, Autopilot 1.4
+in one run): a few kB per cycle, most of it pythonfmu 0.7 inserting the FMU's
+resources folder into sys.path at every instantiation (sys.path grows by one
+entry per instance, reported below) and the allocator settling; the growth
+slows down over 2000 cycles. An instance that is never freed costs 70..170 kB
+(measured by skipping terminate/freeInstance: 14..33 MB per 200 cycles), so
+leaking one per cycle would break the bound more than twice over.
+
+A crash during the cycles fails the tests (the driver prints its summary only
+after the last cycle). Intermittently a process aborts at interpreter exit,
+after all cycles ("corrupted double-linked list"): the FMU's shared library
+stays mapped after fmi2FreeInstance and its C++ static destructors run after
+Python is finalized; that is left to the xfail test below.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+DRIVER = Path(__file__).with_name("fmu_fuzz.py")
+MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
+
+
+def cycles(fmu_dir: Path, count: int) -> dict:
+    """model -> (returncode, summary or None, stderr); the four processes run at once."""
+    env = {**os.environ, "PYTHONWARNINGS": "ignore", "PYTHONFAULTHANDLER": "1"}
+    procs = {m: subprocess.Popen([sys.executable, str(DRIVER), "cycle", str(fmu_dir / f"{m}.fmu"),
+                                  "--count", str(count)], stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True, env=env) for m in MODELS}
+    out = {}
+    for model, proc in procs.items():
+        try:
+            stdout, stderr = proc.communicate(timeout=900)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            stdout, stderr = proc.communicate()
+        lines = stdout.splitlines()
+        summary = json.loads(lines[-1]) if lines and lines[-1].startswith("{") else None
+        out[model] = (proc.returncode, summary, stderr)
+    return out
+
+
+def _describe(rc: int) -> str:
+    return f"killed by {signal.Signals(-rc).name}" if rc < 0 else f"exit status {rc}"
+
+
+def check(results: dict, first: int, last: int, bound_kb: int) -> None:
+    lines = []
+    for model, (rc, summary, stderr) in results.items():
+        assert summary is not None and summary["count"] == last, (
+            f"{model}: {_describe(rc)} before the last cycle\n" + "\n".join(stderr.splitlines()[-30:]))
+        rss = {s["cycle"]: s["rss_kb"] for s in summary["samples"]}
+        path = {s["cycle"]: s["sys_path"] for s in summary["samples"]}
+        growth = rss[last] - rss[first]
+        lines.append(f"{model}: RSS {rss[first]} kB after {first}, {rss[last]} kB after {last} "
+                     f"(+{growth} kB); sys.path {path[first]} -> {path[last]} entries; "
+                     f"{_describe(rc)}")
+        assert growth < bound_kb, lines[-1]
+    print("\n" + "\n".join(lines))
+
+
+@pytest.fixture(scope="module")
+def cycled(fmu_dir):
+    return cycles(fmu_dir, 300)
+
+
+def test_each_fmu_instantiated_and_freed_300_times_in_one_process(cycled):
+    check(cycled, 100, 300, 6 * 1024)
+
+
+@pytest.mark.xfail(strict=False, reason="intermittent SIGABRT at interpreter exit after all cycles: "
+                   "the FMU library stays loaded and its C++ static destructors run after Python's "
+                   "finalization")
+def test_the_processes_that_cycled_the_fmus_exit_cleanly(cycled):
+    assert all(rc == 0 for rc, _, _ in cycled.values()), {
+        m: _describe(rc) for m, (rc, _, _) in cycled.items()}
+
+
+@pytest.mark.slow
+def test_each_fmu_instantiated_and_freed_2000_times_in_one_process(fmu_dir):
+    check(cycles(fmu_dir, 2000), 500, 2000, 10 * 1024)
