@@ -7,6 +7,7 @@ from typing import Callable
 import numpy as np
 
 Derivative = Callable[[float, np.ndarray], np.ndarray]
+MAX_SUBSTEPS = 100_000  # per call of advance: a bound instead of a hang
 
 
 def rk4_step(f: Derivative, t: float, x: np.ndarray, h: float) -> np.ndarray:
@@ -21,7 +22,12 @@ def advance(f: Derivative, t: float, x: np.ndarray, duration: float, max_step: f
     """Integrate over ``duration`` with equal RK4 steps no longer than ``max_step``."""
     if duration <= 0.0:
         return x
+    if not (max_step > 0.0 and math.isfinite(duration)):
+        raise ValueError(f"cannot integrate {duration!r} s with steps of {max_step!r} s")
     n = max(1, math.ceil(duration / max_step - 1e-9))
+    if n > MAX_SUBSTEPS:
+        raise ValueError(f"{duration:g} s in steps of at most {max_step:g} s needs {n:.3g} RK4 "
+                         f"steps (more than {MAX_SUBSTEPS}): the internal step is too small")
     h = duration / n
     for i in range(n):
         x = rk4_step(f, t + i * h, x, h)

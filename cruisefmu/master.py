@@ -89,6 +89,7 @@ class Instance:
             self.cleanup()
             raise SimulationError(f"instance {name!r}: instantiation of {info.path.name} failed: "
                                   f"{self.last_message() or exc}") from None
+        self.fatal = False
         self._set_real, self._get_real = self._raw("fmi2SetReal"), self._raw("fmi2GetReal")
         self._do_step = self._raw("fmi2DoStep")
         self.wire(system)
@@ -109,16 +110,21 @@ class Instance:
         self.messages.append(f"[{STATUS[status] if 0 <= status < 6 else status}] {cat}: {text}")
 
     def last_message(self) -> str:
-        return self.messages[-1] if self.messages else ""
+        return " ".join(self.messages[-1].split()) if self.messages else ""
 
     def vr(self, variable: str) -> int:
         return self.info.variables[variable].valueReference
 
     def set(self, variable: str, value: float) -> None:
-        self.fmu.setReal([self.vr(variable)], [float(value)])
+        buf = (fmi2Real * 1)(float(value))
+        self._check("fmi2SetReal", self._set_real(self.fmu.component,
+                                                  (fmi2ValueReference * 1)(self.vr(variable)), 1, buf))
 
     def get(self, variable: str) -> float:
-        return self.fmu.getReal([self.vr(variable)])[0]
+        buf = (fmi2Real * 1)()
+        self._check("fmi2GetReal", self._get_real(self.fmu.component,
+                                                  (fmi2ValueReference * 1)(self.vr(variable)), 1, buf))
+        return buf[0]
 
     def _raw(self, name: str):
         """The bare ctypes function (fmpy's wrapper logs and checks on every call)."""
@@ -126,6 +132,8 @@ class Instance:
 
     def _check(self, name: str, status: int) -> None:
         if status > 1:  # worse than fmi2Warning
+            if status >= 4:
+                self.fatal = True
             raise FMICallException(function=name, status=status)
 
     def set_inputs(self, outputs: dict) -> None:
@@ -147,6 +155,9 @@ class Instance:
         shutil.rmtree(self.unzipdir, ignore_errors=True)
 
     def free(self) -> None:
+        if self.fatal:  # FMI 2.0: no call after fmi2Fatal (pythonfmu would corrupt the heap)
+            self.cleanup()
+            return
         for call in (self.fmu.terminate, self.fmu.freeInstance):
             try:
                 call()
@@ -287,6 +298,8 @@ class Master:
         try:
             return fn(*args)
         except FMICallException as exc:
+            if exc.status >= 4:
+                inst.fatal = True
             raise SimulationError(
                 f"instance {inst.name!r} at t={self.state.time_s:g} s: {what} returned "
                 f"{STATUS[exc.status] if 0 <= exc.status < 6 else exc.status}"

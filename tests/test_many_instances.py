@@ -6,13 +6,14 @@ output (equal each time), terminate, freeInstance. The four run at the same time
 
 Leak bound: RSS after cycle 300 minus RSS after cycle 100 below 6 MB (2000 and
 500 in the slow run: below 10 MB). Measured growth over those 200 cycles
-0.2..2.4 MB (EngineSimple 0.7, EngineComplex 2.3, Airframe 1.6, Autopilot 1.4
-in one run): a few kB per cycle, most of it pythonfmu 0.7 inserting the FMU's
-resources folder into sys.path at every instantiation (sys.path grows by one
-entry per instance, reported below) and the allocator settling; the growth
-slows down over 2000 cycles. An instance that is never freed costs 70..170 kB
-(measured by skipping terminate/freeInstance: 14..33 MB per 200 cycles), so
-leaking one per cycle would break the bound more than twice over.
+0.65..2.4 MB (EngineSimple 0.7, EngineComplex 2.0..2.4, Airframe 1.6..2.2,
+Autopilot 1.3..2.0 over several runs), and 1.9..3.5 MB over cycles 500..2000:
+1..10 kB per cycle, falling as the run goes on; part of it is pythonfmu 0.7
+inserting the FMU's resources folder into sys.path at every instantiation
+(sys.path grows by one entry per instance, reported below), the rest the
+allocator settling. An instance that is never freed costs 70..170 kB (measured
+by skipping terminate/freeInstance: 14..33 MB per 200 cycles), so leaking one
+per cycle would break either bound more than twice over.
 
 A crash during the cycles fails the tests (the driver prints its summary only
 after the last cycle). Intermittently a process aborts at interpreter exit,

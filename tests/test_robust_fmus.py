@@ -10,24 +10,21 @@ FMICallException with fmi2Discard or fmi2Error, fmi2GetReal after a failed
 call must work or fail with a status, and no call may take longer than the
 driver's watchdog. The four FMUs are fuzzed concurrently.
 
-Known bugs (components/, not fixed here; xfail tests below pin them):
+Bugs these tests found, now fixed, each pinned by a test below:
 
 * EngineComplex: fixed parameters that leave no propeller-chart point in the
-  fit range (e.g. fit_advance_ratio_min = 5 > fit_advance_ratio_max) make
-  numpy.polyfit raise TypeError while the engine is built (in fmi2GetReal in
-  initialization mode, or fmi2ExitInitializationMode); components/slaves/base.py
-  catches only InputError, ValueError and ArithmeticError, so the exception
-  reaches pythonfmu, which returns fmi2Fatal. The fuzz counts fmi2Fatal from
-  those two calls of EngineComplex and nothing else.
+  fit range (e.g. fit_advance_ratio_min = 5 > fit_advance_ratio_max) made
+  numpy.polyfit raise TypeError, which reached pythonfmu as fmi2Fatal;
+  components/slaves/base.py now turns any exception of the model into a status.
 * A tiny positive integration_step_s (e.g. 1e-300), or a huge finite
-  communication step (1e308 s with integration_step_s = 1), makes fmi2DoStep
-  run ceil(h / integration_step_s) RK4 steps (components/integrator.py
-  advance): the call never returns. The fuzz draws that parameter, and the
-  step, from values a model can finish with and from invalid ones (<= 0, NaN,
-  inf).
-* cruisefmu/master.py Instance.free calls fmi2Terminate and fmi2FreeInstance
-  on an instance that returned fmi2Fatal; pythonfmu 0.7's fmi2FreeInstance
-  then corrupts the heap and the process segfaults a little later.
+  communication step, made fmi2DoStep run an astronomical number of RK4 steps;
+  components/integrator.py advance now refuses more than 100 000 substeps.
+* cruisefmu/master.py called fmi2Terminate and fmi2FreeInstance on an instance
+  that had returned fmi2Fatal (FMI 2.0 forbids it; pythonfmu then corrupted the
+  heap); it now leaves such an instance alone.
+
+Still open:
+
 * Intermittently, a process that hosted an FMU aborts at interpreter exit
   ("corrupted double-linked list", SIGABRT) after all its work is done: the
   FMU's shared library stays mapped after fmi2FreeInstance (fmpy's dlclose
@@ -191,17 +188,11 @@ def test_an_invalid_input_discards_the_step_with_a_message_naming_it(fixed, mode
     assert all("Traceback" not in m and "Fatal" not in m for _, _, m in result["messages"])
 
 
-@pytest.mark.xfail(strict=True, reason="components/slaves/base.py catches InputError, ValueError and "
-                   "ArithmeticError only; numpy.polyfit's TypeError for an empty fit range reaches "
-                   "pythonfmu as fmi2Fatal")
 def test_an_empty_propeller_fit_range_gives_an_error_status_not_fatal(fixed):
     result = fixed["bug:engine_fit_range"]
     assert "fatal" not in [outcome for _, outcome in result["events"]], result["events"]
 
 
-@pytest.mark.xfail(strict=True, reason="components/integrator.py advance runs ceil(h / max_step) RK4 "
-                   "steps with no bound: a tiny integration_step_s, or a huge finite "
-                   "communication step, never returns")
 @pytest.mark.parametrize("key", ["tiny_step_engine", "tiny_step_airframe", "huge_step_engine"])
 def test_a_tiny_integration_step_or_a_huge_step_returns_a_status_instead_of_hanging(fixed, key):
     """integration_step_s = 1e-300 with a 0.05 s step; integration_step_s = 1 with a
@@ -221,8 +212,6 @@ MASTER_RUNS = textwrap.dedent("""
 """)
 
 
-@pytest.mark.xfail(strict=False, reason="cruisefmu/master.py Instance.free calls fmi2FreeInstance "
-                   "after fmi2Fatal; pythonfmu 0.7 then corrupts the heap (segfault, most runs)")
 def test_the_master_survives_repeated_runs_that_fail_with_fmi2_fatal(fmu_dir, tmp_path):
     """20 runs of the open loop with the engine fault above, in one process (as a
     sweep worker would run them): each must fail cleanly, the process must live."""

@@ -135,7 +135,7 @@ class ModelSlave(Fmi2Slave):
         try:
             self._outputs.update(self.compute_outputs())
             self._dirty = False
-        except (InputError, ValueError, ArithmeticError) as exc:  # keep the last valid outputs
+        except Exception as exc:  # noqa: BLE001 - an escape would be fmi2Fatal  # keep the last valid outputs
             # (an exception escaping to pythonfmu would be fmi2Fatal for the instance)
             self.warn(str(exc))
 
@@ -210,7 +210,7 @@ class ModelSlave(Fmi2Slave):
     def exit_initialization_mode(self):
         try:
             self.start()
-        except (InputError, ValueError, ArithmeticError) as exc:
+        except Exception as exc:  # noqa: BLE001 - an escape would be fmi2Fatal
             # pythonfmu can only report an exception here as fmi2Fatal, after which the
             # instance is unusable; report an error and refuse every step instead.
             self._failed = self._clean(f"{self.instance_name}: initialization failed: {exc}")
@@ -224,7 +224,7 @@ class ModelSlave(Fmi2Slave):
             return False
         try:
             self.advance(current_time, step_size)
-        except (InputError, ValueError, ArithmeticError) as exc:
+        except Exception as exc:  # noqa: BLE001 - an escape would be fmi2Fatal
             self.log(self._clean(f"{self.instance_name} at t={current_time:g} s: {exc}"),
                      Fmi2Status.discard, "logStatusDiscard")
             return False
