@@ -242,7 +242,7 @@ def main(argv=None) -> int:
     print("reset against instantiation ...", flush=True)
     resets = reset_vs_instantiate()
     print("sweep throughput ...", flush=True)
-    sweeps = sweep_throughput(args.sweep_runs, 10.0)
+    sweeps = sweep_throughput(args.sweep_runs, 30.0)
 
     total_vs = init_vs + loop_vs
     per_step = loop_vs / steps
@@ -292,7 +292,7 @@ def main(argv=None) -> int:
         *[f"| {name} | {a * 1e3:.1f} ms | {b * 1e3:.2f} ms |" for name, (a, b) in resets.items()],
         "", "Sweep workers therefore keep their instances (`cruisefmu.master.InstancePool`) and reset "
         "them between runs.", "",
-        f"## Sweep throughput ({args.sweep_runs} runs of the velocity step, 10 s each)", "",
+        f"## Sweep throughput ({args.sweep_runs} runs of the velocity step, 30 s each)", "",
         "| workers | runs | wall time incl. cluster start | of which running | runs/s running | "
         "runs/s overall |", "|---|---|---|---|---|---|",
         *[f"| {w} | {n} | {t:.1f} s | {tr:.1f} s | {n / tr:.2f} | {n / t:.2f} |"

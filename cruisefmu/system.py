@@ -18,6 +18,7 @@ and ``--set`` inputs.
 from __future__ import annotations
 
 import hashlib
+from functools import lru_cache
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -65,6 +66,17 @@ class FmuInfo:
         return result
 
 
+# Keyed by path, size and modification time: a sweep worker reads each FMU file once.
+@lru_cache(maxsize=64)
+def _model_description(path: str, size: int, mtime_ns: int):
+    return read_model_description(path, validate=False)
+
+
+@lru_cache(maxsize=64)
+def _sha256(path: str, size: int, mtime_ns: int) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
 def read_fmu(path: Path, instance: str, where: str | None = None) -> FmuInfo:
     """The model description of an FMU file; ``where`` names the key that gave it."""
     path = Path(path)
@@ -77,7 +89,8 @@ def read_fmu(path: Path, instance: str, where: str | None = None) -> FmuInfo:
         raise UserError(f"{w}: FMU file {path} not found"
                         + (" (run 'cruisefmu build' first)" if path.parent.name == "fmus" else ""))
     try:
-        md = read_model_description(str(path), validate=False)
+        stat = path.stat()
+        md = _model_description(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
     except Exception as exc:  # BadZipFile, KeyError, XML errors; fmpy raises bare Exception
         reason = " ".join(str(exc).split()) or type(exc).__name__
         raise UserError(f"{w}: {path} is not a readable FMU ({reason})") from None
@@ -85,7 +98,7 @@ def read_fmu(path: Path, instance: str, where: str | None = None) -> FmuInfo:
         raise UserError(f"{w}: {path} is FMI {md.fmiVersion}, expected FMI 2.0")
     if md.coSimulation is None:
         raise UserError(f"{w}: {path} does not support co-simulation")
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()
+    digest = _sha256(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
     return FmuInfo(path, md, {v.name: v for v in md.modelVariables}, digest)
 
 
