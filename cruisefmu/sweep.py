@@ -282,6 +282,12 @@ def run_case(sweep: Sweep, case: dict, reuse: bool = True) -> dict:
     row = {"run_id": case_id(case), **{k: v[1] for k, v in case.items()}}
     try:
         sc = apply_case(load(sweep.base), sweep, case)
+        # record only what the metrics read (when the scenario has those instances)
+        from .experiments import GAMMA, H, THROTTLE, THROTTLE_CMD, V
+        wanted = tuple(Port(*n.split(".")) for n in (V, GAMMA, H, THROTTLE, THROTTLE_CMD)
+                       if n.split(".")[0] in sc.instances)
+        if not sc.record and wanted:
+            sc = replace(sc, record=wanted)
         system = build_system(sc)
         ports = record_ports(system)
         names = [str(p) for p in ports]
