@@ -238,8 +238,6 @@ def trim_start_values(system: System, instances: dict) -> tuple[dict, dict]:
     return kept, trim
 
 
-_trim_start_values = trim_start_values  # former name
-
 
 class InstancePool:
     """FMU instances kept across runs in one process (a sweep worker): a run takes

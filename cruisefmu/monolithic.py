@@ -83,9 +83,8 @@ def simulate(engine, point, commands: dict | None = None, duration_s: float = 10
 
         def f(_t, s, cmd=cmd):
             ds = np.empty(N_STATES)
-            ds[:12] = af.derivatives(s[:12], thrust_of(s), s[12], s[13], s[14], params)
-            for i, act in enumerate(SURFACE_ACTUATORS):
-                ds[12 + i] = act.derivative(s[12 + i], cmd[i])
+            ds[:15] = af.derivatives_with_actuators(s[:15], thrust_of(s), cmd[:3], params,
+                                                    SURFACE_ACTUATORS)
             ds[15] = throttle_actuator.derivative(s[15], cmd[3])
             return ds
 

@@ -272,17 +272,22 @@ def load(path: Path | str) -> Scenario:
     return parse(read_toml(path, "scenario file"), path)
 
 
+def require_file(path: Path, where: str, what: str, hint: str = "") -> None:
+    """A one-line UserError unless ``path`` is a readable file; ``hint`` ends the not-found message."""
+    try:
+        found = path.is_file()
+    except OSError as exc:  # e.g. a file name too long
+        raise UserError(f"{where}: cannot read {what} {path} ({exc.strerror})") from None
+    if not found:
+        raise UserError(f"{where}: {what} {path} not found" + hint)
+
+
 def load_parameter_file(path: Path, where: str) -> tuple[dict, str]:
     """A parameter file: TOML with a ``[parameters]`` table name -> number.
     Other top-level tables (e.g. the design tool's ``[design]`` record) are
     ignored. Returns (parameters, sha256 of the file)."""
-    try:
-        found = path.is_file()
-    except OSError as exc:  # e.g. a file name too long
-        raise UserError(f"{where}: cannot read parameter file {path} ({exc.strerror})") from None
-    if not found:
-        raise UserError(f"{where}: parameter file {path} not found"
-                        + (" (written by 'cruisefmu design')" if path.parent.name == "designs" else ""))
+    require_file(path, where, "parameter file",
+                 " (written by 'cruisefmu design')" if path.parent.name == "designs" else "")
     data = read_toml(path, "parameter file")
     table = data.get("parameters")
     if not isinstance(table, dict):

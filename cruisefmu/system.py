@@ -25,7 +25,7 @@ from pathlib import Path
 from fmpy import read_model_description
 
 from .errors import UserError
-from .scenario import Port, Scenario
+from .scenario import Port, Scenario, require_file
 
 # Variables the trim (cruisefmu.master.trim_start_values) reads or writes, by role.
 TRIM_VARIABLES = {
@@ -81,13 +81,8 @@ def read_fmu(path: Path, instance: str, where: str | None = None) -> FmuInfo:
     """The model description of an FMU file; ``where`` names the key that gave it."""
     path = Path(path)
     w = where or f"instance {instance!r}"
-    try:
-        found = path.is_file()
-    except OSError as exc:  # e.g. a file name too long
-        raise UserError(f"{w}: cannot read FMU file {path} ({exc.strerror})") from None
-    if not found:
-        raise UserError(f"{w}: FMU file {path} not found"
-                        + (" (run 'cruisefmu build' first)" if path.parent.name == "fmus" else ""))
+    require_file(path, w, "FMU file",
+                 " (run 'cruisefmu build' first)" if path.parent.name == "fmus" else "")
     try:
         stat = path.stat()
         md = _model_description(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
