@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 
 @dataclass(frozen=True)
@@ -16,10 +17,29 @@ class ActuatorParams:
     position_max: float
     rate_limit_per_s: float
 
+    @cached_property
+    def limits(self) -> tuple:
+        """(position_min, position_max, time_constant_s, rate_limit_per_s), computed once."""
+        return (self.position_min, self.position_max, self.time_constant_s, self.rate_limit_per_s)
+
     def derivative(self, position: float, command: float) -> float:
-        target = min(max(command, self.position_min), self.position_max)
-        rate = (target - position) / self.time_constant_s
-        return min(max(rate, -self.rate_limit_per_s), self.rate_limit_per_s)
+        lo, hi, tau, limit = self.limits
+        rate = ((lo if command < lo else hi if command > hi else command) - position) / tau
+        return -limit if rate < -limit else limit if rate > limit else rate
+
+
+def rates(actuators, positions, commands) -> list:
+    """d(delta)/dt of several actuators at once (one call for the airframe's three).
+
+    Comparisons instead of min/max: a builtin call costs about 10 x a comparison here.
+    """
+    out = []
+    for act, position, command in zip(actuators, positions, commands):
+        lo, hi, tau, limit = act.limits
+        target = lo if command < lo else hi if command > hi else command
+        rate = (target - position) / tau
+        out.append(-limit if rate < -limit else limit if rate > limit else rate)
+    return out
 
 
 DEG = math.pi / 180.0

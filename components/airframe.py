@@ -6,12 +6,14 @@ Controls are surface deflections (rad) after the actuators; thrust in N.
 from __future__ import annotations
 
 import math
+from math import asin, atan2, cos, sin, sqrt  # bound names: faster in the hot path
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
 
+from .actuators import rates as actuator_rates
 from .aerodynamics import AeroCoefficients, coefficients
 from .atmosphere import G_MPS2, density
 
@@ -55,9 +57,9 @@ class AirData(NamedTuple):
 
 def air_data(x, altitude_m: float | None = None) -> AirData:
     u, v, w = x[U], x[V], x[W]
-    vt = math.sqrt(u * u + v * v + w * w)
+    vt = sqrt(u * u + v * v + w * w)
     h = -x[DOWN] if altitude_m is None else altitude_m
-    return AirData(vt, math.atan2(w, u), math.asin(v / vt), 0.5 * density(h) * vt * vt)
+    return AirData(vt, atan2(w, u), asin(v / vt), 0.5 * density(h) * vt * vt)
 
 
 def forces_and_moments(x, thrust_N: float, elevator_rad: float, aileron_rad: float,
@@ -66,22 +68,22 @@ def forces_and_moments(x, thrust_N: float, elevator_rad: float, aileron_rad: flo
     m, _, _, _, _, _, S, b, c, af, zf, g = params.constants
     u, v, w = x[U], x[V], x[W]
     vt2 = u * u + v * v + w * w
-    vt = math.sqrt(vt2)
-    alpha, beta = math.atan2(w, u), math.asin(v / vt)
+    vt = sqrt(vt2)
+    alpha, beta = atan2(w, u), asin(v / vt)
     qs = 0.5 * density(-x[DOWN]) * vt2 * S
     k = 0.5 / vt
     cl, cd, cy, cl_roll, cm, cn = coefficients(
         params.aero, alpha, beta, x[P] * b * k, x[Q] * c * k, x[R] * b * k,
         elevator_rad, aileron_rad, rudder_rad)
     drag, side, lift = qs * cd, qs * cy, qs * cl
-    ca, sa, cb, sb = math.cos(alpha), math.sin(alpha), math.cos(beta), math.sin(beta)
+    ca, sa, cb, sb = cos(alpha), sin(alpha), cos(beta), sin(beta)
     mg = m * g
     theta, phi = x[THETA], x[PHI]
-    cth, sth, cph, sph = math.cos(theta), math.sin(theta), math.cos(phi), math.sin(phi)
+    cth, sth, cph, sph = cos(theta), sin(theta), cos(phi), sin(phi)
     # C_bw [-D, Y, -L] + thrust + gravity
-    fx = -drag * ca * cb - side * ca * sb + lift * sa + thrust_N * math.cos(af) - mg * sth
+    fx = -drag * ca * cb - side * ca * sb + lift * sa + thrust_N * cos(af) - mg * sth
     fy = -drag * sb + side * cb + mg * cth * sph
-    fz = -drag * sa * cb - side * sa * sb - lift * ca - thrust_N * math.sin(af) + mg * cth * cph
+    fz = -drag * sa * cb - side * sa * sb - lift * ca - thrust_N * sin(af) + mg * cth * cph
     return (fx, fy, fz), (qs * b * cl_roll, qs * c * cm + zf * thrust_N, qs * b * cn)
 
 
@@ -91,8 +93,8 @@ def rigid_body_derivatives(x, forces, moments, params: AirframeParams) -> list:
     m, ixx, iyy, izz, ixz, gamma = params.constants[:6]
     fx, fy, fz = forces
     el, em, en = moments
-    cph, sph, cth, sth = math.cos(phi), math.sin(phi), math.cos(theta), math.sin(theta)
-    cps, sps = math.cos(psi), math.sin(psi)
+    cph, sph, cth, sth = cos(phi), sin(phi), cos(theta), sin(theta)
+    cps, sps = cos(psi), sin(psi)
     qs_rc = q * sph + r * cph
     return [
         fx / m - q * w + r * v,                                                   # Eq. 14
@@ -124,14 +126,14 @@ def derivatives(x, thrust_N: float, elevator_rad: float, aileron_rad: float, rud
 def flight_path_angle(x) -> float:
     """gamma = asin(-dx_D/dt / V): climb angle of the velocity vector (rad)."""
     u, v, w, phi, theta = x[U], x[V], x[W], x[PHI], x[THETA]
-    climb = u * math.sin(theta) - v * math.sin(phi) * math.cos(theta) - w * math.cos(phi) * math.cos(theta)
-    return math.asin(climb / math.sqrt(u * u + v * v + w * w))
+    climb = u * sin(theta) - v * sin(phi) * cos(theta) - w * cos(phi) * cos(theta)
+    return asin(climb / sqrt(u * u + v * v + w * w))
 
 
 def load_factors(x, forces, thrust_N: float, params: AirframeParams):
     """Body-axis load factors n = (F - m g)/(m g), i.e. specific force over g."""
     mg = params.mass_kg * params.gravity_mps2
-    cth, sth, cph, sph = math.cos(x[THETA]), math.sin(x[THETA]), math.cos(x[PHI]), math.sin(x[PHI])
+    cth, sth, cph, sph = cos(x[THETA]), sin(x[THETA]), cos(x[PHI]), sin(x[PHI])
     fx, fy, fz = forces
     return ((fx + mg * sth) / mg, (fy - mg * cth * sph) / mg, (fz - mg * cth * cph) / mg)
 
@@ -141,9 +143,9 @@ def state_from_flight(airspeed_mps: float, alpha_rad: float, theta_rad: float,
                       psi_rad: float = 0.0) -> np.ndarray:
     """Rigid-body state for a wings-level steady condition at the given air data."""
     x = np.zeros(12)
-    x[U] = airspeed_mps * math.cos(alpha_rad) * math.cos(beta_rad)
-    x[V] = airspeed_mps * math.sin(beta_rad)
-    x[W] = airspeed_mps * math.sin(alpha_rad) * math.cos(beta_rad)
+    x[U] = airspeed_mps * cos(alpha_rad) * cos(beta_rad)
+    x[V] = airspeed_mps * sin(beta_rad)
+    x[W] = airspeed_mps * sin(alpha_rad) * cos(beta_rad)
     x[PHI], x[THETA], x[PSI] = phi_rad, theta_rad, psi_rad
     x[DOWN] = -altitude_m
     return x
@@ -154,9 +156,14 @@ def derivatives_with_actuators(x, thrust_N: float, commands, params: AirframePar
     """dx/dt of the 15 states [12 rigid body, elevator, aileron, rudder] for surface
     commands (elevator, aileron, rudder) through first-order actuators (components.actuators)."""
     xs = x.tolist() if isinstance(x, np.ndarray) else list(x)
+    return np.array(derivatives_list(xs, thrust_N, commands, params, surface_actuators))
+
+
+def derivatives_list(xs: list, thrust_N: float, commands, params: AirframeParams,
+                     surface_actuators) -> list:
+    """derivatives_with_actuators on a list of 15 floats, returning a list (the fast path
+    the FMU and the monolithic floor integrate with)."""
     forces, moments = forces_and_moments(xs, thrust_N, xs[12], xs[13], xs[14], params)
     dx = rigid_body_derivatives(xs, forces, moments, params)
-    e, a, r = surface_actuators
-    dx += (e.derivative(xs[12], commands[0]), a.derivative(xs[13], commands[1]),
-           r.derivative(xs[14], commands[2]))
-    return np.array(dx)
+    dx += actuator_rates(surface_actuators, xs[12:15], commands)
+    return dx

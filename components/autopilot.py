@@ -107,22 +107,36 @@ def zoh(a: np.ndarray, b: np.ndarray, step_s: float):
 
 
 class Compensator:
-    """One SISO compensator with exact zero-order-hold state update."""
+    """One SISO compensator with exact zero-order-hold state update.
+
+    The state ``x`` is a list of floats and the step runs on Python floats: the
+    compensators have at most two states, too few for numpy to pay off."""
 
     def __init__(self, num, den):
         self.a, self.b, self.c, self.d = realize(num, den)
-        self.x = np.zeros(len(self.b))
+        self.x = [0.0] * len(self.b)
+        self._c = self.c.tolist()
         self._step = None
 
     def output(self, error: float) -> float:
-        return float(self.c @ self.x + self.d * error) if self.x.size else self.d * error
+        y = self.d * error
+        for ci, xi in zip(self._c, self.x):
+            y += ci * xi
+        return y
 
     def advance(self, error: float, step_s: float) -> None:
-        if self.x.size:
+        if self.x:
             if step_s != self._step:  # the communication step rarely changes
-                self._phi, self._gamma = zoh(self.a, self.b, step_s)
-                self._step = step_s
-            self.x = self._phi @ self.x + self._gamma * error
+                phi, gamma = zoh(self.a, self.b, step_s)
+                self._phi, self._gamma, self._step = phi.tolist(), gamma.tolist(), step_s
+            x = self.x
+            new = []
+            for row, g in zip(self._phi, self._gamma):
+                v = g * error
+                for p, xi in zip(row, x):
+                    v += p * xi
+                new.append(v)
+            self.x = new
 
 
 class Measurements(NamedTuple):
@@ -149,9 +163,9 @@ def feedback_deviation(p: AutopilotParams, m: Measurements, airspeed_ref_mps: fl
 def commands(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
              flight_path_ref_rad: float, v_elevator: float, v_throttle: float):
     """(elevator_cmd_rad, throttle_cmd_norm, aileron_cmd_rad, rudder_cmd_rad)."""
-    dy = feedback_deviation(p, m, airspeed_ref_mps, flight_path_ref_rad)
-    k_dy = [sum(k * d for k, d in zip(row, dy)) for row in p.gain_rows]
-    return (p.elevator_trim_rad + v_elevator - k_dy[0],
-            p.throttle_trim_norm + v_throttle - k_dy[1],
+    d0, d1, d2, d3 = feedback_deviation(p, m, airspeed_ref_mps, flight_path_ref_rad)
+    (e0, e1, e2, e3), (t0, t1, t2, t3) = p.gain_rows
+    return (p.elevator_trim_rad + v_elevator - (e0 * d0 + e1 * d1 + e2 * d2 + e3 * d3),
+            p.throttle_trim_norm + v_throttle - (t0 * d0 + t1 * d1 + t2 * d2 + t3 * d3),
             -(p.k_aileron_phi * m.phi_rad + p.k_aileron_p * m.p_radps),
             -(p.k_rudder_r * m.r_radps + p.k_rudder_beta * m.beta_rad))

@@ -18,6 +18,7 @@ import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -33,8 +34,8 @@ class EngineInputError(ValueError):
     """An engine input is outside what the model accepts."""
 
 
-@dataclass(frozen=True)
-class EngineOutput:
+class EngineOutput(NamedTuple):
+    """What an engine model returns (a NamedTuple: cheap to build at every step)."""
     thrust_N: float
     power_available_W: float
     propeller_efficiency: float
@@ -51,7 +52,7 @@ def check_inputs(throttle_norm: float, airspeed_mps: float, altitude_m: float) -
 
 def _thrust(throttle_norm: float, power_W: float, airspeed_mps: float, floor_mps: float) -> float:
     """Eq. 24, T = throttle * P_av / V, with V held at the low-speed floor."""
-    return throttle_norm * power_W / max(airspeed_mps, floor_mps)
+    return throttle_norm * power_W / (airspeed_mps if airspeed_mps > floor_mps else floor_mps)
 
 
 # --------------------------------------------------------------------------- simple model
@@ -203,7 +204,9 @@ class ComplexEngine:
         check_altitude(altitude_m)
         grid = self._grid
         width = grid[1] - grid[0]  # uniform, at most altitude_step_m
-        k = min(int(altitude_m / width), len(grid) - 2)
+        k = int(altitude_m / width)
+        if k > len(grid) - 2:
+            k = len(grid) - 2
         f = (altitude_m - grid[k]) / width
         lo, hi = self._rows[k], self._rows[k + 1]
         return [a + f * (b - a) for a, b in zip(lo, hi)]
@@ -214,7 +217,8 @@ class ComplexEngine:
 
     def _clamped_speed(self, airspeed_mps: float) -> float:
         p = self.params
-        return min(max(airspeed_mps, p.speed_min_mps), p.speed_max_mps)
+        lo, hi = p.speed_min_mps, p.speed_max_mps
+        return lo if airspeed_mps < lo else hi if airspeed_mps > hi else airspeed_mps
 
     def _curves(self, airspeed_mps: float, altitude_m: float) -> tuple[float, float]:
         """(full-throttle P_av bounded to 0..phi*P_brake,max, eta) at this speed and altitude."""
@@ -223,7 +227,9 @@ class ComplexEngine:
         power = ((c0 * v + c1) * v + c2) * v + c3
         ceiling = power_altitude_factor(altitude_m) * self.max_brake_power_W
         efficiency = ((e0 * v + e1) * v + e2) * v + e3
-        return min(max(power, 0.0), ceiling), min(max(efficiency, 0.0), 1.0)
+        # comparisons, not min/max: this runs at every step (docs/benchmarks.md)
+        return (0.0 if power < 0.0 else ceiling if power > ceiling else power,
+                0.0 if efficiency < 0.0 else 1.0 if efficiency > 1.0 else efficiency)
 
     def efficiency(self, airspeed_mps: float, altitude_m: float) -> float:
         """Propeller efficiency of the full-throttle equilibrium at this speed.

@@ -1,4 +1,9 @@
-"""Fixed-step classical Runge-Kutta (RK4), global error O(h^4)."""
+"""Fixed-step classical Runge-Kutta (RK4), global error O(h^4).
+
+The state is a numpy array (or a float), or a list of floats: the list form
+does the stage arithmetic on Python floats, which for the 15 states of the
+airframe is faster than numpy's per-call overhead (docs/benchmarks.md).
+"""
 from __future__ import annotations
 
 import math
@@ -11,11 +16,25 @@ MAX_SUBSTEPS = 100_000  # per call of advance: a bound instead of a hang
 
 
 def rk4_step(f: Derivative, t: float, x: np.ndarray, h: float) -> np.ndarray:
+    """One RK4 step; for a list state ``f`` must return a list too."""
+    if isinstance(x, list):
+        return rk4_step_list(f, t, x, h)
     k1 = f(t, x)
     k2 = f(t + 0.5 * h, x + 0.5 * h * k1)
     k3 = f(t + 0.5 * h, x + 0.5 * h * k2)
     k4 = f(t + h, x + h * k3)
     return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def rk4_step_list(f: Callable[[float, list], list], t: float, x: list, h: float) -> list:
+    """RK4 on a list of floats: the same operations in the same order as rk4_step."""
+    hh = 0.5 * h
+    k1 = f(t, x)
+    k2 = f(t + hh, [a + hh * b for a, b in zip(x, k1)])
+    k3 = f(t + hh, [a + hh * b for a, b in zip(x, k2)])
+    k4 = f(t + h, [a + h * b for a, b in zip(x, k3)])
+    h6 = h / 6.0
+    return [a + h6 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
 
 
 def advance(f: Derivative, t: float, x: np.ndarray, duration: float, max_step: float) -> np.ndarray:
@@ -29,6 +48,7 @@ def advance(f: Derivative, t: float, x: np.ndarray, duration: float, max_step: f
         raise ValueError(f"{duration:g} s in steps of at most {max_step:g} s needs {n:.3g} RK4 "
                          f"steps (more than {MAX_SUBSTEPS}): the internal step is too small")
     h = duration / n
+    step = rk4_step_list if isinstance(x, list) else rk4_step
     for i in range(n):
-        x = rk4_step(f, t + i * h, x, h)
+        x = step(f, t + i * h, x, h)
     return x

@@ -53,8 +53,17 @@ class _Buffers:
 
     def __init__(self, vrs):
         self.n = len(vrs)
+        self.size = ctypes.c_size_t(self.n)
         self.vr = (fmi2ValueReference * self.n)(*vrs)
         self.value = (fmi2Real * self.n)()
+
+
+def _fast(function):
+    """The FMI function behind an fmpy ctypes wrapper as a bare PYFUNCTYPE: no argument
+    conversion and no release of the GIL around the call (a pythonfmu FMU takes the GIL
+    straight back). About 0.7 us less per call (docs/benchmarks.md); arguments must be
+    ctypes objects of the right C types."""
+    return ctypes.PYFUNCTYPE(ctypes.c_int)(ctypes.cast(function, ctypes.c_void_p).value)
 
 
 class Instance:
@@ -92,17 +101,35 @@ class Instance:
         self.fatal = False
         self._set_real, self._get_real = self._raw("fmi2SetReal"), self._raw("fmi2GetReal")
         self._do_step = self._raw("fmi2DoStep")
+        self.fast_set_real, self.fast_get_real = _fast(self._set_real), _fast(self._get_real)
+        self.fast_do_step = _fast(self._do_step)
+        self.component = ctypes.c_void_p(self.fmu.component)
         self.wire(system)
 
     def wire(self, system: System) -> None:
-        """Resolve this instance's connections in ``system`` to value references."""
+        """Resolve this instance's connections in ``system`` to value references.
+
+        ``outputs`` are the outputs some connection reads: the master gets them after
+        every doStep (others are read only when recorded, see ``Master.snapshot``)."""
         info = self.info
         self.inputs = system.inputs_of[self.name]
         self._sources = [(src.instance, src.variable) for _, src in self.inputs]
         self.in_buf = _Buffers([info.variables[v].valueReference for v, _ in self.inputs])
-        self.outputs = info.outputs()
+        read = {src.variable for inputs in system.inputs_of.values() for _, src in inputs
+                if src.instance == self.name}
+        self.outputs = [v for v in info.outputs() if v in read]
+        self.index = {v: i for i, v in enumerate(self.outputs)}
         self.out_buf = _Buffers([info.variables[v].valueReference for v in self.outputs])
-        self.values: dict[str, float] = {}
+        self._gather = None
+
+    def resolve(self, instances: dict) -> None:
+        """Point each input at the output buffer slot of its source (after all are wired)."""
+        self._gather = [(instances[i].out_buf.value, instances[i].index[v]) for i, v in self._sources]
+
+    @property
+    def values(self) -> dict[str, float]:
+        """The connected outputs as last read (name -> value)."""
+        return dict(zip(self.outputs, self.out_buf.value))
 
     def _log(self, env, instance, status, category, message):
         text = (message or b"").decode("utf-8", "replace").strip()
@@ -136,20 +163,31 @@ class Instance:
                 self.fatal = True
             raise FMICallException(function=name, status=status)
 
-    def set_inputs(self, outputs: dict) -> None:
+    def set_inputs(self) -> None:
         buf = self.in_buf
         if buf.n:
-            buf.value[:] = [outputs[inst].values[var] for inst, var in self._sources]
-            self._check("fmi2SetReal", self._set_real(self.fmu.component, buf.vr, buf.n, buf.value))
+            buf.value[:] = [a[i] for a, i in self._gather]
+            self._check("fmi2SetReal", self.fast_set_real(self.component, buf.vr, buf.size, buf.value))
 
     def do_step(self, t: float, h: float) -> None:
-        self._check("fmi2DoStep", self._do_step(self.fmu.component, t, h, 1))
+        self._check("fmi2DoStep", self.fast_do_step(self.component, ctypes.c_double(t),
+                                                    ctypes.c_double(h), 1))
 
     def read_outputs(self) -> None:
         buf = self.out_buf
         if buf.n:
-            self._check("fmi2GetReal", self._get_real(self.fmu.component, buf.vr, buf.n, buf.value))
-            self.values = dict(zip(self.outputs, buf.value[:]))  # a slice copies at C speed
+            self._check("fmi2GetReal", self.fast_get_real(self.component, buf.vr, buf.size, buf.value))
+
+    def get_many(self, buf: _Buffers) -> None:
+        """fmi2GetReal of the variables of ``buf`` into buf.value."""
+        if buf.n:
+            self._check("fmi2GetReal", self.fast_get_real(self.component, buf.vr, buf.size, buf.value))
+
+    def step_plan(self) -> tuple:
+        """What Master.step needs of this instance, flattened for its inner loop."""
+        i, o = self.in_buf, self.out_buf
+        return (self, self.component, self.fast_set_real, i.vr, i.size, i.value, i.n, self._gather,
+                self.fast_do_step, self.fast_get_real, o.vr, o.size, o.value, o.n)
 
     def cleanup(self) -> None:
         shutil.rmtree(self.unzipdir, ignore_errors=True)
@@ -291,6 +329,11 @@ class Master:
         for name in self.system.order:
             self.instances[name] = (self.pool.acquire(name, self.system) if self.pool is not None
                                     else Instance(name, self.system))
+        for inst in self.instances.values():
+            inst.resolve(self.instances)
+        self._plan = [self.instances[n].step_plan() for n in self.system.order]
+        self._time, self._step = ctypes.c_double(0.0), ctypes.c_double(0.0)
+        self._record_plan = None
 
     def _call(self, inst: Instance, what: str, fn, *args):
         try:
@@ -346,7 +389,7 @@ class Master:
         for _ in range(2):  # twice: inputs of early instances may come from later ones
             for name in self.system.order:
                 inst = self.instances[name]
-                self._call(inst, "fmi2SetReal", inst.set_inputs, self.instances)
+                self._call(inst, "fmi2SetReal", inst.set_inputs)
                 self._call(inst, "fmi2GetReal", inst.read_outputs)
 
     # ------------------------------------------------------------------ stepping
@@ -358,26 +401,82 @@ class Master:
                 self._call(inst, f"setting {port}", inst.set, port.variable, level)
 
     def step(self, t: float, h: float) -> None:
-        order = [self.instances[n] for n in self.system.order]
+        """One communication step [t, t + h]: the call order of the module docstring.
+
+        The inner loop calls the bare FMI functions with preallocated ctypes buffers and
+        checks each status itself; a status worse than fmi2Warning raises SimulationError."""
+        time_, step = self._time, self._step
+        time_.value, step.value = t, h
         if self.scenario.algorithm.method == "jacobi":
-            for inst in order:
-                self._call(inst, "fmi2SetReal", inst.set_inputs, self.instances)
-            for inst in order:
-                self._call(inst, "fmi2DoStep", inst.do_step, t, h)
-            for inst in order:
-                self._call(inst, "fmi2GetReal", inst.read_outputs)
-        else:
-            for inst in order:
-                self._call(inst, "fmi2SetReal", inst.set_inputs, self.instances)
-                self._call(inst, "fmi2DoStep", inst.do_step, t, h)
-                self._call(inst, "fmi2GetReal", inst.read_outputs)
+            for inst, c, set_real, ivr, isize, ival, n_in, gather, *_ in self._plan:
+                if n_in:
+                    ival[:] = [a[i] for a, i in gather]
+                    status = set_real(c, ivr, isize, ival)
+                    if status > 1:
+                        self._failed(inst, "fmi2SetReal", status)
+            for inst, c, *_, do_step, get_real, ovr, osize, oval, n_out in self._plan:
+                status = do_step(c, time_, step, 1)
+                if status > 1:
+                    self._failed(inst, "fmi2DoStep", status)
+            for inst, c, *_, do_step, get_real, ovr, osize, oval, n_out in self._plan:
+                if n_out:
+                    status = get_real(c, ovr, osize, oval)
+                    if status > 1:
+                        self._failed(inst, "fmi2GetReal", status)
+            return
+        for (inst, c, set_real, ivr, isize, ival, n_in, gather, do_step, get_real, ovr, osize, oval,
+             n_out) in self._plan:
+            if n_in:
+                ival[:] = [a[i] for a, i in gather]
+                status = set_real(c, ivr, isize, ival)
+                if status > 1:
+                    self._failed(inst, "fmi2SetReal", status)
+            status = do_step(c, time_, step, 1)
+            if status > 1:
+                self._failed(inst, "fmi2DoStep", status)
+            if n_out:
+                status = get_real(c, ovr, osize, oval)
+                if status > 1:
+                    self._failed(inst, "fmi2GetReal", status)
+
+    def _failed(self, inst: Instance, what: str, status: int):
+        if status >= 4:
+            inst.fatal = True
+        raise SimulationError(
+            f"instance {inst.name!r} at t={self.state.time_s:g} s: {what} returned "
+            f"{STATUS[status] if 0 <= status < 6 else status}"
+            f"{': ' + inst.last_message() if inst.messages else ''}")
 
     def snapshot(self, ports) -> list[float]:
-        out = []
+        """Values of ``ports`` now: connected outputs from the last read, every other
+        variable by one fmi2GetReal per instance (prepared on the first call)."""
+        plan = self._record_plan
+        if plan is None or plan[0] != ports:
+            plan = self._record_plan = (ports, *self._prepare_record(ports))
+        _, reads, slots = plan
+        for inst, buf in reads:
+            self._call(inst, "fmi2GetReal", inst.get_many, buf)
+        return [a[i] for a, i in slots]
+
+    def _prepare_record(self, ports) -> tuple[list, list]:
+        extra: dict[str, list[str]] = {}
         for p in ports:
             inst = self.instances[p.instance]
-            out.append(inst.values[p.variable] if p.variable in inst.values else inst.get(p.variable))
-        return out
+            if p.variable not in inst.index and p.variable not in extra.setdefault(p.instance, []):
+                extra[p.instance].append(p.variable)
+        reads, where = [], {}
+        for name, variables in extra.items():
+            if variables:
+                inst = self.instances[name]
+                buf = _Buffers([inst.vr(v) for v in variables])
+                reads.append((inst, buf))
+                where.update({(name, v): (buf.value, k) for k, v in enumerate(variables)})
+        slots = []
+        for p in ports:
+            inst = self.instances[p.instance]
+            slots.append((inst.out_buf.value, inst.index[p.variable]) if p.variable in inst.index
+                         else where[(p.instance, p.variable)])
+        return reads, slots
 
     def run(self, record, progress=None) -> RunState:
         """Initialize and step to the stop time, calling record(t, row) every stride."""

@@ -212,13 +212,14 @@ def simulate_closed_loop(engine, point, autopilot, speed_ref, gamma_ref, duratio
     acts = SURFACE_ACTUATORS
     thr_act = actuators.THROTTLE
     gamma_c, speed_c = Compensator(*autopilot.gamma_tf), Compensator(*autopilot.speed_tf)
-    x = np.concatenate([point.state(), [point.elevator_rad, 0.0, 0.0]])
+    # lists of Python floats, as in the Airframe FMU: the same fast path (integrator.rk4_step_list)
+    x = point.state().tolist() + [point.elevator_rad, 0.0, 0.0]
     throttle = point.throttle_norm
 
     def measure(x):
-        ad = af.air_data(x[:12])
+        ad = af.air_data(x)
         return Measurements(ad.airspeed_mps, ad.alpha_rad, ad.beta_rad, x[af.P], x[af.Q], x[af.R],
-                            x[af.PHI], x[af.THETA], af.flight_path_angle(x[:12])), ad
+                            x[af.PHI], x[af.THETA], af.flight_path_angle(x)), ad
 
     n = int(round(duration_s / comm_step_s))
     m, ad = measure(x)
@@ -226,26 +227,27 @@ def simulate_closed_loop(engine, point, autopilot, speed_ref, gamma_ref, duratio
     vr, gr = speed_ref(0.0), gamma_ref(0.0)
     cmd = law(autopilot, m, vr, gr, gamma_c.output(gr - m.flight_path_rad),
               speed_c.output(vr - m.airspeed_mps))
-    out = np.empty((n + 1, 6))
-    out[0] = (0.0, ad.airspeed_mps, m.flight_path_rad, -x[af.DOWN], throttle, x[12])
+    rows = [(0.0, ad.airspeed_mps, m.flight_path_rad, -x[af.DOWN], throttle, x[12])]
     for k in range(n):
         t = k * comm_step_s
         vr, gr = speed_ref(t), gamma_ref(t)
         c, held_thrust = cmd, thrust
 
         def f(_t, s, surfaces=(c[0], c[2], c[3]), thrust=held_thrust):
-            return af.derivatives_with_actuators(s, thrust, surfaces, params, acts)
+            return af.derivatives_list(s, thrust, surfaces, params, acts)
 
         x = advance(f, t, x, comm_step_s, airframe_step_s)
         m, ad = measure(x)
-        throttle = min(max(float(advance(lambda _t, s: thr_act.derivative(s, c[1]), t, throttle,
-                                         comm_step_s, engine_step_s)), 0.0), 1.0)
+        throttle = float(advance(lambda _t, s: thr_act.derivative(s, c[1]), t, throttle,
+                                 comm_step_s, engine_step_s))
+        throttle = 0.0 if throttle < 0.0 else 1.0 if throttle > 1.0 else throttle
         thrust = model.evaluate(throttle, ad.airspeed_mps, -x[af.DOWN]).thrust_N
         e_g, e_v = gr - m.flight_path_rad, vr - m.airspeed_mps
         gamma_c.advance(e_g, comm_step_s)
         speed_c.advance(e_v, comm_step_s)
         cmd = law(autopilot, m, vr, gr, gamma_c.output(e_g), speed_c.output(e_v))
-        out[k + 1] = (t + comm_step_s, ad.airspeed_mps, m.flight_path_rad, -x[af.DOWN], throttle, x[12])
+        rows.append((t + comm_step_s, ad.airspeed_mps, m.flight_path_rad, -x[af.DOWN], throttle, x[12]))
+    out = np.array(rows)
     return {name: out[:, i] for i, name in enumerate(
         ("time_s", "airspeed_mps", "flight_path_rad", "altitude_m", "throttle_position_norm",
          "elevator_rad"))}

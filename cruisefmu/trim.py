@@ -32,6 +32,10 @@ class TrimPoint:
     thrust_N: float
     residual: float
 
+    def __post_init__(self):  # Python floats: numpy scalars would slow every later step ~2x
+        for name, value in asdict(self).items():
+            object.__setattr__(self, name, float(value))
+
     def state(self) -> np.ndarray:
         return af.state_from_flight(self.airspeed_mps, self.alpha_rad, self.theta_rad,
                                     self.altitude_m)

@@ -84,9 +84,8 @@ def test_engines_share_one_interface(name):
     engine = make_engine(name)
     out = engine.evaluate(0.5, 54.0, 2438.0)
     assert isinstance(out, EngineOutput)
-    assert [f.name for f in dataclasses.fields(EngineOutput)] == [
-        "thrust_N", "power_available_W", "propeller_efficiency"]
-    assert all(isinstance(getattr(out, f.name), float) for f in dataclasses.fields(out))
+    assert EngineOutput._fields == ("thrust_N", "power_available_W", "propeller_efficiency")
+    assert all(type(getattr(out, name)) is float for name in EngineOutput._fields)  # not numpy
     assert callable(engine.power_available_W)
 
 

@@ -504,7 +504,7 @@ def test_autopilot_outputs_equal_the_control_law_with_its_compensators(unzipped)
             fmu.step(h)
             gamma.advance(e_gamma, h)
             speed.advance(e_speed, h)
-        assert np.any(gamma.x != 0.0) and np.any(speed.x != 0.0)
+        assert any(v != 0.0 for v in gamma.x) and any(v != 0.0 for v in speed.x)
         # lateral hold: pure proportional on the current measurements
         assert fmu.get("aileron_cmd_rad", "rudder_cmd_rad") == pytest.approx(
             [-(0.6 * 0.05 + 0.15 * 0.03), -(0.35 * 0.015 + 0.2 * 0.01)], rel=1e-12)

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 
 from .. import actuators
 from .. import airframe as af
@@ -28,6 +27,7 @@ DEFAULT_ACTUATORS = {"elevator": actuators.ELEVATOR, "aileron": actuators.AILERO
 class Airframe(ModelSlave):
     description = "ANCE UAV 6-DOF rigid-body airframe with first-order surface actuators"
     feedthrough = {"load_factor_x": ("thrust_N",), "load_factor_z": ("thrust_N",)}
+    derived_outputs = ("load_factor_x", "load_factor_y", "load_factor_z")  # need the forces
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -79,19 +79,19 @@ class Airframe(ModelSlave):
                                          getattr(self, f"{s}_min_rad"), getattr(self, f"{s}_max_rad"),
                                          getattr(self, f"{s}_rate_limit_radps")) for s in SURFACES]
 
-    def initial_state(self) -> np.ndarray:
+    def initial_state(self) -> list:
         self.finite(*(n for n in self._parameter_names()))
         if self.airspeed_start_mps <= 0.0:
             raise InputError(f"airspeed_start_mps={self.airspeed_start_mps!r} must be > 0")
         rb = af.state_from_flight(self.airspeed_start_mps, self.alpha_start_rad, self.theta_start_rad,
                                   self.altitude_start_m, self.beta_start_rad, self.phi_start_rad,
                                   self.psi_start_rad)
-        return np.concatenate([rb, [getattr(self, f"{s}_start_rad") for s in SURFACES]])
+        return rb.tolist() + [getattr(self, f"{s}_start_rad") for s in SURFACES]
 
     def _parameter_names(self):
         return [v.name for v in self.vars.values() if v.causality.name == "parameter"]
 
-    def state(self) -> np.ndarray:
+    def state(self) -> list:
         if not self._running:
             return self.initial_state()
         if self._x is None:  # initialization failed (logged); outputs keep their last values
@@ -99,26 +99,32 @@ class Airframe(ModelSlave):
         return self._x
 
     def compute_outputs(self):
-        self.finite("thrust_N")  # else the load factors would turn NaN without a word
-        x = self.state().tolist()
-        params = self.params() if self._model is None else self._model[0]
-        forces, _ = af.forces_and_moments(x, self.thrust_N, x[12], x[13], x[14], params)
-        nx, ny, nz = af.load_factors(x, forces, self.thrust_N, params)
-        ad = af.air_data(x)
-        return {"airspeed_mps": ad.airspeed_mps, "alpha_rad": ad.alpha_rad, "beta_rad": ad.beta_rad,
+        x = self.state()
+        u, v, w = x[0], x[1], x[2]
+        vt = math.sqrt(u * u + v * v + w * w)
+        return {"airspeed_mps": vt, "alpha_rad": math.atan2(w, u), "beta_rad": math.asin(v / vt),
                 "p_radps": x[af.P], "q_radps": x[af.Q], "r_radps": x[af.R], "phi_rad": x[af.PHI],
                 "theta_rad": x[af.THETA], "psi_rad": x[af.PSI],
                 "flight_path_rad": af.flight_path_angle(x), "altitude_m": -x[af.DOWN],
-                "north_m": x[af.NORTH], "east_m": x[af.EAST], "load_factor_x": nx,
-                "load_factor_y": ny, "load_factor_z": nz, "elevator_rad": x[12],
+                "north_m": x[af.NORTH], "east_m": x[af.EAST], "elevator_rad": x[12],
                 "aileron_rad": x[13], "rudder_rad": x[14]}
+
+    def compute_derived_outputs(self):
+        self.finite("thrust_N")  # else the load factors would turn NaN without a word
+        x = self.state()
+        params = self.params() if self._model is None else self._model[0]
+        forces, _ = af.forces_and_moments(x, self.thrust_N, x[12], x[13], x[14], params)
+        nx, ny, nz = af.load_factors(x, forces, self.thrust_N, params)
+        return {"load_factor_x": nx, "load_factor_y": ny, "load_factor_z": nz}
 
     def start(self):
         self._x = self.initial_state()
         self._model = None
 
     def advance(self, current_time, step_size):
-        self.finite("thrust_N", "elevator_cmd_rad", "aileron_cmd_rad", "rudder_cmd_rad")
+        if self.inputs_changed:  # validated once per setReal
+            self.finite("thrust_N", "elevator_cmd_rad", "aileron_cmd_rad", "rudder_cmd_rad")
+            self.inputs_changed = False
         if self.parameters_changed or self._model is None:
             self._model = (self.params(), self.surface_actuators())
             self.parameters_changed = False
@@ -127,10 +133,11 @@ class Airframe(ModelSlave):
         commands = (self.elevator_cmd_rad, self.aileron_cmd_rad, self.rudder_cmd_rad)
 
         def f(t, x):
-            return af.derivatives_with_actuators(x, thrust, commands, params, acts)
+            return af.derivatives_list(x, thrust, commands, params, acts)
 
         x = advance(f, current_time, self._x, step_size, self.integration_step_s)
-        if not np.all(np.isfinite(x)):
+        total = sum(x)
+        if not total - total == 0.0 and not all(map(math.isfinite, x)):
             raise InputError("the state became non-finite")
         altitude = -x[af.DOWN]
         if not ALTITUDE_MIN_M <= altitude <= ALTITUDE_MAX_M:
@@ -143,4 +150,4 @@ class Airframe(ModelSlave):
         return {"x": None if self._x is None else [float(v) for v in self._x]}
 
     def restore_internal_state(self, state):
-        self._x = None if state["x"] is None else np.array(state["x"])
+        self._x = None if state["x"] is None else [float(v) for v in state["x"]]

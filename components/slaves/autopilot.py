@@ -55,20 +55,24 @@ class Autopilot(ModelSlave):
             except ValueError as exc:
                 raise InputError(str(exc)) from None
             for new, old in ((gamma, self._gamma), (speed, self._speed)):
-                if old is not None and old.x.shape == new.x.shape:
+                if old is not None and len(old.x) == len(new.x):
                     new.x = old.x
             self._gamma, self._speed, self._key = gamma, speed, key
         return p, self._gamma, self._speed
 
     def _errors(self):
-        self.finite(*MEASURED, "airspeed_ref_mps", "flight_path_ref_rad")
-        return (self.flight_path_ref_rad - self.flight_path_rad,
-                self.airspeed_ref_mps - self.airspeed_mps)
+        """(e_gamma, e_V) of the current inputs (checked and computed once per setReal)."""
+        if self.inputs_changed:
+            self.finite(*MEASURED, "airspeed_ref_mps", "flight_path_ref_rad")
+            self._last_errors = (self.flight_path_ref_rad - self.flight_path_rad,
+                                 self.airspeed_ref_mps - self.airspeed_mps)
+            self.inputs_changed = False
+        return self._last_errors
 
     def compute_outputs(self):
         p, gamma, speed = self._compensators()
         e_gamma, e_speed = self._errors()
-        m = Measurements(*[getattr(self, name) for name in MEASURED])
+        m = Measurements._make(map(self.__dict__.__getitem__, MEASURED))
         out = commands(p, m, self.airspeed_ref_mps, self.flight_path_ref_rad,
                        gamma.output(e_gamma), speed.output(e_speed))
         return dict(zip(("elevator_cmd_rad", "throttle_cmd_norm", "aileron_cmd_rad",
@@ -90,7 +94,6 @@ class Autopilot(ModelSlave):
         return {"gamma": [float(v) for v in self._gamma.x], "speed": [float(v) for v in self._speed.x]}
 
     def restore_internal_state(self, state):
-        import numpy as np
         self._compensators()
         if state["gamma"] is not None:
-            self._gamma.x, self._speed.x = np.array(state["gamma"]), np.array(state["speed"])
+            self._gamma.x, self._speed.x = [float(v) for v in state["gamma"]], [float(v) for v in state["speed"]]

@@ -62,8 +62,12 @@ class ModelSlave(Fmi2Slave):
         self._outputs: Dict[str, float] = {}
         self._real_table = None
         self._names = None
+        self._last_get_vrs = self._last_set_vrs = None
+        self._derived_dirty = True
         self._failed: Optional[str] = None
-        self.parameters_changed = True  # set by every setReal; slaves may cache on it
+        self.parameters_changed = True  # set by a setReal of a parameter; slaves may cache on it
+        self.inputs_changed = True  # set by every setReal; a slave may keep what it derived
+        # from its inputs (validation, errors) until then
 
     # ------------------------------------------------------------------ ports
     def _add(self, name: str, value: float, causality, description: str, variability=None,
@@ -73,7 +77,7 @@ class ModelSlave(Fmi2Slave):
 
         def setter(v, _name=name):
             setattr(self, _name, float(v))
-            self._dirty = True
+            self._dirty = self.inputs_changed = True
             self.parameters_changed = True
 
         self.register_variable(Real(name, causality=causality, description=description,
@@ -99,49 +103,82 @@ class ModelSlave(Fmi2Slave):
                                     getter=lambda _n=name: self._output(_n)), nested=False)
 
     # ------------------------------------------------------------ fast FMI access
+    # Outputs named in ``derived_outputs`` are computed by ``compute_derived_outputs``
+    # only when a getReal asks for one of them (the airframe's load factors need a
+    # force evaluation that its other outputs do not).
+    derived_outputs: tuple = ()
+
+    def _real_entries(self, vrs):
+        """[(name, kind)] for these value references; kind 0 variable, 1 output, 2 derived."""
+        if vrs == self._last_get_vrs:  # the master asks for the same list at every step
+            return self._last_get_entries
+        table = self._real_table
+        if table is None:
+            derived = set(self.derived_outputs)
+            table = self._real_table = {
+                vr: (v.name, 0 if v.causality != Fmi2Causality.output else
+                     2 if v.name in derived else 1)
+                for vr, v in self.vars.items() if isinstance(v, Real)}
+        entries = [table[vr] for vr in vrs]  # KeyError: not a Real
+        self._last_get_vrs, self._last_get_entries = list(vrs), entries
+        self._last_get_derived = any(kind == 2 for _, kind in entries)
+        return entries
+
     def get_real(self, vrs):
         """pythonfmu's get_real without a Python call per variable: outputs are
         refreshed once, then read from the cache."""
         if self._dirty:
             self._refresh()
-        table = self._real_table
-        if table is None:
-            table = self._real_table = {vr: (v.name, v.causality == Fmi2Causality.output)
-                                        for vr, v in self.vars.items() if isinstance(v, Real)}
-        outputs = self._outputs
         try:
-            return [float(outputs[name] if is_out else getattr(self, name))
-                    for name, is_out in (table[vr] for vr in vrs)]
+            entries = self._real_entries(vrs)
         except KeyError:
             return super().get_real(vrs)  # not a Real: pythonfmu's own error
+        if self._last_get_derived and self._derived_dirty:
+            self._refresh_derived()
+        outputs, d = self._outputs, self.__dict__
+        return [outputs[name] if kind else d[name] for name, kind in entries]
 
     def set_real(self, vrs, values):
-        names = self._names
-        if names is None:
-            names = self._names = {vr: v.name for vr, v in self.vars.items()
-                                   if isinstance(v, Real) and v.causality != Fmi2Causality.output}
-            self._parameter_vrs = {vr for vr, v in self.vars.items()
-                                   if v.causality == Fmi2Causality.parameter}
-        try:
-            for vr, value in zip(vrs, values):
-                setattr(self, names[vr], float(value))
-        except KeyError:
-            return super().set_real(vrs, values)  # an output or not a Real: pythonfmu's error
-        self._dirty = True
-        if not self._parameter_vrs.isdisjoint(vrs):
+        if vrs != self._last_set_vrs:
+            names = self._names
+            if names is None:
+                names = self._names = {vr: v.name for vr, v in self.vars.items()
+                                       if isinstance(v, Real) and v.causality != Fmi2Causality.output}
+                self._parameter_vrs = {vr for vr, v in self.vars.items()
+                                       if v.causality == Fmi2Causality.parameter}
+            try:
+                self._last_set_names = [names[vr] for vr in vrs]
+            except KeyError:
+                return super().set_real(vrs, values)  # an output or not a Real: pythonfmu's error
+            self._last_set_vrs = list(vrs)
+            self._last_set_parameters = not self._parameter_vrs.isdisjoint(vrs)
+        # the C side passes Python floats; plain attributes, so the instance dict is updated
+        self.__dict__.update(zip(self._last_set_names, map(float, values)))
+        self._dirty = self.inputs_changed = True
+        if self._last_set_parameters:
             self.parameters_changed = True
 
     def _refresh(self) -> None:
         try:
             self._outputs.update(self.compute_outputs())
             self._dirty = False
+            self._derived_dirty = True
         except Exception as exc:  # noqa: BLE001 - an escape would be fmi2Fatal  # keep the last valid outputs
             # (an exception escaping to pythonfmu would be fmi2Fatal for the instance)
+            self.warn(str(exc))
+
+    def _refresh_derived(self) -> None:
+        try:
+            self._outputs.update(self.compute_derived_outputs())
+            self._derived_dirty = False
+        except Exception as exc:  # noqa: BLE001 - keep the last valid outputs
             self.warn(str(exc))
 
     def _output(self, name: str) -> float:
         if self._dirty:
             self._refresh()
+        if self._derived_dirty and name in self.derived_outputs:
+            self._refresh_derived()
         return self._outputs[name]
 
     # ------------------------------------------------------------ model description
@@ -194,6 +231,10 @@ class ModelSlave(Fmi2Slave):
         """Outputs from the current inputs, parameters and internal state."""
         raise NotImplementedError
 
+    def compute_derived_outputs(self) -> Dict[str, float]:
+        """The ``derived_outputs``, after compute_outputs for the same inputs."""
+        return {}
+
     def start(self) -> None:
         """Build the internal state from the parameters (end of initialization)."""
 
@@ -245,7 +286,7 @@ class ModelSlave(Fmi2Slave):
             by_name[name].setter(value)
         self.restore_internal_state(state["internal"])
         self._running = state["running"]
-        self._dirty = True
+        self._dirty = self.inputs_changed = True
 
     # ------------------------------------------------------------ helpers
     @staticmethod
@@ -257,7 +298,10 @@ class ModelSlave(Fmi2Slave):
 
     def finite(self, *names: str) -> None:
         """Raise InputError naming the first variable that is NaN or infinite."""
-        for name in names:
+        total = sum(map(self.__dict__.__getitem__, names))
+        if total - total == 0.0:  # the sum of finite values (NaN or inf would propagate)
+            return
+        for name in names:  # or an overflow of huge finite ones: find the culprit, if any
             value = getattr(self, name)
             if not math.isfinite(value):
                 raise InputError(f"{name}={value!r} is not a finite number")

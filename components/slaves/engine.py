@@ -71,6 +71,9 @@ class EngineSlave(ModelSlave):
         return self._throttle if self._running else min(max(self.throttle_start_norm, 0.0), 1.0)
 
     def _check(self) -> None:
+        """Validate the inputs (once per setReal: they cannot change in between)."""
+        if not self.inputs_changed:
+            return
         self.finite("throttle_norm", "airspeed_mps", "altitude_m")
         if self.airspeed_mps < 0.0:
             raise InputError(f"airspeed_mps={self.airspeed_mps!r} must be >= 0")
@@ -78,6 +81,7 @@ class EngineSlave(ModelSlave):
             check_altitude(self.altitude_m)
         except AtmosphereRangeError as exc:
             raise InputError(str(exc)) from None
+        self.inputs_changed = False
 
     def compute_outputs(self):
         self._check()
@@ -97,9 +101,9 @@ class EngineSlave(ModelSlave):
     def advance(self, current_time, step_size):
         self._check()
         act, command = self.actuator(), self.throttle_norm
-        x = advance(lambda t, x: act.derivative(x, command), current_time, self._throttle,
-                    step_size, self.integration_step_s)
-        self._throttle = min(max(float(x), 0.0), 1.0)
+        x = float(advance(lambda t, x: act.derivative(x, command), current_time, self._throttle,
+                          step_size, self.integration_step_s))
+        self._throttle = 0.0 if x < 0.0 else 1.0 if x > 1.0 else x
 
     def internal_state(self):
         return {"throttle": self._throttle}
