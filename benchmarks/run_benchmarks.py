@@ -1,17 +1,20 @@
 """Benchmarks of the co-simulation; writes docs/benchmarks.md (not a test).
 
-    .venv/bin/python benchmarks/run_benchmarks.py [--repeats 5] [--out docs/benchmarks.md]
+    .venv/bin/python benchmarks/run_benchmarks.py [--repeats 7] [--sweep-runs 40]
+        [--sweep-rounds 2] [--out docs/benchmarks.md]
 
 Measures, on this machine and in one run:
-1. wall time per simulated second of the 30 s velocity-step scenario through the
-   co-simulation master (instantiation and initialization reported apart);
-2. the same system as one monolithic in-process simulation (cruisefmu.monolithic.
-   simulate_closed_loop: same models, same sampled structure, no FMI): the floor;
-3. fmpy's own SSP master (fmpy.ssp.simulation.simulate_ssp) on the exported SSP of the
+1. the stepping loop of the 30 s velocity-step scenario through the co-simulation master,
+   alternated with the same system as one monolithic in-process simulation
+   (cruisefmu.monolithic.simulate_closed_loop: same models, same sampled structure, no
+   FMI): the floor; and the whole run as `cruisefmu run` does it, recording included;
+2. fmpy's own SSP master (fmpy.ssp.simulation.simulate_ssp) on the exported SSP of the
    trimmed cruise, beside our master on the same system;
-4. the split of a communication step into FMI calls, model computation and master
-   overhead, and a cProfile of the co-simulation loop;
-5. fmi2Reset against a fresh instantiation, and sweep throughput with 1 and 2 workers.
+3. the split of a communication step into model computation (the floor), slave
+   bookkeeping (the slaves driven in-process), FMI calls (ctypes + pythonfmu's bridge,
+   from a call that moves no variable) and master overhead; a cProfile of the loop;
+4. fmi2Reset against a fresh instantiation; sweep throughput with 1 and 2 workers,
+   alternated, beside this machine's own 2-process scaling on pure Python work.
 """
 from __future__ import annotations
 
@@ -35,6 +38,7 @@ sys.path.insert(0, str(ROOT))
 
 from components.autopilot import AutopilotParams  # noqa: E402
 from cruisefmu.master import Instance, InstancePool, Master  # noqa: E402
+from components.engines import make_engine  # noqa: E402
 from cruisefmu.monolithic import simulate_closed_loop  # noqa: E402
 from cruisefmu.plant import Aircraft  # noqa: E402
 from cruisefmu.scenario import load  # noqa: E402
@@ -66,38 +70,150 @@ def median_time(fn, repeats: int) -> tuple[float, list]:
     return statistics.median(times), times
 
 
+def _loop(master: Master, alg) -> None:
+    for k in range(alg.steps):
+        t = alg.start_time_s + k * alg.step_s
+        master.apply_events(t)
+        master.step(t, alg.step_s)
+
+
+def cosim_once(system) -> tuple[float, float]:
+    """(instantiation + initialization, stepping loop) in seconds, no recording."""
+    m = Master(system)
+    t0 = time.perf_counter()
+    m.instantiate()
+    m.initialize()
+    t1 = time.perf_counter()
+    _loop(m, system.scenario.algorithm)
+    t2 = time.perf_counter()
+    m.close()
+    return t1 - t0, t2 - t1
+
+
 def cosim(scenario_file: str, repeats: int, method: str | None = None):
     sc = load(SCENARIOS / scenario_file)
     if method:
         sc = replace(sc, algorithm=replace(sc.algorithm, method=method))
     system = build_system(sc)
-    init, loop = [], []
+    runs = [cosim_once(system) for _ in range(repeats)]
+    return sc, statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)
+
+
+def full_run(repeats: int) -> tuple[float, int]:
+    """Master.run of the velocity step as `cruisefmu run` does it (instantiation, trim,
+    stepping, every output of every instance recorded at every step), rows kept in memory."""
+    system = build_system(load(SCENARIOS / "velocity_step.toml"))
+    times = []
     for _ in range(repeats):
-        m = Master(system)
-        t0 = time.perf_counter()
-        m.instantiate()
-        m.initialize()
-        t1 = time.perf_counter()
-        alg = sc.algorithm
-        for k in range(alg.steps):
-            t = alg.start_time_s + k * alg.step_s
-            m.apply_events(t)
-            m.step(t, alg.step_s)
-        t2 = time.perf_counter()
-        m.close()
-        init.append(t1 - t0)
-        loop.append(t2 - t1)
-    return sc, statistics.median(init), statistics.median(loop)
+        rows = []
+        state = Master(system).run(lambda t, values: rows.append((t, values)))
+        assert state.status == "completed", state.message
+        times.append(state.wall_time_s)
+    return statistics.median(times), len(rows[0][1])
 
 
-def floor(repeats: int) -> float:
+def _floor_case():
     design = tomllib.loads((SCENARIOS / "designs" / "autopilot_complex.toml").read_text())["parameters"]
     point = trim(Aircraft.with_engine("complex"), 54.0, 2438.0)
     p = replace(AutopilotParams(**design), alpha_trim_rad=point.alpha_rad,
                 theta_trim_rad=point.theta_rad, elevator_trim_rad=point.elevator_rad,
                 throttle_trim_norm=point.throttle_norm)
-    return median_time(lambda: simulate_closed_loop(
-        "complex", point, p, lambda t: 58.0 if t >= 1.0 - 1e-9 else 54.0, lambda t: 0.0), repeats)[0]
+    engine = make_engine("complex")
+    return lambda: simulate_closed_loop(engine, point, p, lambda t: 58.0 if t >= 1.0 - 1e-9 else 54.0,
+                                        lambda t: 0.0)
+
+
+def cosim_against_floor(rounds: int):
+    """Co-simulation loop and monolithic floor measured in alternation (the machine's speed
+    drifts: each round's ratio compares runs made seconds apart)."""
+    system = build_system(load(SCENARIOS / "velocity_step.toml"))
+    run_floor = _floor_case()
+    loops, floors = [], []
+    for _ in range(rounds):
+        loops.append(cosim_once(system)[1])
+        t = time.perf_counter()
+        run_floor()
+        floors.append(time.perf_counter() - t)
+    ratios = [a / b for a, b in zip(loops, floors)]
+    return loops, floors, ratios
+
+
+def in_process_slaves(repeats: int) -> float:
+    """The stepping loop with the same slave classes called as Python objects, no FMI:
+    the slaves' own bookkeeping on top of the model (median seconds for 3000 steps)."""
+    from components.slaves.airframe import Airframe
+    from components.slaves.autopilot import Autopilot
+    from components.slaves.engine_complex import EngineComplex
+    from cruisefmu.master import initial_values
+    sc = load(SCENARIOS / "velocity_step.toml")
+    system = build_system(sc)
+    start, _ = initial_values(system)
+    classes = {"airframe": Airframe, "engine": EngineComplex, "autopilot": Autopilot}
+    alg = sc.algorithm
+    read = {(src.instance, src.variable) for n in system.order for _, src in system.inputs_of[n]}
+    times = []
+    for _ in range(repeats):
+        slaves, vr = {}, {}
+        for name in system.order:
+            s = classes[name](instance_name=name, resources=tempfile.gettempdir(), visible=False)
+            vr[name] = {v.name: r for r, v in s.vars.items()}
+            for var, value in system.parameters[name].items():
+                s.set_real([vr[name][var]], [value])
+            for port, value in start.items():
+                if port.instance == name:
+                    s.set_real([vr[name][port.variable]], [value])
+            slaves[name] = s
+        for s in slaves.values():
+            s.exit_initialization_mode()
+        plan = []
+        for name in system.order:
+            outs = [v for v in system.fmus[name].outputs() if (name, v) in read]
+            plan.append((slaves[name], [vr[name][v] for v, _ in system.inputs_of[name]],
+                         [(src.instance, src.variable) for _, src in system.inputs_of[name]],
+                         name, outs, [vr[name][v] for v in outs]))
+        values = {name: dict(zip(outs, s.get_real(ovr))) for s, _, _, name, outs, ovr in plan}
+        (ref_port, events), = system.references.items()
+        ref_slave, ref_vr = slaves[ref_port.instance], vr[ref_port.instance][ref_port.variable]
+        t0 = time.perf_counter()
+        for k in range(alg.steps):
+            t = alg.start_time_s + k * alg.step_s
+            if k == round(events[0].time_s / alg.step_s):
+                ref_slave.set_real([ref_vr], [events[0].target(0.0)])
+            for s, ivr, src, name, outs, ovr in plan:
+                s.set_real(ivr, [values[i][v] for i, v in src])
+                s.do_step(t, alg.step_s)
+                values[name] = dict(zip(outs, s.get_real(ovr)))
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def bridge_cost(calls: int = 20000) -> tuple[float, float]:
+    """(us per fmi2GetReal of no variable through FMI, us per the same get_real called in
+    Python): the difference is the ctypes + pythonfmu C++ cost of one FMI call."""
+    import ctypes
+    from components.slaves.engine_complex import EngineComplex
+    system = build_system(load(SCENARIOS / "cruise.toml"))
+    m = Master(system)
+    m.instantiate()
+    m.initialize()
+    inst = m.instances["engine"]
+    none, buf = ctypes.c_size_t(0), inst.out_buf
+    fmi = []
+    for _ in range(5):
+        t = time.perf_counter()
+        for _ in range(calls):
+            inst.fast_get_real(inst.component, buf.vr, none, buf.value)
+        fmi.append((time.perf_counter() - t) / calls)
+    m.close()
+    s = EngineComplex(instance_name="e", resources=tempfile.gettempdir(), visible=False)
+    s.exit_initialization_mode()
+    py = []
+    for _ in range(5):
+        t = time.perf_counter()
+        for _ in range(calls):
+            s.get_real([])
+        py.append((time.perf_counter() - t) / calls)
+    return statistics.median(fmi) * 1e6, statistics.median(py) * 1e6
 
 
 def fmpy_ssp(repeats: int):
@@ -118,29 +234,6 @@ def fmpy_ssp(repeats: int):
     return t
 
 
-def step_split(repeats: int):
-    """Time inside the FMI calls vs the master's own Python, for the velocity step."""
-    sc = load(SCENARIOS / "velocity_step.toml")
-    system = build_system(sc)
-    fmi = [0.0]
-    originals = (Instance.set_inputs, Instance.do_step, Instance.read_outputs)
-
-    def timed(fn):
-        def wrapper(*a, **k):
-            t = time.perf_counter()
-            try:
-                return fn(*a, **k)
-            finally:
-                fmi[0] += time.perf_counter() - t
-        return wrapper
-    Instance.set_inputs, Instance.do_step, Instance.read_outputs = map(timed, originals)
-    try:
-        _, _, loop = cosim("velocity_step.toml", repeats)
-    finally:
-        Instance.set_inputs, Instance.do_step, Instance.read_outputs = originals
-    return loop, fmi[0] / repeats, sc.algorithm.steps
-
-
 def profile_loop() -> str:
     sc = load(SCENARIOS / "velocity_step.toml")
     system = build_system(sc)
@@ -149,11 +242,7 @@ def profile_loop() -> str:
     m.initialize()
     pr = cProfile.Profile()
     pr.enable()
-    alg = sc.algorithm
-    for k in range(alg.steps):
-        t = k * alg.step_s
-        m.apply_events(t)
-        m.step(t, alg.step_s)
+    _loop(m, sc.algorithm)
     pr.disable()
     m.close()
     out = io.StringIO()
@@ -184,9 +273,34 @@ def reset_vs_instantiate(repeats: int = 20) -> dict:
     return out
 
 
-def sweep_throughput(n_runs: int, stop_s: float) -> dict:
+def _python_work(n: int = 3_000_000) -> float:
+    t = time.perf_counter()
+    s = 0.0
+    for i in range(n):
+        s += i * 0.5
+    return time.perf_counter() - t
+
+
+def machine_scaling(rounds: int = 3) -> list[float]:
+    """Throughput of 2 processes against 1 on a pure-Python loop: what this machine's two
+    cores give when both are busy (the ceiling for any 2-worker speed-up)."""
+    import multiprocessing
+    out = []
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(2) as pool:
+        pool.map(_python_work, [10, 10])
+        for _ in range(rounds):
+            one = min(_python_work() for _ in range(2))
+            t = time.perf_counter()
+            pool.map(_python_work, [3_000_000] * 4)
+            out.append((4 / (time.perf_counter() - t)) / (1 / one))
+    return out
+
+
+def sweep_throughput(n_runs: int, stop_s: float, rounds: int) -> dict:
+    """runs/s with 1 and 2 workers, alternated over ``rounds``: {workers: [(runs, wall, running)]}."""
     from cruisefmu.sweep import load_sweep, run_sweep
-    out = {}
+    out = {1: [], 2: []}
     with tempfile.TemporaryDirectory() as tmp:
         sweep_file = Path(tmp) / "bench_sweep.toml"
         speeds = ", ".join(f"{50.0 + 0.5 * i:.1f}" for i in range(n_runs // 2))
@@ -209,106 +323,139 @@ target = "reference.autopilot.airspeed_ref_mps.delta"
 values = [2.0]
 ''')
         sweep = load_sweep(sweep_file)
-        for workers in (1, 2):
-            counts = run_sweep(sweep, Path(tmp) / f"w{workers}", workers=workers, progress=False,
-                               log=lambda *a: None)
-            out[workers] = (counts["completed"], counts["wall_time_s"],
-                            counts["wall_time_s"] - counts.get("cluster_start_s", 0.0))
+        for k in range(rounds):
+            for workers in (1, 2):
+                counts = run_sweep(sweep, Path(tmp) / f"r{k}w{workers}", workers=workers,
+                                   progress=False, log=lambda *a: None)
+                out[workers].append((counts["completed"], counts["wall_time_s"],
+                                     counts["wall_time_s"] - counts.get("cluster_start_s", 0.0)))
     return out
+
+
+def _spread(values, scale=1.0, fmt="{:.2f}") -> str:
+    return f"{fmt.format(min(values) * scale)}..{fmt.format(max(values) * scale)}"
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--sweep-runs", type=int, default=40)
+    ap.add_argument("--sweep-rounds", type=int, default=2)
     ap.add_argument("--out", default=str(ROOT / "docs" / "benchmarks.md"))
     args = ap.parse_args(argv)
     if not (ROOT / "fmus" / "Airframe.fmu").is_file():
         print("build the FMUs first: .venv/bin/cruisefmu build", file=sys.stderr)
         return 2
     r = args.repeats
-    print("co-simulation ...", flush=True)
-    sc, init_vs, loop_vs = cosim("velocity_step.toml", r)
-    simulated = sc.algorithm.stop_time_s - sc.algorithm.start_time_s
-    print("monolithic floor ...", flush=True)
-    t_floor = floor(r)
+    print("co-simulation against the monolithic floor ...", flush=True)
+    loops, floors, ratios = cosim_against_floor(r)
+    sc, init_vs, _ = cosim("velocity_step.toml", 3)
+    alg = sc.algorithm
+    steps, simulated = alg.steps, alg.stop_time_s - alg.start_time_s
+    print("full scenario runs ...", flush=True)
+    t_full, n_recorded = full_run(r)
+    print("split of a step ...", flush=True)
+    t_slaves = in_process_slaves(max(3, r // 2))
+    fmi_call_us, py_call_us = bridge_cost()
     print("fmpy SSP master ...", flush=True)
     t_ssp = fmpy_ssp(max(1, r // 2))
     _, init_cr, loop_cr = cosim("cruise.toml", r, "jacobi")
     _, init_gs, loop_gs = cosim("cruise.toml", r)
-    print("step split and profile ...", flush=True)
-    loop_split, t_fmi, steps = step_split(r)
     prof = profile_loop()
     print("reset against instantiation ...", flush=True)
     resets = reset_vs_instantiate()
     print("sweep throughput ...", flush=True)
-    sweeps = sweep_throughput(args.sweep_runs, 30.0)
+    scaling = machine_scaling()
+    sweeps = sweep_throughput(args.sweep_runs, 30.0, args.sweep_rounds)
 
-    total_vs = init_vs + loop_vs
-    per_step = loop_vs / steps
-    floor_step = t_floor / steps
-    fmi_step = t_fmi / steps
-    master_step = (loop_split - t_fmi) / steps
-    rt = simulated / total_vs
-    ratio_floor = loop_vs / t_floor
-    thr1 = sweeps[1][0] / sweeps[1][2]   # runs/s once the workers are up
-    thr2 = sweeps[2][0] / sweeps[2][2]
+    loop_vs, t_floor, ratio = statistics.median(loops), statistics.median(floors), statistics.median(ratios)
+    per_step, floor_step = loop_vs / steps, t_floor / steps
+    slaves_step = t_slaves / steps
+    bridge_step = 9 * (fmi_call_us - py_call_us) * 1e-6
+    rt_full, rt_loop = simulated / t_full, simulated / loop_vs
+    thr = {w: [n / tr for n, _, tr in v] for w, v in sweeps.items()}
+    sweep_ratios = [b / a for a, b in zip(thr[1], thr[2])]
+    sweep_ratio = statistics.median(sweep_ratios)
     ok = lambda cond: "met" if cond else "**not met**"  # noqa: E731
+    us = lambda x: f"{x * 1e6:.0f}"  # noqa: E731
     lines = [
         "# Benchmarks", "",
         f"Measured by `benchmarks/run_benchmarks.py` on {time.strftime('%Y-%m-%d')}; machine: {machine()}.",
-        f"Each figure is the median of {r} runs unless stated; the machine was otherwise idle.",
+        f"Co-simulation and floor are measured {r} times in alternation (the machine's speed drifts by "
+        "up to 40 % within minutes: it is a shared 2-core virtual machine); figures are medians, "
+        "ranges are min..max.",
         "Re-run: `.venv/bin/cruisefmu build && .venv/bin/python benchmarks/run_benchmarks.py`.", "",
         "## Targets", "",
         "| target | measured | status |", "|---|---|---|",
-        f"| co-simulation within 1.5 x the monolithic floor (stepping loop) | {ratio_floor:.2f} x "
-        f"({loop_vs:.3f} s against {t_floor:.3f} s) | {ok(ratio_floor <= 1.5)} |",
+        f"| co-simulation within 1.5 x the monolithic floor (stepping loop) | {ratio:.2f} x "
+        f"(rounds {_spread(ratios)}; {loop_vs:.3f} s against {t_floor:.3f} s) | {ok(ratio <= 1.5)} |",
         f"| not slower than fmpy's SSP master on the same system (trimmed cruise, 30 s) | ours "
         f"{init_cr + loop_cr:.3f} s (Jacobi), {init_gs + loop_gs:.3f} s (Gauss-Seidel); fmpy "
         f"{t_ssp:.3f} s | {ok(init_cr + loop_cr <= t_ssp)} |",
-        f"| 30 s scenario at 100 Hz at least 100 x faster than real time | {rt:.0f} x "
-        f"({total_vs:.3f} s for {simulated:g} s, instantiation included; {simulated / loop_vs:.0f} x "
-        f"for the stepping loop alone) | {ok(rt >= 100)} |",
-        f"| sweep throughput on 2 workers at least 1.7 x that of 1 | {thr2 / thr1:.2f} x "
-        f"({thr1:.2f} and {thr2:.2f} runs/s once the workers are up) | {ok(thr2 / thr1 >= 1.7)} |", "",
+        f"| 30 s scenario at 100 Hz at least 100 x faster than real time | {rt_full:.0f} x for the "
+        f"whole run ({t_full:.3f} s: instantiation, trim, 3000 steps, {n_recorded} variables recorded "
+        f"at every step); {rt_loop:.0f} x for the stepping loop alone | {ok(rt_full >= 100)} |",
+        f"| sweep throughput on 2 workers at least 1.7 x that of 1 | {sweep_ratio:.2f} x (rounds "
+        f"{_spread(sweep_ratios)}; this machine's own 2-process scaling on pure Python: "
+        f"{_spread(scaling)}) | {ok(sweep_ratio >= 1.7)} |", "",
         "## Velocity-step scenario through the co-simulation (30 s, 100 Hz, 3000 steps)", "",
         "| part | wall time |", "|---|---|",
         f"| instantiation and initialization (3 FMUs, trim) | {init_vs:.3f} s |",
-        f"| stepping loop | {loop_vs:.3f} s ({per_step * 1e6:.0f} us per step) |",
-        f"| per simulated second | {total_vs / simulated * 1e3:.1f} ms |",
+        f"| stepping loop | {loop_vs:.3f} s ({us(per_step)} us per step; rounds {_spread(loops, 1e6 / steps, '{:.0f}')}) |",
+        f"| whole run with every output recorded at every step (`Master.run`) | {t_full:.3f} s |",
         f"| monolithic floor, same models and structure in-process | {t_floor:.3f} s "
-        f"({floor_step * 1e6:.0f} us per step) |", "",
+        f"({us(floor_step)} us per step; rounds {_spread(floors, 1e6 / steps, '{:.0f}')}) |", "",
         "## Split of one communication step", "",
+        "Measured apart: the floor; the same slave classes driven as Python objects (no FMI); one "
+        "fmi2GetReal of no variable through ctypes and pythonfmu against the same Python call.", "",
         "| share | us per step |", "|---|---|",
-        f"| inside the FMI calls (set inputs, doStep, get outputs; 9 calls) | {fmi_step * 1e6:.0f} |",
-        f"| of which model computation (the floor) | {floor_step * 1e6:.0f} |",
-        f"| of which FMI wrapping (ctypes, pythonfmu's C++/Python bridge, slave bookkeeping) | "
-        f"{(fmi_step - floor_step) * 1e6:.0f} |",
-        f"| master overhead (routing values, events, the loop) | {master_step * 1e6:.0f} |", "",
+        f"| model computation (the floor) | {us(floor_step)} |",
+        f"| slave bookkeeping (ports, validation, output tables: in-process slaves {us(slaves_step)} us minus the floor) | "
+        f"{us(slaves_step - floor_step)} |",
+        f"| FMI calls: ctypes + pythonfmu's C++/Python bridge ({fmi_call_us:.2f} us per call against "
+        f"{py_call_us:.2f} us in Python; 9 calls) | {us(bridge_step)} |",
+        f"| master (routing values, events, the loop) and the rest: loop minus the above | "
+        f"{us(per_step - slaves_step - bridge_step)} |", "",
         "## cProfile of the stepping loop (top 10 by own time)", "",
         "| function | calls | own s | cumulative s |", "|---|---|---|---|", prof, "",
         "## Reusing FMU instances: fmi2Reset against a fresh instantiation", "",
         "| FMU instance | instantiate + free | terminate + reset |", "|---|---|---|",
         *[f"| {name} | {a * 1e3:.1f} ms | {b * 1e3:.2f} ms |" for name, (a, b) in resets.items()],
         "", "Sweep workers therefore keep their instances (`cruisefmu.master.InstancePool`) and reset "
-        "them between runs.", "",
-        f"## Sweep throughput ({args.sweep_runs} runs of the velocity step, 30 s each)", "",
-        "| workers | runs | wall time incl. cluster start | of which running | runs/s running | "
-        "runs/s overall |", "|---|---|---|---|---|---|",
-        *[f"| {w} | {n} | {t:.1f} s | {tr:.1f} s | {n / tr:.2f} | {n / t:.2f} |"
-          for w, (n, t, tr) in sweeps.items()], "",
+        "them between runs; each worker loads every FMU file of the sweep once when the cluster is "
+        "up (`cruisefmu.sweep.warm_up`).", "",
+        f"## Sweep throughput ({args.sweep_runs} runs of the velocity step, 30 s each; {args.sweep_rounds} rounds, 1 and 2 workers alternated)", "",
+        "| workers | round | runs | wall time incl. cluster start and warm-up | of which running | runs/s running |",
+        "|---|---|---|---|---|---|",
+        *[f"| {w} | {k + 1} | {n} | {t:.1f} s | {tr:.1f} s | {n / tr:.2f} |"
+          for w, v in sweeps.items() for k, (n, t, tr) in enumerate(v)], "",
         "## What was removed", "",
-        "Profiling (cProfile, as above) showed these costs, now removed: numpy scalar arithmetic in "
-        "the model (`x[i]` of an ndarray is a numpy float, about 5 x slower in scalar math than a "
-        "Python float: the hot functions now work on lists); per-call rebuilding of parameter "
-        "dataclasses and gain matrices in the slaves (cached until a parameter changes); "
-        "pythonfmu's per-variable getter calls (one batched get_real); fmpy's logging and checking "
-        "wrapper around every FMI call (the master calls the ctypes functions directly and checks "
-        "the status itself); an RK4 internal step of 0.005 s in the airframe (now 0.01 s, one step "
-        "per communication step; its error is given in docs/master.md); the polynomial refits (the "
-        "complex engine's P_av(V) coefficients are computed once on an altitude grid).",
-        "What remains is mostly the model itself and pythonfmu's bridge: nine FMI calls a step, each "
-        "crossing C++ to Python and building Python lists.",
+        "Profiling (cProfile, py-spy with native frames) showed these costs, now removed:",
+        "- numpy scalars: `x[i]` of an ndarray is a numpy float, about 5 x slower in scalar math than "
+        "a Python float. The trim returned numpy floats, which then ran through every later step "
+        "(of the floor too: it halved when `TrimPoint` started holding Python floats). The airframe "
+        "state, RK4 stages and compensator states are now lists of floats (`integrator.rk4_step_list`).",
+        "- `min`/`max` builtins in the hot path (a call costs about 10 x a comparison on this "
+        "interpreter): actuator rates, engine clamps;",
+        "- fmpy's ctypes wrappers: the master calls the FMI functions as bare `PYFUNCTYPE` pointers "
+        "with preallocated ctypes arguments (no argument conversion, no GIL release and re-take; "
+        "about 0.7 us per call);",
+        "- reading every output after every doStep: the master reads the connected outputs each "
+        "step and recorded ones only when it records; the airframe's load factors (a force "
+        "evaluation) are computed only when asked for;",
+        "- repeated work in the slaves: inputs validated once per fmi2SetReal, parameter "
+        "dataclasses and gain tables cached until a parameter changes, one batched get_real;",
+        "- a reference input set at every step: it is set when its level changes;",
+        "- per-run start-up in sweeps: workers load and reset-reuse FMU instances;",
+        "- the polynomial refits: the complex engine's P_av(V) coefficients are computed once on "
+        "an altitude grid.", "",
+        "## Reading these figures", "",
+        "The floor is the model's own cost in Python. What the co-simulation adds is, per step, "
+        "the slaves' port handling and the nine FMI calls: pythonfmu's C++ layer builds Python "
+        "lists and strings and calls a Python method for every call, which alone costs about half "
+        "of the floor on this machine; hence the 1.5 x target is not reached with pythonfmu FMUs "
+        "(the model would have to be slower, or the FMI layer compiled). The sweep ratio is bounded "
+        "by what the machine's two cores deliver together, measured beside it.",
     ]
     Path(args.out).write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out}")

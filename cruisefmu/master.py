@@ -382,6 +382,8 @@ class Master:
         self._propagate()
         self.initial_inputs = {port: self.instances[port.instance].get(port.variable)
                                for port in self.system.references}
+        self._levels = {}  # reference port -> level last set
+        self._active_references = list(self.system.references.items())
 
     def _propagate(self) -> None:
         for inst in self.instances.values():
@@ -394,11 +396,18 @@ class Master:
 
     # ------------------------------------------------------------------ stepping
     def apply_events(self, t: float) -> None:
-        for port, events in self.system.references.items():
+        """Set each reference-driven input to its level at t (only when the level changed:
+        nothing else writes these unconnected inputs)."""
+        last = self._levels
+        for port, events in self._active_references:
             level = reference_level(events, t, self.initial_inputs[port])
-            if level is not None:
+            if level is not None and level != last.get(port):
                 inst = self.instances[port.instance]
                 self._call(inst, f"setting {port}", inst.set, port.variable, level)
+                last[port] = level
+            if port in last and t > events[-1].time_s + events[-1].duration_s + 1e-9:
+                # past the last event: the level stays; stop evaluating this input
+                self._active_references = [a for a in self._active_references if a[0] != port]
 
     def step(self, t: float, h: float) -> None:
         """One communication step [t, t + h]: the call order of the module docstring.
@@ -451,7 +460,7 @@ class Master:
         """Values of ``ports`` now: connected outputs from the last read, every other
         variable by one fmi2GetReal per instance (prepared on the first call)."""
         plan = self._record_plan
-        if plan is None or plan[0] != ports:
+        if plan is None or plan[0] is not ports:
             plan = self._record_plan = (ports, *self._prepare_record(ports))
         _, reads, slots = plan
         for inst, buf in reads:

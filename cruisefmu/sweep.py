@@ -317,8 +317,10 @@ def run_case(sweep: Sweep, case: dict, reuse: bool = True) -> dict:
                                peak_throttle_command=m["peak_throttle_command"])
             except KeyError as exc:
                 metrics["note"] = f"metric needs variable {exc}"
+            except (ValueError, IndexError) as exc:  # e.g. the run ends before its reference step
+                metrics["note"] = f"response metrics not computed: {' '.join(str(exc).split())}"
         row.update({m: metrics.get(m) for m in sweep.metrics})
-        row.update(status=state.status, message=state.message)
+        row.update(status=state.status, message=state.message or metrics.get("note", ""))
     except UserError as exc:
         row.update({m: None for m in sweep.metrics})
         row.update(status="failed", message=str(exc))
@@ -345,6 +347,33 @@ def _worker_run(sweep: Sweep, case: dict) -> dict:
     return run_case(sweep, case)
 
 
+def warm_up(sweep: Sweep) -> float:
+    """Load what the runs need into this process before the first run: the modules, and one
+    instance of every FMU file the sweep uses, kept (reset) in the process's instance pool.
+    Run on every worker when the cluster is up; returns the seconds it took. A problem is
+    left for the runs to report."""
+    started = time.perf_counter()
+    from . import experiments  # noqa: F401  (the metrics)
+    from .master import Master
+    from .system import build_system
+    fmu_axes = [a for a in sweep.axes if a.target.startswith("fmu:")]
+    seen = set()
+    for case in sweep.cases():
+        key = tuple(case[a.name][0] for a in fmu_axes)
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            system = build_system(apply_case(load(sweep.base), sweep, case))
+            master = Master(system, _pool())
+            master.instantiate()
+            master.state.status = "completed"  # hand the instances back to the pool
+            master.close()
+        except Exception:  # noqa: BLE001 - the run will say what is wrong
+            pass
+    return time.perf_counter() - started
+
+
 def run_sweep(sweep: Sweep, out_dir: Path | str, workers: int = 2, scheduler: str | None = None,
               progress: bool = True, log=print) -> dict:
     """Run every unfinished case; returns counts. Results go to DIR/summary.csv."""
@@ -369,6 +398,7 @@ def run_sweep(sweep: Sweep, out_dir: Path | str, workers: int = 2, scheduler: st
                                    dashboard_address=None)
             client = Client(cluster)
             client.wait_for_workers(workers)
+        client.run(warm_up, sweep)  # every worker loads the FMUs once, before the clock of the runs
         counts["cluster_start_s"] = time.perf_counter() - t_start
         bar = None
         if progress:

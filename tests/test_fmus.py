@@ -489,6 +489,12 @@ def _ap_parameters(p: AutopilotParams) -> dict[str, float]:
     return {name: getattr(p, name) for name in AutopilotParams.names()}
 
 
+def test_autopilot_inputs_are_the_measurements_of_the_control_law():
+    """The slave passes itself as the Measurements of components.autopilot.commands."""
+    from components.slaves.autopilot import MEASURED
+    assert tuple(MEASURED) == Measurements._fields
+
+
 def test_autopilot_outputs_equal_the_control_law_with_its_compensators(unzipped):
     p = AP_PARAMS
     m = Measurements(**AP_INPUTS)

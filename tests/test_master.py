@@ -225,3 +225,66 @@ def test_cosimulation_converges_long(open_loop, fmu_dir, engine, fmu, method):
     sc = replace(sc, algorithm=replace(sc.algorithm, method=method))
     points, _ = monolithic.convergence(sc, engine)
     _check_convergence(points, absolute=1e-3)
+
+
+# ------------------------------------------------------------------ what is read and set per step
+def test_outputs_nobody_reads_are_recorded_only_when_asked_and_right(tmp_path, fmu_dir):
+    """The master gets only connected outputs after each doStep; a recorded output
+    that is not connected (the airframe's load factors, computed on request) is read
+    when a sample is taken and shows steady level flight: the specific force balances
+    gravity, so in body axes n = (sin theta, 0, -cos theta)."""
+    extra = """
+[record]
+variables = ["airframe.load_factor_x", "airframe.load_factor_y", "airframe.load_factor_z",
+             "airframe.north_m", "engine.power_available_W", "airframe.airspeed_mps"]
+"""
+    sc = load(copy_scenario("cruise", tmp_path, fmu_dir, extra=extra)).with_stop_time(2.0)
+    system = build_system(sc)
+    master = Master(system)
+    master.instantiate()
+    assert "load_factor_z" not in master.instances["airframe"].outputs
+    assert "north_m" not in master.instances["airframe"].outputs
+    master.close()
+    state, ports, data = run_rows(sc)
+    assert state.status == "completed", state.message
+    theta = math.radians(state.trim["theta_deg"])
+    assert np.allclose(column(ports, data, "airframe.load_factor_z"), -math.cos(theta), atol=1e-9)
+    assert np.allclose(column(ports, data, "airframe.load_factor_x"), math.sin(theta), atol=1e-9)
+    assert np.allclose(column(ports, data, "airframe.load_factor_y"), 0.0, atol=1e-9)
+    north, speed = column(ports, data, "airframe.north_m"), column(ports, data, "airframe.airspeed_mps")
+    assert north[-1] == pytest.approx(2.0 * speed[0], rel=1e-6)  # straight and level at V
+    assert np.all(column(ports, data, "engine.power_available_W") > 0.0)
+
+
+def test_a_step_reference_is_set_once_and_a_ramp_at_every_step(tmp_path, fmu_dir, monkeypatch):
+    """Reference inputs are written when their level changes (nothing else writes them)."""
+    from cruisefmu import master as master_module
+    extra = """
+[[references]]
+variable = "autopilot.airspeed_ref_mps"
+time_s = 0.5
+value = 56.0
+
+[[references]]
+variable = "autopilot.flight_path_ref_rad"
+kind = "ramp"
+time_s = 0.2
+duration_s = 0.5
+value = 0.01
+"""
+    sc = load(copy_scenario("cruise", tmp_path, fmu_dir, extra=extra)).with_stop_time(1.5)
+    writes = []
+    original = master_module.Instance.set
+
+    def counting(self, variable, value):
+        writes.append((variable, value))
+        return original(self, variable, value)
+
+    monkeypatch.setattr(master_module.Instance, "set", counting)
+    state, ports, data = run_rows(sc)
+    assert state.status == "completed", state.message
+    speed_writes = [v for n, v in writes if n == "airspeed_ref_mps"]
+    ramp_writes = [v for n, v in writes if n == "flight_path_ref_rad"]
+    assert speed_writes[-1] == 56.0 and speed_writes.count(56.0) == 1
+    assert len(ramp_writes) >= 50 - 5 and ramp_writes[-1] == pytest.approx(0.01)
+    assert ramp_writes == sorted(ramp_writes)

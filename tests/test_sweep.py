@@ -122,3 +122,30 @@ values = [50.0, 56.0, 85.0]
     resumed = run_sweep(sweep, out, workers=1, progress=False)
     assert resumed["skipped"] == 5 and resumed["completed"] + resumed["failed"] == 1
     assert len(list(csv.DictReader(open(out / "summary.csv")))) == 6
+
+
+def test_warm_up_loads_every_fmu_file_of_the_sweep_once_and_the_runs_reuse_them(base):
+    """A worker's pool holds one reset instance per FMU file and instance name after
+    warm_up; a run takes them from there instead of instantiating."""
+    from cruisefmu import sweep as sweep_module
+    from cruisefmu.master import InstancePool
+    path = _write(base / "w.toml", f'''name = "warm"
+base = "velocity_step.toml"
+stop_time_s = 0.5
+metrics = ["trim_throttle"]
+{ENGINES}
+''')
+    sweep = load_sweep(path)
+    sweep_module._POOL = InstancePool()
+    try:
+        assert sweep_module.warm_up(sweep) > 0.0
+        idle = sweep_module._POOL._idle
+        assert sorted(name for name, _ in idle) == ["airframe", "autopilot", "engine", "engine"]
+        assert all(len(v) == 1 for v in idle.values())
+        kept = {key: v[0] for key, v in idle.items()}
+        rows = [run_case(sweep, case) for case in sweep.cases()]
+        assert [r["status"] for r in rows] == ["completed", "completed"]
+        assert all(sweep_module._POOL._idle[key] == [inst] for key, inst in kept.items())
+    finally:
+        sweep_module._POOL.close()
+        sweep_module._POOL = None

@@ -98,3 +98,9 @@ def test_trim_rejects_impossible_conditions(kwargs, match):
     """Zero or negative speed and an altitude above 11 km are refused with the cause named."""
     with pytest.raises((TrimError, AtmosphereRangeError), match=match):
         trim(Aircraft.with_engine("simple"), **kwargs)
+
+
+def test_trim_point_holds_python_floats():
+    """Numpy scalars would run through every later step at several times the cost."""
+    point = trim(Aircraft.with_engine("complex"), 54.0, 2438.0)
+    assert all(type(v) is float for v in point.as_dict().values())

@@ -8,14 +8,14 @@ from __future__ import annotations
 
 from dataclasses import fields
 
-from ..autopilot import AutopilotParams, Compensator, Measurements, commands
+from ..autopilot import AutopilotParams, Compensator, commands
 from .base import InputError, ModelSlave
 
 MEASURED = {"airspeed_mps": "Measured true airspeed", "alpha_rad": "Measured angle of attack",
             "beta_rad": "Measured sideslip", "p_radps": "Measured roll rate",
             "q_radps": "Measured pitch rate", "r_radps": "Measured yaw rate",
             "phi_rad": "Measured bank angle", "theta_rad": "Measured pitch angle",
-            "flight_path_rad": "Measured flight-path angle"}
+            "flight_path_rad": "Measured flight-path angle"}  # = autopilot.Measurements' fields
 
 
 class Autopilot(ModelSlave):
@@ -72,8 +72,9 @@ class Autopilot(ModelSlave):
     def compute_outputs(self):
         p, gamma, speed = self._compensators()
         e_gamma, e_speed = self._errors()
-        m = Measurements._make(map(self.__dict__.__getitem__, MEASURED))
-        out = commands(p, m, self.airspeed_ref_mps, self.flight_path_ref_rad,
+        # the slave's inputs carry the names of Measurements' fields, so it serves as one
+        # (saves building a tuple at every step)
+        out = commands(p, self, self.airspeed_ref_mps, self.flight_path_ref_rad,
                        gamma.output(e_gamma), speed.output(e_speed))
         return dict(zip(("elevator_cmd_rad", "throttle_cmd_norm", "aileron_cmd_rad",
                          "rudder_cmd_rad"), out))

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import uuid
+from operator import itemgetter
 from typing import Any, Callable, Dict, Optional
 from xml.etree.ElementTree import Element, SubElement
 
@@ -62,10 +63,12 @@ class ModelSlave(Fmi2Slave):
         self._outputs: Dict[str, float] = {}
         self._real_table = None
         self._names = None
-        self._last_get_vrs = self._last_set_vrs = None
+        self._readers: Dict[tuple, tuple] = {}  # getReal value references -> _reader()
+        self._last_set_vrs = None
         self._derived_dirty = True
         self._failed: Optional[str] = None
         self.parameters_changed = True  # set by a setReal of a parameter; slaves may cache on it
+        self._maybe_nonfinite = False  # set once a NaN or inf may have been set
         self.inputs_changed = True  # set by every setReal; a slave may keep what it derived
         # from its inputs (validation, errors) until then
 
@@ -78,7 +81,7 @@ class ModelSlave(Fmi2Slave):
         def setter(v, _name=name):
             setattr(self, _name, float(v))
             self._dirty = self.inputs_changed = True
-            self.parameters_changed = True
+            self.parameters_changed = self._maybe_nonfinite = True
 
         self.register_variable(Real(name, causality=causality, description=description,
                                     variability=variability, initial=initial,
@@ -108,10 +111,10 @@ class ModelSlave(Fmi2Slave):
     # force evaluation that its other outputs do not).
     derived_outputs: tuple = ()
 
-    def _real_entries(self, vrs):
-        """[(name, kind)] for these value references; kind 0 variable, 1 output, 2 derived."""
-        if vrs == self._last_get_vrs:  # the master asks for the same list at every step
-            return self._last_get_entries
+    def _reader(self, vrs) -> tuple:
+        """(read, derived) for this list of value references: ``read()`` returns their
+        values as a list; ``derived`` tells whether a derived output is among them.
+        Built once per distinct list (the master asks for the same few at every step)."""
         table = self._real_table
         if table is None:
             derived = set(self.derived_outputs)
@@ -120,23 +123,38 @@ class ModelSlave(Fmi2Slave):
                      2 if v.name in derived else 1)
                 for vr, v in self.vars.items() if isinstance(v, Real)}
         entries = [table[vr] for vr in vrs]  # KeyError: not a Real
-        self._last_get_vrs, self._last_get_entries = list(vrs), entries
-        self._last_get_derived = any(kind == 2 for _, kind in entries)
-        return entries
+        names = [name for name, _ in entries]
+        kinds = {kind > 0 for _, kind in entries}
+        if len(names) == 1:
+            read_one = itemgetter(names[0])
+            source = self._outputs if entries[0][1] else self.__dict__
+            read = lambda: [read_one(source)]  # noqa: E731
+        elif len(kinds) == 1:  # all outputs or all other variables: one C-level getter
+            read_many = itemgetter(*names)
+            source = self._outputs if kinds == {True} else self.__dict__
+            read = lambda: list(read_many(source))  # noqa: E731
+        else:
+            outputs, d = self._outputs, self.__dict__
+            read = lambda: [outputs[n] if k else d[n] for n, k in entries]  # noqa: E731
+        return read, any(kind == 2 for _, kind in entries)
 
     def get_real(self, vrs):
         """pythonfmu's get_real without a Python call per variable: outputs are
         refreshed once, then read from the cache."""
         if self._dirty:
             self._refresh()
-        try:
-            entries = self._real_entries(vrs)
-        except KeyError:
-            return super().get_real(vrs)  # not a Real: pythonfmu's own error
-        if self._last_get_derived and self._derived_dirty:
+        key = tuple(vrs)
+        reader = self._readers.get(key)
+        if reader is None:
+            try:
+                reader = self._reader(vrs)
+            except KeyError:
+                return super().get_real(vrs)  # not a Real: pythonfmu's own error
+            if len(self._readers) < 64:
+                self._readers[key] = reader
+        if reader[1] and self._derived_dirty:
             self._refresh_derived()
-        outputs, d = self._outputs, self.__dict__
-        return [outputs[name] if kind else d[name] for name, kind in entries]
+        return reader[0]()
 
     def set_real(self, vrs, values):
         if vrs != self._last_set_vrs:
@@ -153,7 +171,10 @@ class ModelSlave(Fmi2Slave):
             self._last_set_vrs = list(vrs)
             self._last_set_parameters = not self._parameter_vrs.isdisjoint(vrs)
         # the C side passes Python floats; plain attributes, so the instance dict is updated
-        self.__dict__.update(zip(self._last_set_names, map(float, values)))
+        self.__dict__.update(zip(self._last_set_names, values))
+        total = sum(values)
+        if total - total != 0.0:  # a NaN or inf among them (or an overflow of huge values)
+            self._maybe_nonfinite = True  # from now on ``finite`` checks for real
         self._dirty = self.inputs_changed = True
         if self._last_set_parameters:
             self.parameters_changed = True
@@ -297,7 +318,11 @@ class ModelSlave(Fmi2Slave):
         self.log(self._clean(msg), Fmi2Status.warning, "logStatusWarning")
 
     def finite(self, *names: str) -> None:
-        """Raise InputError naming the first variable that is NaN or infinite."""
+        """Raise InputError naming the first variable that is NaN or infinite.
+
+        Free until a non-finite value has been set (``set_real`` sums each batch)."""
+        if not self._maybe_nonfinite:
+            return
         total = sum(map(self.__dict__.__getitem__, names))
         if total - total == 0.0:  # the sum of finite values (NaN or inf would propagate)
             return
