@@ -216,6 +216,32 @@ def bridge_cost(calls: int = 20000) -> tuple[float, float]:
     return statistics.median(fmi) * 1e6, statistics.median(py) * 1e6
 
 
+def instructions_per_step(steps: tuple = (300, 600)) -> dict | None:
+    """{'cosim': n, 'floor': n} instructions per step from callgrind (the difference of two
+    run lengths), or None without valgrind."""
+    import re
+    import shutil
+    import subprocess
+    if shutil.which("valgrind") is None:
+        return None
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    # four runs at once (about a minute each under valgrind, mostly the imports)
+    procs = {(mode, n): subprocess.Popen(
+        ["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", sys.executable,
+         str(ROOT / "benchmarks" / "instructions.py"), mode, str(n)],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+        for mode in ("cosim", "floor") for n in steps}
+    counts = {}
+    for key, proc in procs.items():
+        _, err = proc.communicate()
+        found = re.search(r"Collected : (\d+)", err)
+        if proc.returncode != 0 or not found:
+            return None
+        counts[key] = int(found.group(1))
+    return {mode: (counts[(mode, steps[1])] - counts[(mode, steps[0])]) / (steps[1] - steps[0])
+            for mode in ("cosim", "floor")}
+
+
 def fmpy_ssp(repeats: int):
     from cruisefmu.ssp import export_ssp
     from fmpy.ssp.simulation import simulate_ssp
@@ -362,6 +388,8 @@ def main(argv=None) -> int:
     _, init_cr, loop_cr = cosim("cruise.toml", r, "jacobi")
     _, init_gs, loop_gs = cosim("cruise.toml", r)
     prof = profile_loop()
+    print("instruction counts (valgrind) ...", flush=True)
+    instr = instructions_per_step()
     print("reset against instantiation ...", flush=True)
     resets = reset_vs_instantiate()
     print("sweep throughput ...", flush=True)
@@ -416,6 +444,13 @@ def main(argv=None) -> int:
         f"{py_call_us:.2f} us in Python; 9 calls) | {us(bridge_step)} |",
         f"| master (routing values, events, the loop) and the rest: loop minus the above | "
         f"{us(per_step - slaves_step - bridge_step)} |", "",
+        *([f"Counted in instructions (valgrind callgrind, `benchmarks/instructions.py`; independent "
+           f"of the machine's load): co-simulation {instr['cosim'] / 1e3:.0f} k per step, floor "
+           f"{instr['floor'] / 1e3:.0f} k per step, ratio {instr['cosim'] / instr['floor']:.2f}. The "
+           "wall-time ratio is higher because the instructions of the FMI path (ctypes, libffi, three "
+           "copies of pythonfmu's C++ library, the slaves) run at a lower rate per cycle than the "
+           "compact loop of the floor.", ""] if instr else
+          ["(valgrind not found: no instruction counts.)", ""]),
         "## cProfile of the stepping loop (top 10 by own time)", "",
         "| function | calls | own s | cumulative s |", "|---|---|---|---|", prof, "",
         "## Reusing FMU instances: fmi2Reset against a fresh instantiation", "",
