@@ -140,7 +140,8 @@ def cosim_against_floor(rounds: int):
 
 def in_process_slaves(repeats: int) -> float:
     """The stepping loop with the same slave classes called as Python objects, no FMI:
-    the slaves' own bookkeeping on top of the model (median seconds for 3000 steps)."""
+    median seconds spent inside their set_real, do_step and get_real over 3000 steps
+    (the driver's own routing is not counted)."""
     from components.slaves.airframe import Airframe
     from components.slaves.autopilot import Autopilot
     from components.slaves.engine_complex import EngineComplex
@@ -174,16 +175,20 @@ def in_process_slaves(repeats: int) -> float:
         values = {name: dict(zip(outs, s.get_real(ovr))) for s, _, _, name, outs, ovr in plan}
         (ref_port, events), = system.references.items()
         ref_slave, ref_vr = slaves[ref_port.instance], vr[ref_port.instance][ref_port.variable]
-        t0 = time.perf_counter()
+        inside, clock = 0.0, time.perf_counter
         for k in range(alg.steps):
             t = alg.start_time_s + k * alg.step_s
             if k == round(events[0].time_s / alg.step_s):
                 ref_slave.set_real([ref_vr], [events[0].target(0.0)])
             for s, ivr, src, name, outs, ovr in plan:
-                s.set_real(ivr, [values[i][v] for i, v in src])
+                inputs = [values[i][v] for i, v in src]
+                t0 = clock()
+                s.set_real(ivr, inputs)
                 s.do_step(t, alg.step_s)
-                values[name] = dict(zip(outs, s.get_real(ovr)))
-        times.append(time.perf_counter() - t0)
+                got = s.get_real(ovr)
+                inside += clock() - t0
+                values[name] = dict(zip(outs, got))
+        times.append(inside)
     return statistics.median(times)
 
 
@@ -434,16 +439,18 @@ def main(argv=None) -> int:
         f"| monolithic floor, same models and structure in-process | {t_floor:.3f} s "
         f"({us(floor_step)} us per step; rounds {_spread(floors, 1e6 / steps, '{:.0f}')}) |", "",
         "## Split of one communication step", "",
-        "Measured apart: the floor; the same slave classes driven as Python objects (no FMI); one "
-        "fmi2GetReal of no variable through ctypes and pythonfmu against the same Python call.", "",
-        "| share | us per step |", "|---|---|",
-        f"| model computation (the floor) | {us(floor_step)} |",
-        f"| slave bookkeeping (ports, validation, output tables: in-process slaves {us(slaves_step)} us minus the floor) | "
-        f"{us(slaves_step - floor_step)} |",
+        "Measured apart: the time inside the slaves' set_real, do_step and get_real when the same "
+        "slave classes are driven as Python objects (no FMI); one fmi2GetReal of no variable "
+        "through ctypes and pythonfmu against the same Python call; the master is the rest of "
+        "the loop. The floor, for comparison, does the same model work with its own loop.", "",
+        "| share of the co-simulation step | us per step |", "|---|---|",
+        f"| inside the slaves: the model and its port handling (floor for the whole model: "
+        f"{us(floor_step)} us) | {us(slaves_step)} |",
         f"| FMI calls: ctypes + pythonfmu's C++/Python bridge ({fmi_call_us:.2f} us per call against "
         f"{py_call_us:.2f} us in Python; 9 calls) | {us(bridge_step)} |",
-        f"| master (routing values, events, the loop) and the rest: loop minus the above | "
-        f"{us(per_step - slaves_step - bridge_step)} |", "",
+        f"| master (routing values, events, the loop): the loop minus the above | "
+        f"{us(per_step - slaves_step - bridge_step)} |",
+        f"| the stepping loop | {us(per_step)} |", "",
         *([f"Counted in instructions (valgrind callgrind, `benchmarks/instructions.py`; independent "
            f"of the machine's load): co-simulation {instr['cosim'] / 1e3:.0f} k per step, floor "
            f"{instr['floor'] / 1e3:.0f} k per step, ratio {instr['cosim'] / instr['floor']:.2f}. The "
