@@ -493,11 +493,16 @@ def main(argv=None) -> int:
         "an altitude grid.", "",
         "## Reading these figures", "",
         "The floor is the model's own cost in Python. What the co-simulation adds is, per step, "
-        "the slaves' port handling and the nine FMI calls: pythonfmu's C++ layer builds Python "
-        "lists and strings and calls a Python method for every call, which alone costs about half "
-        "of the floor on this machine; hence the 1.5 x target is not reached with pythonfmu FMUs "
-        "(the model would have to be slower, or the FMI layer compiled). The sweep ratio is bounded "
-        "by what the machine's two cores deliver together, measured beside it.",
+        "the slaves' port handling, nine FMI calls through ctypes and pythonfmu's C++ layer (which "
+        "builds Python lists and strings and calls a Python method for every call) and the "
+        "master's routing: together about as much again as the floor on this machine; hence the "
+        "1.5 x target is not reached with pythonfmu FMUs "
+        "(the model would have to be slower, or the FMI layer compiled): even counted in "
+        "instructions, where the machine's load does not enter, the co-simulation does about 1.6 x "
+        "the floor's work. The stepping loop runs at about 100 x real time; recording every output "
+        "at every step adds two FMI calls and a force evaluation per step, and instantiation and "
+        "trim about 0.04 s, which keeps the whole run below 100 x. The sweep ratio is bounded by "
+        "what the machine's two cores deliver together, measured beside it.",
     ]
     Path(args.out).write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out}")

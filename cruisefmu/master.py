@@ -2,14 +2,16 @@
 
 Call order, per communication step [t, t + h] (see docs/master.md):
 
-1. apply the reference events due at t to their (unconnected) inputs;
+1. apply the reference events due at t to their (unconnected) inputs, each
+   input written only when its level changes;
 2. Gauss-Seidel: for each instance in ``System.order`` (a topological order of
    the direct-feedthrough graph): set all its connected inputs in one
-   fmi2SetReal from the latest outputs, fmi2DoStep(t, h), read all its outputs
-   in one fmi2GetReal.  Jacobi: every instance takes inputs from time t;
+   fmi2SetReal from the latest outputs, fmi2DoStep(t, h), read its connected
+   outputs in one fmi2GetReal.  Jacobi: every instance takes inputs from time t;
 3. record every ``record_stride`` steps: a sample at t + h holds the values at
    the end of the step, before the events of t + h (a step event at t_e first
-   shows in the sample at t_e + h).
+   shows in the sample at t_e + h); recorded variables that are not connected
+   outputs are read then, one fmi2GetReal per instance.
 
 Initialization: instantiate, fmi2SetupExperiment, set parameters (parameter
 file, then inline, then ``--set``), enter initialization mode, set the start

@@ -97,4 +97,5 @@ class Autopilot(ModelSlave):
     def restore_internal_state(self, state):
         self._compensators()
         if state["gamma"] is not None:
-            self._gamma.x, self._speed.x = [float(v) for v in state["gamma"]], [float(v) for v in state["speed"]]
+            self._gamma.x = [float(v) for v in state["gamma"]]
+            self._speed.x = [float(v) for v in state["speed"]]
