@@ -282,8 +282,8 @@ def trim_start_values(system: System, instances: dict) -> tuple[dict, dict]:
 class InstancePool:
     """FMU instances kept across runs in one process (a sweep worker): a run takes
     an idle instance of the same FMU file (same SHA-256) and instance name, which
-    was terminated and fmi2Reset when the previous run ended. A reset costs about
-    2 ms against about 9 ms for a fresh instantiation (docs/benchmarks.md)."""
+    was terminated and fmi2Reset when the previous run ended. A reset costs under
+    1 ms against 10 to 20 ms for a fresh instantiation (docs/benchmarks.md)."""
 
     def __init__(self):
         self._idle: dict[tuple, list] = {}
