@@ -112,22 +112,25 @@ def full_run(repeats: int) -> tuple[float, int]:
     return statistics.median(times), len(rows[0][1])
 
 
-def _floor_case():
+def floor_case():
+    """run(duration_s=30.0): the velocity step (54 -> 58 m/s at 1 s) with the shipped design,
+    flown in-process by the monolithic floor; trim and engine are prepared once."""
     design = tomllib.loads((SCENARIOS / "designs" / "autopilot_complex.toml").read_text())["parameters"]
     point = trim(Aircraft.with_engine("complex"), 54.0, 2438.0)
     p = replace(AutopilotParams(**design), alpha_trim_rad=point.alpha_rad,
                 theta_trim_rad=point.theta_rad, elevator_trim_rad=point.elevator_rad,
                 throttle_trim_norm=point.throttle_norm)
     engine = make_engine("complex")
-    return lambda: simulate_closed_loop(engine, point, p, lambda t: 58.0 if t >= 1.0 - 1e-9 else 54.0,
-                                        lambda t: 0.0)
+    return lambda duration_s=30.0: simulate_closed_loop(
+        engine, point, p, lambda t: 58.0 if t >= 1.0 - 1e-9 else 54.0, lambda t: 0.0,
+        duration_s=duration_s)
 
 
 def cosim_against_floor(rounds: int):
     """Co-simulation loop and monolithic floor measured in alternation (the machine's speed
     drifts: each round's ratio compares runs made seconds apart)."""
     system = build_system(load(SCENARIOS / "velocity_step.toml"))
-    run_floor = _floor_case()
+    run_floor = floor_case()
     loops, floors = [], []
     for _ in range(rounds):
         loops.append(cosim_once(system)[1])

@@ -55,11 +55,17 @@ class AirData(NamedTuple):
     dynamic_pressure_Pa: float
 
 
-def air_data(x, altitude_m: float | None = None) -> AirData:
+def velocity_angles(x) -> tuple:
+    """Eqs 18-19: (airspeed m/s, alpha rad, beta rad) of the body velocity."""
     u, v, w = x[U], x[V], x[W]
     vt = sqrt(u * u + v * v + w * w)
+    return vt, atan2(w, u), asin(v / vt)
+
+
+def air_data(x, altitude_m: float | None = None) -> AirData:
+    vt, alpha, beta = velocity_angles(x)
     h = -x[DOWN] if altitude_m is None else altitude_m
-    return AirData(vt, atan2(w, u), asin(v / vt), 0.5 * density(h) * vt * vt)
+    return AirData(vt, alpha, beta, 0.5 * density(h) * vt * vt)
 
 
 def forces_and_moments(x, thrust_N: float, elevator_rad: float, aileron_rad: float,

@@ -171,14 +171,8 @@ class Instance:
             buf.value[:] = [a[i] for a, i in self._gather]
             self._check("fmi2SetReal", self.fast_set_real(self.component, buf.vr, buf.size, buf.value))
 
-    def do_step(self, t: float, h: float) -> None:
-        self._check("fmi2DoStep", self.fast_do_step(self.component, ctypes.c_double(t),
-                                                    ctypes.c_double(h), 1))
-
     def read_outputs(self) -> None:
-        buf = self.out_buf
-        if buf.n:
-            self._check("fmi2GetReal", self.fast_get_real(self.component, buf.vr, buf.size, buf.value))
+        self.get_many(self.out_buf)
 
     def get_many(self, buf: _Buffers) -> None:
         """fmi2GetReal of the variables of ``buf`` into buf.value."""
@@ -470,18 +464,18 @@ class Master:
         return [a[i] for a, i in slots]
 
     def _prepare_record(self, ports) -> tuple[list, list]:
-        extra: dict[str, list[str]] = {}
+        extra: dict[str, list[str]] = {}  # instance -> recorded variables not read per step
         for p in ports:
-            inst = self.instances[p.instance]
-            if p.variable not in inst.index and p.variable not in extra.setdefault(p.instance, []):
-                extra[p.instance].append(p.variable)
+            if p.variable not in self.instances[p.instance].index:
+                variables = extra.setdefault(p.instance, [])
+                if p.variable not in variables:
+                    variables.append(p.variable)
         reads, where = [], {}
         for name, variables in extra.items():
-            if variables:
-                inst = self.instances[name]
-                buf = _Buffers([inst.vr(v) for v in variables])
-                reads.append((inst, buf))
-                where.update({(name, v): (buf.value, k) for k, v in enumerate(variables)})
+            inst = self.instances[name]
+            buf = _Buffers([inst.vr(v) for v in variables])
+            reads.append((inst, buf))
+            where.update({(name, v): (buf.value, k) for k, v in enumerate(variables)})
         slots = []
         for p in ports:
             inst = self.instances[p.instance]

@@ -354,7 +354,6 @@ def warm_up(sweep: Sweep) -> float:
     left for the runs to report."""
     started = time.perf_counter()
     from . import experiments  # noqa: F401  (the metrics)
-    from .master import Master
     from .system import build_system
     fmu_axes = [a for a in sweep.axes if a.target.startswith("fmu:")]
     seen = set()
@@ -365,10 +364,9 @@ def warm_up(sweep: Sweep) -> float:
         seen.add(key)
         try:
             system = build_system(apply_case(load(sweep.base), sweep, case))
-            master = Master(system, _pool())
-            master.instantiate()
-            master.state.status = "completed"  # hand the instances back to the pool
-            master.close()
+            pool = _pool()
+            for name in system.order:
+                pool.release(pool.acquire(name, system))
         except Exception:  # noqa: BLE001 - the run will say what is wrong
             pass
     return time.perf_counter() - started

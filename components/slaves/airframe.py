@@ -100,9 +100,8 @@ class Airframe(ModelSlave):
 
     def compute_outputs(self):
         x = self.state()
-        u, v, w = x[0], x[1], x[2]
-        vt = math.sqrt(u * u + v * v + w * w)
-        return {"airspeed_mps": vt, "alpha_rad": math.atan2(w, u), "beta_rad": math.asin(v / vt),
+        vt, alpha, beta = af.velocity_angles(x)  # no density: the dynamic pressure is not an output
+        return {"airspeed_mps": vt, "alpha_rad": alpha, "beta_rad": beta,
                 "p_radps": x[af.P], "q_radps": x[af.Q], "r_radps": x[af.R], "phi_rad": x[af.PHI],
                 "theta_rad": x[af.THETA], "psi_rad": x[af.PSI],
                 "flight_path_rad": af.flight_path_angle(x), "altitude_m": -x[af.DOWN],
