@@ -13,9 +13,9 @@ import sys
 
 from run_benchmarks import SCENARIOS, floor_case  # noqa: E402  (puts the project on sys.path)
 
-from cruisefmu.master import Master  # noqa: E402
-from cruisefmu.scenario import load  # noqa: E402
-from cruisefmu.system import build_system  # noqa: E402
+from cruisefmu.cosim.master import Master  # noqa: E402
+from cruisefmu.cosim.scenario import load  # noqa: E402
+from cruisefmu.cosim.system import build_system  # noqa: E402
 
 
 def main(mode: str, steps: int) -> None:

@@ -6,7 +6,7 @@
 Measures, on this machine and in one run:
 1. the stepping loop of the 30 s velocity-step scenario through the co-simulation master,
    alternated with the same system as one monolithic in-process simulation
-   (cruisefmu.monolithic.simulate_closed_loop: same models, same sampled structure, no
+   (cruisefmu.flight.monolithic.simulate_closed_loop: same models, same sampled structure, no
    FMI): the floor; and the whole run as `cruisefmu run` does it, recording included;
 2. fmpy's own SSP master (fmpy.ssp.simulation.simulate_ssp) on the exported SSP of the
    trimmed cruise, beside our master on the same system;
@@ -37,13 +37,13 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from components.autopilot import AutopilotParams  # noqa: E402
-from cruisefmu.master import Instance, InstancePool, Master  # noqa: E402
+from cruisefmu.cosim.master import Instance, InstancePool, Master  # noqa: E402
 from components.engines import make_engine  # noqa: E402
-from cruisefmu.monolithic import simulate_closed_loop  # noqa: E402
-from cruisefmu.plant import Aircraft  # noqa: E402
-from cruisefmu.scenario import load  # noqa: E402
-from cruisefmu.system import build_system  # noqa: E402
-from cruisefmu.trim import trim  # noqa: E402
+from cruisefmu.flight.monolithic import simulate_closed_loop  # noqa: E402
+from cruisefmu.flight.plant import Aircraft  # noqa: E402
+from cruisefmu.cosim.scenario import load  # noqa: E402
+from cruisefmu.cosim.system import build_system  # noqa: E402
+from cruisefmu.flight.trim import trim  # noqa: E402
 
 SCENARIOS = ROOT / "scenarios"
 
@@ -148,7 +148,7 @@ def in_process_slaves(repeats: int) -> float:
     from components.slaves.airframe import Airframe
     from components.slaves.autopilot import Autopilot
     from components.slaves.engine_complex import EngineComplex
-    from cruisefmu.master import initial_values
+    from cruisefmu.cosim.master import initial_values
     sc = load(SCENARIOS / "velocity_step.toml")
     system = build_system(sc)
     start, _ = initial_values(system)
@@ -251,7 +251,7 @@ def instructions_per_step(steps: tuple = (300, 600)) -> dict | None:
 
 
 def fmpy_ssp(repeats: int):
-    from cruisefmu.ssp import export_ssp
+    from cruisefmu.cosim.ssp import export_ssp
     from fmpy.ssp.simulation import simulate_ssp
     from fmpy.ssp.ssd import read_ssd, read_ssv
     import zipfile
@@ -333,7 +333,7 @@ def machine_scaling(rounds: int = 3) -> list[float]:
 
 def sweep_throughput(n_runs: int, stop_s: float, rounds: int) -> dict:
     """runs/s with 1 and 2 workers, alternated over ``rounds``: {workers: [(runs, wall, running)]}."""
-    from cruisefmu.sweep import load_sweep, run_sweep
+    from cruisefmu.studies.sweep import load_sweep, run_sweep
     out = {1: [], 2: []}
     with tempfile.TemporaryDirectory() as tmp:
         sweep_file = Path(tmp) / "bench_sweep.toml"
@@ -466,9 +466,9 @@ def main(argv=None) -> int:
         "## Reusing FMU instances: fmi2Reset against a fresh instantiation", "",
         "| FMU instance | instantiate + free | terminate + reset |", "|---|---|---|",
         *[f"| {name} | {a * 1e3:.1f} ms | {b * 1e3:.2f} ms |" for name, (a, b) in resets.items()],
-        "", "Sweep workers therefore keep their instances (`cruisefmu.master.InstancePool`) and reset "
+        "", "Sweep workers therefore keep their instances (`cruisefmu.cosim.master.InstancePool`) and reset "
         "them between runs; each worker loads every FMU file of the sweep once when the cluster is "
-        "up (`cruisefmu.sweep.warm_up`).", "",
+        "up (`cruisefmu.studies.sweep.warm_up`).", "",
         f"## Sweep throughput ({args.sweep_runs} runs of the velocity step, 30 s each; {args.sweep_rounds} rounds, 1 and 2 workers alternated)", "",
         "| workers | round | runs | wall time incl. cluster start and warm-up | of which running | runs/s running |",
         "|---|---|---|---|---|---|",

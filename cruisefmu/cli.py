@@ -29,8 +29,8 @@ def _flight_args(p: argparse.ArgumentParser) -> None:
 
 
 def _trim(args):
-    from .plant import Aircraft
-    from .trim import trim
+    from .flight.plant import Aircraft
+    from .flight.trim import trim
     aircraft = Aircraft.with_engine(args.engine)
     return aircraft, trim(aircraft, args.speed, args.altitude, math.radians(args.gamma))
 
@@ -54,7 +54,7 @@ def cmd_trim(args) -> None:
 
 
 def cmd_linearize(args) -> None:
-    from .linearize import linearize, modes
+    from .flight.linearize import linearize, modes
     aircraft, point = _trim(args)
     model = linearize(aircraft, point)
     found = [m.as_dict() for m in modes(model)]
@@ -79,8 +79,8 @@ def cmd_linearize(args) -> None:
 
 def cmd_table4(args) -> None:
     """Trim of both engines at 54 m/s, 2438 m beside the paper's Table 4."""
-    from .plant import Aircraft
-    from .trim import trim
+    from .flight.plant import Aircraft
+    from .flight.trim import trim
     print("Trim at V = 54 m/s, H = 2438 m (paper Table 4 beside this model)")
     print(f"{'quantity':<16}{'paper':>10}{'simple':>10}{'complex':>10}")
     points = {e: trim(Aircraft.with_engine(e), 54.0, 2438.0) for e in ("simple", "complex")}
@@ -108,10 +108,10 @@ def cmd_env(args) -> None:
 
 
 def cmd_design(args) -> None:
-    from .design import design, write_design
-    from .plant import Aircraft
+    from .studies.design import design, write_design
+    from .flight.plant import Aircraft
     if args.engine_fmu:
-        from .fmu_engine import FmuEngine
+        from .flight.fmu_engine import FmuEngine
         engine = FmuEngine(args.engine_fmu)
         aircraft, name = Aircraft(engine), str(args.engine_fmu)
     else:
@@ -134,7 +134,7 @@ def cmd_design(args) -> None:
 
 def cmd_paper(args) -> None:
     from pathlib import Path
-    from .paper import run_study
+    from .studies.paper import run_study
     out = Path(args.out)
     metrics = run_study(out, Path(args.fmus), Path(args.scenarios))
     print(f"report: {out / 'report.md'} and {out / 'report.html'}; metrics: {out / 'metrics.json'} "
@@ -143,7 +143,7 @@ def cmd_paper(args) -> None:
 
 def cmd_sweep(args) -> int:
     from pathlib import Path
-    from .sweep import load_sweep, run_sweep
+    from .studies.sweep import load_sweep, run_sweep
     sweep = load_sweep(args.sweep)
     if args.workers < 1:
         raise UserError(f"--workers {args.workers}: expected a whole number >= 1")
@@ -165,7 +165,7 @@ def _split(item: str, option: str, form: str, sep: str = "=") -> tuple[str, str]
 
 def _scenario_from_args(args):
     """The scenario file with --swap, --set and --stop-time applied (file untouched)."""
-    from .scenario import load, parse_port
+    from .cosim.scenario import load, parse_port
     sc = load(args.scenario)
     for item in args.swap or ():
         instance, path = _split(item, "--swap", "INSTANCE=PATH.fmu")
@@ -185,8 +185,8 @@ def _scenario_from_args(args):
 
 def _draw_run(out, label: str) -> list:
     """outputs.png and commands.png of one run (nothing if fewer than two samples)."""
-    from .plots import commands_figure, outputs_figure
-    from .results import read_results
+    from .studies.plots import commands_figure, outputs_figure
+    from .cosim.results import read_results
     data = read_results(out / "results.csv")
     if len(data["time_s"]) < 2:
         return []
@@ -205,7 +205,7 @@ def _exit_status(state) -> int:
 
 def cmd_run(args) -> int:
     from pathlib import Path
-    from .results import run_scenario
+    from .cosim.results import run_scenario
     sc = _scenario_from_args(args)
     out = Path(args.out) if args.out else Path("out") / sc.name
     state, out = run_scenario(sc, out, progress=not args.quiet)
@@ -233,9 +233,9 @@ def _variant_names(paths) -> list[str]:
 
 def cmd_compare(args) -> int:
     from pathlib import Path
-    from .plots import compare_figure
-    from .results import read_results, run_scenario
-    from .system import build_system
+    from .studies.plots import compare_figure
+    from .cosim.results import read_results, run_scenario
+    from .cosim.system import build_system
     sc = _scenario_from_args(args)
     instance, files = _split(args.swap_each, "--swap-each", "INSTANCE=A.fmu,B.fmu")
     paths = [f for f in files.split(",") if f.strip()]
@@ -263,8 +263,8 @@ def cmd_compare(args) -> int:
 
 
 def cmd_export_ssp(args) -> int:
-    from .master import SimulationError
-    from .ssp import export_ssp
+    from .cosim.master import SimulationError
+    from .cosim.ssp import export_ssp
     sc = _scenario_from_args(args)
     try:
         path = export_ssp(sc, args.out)

@@ -8,8 +8,8 @@ import pytest
 from components import airframe as af
 from components.aerodynamics import AeroCoefficients
 from components.integrator import advance
-from cruisefmu.plant import Aircraft
-from cruisefmu.trim import trim
+from cruisefmu.flight.plant import Aircraft
+from cruisefmu.flight.trim import trim
 
 PARAMS = af.AirframeParams()
 NO_DRAG = dataclasses.replace(PARAMS, aero=dataclasses.replace(PARAMS.aero, CD0=0.0, CD_k=0.0))

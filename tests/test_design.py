@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from components.autopilot import AutopilotParams
-from cruisefmu.design import (Tuning, closed_loop, design, evaluate, longitudinal_measured,
+from cruisefmu.studies.design import (Tuning, closed_loop, design, evaluate, longitudinal_measured,
                               loop_margins, write_design)
-from cruisefmu.fmu_engine import FmuEngine
-from cruisefmu.linearize import linearize
-from cruisefmu.plant import Aircraft
-from cruisefmu.trim import trim
+from cruisefmu.flight.fmu_engine import FmuEngine
+from cruisefmu.flight.linearize import linearize
+from cruisefmu.flight.plant import Aircraft
+from cruisefmu.flight.trim import trim
 
 SHIPPED = Path(__file__).parents[1] / "scenarios" / "designs" / "autopilot_complex.toml"
 

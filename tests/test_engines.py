@@ -17,8 +17,8 @@ from components.engines import (
     fit_power_curve,
     make_engine,
 )
-from cruisefmu.plant import Aircraft
-from cruisefmu.trim import trim
+from cruisefmu.flight.plant import Aircraft
+from cruisefmu.flight.trim import trim
 
 SIMPLE = SimpleEngine()
 COMPLEX = ComplexEngine()

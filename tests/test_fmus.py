@@ -34,8 +34,8 @@ from components.autopilot import AutopilotParams, Compensator, Measurements, com
 from components.engines import ComplexEngine, SimpleEngine, SimpleEngineParams
 from components.integrator import advance
 from cruisefmu.build import build, code_hash
-from cruisefmu.plant import Aircraft
-from cruisefmu.trim import trim
+from cruisefmu.flight.plant import Aircraft
+from cruisefmu.flight.trim import trim
 
 MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
 ENGINES = {"EngineSimple": SimpleEngine(), "EngineComplex": ComplexEngine()}

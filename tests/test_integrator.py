@@ -8,8 +8,8 @@ from hypothesis import strategies as st
 
 from components import airframe as af
 from components.integrator import advance, rk4_step
-from cruisefmu.plant import Aircraft
-from cruisefmu.trim import trim
+from cruisefmu.flight.plant import Aircraft
+from cruisefmu.flight.trim import trim
 
 
 def observed_order(error_h: float, error_half_h: float) -> float:

@@ -8,7 +8,7 @@ from scipy.linalg import expm
 from components import airframe as af
 from components.atmosphere import density
 from components.integrator import advance
-from cruisefmu.linearize import (
+from cruisefmu.flight.linearize import (
     LATERAL_INPUTS,
     LATERAL_STATES,
     LONGITUDINAL_INPUTS,
@@ -16,8 +16,8 @@ from cruisefmu.linearize import (
     linearize,
     modes,
 )
-from cruisefmu.plant import ELEVATOR, THROTTLE, Aircraft
-from cruisefmu.trim import trim
+from cruisefmu.flight.plant import ELEVATOR, THROTTLE, Aircraft
+from cruisefmu.flight.trim import trim
 
 ENGINES = ("simple", "complex")
 # typical magnitudes of the 12 states: m/s, rad/s, rad, m

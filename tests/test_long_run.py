@@ -33,9 +33,9 @@ from pathlib import Path
 
 import pytest
 
-from cruisefmu.master import Master, record_ports
-from cruisefmu.scenario import load
-from cruisefmu.system import build_system
+from cruisefmu.cosim.master import Master, record_ports
+from cruisefmu.cosim.scenario import load
+from cruisefmu.cosim.system import build_system
 
 from scenario_files import SCENARIOS, copy_scenario
 

@@ -7,14 +7,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from cruisefmu import monolithic
+from cruisefmu.flight import monolithic
 from cruisefmu.errors import UserError
-from cruisefmu.master import Master, initial_values, record_ports
-from cruisefmu.plant import Aircraft
-from cruisefmu.results import read_results, run_scenario
-from cruisefmu.scenario import Port, load
-from cruisefmu.system import build_system
-from cruisefmu.trim import trim
+from cruisefmu.cosim.master import Master, initial_values, record_ports
+from cruisefmu.flight.plant import Aircraft
+from cruisefmu.cosim.results import read_results, run_scenario
+from cruisefmu.cosim.scenario import Port, load
+from cruisefmu.cosim.system import build_system
+from cruisefmu.flight.trim import trim
 
 from scenario_files import OPEN_LOOP, copy_scenario, write_scenario
 
@@ -258,7 +258,7 @@ variables = ["airframe.load_factor_x", "airframe.load_factor_y", "airframe.load_
 
 def test_a_step_reference_is_set_once_and_a_ramp_at_every_step(tmp_path, fmu_dir, monkeypatch):
     """Reference inputs are written when their level changes (nothing else writes them)."""
-    from cruisefmu import master as master_module
+    from cruisefmu.cosim import master as master_module
     extra = """
 [[references]]
 variable = "autopilot.airspeed_ref_mps"

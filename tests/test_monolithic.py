@@ -1,6 +1,6 @@
 """The co-simulated closed loop equals the same system computed in one process.
 
-cruisefmu.monolithic.simulate_closed_loop uses the model functions directly, in the sampled
+cruisefmu.flight.monolithic.simulate_closed_loop uses the model functions directly, in the sampled
 order the master documents (airframe, engine, autopilot; inputs held over a step). Equality
 to rounding checks the master's call order, the FMUs' feedthrough and state handling, and
 that the FMUs run the same code as the tools."""
@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 
 from components.autopilot import AutopilotParams
-from cruisefmu.master import Master, record_ports
-from cruisefmu.monolithic import simulate_closed_loop
-from cruisefmu.plant import Aircraft
-from cruisefmu.scenario import load
-from cruisefmu.system import build_system
-from cruisefmu.trim import trim
+from cruisefmu.cosim.master import Master, record_ports
+from cruisefmu.flight.monolithic import simulate_closed_loop
+from cruisefmu.flight.plant import Aircraft
+from cruisefmu.cosim.scenario import load
+from cruisefmu.cosim.system import build_system
+from cruisefmu.flight.trim import trim
 
 ROOT = Path(__file__).parents[1]
 

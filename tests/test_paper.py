@@ -4,8 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from cruisefmu import experiments as ex
-from cruisefmu.paper import ENGINES, run_study
+from cruisefmu.studies import experiments as ex
+from cruisefmu.studies.paper import ENGINES, run_study
 
 SCENARIOS = Path(__file__).parents[1] / "scenarios"
 

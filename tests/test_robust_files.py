@@ -8,8 +8,8 @@ tiny and negative numbers, unknown keys added, ports corrupted ("a.b.c",
 is replaced by random bytes, or the valid text is truncated or has a byte
 flipped. The result is written as TOML (a small writer below; arrays of tables
 as arrays of inline tables, which parse to the same dict) and must either load
-and check (``cruisefmu.scenario.load`` + ``cruisefmu.system.build_system``,
-``cruisefmu.sweep.load_sweep``) or raise ``UserError`` with a one-line
+and check (``cruisefmu.cosim.scenario.load`` + ``cruisefmu.cosim.system.build_system``,
+``cruisefmu.studies.sweep.load_sweep``) or raise ``UserError`` with a one-line
 message naming the file; any other exception fails the example. A subset goes
 through the command line in-process (``cruisefmu run ... --stop-time 0.05``,
 ``cruisefmu sweep`` for files that do not load): exit status 0, 1 or 2 and no
@@ -35,9 +35,9 @@ from hypothesis import strategies as st
 
 from cruisefmu.cli import main
 from cruisefmu.errors import UserError
-from cruisefmu.scenario import load
-from cruisefmu.sweep import load_sweep
-from cruisefmu.system import build_system, read_fmu
+from cruisefmu.cosim.scenario import load
+from cruisefmu.studies.sweep import load_sweep
+from cruisefmu.cosim.system import build_system, read_fmu
 
 from scenario_files import MANOEUVRES, SCENARIOS, SHIPPED, copy_scenario
 

@@ -19,7 +19,7 @@ Bugs these tests found, now fixed, each pinned by a test below:
 * A tiny positive integration_step_s (e.g. 1e-300), or a huge finite
   communication step, made fmi2DoStep run an astronomical number of RK4 steps;
   components/integrator.py advance now refuses more than 100 000 substeps.
-* cruisefmu/master.py called fmi2Terminate and fmi2FreeInstance on an instance
+* cruisefmu/cosim/master.py called fmi2Terminate and fmi2FreeInstance on an instance
   that had returned fmi2Fatal (FMI 2.0 forbids it; pythonfmu then corrupted the
   heap); it now leaves such an instance alone.
 
@@ -203,9 +203,9 @@ def test_a_tiny_integration_step_or_a_huge_step_returns_a_status_instead_of_hang
 
 MASTER_RUNS = textwrap.dedent("""
     import sys
-    from cruisefmu.master import Master
-    from cruisefmu.scenario import load
-    from cruisefmu.system import build_system
+    from cruisefmu.cosim.master import Master
+    from cruisefmu.cosim.scenario import load
+    from cruisefmu.cosim.system import build_system
     system = build_system(load(sys.argv[1]).with_stop_time(0.05))
     statuses = [Master(system).run(lambda t, row: None).status for _ in range(int(sys.argv[2]))]
     print(statuses.count("failed"))

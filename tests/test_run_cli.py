@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cruisefmu.cli import main
-from cruisefmu.results import read_results
+from cruisefmu.cosim.results import read_results
 
 from scenario_files import OPEN_LOOP, ROOT, SHIPPED, copy_scenario, write_scenario
 

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from cruisefmu.errors import UserError
-from cruisefmu.scenario import Port, Reference, load, parse, reference_level
+from cruisefmu.cosim.scenario import Port, Reference, load, parse, reference_level
 
 from scenario_files import MANOEUVRES, SCENARIOS, SHIPPED, copy_scenario
 

@@ -11,10 +11,10 @@ from fmpy.ssp.ssd import read_ssd, read_ssv
 
 from cruisefmu.cli import main
 from cruisefmu.errors import UserError
-from cruisefmu.master import Master, initial_values, record_ports
-from cruisefmu.scenario import load
-from cruisefmu.ssp import NS, export_ssp
-from cruisefmu.system import build_system
+from cruisefmu.cosim.master import Master, initial_values, record_ports
+from cruisefmu.cosim.scenario import load
+from cruisefmu.cosim.ssp import NS, export_ssp
+from cruisefmu.cosim.system import build_system
 
 from scenario_files import copy_scenario
 

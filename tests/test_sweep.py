@@ -6,7 +6,7 @@ from pathlib import Path
 import pytest
 
 from cruisefmu.errors import UserError
-from cruisefmu.sweep import case_id, load_sweep, run_case, run_sweep
+from cruisefmu.studies.sweep import case_id, load_sweep, run_case, run_sweep
 
 SCENARIOS = Path(__file__).parents[1] / "scenarios"
 
@@ -127,8 +127,8 @@ values = [50.0, 56.0, 85.0]
 def test_warm_up_loads_every_fmu_file_of_the_sweep_once_and_the_runs_reuse_them(base):
     """A worker's pool holds one reset instance per FMU file and instance name after
     warm_up; a run takes them from there instead of instantiating."""
-    from cruisefmu import sweep as sweep_module
-    from cruisefmu.master import InstancePool
+    from cruisefmu.studies import sweep as sweep_module
+    from cruisefmu.cosim.master import InstancePool
     path = _write(base / "w.toml", f'''name = "warm"
 base = "velocity_step.toml"
 stop_time_s = 0.5

@@ -4,8 +4,8 @@ import math
 import pytest
 
 from components.atmosphere import AtmosphereRangeError, density
-from cruisefmu.plant import Aircraft
-from cruisefmu.trim import TrimError, trim
+from cruisefmu.flight.plant import Aircraft
+from cruisefmu.flight.trim import TrimError, trim
 
 
 @pytest.mark.parametrize("engine", ["simple", "complex"])

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
+from .. import __version__
 from .master import Master, RunState, record_ports, units
 from .system import System, build_system
 

@@ -7,7 +7,7 @@
 * ``compare_figure``: both on one page (what ``cruisefmu compare`` draws).
 
 Each takes ``variants``: {legend label: results dict} as returned by
-``cruisefmu.results.read_results`` (column name without unit -> array), one
+``cruisefmu.cosim.results.read_results`` (column name without unit -> array), one
 curve per variant. Signals are found by variable name whatever the
 instance is called. Matplotlib's Agg canvas is used directly (no pyplot, no
 display needed).

@@ -52,7 +52,7 @@ def simulate(engine, point, commands: dict | None = None, duration_s: float = 10
     """Integrate airframe + engine + actuators from a trim point.
 
     engine: a name ('simple', 'complex') or a model with ``evaluate``;
-    point: a ``cruisefmu.trim.TrimPoint`` (start state and held controls);
+    point: a ``cruisefmu.flight.trim.TrimPoint`` (start state and held controls);
     commands: {name: f(t)} for any of COMMANDS (elevator_cmd_rad,
     aileron_cmd_rad, rudder_cmd_rad in rad, throttle_norm 0..1); the others
     hold the trim. Returns {"time_s": ..., output name: array} sampled every
@@ -147,10 +147,10 @@ def convergence(scenario, engine: str, steps=(0.04, 0.02, 0.01, 0.005), referenc
     coupling differs). Returns (points, monolithic result)."""
     import time
 
-    from .master import Master, record_ports
+    from ..cosim.master import Master, record_ports
     from .plant import Aircraft
-    from .scenario import Port, Reference
-    from .system import build_system
+    from ..cosim.scenario import Port, Reference
+    from ..cosim.system import build_system
     from .trim import trim
 
     spec = scenario.trim

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import UserError
-from .scenario import Port, _check_times, _show, load, read_toml
+from ..errors import UserError
+from ..cosim.scenario import Port, _check_times, _show, load, read_toml
 
 METRICS = ("trim_throttle", "trim_alpha_deg", "trim_elevator_deg", "steady_throttle",
            "final_speed_error_mps", "final_gamma_error_deg", "time_at_full_throttle_s",
@@ -202,7 +202,7 @@ def load_sweep(path: Path | str) -> Sweep:
     sweep = Sweep(path, name, _resolved(path, "base", base), parsed,
                   tuple(metrics), None if stop is None else float(stop))
     try:  # check the base scenario and every target on it, FMU variables included
-        from .system import build_system
+        from ..cosim.system import build_system
         build_system(apply_case(load(sweep.base), sweep, sweep.cases()[0]))
     except UserError as exc:
         raise UserError(f"{path}: base {base!r}: {exc}") from None
@@ -267,7 +267,7 @@ _POOL = None  # this process's InstancePool: a worker loads each FMU once
 def _pool():
     global _POOL
     if _POOL is None:
-        from .master import InstancePool
+        from ..cosim.master import InstancePool
         _POOL = InstancePool()
     return _POOL
 
@@ -276,8 +276,8 @@ def run_case(sweep: Sweep, case: dict, reuse: bool = True) -> dict:
     """Run one case in this process; never raises for a failed run. With ``reuse``
     the FMU instances are reset and kept for the next run in this process."""
     from .experiments import response_metrics
-    from .master import Master, record_ports
-    from .system import build_system
+    from ..cosim.master import Master, record_ports
+    from ..cosim.system import build_system
     started = time.perf_counter()
     row = {"run_id": case_id(case), **{k: v[1] for k, v in case.items()}}
     try:
@@ -354,7 +354,7 @@ def warm_up(sweep: Sweep) -> float:
     left for the runs to report."""
     started = time.perf_counter()
     from . import experiments  # noqa: F401  (the metrics)
-    from .system import build_system
+    from ..cosim.system import build_system
     fmu_axes = [a for a in sweep.axes if a.target.startswith("fmu:")]
     seen = set()
     for case in sweep.cases():

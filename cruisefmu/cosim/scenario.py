@@ -19,7 +19,7 @@ import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from .errors import UserError
+from ..errors import UserError
 
 METHODS = ("gauss-seidel", "jacobi")
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")

@@ -1,6 +1,6 @@
 """The system blueprint: FMU model descriptions, checked wiring, call order.
 
-Kept apart from running (``cruisefmu.master``): nothing here instantiates an FMU.
+Kept apart from running (``cruisefmu.cosim.master``): nothing here instantiates an FMU.
 Checks: every FMU file readable and Co-Simulation; every connected or
 recorded variable exists with the right causality; Real to Real; equal
 declared units; no input connected twice; parameters (inline, from a
@@ -24,10 +24,10 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-from .errors import UserError
+from ..errors import UserError
 from .scenario import Port, Scenario, require_file
 
-# Variables the trim (cruisefmu.master.trim_start_values) reads or writes, by role.
+# Variables the trim (cruisefmu.cosim.master.trim_start_values) reads or writes, by role.
 TRIM_VARIABLES = {
     "airframe": ("airspeed_start_mps", "alpha_start_rad", "theta_start_rad", "altitude_start_m",
                  "elevator_start_rad"),

@@ -17,7 +17,7 @@ from fmpy.fmi2 import FMU2Slave
 
 from components.engines import EngineOutput, check_inputs
 
-from .errors import UserError
+from ..errors import UserError
 
 
 class FmuEngine:

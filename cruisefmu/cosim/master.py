@@ -38,10 +38,10 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 
 from components import airframe as af
 
-from .errors import UserError
+from ..errors import UserError
 from .scenario import Port, Scenario, reference_level
 from .system import System, build_system
-from .trim import TrimError, throttle_for_thrust, trim_airframe
+from ..flight.trim import TrimError, throttle_for_thrust, trim_airframe
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 

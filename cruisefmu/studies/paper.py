@@ -17,10 +17,10 @@ from pathlib import Path
 
 from . import experiments as ex
 from .design import design, design_record, write_design
-from .errors import UserError
-from .plant import Aircraft
-from .results import read_results, run_scenario
-from .scenario import Port, load
+from ..errors import UserError
+from ..flight.plant import Aircraft
+from ..cosim.results import read_results, run_scenario
+from ..cosim.scenario import Port, load
 
 ENGINES = {"complex": "EngineComplex.fmu", "simple": "EngineSimple.fmu"}
 

@@ -28,9 +28,9 @@ from scipy.optimize import minimize
 from components import actuators
 from components.autopilot import AutopilotParams
 
-from .linearize import LinearModel, linearize
-from .plant import Aircraft
-from .trim import TrimPoint, trim
+from ..flight.linearize import LinearModel, linearize
+from ..flight.plant import Aircraft
+from ..flight.trim import TrimPoint, trim
 
 Y_NAMES = ("V", "alpha", "q", "theta")
 U_NAMES = ("de", "dt")

@@ -13,7 +13,7 @@ from components.atmosphere import check_altitude
 from .plant import Aircraft
 
 
-from .errors import UserError
+from ..errors import UserError
 
 
 class TrimError(UserError):

@@ -12,11 +12,11 @@ OUT.ssp is a zip with
 * ``resources/<scenario>.ssv``: the ParameterSet (SSP1
   SystemStructureParameterValues) of every parameter (parameter file, inline,
   ``--set``) and every start value the master sets, the trim included
-  (``cruisefmu.master.initial_values``), named ``instance.variable``;
+  (``cruisefmu.cosim.master.initial_values``), named ``instance.variable``;
 * ``resources/*.fmu``: the FMUs.
 
 What SSP 1.0 cannot say goes into annotations of type
-``org.cruisefmu.scenario`` (the master's step, method and call order, and the
+``org.cruisefmu.cosim.scenario`` (the master's step, method and call order, and the
 reference events). Unconnected inputs are not exposed as connectors (an SSP
 master would drive every exposed input, fmpy's from a connection or 0.0);
 their start values are in the parameter set. See docs/master.md.
@@ -27,8 +27,8 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from . import __version__
-from .errors import UserError
+from .. import __version__
+from ..errors import UserError
 from .master import initial_values
 from .scenario import Port, Scenario
 from .system import System, build_system
@@ -37,7 +37,7 @@ NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
       "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
       "cf": "urn:cruisefmu:scenario"}
-ANNOTATION_TYPE = "org.cruisefmu.scenario"
+ANNOTATION_TYPE = "org.cruisefmu.cosim.scenario"
 for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
 

@@ -1,0 +1,1 @@
+"""Design and studies: the autopilot design, the paper study, sweeps, plots."""
