@@ -1,4 +1,4 @@
-"""Command line: ``cruisefmu trim|linearize|...``. Bad input exits 2 with one line."""
+"""Command line of cruisefmu. Bad input exits 2 with one line naming the cause."""
 from __future__ import annotations
 
 import argparse
@@ -6,14 +6,21 @@ import json
 import math
 import sys
 
-import numpy as np
-
-from components.atmosphere import AtmosphereRangeError
-from components.engines import EngineInputError
-
 from .errors import UserError
 
-USER_ERRORS = (UserError, AtmosphereRangeError, EngineInputError)
+DESCRIPTION = """\
+The ANCE UAV cruise-autopilot study of AIAA 2016-3538 as FMI 2.0 co-simulation FMUs
+(EngineSimple, EngineComplex, Airframe, Autopilot) and a co-simulation master.
+Typical use: `cruisefmu build`, then `cruisefmu run scenarios/velocity_step.toml`
+(README.md; the scenario format is docs/scenarios.md, the Python API docs/api.md)."""
+
+
+def _user_errors() -> tuple:
+    """The exception types that mean bad input (the model's own are imported only
+    when an error is being reported, so the CLI starts without numpy)."""
+    from components.atmosphere import AtmosphereRangeError
+    from components.engines import EngineInputError
+    return (UserError, AtmosphereRangeError, EngineInputError)
 
 # Paper Table 4 (54 m/s, 2438 m)
 PAPER_TABLE4 = {"alpha_deg": 0.754, "theta_deg": 0.754, "elevator_deg": -3.118,
@@ -65,6 +72,7 @@ def cmd_linearize(args) -> None:
                           "input_names": list(model.input_names),
                           "output_names": list(model.output_names), "modes": found}))
         return
+    import numpy as np
     np.set_printoptions(precision=4, suppress=True, linewidth=160)
     print(f"linear model, {args.engine} engine, V = {args.speed:g} m/s, H = {args.altitude:g} m")
     print("states:", " ".join(model.state_names))
@@ -105,6 +113,22 @@ def cmd_env(args) -> None:
     from .hostenv import shell_lines
     print("# settings for a C/C++ FMI host loading the cruisefmu FMUs (see README)")
     print("\n".join(shell_lines()))
+
+
+def cmd_inspect(args) -> None:
+    from .api import inspect_fmu
+    rows = inspect_fmu(args.fmu)
+    if args.json:
+        print(json.dumps(rows))
+        return
+    widths = {"name": max(len(r["name"]) for r in rows), "causality": 15, "variability": 11,
+              "unit": max(4, *(len(r["unit"]) for r in rows))}
+    print(f"{'name':<{widths['name']}}  {'causality':<15}  {'variability':<11}  "
+          f"{'unit':<{widths['unit']}}  {'start':>12}  description")
+    for r in rows:
+        start = "" if r["start"] is None else str(r["start"])
+        print(f"{r['name']:<{widths['name']}}  {r['causality']:<15}  {r['variability']:<11}  "
+              f"{r['unit']:<{widths['unit']}}  {start:>12}  {r['description']}")
 
 
 def cmd_design(args) -> None:
@@ -163,10 +187,19 @@ def _split(item: str, option: str, form: str, sep: str = "=") -> tuple[str, str]
     return left, right
 
 
+def _load_any(path: str):
+    """A scenario file (TOML) or an SSP 1.0 package (.ssp)."""
+    if path.lower().endswith(".ssp"):
+        from .cosim.ssp_read import read_ssp
+        return read_ssp(path)
+    from .cosim.scenario import load
+    return load(path)
+
+
 def _scenario_from_args(args):
-    """The scenario file with --swap, --set and --stop-time applied (file untouched)."""
-    from .cosim.scenario import load, parse_port
-    sc = load(args.scenario)
+    """The scenario (TOML or .ssp) with --swap, --set and --stop-time applied (file untouched)."""
+    from .cosim.scenario import parse_port
+    sc = _load_any(args.scenario)
     for item in args.swap or ():
         instance, path = _split(item, "--swap", "INSTANCE=PATH.fmu")
         sc = sc.with_fmu(instance, path)
@@ -181,6 +214,36 @@ def _scenario_from_args(args):
     if args.stop_time is not None:
         sc = sc.with_stop_time(args.stop_time)
     return sc
+
+
+def _checked_system(sc, args, command: str):
+    """The checked system; inputs nobody connects, sets or drives are a warning each
+    (an error with --strict)."""
+    from .cosim.system import build_system
+    system = build_system(sc)
+    unset = [f"{port} (keeps its start value {start})" for port, start in system.unset_inputs]
+    if unset and getattr(args, "strict", False):
+        raise UserError(f"--strict: {len(unset)} input(s) neither connected, set nor driven: "
+                        f"{', '.join(unset)}")
+    for text in unset:
+        print(f"cruisefmu {command}: warning: input {text} is neither connected, set nor "
+              f"driven", file=sys.stderr)
+    return system
+
+
+def variant_folder(sc) -> str:
+    """out/<this> for a scenario: its name, plus each --swap (instance-FMU stem) and a
+    digest of the --set values, so variants never overwrite each other's results."""
+    import hashlib
+    parts = [sc.name]
+    parts += [f"{n}-{spec.fmu.stem}" for n, spec in sc.instances.items() if spec.original_fmu]
+    if sc.settings:
+        text = ";".join(f"{p}={v!r}" for p, v in sorted(sc.settings.items(), key=lambda i: str(i[0])))
+        parts.append("set-" + hashlib.sha256(text.encode()).hexdigest()[:8])
+    return ".".join(parts)
+
+
+FIGURES = ("outputs.png", "commands.png")
 
 
 def _draw_run(out, label: str) -> list:
@@ -207,11 +270,19 @@ def cmd_run(args) -> int:
     from pathlib import Path
     from .cosim.results import run_scenario
     sc = _scenario_from_args(args)
-    out = Path(args.out) if args.out else Path("out") / sc.name
-    state, out = run_scenario(sc, out, progress=not args.quiet)
+    system = _checked_system(sc, args, "run")
+    out = Path(args.out) if args.out else Path("out") / variant_folder(sc)
+    state, out = run_scenario(system, out, progress=not args.quiet)
+    for warning in state.warnings:
+        print(f"cruisefmu run: warning: {warning}", file=sys.stderr)
     swapped = [f"{n}={spec.fmu.stem}" for n, spec in sc.instances.items() if spec.original_fmu]
     label = sc.name + (f" ({', '.join(swapped)})" if swapped else "")
-    figures = [] if args.no_plots else _draw_run(out, label)
+    if args.no_plots:
+        figures = []
+        for name in FIGURES:  # an earlier run's figures would no longer match results.csv
+            (out / name).unlink(missing_ok=True)
+    else:
+        figures = _draw_run(out, label)
     print(f"results: {out / 'results.csv'}, record: {out / 'run.json'}"
           + (f", figures: {', '.join(str(f) for f in figures)}" if figures else ""))
     print(_status_line(sc, state))
@@ -278,11 +349,13 @@ def cmd_export_ssp(args) -> int:
 
 
 def _scenario_args(p: argparse.ArgumentParser, out_help: str | None) -> None:
-    p.add_argument("scenario", metavar="SCENARIO", help="scenario file (TOML, docs/scenarios.md)")
+    p.add_argument("scenario", metavar="SCENARIO",
+                   help="scenario file (TOML, docs/scenarios.md) or SSP 1.0 package (.ssp)")
     p.add_argument("--swap", action="append", metavar="INSTANCE=PATH.fmu",
                    help="run an instance from another FMU file (repeatable)")
     p.add_argument("--set", action="append", metavar="INSTANCE.VARIABLE=VALUE",
-                   help="set a parameter or an unconnected input's start value (repeatable)")
+                   help="set a parameter or an unconnected input's start value; it wins over the "
+                        "scenario, the parameter file and the trim (repeatable)")
     p.add_argument("--stop-time", type=float, metavar="S", help="stop time instead of the scenario's")
     if out_help is not None:
         p.add_argument("--out", metavar="DIR", help=out_help)
@@ -291,8 +364,12 @@ def _scenario_args(p: argparse.ArgumentParser, out_help: str | None) -> None:
 
 def add_scenario_commands(sub) -> None:
     p = sub.add_parser("run", help="run a scenario: results.csv, run.json, outputs.png, commands.png")
-    _scenario_args(p, "output folder (default out/<scenario name>)")
-    p.add_argument("--no-plots", action="store_true", help="skip the figures")
+    _scenario_args(p, "output folder (default out/<scenario name>, with .<instance>-<FMU> per "
+                      "--swap and .set-<digest> for --set values)")
+    p.add_argument("--no-plots", action="store_true",
+                   help="skip the figures (and remove an earlier run's from the folder)")
+    p.add_argument("--strict", action="store_true",
+                   help="refuse inputs that are neither connected, set nor driven")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("compare", help="run a scenario once per FMU of one instance, overlay figure")
     _scenario_args(p, "output folder (default out/<scenario name>_compare)")
@@ -305,9 +382,50 @@ def add_scenario_commands(sub) -> None:
     p.set_defaults(func=cmd_export_ssp)
 
 
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Shows every option's default (unless its help already does, or it has none)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if (action.default not in (None, False, argparse.SUPPRESS) and "default" not in text
+                and action.option_strings):
+            text += (" " if text else "") + "(default: %(default)s)"
+        return text
+
+
+def version() -> str:
+    """The package version, with the commit when run from a git checkout."""
+    import subprocess
+    from pathlib import Path
+
+    from . import __version__
+    root = Path(__file__).resolve().parent.parent
+    if (root / ".git").exists():
+        try:
+            res = subprocess.run(["git", "-C", str(root), "describe", "--always", "--dirty",
+                                  "--abbrev=12"], capture_output=True, text=True, timeout=5)
+            if res.returncode == 0 and res.stdout.strip():
+                return f"{__version__} (commit {res.stdout.strip()})"
+        except (OSError, subprocess.SubprocessError):
+            pass
+    return __version__
+
+
+class _Version(argparse.Action):
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
+                         help="print the version (and the git commit in a checkout) and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"cruisefmu {version()}")
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="cruisefmu", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = argparse.ArgumentParser(prog="cruisefmu", description=DESCRIPTION,
+                                     formatter_class=_Formatter)
+    parser.add_argument("--version", action=_Version)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     p = sub.add_parser("trim", help="steady wings-level trim")
     _flight_args(p)
     p.set_defaults(func=cmd_trim)
@@ -341,6 +459,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("env", help="environment a non-Python FMI host needs for the FMUs")
     p.set_defaults(func=cmd_env)
+    p = sub.add_parser("inspect", help="list an FMU's variables: causality, variability, unit, "
+                                       "start, description")
+    p.add_argument("fmu", metavar="FMU", help="an FMI 2.0 .fmu file")
+    p.add_argument("--json", action="store_true", help="print one JSON array")
+    p.set_defaults(func=cmd_inspect)
+    for p in sub.choices.values():
+        p.formatter_class = _Formatter
     return parser
 
 
@@ -349,7 +474,9 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         status = args.func(args)
-    except USER_ERRORS as exc:
+    except Exception as exc:
+        if not isinstance(exc, _user_errors()):
+            raise
         print(f"cruisefmu {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except BrokenPipeError:  # output piped into e.g. head

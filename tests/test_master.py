@@ -247,7 +247,7 @@ variables = ["airframe.load_factor_x", "airframe.load_factor_y", "airframe.load_
     master.close()
     state, ports, data = run_rows(sc)
     assert state.status == "completed", state.message
-    theta = math.radians(state.trim["theta_deg"])
+    theta = math.radians(state.initialization["theta_deg"])
     assert np.allclose(column(ports, data, "airframe.load_factor_z"), -math.cos(theta), atol=1e-9)
     assert np.allclose(column(ports, data, "airframe.load_factor_x"), math.sin(theta), atol=1e-9)
     assert np.allclose(column(ports, data, "airframe.load_factor_y"), 0.0, atol=1e-9)

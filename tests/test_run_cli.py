@@ -15,8 +15,8 @@ from cruisefmu.cosim.results import read_results
 from scenario_files import OPEN_LOOP, ROOT, SHIPPED, copy_scenario, write_scenario
 
 RUN_KEYS = {"cruisefmu_version", "scenario", "status", "message", "time_reached_s", "steps",
-            "wall_time_s", "algorithm", "instances", "settings", "connections", "trim",
-            "start_values", "references", "fmu_log", "results", "machine"}
+            "wall_time_s", "algorithm", "instances", "settings", "connections", "initialization",
+            "start_values", "warnings", "references", "fmu_log", "results", "machine"}
 ENGINES = {"complex": "EngineComplex.fmu", "simple": "EngineSimple.fmu"}
 
 
@@ -63,7 +63,7 @@ def test_run_writes_results_record_and_figures(tmp_path, fmu_dir, capsys, monkey
     ap = rec["instances"]["autopilot"]
     assert ap["parameter_file"]["path"].endswith("designs/autopilot_complex.toml")
     assert ap["parameter_file"]["parameters"]["k_aileron_phi"] == 0.5
-    assert rec["trim"]["throttle_norm"] == pytest.approx(rec["start_values"]["engine.throttle_start_norm"])
+    assert rec["initialization"]["throttle_norm"] == pytest.approx(rec["start_values"]["engine.throttle_start_norm"])
     assert rec["references"][0]["variable"] == "autopilot.airspeed_ref_mps"
     for inst in rec["instances"].values():
         assert len(inst["sha256"]) == 64 and inst["guid"].startswith("{")
@@ -101,7 +101,7 @@ def test_set_a_parameter(tmp_path, fmu_dir, capsys):
     rec = json.loads((out / "run.json").read_text())
     assert rec["instances"]["airframe"]["parameters"]["mass_kg"] == 200.0
     assert rec["settings"] == {"airframe.mass_kg": 200.0}
-    assert rec["trim"]["thrust_N"] > 155  # trimmed heavier than the 182 kg default (152 N)
+    assert rec["initialization"]["thrust_N"] > 155  # trimmed heavier than the 182 kg default (152 N)
 
 
 def test_compare_writes_each_variant_and_one_figure(tmp_path, fmu_dir, capsys):
@@ -233,7 +233,8 @@ def test_impossible_trim_fails_the_run_with_exit_1(tmp_path, fmu_dir, capsys):
     text, argv, expected = _bad_cases(tmp_path, fmu_dir)["trim impossible"]
     scenario = write_scenario(tmp_path, text, fmu_dir)
     status, stdout, err = run(capsys, "run", scenario, "--out", tmp_path / "out", "--quiet")
-    assert status == 1 and expected[0] in err and len(err.strip().splitlines()) == 1
+    failures = [line for line in err.strip().splitlines() if ": warning: " not in line]
+    assert status == 1 and expected[0] in err and len(failures) == 1
     assert json.loads((tmp_path / "out" / "run.json").read_text())["status"] == "failed"
 
 

@@ -40,7 +40,7 @@ def error_of(tmp_path, text) -> str:
 def test_shipped_scenarios_parse(name, tmp_path):
     sc = load(copy_scenario(name, tmp_path, tmp_path / "fmus"))
     assert sc.name == name and sc.description
-    assert sc.trim is not None and sc.trim.airspeed_mps == 54.0 and sc.trim.altitude_m == 2438.0
+    assert sc.initializer is not None and sc.initializer.airspeed_mps == 54.0 and sc.initializer.altitude_m == 2438.0
     assert sc.algorithm.stop_time_s == 30.0 and sc.algorithm.step_s == 0.01
 
 
@@ -68,7 +68,7 @@ def test_manoeuvre_references(tmp_path):
 
 def test_open_loop_has_no_autopilot_and_leaves_the_controls_unconnected(tmp_path):
     sc = load(copy_scenario("open_loop", tmp_path, tmp_path))
-    assert set(sc.instances) == {"airframe", "engine"} and sc.trim.autopilot is None
+    assert set(sc.instances) == {"airframe", "engine"} and sc.initializer.autopilot is None
     targets = {t for c in sc.connections for t in c.targets}
     assert Port("airframe", "elevator_cmd_rad") not in targets
     assert Port("engine", "throttle_norm") not in targets
@@ -232,7 +232,7 @@ def test_the_documented_example_parses(tmp_path):
     (tmp_path / "designs").mkdir()
     (tmp_path / "designs" / "autopilot_complex.toml").write_text("[parameters]\nk_rudder_r = 0.3\n")
     sc = load(write(tmp_path, blocks[0]))
-    assert sc.name == "velocity_step" and len(sc.connections) == 2 and sc.trim.autopilot == "autopilot"
+    assert sc.name == "velocity_step" and len(sc.connections) == 2 and sc.initializer.autopilot == "autopilot"
     assert sc.instances["autopilot"].file_parameters == {"k_rudder_r": 0.3}
     doublet = load(write(tmp_path, MINIMAL + blocks[1], "d.toml")).references
     assert [round(math.degrees(r.delta), 9) for r in doublet] == [-2.0, 2.0, 0.0]

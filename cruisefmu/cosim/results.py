@@ -1,18 +1,18 @@
-"""Run outputs: results.csv written as the run goes, run.json at start and end.
+"""Run outputs: results.csv written as the run goes, run.json at start and end, and the
+in-memory ``Result`` of the Python API.
 
 results.csv: ``time_s [s]`` then ``instance.variable [unit]`` per recorded variable.
 run.json: scenario, resolved parameters (with the parameter file and its
 SHA-256) and start values, FMU files with GUID and SHA-256 (and the file a
 ``--swap`` replaced), ``--set`` values, algorithm, wall time, the FMUs' last
-log messages and status (``running``, ``completed``, ``failed`` with the
-message, or ``interrupted``), so a stopped run says so.
+log messages and status (``running``, ``completed``, ``terminated`` or ``failed``
+with the message, or ``interrupted``), so a stopped run says so.
 """
 from __future__ import annotations
 
 import csv
 import json
 import platform
-import time
 from dataclasses import asdict
 from pathlib import Path
 
@@ -20,27 +20,8 @@ import numpy as np
 
 from .. import __version__
 from .master import Master, RunState, record_ports, units
+from .observers import CsvRecorder, MemoryRecorder, Progress
 from .system import System, build_system
-
-
-class CsvRecorder:
-    def __init__(self, path: Path, header: list[str], flush_every_s: float = 1.0):
-        self.file = open(path, "w", newline="", encoding="utf-8")
-        self.writer = csv.writer(self.file)
-        self.writer.writerow(header)
-        self.flush_every_s, self._last = flush_every_s, time.monotonic()
-        self.rows = 0
-
-    def __call__(self, t: float, row: list[float]) -> None:
-        self.writer.writerow([repr(float(t))] + [repr(float(v)) for v in row])
-        self.rows += 1
-        now = time.monotonic()
-        if now - self._last > self.flush_every_s:
-            self.file.flush()
-            self._last = now
-
-    def close(self) -> None:
-        self.file.close()
 
 
 def run_record(system: System, state: RunState, out_dir: Path) -> dict:
@@ -56,7 +37,8 @@ def run_record(system: System, state: RunState, out_dir: Path) -> dict:
         "settings": {str(p): v for p, v in sc.settings.items()},
         "connections": [{"from": str(c.source), "to": [str(t) for t in c.targets]}
                         for c in sc.connections],
-        "trim": state.trim, "start_values": state.start_values,
+        "initialization": state.initialization, "start_values": state.start_values,
+        "warnings": state.warnings,
         "references": [{"variable": str(r.port), "kind": r.kind, "time_s": r.time_s,
                         "duration_s": r.duration_s, "delta": r.delta, "value": r.value}
                        for r in sc.references],
@@ -85,27 +67,21 @@ def write_json(path: Path, data: dict) -> None:
     tmp.replace(path)
 
 
-def run_scenario(scenario, out_dir: Path | str, progress: bool = True) -> tuple[RunState, Path]:
-    """Check, run and record one scenario into out_dir; returns the final state."""
+def run_scenario(scenario, out_dir: Path | str, progress: bool = True,
+                 pool=None) -> tuple[RunState, Path]:
+    """Check (unless given a checked ``System``), run and record one scenario into
+    out_dir; returns the final state."""
     out_dir = Path(out_dir)
-    system = build_system(scenario)
+    system = scenario if isinstance(scenario, System) else build_system(scenario)
+    scenario = system.scenario
     out_dir.mkdir(parents=True, exist_ok=True)
-    ports = record_ports(system)
-    header = ["time_s [s]"] + [f"{p} [{u}]" for p, u in zip(ports, units(system, ports))]
-    master = Master(system)
+    master = Master(system, pool)
     write_json(out_dir / "run.json", run_record(system, master.state, out_dir))
-    recorder = CsvRecorder(out_dir / "results.csv", header)
-    bar = None
+    ports = record_ports(system)
+    observers = [CsvRecorder(out_dir / "results.csv", ports, units(system, ports))]
     if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=scenario.algorithm.steps, desc=scenario.name, unit="step",
-                   disable=None, leave=False, mininterval=0.5)
-    try:
-        state = master.run(recorder, bar.update if bar is not None else None)
-    finally:
-        recorder.close()
-        if bar is not None:
-            bar.close()
+        observers.append(Progress(scenario.algorithm.steps, scenario.name))
+    state = master.run(observers=observers)
     write_json(out_dir / "run.json", run_record(system, state, out_dir))
     return state, out_dir
 
@@ -118,3 +94,77 @@ def read_results(path: Path | str) -> dict:
         rows = [[float(v) for v in row] for row in reader]
     data = np.array(rows).reshape(-1, len(header))
     return {h.split(" [")[0]: data[:, i] for i, h in enumerate(header)}
+
+
+class Result:
+    """One run in memory: ``time_s`` and each recorded variable as numpy arrays
+    (``result["airframe.airspeed_mps"]``), their ``units``, and how the run ended
+    (``status``, ``message``, ``state``)."""
+
+    def __init__(self, system: System, state: RunState, recorder: MemoryRecorder):
+        data = recorder.array()
+        self.system, self.state = system, state
+        self.time_s = data[:, 0]
+        self.names = [str(p) for p in recorder.ports]
+        self.units = dict(zip(self.names, recorder.units))
+        self.values = {n: data[:, i + 1] for i, n in enumerate(self.names)}
+
+    @property
+    def status(self) -> str:
+        return self.state.status
+
+    @property
+    def message(self) -> str:
+        return self.state.message
+
+    @property
+    def ok(self) -> bool:
+        return self.state.status == "completed"
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.values[name]
+        except KeyError:
+            raise KeyError(f"{name!r} was not recorded (recorded: {', '.join(self.names)})") from None
+
+    def __repr__(self) -> str:
+        return (f"<Result {self.system.scenario.name}: {self.status}, {len(self.time_s)} samples "
+                f"to t={self.time_s[-1] if len(self.time_s) else 0:g} s, {len(self.names)} variables>")
+
+    def to_csv(self, path: Path | str) -> Path:
+        """results.csv in the format ``cruisefmu run`` writes (units in the header)."""
+        path = Path(path)
+        with open(path, "w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f)
+            w.writerow(["time_s [s]"] + [f"{n} [{self.units[n]}]" for n in self.names])
+            for i, t in enumerate(self.time_s):
+                w.writerow([repr(float(t))] + [repr(float(self.values[n][i])) for n in self.names])
+        return path
+
+    def to_dataframe(self):
+        """A pandas DataFrame indexed by ``time_s`` (needs pandas, not a dependency)."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("Result.to_dataframe needs pandas (pip install pandas)") from None
+        return pd.DataFrame(self.values, index=pd.Index(self.time_s, name="time_s"))
+
+    def plot(self, variables=None, path: Path | str | None = None, title: str | None = None):
+        """One panel per variable against time; saved to ``path`` if given. Returns the
+        matplotlib Figure."""
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        names = list(variables) if variables is not None else self.names
+        fig = Figure(figsize=(8, 1.8 * len(names) + 0.6), layout="constrained")
+        FigureCanvasAgg(fig)
+        axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
+        for ax, name in zip(axes, names):
+            ax.plot(self.time_s, self[name], lw=1.2)
+            ax.set_ylabel(f"{name}\n[{self.units.get(name) or '-'}]", fontsize=8)
+            ax.grid(True, alpha=0.3)
+        axes[-1].set_xlabel("time [s]")
+        fig.suptitle(title or f"{self.system.scenario.name} ({self.status})")
+        if path is not None:
+            fig.savefig(path, dpi=110)
+        return fig

@@ -2,7 +2,7 @@
 
 A scenario declares FMU instances (each with parameters written inline or
 read from a separate ``parameter_file``), connections, the initial condition
-(a trim and/or explicit start values), reference signals as timed events on
+(an initializer such as the flight trim, and/or explicit start values), reference signals as timed events on
 unconnected inputs, the algorithm and what to record. See docs/scenarios.md
 for the format; every error names the file and key.
 
@@ -100,16 +100,6 @@ def reference_level(events, t: float, initial: float) -> float | None:
 
 
 @dataclass(frozen=True)
-class TrimSpec:
-    airspeed_mps: float
-    altitude_m: float
-    flight_path_rad: float
-    airframe: str = "airframe"
-    engine: str = "engine"
-    autopilot: str | None = "autopilot"
-
-
-@dataclass(frozen=True)
 class Algorithm:
     step_s: float = 0.01
     start_time_s: float = 0.0
@@ -131,11 +121,12 @@ class Scenario:
     connections: tuple
     algorithm: Algorithm
     description: str = ""
-    trim: TrimSpec | None = None
+    initializer: object | None = None   # a cosim.initializers.Initializer, from [initial]
     start_values: dict = field(default_factory=dict)
     references: tuple = ()
     record: tuple = ()
     settings: dict = field(default_factory=dict)   # --set: Port -> value, checked by the system
+    signals: tuple = ()                            # events.Signal objects (Python API)
 
     def with_fmu(self, instance: str, fmu: Path | str) -> "Scenario":
         """The same scenario with one instance's FMU file swapped."""
@@ -149,8 +140,9 @@ class Scenario:
         return replace(self, instances=instances)
 
     def with_setting(self, port: Port, value: float) -> "Scenario":
-        """``--set``: a parameter or an unconnected input's start value, applied last
-        (after the parameter file, the inline parameters and the trim)."""
+        """``--set``: a parameter or an unconnected input's start value; it wins over every
+        other layer (a parameter is set before initialization and no initializer overwrites
+        it; an input is set after the initializer)."""
         if port.instance not in self.instances:
             raise UserError(f"--set {port}: no instance {port.instance!r} in {self.path} "
                             f"(instances: {', '.join(self.instances)})")
@@ -166,6 +158,16 @@ class Scenario:
         spec = instances[port.instance]
         instances[port.instance] = replace(spec, parameters={**spec.parameters, port.variable: value})
         return replace(self, instances=instances)
+
+    def with_signal(self, signal) -> "Scenario":
+        """The same scenario with one more input signal (``cruisefmu.cosim.events``)."""
+        if signal.port.instance not in self.instances:
+            raise UserError(f"signal {signal.port}: no instance {signal.port.instance!r} "
+                            f"(instances: {', '.join(self.instances)})")
+        return replace(self, signals=self.signals + (signal,))
+
+    def with_initializer(self, initializer) -> "Scenario":
+        return replace(self, initializer=initializer)
 
     def with_stop_time(self, stop_time_s: float) -> "Scenario":
         where = f"--stop-time {stop_time_s:g}"
@@ -305,6 +307,35 @@ def _resolve(base: Path, text: str, where: str) -> Path:
         raise UserError(f"{where}: not a usable path {text!r} ({exc})") from None
 
 
+def _initializer(init: _Reader, instances: dict):
+    """The initializer that ``[initial]`` selects with ``<key> = true``, parsed by its
+    own class (cruisefmu.cosim.initializers), or None."""
+    from . import initializers
+    chosen = None
+    for key in initializers.registered():
+        flag = init.table.get(key, False)
+        if not isinstance(flag, bool):
+            raise init.fail(key, "true or false", flag)
+        if flag:
+            if chosen is not None:
+                raise UserError(f"{init._where(key)}: only one initializer, {chosen} = true "
+                                f"is already set")
+            chosen = key
+    own = {"start_values", *initializers.registered()}
+    if chosen is None:
+        for name in init.table:
+            if name in own:
+                continue
+            for key in initializers.registered():
+                if name in initializers.get(key).keys:
+                    raise UserError(f"{init._where(name)}: only used with {key} = true")
+        init.unknown(own)
+        return None
+    cls = initializers.get(chosen)
+    init.unknown(own | set(cls.keys))
+    return cls.parse(init, instances)
+
+
 def parse(data: dict, path: Path) -> Scenario:
     root = _Reader(path, data)
     root.unknown({"name", "description", "algorithm", "instances", "connections", "initial",
@@ -367,32 +398,7 @@ def parse(data: dict, path: Path) -> Scenario:
                           int(stride), tuple(order))
 
     init = root.sub("initial")
-    init.unknown({"trim", "airspeed_mps", "altitude_m", "flight_path_deg", "airframe", "engine",
-                  "autopilot", "start_values"})
-    trim = None
-    trim_flag = init.table.get("trim", False)
-    if not isinstance(trim_flag, bool):
-        raise init.fail("trim", "true or false", trim_flag)
-    if trim_flag:
-        roles = {}
-        for role in ("airframe", "engine"):
-            roles[role] = init.string(role, role)
-            if roles[role] not in instances:
-                raise init.fail(role, f"an instance name ({', '.join(instances)})", roles[role])
-        autopilot = init.table.get("autopilot", "autopilot" if "autopilot" in instances else False)
-        if autopilot is False:
-            autopilot = None
-        elif not isinstance(autopilot, str) or autopilot not in instances:
-            raise init.fail("autopilot", f"an instance name ({', '.join(instances)}) or false",
-                            autopilot)
-        trim = TrimSpec(init.number("airspeed_mps", positive=True), init.number("altitude_m"),
-                        math.radians(init.number("flight_path_deg", 0.0)),
-                        roles["airframe"], roles["engine"], autopilot)
-    else:
-        for key in ("airspeed_mps", "altitude_m", "flight_path_deg", "airframe", "engine",
-                    "autopilot"):
-            if key in init.table:
-                raise UserError(f"{init._where(key)}: only used with trim = true")
+    initializer = _initializer(init, instances)
     sv = init.sub("start_values")
     start_values = {parse_port(k, f"{path}: initial.start_values.{_show(k)}"): sv.number(k)
                     for k in sv.table}
@@ -447,4 +453,4 @@ def parse(data: dict, path: Path) -> Scenario:
     if not name.strip() or any(c in name for c in "/\\") or name in (".", ".."):
         raise root.fail("name", "a name usable as a folder name (no '/')", name)
     return Scenario(name, path, instances, tuple(connections), algorithm,
-                    root.string("description", ""), trim, start_values, tuple(references), record)
+                    root.string("description", ""), initializer, start_values, tuple(references), record)

@@ -7,33 +7,27 @@ declared units; no input connected twice; parameters (inline, from a
 parameter file or ``--set``) exist and are tunable or fixed (not constant,
 not calculated, not an input or output); start values and ``--set`` target
 parameters or unconnected inputs; references drive unconnected inputs or
-tunable parameters; the trim's instances have the variables the trim writes.
+tunable parameters; the scenario's initializer accepts the system. Inputs that
+are neither connected, set nor driven are listed in ``System.unset_inputs``
+(the CLI warns, ``--strict`` refuses).
 
 Value layers, lowest first (docs/scenarios.md): parameter file, inline
 parameters, ``--set`` parameters (all set before initialization), then in
-initialization mode the trim (which overwrites file and inline values of the
-variables it writes, but not a ``--set`` value), ``initial.start_values``
-and ``--set`` inputs.
+initialization mode the initializer (e.g. the flight trim, which overwrites file
+and inline values of the variables it writes, but not a ``--set`` value),
+``initial.start_values`` and ``--set`` inputs.
 """
 from __future__ import annotations
 
 import hashlib
 from functools import lru_cache
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from fmpy import read_model_description
 
 from ..errors import UserError
 from .scenario import Port, Scenario, require_file
-
-# Variables the trim (cruisefmu.cosim.master.trim_start_values) reads or writes, by role.
-TRIM_VARIABLES = {
-    "airframe": ("airspeed_start_mps", "alpha_start_rad", "theta_start_rad", "altitude_start_m",
-                 "elevator_start_rad"),
-    "engine": ("throttle_norm", "airspeed_mps", "altitude_m", "thrust_N"),
-}
-
 
 @dataclass(frozen=True)
 class FmuInfo:
@@ -54,6 +48,9 @@ class FmuInfo:
 
     def outputs(self) -> list[str]:
         return [n for n, v in self.variables.items() if v.causality == "output"]
+
+    def inputs(self) -> list[str]:
+        return [n for n, v in self.variables.items() if v.causality == "input"]
 
     def feedthrough(self) -> dict:
         """output name -> set of input names it depends on directly."""
@@ -108,6 +105,8 @@ class System:
     overrides: dict = field(default_factory=dict)   # Port -> value: --set of unconnected inputs
     references: dict = field(default_factory=dict)  # Port -> events sorted by time
     connected: dict = field(default_factory=dict)   # input Port -> source Port
+    driven: tuple = ()        # Ports written by references and signals during the run
+    unset_inputs: tuple = ()  # (Port, start value): inputs not connected, set or driven
 
     def variable(self, port: Port):
         return self.fmus[port.instance].variables[port.variable]
@@ -149,6 +148,38 @@ def _check_settable(fmus: dict, connected: dict, port: Port, where: str) -> str:
                     f"input (causality {v.causality}, variability {v.variability})")
 
 
+def _uses(scenario: Scenario, name: str) -> dict:
+    """Variable of instance ``name`` -> the causalities the scenario needs it to have."""
+    need: dict[str, set] = {}
+    for c in scenario.connections:
+        if c.source.instance == name:
+            need.setdefault(c.source.variable, set()).add("output")
+        for t in c.targets:
+            if t.instance == name:
+                need.setdefault(t.variable, set()).add("input")
+    spec = scenario.instances[name]
+    for param in spec.all_parameters:
+        need.setdefault(param, set()).add("parameter")
+    return need
+
+
+def _check_swap(scenario: Scenario, name: str, info: FmuInfo) -> None:
+    """A --swap FMU must have the ports the scenario wires and the parameters it sets:
+    one line naming the swap and every missing or mismatched port."""
+    missing, wrong = [], []
+    for var, causalities in _uses(scenario, name).items():
+        v = info.variables.get(var)
+        if v is None:
+            missing.append(f"{var} ({'/'.join(sorted(causalities))})")
+        elif v.causality not in causalities:
+            wrong.append(f"{var} is {'an' if v.causality[0] in 'aeiou' else 'a'} {v.causality}, "
+                         f"expected {' or '.join(sorted(causalities))}")
+    if missing or wrong:
+        parts = ([f"missing {', '.join(missing)}"] if missing else []) + wrong
+        raise UserError(f"--swap {name}={info.path}: {info.path.name} does not fit instance "
+                        f"{name!r} of {scenario.path.name}: {'; '.join(parts)}")
+
+
 def _order(scenario: Scenario, fmus: dict, edges: list) -> tuple:
     """Topological order of the direct-feedthrough graph; declaration order breaks ties
     and cycles (docs/master.md)."""
@@ -176,6 +207,8 @@ def build_system(scenario: Scenario) -> System:
         key = (f"--swap {name}=..." if spec.original_fmu is not None
                else f"{where}: instances.{name}.fmu")
         fmus[name] = read_fmu(spec.fmu, name, key)
+        if spec.original_fmu is not None:
+            _check_swap(scenario, name, fmus[name])
     inputs_of = {name: [] for name in fmus}
     connected = {}
     edges = []
@@ -216,31 +249,37 @@ def build_system(scenario: Scenario) -> System:
     for port in scenario.start_values:
         _check_settable(fmus, connected, port, f"{where}: initial.start_values.{port}")
 
-    if scenario.trim is not None:
-        for role, names in TRIM_VARIABLES.items():
-            instance = getattr(scenario.trim, role)
-            missing = [n for n in names if n not in fmus[instance].variables]
-            if missing:
-                raise UserError(f"{where}: initial.{role}: instance {instance!r} "
-                                f"({fmus[instance].path.name}) is not an {role} for the trim: "
-                                f"no variable {', '.join(missing)}")
-
     references = {}
     for i, ref in enumerate(scenario.references):
-        w = f"{where}: references[{i}].variable"
-        v = _require(fmus, ref.port, w, ("input", "parameter"))
-        if v.causality == "parameter" and v.variability != "tunable":
-            raise UserError(f"{w}: {ref.port} is a {v.variability} parameter; references drive "
-                            f"unconnected inputs or tunable parameters")
-        if ref.port in connected:
-            raise UserError(f"{w}: {ref.port} is connected from "
-                            f"{connected[ref.port]}; references drive unconnected inputs only")
+        _check_driven(fmus, connected, ref.port, f"{where}: references[{i}].variable")
         if ref.in_degrees and fmus[ref.port.instance].unit(ref.port.variable) not in ("rad", "rad/s"):
             raise UserError(f"{where}: references[{i}]: delta_deg/value_deg need a variable in "
                             f"rad, {ref.port} is in {fmus[ref.port.instance].unit(ref.port.variable)!r}")
         references.setdefault(ref.port, []).append(ref)
     references = {p: tuple(sorted(evs, key=lambda e: e.time_s)) for p, evs in references.items()}
+    for signal in scenario.signals:
+        _check_driven(fmus, connected, signal.port, f"signal {signal.port}")
+    driven = tuple(dict.fromkeys([*references, *(s.port for s in scenario.signals)]))
     for port in scenario.record:
         _require(fmus, port, f"{where}: record.variables")
-    return System(scenario, fmus, _order(scenario, fmus, edges), inputs_of, parameters, explicit,
-                  overrides, references, connected)
+    system = System(scenario, fmus, _order(scenario, fmus, edges), inputs_of, parameters, explicit,
+                    overrides, references, connected, driven)
+    if scenario.initializer is not None:
+        scenario.initializer.check(system)
+    written = set(connected) | set(overrides) | set(scenario.start_values) | set(driven)
+    if scenario.initializer is not None:
+        written |= set(getattr(scenario.initializer, "writes", lambda s: ())(system))
+    unset = tuple((Port(name, v), info.variables[v].start) for name, info in fmus.items()
+                  for v in info.inputs() if Port(name, v) not in written)
+    return replace(system, unset_inputs=unset)
+
+
+def _check_driven(fmus: dict, connected: dict, port: Port, where: str) -> None:
+    """A reference or signal target: an unconnected input or a tunable parameter."""
+    v = _require(fmus, port, where, ("input", "parameter"))
+    if v.causality == "parameter" and v.variability != "tunable":
+        raise UserError(f"{where}: {port} is a {v.variability} parameter; references drive "
+                        f"unconnected inputs or tunable parameters")
+    if port in connected:
+        raise UserError(f"{where}: {port} is connected from {connected[port]}; references "
+                        f"drive unconnected inputs only")

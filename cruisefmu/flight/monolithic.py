@@ -153,8 +153,8 @@ def convergence(scenario, engine: str, steps=(0.04, 0.02, 0.01, 0.005), referenc
     from ..cosim.system import build_system
     from .trim import trim
 
-    spec = scenario.trim
-    if spec is None:
+    spec = scenario.initializer
+    if getattr(spec, "key", None) != "trim":
         raise ValueError(f"{scenario.path}: the convergence study needs a trimmed scenario")
     point = trim(Aircraft.with_engine(engine), spec.airspeed_mps, spec.altitude_m,
                  spec.flight_path_rad)

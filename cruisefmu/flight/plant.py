@@ -8,9 +8,12 @@ surface deflections and throttle *after* the actuators.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
+
+if TYPE_CHECKING:
+    import control
 
 from components import airframe as af
 from components.engines import make_engine
@@ -45,7 +48,8 @@ class Aircraft:
         return np.array([ad.airspeed_mps, ad.alpha_rad, ad.beta_rad, x[af.P], x[af.Q], x[af.R],
                          x[af.PHI], x[af.THETA], x[af.PSI], af.flight_path_angle(x), -x[af.DOWN]])
 
-    def iosys(self) -> control.NonlinearIOSystem:
+    def iosys(self) -> "control.NonlinearIOSystem":
+        import control  # here, not at module level: a trim or a run never needs it
         return control.nlsys(self.update, self.output, inputs=list(INPUT_NAMES),
                              outputs=list(OUTPUT_NAMES), states=list(af.STATE_NAMES),
                              name="ance")

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.optimize import root
@@ -10,10 +11,10 @@ from scipy.optimize import root
 from components import airframe as af
 from components.atmosphere import check_altitude
 
-from .plant import Aircraft
-
-
 from ..errors import UserError
+
+if TYPE_CHECKING:  # the plant imports python-control; a trimmed run never needs it
+    from .plant import Aircraft
 
 
 class TrimError(UserError):

@@ -223,11 +223,11 @@ def apply_case(sc, sweep: Sweep, case: dict):
         if t.startswith("fmu:"):
             sc = sc.with_fmu(t[4:], Path(value))
         elif t in TRIM_TARGETS:
-            if sc.trim is None:
+            if getattr(sc.initializer, "key", None) != "trim":
                 raise UserError(f"{where} {axis.name!r}: {t} needs a scenario with [initial] trim = true")
             field_name = t.split(".")[1]
             v = math.radians(value) if field_name == "flight_path_deg" else value
-            sc = replace(sc, trim=replace(sc.trim, **{"flight_path_rad" if field_name ==
+            sc = sc.with_initializer(sc.initializer.replace(**{"flight_path_rad" if field_name ==
                                                       "flight_path_deg" else field_name: v}))
         elif t.startswith("reference."):
             parts = t.split(".")
@@ -254,9 +254,9 @@ def _steps(sc) -> tuple[float, float]:
     speed = gamma = 0.0
     for r in sc.references:
         if r.port.variable == "airspeed_ref_mps":
-            speed = r.delta if r.delta is not None else r.value - (sc.trim.airspeed_mps if sc.trim else 0)
+            speed = r.delta if r.delta is not None else r.value - (sc.initializer.airspeed_mps if sc.initializer else 0)
         if r.port.variable == "flight_path_ref_rad":
-            g = r.delta if r.delta is not None else r.value - (sc.trim.flight_path_rad if sc.trim else 0)
+            g = r.delta if r.delta is not None else r.value - (sc.initializer.flight_path_rad if sc.initializer else 0)
             gamma = math.degrees(g)
     return speed, gamma
 
@@ -295,10 +295,10 @@ def run_case(sweep: Sweep, case: dict, reuse: bool = True) -> dict:
         master = Master(system, _pool() if reuse else None)
         state = master.run(lambda t, values: rows.append([t, *values]))
         metrics = {}
-        if state.trim:
-            metrics.update(trim_throttle=state.trim["throttle_norm"],
-                           trim_alpha_deg=state.trim["alpha_deg"],
-                           trim_elevator_deg=state.trim["elevator_deg"])
+        if state.initialization:
+            metrics.update(trim_throttle=state.initialization["throttle_norm"],
+                           trim_alpha_deg=state.initialization["alpha_deg"],
+                           trim_elevator_deg=state.initialization["elevator_deg"])
         if state.status == "completed" and len(rows) > 1:
             data = np.array(rows)
             r = {"time_s": data[:, 0], **{n: data[:, i + 1] for i, n in enumerate(names)}}

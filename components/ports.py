@@ -1,0 +1,68 @@
+"""The port contracts of the engine, airframe and autopilot FMUs, written once.
+
+Each entry is ``(name, description)``; the unit is the name's suffix (``_mps`` m/s,
+``_rad``, ``_radps`` rad/s, ``_m``, ``_N``, ``_W``, ``_norm`` dimensionless). The
+slaves register these ports, and the tool (trim, the engine-FMU adapter, the
+design, scenarios) imports the names from here.
+"""
+from __future__ import annotations
+
+# ----------------------------------------------------------------------------- engine
+ENGINE_INPUTS = (
+    ("throttle_norm", "Throttle command, 0..1 (saturates outside)"),
+    ("airspeed_mps", "True airspeed"),
+    ("altitude_m", "Altitude above sea level (ISA)"),
+)
+ENGINE_OUTPUTS = (
+    ("thrust_N", "Propeller thrust along the thrust line"),
+    ("power_available_W", "Power available at the current throttle"),
+    ("propeller_efficiency_norm", "Propeller efficiency"),
+    ("throttle_position_norm", "Throttle actuator position"),
+)
+#: the engine's throttle actuator start position (a parameter an engine FMU may have)
+ENGINE_THROTTLE_START = "throttle_start_norm"
+#: what any engine FMU must have to be trimmed, designed with or swapped in
+ENGINE_REQUIRED = ("throttle_norm", "airspeed_mps", "altitude_m", "thrust_N")
+ENGINE_TRIM_VARIABLES = ENGINE_REQUIRED
+
+# ----------------------------------------------------------------------------- airframe
+SURFACES = ("elevator", "aileron", "rudder")
+AIRFRAME_INPUTS = (("thrust_N", "Propeller thrust along the thrust line"),) + tuple(
+    (f"{s}_cmd_rad", f"{s.capitalize()} command to its actuator") for s in SURFACES)
+AIRFRAME_OUTPUTS = (
+    ("airspeed_mps", "True airspeed"), ("alpha_rad", "Angle of attack"),
+    ("beta_rad", "Sideslip angle"), ("p_radps", "Roll rate"),
+    ("q_radps", "Pitch rate"), ("r_radps", "Yaw rate"), ("phi_rad", "Bank angle"),
+    ("theta_rad", "Pitch angle"), ("psi_rad", "Heading"),
+    ("flight_path_rad", "Flight-path angle"), ("altitude_m", "Altitude above sea level"),
+    ("north_m", "North position"), ("east_m", "East position"),
+    ("load_factor_x", "Load factor along body x (specific force / g)"),
+    ("load_factor_y", "Load factor along body y"),
+    ("load_factor_z", "Load factor along body z"),
+    ("elevator_rad", "Elevator position"), ("aileron_rad", "Aileron position"),
+    ("rudder_rad", "Rudder position"),
+)
+#: the airframe start-state parameters the trim writes
+AIRFRAME_TRIM_VARIABLES = ("airspeed_start_mps", "alpha_start_rad", "theta_start_rad",
+                           "altitude_start_m", "elevator_start_rad")
+
+# ----------------------------------------------------------------------------- autopilot
+AUTOPILOT_MEASURED = (
+    ("airspeed_mps", "Measured true airspeed"), ("alpha_rad", "Measured angle of attack"),
+    ("beta_rad", "Measured sideslip"), ("p_radps", "Measured roll rate"),
+    ("q_radps", "Measured pitch rate"), ("r_radps", "Measured yaw rate"),
+    ("phi_rad", "Measured bank angle"), ("theta_rad", "Measured pitch angle"),
+    ("flight_path_rad", "Measured flight-path angle"),
+)
+AUTOPILOT_REFERENCES = (("airspeed_ref_mps", "Airspeed reference"),
+                        ("flight_path_ref_rad", "Flight-path angle reference"))
+AUTOPILOT_OUTPUTS = (
+    ("elevator_cmd_rad", "Elevator command"),
+    ("throttle_cmd_norm", "Throttle command"),
+    ("aileron_cmd_rad", "Aileron command"),
+    ("rudder_cmd_rad", "Rudder command"),
+)
+
+
+def names(ports) -> tuple[str, ...]:
+    return tuple(name for name, _ in ports)

@@ -1,0 +1,225 @@
+"""The public Python API (docs/api.md): load or build a system, simulate it, or step it
+by hand. Everything here goes through the same checked system and master as
+``cruisefmu run``; a bad input raises ``UserError`` with a one-line message.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Callable, Iterable, Mapping
+
+from .cosim.events import FunctionSignal
+from .cosim.master import Master
+from .cosim.observers import MemoryRecorder, Progress
+from .cosim.results import Result
+from .cosim.scenario import (METHODS, Algorithm, Connection, InstanceSpec, Port, Reference,
+                             Scenario, load, load_parameter_file, parse_port)
+from .cosim.system import System, build_system, read_fmu
+from .errors import UserError
+
+
+def load_scenario(path: Path | str) -> Scenario:
+    """A scenario file (TOML, docs/scenarios.md) as a checked record."""
+    return load(path)
+
+
+def _port(text, where: str) -> Port:
+    return text if isinstance(text, Port) else parse_port(text, where)
+
+
+def _as_scenario(scenario) -> Scenario:
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, SystemBuilder):
+        return scenario.scenario()
+    return load(scenario)
+
+
+def with_changes(scenario, swap: Mapping[str, str] | None = None,
+                 set: Mapping[str, float] | None = None, stop_time: float | None = None,
+                 signals: Mapping[str, Callable[[float], float]] | None = None,
+                 record: Iterable[str] | None = None) -> Scenario:
+    """The scenario with the changes of ``simulate`` applied (the file is untouched)."""
+    sc = _as_scenario(scenario)
+    for instance, fmu in (swap or {}).items():
+        sc = sc.with_fmu(instance, fmu)
+    for name, value in (set or {}).items():
+        sc = sc.with_setting(_port(name, f"set {name!r}"), float(value))
+    for name, function in (signals or {}).items():
+        sc = sc.with_signal(FunctionSignal(_port(name, f"signals {name!r}"), function))
+    if stop_time is not None:
+        sc = sc.with_stop_time(stop_time)
+    if record is not None:
+        from dataclasses import replace
+        sc = replace(sc, record=tuple(_port(r, f"record {r!r}") for r in record))
+    return sc
+
+
+def simulate(scenario, swap: Mapping[str, str] | None = None,
+             set: Mapping[str, float] | None = None, stop_time: float | None = None,
+             record: Iterable[str] | None = None,
+             signals: Mapping[str, Callable[[float], float]] | None = None,
+             events=(), pool=None, progress: bool = False) -> Result:
+    """Run a scenario (a path, a ``Scenario`` or a ``SystemBuilder``) and return its
+    ``Result``.
+
+    ``swap``: {instance: FMU file}; ``set``: {"instance.variable": value}, a parameter
+    or an unconnected input, winning over every other layer; ``stop_time`` in s;
+    ``record``: the variables to keep (default the scenario's list, or every output);
+    ``signals``: {"instance.variable": f(t_s)} inputs driven by Python functions;
+    ``events``: ``TimedEvent``s; ``pool``: an ``InstancePool`` reused across calls.
+    A run that fails in an FMU returns a Result whose ``status`` says so."""
+    sc = with_changes(scenario, swap, set, stop_time, signals, record)
+    system = build_system(sc)
+    recorder = MemoryRecorder()
+    observers = [recorder]
+    if progress:
+        observers.append(Progress(sc.algorithm.steps, sc.name))
+    state = Master(system, pool, events).run(observers=observers)
+    return Result(system, state, recorder)
+
+
+def open_system(scenario, pool=None, events=(), **changes) -> Master:
+    """An initialized ``Master`` to step by hand (``step``, ``simulate_until``, ``get``,
+    ``set``); use it in a ``with`` block, which frees the FMUs. ``changes`` are those
+    of ``simulate`` (swap, set, stop_time, signals, record)."""
+    master = Master(build_system(with_changes(scenario, **changes)), pool, events)
+    try:
+        master.initialize()
+    except BaseException:
+        master.close()
+        raise
+    return master
+
+
+def inspect_fmu(path: Path | str) -> list[dict]:
+    """The variables of an FMU: name, causality, variability, type, unit, start,
+    description, in value-reference order."""
+    info = read_fmu(Path(path), Path(path).stem, f"inspect {path}")
+    rows = []
+    for name, v in info.variables.items():
+        rows.append({"name": name, "causality": v.causality, "variability": v.variability,
+                     "type": v.type, "unit": info.unit(name) or "", "start": v.start,
+                     "description": v.description or "", "value_reference": v.valueReference})
+    return rows
+
+
+class SystemBuilder:
+    """A system built in Python instead of TOML; gives the same ``Scenario`` record a
+    file would, so every check of the blueprint applies::
+
+        b = SystemBuilder("engines", step_s=0.01, stop_time_s=2.0)
+        b.add("simple", "fmus/EngineSimple.fmu", parameters={"throttle_start_norm": 0.4})
+        b.connect("simple.thrust_N", "other.thrust_N")
+        result = simulate(b)
+    """
+
+    def __init__(self, name: str = "system", step_s: float = 0.01, stop_time_s: float = 10.0,
+                 method: str = "gauss-seidel", start_time_s: float = 0.0, record_stride: int = 1):
+        self.name = name
+        self._instances: dict[str, InstanceSpec] = {}
+        self._connections: list[Connection] = []
+        self._start_values: dict[Port, float] = {}
+        self._references: list[Reference] = []
+        self._signals: list[FunctionSignal] = []
+        self._record: list[Port] = []
+        self._initializer = None
+        self.algorithm(method=method, step_s=step_s, stop_time_s=stop_time_s,
+                       start_time_s=start_time_s, record_stride=record_stride)
+
+    @property
+    def path(self) -> Path:
+        return Path(f"<python:{self.name}>")
+
+    def algorithm(self, method: str | None = None, step_s: float | None = None,
+                  stop_time_s: float | None = None, start_time_s: float | None = None,
+                  record_stride: int | None = None, order: Iterable[str] | None = None):
+        old = getattr(self, "_algorithm", Algorithm())
+        new = Algorithm(step_s if step_s is not None else old.step_s,
+                        start_time_s if start_time_s is not None else old.start_time_s,
+                        stop_time_s if stop_time_s is not None else old.stop_time_s,
+                        method if method is not None else old.method,
+                        record_stride if record_stride is not None else old.record_stride,
+                        tuple(order) if order is not None else old.order)
+        if new.method not in METHODS:
+            raise UserError(f"{self.path}: algorithm.method: expected one of {', '.join(METHODS)}, "
+                            f"got {new.method!r}")
+        if not (new.step_s > 0 and math.isfinite(new.step_s)):
+            raise UserError(f"{self.path}: algorithm.step_s: expected a step > 0, got {new.step_s!r}")
+        Scenario("check", self.path, {}, (), new).with_stop_time(new.stop_time_s)
+        self._algorithm = new
+        return self
+
+    def add(self, name: str, fmu: Path | str, parameters: Mapping[str, float] | None = None,
+            parameter_file: Path | str | None = None):
+        """An FMU instance, with parameters (and a parameter file under them)."""
+        from .cosim.scenario import NAME_RE
+        if not NAME_RE.fullmatch(name):
+            raise UserError(f"{self.path}: instance {name!r}: a name is letters, digits and '_'")
+        if name in self._instances:
+            raise UserError(f"{self.path}: instance {name!r} is already added")
+        pfile, file_values, digest = None, {}, None
+        if parameter_file is not None:
+            pfile = Path(parameter_file).resolve()
+            file_values, digest = load_parameter_file(pfile, f"{self.path}: {name}.parameter_file")
+        self._instances[name] = InstanceSpec(name, Path(fmu).resolve(),
+                                             {k: float(v) for k, v in (parameters or {}).items()},
+                                             pfile, file_values, digest)
+        return self
+
+    def connect(self, source: str, *targets: str):
+        """``source`` output to one or more inputs (``"instance.variable"``)."""
+        if not targets:
+            raise UserError(f"{self.path}: connect({source!r}): expected at least one target")
+        self._connections.append(Connection(_port(source, f"{self.path}: connect from"),
+                                            tuple(_port(t, f"{self.path}: connect to")
+                                                  for t in targets)))
+        return self
+
+    def start(self, port: str, value: float):
+        """A start value: a parameter or an unconnected input (``initial.start_values``)."""
+        self._start_values[_port(port, f"{self.path}: start")] = float(value)
+        return self
+
+    def step(self, port: str, time_s: float, value: float | None = None,
+             delta: float | None = None):
+        """A step of an unconnected input at ``time_s``: to ``value`` or by ``delta``."""
+        self._references.append(self._reference(port, "step", time_s, 0.0, value, delta))
+        return self
+
+    def ramp(self, port: str, time_s: float, duration_s: float, value: float | None = None,
+             delta: float | None = None):
+        self._references.append(self._reference(port, "ramp", time_s, duration_s, value, delta))
+        return self
+
+    def _reference(self, port, kind, time_s, duration_s, value, delta) -> Reference:
+        if (value is None) == (delta is None):
+            raise UserError(f"{self.path}: {kind} {port}: expected exactly one of value or delta")
+        return Reference(_port(port, f"{self.path}: {kind}"), kind, float(time_s),
+                         float(duration_s), delta, value)
+
+    def signal(self, port: str, function: Callable[[float], float]):
+        """Drive an unconnected input by ``function(t_s)`` at every communication point."""
+        self._signals.append(FunctionSignal(_port(port, f"{self.path}: signal"), function))
+        return self
+
+    def record(self, *ports: str):
+        self._record += [_port(p, f"{self.path}: record") for p in ports]
+        return self
+
+    def initializer(self, initializer):
+        """An initializer plug-in, e.g. ``TrimInitializer(54.0, 2438.0)``."""
+        self._initializer = initializer
+        return self
+
+    def scenario(self) -> Scenario:
+        if not self._instances:
+            raise UserError(f"{self.path}: expected at least one instance (SystemBuilder.add)")
+        return Scenario(self.name, self.path, dict(self._instances), tuple(self._connections),
+                        self._algorithm, "", self._initializer, dict(self._start_values),
+                        tuple(self._references), tuple(self._record),
+                        signals=tuple(self._signals))
+
+    def system(self) -> System:
+        """The checked blueprint (FMUs read, wiring and values checked)."""
+        return build_system(self.scenario())

@@ -1,0 +1,88 @@
+"""Inputs driven in time, and timed actions.
+
+* ``ReferenceSignal``: the steps and ramps of a scenario's ``[[references]]`` on one
+  unconnected input or tunable parameter, relative to its initial value.
+* ``FunctionSignal``: an input given as a Python function of time, ``f(t_s) -> value``.
+* ``TimedEvent``: a function called once with the master at a communication point.
+
+A signal is evaluated at the start of each communication step and written only
+when its value changes; a reference stops being evaluated after its last event.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+from .scenario import Port, reference_level
+
+
+class Signal:
+    """Something that drives one input: ``value(t, initial)`` or None (leave it)."""
+    port: Port
+
+    def value(self, t: float, initial: float) -> float | None:
+        raise NotImplementedError
+
+    def finished(self, t: float) -> bool:
+        return False
+
+
+@dataclass(frozen=True)
+class ReferenceSignal(Signal):
+    port: Port
+    events: tuple  # scenario.Reference, sorted by time
+
+    def value(self, t: float, initial: float) -> float | None:
+        return reference_level(self.events, t, initial)
+
+    def finished(self, t: float) -> bool:
+        last = self.events[-1]
+        return t > last.time_s + last.duration_s + 1e-9
+
+
+@dataclass(frozen=True)
+class FunctionSignal(Signal):
+    """``function(t_s)`` in the variable's unit, evaluated at every communication point."""
+    port: Port
+    function: Callable[[float], float]
+
+    def value(self, t: float, initial: float) -> float | None:
+        v = float(self.function(t))
+        if not math.isfinite(v):
+            raise ValueError(f"input signal for {self.port} gave {v!r} at t={t:g} s, expected "
+                             f"a finite number")
+        return v
+
+
+@dataclass(frozen=True)
+class TimedEvent:
+    """``action(master)`` once, at the first communication point at or after ``time_s``,
+    before that step."""
+    time_s: float
+    action: Callable
+
+
+class SignalDriver:
+    """Applies signals at each communication point (``apply``), writing a value only
+    when it changed since this driver last wrote it."""
+
+    def __init__(self, signals: list[Signal], initial: dict[Port, float], write):
+        self._active = list(signals)
+        self._initial = initial
+        self._write = write  # write(port, value)
+        self._last: dict[Port, float] = {}
+
+    def apply(self, t: float) -> None:
+        last = self._last
+        done = []
+        for signal in self._active:
+            port = signal.port
+            level = signal.value(t, self._initial[port])
+            if level is not None and level != last.get(port):
+                self._write(port, level)
+                last[port] = level
+            if port in last and signal.finished(t):
+                done.append(signal)
+        if done:
+            self._active = [s for s in self._active if all(s is not d for d in done)]

@@ -1,0 +1,248 @@
+"""FMU instances: one instantiated FMI 2.0 Co-Simulation FMU on fmpy, with typed,
+batched access to its Real variables, and a pool that keeps instances across runs.
+
+The hot calls (``fmi2SetReal``, ``fmi2DoStep``, ``fmi2GetReal``) go through the bare
+function pointers with preallocated ctypes buffers (docs/benchmarks.md); every
+status worse than ``fmi2Warning`` becomes a ``SimulationError`` naming the
+instance, the call and the FMU's last log message.
+"""
+from __future__ import annotations
+
+import ctypes
+import shutil
+from collections import deque
+
+from fmpy import extract
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2Boolean, fmi2CallbackAllocateMemoryTYPE,
+                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
+                       fmi2Real, fmi2ValueReference)
+
+STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+FMI2_DISCARD, FMI2_FATAL = 2, 4
+FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
+
+
+def status_name(status: int) -> str:
+    return STATUS[status] if 0 <= status < len(STATUS) else str(status)
+
+
+class SimulationError(Exception):
+    """An FMU failed; the message names the instance, the call and the FMU's log."""
+
+
+class Terminated(Exception):
+    """An FMU ended the simulation (fmi2DoStep discard with fmi2Terminated true)."""
+
+    def __init__(self, instance: str, message: str):
+        super().__init__(message)
+        self.instance = instance
+
+
+class Buffers:
+    """Preallocated ctypes arrays for one batched fmi2SetReal/fmi2GetReal."""
+
+    def __init__(self, vrs):
+        self.n = len(vrs)
+        self.size = ctypes.c_size_t(self.n)
+        self.vr = (fmi2ValueReference * self.n)(*vrs)
+        self.value = (fmi2Real * self.n)()
+
+
+def _fast(function):
+    """The FMI function behind an fmpy ctypes wrapper as a bare PYFUNCTYPE: no argument
+    conversion and no release of the GIL around the call (a Python FMU takes the GIL
+    straight back). Arguments must be ctypes objects of the right C types."""
+    return ctypes.PYFUNCTYPE(ctypes.c_int)(ctypes.cast(function, ctypes.c_void_p).value)
+
+
+class Instance:
+    """One instantiated FMU of a ``System`` (``cruisefmu.cosim.system``), its wiring
+    resolved to value references. ``outputs`` are the outputs some connection reads:
+    they are read after every step into ``out_buf``."""
+
+    # loggingOn: a pythonfmu FMU drops its messages unless logging is on (no measurable cost)
+    def __init__(self, name: str, system, log_all: bool = True):
+        info = system.fmus[name]
+        self.name, self.info = name, info
+        self.messages: deque[str] = deque(maxlen=200)
+        self.last_category = ""
+        try:
+            self.unzipdir = extract(str(info.path))
+        except Exception as exc:
+            raise SimulationError(f"instance {name!r}: cannot unpack {info.path.name}: {exc}") from None
+        md = info.description
+        try:
+            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
+                                 modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        except Exception as exc:  # e.g. no binary for this platform
+            self.cleanup()
+            raise SimulationError(f"instance {name!r}: cannot load {info.path.name}: "
+                                  f"{' '.join(str(exc).split())}") from None
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        libc = ctypes.CDLL(None)
+        libc.calloc.restype = ctypes.c_void_p
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(libc.calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(libc.free)
+        try:
+            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=log_all)
+        except Exception as exc:
+            self.cleanup()
+            raise SimulationError(f"instance {name!r}: instantiation of {info.path.name} failed: "
+                                  f"{self.last_message() or exc}") from None
+        self.fatal = False
+        functions = self.fmu._functions  # the bare ctypes functions (fmpy's wrappers log and check)
+        self._set_real, self._get_real = functions["fmi2SetReal"], functions["fmi2GetReal"]
+        self.fast_set_real, self.fast_get_real = _fast(self._set_real), _fast(self._get_real)
+        self.fast_do_step = _fast(functions["fmi2DoStep"])
+        self._boolean_status = functions.get("fmi2GetBooleanStatus")
+        self.component = ctypes.c_void_p(self.fmu.component)
+        self.wire(system)
+
+    # ------------------------------------------------------------------ wiring
+    def wire(self, system) -> None:
+        """Resolve this instance's connections in ``system`` to value references."""
+        info = self.info
+        self.inputs = system.inputs_of[self.name]
+        self._sources = [(src.instance, src.variable) for _, src in self.inputs]
+        self.in_buf = Buffers([info.variables[v].valueReference for v, _ in self.inputs])
+        read = {src.variable for inputs in system.inputs_of.values() for _, src in inputs
+                if src.instance == self.name}
+        self.outputs = [v for v in info.outputs() if v in read]
+        self.index = {v: i for i, v in enumerate(self.outputs)}
+        self.out_buf = Buffers([info.variables[v].valueReference for v in self.outputs])
+        self.gather = None
+
+    def resolve(self, instances: dict) -> None:
+        """Point each input at the output buffer slot of its source (after all are wired)."""
+        self.gather = [(instances[i].out_buf.value, instances[i].index[v]) for i, v in self._sources]
+
+    @property
+    def values(self) -> dict[str, float]:
+        """The connected outputs as last read (name -> value)."""
+        return dict(zip(self.outputs, self.out_buf.value))
+
+    # ------------------------------------------------------------------ log
+    def _log(self, env, instance, status, category, message):
+        text = (message or b"").decode("utf-8", "replace").strip()
+        cat = (category or b"").decode("utf-8", "replace")
+        self.last_category = cat
+        self.messages.append(f"[{status_name(status)}] {cat}: {text}")
+
+    def last_message(self) -> str:
+        return " ".join(self.messages[-1].split()) if self.messages else ""
+
+    def last_text(self) -> str:
+        """The last message without its status and category."""
+        return self.last_message().split(": ", 1)[-1]
+
+    # ------------------------------------------------------------------ values
+    def vr(self, variable: str) -> int:
+        return self.info.variables[variable].valueReference
+
+    def check(self, call: str, status: int) -> None:
+        """Raise FMICallException for a status worse than fmi2Warning."""
+        if status > 1:
+            if status >= FMI2_FATAL:
+                self.fatal = True
+            raise FMICallException(function=call, status=status)
+
+    def set(self, variable: str, value: float) -> None:
+        buf = (fmi2Real * 1)(float(value))
+        self.check("fmi2SetReal", self._set_real(self.fmu.component,
+                                                 (fmi2ValueReference * 1)(self.vr(variable)), 1, buf))
+
+    def get(self, variable: str) -> float:
+        buf = (fmi2Real * 1)()
+        self.check("fmi2GetReal", self._get_real(self.fmu.component,
+                                                 (fmi2ValueReference * 1)(self.vr(variable)), 1, buf))
+        return buf[0]
+
+    def set_inputs(self) -> None:
+        """fmi2SetReal of every connected input from its source's last read output."""
+        buf = self.in_buf
+        if buf.n:
+            buf.value[:] = [a[i] for a, i in self.gather]
+            self.check("fmi2SetReal", self.fast_set_real(self.component, buf.vr, buf.size, buf.value))
+
+    def read_outputs(self) -> None:
+        self.get_many(self.out_buf)
+
+    def get_many(self, buf: Buffers) -> None:
+        """fmi2GetReal of the variables of ``buf`` into buf.value."""
+        if buf.n:
+            self.check("fmi2GetReal", self.fast_get_real(self.component, buf.vr, buf.size, buf.value))
+
+    def terminated(self) -> bool:
+        """fmi2GetBooleanStatus(fmi2Terminated): the FMU asks to end the simulation
+        (false where the FMU cannot answer)."""
+        if self._boolean_status is None:
+            return False
+        value = fmi2Boolean(0)
+        try:
+            status = self._boolean_status(self.fmu.component, FMI2_TERMINATED, ctypes.byref(value))
+        except Exception:
+            return False
+        return status == 0 and bool(value.value)
+
+    # ------------------------------------------------------------------ end
+    def cleanup(self) -> None:
+        shutil.rmtree(self.unzipdir, ignore_errors=True)
+
+    def free(self) -> None:
+        if self.fatal:  # FMI 2.0: no call after fmi2Fatal
+            self.cleanup()
+            return
+        for call in (self.fmu.terminate, self.fmu.freeInstance):
+            try:
+                call()
+            except Exception:
+                pass
+        self.cleanup()
+
+
+class InstancePool:
+    """FMU instances kept across runs in one process (a sweep worker, a Monte Carlo
+    loop): a run takes an idle instance of the same FMU file (same SHA-256) and
+    instance name, terminated and fmi2Reset when the previous run ended. A reset
+    costs under 1 ms against 10 to 20 ms for an instantiation (docs/benchmarks.md)."""
+
+    def __init__(self):
+        self._idle: dict[tuple, list] = {}
+
+    def acquire(self, name: str, system) -> Instance:
+        key = (name, system.fmus[name].sha256)
+        idle = self._idle.get(key)
+        if idle:
+            inst = idle.pop()
+            inst.info = system.fmus[name]
+            inst.messages.clear()
+            inst.wire(system)
+            return inst
+        return Instance(name, system)
+
+    def release(self, inst: Instance) -> None:
+        try:
+            inst.fmu.terminate()
+            inst.fmu.reset()
+        except Exception:  # an instance that cannot be reset is not kept
+            inst.free()
+            return
+        self._idle.setdefault((inst.name, inst.info.sha256), []).append(inst)
+
+    @property
+    def idle(self) -> int:
+        return sum(len(v) for v in self._idle.values())
+
+    def close(self) -> None:
+        for idle in self._idle.values():
+            for inst in idle:
+                inst.free()
+        self._idle.clear()
+
+    def __enter__(self) -> "InstancePool":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,241 @@
+"""Reading an SSP 1.0 package (``.ssp``) into a ``Scenario``: parsing apart from running,
+so ``cruisefmu run X.ssp`` runs it with the same checked system and master.
+
+Supported: one ``System`` of FMU ``Component``s (sources inside the package, as
+``resources/...``), ``Connection``s between component connectors, ``ParameterBinding``s
+of the system or a component to an ``.ssv`` file in the package or inline
+``ParameterValues`` (Real values; names ``instance.variable`` at system level,
+``variable`` at component level), the ``DefaultExperiment``, and the annotations
+``cruisefmu export-ssp`` writes (master step, method, order, reference events). A
+value for a parameter becomes an inline parameter, one for an input a start value.
+Anything else (sub-systems, system-level connectors, parameter mappings, signal
+dictionaries, non-Real values) is refused with one line naming the element.
+Without the master annotation the communication step is 0.01 s.
+"""
+from __future__ import annotations
+
+import atexit
+import math
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path, PurePosixPath
+from xml.etree import ElementTree as ET
+
+from ..errors import UserError
+from .scenario import Algorithm, Connection, InstanceSpec, METHODS, Port, Reference, Scenario
+from .ssp import ANNOTATION_TYPE, NS
+
+DEFAULT_STEP_S = 0.01
+_SSD, _SSC, _SSV, _CF = (f"{{{NS[k]}}}" for k in ("ssd", "ssc", "ssv", "cf"))
+_extracted: list[str] = []
+
+
+@atexit.register
+def _cleanup() -> None:
+    for folder in _extracted:
+        shutil.rmtree(folder, ignore_errors=True)
+
+
+def _local(tag: str) -> str:
+    return tag.split("}", 1)[-1]
+
+
+def _number(text, where: str) -> float:
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        raise UserError(f"{where}: expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise UserError(f"{where}: expected a finite number, got {text!r}")
+    return value
+
+
+class _Package:
+    def __init__(self, path: Path):
+        self.path = path
+        try:
+            self.zip = zipfile.ZipFile(path)
+        except FileNotFoundError:
+            raise UserError(f"{path}: SSP package not found") from None
+        except (zipfile.BadZipFile, OSError) as exc:
+            raise UserError(f"{path}: not an SSP package (a zip file): {exc}") from None
+        self.names = set(self.zip.namelist())
+        self.folder = Path(tempfile.mkdtemp(prefix="cruisefmu_ssp_"))
+        _extracted.append(str(self.folder))
+
+    def xml(self, name: str, what: str) -> ET.Element:
+        if name not in self.names:
+            raise UserError(f"{self.path}: {what} {name} is not in the package")
+        try:
+            return ET.fromstring(self.zip.read(name))
+        except ET.ParseError as exc:
+            raise UserError(f"{self.path}: {name}: not valid XML ({exc})") from None
+
+    def file(self, name: str, where: str) -> Path:
+        member = str(PurePosixPath(name))
+        if member not in self.names:
+            raise UserError(f"{where}: source {name!r} is not in the package {self.path.name}")
+        target = self.folder / member
+        if not target.exists():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_bytes(self.zip.read(member))
+        return target
+
+
+def _refuse(where: str, element: ET.Element) -> UserError:
+    return UserError(f"{where}: <{_local(element.tag)}> is not supported by cruisefmu "
+                     f"(docs/scenarios.md lists what an SSP package may hold)")
+
+
+def _parameter_values(pkg: _Package, binding: ET.Element, where: str) -> list[tuple[str, float]]:
+    if binding.find(f"{_SSD}ParameterMapping") is not None:
+        raise _refuse(where, binding.find(f"{_SSD}ParameterMapping"))
+    source = binding.get("source")
+    if source:
+        root = pkg.xml(source, "parameter set")
+        where = f"{where} ({source})"
+    else:
+        inline = binding.find(f"{_SSD}ParameterValues")
+        root = inline.find(f"{_SSV}ParameterSet") if inline is not None else None
+        if root is None:
+            raise UserError(f"{where}: expected a source .ssv or inline ParameterValues")
+    prefix = binding.get("prefix", "")
+    values = []
+    for p in root.iter(f"{_SSV}Parameter"):
+        name = p.get("name", "")
+        typed = list(p)
+        real = [t for t in typed if _local(t.tag) == "Real"]
+        if not real:
+            kinds = ", ".join(_local(t.tag) for t in typed) or "no value"
+            raise UserError(f"{where}: parameter {name!r}: only Real values are supported, "
+                            f"got {kinds}")
+        values.append((prefix + name, _number(real[0].get("value"), f"{where}: parameter {name!r}")))
+    return values
+
+
+def read_ssp(path: Path | str) -> Scenario:
+    """An SSP 1.0 package as a Scenario (see the module docstring for what is read)."""
+    from .system import read_fmu
+
+    path = Path(path)
+    pkg = _Package(path)
+    root = pkg.xml("SystemStructure.ssd", "system structure")
+    if _local(root.tag) != "SystemStructureDescription":
+        raise UserError(f"{path}: SystemStructure.ssd: expected <SystemStructureDescription>, got "
+                        f"<{_local(root.tag)}>")
+    system = root.find(f"{_SSD}System")
+    if system is None:
+        raise UserError(f"{path}: SystemStructure.ssd: no <System>")
+    sysname = system.get("name") or path.stem
+    where = f"{path}: System {sysname!r}"
+    if system.find(f"{_SSD}Connectors") is not None and len(system.find(f"{_SSD}Connectors")):
+        raise _refuse(f"{where}: Connectors", system.find(f"{_SSD}Connectors")[0])
+    if system.find(f"{_SSD}SignalDictionaries") is not None:
+        raise _refuse(where, system.find(f"{_SSD}SignalDictionaries"))
+
+    instances, fmus, values = {}, {}, []
+    elements = system.find(f"{_SSD}Elements")
+    for el in (elements if elements is not None else ()):
+        if _local(el.tag) != "Component":
+            raise _refuse(f"{where}: Elements", el)
+        name = el.get("name", "")
+        w = f"{path}: Component {name!r}"
+        if not name.isidentifier():
+            raise UserError(f"{w}: a component name must be letters, digits and '_'")
+        kind = el.get("type", "application/x-fmu-sharedlibrary")
+        if kind != "application/x-fmu-sharedlibrary":
+            raise UserError(f"{w}: type {kind!r} is not supported (expected an FMU)")
+        if el.get("implementation", "CoSimulation") not in ("CoSimulation", "any"):
+            raise UserError(f"{w}: implementation {el.get('implementation')!r}: expected CoSimulation")
+        fmu = pkg.file(el.get("source", ""), w)
+        info = read_fmu(fmu, name, w)
+        connectors = el.find(f"{_SSD}Connectors")
+        for c in (connectors if connectors is not None else ()):
+            if c.get("name") not in info.variables:
+                raise UserError(f"{w}: unknown connector {c.get('name')!r} "
+                                f"({fmu.name} has no such variable)")
+        for binding in el.iter(f"{_SSD}ParameterBinding"):
+            values += [(f"{name}.{n}", v) for n, v in
+                       _parameter_values(pkg, binding, f"{w}: ParameterBinding")]
+        instances[name], fmus[name] = fmu, info
+    if not instances:
+        raise UserError(f"{where}: no Component in <Elements>")
+    bindings = system.find(f"{_SSD}ParameterBindings")
+    for binding in (bindings if bindings is not None else ()):
+        values += _parameter_values(pkg, binding, f"{where}: ParameterBinding")
+
+    connections = []
+    conns = system.find(f"{_SSD}Connections")
+    for i, c in enumerate(conns if conns is not None else ()):
+        w = f"{where}: Connection {i + 1}"
+        ends = [c.get(k) for k in ("startElement", "startConnector", "endElement", "endConnector")]
+        if not ends[0] or not ends[2]:
+            raise UserError(f"{w}: a connection to the system's own connectors is not supported")
+        for element, connector in (ends[:2], ends[2:]):
+            if element not in fmus:
+                raise UserError(f"{w}: unknown element {element!r} (components: {', '.join(fmus)})")
+            if connector not in fmus[element].variables:
+                raise UserError(f"{w}: unknown connector {element}.{connector}")
+        if c.find(f"{_SSC}LinearTransformation") is not None or len(c):
+            raise _refuse(w, c[0])
+        connections.append(Connection(Port(ends[0], ends[1]), (Port(ends[2], ends[3]),)))
+
+    parameters = {name: {} for name in instances}
+    start_values = {}
+    for name, value in values:
+        instance, _, variable = name.partition(".")
+        if instance not in fmus or variable not in fmus[instance].variables:
+            raise UserError(f"{path}: parameter {name!r}: no such variable "
+                            f"(expected component.variable of {', '.join(fmus)})")
+        v = fmus[instance].variables[variable]
+        if v.causality == "input":
+            start_values[Port(instance, variable)] = value
+        else:
+            parameters[instance][variable] = value
+
+    algorithm, references = _experiment(root, system, path)
+    specs = {n: InstanceSpec(n, instances[n], parameters[n]) for n in instances}
+    return Scenario(sysname, path, specs, tuple(connections), algorithm,
+                    root.get("description", ""), None, start_values, references)
+
+
+def _annotation(parent: ET.Element | None):
+    if parent is None:
+        return None
+    for ann in parent.iter(f"{_SSC}Annotation"):
+        if ann.get("type") == ANNOTATION_TYPE:
+            return ann
+    return None
+
+
+def _experiment(root: ET.Element, system: ET.Element, path: Path) -> tuple[Algorithm, tuple]:
+    exp = root.find(f"{_SSD}DefaultExperiment")
+    w = f"{path}: DefaultExperiment"
+    start = _number(exp.get("startTime", "0"), f"{w} startTime") if exp is not None else 0.0
+    stop = _number(exp.get("stopTime"), f"{w} stopTime") if exp is not None and exp.get("stopTime") \
+        else start + 10.0
+    master = _annotation(exp)
+    m = master.find(f"{_CF}Master") if master is not None else None
+    step, method, order, stride = DEFAULT_STEP_S, "gauss-seidel", (), 1
+    if m is not None:
+        step = _number(m.get("stepSize", DEFAULT_STEP_S), f"{w}: Master stepSize")
+        method = m.get("method", method)
+        if method not in METHODS:
+            raise UserError(f"{w}: Master method: expected one of {', '.join(METHODS)}, got {method!r}")
+        order = tuple(m.get("order", "").split())
+        stride = int(_number(m.get("recordStride", "1"), f"{w}: Master recordStride"))
+    references = []
+    ann = _annotation(system)
+    for r in (ann.iter(f"{_CF}Reference") if ann is not None else ()):
+        rw = f"{path}: Reference {r.get('variable')!r}"
+        instance, _, variable = (r.get("variable") or "").partition(".")
+        delta = r.get("delta")
+        references.append(Reference(Port(instance, variable), r.get("kind", "step"),
+                                    _number(r.get("time"), f"{rw} time"),
+                                    _number(r.get("duration", "0"), f"{rw} duration"),
+                                    _number(delta, f"{rw} delta") if delta is not None else None,
+                                    _number(r.get("value"), f"{rw} value") if delta is None else None))
+    sc = Scenario("check", path, {}, (), Algorithm(step, start, stop, method, stride, order))
+    sc.with_stop_time(stop)  # a whole number of steps
+    return sc.algorithm, tuple(references)

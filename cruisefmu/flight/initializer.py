@@ -1,0 +1,138 @@
+"""The flight trim as a co-simulation initializer: ``[initial] trim = true``.
+
+Trims the airframe with the flight model core (Eqs 25-26, ``cruisefmu.flight.trim``)
+and asks the engine FMU itself, in initialization mode, for the throttle that gives
+the trim thrust. Start values: the airframe's start state and elevator (also as the
+command when ``elevator_cmd_rad`` is unconnected), the engine's throttle, and the
+autopilot's trim values and references. Connected inputs are left to their
+connections; a ``--set`` parameter keeps its value.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from components.ports import AIRFRAME_TRIM_VARIABLES, ENGINE_TRIM_VARIABLES
+
+from ..cosim.initializers import Initializer
+from ..cosim.scenario import Port
+from ..errors import UserError
+
+ROLES = {"airframe": AIRFRAME_TRIM_VARIABLES, "engine": ENGINE_TRIM_VARIABLES}
+
+
+@dataclass(frozen=True)
+class TrimInitializer(Initializer):
+    """Steady flight at ``airspeed_mps``, ``altitude_m`` and ``flight_path_rad``, with
+    the instances that play the airframe, the engine and (optionally) the autopilot."""
+    airspeed_mps: float
+    altitude_m: float
+    flight_path_rad: float = 0.0
+    airframe: str = "airframe"
+    engine: str = "engine"
+    autopilot: str | None = "autopilot"
+
+    key = "trim"
+    keys = ("airspeed_mps", "altitude_m", "flight_path_deg", "airframe", "engine", "autopilot")
+
+    @classmethod
+    def parse(cls, init, instances: dict) -> "TrimInitializer":
+        roles = {}
+        for role in ("airframe", "engine"):
+            roles[role] = init.string(role, role)
+            if roles[role] not in instances:
+                raise init.fail(role, f"an instance name ({', '.join(instances)})", roles[role])
+        autopilot = init.table.get("autopilot", "autopilot" if "autopilot" in instances else False)
+        if autopilot is False:
+            autopilot = None
+        elif not isinstance(autopilot, str) or autopilot not in instances:
+            raise init.fail("autopilot", f"an instance name ({', '.join(instances)}) or false",
+                            autopilot)
+        return cls(init.number("airspeed_mps", positive=True), init.number("altitude_m"),
+                   math.radians(init.number("flight_path_deg", 0.0)),
+                   roles["airframe"], roles["engine"], autopilot)
+
+    def as_toml(self) -> dict:
+        """The ``[initial]`` keys that give this initializer back."""
+        table = {"trim": True, "airspeed_mps": self.airspeed_mps, "altitude_m": self.altitude_m,
+                 "flight_path_deg": math.degrees(self.flight_path_rad),
+                 "airframe": self.airframe, "engine": self.engine}
+        table["autopilot"] = self.autopilot if self.autopilot is not None else False
+        return table
+
+    def writes(self, system) -> set:
+        """The inputs this initializer sets (none of them then counts as unset)."""
+        ports = {Port(self.airframe, "elevator_cmd_rad"), Port(self.engine, "throttle_norm")}
+        if self.autopilot is not None:
+            ports |= {Port(self.autopilot, "airspeed_ref_mps"),
+                      Port(self.autopilot, "flight_path_ref_rad")}
+        return ports
+
+    def check(self, system) -> None:
+        where = str(system.scenario.path)
+        for role, names in ROLES.items():
+            instance = getattr(self, role)
+            info = system.fmus[instance]
+            missing = [n for n in names if n not in info.variables]
+            if missing:
+                raise UserError(f"{where}: initial.{role}: instance {instance!r} "
+                                f"({info.path.name}) is not an {role} for the trim: "
+                                f"no variable {', '.join(missing)}")
+
+    def start_values(self, master) -> tuple[dict, dict]:
+        from components import airframe as af
+
+        from .trim import throttle_for_thrust, trim_airframe
+
+        system, instances = master.system, master.instances
+        airframe_params = system.parameters[self.airframe]
+        params = af.AirframeParams(mass_kg=airframe_params.get("mass_kg", af.AirframeParams().mass_kg))
+        a = trim_airframe(params, self.airspeed_mps, self.altitude_m, self.flight_path_rad)
+        engine = instances[self.engine]
+        engine.set("airspeed_mps", self.airspeed_mps)
+        engine.set("altitude_m", self.altitude_m)
+        has_start = "throttle_start_norm" in engine.info.variables
+
+        def thrust(throttle: float) -> float:
+            engine.set("throttle_norm", throttle)
+            if has_start:
+                engine.set("throttle_start_norm", throttle)
+            return engine.get("thrust_N")
+
+        full = thrust(1.0)
+        throttle = throttle_for_thrust(a.thrust_N, full, self.airspeed_mps, self.altitude_m,
+                                       self.flight_path_rad)
+        if abs(thrust(throttle) - a.thrust_N) > 1e-6 * max(1.0, a.thrust_N):  # nonlinear engine
+            from scipy.optimize import brentq
+            throttle = brentq(lambda d: thrust(d) - a.thrust_N, 0.0, 1.0, xtol=1e-14)
+        theta = a.alpha_rad + self.flight_path_rad
+        af_, en = self.airframe, self.engine
+        values = {
+            Port(af_, "airspeed_start_mps"): self.airspeed_mps,
+            Port(af_, "alpha_start_rad"): a.alpha_rad,
+            Port(af_, "theta_start_rad"): theta,
+            Port(af_, "altitude_start_m"): self.altitude_m,
+            Port(af_, "elevator_start_rad"): a.elevator_rad,
+            Port(en, "throttle_norm"): throttle,
+        }
+        if has_start:
+            values[Port(en, "throttle_start_norm")] = throttle
+        values[Port(af_, "elevator_cmd_rad")] = a.elevator_rad
+        if self.autopilot is not None:
+            ap = self.autopilot
+            values.update({Port(ap, "airspeed_trim_mps"): self.airspeed_mps,
+                           Port(ap, "alpha_trim_rad"): a.alpha_rad,
+                           Port(ap, "theta_trim_rad"): theta,
+                           Port(ap, "elevator_trim_rad"): a.elevator_rad,
+                           Port(ap, "throttle_trim_norm"): throttle,
+                           Port(ap, "airspeed_ref_mps"): self.airspeed_mps,
+                           Port(ap, "flight_path_ref_rad"): self.flight_path_rad})
+        record = {"initializer": "trim", "airspeed_mps": self.airspeed_mps,
+                  "altitude_m": self.altitude_m,
+                  "flight_path_deg": math.degrees(self.flight_path_rad),
+                  "alpha_deg": math.degrees(a.alpha_rad), "theta_deg": math.degrees(theta),
+                  "elevator_deg": math.degrees(a.elevator_rad), "throttle_norm": throttle,
+                  "thrust_N": a.thrust_N, "residual": a.residual}
+        kept = {p: v for p, v in values.items()
+                if p.variable in instances[p.instance].info.variables and p not in system.connected}
+        return kept, record
