@@ -18,9 +18,21 @@ from .cosim.system import System, build_system, read_fmu
 from .errors import UserError
 
 
-def load_scenario(path: Path | str) -> Scenario:
-    """A scenario file (TOML, docs/scenarios.md) as a checked record."""
-    return load(path)
+def load_scenario(path: Path | str, fmu_dir: Path | str | None = None) -> Scenario:
+    """A scenario file (TOML, docs/scenarios.md) or an SSP 1.0 package (``.ssp``) as a
+    checked record. ``fmu_dir``: take each instance's FMU file (by its file name) from
+    this folder instead of where the scenario points (e.g. a fresh build)."""
+    from dataclasses import replace
+    if str(path).lower().endswith(".ssp"):
+        from .cosim.ssp_read import read_ssp
+        sc = read_ssp(path)
+    else:
+        sc = load(path)
+    if fmu_dir is not None:
+        folder = Path(fmu_dir).resolve()
+        sc = replace(sc, instances={n: replace(s, fmu=folder / s.fmu.name)
+                                    for n, s in sc.instances.items()})
+    return sc
 
 
 def _port(text, where: str) -> Port:
@@ -32,7 +44,7 @@ def _as_scenario(scenario) -> Scenario:
         return scenario
     if isinstance(scenario, SystemBuilder):
         return scenario.scenario()
-    return load(scenario)
+    return load_scenario(scenario)
 
 
 def with_changes(scenario, swap: Mapping[str, str] | None = None,

@@ -187,19 +187,11 @@ def _split(item: str, option: str, form: str, sep: str = "=") -> tuple[str, str]
     return left, right
 
 
-def _load_any(path: str):
-    """A scenario file (TOML) or an SSP 1.0 package (.ssp)."""
-    if path.lower().endswith(".ssp"):
-        from .cosim.ssp_read import read_ssp
-        return read_ssp(path)
-    from .cosim.scenario import load
-    return load(path)
-
-
 def _scenario_from_args(args):
     """The scenario (TOML or .ssp) with --swap, --set and --stop-time applied (file untouched)."""
+    from .api import load_scenario
     from .cosim.scenario import parse_port
-    sc = _load_any(args.scenario)
+    sc = load_scenario(args.scenario)
     for item in args.swap or ():
         instance, path = _split(item, "--swap", "INSTANCE=PATH.fmu")
         sc = sc.with_fmu(instance, path)

@@ -157,12 +157,12 @@ class Master:
             after = [list(inst.out_buf.value) for inst in insts]
             if after == before:
                 return
+            moving = [f"{inst.name}.{v}" for inst, old, new in zip(insts, before, after)
+                      for v, x, y in zip(inst.outputs, old, new) if x != y]
             before = after
-        moving = [f"{inst.name}.{v}" for inst, values in zip(insts, before)
-                  for v, x in zip(inst.outputs, values)]
         self.state.warnings.append(
             f"initialization: the connected values did not settle {when} after {passes} "
-            f"passes (an algebraic loop?); outputs: {', '.join(moving[:6])}")
+            f"passes (an algebraic loop?); still changing: {', '.join(moving[:6])}")
 
     # ------------------------------------------------------------------ access
     def _port(self, port) -> Port:

@@ -195,6 +195,10 @@ def read_ssp(path: Path | str) -> Scenario:
             parameters[instance][variable] = value
 
     algorithm, references = _experiment(root, system, path)
+    unknown = [name for name in algorithm.order if name not in instances]
+    if unknown:
+        raise UserError(f"{path}: DefaultExperiment: Master order names {', '.join(unknown)}, "
+                        f"which are not components ({', '.join(instances)})")
     specs = {n: InstanceSpec(n, instances[n], parameters[n]) for n in instances}
     return Scenario(sysname, path, specs, tuple(connections), algorithm,
                     root.get("description", ""), None, start_values, references)

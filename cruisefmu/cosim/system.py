@@ -259,6 +259,9 @@ def build_system(scenario: Scenario) -> System:
     references = {p: tuple(sorted(evs, key=lambda e: e.time_s)) for p, evs in references.items()}
     for signal in scenario.signals:
         _check_driven(fmus, connected, signal.port, f"signal {signal.port}")
+        if signal.port in references:
+            raise UserError(f"signal {signal.port}: the input is already driven by the "
+                            f"scenario's references; one driver per input")
     driven = tuple(dict.fromkeys([*references, *(s.port for s in scenario.signals)]))
     for port in scenario.record:
         _require(fmus, port, f"{where}: record.variables")
@@ -269,9 +272,17 @@ def build_system(scenario: Scenario) -> System:
     written = set(connected) | set(overrides) | set(scenario.start_values) | set(driven)
     if scenario.initializer is not None:
         written |= set(getattr(scenario.initializer, "writes", lambda s: ())(system))
-    unset = tuple((Port(name, v), info.variables[v].start) for name, info in fmus.items()
+    unset = tuple((Port(name, v), _start(info.variables[v])) for name, info in fmus.items()
                   for v in info.inputs() if Port(name, v) not in written)
     return replace(system, unset_inputs=unset)
+
+
+def _start(variable):
+    """A variable's declared start value as a number where it is one."""
+    try:
+        return float(variable.start)
+    except (TypeError, ValueError):
+        return variable.start
 
 
 def _check_driven(fmus: dict, connected: dict, port: Port, where: str) -> None:

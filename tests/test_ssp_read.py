@@ -1,0 +1,163 @@
+"""SSP 1.0 import: the package `export-ssp` writes runs with our master as the scenario
+did; a package written by hand in another tool's layout runs; every bad package is one
+line naming the element, exit 2."""
+import zipfile
+
+import numpy as np
+import pytest
+
+from cruisefmu.api import simulate
+from cruisefmu.cli import main
+from cruisefmu.cosim.scenario import load
+from cruisefmu.cosim.ssp import export_ssp
+from cruisefmu.cosim.ssp_read import read_ssp
+from cruisefmu.errors import UserError
+
+from scenario_files import copy_scenario
+
+SSD = """<?xml version="1.0" encoding="UTF-8"?>
+<ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
+    xmlns:ssc="http://ssp-standard.org/SSP1/SystemStructureCommon"
+    xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+    version="1.0" name="hand">
+  <ssd:System name="two_engines">
+    <ssd:Elements>
+      <ssd:Component name="left" source="resources/EngineSimple.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="thrust_N" kind="output"><ssc:Real unit="N"/></ssd:Connector>
+          <ssd:Connector name="propeller_efficiency_norm" kind="output"/>
+        </ssd:Connectors>
+        <ssd:ParameterBindings>
+          <ssd:ParameterBinding>
+            <ssd:ParameterValues>
+              <ssv:ParameterSet version="1.0" name="left">
+                <ssv:Parameters>
+                  <ssv:Parameter name="throttle_start_norm"><ssv:Real value="0.6"/></ssv:Parameter>
+                  <ssv:Parameter name="throttle_norm"><ssv:Real value="0.6"/></ssv:Parameter>
+                </ssv:Parameters>
+              </ssv:ParameterSet>
+            </ssd:ParameterValues>
+          </ssd:ParameterBinding>
+        </ssd:ParameterBindings>
+      </ssd:Component>
+      <ssd:Component name="right" source="resources/EngineComplex.fmu">
+        <ssd:Connectors>
+          <ssd:Connector name="throttle_norm" kind="input"/>
+        </ssd:Connectors>
+      </ssd:Component>
+    </ssd:Elements>
+    <ssd:Connections>
+      <ssd:Connection startElement="left" startConnector="propeller_efficiency_norm"
+                      endElement="right" endConnector="throttle_norm"/>
+    </ssd:Connections>
+    <ssd:ParameterBindings>
+      <ssd:ParameterBinding source="resources/values.ssv"/>
+    </ssd:ParameterBindings>
+    {extra}
+  </ssd:System>
+  <ssd:DefaultExperiment startTime="0" stopTime="1.5"/>
+</ssd:SystemStructureDescription>
+"""
+SSV = """<?xml version="1.0" encoding="UTF-8"?>
+<ssv:ParameterSet xmlns:ssv="http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+    version="1.0" name="values">
+  <ssv:Parameters>
+    <ssv:Parameter name="left.airspeed_mps"><ssv:Real value="50"/></ssv:Parameter>
+    <ssv:Parameter name="left.altitude_m"><ssv:Real value="1000"/></ssv:Parameter>
+    <ssv:Parameter name="right.airspeed_mps"><ssv:Real value="50"/></ssv:Parameter>
+    <ssv:Parameter name="right.altitude_m"><ssv:Real value="1000"/></ssv:Parameter>
+    <ssv:Parameter name="right.throttle_start_norm"><ssv:Real value="0.2"/></ssv:Parameter>
+  </ssv:Parameters>
+</ssv:ParameterSet>
+"""
+
+
+def hand_written(path, fmu_dir, extra="", ssd=None, files=("EngineSimple", "EngineComplex")):
+    with zipfile.ZipFile(path, "w") as z:
+        z.writestr("SystemStructure.ssd", ssd if ssd is not None else SSD.replace("{extra}", extra))
+        z.writestr("resources/values.ssv", SSV)
+        for name in files:
+            z.write(fmu_dir / f"{name}.fmu", f"resources/{name}.fmu")
+    return path
+
+
+def test_an_exported_package_runs_as_its_scenario(tmp_path, fmu_dir):
+    sc = load(copy_scenario("velocity_step", tmp_path, fmu_dir)).with_stop_time(3.0)
+    package = export_ssp(sc, tmp_path / "vs.ssp")
+    back = read_ssp(package)
+    assert back.name == "velocity_step" and set(back.instances) == set(sc.instances)
+    from dataclasses import replace
+    assert back.algorithm == replace(sc.algorithm, order=("airframe", "engine", "autopilot"))
+    direct, via_ssp = simulate(sc), simulate(back)
+    assert direct.ok and via_ssp.ok, (direct.message, via_ssp.message)
+    for name in ("airframe.airspeed_mps", "airframe.altitude_m", "engine.thrust_N"):
+        assert np.max(np.abs(direct[name] - via_ssp[name])) < 1e-9, name
+    assert direct["airframe.airspeed_mps"][-1] > 55.0  # the step reference came along
+
+
+def test_the_cli_runs_an_ssp_package(tmp_path, fmu_dir, capsys):
+    sc = copy_scenario("cruise", tmp_path, fmu_dir)
+    assert main(["export-ssp", str(sc), str(tmp_path / "cruise.ssp")]) == 0
+    status = main(["run", str(tmp_path / "cruise.ssp"), "--stop-time", "1", "--quiet",
+                   "--no-plots", "--out", str(tmp_path / "run")])
+    assert status == 0, capsys.readouterr().err
+    assert (tmp_path / "run" / "results.csv").read_text().count("\n") == 102
+
+
+def test_a_hand_written_package_runs(tmp_path, fmu_dir):
+    sc = read_ssp(hand_written(tmp_path / "hand.ssp", fmu_dir))
+    assert sc.name == "two_engines" and sc.algorithm.stop_time_s == 1.5
+    assert sc.algorithm.step_s == 0.01  # no master annotation: the documented default
+    r = simulate(sc)
+    assert r.ok, r.message
+    # right's throttle command is left's propeller efficiency: its actuator closes on it
+    assert r["right.throttle_position_norm"][-1] == pytest.approx(
+        r["left.propeller_efficiency_norm"][-1], abs=2e-3)
+    assert r["left.throttle_position_norm"][-1] == pytest.approx(0.6)
+
+
+@pytest.mark.parametrize("case, expected", [
+    ("missing fmu", "Component 'right': source 'resources/EngineComplex.fmu' is not in the package"),
+    ("unknown connector", "Component 'left': unknown connector 'thrust_kN'"),
+    ("sub-system", "<System> is not supported"),
+    ("signal dictionary", "<SignalDictionaries> is not supported"),
+    ("unknown element", "Connection 1: unknown element 'middle'"),
+    ("integer value", "parameter 'left.altitude_m': only Real values are supported, got Integer"),
+    ("no ssd", "system structure SystemStructure.ssd is not in the package"),
+    ("not a zip", "not an SSP package"),
+])
+def test_a_bad_package_is_one_line_naming_the_element(case, expected, tmp_path, fmu_dir, capsys):
+    path = tmp_path / "bad.ssp"
+    if case == "missing fmu":
+        hand_written(path, fmu_dir, files=("EngineSimple",))
+    elif case == "unknown connector":
+        hand_written(path, fmu_dir, ssd=SSD.replace('name="thrust_N"', 'name="thrust_kN"')
+                     .replace("{extra}", ""))
+    elif case == "sub-system":
+        hand_written(path, fmu_dir, ssd=SSD.replace("{extra}", "").replace(
+            "<ssd:Elements>", '<ssd:Elements><ssd:System name="inner"/>'))
+    elif case == "signal dictionary":
+        hand_written(path, fmu_dir, extra="<ssd:SignalDictionaries/>")
+    elif case == "unknown element":
+        hand_written(path, fmu_dir, ssd=SSD.replace('endElement="right"', 'endElement="middle"')
+                     .replace("{extra}", ""))
+    elif case == "integer value":
+        hand_written(path, fmu_dir)
+        with zipfile.ZipFile(path) as z:
+            members = {n: z.read(n) for n in z.namelist()}
+        members["resources/values.ssv"] = SSV.replace(
+            '"left.altitude_m"><ssv:Real value="1000"/>',
+            '"left.altitude_m"><ssv:Integer value="1000"/>').encode()
+        with zipfile.ZipFile(path, "w") as z:
+            for n, data in members.items():
+                z.writestr(n, data)
+    elif case == "no ssd":
+        with zipfile.ZipFile(path, "w") as z:
+            z.writestr("resources/values.ssv", SSV)
+    else:
+        path.write_text("not a zip")
+    with pytest.raises(UserError, match=expected.replace("(", r"\(").replace(")", r"\)")):
+        read_ssp(path)
+    assert main(["run", str(path), "--quiet", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(path) in err
