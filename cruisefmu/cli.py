@@ -379,8 +379,8 @@ class _Formatter(argparse.RawDescriptionHelpFormatter):
 
     def _get_help_string(self, action):
         text = action.help or ""
-        if (action.default not in (None, False, argparse.SUPPRESS) and "default" not in text
-                and action.option_strings):
+        if (action.option_strings and "default" not in text
+                and not any(action.default is v for v in (None, False, True, argparse.SUPPRESS))):
             text += (" " if text else "") + "(default: %(default)s)"
         return text
 
@@ -458,6 +458,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_inspect)
     for p in sub.choices.values():
         p.formatter_class = _Formatter
+        for action in p._actions:  # argparse writes no help line for an option without help
+            if action.help is None and action.option_strings:
+                action.help = "(default: %(default)s)" if not any(
+                    action.default is v for v in (None, False, True)) else ""
     return parser
 
 

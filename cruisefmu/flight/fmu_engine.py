@@ -16,6 +16,7 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from components.engines import EngineOutput, check_inputs
+from components.ports import ENGINE_INPUTS, ENGINE_OUTPUTS, ENGINE_REQUIRED, ENGINE_THROTTLE_START, names
 
 from ..errors import UserError
 
@@ -27,7 +28,7 @@ class FmuEngine:
         except Exception as exc:
             raise UserError(f"{path}: not a readable FMU ({exc})") from None
         self.variables = {v.name: v for v in md.modelVariables}
-        for name in ("throttle_norm", "airspeed_mps", "altitude_m", "thrust_N"):
+        for name in ENGINE_REQUIRED:
             if name not in self.variables:
                 raise UserError(f"{path}: engine FMU has no variable {name!r} "
                                 "(expected the engine port contract, see README)")
@@ -38,11 +39,11 @@ class FmuEngine:
         self.fmu.instantiate()
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
-        names = ["throttle_norm", "airspeed_mps", "altitude_m"]
-        if "throttle_start_norm" in self.variables:
-            names.append("throttle_start_norm")
-        self._in = [self.variables[n].valueReference for n in names]
-        outs = ("thrust_N", "power_available_W", "propeller_efficiency_norm")
+        inputs = list(names(ENGINE_INPUTS))  # throttle, airspeed, altitude: evaluate's order
+        if ENGINE_THROTTLE_START in self.variables:
+            inputs.append(ENGINE_THROTTLE_START)
+        self._in = [self.variables[n].valueReference for n in inputs]
+        outs = names(ENGINE_OUTPUTS)[:3]  # thrust, power available, efficiency
         self._out_names = [n for n in outs if n in self.variables]
         self._out = [self.variables[n].valueReference for n in self._out_names]
 

@@ -1,0 +1,138 @@
+"""The CLI as a new user meets it: --version, defaults in every --help, inspect, a swap
+that does not fit, output folders per variant, stale figures, unconnected inputs."""
+import argparse
+import re
+import subprocess
+import sys
+
+import pytest
+
+from cruisefmu.cli import build_parser, main
+
+from scenario_files import ROOT, copy_scenario
+
+
+def run(capsys, *argv):
+    status = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return status, out.out, out.err
+
+
+def test_version_names_the_commit_in_a_checkout():
+    res = subprocess.run([sys.executable, "-m", "cruisefmu", "--version"], capture_output=True,
+                         text=True, cwd=ROOT)
+    assert res.returncode == 0
+    assert re.fullmatch(r"cruisefmu \d+\.\d+\.\d+( \(commit [0-9a-f]{7,}(-dirty)?\))?\n", res.stdout)
+    if (ROOT / ".git").exists():
+        assert "commit" in res.stdout
+
+
+def test_every_help_shows_the_defaults():
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.choices and isinstance(a.choices, dict))
+    for name, p in sub.choices.items():
+        text = " ".join(p.format_help().split())
+        for action in p._actions:
+            if action.option_strings and not any(action.default is v for v in
+                                                 (None, False, True, argparse.SUPPRESS)):
+                assert (f"default: {action.default}" in text
+                        or f"default {action.default}" in text), (name, action.dest)
+    top = parser.format_help()
+    assert "``" not in top and "Typical use" in top
+
+
+def test_inspect_lists_variables_with_units(fmu_dir, capsys):
+    status, out, _ = run(capsys, "inspect", fmu_dir / "EngineComplex.fmu")
+    assert status == 0
+    lines = {line.split()[0]: line.split() for line in out.splitlines()[1:]}
+    assert lines["thrust_N"][1:4] == ["output", "continuous", "N"]
+    assert lines["throttle_norm"][1] == "input" and lines["altitude_m"][3] == "m"
+    status, _, err = run(capsys, "inspect", fmu_dir / "missing.fmu")
+    assert status == 2 and "missing.fmu" in err and len(err.splitlines()) == 1
+
+
+def test_a_swap_that_does_not_fit_names_the_swap_and_the_ports(tmp_path, fmu_dir, capsys):
+    scenario = copy_scenario("velocity_step", tmp_path, fmu_dir)
+    status, _, err = run(capsys, "run", scenario, "--swap", f"engine={fmu_dir / 'Autopilot.fmu'}",
+                         "--quiet")
+    assert status == 2 and len(err.strip().splitlines()) == 1
+    assert "--swap engine=" in err and "does not fit instance 'engine'" in err
+    for port in ("throttle_norm (input)", "altitude_m (input)", "thrust_N (output)"):
+        assert port in err
+
+
+def test_variants_run_without_out_do_not_overwrite_each_other(tmp_path, fmu_dir, capsys,
+                                                               monkeypatch):
+    scenario = copy_scenario("cruise", tmp_path, fmu_dir)
+    monkeypatch.chdir(tmp_path)
+    assert run(capsys, "run", scenario, "--stop-time", "0.2", "--quiet", "--no-plots")[0] == 0
+    assert run(capsys, "run", scenario, "--stop-time", "0.2", "--quiet", "--no-plots", "--swap",
+               f"engine={fmu_dir / 'EngineSimple.fmu'}")[0] == 0
+    assert run(capsys, "run", scenario, "--stop-time", "0.2", "--quiet", "--no-plots", "--set",
+               "airframe.mass_kg=190")[0] == 0
+    folders = sorted(p.name for p in (tmp_path / "out").iterdir())
+    assert folders[0] == "cruise" and "cruise.engine-EngineSimple" in folders
+    assert any(f.startswith("cruise.set-") for f in folders) and len(folders) == 3
+
+
+def test_no_plots_removes_an_earlier_runs_figures(tmp_path, fmu_dir, capsys):
+    scenario = copy_scenario("cruise", tmp_path, fmu_dir)
+    out = tmp_path / "run"
+    assert run(capsys, "run", scenario, "--stop-time", "0.2", "--quiet", "--out", out)[0] == 0
+    assert (out / "outputs.png").exists()
+    assert run(capsys, "run", scenario, "--stop-time", "0.3", "--quiet", "--no-plots",
+               "--out", out)[0] == 0
+    assert not (out / "outputs.png").exists() and not (out / "commands.png").exists()
+
+
+def _without_theta(tmp_path, fmu_dir):
+    path = copy_scenario("cruise", tmp_path, fmu_dir)
+    text = path.read_text()
+    cut = '[[connections]]\nfrom = "airframe.theta_rad"\nto = "autopilot.theta_rad"\n'
+    assert cut in text
+    path.write_text(text.replace(cut, ""))
+    return path
+
+
+def test_a_deleted_connection_is_a_warning_naming_the_input(tmp_path, fmu_dir, capsys):
+    status, _, err = run(capsys, "run", _without_theta(tmp_path, fmu_dir), "--stop-time", "0.1",
+                         "--quiet", "--no-plots", "--out", tmp_path / "o")
+    assert status == 0
+    warnings = [line for line in err.splitlines() if "warning" in line]
+    assert len(warnings) == 1 and "autopilot.theta_rad" in warnings[0]
+    assert "start value 0" in warnings[0]
+
+
+def test_strict_refuses_an_input_nobody_connects_sets_or_drives(tmp_path, fmu_dir, capsys):
+    status, _, err = run(capsys, "run", _without_theta(tmp_path, fmu_dir), "--strict", "--quiet",
+                         "--out", tmp_path / "o")
+    assert status == 2 and "--strict" in err and "autopilot.theta_rad" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_shipped_scenarios_leave_no_input_unset(tmp_path, fmu_dir):
+    from cruisefmu.cosim.scenario import load
+    from cruisefmu.cosim.system import build_system
+    for name in ("cruise", "open_loop", "velocity_step", "flight_path_step", "combined_step"):
+        system = build_system(load(copy_scenario(name, tmp_path / name, fmu_dir)))
+        assert system.unset_inputs == (), (name, system.unset_inputs)
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["run", "--help"]])
+def test_help_does_not_import_the_numerical_stack(argv):
+    code = ("import sys\nfrom cruisefmu.cli import main\ntry:\n    main(%r)\nexcept SystemExit:\n"
+            "    pass\nprint(sorted(m for m in ('numpy', 'scipy', 'control', 'matplotlib', 'fmpy') "
+            "if m in sys.modules))" % argv)
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert res.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_a_run_imports_neither_control_nor_the_design_stack(tmp_path, fmu_dir):
+    scenario = copy_scenario("velocity_step", tmp_path, fmu_dir)
+    code = ("import sys\nfrom cruisefmu.cli import main\nstatus = main(['run', %r, '--stop-time', "
+            "'0.1', '--quiet', '--no-plots', '--out', %r])\nprint(status, sorted(m for m in "
+            "('control', 'matplotlib', 'cruisefmu.studies.design', 'cruisefmu.flight.plant', "
+            "'cruisefmu.flight.linearize') if m in sys.modules))"
+            % (str(scenario), str(tmp_path / "o")))
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert res.stdout.strip().splitlines()[-1] == "0 []", res.stderr[-1500:]
