@@ -27,9 +27,7 @@ def main(mode: str, steps: int) -> None:
     master.initialize()
     run_floor(2 * h)
     if mode == "cosim":
-        for k in range(steps):
-            master.apply_events(k * h)
-            master.step(k * h, h)
+        master.simulate_until(steps * h)
     elif mode == "floor":
         run_floor(steps * h)
     master.close()

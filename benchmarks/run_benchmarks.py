@@ -37,7 +37,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from components.autopilot import AutopilotParams  # noqa: E402
-from cruisefmu.cosim.master import Instance, InstancePool, Master  # noqa: E402
+from cruisefmu.cosim.instance import Instance, InstancePool  # noqa: E402
+from cruisefmu.cosim.master import Master  # noqa: E402
 from components.engines import make_engine  # noqa: E402
 from cruisefmu.flight.monolithic import simulate_closed_loop  # noqa: E402
 from cruisefmu.flight.plant import Aircraft  # noqa: E402
@@ -70,13 +71,6 @@ def median_time(fn, repeats: int) -> tuple[float, list]:
     return statistics.median(times), times
 
 
-def _loop(master: Master, alg) -> None:
-    for k in range(alg.steps):
-        t = alg.start_time_s + k * alg.step_s
-        master.apply_events(t)
-        master.step(t, alg.step_s)
-
-
 def cosim_once(system) -> tuple[float, float]:
     """(instantiation + initialization, stepping loop) in seconds, no recording."""
     m = Master(system)
@@ -84,7 +78,7 @@ def cosim_once(system) -> tuple[float, float]:
     m.instantiate()
     m.initialize()
     t1 = time.perf_counter()
-    _loop(m, system.scenario.algorithm)
+    m.simulate_until(system.scenario.algorithm.stop_time_s)
     t2 = time.perf_counter()
     m.close()
     return t1 - t0, t2 - t1
@@ -276,7 +270,7 @@ def profile_loop() -> str:
     m.initialize()
     pr = cProfile.Profile()
     pr.enable()
-    _loop(m, sc.algorithm)
+    m.simulate_until(sc.algorithm.stop_time_s)
     pr.disable()
     m.close()
     out = io.StringIO()
@@ -507,7 +501,8 @@ def main(argv=None) -> int:
         "trim about 0.04 s, which keeps the whole run below 100 x. The sweep ratio is bounded by "
         "what the machine's two cores deliver together, measured beside it.",
     ]
-    Path(args.out).write_text("\n".join(lines) + "\n")
+    from docsections import write_head
+    write_head(args.out, "\n".join(lines) + "\n")
     print(f"wrote {args.out}")
     return 0
 
