@@ -23,8 +23,6 @@ from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
-from scipy.linalg import expm
-from scipy.signal import tf2ss
 
 FEEDBACK_SIGNALS = ("airspeed", "alpha", "q", "theta")
 
@@ -93,6 +91,7 @@ def realize(num, den):
         raise ValueError("compensator is improper (numerator degree above denominator)")
     if num.size == 0:
         num = np.zeros(1)
+    from scipy.signal import tf2ss  # here, not at the top: importing scipy.signal costs ~0.5 s
     a, b, c, d = tf2ss(num, den)
     return a, b.ravel(), c.ravel(), float(np.ravel(d)[0])
 
@@ -102,6 +101,7 @@ def zoh(a: np.ndarray, b: np.ndarray, step_s: float):
     n = len(b)
     m = np.zeros((n + 1, n + 1))
     m[:n, :n], m[:n, n] = a * step_s, b * step_s
+    from scipy.linalg import expm  # here, not at the top (start-up of the engine FMUs)
     e = expm(m)
     return e[:n, :n], e[:n, n]
 

@@ -1,23 +1,25 @@
 /* Minimal FMI 2.0 Co-Simulation host in plain C, to check that the cruisefmu
- * FMUs load outside Python (see README, "Loading the FMUs in another tool").
+ * FMUs load outside Python with no setup (see README, "Loading the FMUs in
+ * another tool").
  *
- *   fmu_host UNZIP_DIR MODEL GUID STEPS STEP_S [VR=VALUE ...] [?VR ...]
+ *   fmu_host STEPS STEP_S UNZIP_DIR MODEL GUID [VR=VALUE ...] [?VR ...]
+ *                        [-- UNZIP_DIR MODEL GUID [VR=VALUE ...] [?VR ...] ...]
  *
- * dlopens UNZIP_DIR/binaries/linux64/MODEL.so, instantiates it with the GUID
- * and the file:// URI of UNZIP_DIR/resources, sets every VR=VALUE in
- * initialization mode, then does STEPS steps of STEP_S seconds. The ?VR
- * outputs are printed after initialization and after every step as
- *   out <step> <time> <value> [<value> ...]      (%.17g, exact round trip)
+ * For each FMU (up to 8, separated by --): dlopens UNZIP_DIR/binaries/linux64/
+ * MODEL.so, instantiates it with the GUID and the file:// URI of
+ * UNZIP_DIR/resources, sets every VR=VALUE in initialization mode. Then all
+ * FMUs do STEPS steps of STEP_S seconds side by side. The ?VR outputs of FMU
+ * number <fmu> (0, 1, ...) are printed after initialization and every step as
+ *   out <fmu> <step> <time> <value> [<value> ...]      (%.17g, exact round trip)
  * FMU log messages are printed as
  *   log <status> <category> <message>
  * A step that does not return fmi2OK prints "status doStep <status>" and ends
- * the run (exit status 3); other failures exit with status 2.
+ * the run (exit status 3); other failures exit with status 2. At the end every
+ * instance is terminated and freed, and every library dlclosed.
  *
- * The pythonfmu binary calls the Python C-API without linking libpython, so
- * run it with the settings of `cruisefmu env` (LD_PRELOAD of libpython,
- * PYTHONHOME, PYTHONPATH). The resource location must be exactly "file://"
- * followed by an absolute path: pythonfmu strips that prefix and decodes only
- * %20, and a location it cannot use crashes fmi2Instantiate.
+ * The host does nothing for Python: the FMU's binary finds the interpreter it
+ * was built with by itself. The resource location is "file://" followed by the
+ * absolute path, a space written %20.
  */
 #include <dlfcn.h>
 #include <stdarg.h>
@@ -85,95 +87,121 @@ static void check(fmi2Status s, const char *what)
     }
 }
 
-int main(int argc, char **argv)
-{
-    if (argc < 6) {
-        fprintf(stderr, "usage: %s UNZIP_DIR MODEL GUID STEPS STEP_S [VR=VALUE ...] [?VR ...]\n",
-                argv[0]);
-        return 2;
-    }
-    const char *dir = argv[1], *model = argv[2], *guid = argv[3];
-    int steps = atoi(argv[4]);
-    double h = atof(argv[5]);
-
+typedef struct {
+    void *lib;
+    fmi2Component c;
+    SetupExperiment setup;
+    ComponentCall enter, leave, terminate;
+    SetRealFn set_real;
+    RealAccess get_real;
+    DoStep do_step;
+    FreeInstance free_instance;
     fmi2ValueReference set_vr[64], get_vr[64];
     fmi2Real set_value[64], got[64];
-    size_t n_set = 0, n_get = 0;
-    for (int i = 6; i < argc && n_set < 64 && n_get < 64; i++) {
-        if (argv[i][0] == '?') {
-            get_vr[n_get++] = (fmi2ValueReference)strtoul(argv[i] + 1, NULL, 10);
+    size_t n_set, n_get;
+} Fmu;
+
+/* argv[*i...] up to "--" or the end: one FMU, loaded and initialized */
+static void open_fmu(Fmu *f, int argc, char **argv, int *i, const fmi2CallbackFunctions *callbacks)
+{
+    if (*i + 3 > argc) {
+        fprintf(stderr, "fmu_host: expected UNZIP_DIR MODEL GUID\n");
+        exit(2);
+    }
+    const char *dir = argv[*i], *model = argv[*i + 1], *guid = argv[*i + 2];
+    for (*i += 3; *i < argc && strcmp(argv[*i], "--") != 0; (*i)++) {
+        if (argv[*i][0] == '?' && f->n_get < 64) {
+            f->get_vr[f->n_get++] = (fmi2ValueReference)strtoul(argv[*i] + 1, NULL, 10);
         } else {
-            char *eq = strchr(argv[i], '=');
-            if (!eq) {
-                fprintf(stderr, "fmu_host: bad argument %s\n", argv[i]);
-                return 2;
+            char *eq = strchr(argv[*i], '=');
+            if (!eq || f->n_set >= 64) {
+                fprintf(stderr, "fmu_host: bad argument %s\n", argv[*i]);
+                exit(2);
             }
-            set_vr[n_set] = (fmi2ValueReference)strtoul(argv[i], NULL, 10);
-            set_value[n_set++] = strtod(eq + 1, NULL);
+            f->set_vr[f->n_set] = (fmi2ValueReference)strtoul(argv[*i], NULL, 10);
+            f->set_value[f->n_set++] = strtod(eq + 1, NULL);
         }
     }
-
     char path[4096], uri[4096];
     snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, model);
-    /* file:// + absolute path = file:///...; a space is written %20 (the only
-     * escape pythonfmu decodes) */
     size_t n = (size_t)snprintf(uri, sizeof uri, "file://");
     for (const char *p = dir; *p && n + 4 < sizeof uri; p++)
         n += (size_t)(*p == ' ' ? snprintf(uri + n, 4, "%%20") : snprintf(uri + n, 2, "%c", *p));
     snprintf(uri + n, sizeof uri - n, "/resources");
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
+    f->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!f->lib) {
         fprintf(stderr, "fmu_host: dlopen failed: %s\n", dlerror());
-        return 2;
+        exit(2);
     }
-
-    Instantiate instantiate = (Instantiate)symbol(lib, "fmi2Instantiate");
-    SetupExperiment setup = (SetupExperiment)symbol(lib, "fmi2SetupExperiment");
-    ComponentCall enter = (ComponentCall)symbol(lib, "fmi2EnterInitializationMode");
-    ComponentCall leave = (ComponentCall)symbol(lib, "fmi2ExitInitializationMode");
-    SetRealFn set_real = (SetRealFn)symbol(lib, "fmi2SetReal");
-    RealAccess get_real = (RealAccess)symbol(lib, "fmi2GetReal");
-    DoStep do_step = (DoStep)symbol(lib, "fmi2DoStep");
-    ComponentCall terminate = (ComponentCall)symbol(lib, "fmi2Terminate");
-    FreeInstance free_instance = (FreeInstance)symbol(lib, "fmi2FreeInstance");
-
-    fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
-    fmi2Component c = instantiate("c_host", fmi2CoSimulation, guid, uri, &callbacks, 0, 1);
-    if (!c) {
+    Instantiate instantiate = (Instantiate)symbol(f->lib, "fmi2Instantiate");
+    f->setup = (SetupExperiment)symbol(f->lib, "fmi2SetupExperiment");
+    f->enter = (ComponentCall)symbol(f->lib, "fmi2EnterInitializationMode");
+    f->leave = (ComponentCall)symbol(f->lib, "fmi2ExitInitializationMode");
+    f->set_real = (SetRealFn)symbol(f->lib, "fmi2SetReal");
+    f->get_real = (RealAccess)symbol(f->lib, "fmi2GetReal");
+    f->do_step = (DoStep)symbol(f->lib, "fmi2DoStep");
+    f->terminate = (ComponentCall)symbol(f->lib, "fmi2Terminate");
+    f->free_instance = (FreeInstance)symbol(f->lib, "fmi2FreeInstance");
+    f->c = instantiate("c_host", fmi2CoSimulation, guid, uri, callbacks, 0, 1);
+    if (!f->c) {
         fprintf(stderr, "fmu_host: fmi2Instantiate failed\n");
+        exit(2);
+    }
+    check(f->setup(f->c, 0, 0.0, 0.0, 0, 0.0), "setupExperiment");
+    check(f->enter(f->c), "enterInitializationMode");
+    if (f->n_set)
+        check(f->set_real(f->c, f->set_vr, f->n_set, f->set_value), "setReal");
+    check(f->leave(f->c), "exitInitializationMode");
+}
+
+static void print_outputs(Fmu *f, int index, int k, double t)
+{
+    if (!f->n_get)
+        return;
+    check(f->get_real(f->c, f->get_vr, f->n_get, f->got), "getReal");
+    printf("out %d %d %.17g", index, k, t);
+    for (size_t i = 0; i < f->n_get; i++)
+        printf(" %.17g", f->got[i]);
+    printf("\n");
+}
+
+int main(int argc, char **argv)
+{
+    if (argc < 6) {
+        fprintf(stderr, "usage: %s STEPS STEP_S UNZIP_DIR MODEL GUID [VR=VALUE ...] [?VR ...] "
+                "[-- UNZIP_DIR MODEL GUID ...]\n", argv[0]);
         return 2;
     }
-    check(setup(c, 0, 0.0, 0.0, 0, 0.0), "setupExperiment");
-    check(enter(c), "enterInitializationMode");
-    if (n_set)
-        check(set_real(c, set_vr, n_set, set_value), "setReal");
-    check(leave(c), "exitInitializationMode");
+    int steps = atoi(argv[1]);
+    double h = atof(argv[2]);
+    static Fmu fmus[8];
+    int n_fmus = 0;
+    fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+    for (int i = 3; i < argc && n_fmus < 8; i++)
+        open_fmu(&fmus[n_fmus++], argc, argv, &i, &callbacks);
 
     int code = 0;
     double t = 0.0;
-    for (int k = 0; k <= steps; k++) {
-        if (k > 0) {
-            fmi2Status s = do_step(c, t, h, 1);
-            t = k * h;
+    for (int k = 0; k <= steps && code == 0; k++) {
+        for (int j = 0; j < n_fmus && k > 0; j++) {
+            fmi2Status s = fmus[j].do_step(fmus[j].c, t, h, 1);
             if (s != fmi2OK) {
                 printf("status doStep %d\n", (int)s);
                 code = 3;
                 break;
             }
         }
-        if (n_get) {
-            check(get_real(c, get_vr, n_get, got), "getReal");
-            printf("out %d %.17g", k, t);
-            for (size_t i = 0; i < n_get; i++)
-                printf(" %.17g", got[i]);
-            printf("\n");
-        }
+        if (k > 0)
+            t = k * h;
+        for (int j = 0; j < n_fmus && code == 0; j++)
+            print_outputs(&fmus[j], j, k, t);
     }
     fflush(stdout);
-    if (code == 0)
-        check(terminate(c), "terminate");
-    free_instance(c);
-    /* No dlclose: glibc keeps this library loaded anyway (it has STB_GNU_UNIQUE
-     * symbols), and the interpreter it started is finalized at process exit. */
+    for (int j = 0; j < n_fmus; j++) {
+        if (code == 0)
+            check(fmus[j].terminate(fmus[j].c), "terminate");
+        fmus[j].free_instance(fmus[j].c);
+        dlclose(fmus[j].lib);
+    }
     return code;
 }
