@@ -1,11 +1,13 @@
-"""What a non-Python FMI host needs to run the pythonfmu FMUs.
+"""Environment settings for FMI hosts that want to override what an FMU recorded.
 
-The FMU binary calls the Python C-API but does not link libpython: the host
-must load libpython first (LD_PRELOAD), and the embedded interpreter needs
-its home (PYTHONHOME) and the site-packages holding numpy and scipy
-(PYTHONPATH). ``cruisefmu env`` prints these for the current interpreter.
-What else a host must know (resource URI, logging, SIGINT): README, section
-"Loading the FMUs in another tool"; tests/c_host/fmu_host.c is a working host.
+The FMUs' own binary (cruisefmu/native) needs no settings: it starts the
+Python recorded at build time. These variables take precedence over the
+record: a libpython already loaded (LD_PRELOAD) is used instead of the
+recorded one, PYTHONHOME replaces the recorded home and standard library,
+PYTHONPATH the recorded site-packages (CRUISEFMU_LIBPYTHON names another
+libpython without preloading it). pythonfmu's binary, which the build ships
+when no C compiler is found, needs all three. ``cruisefmu env`` prints them
+for the current interpreter; README, "Loading the FMUs in another tool".
 """
 from __future__ import annotations
 

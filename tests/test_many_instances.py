@@ -8,18 +8,17 @@ Leak bound: RSS after cycle 300 minus RSS after cycle 100 below 6 MB (2000 and
 500 in the slow run: below 10 MB). Measured growth over those 200 cycles
 0.65..2.4 MB (EngineSimple 0.7, EngineComplex 2.0..2.4, Airframe 1.6..2.2,
 Autopilot 1.3..2.0 over several runs), and 1.9..3.5 MB over cycles 500..2000:
-1..10 kB per cycle, falling as the run goes on; part of it is pythonfmu 0.7
-inserting the FMU's resources folder into sys.path at every instantiation
-(sys.path grows by one entry per instance, reported below), the rest the
-allocator settling. An instance that is never freed costs 70..170 kB (measured
+1..10 kB per cycle, falling as the run goes on; the allocator settling
+(sys.path stays as it was: the runtime puts the resources folder on it only
+while it imports the entry module). An instance that is never freed costs 70..170 kB (measured
 by skipping terminate/freeInstance: 14..33 MB per 200 cycles), so leaking one
 per cycle would break either bound more than twice over.
 
 A crash during the cycles fails the tests (the driver prints its summary only
-after the last cycle). Intermittently a process aborts at interpreter exit,
-after all cycles ("corrupted double-linked list"): the FMU's shared library
-stays mapped after fmi2FreeInstance and its C++ static destructors run after
-Python is finalized; that is left to the xfail test below.
+after the last cycle), and so does a process that does not exit with 0 (with
+pythonfmu's binary it intermittently aborted at exit, "corrupted double-linked
+list", in the library's destructor that finalized Python; cruisefmu's runtime
+has no destructor).
 """
 from __future__ import annotations
 
@@ -71,6 +70,7 @@ def check(results: dict, first: int, last: int, bound_kb: int) -> None:
                      f"(+{growth} kB); sys.path {path[first]} -> {path[last]} entries; "
                      f"{_describe(rc)}")
         assert growth < bound_kb, lines[-1]
+        assert path[first] == path[last], lines[-1]
     print("\n" + "\n".join(lines))
 
 
@@ -83,9 +83,6 @@ def test_each_fmu_instantiated_and_freed_300_times_in_one_process(cycled):
     check(cycled, 100, 300, 6 * 1024)
 
 
-@pytest.mark.xfail(strict=False, reason="intermittent SIGABRT at interpreter exit after all cycles: "
-                   "the FMU library stays loaded and its C++ static destructors run after Python's "
-                   "finalization")
 def test_the_processes_that_cycled_the_fmus_exit_cleanly(cycled):
     assert all(rc == 0 for rc, _, _ in cycled.values()), {
         m: _describe(rc) for m, (rc, _, _) in cycled.items()}

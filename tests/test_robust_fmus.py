@@ -23,15 +23,11 @@ Bugs these tests found, now fixed, each pinned by a test below:
   that had returned fmi2Fatal (FMI 2.0 forbids it; pythonfmu then corrupted the
   heap); it now leaves such an instance alone.
 
-Still open:
-
-* Intermittently, a process that hosted an FMU aborts at interpreter exit
-  ("corrupted double-linked list", SIGABRT) after all its work is done: the
-  FMU's shared library stays mapped after fmi2FreeInstance (fmpy's dlclose
-  does not unload it), so its C++ static destructors run after Python is
-  finalized. The tests here fail on a crash during the work (the driver
-  prints its summary only at the end); a crash at exit is left to the xfail
-  test at the end of this module.
+* With pythonfmu's binary a process that hosted an FMU intermittently aborted
+  at exit ("corrupted double-linked list", SIGABRT): its library destructor
+  finalized Python after scipy's C++ statics were gone. cruisefmu's runtime
+  (cruisefmu/native) never finalizes the interpreter and has no destructor;
+  the last test of this module requires every driver process to exit with 0.
 """
 from __future__ import annotations
 
@@ -223,9 +219,6 @@ def test_the_master_survives_repeated_runs_that_fail_with_fmi2_fatal(fmu_dir, tm
     assert r.stdout.split() == ["20"]
 
 
-@pytest.mark.xfail(strict=False, reason="intermittent SIGABRT at interpreter exit of a process that "
-                   "hosted an FMU: its library stays loaded and its C++ static destructors run after "
-                   "Python's finalization")
 def test_the_driver_processes_exit_cleanly(fuzzed, fixed):
     """Runs after the tests above (same module): every driver process exited with 0."""
     assert EXITS and all(rc == 0 for rc in EXITS.values()), {k: _describe(v) for k, v in EXITS.items()}
