@@ -11,30 +11,15 @@ from pathlib import Path
 import pytest
 import pythonfmu
 from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException, calloc, free
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2DoStepStatus,
-                       fmi2LastSuccessfulTime, fmi2PendingStatus, fmi2Terminated)
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2DoStepStatus, fmi2LastSuccessfulTime, fmi2PendingStatus,
+                       fmi2Terminated)
+from test_fmus import CALLBACKS, LOG  # one logger callback for the process
 
 import cruisefmu.build as build_module
 from cruisefmu.build import RECORD_NAME, build
 
 MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
-LOG: list[tuple[str, int, str, str]] = []
-
-
-def _log(env, instance, status, category, message):
-    LOG.append(((instance or b"").decode(), status, (category or b"").decode(),
-                (message or b"").decode()))
-
-
-_LOGGER = fmi2CallbackLoggerTYPE(_log)
-CALLBACKS = fmi2CallbackFunctions()
-CALLBACKS.logger = _LOGGER
-CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-
-
 @pytest.fixture(scope="module")
 def engine(fmu_dir, tmp_path_factory):
     """(unzip folder, model description, value references) of EngineSimple.fmu"""
@@ -48,6 +33,16 @@ def _slave(engine, name: str, guid: str | None = None) -> FMU2Slave:
     folder, md, _ = engine
     return FMU2Slave(guid=guid or md.guid, unzipDirectory=folder, modelIdentifier="EngineSimple",
                      instanceName=name)
+
+
+def _started(engine, name: str) -> FMU2Slave:
+    """An instance after initialization, messages on."""
+    s = _slave(engine, name)
+    s.instantiate(callbacks=CALLBACKS, loggingOn=True)
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    return s
 
 
 def _messages(name: str) -> list[tuple[int, str, str]]:
@@ -81,11 +76,7 @@ def test_sys_path_stays_the_same_over_1000_instantiations(engine):
 
 def test_status_inquiries_answer_for_a_synchronous_slave(engine):
     _, _, vr = engine
-    s = _slave(engine, "status")
-    s.instantiate(callbacks=CALLBACKS, loggingOn=True)
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
-    s.exitInitializationMode()
+    s = _started(engine, "status")
     s.doStep(0.0, 0.1)
     assert s.getRealStatus(fmi2LastSuccessfulTime) == pytest.approx(0.1)
     assert s.getBooleanStatus(fmi2Terminated) is False
@@ -113,11 +104,7 @@ def test_status_inquiries_answer_for_a_synchronous_slave(engine):
 
 def test_a_python_exception_is_an_error_status_with_one_line_and_the_instance_lives_on(engine):
     _, _, vr = engine
-    s = _slave(engine, "exception")
-    s.instantiate(callbacks=CALLBACKS, loggingOn=True)
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
-    s.exitInitializationMode()
+    s = _started(engine, "exception")
     with pytest.raises(FMICallException) as exc:
         s.getReal([vr["thrust_N"], 9999])                        # no such value reference
     assert exc.value.status == 3                                 # fmi2Error, not fmi2Fatal
