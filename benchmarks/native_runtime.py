@@ -1,13 +1,14 @@
 """cruisefmu's FMI runtime (cruisefmu/native) beside pythonfmu 0.7's binary, in one run.
 
-    .venv/bin/python benchmarks/native_runtime.py [--calls 20000] [--repeats 5] [--starts 7]
+    .venv/bin/python benchmarks/native_runtime.py [--calls 20000] [--repeats 5] [--rounds 3]
+        [--starts 7]
 
 Builds EngineSimple, EngineComplex and Autopilot both ways (``build(native=True)``
 and ``build(native=False)``) and measures, alternating old and new:
 1. the cost of one fmi2GetReal (4 outputs) and one fmi2SetReal (3 inputs) of
    EngineSimple in this Python process, through fmpy's FMU2Slave (ctypes,
    GIL released and re-taken) and through bare PYFUNCTYPE pointers as
-   cruisefmu.master calls them; best of ``--repeats``;
+   cruisefmu.master calls them; best of ``--rounds`` x ``--repeats``;
 2. start-up in a C host (tests/c_host/fmu_host.c): wall time of a process that
    loads one FMU, instantiates, initializes and does one step, then exits
    (the host alone is ~1 ms); the new binary with an empty environment, the
@@ -96,14 +97,15 @@ def per_call_us(folder: Path, md, calls: int, repeats: int) -> dict[str, float]:
     return result
 
 
-def start_s(host: Path, folder: Path, md, env: dict, cwd: Path) -> float:
+def start_s(host: Path, folder: Path, md, env: dict, cwd: Path) -> tuple[float, int]:
+    """(wall time, exit status); the step must have been done (an abort at exit is counted)."""
     t0 = time.perf_counter()
     res = subprocess.run([str(host), "1", "0.05", str(folder), md.coSimulation.modelIdentifier,
                           md.guid], capture_output=True, text=True, env=env, cwd=cwd, timeout=300)
     elapsed = time.perf_counter() - t0
-    if res.returncode != 0:
+    if "status" in res.stdout or "fmu_host:" in res.stderr:
         raise RuntimeError(f"C host failed ({res.returncode}): {res.stderr.strip()[-300:]}")
-    return elapsed
+    return elapsed, res.returncode
 
 
 def import_times_ms(folder: Path) -> dict[str, float]:
@@ -125,6 +127,7 @@ def main(argv=None) -> None:
     p.add_argument("--calls", type=int, default=20000)
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--starts", type=int, default=7)
+    p.add_argument("--rounds", type=int, default=3)
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="cruisefmu_bench_") as tmp:
         tmp = Path(tmp)
@@ -138,16 +141,22 @@ def main(argv=None) -> None:
                 model = fmu.stem
                 folders[kind, model] = unzip(fmu, tmp / f"{kind} {model}")
                 mds[model] = read_model_description(str(fmu))
-        calls = {kind: per_call_us(folders[kind, "EngineSimple"], mds["EngineSimple"], args.calls,
-                                   args.repeats) for kind in ("old", "new", "old", "new")}
+        calls = {"old": {}, "new": {}}
+        for _ in range(args.rounds):  # alternated: the machine's speed drifts
+            for kind in ("old", "new"):
+                got = per_call_us(folders[kind, "EngineSimple"], mds["EngineSimple"], args.calls,
+                                  args.repeats)
+                for key, us in got.items():
+                    calls[kind][key] = min(us, calls[kind].get(key, us))
         clean = {"PATH": "/usr/bin:/bin"}
         old_env = {**clean, **host_environment()}
-        starts = {}
+        starts, aborts = {}, {"old": 0, "new": 0}
         for model in MODELS:
             for _ in range(args.starts):
                 for kind, env in (("old", old_env), ("new", clean)):
-                    starts.setdefault((kind, model), []).append(
-                        start_s(host, folders[kind, model], mds[model], env, tmp))
+                    elapsed, rc = start_s(host, folders[kind, model], mds[model], env, tmp)
+                    starts.setdefault((kind, model), []).append(elapsed)
+                    aborts[kind] += rc != 0
         imports = {model: import_times_ms(folders["new", model]) for model in MODELS}
         res = subprocess.run([sys.executable, "-X", "importtime", "-c",
                               "import numpy, scipy.linalg, scipy.signal"], capture_output=True, text=True)
@@ -159,7 +168,8 @@ def main(argv=None) -> None:
     print(f"Machine: {platform.machine()}, {os.cpu_count()} cores, {platform.platform()}, "
           f"Python {platform.python_version()}; load average at the end "
           f"{os.getloadavg()[0]:.1f} (the machine is shared).\n")
-    print(f"Per call, EngineSimple in this process, best of {args.repeats} x {args.calls} calls:\n")
+    print(f"Per call, EngineSimple in this process, best of {args.rounds} alternated rounds of "
+          f"{args.repeats} x {args.calls} calls:\n")
     print("| call | pythonfmu 0.7 binary | cruisefmu runtime |")
     print("|---|---|---|")
     for key in calls["old"]:
@@ -173,6 +183,9 @@ def main(argv=None) -> None:
         o, n = starts["old", model], starts["new", model]
         print(f"| {model} | {min(o):.2f} / {statistics.median(o):.2f} s | "
               f"{min(n):.2f} / {statistics.median(n):.2f} s |")
+    total = len(MODELS) * args.starts
+    print(f"\nProcesses that did not exit with 0 (after the step): pythonfmu binary "
+          f"{aborts['old']} of {total}, cruisefmu runtime {aborts['new']} of {total}.")
     print("\nImports of the entry module (`python -X importtime`, cumulative):\n")
     print("| FMU | numpy | scipy | whole entry module |")
     print("|---|---|---|---|")

@@ -97,7 +97,7 @@ typedef struct {
     X(PyWideStringList_Append) X(Py_InitializeFromConfig) X(PyStatus_Exception)                \
     X(Py_DecodeLocale) X(PyMem_RawFree) X(Py_IncRef) X(Py_DecRef) X(PyImport_ImportModule)     \
     X(PyObject_GetAttrString) X(PyObject_Call) X(PyObject_CallNoArgs)                          \
-    X(PyObject_CallFunctionObjArgs) X(PyObject_IsTrue) X(PyObject_Str) X(PySequence_Contains)  \
+    X(PyObject_CallFunctionObjArgs) X(PyObject_Vectorcall) X(PyObject_IsTrue) X(PyObject_Str) X(PySequence_Contains)  \
     X(PySequence_Index) X(PySequence_DelItem) X(PySequence_Size) X(PySequence_GetItem)         \
     X(PyList_New) X(PyList_Size) X(PyList_GetItem) X(PyList_SetItem) X(PyList_Insert)          \
     X(PyList_SetSlice) X(PyTuple_New) X(PyDict_New) X(PyDict_SetItemString)                    \
@@ -990,7 +990,7 @@ static fmi2Status get_values(Instance *in, const char *call, PyObject *method, c
         f = py_PyObject_GetAttrString(in->slave, name);
     else
         py_Py_IncRef(f);
-    PyObject *r = vrs && f ? py_PyObject_CallFunctionObjArgs(f, vrs, NULL) : NULL;
+    PyObject *r = vrs && f ? py_PyObject_Vectorcall(f, &vrs, 1, NULL) : NULL;
     decref(vrs);
     decref(f);
     if (!r)
@@ -1023,7 +1023,8 @@ static fmi2Status set_values(Instance *in, const char *call, PyObject *method, c
         f = py_PyObject_GetAttrString(in->slave, name);
     else
         py_Py_IncRef(f);
-    PyObject *r = vrs && values && f ? py_PyObject_CallFunctionObjArgs(f, vrs, values, NULL) : NULL;
+    PyObject *argv[2] = {vrs, values};
+    PyObject *r = vrs && values && f ? py_PyObject_Vectorcall(f, argv, 2, NULL) : NULL;
     decref(vrs);
     decref(values);
     decref(f);
@@ -1312,7 +1313,8 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint
     fmi2Status s;
     PyObject *t = py_PyFloat_FromDouble(currentCommunicationPoint);
     PyObject *h = py_PyFloat_FromDouble(communicationStepSize);
-    PyObject *r = t && h ? py_PyObject_CallFunctionObjArgs(in->do_step, t, h, NULL) : NULL;
+    PyObject *argv[2] = {t, h};
+    PyObject *r = t && h ? py_PyObject_Vectorcall(in->do_step, argv, 2, NULL) : NULL;
     decref(t);
     decref(h);
     int ok = r ? py_PyObject_IsTrue(r) : -1;
