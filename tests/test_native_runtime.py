@@ -164,3 +164,19 @@ def test_without_a_c_compiler_the_build_says_so_in_one_line_and_uses_pythonfmus_
         assert build_module.REFCOUNT_PIN in z.read(f"resources/{module}.py").decode()
     with pytest.raises(RuntimeError, match="no C compiler found"):
         build(tmp_path / "strict", only=("EngineSimple",), native=True)
+
+
+def test_only_the_autopilot_fmu_imports_scipy(fmu_dir, tmp_path):
+    """Start-up: the engines and the airframe need numpy only (components/autopilot.py
+    imports scipy inside the functions that use it); the Autopilot's entry module
+    imports scipy itself, so its cost is in fmi2Instantiate."""
+    import subprocess
+    for model in MODELS:
+        folder = Path(extract(str(fmu_dir / f"{model}.fmu"), str(tmp_path / model)))
+        module = (folder / "resources" / "slavemodule.txt").read_text().strip()
+        code = (f"import sys; sys.path.insert(0, {str(folder / 'resources')!r}); import {module}; "
+                "print(sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'numpy'}))")
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             cwd=tmp_path, check=True)
+        want = ["numpy", "scipy"] if model == "Autopilot" else ["numpy"]
+        assert res.stdout.split("\n")[0] == str(want), (model, res.stdout, res.stderr)
