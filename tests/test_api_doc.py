@@ -11,6 +11,8 @@ import cruisefmu
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "api.md"
 BLOCKS = re.findall(r"```python\n(.*?)```", DOC.read_text(encoding="utf-8"), re.S)
+README = [b for b in re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(encoding="utf-8"),
+                                re.S) if "import cruisefmu" in b]
 
 
 @pytest.fixture(scope="module")
@@ -41,3 +43,12 @@ def test_every_example_in_the_doc_runs(repo_like, monkeypatch, capsys):
     out = capsys.readouterr().out
     assert "completed" in out and "velocity_step" in out
     assert namespace["result"].ok and namespace["trimmed"].ok and namespace["both"].ok
+
+
+def test_the_readme_scripting_example_runs(repo_like, monkeypatch, capsys):
+    monkeypatch.chdir(repo_like)
+    assert README
+    for block in README:
+        exec(compile(block, "README.md", "exec"), {})
+    out = capsys.readouterr().out
+    assert "EngineComplex completed" in out and "EngineSimple completed" in out
