@@ -22,7 +22,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .atmosphere import check_altitude, density, power_altitude_factor
+from .atmosphere import ALTITUDE_MIN_M, TROPOPAUSE_M, check_altitude, density, power_altitude_factor
 
 HP_W = 745.7
 DATA_DIR = Path(__file__).with_name("data")
@@ -30,8 +30,19 @@ ENGINE_TABLE_FILE = "simonini_victor1plus.csv"
 PROPELLER_CHART_FILE = "propeller_5868-9_20deg.csv"
 
 
+# The engine models' altitudes: the troposphere, continued below sea level as the ISA is
+# (the piston engine's power factor of Eq. 4 falls to 0 near 15 km anyway).
+ENGINE_ALTITUDE_MIN_M = ALTITUDE_MIN_M
+ENGINE_ALTITUDE_MAX_M = TROPOPAUSE_M
+
+
 class EngineInputError(ValueError):
     """An engine input is outside what the model accepts."""
+
+
+def check_engine_altitude(altitude_m: float) -> None:
+    """AtmosphereRangeError unless -2000 <= altitude_m <= 11000 m."""
+    check_altitude(altitude_m, ENGINE_ALTITUDE_MIN_M, ENGINE_ALTITUDE_MAX_M, "the engine models")
 
 
 class EngineOutput(NamedTuple):
@@ -47,7 +58,7 @@ def check_inputs(throttle_norm: float, airspeed_mps: float, altitude_m: float) -
         raise EngineInputError(f"throttle_norm={float(throttle_norm)!r} is outside 0..1")
     if not (airspeed_mps >= 0.0 and math.isfinite(airspeed_mps)):
         raise EngineInputError(f"airspeed_mps={float(airspeed_mps)!r} must be finite and >= 0")
-    check_altitude(altitude_m)
+    check_engine_altitude(altitude_m)
 
 
 def _thrust(throttle_norm: float, power_W: float, airspeed_mps: float, floor_mps: float) -> float:
@@ -186,7 +197,7 @@ class ComplexEngine:
     """Engine chart + propeller chart (Eqs 3-11, 24).
 
     The cubic coefficients of P_av(V) are computed once on a uniform altitude
-    grid from 0 to 11 km (spacing at most ``altitude_step_m``) and linearly
+    grid from -2 to 11 km (spacing at most ``altitude_step_m``) and linearly
     interpolated between nodes: continuous in altitude, one polyval per call.
     """
 
@@ -201,10 +212,10 @@ class ComplexEngine:
 
     def _interpolate(self, altitude_m: float) -> list:
         """The 8 coefficients (P_av cubic, eta cubic) at altitude_m, as floats."""
-        check_altitude(altitude_m)
+        check_engine_altitude(altitude_m)
         grid = self._grid
         width = grid[1] - grid[0]  # uniform, at most altitude_step_m
-        k = int(altitude_m / width)
+        k = int((altitude_m - grid[0]) / width)
         if k > len(grid) - 2:
             k = len(grid) - 2
         f = (altitude_m - grid[k]) / width
@@ -252,8 +263,10 @@ class ComplexEngine:
 def _coefficient_table(params: ComplexEngineParams) -> tuple[np.ndarray, np.ndarray]:
     fits = fit_propeller(params)
     table = read_table(params.engine_table)
-    cells = max(1, math.ceil(11000.0 / params.altitude_step_m - 1e-9))
-    grid = np.linspace(0.0, 11000.0, cells + 1)  # uniform nodes, last one exactly at 11 km
+    span = ENGINE_ALTITUDE_MAX_M - ENGINE_ALTITUDE_MIN_M
+    cells = max(1, math.ceil(span / params.altitude_step_m - 1e-9))
+    # uniform nodes, the first exactly at -2 km, the last exactly at 11 km
+    grid = np.linspace(ENGINE_ALTITUDE_MIN_M, ENGINE_ALTITUDE_MAX_M, cells + 1)
     coefficients = np.array([fit_power_curve(engine_points(params, fits, table, h)) for h in grid])
     return grid, coefficients
 

@@ -86,7 +86,7 @@ def test_trim_throttle_rises_with_speed_above_minimum_power(capsys):
     (("--speed", "-5"), "speed"),
     (("--speed", "nan"), "speed"),
     (("--altitude", "12000"), "altitude"),
-    (("--altitude", "-5"), "altitude"),
+    (("--altitude", "-2500"), "altitude"),
     (("--gamma", "15"), "power is insufficient"),
     (("--gamma", "60"), "flight-path angle"),
 ])

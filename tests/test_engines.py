@@ -169,7 +169,17 @@ def test_bad_engine_input_raises_naming_the_variable(name, throttle, v, variable
 
 
 @pytest.mark.parametrize("name", ENGINES)
-@pytest.mark.parametrize("h", [-1.0, 11001.0, math.nan])
+def test_engines_accept_sea_level_round_off_and_altitudes_below_sea_level(name):
+    """-5.55e-19 m (a level flight at 0 m after round-off) is sea level; thrust rises
+    smoothly with density down to -2 km, the lower end of the ISA."""
+    engine = ENGINES[name]
+    at = {h: engine.evaluate(0.5, 54.0, h).thrust_N for h in (-2000.0, -1000.0, -5.55e-19, 0.0, 1000.0)}
+    assert at[-5.55e-19] == pytest.approx(at[0.0], rel=1e-12)
+    assert at[-2000.0] > at[-1000.0] > at[0.0] > at[1000.0]
+
+
+@pytest.mark.parametrize("name", ENGINES)
+@pytest.mark.parametrize("h", [-2001.0, 11001.0, math.nan])
 def test_bad_altitude_raises_atmosphere_error(name, h):
     with pytest.raises(AtmosphereRangeError, match="altitude_m"):
         ENGINES[name].evaluate(0.5, 54.0, h)
@@ -206,7 +216,7 @@ def test_coarse_altitude_grid_reproduces_its_end_node():
     """A grid step that does not divide 11 km still has a node at 11 km (regression)."""
     coarse = ComplexEngine(dataclasses.replace(COMPLEX.params, altitude_step_m=300.0))
     assert coarse.altitude_grid_m[-1] == 11000.0
-    assert np.allclose(np.diff(coarse.altitude_grid_m), coarse.altitude_grid_m[1])
+    assert np.allclose(np.diff(coarse.altitude_grid_m), coarse.altitude_grid_m[1] - coarse.altitude_grid_m[0])
     for h in (0.0, 10950.0, 11000.0):
         assert coarse.power_available_W(54.0, h) == pytest.approx(
             COMPLEX.power_available_W(54.0, h), rel=2e-3)

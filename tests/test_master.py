@@ -158,9 +158,10 @@ def test_degree_reference_needs_a_variable_in_rad(tmp_path, fmu_dir):
 
 # ------------------------------------------------------------------ failures
 def test_failure_mid_run_keeps_the_results(open_loop, tmp_path):
-    """Start 15 m under the top of the atmosphere model, climbing: the airframe FMU
+    """Start 15 m under the airframe's altitude_max_m, climbing: the airframe FMU
     refuses the step that leaves it (fmi2Discard)."""
     sc = (open_loop.with_stop_time(5.0).with_setting(Port("airframe", "altitude_start_m"), 10985.0)
+          .with_setting(Port("airframe", "altitude_max_m"), 11000.0)
           .with_setting(Port("airframe", "theta_start_rad"), 0.4))
     state, out = run_scenario(sc, tmp_path / "run", progress=False)
     assert state.status == "failed"
@@ -173,7 +174,8 @@ def test_failure_mid_run_keeps_the_results(open_loop, tmp_path):
     assert rec["status"] == "failed" and rec["message"] == state.message
     assert rec["time_reached_s"] == pytest.approx(state.time_s)
     assert any("11000" in m for m in rec["fmu_log"]["airframe"])
-    assert rec["settings"] == {"airframe.altitude_start_m": 10985.0, "airframe.theta_start_rad": 0.4}
+    assert rec["settings"] == {"airframe.altitude_start_m": 10985.0, "airframe.altitude_max_m": 11000.0,
+                               "airframe.theta_start_rad": 0.4}
 
 
 # ------------------------------------------------------------------ monolithic reference

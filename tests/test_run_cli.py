@@ -123,6 +123,7 @@ def test_run_failing_in_an_fmu_exits_1_and_keeps_the_results(tmp_path, fmu_dir, 
     out = tmp_path / "out"
     status, stdout, err = run(capsys, "run", scenario, "--stop-time", 5.0, "--out", out, "--quiet",
                               "--set", "airframe.altitude_start_m=10985",
+                              "--set", "airframe.altitude_max_m=11000",
                               "--set", "airframe.theta_start_rad=0.4")
     assert status == 1
     assert "status: failed" in stdout

@@ -7,6 +7,16 @@ The 12 rigid-body states and 3 actuator states are integrated together with
 RK4, inputs held over the communication step, internal step no longer than
 ``integration_step_s``. The start state is a wings-level condition given by
 the *_start parameters (``cruisefmu`` writes a trim there).
+
+Altitude: the atmosphere (components.atmosphere) covers -2 km .. 84.852 km; the
+parameters ``altitude_min_m``/``altitude_max_m`` narrow the range the airframe may fly
+in (leaving it is an error, fmi2Discard). ``ground_altitude_m`` (default 0 m) is the
+ground: when the altitude descends through it (by more than ``GROUND_TOLERANCE_M``,
+so a level trim at ground level does not touch it by round-off) the step stops at the
+crossing, located within the RK4 substep by bisection on the substep length; the state
+is frozen there, one message ``ground contact at t=<time> s ...`` is logged (category
+logStatusDiscard), ``terminated`` is set (fmi2GetBooleanStatus(fmi2Terminated)) and
+the step returns fmi2Discard, as does every later step, without moving the state.
 """
 from __future__ import annotations
 
@@ -16,12 +26,13 @@ import math
 from .. import actuators
 from .. import airframe as af
 from ..atmosphere import ALTITUDE_MAX_M, ALTITUDE_MIN_M
-from ..integrator import advance
-from .base import InputError, ModelSlave
+from ..integrator import advance, rk4_step_list
+from .base import InputError, ModelSlave, Terminated
 
 SURFACES = ("elevator", "aileron", "rudder")
 DEFAULT_ACTUATORS = {"elevator": actuators.ELEVATOR, "aileron": actuators.AILERON,
                      "rudder": actuators.RUDDER}
+GROUND_TOLERANCE_M = 1e-6  # a descent this far below the ground is contact, not round-off
 
 
 class Airframe(ModelSlave):
@@ -49,6 +60,12 @@ class Airframe(ModelSlave):
         p = af.AirframeParams()
         self.parameter("mass_kg", p.mass_kg, "Mass (Table 1)")
         self.parameter("integration_step_s", 0.01, "Largest internal RK4 step")
+        self.parameter("ground_altitude_m", 0.0, "Ground level: descending through it ends the "
+                       "simulation (ground contact, fmi2Terminated)")
+        self.parameter("altitude_min_m", ALTITUDE_MIN_M, "Lowest altitude the airframe may fly at "
+                       "(the atmosphere model's lower end by default)")
+        self.parameter("altitude_max_m", ALTITUDE_MAX_M, "Highest altitude the airframe may fly at "
+                       "(the atmosphere model's upper end by default)")
         for s, act in DEFAULT_ACTUATORS.items():
             self.parameter(f"{s}_time_constant_s", act.time_constant_s, f"{s} actuator lag")
             self.parameter(f"{s}_min_rad", act.position_min, f"{s} lower position limit")
@@ -83,10 +100,26 @@ class Airframe(ModelSlave):
         self.finite(*(n for n in self._parameter_names()))
         if self.airspeed_start_mps <= 0.0:
             raise InputError(f"airspeed_start_mps={self.airspeed_start_mps!r} must be > 0")
+        self.check_altitudes()
         rb = af.state_from_flight(self.airspeed_start_mps, self.alpha_start_rad, self.theta_start_rad,
                                   self.altitude_start_m, self.beta_start_rad, self.phi_start_rad,
                                   self.psi_start_rad)
         return rb.tolist() + [getattr(self, f"{s}_start_rad") for s in SURFACES]
+
+    def check_altitudes(self) -> None:
+        low, high, ground = self.altitude_min_m, self.altitude_max_m, self.ground_altitude_m
+        if not ALTITUDE_MIN_M <= low < high <= ALTITUDE_MAX_M:
+            raise InputError(f"altitude_min_m={low!r}, altitude_max_m={high!r}: expected "
+                             f"{ALTITUDE_MIN_M:g} <= altitude_min_m < altitude_max_m <= "
+                             f"{ALTITUDE_MAX_M:g} m (the atmosphere model's range)")
+        if not low <= ground <= high:
+            raise InputError(f"ground_altitude_m={ground!r} is outside altitude_min_m.."
+                             f"altitude_max_m ({low:g}..{high:g} m)")
+        start = self.altitude_start_m
+        if start < ground:
+            raise InputError(f"altitude_start_m={start!r} is below ground_altitude_m={ground!r}")
+        if start > high:
+            raise InputError(f"altitude_start_m={start!r} is above altitude_max_m={high!r}")
 
     def _parameter_names(self):
         return [v.name for v in self.vars.values() if v.causality.name == "parameter"]
@@ -139,11 +172,45 @@ class Airframe(ModelSlave):
         if not total - total == 0.0 and not all(map(math.isfinite, x)):
             raise InputError("the state became non-finite")
         altitude = -x[af.DOWN]
-        if not ALTITUDE_MIN_M <= altitude <= ALTITUDE_MAX_M:
-            raise InputError(f"altitude_m={altitude:.1f} left the atmosphere model (0..11000 m)")
+        if altitude < self.ground_altitude_m - GROUND_TOLERANCE_M:
+            self._ground_contact(f, current_time, step_size)
+        if not self.altitude_min_m <= altitude <= self.altitude_max_m:
+            raise InputError(f"altitude_m={altitude:.6g} left altitude_min_m..altitude_max_m "
+                             f"({self.altitude_min_m:g}..{self.altitude_max_m:g} m)")
         if not math.sqrt(x[0] ** 2 + x[1] ** 2 + x[2] ** 2) > 1.0:
             raise InputError("airspeed fell below 1 m/s")
         self._x = x
+
+    def _ground_contact(self, f, current_time: float, step_size: float) -> None:
+        """Redo the step substep by substep (the same RK4 substeps as ``advance``), find
+        the substep in which the altitude falls below the contact level, bisect its length
+        to the crossing, freeze the state there and raise Terminated."""
+        level = self.ground_altitude_m - GROUND_TOLERANCE_M
+        n = max(1, math.ceil(step_size / self.integration_step_s - 1e-9))
+        h = step_size / n
+        x = self._x
+        for i in range(n):
+            t = current_time + i * h
+            x_next = rk4_step_list(f, t, x, h)
+            if -x_next[af.DOWN] < level:
+                lo, hi = 0.0, h  # altitude >= level after lo, < level after hi
+                for _ in range(60):
+                    mid = 0.5 * (lo + hi)
+                    if -rk4_step_list(f, t, x, mid)[af.DOWN] < level:
+                        hi = mid
+                    else:
+                        lo = mid
+                self._contact(rk4_step_list(f, t, x, lo) if lo > 0.0 else x, t + lo)
+            x = x_next
+        self._contact(x, current_time + step_size)  # pragma: no cover (the same substeps)
+
+    def _contact(self, x: list, t_contact: float):
+        self._x = x
+        vt = af.velocity_angles(x)[0]
+        sink = -math.sin(af.flight_path_angle(x)) * vt
+        raise Terminated(f"ground contact at t={t_contact:.6g} s (ground_altitude_m="
+                         f"{self.ground_altitude_m:g} m, sink rate {sink:.3g} m/s, "
+                         f"airspeed {vt:.3g} m/s)")
 
     def internal_state(self):
         return {"x": None if self._x is None else [float(v) for v in self._x]}

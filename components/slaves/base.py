@@ -46,6 +46,12 @@ class InputError(ValueError):
     """An input or parameter value the model cannot accept (becomes fmi2Discard)."""
 
 
+class Terminated(Exception):
+    """An event of the model ends the simulation (the airframe's ground contact): the slave
+    sets ``terminated`` (the host reads it with fmi2GetBooleanStatus(fmi2Terminated)), logs
+    the message once and this and every later doStep return fmi2Discard."""
+
+
 class ModelSlave(Fmi2Slave):
     """Base of every cruisefmu slave; subclasses declare ports in ``__init__``."""
 
@@ -67,6 +73,10 @@ class ModelSlave(Fmi2Slave):
         self._last_set_vrs = None
         self._derived_dirty = True
         self._failed: Optional[str] = None
+        # True once an event of the model ended the simulation (see Terminated); a new
+        # instance (pythonfmu's fmi2Reset builds one) starts False again
+        self.terminated: bool = False
+        self._terminated_message = ""
         self.parameters_changed = True  # set by a setReal of a parameter; slaves may cache on it
         self._maybe_nonfinite = False  # set once a NaN or inf may have been set
         self.inputs_changed = True  # set by every setReal; a slave may keep what it derived
@@ -284,8 +294,17 @@ class ModelSlave(Fmi2Slave):
         if self._failed is not None:
             self.log(self._failed, Fmi2Status.discard, "logStatusDiscard")
             return False
+        if self.terminated:  # the state stays where the event froze it
+            self.log(f"{self._terminated_message}; the simulation has terminated",
+                     Fmi2Status.discard, "logStatusDiscard")
+            return False
         try:
             self.advance(current_time, step_size)
+        except Terminated as exc:
+            self.terminated, self._terminated_message = True, self._clean(str(exc))
+            self.log(self._terminated_message, Fmi2Status.discard, "logStatusDiscard")
+            self._dirty = True
+            return False
         except Exception as exc:  # noqa: BLE001 - an escape would be fmi2Fatal
             self.log(self._clean(f"{self.instance_name} at t={current_time:g} s: {exc}"),
                      Fmi2Status.discard, "logStatusDiscard")
@@ -299,7 +318,8 @@ class ModelSlave(Fmi2Slave):
             if var.causality != Fmi2Causality.output:
                 values[var.name] = var.getter()
         return {"variables": values, "internal": self.internal_state(),
-                "running": self._running}
+                "running": self._running, "terminated": self._terminated_message if
+                self.terminated else None}
 
     def _set_fmu_state(self, state: Dict[str, Any]):
         by_name = {v.name: v for v in self.vars.values()}
@@ -307,6 +327,8 @@ class ModelSlave(Fmi2Slave):
             by_name[name].setter(value)
         self.restore_internal_state(state["internal"])
         self._running = state["running"]
+        message = state.get("terminated")
+        self.terminated, self._terminated_message = message is not None, message or ""
         self._dirty = self.inputs_changed = True
 
     # ------------------------------------------------------------ helpers

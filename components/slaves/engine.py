@@ -13,8 +13,8 @@ from __future__ import annotations
 from dataclasses import fields
 
 from .. import actuators
-from ..atmosphere import AtmosphereRangeError, check_altitude
-from ..engines import EngineInputError
+from ..atmosphere import AtmosphereRangeError
+from ..engines import EngineInputError, check_engine_altitude
 from ..integrator import advance
 from .base import InputError, ModelSlave
 
@@ -78,7 +78,7 @@ class EngineSlave(ModelSlave):
         if self.airspeed_mps < 0.0:
             raise InputError(f"airspeed_mps={self.airspeed_mps!r} must be >= 0")
         try:
-            check_altitude(self.altitude_m)
+            check_engine_altitude(self.altitude_m)
         except AtmosphereRangeError as exc:
             raise InputError(str(exc)) from None
         self.inputs_changed = False
