@@ -12,6 +12,7 @@ from components.atmosphere import AtmosphereRangeError
 from components.engines import EngineInputError
 
 from .errors import UserError
+from .outputs import writable_file, writable_folder
 
 USER_ERRORS = (UserError, AtmosphereRangeError, EngineInputError)
 
@@ -97,6 +98,7 @@ def cmd_table4(args) -> None:
 
 def cmd_build(args) -> None:
     from .build import build
+    writable_folder(args.out, "--out")
     for path in build(args.out):
         print(path)
 
@@ -144,14 +146,28 @@ def cmd_paper(args) -> None:
 def cmd_sweep(args) -> int:
     from pathlib import Path
     from .studies.sweep import load_sweep, run_sweep
-    sweep = load_sweep(args.sweep)
     if args.workers < 1:
         raise UserError(f"--workers {args.workers}: expected a whole number >= 1")
+    if not (args.connect_timeout > 0 and math.isfinite(args.connect_timeout)):
+        raise UserError(f"--connect-timeout {args.connect_timeout:g}: expected a number of seconds > 0")
+    sweep = load_sweep(args.sweep)
     out = Path(args.out) if args.out else Path("out") / "sweeps" / sweep.name
     counts = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler,
-                       progress=not args.quiet)
-    print(f"summary: {out / 'summary.csv'} ({counts['total']} runs: {counts['completed']} completed, "
-          f"{counts['failed']} failed, {counts['skipped']} already done; {counts['wall_time_s']:.1f} s)")
+                       progress=not args.quiet, retry_failed=args.retry_failed,
+                       connect_timeout_s=args.connect_timeout)
+    summary = out / "summary.csv"
+    print(f"summary: {summary} ({counts['total']} runs: {counts['completed']} completed, "
+          f"{counts['failed']} failed, {counts['terminated']} terminated; {counts['ran']} run now, "
+          f"{counts['skipped']} already done; {counts['wall_time_s']:.1f} s)")
+    bad = counts["failed"] + counts["terminated"]
+    if bad:
+        print(f"cruisefmu sweep: {counts['failed']} of {counts['total']} runs failed and "
+              f"{counts['terminated']} terminated (ground contact or another end set by an FMU); "
+              f"why is in the status and message columns of {summary}"
+              + (f"; rerun the failed ones with --retry-failed" if counts["failed"] else "")
+              + ("" if args.allow_failures else " (exit 1; --allow-failures exits 0)"),
+              file=sys.stderr)
+        return 0 if args.allow_failures else 1
     return 0
 
 
@@ -207,7 +223,7 @@ def cmd_run(args) -> int:
     from pathlib import Path
     from .cosim.results import run_scenario
     sc = _scenario_from_args(args)
-    out = Path(args.out) if args.out else Path("out") / sc.name
+    out = writable_folder(args.out if args.out else Path("out") / sc.name, "--out")
     state, out = run_scenario(sc, out, progress=not args.quiet)
     swapped = [f"{n}={spec.fmu.stem}" for n, spec in sc.instances.items() if spec.original_fmu]
     label = sc.name + (f" ({', '.join(swapped)})" if swapped else "")
@@ -244,7 +260,7 @@ def cmd_compare(args) -> int:
     variants = {name: sc.with_fmu(instance, path) for name, path in zip(_variant_names(paths), paths)}
     for variant in variants.values():  # every user error before the first run
         build_system(variant)
-    out = Path(args.out) if args.out else Path("out") / f"{sc.name}_compare"
+    out = writable_folder(args.out if args.out else Path("out") / f"{sc.name}_compare", "--out")
     data, status = {}, 0
     for name, variant in variants.items():
         state, run_dir = run_scenario(variant, out / name, progress=not args.quiet)
@@ -266,6 +282,7 @@ def cmd_export_ssp(args) -> int:
     from .cosim.master import SimulationError
     from .cosim.ssp import export_ssp
     sc = _scenario_from_args(args)
+    writable_file(args.out, "OUT.ssp")
     try:
         path = export_ssp(sc, args.out)
     except SimulationError as exc:
@@ -335,8 +352,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="many runs of a scenario on Dask: summary.csv and plots")
     p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (docs/sweeps.md)")
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler instead")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="an existing Dask scheduler instead, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
+                   help="seconds to wait for the scheduler and its first worker (default 10)")
     p.add_argument("--out", metavar="DIR", help="output folder (default out/sweeps/<name>)")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="run the failed runs of an earlier sweep into the same folder again")
+    p.add_argument("--allow-failures", action="store_true",
+                   help="exit 0 even when runs failed or were terminated")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("env", help="environment a non-Python FMI host needs for the FMUs")
@@ -355,6 +379,10 @@ def main(argv=None) -> int:
     except BrokenPipeError:  # output piped into e.g. head
         sys.stderr.close()
         return 0
+    except OSError as exc:  # a file system failure while writing (disk full, removed folder)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"cruisefmu {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"cruisefmu {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -1,12 +1,19 @@
 """Sweeps: file checks, case generation, failed runs recorded, resume, plots, Dask workers."""
 import csv
+import os
 import shutil
+import socket
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
 
+from cruisefmu.cli import main
 from cruisefmu.errors import UserError
-from cruisefmu.studies.sweep import case_id, load_sweep, run_case, run_sweep
+from cruisefmu.studies.sweep import (METRICS, axis_label, case_id, columns, load_sweep, run_case,
+                                     run_sweep, write_plots)
 
 SCENARIOS = Path(__file__).parents[1] / "scenarios"
 
@@ -70,6 +77,14 @@ random = {{ distribution = "uniform", low = 0.004, high = 0.006, samples = 5, se
     ('base = "velocity_step.toml"\n[[axes]]\ntarget = "x"\nrandom = { samples = 2 }\n'
      '[[axes]]\ntarget = "y"\nrandom = { samples = 3 }\n', "axes"),
     ('base = "velocity_step.toml"\naxes = [\n', "not valid TOML"),
+    ('base = "velocity_step.toml"\n[[axes]]\ntarget = "trim.airspeed"\nvalues = [50.0]\n',
+     "axes[0].target"),
+    ('base = "velocity_step.toml"\n[[axes]]\ntarget = "airfram.mass_kg"\nvalues = [150.0]\n',
+     "axes[0].target = 'airfram.mass_kg'"),
+    ('base = "velocity_step.toml"\n' + ENGINES + '[[axes]]\ntarget = "airframe.no_such"\nvalues = [1.0]\n',
+     "axes[1].target = 'airframe.no_such'"),
+    ('base = "velocity_step.toml"\n[[axes]]\ntarget = "reference.autopilot.airspeed_ref_mps"\n'
+     'values = [1.0]\n', "axes[0].target"),
 ])
 def test_bad_sweep_files_give_one_line_errors_naming_file_and_key(base, text, key):
     path = _write(base / "bad.toml", text)
@@ -77,17 +92,25 @@ def test_bad_sweep_files_give_one_line_errors_naming_file_and_key(base, text, ke
         load_sweep(path)
     msg = str(err.value)
     assert "\n" not in msg and "bad.toml" in msg and key in msg
+    assert "--set" not in msg    # no --set was given: the message is about the sweep file
 
 
-def test_a_failing_run_is_recorded_with_its_error(base):
-    path = _write(base / "f.toml", f'''base = "velocity_step.toml"
-stop_time_s = 1.0
+def _speed_sweep(base, name: str, stop_time_s: float, speeds: list, head: str = "",
+                 scenario: str = "velocity_step.toml") -> Path:
+    """A sweep file of a scenario (the velocity step) over trim airspeeds only."""
+    return _write(base / f"{name}.toml", f'''name = "{name}"
+base = "{scenario}"
+stop_time_s = {stop_time_s}
+{head}
 [[axes]]
 name = "airspeed_mps"
 target = "trim.airspeed_mps"
-values = [85.0]
+values = {speeds}
 ''')
-    sweep = load_sweep(path)
+
+
+def test_a_failing_run_is_recorded_with_its_error(base):
+    sweep = load_sweep(_speed_sweep(base, "f", 1.0, [85.0]))
     row = run_case(sweep, sweep.cases()[0])
     assert row["status"] == "failed"
     assert "power is insufficient" in row["message"]
@@ -115,12 +138,13 @@ values = [50.0, 56.0, 85.0]
         assert float(ok[("simple", v)]["trim_throttle"]) < float(ok[("complex", v)]["trim_throttle"])
     assert (out / "summary_airspeed_mps.png").stat().st_size > 1000
     again = run_sweep(sweep, out, workers=1, progress=False)
-    assert again["skipped"] == 6 and again["completed"] == 0
+    assert again["skipped"] == 6 and again["ran"] == 0 and again["failed"] == 2
     # drop one finished row (as after a crash): only that run is done again
     lines = (out / "summary.csv").read_text().splitlines()
     (out / "summary.csv").write_text("\n".join(lines[:-1]) + "\n")
     resumed = run_sweep(sweep, out, workers=1, progress=False)
-    assert resumed["skipped"] == 5 and resumed["completed"] + resumed["failed"] == 1
+    assert resumed["skipped"] == 5 and resumed["ran"] == 1
+    assert resumed["completed"] == 4 and resumed["failed"] == 2
     assert len(list(csv.DictReader(open(out / "summary.csv")))) == 6
 
 
@@ -149,3 +173,226 @@ metrics = ["trim_throttle"]
     finally:
         sweep_module._POOL.close()
         sweep_module._POOL = None
+
+
+# ------------------------------------------------------------------ the envelope, statuses, exit
+def _envelope(base, speeds, altitudes, name="env") -> Path:
+    text = (base.parent / "scenarios" / "sweeps" / "envelope_trim.toml").read_text()
+    text = text.replace('name = "envelope_trim"', f'name = "{name}"')
+    text = text.replace("grid = { start = 45.0, stop = 62.0, num = 18 }", f"values = {speeds}")
+    text = text.replace("grid = { start = 0.0, stop = 4000.0, num = 5 }", f"values = {altitudes}")
+    return _write(base / "sweeps" / f"{name}.toml", text)
+
+
+def test_envelope_trim_reduced_grid_completes_every_run_sea_level_included(base, tmp_path):
+    """The shipped envelope at its corners and sea level: no run fails (sea level used to
+    die of round-off below 0 m), the trim throttle rises with altitude and speed."""
+    sweep = load_sweep(_envelope(base, [45.0, 62.0], [0.0, 4000.0]))
+    counts = run_sweep(sweep, tmp_path / "out", workers=1, progress=False)
+    assert counts["total"] == 8 and counts["completed"] == 8 and counts["failed"] == 0
+    rows = list(csv.DictReader(open(tmp_path / "out" / "summary.csv")))
+    throttle = {(r["engine"], float(r["airspeed_mps"]), float(r["altitude_m"])): float(r["trim_throttle"])
+                for r in rows}
+    for e in ("complex", "simple"):
+        assert throttle[(e, 45.0, 0.0)] < throttle[(e, 45.0, 4000.0)]
+        assert throttle[(e, 45.0, 0.0)] < throttle[(e, 62.0, 0.0)]
+        assert throttle[(e, 62.0, 0.0)] == pytest.approx(
+            float(next(r for r in rows if r["engine"] == e and r["airspeed_mps"] == "62.0"
+                       and r["altitude_m"] == "0.0")["steady_throttle"]), rel=1e-6)
+    assert all(r["status"] == "completed" and r["message"] == "" for r in rows)
+
+
+@pytest.mark.slow
+def test_shipped_envelope_trim_completes_all_180_runs(base, tmp_path):
+    sweep = load_sweep(base / "sweeps" / "envelope_trim.toml")
+    counts = run_sweep(sweep, tmp_path / "out", workers=2, progress=False)
+    assert counts["total"] == 180 and counts["completed"] == 180
+
+
+def test_retry_failed_reruns_only_the_failed_runs(base, tmp_path):
+    """A run fails because its FMU file is missing; with the file in place, a plain resume
+    skips it, --retry-failed runs it (and only it) again, one row per run remains."""
+    shutil.copy(base.parent / "fmus" / "EngineSimple.fmu", base.parent / "fmus" / "Later.fmu")
+    path = _write(base / "r.toml", '''name = "retry"
+base = "velocity_step.toml"
+stop_time_s = 1.0
+metrics = ["trim_throttle"]
+[[axes]]
+name = "engine"
+target = "fmu:engine"
+values = ["../fmus/EngineComplex.fmu", "../fmus/Later.fmu"]
+labels = ["complex", "later"]
+[[axes]]
+name = "airspeed_mps"
+target = "trim.airspeed_mps"
+values = [50.0, 56.0]
+''')
+    sweep = load_sweep(path)
+    (base.parent / "fmus" / "Later.fmu").unlink()
+    out = tmp_path / "out"
+    first = run_sweep(sweep, out, workers=1, progress=False)
+    assert first["completed"] == 2 and first["failed"] == 2
+    ids = {r["run_id"]: r for r in csv.DictReader(open(out / "summary.csv"))}
+    failed = {i for i, r in ids.items() if r["status"] == "failed"}
+    assert all("Later.fmu" in ids[i]["message"] for i in failed)
+    shutil.copy(base.parent / "fmus" / "EngineSimple.fmu", base.parent / "fmus" / "Later.fmu")
+    assert run_sweep(sweep, out, workers=1, progress=False)["ran"] == 0
+    retried = run_sweep(sweep, out, workers=1, progress=False, retry_failed=True)
+    assert retried["ran"] == 2 and retried["retried"] == 2 and retried["completed"] == 4
+    rows = list(csv.DictReader(open(out / "summary.csv")))
+    assert len(rows) == 4 and {r["run_id"] for r in rows} == set(ids)
+    kept = {r["run_id"]: r for r in rows if r["run_id"] not in failed}
+    assert kept == {i: r for i, r in ids.items() if i not in failed}   # not run again
+
+
+def _cli(capsys, *argv):
+    status = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def test_a_sweep_with_failed_runs_exits_1_unless_allowed_and_says_where(base, tmp_path, capsys):
+    path = _speed_sweep(base, "x", 1.0, [54.0, 85.0], 'metrics = ["trim_throttle"]')
+    out = tmp_path / "out"
+    status, stdout, err = _cli(capsys, "sweep", path, "--workers", 1, "--out", out, "--quiet")
+    assert status == 1
+    line = [x for x in err.splitlines() if x.startswith("cruisefmu sweep:")]
+    assert len(line) == 1 and "1 of 2 runs failed" in line[0] and str(out / "summary.csv") in line[0]
+    assert "--retry-failed" in line[0] and "Traceback" not in err
+    status, stdout, err = _cli(capsys, "sweep", path, "--out", out, "--quiet", "--allow-failures")
+    assert status == 0 and "1 failed" in stdout and "2 already done" in stdout
+
+
+def test_terminated_runs_are_counted_apart_exit_1_and_marked_in_the_plots(base, tmp_path, capsys):
+    """Rows with status terminated (ground contact, as the master reports an FMU's
+    fmi2Terminated) are finished (not run again), counted apart from failures, and the
+    figure marks them."""
+    path = _speed_sweep(base, "t", 1.0, [50.0, 54.0, 58.0],
+                        'metrics = ["trim_throttle", "steady_throttle"]', scenario="cruise.toml")
+    sweep = load_sweep(path)
+    out = tmp_path / "out"
+    out.mkdir()
+    with open(out / "summary.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["run_id", "airspeed_mps", "trim_throttle", "steady_throttle", "status", "message",
+                    "wall_time_s"])
+        for case, (st, msg) in zip(sweep.cases(), [("completed", ""), ("terminated",
+                                   "ground contact at t=12.34 s (ground_altitude_m=0 m)"),
+                                   ("failed", "boom")]):
+            w.writerow([case_id(case), case["airspeed_mps"][1], 0.4 if st != "failed" else "",
+                        0.4 if st == "completed" else "", st, msg, 0.1])
+    status, stdout, err = _cli(capsys, "sweep", path, "--out", out, "--quiet")
+    assert status == 1 and "1 completed, 1 failed, 1 terminated" in stdout
+    assert "1 terminated" in err and "3 already done" in stdout
+    assert (out / "summary_airspeed_mps.png").stat().st_size > 1000
+
+
+def test_every_empty_metric_cell_of_a_completed_run_is_explained(base):
+    sweep = load_sweep(_speed_sweep(base, "m", 3.0, [54.0]))
+    row = run_case(sweep, sweep.cases()[0])
+    assert row["status"] == "completed"
+    empty = [m for m in METRICS if row[m] is None]
+    assert "speed_settling_time_s" in empty and "gamma_settling_time_s" in empty
+    for m in empty:
+        assert m in row["message"]
+    assert "had not settled within 2 percent" in row["message"]
+    assert "no flight-path angle step in this run" in row["message"]
+
+
+def _summary_in_process(sweep, out: Path) -> list[dict]:
+    """summary.csv as run_sweep writes it, the runs done in this process (no cluster)."""
+    out.mkdir(parents=True, exist_ok=True)
+    rows = [run_case(sweep, case) for case in sweep.cases()]
+    with open(out / "summary.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns(sweep), extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    return rows
+
+
+def test_plots_label_units_share_one_legend_and_skip_single_valued_axes(base, tmp_path):
+    assert axis_label("speed_settling_time_s") == "speed settling time [s]"
+    assert axis_label("trim_alpha_deg") == "trim alpha [deg]"
+    assert axis_label("speed_overshoot_percent") == "speed overshoot [percent]"
+    assert "fraction of full throttle" in axis_label("steady_throttle")
+    assert axis_label("mass", "airframe.mass_kg") == "mass [kg]"
+    sweep = load_sweep(_envelope(base, [50.0, 56.0], [0.0, 1000.0, 2000.0], name="p"))
+    sweep = type(sweep)(**{**sweep.__dict__, "stop_time_s": 0.1})
+    out = tmp_path / "out"
+    _summary_in_process(sweep, out)
+    names = sorted(p.name for p in write_plots(sweep, out))
+    assert names == ["summary_airspeed_mps.png", "summary_altitude_m.png"]   # not engine
+    single = type(sweep)(**{**sweep.__dict__, "axes": sweep.axes[:2] + (
+        type(sweep.axes[2])("altitude_m", "trim.altitude_m", (0.0,), ("0.0",)),)})
+    assert [p.name for p in write_plots(single, out)] == ["summary_airspeed_mps.png"]
+
+
+# ------------------------------------------------------------------ real Dask scheduler
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture()
+def dask_cluster(tmp_path):
+    """`dask scheduler` and two `dask worker` processes on 127.0.0.1, stopped afterwards."""
+    dask = Path(sys.executable).with_name("dask")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    logs = [open(tmp_path / f"dask{k}.log", "w") for k in range(3)]
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}
+    procs = [subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], stdout=logs[0], stderr=subprocess.STDOUT, env=env)]
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            break
+        except OSError:
+            time.sleep(0.2)
+    procs += [subprocess.Popen([str(dask), "worker", address, "--nthreads", "1", "--nworkers", "1",
+                                "--no-dashboard", "--no-nanny", "--host", "127.0.0.1"], stdout=log,
+                               stderr=subprocess.STDOUT, env=env) for log in logs[1:]]
+    try:
+        yield address
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in reversed(procs):
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        for log in logs:
+            log.close()
+
+
+def test_a_real_scheduler_with_two_workers_gives_the_local_cluster_summary(base, tmp_path, dask_cluster):
+    from dask.distributed import Client
+    """The same rows as the runs made in this process (which a LocalCluster gives too,
+    test_sweep_on_two_workers...): metrics equal to the last digit."""
+    sweep = load_sweep(_envelope(base, [50.0, 58.0], [0.0, 3000.0], name="remote"))
+    with Client(dask_cluster, timeout=30) as client:
+        client.wait_for_workers(2, timeout=60)
+    remote = run_sweep(sweep, tmp_path / "remote", scheduler=dask_cluster, progress=False)
+    assert remote["completed"] == 8 and remote["workers"] == 2
+    _summary_in_process(sweep, tmp_path / "local")
+
+    def table(folder):
+        keep = [c for c in csv.DictReader(open(folder / "summary.csv"))]
+        return {r["run_id"]: {k: v for k, v in r.items() if k != "wall_time_s"} for r in keep}
+    assert table(tmp_path / "remote") == table(tmp_path / "local")
+
+
+def test_an_unreachable_scheduler_fails_within_the_connect_timeout_with_one_line(base, tmp_path,
+                                                                                  capsys):
+    address = f"tcp://127.0.0.1:{_free_port()}"   # nothing listens there
+    path = _envelope(base, [50.0], [0.0], name="u")
+    started = time.monotonic()
+    status, stdout, err = _cli(capsys, "sweep", path, "--scheduler", address, "--connect-timeout", 2,
+                               "--out", tmp_path / "out", "--quiet")
+    assert status == 2 and time.monotonic() - started < 15
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and address in lines[0] and "2 s" in lines[0] and "--connect-timeout" in lines[0]

@@ -6,7 +6,9 @@ run, and crossed with the grid. Runs execute on a dask.distributed
 LocalCluster of worker processes (pythonfmu FMUs hold the GIL) or on an
 existing cluster given by address. Each finished run appends one row to
 DIR/summary.csv at once, so a crash or Ctrl-C loses nothing finished, and a
-re-run into the same DIR skips the runs already there.
+re-run into the same DIR skips the runs already there (``retry_failed``: except
+the failed ones). A run's status is ``completed``, ``failed`` or ``terminated``
+(an FMU ended the simulation, e.g. the airframe's ground contact).
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
+from ..outputs import writable_folder
 from ..cosim.scenario import Port, _check_times, _show, load, read_toml
 
 METRICS = ("trim_throttle", "trim_alpha_deg", "trim_elevator_deg", "steady_throttle",
@@ -30,6 +33,8 @@ METRICS = ("trim_throttle", "trim_alpha_deg", "trim_elevator_deg", "steady_throt
            "gamma_settling_time_s", "altitude_change_m", "peak_throttle_command")
 TRIM_TARGETS = ("trim.airspeed_mps", "trim.altitude_m", "trim.flight_path_deg")
 MAX_RUNS = 100_000   # more is a typo, and would not fit in memory as a list of cases
+FINISHED = ("completed", "failed", "terminated")   # statuses a resume does not run again
+DEFAULT_CONNECT_TIMEOUT_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -41,6 +46,7 @@ class Axis:
     values: tuple
     labels: tuple
     random: bool = False
+    key: str = "axes"     # where it is in the sweep file: axes[<index>]
 
 
 @dataclass(frozen=True)
@@ -115,6 +121,7 @@ def _axis(path: Path, i: int, item) -> Axis:
     if not isinstance(target, str) or not target:
         raise _fail(path, f"{key}.target", "a string such as trim.airspeed_mps, fmu:engine, "
                     "airframe.mass_kg or reference.autopilot.airspeed_ref_mps.delta", target)
+    _check_target_form(path, f"{key}.target", target)
     name = item.get("name", target)
     if not isinstance(name, str):
         raise _fail(path, f"{key}.name", "a string", name)
@@ -131,7 +138,7 @@ def _axis(path: Path, i: int, item) -> Axis:
         labels = item.get("labels", [Path(v).stem for v in vals])
         if not isinstance(labels, list) or len(labels) != len(values):
             raise _fail(path, f"{key}.labels", f"a list of {len(values)} names", labels)
-        return Axis(name, target, values, tuple(str(x) for x in labels))
+        return Axis(name, target, values, tuple(str(x) for x in labels), key=key)
     if "values" in item:
         values = _number_list(path, f"{key}.values", item["values"])
     elif "grid" in item:
@@ -163,7 +170,29 @@ def _axis(path: Path, i: int, item) -> Axis:
         else:
             raise _fail(path, f"{key}.random.distribution", "uniform or normal", dist)
         is_random = True
-    return Axis(name, target, values, tuple(repr(v) for v in values), is_random)
+    return Axis(name, target, values, tuple(repr(v) for v in values), is_random, key)
+
+
+TARGET_FORMS = ("trim.airspeed_mps, trim.altitude_m, trim.flight_path_deg, fmu:<instance>, "
+                "<instance>.<parameter> or reference.<instance>.<variable>.delta|value")
+
+
+def _check_target_form(path, key: str, target: str) -> None:
+    """The shape of an axis target (whether the instance and variable exist is checked on
+    the base scenario, in load_sweep)."""
+    parts = target.split(".")
+    if target.startswith("fmu:"):
+        ok = len(target) > 4
+    elif parts[0] == "trim":
+        if target not in TRIM_TARGETS:
+            raise _fail(path, key, f"one of {', '.join(TRIM_TARGETS)} for a trim target", target)
+        ok = True
+    elif parts[0] == "reference":
+        ok = len(parts) == 4 and parts[3] in ("delta", "value") and all(parts)
+    else:
+        ok = len(parts) == 2 and all(parts)
+    if not ok:
+        raise _fail(path, key, TARGET_FORMS, target)
 
 
 def load_sweep(path: Path | str) -> Sweep:
@@ -201,12 +230,37 @@ def load_sweep(path: Path | str) -> Sweep:
         raise _fail(path, "name", "a name usable as a folder name (no '/')", name)
     sweep = Sweep(path, name, _resolved(path, "base", base), parsed,
                   tuple(metrics), None if stop is None else float(stop))
-    try:  # check the base scenario and every target on it, FMU variables included
-        from ..cosim.system import build_system
-        build_system(apply_case(load(sweep.base), sweep, sweep.cases()[0]))
-    except UserError as exc:
-        raise UserError(f"{path}: base {base!r}: {exc}") from None
+    check_targets(sweep, base)
     return sweep
+
+
+def check_targets(sweep: Sweep, base_text: str) -> None:
+    """Build the base scenario, then with each axis's first value alone, then with the
+    first case: an error names the sweep file and the base, or the axis and its key."""
+    from ..cosim.system import build_system
+    path = sweep.path
+    try:
+        scenario = load(sweep.base)
+        build_system(scenario)
+    except UserError as exc:
+        raise UserError(f"{path}: base {base_text!r}: {exc}") from None
+    first = sweep.cases()[0]
+    for axis in sweep.axes:
+        try:
+            build_system(apply_case(scenario, replace(sweep, axes=(axis,)), first))
+        except UserError as exc:
+            raise UserError(f"{path}: {axis.key}.target = {axis.target!r} (axis {axis.name!r}): "
+                            f"{_strip_path(str(exc), path)}") from None
+    try:
+        build_system(apply_case(scenario, sweep, first))
+    except UserError as exc:
+        raise UserError(f"{path}: the first run ({', '.join(f'{k} = {v[1]}' for k, v in first.items())}): "
+                        f"{_strip_path(str(exc), path)}") from None
+
+
+def _strip_path(message: str, path: Path) -> str:
+    prefix = f"{path}: "
+    return message[len(prefix):] if message.startswith(prefix) else message
 
 
 # ------------------------------------------------------------------------------- one run
@@ -220,6 +274,11 @@ def apply_case(sc, sweep: Sweep, case: dict):
     for axis in sweep.axes:
         value = case[axis.name][0]
         t = axis.target
+        inst = t[4:] if t.startswith("fmu:") else t.split(".")[1] if t.startswith("reference.") \
+            else None if t in TRIM_TARGETS else t.split(".")[0]
+        if inst is not None and inst not in sc.instances:
+            raise UserError(f"{where} {axis.name!r}: the base scenario {sc.path} has no instance "
+                            f"{inst!r} (instances: {', '.join(sc.instances)})")
         if t.startswith("fmu:"):
             sc = sc.with_fmu(t[4:], Path(value))
         elif t in TRIM_TARGETS:
@@ -247,6 +306,49 @@ def apply_case(sc, sweep: Sweep, case: dict):
         else:
             raise UserError(f"{where} {axis.name!r}: unknown target {t!r}")
     return sc
+
+
+TRIM_METRICS = METRICS[:3]
+RESPONSE_METRICS = METRICS[3:]
+RESPONSES = {"speed": "airspeed", "gamma": "flight-path angle"}
+
+
+def _response_row(m: dict) -> dict:
+    return {"steady_throttle": m["steady_throttle"],
+            "final_speed_error_mps": m["final_speed_error_mps"],
+            "final_gamma_error_deg": m["final_gamma_error_deg"],
+            "time_at_full_throttle_s": m["time_at_full_throttle_s"],
+            "speed_rise_time_s": m["speed"]["rise_time_s"],
+            "speed_settling_time_s": m["speed"]["settling_time_s"],
+            "speed_overshoot_percent": m["speed"]["overshoot_percent"],
+            "gamma_settling_time_s": m["gamma"]["settling_time_s"],
+            "altitude_change_m": m["altitude_change_m"],
+            "peak_throttle_command": m["peak_throttle_command"]}
+
+
+def _why_not_computed(m: dict, end_s: float) -> dict:
+    """metric -> why it is None, for the step-response metrics of a completed run."""
+    why = {}
+    for key, what in RESPONSES.items():
+        r = m[key]
+        names = [f"{key}_rise_time_s", f"{key}_settling_time_s", f"{key}_overshoot_percent"]
+        if r["rise_time_s"] is None and r["settling_time_s"] is None and r["overshoot_percent"] is None:
+            why.update(dict.fromkeys(names, f"no {what} step in this run"))
+            continue
+        if r["rise_time_s"] is None:
+            why[names[0]] = f"the {what} never reached 90 percent of its step by t={end_s:g} s"
+        if r["settling_time_s"] is None:
+            why[names[1]] = (f"the {what} had not settled within 2 percent of its step by the end "
+                             f"of the run (t={end_s:g} s)")
+    return why
+
+
+def _explain(empty: list, why: dict) -> str:
+    """'a, b: reason; c: other reason' for the empty metric cells of a completed run."""
+    by_reason: dict = {}
+    for metric in empty:
+        by_reason.setdefault(why.get(metric, "not computed for this run"), []).append(metric)
+    return "; ".join(f"{', '.join(ms)}: {reason}" for reason, ms in by_reason.items())
 
 
 def _steps(sc) -> tuple[float, float]:
@@ -294,33 +396,34 @@ def run_case(sweep: Sweep, case: dict, reuse: bool = True) -> dict:
         rows = []
         master = Master(system, _pool() if reuse else None)
         state = master.run(lambda t, values: rows.append([t, *values]))
-        metrics = {}
+        metrics, why = {}, {}
         if state.trim:
             metrics.update(trim_throttle=state.trim["throttle_norm"],
                            trim_alpha_deg=state.trim["alpha_deg"],
                            trim_elevator_deg=state.trim["elevator_deg"])
+        elif sc.trim is None:
+            why.update(dict.fromkeys(TRIM_METRICS, "the base scenario has no trim"))
         if state.status == "completed" and len(rows) > 1:
             data = np.array(rows)
             r = {"time_s": data[:, 0], **{n: data[:, i + 1] for i, n in enumerate(names)}}
             try:
                 m = response_metrics(r, *_steps(sc), t_step=min((x.time_s for x in sc.references),
                                                                 default=sc.algorithm.start_time_s))
-                metrics.update(steady_throttle=m["steady_throttle"],
-                               final_speed_error_mps=m["final_speed_error_mps"],
-                               final_gamma_error_deg=m["final_gamma_error_deg"],
-                               time_at_full_throttle_s=m["time_at_full_throttle_s"],
-                               speed_rise_time_s=m["speed"]["rise_time_s"],
-                               speed_settling_time_s=m["speed"]["settling_time_s"],
-                               speed_overshoot_percent=m["speed"]["overshoot_percent"],
-                               gamma_settling_time_s=m["gamma"]["settling_time_s"],
-                               altitude_change_m=m["altitude_change_m"],
-                               peak_throttle_command=m["peak_throttle_command"])
+                metrics.update(_response_row(m))
+                why.update(_why_not_computed(m, float(r["time_s"][-1])))
             except KeyError as exc:
-                metrics["note"] = f"metric needs variable {exc}"
+                why.update(dict.fromkeys(RESPONSE_METRICS, f"the run does not record {exc}"))
             except (ValueError, IndexError) as exc:  # e.g. the run ends before its reference step
-                metrics["note"] = f"response metrics not computed: {' '.join(str(exc).split())}"
+                why.update(dict.fromkeys(RESPONSE_METRICS, "not computed: "
+                                         + " ".join(str(exc).split())))
+        elif state.status == "completed":
+            why.update(dict.fromkeys(RESPONSE_METRICS, "the run recorded fewer than two samples"))
         row.update({m: metrics.get(m) for m in sweep.metrics})
-        row.update(status=state.status, message=state.message or metrics.get("note", ""))
+        if state.status == "completed":
+            message = _explain([m for m in sweep.metrics if row[m] is None], why)
+        else:  # the run's own message says why its metrics are missing
+            message = state.message or f"the run ended with status {state.status}"
+        row.update(status=state.status, message=message)
     except UserError as exc:
         row.update({m: None for m in sweep.metrics})
         row.update(status="failed", message=str(exc))
@@ -336,11 +439,60 @@ def columns(sweep: Sweep) -> list[str]:
     return ["run_id", *[a.name for a in sweep.axes], *sweep.metrics, "status", "message", "wall_time_s"]
 
 
-def finished_runs(summary: Path) -> set:
+def latest_rows(summary: Path) -> dict:
+    """run id -> the last row of it in summary.csv (a retried run appends a new row; the
+    summary is compacted to one row per run when the sweep ends)."""
     if not summary.is_file():
-        return set()
-    with open(summary, newline="", encoding="utf-8") as f:
-        return {row["run_id"] for row in csv.DictReader(f) if row.get("status") in ("completed", "failed")}
+        return {}
+    try:
+        with open(summary, newline="", encoding="utf-8") as f:
+            return {row["run_id"]: row for row in csv.DictReader(f) if row.get("run_id")}
+    except (OSError, UnicodeDecodeError, csv.Error, KeyError) as exc:
+        raise UserError(f"{summary}: cannot read the summary of the earlier runs ({exc}); "
+                        "move it away or choose another --out") from None
+
+
+def finished_runs(summary: Path, retry_failed: bool = False) -> set:
+    """Ids of the runs a resume skips: completed, failed and terminated ones (the failed
+    ones too unless ``retry_failed``)."""
+    skip = [st for st in FINISHED if not (retry_failed and st == "failed")]
+    return {rid for rid, row in latest_rows(summary).items() if row.get("status") in skip}
+
+
+def status_counts(rows) -> dict:
+    counts = dict.fromkeys(FINISHED, 0)
+    for row in rows:
+        counts[row["status"]] = counts.get(row["status"], 0) + 1
+    return counts
+
+
+def _compact(summary: Path, cols: list, cases: list) -> list[dict]:
+    """Rewrite summary.csv with one row per run (its last), in the sweep's order, rows of
+    runs no longer in the sweep after them; atomic (a crash keeps the old file)."""
+    rows = latest_rows(summary)
+    order = [case_id(c) for c in cases]
+    kept = [rows[i] for i in order if i in rows] + [r for i, r in rows.items() if i not in set(order)]
+    tmp = summary.with_suffix(".csv.part")
+    with open(tmp, "w", newline="", encoding="utf-8") as f:
+        writer = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(kept)
+    tmp.replace(summary)
+    return [r for r in kept if r["run_id"] in set(order)]
+
+
+def prepare_output(out_dir: Path, option: str = "--out") -> Path:
+    """Create the output folder and check that summary.csv can be written there: a one-line
+    UserError naming the path and the cause otherwise (before any run starts)."""
+    summary = writable_folder(out_dir, option) / "summary.csv"
+    if summary.is_dir():
+        raise UserError(f"{option} {out_dir}: {summary} is a folder, expected the summary file")
+    try:
+        with open(summary, "a", encoding="utf-8"):
+            pass
+    except OSError as exc:
+        raise UserError(f"{option} {out_dir}: cannot write {summary}: {exc.strerror or exc}") from None
+    return summary
 
 
 def _worker_run(sweep: Sweep, case: dict) -> dict:
@@ -372,47 +524,70 @@ def warm_up(sweep: Sweep) -> float:
     return time.perf_counter() - started
 
 
+def _connect(scheduler: str, timeout_s: float):
+    """A Client of the cluster at ``scheduler`` with at least one worker, or a one-line
+    UserError after ``timeout_s`` (no scheduler answering, or one without workers)."""
+    from dask.distributed import Client
+    try:
+        client = Client(scheduler, timeout=timeout_s)
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        cause = " ".join(str(exc).split()) or type(exc).__name__
+        raise UserError(f"--scheduler {scheduler}: no Dask scheduler answered within "
+                        f"{timeout_s:g} s (--connect-timeout): {cause}") from None
+    try:
+        client.wait_for_workers(1, timeout=timeout_s)
+    except (OSError, TimeoutError) as exc:
+        client.close()
+        raise UserError(f"--scheduler {scheduler}: the scheduler has no workers after "
+                        f"{timeout_s:g} s (start some with `dask worker {scheduler}`)") from None
+    return client
+
+
 def run_sweep(sweep: Sweep, out_dir: Path | str, workers: int = 2, scheduler: str | None = None,
-              progress: bool = True, log=print) -> dict:
-    """Run every unfinished case; returns counts. Results go to DIR/summary.csv."""
-    from dask.distributed import Client, LocalCluster, as_completed
+              progress: bool = True, log=print, retry_failed: bool = False,
+              connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S) -> dict:
+    """Run every unfinished case (and the failed ones again with ``retry_failed``); returns
+    counts: ``total``, ``skipped``, ``ran`` in this call, and over the whole summary (runs
+    of earlier calls included) ``completed``, ``failed``, ``terminated``."""
+    from dask.distributed import LocalCluster, as_completed
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    summary = out_dir / "summary.csv"
+    summary = prepare_output(out_dir)
     cases = sweep.cases()
-    done = finished_runs(summary)
+    done = finished_runs(summary, retry_failed)
     todo = [c for c in cases if case_id(c) not in done]
     cols = columns(sweep)
-    new_file = not summary.is_file() or summary.stat().st_size == 0
-    counts = {"total": len(cases), "skipped": len(cases) - len(todo), "completed": 0, "failed": 0}
+    counts = {"total": len(cases), "skipped": len(cases) - len(todo), "ran": 0,
+              "retried": len(set(map(case_id, todo)) & set(latest_rows(summary)))}
     started = time.perf_counter()
     if todo:
         cluster = None
         t_start = time.perf_counter()
         if scheduler:
-            client = Client(scheduler)
+            client = _connect(scheduler, connect_timeout_s)
         else:
+            from dask.distributed import Client
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
+                                   dashboard_address="127.0.0.1:0")  # HTTP server on a free local port
             client = Client(cluster)
             client.wait_for_workers(workers)
-        client.run(warm_up, sweep)  # every worker loads the FMUs once, before the clock of the runs
-        counts["cluster_start_s"] = time.perf_counter() - t_start
         bar = None
-        if progress:
-            from tqdm import tqdm
-            bar = tqdm(total=len(todo), desc=sweep.name, unit="run", disable=None)
         try:
+            client.run(warm_up, sweep)  # every worker loads the FMUs once, before the runs
+            counts["cluster_start_s"] = time.perf_counter() - t_start
+            counts["workers"] = len(client.scheduler_info().get("workers", {}))
+            if progress:
+                from tqdm import tqdm
+                bar = tqdm(total=len(todo), desc=sweep.name, unit="run", disable=None)
+            new_file = summary.stat().st_size == 0
             with open(summary, "a", newline="", encoding="utf-8") as f:
                 writer = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
                 if new_file:
                     writer.writeheader()
                 futures = client.map(_worker_run, [sweep] * len(todo), todo, pure=False)
                 for future in as_completed(futures):
-                    row = future.result()
-                    writer.writerow(row)
+                    writer.writerow(future.result())
                     f.flush()
-                    counts["completed" if row["status"] == "completed" else "failed"] += 1
+                    counts["ran"] += 1
                     if bar is not None:
                         bar.update(1)
         finally:
@@ -422,6 +597,8 @@ def run_sweep(sweep: Sweep, out_dir: Path | str, workers: int = 2, scheduler: st
             if cluster is not None:
                 cluster.close()
     counts["wall_time_s"] = time.perf_counter() - started
+    rows = _compact(summary, cols, cases)
+    counts.update(status_counts(rows))
     write_plots(sweep, out_dir)
     (out_dir / "sweep.json").write_text(json.dumps(
         {"sweep": str(sweep.path), "base": str(sweep.base), "workers": workers,
@@ -434,52 +611,109 @@ def read_summary(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+UNITS = (("_percent", "percent"), ("_mps", "m/s"), ("_deg", "deg"), ("_rad", "rad"),
+         ("_kg", "kg"), ("_norm", "0..1"), ("_N", "N"), ("_s", "s"), ("_m", "m"))
+
+
+def axis_label(name: str, fallback: str = "") -> str:
+    """'speed_settling_time_s' -> 'speed settling time [s]'; a throttle without a suffix is a
+    fraction of full throttle; a name without a unit takes the unit of ``fallback`` (the
+    axis target)."""
+    for suffix, unit in UNITS:
+        if name.endswith(suffix):
+            return f"{name[:-len(suffix)].replace('_', ' ')} [{unit}]"
+    if "throttle" in name:
+        return f"{name.replace('_', ' ')} [fraction of full throttle]"
+    for suffix, unit in UNITS:
+        if fallback.endswith(suffix):
+            return f"{name.replace('_', ' ')} [{unit}]"
+    return name.replace("_", " ")
+
+
+FAILURE_MARKS = {"failed": ("x", "red", "failed run"),
+                 "terminated": ("v", "darkorange", "terminated run (e.g. ground contact)"),
+                 "empty": ("|", "grey", "metric not computed (see message)")}
+LINESTYLES = ("-", "--", ":", "-.")
+MARKERS = ("o", "s", "^", "D", "v", "P")
+
+
 def write_plots(sweep: Sweep, out_dir: Path) -> list[Path]:
-    """One figure per numeric axis: each metric against it, one curve per engine
-    (per value of the FMU axis) and per combination of the other axes."""
+    """One figure per axis with more than one value: every metric against it. The other
+    axes with more than one value are series: the FMU axes as line style and marker, the
+    other grid axes as colour, named in one legend shared by the panels. Runs that failed
+    or were terminated, and completed runs without the metric, are marked along the
+    bottom of each panel. No figure for a single-valued axis."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    rows = [r for r in read_summary(out_dir / "summary.csv") if r["status"] == "completed"]
-    if not rows:
-        return []
-    fmu_axes = [a.name for a in sweep.axes if a.target.startswith("fmu:")]
-    numeric = [a for a in sweep.axes if not a.target.startswith("fmu:")]
+    from matplotlib.lines import Line2D
+    from matplotlib.transforms import blended_transform_factory
+    rows = list(latest_rows(out_dir / "summary.csv").values())
+    varied = [a for a in sweep.axes if len(set(a.labels)) > 1]
     metrics = [m for m in sweep.metrics if any(r.get(m) not in (None, "") for r in rows)]
+    if not rows or not metrics:
+        return []
     written = []
-    for axis in numeric:
+    for axis in (a for a in varied if not a.target.startswith("fmu:")):
+        styled = [a for a in varied if a.target.startswith("fmu:")]
+        coloured = [a for a in varied if a is not axis and not a.random and a not in styled]
+        style_keys = sorted({tuple(r[a.name] for a in styled) for r in rows})
+        colour_keys = sorted({tuple(r[a.name] for a in coloured) for r in rows},
+                             key=lambda k: [float(v) for v in k])
+        cmap = plt.cm.viridis if len(colour_keys) > 1 else None
+        colour = {k: (cmap(i / max(1, len(colour_keys) - 1) * 0.9) if cmap else "tab:blue")
+                  for i, k in enumerate(colour_keys)}
+        style = {k: (LINESTYLES[i % len(LINESTYLES)], MARKERS[i % len(MARKERS)])
+                 for i, k in enumerate(style_keys)}
         n = len(metrics)
         cols = min(3, n)
-        fig, axs = plt.subplots(math.ceil(n / cols), cols, figsize=(5 * cols, 3.2 * math.ceil(n / cols)),
-                                squeeze=False)
-        others = [a.name for a in numeric if a.name != axis.name and not a.random]
-        groups: dict = {}
-        for r in rows:
-            key = (tuple(r[a] for a in fmu_axes), tuple(r[o] for o in others))
-            groups.setdefault(key, []).append(r)
-        engines = sorted({k[0] for k in groups})
-        colors = {e: plt.cm.tab10(i % 10) for i, e in enumerate(engines)}
+        fig, axs = plt.subplots(math.ceil(n / cols), cols, squeeze=False,
+                                figsize=(4.6 * cols + 2.6, 3.1 * math.ceil(n / cols)))
+        marks_used = set()
         for ax, metric in zip(axs.flat, metrics):
-            labelled = set()
-            for (engine, other), group in sorted(groups.items()):
+            bottom = blended_transform_factory(ax.transData, ax.transAxes)
+            groups: dict = {}
+            for r in rows:
+                groups.setdefault((tuple(r[a.name] for a in styled),
+                                   tuple(r[a.name] for a in coloured)), []).append(r)
+            for (skey, ckey), group in sorted(groups.items()):
                 pts = sorted((float(g[axis.name]), float(g[metric])) for g in group
-                             if g.get(metric) not in (None, ""))
-                if not pts:
-                    continue
-                x, y = zip(*pts)
-                label = " ".join(engine) or "run"
-                style = "o" if axis.random else "o-"
-                ax.plot(x, y, style, color=colors[engine], ms=3, lw=1, alpha=0.5 if others else 1,
-                        label=None if label in labelled else label)
-                labelled.add(label)
-            ax.set_xlabel(axis.name)
-            ax.set_ylabel(metric)
+                             if g["status"] == "completed" and g.get(metric) not in (None, ""))
+                line, marker = style[skey]
+                if pts:
+                    x, y = zip(*pts)
+                    ax.plot(x, y, marker=marker, ls="none" if axis.random else line,
+                            color=colour[ckey], ms=3.5, lw=1.2)
+                for g in group:
+                    kind = g["status"] if g["status"] != "completed" else \
+                        "empty" if g.get(metric) in (None, "") else None
+                    if kind is not None:
+                        m, c, _ = FAILURE_MARKS.get(kind, FAILURE_MARKS["failed"])
+                        ax.plot([float(g[axis.name])], [0.03], marker=m, color=c, ls="none",
+                                ms=7, transform=bottom, clip_on=False)
+                        marks_used.add(kind if kind in FAILURE_MARKS else "failed")
+            ax.set_xlabel(axis_label(axis.name, axis.target))
+            ax.set_ylabel(axis_label(metric))
             ax.grid(True, alpha=0.3)
-            ax.legend(fontsize=7)
         for ax in list(axs.flat)[n:]:
             ax.set_visible(False)
-        fig.suptitle(f"{sweep.name}: metrics against {axis.name}")
-        fig.tight_layout()
+        handles = []
+        if len(style_keys) > 1:
+            title = ", ".join(a.name for a in styled)
+            handles.append(Line2D([], [], ls="none", label=f"{title}:"))
+            handles += [Line2D([], [], color="black", ls=style[k][0], marker=style[k][1], ms=4,
+                               label=" ".join(k)) for k in style_keys]
+        if len(colour_keys) > 1:
+            title = ", ".join(axis_label(a.name, a.target) for a in coloured)
+            handles.append(Line2D([], [], ls="none", label=f"{title}:"))
+            handles += [Line2D([], [], color=colour[k], lw=2, label=", ".join(f"{float(v):g}" for v in k))
+                        for k in colour_keys]
+        handles += [Line2D([], [], ls="none", marker=FAILURE_MARKS[k][0], color=FAILURE_MARKS[k][1],
+                           ms=7, label=FAILURE_MARKS[k][2]) for k in FAILURE_MARKS if k in marks_used]
+        fig.suptitle(f"{sweep.name}: metrics against {axis_label(axis.name, axis.target)}")
+        fig.tight_layout(rect=(0, 0, 1 - 2.4 / fig.get_figwidth(), 1))
+        if handles:
+            fig.legend(handles=handles, loc="upper right", fontsize=8, frameon=False)
         path = out_dir / f"summary_{axis.name}.png"
         fig.savefig(path, dpi=90)
         plt.close(fig)
