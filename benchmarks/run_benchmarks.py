@@ -507,6 +507,10 @@ def main(argv=None) -> int:
         "trim about 0.04 s, which keeps the whole run below 100 x. The sweep ratio is bounded by "
         "what the machine's two cores deliver together, measured beside it.",
     ]
+    previous = Path(args.out).read_text() if Path(args.out).is_file() else ""
+    begin, end = "<!-- sweep-scaling:begin -->", "<!-- sweep-scaling:end -->"
+    if begin in previous and end in previous:  # benchmarks/sweep_scaling.py's section stays
+        lines += ["", previous[previous.index(begin):previous.index(end) + len(end)]]
     Path(args.out).write_text("\n".join(lines) + "\n")
     print(f"wrote {args.out}")
     return 0

@@ -1,0 +1,164 @@
+"""Sweep scaling on Dask: per-task overhead, throughput at 1 and 2 workers, and beyond the
+machine's cores with simulated runs; writes its section of docs/benchmarks.md (not a test).
+
+    .venv/bin/python benchmarks/sweep_scaling.py [--runs 40] [--out docs/benchmarks.md]
+
+1. Per-task overhead: tasks that do nothing but return a summary row (about 0.3 kB), and
+   rows padded to 100 kB and 1 MB, on a LocalCluster of one single-threaded worker; the time
+   per task is the scheduler's, the transport's and the client's share of every run.
+2. Real sweep throughput: ``--runs`` trimmed 1 s cruise runs (envelope_trim's cases, both
+   engines) with 1 and 2 workers, cluster start and warm-up excluded.
+3. More workers than cores, simulated: the same number of tasks that sleep for the measured
+   single-worker run time, on N worker threads (N = 1, 2, 4, 8, 16, 32, 64): what the
+   scheduler sustains when the runs themselves cost no CPU of this machine. The sleeping
+   tasks keep the scheduler's per-task path (a task per run, a row back) unchanged.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import re
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+BEGIN, END = "<!-- sweep-scaling:begin -->", "<!-- sweep-scaling:end -->"
+
+
+def _row(size_bytes: int) -> dict:
+    """A summary row as run_case returns it, padded to about size_bytes."""
+    row = {"run_id": "0123456789ab", "engine": "complex", "airspeed_mps": "54.0",
+           "trim_throttle": 0.47, "status": "completed", "message": "", "wall_time_s": 0.3}
+    row["pad"] = "x" * max(0, size_bytes - 300)
+    return row
+
+
+def _sleep_row(seconds: float, size_bytes: int) -> dict:
+    time.sleep(seconds)
+    return _row(size_bytes)
+
+
+def per_task_overhead(n_tasks: int, sizes=(300, 100_000, 1_000_000)) -> dict:
+    """{row size: seconds per task} for tasks that only return a row."""
+    from dask.distributed import Client, LocalCluster, as_completed
+    out = {}
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
+                      dashboard_address="127.0.0.1:0") as cluster, Client(cluster) as client:
+        client.submit(_row, 300).result()  # warm
+        for size in sizes:
+            n = n_tasks if size < 500_000 else max(50, n_tasks // 10)
+            started = time.perf_counter()
+            for f in as_completed(client.map(_row, [size] * n, pure=False)):
+                f.result()
+            out[size] = (time.perf_counter() - started) / n
+    return out
+
+
+def sweep_throughput(n_runs: int) -> dict:
+    """{workers: (runs, running seconds, seconds per run per worker)} for real runs."""
+    from cruisefmu.studies.sweep import load_sweep, run_sweep
+    text = (ROOT / "scenarios" / "sweeps" / "envelope_trim.toml").read_text()
+    speeds = ", ".join(f"{45.0 + 17.0 * i / max(1, n_runs // 2 - 1):.3f}" for i in range(n_runs // 2))
+    text = text.replace('base = "../cruise.toml"', f'base = "{(ROOT / "scenarios" / "cruise.toml").as_posix()}"')
+    text = text.replace('"../../fmus/', f'"{(ROOT / "fmus").as_posix()}/')
+    text = re.sub(r"grid = \{ start = 45.0.*\}", f"values = [{speeds}]", text)
+    text = re.sub(r"grid = \{ start = 0.0.*\}", "values = [0.0]", text)
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "scaling.toml"
+        path.write_text(text)
+        sweep = load_sweep(path)
+        for workers in (1, 2):
+            counts = run_sweep(sweep, Path(tmp) / f"w{workers}", workers=workers, progress=False)
+            running = counts["wall_time_s"] - counts.get("cluster_start_s", 0.0)
+            out[workers] = (counts["completed"], running, running * workers / counts["completed"])
+    return out
+
+
+def simulated_workers(n_tasks: int, run_s: float, threads=(1, 2, 4, 8, 16, 32, 64)) -> dict:
+    """{worker threads: runs/s} for tasks sleeping run_s, rows of 0.3 kB."""
+    from dask.distributed import Client, LocalCluster, as_completed
+    out = {}
+    for n in threads:
+        with LocalCluster(n_workers=1, threads_per_worker=n, processes=True,
+                          dashboard_address="127.0.0.1:0") as cluster, Client(cluster) as client:
+            client.submit(_row, 300).result()
+            tasks = max(n_tasks, 4 * n)
+            started = time.perf_counter()
+            for f in as_completed(client.map(_sleep_row, [run_s] * tasks, [300] * tasks, pure=False)):
+                f.result()
+            out[n] = tasks / (time.perf_counter() - started)
+    return out
+
+
+def section(overhead: dict, real: dict, simulated: dict, run_s: float) -> str:
+    one = real[1][0] / real[1][1]
+    lines = [BEGIN, "## Sweep scaling (`benchmarks/sweep_scaling.py`)", "",
+             f"Machine: {platform.machine()}, {platform.system()} {platform.release()}, "
+             f"Python {platform.python_version()}, {os.cpu_count()} cores shared with other jobs "
+             f"(load average {os.getloadavg()[0]:.1f} at the end of the measurement).", "",
+             "**Per-task overhead** (tasks that only return a row; one worker process, one thread; "
+             "scheduler, transport and client, per task):", "",
+             "| row returned | time per task |", "|---|---|"]
+    lines += [f"| {size / 1000:g} kB | {t * 1000:.2f} ms |" for size, t in overhead.items()]
+    lines += ["", f"**Real runs** ({real[1][0]} trimmed 1 s cruise runs of envelope_trim's cases, "
+              "cluster start and warm-up excluded):", "",
+              "| workers | runs | running | runs/s | s per run per worker |", "|---|---|---|---|---|"]
+    lines += [f"| {w} | {n} | {t:.1f} s | {n / t:.2f} | {per:.3f} |" for w, (n, t, per) in real.items()]
+    lines += ["", f"**Simulated workers** (tasks sleeping {run_s:.3f} s, the measured run time on one "
+              "worker, on N worker threads: the scheduler's part of a sweep without the CPU of the "
+              "runs):", "", "| worker threads | runs/s | of ideal N / run time |", "|---|---|---|"]
+    lines += [f"| {n} | {r:.1f} | {r * run_s / n:.0%} |" for n, r in simulated.items()]
+    per_task = overhead[min(overhead)]
+    lines += ["", "**Reading.** One run costs a worker about "
+              f"{run_s:.2f} s; the per-task overhead of {per_task * 1000:.1f} ms is "
+              f"{per_task / run_s:.1%} of that, so on real cores throughput grows with the "
+              f"workers (1 worker: {one:.2f} runs/s). On this machine the second worker "
+              "shares two busy cores with other jobs. At 100 workers the runs would arrive at "
+              f"about {100 / run_s:.0f} per second: the scheduler handles one task in about "
+              f"{per_task * 1000:.1f} ms here (with the client's row handling), i.e. it would be "
+              f"busy about {100 / run_s * per_task:.0%} of the time, so it is not yet the bound, "
+              "but it becomes it near "
+              f"{1 / per_task * run_s:.0f} workers for runs this short (longer runs, e.g. the "
+              "30 s velocity step at about 4x the cost, move that bound up 4x). The result size "
+              "is the other bound: a summary row is a few hundred bytes, while returning a run's "
+              "time series (3000 samples x 20 variables, about 0.5 MB) costs "
+              f"{overhead.get(1_000_000, per_task) * 1000:.0f} ms per MB here and would make the "
+              "client, which writes summary.csv alone, the bottleneck; sweeps therefore return "
+              "rows only. Beyond that: every worker loads the FMUs once (warm_up, about 1-2 s "
+              "each), and the workers need the project installed and the FMU files at the same "
+              "paths.", END]
+    return "\n".join(lines)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=40)
+    ap.add_argument("--tasks", type=int, default=500)
+    ap.add_argument("--out", default=str(ROOT / "docs" / "benchmarks.md"))
+    args = ap.parse_args()
+    overhead = per_task_overhead(args.tasks)
+    print("per task:", {k: f"{v * 1000:.2f} ms" for k, v in overhead.items()})
+    real = sweep_throughput(args.runs)
+    print("real:", real)
+    run_s = real[1][2]
+    simulated = simulated_workers(args.runs * 2, run_s)
+    print("simulated:", simulated)
+    text = section(overhead, real, simulated, run_s)
+    out = Path(args.out)
+    doc = out.read_text() if out.is_file() else "# Benchmarks\n"
+    if BEGIN in doc:
+        doc = doc[:doc.index(BEGIN)] + text + doc[doc.index(END) + len(END):]
+    else:
+        doc = doc.rstrip("\n") + "\n\n" + text + "\n"
+    out.write_text(doc)
+    print(f"wrote its section of {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
