@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -16,7 +15,7 @@ from components import airframe as af
 from components.integrator import advance
 from components.slaves.airframe import GROUND_TOLERANCE_M, Airframe
 from cruisefmu.cosim.results import read_results, run_scenario
-from cruisefmu.cosim.scenario import Port, load
+from cruisefmu.cosim.scenario import load
 from cruisefmu.flight.plant import Aircraft
 from cruisefmu.flight.trim import trim
 from scenario_files import copy_scenario
@@ -154,9 +153,8 @@ def test_trimmed_cruise_at_sea_level_for_5_s_completes_and_holds_0_m(tmp_path, f
 def test_dive_scenario_reports_ground_contact_and_keeps_the_results(tmp_path, fmu_dir):
     sc = load(copy_scenario("dive", tmp_path, fmu_dir, design=False))
     state, out = run_scenario(sc, tmp_path / "run", progress=False)
-    # "terminated" once the master maps fmi2Discard + fmi2Terminated (the co-simulation
-    # layer); until then the master reports the discard as a failure with the FMU's message
-    assert state.status in ("terminated", "failed")
+    # fmi2Discard with fmi2Terminated true: the FMU ended the run (not a failure)
+    assert state.status == "terminated"
     assert "ground contact at t=" in state.message
     contact = float(state.message.split("ground contact at t=")[1].split(" s")[0])
     assert 5.0 < contact < 15.0 and state.time_s == pytest.approx(contact, abs=0.011)

@@ -86,7 +86,7 @@ def test_status_inquiries_answer_for_a_synchronous_slave(engine):
     with pytest.raises(FMICallException) as exc:
         s.doStep(0.1, 0.1)
     assert exc.value.status == 2                                 # fmi2Discard
-    assert s.getBooleanStatus(fmi2Terminated) is True
+    assert s.getBooleanStatus(fmi2Terminated) is False           # a refused input, not an end
     assert s.getStatus(fmi2DoStepStatus) == 2
     assert s.getRealStatus(fmi2LastSuccessfulTime) == pytest.approx(0.1)
     with pytest.raises(FMICallException) as exc:                 # no integer status in FMI 2.0

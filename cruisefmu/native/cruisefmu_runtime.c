@@ -1328,7 +1328,14 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint
     } else { /* the model refused the step and logged why; its state is where it was */
         s = fmi2Discard;
         in->last_successful_time = currentCommunicationPoint;
-        in->wants_to_terminate = 1;
+        /* FMI 2.0 4.2.3: fmi2Terminated true only when the model ends the simulation (its
+         * `terminated` attribute, e.g. ground contact); a refused input is a plain discard */
+        PyObject *flag = py_PyObject_GetAttrString(in->slave, "terminated");
+        int terminated = flag ? py_PyObject_IsTrue(flag) : 0;
+        decref(flag);
+        if (!flag || terminated < 0)
+            py_PyErr_Clear();
+        in->wants_to_terminate = terminated > 0;
     }
     in->last_step_status = s;
     LEAVE(in, s);
@@ -1360,7 +1367,7 @@ FMI_STATUS(fmi2GetStatus, fmi2Status, fmi2DoStepStatus, in->last_step_status,
 FMI_STATUS(fmi2GetRealStatus, fmi2Real, fmi2LastSuccessfulTime, in->last_successful_time,
            "only fmi2LastSuccessfulTime is available")
 FMI_STATUS(fmi2GetIntegerStatus, fmi2Integer, -1, 0, "FMI 2.0 defines no integer status")
-/* true after a refused step, until a step succeeds */
+/* true after a step the model refused because it ended the simulation */
 FMI_STATUS(fmi2GetBooleanStatus, fmi2Boolean, fmi2Terminated, in->wants_to_terminate,
            "only fmi2Terminated is available")
 FMI_STATUS(fmi2GetStringStatus, fmi2String, fmi2PendingStatus,
