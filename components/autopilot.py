@@ -91,9 +91,36 @@ def realize(num, den):
         raise ValueError("compensator is improper (numerator degree above denominator)")
     if num.size == 0:
         num = np.zeros(1)
-    from scipy.signal import tf2ss  # here, not at the top: importing scipy.signal costs ~0.5 s
-    a, b, c, d = tf2ss(num, den)
-    return a, b.ravel(), c.ravel(), float(np.ravel(d)[0])
+    scale = den[0]
+    den, num = den / scale, num / scale
+    num = np.concatenate([np.zeros(den.size - num.size), num])
+    n, d = den.size - 1, float(num[0])
+    # controllable canonical form, the realization scipy.signal.tf2ss gives (a static gain
+    # as one state that nothing drives); written here so the FMU needs no scipy.signal,
+    # whose import costs about 0.5 s
+    if n == 0:
+        return np.zeros((1, 1)), np.zeros(1), np.zeros(1), d
+    a = np.zeros((n, n))
+    a[0, :] = -den[1:]
+    a[1:, :-1] = np.eye(n - 1)
+    b = np.zeros(n)
+    b[0] = 1.0
+    return a, b, num[1:] - d * den[1:], d
+
+
+def expm(m: np.ndarray) -> np.ndarray:
+    """Matrix exponential of a small matrix: scaling and squaring of an 18-term Taylor
+    series (after scaling the norm is below 0.5, so the truncation is below 1e-19)."""
+    norm = float(np.max(np.sum(np.abs(m), axis=1))) if m.size else 0.0
+    squarings = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
+    x = m / 2.0 ** squarings
+    result = term = np.eye(m.shape[0])
+    for k in range(1, 19):
+        term = term @ x / k
+        result = result + term
+    for _ in range(squarings):
+        result = result @ result
+    return result
 
 
 def zoh(a: np.ndarray, b: np.ndarray, step_s: float):
@@ -101,7 +128,6 @@ def zoh(a: np.ndarray, b: np.ndarray, step_s: float):
     n = len(b)
     m = np.zeros((n + 1, n + 1))
     m[:n, :n], m[:n, n] = a * step_s, b * step_s
-    from scipy.linalg import expm  # here, not at the top (start-up of the engine FMUs)
     e = expm(m)
     return e[:n, :n], e[:n, n]
 
