@@ -113,7 +113,8 @@ def cmd_build(args) -> None:
 
 def cmd_env(args) -> None:
     from .hostenv import shell_lines
-    print("# settings for a C/C++ FMI host loading the cruisefmu FMUs (see README)")
+    print("# optional: settings that make the cruisefmu FMUs use this interpreter instead of the")
+    print("# one recorded at build time (README: Loading the FMUs in another tool)")
     print("\n".join(shell_lines()))
 
 
@@ -473,7 +474,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="exit 0 even when runs failed or were terminated")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)
-    p = sub.add_parser("env", help="environment a non-Python FMI host needs for the FMUs")
+    p = sub.add_parser("env", help="settings that override the Python an FMU recorded at build "
+                                   "time (not needed on the machine that built it)")
     p.set_defaults(func=cmd_env)
     p = sub.add_parser("inspect", help="list an FMU's variables: causality, variability, unit, "
                                        "start, description")

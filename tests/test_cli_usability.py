@@ -32,11 +32,12 @@ def test_every_help_shows_the_defaults():
     sub = next(a for a in parser._actions if a.choices and isinstance(a.choices, dict))
     for name, p in sub.choices.items():
         text = " ".join(p.format_help().split())
+        formatter = p._get_formatter()
         for action in p._actions:
             if action.option_strings and not any(action.default is v for v in
                                                  (None, False, True, argparse.SUPPRESS)):
-                assert (f"default: {action.default}" in text
-                        or f"default {action.default}" in text), (name, action.dest)
+                shown = formatter._get_help_string(action) % {"default": action.default}
+                assert "default" in shown and " ".join(shown.split()) in text, (name, action.dest)
     top = parser.format_help()
     assert "``" not in top and "Typical use" in top
 

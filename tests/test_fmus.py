@@ -715,10 +715,11 @@ def test_fmus_of_two_code_versions_run_their_own_code_side_by_side(fmu_dir, tmp_
 
 
 def test_each_fmu_can_be_instantiated_200_times_in_one_process(fmu_dir, tmp_path):
-    """pythonfmu 0.7 loses a reference to the slave module's dict per
-    instantiation; cruisefmu.build's REFCOUNT_PIN gives back exactly that one,
-    so the dict's reference count stays equal to the references it really has
-    (a shortfall is a use-after-free once the module is released)."""
+    """The slave module's dict keeps a reference count equal to the references it really
+    has over 200 instantiations (pythonfmu 0.7's binary lost one per instantiation, which
+    REFCOUNT_PIN in cruisefmu.build makes up for in the fallback build; the native runtime
+    imports the module once and loses none). A shortfall is a use-after-free once the
+    module is released."""
     code = textwrap.dedent(f"""
         import gc, json, sys, types
         from fmpy import extract, read_model_description

@@ -166,10 +166,9 @@ def test_without_a_c_compiler_the_build_says_so_in_one_line_and_uses_pythonfmus_
         build(tmp_path / "strict", only=("EngineSimple",), native=True)
 
 
-def test_only_the_autopilot_fmu_imports_scipy(fmu_dir, tmp_path):
-    """Start-up: the engines and the airframe need numpy only (components/autopilot.py
-    imports scipy inside the functions that use it); the Autopilot's entry module
-    imports scipy itself, so its cost is in fmi2Instantiate."""
+def test_no_fmu_imports_scipy(fmu_dir, tmp_path):
+    """Start-up: every FMU needs numpy only (components/autopilot.py realizes and
+    discretizes its compensators itself, tests/test_compensator.py)."""
     import subprocess
     for model in MODELS:
         folder = Path(extract(str(fmu_dir / f"{model}.fmu"), str(tmp_path / model)))
@@ -178,5 +177,4 @@ def test_only_the_autopilot_fmu_imports_scipy(fmu_dir, tmp_path):
                 "print(sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'numpy'}))")
         res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                              cwd=tmp_path, check=True)
-        want = ["numpy", "scipy"] if model == "Autopilot" else ["numpy"]
-        assert res.stdout.split("\n")[0] == str(want), (model, res.stdout, res.stderr)
+        assert res.stdout.split("\n")[0] == str(["numpy"]), (model, res.stdout, res.stderr)
