@@ -15,7 +15,7 @@ that speed (a finite static thrust); negative or non-finite airspeed raises.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import NamedTuple
@@ -62,6 +62,10 @@ class SimpleEngineParams:
     brake_power_W: float = 47.45 * HP_W   # Table 2 maximum, sea level
     propeller_efficiency: float = 0.8115  # calibrated to Table 4, see docs/validation.md
     min_airspeed_mps: float = 10.0
+    # 0: thrust from the current airspeed, T = throttle * P_av / V (Eq. 24, the default).
+    # > 0: T = throttle * P_av / thrust_speed_mps, the trim speed V_T0 as Table 3 writes the
+    # thrust coefficient; a named reading for the paper's experiment 1 (docs/validation.md).
+    thrust_speed_mps: float = 0.0
 
 
 class SimpleEngine:
@@ -77,7 +81,9 @@ class SimpleEngine:
     def evaluate(self, throttle_norm: float, airspeed_mps: float, altitude_m: float) -> EngineOutput:
         check_inputs(throttle_norm, airspeed_mps, altitude_m)
         power = self.power_available_W(airspeed_mps, altitude_m)
-        thrust = _thrust(throttle_norm, power, airspeed_mps, self.params.min_airspeed_mps)
+        fixed = self.params.thrust_speed_mps
+        thrust = _thrust(throttle_norm, power, fixed if fixed > 0.0 else airspeed_mps,
+                         self.params.min_airspeed_mps)
         return EngineOutput(thrust, throttle_norm * power, self.params.propeller_efficiency)
 
 
@@ -113,6 +119,11 @@ class ComplexEngineParams:
     speed_max_mps: float = 90.0
     altitude_step_m: float = 50.0  # grid of the P_av(V) coefficient cache
     min_airspeed_mps: float = 10.0
+    # Uniform factor on the power available P_av(V, H) (and its ceiling). 1 = the decoded
+    # model. ``cruisefmu.studies.calibration`` finds the value that reproduces Table 4's
+    # trim throttle (docs/validation.md, section 3.4): the same role as the simple
+    # model's calibrated propeller_efficiency, which also multiplies P_av.
+    power_available_scale: float = 1.0
     engine_table: str = ENGINE_TABLE_FILE
     propeller_chart: str = PROPELLER_CHART_FILE
 
@@ -195,7 +206,13 @@ class ComplexEngine:
         self.fits = fit_propeller(params)
         self.table = read_table(params.engine_table)
         self.max_brake_power_W = float(self.table[:, 1].max() * HP_W)
-        self.altitude_grid_m, self.coefficients = _coefficient_table(params)
+        # the fits do not depend on the scale: one cached table for every scale
+        self.altitude_grid_m, self.coefficients = _coefficient_table(
+            replace(params, power_available_scale=1.0))
+        if not (params.power_available_scale > 0.0 and math.isfinite(params.power_available_scale)):
+            raise EngineInputError(f"power_available_scale={params.power_available_scale!r} must be "
+                                   "finite and > 0")
+        self._scale = float(params.power_available_scale)
         self._rows = self.coefficients.tolist()  # Python floats: fast scalar arithmetic
         self._grid = self.altitude_grid_m.tolist()
 
@@ -221,14 +238,15 @@ class ComplexEngine:
         return lo if airspeed_mps < lo else hi if airspeed_mps > hi else airspeed_mps
 
     def _curves(self, airspeed_mps: float, altitude_m: float) -> tuple[float, float]:
-        """(full-throttle P_av bounded to 0..phi*P_brake,max, eta) at this speed and altitude."""
+        """(full-throttle P_av bounded to 0..phi*P_brake,max, times power_available_scale, eta)
+        at this speed and altitude."""
         c0, c1, c2, c3, e0, e1, e2, e3 = self._interpolate(altitude_m)
         v = self._clamped_speed(airspeed_mps)
         power = ((c0 * v + c1) * v + c2) * v + c3
         ceiling = power_altitude_factor(altitude_m) * self.max_brake_power_W
         efficiency = ((e0 * v + e1) * v + e2) * v + e3
         # comparisons, not min/max: this runs at every step (docs/benchmarks.md)
-        return (0.0 if power < 0.0 else ceiling if power > ceiling else power,
+        return (self._scale * (0.0 if power < 0.0 else ceiling if power > ceiling else power),
                 0.0 if efficiency < 0.0 else 1.0 if efficiency > 1.0 else efficiency)
 
     def efficiency(self, airspeed_mps: float, altitude_m: float) -> float:

@@ -217,3 +217,46 @@ def test_simple_model_phi_lapses_faster_than_density():
     for h in (1000.0, 5000.0, 11000.0):
         ratio = SIMPLE.power_available_W(54.0, h) / SIMPLE.power_available_W(54.0, 0.0)
         assert ratio < density_ratio(h)
+
+
+# ------------------------------------------------------------------ calibration to Table 4
+def test_calibrated_complex_engine_reproduces_table4_trim_throttle():
+    from cruisefmu.studies.calibration import calibrate
+    c = calibrate("complex")
+    assert c.parameter == "power_available_scale"
+    point = trim(Aircraft.with_engine("complex", power_available_scale=c.value), 54.0, 2438.0)
+    assert 100 * point.throttle_norm == pytest.approx(47.04, abs=0.05)
+    # thrust is linear in P_av: the scale is the throttle ratio, a few percent more power
+    decoded = trim(Aircraft.with_engine("complex"), 54.0, 2438.0).throttle_norm
+    assert c.value == pytest.approx(decoded / 0.4704, rel=1e-9)
+    assert 1.0 < c.value < 1.1
+
+
+def test_simple_engine_calibration_is_the_shipped_efficiency():
+    from cruisefmu.studies.calibration import calibrate
+    c = calibrate("simple")
+    assert c.value == pytest.approx(SIMPLE.params.propeller_efficiency, abs=1e-4)
+
+
+@settings(max_examples=50, deadline=None)
+@given(v=speeds, h=altitudes, scale=st.floats(0.5, 2.0))
+def test_power_available_scale_multiplies_power_and_thrust(v, h, scale):
+    scaled = make_engine("complex", power_available_scale=scale)
+    a, b = COMPLEX.evaluate(0.7, v, h), scaled.evaluate(0.7, v, h)
+    assert b.thrust_N == pytest.approx(scale * a.thrust_N, rel=1e-12, abs=1e-12)
+    assert b.power_available_W == pytest.approx(scale * a.power_available_W, rel=1e-12, abs=1e-12)
+    assert b.propeller_efficiency == a.propeller_efficiency
+
+
+@pytest.mark.parametrize("scale", [0.0, -1.0, math.inf, math.nan])
+def test_bad_power_available_scale_is_rejected_by_name(scale):
+    with pytest.raises(EngineInputError, match="power_available_scale"):
+        make_engine("complex", power_available_scale=scale)
+
+
+def test_simple_thrust_at_fixed_speed_reading():
+    fixed = make_engine("simple", thrust_speed_mps=54.0)
+    at_trim, faster = fixed.evaluate(0.5, 54.0, 2438.0), fixed.evaluate(0.5, 58.0, 2438.0)
+    assert at_trim.thrust_N == pytest.approx(SIMPLE.evaluate(0.5, 54.0, 2438.0).thrust_N)
+    assert faster.thrust_N == pytest.approx(at_trim.thrust_N)           # no drop with speed
+    assert SIMPLE.evaluate(0.5, 58.0, 2438.0).thrust_N < at_trim.thrust_N

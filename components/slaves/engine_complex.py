@@ -14,4 +14,6 @@ class EngineComplex(EngineSlave):
         "speed_min_mps": "P_av(V) is held constant below this speed",
         "speed_max_mps": "P_av(V) is held constant above this speed",
         "min_airspeed_mps": "Below this speed thrust is held at its value here",
+        "power_available_scale": "Factor on the power available P_av(V, H); 1 = decoded model "
+                                 "(calibration: docs/validation.md)",
     }

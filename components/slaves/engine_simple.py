@@ -11,4 +11,6 @@ class EngineSimple(EngineSlave):
         "brake_power_W": "Maximum brake power at sea level (Table 2)",
         "propeller_efficiency": "Constant propeller efficiency (calibrated to Table 4)",
         "min_airspeed_mps": "Below this speed thrust is held at its value here",
+        "thrust_speed_mps": "0: thrust = throttle P_av / V (Eq. 24); > 0: P_av over this fixed "
+                            "speed (Table 3's V_T0 reading, docs/validation.md)",
     }
