@@ -4,7 +4,7 @@ state feedback about the trim, and a wings-level lateral hold.
     e_gamma = gamma_ref - gamma          e_V = V_ref - V
     v_e = Tf_gamma(s) e_gamma             v_t = Tf_V(s) e_V             (Eq. 38 structure)
     dy  = [V - V_ref, alpha - alpha0, q, theta - theta0 - (gamma_ref - gamma0)]
-    elevator_cmd = elevator0 + v_e - K_e . dy
+    elevator_cmd = elevator0 + v_e - K_e . dy - k_dV (V - V0)
     throttle_cmd = throttle0 + v_t - K_t . dy                          (u = v - K y)
 
 with gamma0 = theta0 - alpha0. The state feedback acts about the commanded
@@ -25,6 +25,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import expm
 from scipy.signal import tf2ss
+
+from .actuators import ELEVATOR, THROTTLE
 
 FEEDBACK_SIGNALS = ("airspeed", "alpha", "q", "theta")
 
@@ -59,6 +61,17 @@ class AutopilotParams:
     k_aileron_p: float = 0.1
     k_rudder_r: float = 0.3
     k_rudder_beta: float = 0.0
+    # Elevator on the speed change from the trim, V - airspeed_trim_mps (not the speed
+    # error): the trim elevator's gradient with speed, so a speed change does not make the
+    # aircraft climb or dive (cruisefmu.studies.design.trim_gradient_gain).
+    k_elevator_speed_change: float = 0.0
+    # Output limits: the commands are clipped to the actuators' ranges (components.actuators)
+    # at the autopilot's output; a compensator with integral action stops integrating while
+    # its command is clipped and the error would drive it further out (anti-windup).
+    elevator_cmd_min_rad: float = ELEVATOR.position_min
+    elevator_cmd_max_rad: float = ELEVATOR.position_max
+    throttle_cmd_min_norm: float = THROTTLE.position_min
+    throttle_cmd_max_norm: float = THROTTLE.position_max
 
     @property
     def gamma_tf(self):
@@ -114,6 +127,8 @@ class Compensator:
 
     def __init__(self, num, den):
         self.a, self.b, self.c, self.d = realize(num, den)
+        trimmed = np.trim_zeros(np.asarray(den, float), "f")
+        self.integrating = trimmed.size > 1 and trimmed[-1] == 0.0   # a pole at s = 0
         self.x = [0.0] * len(self.b)
         self._c = self.c.tolist()
         self._step = None
@@ -160,12 +175,53 @@ def feedback_deviation(p: AutopilotParams, m: Measurements, airspeed_ref_mps: fl
             m.q_radps, m.theta_rad - p.theta_trim_rad - (flight_path_ref_rad - gamma_trim)]
 
 
-def commands(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
-             flight_path_ref_rad: float, v_elevator: float, v_throttle: float):
-    """(elevator_cmd_rad, throttle_cmd_norm, aileron_cmd_rad, rudder_cmd_rad)."""
+def unlimited_commands(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
+                       flight_path_ref_rad: float, v_elevator: float, v_throttle: float):
+    """(elevator, throttle) commands of the law before the output limits."""
     d0, d1, d2, d3 = feedback_deviation(p, m, airspeed_ref_mps, flight_path_ref_rad)
     (e0, e1, e2, e3), (t0, t1, t2, t3) = p.gain_rows
-    return (p.elevator_trim_rad + v_elevator - (e0 * d0 + e1 * d1 + e2 * d2 + e3 * d3),
-            p.throttle_trim_norm + v_throttle - (t0 * d0 + t1 * d1 + t2 * d2 + t3 * d3),
+    return (p.elevator_trim_rad + v_elevator - (e0 * d0 + e1 * d1 + e2 * d2 + e3 * d3)
+            - p.k_elevator_speed_change * (m.airspeed_mps - p.airspeed_trim_mps),
+            p.throttle_trim_norm + v_throttle - (t0 * d0 + t1 * d1 + t2 * d2 + t3 * d3))
+
+
+def _clip(value: float, lo: float, hi: float) -> float:
+    return lo if value < lo else hi if value > hi else value
+
+
+def commands(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
+             flight_path_ref_rad: float, v_elevator: float, v_throttle: float):
+    """(elevator_cmd_rad, throttle_cmd_norm, aileron_cmd_rad, rudder_cmd_rad), the
+    elevator and throttle clipped to their limits."""
+    elevator, throttle = unlimited_commands(p, m, airspeed_ref_mps, flight_path_ref_rad,
+                                            v_elevator, v_throttle)
+    return (_clip(elevator, p.elevator_cmd_min_rad, p.elevator_cmd_max_rad),
+            _clip(throttle, p.throttle_cmd_min_norm, p.throttle_cmd_max_norm),
             -(p.k_aileron_phi * m.phi_rad + p.k_aileron_p * m.p_radps),
             -(p.k_rudder_r * m.r_radps + p.k_rudder_beta * m.beta_rad))
+
+
+def advance_compensators(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
+                         flight_path_ref_rad: float, gamma: Compensator, speed: Compensator,
+                         step_s: float) -> None:
+    """Advance both compensators over one step, with anti-windup by conditional integration.
+
+    A compensator with a pole at s = 0 keeps its state when its channel's unlimited
+    command is beyond a limit and the step would move it further beyond (the
+    compensator's output for the same error grows in that direction). Compensators
+    without integral action always advance: their state is bounded."""
+    e_gamma = flight_path_ref_rad - m.flight_path_rad
+    e_speed = airspeed_ref_mps - m.airspeed_mps
+    raw = unlimited_commands(p, m, airspeed_ref_mps, flight_path_ref_rad, gamma.output(e_gamma),
+                             speed.output(e_speed))
+    limits = ((p.elevator_cmd_min_rad, p.elevator_cmd_max_rad),
+              (p.throttle_cmd_min_norm, p.throttle_cmd_max_norm))
+    for comp, error, value, (lo, hi) in zip((gamma, speed), (e_gamma, e_speed), raw, limits):
+        if comp.integrating and (value > hi or value < lo):
+            before, state = comp.output(error), comp.x
+            comp.advance(error, step_s)
+            change = comp.output(error) - before
+            if (value > hi and change > 0.0) or (value < lo and change < 0.0):
+                comp.x = state
+        else:
+            comp.advance(error, step_s)

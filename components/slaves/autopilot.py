@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import fields
 
-from ..autopilot import AutopilotParams, Compensator, commands
+from ..autopilot import AutopilotParams, Compensator, advance_compensators, commands
 from .base import InputError, ModelSlave
 
 MEASURED = {"airspeed_mps": "Measured true airspeed", "alpha_rad": "Measured angle of attack",
@@ -32,8 +32,8 @@ class Autopilot(ModelSlave):
         for f in fields(AutopilotParams):
             unit = "suffix" if f.name.endswith(("_mps", "_rad", "_norm")) else None
             self.tunable(f.name, getattr(defaults, f.name), f"Autopilot parameter {f.name}", unit)
-        self.output("elevator_cmd_rad", "Elevator command")
-        self.output("throttle_cmd_norm", "Throttle command (may exceed 0..1; the actuator saturates)")
+        self.output("elevator_cmd_rad", "Elevator command, limited to elevator_cmd_min..max_rad")
+        self.output("throttle_cmd_norm", "Throttle command, limited to throttle_cmd_min..max_norm")
         self.output("aileron_cmd_rad", "Aileron command")
         self.output("rudder_cmd_rad", "Rudder command")
         self._gamma = self._speed = None
@@ -84,10 +84,10 @@ class Autopilot(ModelSlave):
         self._compensators()
 
     def advance(self, current_time, step_size):
-        _, gamma, speed = self._compensators()
-        e_gamma, e_speed = self._errors()
-        gamma.advance(e_gamma, step_size)
-        speed.advance(e_speed, step_size)
+        p, gamma, speed = self._compensators()
+        self._errors()  # checks the inputs
+        advance_compensators(p, self, self.airspeed_ref_mps, self.flight_path_ref_rad, gamma,
+                             speed, step_size)
 
     def internal_state(self):
         if self._gamma is None:

@@ -205,7 +205,7 @@ def simulate_closed_loop(engine, point, autopilot, speed_ref, gamma_ref, duratio
     speed_ref, gamma_ref: functions of time (m/s, rad). Returns time, V, gamma,
     altitude, throttle position and elevator position arrays.
     """
-    from components.autopilot import Compensator, Measurements, commands as law
+    from components.autopilot import Compensator, Measurements, advance_compensators, commands as law
     from components.integrator import advance
     model = make_engine(engine) if isinstance(engine, str) else engine
     params = af.AirframeParams()
@@ -243,8 +243,7 @@ def simulate_closed_loop(engine, point, autopilot, speed_ref, gamma_ref, duratio
         throttle = 0.0 if throttle < 0.0 else 1.0 if throttle > 1.0 else throttle
         thrust = model.evaluate(throttle, ad.airspeed_mps, -x[af.DOWN]).thrust_N
         e_g, e_v = gr - m.flight_path_rad, vr - m.airspeed_mps
-        gamma_c.advance(e_g, comm_step_s)
-        speed_c.advance(e_v, comm_step_s)
+        advance_compensators(autopilot, m, vr, gr, gamma_c, speed_c, comm_step_s)
         cmd = law(autopilot, m, vr, gr, gamma_c.output(e_g), speed_c.output(e_v))
         rows.append((t + comm_step_s, ad.airspeed_mps, m.flight_path_rad, -x[af.DOWN], throttle, x[12]))
     out = np.array(rows)
