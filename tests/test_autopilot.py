@@ -54,21 +54,28 @@ def _run(p, n, gamma_error):
 
 
 def test_integrator_holds_while_its_command_is_clipped_and_the_error_pushes_further():
-    """A 10 deg flight-path error drives the elevator to its limit: without the clip the
-    integrator winds up (its output grows every step); with it the state stops."""
+    """A 10 deg flight-path error drives the elevator to its limit. Without the limit the
+    integrator winds the unlimited command far beyond it; with it the command settles on
+    the limit (the state only moves where it brings the command back towards the range)."""
     error = math.radians(10)
     wide = replace(P, elevator_cmd_min_rad=-10.0, elevator_cmd_max_rad=10.0)
-    outputs = [abs(_run(wide, n, error)[0].output(error)) for n in (100, 300)]
-    assert outputs[1] > outputs[0] * 1.05                   # unlimited: winds up
-    g_lim, _, m = _run(P, 300, error)
-    held = abs(_run(P, 100, error)[0].output(error))
-    assert abs(g_lim.output(error)) <= held + 1e-12         # limited: it does not grow
-    raw, _ = unlimited_commands(P, m, 54.0, error, g_lim.output(error), 0.0)
-    assert raw < P.elevator_cmd_min_rad                     # still clipped, not wound up
+
+    def raw(p, n):
+        gamma, _, m = _run(p, n, error)
+        return unlimited_commands(P, m, 54.0, error, gamma.output(error), 0.0)[0], gamma
+
+    lo = P.elevator_cmd_min_rad
+    assert raw(wide, 1000)[0] < lo - 0.1                      # unlimited: winds up
+    for n in (300, 1000):
+        value, _ = raw(P, n)
+        assert lo - 1e-4 < value < lo + 1e-3, n                  # limited: held at the limit
     # once the error reverses, the command leaves the limit at once
-    before = g_lim.output(-error)
-    advance_compensators(P, m, 54.0, -error, g_lim, Compensator(*P.speed_tf), 0.01)
-    assert g_lim.output(-error) > before
+    _, g_lim = raw(P, 1000)
+    m = _m()
+    assert unlimited_commands(P, m, 54.0, -error, g_lim.output(-error), 0.0)[0] > lo + 0.1
+    _, g_wound = raw(wide, 1000)
+    assert unlimited_commands(P, m, 54.0, -error, g_wound.output(-error), 0.0)[0] < \
+        unlimited_commands(P, m, 54.0, -error, g_lim.output(-error), 0.0)[0]
 
 
 def test_compensators_advance_as_before_inside_the_limits():
