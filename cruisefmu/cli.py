@@ -128,15 +128,22 @@ def cmd_design(args) -> None:
     print(f"  airspeed loop:    gain margin {sm.gain_margin_dB:.1f} dB, phase margin {sm.phase_margin_deg:.1f} deg")
     print(f"  gamma step: overshoot {100 * d.gamma_step.overshoot:.1f} percent, settling {d.gamma_step.settling_time_s:.2f} s")
     print(f"  speed step: overshoot {100 * d.speed_step.overshoot:.1f} percent, settling {d.speed_step.settling_time_s:.2f} s")
+    vs = d.velocity_step
+    print(f"  velocity step (+4 m/s, linear, throttle limited): gamma {vs.gamma_min_deg:+.2f} .. "
+          f"{vs.gamma_max_deg:+.2f} deg, altitude {vs.altitude_min_m:+.2f} .. {vs.altitude_max_m:+.2f} m, "
+          f"full throttle {vs.full_throttle_s:.2f} s")
     print(f"  slowest closed-loop pole: {max(z.real for z in d.poles):.4f} 1/s;"
-          f" constraints met: {d.optimizer['constraints_met']}")
+          f" constraints met: {d.optimizer['constraints_met']}"
+          + (f" (unmet: {', '.join(d.optimizer['unmet'])})" if d.optimizer["unmet"] else ""))
 
 
 def cmd_paper(args) -> None:
     from pathlib import Path
     from .studies.paper import run_study
     out = Path(args.out)
-    metrics = run_study(out, Path(args.fmus), Path(args.scenarios))
+    designs = None if args.redesign else Path(args.designs or Path(args.scenarios) / "designs")
+    metrics = run_study(out, Path(args.fmus), Path(args.scenarios), designs_dir=designs,
+                        progress=not args.quiet)
     print(f"report: {out / 'report.md'} and {out / 'report.html'}; metrics: {out / 'metrics.json'} "
           f"({metrics['wall_time_s']:.0f} s)")
 
@@ -330,6 +337,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="out/paper", metavar="DIR")
     p.add_argument("--fmus", default="fmus", metavar="DIR", help="folder of the built FMUs")
     p.add_argument("--scenarios", default="scenarios", metavar="DIR")
+    p.add_argument("--designs", metavar="DIR",
+                   help="folder of autopilot_<complex|simple>.toml to fly (default SCENARIOS/designs)")
+    p.add_argument("--redesign", action="store_true",
+                   help="design both autopilots afresh (a few minutes) instead of reading --designs;"
+                        " the report says whether they equal the shipped ones")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_paper)
     add_scenario_commands(sub)
     p = sub.add_parser("sweep", help="many runs of a scenario on Dask: summary.csv and plots")

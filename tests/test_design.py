@@ -8,14 +8,18 @@ import numpy as np
 import pytest
 
 from components.autopilot import AutopilotParams
-from cruisefmu.studies.design import (Tuning, closed_loop, design, evaluate, longitudinal_measured,
-                              loop_margins, write_design)
+from cruisefmu.studies.design import (Criteria, LoopAnalysis, Tuning, closed_loop,
+                                     constraint_values, design, docs_section, evaluate,
+                                     longitudinal_measured, loop_margins, read_design_record,
+                                     trim_gradient, write_design)
 from cruisefmu.flight.fmu_engine import FmuEngine
 from cruisefmu.flight.linearize import linearize
 from cruisefmu.flight.plant import Aircraft
 from cruisefmu.flight.trim import trim
 
-SHIPPED = Path(__file__).parents[1] / "scenarios" / "designs" / "autopilot_complex.toml"
+ROOT = Path(__file__).parents[1]
+SHIPPED = ROOT / "scenarios" / "designs" / "autopilot_complex.toml"
+SHIPPED_DESIGNS = {e: ROOT / "scenarios" / "designs" / f"autopilot_{e}.toml" for e in ("complex", "simple")}
 
 
 def _plant(engine):
@@ -76,6 +80,7 @@ def test_engine_fmu_gives_the_same_trim_and_linear_model_as_the_engine_model(fmu
     assert np.allclose(B_fmu, B, rtol=1e-6, atol=1e-8)
 
 
+@pytest.mark.slow
 def test_design_against_an_engine_fmu_meets_its_constraints(fmu_dir, tmp_path):
     engine = FmuEngine(fmu_dir / "EngineSimple.fmu")
     try:
@@ -97,3 +102,70 @@ def test_tuning_gains_scale_the_compensators():
     assert p2.gamma_num_0 == pytest.approx(2 * p1.gamma_num_0)
     assert p2.speed_num_1 == pytest.approx(3 * p1.speed_num_1)
     assert math.isclose(p1.gamma_den_1, p2.gamma_den_1)
+
+
+# ------------------------------------------------------------------ the shipped designs
+@pytest.mark.parametrize("engine", SHIPPED_DESIGNS)
+def test_shipped_design_follows_from_its_tuning_and_meets_its_constraints(engine):
+    """The file is what the code makes of its tuning: parameters, margins, steps."""
+    point, A, B = _plant(engine)
+    rec = read_design_record(SHIPPED_DESIGNS[engine])
+    p, _, poles = evaluate(A, B, point, Tuning(**rec["tuning"]))
+    for name, value in rec["parameters"].items():
+        assert getattr(p, name) == pytest.approx(value, rel=1e-9, abs=1e-12), name
+    loop = LoopAnalysis(A, B, p, point)
+    g, v = loop.steps()
+    assert g.settling_time_s == pytest.approx(rec["gamma_step"]["settling_time_s"], abs=1e-9)
+    assert v.overshoot == pytest.approx(rec["speed_step"]["overshoot"], abs=1e-9)
+    mg = loop.margins("de")
+    assert mg.phase_margin_deg == pytest.approx(rec["gamma_loop_margins"]["phase_margin_deg"], rel=1e-6)
+    assert mg.gain_margin_dB == pytest.approx(rec["gamma_loop_margins"]["gain_margin_dB"], rel=1e-6)
+    criteria = Criteria(**rec["criteria"])
+    assert criteria == Criteria.for_engine(engine)
+    from cruisefmu.studies.design import _Evaluation
+    values = constraint_values(_Evaluation(float(-max(poles.real)), g, v, mg, loop.margins("dt"),
+                                           loop.velocity_step(criteria.velocity_step_mps)), criteria)
+    assert min(values.values()) >= -1e-6, {k: x for k, x in values.items() if x < -1e-6}
+    assert rec["optimizer"]["constraints_met"]
+    assert mg.phase_margin_deg >= 60.0 and mg.gain_margin_dB >= 20.0
+
+
+def test_shipped_complex_design_flies_the_velocity_step_within_the_papers_bands():
+    """The nonlinear closed loop (in process, the co-simulation's structure): gamma within
+    0.3 deg, altitude within 1 m, the complex engine at full throttle for more than 4 s."""
+    from cruisefmu.flight.monolithic import simulate_closed_loop
+    point = trim(Aircraft.with_engine("complex"), 54.0, 2438.0)
+    p = _shipped_params()
+    from dataclasses import replace
+    p = replace(p, alpha_trim_rad=point.alpha_rad, theta_trim_rad=point.theta_rad,
+                elevator_trim_rad=point.elevator_rad, throttle_trim_norm=point.throttle_norm)
+    r = simulate_closed_loop("complex", point, p, lambda t: 58.0 if t >= 1.0 - 1e-9 else 54.0,
+                             lambda t: 0.0, duration_s=30.0)
+    gamma = np.degrees(r["flight_path_rad"])
+    height = r["altitude_m"] - r["altitude_m"][0]
+    assert np.abs(gamma).max() < 0.3
+    assert np.abs(height).max() < 1.0
+    assert 0.01 * np.count_nonzero(r["throttle_position_norm"] >= 0.999) > 4.0
+    assert abs(r["airspeed_mps"][-1] - 58.0) < 0.2
+
+
+def test_trim_gradient_is_the_difference_of_two_trims():
+    """d(alpha, elevator, throttle)/dV of the linear model against two nonlinear trims."""
+    point, A, B = _plant("complex")
+    aircraft = Aircraft.with_engine("complex")
+    lo, hi = trim(aircraft, 53.5, 2438.0), trim(aircraft, 54.5, 2438.0)
+    fd = [hi.alpha_rad - lo.alpha_rad, hi.elevator_rad - lo.elevator_rad,
+          hi.throttle_norm - lo.throttle_norm]
+    assert trim_gradient(A, B) == pytest.approx(fd, rel=2e-3)
+
+
+def test_docs_design_md_carries_the_generated_section_of_the_shipped_designs():
+    assert docs_section() in (ROOT / "docs" / "design.md").read_text(encoding="utf-8")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("engine", SHIPPED_DESIGNS)
+def test_shipped_design_is_regenerated_identically(engine, tmp_path):
+    d = design(Aircraft.with_engine(engine), engine, log=None)
+    write_design(d, tmp_path / "d.toml")
+    assert (tmp_path / "d.toml").read_text() == SHIPPED_DESIGNS[engine].read_text()
