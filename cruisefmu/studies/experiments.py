@@ -26,17 +26,21 @@ class Experiment:
     paper: dict
 
 
+# The paper's numbers for each experiment (section V). "throttle_difference": the paper
+# writes "a difference of 7 / 12 / 10 percent in the final throttle"; the reading the
+# figures support is percentage points of throttle (docs/validation.md section 3.5).
 EXPERIMENTS = (
     Experiment("velocity", "Velocity step 54 -> 58 m/s, flight-path angle held",
                "velocity_step.toml", 4.0, 0.0,
-               {"complex_full_throttle_s": "> 4", "throttle_difference_percent": 7.0,
-                "simple_final_error": "does not attain the command (32 percent)"}),
+               {"complex_full_throttle_s": "> 4", "throttle_difference": 7.0,
+                "simple_final_error_percent": 32.0, "gamma_band_deg": 0.3,
+                "altitude_band_m": 1.0}),
     Experiment("flight_path", "Flight-path angle step 0 -> 2 deg, airspeed held",
                "flight_path_step.toml", 0.0, 2.0,
-               {"speed_difference_mps": 0.07, "throttle_difference_percent": 12.0}),
+               {"speed_difference_mps": 0.07, "throttle_difference": 12.0}),
     Experiment("combined", "Velocity +2 m/s and flight-path angle 1 deg",
                "combined_step.toml", 2.0, 1.0,
-               {"throttle_difference_percent": 10.0, "simple_mean_error_percent": 5.0}),
+               {"throttle_difference": 10.0, "simple_mean_error_percent": 5.0}),
 )
 
 V, GAMMA, H = "airframe.airspeed_mps", "airframe.flight_path_rad", "airframe.altitude_m"
@@ -84,13 +88,23 @@ def response_metrics(r: dict, speed_step_mps: float, gamma_step_deg: float,
         "peak_throttle_command": float(r[THROTTLE_CMD].max()),
         "speed": step_response(t, v, t_step, v[0], v_ref),
         "gamma": step_response(t, g, t_step, g[0], g_ref),
+        "gamma_range_deg": [math.degrees(g.min() - g[0]), math.degrees(g.max() - g[0])],
+        "altitude_range_m": [float(r[H].min() - r[H][0]), float(r[H].max() - r[H][0])],
     }
+    after = t >= t_step
+    if speed_step_mps:
+        out["final_speed_error_percent"] = 100 * out["final_speed_error_mps"] / speed_step_mps
+        out["mean_speed_error_percent"] = float(100 * np.mean(np.abs(v_ref - v[after])) / speed_step_mps)
+    if gamma_step_deg:
+        out["mean_gamma_error_percent"] = float(
+            100 * np.mean(np.abs(g_ref - g[after])) / math.radians(gamma_step_deg))
     return out
 
 
-def engine_differences(by_engine: dict) -> dict:
-    """Complex vs simple engine, same design: the paper's comparisons."""
-    c, s = by_engine["complex"], by_engine["simple"]
+def engine_differences(by_engine: dict, complex_key: str = "complex") -> dict:
+    """Complex vs simple engine, same design: the paper's comparisons. Throttle
+    differences in percentage points of throttle and in percent of the complex throttle."""
+    c, s = by_engine[complex_key], by_engine["simple"]
     return {
         "steady_throttle_difference_points": 100 * (c["steady_throttle"] - s["steady_throttle"]),
         "steady_throttle_difference_percent": 100 * (c["steady_throttle"] - s["steady_throttle"])
@@ -103,3 +117,53 @@ def engine_differences(by_engine: dict) -> dict:
 
 def scenario_path(scenarios_dir: Path, exp: Experiment) -> Path:
     return Path(scenarios_dir) / exp.scenario
+
+
+# ------------------------------------------------------------------ experiment 1, simple engine
+@dataclass(frozen=True)
+class Reading:
+    """A reading of the paper's experiment 1 with the simple engine (complex design)."""
+    key: str
+    title: str
+    engine_parameters: dict | None   # EngineSimple parameters of a co-simulation; None: linear
+    throttle_limited: bool = True
+
+
+READINGS = (
+    Reading("default", "Eq. 24 thrust T = throttle P_av / V, throttle 0..1 (this model)", {}),
+    Reading("thrust_at_trim_speed", "thrust with the trim speed V_T0 as Table 3 writes it, "
+            "T = throttle P_av / V_T0 (EngineSimple thrust_speed_mps = 54)",
+            {"thrust_speed_mps": 54.0}),
+    Reading("linear_limited", "linear plant about the trim, throttle command 0..1", None, True),
+    Reading("linear_unlimited", "linear plant about the trim, no throttle limit "
+            "(the paper's 'unfeasible' throttle)", None, False),
+)
+
+
+def linear_reading(reading: Reading, design_file: Path, exp: Experiment) -> dict:
+    """Experiment 1 on the simple engine's linear model, flown with a design file."""
+    import tomllib
+    from dataclasses import replace
+
+    from components.autopilot import AutopilotParams
+
+    from ..flight.linearize import linearize
+    from ..flight.plant import Aircraft
+    from ..flight.trim import trim
+    from .design import LoopAnalysis, longitudinal_measured
+
+    aircraft = Aircraft.with_engine("simple")
+    point = trim(aircraft, 54.0, 2438.0)
+    A, B = longitudinal_measured(linearize(aircraft, point), point)
+    params = tomllib.loads(Path(design_file).read_text(encoding="utf-8"))["parameters"]
+    p = replace(AutopilotParams(**params), alpha_trim_rad=point.alpha_rad,
+                theta_trim_rad=point.theta_rad, elevator_trim_rad=point.elevator_rad,
+                throttle_trim_norm=point.throttle_norm)
+    if not reading.throttle_limited:
+        p = replace(p, throttle_cmd_min_norm=-math.inf, throttle_cmd_max_norm=math.inf)
+    v = LoopAnalysis(A, B, p, point).velocity_step(exp.speed_step_mps, duration_s=29.0)
+    return {"final_speed_error_mps": v.final_speed_error_mps,
+            "final_speed_error_percent": 100 * v.final_speed_error_mps / exp.speed_step_mps,
+            "time_at_full_throttle_s": v.full_throttle_s,
+            "gamma_range_deg": [v.gamma_min_deg, v.gamma_max_deg],
+            "peak_throttle_command": v.peak_throttle_command_unlimited}

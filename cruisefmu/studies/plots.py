@@ -1,16 +1,26 @@
-"""Figures in the layout of the paper's Figs 3-8, from results.csv data.
+"""Figures in the layout of the paper's Figs 2-8, from results.csv data.
 
 * ``outputs_figure``: the six measured outputs, V (m/s), gamma (deg), h (m),
-  q (deg/s), alpha (deg), theta (deg), in a 3 x 2 grid;
-* ``commands_figure``: elevator (deg) and throttle; the command where it was
-  recorded (an autopilot output), solid, and the actuator position dashed;
-* ``compare_figure``: both on one page (what ``cruisefmu compare`` draws).
+  q (deg/s), alpha (deg), theta (deg), in a 3 x 2 grid, with the commanded
+  references where given;
+* ``commands_figure``: elevator (deg) and throttle; the actuator position thick,
+  the autopilot's command thin with markers. The throttle axis is the actuator's
+  range 0..1: a command beyond it is clipped on the plot and its peak marked;
+* ``propulsion_figure``: thrust (N) and power (kW): at the current throttle, and
+  the full-throttle power available P_av(V, H);
+* ``compare_figure``: outputs and commands on one page (``cruisefmu compare``);
+* ``propeller_figure`` (paper Fig. 2, the chart as used, with the fits) and
+  ``power_available_figure`` (P_av(V) of each engine with the power required
+  and the trim points).
 
-Each takes ``variants``: {legend label: results dict} as returned by
-``cruisefmu.cosim.results.read_results`` (column name without unit -> array), one
-curve per variant. Signals are found by variable name whatever the
-instance is called. Matplotlib's Agg canvas is used directly (no pyplot, no
-display needed).
+Each run figure takes ``variants``: {legend label: results dict} as returned by
+``cruisefmu.cosim.results.read_results`` (column name without unit -> array),
+one curve per variant. Signals are found by variable name whatever the
+instance is called. Variants differ in line style and marker as well as
+colour (Okabe-Ito, distinct in grayscale), the first drawn widest so later
+ones stay visible on top of it. Reference lines carry the gid 'reference'
+(an id in the SVG). ``svg=True`` writes an SVG beside the PNG. Matplotlib's
+Agg canvas is used directly (no pyplot, no display needed).
 """
 from __future__ import annotations
 
@@ -22,6 +32,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 DEG = math.degrees(1.0)
+THROTTLE_AXIS = (-0.04, 1.08)   # the actuator's 0..1 with room for the marks
 
 # (panel title, y label, candidate variable names, factor)
 OUTPUT_PANELS = (
@@ -37,6 +48,12 @@ COMMAND_PANELS = (
     ("Elevator", "elevator (deg)", ("elevator_cmd_rad",), ("elevator_rad",), DEG),
     ("Throttle", "throttle (fraction)", ("throttle_cmd_norm",), ("throttle_position_norm",), 1.0),
 )
+STYLES = (  # colour, line style, marker: Okabe-Ito colours of distinct lightness
+    ("#000000", "-", None), ("#D55E00", "--", "o"), ("#0072B2", "-.", "s"),
+    ("#009E73", ":", "^"), ("#CC79A7", (0, (5, 1, 1, 1)), "v"), ("#E69F00", (0, (1, 1)), "D"),
+)
+REFERENCE_STYLE = {"color": "0.45", "lw": 1.0, "ls": (0, (6, 3)), "gid": "reference",
+                   "label": "reference", "zorder": 1}
 
 
 def find_column(data: dict, candidates) -> str | None:
@@ -48,10 +65,11 @@ def find_column(data: dict, candidates) -> str | None:
     return None
 
 
-def _colors(n: int):
-    cycle = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#17becf",
-             "#7f7f7f"]
-    return [cycle[i % len(cycle)] for i in range(n)]
+def _style(k: int, n: int, thin: bool = False) -> dict:
+    color, ls, marker = STYLES[k % len(STYLES)]
+    width = 0.8 if thin else 1.2 + 1.2 * (n - 1 - k) / max(n - 1, 1)   # first widest
+    return {"color": color, "ls": ls, "lw": width, "marker": marker, "markevery": 0.1 + 0.013 * k,
+            "markersize": 4, "markerfacecolor": "none"}
 
 
 def _missing(ax, what: str) -> None:
@@ -59,47 +77,122 @@ def _missing(ax, what: str) -> None:
             va="center", color="0.5")
 
 
-def _draw_outputs(axes, variants: dict) -> None:
-    colors = _colors(len(variants))
+def _draw_references(ax, names, factor: float, references: dict | None) -> None:
+    for name in names:
+        if references and name in references:
+            t, y = references[name]
+            ax.plot(t, np.asarray(y) * factor, drawstyle="steps-post", **REFERENCE_STYLE)
+
+
+def _draw_outputs(axes, variants: dict, references: dict | None = None) -> None:
+    n = len(variants)
     for ax, (title, ylabel, names, factor) in zip(axes, OUTPUT_PANELS):
         drawn = False
-        for color, (label, data) in zip(colors, variants.items()):
+        for k, (label, data) in enumerate(variants.items()):
             col = find_column(data, names)
             if col is None:
                 continue
-            ax.plot(data["time_s"], np.asarray(data[col]) * factor, color=color, lw=1.4, label=label)
+            ax.plot(data["time_s"], np.asarray(data[col]) * factor, label=label, **_style(k, n))
             drawn = True
+        _draw_references(ax, names, factor, references)
         if not drawn:
             _missing(ax, title)
+        ax.ticklabel_format(axis="y", useOffset=False)
         ax.set_title(title, fontsize=10)
         ax.set_ylabel(ylabel)
 
 
-def _draw_commands(axes, variants: dict) -> None:
-    colors = _colors(len(variants))
+def _draw_commands(axes, variants: dict, references: dict | None = None) -> None:
+    n = len(variants)
     for ax, (title, ylabel, commands, positions, factor) in zip(axes, COMMAND_PANELS):
+        throttle = title == "Throttle"
         drawn = both = False
-        for color, (label, data) in zip(colors, variants.items()):
+        peaks = []
+        for k, (label, data) in enumerate(variants.items()):
             cmd, pos = find_column(data, commands), find_column(data, positions)
+            t = data["time_s"]
+            if pos is not None:
+                ax.plot(t, np.asarray(data[pos]) * factor, label=label, **_style(k, n))
+                drawn = True
             if cmd is not None:
-                ax.plot(data["time_s"], np.asarray(data[cmd]) * factor, color=color, lw=1.4,
-                        label=label)
-                if pos is not None:
-                    ax.plot(data["time_s"], np.asarray(data[pos]) * factor, color=color, lw=0.9,
-                            ls="--")
-                    both = True
+                y = np.asarray(data[cmd]) * factor
+                if throttle:
+                    peaks.append((k, float(y.max()), float(t[int(np.argmax(y))]),
+                                  float(y.min()), float(t[int(np.argmin(y))])))
+                    y = np.clip(y, 0.0, 1.0)
+                style = _style(k, n, thin=True)
+                style.update(ls="-", marker="x", markevery=0.07 + 0.011 * k, alpha=0.9)
+                ax.plot(t, y, label=None if pos is not None else label, **style)
+                both = both or pos is not None
                 drawn = True
-            elif pos is not None:
-                ax.plot(data["time_s"], np.asarray(data[pos]) * factor, color=color, lw=1.4,
-                        label=label)
-                drawn = True
+        if throttle:
+            ax.set_ylim(*THROTTLE_AXIS)
+            for lim in (0.0, 1.0):
+                ax.axhline(lim, color="0.6", lw=0.6, zorder=0)
+            _mark_excursions(ax, peaks, n)
         if not drawn:
             _missing(ax, title)
-        ax.set_title(title + (" (command solid, actuator dashed)" if both else ""), fontsize=10)
+        ax.set_title(title + (" (actuator: thick; command: thin, x)" if both else ""), fontsize=10)
         ax.set_ylabel(ylabel)
 
 
-def _finish(fig: Figure, axes, path, title: str | None, n_variants: int) -> Path:
+def _mark_excursions(ax, peaks, n: int) -> None:
+    """Triangles on the axis edge where a command leaves 0..1, labelled with its extreme."""
+    lines = []
+    for k, high, t_high, low, t_low in peaks:
+        color = STYLES[k % len(STYLES)][0]
+        if high > 1.0 + 1e-9:
+            ax.plot([t_high], [1.045], marker="^", color=color, ms=6, clip_on=False)
+            lines.append((color, f"command peak {high:.2f} at {t_high:.1f} s"))
+        if low < -1e-9:
+            ax.plot([t_low], [-0.02], marker="v", color=color, ms=6, clip_on=False)
+            lines.append((color, f"command minimum {low:.2f} at {t_low:.1f} s"))
+    for i, (color, text) in enumerate(lines):
+        ax.text(0.99, 0.60 - 0.08 * i, text, transform=ax.transAxes, ha="right", fontsize=7,
+                color=color)
+
+
+def _power_columns(data: dict):
+    thrust = find_column(data, ("thrust_N",))
+    power = find_column(data, ("power_available_W",))
+    throttle = find_column(data, ("throttle_position_norm",))
+    return thrust, power, throttle
+
+
+def _draw_propulsion(axes, variants: dict) -> None:
+    n = len(variants)
+    ax_t, ax_p = axes
+    for k, (label, data) in enumerate(variants.items()):
+        thrust, power, throttle = _power_columns(data)
+        t = data["time_s"]
+        if thrust is not None:
+            ax_t.plot(t, data[thrust], label=label, **_style(k, n))
+        if power is not None:
+            ax_p.plot(t, np.asarray(data[power]) / 1e3, label=label, **_style(k, n))
+            if throttle is not None:
+                position = np.asarray(data[throttle])
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    full = np.where(position > 1e-3, np.asarray(data[power]) / position, np.nan)
+                style = _style(k, n, thin=True)
+                style.update(marker=None, alpha=0.8)
+                ax_p.plot(t, full / 1e3, **style)
+    ax_t.set_title("Thrust", fontsize=10)
+    ax_t.set_ylabel("T (N)")
+    ax_p.set_title("Power: at the throttle (thick), full-throttle P_av(V, H) (thin)", fontsize=10)
+    ax_p.set_ylabel("power (kW)")
+
+
+def _save(fig: Figure, path, svg: bool) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    FigureCanvasAgg(fig)
+    fig.savefig(path, dpi=110)
+    if svg:
+        fig.savefig(path.with_suffix(".svg"), metadata={"Date": None})  # reproducible file
+    return path
+
+
+def _finish(fig: Figure, axes, path, title: str | None, svg: bool = False) -> Path:
     for ax in axes:
         ax.grid(True, lw=0.4, alpha=0.6)
         ax.margins(x=0)
@@ -111,33 +204,132 @@ def _finish(fig: Figure, axes, path, title: str | None, n_variants: int) -> Path
     if title:
         fig.suptitle(title, fontsize=11)
     fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=110)
-    return path
+    return _save(fig, path, svg)
 
 
-def outputs_figure(variants: dict, path, title: str | None = None) -> Path:
-    """Six panels of measured outputs, one curve per variant; returns the path."""
+def build_outputs(variants: dict, references: dict | None = None):
     fig = Figure(figsize=(10, 8.5))
     axes = list(fig.subplots(3, 2).ravel())
-    _draw_outputs(axes, variants)
-    return _finish(fig, axes, path, title, len(variants))
+    _draw_outputs(axes, variants, references)
+    return fig, axes
 
 
-def commands_figure(variants: dict, path, title: str | None = None) -> Path:
-    """Elevator and throttle, one curve per variant; returns the path."""
+def build_commands(variants: dict, references: dict | None = None):
     fig = Figure(figsize=(10, 4.2))
     axes = list(fig.subplots(1, 2).ravel())
-    _draw_commands(axes, variants)
-    return _finish(fig, axes, path, title, len(variants))
+    _draw_commands(axes, variants, references)
+    return fig, axes
 
 
-def compare_figure(variants: dict, path, title: str | None = None) -> Path:
+def outputs_figure(variants: dict, path, title: str | None = None, references: dict | None = None,
+                   svg: bool = False) -> Path:
+    """Six panels of measured outputs, one curve per variant; ``references``:
+    {variable name: (time_s, value)} drawn as reference lines. Returns the path."""
+    fig, axes = build_outputs(variants, references)
+    return _finish(fig, axes, path, title, svg)
+
+
+def commands_figure(variants: dict, path, title: str | None = None, references: dict | None = None,
+                    svg: bool = False) -> Path:
+    """Elevator and throttle, one curve per variant; returns the path."""
+    fig, axes = build_commands(variants, references)
+    return _finish(fig, axes, path, title, svg)
+
+
+def propulsion_figure(variants: dict, path, title: str | None = None, svg: bool = False) -> Path:
+    """Thrust and power (at the throttle and at full throttle), one curve per variant."""
+    fig = Figure(figsize=(10, 4.2))
+    axes = list(fig.subplots(1, 2).ravel())
+    _draw_propulsion(axes, variants)
+    return _finish(fig, axes, path, title, svg)
+
+
+def compare_figure(variants: dict, path, title: str | None = None, references: dict | None = None,
+                   svg: bool = False) -> Path:
     """Outputs and commands on one page (4 x 2 panels), one curve per variant."""
     fig = Figure(figsize=(10, 11))
     axes = list(fig.subplots(4, 2).ravel())
-    _draw_outputs(axes[:6], variants)
-    _draw_commands(axes[6:], variants)
-    return _finish(fig, axes, path, title, len(variants))
+    _draw_outputs(axes[:6], variants, references)
+    _draw_commands(axes[6:], variants, references)
+    return _finish(fig, axes, path, title, svg)
+
+
+# ------------------------------------------------------------------ the engine models
+def propeller_figure(path, params=None, altitude_m: float = 2438.0, svg: bool = False) -> Path:
+    """Paper Fig. 2 as used: the chart's C_T, C_P and eta against J, the fitted range and
+    the cubics f1 (J of C_P) and f2 (eta of J), and the engine points at ``altitude_m``."""
+    from components.engines import (ComplexEngineParams, engine_points, fit_propeller,
+                                    read_table)
+    params = params or ComplexEngineParams()
+    chart = read_table(params.propeller_chart)
+    fits = fit_propeller(params)
+    points = engine_points(params, fits, read_table(params.engine_table), altitude_m)
+    j, ct, cp, eta = chart[:, 0], chart[:, 1], chart[:, 2], chart[:, 3]
+    fig = Figure(figsize=(10, 4.4))
+    ax_c, ax_e = fig.subplots(1, 2)
+    ax_c.plot(j, ct, "o", color=STYLES[0][0], ms=3, mfc="none", label="C_T (chart)")
+    ax_c.plot(j, cp, "s", color=STYLES[1][0], ms=3, mfc="none", label="C_P (chart)")
+    cps = np.linspace(fits.cp_min, fits.cp_max, 100)
+    ax_c.plot(np.polyval(fits.advance_ratio_of_cp, cps), cps, color=STYLES[1][0], lw=1.4,
+              label="f1: J(C_P) fit (Eqs 5, 7)")
+    ax_e.plot(j, eta, "o", color=STYLES[0][0], ms=3, mfc="none", label="eta (chart)")
+    js = np.linspace(params.fit_advance_ratio_min, params.fit_advance_ratio_max, 100)
+    ax_e.plot(js, np.polyval(fits.efficiency_of_j, js), color=STYLES[2][0], lw=1.4,
+              label="f2: eta(J) fit (Eqs 6, 8)")
+    used = points.weight > 0
+    n = np.asarray(read_table(params.engine_table)[:, 0]) / 60.0
+    j_points = points.speed_mps / (n * params.propeller_diameter_m)
+    ax_e.plot(j_points[used], points.efficiency[used], "^", color=STYLES[3][0], ms=6,
+              label=f"engine points at {altitude_m:g} m")
+    for ax in (ax_c, ax_e):
+        ax.axvspan(params.fit_advance_ratio_min, params.fit_advance_ratio_max, color="0.92",
+                   zorder=0, label="fitted range of J")
+        ax.set_xlabel("advance ratio J")
+        ax.grid(True, lw=0.4, alpha=0.6)
+        ax.legend(fontsize=8, loc="best")
+    ax_c.set_ylabel("coefficient")
+    ax_c.set_title("Thrust and power coefficients", fontsize=10)
+    ax_e.set_ylabel("propeller efficiency eta")
+    ax_e.set_title("Efficiency", fontsize=10)
+    fig.suptitle("Fig. 2: propeller 5868-9, Clark Y, 20 deg (NACA TR-640), as used", fontsize=11)
+    fig.tight_layout()
+    return _save(fig, path, svg)
+
+
+def power_available_figure(path, engines: dict, power_required, trims: dict,
+                           altitude_m: float = 2438.0, svg: bool = False) -> Path:
+    """Full-throttle P_av(V) of each engine at ``altitude_m`` with the power required.
+
+    engines: {label: model with power_available_W(V, H)}; power_required:
+    (speeds m/s, power W) of level flight; trims: {label: (V, P_required W,
+    throttle)} marked on the curves."""
+    speeds = np.linspace(20.0, 90.0, 141)
+    fig = Figure(figsize=(8, 5))
+    ax = fig.subplots()
+    labels = list(engines)
+    for k, label in enumerate(labels):
+        p = [engines[label].power_available_W(v, altitude_m) / 1e3 for v in speeds]
+        ax.plot(speeds, p, label=f"P_av, {label}", **_style(k, len(labels)))
+    v_req, p_req = power_required
+    ax.plot(v_req, np.asarray(p_req) / 1e3, gid="reference", color="0.45", lw=1.2,
+            ls=(0, (6, 3)), label="power required, level flight")
+    for k, label in enumerate(labels):
+        if label in trims:
+            v, p_w, throttle = trims[label]
+            full = engines[label].power_available_W(v, altitude_m)
+            color = STYLES[k % len(STYLES)][0]
+            ax.plot([v], [full / 1e3], "o", color=color, ms=6)
+            ax.annotate(f"trim throttle {100 * throttle:.2f} %", (v, full / 1e3),
+                        textcoords="offset points", xytext=(8, (6, -14, 8)[k % 3]), fontsize=8,
+                        color=color)
+    if trims:
+        v, p_w, _ = next(iter(trims.values()))
+        ax.plot([v], [p_w / 1e3], "D", color="0.3", ms=6, label="trim point, 54 m/s")
+    ax.set_xlabel("true airspeed V (m/s)")
+    ax.set_ylabel("power (kW)")
+    ax.set_title(f"Full-throttle power available and power required at {altitude_m:g} m",
+                 fontsize=10)
+    ax.grid(True, lw=0.4, alpha=0.6)
+    ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    return _save(fig, path, svg)
