@@ -86,19 +86,22 @@ def test_readme_fmpy_snippet_gives_a_row_every_0p01_s(fmu_dir):
     assert result["throttle_position_norm"][-1] == pytest.approx(0.47, abs=1e-6)
 
 
-def test_without_scipy_the_logging_the_readme_advises_names_the_missing_package(fmu_dir, tmp_path):
+def test_the_readme_snippet_needs_no_scipy(fmu_dir, tmp_path):
+    """The FMUs import numpy only: the snippet runs in an interpreter that cannot import
+    scipy."""
+    block = _blocker(tmp_path, "scipy")
+    code = _snippet().replace('"fmus/', f'"{fmu_dir.as_posix()}/') + "\nprint(len(result))\n"
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "PYTHONPATH": str(block)})
+    assert run.returncode == 0, run.stderr[-1500:]
+    assert run.stdout.strip().splitlines()[-1] == "201"
+
+
+def test_with_the_logging_the_readme_advises_the_failure_names_the_missing_module(fmu_dir,
+                                                                                   tmp_path):
     """`Failed to instantiate model` alone says nothing; with debug_logging=True (README) the
-    FMU's fatal message names scipy."""
-    block = tmp_path / "block"
-    block.mkdir()
-    (block / "sitecustomize.py").write_text(textwrap.dedent("""\
-        import sys
-        class _NoScipy:
-            def find_spec(self, name, path=None, target=None):
-                if name == "scipy" or name.startswith("scipy."):
-                    raise ModuleNotFoundError(f"No module named {name!r}", name=name)
-        sys.meta_path.insert(0, _NoScipy())
-        """))
+    FMU's fatal message names what could not be imported (here its own model code)."""
+    block = _blocker(tmp_path, "cruisefmu_bundle_")
     code = _snippet().replace('"fmus/', f'"{fmu_dir.as_posix()}/')
     code = code.replace("output=[", "debug_logging=True, output=[")
     assert "debug_logging=True" in code
@@ -106,4 +109,19 @@ def test_without_scipy_the_logging_the_readme_advises_names_the_missing_package(
                          env={**os.environ, "PYTHONPATH": str(block)})
     assert run.returncode != 0
     assert "Failed to instantiate model" in run.stderr
-    assert "No module named 'scipy'" in run.stdout + run.stderr
+    assert "No module named 'cruisefmu_bundle_" in run.stdout + run.stderr
+
+
+def _blocker(tmp_path, prefix: str):
+    """A folder whose sitecustomize makes every module named ``prefix``... unimportable."""
+    block = tmp_path / f"block_{prefix.strip('_')}"
+    block.mkdir()
+    (block / "sitecustomize.py").write_text(textwrap.dedent(f"""\
+        import sys
+        class _Blocked:
+            def find_spec(self, name, path=None, target=None):
+                if name.startswith({prefix!r}):
+                    raise ModuleNotFoundError(f"No module named {{name!r}}", name=name)
+        sys.meta_path.insert(0, _Blocked())
+        """))
+    return block
