@@ -114,23 +114,30 @@ def section(overhead: dict, real: dict, simulated: dict, run_s: float) -> str:
               "runs):", "", "| worker threads | runs/s | of ideal N / run time |", "|---|---|---|"]
     lines += [f"| {n} | {r:.1f} | {r * run_s / n:.0%} |" for n, r in simulated.items()]
     per_task = overhead[min(overhead)]
-    lines += ["", "**Reading.** One run costs a worker about "
-              f"{run_s:.2f} s; the per-task overhead of {per_task * 1000:.1f} ms is "
-              f"{per_task / run_s:.1%} of that, so on real cores throughput grows with the "
-              f"workers (1 worker: {one:.2f} runs/s). On this machine the second worker "
-              "shares two busy cores with other jobs. At 100 workers the runs would arrive at "
-              f"about {100 / run_s:.0f} per second: the scheduler handles one task in about "
-              f"{per_task * 1000:.1f} ms here (with the client's row handling), i.e. it would be "
-              f"busy about {100 / run_s * per_task:.0%} of the time, so it is not yet the bound, "
-              "but it becomes it near "
-              f"{1 / per_task * run_s:.0f} workers for runs this short (longer runs, e.g. the "
-              "30 s velocity step at about 4x the cost, move that bound up 4x). The result size "
-              "is the other bound: a summary row is a few hundred bytes, while returning a run's "
-              "time series (3000 samples x 20 variables, about 0.5 MB) costs "
-              f"{overhead.get(1_000_000, per_task) * 1000:.0f} ms per MB here and would make the "
-              "client, which writes summary.csv alone, the bottleneck; sweeps therefore return "
-              "rows only. Beyond that: every worker loads the FMUs once (warm_up, about 1-2 s "
-              "each), and the workers need the project installed and the FMU files at the same "
+    ceiling = max(simulated.values())
+    two = real[2][0] / real[2][1] if 2 in real else float("nan")
+    lines += ["", "**Reading.** "
+              f"One run costs a worker {run_s:.3f} s; the per-task overhead ({per_task * 1000:.1f} ms "
+              f"with a row of 0.3 kB) is {per_task / run_s:.0%} of that. Real runs: "
+              f"{one:.2f} runs/s on 1 worker, {two:.2f} on 2 ({two / one:.2f} x): two worker "
+              "processes get two cores only when the machine is otherwise idle, which it was not "
+              "(see the load above). With sleeping runs the scheduler and one worker process "
+              f"sustain at most {ceiling:.0f} runs/s (reached from "
+              f"{min(n for n, r in simulated.items() if r >= 0.9 * ceiling)} threads on): "
+              f"beyond about {ceiling * run_s:.0f} workers' worth of runs this short, the "
+              "scheduler's per-task path, not the workers, bounds a sweep on this machine. "
+              f"At 100 workers the runs would finish at {100 / run_s:.0f} per second, "
+              f"{100 / run_s / ceiling:.0f} x that: a sweep of short runs should batch several "
+              "cases per task there (or run longer cases: the 30 s velocity step costs about 10 x "
+              "a 1 s trim run, which moves the bound up 10 x), and the scheduler wants a core of "
+              "its own. The result size is the other bound: a summary row is a few hundred bytes "
+              f"({per_task * 1000:.0f} ms per task), a 100 kB row costs "
+              f"{overhead.get(100_000, per_task) * 1000:.0f} ms and a 1 MB row "
+              f"{overhead.get(1_000_000, per_task) * 1000:.0f} ms per task here; a run's time "
+              "series (3000 samples x 20 variables, about 0.5 MB) returned to the client, which "
+              "writes summary.csv alone, would make the client the bottleneck long before the "
+              "workers, so sweeps return rows only. Each worker also loads the FMUs once "
+              "(warm_up, 1-2 s) and needs the project installed and the FMU files at the same "
               "paths.", END]
     return "\n".join(lines)
 

@@ -16,6 +16,7 @@ import csv
 import hashlib
 import itertools
 import json
+import logging
 import math
 import time
 from dataclasses import dataclass, replace
@@ -249,8 +250,10 @@ def check_targets(sweep: Sweep, base_text: str) -> None:
         try:
             build_system(apply_case(scenario, replace(sweep, axes=(axis,)), first))
         except UserError as exc:
+            text = _strip_path(str(exc), path)
+            text = text[len(f"axis {axis.name!r}: "):] if text.startswith(f"axis {axis.name!r}: ") else text
             raise UserError(f"{path}: {axis.key}.target = {axis.target!r} (axis {axis.name!r}): "
-                            f"{_strip_path(str(exc), path)}") from None
+                            f"{text}") from None
     try:
         build_system(apply_case(scenario, sweep, first))
     except UserError as exc:
@@ -595,7 +598,16 @@ def run_sweep(sweep: Sweep, out_dir: Path | str, workers: int = 2, scheduler: st
                 bar.close()
             client.close()
             if cluster is not None:
-                cluster.close()
+                # a worker that hosted pythonfmu FMUs can take more than the nanny's 4 s to
+                # exit (the interpreter's finalization); the nanny then kills it, as intended,
+                # with a warning that would read as a failure of the sweep
+                nanny = logging.getLogger("distributed.nanny")
+                level = nanny.level
+                nanny.setLevel(logging.ERROR)
+                try:
+                    cluster.close()
+                finally:
+                    nanny.setLevel(level)
     counts["wall_time_s"] = time.perf_counter() - started
     rows = _compact(summary, cols, cases)
     counts.update(status_counts(rows))
