@@ -97,8 +97,10 @@ def test_bad_altitude_parameters_fail_the_initialization_naming_the_parameter(st
     assert text in slave.log_queue[0].msg
 
 
-def test_the_fmu_returns_discard_logs_the_contact_and_stays_put(fmu_dir, tmp_path):
-    """As a host sees it through fmpy: doStep discards at the crossing, then again."""
+def test_the_fmu_returns_discard_at_the_contact_stays_put_and_flies_again_after_reset(fmu_dir,
+                                                                                     tmp_path):
+    """As a host sees it through fmpy: doStep discards at the crossing, then again; after
+    fmi2Reset the instance flies the same flight."""
     fmu = fmu_dir / "Airframe.fmu"
     md = read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -107,18 +109,22 @@ def test_the_fmu_returns_discard_logs_the_contact_and_stays_put(fmu_dir, tmp_pat
     slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu), str(tmp_path / "u")),
                       modelIdentifier="Airframe", instanceName="airframe")
     slave.instantiate(loggingOn=False)
-    slave.setupExperiment(startTime=0.0)
-    slave.enterInitializationMode()
-    slave.setReal([vr[n] for n in DIVE], list(DIVE.values()))
-    slave.exitInitializationMode()
-    t, discard = 0.0, None
-    for _ in range(1000):
-        try:
-            slave.doStep(t, 0.01)
-        except FMICallException as exc:
-            discard = exc.status
-            break
-        t += 0.01
+
+    def fly() -> tuple[float, int]:
+        slave.setupExperiment(startTime=0.0)
+        slave.enterInitializationMode()
+        slave.setReal([vr[n] for n in DIVE], list(DIVE.values()))
+        slave.exitInitializationMode()
+        t = 0.0
+        for _ in range(1000):
+            try:
+                slave.doStep(t, 0.01)
+            except FMICallException as exc:
+                return t, exc.status
+            t += 0.01
+        return t, 0
+
+    t, discard = fly()
     assert discard == FMI2_DISCARD
     assert t == pytest.approx(_reference_crossing(DIVE, 0.0), abs=0.011)
     altitude = slave.getReal([vr["altitude_m"]])[0]
@@ -127,6 +133,9 @@ def test_the_fmu_returns_discard_logs_the_contact_and_stays_put(fmu_dir, tmp_pat
         slave.doStep(t, 0.01)
     assert again.value.status == FMI2_DISCARD
     assert slave.getReal([vr["altitude_m"]])[0] == altitude
+    slave.terminate()
+    slave.reset()   # fmi2Reset: no longer terminated, the same flight again
+    assert fly() == (t, FMI2_DISCARD)
     slave.terminate()
     slave.freeInstance()
 
