@@ -15,7 +15,7 @@ and ``build(native=False)``) and measures, alternating old and new:
    old one with the settings of ``cruisefmu env``; best and median of ``--starts``;
 3. what the entry modules import (``python -X importtime``): cumulative time
    of numpy, scipy and the whole entry module.
-Prints a markdown section for docs/benchmarks.md (not a test).
+Writes its section of docs/benchmarks.md (not a test).
 """
 from __future__ import annotations
 
@@ -164,38 +164,50 @@ def main(argv=None) -> None:
         eager = sum(int(m.group(1)) for m in top
                     if m.group(2) in ("numpy", "scipy", "scipy.linalg", "scipy.signal")) / 1000
 
-    print(f"## Native FMI runtime beside pythonfmu's binary (benchmarks/native_runtime.py)\n")
-    print(f"Machine: {platform.machine()}, {os.cpu_count()} cores, {platform.platform()}, "
+    lines: list[str] = []
+
+    def emit(text: str = "") -> None:
+        lines.append(text)
+
+    emit("## Native FMI runtime beside pythonfmu's binary (benchmarks/native_runtime.py)\n")
+    emit(f"Machine: {platform.machine()}, {os.cpu_count()} cores, {platform.platform()}, "
           f"Python {platform.python_version()}; load average at the end "
           f"{os.getloadavg()[0]:.1f} (the machine is shared).\n")
-    print(f"Per call, EngineSimple in this process, best of {args.rounds} alternated rounds of "
+    emit(f"Per call, EngineSimple in this process, best of {args.rounds} alternated rounds of "
           f"{args.repeats} x {args.calls} calls:\n")
-    print("| call | pythonfmu 0.7 binary | cruisefmu runtime |")
-    print("|---|---|---|")
+    emit("| call | pythonfmu 0.7 binary | cruisefmu runtime |")
+    emit("|---|---|---|")
     for key in calls["old"]:
-        print(f"| {key} | {calls['old'][key]:.2f} us | {calls['new'][key]:.2f} us |")
-    print(f"\nStart-up in the C host (process start to the first fmi2DoStep done, and exit), "
+        emit(f"| {key} | {calls['old'][key]:.2f} us | {calls['new'][key]:.2f} us |")
+    emit(f"\nStart-up in the C host (process start to the first fmi2DoStep done, and exit), "
           f"{args.starts} starts each:\n")
-    print("| FMU | pythonfmu binary, `cruisefmu env` set: best / median | cruisefmu runtime, "
+    emit("| FMU | pythonfmu binary, `cruisefmu env` set: best / median | cruisefmu runtime, "
           "empty environment: best / median |")
-    print("|---|---|---|")
+    emit("|---|---|---|")
     for model in MODELS:
         o, n = starts["old", model], starts["new", model]
-        print(f"| {model} | {min(o):.2f} / {statistics.median(o):.2f} s | "
+        emit(f"| {model} | {min(o):.2f} / {statistics.median(o):.2f} s | "
               f"{min(n):.2f} / {statistics.median(n):.2f} s |")
     total = len(MODELS) * args.starts
-    print(f"\nProcesses that did not exit with 0 (after the step): pythonfmu binary "
+    emit(f"\nProcesses that did not exit with 0 (after the step): pythonfmu binary "
           f"{aborts['old']} of {total}, cruisefmu runtime {aborts['new']} of {total}.")
-    print("\nImports of the entry module (`python -X importtime`, cumulative):\n")
-    print("| FMU | numpy | scipy | whole entry module |")
-    print("|---|---|---|---|")
+    emit("\nImports of the entry module (`python -X importtime`, cumulative):\n")
+    emit("| FMU | numpy | scipy | whole entry module |")
+    emit("|---|---|---|---|")
     for model in MODELS:
         i = imports[model]
-        print(f"| {model} | {i.get('numpy', 0):.0f} ms | "
+        emit(f"| {model} | {i.get('numpy', 0):.0f} ms | "
               + (f"{i['scipy']:.0f} ms" if "scipy" in i else "not imported")
               + f" | {i.get('entry module', 0):.0f} ms |")
-    print(f"\n`import numpy, scipy.linalg, scipy.signal` alone (what every FMU imported before "
-          f"components/autopilot.py imported scipy lazily): {eager:.0f} ms.")
+    emit(f"\n`import numpy, scipy.linalg, scipy.signal` alone: {eager:.0f} ms, what every FMU "
+         f"imported before; now none imports scipy (components/autopilot.py realizes and "
+         f"discretizes its compensators itself).")
+
+    text = "\n".join(lines)
+    print(text)
+    sys.path.insert(0, str(Path(__file__).parent))
+    from docsections import write_section
+    write_section(ROOT / "docs" / "benchmarks.md", "native-runtime", text)
 
 
 if __name__ == "__main__":

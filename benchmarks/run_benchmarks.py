@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
-import math
 import os
 import platform
 import pstats
@@ -37,7 +36,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from components.autopilot import AutopilotParams  # noqa: E402
-from cruisefmu.cosim.instance import Instance, InstancePool  # noqa: E402
+from cruisefmu.cosim.instance import Instance  # noqa: E402
 from cruisefmu.cosim.master import Master  # noqa: E402
 from components.engines import make_engine  # noqa: E402
 from cruisefmu.flight.monolithic import simulate_closed_loop  # noqa: E402
