@@ -26,7 +26,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-BEGIN, END = "<!-- sweep-scaling:begin -->", "<!-- sweep-scaling:end -->"
 
 
 def _row(size_bytes: int) -> dict:
@@ -97,7 +96,7 @@ def simulated_workers(n_tasks: int, run_s: float, threads=(1, 2, 4, 8, 16, 32, 6
 
 def section(overhead: dict, real: dict, simulated: dict, run_s: float) -> str:
     one = real[1][0] / real[1][1]
-    lines = [BEGIN, "## Sweep scaling (`benchmarks/sweep_scaling.py`)", "",
+    lines = ["## Sweep scaling (`benchmarks/sweep_scaling.py`)", "",
              f"Machine: {platform.machine()}, {platform.system()} {platform.release()}, "
              f"Python {platform.python_version()}, {os.cpu_count()} cores shared with other jobs "
              f"(load average {os.getloadavg()[0]:.1f} at the end of the measurement).", "",
@@ -138,7 +137,7 @@ def section(overhead: dict, real: dict, simulated: dict, run_s: float) -> str:
               "writes summary.csv alone, would make the client the bottleneck long before the "
               "workers, so sweeps return rows only. Each worker also loads the FMUs once "
               "(warm_up, 1-2 s) and needs the project installed and the FMU files at the same "
-              "paths.", END]
+              "paths."]
     return "\n".join(lines)
 
 
@@ -156,14 +155,10 @@ def main() -> int:
     simulated = simulated_workers(args.runs * 2, run_s)
     print("simulated:", simulated)
     text = section(overhead, real, simulated, run_s)
-    out = Path(args.out)
-    doc = out.read_text() if out.is_file() else "# Benchmarks\n"
-    if BEGIN in doc:
-        doc = doc[:doc.index(BEGIN)] + text + doc[doc.index(END) + len(END):]
-    else:
-        doc = doc.rstrip("\n") + "\n\n" + text + "\n"
-    out.write_text(doc)
-    print(f"wrote its section of {out}")
+    sys.path.insert(0, str(Path(__file__).parent))
+    from docsections import write_section
+    write_section(args.out, "sweep-scaling", text)
+    print(f"wrote its section of {args.out}")
     return 0
 
 
