@@ -34,11 +34,11 @@ AIRFRAME_OUTPUTS = (
     ("beta_rad", "Sideslip angle"), ("p_radps", "Roll rate"),
     ("q_radps", "Pitch rate"), ("r_radps", "Yaw rate"), ("phi_rad", "Bank angle"),
     ("theta_rad", "Pitch angle"), ("psi_rad", "Heading"),
-    ("flight_path_rad", "Flight-path angle"), ("altitude_m", "Altitude above sea level"),
+    ("flight_path_rad", "Flight-path angle gamma"), ("altitude_m", "Altitude"),
     ("north_m", "North position"), ("east_m", "East position"),
-    ("load_factor_x", "Load factor along body x (specific force / g)"),
-    ("load_factor_y", "Load factor along body y"),
-    ("load_factor_z", "Load factor along body z"),
+    ("load_factor_x", "Body x load factor (specific force / g)"),
+    ("load_factor_y", "Body y load factor (specific force / g)"),
+    ("load_factor_z", "Body z load factor (specific force / g, -1 in level flight)"),
     ("elevator_rad", "Elevator position"), ("aileron_rad", "Aileron position"),
     ("rudder_rad", "Rudder position"),
 )
@@ -57,8 +57,8 @@ AUTOPILOT_MEASURED = (
 AUTOPILOT_REFERENCES = (("airspeed_ref_mps", "Airspeed reference"),
                         ("flight_path_ref_rad", "Flight-path angle reference"))
 AUTOPILOT_OUTPUTS = (
-    ("elevator_cmd_rad", "Elevator command"),
-    ("throttle_cmd_norm", "Throttle command"),
+    ("elevator_cmd_rad", "Elevator command, limited to elevator_cmd_min..max_rad"),
+    ("throttle_cmd_norm", "Throttle command, limited to throttle_cmd_min..max_norm"),
     ("aileron_cmd_rad", "Aileron command"),
     ("rudder_cmd_rad", "Rudder command"),
 )

@@ -27,9 +27,9 @@ from .. import actuators
 from .. import airframe as af
 from ..atmosphere import ALTITUDE_MAX_M, ALTITUDE_MIN_M
 from ..integrator import advance, rk4_step_list
+from ..ports import AIRFRAME_INPUTS, AIRFRAME_OUTPUTS, SURFACES
 from .base import InputError, ModelSlave, Terminated
 
-SURFACES = ("elevator", "aileron", "rudder")
 DEFAULT_ACTUATORS = {"elevator": actuators.ELEVATOR, "aileron": actuators.AILERON,
                      "rudder": actuators.RUDDER}
 GROUND_TOLERANCE_M = 1e-6  # a descent this far below the ground is contact, not round-off
@@ -42,9 +42,8 @@ class Airframe(ModelSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.input("thrust_N", 0.0, "Propeller thrust along the thrust line")
-        for s in SURFACES:
-            self.input(f"{s}_cmd_rad", 0.0, f"{s.capitalize()} command to its actuator")
+        for name, doc in AIRFRAME_INPUTS:
+            self.input(name, 0.0, doc)
         starts = [("airspeed_start_mps", 54.0, "Initial true airspeed"),
                   ("alpha_start_rad", 0.0, "Initial angle of attack"),
                   ("beta_start_rad", 0.0, "Initial sideslip angle"),
@@ -71,18 +70,7 @@ class Airframe(ModelSlave):
             self.parameter(f"{s}_min_rad", act.position_min, f"{s} lower position limit")
             self.parameter(f"{s}_max_rad", act.position_max, f"{s} upper position limit")
             self.parameter(f"{s}_rate_limit_radps", act.rate_limit_per_s, f"{s} rate limit")
-        outputs = [("airspeed_mps", "True airspeed"), ("alpha_rad", "Angle of attack"),
-                   ("beta_rad", "Sideslip angle"), ("p_radps", "Roll rate"),
-                   ("q_radps", "Pitch rate"), ("r_radps", "Yaw rate"), ("phi_rad", "Bank angle"),
-                   ("theta_rad", "Pitch angle"), ("psi_rad", "Heading"),
-                   ("flight_path_rad", "Flight-path angle gamma"), ("altitude_m", "Altitude"),
-                   ("north_m", "North position"), ("east_m", "East position"),
-                   ("load_factor_x", "Body x load factor (specific force / g)"),
-                   ("load_factor_y", "Body y load factor (specific force / g)"),
-                   ("load_factor_z", "Body z load factor (specific force / g, -1 in level flight)"),
-                   ("elevator_rad", "Elevator position"), ("aileron_rad", "Aileron position"),
-                   ("rudder_rad", "Rudder position")]
-        for name, doc in outputs:
+        for name, doc in AIRFRAME_OUTPUTS:
             self.output(name, doc)
         self._x = None
         self._model = None

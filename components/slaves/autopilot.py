@@ -9,13 +9,10 @@ from __future__ import annotations
 from dataclasses import fields
 
 from ..autopilot import AutopilotParams, Compensator, advance_compensators, commands
+from ..ports import AUTOPILOT_MEASURED, AUTOPILOT_OUTPUTS, AUTOPILOT_REFERENCES
 from .base import InputError, ModelSlave
 
-MEASURED = {"airspeed_mps": "Measured true airspeed", "alpha_rad": "Measured angle of attack",
-            "beta_rad": "Measured sideslip", "p_radps": "Measured roll rate",
-            "q_radps": "Measured pitch rate", "r_radps": "Measured yaw rate",
-            "phi_rad": "Measured bank angle", "theta_rad": "Measured pitch angle",
-            "flight_path_rad": "Measured flight-path angle"}  # = autopilot.Measurements' fields
+MEASURED = dict(AUTOPILOT_MEASURED)  # = autopilot.Measurements' fields
 
 
 class Autopilot(ModelSlave):
@@ -27,15 +24,13 @@ class Autopilot(ModelSlave):
         for name, doc in MEASURED.items():
             start = defaults.airspeed_trim_mps if name == "airspeed_mps" else 0.0
             self.input(name, start, doc)
-        self.input("airspeed_ref_mps", defaults.airspeed_trim_mps, "Airspeed reference")
-        self.input("flight_path_ref_rad", 0.0, "Flight-path angle reference")
+        for name, doc in AUTOPILOT_REFERENCES:
+            self.input(name, defaults.airspeed_trim_mps if name == "airspeed_ref_mps" else 0.0, doc)
         for f in fields(AutopilotParams):
             unit = "suffix" if f.name.endswith(("_mps", "_rad", "_norm")) else None
             self.tunable(f.name, getattr(defaults, f.name), f"Autopilot parameter {f.name}", unit)
-        self.output("elevator_cmd_rad", "Elevator command, limited to elevator_cmd_min..max_rad")
-        self.output("throttle_cmd_norm", "Throttle command, limited to throttle_cmd_min..max_norm")
-        self.output("aileron_cmd_rad", "Aileron command")
-        self.output("rudder_cmd_rad", "Rudder command")
+        for name, doc in AUTOPILOT_OUTPUTS:
+            self.output(name, doc)
         self._gamma = self._speed = None
         self._key = None
 

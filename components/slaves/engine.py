@@ -16,7 +16,10 @@ from .. import actuators
 from ..atmosphere import AtmosphereRangeError
 from ..engines import EngineInputError, check_engine_altitude
 from ..integrator import advance
+from ..ports import ENGINE_INPUTS, ENGINE_OUTPUTS
 from .base import InputError, ModelSlave
+
+INPUT_STARTS = {"throttle_norm": 0.5, "airspeed_mps": 54.0, "altitude_m": 2438.0}
 
 
 class EngineSlave(ModelSlave):
@@ -30,9 +33,8 @@ class EngineSlave(ModelSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.input("throttle_norm", 0.5, "Throttle command, 0..1 (saturates outside)")
-        self.input("airspeed_mps", 54.0, "True airspeed")
-        self.input("altitude_m", 2438.0, "Altitude above sea level (ISA)")
+        for name, doc in ENGINE_INPUTS:
+            self.input(name, INPUT_STARTS[name], doc)
         defaults = self.params_class()
         for f in fields(self.params_class):
             if f.name in self.param_docs:
@@ -42,10 +44,8 @@ class EngineSlave(ModelSlave):
         self.parameter("throttle_time_constant_s", act.time_constant_s, "Throttle actuator lag")
         self.parameter("throttle_rate_limit_per_s", act.rate_limit_per_s, "Throttle actuator rate limit")
         self.parameter("integration_step_s", 0.01, "Largest internal RK4 step of the actuator")
-        self.output("thrust_N", "Propeller thrust along the thrust line")
-        self.output("power_available_W", "Power available at the current throttle")
-        self.output("propeller_efficiency_norm", "Propeller efficiency")
-        self.output("throttle_position_norm", "Throttle actuator position")
+        for name, doc in ENGINE_OUTPUTS:
+            self.output(name, doc)
         self._engine = None
         self._engine_key = None
         self._throttle = 0.5
