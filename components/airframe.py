@@ -5,7 +5,6 @@ Controls are surface deflections (rad) after the actuators; thrust in N.
 """
 from __future__ import annotations
 
-import math
 from math import asin, atan2, cos, sin, sqrt  # bound names: faster in the hot path
 from dataclasses import dataclass, field
 from functools import cached_property

@@ -196,7 +196,7 @@ def cmd_sweep(args) -> int:
         print(f"cruisefmu sweep: {counts['failed']} of {counts['total']} runs failed and "
               f"{counts['terminated']} terminated (ground contact or another end set by an FMU); "
               f"why is in the status and message columns of {summary}"
-              + (f"; rerun the failed ones with --retry-failed" if counts["failed"] else "")
+              + ("; rerun the failed ones with --retry-failed" if counts["failed"] else "")
               + ("" if args.allow_failures else " (exit 1; --allow-failures exits 0)"),
               file=sys.stderr)
         return 0 if args.allow_failures else 1

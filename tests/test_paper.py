@@ -3,10 +3,8 @@ import json
 import math
 import re
 import subprocess
-import sys
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from cruisefmu.studies import experiments as ex

@@ -20,7 +20,6 @@ import math
 import sys
 import time
 import tomllib
-from dataclasses import replace
 from pathlib import Path
 
 from . import experiments as ex

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from . import experiments as ex
-from .calibration import TABLE4_ALTITUDE_M, TABLE4_AIRSPEED_MPS, TABLE4_THROTTLE_NORM
+from .calibration import TABLE4_ALTITUDE_M, TABLE4_AIRSPEED_MPS
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER_TABLE4 = {"alpha_deg": 0.754, "theta_deg": 0.754, "elevator_deg": -3.118,
@@ -171,16 +171,16 @@ def summary(m: dict, out_dir: Path) -> list[str]:
     best = min(readings, key=lambda k: abs(readings[k]["final_speed_error_percent"] - 32.0))
     return [
         "## What agrees, what differs, and why", "",
-        f"* **Agrees: the central finding.** In every experiment and with both designs the simple "
-        f"engine holds the steady state with less throttle than the complex one, because it has "
-        f"more power available at the same speed (Fig. 2b).",
-        f"* **Agrees: Table 4's airframe trim** to 0.08 deg of alpha and 0.11 deg of elevator (a "
+        "* **Agrees: the central finding.** In every experiment and with both designs the simple "
+        "engine holds the steady state with less throttle than the complex one, because it has "
+        "more power available at the same speed (Fig. 2b).",
+        "* **Agrees: Table 4's airframe trim** to 0.08 deg of alpha and 0.11 deg of elevator (a "
         f"1.8 percent lift gap in the decoded C_L, {_docs_link(out_dir, 'validation.md')} section 3.1). "
         f"The simple engine's throttle {t4['simple']['throttle_percent']:.2f} % is calibrated "
-        f"(eta), as is the complex engine's in its calibrated setting "
+        "(eta), as is the complex engine's in its calibrated setting "
         f"({cal['parameter']} = {cal['value']:.4f}: {t4['complex_calibrated']['throttle_percent']:.2f} % "
         f"against the paper's 47.04 %; decoded: {t4['complex']['throttle_percent']:.2f} %).",
-        f"* **Throttle differences, in percentage points** (the reading the paper's figures "
+        "* **Throttle differences, in percentage points** (the reading the paper's figures "
         f"support): paper {paper['velocity']:g} / {paper['flight_path']:g} / {paper['combined']:g}; "
         f"calibrated complex engine {cpts['velocity']:.1f} / {cpts['flight_path']:.1f} / "
         f"{cpts['combined']:.1f}; decoded {pts['velocity']:.1f} / {pts['flight_path']:.1f} / "
@@ -188,21 +188,21 @@ def summary(m: dict, out_dir: Path) -> list[str]:
         f"{max(ratios):.1f} times as large (Table C) and match none of the paper's numbers.",
         f"* **Margins.** Flight-path loop {g['gain_margin_dB']:.1f} dB / {g['phase_margin_deg']:.1f} deg "
         f"(paper 27.4 dB / 60.8 deg), as constraints of the tuning ({_docs_link(out_dir, 'design.md')}).",
-        f"* **Velocity step.** Complex engine at full throttle for "
+        "* **Velocity step.** Complex engine at full throttle for "
         f"{vel['complex']['time_at_full_throttle_s']:.2f} s decoded, "
         f"{vel['complex_calibrated']['time_at_full_throttle_s']:.2f} s calibrated (paper: more than "
-        f"4 s; the design holds it for the decoded engine it is made with); flight-path angle "
+        "4 s; the design holds it for the decoded engine it is made with); flight-path angle "
         f"{gr[0]:+.2f} … {gr[1]:+.2f} deg and altitude {hr[0]:+.2f} … {hr[1]:+.2f} m "
-        f"(paper's axes: 0.3 deg and 1 m).",
-        f"* **Differs: experiment 1, simple engine.** The paper says the simple model does not attain "
-        f"the speed (32 percent error). Here it attains it to "
+        "(paper's axes: 0.3 deg and 1 m).",
+        "* **Differs: experiment 1, simple engine.** The paper says the simple model does not attain "
+        "the speed (32 percent error). Here it attains it to "
         f"{vel['simple']['final_speed_error_percent']:.1f} percent of the step; of the readings "
         f"tried, '{best}' comes closest ({readings[best]['final_speed_error_percent']:.1f} percent). "
-        f"None reproduces 32 percent (section *Experiment 1 with the simple engine*).",
-        f"* **Why the closed-loop curves can differ.** Eq. 38 is only partly legible and the paper "
-        f"gives neither the LQR weights, the actuator models nor the tuning criteria: the gains here "
-        f"come from this project's constrained optimization, so the curves compare in shape and "
-        f"size, not digit for digit.", ""]
+        "None reproduces 32 percent (section *Experiment 1 with the simple engine*).",
+        "* **Why the closed-loop curves can differ.** Eq. 38 is only partly legible and the paper "
+        "gives neither the LQR weights, the actuator models nor the tuning criteria: the gains here "
+        "come from this project's constrained optimization, so the curves compare in shape and "
+        "size, not digit for digit.", ""]
 
 
 def render_markdown(m: dict, figs: dict, out_dir: Path) -> str:

@@ -539,7 +539,7 @@ def _connect(scheduler: str, timeout_s: float):
                         f"{timeout_s:g} s (--connect-timeout): {cause}") from None
     try:
         client.wait_for_workers(1, timeout=timeout_s)
-    except (OSError, TimeoutError) as exc:
+    except (OSError, TimeoutError):
         client.close()
         raise UserError(f"--scheduler {scheduler}: the scheduler has no workers after "
                         f"{timeout_s:g} s (start some with `dask worker {scheduler}`)") from None
