@@ -442,7 +442,7 @@ def main(argv=None) -> int:
         "| share of the co-simulation step | us per step |", "|---|---|",
         f"| inside the slaves: the model and its port handling (floor for the whole model: "
         f"{us(floor_step)} us) | {us(slaves_step)} |",
-        f"| FMI calls: ctypes + pythonfmu's C++/Python bridge ({fmi_call_us:.2f} us per call against "
+        f"| FMI calls: ctypes + cruisefmu's FMI runtime in C (cruisefmu/native) ({fmi_call_us:.2f} us per call against "
         f"{py_call_us:.2f} us in Python; 9 calls) | {us(bridge_step)} |",
         f"| master (routing values, events, the loop): the loop minus the above | "
         f"{us(per_step - slaves_step - bridge_step)} |",
@@ -451,7 +451,7 @@ def main(argv=None) -> int:
            f"of the machine's load): co-simulation {instr['cosim'] / 1e3:.0f} k per step, floor "
            f"{instr['floor'] / 1e3:.0f} k per step, ratio {instr['cosim'] / instr['floor']:.2f}. The "
            "wall-time ratio is higher because the instructions of the FMI path (ctypes, libffi, three "
-           "copies of pythonfmu's C++ library, the slaves) run at a lower rate per cycle than the "
+           "copies of the FMI runtime, the slaves) run at a lower rate per cycle than the "
            "compact loop of the floor.", ""] if instr else
           ["(valgrind not found: no instruction counts.)", ""]),
         "## cProfile of the stepping loop (top 10 by own time)", "",
@@ -489,16 +489,14 @@ def main(argv=None) -> int:
         "an altitude grid.", "",
         "## Reading these figures", "",
         "The floor is the model's own cost in Python. What the co-simulation adds is, per step, "
-        "the slaves' port handling, nine FMI calls through ctypes and pythonfmu's C++ layer (which "
-        "builds Python lists and strings and calls a Python method for every call) and the "
-        "master's routing: together about as much again as the floor on this machine; hence the "
-        "1.5 x target is not reached with pythonfmu FMUs "
-        "(the model would have to be slower, or the FMI layer compiled): even counted in "
-        "instructions, where the machine's load does not enter, the co-simulation does about 1.6 x "
-        "the floor's work. The stepping loop runs at about 100 x real time; recording every output "
-        "at every step adds two FMI calls and a force evaluation per step, and instantiation and "
-        "trim about 0.04 s, which keeps the whole run below 100 x. The sweep ratio is bounded by "
-        "what the machine's two cores deliver together, measured beside it.",
+        "the slaves' port handling (pythonfmu's Python slave framework), nine FMI calls through "
+        "ctypes and the FMI runtime (cruisefmu/native), and the master's routing. The instruction "
+        "count above, which the machine's load does not move, is the steadiest measure of that "
+        "overhead; the wall-time ratio moves with the load (see its rounds), and the split of a "
+        "step is measured in separate passes, so on a drifting machine its parts need not add up. "
+        "Recording every output at every step adds two FMI calls and a force evaluation per step. "
+        "The sweep ratio is bounded by what the machine's two cores deliver together, measured "
+        "beside it.",
     ]
     from docsections import write_head
     write_head(args.out, "\n".join(lines) + "\n")
