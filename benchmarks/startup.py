@@ -50,21 +50,28 @@ def warm(rounds: int) -> dict:
     sc = load(SCENARIO)
     system = build_system(sc)
     simulate(sc)  # warm: FMU files read, bundles imported
-    api, master = [], []
-    for _ in range(rounds):  # alternated, so a drift of the machine hits both
+    # connected outputs only: read after every step anyway, so recording them costs no FMI call
+    few = ["airframe.airspeed_mps", "airframe.altitude_m", "engine.thrust_N"]
+    api, api_few, master = [], [], []
+    for _ in range(rounds):  # alternated, so a drift of the machine hits all three
         t = time.perf_counter()
         r = simulate(sc)
         api.append(time.perf_counter() - t)
         assert r.ok, r.message
+        t = time.perf_counter()
+        assert simulate(sc, record=few).ok
+        api_few.append(time.perf_counter() - t)
         t = time.perf_counter()
         m = Master(system)
         m.initialize()
         m.simulate_until(sc.algorithm.stop_time_s)
         m.close()
         master.append(time.perf_counter() - t)
-    return {"api": statistics.median(api), "master": statistics.median(master),
+    return {"api": statistics.median(api), "api_few": statistics.median(api_few),
+            "master": statistics.median(master),
             "ratio": statistics.median(a / b for a, b in zip(api, master)),
-            "samples": len(r.time_s), "variables": len(r.names)}
+            "ratio_few": statistics.median(a / b for a, b in zip(api_few, master)),
+            "samples": len(r.time_s), "variables": len(r.names), "few": len(few)}
 
 
 def imports_of_a_run() -> tuple[int, list[str]]:
@@ -104,8 +111,12 @@ medians of {args.rounds} rounds (ranges min..max). Re-run: `.venv/bin/python ben
 | `simulate()` of the same run in a warm process | {w['api']:.3f} s ({w['samples']} samples of {w['variables']} variables kept) | |
 | the master alone: `initialize()` + `simulate_until(30)` | {w['master']:.3f} s | |
 | `simulate()` / master alone | {w['ratio']:.3f} x | at most 1.1 x |
+| `simulate(record=...)` of {w['few']} connected outputs | {w['api_few']:.3f} s | |
+| `simulate(record=...)` / master alone (the API's own cost) | {w['ratio_few']:.3f} x | at most 1.1 x |
 
-A run imports {modules} modules; of python-control, matplotlib, scipy.optimize and the
+Recording every output at every step costs two more FMI calls per step (the outputs no
+connection reads) and the samples kept in memory; recording only connected outputs shows what
+the API itself adds. A run imports {modules} modules; of python-control, matplotlib, scipy.optimize and the
 design stack (`cruisefmu.studies.design`, `cruisefmu.flight.plant`) it imports:
 {', '.join(heavy) if heavy else 'none'}.
 """
