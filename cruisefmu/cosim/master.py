@@ -34,8 +34,8 @@ from fmpy.fmi1 import FMICallException
 from ..errors import UserError
 from .algorithms import ALGORITHMS, CallFailed
 from .events import ReferenceSignal, SignalDriver
-from .instance import (Instance, InstancePool, SimulationError, Terminated,  # noqa: F401
-                       status_name)  # InstancePool and SimulationError: re-exported
+from .instance import (Buffers, Instance, InstancePool, SimulationError,  # noqa: F401
+                       Terminated, status_name)  # InstancePool, SimulationError: re-exported
 from .observers import CallbackObserver, Observer
 from .scenario import Port, parse_port
 from .system import System
@@ -233,7 +233,6 @@ class Master:
         return [a[i] for a, i in slots]
 
     def _prepare_record(self, ports) -> tuple[list, list]:
-        from .instance import Buffers
         extra: dict[str, list[str]] = {}  # instance -> recorded variables not read per step
         for p in ports:
             if p.variable not in self.instances[p.instance].index:
