@@ -13,7 +13,7 @@ from .cosim.master import Master
 from .cosim.observers import MemoryRecorder, Progress
 from .cosim.results import Result
 from .cosim.scenario import (METHODS, Algorithm, Connection, InstanceSpec, Port, Reference,
-                             Scenario, load, load_parameter_file, parse_port)
+                             Scenario, _check_times, load, load_parameter_file, parse_port)
 from .cosim.system import System, build_system, read_fmu
 from .errors import UserError
 
@@ -158,7 +158,8 @@ class SystemBuilder:
                             f"got {new.method!r}")
         if not (new.step_s > 0 and math.isfinite(new.step_s)):
             raise UserError(f"{self.path}: algorithm.step_s: expected a step > 0, got {new.step_s!r}")
-        Scenario("check", self.path, {}, (), new).with_stop_time(new.stop_time_s)
+        _check_times(new.step_s, new.start_time_s, new.stop_time_s,
+                     f"{self.path}: algorithm.stop_time_s")
         self._algorithm = new
         return self
 

@@ -269,8 +269,9 @@ def _draw_run(out, label: str) -> list:
     data = read_results(out / "results.csv")
     if len(data["time_s"]) < 2:
         return []
-    return [outputs_figure({label: data}, out / "outputs.png", title=f"{label}: measured outputs"),
-            commands_figure({label: data}, out / "commands.png", title=f"{label}: commands")]
+    outputs, commands = (out / name for name in FIGURES)
+    return [outputs_figure({label: data}, outputs, title=f"{label}: measured outputs"),
+            commands_figure({label: data}, commands, title=f"{label}: commands")]
 
 
 def _status_line(sc, state) -> str:

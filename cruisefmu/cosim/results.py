@@ -134,11 +134,11 @@ class Result:
     def to_csv(self, path: Path | str) -> Path:
         """results.csv in the format ``cruisefmu run`` writes (units in the header)."""
         path = Path(path)
-        with open(path, "w", newline="", encoding="utf-8") as f:
-            w = csv.writer(f)
-            w.writerow(["time_s [s]"] + [f"{n} [{self.units[n]}]" for n in self.names])
-            for i, t in enumerate(self.time_s):
-                w.writerow([repr(float(t))] + [repr(float(self.values[n][i])) for n in self.names])
+        recorder = CsvRecorder(path, self.names, [self.units[n] for n in self.names])
+        columns = [self.values[n] for n in self.names]
+        for i, t in enumerate(self.time_s):
+            recorder.sample(t, [c[i] for c in columns])
+        recorder.finished(self.state)
         return path
 
     def to_dataframe(self):

@@ -23,7 +23,8 @@ from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
 
 from ..errors import UserError
-from .scenario import Algorithm, Connection, InstanceSpec, METHODS, Port, Reference, Scenario
+from .scenario import (Algorithm, Connection, InstanceSpec, METHODS, Port, Reference, Scenario,
+                       _check_times)
 from .ssp import ANNOTATION_TYPE, NS
 
 DEFAULT_STEP_S = 0.01
@@ -240,6 +241,5 @@ def _experiment(root: ET.Element, system: ET.Element, path: Path) -> tuple[Algor
                                     _number(r.get("duration", "0"), f"{rw} duration"),
                                     _number(delta, f"{rw} delta") if delta is not None else None,
                                     _number(r.get("value"), f"{rw} value") if delta is None else None))
-    sc = Scenario("check", path, {}, (), Algorithm(step, start, stop, method, stride, order))
-    sc.with_stop_time(stop)  # a whole number of steps
-    return sc.algorithm, tuple(references)
+    _check_times(step, start, stop, f"{w} stopTime")  # a whole number of steps
+    return Algorithm(step, start, stop, method, stride, order), tuple(references)
