@@ -14,7 +14,7 @@ import sys
 from run_benchmarks import SCENARIOS, floor_case  # noqa: E402  (puts the project on sys.path)
 
 from cruisefmu.cosim.master import Master  # noqa: E402
-from cruisefmu.cosim.scenario import load  # noqa: E402
+from cruisefmu.api import load_scenario as load  # noqa: E402
 from cruisefmu.cosim.system import build_system  # noqa: E402
 
 

@@ -38,10 +38,11 @@ sys.path.insert(0, str(ROOT))
 from components.autopilot import AutopilotParams  # noqa: E402
 from cruisefmu.cosim.instance import Instance  # noqa: E402
 from cruisefmu.cosim.master import Master  # noqa: E402
+from cruisefmu.cosim.observers import CallbackObserver
 from components.engines import make_engine  # noqa: E402
 from cruisefmu.flight.monolithic import simulate_closed_loop  # noqa: E402
 from cruisefmu.flight.plant import Aircraft  # noqa: E402
-from cruisefmu.cosim.scenario import load  # noqa: E402
+from cruisefmu.api import load_scenario as load  # noqa: E402
 from cruisefmu.cosim.system import build_system  # noqa: E402
 from cruisefmu.flight.trim import trim  # noqa: E402
 
@@ -99,7 +100,7 @@ def full_run(repeats: int) -> tuple[float, int]:
     times = []
     for _ in range(repeats):
         rows = []
-        state = Master(system).run(lambda t, values: rows.append((t, values)))
+        state = Master(system).run([CallbackObserver(lambda t, values: rows.append((t, values)))])
         assert state.status == "completed", state.message
         times.append(state.wall_time_s)
     return statistics.median(times), len(rows[0][1])

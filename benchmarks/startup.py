@@ -44,7 +44,7 @@ def wall(argv: list[str], rounds: int) -> tuple[float, list[float]]:
 def warm(rounds: int) -> dict:
     from cruisefmu.api import simulate
     from cruisefmu.cosim.master import Master
-    from cruisefmu.cosim.scenario import load
+    from cruisefmu.api import load_scenario as load
     from cruisefmu.cosim.system import build_system
 
     sc = load(SCENARIO)

@@ -7,6 +7,11 @@ design, scenarios) imports the names from here.
 """
 from __future__ import annotations
 
+#: the operating point the FMUs' start values describe and the paper's study flies from:
+#: cruise at 54 m/s true airspeed, 2438 m (8000 ft) ISA (paper Table 4)
+CRUISE_AIRSPEED_MPS = 54.0
+CRUISE_ALTITUDE_M = 2438.0
+
 # ----------------------------------------------------------------------------- engine
 ENGINE_INPUTS = (
     ("throttle_norm", "Throttle command, 0..1 (saturates outside)"),
@@ -23,7 +28,6 @@ ENGINE_OUTPUTS = (
 ENGINE_THROTTLE_START = "throttle_start_norm"
 #: what any engine FMU must have to be trimmed, designed with or swapped in
 ENGINE_REQUIRED = ("throttle_norm", "airspeed_mps", "altitude_m", "thrust_N")
-ENGINE_TRIM_VARIABLES = ENGINE_REQUIRED
 
 # ----------------------------------------------------------------------------- airframe
 SURFACES = ("elevator", "aileron", "rudder")

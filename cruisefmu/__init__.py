@@ -6,22 +6,19 @@ and ``cruisefmu --help`` stay fast::
     import cruisefmu
     result = cruisefmu.simulate("scenarios/velocity_step.toml", stop_time=5.0)
 """
-from .cosim import initializers as _initializers
-
-__version__ = "0.1.0"
-
-# the flight trim is the initializer that a scenario's `[initial] trim = true` selects
-_initializers.register("trim", "cruisefmu.flight.initializer:TrimInitializer")
+from .version import __version__
 
 _API = {
-    "load_scenario": "cruisefmu.api", "simulate": "cruisefmu.api", "open_system": "cruisefmu.api",
+    "load_scenario": "cruisefmu.api", "simulate": "cruisefmu.api", "run": "cruisefmu.api",
+    "open_system": "cruisefmu.api", "with_changes": "cruisefmu.api",
     "SystemBuilder": "cruisefmu.api", "inspect_fmu": "cruisefmu.api",
     "Master": "cruisefmu.cosim.master", "RunState": "cruisefmu.cosim.master",
     "InstancePool": "cruisefmu.cosim.instance", "SimulationError": "cruisefmu.cosim.instance",
+    "FmuCallError": "cruisefmu.cosim.instance",
     "Result": "cruisefmu.cosim.results", "read_results": "cruisefmu.cosim.results",
     "FunctionSignal": "cruisefmu.cosim.events", "TimedEvent": "cruisefmu.cosim.events",
-    "Port": "cruisefmu.cosim.scenario", "TrimInitializer": "cruisefmu.flight.initializer",
-    "UserError": "cruisefmu.errors",
+    "Port": "cruisefmu.cosim.records", "TrimInitializer": "cruisefmu.flight.initializer",
+    "UserError": "cruisefmu.errors", "CruisefmuError": "cruisefmu.errors",
 }
 __all__ = ["__version__", *_API]
 

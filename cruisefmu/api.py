@@ -1,33 +1,44 @@
-"""The public Python API (docs/api.md): load or build a system, simulate it, or step it
-by hand. Everything here goes through the same checked system and master as
-``cruisefmu run``; a bad input raises ``UserError`` with a one-line message.
+"""The public Python API (docs/api.md): load or build a system, simulate it, run it into a
+folder, or step it by hand. Everything here goes through the same checked system and
+master as ``cruisefmu run`` (the CLI calls these functions); a bad input raises
+``UserError`` (a ``CruisefmuError``) with a one-line message naming the argument.
 """
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 from typing import Callable, Iterable, Mapping
 
+from .cosim import scenario_file
 from .cosim.events import FunctionSignal
 from .cosim.master import Master
 from .cosim.observers import MemoryRecorder, Progress
+from .cosim.records import (METHODS, NAME_RE, Algorithm, Connection, InstanceSpec, Port, Reference,
+                            Scenario, check_times, parse_port)
 from .cosim.results import Result
-from .cosim.scenario import (METHODS, Algorithm, Connection, InstanceSpec, Port, Reference,
-                             Scenario, _check_times, load, load_parameter_file, parse_port)
 from .cosim.system import System, build_system, read_fmu
 from .errors import UserError
+from .flight import INITIALIZERS
+from .runs import FolderRun, run_to_folder, variant_folder
+
+#: how each change is named in messages: the API's argument names (the CLI passes its options)
+API_NAMES = {"swap": "swap=", "set": "set=", "stop_time": "stop_time=", "signals": "signals=",
+             "record": "record="}
 
 
-def load_scenario(path: Path | str, fmu_dir: Path | str | None = None) -> Scenario:
+def load_scenario(path: Path | str, fmu_dir: Path | str | None = None,
+                  initializers: Mapping | None = None) -> Scenario:
     """A scenario file (TOML, docs/scenarios.md) or an SSP 1.0 package (``.ssp``) as a
     checked record. ``fmu_dir``: take each instance's FMU file (by its file name) from
-    this folder instead of where the scenario points (e.g. a fresh build)."""
-    from dataclasses import replace
+    this folder instead of where the scenario points (e.g. a fresh build).
+    ``initializers``: the ``[initial]`` plug-ins offered, {flag key: class or
+    "module:Class"} (default ``cruisefmu.flight.INITIALIZERS``, the trim)."""
     if str(path).lower().endswith(".ssp"):
-        from .cosim.ssp_read import read_ssp
+        from .cosim.ssp.read import read_ssp
         sc = read_ssp(path)
     else:
-        sc = load(path)
+        sc = scenario_file.load(path, INITIALIZERS if initializers is None else initializers)
     if fmu_dir is not None:
         folder = Path(fmu_dir).resolve()
         sc = replace(sc, instances={n: replace(s, fmu=folder / s.fmu.name)
@@ -50,20 +61,27 @@ def _as_scenario(scenario) -> Scenario:
 def with_changes(scenario, swap: Mapping[str, str] | None = None,
                  set: Mapping[str, float] | None = None, stop_time: float | None = None,
                  signals: Mapping[str, Callable[[float], float]] | None = None,
-                 record: Iterable[str] | None = None) -> Scenario:
-    """The scenario with the changes of ``simulate`` applied (the file is untouched)."""
+                 record: Iterable[str] | None = None, names: Mapping[str, str] = API_NAMES) -> Scenario:
+    """The scenario with the changes of ``simulate`` applied (the file is untouched).
+    ``names``: how each change is called in error messages."""
     sc = _as_scenario(scenario)
     for instance, fmu in (swap or {}).items():
-        sc = sc.with_fmu(instance, fmu)
+        sc = sc.with_fmu(instance, fmu, names["swap"])
     for name, value in (set or {}).items():
-        sc = sc.with_setting(_port(name, f"set {name!r}"), float(value))
+        where = f"{names['set']} {name!r}"
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            raise UserError(f"{where}: expected a number, got {value!r}") from None
+        sc = sc.with_setting(_port(name, where), number, names["set"])
     for name, function in (signals or {}).items():
-        sc = sc.with_signal(FunctionSignal(_port(name, f"signals {name!r}"), function))
+        sc = sc.with_signal(FunctionSignal(_port(name, f"{names['signals']} {name!r}"), function))
     if stop_time is not None:
-        sc = sc.with_stop_time(stop_time)
+        sc = sc.with_stop_time(stop_time, names["stop_time"])
     if record is not None:
-        from dataclasses import replace
-        sc = replace(sc, record=tuple(_port(r, f"record {r!r}") for r in record))
+        if isinstance(record, str):
+            record = [record]
+        sc = replace(sc, record=tuple(_port(r, f"{names['record']} {r!r}") for r in record))
     return sc
 
 
@@ -88,7 +106,22 @@ def simulate(scenario, swap: Mapping[str, str] | None = None,
     if progress:
         observers.append(Progress(sc.algorithm.steps, sc.name))
     state = Master(system, pool, events).run(observers=observers)
-    return Result(system, state, recorder)
+    return Result.of_run(system, state, recorder)
+
+
+def run(scenario, out_dir: Path | str | None = None, figures: bool = True,
+        progress: bool = False, pool=None, **changes) -> FolderRun:
+    """Run a scenario into a folder as ``cruisefmu run`` does: ``results.csv``,
+    ``run.json`` and (with ``figures``) ``outputs.png``, ``commands.png``. ``out_dir``
+    defaults to ``out/<variant>`` (the scenario's name, its swaps and set values);
+    ``changes`` are those of ``simulate``. Returns the folder, the figures and the
+    ``Result``."""
+    from .output_paths import writable_folder
+    sc = with_changes(scenario, **changes)
+    system = build_system(sc)
+    out = writable_folder(out_dir if out_dir is not None else Path("out") / variant_folder(sc),
+                          "out_dir=")
+    return run_to_folder(system, out, progress=progress, figures=figures, pool=pool)
 
 
 def open_system(scenario, pool=None, events=(), **changes) -> Master:
@@ -158,7 +191,7 @@ class SystemBuilder:
                             f"got {new.method!r}")
         if not (new.step_s > 0 and math.isfinite(new.step_s)):
             raise UserError(f"{self.path}: algorithm.step_s: expected a step > 0, got {new.step_s!r}")
-        _check_times(new.step_s, new.start_time_s, new.stop_time_s,
+        check_times(new.step_s, new.start_time_s, new.stop_time_s,
                      f"{self.path}: algorithm.stop_time_s")
         self._algorithm = new
         return self
@@ -166,7 +199,6 @@ class SystemBuilder:
     def add(self, name: str, fmu: Path | str, parameters: Mapping[str, float] | None = None,
             parameter_file: Path | str | None = None):
         """An FMU instance, with parameters (and a parameter file under them)."""
-        from .cosim.scenario import NAME_RE
         if not NAME_RE.fullmatch(name):
             raise UserError(f"{self.path}: instance {name!r}: a name is letters, digits and '_'")
         if name in self._instances:
@@ -174,7 +206,7 @@ class SystemBuilder:
         pfile, file_values, digest = None, {}, None
         if parameter_file is not None:
             pfile = Path(parameter_file).resolve()
-            file_values, digest = load_parameter_file(pfile, f"{self.path}: {name}.parameter_file")
+            file_values, digest = scenario_file.load_parameter_file(pfile, f"{self.path}: {name}.parameter_file")
         self._instances[name] = InstanceSpec(name, Path(fmu).resolve(),
                                              {k: float(v) for k, v in (parameters or {}).items()},
                                              pfile, file_values, digest)

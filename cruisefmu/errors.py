@@ -1,8 +1,18 @@
-"""User-facing errors: each one becomes a one-line message and exit status 2."""
+"""The error types cruisefmu raises on purpose, under one public base.
+
+``CruisefmuError`` is the base; ``UserError`` is bad input (a file, key, argument,
+variable or value) with a one-line message, exit status 2 on the command line;
+``cruisefmu.cosim.instance.SimulationError`` (and its ``FmuCallError``) is a run that
+failed in an FMU.
+"""
 
 
-class UserError(Exception):
-    """Bad input from the user (file, key, variable or value); message is one line.
+class CruisefmuError(Exception):
+    """Base of every error cruisefmu raises on purpose."""
+
+
+class UserError(CruisefmuError, ValueError):
+    """Bad input from the user (file, key, argument, variable or value); message is one line.
 
     A file name, key or value quoted in the message may hold a newline or another
     control character; such characters are shown escaped (``\\n``), so the message

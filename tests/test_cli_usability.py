@@ -112,7 +112,7 @@ def test_strict_refuses_an_input_nobody_connects_sets_or_drives(tmp_path, fmu_di
 
 
 def test_the_shipped_scenarios_leave_no_input_unset(tmp_path, fmu_dir):
-    from cruisefmu.cosim.scenario import load
+    from cruisefmu.api import load_scenario as load
     from cruisefmu.cosim.system import build_system
     for name in ("cruise", "open_loop", "velocity_step", "flight_path_step", "combined_step", "dive"):
         system = build_system(load(copy_scenario(name, tmp_path / name, fmu_dir)))

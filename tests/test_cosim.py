@@ -10,6 +10,7 @@ import pytest
 import cruisefmu
 from cruisefmu.api import SystemBuilder, open_system, simulate
 from cruisefmu.cosim import initializers
+from cruisefmu.flight import INITIALIZERS
 from cruisefmu.cosim.algorithms import ALGORITHMS, GaussSeidel, Jacobi
 from cruisefmu.cosim.events import TimedEvent
 from cruisefmu.cosim.instance import InstancePool
@@ -170,7 +171,7 @@ def test_builder_errors_name_the_system_and_the_value(fmu_dir):
         b.connect("e.throttle_norm", "e.airspeed_mps").system()
 
 
-def test_initializers_are_plug_ins_selected_by_the_scenario():
-    assert "trim" in initializers.registered()
-    assert initializers.get("trim").__name__ == "TrimInitializer"
+def test_initializers_are_plug_ins_passed_in_not_registered():
+    assert initializers.load_plugin(INITIALIZERS["trim"]).__name__ == "TrimInitializer"
+    assert not hasattr(initializers, "register")  # nothing registers itself at import
     assert {GaussSeidel.name, Jacobi.name} == set(ALGORITHMS)

@@ -111,8 +111,11 @@ def test_shipped_design_follows_from_its_tuning_and_meets_its_constraints(engine
     point, A, B = _plant(engine)
     rec = read_design_record(SHIPPED_DESIGNS[engine])
     p, _, poles = evaluate(A, B, point, Tuning(**rec["tuning"]))
+    # LAPACK's Riccati solution differs in the last digits between CPUs (OpenBLAS picks its
+    # kernels per CPU): k_throttle_airspeed 1.7e-9 apart between an Intel Xeon and an AMD
+    # EPYC; 1e-7 is far above that and far below any change of the design
     for name, value in rec["parameters"].items():
-        assert getattr(p, name) == pytest.approx(value, rel=1e-9, abs=1e-12), name
+        assert getattr(p, name) == pytest.approx(value, rel=1e-7, abs=1e-12), name
     loop = LoopAnalysis(A, B, p, point)
     g, v = loop.steps()
     assert g.settling_time_s == pytest.approx(rec["gamma_step"]["settling_time_s"], abs=1e-9)

@@ -14,8 +14,10 @@ from fmpy.fmi2 import FMU2Slave
 from components import airframe as af
 from components.integrator import advance
 from components.slaves.airframe import GROUND_TOLERANCE_M, Airframe
-from cruisefmu.cosim.results import read_results, run_scenario
-from cruisefmu.cosim.scenario import load
+from cruisefmu.cosim.results import read_results
+from cruisefmu.cosim.run_folder import run_into
+from cruisefmu.cosim.system import build_system
+from cruisefmu.api import load_scenario as load
 from cruisefmu.flight.plant import Aircraft
 from cruisefmu.flight.trim import trim
 from scenario_files import copy_scenario
@@ -151,7 +153,8 @@ def test_trim_at_sea_level(engine):
 def test_trimmed_cruise_at_sea_level_for_5_s_completes_and_holds_0_m(tmp_path, fmu_dir, engine):
     sc = load(copy_scenario("cruise", tmp_path, fmu_dir)).with_fmu("engine", fmu_dir / f"{engine}.fmu")
     sc = sc.with_initializer(sc.initializer.replace(altitude_m=0.0)).with_stop_time(5.0)
-    state, out = run_scenario(sc, tmp_path / "run", progress=False)
+    out = tmp_path / "run"
+    state = run_into(build_system(sc), out, progress=False).state
     assert state.status == "completed", state.message
     data = read_results(out / "results.csv")
     assert np.max(np.abs(data["airframe.altitude_m"])) < 1e-6
@@ -161,7 +164,8 @@ def test_trimmed_cruise_at_sea_level_for_5_s_completes_and_holds_0_m(tmp_path, f
 
 def test_dive_scenario_reports_ground_contact_and_keeps_the_results(tmp_path, fmu_dir):
     sc = load(copy_scenario("dive", tmp_path, fmu_dir, design=False))
-    state, out = run_scenario(sc, tmp_path / "run", progress=False)
+    out = tmp_path / "run"
+    state = run_into(build_system(sc), out, progress=False).state
     # fmi2Discard with fmi2Terminated true: the FMU ended the run (not a failure)
     assert state.status == "terminated"
     assert "ground contact at t=" in state.message

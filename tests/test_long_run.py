@@ -34,7 +34,8 @@ from pathlib import Path
 import pytest
 
 from cruisefmu.cosim.master import Master, record_ports
-from cruisefmu.cosim.scenario import load
+from cruisefmu.cosim.observers import CallbackObserver
+from cruisefmu.api import load_scenario as load
 from cruisefmu.cosim.system import build_system
 
 from scenario_files import SCENARIOS, copy_scenario
@@ -96,7 +97,7 @@ def run_cruise(sc, stop_s: float, n: int) -> tuple:
     sc = replace(sc, algorithm=replace(sc.algorithm, record_stride=10))
     system = build_system(sc)
     env = Envelope(record_ports(system), sc.algorithm.start_time_s, sc.algorithm.step_s, (n, 4 * n))
-    state = Master(system).run(env)
+    state = Master(system).run([CallbackObserver(env)])
     return sc, state, env
 
 
@@ -133,7 +134,7 @@ def test_the_shipped_cruise_holds_its_trim_for_its_own_30_s(tmp_path, fmu_dir):
     assert sc.instances["autopilot"].parameter_file is not None
     system = build_system(sc)
     env = Envelope(record_ports(system), 0.0, sc.algorithm.step_s, ())
-    state = Master(system).run(env)
+    state = Master(system).run([CallbackObserver(env)])
     assert state.status == "completed", state.message
     for key, bound in BOUNDS.items():
         assert env.dev[key] < bound, (key, env.dev)

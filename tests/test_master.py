@@ -10,9 +10,12 @@ import pytest
 from cruisefmu.flight import monolithic
 from cruisefmu.errors import UserError
 from cruisefmu.cosim.master import Master, initial_values, record_ports
+from cruisefmu.cosim.observers import CallbackObserver
 from cruisefmu.flight.plant import Aircraft
-from cruisefmu.cosim.results import read_results, run_scenario
-from cruisefmu.cosim.scenario import Port, load
+from cruisefmu.cosim.results import read_results
+from cruisefmu.cosim.run_folder import run_into
+from cruisefmu.cosim.records import Port
+from cruisefmu.api import load_scenario as load
 from cruisefmu.cosim.system import build_system
 from cruisefmu.flight.trim import trim
 
@@ -23,7 +26,7 @@ def run_rows(scenario):
     """Run in memory: (state, ports, array of [t, values...])."""
     system = build_system(scenario)
     rows = []
-    state = Master(system).run(lambda t, row: rows.append([t] + row))
+    state = Master(system).run([CallbackObserver(lambda t, row: rows.append([t] + row))])
     return state, record_ports(system), np.array(rows)
 
 
@@ -163,7 +166,8 @@ def test_failure_mid_run_keeps_the_results(open_loop, tmp_path):
     sc = (open_loop.with_stop_time(5.0).with_setting(Port("airframe", "altitude_start_m"), 10985.0)
           .with_setting(Port("airframe", "altitude_max_m"), 11000.0)
           .with_setting(Port("airframe", "theta_start_rad"), 0.4))
-    state, out = run_scenario(sc, tmp_path / "run", progress=False)
+    out = tmp_path / "run"
+    state = run_into(build_system(sc), out, progress=False).state
     assert state.status == "failed"
     assert "instance 'airframe'" in state.message and "discard" in state.message
     assert "11000" in state.message                       # the FMU's own log message

@@ -12,9 +12,10 @@ import numpy as np
 
 from components.autopilot import AutopilotParams
 from cruisefmu.cosim.master import Master, record_ports
+from cruisefmu.cosim.observers import CallbackObserver
 from cruisefmu.flight.monolithic import simulate_closed_loop
 from cruisefmu.flight.plant import Aircraft
-from cruisefmu.cosim.scenario import load
+from cruisefmu.api import load_scenario as load
 from cruisefmu.cosim.system import build_system
 from cruisefmu.flight.trim import trim
 
@@ -30,7 +31,7 @@ def test_cosimulated_velocity_step_equals_the_in_process_closed_loop(fmu_dir):
              "engine.throttle_position_norm", "airframe.elevator_rad"]
     ports = {str(p): i for i, p in enumerate(record_ports(system))}
     rows = []
-    state = Master(system).run(lambda t, v: rows.append([t] + [v[ports[n]] for n in names]))
+    state = Master(system).run([CallbackObserver(lambda t, v: rows.append([t] + [v[ports[n]] for n in names]))])
     assert state.status == "completed"
     cosim = np.array(rows)
 

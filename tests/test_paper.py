@@ -68,7 +68,7 @@ def test_every_figure_exists_as_png_and_svg_with_reference_lines(study):
 
 
 def test_throttle_commands_and_the_throttle_axis_stay_within_the_actuator_range(study):
-    from cruisefmu.studies.plots import build_commands
+    from cruisefmu.flight.figures import build_commands
     out, metrics = study
     for key, designed, flown, r in _runs(metrics):
         assert 0.0 <= r["peak_throttle_command"] <= 1.0, (key, designed, flown)

@@ -35,7 +35,7 @@ from hypothesis import strategies as st
 
 from cruisefmu.cli import main
 from cruisefmu.errors import UserError
-from cruisefmu.cosim.scenario import load
+from cruisefmu.api import load_scenario as load
 from cruisefmu.studies.sweep import load_sweep
 from cruisefmu.cosim.system import build_system, read_fmu
 

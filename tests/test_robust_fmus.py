@@ -200,10 +200,11 @@ def test_a_tiny_integration_step_or_a_huge_step_returns_a_status_instead_of_hang
 MASTER_RUNS = textwrap.dedent("""
     import sys
     from cruisefmu.cosim.master import Master
-    from cruisefmu.cosim.scenario import load
+    from cruisefmu.cosim.observers import CallbackObserver
+    from cruisefmu.api import load_scenario as load
     from cruisefmu.cosim.system import build_system
     system = build_system(load(sys.argv[1]).with_stop_time(0.05))
-    statuses = [Master(system).run(lambda t, row: None).status for _ in range(int(sys.argv[2]))]
+    statuses = [Master(system).run([CallbackObserver(lambda t, row: None)]).status for _ in range(int(sys.argv[2]))]
     print(statuses.count("failed"))
 """)
 

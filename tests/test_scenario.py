@@ -7,7 +7,10 @@ from pathlib import Path
 import pytest
 
 from cruisefmu.errors import UserError
-from cruisefmu.cosim.scenario import Port, Reference, load, parse, reference_level
+from cruisefmu.cosim.records import Port, Reference
+from cruisefmu.api import load_scenario as load
+from cruisefmu.cosim.scenario_file import parse
+from cruisefmu.cosim.events import reference_level
 
 from scenario_files import MANOEUVRES, SCENARIOS, SHIPPED, copy_scenario
 

@@ -12,8 +12,10 @@ from fmpy.ssp.ssd import read_ssd, read_ssv
 from cruisefmu.cli import main
 from cruisefmu.errors import UserError
 from cruisefmu.cosim.master import Master, initial_values, record_ports
-from cruisefmu.cosim.scenario import load
-from cruisefmu.cosim.ssp import NS, export_ssp
+from cruisefmu.cosim.observers import CallbackObserver
+from cruisefmu.api import load_scenario as load
+from cruisefmu.cosim.ssp.schema import NS
+from cruisefmu.cosim.ssp.write import export_ssp
 from cruisefmu.cosim.system import build_system
 
 from scenario_files import copy_scenario
@@ -83,7 +85,7 @@ def _ours(sc, h, stop):
                                                              stop_time_s=stop, method="jacobi"))
     system = build_system(sc)
     rows = []
-    state = Master(system).run(lambda t, row: rows.append([t] + row))
+    state = Master(system).run([CallbackObserver(lambda t, row: rows.append([t] + row))])
     assert state.status == "completed", state.message
     return {str(p): np.array(rows)[:, 1 + i] for i, p in enumerate(record_ports(system))}
 

@@ -8,9 +8,9 @@ import pytest
 
 from cruisefmu.api import simulate
 from cruisefmu.cli import main
-from cruisefmu.cosim.scenario import load
-from cruisefmu.cosim.ssp import export_ssp
-from cruisefmu.cosim.ssp_read import read_ssp
+from cruisefmu.api import load_scenario as load
+from cruisefmu.cosim.ssp.write import export_ssp
+from cruisefmu.cosim.ssp.read import read_ssp
 from cruisefmu.errors import UserError
 
 from scenario_files import copy_scenario

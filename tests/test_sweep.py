@@ -152,7 +152,7 @@ def test_warm_up_loads_every_fmu_file_of_the_sweep_once_and_the_runs_reuse_them(
     """A worker's pool holds one reset instance per FMU file and instance name after
     warm_up; a run takes them from there instead of instantiating."""
     from cruisefmu.studies import sweep as sweep_module
-    from cruisefmu.cosim.master import InstancePool
+    from cruisefmu.cosim.instance import InstancePool
     path = _write(base / "w.toml", f'''name = "warm"
 base = "velocity_step.toml"
 stop_time_s = 0.5

@@ -7,20 +7,15 @@ in call order, then ``do_step(t, h)`` per communication step.
 * ``Jacobi``: every instance takes its inputs from time t, then all step, then all
   outputs are read.
 
-A call that returns worse than fmi2Warning raises ``CallFailed``; a doStep discard
-with fmi2Terminated true raises ``Terminated`` (docs/master.md).
+A call that returns worse than fmi2Warning raises ``FmuCallError`` (through
+``Instance.fail``); a doStep discard with fmi2Terminated true raises ``Terminated``
+(docs/master.md).
 """
 from __future__ import annotations
 
 import ctypes
 
-from .instance import FMI2_DISCARD, Instance, Terminated
-
-
-class CallFailed(Exception):
-    def __init__(self, instance: Instance, call: str, status: int):
-        super().__init__(call)
-        self.instance, self.call, self.status = instance, call, status
+from .instance import Instance
 
 
 def _plan(inst: Instance) -> tuple:
@@ -28,12 +23,6 @@ def _plan(inst: Instance) -> tuple:
     i, o = inst.in_buf, inst.out_buf
     return (inst, inst.component, inst.fast_set_real, i.vr, i.size, i.value, i.n, inst.gather,
             inst.fast_do_step, inst.fast_get_real, o.vr, o.size, o.value, o.n)
-
-
-def _step_failed(inst: Instance, status: int):
-    if status == FMI2_DISCARD and inst.terminated():
-        raise Terminated(inst.name, inst.last_text())
-    raise CallFailed(inst, "fmi2DoStep", status)
 
 
 class Algorithm:
@@ -61,14 +50,14 @@ class GaussSeidel(Algorithm):
                 ival[:] = [a[i] for a, i in gather]
                 status = set_real(c, ivr, isize, ival)
                 if status > 1:
-                    raise CallFailed(inst, "fmi2SetReal", status)
+                    inst.fail("fmi2SetReal", status)
             status = do_step(c, time_, step, 1)
             if status > 1:
-                _step_failed(inst, status)
+                inst.step_failed(status)
             if n_out:
                 status = get_real(c, ovr, osize, oval)
                 if status > 1:
-                    raise CallFailed(inst, "fmi2GetReal", status)
+                    inst.fail("fmi2GetReal", status)
 
 
 class Jacobi(Algorithm):
@@ -83,16 +72,16 @@ class Jacobi(Algorithm):
                 ival[:] = [a[i] for a, i in gather]
                 status = set_real(c, ivr, isize, ival)
                 if status > 1:
-                    raise CallFailed(inst, "fmi2SetReal", status)
+                    inst.fail("fmi2SetReal", status)
         for inst, c, *_, do_step, _get, _ovr, _osize, _oval, _n in plan:
             status = do_step(c, time_, step, 1)
             if status > 1:
-                _step_failed(inst, status)
+                inst.step_failed(status)
         for inst, c, *_, get_real, ovr, osize, oval, n_out in plan:
             if n_out:
                 status = get_real(c, ovr, osize, oval)
                 if status > 1:
-                    raise CallFailed(inst, "fmi2GetReal", status)
+                    inst.fail("fmi2GetReal", status)
 
 
 ALGORITHMS = {cls.name: cls for cls in (GaussSeidel, Jacobi)}

@@ -14,7 +14,27 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
-from .scenario import Port, reference_level
+from .records import Port
+
+
+def reference_level(events, t: float, initial: float) -> float | None:
+    """Value at time t of one input driven by ``events`` (sorted by time), or
+    None before the first one. A later event takes over from the level reached
+    when it starts, so a ramp begins where the previous event left the input."""
+    level = None
+    for i, ev in enumerate(events):
+        if t < ev.time_s - 1e-9:
+            break
+        start = initial if level is None else level
+        # this event is in charge until the next one starts
+        until = events[i + 1].time_s if i + 1 < len(events) else math.inf
+        tt = min(t, until)
+        final = ev.target(initial)
+        if ev.kind == "step" or tt >= ev.time_s + ev.duration_s - 1e-12:
+            level = final
+        else:
+            level = start + (final - start) * (tt - ev.time_s) / ev.duration_s
+    return level
 
 
 class Signal:

@@ -1,17 +1,16 @@
 """Initializers: plug-ins that compute start values in initialization mode.
 
-The generic layer knows none of them. A scenario's ``[initial]`` table selects one
-with a flag key (``trim = true`` selects the one registered as ``"trim"``); the
-initializer parses its own keys from that table, checks the system before any FMU
-is loaded, and computes start values with the instances in initialization mode.
-Registrations are ``"module:attribute"`` strings, imported only when a scenario uses
-them (the cruisefmu package registers its flight trim in ``cruisefmu/__init__.py``).
+The generic layer knows none of them and keeps no registry. Whoever reads a scenario
+passes the initializers it offers, {flag key: class or "module:Class"}, e.g.
+``cruisefmu.flight.INITIALIZERS``; a scenario's ``[initial]`` table selects one with
+its flag key (``trim = true``). The initializer parses its own keys from that table,
+checks the system before any FMU is loaded, and computes start values with the
+instances in initialization mode. A "module:Class" string is imported only when a
+scenario uses it.
 """
 from __future__ import annotations
 
 import importlib
-
-_REGISTRY: dict[str, str | type] = {}
 
 
 class Initializer:
@@ -19,6 +18,7 @@ class Initializer:
     instance names; ``check(system)`` raises UserError for a system it cannot serve;
     ``start_values(master)`` returns ({Port: value}, record for run.json)."""
     key = ""
+    keys: tuple = ()  # the [initial] keys it reads besides its flag
 
     @classmethod
     def parse(cls, table, instances: dict) -> "Initializer":
@@ -36,18 +36,9 @@ class Initializer:
         return dataclasses.replace(self, **changes)
 
 
-def register(key: str, target: str | type) -> None:
-    """Make ``[initial] <key> = true`` select ``target`` (a class or "module:Class")."""
-    _REGISTRY[key] = target
-
-
-def registered() -> tuple[str, ...]:
-    return tuple(_REGISTRY)
-
-
-def get(key: str) -> type:
-    target = _REGISTRY[key]
+def load_plugin(target: str | type) -> type:
+    """A class, or the class a ``"module:Class"`` string names (imported now)."""
     if isinstance(target, str):
         module, _, attribute = target.partition(":")
-        target = _REGISTRY[key] = getattr(importlib.import_module(module), attribute)
+        return getattr(importlib.import_module(module), attribute)
     return target

@@ -1,10 +1,11 @@
-"""FMU instances: one instantiated FMI 2.0 Co-Simulation FMU on fmpy, with typed,
-batched access to its Real variables, and a pool that keeps instances across runs.
+"""FMU instances: one instantiated FMI 2.0 Co-Simulation FMU, with typed, batched access
+to its Real variables (``cruisefmu.cosim.fmi2``), and a pool that keeps instances across
+runs.
 
-The hot calls (``fmi2SetReal``, ``fmi2DoStep``, ``fmi2GetReal``) go through the bare
-function pointers with preallocated ctypes buffers (docs/benchmarks.md); every
-status worse than ``fmi2Warning`` becomes a ``SimulationError`` naming the
-instance, the call and the FMU's last log message.
+The hot calls (``fmi2SetReal``, ``fmi2DoStep``, ``fmi2GetReal``) go through bare
+function pointers with preallocated ctypes buffers (docs/benchmarks.md). A call that
+returns worse than ``fmi2Warning`` raises ``FmuCallError``, from ``Instance.fail`` only,
+naming the instance, the call, the status and the FMU's last log message.
 """
 from __future__ import annotations
 
@@ -13,22 +14,32 @@ import shutil
 from collections import deque
 
 from fmpy import extract
-from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import (FMU2Slave, fmi2Boolean, fmi2CallbackAllocateMemoryTYPE,
-                       fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE,
-                       fmi2Real, fmi2ValueReference)
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2ValueReference)
 
-STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
-FMI2_DISCARD, FMI2_FATAL = 2, 4
-FMI2_TERMINATED = 3  # fmi2StatusKind fmi2Terminated
+from ..errors import CruisefmuError
+from .fmi2 import DISCARD, FATAL, Calls, status_name
 
 
-def status_name(status: int) -> str:
-    return STATUS[status] if 0 <= status < len(STATUS) else str(status)
+class SimulationError(CruisefmuError):
+    """A run failed in an FMU; the message names the instance, the call and the FMU's log."""
 
 
-class SimulationError(Exception):
-    """An FMU failed; the message names the instance, the call and the FMU's log."""
+class FmuCallError(SimulationError):
+    """An FMI call returned worse than fmi2Warning. ``time_s`` is the master's time when
+    it knew one; ``context`` says what the call was for (e.g. an initializer)."""
+
+    def __init__(self, instance: str, call: str, status: int, log: str = ""):
+        super().__init__(instance, call, status)
+        self.instance, self.call, self.status, self.log = instance, call, status, log
+        self.time_s: float | None = None
+        self.context = ""
+
+    def __str__(self) -> str:
+        at = f" at t={self.time_s:g} s" if self.time_s is not None else ""
+        head = f"{self.context}: " if self.context else ""
+        tail = f": {self.log}" if self.log else ""
+        return f"{head}instance {self.instance!r}{at}: {self.call} returned {status_name(self.status)}{tail}"
 
 
 class Terminated(Exception):
@@ -49,13 +60,6 @@ class Buffers:
         self.value = (fmi2Real * self.n)()
 
 
-def _fast(function):
-    """The FMI function behind an fmpy ctypes wrapper as a bare PYFUNCTYPE: no argument
-    conversion and no release of the GIL around the call (a Python FMU takes the GIL
-    straight back). Arguments must be ctypes objects of the right C types."""
-    return ctypes.PYFUNCTYPE(ctypes.c_int)(ctypes.cast(function, ctypes.c_void_p).value)
-
-
 class Instance:
     """One instantiated FMU of a ``System`` (``cruisefmu.cosim.system``), its wiring
     resolved to value references. ``outputs`` are the outputs some connection reads:
@@ -66,7 +70,6 @@ class Instance:
         info = system.fmus[name]
         self.name, self.info = name, info
         self.messages: deque[str] = deque(maxlen=200)
-        self.last_category = ""
         try:
             self.unzipdir = extract(str(info.path))
         except Exception as exc:
@@ -92,12 +95,16 @@ class Instance:
             raise SimulationError(f"instance {name!r}: instantiation of {info.path.name} failed: "
                                   f"{self.last_message() or exc}") from None
         self.fatal = False
-        functions = self.fmu._functions  # the bare ctypes functions (fmpy's wrappers log and check)
-        self._set_real, self._get_real = functions["fmi2SetReal"], functions["fmi2GetReal"]
-        self.fast_set_real, self.fast_get_real = _fast(self._set_real), _fast(self._get_real)
-        self.fast_do_step = _fast(functions["fmi2DoStep"])
-        self._boolean_status = functions.get("fmi2GetBooleanStatus")
-        self.component = ctypes.c_void_p(self.fmu.component)
+        try:
+            self.calls = Calls(self.fmu.dll, self.fmu.component)
+        except AttributeError as exc:
+            self.fmu.freeInstance()
+            self.cleanup()
+            raise SimulationError(f"instance {name!r}: {info.path.name}: {exc}") from None
+        calls = self.calls
+        self.component = calls.component
+        self.fast_set_real, self.fast_get_real = calls.fast_set_real, calls.fast_get_real
+        self.fast_do_step = calls.fast_do_step
         self.wire(system)
 
     # ------------------------------------------------------------------ wiring
@@ -127,7 +134,6 @@ class Instance:
     def _log(self, env, instance, status, category, message):
         text = (message or b"").decode("utf-8", "replace").strip()
         cat = (category or b"").decode("utf-8", "replace")
-        self.last_category = cat
         self.messages.append(f"[{status_name(status)}] {cat}: {text}")
 
     def last_message(self) -> str:
@@ -137,26 +143,44 @@ class Instance:
         """The last message without its status and category."""
         return self.last_message().split(": ", 1)[-1]
 
+    # ------------------------------------------------------------------ calls
+    def fail(self, call: str, status: int):
+        """Raise the FmuCallError of ``call`` having returned ``status`` (worse than warning)."""
+        if status >= FATAL:
+            self.fatal = True
+        raise FmuCallError(self.name, call, status, self.last_message())
+
+    def check(self, call: str, status: int) -> None:
+        if status > 1:
+            self.fail(call, status)
+
+    def setup_experiment(self, start_time_s: float) -> None:
+        self.check("fmi2SetupExperiment", self.calls.setup_experiment(start_time_s))
+
+    def enter_initialization_mode(self) -> None:
+        self.check("fmi2EnterInitializationMode", self.calls.enter_initialization_mode())
+
+    def exit_initialization_mode(self) -> None:
+        self.check("fmi2ExitInitializationMode", self.calls.exit_initialization_mode())
+
+    def step_failed(self, status: int):
+        """After a doStep worse than warning: Terminated when the FMU ended the
+        simulation (discard with fmi2Terminated true), else FmuCallError."""
+        if status == DISCARD and self.calls.terminated():
+            raise Terminated(self.name, self.last_text())
+        self.fail("fmi2DoStep", status)
+
     # ------------------------------------------------------------------ values
     def vr(self, variable: str) -> int:
         return self.info.variables[variable].valueReference
 
-    def check(self, call: str, status: int) -> None:
-        """Raise FMICallException for a status worse than fmi2Warning."""
-        if status > 1:
-            if status >= FMI2_FATAL:
-                self.fatal = True
-            raise FMICallException(function=call, status=status)
-
     def set(self, variable: str, value: float) -> None:
-        buf = (fmi2Real * 1)(float(value))
-        self.check("fmi2SetReal", self._set_real(self.fmu.component,
-                                                 (fmi2ValueReference * 1)(self.vr(variable)), 1, buf))
+        self.check("fmi2SetReal", self.calls.set_real((fmi2ValueReference * 1)(self.vr(variable)),
+                                                      (fmi2Real * 1)(float(value))))
 
     def get(self, variable: str) -> float:
         buf = (fmi2Real * 1)()
-        self.check("fmi2GetReal", self._get_real(self.fmu.component,
-                                                 (fmi2ValueReference * 1)(self.vr(variable)), 1, buf))
+        self.check("fmi2GetReal", self.calls.get_real((fmi2ValueReference * 1)(self.vr(variable)), buf))
         return buf[0]
 
     def set_inputs(self) -> None:
@@ -175,16 +199,8 @@ class Instance:
             self.check("fmi2GetReal", self.fast_get_real(self.component, buf.vr, buf.size, buf.value))
 
     def terminated(self) -> bool:
-        """fmi2GetBooleanStatus(fmi2Terminated): the FMU asks to end the simulation
-        (false where the FMU cannot answer)."""
-        if self._boolean_status is None:
-            return False
-        value = fmi2Boolean(0)
-        try:
-            status = self._boolean_status(self.fmu.component, FMI2_TERMINATED, ctypes.byref(value))
-        except Exception:
-            return False
-        return status == 0 and bool(value.value)
+        """fmi2GetBooleanStatus(fmi2Terminated): the FMU asks to end the simulation."""
+        return self.calls.terminated()
 
     # ------------------------------------------------------------------ end
     def cleanup(self) -> None:
@@ -194,12 +210,19 @@ class Instance:
         if self.fatal:  # FMI 2.0: no call after fmi2Fatal
             self.cleanup()
             return
-        for call in (self.fmu.terminate, self.fmu.freeInstance):
-            try:
-                call()
-            except Exception:
-                pass
+        try:
+            self.calls.terminate()
+            self.fmu.freeInstance()
+        except Exception:  # noqa: BLE001 - freeing must not raise over the run's own outcome
+            pass
         self.cleanup()
+
+    def reset(self) -> bool:
+        """fmi2Terminate and fmi2Reset (for reuse); False if the FMU refused."""
+        if self.fatal:
+            return False
+        self.calls.terminate()  # an instance already terminated may answer error: reset decides
+        return self.calls.reset() <= 1
 
 
 class InstancePool:
@@ -223,10 +246,7 @@ class InstancePool:
         return Instance(name, system)
 
     def release(self, inst: Instance) -> None:
-        try:
-            inst.fmu.terminate()
-            inst.fmu.reset()
-        except Exception:  # an instance that cannot be reset is not kept
+        if not inst.reset():  # an instance that cannot be reset is not kept
             inst.free()
             return
         self._idle.setdefault((inst.name, inst.info.sha256), []).append(inst)

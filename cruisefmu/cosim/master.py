@@ -27,18 +27,17 @@ from __future__ import annotations
 
 import math
 import time as wallclock
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
-from fmpy.fmi1 import FMICallException
-
 from ..errors import UserError
-from .algorithms import ALGORITHMS, CallFailed
+from .algorithms import ALGORITHMS
 from .events import ReferenceSignal, SignalDriver
-from .instance import (Buffers, Instance, InstancePool, SimulationError,  # noqa: F401
-                       Terminated, status_name)  # InstancePool, SimulationError: re-exported
-from .observers import CallbackObserver, Observer
-from .scenario import Port, parse_port
+from .instance import Buffers, FmuCallError, Instance, InstancePool, SimulationError, Terminated
+from .observers import Observer
+from .records import Port, parse_port
 from .system import System
+
 
 @dataclass
 class RunState:
@@ -84,18 +83,22 @@ class Master:
         self.algorithm = ALGORITHMS[self.scenario.algorithm.method]()
         self.algorithm.setup([self.instances[n] for n in self.system.order])
 
-    def _call(self, inst: Instance, what: str, fn, *args):
+    @contextmanager
+    def _calls(self, what: str | None = None, context: str = ""):
+        """FMU calls inside: a failure says the master's time, and ``what`` the call was
+        for (e.g. "setting airframe.mass_kg") instead of the bare FMI name."""
         try:
-            return fn(*args)
-        except FMICallException as exc:
-            raise self._error(inst, what, exc.status) from None
+            yield
+        except FmuCallError as exc:
+            exc.time_s = self.time_s
+            if what is not None:
+                exc.call = what
+            exc.context = exc.context or context
+            raise
 
-    def _error(self, inst: Instance, what: str, status: int) -> SimulationError:
-        if status >= 4:
-            inst.fatal = True
-        log = f": {inst.last_message()}" if inst.messages else ""
-        return SimulationError(f"instance {inst.name!r} at t={self.time_s:g} s: {what} returned "
-                               f"{status_name(status)}{log}")
+    def _call(self, what: str, fn, *args):
+        with self._calls(what):
+            return fn(*args)
 
     def initialize(self) -> None:
         """Instantiate (if not yet), initialize, and propagate: the system at its start time."""
@@ -105,18 +108,15 @@ class Master:
         start = sc.algorithm.start_time_s
         self.time_s = self.state.time_s = start
         for name, inst in self.instances.items():
-            self._call(inst, "fmi2SetupExperiment", inst.fmu.setupExperiment, None, start)
+            self._call("fmi2SetupExperiment", inst.setup_experiment, start)
             for param, value in system.parameters[name].items():
-                self._call(inst, f"setting {name}.{param}", inst.set, param, value)
+                self._call(f"setting {name}.{param}", inst.set, param, value)
         for inst in self.instances.values():
-            self._call(inst, "fmi2EnterInitializationMode", inst.fmu.enterInitializationMode)
+            self._call("fmi2EnterInitializationMode", inst.enter_initialization_mode)
         start_values = {}
         if sc.initializer is not None:
-            try:
+            with self._calls(context=f"initializer {sc.initializer.key!r}"):
                 values, self.state.initialization = sc.initializer.start_values(self)
-            except FMICallException as exc:
-                raise SimulationError(f"initializer {sc.initializer.key!r}: an FMU call returned "
-                                      f"{status_name(exc.status)}{self._last_logs()}") from None
             # a --set parameter beats the initializer (which may have written the
             # variable while searching, so it is set again)
             start_values = {p: system.explicit.get(p, v) for p, v in values.items()}
@@ -124,12 +124,12 @@ class Master:
         start_values.update(system.overrides)
         for port, value in start_values.items():
             inst = self.instances[port.instance]
-            self._call(inst, f"setting {port}", inst.set, port.variable, value)
+            self._call(f"setting {port}", inst.set, port.variable, value)
         self.start_values = start_values
         self.state.start_values = {str(p): v for p, v in start_values.items()}
         self._propagate("in initialization mode")
         for inst in self.instances.values():
-            self._call(inst, "fmi2ExitInitializationMode", inst.fmu.exitInitializationMode)
+            self._call("fmi2ExitInitializationMode", inst.exit_initialization_mode)
         self._propagate("after initialization")
         initial = {port: self.instances[port.instance].get(port.variable)
                    for port in system.driven}
@@ -138,22 +138,20 @@ class Master:
         self._driver = SignalDriver(signals, initial, self._write)
         self._initialized = True
 
-    def _last_logs(self) -> str:
-        logs = [f"{n}: {i.last_message()}" for n, i in self.instances.items() if i.messages]
-        return f" ({'; '.join(logs)})" if logs else ""
-
     def _propagate(self, when: str) -> None:
         """Gauss-Seidel passes of set-inputs/get-outputs until the connected values
         settle; at most one pass per instance plus one."""
         insts = [self.instances[n] for n in self.system.order]
-        for inst in insts:
-            self._call(inst, "fmi2GetReal", inst.read_outputs)
+        with self._calls():
+            for inst in insts:
+                inst.read_outputs()
         before = [list(inst.out_buf.value) for inst in insts]
         passes = len(insts) + 1
         for _ in range(passes):
-            for inst in insts:
-                self._call(inst, "fmi2SetReal", inst.set_inputs)
-                self._call(inst, "fmi2GetReal", inst.read_outputs)
+            with self._calls():
+                for inst in insts:
+                    inst.set_inputs()
+                    inst.read_outputs()
             after = [list(inst.out_buf.value) for inst in insts]
             if after == before:
                 return
@@ -180,7 +178,7 @@ class Master:
         """The value of ``"instance.variable"`` (or a Port) now."""
         port = self._port(port)
         inst = self.instances[port.instance]
-        return self._call(inst, f"reading {port}", inst.get, port.variable)
+        return self._call(f"reading {port}", inst.get, port.variable)
 
     def set(self, port, value: float) -> None:
         """Write an unconnected input or a tunable parameter between steps."""
@@ -194,7 +192,7 @@ class Master:
 
     def _write(self, port: Port, value: float) -> None:
         inst = self.instances[port.instance]
-        self._call(inst, f"setting {port}", inst.set, port.variable, value)
+        self._call(f"setting {port}", inst.set, port.variable, value)
 
     # ------------------------------------------------------------------ stepping
     def step(self) -> float:
@@ -205,11 +203,12 @@ class Master:
         events = self._events
         while events and events[0].time_s <= t + 1e-9:
             events.pop(0).action(self)
-        self._driver.apply(t)
-        try:
+        try:  # no context manager on the hot path
+            self._driver.apply(t)
             self.algorithm.do_step(t, self.step_s)
-        except CallFailed as exc:
-            raise self._error(exc.instance, exc.call, exc.status) from None
+        except FmuCallError as exc:
+            exc.time_s = t
+            raise
         self._steps += 1
         self.state.steps = self._steps
         self.time_s = self.state.time_s = self.scenario.algorithm.start_time_s + self._steps * self.step_s
@@ -228,8 +227,9 @@ class Master:
         if plan is None or plan[0] is not ports:
             plan = self._record_plan = (ports, *self._prepare_record(ports))
         _, reads, slots = plan
-        for inst, buf in reads:
-            self._call(inst, "fmi2GetReal", inst.get_many, buf)
+        with self._calls():
+            for inst, buf in reads:
+                inst.get_many(buf)
         return [a[i] for a, i in slots]
 
     def _prepare_record(self, ports) -> tuple[list, list]:
@@ -252,17 +252,12 @@ class Master:
                          else where[(p.instance, p.variable)])
         return reads, slots
 
-    def run(self, record=None, progress=None, observers=()) -> RunState:
-        """Initialize and step to the stop time. ``record(t, values)`` and each observer's
-        ``sample`` get the recorded variables every stride; ``progress(1)`` is called
-        per step. Whatever happens, the state says how it ended and the instances are
-        freed (or returned to the pool)."""
+    def run(self, observers=()) -> RunState:
+        """Initialize and step to the stop time; each observer's ``sample`` gets the
+        recorded variables every stride (``cruisefmu.cosim.observers``). Whatever happens,
+        the state says how it ended and the instances are freed (or returned to the pool)."""
         observers = list(observers)
-        if record is not None:
-            observers.append(CallbackObserver(record))
         stepped = [o.stepped for o in observers if type(o).stepped is not Observer.stepped]
-        if progress is not None:
-            stepped.append(lambda t: progress(1))
         alg = self.scenario.algorithm
         started = wallclock.perf_counter()
         try:

@@ -1,141 +1,88 @@
-"""Run outputs: results.csv written as the run goes, run.json at start and end, and the
-in-memory ``Result`` of the Python API.
+"""A run's results in memory: ``Result``, what ``simulate()`` returns and ``read_results``
+reads back from a ``results.csv``.
 
-results.csv: ``time_s [s]`` then ``instance.variable [unit]`` per recorded variable.
-run.json: scenario, resolved parameters (with the parameter file and its
-SHA-256) and start values, FMU files with GUID and SHA-256 (and the file a
-``--swap`` replaced), ``--set`` values, algorithm, wall time, the FMUs' last
-log messages and status (``running``, ``completed``, ``terminated`` or ``failed``
-with the message, or ``interrupted``), so a stopped run says so.
+A ``Result`` is a read-only mapping from column name to numpy array: ``"time_s"`` and
+each recorded ``"instance.variable"``, with ``units`` per column and how the run ended
+(``status``, ``message``). The figures take it as they take any such mapping.
 """
 from __future__ import annotations
 
 import csv
 import json
-import platform
-from dataclasses import asdict
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
-from .master import Master, RunState, record_ports, units
-from .observers import CsvRecorder, MemoryRecorder, Progress
-from .system import System, build_system
+from ..errors import UserError
 
 
-def run_record(system: System, state: RunState, out_dir: Path) -> dict:
-    sc = system.scenario
-    return {
-        "cruisefmu_version": __version__,
-        "scenario": {"name": sc.name, "file": str(sc.path), "description": sc.description},
-        "status": state.status, "message": state.message,
-        "time_reached_s": state.time_s, "steps": state.steps,
-        "wall_time_s": state.wall_time_s,
-        "algorithm": asdict(sc.algorithm) | {"order": list(system.order)},
-        "instances": {name: _instance_record(system, name) for name in system.fmus},
-        "settings": {str(p): v for p, v in sc.settings.items()},
-        "connections": [{"from": str(c.source), "to": [str(t) for t in c.targets]}
-                        for c in sc.connections],
-        "initialization": state.initialization, "start_values": state.start_values,
-        "warnings": state.warnings,
-        "references": [{"variable": str(r.port), "kind": r.kind, "time_s": r.time_s,
-                        "duration_s": r.duration_s, "delta": r.delta, "value": r.value}
-                       for r in sc.references],
-        "fmu_log": state.fmu_log,
-        "results": "results.csv", "machine": platform.platform(),
-    }
+class Result(Mapping):
+    """``result["airframe.airspeed_mps"]`` (numpy array), ``result.time_s``, ``units``,
+    ``status``, ``message``, ``ok``; ``to_csv``, ``to_dataframe``, ``plot``.
 
+    ``state`` and ``system`` are the master's RunState and the checked System when the
+    result comes from a run in this process (None when read from a file)."""
 
-def _instance_record(system: System, name: str) -> dict:
-    info, spec = system.fmus[name], system.scenario.instances[name]
-    rec = {"fmu": str(info.path), "fmu_file": info.path.name, "guid": info.guid,
-           "sha256": info.sha256, "model": info.description.modelName,
-           "swapped_from": str(spec.original_fmu) if spec.original_fmu is not None else None,
-           "parameters": system.parameters.get(name, spec.all_parameters),
-           "parameter_file": None}
-    if spec.parameter_file is not None:
-        rec["parameter_file"] = {"path": str(spec.parameter_file),
-                                 "sha256": spec.parameter_file_sha256,
-                                 "parameters": spec.file_parameters}
-    return rec
+    def __init__(self, name: str, time_s, values: dict, units: dict, status: str = "completed",
+                 message: str = "", state=None, system=None):
+        self.name = name
+        self.time_s = np.asarray(time_s, dtype=float)
+        self._columns = {n: np.asarray(v, dtype=float) for n, v in values.items()}
+        self.names = list(self._columns)
+        self.units = {"time_s": "s", **{n: units.get(n, "") for n in self.names}}
+        self._status, self._message = status, message
+        self.state, self.system = state, system
 
-
-def write_json(path: Path, data: dict) -> None:
-    tmp = path.with_suffix(".json.part")
-    tmp.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
-    tmp.replace(path)
-
-
-def run_scenario(scenario, out_dir: Path | str, progress: bool = True,
-                 pool=None) -> tuple[RunState, Path]:
-    """Check (unless given a checked ``System``), run and record one scenario into
-    out_dir; returns the final state."""
-    out_dir = Path(out_dir)
-    system = scenario if isinstance(scenario, System) else build_system(scenario)
-    scenario = system.scenario
-    out_dir.mkdir(parents=True, exist_ok=True)
-    master = Master(system, pool)
-    write_json(out_dir / "run.json", run_record(system, master.state, out_dir))
-    ports = record_ports(system)
-    observers = [CsvRecorder(out_dir / "results.csv", ports, units(system, ports))]
-    if progress:
-        observers.append(Progress(scenario.algorithm.steps, scenario.name))
-    state = master.run(observers=observers)
-    write_json(out_dir / "run.json", run_record(system, state, out_dir))
-    return state, out_dir
-
-
-def read_results(path: Path | str) -> dict:
-    """results.csv as {column name without unit: numpy array}."""
-    with open(path, newline="", encoding="utf-8") as f:
-        reader = csv.reader(f)
-        header = next(reader)
-        rows = [[float(v) for v in row] for row in reader]
-    data = np.array(rows).reshape(-1, len(header))
-    return {h.split(" [")[0]: data[:, i] for i, h in enumerate(header)}
-
-
-class Result:
-    """One run in memory: ``time_s`` and each recorded variable as numpy arrays
-    (``result["airframe.airspeed_mps"]``), their ``units``, and how the run ended
-    (``status``, ``message``, ``state``)."""
-
-    def __init__(self, system: System, state: RunState, recorder: MemoryRecorder):
+    @classmethod
+    def of_run(cls, system, state, recorder) -> "Result":
+        """The samples a ``MemoryRecorder`` kept during a run of ``system``."""
         data = recorder.array()
-        self.system, self.state = system, state
-        self.time_s = data[:, 0]
-        self.names = [str(p) for p in recorder.ports]
-        self.units = dict(zip(self.names, recorder.units))
-        self.values = {n: data[:, i + 1] for i, n in enumerate(self.names)}
+        names = [str(p) for p in recorder.ports]
+        return cls(system.scenario.name, data[:, 0],
+                   {n: data[:, i + 1] for i, n in enumerate(names)},
+                   dict(zip(names, recorder.units)), state=state, system=system)
 
+    # ------------------------------------------------------------------ status
     @property
     def status(self) -> str:
-        return self.state.status
+        return self.state.status if self.state is not None else self._status
 
     @property
     def message(self) -> str:
-        return self.state.message
+        return self.state.message if self.state is not None else self._message
 
     @property
     def ok(self) -> bool:
-        return self.state.status == "completed"
+        return self.status == "completed"
 
+    # ------------------------------------------------------------------ mapping
     def __getitem__(self, name: str) -> np.ndarray:
+        if name == "time_s":
+            return self.time_s
         try:
-            return self.values[name]
+            return self._columns[name]
         except KeyError:
             raise KeyError(f"{name!r} was not recorded (recorded: {', '.join(self.names)})") from None
 
+    def __iter__(self):
+        yield "time_s"
+        yield from self.names
+
+    def __len__(self) -> int:
+        return 1 + len(self.names)
+
     def __repr__(self) -> str:
-        return (f"<Result {self.system.scenario.name}: {self.status}, {len(self.time_s)} samples "
+        return (f"<Result {self.name}: {self.status}, {len(self.time_s)} samples "
                 f"to t={self.time_s[-1] if len(self.time_s) else 0:g} s, {len(self.names)} variables>")
 
+    # ------------------------------------------------------------------ out
     def to_csv(self, path: Path | str) -> Path:
         """results.csv in the format ``cruisefmu run`` writes (units in the header)."""
+        from .observers import CsvRecorder
         path = Path(path)
         recorder = CsvRecorder(path, self.names, [self.units[n] for n in self.names])
-        columns = [self.values[n] for n in self.names]
+        columns = [self._columns[n] for n in self.names]
         for i, t in enumerate(self.time_s):
             recorder.sample(t, [c[i] for c in columns])
         recorder.finished(self.state)
@@ -147,7 +94,7 @@ class Result:
             import pandas as pd
         except ImportError:
             raise ImportError("Result.to_dataframe needs pandas (pip install pandas)") from None
-        return pd.DataFrame(self.values, index=pd.Index(self.time_s, name="time_s"))
+        return pd.DataFrame(self._columns, index=pd.Index(self.time_s, name="time_s"))
 
     def plot(self, variables=None, path: Path | str | None = None, title: str | None = None):
         """One panel per variable against time; saved to ``path`` if given. Returns the
@@ -164,7 +111,44 @@ class Result:
             ax.set_ylabel(f"{name}\n[{self.units.get(name) or '-'}]", fontsize=8)
             ax.grid(True, alpha=0.3)
         axes[-1].set_xlabel("time [s]")
-        fig.suptitle(title or f"{self.system.scenario.name} ({self.status})")
+        fig.suptitle(title or f"{self.name} ({self.status})")
         if path is not None:
             fig.savefig(path, dpi=110)
         return fig
+
+
+def _split_header(column: str) -> tuple[str, str]:
+    name, _, unit = column.partition(" [")
+    return name, unit[:-1] if unit.endswith("]") else ""
+
+
+def read_results(path: Path | str) -> Result:
+    """A ``results.csv`` (as ``cruisefmu run`` writes it) as a ``Result``; the status and
+    message come from the ``run.json`` beside it when there is one."""
+    path = Path(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            reader = csv.reader(f)
+            header = next(reader, None)
+            if not header:
+                raise UserError(f"{path}: empty, expected a results.csv header 'time_s [s],...'")
+            rows = [[float(v) for v in row] for row in reader]
+    except FileNotFoundError:
+        raise UserError(f"{path}: results file not found") from None
+    except ValueError as exc:
+        raise UserError(f"{path}: not a results.csv of numbers ({exc})") from None
+    columns = [_split_header(h) for h in header]
+    if columns[0][0] != "time_s":
+        raise UserError(f"{path}: first column {header[0]!r}, expected 'time_s [s]'")
+    data = np.array(rows, dtype=float).reshape(-1, len(header))
+    status, message, name = "completed", "", path.parent.name
+    record = path.with_name("run.json")
+    if record.is_file():
+        try:
+            run = json.loads(record.read_text(encoding="utf-8"))
+            status, message = run.get("status", status), run.get("message", message)
+            name = run.get("scenario", {}).get("name", name)
+        except (OSError, ValueError):
+            pass
+    return Result(name, data[:, 0], {n: data[:, i] for i, (n, _) in enumerate(columns) if i},
+                  {n: u for n, u in columns[1:]}, status, message)

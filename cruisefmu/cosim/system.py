@@ -27,7 +27,8 @@ from pathlib import Path
 from fmpy import read_model_description
 
 from ..errors import UserError
-from .scenario import Port, Scenario, require_file
+from .records import Port, Scenario
+from .scenario_file import require_file
 
 @dataclass(frozen=True)
 class FmuInfo:

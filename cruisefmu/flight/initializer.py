@@ -12,13 +12,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from components.ports import AIRFRAME_TRIM_VARIABLES, ENGINE_TRIM_VARIABLES
+from components.ports import AIRFRAME_TRIM_VARIABLES, ENGINE_REQUIRED, ENGINE_THROTTLE_START
 
 from ..cosim.initializers import Initializer
-from ..cosim.scenario import Port
+from ..cosim.records import Port
 from ..errors import UserError
 
-ROLES = {"airframe": AIRFRAME_TRIM_VARIABLES, "engine": ENGINE_TRIM_VARIABLES}
+ROLES = {"airframe": AIRFRAME_TRIM_VARIABLES, "engine": ENGINE_REQUIRED}
 
 
 @dataclass(frozen=True)
@@ -91,12 +91,12 @@ class TrimInitializer(Initializer):
         engine = instances[self.engine]
         engine.set("airspeed_mps", self.airspeed_mps)
         engine.set("altitude_m", self.altitude_m)
-        has_start = "throttle_start_norm" in engine.info.variables
+        has_start = ENGINE_THROTTLE_START in engine.info.variables
 
         def thrust(throttle: float) -> float:
             engine.set("throttle_norm", throttle)
             if has_start:
-                engine.set("throttle_start_norm", throttle)
+                engine.set(ENGINE_THROTTLE_START, throttle)
             return engine.get("thrust_N")
 
         full = thrust(1.0)
@@ -116,7 +116,7 @@ class TrimInitializer(Initializer):
             Port(en, "throttle_norm"): throttle,
         }
         if has_start:
-            values[Port(en, "throttle_start_norm")] = throttle
+            values[Port(en, ENGINE_THROTTLE_START)] = throttle
         values[Port(af_, "elevator_cmd_rad")] = a.elevator_rad
         if self.autopilot is not None:
             ap = self.autopilot

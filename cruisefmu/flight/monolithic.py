@@ -148,8 +148,9 @@ def convergence(scenario, engine: str, steps=(0.04, 0.02, 0.01, 0.005), referenc
     import time
 
     from ..cosim.master import Master, record_ports
+    from ..cosim.observers import CallbackObserver
     from .plant import Aircraft
-    from ..cosim.scenario import Port, Reference
+    from ..cosim.records import Port, Reference
     from ..cosim.system import build_system
     from .trim import trim
 
@@ -174,7 +175,7 @@ def convergence(scenario, engine: str, steps=(0.04, 0.02, 0.01, 0.005), referenc
         ports = record_ports(system)
         rows = []
         started = time.perf_counter()
-        state = Master(system).run(lambda t, row: rows.append([t] + row))
+        state = Master(system).run([CallbackObserver(lambda t, row: rows.append([t] + row))])
         if state.status != "completed":
             raise RuntimeError(f"co-simulation at step {h:g} s {state.status}: {state.message}")
         wall = time.perf_counter() - started

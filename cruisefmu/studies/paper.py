@@ -27,8 +27,11 @@ from .calibration import TABLE4_ALTITUDE_M, TABLE4_AIRSPEED_MPS, Calibration, ca
 from .design import Criteria, design, design_record, read_design_record, write_design
 from ..errors import UserError
 from ..flight.plant import Aircraft
-from ..cosim.results import read_results, run_scenario
-from ..cosim.scenario import Port, load
+from ..cosim.run_folder import run_into
+from ..cosim.system import build_system
+from ..cosim.records import Port
+from ..cosim.scenario_file import load
+from ..flight import INITIALIZERS
 
 DESIGNS = ("complex", "simple")          # the models a design is made with
 # engines flown: label -> (FMU file, engine parameters set in the scenario)
@@ -133,7 +136,7 @@ def run_study(out_dir: Path, fmu_dir: Path, scenarios_dir: Path, stop_time_s: fl
 
     def base(exp):
         if exp.key not in bases:
-            sc = load(ex.scenario_path(scenarios_dir, exp))
+            sc = load(ex.scenario_path(scenarios_dir, exp), INITIALIZERS)
             if stop_time_s is not None:
                 sc = sc.with_stop_time(stop_time_s)
             bases[exp.key] = sc.with_fmu("airframe", fmu_dir / "Airframe.fmu").with_fmu(
@@ -144,12 +147,12 @@ def run_study(out_dir: Path, fmu_dir: Path, scenarios_dir: Path, stop_time_s: fl
         sc = _with_design(base(exp).with_fmu("engine", fmu_dir / fmu), designs[designed]["file"])
         for name, value in settings.items():
             sc = sc.with_parameter(Port("engine", name), value)
-        state, _ = run_scenario(sc, run_dir, progress=False)
-        if state.status != "completed":
-            raise UserError(f"{run_dir.name}: {state.status}: {state.message}")
+        result = run_into(build_system(sc), run_dir, progress=False)
+        if result.status != "completed":
+            raise UserError(f"{run_dir.name}: {result.status}: {result.message}")
         if bar is not None:
             bar.update()
-        return read_results(run_dir / "results.csv")
+        return result
 
     runs = {}
     for exp, designed, flown in jobs:

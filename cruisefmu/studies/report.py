@@ -67,8 +67,8 @@ def figures(out_dir: Path, runs: dict, metrics: dict, calibration) -> dict:
     from components.engines import make_engine
 
     from .paper import DESIGNS, FLOWN
-    from .plots import (commands_figure, outputs_figure, power_available_figure,
-                        propeller_figure, propulsion_figure)
+    from ..flight.figures import commands_figure, outputs_figure, propulsion_figure
+    from .plots import power_available_figure, propeller_figure
     out = {}
     propeller_figure(out_dir / "fig2_propeller.png", svg=True)
     engines = {ENGINE_LABELS["simple"]: make_engine("simple"),

@@ -25,8 +25,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import UserError
-from ..outputs import writable_folder
-from ..cosim.scenario import Port, _check_times, _show, load, read_toml
+from ..output_paths import writable_folder
+from ..cosim.records import Port, check_times, show_key
+from ..cosim.scenario_file import load, read_toml
+from ..flight import INITIALIZERS
 
 METRICS = ("trim_throttle", "trim_alpha_deg", "trim_elevator_deg", "steady_throttle",
            "final_speed_error_mps", "final_gamma_error_deg", "time_at_full_throttle_s",
@@ -117,7 +119,7 @@ def _axis(path: Path, i: int, item) -> Axis:
     allowed = {"name", "target", "values", "labels", "grid", "random"}
     for k in item:
         if k not in allowed:
-            raise _fail(path, f"{key}.{_show(k)}", f"one of {', '.join(sorted(allowed))} (unknown key)")
+            raise _fail(path, f"{key}.{show_key(k)}", f"one of {', '.join(sorted(allowed))} (unknown key)")
     target = item.get("target")
     if not isinstance(target, str) or not target:
         raise _fail(path, f"{key}.target", "a string such as trim.airspeed_mps, fmu:engine, "
@@ -202,7 +204,7 @@ def load_sweep(path: Path | str) -> Sweep:
     allowed = {"name", "base", "axes", "metrics", "stop_time_s"}
     for k in data:
         if k not in allowed:
-            raise _fail(path, _show(k), f"one of {', '.join(sorted(allowed))} (unknown key)")
+            raise _fail(path, show_key(k), f"one of {', '.join(sorted(allowed))} (unknown key)")
     base = data.get("base")
     if not isinstance(base, str):
         raise _fail(path, "base", "the path of a scenario file", base)
@@ -241,7 +243,7 @@ def check_targets(sweep: Sweep, base_text: str) -> None:
     from ..cosim.system import build_system
     path = sweep.path
     try:
-        scenario = load(sweep.base)
+        scenario = load(sweep.base, INITIALIZERS)
         build_system(scenario)
     except UserError as exc:
         raise UserError(f"{path}: base {base_text!r}: {exc}") from None
@@ -271,7 +273,7 @@ def apply_case(sc, sweep: Sweep, case: dict):
     """The base scenario with this case's axis values applied."""
     if sweep.stop_time_s is not None:
         alg = sc.algorithm
-        _check_times(alg.step_s, alg.start_time_s, sweep.stop_time_s, f"{sweep.path}: stop_time_s")
+        check_times(alg.step_s, alg.start_time_s, sweep.stop_time_s, f"{sweep.path}: stop_time_s")
         sc = replace(sc, algorithm=replace(alg, stop_time_s=sweep.stop_time_s))
     where = f"{sweep.path}: axis"
     for axis in sweep.axes:
@@ -372,7 +374,7 @@ _POOL = None  # this process's InstancePool: a worker loads each FMU once
 def _pool():
     global _POOL
     if _POOL is None:
-        from ..cosim.master import InstancePool
+        from ..cosim.instance import InstancePool
         _POOL = InstancePool()
     return _POOL
 
@@ -382,11 +384,12 @@ def run_case(sweep: Sweep, case: dict, reuse: bool = True) -> dict:
     the FMU instances are reset and kept for the next run in this process."""
     from .experiments import response_metrics
     from ..cosim.master import Master, record_ports
+    from ..cosim.observers import CallbackObserver
     from ..cosim.system import build_system
     started = time.perf_counter()
     row = {"run_id": case_id(case), **{k: v[1] for k, v in case.items()}}
     try:
-        sc = apply_case(load(sweep.base), sweep, case)
+        sc = apply_case(load(sweep.base, INITIALIZERS), sweep, case)
         # record only what the metrics read (when the scenario has those instances)
         from .experiments import GAMMA, H, THROTTLE, THROTTLE_CMD, V
         wanted = tuple(Port(*n.split(".")) for n in (V, GAMMA, H, THROTTLE, THROTTLE_CMD)
@@ -398,7 +401,7 @@ def run_case(sweep: Sweep, case: dict, reuse: bool = True) -> dict:
         names = [str(p) for p in ports]
         rows = []
         master = Master(system, _pool() if reuse else None)
-        state = master.run(lambda t, values: rows.append([t, *values]))
+        state = master.run([CallbackObserver(lambda t, values: rows.append([t, *values]))])
         metrics, why = {}, {}
         if state.initialization:
             metrics.update(trim_throttle=state.initialization["throttle_norm"],
@@ -518,7 +521,7 @@ def warm_up(sweep: Sweep) -> float:
             continue
         seen.add(key)
         try:
-            system = build_system(apply_case(load(sweep.base), sweep, case))
+            system = build_system(apply_case(load(sweep.base, INITIALIZERS), sweep, case))
             pool = _pool()
             for name in system.order:
                 pool.release(pool.acquire(name, system))

@@ -1,196 +1,22 @@
-"""Scenario files (TOML): typed records, parsed apart from running.
+"""Scenario files (TOML, docs/scenarios.md) read into the records of ``records``.
 
-A scenario declares FMU instances (each with parameters written inline or
-read from a separate ``parameter_file``), connections, the initial condition
-(an initializer such as the flight trim, and/or explicit start values), reference signals as timed events on
-unconnected inputs, the algorithm and what to record. See docs/scenarios.md
-for the format; every error names the file and key.
-
-Command-line changes (``--swap``, ``--set``, ``--stop-time``) are applied to
-the parsed record with ``with_fmu``, ``with_setting`` and ``with_stop_time``;
-the file itself is never edited.
+Every error is one line naming the file and the key. ``[initial]`` selects an
+initializer plug-in with a flag key (``trim = true``); which keys exist is not known
+here: the caller passes ``initializers``, {key: class or "module:Class"}, and the
+chosen class parses its own keys (``cruisefmu.flight.INITIALIZERS`` holds the trim).
 """
 from __future__ import annotations
 
 import hashlib
 import math
-import re
 import tomllib
-from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Mapping
 
 from ..errors import UserError
-
-METHODS = ("gauss-seidel", "jacobi")
-NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-
-
-@dataclass(frozen=True)
-class Port:
-    instance: str
-    variable: str
-
-    def __str__(self) -> str:
-        return f"{self.instance}.{self.variable}"
-
-
-@dataclass(frozen=True)
-class InstanceSpec:
-    """One FMU instance. ``parameters`` are the ones written in the scenario;
-    ``file_parameters`` come from ``parameter_file`` and are overridden by them."""
-    name: str
-    fmu: Path
-    parameters: dict = field(default_factory=dict)
-    parameter_file: Path | None = None
-    file_parameters: dict = field(default_factory=dict)
-    parameter_file_sha256: str | None = None
-    original_fmu: Path | None = None   # the scenario's FMU when --swap replaced it
-
-    @property
-    def all_parameters(self) -> dict:
-        """File parameters overridden by the inline ones."""
-        return {**self.file_parameters, **self.parameters}
-
-
-@dataclass(frozen=True)
-class Connection:
-    source: Port
-    targets: tuple
-
-
-@dataclass(frozen=True)
-class Reference:
-    """A timed change of an unconnected input: a step at time_s or a ramp from
-    time_s over duration_s; by ``delta`` from the input's initial value or to
-    ``value`` (SI units; ``in_degrees`` records that the file gave degrees)."""
-    port: Port
-    kind: str
-    time_s: float
-    duration_s: float = 0.0
-    delta: float | None = None
-    value: float | None = None
-    in_degrees: bool = False
-
-    def target(self, initial: float) -> float:
-        return initial + self.delta if self.delta is not None else self.value
-
-    def level(self, t: float, initial: float) -> float | None:
-        """Value at time t of this event alone, or None before it starts."""
-        return reference_level((self,), t, initial)
-
-
-def reference_level(events, t: float, initial: float) -> float | None:
-    """Value at time t of one input driven by ``events`` (sorted by time), or
-    None before the first one. A later event takes over from the level reached
-    when it starts, so a ramp begins where the previous event left the input."""
-    level = None
-    for i, ev in enumerate(events):
-        if t < ev.time_s - 1e-9:
-            break
-        start = initial if level is None else level
-        # this event is in charge until the next one starts
-        until = events[i + 1].time_s if i + 1 < len(events) else math.inf
-        tt = min(t, until)
-        final = ev.target(initial)
-        if ev.kind == "step" or tt >= ev.time_s + ev.duration_s - 1e-12:
-            level = final
-        else:
-            level = start + (final - start) * (tt - ev.time_s) / ev.duration_s
-    return level
-
-
-@dataclass(frozen=True)
-class Algorithm:
-    step_s: float = 0.01
-    start_time_s: float = 0.0
-    stop_time_s: float = 30.0
-    method: str = "gauss-seidel"
-    record_stride: int = 1
-    order: tuple = ()
-
-    @property
-    def steps(self) -> int:
-        return int(round((self.stop_time_s - self.start_time_s) / self.step_s))
-
-
-@dataclass(frozen=True)
-class Scenario:
-    name: str
-    path: Path
-    instances: dict
-    connections: tuple
-    algorithm: Algorithm
-    description: str = ""
-    initializer: object | None = None   # a cosim.initializers.Initializer, from [initial]
-    start_values: dict = field(default_factory=dict)
-    references: tuple = ()
-    record: tuple = ()
-    settings: dict = field(default_factory=dict)   # --set: Port -> value, checked by the system
-    signals: tuple = ()                            # events.Signal objects (Python API)
-
-    def with_fmu(self, instance: str, fmu: Path | str) -> "Scenario":
-        """The same scenario with one instance's FMU file swapped."""
-        if instance not in self.instances:
-            raise UserError(f"--swap {instance}=...: no instance {instance!r} in {self.path} "
-                            f"(instances: {', '.join(self.instances)})")
-        instances = dict(self.instances)
-        spec = instances[instance]
-        instances[instance] = replace(spec, fmu=Path(fmu).resolve(),
-                                      original_fmu=spec.original_fmu or spec.fmu)
-        return replace(self, instances=instances)
-
-    def with_setting(self, port: Port, value: float) -> "Scenario":
-        """``--set``: a parameter or an unconnected input's start value; it wins over every
-        other layer (a parameter is set before initialization and no initializer overwrites
-        it; an input is set after the initializer)."""
-        if port.instance not in self.instances:
-            raise UserError(f"--set {port}: no instance {port.instance!r} in {self.path} "
-                            f"(instances: {', '.join(self.instances)})")
-        if not math.isfinite(value):
-            raise UserError(f"--set {port}={value!r}: expected a finite number")
-        return replace(self, settings={**self.settings, port: float(value)})
-
-    def with_parameter(self, port: Port, value: float) -> "Scenario":
-        """The same scenario with one more inline parameter."""
-        if port.instance not in self.instances:
-            raise UserError(f"--set {port}: no instance {port.instance!r} in {self.path}")
-        instances = dict(self.instances)
-        spec = instances[port.instance]
-        instances[port.instance] = replace(spec, parameters={**spec.parameters, port.variable: value})
-        return replace(self, instances=instances)
-
-    def with_signal(self, signal) -> "Scenario":
-        """The same scenario with one more input signal (``cruisefmu.cosim.events``)."""
-        if signal.port.instance not in self.instances:
-            raise UserError(f"signal {signal.port}: no instance {signal.port.instance!r} "
-                            f"(instances: {', '.join(self.instances)})")
-        return replace(self, signals=self.signals + (signal,))
-
-    def with_initializer(self, initializer) -> "Scenario":
-        return replace(self, initializer=initializer)
-
-    def with_stop_time(self, stop_time_s: float) -> "Scenario":
-        where = f"--stop-time {stop_time_s:g}"
-        alg = self.algorithm
-        _check_times(alg.step_s, alg.start_time_s, stop_time_s, where)
-        return replace(self, algorithm=replace(alg, stop_time_s=float(stop_time_s)))
-
-
-def _check_times(step: float, start: float, stop: float, where: str) -> None:
-    if not math.isfinite(stop) or stop <= start:
-        raise UserError(f"{where}: expected a stop time after start_time_s={start:g}, got {stop!r}")
-    n = (stop - start) / step
-    if not math.isfinite(n):
-        raise UserError(f"{where}: expected a finite number of steps of {step:g} s, got {stop!r}")
-    if abs(n - round(n)) > 1e-6 * max(1.0, n):
-        raise UserError(f"{where}: expected a whole number of steps of {step:g} s, got {stop!r}")
-
-
-# ----------------------------------------------------------------------------- parsing
-def _show(name: str) -> str:
-    """A key as written in a message: quoted if it is empty or not printable
-    (a newline in a key must not break the one-line message)."""
-    return name if name and name.isprintable() else repr(name)
+from .initializers import load_plugin
+from .records import (METHODS, NAME_RE, Algorithm, Connection, InstanceSpec, Reference, Scenario,
+                      check_times, parse_port, show_key)
 
 
 class _Reader:
@@ -200,7 +26,7 @@ class _Reader:
         self.path, self.table, self.key = path, table, key
 
     def _where(self, name: str) -> str:
-        return f"{self.path}: {self.key + '.' if self.key else ''}{_show(name)}"
+        return f"{self.path}: {self.key + '.' if self.key else ''}{show_key(name)}"
 
     def fail(self, name: str, expected: str, got=None) -> UserError:
         tail = f", got {got!r}" if got is not None else ""
@@ -214,7 +40,7 @@ class _Reader:
             value = {}
         if not isinstance(value, dict):
             raise self.fail(name, "a table", value)
-        return _Reader(self.path, value, f"{self.key + '.' if self.key else ''}{_show(name)}")
+        return _Reader(self.path, value, f"{self.key + '.' if self.key else ''}{show_key(name)}")
 
     def number(self, name: str, default=None, positive=False, finite=True) -> float:
         value = self.table.get(name, default)
@@ -248,14 +74,6 @@ class _Reader:
                                 f"{', '.join(sorted(allowed))})")
 
 
-def parse_port(text, where: str) -> Port:
-    if (not isinstance(text, str) or text.count(".") != 1 or not all(text.split("."))
-            or not text.isprintable()):
-        raise UserError(f"{where}: expected 'instance.variable', got {text!r}")
-    instance, variable = text.split(".")
-    return Port(instance, variable)
-
-
 def read_toml(path: Path, what: str) -> dict:
     """A TOML file as a dict; a one-line UserError naming the file otherwise."""
     try:
@@ -268,10 +86,11 @@ def read_toml(path: Path, what: str) -> dict:
         raise UserError(f"{path}: not valid TOML: {exc}") from None
 
 
-def load(path: Path | str) -> Scenario:
-    """Read and check a scenario file (structure only; FMUs are checked by the system)."""
+def load(path: Path | str, initializers: Mapping | None = None) -> Scenario:
+    """Read and check a scenario file (structure only; FMUs are checked by the system).
+    ``initializers``: {``[initial]`` flag key: class or "module:Class"}."""
     path = Path(path)
-    return parse(read_toml(path, "scenario file"), path)
+    return parse(read_toml(path, "scenario file"), path, initializers)
 
 
 def require_file(path: Path, where: str, what: str, hint: str = "") -> None:
@@ -307,12 +126,11 @@ def _resolve(base: Path, text: str, where: str) -> Path:
         raise UserError(f"{where}: not a usable path {text!r} ({exc})") from None
 
 
-def _initializer(init: _Reader, instances: dict):
+def _initializer(init: _Reader, instances: dict, initializers: Mapping):
     """The initializer that ``[initial]`` selects with ``<key> = true``, parsed by its
-    own class (cruisefmu.cosim.initializers), or None."""
-    from . import initializers
+    own class, or None."""
     chosen = None
-    for key in initializers.registered():
+    for key in initializers:
         flag = init.table.get(key, False)
         if not isinstance(flag, bool):
             raise init.fail(key, "true or false", flag)
@@ -321,22 +139,23 @@ def _initializer(init: _Reader, instances: dict):
                 raise UserError(f"{init._where(key)}: only one initializer, {chosen} = true "
                                 f"is already set")
             chosen = key
-    own = {"start_values", *initializers.registered()}
+    own = {"start_values", *initializers}
     if chosen is None:
         for name in init.table:
             if name in own:
                 continue
-            for key in initializers.registered():
-                if name in initializers.get(key).keys:
+            for key, target in initializers.items():
+                if name in load_plugin(target).keys:
                     raise UserError(f"{init._where(name)}: only used with {key} = true")
         init.unknown(own)
         return None
-    cls = initializers.get(chosen)
+    cls = load_plugin(initializers[chosen])
     init.unknown(own | set(cls.keys))
     return cls.parse(init, instances)
 
 
-def parse(data: dict, path: Path) -> Scenario:
+def parse(data: dict, path: Path, initializers: Mapping | None = None) -> Scenario:
+    """A scenario from the TOML document ``data`` read from ``path``."""
     root = _Reader(path, data)
     root.unknown({"name", "description", "algorithm", "instances", "connections", "initial",
                   "references", "record"})
@@ -347,7 +166,7 @@ def parse(data: dict, path: Path) -> Scenario:
         raise root.fail("instances", "at least one instance")
     for name in inst_table.table:
         if not NAME_RE.fullmatch(name):
-            raise UserError(f"{path}: instances.{_show(name)}: an instance name is letters, digits "
+            raise UserError(f"{path}: instances.{show_key(name)}: an instance name is letters, digits "
                             f"and '_' (no dots)")
         r = inst_table.sub(name, required=True)
         r.unknown({"fmu", "parameters", "parameter_file"})
@@ -385,7 +204,7 @@ def parse(data: dict, path: Path) -> Scenario:
         raise alg.fail("step_s", "a communication step > 0", step)
     start = alg.number("start_time_s", 0.0)
     stop = alg.number("stop_time_s", 30.0)
-    _check_times(step, start, stop, alg._where("stop_time_s"))
+    check_times(step, start, stop, alg._where("stop_time_s"))
     stride = alg.number("record_stride", 1)
     if stride < 1 or stride != int(stride):
         raise alg.fail("record_stride", "a whole number >= 1", stride)
@@ -398,9 +217,9 @@ def parse(data: dict, path: Path) -> Scenario:
                           int(stride), tuple(order))
 
     init = root.sub("initial")
-    initializer = _initializer(init, instances)
+    initializer = _initializer(init, instances, initializers or {})
     sv = init.sub("start_values")
-    start_values = {parse_port(k, f"{path}: initial.start_values.{_show(k)}"): sv.number(k)
+    start_values = {parse_port(k, f"{path}: initial.start_values.{show_key(k)}"): sv.number(k)
                     for k in sv.table}
 
     references = []

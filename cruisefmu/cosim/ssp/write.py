@@ -27,23 +27,14 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from .. import __version__
-from ..errors import UserError
-from .master import initial_values
-from .scenario import Port, Scenario
-from .system import System, build_system
+from ...errors import UserError
+from ...version import __version__
+from ..master import initial_values
+from ..records import Port, Scenario
+from ..system import System, build_system
+from .schema import ANNOTATION_TYPE, qualified
 
-NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
-      "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
-      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-      "cf": "urn:cruisefmu:scenario"}
-ANNOTATION_TYPE = "org.cruisefmu.cosim.scenario"
-for _prefix, _uri in NS.items():
-    ET.register_namespace(_prefix, _uri)
-
-
-def _q(prefix: str, tag: str) -> str:
-    return f"{{{NS[prefix]}}}{tag}"
+_q = qualified
 
 
 def _num(value: float) -> str:

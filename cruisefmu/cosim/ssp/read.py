@@ -22,10 +22,10 @@ import zipfile
 from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
 
-from ..errors import UserError
-from .scenario import (Algorithm, Connection, InstanceSpec, METHODS, Port, Reference, Scenario,
-                       _check_times)
-from .ssp import ANNOTATION_TYPE, NS
+from ...errors import UserError
+from ..records import (METHODS, Algorithm, Connection, InstanceSpec, Port, Reference, Scenario,
+                       check_times)
+from .schema import ANNOTATION_TYPE, NS
 
 DEFAULT_STEP_S = 0.01
 _SSD, _SSC, _SSV, _CF = (f"{{{NS[k]}}}" for k in ("ssd", "ssc", "ssv", "cf"))
@@ -117,7 +117,7 @@ def _parameter_values(pkg: _Package, binding: ET.Element, where: str) -> list[tu
 
 def read_ssp(path: Path | str) -> Scenario:
     """An SSP 1.0 package as a Scenario (see the module docstring for what is read)."""
-    from .system import read_fmu
+    from ..system import read_fmu
 
     path = Path(path)
     pkg = _Package(path)
@@ -241,5 +241,5 @@ def _experiment(root: ET.Element, system: ET.Element, path: Path) -> tuple[Algor
                                     _number(r.get("duration", "0"), f"{rw} duration"),
                                     _number(delta, f"{rw} delta") if delta is not None else None,
                                     _number(r.get("value"), f"{rw} value") if delta is None else None))
-    _check_times(step, start, stop, f"{w} stopTime")  # a whole number of steps
+    check_times(step, start, stop, f"{w} stopTime")  # a whole number of steps
     return Algorithm(step, start, stop, method, stride, order), tuple(references)

@@ -1,0 +1,179 @@
+"""``run``, ``compare``, ``export-ssp`` and ``inspect``: scenarios and FMUs, through the
+Python API (``cruisefmu.api``)."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from ..errors import UserError
+
+#: how the API's changes are called on this command line (in error messages)
+CLI_NAMES = {"swap": "--swap", "set": "--set", "stop_time": "--stop-time", "signals": "signals",
+             "record": "record"}
+
+
+def cmd_inspect(args) -> None:
+    from ..api import inspect_fmu
+    rows = inspect_fmu(args.fmu)
+    if args.json:
+        print(json.dumps(rows))
+        return
+    widths = {"name": max(len(r["name"]) for r in rows), "causality": 15, "variability": 11,
+              "unit": max(4, *(len(r["unit"]) for r in rows))}
+    print(f"{'name':<{widths['name']}}  {'causality':<15}  {'variability':<11}  "
+          f"{'unit':<{widths['unit']}}  {'start':>12}  description")
+    for r in rows:
+        start = "" if r["start"] is None else str(r["start"])
+        print(f"{r['name']:<{widths['name']}}  {r['causality']:<15}  {r['variability']:<11}  "
+              f"{r['unit']:<{widths['unit']}}  {start:>12}  {r['description']}")
+
+
+def _split(item: str, option: str, form: str, sep: str = "=") -> tuple[str, str]:
+    left, found, right = item.partition(sep)
+    if not found or not left or not right:
+        raise UserError(f"{option} {item!r}: expected {form}")
+    return left, right
+
+
+def _scenario_from_args(args):
+    """The scenario (TOML or .ssp) with --swap, --set and --stop-time applied (file untouched)."""
+    from ..api import load_scenario, with_changes
+    swap = dict(_split(item, "--swap", "INSTANCE=PATH.fmu") for item in args.swap or ())
+    settings = {}
+    for item in args.set or ():
+        lhs, text = _split(item, "--set", "INSTANCE.VARIABLE=VALUE")
+        try:
+            settings[lhs] = float(text)
+        except ValueError:
+            raise UserError(f"--set {item}: {text!r} is not a number") from None
+    return with_changes(load_scenario(args.scenario), swap=swap, set=settings,
+                        stop_time=args.stop_time, names=CLI_NAMES)
+
+
+def _checked_system(sc, args, command: str):
+    """The checked system; inputs nobody connects, sets or drives are a warning each
+    (an error with --strict)."""
+    from ..cosim.system import build_system
+    system = build_system(sc)
+    unset = [f"{port} (keeps its start value {start})" for port, start in system.unset_inputs]
+    if unset and getattr(args, "strict", False):
+        raise UserError(f"--strict: {len(unset)} input(s) neither connected, set nor driven: "
+                        f"{', '.join(unset)}")
+    for text in unset:
+        print(f"cruisefmu {command}: warning: input {text} is neither connected, set nor "
+              f"driven", file=sys.stderr)
+    return system
+
+
+def _status_line(sc, state) -> str:
+    return (f"status: {state.status} at t = {state.time_s:g} s of {sc.algorithm.stop_time_s:g} s "
+            f"({state.steps} steps of {sc.algorithm.step_s:g} s, {state.wall_time_s:.1f} s wall)")
+
+
+def _exit_status(state) -> int:
+    return {"completed": 0, "interrupted": 130}.get(state.status, 1)
+
+
+def cmd_run(args) -> int:
+    from ..output_paths import writable_folder
+    from ..runs import run_to_folder, variant_folder
+    sc = _scenario_from_args(args)
+    system = _checked_system(sc, args, "run")
+    out = writable_folder(args.out if args.out else Path("out") / variant_folder(sc), "--out")
+    run = run_to_folder(system, out, progress=not args.quiet, figures=not args.no_plots)
+    state = run.result.state
+    for warning in state.warnings:
+        print(f"cruisefmu run: warning: {warning}", file=sys.stderr)
+    print(f"results: {out / 'results.csv'}, record: {out / 'run.json'}"
+          + (f", figures: {', '.join(str(f) for f in run.figures)}" if run.figures else ""))
+    print(_status_line(sc, state))
+    if state.status != "completed":
+        print(f"cruisefmu run: {state.status}: {state.message}", file=sys.stderr)
+    return _exit_status(state)
+
+
+def cmd_compare(args) -> int:
+    from ..runs import compare_variants, variant_names
+    sc = _scenario_from_args(args)
+    instance, files = _split(args.swap_each, "--swap-each", "INSTANCE=A.fmu,B.fmu")
+    paths = [f for f in files.split(",") if f.strip()]
+    if not paths:
+        raise UserError(f"--swap-each {args.swap_each!r}: expected INSTANCE=A.fmu,B.fmu")
+    variants = {name: sc.with_fmu(instance, path, "--swap-each")
+                for name, path in zip(variant_names(paths), paths)}
+    out = Path(args.out) if args.out else Path("out") / f"{sc.name}_compare"
+    status = 0
+
+    def report(name, run):
+        nonlocal status
+        state = run.result.state
+        print(f"{name}: {run.out_dir / 'results.csv'}; {_status_line(variants[name], state)}")
+        if state.status != "completed":
+            print(f"cruisefmu compare: {name}: {state.status}: {state.message}", file=sys.stderr)
+            status = max(status, _exit_status(state))
+
+    comparison = compare_variants(variants, instance, out, sc.name, progress=not args.quiet,
+                                  on_run=report, out_option="--out")
+    if comparison.figure is not None:
+        print(f"figure: {comparison.figure}")
+    return status
+
+
+def cmd_export_ssp(args) -> int:
+    from ..cosim.instance import SimulationError
+    from ..cosim.ssp.write import export_ssp
+    from ..output_paths import writable_file
+    sc = _scenario_from_args(args)
+    writable_file(args.out, "OUT.ssp")
+    try:
+        path = export_ssp(sc, args.out)
+    except SimulationError as exc:
+        print(f"cruisefmu export-ssp: failed while computing the start values: {exc}",
+              file=sys.stderr)
+        return 1
+    print(f"{path}: SSP 1.0 package of {sc.name} ({len(sc.instances)} components, "
+          f"start {sc.algorithm.start_time_s:g} s, stop {sc.algorithm.stop_time_s:g} s)")
+    return 0
+
+
+def _scenario_args(p, out_help: str | None) -> None:
+    p.add_argument("scenario", metavar="SCENARIO",
+                   help="scenario file (TOML, docs/scenarios.md) or SSP 1.0 package (.ssp)")
+    p.add_argument("--swap", action="append", metavar="INSTANCE=PATH.fmu",
+                   help="run an instance from another FMU file (repeatable)")
+    p.add_argument("--set", action="append", metavar="INSTANCE.VARIABLE=VALUE",
+                   help="set a parameter or an unconnected input's start value; it wins over the "
+                        "scenario, the parameter file and the trim (repeatable)")
+    p.add_argument("--stop-time", type=float, metavar="S", help="stop time instead of the scenario's")
+    if out_help is not None:
+        p.add_argument("--out", metavar="DIR", help=out_help)
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def add_commands(sub) -> None:
+    p = sub.add_parser("run", help="run a scenario: results.csv, run.json, outputs.png, commands.png")
+    _scenario_args(p, "output folder (default out/<scenario name>, with .<instance>-<FMU> per "
+                      "--swap and .set-<digest> for --set values)")
+    p.add_argument("--no-plots", action="store_true",
+                   help="skip the figures (and remove an earlier run's from the folder)")
+    p.add_argument("--strict", action="store_true",
+                   help="refuse inputs that are neither connected, set nor driven")
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser("compare", help="run a scenario once per FMU of one instance, overlay figure")
+    _scenario_args(p, "output folder (default out/<scenario name>_compare)")
+    p.add_argument("--swap-each", required=True, metavar="INSTANCE=A.fmu,B.fmu",
+                   help="the instance and the FMU files to run it from, one run each")
+    p.set_defaults(func=cmd_compare)
+    p = sub.add_parser("export-ssp", help="write the scenario as an SSP 1.0 package")
+    _scenario_args(p, None)
+    p.add_argument("out", metavar="OUT.ssp")
+    p.set_defaults(func=cmd_export_ssp)
+
+
+def add_inspect(sub) -> None:
+    p = sub.add_parser("inspect", help="list an FMU's variables: causality, variability, unit, "
+                                       "start, description")
+    p.add_argument("fmu", metavar="FMU", help="an FMI 2.0 .fmu file")
+    p.add_argument("--json", action="store_true", help="print one JSON array")
+    p.set_defaults(func=cmd_inspect)

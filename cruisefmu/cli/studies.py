@@ -1,0 +1,119 @@
+"""``design``, ``paper`` and ``sweep``: the autopilot design and the studies built on it."""
+from __future__ import annotations
+
+import math
+import sys
+
+from components.ports import CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M
+
+from ..errors import UserError
+
+
+def cmd_design(args) -> None:
+    from ..flight.plant import Aircraft
+    from ..studies.design import design, write_design
+    if args.engine_fmu:
+        from ..flight.fmu_engine import FmuEngine
+        engine = FmuEngine(args.engine_fmu)
+        aircraft, name = Aircraft(engine), str(args.engine_fmu)
+    else:
+        engine, aircraft, name = None, Aircraft.with_engine(args.engine), args.engine
+    try:
+        d = design(aircraft, name, args.speed, args.altitude)
+    finally:
+        if engine is not None:
+            engine.close()
+    write_design(d, args.out)
+    gm, sm = d.gamma_margins, d.speed_margins
+    print(f"autopilot design for the {name} engine at {args.speed:g} m/s, {args.altitude:g} m -> {args.out}")
+    print(f"  flight-path loop: gain margin {gm.gain_margin_dB:.1f} dB, phase margin {gm.phase_margin_deg:.1f} deg")
+    print(f"  airspeed loop:    gain margin {sm.gain_margin_dB:.1f} dB, phase margin {sm.phase_margin_deg:.1f} deg")
+    print(f"  gamma step: overshoot {100 * d.gamma_step.overshoot:.1f} percent, settling {d.gamma_step.settling_time_s:.2f} s")
+    print(f"  speed step: overshoot {100 * d.speed_step.overshoot:.1f} percent, settling {d.speed_step.settling_time_s:.2f} s")
+    vs = d.velocity_step
+    print(f"  velocity step (+4 m/s, linear, throttle limited): gamma {vs.gamma_min_deg:+.2f} .. "
+          f"{vs.gamma_max_deg:+.2f} deg, altitude {vs.altitude_min_m:+.2f} .. {vs.altitude_max_m:+.2f} m, "
+          f"full throttle {vs.full_throttle_s:.2f} s")
+    print(f"  slowest closed-loop pole: {max(z.real for z in d.poles):.4f} 1/s;"
+          f" constraints met: {d.optimizer['constraints_met']}"
+          + (f" (unmet: {', '.join(d.optimizer['unmet'])})" if d.optimizer["unmet"] else ""))
+
+
+def cmd_paper(args) -> None:
+    from pathlib import Path
+    from ..studies.paper import run_study
+    out = Path(args.out)
+    designs = None if args.redesign else Path(args.designs or Path(args.scenarios) / "designs")
+    metrics = run_study(out, Path(args.fmus), Path(args.scenarios), designs_dir=designs,
+                        progress=not args.quiet)
+    print(f"report: {out / 'report.md'} and {out / 'report.html'}; metrics: {out / 'metrics.json'} "
+          f"({metrics['wall_time_s']:.0f} s)")
+
+
+def cmd_sweep(args) -> int:
+    from pathlib import Path
+    from ..studies.sweep import load_sweep, run_sweep
+    if args.workers < 1:
+        raise UserError(f"--workers {args.workers}: expected a whole number >= 1")
+    if not (args.connect_timeout > 0 and math.isfinite(args.connect_timeout)):
+        raise UserError(f"--connect-timeout {args.connect_timeout:g}: expected a number of seconds > 0")
+    sweep = load_sweep(args.sweep)
+    out = Path(args.out) if args.out else Path("out") / "sweeps" / sweep.name
+    counts = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler,
+                       progress=not args.quiet, retry_failed=args.retry_failed,
+                       connect_timeout_s=args.connect_timeout)
+    summary = out / "summary.csv"
+    print(f"summary: {summary} ({counts['total']} runs: {counts['completed']} completed, "
+          f"{counts['failed']} failed, {counts['terminated']} terminated; {counts['ran']} run now, "
+          f"{counts['skipped']} already done; {counts['wall_time_s']:.1f} s)")
+    bad = counts["failed"] + counts["terminated"]
+    if bad:
+        print(f"cruisefmu sweep: {counts['failed']} of {counts['total']} runs failed and "
+              f"{counts['terminated']} terminated (ground contact or another end set by an FMU); "
+              f"why is in the status and message columns of {summary}"
+              + ("; rerun the failed ones with --retry-failed" if counts["failed"] else "")
+              + ("" if args.allow_failures else " (exit 1; --allow-failures exits 0)"),
+              file=sys.stderr)
+        return 0 if args.allow_failures else 1
+    return 0
+
+
+def add_design(sub) -> None:
+    p = sub.add_parser("design", help="design the cruise autopilot for an engine")
+    p.add_argument("--engine", choices=("simple", "complex"), default="complex")
+    p.add_argument("--engine-fmu", metavar="PATH.fmu", help="design against an engine FMU instead")
+    p.add_argument("--speed", type=float, default=CRUISE_AIRSPEED_MPS, metavar="M_S")
+    p.add_argument("--altitude", type=float, default=CRUISE_ALTITUDE_M, metavar="M")
+    p.add_argument("--out", required=True, metavar="DESIGN.toml")
+    p.set_defaults(func=cmd_design)
+
+
+def add_paper(sub) -> None:
+    p = sub.add_parser("paper", help="the paper's three experiments with both engines, and a report")
+    p.add_argument("--out", default="out/paper", metavar="DIR")
+    p.add_argument("--fmus", default="fmus", metavar="DIR", help="folder of the built FMUs")
+    p.add_argument("--scenarios", default="scenarios", metavar="DIR")
+    p.add_argument("--designs", metavar="DIR",
+                   help="folder of autopilot_<complex|simple>.toml to fly (default SCENARIOS/designs)")
+    p.add_argument("--redesign", action="store_true",
+                   help="design both autopilots afresh (a few minutes) instead of reading --designs;"
+                        " the report says whether they equal the shipped ones")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_paper)
+
+
+def add_sweep(sub) -> None:
+    p = sub.add_parser("sweep", help="many runs of a scenario on Dask: summary.csv and plots")
+    p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (docs/sweeps.md)")
+    p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="an existing Dask scheduler instead, e.g. tcp://127.0.0.1:8786")
+    p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
+                   help="seconds to wait for the scheduler and its first worker (default 10)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default out/sweeps/<name>)")
+    p.add_argument("--retry-failed", action="store_true",
+                   help="run the failed runs of an earlier sweep into the same folder again")
+    p.add_argument("--allow-failures", action="store_true",
+                   help="exit 0 even when runs failed or were terminated")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_sweep)

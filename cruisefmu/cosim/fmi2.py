@@ -1,0 +1,87 @@
+"""Typed FMI 2.0 Co-Simulation calls into one loaded FMU binary, returning the status.
+
+fmpy loads the library and instantiates (``FMU2Slave``); the calls after that go
+through the functions of its public ``dll`` with the C signatures of the FMI 2.0
+headers, so no fmpy wrapper checks, logs or raises on the way. The three calls of every
+communication step are also given as bare pointers (``fast``): ctypes objects in, no
+argument conversion, and the GIL kept (a Python FMU would take it straight back).
+"""
+from __future__ import annotations
+
+import ctypes
+from ctypes import POINTER, c_double, c_int, c_size_t, c_uint, c_void_p
+
+STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+OK, WARNING, DISCARD, ERROR, FATAL = range(5)
+TERMINATED = 3  # fmi2StatusKind fmi2Terminated
+
+_SIGNATURES = {  # argument types after the fmi2Component
+    "fmi2SetupExperiment": (c_int, c_double, c_double, c_int, c_double),
+    "fmi2EnterInitializationMode": (),
+    "fmi2ExitInitializationMode": (),
+    "fmi2Terminate": (),
+    "fmi2Reset": (),
+    "fmi2SetReal": (POINTER(c_uint), c_size_t, POINTER(c_double)),
+    "fmi2GetReal": (POINTER(c_uint), c_size_t, POINTER(c_double)),
+    "fmi2DoStep": (c_double, c_double, c_int),
+    "fmi2GetBooleanStatus": (c_int, POINTER(c_int)),
+}
+
+
+def status_name(status: int) -> str:
+    return STATUS[status] if 0 <= status < len(STATUS) else str(status)
+
+
+class Calls:
+    """The FMI functions of one library, bound to one component. Each method returns the
+    fmi2Status as an int; ``set_real``/``get_real``/``do_step`` are also bare pointers
+    (``fast_*``) for the stepping loop."""
+
+    def __init__(self, dll, component: int):
+        self.component = c_void_p(component)
+        self._typed = {}
+        for name, args in _SIGNATURES.items():
+            try:
+                function = dll[name]  # a new pointer object: fmpy's own stays as fmpy set it
+            except AttributeError:
+                continue  # optional in practice (fmi2GetBooleanStatus)
+            function.restype, function.argtypes = c_int, (c_void_p, *args)
+            self._typed[name] = function
+        missing = [n for n in _SIGNATURES if n not in self._typed and n != "fmi2GetBooleanStatus"]
+        if missing:
+            raise AttributeError(f"the binary does not export {', '.join(missing)}")
+        bare = ctypes.PYFUNCTYPE(c_int)
+        self.fast_set_real = bare(ctypes.cast(dll["fmi2SetReal"], c_void_p).value)
+        self.fast_get_real = bare(ctypes.cast(dll["fmi2GetReal"], c_void_p).value)
+        self.fast_do_step = bare(ctypes.cast(dll["fmi2DoStep"], c_void_p).value)
+
+    def setup_experiment(self, start_time: float, stop_time: float | None = None) -> int:
+        return self._typed["fmi2SetupExperiment"](
+            self.component, 0, 0.0, start_time, int(stop_time is not None),
+            0.0 if stop_time is None else stop_time)
+
+    def enter_initialization_mode(self) -> int:
+        return self._typed["fmi2EnterInitializationMode"](self.component)
+
+    def exit_initialization_mode(self) -> int:
+        return self._typed["fmi2ExitInitializationMode"](self.component)
+
+    def terminate(self) -> int:
+        return self._typed["fmi2Terminate"](self.component)
+
+    def reset(self) -> int:
+        return self._typed["fmi2Reset"](self.component)
+
+    def set_real(self, vrs, values) -> int:
+        return self._typed["fmi2SetReal"](self.component, vrs, len(vrs), values)
+
+    def get_real(self, vrs, values) -> int:
+        return self._typed["fmi2GetReal"](self.component, vrs, len(vrs), values)
+
+    def terminated(self) -> bool:
+        """fmi2GetBooleanStatus(fmi2Terminated); False where the FMU cannot answer."""
+        function = self._typed.get("fmi2GetBooleanStatus")
+        if function is None:
+            return False
+        value = c_int(0)
+        return function(self.component, TERMINATED, ctypes.byref(value)) == OK and bool(value.value)

@@ -1,0 +1,178 @@
+"""The scenario as typed records: what a TOML file (``scenario_file``), an SSP package
+(``ssp.read``) or the Python API's ``SystemBuilder`` describes, apart from running it.
+
+A scenario declares FMU instances (each with parameters written inline or read from a
+separate ``parameter_file``), connections, the initial condition (an initializer plug-in
+and/or explicit start values), reference signals as timed events on unconnected inputs,
+the algorithm and what to record.
+
+Changes (``--swap``, ``--set``, ``--stop-time``, or the API's ``swap=``, ``set=``,
+``stop_time=``) are applied to the record with ``with_fmu``, ``with_setting`` and
+``with_stop_time``; a file is never edited.
+"""
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from ..errors import UserError
+
+METHODS = ("gauss-seidel", "jacobi")
+NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+
+
+@dataclass(frozen=True)
+class Port:
+    instance: str
+    variable: str
+
+    def __str__(self) -> str:
+        return f"{self.instance}.{self.variable}"
+
+
+@dataclass(frozen=True)
+class InstanceSpec:
+    """One FMU instance. ``parameters`` are the ones written in the scenario;
+    ``file_parameters`` come from ``parameter_file`` and are overridden by them."""
+    name: str
+    fmu: Path
+    parameters: dict = field(default_factory=dict)
+    parameter_file: Path | None = None
+    file_parameters: dict = field(default_factory=dict)
+    parameter_file_sha256: str | None = None
+    original_fmu: Path | None = None   # the scenario's FMU when --swap replaced it
+
+    @property
+    def all_parameters(self) -> dict:
+        """File parameters overridden by the inline ones."""
+        return {**self.file_parameters, **self.parameters}
+
+
+@dataclass(frozen=True)
+class Connection:
+    source: Port
+    targets: tuple
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A timed change of an unconnected input: a step at time_s or a ramp from
+    time_s over duration_s; by ``delta`` from the input's initial value or to
+    ``value`` (SI units; ``in_degrees`` records that the file gave degrees)."""
+    port: Port
+    kind: str
+    time_s: float
+    duration_s: float = 0.0
+    delta: float | None = None
+    value: float | None = None
+    in_degrees: bool = False
+
+    def target(self, initial: float) -> float:
+        return initial + self.delta if self.delta is not None else self.value
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    step_s: float = 0.01
+    start_time_s: float = 0.0
+    stop_time_s: float = 30.0
+    method: str = "gauss-seidel"
+    record_stride: int = 1
+    order: tuple = ()
+
+    @property
+    def steps(self) -> int:
+        return int(round((self.stop_time_s - self.start_time_s) / self.step_s))
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    path: Path
+    instances: dict
+    connections: tuple
+    algorithm: Algorithm
+    description: str = ""
+    initializer: object | None = None   # a cosim.initializers.Initializer, from [initial]
+    start_values: dict = field(default_factory=dict)
+    references: tuple = ()
+    record: tuple = ()
+    settings: dict = field(default_factory=dict)   # --set: Port -> value, checked by the system
+    signals: tuple = ()                            # events.Signal objects (Python API)
+
+    def with_fmu(self, instance: str, fmu: Path | str, where: str = "--swap") -> "Scenario":
+        """The same scenario with one instance's FMU file swapped; ``where`` names the
+        option or argument in messages (``--swap``, ``swap=``)."""
+        if instance not in self.instances:
+            raise UserError(f"{where} {instance}=...: no instance {instance!r} in {self.path} "
+                            f"(instances: {', '.join(self.instances)})")
+        instances = dict(self.instances)
+        spec = instances[instance]
+        instances[instance] = replace(spec, fmu=Path(fmu).resolve(),
+                                      original_fmu=spec.original_fmu or spec.fmu)
+        return replace(self, instances=instances)
+
+    def with_setting(self, port: Port, value: float, where: str = "--set") -> "Scenario":
+        """``--set``: a parameter or an unconnected input's start value; it wins over every
+        other layer (a parameter is set before initialization and no initializer overwrites
+        it; an input is set after the initializer). ``where`` names the option in messages."""
+        if port.instance not in self.instances:
+            raise UserError(f"{where} {port}: no instance {port.instance!r} in {self.path} "
+                            f"(instances: {', '.join(self.instances)})")
+        if not math.isfinite(value):
+            raise UserError(f"{where} {port}={value!r}: expected a finite number")
+        return replace(self, settings={**self.settings, port: float(value)})
+
+    def with_parameter(self, port: Port, value: float) -> "Scenario":
+        """The same scenario with one more inline parameter."""
+        if port.instance not in self.instances:
+            raise UserError(f"--set {port}: no instance {port.instance!r} in {self.path}")
+        instances = dict(self.instances)
+        spec = instances[port.instance]
+        instances[port.instance] = replace(spec, parameters={**spec.parameters, port.variable: value})
+        return replace(self, instances=instances)
+
+    def with_signal(self, signal) -> "Scenario":
+        """The same scenario with one more input signal (``cruisefmu.cosim.events``)."""
+        if signal.port.instance not in self.instances:
+            raise UserError(f"signal {signal.port}: no instance {signal.port.instance!r} "
+                            f"(instances: {', '.join(self.instances)})")
+        return replace(self, signals=self.signals + (signal,))
+
+    def with_initializer(self, initializer) -> "Scenario":
+        return replace(self, initializer=initializer)
+
+    def with_stop_time(self, stop_time_s: float, where: str = "--stop-time") -> "Scenario":
+        where = f"{where} {stop_time_s:g}"
+        alg = self.algorithm
+        check_times(alg.step_s, alg.start_time_s, stop_time_s, where)
+        return replace(self, algorithm=replace(alg, stop_time_s=float(stop_time_s)))
+
+
+def check_times(step: float, start: float, stop: float, where: str) -> None:
+    if not math.isfinite(stop) or stop <= start:
+        raise UserError(f"{where}: expected a stop time after start_time_s={start:g}, got {stop!r}")
+    n = (stop - start) / step
+    if not math.isfinite(n):
+        raise UserError(f"{where}: expected a finite number of steps of {step:g} s, got {stop!r}")
+    if abs(n - round(n)) > 1e-6 * max(1.0, n):
+        raise UserError(f"{where}: expected a whole number of steps of {step:g} s, got {stop!r}")
+
+
+
+
+def show_key(name: str) -> str:
+    """A key as written in a message: quoted if it is empty or not printable
+    (a newline in a key must not break the one-line message)."""
+    return name if name and name.isprintable() else repr(name)
+
+
+def parse_port(text, where: str) -> Port:
+    """``"instance.variable"`` as a Port; a one-line UserError naming ``where`` otherwise."""
+    if (not isinstance(text, str) or text.count(".") != 1 or not all(text.split("."))
+            or not text.isprintable()):
+        raise UserError(f"{where}: expected 'instance.variable', got {text!r}")
+    instance, variable = text.split(".")
+    return Port(instance, variable)

@@ -1,0 +1,17 @@
+"""The XML namespaces and the annotation type cruisefmu writes and reads."""
+from __future__ import annotations
+
+from xml.etree import ElementTree as ET
+
+NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+      "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+      "cf": "urn:cruisefmu:scenario"}
+ANNOTATION_TYPE = "org.cruisefmu.cosim.scenario"
+for _prefix, _uri in NS.items():
+    ET.register_namespace(_prefix, _uri)
+
+
+def qualified(prefix: str, tag: str) -> str:
+    """``{namespace}tag`` of a prefix in NS."""
+    return f"{{{NS[prefix]}}}{tag}"

@@ -1,0 +1,69 @@
+"""Where a result comes from: the version, the commit of the checkout, file hashes, the
+machine and the time. The CLI's ``--version``, ``run.json`` and the paper report take
+them from here (one git look-up, one hash function)."""
+from __future__ import annotations
+
+import datetime
+import hashlib
+import platform
+import subprocess
+from functools import lru_cache
+from pathlib import Path
+
+from .version import __version__
+
+REPOSITORY_ROOT = Path(__file__).resolve().parent.parent
+"""The checkout the package runs from (meaningful in an editable install)."""
+
+
+def _git(*args: str) -> str | None:
+    try:
+        res = subprocess.run(["git", "-C", str(REPOSITORY_ROOT), *args], capture_output=True,
+                             text=True, timeout=10)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return res.stdout.strip() if res.returncode == 0 and res.stdout.strip() else None
+
+
+@lru_cache(maxsize=1)
+def commit() -> str | None:
+    """The checkout's commit (full hash, `` (with uncommitted changes)`` when dirty), or None
+    outside a git checkout."""
+    if not (REPOSITORY_ROOT / ".git").exists():
+        return None
+    head = _git("rev-parse", "HEAD")
+    if head is None:
+        return None
+    dirty = _git("status", "--porcelain", "--untracked-files=no")
+    return head + (" (with uncommitted changes)" if dirty else "")
+
+
+def version_text() -> str:
+    """``0.1.0 (commit 1a2b3c4d5e6f)``, or the bare version outside a checkout."""
+    full = commit()
+    if full is None:
+        return __version__
+    short = full[:12] + ("-dirty" if full.endswith(")") else "")
+    return f"{__version__} (commit {short})"
+
+
+def sha256_of(path: Path | str) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def utc_now() -> str:
+    """ISO 8601 time in UTC to the second, e.g. ``2026-12-17T07:30:00Z``."""
+    return datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+
+
+def machine() -> str:
+    return platform.platform()
+
+
+def record() -> dict:
+    """Version, commit and machine for a result file."""
+    return {"version": __version__, "commit": commit(), "machine": machine()}

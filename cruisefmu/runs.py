@@ -1,0 +1,115 @@
+"""Runs into folders, shared by the CLI and the Python API: one run (``results.csv``,
+``run.json`` and the figures ``outputs.png``, ``commands.png``), a comparison of one
+instance's FMU files, and the folder a variant of a scenario goes to.
+
+The figures are the flight run figures (``cruisefmu.flight.figures``), drawn from the
+samples in memory (nothing is read back from ``results.csv``).
+"""
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .cosim.results import Result
+from .cosim.run_folder import run_into
+from .cosim.system import System, build_system
+from .errors import UserError
+
+FIGURES = ("outputs.png", "commands.png")
+
+
+def variant_folder(sc) -> str:
+    """out/<this> for a scenario: its name, plus each swap (instance-FMU stem) and a
+    digest of the set values, so variants never overwrite each other's results."""
+    parts = [sc.name]
+    parts += [f"{n}-{spec.fmu.stem}" for n, spec in sc.instances.items() if spec.original_fmu]
+    if sc.settings:
+        text = ";".join(f"{p}={v!r}" for p, v in sorted(sc.settings.items(), key=lambda i: str(i[0])))
+        parts.append("set-" + hashlib.sha256(text.encode()).hexdigest()[:8])
+    return ".".join(parts)
+
+
+def label_of(sc) -> str:
+    """The scenario's name with its swaps, for figure titles."""
+    swapped = [f"{n}={spec.fmu.stem}" for n, spec in sc.instances.items() if spec.original_fmu]
+    return sc.name + (f" ({', '.join(swapped)})" if swapped else "")
+
+
+@dataclass
+class FolderRun:
+    """One run written to ``out_dir``: its ``result`` and the figure files drawn."""
+    result: Result
+    out_dir: Path
+    figures: list = field(default_factory=list)
+
+
+def draw_run(result: Result, out_dir: Path, label: str) -> list[Path]:
+    """outputs.png and commands.png of one run (none with fewer than two samples)."""
+    from .flight.figures import commands_figure, outputs_figure
+    if len(result.time_s) < 2:
+        return []
+    outputs, commands = (out_dir / name for name in FIGURES)
+    return [outputs_figure({label: result}, outputs, title=f"{label}: measured outputs"),
+            commands_figure({label: result}, commands, title=f"{label}: commands")]
+
+
+def run_to_folder(system: System, out_dir: Path | str, progress: bool = False,
+                  figures: bool = True, pool=None) -> FolderRun:
+    """Run the checked ``system`` into ``out_dir``; with ``figures`` draw them, else
+    remove an earlier run's (they would no longer match results.csv)."""
+    out_dir = Path(out_dir)
+    result = run_into(system, out_dir, progress=progress, pool=pool)
+    drawn = []
+    if figures:
+        drawn = draw_run(result, out_dir, label_of(system.scenario))
+    else:
+        for name in FIGURES:
+            (out_dir / name).unlink(missing_ok=True)
+    return FolderRun(result, out_dir, drawn)
+
+
+def variant_names(paths) -> list[str]:
+    """A distinct name per FMU file (its stem, numbered when stems repeat)."""
+    names = []
+    for p in paths:
+        stem, name, k = Path(p).stem, Path(p).stem, 2
+        while name in names:
+            name, k = f"{stem}_{k}", k + 1
+        names.append(name)
+    return names
+
+
+@dataclass
+class Comparison:
+    """The runs of a comparison by variant name, and the overlay figure (None when no
+    run has two samples)."""
+    runs: dict
+    figure: Path | None
+
+
+def compare_variants(variants: dict, instance: str, out_dir: Path | str, title: str,
+                     progress: bool = False, on_run=None, out_option: str = "out_dir=") -> Comparison:
+    """Run each scenario of ``variants`` ({name: Scenario}) into ``out_dir/<name>`` and
+    overlay them in ``compare.png``. Every variant is checked before the output folder is
+    made and the first run starts. ``on_run(name, FolderRun)`` is called after each run;
+    ``out_option`` names ``out_dir`` in messages."""
+    from .output_paths import writable_folder
+    if not variants:
+        raise UserError(f"compare {instance}: expected at least one FMU file")
+    systems = {name: build_system(sc) for name, sc in variants.items()}
+    out_dir = writable_folder(out_dir, out_option)
+    runs, data = {}, {}
+    for name, system in systems.items():
+        run = run_to_folder(system, out_dir / name, progress=progress, figures=False)
+        runs[name] = run
+        if on_run is not None:
+            on_run(name, run)
+        if len(run.result.time_s) >= 2:
+            data[name] = run.result
+    figure = None
+    if data:
+        from .flight.figures import compare_figure
+        figure = compare_figure(data, out_dir / "compare.png", title=f"{title}: {instance} = "
+                                f"{', '.join(data)}")
+    return Comparison(runs, figure)
