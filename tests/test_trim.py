@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from components.atmosphere import AtmosphereRangeError, density
+from components.atmosphere import density
 from cruisefmu.flight.plant import Aircraft
 from cruisefmu.flight.trim import TrimError, trim
 
@@ -89,15 +89,35 @@ def test_climb_needs_the_extra_power_of_weight_times_climb_rate():
     assert climb.throttle_norm > level.throttle_norm
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(airspeed_mps=0.0, altitude_m=2438.0), "speed"),
-    (dict(airspeed_mps=-3.0, altitude_m=2438.0), "speed"),
-    (dict(airspeed_mps=54.0, altitude_m=12000.0), "altitude_m"),
+@pytest.mark.parametrize("kwargs, quantity, match", [
+    (dict(airspeed_mps=0.0, altitude_m=2438.0), "speed", "speed 0.0 m/s"),
+    (dict(airspeed_mps=-3.0, altitude_m=2438.0), "speed", "speed -3.0 m/s"),
+    (dict(airspeed_mps=5.0, altitude_m=2438.0), "speed", "speed 5 m/s is too slow"),
+    (dict(airspeed_mps=54.0, altitude_m=12000.0), "altitude", "above the engine data, which end "
+                                                               "at 11000 m"),
+    (dict(airspeed_mps=54.0, altitude_m=30000.0), "altitude", "altitude 30000 m is above"),
+    (dict(airspeed_mps=200.0, altitude_m=30000.0), "altitude", "altitude 30000 m is above"),
+    (dict(airspeed_mps=54.0, altitude_m=-2500.0), "altitude", "below the engine data"),
+    (dict(airspeed_mps=54.0, altitude_m=10500.0), "power", "power is insufficient"),
 ])
-def test_trim_rejects_impossible_conditions(kwargs, match):
-    """Zero or negative speed and an altitude above 11 km are refused with the cause named."""
-    with pytest.raises((TrimError, AtmosphereRangeError), match=match):
+def test_trim_blames_the_quantity_that_limits_it(kwargs, quantity, match):
+    """No trim is refused naming what limits it: a speed too low for the wing, an altitude
+    beyond the engine data (11 km, whatever the speed), the power."""
+    with pytest.raises(TrimError, match=match) as caught:
         trim(Aircraft.with_engine("simple"), **kwargs)
+    assert caught.value.quantity == quantity
+
+
+def test_too_slow_names_a_speed_that_trims():
+    """The speed the message suggests trims within the angle-of-attack limit, a little
+    slower does not."""
+    import re
+    with pytest.raises(TrimError) as caught:
+        trim(Aircraft.with_engine("complex"), 5.0, 2438.0)
+    slowest = float(re.search(r"about (\d+) m/s or more", str(caught.value)).group(1))
+    assert trim(Aircraft.with_engine("complex"), slowest + 1.0, 2438.0).alpha_rad < 0.35
+    with pytest.raises(TrimError, match="too slow"):
+        trim(Aircraft.with_engine("complex"), slowest - 3.0, 2438.0)
 
 
 def test_trim_point_holds_python_floats():

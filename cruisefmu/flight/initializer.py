@@ -6,11 +6,15 @@ the trim thrust. Start values: the airframe's start state and elevator (also as 
 command when ``elevator_cmd_rad`` is unconnected), the engine's throttle, and the
 autopilot's trim values and references. Connected inputs are left to their
 connections; a ``--set`` parameter keeps its value.
+
+No steady flight at the condition is bad input (``TrimError``, a ``UserError``): the
+message names the scenario file, the ``initial.*`` keys and what limits the trim (speed,
+altitude, power, angle of attack), e.g. an altitude the engine FMU refuses.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from components.ports import AIRFRAME_TRIM_VARIABLES, ENGINE_REQUIRED, ENGINE_THROTTLE_START
 
@@ -31,6 +35,8 @@ class TrimInitializer(Initializer):
     airframe: str = "airframe"
     engine: str = "engine"
     autopilot: str | None = "autopilot"
+    # "initial." when read from a scenario's [initial] table: messages name its keys
+    keys_prefix: str = field(default="", compare=False)
 
     key = "trim"
     keys = ("airspeed_mps", "altitude_m", "flight_path_deg", "airframe", "engine", "autopilot")
@@ -50,7 +56,8 @@ class TrimInitializer(Initializer):
                             autopilot)
         return cls(init.number("airspeed_mps", positive=True), init.number("altitude_m"),
                    math.radians(init.number("flight_path_deg", 0.0)),
-                   roles["airframe"], roles["engine"], autopilot)
+                   roles["airframe"], roles["engine"], autopilot,
+                   keys_prefix=f"{init.key}." if init.key else "")
 
     def as_toml(self) -> dict:
         """The ``[initial]`` keys that give this initializer back."""
@@ -79,15 +86,32 @@ class TrimInitializer(Initializer):
                                 f"({info.path.name}) is not an {role} for the trim: "
                                 f"no variable {', '.join(missing)}")
 
+    def condition(self, system) -> str:
+        """The trim condition as the scenario gave it: ``s.toml: initial.airspeed_mps = 54,
+        initial.altitude_m = 2438, initial.flight_path_deg = 0``."""
+        gamma = math.degrees(self.flight_path_rad)
+        if self.keys_prefix:
+            p = self.keys_prefix
+            return (f"{system.scenario.path}: {p}airspeed_mps = {self.airspeed_mps:g}, "
+                    f"{p}altitude_m = {self.altitude_m:g}, {p}flight_path_deg = {gamma:g}")
+        return (f"{system.scenario.path}: TrimInitializer(airspeed_mps={self.airspeed_mps:g}, "
+                f"altitude_m={self.altitude_m:g}, flight_path_rad={self.flight_path_rad:g})")
+
     def start_values(self, master) -> tuple[dict, dict]:
+        from .trim import TrimError
+        try:
+            return self._start_values(master)
+        except TrimError as exc:
+            raise TrimError(exc.quantity, exc.reason, self.condition(master.system)) from None
+
+    def _start_values(self, master) -> tuple[dict, dict]:
         from components import airframe as af
 
-        from .trim import throttle_for_thrust, trim_airframe
+        from .trim import TrimError, throttle_for_thrust, trim_airframe
 
         system, instances = master.system, master.instances
-        airframe_params = system.parameters[self.airframe]
-        params = af.AirframeParams(mass_kg=airframe_params.get("mass_kg", af.AirframeParams().mass_kg))
-        a = trim_airframe(params, self.airspeed_mps, self.altitude_m, self.flight_path_rad)
+        if not (math.isfinite(self.airspeed_mps) and self.airspeed_mps > 0.0):
+            raise TrimError("speed", f"speed {self.airspeed_mps!r} m/s: expected a finite speed > 0")
         engine = instances[self.engine]
         engine.set("airspeed_mps", self.airspeed_mps)
         engine.set("altitude_m", self.altitude_m)
@@ -99,7 +123,18 @@ class TrimInitializer(Initializer):
                 engine.set(ENGINE_THROTTLE_START, throttle)
             return engine.get("thrust_N")
 
-        full = thrust(1.0)
+        logged = len(engine.messages)
+        full = thrust(1.0)  # the engine first: its data end before the atmosphere's
+        refused = [m for m in list(engine.messages)[logged:] if m.startswith("[warning]")]
+        if refused:  # the engine keeps its last outputs for inputs it does not accept
+            reason = refused[-1].split(": ", 1)[-1]
+            quantity = "altitude" if "altitude" in reason else "speed" if "airspeed" in reason \
+                else "power"
+            raise TrimError(quantity, f"{quantity}: the engine FMU {engine.info.path.name} "
+                            f"refuses the condition: {reason}")
+        airframe_params = system.parameters[self.airframe]
+        params = af.AirframeParams(mass_kg=airframe_params.get("mass_kg", af.AirframeParams().mass_kg))
+        a = trim_airframe(params, self.airspeed_mps, self.altitude_m, self.flight_path_rad)
         throttle = throttle_for_thrust(a.thrust_N, full, self.airspeed_mps, self.altitude_m,
                                        self.flight_path_rad)
         if abs(thrust(throttle) - a.thrust_N) > 1e-6 * max(1.0, a.thrust_N):  # nonlinear engine

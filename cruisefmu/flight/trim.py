@@ -9,7 +9,8 @@ import numpy as np
 from scipy.optimize import root
 
 from components import airframe as af
-from components.atmosphere import check_altitude
+from components.atmosphere import ALTITUDE_MAX_M, ALTITUDE_MIN_M, density
+from components.engines import ENGINE_ALTITUDE_MAX_M, ENGINE_ALTITUDE_MIN_M
 
 from ..errors import UserError
 
@@ -17,8 +18,17 @@ if TYPE_CHECKING:  # the plant imports python-control; a trimmed run never needs
     from .plant import Aircraft
 
 
+ALPHA_LIMIT_RAD = 0.35  # the linear aerodynamic model's range, about +-20 deg
+
+
 class TrimError(UserError):
-    """No steady flight exists for the requested condition."""
+    """No steady flight exists for the requested condition. ``quantity`` names what limits
+    it: ``speed``, ``altitude``, ``power``, ``angle of attack`` or ``flight-path angle``,
+    and the message (``reason``) names it; ``where`` (the file and keys) goes first."""
+
+    def __init__(self, quantity: str, message: str, where: str = ""):
+        self.quantity, self.reason, self.where = quantity, message, where
+        super().__init__(f"{where}: no steady flight: {message}" if where else message)
 
 
 @dataclass(frozen=True)
@@ -57,12 +67,34 @@ class AirframeTrim:
     residual: float
 
 
+def check_altitude_range(altitude_m: float, low_m: float, high_m: float, what: str) -> None:
+    """TrimError (quantity altitude) unless low_m <= altitude_m <= high_m."""
+    if not math.isfinite(altitude_m):
+        raise TrimError("altitude", f"altitude {altitude_m!r} m: expected a finite altitude")
+    if altitude_m > high_m:
+        raise TrimError("altitude", f"altitude {altitude_m:g} m is above {what}, which end at "
+                        f"{high_m:g} m")
+    if altitude_m < low_m:
+        raise TrimError("altitude", f"altitude {altitude_m:g} m is below {what}, which start at "
+                        f"{low_m:g} m")
+
+
 def _check_condition(airspeed_mps: float, altitude_m: float, flight_path_rad: float) -> None:
     if not (math.isfinite(airspeed_mps) and airspeed_mps > 0.0):
-        raise TrimError(f"speed {airspeed_mps!r} m/s must be a finite number > 0")
-    check_altitude(altitude_m)
+        raise TrimError("speed", f"speed {airspeed_mps!r} m/s: expected a finite speed > 0")
+    check_altitude_range(altitude_m, ALTITUDE_MIN_M, ALTITUDE_MAX_M, "the atmosphere model")
     if not abs(flight_path_rad) < math.pi / 4:
-        raise TrimError(f"flight-path angle {math.degrees(flight_path_rad):g} deg is outside +-45 deg")
+        raise TrimError("flight-path angle", f"flight-path angle {math.degrees(flight_path_rad):g} "
+                        "deg is outside +-45 deg")
+
+
+def _slowest_speed(params: af.AirframeParams, altitude_m: float, flight_path_rad: float) -> float:
+    """About the lowest speed that trims within the angle-of-attack limit at this altitude:
+    lift = weight at the largest CL of the linear model (thrust's share neglected)."""
+    a = params.aero
+    cl_max = a.CL0 + a.CL_alpha * ALPHA_LIMIT_RAD
+    weight = params.mass_kg * params.gravity_mps2 * math.cos(flight_path_rad)
+    return math.sqrt(2.0 * weight / (density(altitude_m) * params.wing_area_m2 * cl_max))
 
 
 def trim_airframe(params: af.AirframeParams, airspeed_mps: float, altitude_m: float,
@@ -79,13 +111,17 @@ def trim_airframe(params: af.AirframeParams, airspeed_mps: float, altitude_m: fl
     guess = np.array([0.02, -0.05, 0.05 * params.mass_kg * params.gravity_mps2])
     sol = root(residual, guess, method="hybr", options={"xtol": 1e-13})
     res = float(np.max(np.abs(residual(sol.x))))
-    if abs(sol.x[0]) > 0.35 and res <= 1e-8:
-        raise TrimError(f"no trim at {airspeed_mps:g} m/s, {altitude_m:g} m: the angle of attack would "
-                        f"be {math.degrees(sol.x[0]):.1f} deg, beyond the +-20 deg of the linear "
-                        "aerodynamic model (speed too low)")
-    if res > 1e-8 or abs(sol.x[0]) > 0.35:
+    if abs(sol.x[0]) > ALPHA_LIMIT_RAD and res <= 1e-8:
+        slowest = _slowest_speed(params, altitude_m, flight_path_rad)
+        raise TrimError("speed", f"speed {airspeed_mps:g} m/s is too slow at {altitude_m:g} m: "
+                        f"the angle of attack would be {math.degrees(sol.x[0]):.1f} deg, beyond the "
+                        f"+-{math.degrees(ALPHA_LIMIT_RAD):.0f} deg of the linear aerodynamic model"
+                        + (f" (about {slowest:.0f} m/s or more trims there)"
+                           if slowest > airspeed_mps else ""))
+    if res > 1e-8 or abs(sol.x[0]) > ALPHA_LIMIT_RAD:
         reason = " ".join(str(sol.message).split())
-        raise TrimError(f"no trim at {airspeed_mps:g} m/s, {altitude_m:g} m: {reason}")
+        raise TrimError("angle of attack", f"angle of attack: no solution within the linear "
+                        f"aerodynamic model at {airspeed_mps:g} m/s, {altitude_m:g} m ({reason})")
     return AirframeTrim(float(sol.x[0]), float(sol.x[1]), float(sol.x[2]), res)
 
 
@@ -93,15 +129,17 @@ def throttle_for_thrust(thrust_N: float, full_thrust_N: float, airspeed_mps: flo
                         altitude_m: float, flight_path_rad: float) -> float:
     """Throttle giving thrust_N when thrust is linear in throttle (Eq. 24); 0..1 or TrimError."""
     if full_thrust_N <= 0.0:
-        raise TrimError(f"the engine gives no thrust at {airspeed_mps:g} m/s, {altitude_m:g} m")
+        raise TrimError("power", f"power: the engine gives no thrust at {airspeed_mps:g} m/s, "
+                        f"{altitude_m:g} m")
     throttle = thrust_N / full_thrust_N
     condition = (f"{airspeed_mps:g} m/s at {altitude_m:g} m, gamma "
                  f"{math.degrees(flight_path_rad):g} deg")
     if throttle > 1.0:
-        raise TrimError(f"power is insufficient for {condition}: throttle would be "
+        raise TrimError("power", f"power is insufficient for {condition}: throttle would be "
                         f"{throttle:.3f} (> 1)")
     if throttle < 0.0:
-        raise TrimError(f"no trim at {condition}: throttle would be {throttle:.3f} (< 0)")
+        raise TrimError("power", f"power: no trim at {condition}: throttle would be "
+                        f"{throttle:.3f} (< 0, the flight needs less than no thrust)")
     return throttle
 
 
@@ -109,8 +147,12 @@ def trim(aircraft: Aircraft, airspeed_mps: float, altitude_m: float,
          flight_path_rad: float = 0.0) -> TrimPoint:
     """Steady wings-level flight at the given speed, altitude and flight-path angle.
 
-    Raises TrimError if the throttle needed lies outside 0..1 or no solution is found.
+    Raises TrimError if the altitude is outside the engine data, the throttle needed lies
+    outside 0..1 or no solution is found.
     """
+    if math.isfinite(airspeed_mps) and airspeed_mps > 0.0:  # the engine's range first
+        check_altitude_range(altitude_m, ENGINE_ALTITUDE_MIN_M, ENGINE_ALTITUDE_MAX_M,
+                             "the engine data")
     a = trim_airframe(aircraft.airframe, airspeed_mps, altitude_m, flight_path_rad)
     x = af.state_from_flight(airspeed_mps, a.alpha_rad, a.alpha_rad + flight_path_rad, altitude_m)
     throttle = throttle_for_thrust(a.thrust_N, aircraft.thrust_N(x, 1.0), airspeed_mps,
