@@ -9,7 +9,9 @@ of the system or a component to an ``.ssv`` file in the package or inline
 ``cruisefmu export-ssp`` writes (master step, method, order, reference events). A
 value for a parameter becomes an inline parameter, one for an input a start value.
 Anything else (sub-systems, system-level connectors, parameter mappings, signal
-dictionaries, non-Real values) is refused with one line naming the element.
+dictionaries, non-Real values) is refused with one line naming the element and its line,
+and so is every element SSP 1.0 does not allow where it stands (``known``), anywhere
+in the files read.
 Without the master annotation the communication step is 0.01 s.
 """
 from __future__ import annotations
@@ -25,6 +27,7 @@ from xml.etree import ElementTree as ET
 from ...errors import UserError
 from ..records import (METHODS, Algorithm, Connection, InstanceSpec, Port, Reference, Scenario,
                        check_times)
+from . import known
 from .schema import ANNOTATION_TYPE, NS
 
 DEFAULT_STEP_S = 0.01
@@ -64,14 +67,30 @@ class _Package:
         self.names = set(self.zip.namelist())
         self.folder = Path(tempfile.mkdtemp(prefix="cruisefmu_ssp_"))
         _extracted.append(str(self.folder))
+        self.lines: dict = {}  # element -> line in its file
+        self.files: dict = {}  # element -> the package member it is from
 
-    def xml(self, name: str, what: str) -> ET.Element:
+    def xml(self, name: str, what: str, root_tag: str) -> ET.Element:
+        """A member parsed, its root ``root_tag`` (a local name), every element known."""
         if name not in self.names:
             raise UserError(f"{self.path}: {what} {name} is not in the package")
         try:
-            return ET.fromstring(self.zip.read(name))
+            root, lines = known.parse(self.zip.read(name))
         except ET.ParseError as exc:
             raise UserError(f"{self.path}: {name}: not valid XML ({exc})") from None
+        if _local(root.tag) != root_tag:
+            raise UserError(f"{self.path}: {name}: expected <{root_tag}>, got "
+                            f"<{known.shown(root.tag)}>")
+        known.check(root, lines, f"{self.path}: {name}")
+        self.lines.update(lines)
+        self.files.update(dict.fromkeys(lines, name))
+        return root
+
+    def at(self, element: ET.Element) -> str:
+        """``SystemStructure.ssd line 12``: where an element stands ("" when not known)."""
+        if element not in self.lines:
+            return ""
+        return f"{self.files[element]} line {self.lines[element]}"
 
     def file(self, name: str, where: str) -> Path:
         member = str(PurePosixPath(name))
@@ -84,17 +103,19 @@ class _Package:
         return target
 
 
-def _refuse(where: str, element: ET.Element) -> UserError:
+def _refuse(where: str, element: ET.Element, pkg: _Package | None = None) -> UserError:
+    at = pkg.at(element) if pkg is not None else ""
     return UserError(f"{where}: <{_local(element.tag)}> is not supported by cruisefmu "
-                     f"(docs/scenarios.md lists what an SSP package may hold)")
+                     f"({at + '; ' if at else ''}docs/scenarios.md lists what an SSP package "
+                     f"may hold)")
 
 
 def _parameter_values(pkg: _Package, binding: ET.Element, where: str) -> list[tuple[str, float]]:
     if binding.find(f"{_SSD}ParameterMapping") is not None:
-        raise _refuse(where, binding.find(f"{_SSD}ParameterMapping"))
+        raise _refuse(where, binding.find(f"{_SSD}ParameterMapping"), pkg)
     source = binding.get("source")
     if source:
-        root = pkg.xml(source, "parameter set")
+        root = pkg.xml(source, "parameter set", "ParameterSet")
         where = f"{where} ({source})"
     else:
         inline = binding.find(f"{_SSD}ParameterValues")
@@ -121,27 +142,24 @@ def read_ssp(path: Path | str) -> Scenario:
 
     path = Path(path)
     pkg = _Package(path)
-    root = pkg.xml("SystemStructure.ssd", "system structure")
-    if _local(root.tag) != "SystemStructureDescription":
-        raise UserError(f"{path}: SystemStructure.ssd: expected <SystemStructureDescription>, got "
-                        f"<{_local(root.tag)}>")
+    root = pkg.xml("SystemStructure.ssd", "system structure", "SystemStructureDescription")
     system = root.find(f"{_SSD}System")
     if system is None:
         raise UserError(f"{path}: SystemStructure.ssd: no <System>")
     sysname = system.get("name") or path.stem
     where = f"{path}: System {sysname!r}"
     if system.find(f"{_SSD}Connectors") is not None and len(system.find(f"{_SSD}Connectors")):
-        raise _refuse(f"{where}: Connectors", system.find(f"{_SSD}Connectors")[0])
+        raise _refuse(f"{where}: Connectors", system.find(f"{_SSD}Connectors")[0], pkg)
     if system.find(f"{_SSD}SignalDictionaries") is not None:
-        raise _refuse(where, system.find(f"{_SSD}SignalDictionaries"))
+        raise _refuse(where, system.find(f"{_SSD}SignalDictionaries"), pkg)
 
     instances, fmus, values = {}, {}, []
     elements = system.find(f"{_SSD}Elements")
     for el in (elements if elements is not None else ()):
         if _local(el.tag) != "Component":
-            raise _refuse(f"{where}: Elements", el)
+            raise _refuse(f"{where}: Elements", el, pkg)
         name = el.get("name", "")
-        w = f"{path}: Component {name!r}"
+        w = f"{path}: {pkg.at(el) + ': ' if pkg.at(el) else ''}Component {name!r}"
         if not name.isidentifier():
             raise UserError(f"{w}: a component name must be letters, digits and '_'")
         kind = el.get("type", "application/x-fmu-sharedlibrary")
@@ -169,7 +187,7 @@ def read_ssp(path: Path | str) -> Scenario:
     connections = []
     conns = system.find(f"{_SSD}Connections")
     for i, c in enumerate(conns if conns is not None else ()):
-        w = f"{where}: Connection {i + 1}"
+        w = f"{where}: {pkg.at(c) + ': ' if pkg.at(c) else ''}Connection {i + 1}"
         ends = [c.get(k) for k in ("startElement", "startConnector", "endElement", "endConnector")]
         if not ends[0] or not ends[2]:
             raise UserError(f"{w}: a connection to the system's own connectors is not supported")
@@ -178,8 +196,9 @@ def read_ssp(path: Path | str) -> Scenario:
                 raise UserError(f"{w}: unknown element {element!r} (components: {', '.join(fmus)})")
             if connector not in fmus[element].variables:
                 raise UserError(f"{w}: unknown connector {element}.{connector}")
-        if c.find(f"{_SSC}LinearTransformation") is not None or len(c):
-            raise _refuse(w, c[0])
+        transforms = [t for t in c if _local(t.tag) not in ("ConnectionGeometry", "Annotations")]
+        if transforms:
+            raise _refuse(w, transforms[0], pkg)
         connections.append(Connection(Port(ends[0], ends[1]), (Port(ends[2], ends[3]),)))
 
     parameters = {name: {} for name in instances}
