@@ -2,22 +2,25 @@
 folder, or step it by hand. Everything here goes through the same checked system and
 master as ``cruisefmu run`` (the CLI calls these functions); a bad input raises
 ``UserError`` (a ``CruisefmuError``) with a one-line message naming the argument.
+An exception raised in the caller's own ``signals=`` function or ``events=`` action
+propagates with its traceback; the run's samples so far go with it as ``exc.result``
+(status ``failed``). SIGINT/SIGTERM during a run raise ``cruisefmu.Interrupted`` (a
+``KeyboardInterrupt``) once the run is wound up, its ``result`` the samples so far.
 """
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 from pathlib import Path
 from typing import Callable, Iterable, Mapping
 
-from .cosim import scenario_file
+from .cosim import interrupts, scenario_file
 from .cosim.events import FunctionSignal
 from .cosim.master import Master
 from .cosim.observers import MemoryRecorder, Progress
-from .cosim.records import (METHODS, NAME_RE, Algorithm, Connection, InstanceSpec, Port, Reference,
-                            Scenario, check_times, parse_port)
+from .cosim.records import (NAME_RE, Algorithm, Connection, InstanceSpec, Port, Reference,
+                            Scenario, parse_port)
 from .cosim.results import Result
-from .cosim.system import System, build_system, read_fmu
+from .cosim.system import System, build_system, read_fmu, variable_rows
 from .errors import UserError
 from .flight import INITIALIZERS
 from .runs import FolderRun, run_to_folder, variant_folder
@@ -34,6 +37,9 @@ def load_scenario(path: Path | str, fmu_dir: Path | str | None = None,
     this folder instead of where the scenario points (e.g. a fresh build).
     ``initializers``: the ``[initial]`` plug-ins offered, {flag key: class or
     "module:Class"} (default ``cruisefmu.flight.INITIALIZERS``, the trim)."""
+    if str(path).lower().endswith(".fmu"):
+        raise UserError(f"{path}: is an FMU, expected a scenario file (TOML) or an SSP package "
+                        f"(.ssp); 'cruisefmu inspect {path}' lists its variables")
     if str(path).lower().endswith(".ssp"):
         from .cosim.ssp.read import read_ssp
         sc = read_ssp(path)
@@ -65,6 +71,8 @@ def with_changes(scenario, swap: Mapping[str, str] | None = None,
     """The scenario with the changes of ``simulate`` applied (the file is untouched).
     ``names``: how each change is called in error messages."""
     sc = _as_scenario(scenario)
+    sc = replace(sc, change_names={**sc.change_names,
+                                   **{k: names[k] for k in ("set", "swap", "signals") if k in names}})
     for instance, fmu in (swap or {}).items():
         sc = sc.with_fmu(instance, fmu, names["swap"])
     for name, value in (set or {}).items():
@@ -81,7 +89,8 @@ def with_changes(scenario, swap: Mapping[str, str] | None = None,
     if record is not None:
         if isinstance(record, str):
             record = [record]
-        sc = replace(sc, record=tuple(_port(r, f"{names['record']} {r!r}") for r in record))
+        sc = replace(sc, record=tuple(_port(r, f"{names['record']} {r!r}") for r in record),
+                     change_names={**sc.change_names, "record": names["record"]})
     return sc
 
 
@@ -98,30 +107,56 @@ def simulate(scenario, swap: Mapping[str, str] | None = None,
     ``record``: the variables to keep (default the scenario's list, or every output);
     ``signals``: {"instance.variable": f(t_s)} inputs driven by Python functions;
     ``events``: ``TimedEvent``s; ``pool``: an ``InstancePool`` reused across calls.
-    A run that fails in an FMU returns a Result whose ``status`` says so."""
+    A run that fails in an FMU returns a Result whose ``status`` says so; bad input found
+    during the run (e.g. no trim) raises ``UserError``, an exception in ``signals=`` or
+    ``events=`` propagates, and SIGINT/SIGTERM raise ``Interrupted``, each with the
+    samples so far as ``exc.result``."""
     sc = with_changes(scenario, swap, set, stop_time, signals, record)
     system = build_system(sc)
     recorder = MemoryRecorder()
     observers = [recorder]
     if progress:
         observers.append(Progress(sc.algorithm.steps, sc.name))
-    state = Master(system, pool, events).run(observers=observers)
-    return Result.of_run(system, state, recorder)
+    with interrupts.section() as section:
+        master = Master(system, pool, events)
+        try:
+            master.run(observers=observers)
+        except BaseException as exc:
+            _attach(exc, Result.of_run(system, master.state, recorder))
+            raise
+        result = section.result = Result.of_run(system, master.state, recorder)
+    return result
+
+
+def _attach(exc: BaseException, result: Result) -> None:
+    """The samples so far go with an exception out of a run, as ``exc.result`` (unless the
+    exception has its own attribute of that name), and a note says so."""
+    if not hasattr(exc, "result") or getattr(exc, "result", None) is None:
+        try:
+            exc.result = result
+        except AttributeError:
+            return
+        if hasattr(exc, "add_note"):
+            exc.add_note(f"cruisefmu: the run of {result.name!r} stopped at t="
+                         f"{result.state.time_s:g} s (status {result.status}); its "
+                         f"{len(result.time_s)} samples so far are in the exception's .result")
 
 
 def run(scenario, out_dir: Path | str | None = None, figures: bool = True,
-        progress: bool = False, pool=None, **changes) -> FolderRun:
+        progress: bool = False, pool=None, events=(), **changes) -> FolderRun:
     """Run a scenario into a folder as ``cruisefmu run`` does: ``results.csv``,
     ``run.json`` and (with ``figures``) ``outputs.png``, ``commands.png``. ``out_dir``
     defaults to ``out/<variant>`` (the scenario's name, its swaps and set values);
-    ``changes`` are those of ``simulate``. Returns the folder, the figures and the
-    ``Result``."""
+    ``events`` and ``changes`` are those of ``simulate``. Returns the folder, the figures
+    and the ``Result``. A file that cannot be written raises ``OutputError``, another run
+    writing into the folder too; whatever ends the run, run.json is final."""
     from .output_paths import writable_folder
     sc = with_changes(scenario, **changes)
     system = build_system(sc)
     out = writable_folder(out_dir if out_dir is not None else Path("out") / variant_folder(sc),
                           "out_dir=")
-    return run_to_folder(system, out, progress=progress, figures=figures, pool=pool)
+    return run_to_folder(system, out, progress=progress, figures=figures, pool=pool,
+                         option="out_dir=", events=events)
 
 
 def open_system(scenario, pool=None, events=(), **changes) -> Master:
@@ -140,13 +175,7 @@ def open_system(scenario, pool=None, events=(), **changes) -> Master:
 def inspect_fmu(path: Path | str) -> list[dict]:
     """The variables of an FMU: name, causality, variability, type, unit, start,
     description, in value-reference order."""
-    info = read_fmu(Path(path), Path(path).stem, f"inspect {path}")
-    rows = []
-    for name, v in info.variables.items():
-        rows.append({"name": name, "causality": v.causality, "variability": v.variability,
-                     "type": v.type, "unit": info.unit(name) or "", "start": v.start,
-                     "description": v.description or "", "value_reference": v.valueReference})
-    return rows
+    return variable_rows(read_fmu(Path(path), Path(path).stem, f"inspect {path}"))
 
 
 class SystemBuilder:
@@ -185,14 +214,8 @@ class SystemBuilder:
                         stop_time_s if stop_time_s is not None else old.stop_time_s,
                         method if method is not None else old.method,
                         record_stride if record_stride is not None else old.record_stride,
-                        tuple(order) if order is not None else old.order)
-        if new.method not in METHODS:
-            raise UserError(f"{self.path}: algorithm.method: expected one of {', '.join(METHODS)}, "
-                            f"got {new.method!r}")
-        if not (new.step_s > 0 and math.isfinite(new.step_s)):
-            raise UserError(f"{self.path}: algorithm.step_s: expected a step > 0, got {new.step_s!r}")
-        check_times(new.step_s, new.start_time_s, new.stop_time_s,
-                     f"{self.path}: algorithm.stop_time_s")
+                        tuple(order) if order is not None else old.order
+                        ).checked(f"{self.path}: algorithm")
         self._algorithm = new
         return self
 
@@ -260,8 +283,9 @@ class SystemBuilder:
     def scenario(self) -> Scenario:
         if not self._instances:
             raise UserError(f"{self.path}: expected at least one instance (SystemBuilder.add)")
+        algorithm = self._algorithm.checked(f"{self.path}: algorithm", self._instances)
         return Scenario(self.name, self.path, dict(self._instances), tuple(self._connections),
-                        self._algorithm, "", self._initializer, dict(self._start_values),
+                        algorithm, "", self._initializer, dict(self._start_values),
                         tuple(self._references), tuple(self._record),
                         signals=tuple(self._signals))
 

@@ -1,7 +1,9 @@
 """The error types cruisefmu raises on purpose, under one public base.
 
 ``CruisefmuError`` is the base; ``UserError`` is bad input (a file, key, argument,
-variable or value) with a one-line message, exit status 2 on the command line;
+variable or value) with a one-line message, exit status 2 on the command line, and its
+``OutputError`` an output file or folder that cannot be written (in the way, no
+permission, disk full);
 ``cruisefmu.cosim.instance.SimulationError`` (and its ``FmuCallError``) is a run that
 failed in an FMU.
 """
@@ -20,3 +22,8 @@ class UserError(CruisefmuError, ValueError):
 
     def __init__(self, message: str = ""):
         super().__init__("".join(c if c.isprintable() else repr(c)[1:-1] for c in str(message)))
+
+
+class OutputError(UserError):
+    """An output file or folder that cannot be written (a folder in the way, no permission,
+    disk full, another run writing there); the message names the path and the cause."""

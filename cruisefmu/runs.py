@@ -12,9 +12,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .cosim.results import Result
-from .cosim.run_folder import run_into
+from .cosim.run_folder import check_in_the_way, folder_lock, run_into
 from .cosim.system import System, build_system
-from .errors import UserError
+from .errors import OutputError, UserError
 
 FIGURES = ("outputs.png", "commands.png")
 
@@ -45,27 +45,37 @@ class FolderRun:
 
 
 def draw_run(result: Result, out_dir: Path, label: str) -> list[Path]:
-    """outputs.png and commands.png of one run (none with fewer than two samples)."""
-    from .flight.figures import commands_figure, outputs_figure
+    """outputs.png (with the recorded references dashed) and commands.png of one run
+    (none with fewer than two samples)."""
+    from .flight.figures import commands_figure, outputs_figure, reference_lines
     if len(result.time_s) < 2:
         return []
     outputs, commands = (out_dir / name for name in FIGURES)
-    return [outputs_figure({label: result}, outputs, title=f"{label}: measured outputs"),
+    return [outputs_figure({label: result}, outputs, title=f"{label}: measured outputs",
+                           references=reference_lines(result)),
             commands_figure({label: result}, commands, title=f"{label}: commands")]
 
 
 def run_to_folder(system: System, out_dir: Path | str, progress: bool = False,
-                  figures: bool = True, pool=None) -> FolderRun:
+                  figures: bool = True, pool=None, option: str = "out_dir=",
+                  events=()) -> FolderRun:
     """Run the checked ``system`` into ``out_dir``; with ``figures`` draw them, else
-    remove an earlier run's (they would no longer match results.csv)."""
+    remove an earlier run's (they would no longer match results.csv). The folder is
+    locked for the run and the figures; ``option`` names it in messages."""
     out_dir = Path(out_dir)
-    result = run_into(system, out_dir, progress=progress, pool=pool)
-    drawn = []
-    if figures:
-        drawn = draw_run(result, out_dir, label_of(system.scenario))
-    else:
-        for name in FIGURES:
-            (out_dir / name).unlink(missing_ok=True)
+    with folder_lock(out_dir, option):
+        result = run_into(system, out_dir, progress=progress, pool=pool, option=option,
+                          also=FIGURES, events=events)
+        drawn = []
+        try:
+            if figures:
+                drawn = draw_run(result, out_dir, label_of(system.scenario))
+            else:
+                for name in FIGURES:
+                    (out_dir / name).unlink(missing_ok=True)
+        except OSError as exc:
+            raise OutputError(f"{option} {out_dir}: cannot write {exc.filename or 'a figure'}: "
+                              f"{exc.strerror or exc}") from None
     return FolderRun(result, out_dir, drawn)
 
 
@@ -99,17 +109,25 @@ def compare_variants(variants: dict, instance: str, out_dir: Path | str, title: 
         raise UserError(f"compare {instance}: expected at least one FMU file")
     systems = {name: build_system(sc) for name, sc in variants.items()}
     out_dir = writable_folder(out_dir, out_option)
+    check_in_the_way(out_dir, ["compare.png", *systems], out_option)
     runs, data = {}, {}
-    for name, system in systems.items():
-        run = run_to_folder(system, out_dir / name, progress=progress, figures=False)
-        runs[name] = run
-        if on_run is not None:
-            on_run(name, run)
-        if len(run.result.time_s) >= 2:
-            data[name] = run.result
-    figure = None
-    if data:
-        from .flight.figures import compare_figure
-        figure = compare_figure(data, out_dir / "compare.png", title=f"{title}: {instance} = "
-                                f"{', '.join(data)}")
+    with folder_lock(out_dir, out_option):
+        for name, system in systems.items():
+            run = run_to_folder(system, out_dir / name, progress=progress, figures=False,
+                                option=out_option)
+            runs[name] = run
+            if on_run is not None:
+                on_run(name, run)
+            if len(run.result.time_s) >= 2:
+                data[name] = run.result
+        figure = None
+        if data:
+            from .flight.figures import compare_figure, reference_lines
+            try:
+                figure = compare_figure(data, out_dir / "compare.png", title=f"{title}: {instance} "
+                                        f"= {', '.join(data)}",
+                                        references=reference_lines(next(iter(data.values()))))
+            except OSError as exc:
+                raise OutputError(f"{out_option} {out_dir}: cannot write compare.png: "
+                                  f"{exc.strerror or exc}") from None
     return Comparison(runs, figure)

@@ -96,9 +96,13 @@ def test_a_python_function_drives_an_input(fmu_dir):
     assert r.ok and pos.max() > 0.6 and pos.min() < 0.4  # it follows the sine, lagged
 
 
-def test_a_signal_that_returns_nan_fails_the_run_with_its_name(fmu_dir):
-    r = simulate(two_engines(fmu_dir), signals={"simple.throttle_norm": lambda t: math.nan})
-    assert r.status == "failed" and "simple.throttle_norm" in r.message
+def test_a_signal_that_returns_nan_raises_naming_it_with_the_samples_so_far(fmu_dir):
+    with pytest.raises(UserError, match=r"signals= simple.throttle_norm: .* gave nan at t=0\.5 s"
+                       ) as caught:
+        simulate(two_engines(fmu_dir),
+                 signals={"simple.throttle_norm": lambda t: math.nan if t >= 0.5 else 0.3})
+    result = caught.value.result
+    assert result.status == "failed" and result.time_s[-1] == pytest.approx(0.5)
 
 
 def test_one_driver_per_input(fmu_dir):

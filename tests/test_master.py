@@ -149,7 +149,7 @@ variables = ["autopilot.airspeed_ref_mps", "airframe.airspeed_mps", "autopilot.t
 
 def test_reference_on_a_connected_input_is_refused(tmp_path, fmu_dir):
     extra = "\n[[references]]\nvariable = 'engine.throttle_norm'\ntime_s = 1.0\nvalue = 1.0\n"
-    with pytest.raises(UserError, match=r"references\[0\].variable: engine.throttle_norm is connected"):
+    with pytest.raises(UserError, match=r"\[\[references\]\] 1 \(line 87\): variable: engine.throttle_norm is connected"):
         build_system(load(copy_scenario("cruise", tmp_path, fmu_dir, extra=extra)))
 
 

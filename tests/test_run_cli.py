@@ -162,17 +162,17 @@ def _bad_cases(tmp, fmu_dir):
         "missing FMU": (ol.replace("Airframe.fmu", "Nope.fmu"), [], ["instances.airframe.fmu", "not found"]),
         "corrupt FMU": (ol, ["--swap", f"engine={text_fmu}"], ["--swap engine", "not a readable FMU"]),
         "unknown instance": (ol + CONNECT.format(src="wing.lift_N", dst="airframe.thrust_N"), [],
-                             ["connections[3].from", "unknown instance 'wing'"]),
+                             ["[[connections]] 4 (line ", "): from: ", "unknown instance 'wing'"]),
         "unknown variable": (ol + CONNECT.format(src="engine.torque_Nm", dst="airframe.rudder_cmd_rad"),
-                             [], ["connections[3].from", "no variable 'torque_Nm'"]),
+                             [], ["[[connections]] 4 (line ", "): from: ", "no variable 'torque_Nm'"]),
         "connected twice": (ol + CONNECT.format(src="engine.thrust_N", dst="airframe.thrust_N"), [],
-                            ["connections[3].to", "already connected from engine.thrust_N"]),
+                            ["[[connections]] 4 (line ", "): to: ", "already connected from engine.thrust_N"]),
         "output as input": (ol + CONNECT.format(src="engine.thrust_N", dst="airframe.alpha_rad"), [],
-                            ["connections[3].to", "is an output, expected input"]),
+                            ["[[connections]] 4 (line ", "): to: ", "is an output, expected input"]),
         "unit mismatch": (ol.replace('from = "airframe.airspeed_mps"', 'from = "airframe.alpha_rad"'), [],
-                          ["connections[0]", "unit mismatch", "'rad'", "'m/s'"]),
+                          ["[[connections]] 1 (line ", "unit mismatch", "'rad'", "'m/s'"]),
         "type mismatch": (with_counter + CONNECT.format(src="counter.mode", dst="airframe.rudder_cmd_rad"),
-                          [], ["connections[3]", "type mismatch", "Integer", "Real"]),
+                          [], ["[[connections]] 4 (line ", "type mismatch", "Integer", "Real"]),
         "unknown parameter": (ol.replace('fmu = "{fmus}/Airframe.fmu"',
                                          'fmu = "{fmus}/Airframe.fmu"\nparameters = { wingspan_m = 5 }'), [],
                               ["instances.airframe.parameters.wingspan_m", "no variable"]),
@@ -199,7 +199,7 @@ def _bad_cases(tmp, fmu_dir):
                                               'fmu = "{fmus}/Airframe.fmu"\nparameter_file = "gone.toml"'),
                                    [], ["instances.airframe.parameter_file", "gone.toml", "not found"]),
         "reference on an output": (ol + "\n[[references]]\nvariable = 'airframe.alpha_rad'\ntime_s = 0.5\n"
-                                   "value = 0.1\n", [], ["references[0].variable", "is an output"]),
+                                   "value = 0.1\n", [], ["[[references]] 1 (line ", "): variable: ", "is an output"]),
         "record unknown": (ol + "\n[record]\nvariables = ['airframe.lift_N']\n", [],
                            ["record.variables", "no variable 'lift_N'"]),
         "trim impossible": (ol.replace("airspeed_mps = 54.0", "airspeed_mps = 120.0"), [],
@@ -230,13 +230,28 @@ def test_bad_input_is_one_line_and_exit_2(case, tmp_path, fmu_dir, capsys):
     assert not (tmp_path / "out" / "results.csv").exists()
 
 
-def test_impossible_trim_fails_the_run_with_exit_1(tmp_path, fmu_dir, capsys):
-    text, argv, expected = _bad_cases(tmp_path, fmu_dir)["trim impossible"]
+@pytest.mark.parametrize("speed, altitude, blamed", [
+    ("120.0", "2438.0", "power is insufficient for 120 m/s"),
+    ("5.0", "2438.0", "speed 5 m/s is too slow"),
+    ("54.0", "30000.0", "altitude_m=30000.0 is outside the engine models"),
+])
+def test_an_impossible_trim_is_bad_input_naming_the_file_and_keys(tmp_path, fmu_dir, capsys,
+                                                                  speed, altitude, blamed):
+    """Exit 2 with one line: the file, the initial.* keys and what limits the trim; run.json
+    is final (failed, the same message)."""
+    text = _bad_cases(tmp_path, fmu_dir)["trim impossible"][0].replace(
+        "airspeed_mps = 120.0", f"airspeed_mps = {speed}").replace(
+        "altitude_m = 2438.0", f"altitude_m = {altitude}")
     scenario = write_scenario(tmp_path, text, fmu_dir)
     status, stdout, err = run(capsys, "run", scenario, "--out", tmp_path / "out", "--quiet")
     failures = [line for line in err.strip().splitlines() if ": warning: " not in line]
-    assert status == 1 and expected[0] in err and len(failures) == 1
-    assert json.loads((tmp_path / "out" / "run.json").read_text())["status"] == "failed"
+    assert status == 2 and len(failures) == 1 and "Traceback" not in err, err
+    for part in (str(scenario), f"initial.airspeed_mps = {float(speed):g}",
+                 f"initial.altitude_m = {float(altitude):g}", "no steady flight", blamed):
+        assert part in failures[0], (part, failures[0])
+    record = json.loads((tmp_path / "out" / "run.json").read_text())
+    assert record["status"] == "failed" and blamed in record["message"]
+    assert record["finished_utc"] is not None
 
 
 def test_compare_checks_every_variant_before_running(tmp_path, fmu_dir, capsys):

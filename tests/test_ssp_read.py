@@ -161,3 +161,66 @@ def test_a_bad_package_is_one_line_naming_the_element(case, expected, tmp_path, 
     assert main(["run", str(path), "--quiet", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and str(path) in err
+
+
+def _line_of(text: str, needle: str) -> int:
+    return text[:text.index(needle)].count("\n") + 1
+
+
+# (where, how to put <ssd:Frobnicate/> (or another unknown element) in the package, the file)
+UNKNOWN = {
+    "under the root": (lambda ssd: ssd.replace("<ssd:DefaultExperiment", "<ssd:Frobnicate/>\n  "
+                                               "<ssd:DefaultExperiment"), "SystemStructure.ssd"),
+    "in the System": (lambda ssd: ssd.replace("{extra}", "<ssd:Frobnicate/>"), "SystemStructure.ssd"),
+    "in a Component": (lambda ssd: ssd.replace("<ssd:Connectors>", "<ssd:Frobnicate/><ssd:Connectors>",
+                                               1), "SystemStructure.ssd"),
+    "in a Connection": (lambda ssd: ssd.replace('endConnector="throttle_norm"/>',
+                                                'endConnector="throttle_norm"><ssd:Frobnicate/>'
+                                                '</ssd:Connection>'), "SystemStructure.ssd"),
+    "in a Connector": (lambda ssd: ssd.replace('<ssc:Real unit="N"/>', '<ssc:Frobnicate/>'),
+                       "SystemStructure.ssd"),
+    "another namespace": (lambda ssd: ssd.replace("{extra}", '<x:Elements xmlns:x="urn:other"/>'),
+                          "SystemStructure.ssd"),
+    "in the DefaultExperiment": (lambda ssd: ssd.replace(
+        '<ssd:DefaultExperiment startTime="0" stopTime="1.5"/>',
+        '<ssd:DefaultExperiment startTime="0" stopTime="1.5"><ssd:Frobnicate/>'
+        '</ssd:DefaultExperiment>'), "SystemStructure.ssd"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(UNKNOWN))
+def test_an_unknown_element_anywhere_is_refused_naming_it_and_its_line(case, tmp_path, fmu_dir,
+                                                                      capsys):
+    change, member = UNKNOWN[case]
+    ssd = change(SSD).replace("{extra}", "")
+    path = hand_written(tmp_path / "bad.ssp", fmu_dir, ssd=ssd)
+    tag = "x:Elements" if case == "another namespace" else "Frobnicate"
+    line = _line_of(ssd, f"<{tag}" if case == "another namespace" else "Frobnicate")
+    with pytest.raises(UserError, match=rf"{member}: line {line}: unknown element <") as caught:
+        read_ssp(path)
+    assert "Frobnicate" in str(caught.value) or "urn:other" in str(caught.value)
+    assert main(["run", str(path), "--quiet", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and f"line {line}" in err
+
+
+def test_an_unknown_element_in_a_parameter_file_is_refused_with_its_line(tmp_path, fmu_dir):
+    path = hand_written(tmp_path / "bad.ssp", fmu_dir)
+    ssv = SSV.replace("<ssv:Parameters>", "<ssv:Parameters><ssv:Frobnicate/>")
+    with zipfile.ZipFile(path) as z:
+        members = {n: z.read(n) for n in z.namelist()}
+    members["resources/values.ssv"] = ssv.encode()
+    with zipfile.ZipFile(path, "w") as z:
+        for n, data in members.items():
+            z.writestr(n, data)
+    with pytest.raises(UserError, match=rf"resources/values.ssv: line {_line_of(ssv, 'Frobnicate')}"
+                                        r": unknown element <ssv:Frobnicate> in <ssv:Parameters>"):
+        read_ssp(path)
+
+
+def test_another_tools_annotation_is_its_own_business(tmp_path, fmu_dir):
+    """What is inside an ssc:Annotation of another type is not checked."""
+    extra = ('<ssd:Annotations><ssc:Annotation type="com.example.layout">'
+             '<ex:Window xmlns:ex="urn:example"><ex:Frobnicate/></ex:Window>'
+             '</ssc:Annotation></ssd:Annotations>')
+    assert read_ssp(hand_written(tmp_path / "ok.ssp", fmu_dir, extra=extra)).name == "two_engines"

@@ -3,14 +3,23 @@
 Commands live by subject (``flight``: trim, linearize, table4; ``scenarios``: run,
 compare, export-ssp, inspect; ``studies``: design, paper, sweep; ``tools``: build,
 env), each a thin layer over the Python API or the study it names. Bad input exits 2
-with one line naming the cause; no traceback.
+with one line naming the cause; no traceback. SIGINT (Ctrl-C) and SIGTERM end a command
+with one line and exit status 130 or 143; a run they stop ends as ``interrupted``, its rows
+and run.json kept (``cruisefmu.cosim.interrupts``).
 """
 from __future__ import annotations
 
+import signal
 import sys
 
+from ..cosim.interrupts import Interrupted, raise_interrupted
 from ..errors import UserError
-from .parser import build_parser
+
+
+def build_parser():
+    """The argument parser (``cruisefmu.cli.parser``, imported on first use)."""
+    from .parser import build_parser as build
+    return build()
 
 
 def _user_errors() -> tuple:
@@ -21,17 +30,51 @@ def _user_errors() -> tuple:
     return (UserError, AtmosphereRangeError, EngineInputError)
 
 
+def _take_signals() -> dict:
+    """SIGINT and SIGTERM raise ``Interrupted`` for the whole command (SIGTERM would end
+    the process without a word); the previous handlers, to restore."""
+    previous = {}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        try:
+            current = signal.getsignal(signum)
+            if current not in (signal.SIG_IGN, None):
+                previous[signum] = signal.signal(signum, raise_interrupted)
+        except ValueError:  # not the main thread (main() called from a thread)
+            pass
+    return previous
+
+
 def main(argv=None) -> int:
-    parser = build_parser()
+    previous = _take_signals()
+    try:
+        return _main(argv)
+    except KeyboardInterrupt as exc:  # before or after a command's own handling
+        print(f"cruisefmu: {_interrupted(exc)}", file=sys.stderr)
+        return _interrupt_status(exc)
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def _interrupted(exc: BaseException) -> str:
+    return str(exc) if isinstance(exc, Interrupted) else "interrupted by SIGINT"
+
+
+def _interrupt_status(exc: BaseException) -> int:
+    return exc.exit_status if isinstance(exc, Interrupted) else 130
+
+
+def _main(argv) -> int:
+    parser = build_parser()  # imported after the signal handlers: Ctrl-C here is one line too
     args = parser.parse_args(argv)
     try:
         status = args.func(args)
     except BrokenPipeError:  # output piped into e.g. head
         sys.stderr.close()
         return 0
-    except KeyboardInterrupt:
-        print(f"cruisefmu {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        print(f"cruisefmu {args.command}: {_interrupted(exc)}", file=sys.stderr)
+        return _interrupt_status(exc)
     except OSError as exc:  # a file system failure while writing (disk full, removed folder)
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"cruisefmu {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)

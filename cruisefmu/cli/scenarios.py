@@ -14,19 +14,29 @@ CLI_NAMES = {"swap": "--swap", "set": "--set", "stop_time": "--stop-time", "sign
 
 
 def cmd_inspect(args) -> None:
+    """An FMU's variables, or (given a scenario) every instance's, with what the scenario
+    sets and connects."""
     from ..api import inspect_fmu
-    rows = inspect_fmu(args.fmu)
+    if str(args.fmu).lower().endswith(".fmu"):
+        rows = inspect_fmu(args.fmu)
+        columns = ["name", "causality", "variability", "unit", "start", "description"]
+    else:
+        from ..api import load_scenario
+        from ..cosim.system import build_system
+        rows = build_system(load_scenario(args.fmu)).variables()
+        columns = ["port", "causality", "variability", "unit", "start", "value", "connected_from"]
     if args.json:
         print(json.dumps(rows))
         return
-    widths = {"name": max(len(r["name"]) for r in rows), "causality": 15, "variability": 11,
-              "unit": max(4, *(len(r["unit"]) for r in rows))}
-    print(f"{'name':<{widths['name']}}  {'causality':<15}  {'variability':<11}  "
-          f"{'unit':<{widths['unit']}}  {'start':>12}  description")
-    for r in rows:
-        start = "" if r["start"] is None else str(r["start"])
-        print(f"{r['name']:<{widths['name']}}  {r['causality']:<15}  {r['variability']:<11}  "
-              f"{r['unit']:<{widths['unit']}}  {start:>12}  {r['description']}")
+    text = [[("" if r[c] is None else str(r[c])) for c in columns] for r in rows]
+    widths = [max(len(c), *(len(t[i]) for t in text)) for i, c in enumerate(columns)]
+    widths[-1] = 0  # the last column is not padded
+
+    def line(cells):
+        return "  ".join(f"{cell:<{w}}" for cell, w in zip(cells, widths)).rstrip()
+    print(line(columns))
+    for cells in text:
+        print(line(cells))
 
 
 def _split(item: str, option: str, form: str, sep: str = "=") -> tuple[str, str]:
@@ -81,7 +91,8 @@ def cmd_run(args) -> int:
     sc = _scenario_from_args(args)
     system = _checked_system(sc, args, "run")
     out = writable_folder(args.out if args.out else Path("out") / variant_folder(sc), "--out")
-    run = run_to_folder(system, out, progress=not args.quiet, figures=not args.no_plots)
+    run = run_to_folder(system, out, progress=not args.quiet, figures=not args.no_plots,
+                        option="--out")
     state = run.result.state
     for warning in state.warnings:
         print(f"cruisefmu run: warning: {warning}", file=sys.stderr)
@@ -172,8 +183,10 @@ def add_commands(sub) -> None:
 
 
 def add_inspect(sub) -> None:
-    p = sub.add_parser("inspect", help="list an FMU's variables: causality, variability, unit, "
-                                       "start, description")
-    p.add_argument("fmu", metavar="FMU", help="an FMI 2.0 .fmu file")
+    p = sub.add_parser("inspect", help="list the variables of an FMU, or of every instance of a "
+                                       "scenario: causality, variability, unit, start")
+    p.add_argument("fmu", metavar="FMU|SCENARIO",
+                   help="an FMI 2.0 .fmu file, or a scenario (TOML or .ssp): every instance's "
+                        "variables with the value the scenario sets and the connection")
     p.add_argument("--json", action="store_true", help="print one JSON array")
     p.set_defaults(func=cmd_inspect)

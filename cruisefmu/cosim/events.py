@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 from typing import Callable
 
+from ..errors import UserError
 from .records import Port
 
 
@@ -68,17 +69,22 @@ class FunctionSignal(Signal):
     function: Callable[[float], float]
 
     def value(self, t: float, initial: float) -> float | None:
-        v = float(self.function(t))
+        v = self.function(t)  # an exception in the caller's function propagates as it is
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            raise UserError(f"signals= {self.port}: the function gave {v!r} at t={t:g} s, "
+                            f"expected a number") from None
         if not math.isfinite(v):
-            raise ValueError(f"input signal for {self.port} gave {v!r} at t={t:g} s, expected "
-                             f"a finite number")
+            raise UserError(f"signals= {self.port}: the function gave {v!r} at t={t:g} s, "
+                            f"expected a finite number")
         return v
 
 
 @dataclass(frozen=True)
 class TimedEvent:
-    """``action(master)`` once, at the first communication point at or after ``time_s``,
-    before that step."""
+    """``action(master)`` once at ``time_s``, a communication point of the run (the master
+    refuses another time), before that step. An exception in ``action`` propagates."""
     time_s: float
     action: Callable
 

@@ -22,15 +22,29 @@ the connected values, fmi2ExitInitializationMode, propagation again. Propagation
 repeats Gauss-Seidel passes of set-inputs/get-outputs until no connected value
 changes, at most one pass per instance plus one; values still moving after that are
 reported in ``RunState.warnings``.
+
+Signals: while the master has FMUs loaded, SIGINT and SIGTERM are recorded, not acted
+on, during FMU calls and steps (``cruisefmu.cosim.interrupts``), so an FMU running in
+this interpreter never sees a ``KeyboardInterrupt``; the master stops at its next check
+(between communication steps and between initialization calls) with status
+``interrupted``, and the signal is acted on once the run is finished (``Interrupted``).
+
+Errors: a run that fails in an FMU (``SimulationError``) or that an FMU ends
+(``Terminated``) returns its state; anything else (bad input found during the run, an
+exception in the caller's own signal function or event action, a results file that
+cannot be written) is recorded in the state as ``failed``, the observers finish (the
+rows so far are kept), and the exception propagates with its traceback.
 """
 from __future__ import annotations
 
 import math
+import signal
 import time as wallclock
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 from ..errors import UserError
+from . import interrupts
 from .algorithms import ALGORITHMS
 from .events import ReferenceSignal, SignalDriver
 from .instance import Buffers, FmuCallError, Instance, InstancePool, SimulationError, Terminated
@@ -66,18 +80,22 @@ class Master:
         self.instances: dict[str, Instance] = {}
         self.state = RunState()
         self.start_values: dict[Port, float] = {}
-        self._events = sorted(events, key=lambda e: e.time_s)
         alg = system.scenario.algorithm
+        self._events = sorted((check_event(e, alg) for e in events), key=lambda e: e.time_s)
         self.step_s = alg.step_s
         self.time_s = alg.start_time_s
         self._steps = 0
         self._initialized = False
+        self._signals = interrupts.Handler()
 
     # ------------------------------------------------------------------ setup
     def instantiate(self) -> None:
+        self._signals.acquire()  # from the first FMU loaded to close()
         for name in self.system.order:
-            self.instances[name] = (self.pool.acquire(name, self.system) if self.pool is not None
-                                    else Instance(name, self.system))
+            with interrupts.section():
+                self.instances[name] = (self.pool.acquire(name, self.system)
+                                        if self.pool is not None else Instance(name, self.system))
+            interrupts.check()
         for inst in self.instances.values():
             inst.resolve(self.instances)
         self.algorithm = ALGORITHMS[self.scenario.algorithm.method]()
@@ -97,11 +115,18 @@ class Master:
             raise
 
     def _call(self, what: str, fn, *args):
+        """One FMU call in initialization or by hand; a signal recorded meanwhile stops here."""
         with self._calls(what):
-            return fn(*args)
+            value = fn(*args)
+        interrupts.check()
+        return value
 
     def initialize(self) -> None:
         """Instantiate (if not yet), initialize, and propagate: the system at its start time."""
+        with interrupts.section():
+            self._initialize()
+
+    def _initialize(self) -> None:
         if not self.instances:
             self.instantiate()
         sc, system = self.scenario, self.system
@@ -117,6 +142,7 @@ class Master:
         if sc.initializer is not None:
             with self._calls(context=f"initializer {sc.initializer.key!r}"):
                 values, self.state.initialization = sc.initializer.start_values(self)
+            interrupts.check()
             # a --set parameter beats the initializer (which may have written the
             # variable while searching, so it is set again)
             start_values = {p: system.explicit.get(p, v) for p, v in values.items()}
@@ -148,6 +174,7 @@ class Master:
         before = [list(inst.out_buf.value) for inst in insts]
         passes = len(insts) + 1
         for _ in range(passes):
+            interrupts.check()
             with self._calls():
                 for inst in insts:
                     inst.set_inputs()
@@ -178,7 +205,8 @@ class Master:
         """The value of ``"instance.variable"`` (or a Port) now."""
         port = self._port(port)
         inst = self.instances[port.instance]
-        return self._call(f"reading {port}", inst.get, port.variable)
+        with interrupts.section(), self._calls(f"reading {port}"):
+            return inst.get(port.variable)
 
     def set(self, port, value: float) -> None:
         """Write an unconnected input or a tunable parameter between steps."""
@@ -188,17 +216,32 @@ class Master:
                             f"comes from the connection")
         if not math.isfinite(value):
             raise UserError(f"{port}={value!r}: expected a finite number")
-        self._write(port, float(value))
+        with interrupts.section():
+            self._write(port, float(value))
 
     def _write(self, port: Port, value: float) -> None:
+        """Also inside a step (signals, events): no interrupt check, the step completes."""
         inst = self.instances[port.instance]
-        self._call(f"setting {port}", inst.set, port.variable, value)
+        with self._calls(f"setting {port}"):
+            inst.set(port.variable, value)
 
     # ------------------------------------------------------------------ stepping
+    @property
+    def stop_time_s(self) -> float:
+        return self.scenario.algorithm.stop_time_s
+
     def step(self) -> float:
-        """One communication step from the current time; returns the new time."""
+        """One communication step from the current time; returns the new time. A step
+        past the stop time is a UserError."""
         if not self._initialized:
             raise RuntimeError("Master.step before initialize()")
+        if self._steps >= self.scenario.algorithm.steps:
+            raise UserError(f"step(): the system is at its stop time, t={self.time_s:g} s "
+                            f"(stop_time_s={self.stop_time_s:g}); nothing is stepped")
+        with interrupts.section():
+            return self._step()
+
+    def _step(self) -> float:
         t = self.time_s
         events = self._events
         while events and events[0].time_s <= t + 1e-9:
@@ -215,9 +258,20 @@ class Master:
         return self.time_s
 
     def simulate_until(self, t_s: float) -> float:
-        """Step until the time reaches ``t_s`` (to the nearest communication point)."""
-        while self.time_s < t_s - 1e-9 * max(1.0, abs(t_s)):
-            self.step()
+        """Step until the time reaches ``t_s`` (to the nearest communication point); a
+        time past the stop time, or not a finite number, is a UserError (nothing stepped)."""
+        if not self._initialized:
+            raise RuntimeError("Master.simulate_until before initialize()")
+        stop = self.stop_time_s
+        if not (isinstance(t_s, (int, float)) and math.isfinite(t_s)):
+            raise UserError(f"simulate_until({t_s!r}): expected a time in s")
+        if t_s > stop + 1e-9 * max(1.0, abs(stop)):
+            raise UserError(f"simulate_until({t_s:g}): past the stop time, stop_time_s={stop:g} "
+                            f"(the system is at t={self.time_s:g} s); give a later stop_time=")
+        with interrupts.section():
+            while self.time_s < t_s - 1e-9 * max(1.0, abs(t_s)):
+                interrupts.check()
+                self._step()
         return self.time_s
 
     def snapshot(self, ports) -> list[float]:
@@ -255,50 +309,80 @@ class Master:
     def run(self, observers=()) -> RunState:
         """Initialize and step to the stop time; each observer's ``sample`` gets the
         recorded variables every stride (``cruisefmu.cosim.observers``). Whatever happens,
-        the state says how it ended and the instances are freed (or returned to the pool)."""
+        the state says how it ended, the observers finish and the instances are freed (or
+        returned to the pool). An FMU failure or termination, and SIGINT/SIGTERM, end the
+        run with its state; any other exception propagates after that (module docstring)."""
         observers = list(observers)
         stepped = [o.stepped for o in observers if type(o).stepped is not Observer.stepped]
         alg = self.scenario.algorithm
         started = wallclock.perf_counter()
-        try:
-            self.initialize()
-            ports = record_ports(self.system)
-            names = units(self.system, ports)
-            for o in observers:
-                o.started(ports, names)
-            samples = [o.sample for o in observers]
-            row = self.snapshot(ports)
-            for sample in samples:
-                sample(self.time_s, row)
-            stride, steps = alg.record_stride, alg.steps
-            for k in range(steps):
-                t = self.step()
-                for f in stepped:
-                    f(t)
-                if (k + 1) % stride == 0 or k + 1 == steps:
-                    row = self.snapshot(ports)
-                    for sample in samples:
-                        sample(t, row)
-            self.state.status = "completed"
-        except Terminated as exc:
-            self.state.status = "terminated"
-            self.state.message = f"{exc} (instance {exc.instance!r})"
-            self._record_last(observers)
-        except (SimulationError, UserError) as exc:
-            self.state.status, self.state.message = "failed", str(exc)
-        except KeyboardInterrupt:
-            self.state.status = "interrupted"
-            self.state.message = f"interrupted by the user at t={self.time_s:g} s"
-        except Exception as exc:  # an unexpected error still ends with a record of it
-            self.state.status = "failed"
-            self.state.message = (f"internal error at t={self.time_s:g} s: "
-                                  f"{type(exc).__name__}: {' '.join(str(exc).split())}")
-        finally:
-            self.state.wall_time_s = wallclock.perf_counter() - started
-            for o in observers:
-                o.finished(self.state)
-            self.close()
+        error = None
+        with interrupts.section():
+            try:
+                self.initialize()
+                ports = record_ports(self.system)
+                names = units(self.system, ports)
+                for o in observers:
+                    o.started(ports, names)
+                samples = [o.sample for o in observers]
+                row = self.snapshot(ports)
+                for sample in samples:
+                    sample(self.time_s, row)
+                stride, steps = alg.record_stride, alg.steps
+                pending = interrupts.pending
+                for k in range(steps):
+                    if pending() is not None:
+                        interrupts.check()
+                    t = self._step()
+                    for f in stepped:
+                        f(t)
+                    if (k + 1) % stride == 0 or k + 1 == steps:
+                        row = self.snapshot(ports)
+                        for sample in samples:
+                            sample(t, row)
+                interrupts.check()  # a signal during the last step: not completed
+                self.state.status = "completed"
+            except Terminated as exc:
+                self.state.status = "terminated"
+                self.state.message = f"{exc} (instance {exc.instance!r})"
+                self._record_last(observers)
+            except SimulationError as exc:
+                self.state.status, self.state.message = "failed", str(exc)
+            except KeyboardInterrupt as exc:  # interrupts.Interrupted, or one raised in a callback
+                signum = getattr(exc, "signum", signal.SIGINT)
+                self.state.status = "interrupted"
+                self.state.message = (f"interrupted by {signal.Signals(signum).name} at "
+                                      f"t={self.time_s:g} s")
+                if not isinstance(exc, interrupts.Interrupted):
+                    error = exc
+            except BaseException as exc:  # propagated after the run is wound up
+                self.state.status = "failed"
+                self.state.message = _describe(exc, self.time_s)
+                error = exc
+            finally:
+                self.state.wall_time_s = wallclock.perf_counter() - started
+                failure = self._finish(observers)
+                self.close()
+            if error is None and failure is not None:
+                error = failure
+            if error is not None:
+                raise error
         return self.state
+
+    def _finish(self, observers):
+        """Every observer's ``finished``; the first exception one raised (recorded in the
+        state unless the run already failed), or None."""
+        first = None
+        for o in observers:
+            try:
+                o.finished(self.state)
+            except Exception as exc:  # noqa: BLE001 - the other observers still finish
+                if first is None:
+                    first = exc
+                    if self.state.status in ("completed", "terminated", "interrupted"):
+                        self.state.status = "failed"
+                        self.state.message = _describe(exc, self.time_s)
+        return first
 
     def _record_last(self, observers) -> None:
         """After a termination: one more sample, at the time the FMUs stopped."""
@@ -310,21 +394,51 @@ class Master:
             o.sample(self.time_s, row)
 
     def close(self) -> None:
-        for name, inst in self.instances.items():
-            if inst.messages:
-                self.state.fmu_log[name] = list(inst.messages)[-20:]
-            if self.pool is not None and self.state.status in ("completed", "terminated"):
-                self.pool.release(inst)
-            else:
-                inst.free()
-        self.instances = {}
-        self._initialized = False
+        with interrupts.section():
+            for name, inst in self.instances.items():
+                if inst.messages:
+                    self.state.fmu_log[name] = list(inst.messages)[-20:]
+                if self.pool is not None and self.state.status in ("completed", "terminated"):
+                    self.pool.release(inst)
+                else:
+                    inst.free()
+            self.instances = {}
+            self._initialized = False
+            self._signals.release()
 
     def __enter__(self) -> "Master":
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _describe(exc: BaseException, time_s: float) -> str:
+    """One line for run.json: what stopped the run and when (the traceback is the caller's)."""
+    text = " ".join(str(exc).split())
+    if isinstance(exc, OSError) and exc.strerror:
+        text = f"{exc.filename + ': ' if exc.filename else ''}{exc.strerror}"
+    if isinstance(exc, (UserError, OSError)):
+        return f"{text} (at t={time_s:g} s)" if text else f"{type(exc).__name__} at t={time_s:g} s"
+    return f"{type(exc).__name__} at t={time_s:g} s" + (f": {text}" if text else "")
+
+
+def check_event(event, algorithm):
+    """A TimedEvent at a communication point within the run; a UserError naming the time,
+    the step and the nearest communication points otherwise."""
+    start, step, stop = algorithm.start_time_s, algorithm.step_s, algorithm.stop_time_s
+    t = event.time_s
+    where = f"events=: TimedEvent({t!r})"
+    if not (isinstance(t, (int, float)) and math.isfinite(t)):
+        raise UserError(f"{where}: expected a time in s")
+    if t < start - 1e-9 * max(1.0, abs(start)) or t > stop + 1e-9 * max(1.0, abs(stop)):
+        raise UserError(f"{where}: outside the run, {start:g}..{stop:g} s")
+    k = (t - start) / step
+    if abs(k - round(k)) > 1e-6 * max(1.0, abs(k)):
+        below = start + math.floor(k) * step
+        raise UserError(f"{where}: not a communication point (step_s={step:g} from "
+                        f"{start:g} s); the nearest are {below:g} and {below + step:g} s")
+    return event
 
 
 def initial_values(system: System) -> tuple[dict, dict]:
@@ -339,10 +453,12 @@ def initial_values(system: System) -> tuple[dict, dict]:
 
 
 def record_ports(system: System) -> list[Port]:
-    """Recorded variables: the scenario's list, or every output of every instance."""
+    """Recorded variables: the scenario's list, or every output of every instance and
+    then every input the references and signals drive."""
     if system.scenario.record:
         return list(system.scenario.record)
-    return [Port(name, v) for name in system.fmus for v in system.fmus[name].outputs()]
+    outputs = [Port(name, v) for name in system.fmus for v in system.fmus[name].outputs()]
+    return outputs + [p for p in system.driven if p not in outputs]
 
 
 def units(system: System, ports) -> list[str]:

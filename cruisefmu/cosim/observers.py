@@ -8,6 +8,8 @@ it, and ``finished(state)`` at the end, whatever the outcome.
 from __future__ import annotations
 
 import csv
+import io
+import os
 import time
 from pathlib import Path
 
@@ -53,57 +55,105 @@ class MemoryRecorder(Observer):
 
 class CsvRecorder(Observer):
     """results.csv: ``time_s [s]`` then ``instance.variable [unit]``, written as the
-    run goes and flushed about once a second, so a stopped run keeps its rows."""
+    run goes and flushed about once a second (or every 64 KiB), so a stopped run keeps
+    its rows. A write
+    that fails (disk full, the file removed) raises ``OSError`` naming the file, and the
+    file is cut back to the last whole row written: it always ends with a complete row."""
 
     def __init__(self, path: Path | str, ports=None, units=None, flush_every_s: float = 1.0):
         """With ``ports`` and ``units`` the header is written at once (a run that fails
         in initialization still leaves a results.csv), else when the run starts."""
         self.path = Path(path)
         self.flush_every_s = flush_every_s
-        self.file = None
+        self.fd = None
         self.rows = 0
+        self._good = 0  # bytes of whole rows on disk
         if ports is not None:
             self._open(ports, units)
 
     def started(self, ports, units) -> None:
-        if self.file is None:
+        if self.fd is None:
             self._open(ports, units)
 
+    def _failed(self, exc: OSError) -> OSError:
+        if self.fd is not None:
+            try:
+                os.ftruncate(self.fd, self._good)
+            except OSError:
+                pass
+            os.close(self.fd)
+            self.fd = None
+        return OSError(exc.errno, exc.strerror or str(exc), str(self.path))
+
     def _open(self, ports, units) -> None:
-        self.file = open(self.path, "w", newline="", encoding="utf-8")
-        self.writer = csv.writer(self.file)
+        self.buffer = io.StringIO()
+        self.writer = csv.writer(self.buffer)
         self.writer.writerow(["time_s [s]"] + [f"{p} [{u}]" for p, u in zip(ports, units)])
+        try:
+            self.fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+        except OSError as exc:
+            raise self._failed(exc) from exc
+        self.flush()
+
+    def flush(self) -> None:
+        """Write the rows so far to the file."""
+        data = self.buffer.getvalue().encode("utf-8")
+        self.buffer.seek(0)
+        self.buffer.truncate()
+        view = memoryview(data)
+        try:
+            while view:
+                view = view[os.write(self.fd, view):]
+        except OSError as exc:
+            raise self._failed(exc) from exc
+        self._good += len(data)
         self._last = time.monotonic()
 
     def sample(self, t: float, values: list[float]) -> None:
+        if self.fd is None:
+            return  # the file failed: reported once
         self.writer.writerow([repr(float(t))] + [repr(float(v)) for v in values])
         self.rows += 1
-        now = time.monotonic()
-        if now - self._last > self.flush_every_s:
-            self.file.flush()
-            self._last = now
+        if self.buffer.tell() > 1 << 16 or time.monotonic() - self._last > self.flush_every_s:
+            self.flush()
 
     def finished(self, state) -> None:
-        if self.file is not None:
-            self.file.close()
+        if self.fd is None:
+            return
+        self.flush()
+        os.close(self.fd)
+        self.fd = None
 
 
 class Progress(Observer):
-    """A tqdm bar over the communication steps (hidden when not on a terminal)."""
+    """Progress over the communication steps: a tqdm bar on a terminal; elsewhere (a log,
+    a pipe) one line per 10 % on ``stream``: ``name: 40% (1200 of 3000 steps, t = 12 s)``."""
 
-    def __init__(self, total_steps: int, desc: str):
+    def __init__(self, total_steps: int, desc: str, stream=None):
         self.total, self.desc = total_steps, desc
+        self.stream = stream
         self.bar = None
-        self._last_t = None
+        self._done, self._tenth = 0, 1
 
     def started(self, ports, units) -> None:
-        from tqdm import tqdm
-        self.bar = tqdm(total=self.total, desc=self.desc, unit="step", disable=None, leave=False,
-                        mininterval=0.5)
+        import sys
+        stream = self.stream if self.stream is not None else sys.stderr
+        self.stream = stream
+        if getattr(stream, "isatty", lambda: False)():
+            from tqdm import tqdm
+            self.bar = tqdm(total=self.total, desc=self.desc, unit="step", leave=False,
+                            mininterval=0.5, file=stream)
 
     def stepped(self, t: float) -> None:
         if self.bar is not None:
             self.bar.update(1)
+            return
+        self._done += 1
+        if self._done * 10 >= self._tenth * self.total:
+            while self._done * 10 >= self._tenth * self.total and self._tenth <= 10:
+                self._tenth += 1
+            print(f"{self.desc}: {10 * (self._tenth - 1)}% ({self._done} of {self.total} steps, "
+                  f"t = {t:g} s)", file=self.stream, flush=True)
 
     def finished(self, state) -> None:
         if self.bar is not None:

@@ -86,6 +86,30 @@ class Algorithm:
     def steps(self) -> int:
         return int(round((self.stop_time_s - self.start_time_s) / self.step_s))
 
+    def checked(self, where: str, instances=None) -> "Algorithm":
+        """This algorithm, its values checked (the one place: scenario files, the Python
+        builder); a UserError naming ``where.<key>`` otherwise. ``instances``: the names
+        ``order`` may list (unchecked when None)."""
+        def fail(key: str, expected: str, got) -> UserError:
+            return UserError(f"{where}.{key}: expected {expected}, got {got!r}")
+        if self.method not in METHODS:
+            raise fail("method", f"one of {', '.join(METHODS)}", self.method)
+        if not (isinstance(self.step_s, (int, float)) and math.isfinite(self.step_s)
+                and self.step_s > 0):
+            raise fail("step_s", "a communication step > 0", self.step_s)
+        if not math.isfinite(self.start_time_s):
+            raise fail("start_time_s", "a finite time", self.start_time_s)
+        check_times(self.step_s, self.start_time_s, self.stop_time_s, f"{where}.stop_time_s")
+        stride = self.record_stride
+        if isinstance(stride, bool) or stride != int(stride) or stride < 1:
+            raise fail("record_stride", "a whole number >= 1", stride)
+        order = self.order
+        if instances is not None and (any(o not in instances for o in order)
+                                      or len(set(order)) != len(order)):
+            raise fail("order", f"a list of distinct instance names ({', '.join(instances)})",
+                       list(order))
+        return replace(self, record_stride=int(stride), order=tuple(order))
+
 
 @dataclass(frozen=True)
 class Scenario:
@@ -101,6 +125,21 @@ class Scenario:
     record: tuple = ()
     settings: dict = field(default_factory=dict)   # --set: Port -> value, checked by the system
     signals: tuple = ()                            # events.Signal objects (Python API)
+    # how the changes are named in messages: {"set": "--set" or "set=", "swap", "record",
+    # "signals"} (``cruisefmu.api.with_changes`` fills it in; the system's checks use it)
+    change_names: dict = field(default_factory=dict, compare=False)
+    # line of each [[connections]] / [[references]] block in the file, 1-based, when known
+    block_lines: dict = field(default_factory=dict, compare=False)
+
+    def named(self, change: str) -> str:
+        """How the change ``change`` ("set", "swap", "record", "signals") is named."""
+        return self.change_names.get(change, {"set": "--set", "swap": "--swap",
+                                               "signals": "signal"}.get(change, change))
+
+    def block(self, table: str, index: int) -> str:
+        """The 0-based ``index``-th ``[[table]]`` block as a reader counts it:
+        ``[[connections]] 14 (line 57)``, with the line of its header when known."""
+        return block_label(table, index, self.block_lines.get(table, ()))
 
     def with_fmu(self, instance: str, fmu: Path | str, where: str = "--swap") -> "Scenario":
         """The same scenario with one instance's FMU file swapped; ``where`` names the
@@ -161,6 +200,13 @@ def check_times(step: float, start: float, stop: float, where: str) -> None:
         raise UserError(f"{where}: expected a whole number of steps of {step:g} s, got {stop!r}")
 
 
+
+
+def block_label(table: str, index: int, lines=()) -> str:
+    """``[[connections]] 14 (line 57)``: the 0-based ``index``-th block numbered from 1,
+    with the line of its header from ``lines`` (one per block) when there is one."""
+    line = f" (line {lines[index]})" if index < len(lines) else ""
+    return f"[[{table}]] {index + 1}{line}"
 
 
 def show_key(name: str) -> str:

@@ -89,12 +89,17 @@ class Result(Mapping):
         return path
 
     def to_dataframe(self):
-        """A pandas DataFrame indexed by ``time_s`` (needs pandas, not a dependency)."""
+        """A pandas DataFrame indexed by ``time_s``, the units in ``attrs["units"]``. pandas
+        is an optional extra: ``pip install 'cruisefmu[pandas]'``."""
         try:
             import pandas as pd
         except ImportError:
-            raise ImportError("Result.to_dataframe needs pandas (pip install pandas)") from None
-        return pd.DataFrame(self._columns, index=pd.Index(self.time_s, name="time_s"))
+            raise ImportError("Result.to_dataframe needs pandas, an optional extra of cruisefmu: "
+                              "pip install 'cruisefmu[pandas]' (in a checkout: pip install -e "
+                              "'.[pandas]')", name="pandas") from None
+        frame = pd.DataFrame(self._columns, index=pd.Index(self.time_s, name="time_s"))
+        frame.attrs["units"] = dict(self.units)
+        return frame
 
     def plot(self, variables=None, path: Path | str | None = None, title: str | None = None):
         """One panel per variable against time; saved to ``path`` if given. Returns the

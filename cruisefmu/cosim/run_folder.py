@@ -4,30 +4,46 @@ start and at the end, plus the samples in memory (a ``Result``), so nothing is r
 results.csv: ``time_s [s]`` then ``instance.variable [unit]`` per recorded variable.
 run.json: scenario, resolved parameters (with the parameter file and its SHA-256) and
 start values, FMU files with GUID and SHA-256 (and the file a ``--swap`` replaced),
-``--set`` values, algorithm, wall time, the FMUs' last log messages and status
-(``running``, ``completed``, ``terminated`` or ``failed`` with the message, or
-``interrupted``), so a stopped run says so.
+``--set`` values, algorithm, start and end time (UTC), version, commit, machine, wall
+time, the FMUs' last log messages and status (``running``, ``completed``, ``terminated``
+or ``failed`` with the message, or ``interrupted``), so a stopped run says so.
+
+The folder is locked for the run (``folder_lock``: a second run into it refuses with one
+line), files in the way are found before anything runs, and the space of the final
+run.json is reserved when the run starts, so a disk that fills up during the run still
+gets a final run.json; every file-system failure is an ``OutputError`` naming the path.
 """
 from __future__ import annotations
 
+import errno
 import json
+import os
+import signal
+from contextlib import contextmanager
 from dataclasses import asdict
 from pathlib import Path
 
-from ..provenance import machine
+from ..errors import OutputError
+from ..provenance import commit, machine, utc_now
 from ..version import __version__
+from . import interrupts
 from .master import Master, RunState, record_ports, units
 from .observers import CsvRecorder, MemoryRecorder, Progress
 from .results import Result
 from .system import System
 
+RESULTS, RECORD, LOCK = "results.csv", "run.json", ".cruisefmu.lock"
+_held: dict[str, list] = {}  # folder -> [open lock file, depth]: the locks this process holds
 
-def run_record(system: System, state: RunState) -> dict:
+
+def run_record(system: System, state: RunState, started_utc: str | None = None,
+               finished_utc: str | None = None) -> dict:
     sc = system.scenario
     return {
-        "cruisefmu_version": __version__,
+        "cruisefmu_version": __version__, "commit": commit(),
         "scenario": {"name": sc.name, "file": str(sc.path), "description": sc.description},
         "status": state.status, "message": state.message,
+        "started_utc": started_utc, "finished_utc": finished_utc,
         "time_reached_s": state.time_s, "steps": state.steps,
         "wall_time_s": state.wall_time_s,
         "algorithm": asdict(sc.algorithm) | {"order": list(system.order)},
@@ -41,7 +57,7 @@ def run_record(system: System, state: RunState) -> dict:
                         "duration_s": r.duration_s, "delta": r.delta, "value": r.value}
                        for r in sc.references],
         "fmu_log": state.fmu_log,
-        "results": "results.csv", "machine": machine(),
+        "results": RESULTS, "machine": machine(),
     }
 
 
@@ -59,25 +75,177 @@ def _instance_record(system: System, name: str) -> dict:
     return rec
 
 
+def _text(data: dict) -> bytes:
+    return (json.dumps(data, indent=2, default=str) + "\n").encode("utf-8")
+
+
 def write_json(path: Path, data: dict) -> None:
     """``data`` as JSON at ``path``, replaced atomically (a reader never sees half a file)."""
     tmp = path.with_suffix(".json.part")
-    tmp.write_text(json.dumps(data, indent=2, default=str) + "\n", encoding="utf-8")
+    tmp.write_bytes(_text(data))
     tmp.replace(path)
 
 
-def run_into(system: System, out_dir: Path | str, progress: bool = True, pool=None) -> Result:
+def _cause(exc: OSError) -> str:
+    return exc.strerror or str(exc) or type(exc).__name__
+
+
+class RunRecord:
+    """run.json: written at the start; the space of the final record reserved beside it
+    (``run.json.part``, filled in and renamed over run.json at the end), so it can be
+    written on a disk the run has filled."""
+
+    def __init__(self, folder: Path):
+        self.path = folder / RECORD
+        self.part = folder / (RECORD + ".part")
+        self.reserved = 0
+
+    def start(self, data: dict) -> None:
+        text = _text(data)
+        self.part.write_bytes(text)
+        self.part.replace(self.path)
+        self.reserved = 2 * len(text) + 16384  # the final record adds the log and start values
+        with open(self.part, "wb") as f:
+            f.write(b" " * self.reserved)
+
+    def finish(self, data: dict, reduced: dict) -> None:
+        """The final record into the reserved space; if it does not fit (disk full), the
+        ``reduced`` one (status, message, times, without the FMU log)."""
+        for record in (data, reduced):
+            text = _text(record)
+            try:
+                with open(self.part, "r+b" if self.part.exists() else "wb") as f:
+                    f.write(text)
+                    f.truncate(len(text))
+                self.part.replace(self.path)
+                return
+            except OSError as exc:
+                if exc.errno not in (errno.ENOSPC, errno.EDQUOT) or record is reduced:
+                    raise
+
+
+@contextmanager
+def folder_lock(folder: Path, option: str = "out_dir="):
+    """Hold ``folder/.cruisefmu.lock`` (an flock, released when the process ends however
+    it ends): a second run into the same folder at the same time refuses with one line.
+    Re-entrant within a process."""
+    import fcntl
+    key = str(Path(folder).resolve())
+    if key in _held:
+        _held[key][1] += 1
+        try:
+            yield
+        finally:
+            _held[key][1] -= 1
+        return
+    path = Path(folder) / LOCK
+    try:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        f = open(path, "a+")
+    except OSError as exc:
+        raise OutputError(f"{option} {folder}: cannot write there: {_cause(exc)} ({path})") from None
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.seek(0)
+        holder = f.read().strip()
+        f.close()
+        raise OutputError(f"{option} {folder}: another run is writing into this folder"
+                          f"{f' (process {holder})' if holder else ''}; wait for it or choose "
+                          f"another folder (lock {path})") from None
+    try:
+        f.seek(0)
+        f.truncate()
+        f.write(str(os.getpid()))
+        f.flush()
+    except OSError:
+        pass  # the lock is held all the same
+    _held[key] = [f, 1]
+    try:
+        yield
+    finally:
+        _held[key][1] -= 1
+        if _held[key][1] == 0:
+            del _held[key]
+            f.close()  # releases the lock; the file stays (removing it would race a new run)
+
+
+def check_in_the_way(folder: Path, names, option: str) -> None:
+    """A folder where an output file goes is refused before anything runs."""
+    for name in names:
+        target = folder / name
+        if target.is_dir():
+            raise OutputError(f"{option} {folder}: {target} is a folder, in the way of the "
+                              f"run's {name}")
+
+
+def run_into(system: System, out_dir: Path | str, progress: bool = True, pool=None,
+             option: str = "out_dir=", also=(), events=()) -> Result:
     """Run the checked ``system`` and record it into ``out_dir`` (created if need be);
-    returns the run as a ``Result`` (its ``state`` says how it ended)."""
+    returns the run as a ``Result`` (its ``state`` says how it ended). ``option`` names
+    the folder in messages; ``also`` are more file names the caller writes there (checked
+    for folders in the way); ``events`` are the master's ``TimedEvent``s. A file that
+    cannot be written raises ``OutputError`` with
+    run.json final; SIGINT/SIGTERM end the run as ``interrupted`` and raise
+    ``Interrupted`` (its ``result`` the samples so far) once run.json is final."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    master = Master(system, pool)
-    write_json(out_dir / "run.json", run_record(system, master.state))
-    ports = record_ports(system)
-    memory = MemoryRecorder()
-    observers = [CsvRecorder(out_dir / "results.csv", ports, units(system, ports)), memory]
-    if progress:
-        observers.append(Progress(system.scenario.algorithm.steps, system.scenario.name))
-    state = master.run(observers=observers)
-    write_json(out_dir / "run.json", run_record(system, state))
-    return Result.of_run(system, state, memory)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{option} {out_dir}: cannot write there: {_cause(exc)}") from None
+    check_in_the_way(out_dir, (RESULTS, RECORD, RECORD + ".part", LOCK, *also), option)
+    with folder_lock(out_dir, option), interrupts.section() as section:
+        master = Master(system, pool, events)
+        record, started = RunRecord(out_dir), utc_now()
+        try:
+            record.start(run_record(system, master.state, started))
+        except OSError as exc:
+            raise OutputError(f"{option} {out_dir}: cannot write {record.path}: "
+                              f"{_cause(exc)}") from None
+        ports = record_ports(system)
+        memory = MemoryRecorder()
+        observers = [memory]
+        if progress:
+            observers.append(Progress(system.scenario.algorithm.steps, system.scenario.name))
+        failure = None
+        try:
+            observers.insert(0, CsvRecorder(out_dir / RESULTS, ports, units(system, ports)))
+            master.run(observers=observers)
+        except OSError as exc:
+            failure = exc
+            if master.state.status in ("running", "completed"):
+                master.state.status = "failed"
+                master.state.message = f"cannot write {exc.filename or out_dir}: {_cause(exc)}"
+        except BaseException:
+            try:
+                _finish(record, system, master.state, started)
+            except OSError:
+                pass  # the run's own exception says more
+            raise
+        state = master.state
+        signum = interrupts.pending()
+        if signum is not None and state.status == "completed":
+            state.status = "interrupted"  # the signal came after the last step: the work stopped
+            state.message = (f"interrupted by {signal.Signals(signum).name} at the end of the "
+                             f"run, t={state.time_s:g} s")
+        result = Result.of_run(system, state, memory)
+        section.result, section.where = result, out_dir / RESULTS
+        try:
+            _finish(record, system, state, started)
+        except OSError as exc:
+            raise OutputError(f"{option} {out_dir}: cannot write {record.path}: {_cause(exc)}"
+                              + (f" (and {failure.filename}: {_cause(failure)})" if failure
+                                 else "")) from None
+        if failure is not None:
+            raise OutputError(f"{option} {out_dir}: cannot write {failure.filename or out_dir}: "
+                              f"{_cause(failure)}; the run reached t={state.time_s:g} s, "
+                              f"{record.path} says failed") from None
+        return result
+
+
+def _finish(record: RunRecord, system: System, state: RunState, started: str) -> None:
+    full = run_record(system, state, started, utc_now())
+    reduced = {k: full[k] for k in ("cruisefmu_version", "commit", "scenario", "status", "message",
+                                    "started_utc", "finished_utc", "time_reached_s", "steps",
+                                    "wall_time_s", "results", "machine")}
+    record.finish(full, reduced)

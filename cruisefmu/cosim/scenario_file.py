@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 import tomllib
 from pathlib import Path
 from typing import Mapping
@@ -16,7 +17,7 @@ from typing import Mapping
 from ..errors import UserError
 from .initializers import load_plugin
 from .records import (METHODS, NAME_RE, Algorithm, Connection, InstanceSpec, Reference, Scenario,
-                      check_times, parse_port, show_key)
+                      block_label, parse_port, show_key)
 
 
 class _Reader:
@@ -26,6 +27,8 @@ class _Reader:
         self.path, self.table, self.key = path, table, key
 
     def _where(self, name: str) -> str:
+        if self.key.startswith("[["):  # a block label: "[[connections]] 2 (line 9): to"
+            return f"{self.path}: {self.key}: {show_key(name)}"
         return f"{self.path}: {self.key + '.' if self.key else ''}{show_key(name)}"
 
     def fail(self, name: str, expected: str, got=None) -> UserError:
@@ -74,31 +77,59 @@ class _Reader:
                                 f"{', '.join(sorted(allowed))})")
 
 
-def read_toml(path: Path, what: str) -> dict:
-    """A TOML file as a dict; a one-line UserError naming the file otherwise."""
+def read_text(path: Path, what: str) -> str:
+    """A TOML file's text; a one-line UserError naming the file otherwise (a folder, a zip
+    such as an FMU, not UTF-8)."""
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
+        data = path.read_bytes()
     except FileNotFoundError:
         raise UserError(f"{path}: {what} not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: cannot read {what} ({exc})") from None
+    except IsADirectoryError:
+        raise UserError(f"{path}: is a folder, expected a {what} (TOML)") from None
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+    if data.startswith(b"PK\x03\x04"):
+        kind = {".fmu": "an FMU", ".ssp": "an SSP package"}.get(path.suffix.lower(), "a zip file")
+        raise UserError(f"{path}: is {kind}, expected a {what} (TOML)")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise UserError(f"{path}: cannot read {what}: not UTF-8 text (byte {exc.start})") from None
+
+
+def read_toml(path: Path, what: str, text: str | None = None) -> dict:
+    """A TOML file as a dict; a one-line UserError naming the file otherwise."""
+    try:
+        return tomllib.loads(read_text(path, what) if text is None else text)
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"{path}: not valid TOML: {exc}") from None
+
+
+def block_lines(text: str, table: str) -> list[int]:
+    """The 1-based line of each ``[[table]]`` header in the TOML text (tomllib gives no
+    positions)."""
+    header = re.compile(rf"^\s*\[\[\s*{re.escape(table)}\s*\]\]\s*(#.*)?$")
+    return [n for n, line in enumerate(text.splitlines(), 1) if header.match(line)]
 
 
 def load(path: Path | str, initializers: Mapping | None = None) -> Scenario:
     """Read and check a scenario file (structure only; FMUs are checked by the system).
     ``initializers``: {``[initial]`` flag key: class or "module:Class"}."""
     path = Path(path)
-    return parse(read_toml(path, "scenario file"), path, initializers)
+    text = read_text(path, "scenario file")
+    return parse(read_toml(path, "scenario file", text), path, initializers,
+                 {t: block_lines(text, t) for t in ("connections", "references")})
 
 
 def require_file(path: Path, where: str, what: str, hint: str = "") -> None:
     """A one-line UserError unless ``path`` is a readable file; ``hint`` ends the not-found message."""
     try:
-        found = path.is_file()
+        found, folder = path.is_file(), path.is_dir()
     except OSError as exc:  # e.g. a file name too long
         raise UserError(f"{where}: cannot read {what} {path} ({exc.strerror})") from None
+    if folder:
+        article = "an" if what.startswith(("FMU", "SSP", "a", "e", "i", "o", "u")) else "a"
+        raise UserError(f"{where}: {path} is a folder, expected {article} {what}")
     if not found:
         raise UserError(f"{where}: {what} {path} not found" + hint)
 
@@ -154,20 +185,43 @@ def _initializer(init: _Reader, instances: dict, initializers: Mapping):
     return cls.parse(init, instances)
 
 
-def parse(data: dict, path: Path, initializers: Mapping | None = None) -> Scenario:
-    """A scenario from the TOML document ``data`` read from ``path``."""
+TOP_KEYS = ("name", "description", "algorithm", "instances", "connections", "initial",
+            "references", "record")
+
+
+def parse(data: dict, path: Path, initializers: Mapping | None = None,
+          lines: Mapping | None = None) -> Scenario:
+    """A scenario from the TOML document ``data`` read from ``path``; ``lines``: the
+    header line of each ``[[connections]]`` and ``[[references]]`` block (``block_lines``)."""
+    lines = {t: v for t, v in (lines or {}).items()
+             if isinstance(data.get(t), list) and len(v) == len(data[t])}
     root = _Reader(path, data)
-    root.unknown({"name", "description", "algorithm", "instances", "connections", "initial",
-                  "references", "record"})
-    base = path.parent
+    root.unknown(TOP_KEYS)
+    instances = _instances(root)
+    connections = _connections(root, lines.get("connections", ()))
+    algorithm = _algorithm(root, instances)
+    initializer, start_values = _initial(root, instances, initializers or {})
+    references = _references(root, algorithm, lines.get("references", ()))
+    record = _record(root)
+    name = root.string("name", path.stem)
+    if not name.strip() or any(c in name for c in "/\\") or name in (".", ".."):
+        raise root.fail("name", "a name usable as a folder name (no '/')", name)
+    return Scenario(name, path, instances, connections, algorithm,
+                    root.string("description", ""), initializer, start_values, references, record,
+                    block_lines=lines)
+
+
+def _instances(root: _Reader) -> dict:
+    """``[instances.<name>]``: FMU file, inline parameters, parameter file."""
+    path, base = root.path, root.path.parent
     instances = {}
     inst_table = root.sub("instances", required=True)
     if not inst_table.table:
         raise root.fail("instances", "at least one instance")
     for name in inst_table.table:
         if not NAME_RE.fullmatch(name):
-            raise UserError(f"{path}: instances.{show_key(name)}: an instance name is letters, digits "
-                            f"and '_' (no dots)")
+            raise UserError(f"{path}: instances.{show_key(name)}: an instance name is letters, "
+                            f"digits and '_' (no dots)")
         r = inst_table.sub(name, required=True)
         r.unknown({"fmu", "parameters", "parameter_file"})
         fmu = _resolve(base, r.string("fmu"), r._where("fmu"))
@@ -178,58 +232,74 @@ def parse(data: dict, path: Path, initializers: Mapping | None = None) -> Scenar
             pfile = _resolve(base, r.string("parameter_file"), r._where("parameter_file"))
             file_values, digest = load_parameter_file(pfile, r._where("parameter_file"))
         instances[name] = InstanceSpec(name, fmu, values, pfile, file_values, digest)
+    return instances
 
-    connections = []
-    raw = data.get("connections", [])
+
+def _blocks(root: _Reader, table: str) -> list:
+    raw = root.table.get(table, [])
     if not isinstance(raw, list):
-        raise root.fail("connections", "an array of tables [[connections]]", raw)
-    for i, item in enumerate(raw):
-        where = f"{path}: connections[{i}]"
+        raise root.fail(table, f"an array of tables [[{table}]]", raw)
+    return raw
+
+
+def _connections(root: _Reader, lines) -> tuple:
+    """``[[connections]]``: ``from`` one output ``to`` one or more inputs."""
+    path, connections = root.path, []
+    for i, item in enumerate(_blocks(root, "connections")):
+        label = block_label("connections", i, lines)
+        where = f"{path}: {label}"
         if not isinstance(item, dict):
             raise UserError(f"{where}: expected a table with 'from' and 'to'")
-        r = _Reader(path, item, f"connections[{i}]")
+        r = _Reader(path, item, label)
         r.unknown({"from", "to"})
         targets = item.get("to")
         if isinstance(targets, str):
             targets = [targets]
         if not isinstance(targets, list) or not targets:
             raise r.fail("to", "a port 'instance.variable' or a list of them", targets)
-        connections.append(Connection(parse_port(item.get("from"), f"{where}.from"),
-                                      tuple(parse_port(t, f"{where}.to") for t in targets)))
+        connections.append(Connection(parse_port(item.get("from"), f"{where}: from"),
+                                      tuple(parse_port(t, f"{where}: to") for t in targets)))
+    return tuple(connections)
 
+
+def _algorithm(root: _Reader, instances: dict) -> Algorithm:
+    """``[algorithm]``: typed here, its values checked by ``Algorithm.checked``."""
     alg = root.sub("algorithm")
     alg.unknown({"step_s", "start_time_s", "stop_time_s", "method", "record_stride", "order"})
-    step = alg.number("step_s", 0.01)
-    if step <= 0:
-        raise alg.fail("step_s", "a communication step > 0", step)
-    start = alg.number("start_time_s", 0.0)
-    stop = alg.number("stop_time_s", 30.0)
-    check_times(step, start, stop, alg._where("stop_time_s"))
-    stride = alg.number("record_stride", 1)
-    if stride < 1 or stride != int(stride):
-        raise alg.fail("record_stride", "a whole number >= 1", stride)
     order = alg.table.get("order", [])
-    if (not isinstance(order, list) or any(not isinstance(o, str) or o not in instances
-                                           for o in order)
-            or len(set(order)) != len(order)):
-        raise alg.fail("order", f"a list of distinct instance names ({', '.join(instances)})", order)
-    algorithm = Algorithm(step, start, stop, alg.string("method", "gauss-seidel", METHODS),
-                          int(stride), tuple(order))
+    if not isinstance(order, list) or any(not isinstance(o, str) for o in order):
+        raise alg.fail("order", f"a list of distinct instance names ({', '.join(instances)})",
+                       order)
+    stride = alg.number("record_stride", 1)
+    method = alg.table.get("method", "gauss-seidel")
+    if not isinstance(method, str):
+        raise alg.fail("method", f"one of {', '.join(METHODS)}", method)
+    return Algorithm(alg.number("step_s", 0.01), alg.number("start_time_s", 0.0),
+                     alg.number("stop_time_s", 30.0), method,
+                     int(stride) if stride == int(stride) else stride,
+                     tuple(order)).checked(f"{root.path}: algorithm", instances)
 
+
+def _initial(root: _Reader, instances: dict, initializers: Mapping) -> tuple:
+    """``[initial]``: the initializer it selects and ``start_values``."""
+    path = root.path
     init = root.sub("initial")
-    initializer = _initializer(init, instances, initializers or {})
+    initializer = _initializer(init, instances, initializers)
     sv = init.sub("start_values")
     start_values = {parse_port(k, f"{path}: initial.start_values.{show_key(k)}"): sv.number(k)
                     for k in sv.table}
+    return initializer, start_values
 
-    references = []
-    raw = data.get("references", [])
-    if not isinstance(raw, list):
-        raise root.fail("references", "an array of tables [[references]]", raw)
-    for i, item in enumerate(raw):
+
+def _references(root: _Reader, algorithm: Algorithm, lines) -> tuple:
+    """``[[references]]``: steps and ramps of unconnected inputs at communication points."""
+    path, references = root.path, []
+    start, step = algorithm.start_time_s, algorithm.step_s
+    for i, item in enumerate(_blocks(root, "references")):
+        label = block_label("references", i, lines)
         if not isinstance(item, dict):
-            raise UserError(f"{path}: references[{i}]: expected a table")
-        r = _Reader(path, item, f"references[{i}]")
+            raise UserError(f"{path}: {label}: expected a table")
+        r = _Reader(path, item, label)
         r.unknown({"variable", "kind", "time_s", "duration_s", "delta", "value", "delta_deg",
                    "value_deg"})
         kind = r.string("kind", "step", ("step", "ramp"))
@@ -246,7 +316,7 @@ def parse(data: dict, path: Path, initializers: Mapping | None = None) -> Scenar
             raise r.fail("duration_s", "no duration for a step (kind = 'ramp' has one)", duration)
         given = [key for key in ("delta", "value", "delta_deg", "value_deg") if key in item]
         if len(given) != 1:
-            raise UserError(f"{path}: references[{i}]: expected exactly one of 'delta', 'value', "
+            raise UserError(f"{path}: {label}: expected exactly one of 'delta', 'value', "
                             f"'delta_deg' or 'value_deg'")
         key = given[0]
         amount = r.number(key)
@@ -254,22 +324,20 @@ def parse(data: dict, path: Path, initializers: Mapping | None = None) -> Scenar
         if degrees:
             amount = math.radians(amount)
         is_delta = key.startswith("delta")
-        references.append(Reference(parse_port(item.get("variable"),
-                                               f"{path}: references[{i}].variable"),
+        references.append(Reference(parse_port(item.get("variable"), f"{path}: {label}: variable"),
                                     kind, time_s, duration, amount if is_delta else None,
                                     None if is_delta else amount, degrees))
+    return tuple(references)
 
-    rec = data.get("record", {})
+
+def _record(root: _Reader) -> tuple:
+    """``[record]``: the variables to record (none: every output)."""
+    path = root.path
+    rec = root.table.get("record", {})
     if not isinstance(rec, dict):
         raise root.fail("record", "a table with 'variables'", rec)
     _Reader(path, rec, "record").unknown({"variables"})
     variables = rec.get("variables", [])
     if not isinstance(variables, list):
         raise UserError(f"{path}: record.variables: expected a list of 'instance.variable'")
-    record = tuple(parse_port(v, f"{path}: record.variables") for v in variables)
-
-    name = root.string("name", path.stem)
-    if not name.strip() or any(c in name for c in "/\\") or name in (".", ".."):
-        raise root.fail("name", "a name usable as a folder name (no '/')", name)
-    return Scenario(name, path, instances, tuple(connections), algorithm,
-                    root.string("description", ""), initializer, start_values, tuple(references), record)
+    return tuple(parse_port(v, f"{path}: record.variables") for v in variables)

@@ -64,6 +64,15 @@ class FmuInfo:
         return result
 
 
+def variable_rows(info: FmuInfo) -> list[dict]:
+    """An FMU's variables: name, causality, variability, type, unit, start, description,
+    value_reference, in the model description's order."""
+    return [{"name": name, "causality": v.causality, "variability": v.variability,
+             "type": v.type, "unit": info.unit(name) or "", "start": v.start,
+             "description": v.description or "", "value_reference": v.valueReference}
+            for name, v in info.variables.items()]
+
+
 # Keyed by path, size and modification time: a sweep worker reads each FMU file once.
 @lru_cache(maxsize=64)
 def _model_description(path: str, size: int, mtime_ns: int):
@@ -111,6 +120,25 @@ class System:
 
     def variable(self, port: Port):
         return self.fmus[port.instance].variables[port.variable]
+
+    def variables(self) -> list[dict]:
+        """Every instance's variables before a run, in instance and value-reference order:
+        ``instance``, ``name`` and ``port`` (``instance.name``), ``causality``,
+        ``variability``, ``type``, ``unit``, ``start`` (the FMU's), ``value`` (what the
+        scenario sets before the initializer: a parameter's merged value, a start value or
+        ``--set`` input; None otherwise), ``connected_from`` (an input's source port) and
+        ``description``."""
+        sc = self.scenario
+        rows = []
+        for name, info in self.fmus.items():
+            for row in variable_rows(info):
+                port = Port(name, row["name"])
+                value = self.parameters.get(name, {}).get(row["name"])
+                value = self.overrides.get(port, sc.start_values.get(port, value))
+                source = self.connected.get(port)
+                rows.append({"instance": name, "port": str(port), **row, "value": value,
+                             "connected_from": str(source) if source is not None else None})
+        return rows
 
 
 def _require(fmus: dict, port: Port, where: str, causalities=None):
@@ -177,7 +205,7 @@ def _check_swap(scenario: Scenario, name: str, info: FmuInfo) -> None:
                          f"expected {' or '.join(sorted(causalities))}")
     if missing or wrong:
         parts = ([f"missing {', '.join(missing)}"] if missing else []) + wrong
-        raise UserError(f"--swap {name}={info.path}: {info.path.name} does not fit instance "
+        raise UserError(f"{scenario.named('swap')} {name}={info.path}: {info.path.name} does not fit instance "
                         f"{name!r} of {scenario.path.name}: {'; '.join(parts)}")
 
 
@@ -205,7 +233,7 @@ def build_system(scenario: Scenario) -> System:
     where = str(scenario.path)
     fmus = {}
     for name, spec in scenario.instances.items():
-        key = (f"--swap {name}=..." if spec.original_fmu is not None
+        key = (f"{scenario.named('swap')} {name}=..." if spec.original_fmu is not None
                else f"{where}: instances.{name}.fmu")
         fmus[name] = read_fmu(spec.fmu, name, key)
         if spec.original_fmu is not None:
@@ -215,12 +243,12 @@ def build_system(scenario: Scenario) -> System:
     edges = []
     feed = {name: info.feedthrough() for name, info in fmus.items()}
     for i, c in enumerate(scenario.connections):
-        w = f"{where}: connections[{i}]"
-        src = _require(fmus, c.source, f"{w}.from", ("output",))
+        w = f"{where}: {scenario.block('connections', i)}"
+        src = _require(fmus, c.source, f"{w}: from", ("output",))
         for target in c.targets:
-            dst = _require(fmus, target, f"{w}.to", ("input",))
+            dst = _require(fmus, target, f"{w}: to", ("input",))
             if target in connected:
-                raise UserError(f"{w}.to: input {target} is already connected from "
+                raise UserError(f"{w}: to: input {target} is already connected from "
                                 f"{connected[target]}")
             if src.type != dst.type:
                 raise UserError(f"{w}: type mismatch, {c.source} is {src.type} but {target} is {dst.type}")
@@ -241,7 +269,7 @@ def build_system(scenario: Scenario) -> System:
             _check_parameter(fmus, Port(name, param), f"{where}: instances.{name}.parameters.{param}")
         parameters[name] = dict(spec.all_parameters)
     for port, value in scenario.settings.items():
-        kind = _check_settable(fmus, connected, port, f"--set {port}")
+        kind = _check_settable(fmus, connected, port, f"{scenario.named('set')} {port}")
         if kind == "parameter":
             parameters[port.instance][port.variable] = value
             explicit[port] = value
@@ -252,20 +280,24 @@ def build_system(scenario: Scenario) -> System:
 
     references = {}
     for i, ref in enumerate(scenario.references):
-        _check_driven(fmus, connected, ref.port, f"{where}: references[{i}].variable")
+        label = f"{where}: {scenario.block('references', i)}"
+        _check_driven(fmus, connected, ref.port, f"{label}: variable")
         if ref.in_degrees and fmus[ref.port.instance].unit(ref.port.variable) not in ("rad", "rad/s"):
-            raise UserError(f"{where}: references[{i}]: delta_deg/value_deg need a variable in "
+            raise UserError(f"{label}: delta_deg/value_deg need a variable in "
                             f"rad, {ref.port} is in {fmus[ref.port.instance].unit(ref.port.variable)!r}")
         references.setdefault(ref.port, []).append(ref)
     references = {p: tuple(sorted(evs, key=lambda e: e.time_s)) for p, evs in references.items()}
     for signal in scenario.signals:
-        _check_driven(fmus, connected, signal.port, f"signal {signal.port}")
+        named = f"{scenario.named('signals')} {signal.port}"
+        _check_driven(fmus, connected, signal.port, named)
         if signal.port in references:
-            raise UserError(f"signal {signal.port}: the input is already driven by the "
+            raise UserError(f"{named}: the input is already driven by the "
                             f"scenario's references; one driver per input")
     driven = tuple(dict.fromkeys([*references, *(s.port for s in scenario.signals)]))
+    record_key = scenario.change_names.get("record", f"{where}: record.variables")
     for port in scenario.record:
-        _require(fmus, port, f"{where}: record.variables")
+        _require(fmus, port, f"{record_key} {str(port)!r}" if "record" in scenario.change_names
+                 else record_key)
     system = System(scenario, fmus, _order(scenario, fmus, edges), inputs_of, parameters, explicit,
                     overrides, references, connected, driven)
     if scenario.initializer is not None:

@@ -62,6 +62,18 @@ def find_column(data: dict, candidates) -> str | None:
     return None
 
 
+def reference_lines(data) -> dict:
+    """The recorded reference inputs of a run as ``references`` for the figures:
+    {output variable: (time_s, values)}, ``x_ref_unit`` drawn on the panel of ``x_unit``
+    (``autopilot.airspeed_ref_mps`` on the airspeed panel)."""
+    refs = {}
+    for column in data:
+        variable = column.split(".", 1)[-1]
+        if "_ref_" in variable:
+            refs.setdefault(variable.replace("_ref_", "_", 1), (data["time_s"], data[column]))
+    return refs
+
+
 def _style(k: int, n: int, thin: bool = False) -> dict:
     color, ls, marker = STYLES[k % len(STYLES)]
     width = 0.8 if thin else 1.2 + 1.2 * (n - 1 - k) / max(n - 1, 1)   # first widest

@@ -1,0 +1,282 @@
+"""SIGINT and SIGTERM at any moment of a run end it as ``interrupted``: exit 130 (143 for
+SIGTERM), one line, no traceback, the rows so far in results.csv and run.json final.
+
+The FMUs run in the master's interpreter (cruisefmu's runtime): a KeyboardInterrupt
+raised inside one of their calls would be caught by the slave and reported as an FMU
+error, so the signal must never be acted on inside an FMU call (cruisefmu.cosim.interrupts).
+The moments: seeded random times within the run (instantiation, trim, steps, the end),
+and signals sent from inside an FMU's fmi2DoStep, inside the trim's FMU calls and inside
+the airframe trim itself.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import cruisefmu
+from scenario_files import copy_scenario
+
+STOP_S = "6"  # 600 steps: a short run
+
+
+@pytest.fixture(scope="module")
+def scenario(fmu_dir, tmp_path_factory) -> Path:
+    return copy_scenario("velocity_step", tmp_path_factory.mktemp("sc"), fmu_dir)
+
+
+def _command(scenario: Path, out: Path) -> list[str]:
+    return ["run", str(scenario), "--out", str(out), "--quiet", "--no-plots", "--stop-time", STOP_S]
+
+
+def _start(argv: list[str], code: str | None = None) -> subprocess.Popen:
+    """``cruisefmu`` in a fresh process (``code``: a wrapper that patches, then calls main)."""
+    if code is None:
+        args = [sys.executable, "-m", "cruisefmu", *argv]
+    else:
+        args = [sys.executable, "-c", code, *argv]
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _record(out: Path) -> dict | None:
+    try:
+        return json.loads((out / "run.json").read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _wait_for_record(proc: subprocess.Popen, out: Path, timeout_s: float = 120.0) -> float:
+    """Wait until run.json exists (the run has started); returns the time it appeared."""
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if (out / "run.json").exists():
+            return time.monotonic()
+        if proc.poll() is not None:
+            raise AssertionError(f"ended before the run started: {proc.communicate()}")
+        time.sleep(0.005)
+    raise AssertionError("no run.json")
+
+
+def _rows(out: Path) -> list[list[str]]:
+    with open(out / "results.csv", newline="") as f:
+        return list(csv.reader(f))
+
+
+def _check_interrupted(proc: subprocess.Popen, out: Path, full_rows: int, signame: str = "SIGINT"):
+    _, err = proc.communicate(timeout=120)
+    status = {"SIGINT": 130, "SIGTERM": 143}[signame]
+    assert proc.returncode == status, (proc.returncode, err)
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert f"interrupted by {signame}" in err, err
+    record = _record(out)
+    assert record["status"] == "interrupted", record["status"]
+    assert signame in record["message"] and record["finished_utc"] is not None
+    rows = _rows(out)
+    header, data = rows[0], rows[1:]
+    assert all(len(r) == len(header) for r in data)  # every row written whole
+    assert len(data) <= full_rows  # all of them when the signal came after the last step
+    if data:  # every step reached is in the file: the rows so far
+        assert float(data[-1][0]) == pytest.approx(record["time_reached_s"])
+        assert len(data) == record["steps"] + 1
+    return record
+
+
+@pytest.fixture(scope="module")
+def calibration(scenario, tmp_path_factory):
+    """One uninterrupted run: its row count, and how long it runs after run.json appears."""
+    out = tmp_path_factory.mktemp("calibration") / "out"
+    proc = _start(_command(scenario, out))
+    appeared = _wait_for_record(proc, out)
+    while proc.poll() is None and (_record(out) or {}).get("status", "running") == "running":
+        time.sleep(0.005)
+    duration = time.monotonic() - appeared
+    proc.communicate(timeout=120)
+    assert proc.returncode == 0
+    return len(_rows(out)) - 1, duration
+
+
+def _interrupt_at_random_moments(scenario, calibration, tmp_path, count: int, seed: int):
+    full_rows, duration = calibration
+    rng = random.Random(seed)
+    states = []
+    for k in range(count):
+        out = tmp_path / f"run{k}"
+        proc = _start(_command(scenario, out))
+        _wait_for_record(proc, out)
+        time.sleep(rng.uniform(0.0, 0.9 * duration))
+        proc.send_signal(signal.SIGINT)
+        states.append(_check_interrupted(proc, out, full_rows))
+    return states
+
+
+def test_sigint_at_ten_random_moments_of_a_run_ends_interrupted(scenario, calibration, tmp_path):
+    states = _interrupt_at_random_moments(scenario, calibration, tmp_path, 10, seed=18)
+    assert len(states) == 10
+
+
+@pytest.mark.slow
+def test_sigint_at_fifty_random_moments_of_a_run_ends_interrupted(scenario, calibration, tmp_path):
+    _interrupt_at_random_moments(scenario, calibration, tmp_path, 50, seed=1818)
+
+
+def test_sigterm_ends_the_run_interrupted_with_status_143(scenario, calibration, tmp_path):
+    out = tmp_path / "term"
+    proc = _start(_command(scenario, out))
+    _wait_for_record(proc, out)
+    time.sleep(0.5 * calibration[1])
+    proc.send_signal(signal.SIGTERM)
+    _check_interrupted(proc, out, calibration[0], "SIGTERM")
+
+
+# A wrapper that sends SIGINT to its own process from inside a chosen call, then runs the
+# command line in the same process. The slaves' code comes from the FMUs' bundles, loaded
+# at the first instantiation: the base class is patched right after that.
+INSIDE = r"""
+import os, signal, sys
+import cruisefmu.cosim.instance as instance
+import cruisefmu.flight.initializer as initializer
+import cruisefmu.flight.trim as trim
+where = os.environ["CRUISEFMU_TEST_INSIDE"]
+state = {"calls": 0, "in_trim": False, "sent": False}
+
+def send():
+    if not state["sent"]:
+        state["sent"] = True
+        os.kill(os.getpid(), signal.SIGINT)
+
+def patch_slaves():
+    for name, module in list(sys.modules.items()):
+        if name.startswith("cruisefmu_bundle_") and name.endswith(".slaves.base"):
+            cls = module.ModelSlave
+            if getattr(cls, "_patched", False):
+                continue
+            cls._patched = True
+            do_step, get_real = cls.do_step, cls.get_real
+            def patched_do_step(self, t, h, _do_step=do_step):
+                state["calls"] += 1
+                if where == "do_step" and state["calls"] == 50:
+                    send()
+                return _do_step(self, t, h)
+            def patched_get_real(self, vrs, _get_real=get_real):
+                if where == "trim_fmu_call" and state["in_trim"]:
+                    send()
+                return _get_real(self, vrs)
+            cls.do_step, cls.get_real = patched_do_step, patched_get_real
+
+init = instance.Instance.__init__
+def patched_init(self, *a, **k):
+    init(self, *a, **k)
+    patch_slaves()
+instance.Instance.__init__ = patched_init
+
+start_values = initializer.TrimInitializer._start_values
+def patched_start_values(self, master):
+    state["in_trim"] = True
+    try:
+        return start_values(self, master)
+    finally:
+        state["in_trim"] = False
+initializer.TrimInitializer._start_values = patched_start_values
+
+trim_airframe = trim.trim_airframe
+def patched_trim_airframe(*a, **k):
+    if where == "trim_airframe":
+        send()
+    return trim_airframe(*a, **k)
+trim.trim_airframe = patched_trim_airframe
+
+from cruisefmu.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("where", ["do_step", "trim_fmu_call", "trim_airframe"])
+def test_sigint_inside_an_fmu_call_or_the_trim_ends_interrupted(scenario, calibration, tmp_path,
+                                                                where):
+    """The signal arrives while the FMU's own Python code runs (fmi2DoStep of the 50th
+    step; an fmi2GetReal of the trim) or in the airframe trim: the FMU does not see it,
+    the master stops at its next check."""
+    out = tmp_path / where
+    env = {**os.environ, "CRUISEFMU_TEST_INSIDE": where}
+    proc = subprocess.Popen([sys.executable, "-c", INSIDE, *_command(scenario, out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    record = _check_interrupted(proc, out, calibration[0])
+    assert not any("KeyboardInterrupt" in m for log in record["fmu_log"].values() for m in log)
+    if where == "do_step":  # the 50th fmi2DoStep of three instances: step 17
+        assert 0 < record["steps"] < 30
+    else:  # before the first step
+        assert record["steps"] == 0
+
+
+# ---------------------------------------------------------------- the Python API
+def _sigint_at(time_s: float):
+    def send(master):
+        os.kill(os.getpid(), signal.SIGINT)
+    return cruisefmu.TimedEvent(time_s, send)
+
+
+def test_simulate_interrupted_raises_interrupted_with_the_samples_so_far(scenario):
+    with pytest.raises(KeyboardInterrupt) as caught:
+        cruisefmu.simulate(scenario, stop_time=3.0, events=[_sigint_at(1.0)])
+    exc = caught.value
+    assert isinstance(exc, cruisefmu.Interrupted) and exc.signum == signal.SIGINT
+    result = exc.result
+    assert result.status == "interrupted" and "SIGINT" in result.message
+    assert result.time_s[-1] == pytest.approx(1.01)  # the step the signal came in completes
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+
+def test_an_interrupted_api_run_leaves_run_json_final(scenario, tmp_path):
+    with pytest.raises(cruisefmu.Interrupted) as caught:
+        cruisefmu.run(scenario, tmp_path / "out", stop_time=3.0, events=[_sigint_at(0.5)])
+    record = json.loads((tmp_path / "out" / "run.json").read_text())
+    assert record["status"] == "interrupted" and record["steps"] == 51
+    assert len(_rows(tmp_path / "out")) - 1 == 52 == len(caught.value.result.time_s)
+    assert caught.value.where == tmp_path / "out" / "results.csv"
+
+
+def test_a_signal_with_its_own_handler_reaches_it_after_the_run(scenario):
+    """SIGTERM with a handler of the caller's: it is called once the run is wound up."""
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def handler(signum, frame):
+        seen.append(signum)
+        raise Stop
+
+    def term(master):
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        with pytest.raises(Stop):
+            cruisefmu.simulate(scenario, stop_time=2.0, events=[cruisefmu.TimedEvent(0.5, term)])
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert seen == [signal.SIGTERM]
+
+
+def test_stepping_by_hand_a_signal_inside_a_step_stops_after_it(scenario):
+    """open_system: the step the signal comes in completes, then Interrupted; the system
+    stays usable."""
+    with cruisefmu.open_system(scenario, stop_time=2.0, events=[_sigint_at(0.5),
+                                                                _sigint_at(1.0)]) as master:
+        master.simulate_until(0.5)
+        with pytest.raises(cruisefmu.Interrupted):
+            master.step()  # the event at 0.5 s sends the signal inside this step
+        assert master.time_s == pytest.approx(0.51)
+        with pytest.raises(cruisefmu.Interrupted):
+            master.simulate_until(2.0)
+        assert master.time_s == pytest.approx(1.01)
+        assert master.simulate_until(1.5) == pytest.approx(1.5)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -1,0 +1,171 @@
+"""File-system failures on the output side once the output folder itself is fine: a
+folder where a result file goes, a file that cannot be written, a disk that fills up
+during the run, a second run into the same folder. Each is one line with exit 2 (an
+``OutputError`` in Python), and run.json is final whenever the run started."""
+from __future__ import annotations
+
+import errno
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import cruisefmu
+from cruisefmu.cli import main
+from cruisefmu.cosim import observers
+from scenario_files import copy_scenario
+
+
+@pytest.fixture(scope="module")
+def scenario(fmu_dir, tmp_path_factory) -> Path:
+    return copy_scenario("cruise", tmp_path_factory.mktemp("sc"), fmu_dir)
+
+
+def _run(capsys, *argv) -> tuple[int, str]:
+    status = main([str(a) for a in argv])
+    return status, capsys.readouterr().err
+
+
+def _one_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in err, err
+    return lines[0]
+
+
+def _record(folder: Path) -> dict:
+    return json.loads((folder / "run.json").read_text())
+
+
+@pytest.mark.parametrize("name", ["results.csv", "run.json", "outputs.png"])
+def test_a_folder_in_the_way_of_a_result_file_is_one_line_before_anything_runs(
+        tmp_path, scenario, capsys, name):
+    out = tmp_path / "out"
+    (out / name).mkdir(parents=True)
+    status, err = _run(capsys, "run", scenario, "--out", out, "--quiet", "--stop-time", "1")
+    line = _one_line(err)
+    assert status == 2 and f"--out {out}" in line and str(out / name) in line
+    assert "is a folder" in line
+    assert not (out / "results.csv").is_file() and not (out / "run.json").is_file()
+    with pytest.raises(cruisefmu.OutputError, match=r"out_dir= .*is a folder"):
+        cruisefmu.run(scenario, out, stop_time=1.0)
+
+
+def _fail_writes_after(monkeypatch, rows: int, error: int):
+    """results.csv writes fail once ``rows`` rows have been written (ENOSPC: the disk is
+    full; EACCES: the permission taken away)."""
+    write = os.write
+    count = {"rows": 0}
+
+    def failing(fd, data):
+        if fd == getattr(failing, "fd", None):
+            count["rows"] += bytes(data).count(b"\n")
+            if count["rows"] > rows:
+                raise OSError(error, os.strerror(error))
+        return write(fd, data)
+
+    real_open = os.open
+
+    def opening(path, flags, *args):
+        fd = real_open(path, flags, *args)
+        if str(path).endswith("results.csv"):
+            failing.fd = fd
+        return fd
+
+    monkeypatch.setattr(observers.os, "write", failing)
+    monkeypatch.setattr(observers.os, "open", opening)
+    monkeypatch.setattr(observers.CsvRecorder, "__init__", _flushing_every_row)
+
+
+_init = observers.CsvRecorder.__init__
+
+
+def _flushing_every_row(self, path, ports=None, units=None, flush_every_s=1.0):
+    _init(self, path, ports, units, flush_every_s=-1.0)
+
+
+@pytest.mark.parametrize("error, cause", [(errno.ENOSPC, "No space left on device"),
+                                          (errno.EACCES, "Permission denied")])
+def test_a_write_that_fails_during_the_run_is_one_line_and_run_json_is_final(
+        tmp_path, scenario, capsys, monkeypatch, error, cause):
+    out = tmp_path / "out"
+    _fail_writes_after(monkeypatch, 50, error)
+    status, err = _run(capsys, "run", scenario, "--out", out, "--quiet", "--stop-time", "2")
+    line = _one_line(err)
+    assert status == 2 and str(out / "results.csv") in line and cause in line
+    record = _record(out)
+    assert record["status"] == "failed" and cause in record["message"]
+    assert record["finished_utc"] is not None
+    text = (out / "results.csv").read_text()
+    assert text.endswith("\n") and text.count("\n") == 50  # whole rows only: the header and 49
+
+
+def test_a_write_that_fails_in_the_api_raises_output_error(tmp_path, scenario, monkeypatch):
+    _fail_writes_after(monkeypatch, 20, errno.ENOSPC)
+    with pytest.raises(cruisefmu.OutputError, match="No space left on device"):
+        cruisefmu.run(scenario, tmp_path / "out", stop_time=2.0)
+    assert _record(tmp_path / "out")["status"] == "failed"
+
+
+def test_a_disk_that_fills_up_during_the_run_leaves_run_json_final(tmp_path, scenario):
+    """A real full disk: a 64 KiB tmpfs in a private mount namespace (root only)."""
+    if os.geteuid() != 0 or shutil.which("unshare") is None:
+        pytest.skip("needs root and unshare to mount a small tmpfs")
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    out = disk / "out"
+    script = (f"mount -t tmpfs -o size=64k tmpfs {disk} || exit 77; "
+              f"{sys.executable} -m cruisefmu run {scenario} --out {out} --quiet --no-plots "
+              f"--stop-time 10; status=$?; cat {out}/run.json; "
+              f"tail -c 2 {out}/results.csv | od -An -c; exit $status")
+    proc = subprocess.run(["unshare", "-m", "sh", "-c", script], capture_output=True, text=True,
+                          timeout=300)
+    if proc.returncode == 77:
+        pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.strip()}")
+    line = _one_line(proc.stderr)
+    assert proc.returncode == 2 and "No space left on device" in line, proc.stderr
+    record = json.loads(proc.stdout[:proc.stdout.rindex("}") + 1])
+    assert record["status"] == "failed" and "No space left on device" in record["message"]
+    assert record["finished_utc"] is not None
+    assert proc.stdout.split()[-2:] == ["\\r", "\\n"]  # results.csv ends with a whole row
+
+
+def test_a_second_run_into_the_same_folder_refuses_naming_it(tmp_path, scenario, capsys):
+    out = tmp_path / "out"
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from pathlib import Path; "
+         "from cruisefmu.cosim.run_folder import folder_lock\n"
+         "with folder_lock(Path(sys.argv[1])):\n    print('held', flush=True); time.sleep(120)",
+         str(out)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        status, err = _run(capsys, "run", scenario, "--out", out, "--quiet", "--stop-time", "1")
+        line = _one_line(err)
+        assert status == 2 and f"--out {out}" in line and "another run is writing" in line
+        assert f"process {holder.pid}" in line
+        assert not (out / "run.json").exists()
+        with pytest.raises(cruisefmu.OutputError, match="another run is writing"):
+            cruisefmu.run(scenario, out, stop_time=1.0)
+    finally:
+        holder.kill()
+        holder.wait()
+    status, err = _run(capsys, "run", scenario, "--out", out, "--quiet", "--stop-time", "1")
+    assert status == 0, err  # the lock goes with the process that held it
+
+
+def test_two_runs_started_at_once_into_one_folder_one_refuses(tmp_path, scenario):
+    out = tmp_path / "out"
+    argv = [sys.executable, "-m", "cruisefmu", "run", str(scenario), "--out", str(out), "--quiet",
+            "--no-plots", "--stop-time", "3"]
+    first = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True)
+    while not (out / "run.json").exists() and first.poll() is None:
+        time.sleep(0.01)
+    second = subprocess.run(argv, stderr=subprocess.PIPE, text=True, timeout=300)
+    first.communicate(timeout=300)
+    assert first.returncode == 0
+    assert second.returncode == 2 and "another run is writing" in second.stderr
+    assert _record(out)["status"] == "completed"
