@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from cruisefmu.flight import monolithic
+from cruisefmu.studies import convergence
 from cruisefmu.errors import UserError
 from cruisefmu.cosim.master import Master, initial_values, record_ports
 from cruisefmu.cosim.observers import CallbackObserver
@@ -203,7 +204,7 @@ def test_monolithic_commands():
 
 
 def _check_convergence(points, absolute=1e-4):
-    orders = monolithic.observed_orders(points)
+    orders = convergence.observed_orders(points)
     errors = [p.error for p in points]
     assert all(a > b for a, b in zip(errors, errors[1:])), errors
     assert all(0.7 < q < 2.5 for q in orders), orders
@@ -217,7 +218,7 @@ def _check_convergence(points, absolute=1e-4):
 def test_cosimulation_converges_to_the_monolithic_model(open_loop):
     """Elevator doublet (-2, +2 deg about the trim, 1 s each) on the open loop,
     4 s, communication steps 0.04 ... 0.005 s (docs/master.md)."""
-    points, mono = monolithic.convergence(open_loop.with_stop_time(4.0), "complex")
+    points, mono = convergence.convergence(open_loop.with_stop_time(4.0), "complex")
     orders = _check_convergence(points)
     assert np.ptp(mono["theta_rad"]) > math.radians(2.0)  # a real manoeuvre, not a trim hold
     print("errors", [f"{p.step_s:g}: {p.error:.3g}" for p in points], "orders", orders)
@@ -229,7 +230,7 @@ def test_cosimulation_converges_to_the_monolithic_model(open_loop):
 def test_cosimulation_converges_long(open_loop, fmu_dir, engine, fmu, method):
     sc = open_loop.with_fmu("engine", fmu_dir / fmu).with_stop_time(20.0)
     sc = replace(sc, algorithm=replace(sc.algorithm, method=method))
-    points, _ = monolithic.convergence(sc, engine)
+    points, _ = convergence.convergence(sc, engine)
     _check_convergence(points, absolute=1e-3)
 
 
