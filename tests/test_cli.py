@@ -89,6 +89,9 @@ def test_trim_throttle_rises_with_speed_above_minimum_power(capsys):
     (("--altitude", "-2500"), "altitude"),
     (("--gamma", "15"), "power is insufficient"),
     (("--gamma", "60"), "flight-path angle"),
+    (("--speed", "54", "--altitude", "30000"), "altitude 30000 m is above the engine data"),
+    (("--speed", "200", "--altitude", "30000"), "altitude 30000 m is above the engine data"),
+    (("--speed", "5"), "speed 5 m/s is too slow"),
 ])
 def test_bad_arguments_exit_2_with_one_line(capsys, command, argv, cause):
     """Each bad condition: exit status 2, one stderr line naming the cause, no traceback."""

@@ -85,6 +85,31 @@ def test_connection_blocks_are_numbered_from_1_with_their_line(cruise, tmp_path)
     assert block + 1 == 14
 
 
+@pytest.mark.parametrize("speed, altitude, blamed", [(5.0, 2438.0, "speed 5 m/s is too slow"),
+                                                     (54.0, 30000.0, "altitude_m=30000.0"),
+                                                     (54.0, 10500.0, "power is insufficient")])
+def test_an_impossible_trim_raises_naming_the_keys_and_the_limit(cruise, fmu_dir, speed,
+                                                                 altitude, blamed):
+    """From a file: the file and its initial.* keys; from Python: the TrimInitializer."""
+    text = cruise.read_text().replace("airspeed_mps = 54.0", f"airspeed_mps = {speed}").replace(
+        "altitude_m = 2438.0", f"altitude_m = {altitude}")
+    path = cruise.with_name(f"trim_{speed:g}_{altitude:g}.toml")
+    path.write_text(text)
+    with pytest.raises(cruisefmu.UserError) as caught:
+        cruisefmu.simulate(path, stop_time=1.0)
+    message = str(caught.value)
+    assert message.startswith(f"{path}: initial.airspeed_mps = {speed:g}, initial.altitude_m = "
+                              f"{altitude:g}, initial.flight_path_deg = 0: no steady flight: ")
+    assert blamed in message and caught.value.result.status == "failed"
+    builder = cruisefmu.SystemBuilder("ol", stop_time_s=1.0)
+    builder.add("airframe", fmu_dir / "Airframe.fmu").add("engine", fmu_dir / "EngineComplex.fmu")
+    builder.connect("engine.thrust_N", "airframe.thrust_N")
+    builder.initializer(cruisefmu.TrimInitializer(speed, altitude, autopilot=None))
+    with pytest.raises(cruisefmu.UserError, match=rf"TrimInitializer\(airspeed_mps={speed:g}, "
+                                                  rf"altitude_m={altitude:g}.*: no steady flight: "):
+        cruisefmu.simulate(builder)
+
+
 # ---------------------------------------------------------------- the caller's own code
 def test_an_exception_in_a_signal_function_propagates_with_its_traceback(cruise):
     def reference(t_s):
