@@ -3,14 +3,14 @@
 An FMU whose model runs in this interpreter (a pythonfmu slave under cruisefmu's
 runtime) would catch the ``KeyboardInterrupt`` that Python's default SIGINT handler
 raises inside its ``fmi2DoStep`` or ``fmi2GetReal`` and report an FMU error. So while a
-master has FMUs loaded (``installed()``), this module's handler takes both signals;
+master has FMUs loaded (a ``Handler`` held), this module's handler takes both signals;
 inside a ``section()`` (an FMU call, a step, the end of a run) it only records the
 signal, and the master stops at its next check (between communication steps, between
 initialization calls: ``check()``) with status ``interrupted``. When the outermost
 section ends with a signal recorded, and outside sections at once, the signal goes to
 the handler that was there before: Python's own SIGINT handler and ``raise_interrupted``
-raise ``Interrupted`` (a ``KeyboardInterrupt``), the default SIGTERM action ends the
-process, another handler is called (docs/decisions.md).
+raise ``Interrupted`` (a ``KeyboardInterrupt``), the default action (SIGTERM's) ends
+the process, another handler is called (docs/decisions.md).
 
 Only the main thread takes signals; elsewhere these functions do nothing. A signal
 that was ignored (``SIG_IGN``, e.g. SIGINT of a background job) stays ignored.
@@ -82,10 +82,10 @@ def _deliver(signum: int, section) -> None:
     if previous in (signal.default_int_handler, raise_interrupted):
         raise Interrupted(signum, getattr(section, "result", None),
                           getattr(section, "where", None)) from None
-    if previous == signal.SIG_DFL:  # the default action (SIGTERM: end the process), now
+    if previous == signal.SIG_DFL:  # the default action, now: the process ends
         signal.signal(signum, signal.SIG_DFL)
         signal.raise_signal(signum)
-        signal.signal(signum, _handler)  # not reached for SIGTERM; SIGINT's default raises above
+        signal.signal(signum, _handler)  # only if the signal is blocked and did not end it
     elif callable(previous):
         previous(signum, None)
 
@@ -116,7 +116,7 @@ def _uninstall() -> None:
 
 
 class Handler:
-    """While held (``installed``), SIGINT and SIGTERM go to this module's handler.
+    """While held, SIGINT and SIGTERM go to this module's handler.
     ``acquire`` and ``release`` pair up; the previous handlers come back at the last
     release."""
 
@@ -132,16 +132,6 @@ class Handler:
         if self.held:
             self.held = False
             _uninstall()
-
-
-@contextmanager
-def installed():
-    handler = Handler()
-    handler.acquire()
-    try:
-        yield handler
-    finally:
-        handler.release()
 
 
 class Section:
@@ -181,13 +171,13 @@ def section():
 
 
 def pending() -> int | None:
-    """The signal recorded in the current section, or None."""
-    return _state.pending
+    """The signal recorded in the current section, or None (always in another thread)."""
+    return _state.pending if _state.pending is None or _in_main() else None
 
 
 def check() -> None:
     """Raise ``Interrupted`` when a signal was recorded in the current section (the
     master calls this between steps and between initialization calls). The signal
-    stays recorded: the outermost section acts on it too."""
-    if _state.pending is not None:
+    stays recorded: the outermost section acts on it too. Another thread's master runs on."""
+    if _state.pending is not None and _in_main():
         raise Interrupted(_state.pending)
