@@ -185,9 +185,9 @@ def run_into(system: System, out_dir: Path | str, progress: bool = True, pool=No
     returns the run as a ``Result`` (its ``state`` says how it ended). ``option`` names
     the folder in messages; ``also`` are more file names the caller writes there (checked
     for folders in the way); ``events`` are the master's ``TimedEvent``s. A file that
-    cannot be written raises ``OutputError`` with
-    run.json final; SIGINT/SIGTERM end the run as ``interrupted`` and raise
-    ``Interrupted`` (its ``result`` the samples so far) once run.json is final."""
+    cannot be written raises ``OutputError`` with run.json final; SIGINT/SIGTERM end the
+    run as ``interrupted`` and raise ``Interrupted`` (its ``result`` the samples so far)
+    once run.json is final."""
     out_dir = Path(out_dir)
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
