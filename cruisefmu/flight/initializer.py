@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from components.ports import AIRFRAME_TRIM_VARIABLES, ENGINE_REQUIRED, ENGINE_THROTTLE_START
 
 from ..cosim.initializers import Initializer
+from ..cosim.instance import FmuCallError
 from ..cosim.records import Port
 from ..errors import UserError
 
@@ -125,11 +126,17 @@ class TrimInitializer(Initializer):
 
         logged = len(engine.messages)
         full = thrust(1.0)  # the engine first: its data end before the atmosphere's
-        refused = [m for m in list(engine.messages)[logged:] if m.startswith("[warning]")]
-        if refused:  # the engine keeps its last outputs for inputs it does not accept
-            reason = refused[-1].split(": ", 1)[-1]
-            quantity = "altitude" if "altitude" in reason else "speed" if "airspeed" in reason \
-                else "power"
+        # the engine keeps its last outputs, with a warning, when it cannot compute them:
+        # an airspeed or altitude it does not accept is the condition's fault (bad input),
+        # anything else the FMU's (a failed run)
+        for message in list(engine.messages)[logged:]:
+            if not message.startswith("[warning]"):
+                continue
+            reason = message.split(": ", 1)[-1]
+            quantity = ("altitude" if "altitude_m=" in reason else
+                        "speed" if "airspeed_mps=" in reason else None)
+            if quantity is None:
+                raise FmuCallError(engine.name, "fmi2GetReal(thrust_N)", 1, message)
             raise TrimError(quantity, f"{quantity}: the engine FMU {engine.info.path.name} "
                             f"refuses the condition: {reason}")
         airframe_params = system.parameters[self.airframe]
