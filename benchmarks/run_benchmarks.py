@@ -153,6 +153,8 @@ def in_process_slaves(repeats: int) -> float:
         slaves, vr = {}, {}
         for name in system.order:
             s = classes[name](instance_name=name, resources=tempfile.gettempdir(), visible=False)
+            s.setup_experiment(alg.start_time_s, None, None)  # the FMI 2.0 calling sequence
+            s.enter_initialization_mode()
             vr[name] = {v.name: r for r, v in s.vars.items()}
             for var, value in system.parameters[name].items():
                 s.set_real([vr[name][var]], [value])
@@ -207,6 +209,8 @@ def bridge_cost(calls: int = 20000) -> tuple[float, float]:
         fmi.append((time.perf_counter() - t) / calls)
     m.close()
     s = EngineComplex(instance_name="e", resources=tempfile.gettempdir(), visible=False)
+    s.setup_experiment(0.0, None, None)
+    s.enter_initialization_mode()
     s.exit_initialization_mode()
     py = []
     for _ in range(5):

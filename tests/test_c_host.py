@@ -140,7 +140,8 @@ def test_c_host_gets_the_python_models_thrust_and_exits_cleanly(host, fmus, tmp_
 
 
 def test_c_host_logger_receives_the_discard_message_of_a_bad_input(host, fmus, tmp_path):
-    res = run_host(host, [fmu_args(*fmus["EngineComplex"], {"airspeed_mps": -1.0}, ("thrust_N",))],
+    # no outputs asked for: fmi2GetReal of them would be fmi2Error before the step
+    res = run_host(host, [fmu_args(*fmus["EngineComplex"], {"airspeed_mps": -1.0}, ())],
                    3, 0.1, tmp_path)
     assert res.returncode == 3, res.stdout + res.stderr
     assert "status doStep 2" in res.stdout

@@ -564,35 +564,58 @@ def test_fmu_state_get_set_and_serialize_replay_bit_identically(unzipped, trim_p
 
 
 # --------------------------------------------------------------------------- bad input
-BAD_ENGINE_INPUTS = [("airspeed_mps", math.nan), ("airspeed_mps", math.inf),
-                     ("airspeed_mps", -5.0), ("altitude_m", 20000.0), ("altitude_m", -math.inf),
-                     ("throttle_norm", math.nan)]
+FMI2_ERROR = 3
+NON_FINITE_INPUTS = [("EngineSimple", "airspeed_mps", math.nan), ("EngineComplex", "airspeed_mps",
+                     math.inf), ("EngineSimple", "throttle_norm", math.nan),
+                     ("EngineComplex", "altitude_m", -math.inf), ("Airframe", "thrust_N", math.nan),
+                     ("Autopilot", "q_radps", math.nan)]
+BAD_ENGINE_INPUTS = [("airspeed_mps", -5.0), ("altitude_m", 20000.0)]
 
 
-def _assert_discard_names(fmu, name, value):
-    with pytest.raises(FMICallException) as exc:
-        fmu.step(0.1)
-    assert exc.value.status == FMI2_DISCARD
-    fmu.time -= 0.1
-    discards = [m for s, c, m in fmu.messages() if s == FMI2_DISCARD]
-    assert discards, fmu.messages()
-    assert f"{name}={float(value)!r}" in discards[-1]
-    assert discards[-1].startswith(f"{fmu.name} at t=")
+def _errors(fmu) -> list[str]:
+    return [m for s, c, m in fmu.messages() if s == FMI2_ERROR]
+
+
+@pytest.mark.parametrize("model,name,value", NON_FINITE_INPUTS)
+def test_a_non_finite_input_is_refused_by_set_real_and_changes_nothing(unzipped, trim_point, model,
+                                                                       name, value):
+    start = _trim_start(trim_point) if model == "Airframe" else {}
+    with Instance(unzipped, model, **start) as fmu:
+        fmu.step(0.05)
+        before, inputs = fmu.outputs(), fmu.get(name)
+        with pytest.raises(FMICallException) as exc:
+            fmu.set(**{name: value})
+        assert exc.value.status == FMI2_ERROR
+        assert f"{name}={value!r} is not a finite number" in _errors(fmu)[-1]
+        assert fmu.get(name) == inputs and fmu.outputs() == before   # nothing was written
+        fmu.step(0.05)                                                  # and the FMU steps on
 
 
 @pytest.mark.parametrize("model", ["EngineSimple", "EngineComplex"])
 @pytest.mark.parametrize("name,value", BAD_ENGINE_INPUTS)
-def test_bad_engine_input_discards_the_step_with_a_message_and_the_engine_recovers(unzipped, model,
-                                                                                   name, value):
+def test_an_engine_input_outside_the_model_gives_no_outputs_and_a_discarded_step(unzipped, model,
+                                                                                 name, value):
+    """Finite but outside the model (negative airspeed, 20 km): fmi2GetReal of the outputs is
+    fmi2Error (no stale values), fmi2DoStep is fmi2Discard naming the input; the FMU state
+    saved before the step brings the instance back."""
     with Instance(unzipped, model, throttle_start_norm=0.4, throttle_norm=0.7) as fmu:
         fmu.step(0.1)
-        before = fmu.outputs()
+        before, saved = fmu.outputs(), fmu.slave.getFMUstate()
         fmu.set(**{name: value})
-        _assert_discard_names(fmu, name, value)
-        assert fmu.outputs() == before          # the last valid outputs, with a warning
-        assert any(name in m for s, c, m in fmu.messages() if s == 1)
-        fmu.set(**{name: {"airspeed_mps": 54.0, "altitude_m": 2438.0, "throttle_norm": 0.7}[name]})
-        assert fmu.outputs() == before         # the discarded step left the actuator alone
+        with pytest.raises(FMICallException) as exc:
+            fmu.outputs()
+        assert exc.value.status == FMI2_ERROR
+        assert f"{name}={value!r}" in _errors(fmu)[-1], fmu.messages()
+        with pytest.raises(FMICallException) as exc:
+            fmu.step(0.1)
+        assert exc.value.status == FMI2_DISCARD
+        discards = [m for s, c, m in fmu.messages() if s == FMI2_DISCARD]
+        assert discards[-1].startswith(f"{fmu.name} at t=") and f"{name}={value!r}" in discards[-1]
+        with pytest.raises(FMICallException):       # stepFailed: no step without a restore
+            fmu.step(0.1)
+        fmu.slave.setFMUstate(saved)
+        fmu.slave.freeFMUstate(saved)
+        assert fmu.outputs() == before               # the discarded step left the actuator alone
         fmu.step(0.1)
         position = fmu.get("throttle_position_norm")[0]
         assert position > before["throttle_position_norm"]
@@ -600,28 +623,19 @@ def test_bad_engine_input_discards_the_step_with_a_message_and_the_engine_recove
             ENGINES[model].evaluate(position, 54.0, 2438.0).thrust_N, rel=1e-12)
 
 
-def test_nan_thrust_into_the_airframe_discards_the_step_and_keeps_the_state(unzipped, trim_point):
-    with Instance(unzipped, "Airframe", **_trim_start(trim_point)) as fmu:
-        fmu.step(0.05)
-        before = fmu.outputs()
-        fmu.set(thrust_N=math.nan)
-        assert all(math.isfinite(v) for v in fmu.outputs().values())
-        _assert_discard_names(fmu, "thrust_N", math.nan)
-        fmu.set(thrust_N=trim_point.thrust_N)
-        assert fmu.outputs() == before
-        fmu.step(0.05)
-        assert fmu.get("airspeed_mps")[0] == pytest.approx(54.0, abs=1e-9)
-
-
-def test_nan_measurement_into_the_autopilot_discards_the_step(unzipped):
-    with Instance(unzipped, "Autopilot", **AP_INPUTS, **AP_REFS) as fmu:
-        fmu.step(0.05)
-        before = fmu.outputs()
-        fmu.set(q_radps=math.nan)
-        _assert_discard_names(fmu, "q_radps", math.nan)
-        assert fmu.outputs() == before
-        fmu.set(q_radps=AP_INPUTS["q_radps"])
-        fmu.step(0.05)
+def test_a_low_speed_floor_of_zero_is_refused_with_its_range(unzipped):
+    """T = P/V is singular at V = 0: the floor min_airspeed_mps must stay >= 1 m/s."""
+    fmu = FMU2Slave(guid=unzipped["EngineSimple"][1].guid, unzipDirectory=unzipped["EngineSimple"][0],
+                    modelIdentifier="EngineSimple", instanceName="floor")
+    fmu.instantiate(callbacks=CALLBACKS, loggingOn=True)
+    vr = {v.name: v.valueReference for v in unzipped["EngineSimple"][1].modelVariables}
+    fmu.setupExperiment(startTime=0.0)
+    with pytest.raises(FMICallException) as exc:
+        fmu.setReal([vr["min_airspeed_mps"]], [0.0])
+    assert exc.value.status == FMI2_ERROR
+    message = [m for n, s, c, m in LOG if n == "floor" and s == FMI2_ERROR][-1]
+    assert "min_airspeed_mps=0.0 is outside its range [1, 100] m/s" in message
+    fmu.freeInstance()
 
 
 # --------------------------------------------------------------------------- isolation
@@ -767,16 +781,3 @@ def test_each_fmu_can_be_instantiated_200_times_in_one_process(fmu_dir, tmp_path
     for model, got in r.items():
         assert len(got["values"]) == 5 and len(set(got["values"])) == 1, (model, got)
         assert got["refcount"] == got["references"], (model, got)
-
-
-def test_a_division_by_zero_in_the_outputs_is_a_warning_not_a_fatal_error(unzipped):
-    """With the low-speed floor set to 0, T = P/V is singular at V = 0: the
-    instance warns, keeps its last outputs and stays usable."""
-    with Instance(unzipped, "EngineSimple", min_airspeed_mps=0.0, airspeed_mps=20.0) as fmu:
-        before = fmu.outputs()
-        fmu.set(airspeed_mps=0.0)
-        assert fmu.outputs() == before
-        assert any("division by zero" in m for s, c, m in fmu.messages() if s == 1)
-        fmu.set(airspeed_mps=40.0)
-        fmu.step(0.1)
-        assert fmu.get("thrust_N")[0] == pytest.approx(before["thrust_N"] / 2.0, rel=1e-12)

@@ -14,6 +14,8 @@ from fmpy.fmi2 import FMU2Slave
 from components import airframe as af
 from components.integrator import advance
 from components.slaves.airframe import GROUND_TOLERANCE_M, Airframe
+from components.slaves.base import InitializationError
+from components.slaves.fmi_states import StateError
 from cruisefmu.cosim.results import read_results, run_scenario
 from cruisefmu.cosim.scenario import load
 from cruisefmu.flight.plant import Aircraft
@@ -26,6 +28,8 @@ DIVE = dict(airspeed_start_mps=54.0, theta_start_rad=-0.3, altitude_start_m=50.0
 
 def _in_process(**start) -> Airframe:
     slave = Airframe(instance_name="airframe")
+    slave.setup_experiment(0.0)
+    slave.enter_initialization_mode()
     for name, value in start.items():
         setattr(slave, name, float(value))
     slave.exit_initialization_mode()
@@ -67,8 +71,10 @@ def test_a_dive_ends_in_ground_contact_at_the_crossing_with_the_state_frozen(gro
     frozen = slave.compute_outputs()
     assert frozen["altitude_m"] == pytest.approx(ground_m - GROUND_TOLERANCE_M, abs=1e-9)
     assert frozen["flight_path_rad"] < -0.1          # it was descending
-    for k in range(3):  # later steps: discard again, the state does not move
-        assert slave.do_step(t + k * h, h) is False
+    assert slave.fmi_state == "stepFailed"
+    for k in range(3):  # later steps are refused (stepFailed), the state does not move
+        with pytest.raises(StateError, match="fmi2DoStep is not allowed in state stepFailed"):
+            slave.do_step(t, h)
         assert slave.compute_outputs() == frozen
     assert slave.terminated
 
@@ -91,15 +97,15 @@ def test_fmu_state_from_before_the_contact_flies_again_and_a_fresh_instance_is_n
     (dict(altitude_max_m=1000.0), "altitude_start_m=2438.0 is above altitude_max_m=1000.0"),
 ])
 def test_bad_altitude_parameters_fail_the_initialization_naming_the_parameter(start, text):
-    slave = _in_process(**start)
-    assert slave.do_step(0.0, 0.01) is False and not slave.terminated
-    assert text in slave.log_queue[0].msg
+    with pytest.raises(InitializationError, match="initialization failed") as exc:
+        _in_process(**start)
+    assert text in str(exc.value)
 
 
 def test_the_fmu_returns_discard_at_the_contact_stays_put_and_flies_again_after_reset(fmu_dir,
                                                                                      tmp_path):
-    """As a host sees it through fmpy: doStep discards at the crossing, then again; after
-    fmi2Reset the instance flies the same flight."""
+    """As a host sees it through fmpy: doStep discards at the crossing, a later doStep is
+    refused (fmi2Error: state stepFailed); after fmi2Reset the instance flies the same flight."""
     fmu = fmu_dir / "Airframe.fmu"
     md = read_model_description(str(fmu))
     vr = {v.name: v.valueReference for v in md.modelVariables}
@@ -128,9 +134,9 @@ def test_the_fmu_returns_discard_at_the_contact_stays_put_and_flies_again_after_
     assert t == pytest.approx(_reference_crossing(DIVE, 0.0), abs=0.011)
     altitude = slave.getReal([vr["altitude_m"]])[0]
     assert altitude == pytest.approx(-GROUND_TOLERANCE_M, abs=1e-9)
-    with pytest.raises(FMICallException) as again:
+    with pytest.raises(FMICallException) as again:   # stepFailed: no more steps
         slave.doStep(t, 0.01)
-    assert again.value.status == FMI2_DISCARD
+    assert again.value.status == 3
     assert slave.getReal([vr["altitude_m"]])[0] == altitude
     slave.terminate()
     slave.reset()   # fmi2Reset: no longer terminated, the same flight again

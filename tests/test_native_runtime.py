@@ -82,6 +82,7 @@ def test_status_inquiries_answer_for_a_synchronous_slave(engine):
     assert s.getBooleanStatus(fmi2Terminated) is False
     assert s.getStatus(fmi2DoStepStatus) == 0
     assert "no step pending" in s.getStringStatus(fmi2PendingStatus)
+    saved = s.getFMUstate()
     s.setReal([vr["airspeed_mps"]], [-1.0])
     with pytest.raises(FMICallException) as exc:
         s.doStep(0.1, 0.1)
@@ -95,6 +96,8 @@ def test_status_inquiries_answer_for_a_synchronous_slave(engine):
     with pytest.raises(FMICallException) as exc:
         s.cancelStep()
     assert exc.value.status == 3
+    s.setFMUstate(saved)                                          # stepFailed: restore, then on
+    s.freeFMUstate(saved)
     s.setReal([vr["airspeed_mps"]], [40.0])
     s.doStep(0.1, 0.1)
     assert s.getBooleanStatus(fmi2Terminated) is False

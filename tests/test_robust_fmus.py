@@ -15,7 +15,8 @@ Bugs these tests found, now fixed, each pinned by a test below:
 * EngineComplex: fixed parameters that leave no propeller-chart point in the
   fit range (e.g. fit_advance_ratio_min = 5 > fit_advance_ratio_max) made
   numpy.polyfit raise TypeError, which reached pythonfmu as fmi2Fatal;
-  components/slaves/base.py now turns any exception of the model into a status.
+  components/slaves/base.py now turns any exception of the model into a status
+  (and such a range is now refused by fmi2SetReal: the parameters have ranges).
 * A tiny positive integration_step_s (e.g. 1e-300), or a huge finite
   communication step, made fmi2DoStep run an astronomical number of RK4 steps;
   components/integrator.py advance now refuses more than 100 000 substeps.
@@ -120,8 +121,10 @@ def test_random_values_never_crash_an_fmu_and_every_call_returns_a_status(fuzzed
         call, outcome = what.rsplit(": ", 1)
         assert outcome in ("ok", "discard", "error") or (
             outcome == "fatal" and call in KNOWN_FATAL.get(model, ())), what
-    # the search reached both valid steps and rejected ones, and read outputs after each
-    assert counts.get("doStep: ok", 0) > 10 and counts.get("doStep: discard", 0) > 10, counts
+    # the search reached both valid steps and rejected ones (discarded by the model, or
+    # refused: an illegal step, a step after a discard), and read outputs after each
+    rejected = counts.get("doStep: discard", 0) + counts.get("doStep: error", 0)
+    assert counts.get("doStep: ok", 0) > 10 and rejected > 10, counts
     assert counts.get("getReal after doStep: ok", 0) > 10, counts
     for fatal in summary["fatal"]:
         assert "expected non-empty vector" in fatal["message"], fatal
@@ -134,11 +137,15 @@ def _case(fmu_dir, model, parameters=(), start=(), steps=((), ()), h=0.05) -> di
             "steps": [{"inputs": [list(i) for i in inputs], "h": h} for inputs in steps]}
 
 
-BAD_INPUTS = [("EngineSimple", "airspeed_mps", v) for v in (NAN, INF, -INF, -1e308, -1.0)] + [
-    ("EngineComplex", "airspeed_mps", v) for v in (NAN, INF, -INF, -1e308, -1.0)] + [
-    ("EngineComplex", "altitude_m", 1e308), ("EngineSimple", "throttle_norm", NAN),
-    ("Airframe", "thrust_N", NAN), ("Airframe", "elevator_cmd_rad", -INF),
-    ("Autopilot", "q_radps", NAN), ("Autopilot", "airspeed_ref_mps", INF)]
+NON_FINITE_INPUTS = [("EngineSimple", "airspeed_mps", v) for v in (NAN, INF, -INF)] + [
+    ("EngineComplex", "airspeed_mps", v) for v in (NAN, INF, -INF)] + [
+    ("EngineSimple", "throttle_norm", NAN), ("Airframe", "thrust_N", NAN),
+    ("Airframe", "elevator_cmd_rad", -INF), ("Autopilot", "q_radps", NAN),
+    ("Autopilot", "airspeed_ref_mps", INF)]
+OUTSIDE_THE_MODEL = [("EngineSimple", "airspeed_mps", v) for v in (-1e308, -1.0)] + [
+    ("EngineComplex", "airspeed_mps", v) for v in (-1e308, -1.0)] + [
+    ("EngineComplex", "altitude_m", 1e308)]
+BAD_INPUTS = NON_FINITE_INPUTS + OUTSIDE_THE_MODEL
 KNOWN_BUGS = {   # key: (model, fixed parameters, communication step)
     "engine_fit_range": ("EngineComplex", [("fit_advance_ratio_min", 5.0)], 0.05),
     "tiny_step_engine": ("EngineSimple", [("integration_step_s", 1e-300)], 0.05),
@@ -167,21 +174,41 @@ def fixed(fmu_dir, tmp_path_factory):
     return dict(zip(cases, results))
 
 
-@pytest.mark.parametrize("model, name, value", BAD_INPUTS,
-                         ids=[f"{m}-{n}={v!r}" for m, n, v in BAD_INPUTS])
-def test_an_invalid_input_discards_the_step_with_a_message_naming_it(fixed, model, name, value):
-    """E.g. NaN airspeed into an engine: fmi2DoStep returns fmi2Discard and the log
-    names airspeed_mps; outputs stay readable and the next valid step runs."""
+@pytest.mark.parametrize("model, name, value", NON_FINITE_INPUTS,
+                         ids=[f"{m}-{n}={v!r}" for m, n, v in NON_FINITE_INPUTS])
+def test_a_non_finite_input_is_refused_by_set_real_naming_it_and_the_steps_go_on(fixed, model,
+                                                                                name, value):
+    """E.g. NaN airspeed into an engine: fmi2SetReal returns fmi2Error naming airspeed_mps
+    and writes nothing; outputs stay readable and every step runs."""
     result = fixed[f"bad:{model}:{name}:{value!r}"]
     events = result["events"]
     assert result["outcome"] == "completed", result
-    steps = [outcome for call, outcome in events if call == "doStep"]
-    assert steps == ["ok", "discard", "ok"], events
-    after = events.index(["doStep", "discard"]) + 1
-    assert events[after] == ["getReal after doStep", "ok"], events
-    discards = [m for status, _, m in result["messages"] if status == 2]
-    assert discards and name in discards[-1], result["messages"]
+    assert [outcome for call, outcome in events if call == "doStep"] == ["ok", "ok", "ok"], events
+    refused = events.index(["setReal inputs", "error"])
+    assert events[refused + 1] == ["getReal after setReal inputs", "ok"], events
+    errors = [m for status, _, m in result["messages"] if status == 3]
+    assert len(errors) == 1 and f"{name}={value!r} is not a finite number" in errors[0], errors
     assert all("Traceback" not in m and "Fatal" not in m for _, _, m in result["messages"])
+
+
+@pytest.mark.parametrize("model, name, value", OUTSIDE_THE_MODEL,
+                         ids=[f"{m}-{n}={v!r}" for m, n, v in OUTSIDE_THE_MODEL])
+def test_an_input_outside_the_model_discards_the_step_naming_it_and_ends_the_stepping(
+        fixed, model, name, value):
+    """E.g. a negative airspeed into an engine: fmi2DoStep returns fmi2Discard and the log
+    names airspeed_mps; the outputs cannot be computed (fmi2Error, no stale values) and the
+    next step is refused (state stepFailed)."""
+    result = fixed[f"bad:{model}:{name}:{value!r}"]
+    events = result["events"]
+    assert result["outcome"] == "completed", result
+    assert [outcome for call, outcome in events if call == "doStep"] == ["ok", "discard", "error"]
+    after = events.index(["doStep", "discard"]) + 1
+    assert events[after] == ["getReal after doStep", "error"], events
+    messages = result["messages"]
+    discards = [m for status, _, m in messages if status == 2]
+    assert len(discards) == 1 and name in discards[0], messages
+    assert any("fmi2DoStep is not allowed in state stepFailed" in m for s, _, m in messages)
+    assert all("Traceback" not in m and "Fatal" not in m for _, _, m in messages)
 
 
 def test_an_empty_propeller_fit_range_gives_an_error_status_not_fatal(fixed):

@@ -16,7 +16,8 @@ so a level trim at ground level does not touch it by round-off) the step stops a
 crossing, located within the RK4 substep by bisection on the substep length; the state
 is frozen there, one message ``ground contact at t=<time> s ...`` is logged (category
 logStatusDiscard), ``terminated`` is set (fmi2GetBooleanStatus(fmi2Terminated)) and
-the step returns fmi2Discard, as does every later step, without moving the state.
+the step returns fmi2Discard (state stepFailed: the host terminates, resets or restores an
+earlier FMU state). Parameter ranges and relations: docs/fmus.md.
 """
 from __future__ import annotations
 
@@ -33,6 +34,12 @@ from .base import InputError, ModelSlave, Terminated
 DEFAULT_ACTUATORS = {"elevator": actuators.ELEVATOR, "aileron": actuators.AILERON,
                      "rudder": actuators.RUDDER}
 GROUND_TOLERANCE_M = 1e-6  # a descent this far below the ground is contact, not round-off
+HALF_PI = 0.5 * math.pi
+# parameter ranges (docs/fmus.md): physical (positive) and finite, wide enough for studies
+MASS_RANGE_KG = (1.0, 10000.0)
+STEP_RANGE_S = (1e-6, 1.0)
+TIME_CONSTANT_RANGE_S = (1e-3, 10.0)
+RATE_LIMIT_RANGE_RADPS = (0.0, 100.0)
 
 
 class Airframe(ModelSlave):
@@ -44,32 +51,37 @@ class Airframe(ModelSlave):
         super().__init__(**kwargs)
         for name, doc in AIRFRAME_INPUTS:
             self.input(name, 0.0, doc)
-        starts = [("airspeed_start_mps", 54.0, "Initial true airspeed"),
-                  ("alpha_start_rad", 0.0, "Initial angle of attack"),
-                  ("beta_start_rad", 0.0, "Initial sideslip angle"),
-                  ("theta_start_rad", 0.0, "Initial pitch angle"),
-                  ("phi_start_rad", 0.0, "Initial bank angle"),
-                  ("psi_start_rad", 0.0, "Initial heading"),
-                  ("altitude_start_m", 2438.0, "Initial altitude"),
-                  ("elevator_start_rad", 0.0, "Initial elevator position"),
-                  ("aileron_start_rad", 0.0, "Initial aileron position"),
-                  ("rudder_start_rad", 0.0, "Initial rudder position")]
-        for name, value, doc in starts:
-            self.parameter(name, value, doc)
+        starts = [("airspeed_start_mps", 54.0, "Initial true airspeed", 1.0, 300.0),
+                  ("alpha_start_rad", 0.0, "Initial angle of attack", -HALF_PI, HALF_PI),
+                  ("beta_start_rad", 0.0, "Initial sideslip angle", -HALF_PI, HALF_PI),
+                  ("theta_start_rad", 0.0, "Initial pitch angle", -HALF_PI, HALF_PI),
+                  ("phi_start_rad", 0.0, "Initial bank angle", -math.pi, math.pi),
+                  ("psi_start_rad", 0.0, "Initial heading", -2.0 * math.pi, 2.0 * math.pi),
+                  ("altitude_start_m", 2438.0, "Initial altitude", ALTITUDE_MIN_M, ALTITUDE_MAX_M)]
+        starts += [(f"{s}_start_rad", 0.0, f"Initial {s} position", -HALF_PI, HALF_PI)
+                   for s in SURFACES]
+        for name, value, doc, low, high in starts:
+            self.parameter(name, value, doc, low, high)
         p = af.AirframeParams()
-        self.parameter("mass_kg", p.mass_kg, "Mass (Table 1)")
-        self.parameter("integration_step_s", 0.01, "Largest internal RK4 step")
+        self.parameter("mass_kg", p.mass_kg, "Mass (Table 1)", *MASS_RANGE_KG)
+        self.parameter("integration_step_s", 0.01, "Largest internal RK4 step", *STEP_RANGE_S)
         self.parameter("ground_altitude_m", 0.0, "Ground level: descending through it ends the "
-                       "simulation (ground contact, fmi2Terminated)")
+                       "simulation (ground contact, fmi2Terminated)", ALTITUDE_MIN_M, ALTITUDE_MAX_M)
         self.parameter("altitude_min_m", ALTITUDE_MIN_M, "Lowest altitude the airframe may fly at "
-                       "(the atmosphere model's lower end by default)")
+                       "(the atmosphere model's lower end by default)", ALTITUDE_MIN_M, ALTITUDE_MAX_M)
         self.parameter("altitude_max_m", ALTITUDE_MAX_M, "Highest altitude the airframe may fly at "
-                       "(the atmosphere model's upper end by default)")
+                       "(the atmosphere model's upper end by default)", ALTITUDE_MIN_M, ALTITUDE_MAX_M)
+        self.ordered("altitude_min_m", "altitude_max_m")
         for s, act in DEFAULT_ACTUATORS.items():
-            self.parameter(f"{s}_time_constant_s", act.time_constant_s, f"{s} actuator lag")
-            self.parameter(f"{s}_min_rad", act.position_min, f"{s} lower position limit")
-            self.parameter(f"{s}_max_rad", act.position_max, f"{s} upper position limit")
-            self.parameter(f"{s}_rate_limit_radps", act.rate_limit_per_s, f"{s} rate limit")
+            self.parameter(f"{s}_time_constant_s", act.time_constant_s, f"{s} actuator lag",
+                           *TIME_CONSTANT_RANGE_S)
+            self.parameter(f"{s}_min_rad", act.position_min, f"{s} lower position limit",
+                           -HALF_PI, HALF_PI)
+            self.parameter(f"{s}_max_rad", act.position_max, f"{s} upper position limit",
+                           -HALF_PI, HALF_PI)
+            self.parameter(f"{s}_rate_limit_radps", act.rate_limit_per_s, f"{s} rate limit "
+                           "(0: the surface does not move)", *RATE_LIMIT_RANGE_RADPS)
+            self.ordered(f"{s}_min_rad", f"{s}_max_rad")
         for name, doc in AIRFRAME_OUTPUTS:
             self.output(name, doc)
         self._x = None
@@ -85,37 +97,33 @@ class Airframe(ModelSlave):
                                          getattr(self, f"{s}_rate_limit_radps")) for s in SURFACES]
 
     def initial_state(self) -> list:
-        self.finite(*(n for n in self._parameter_names()))
-        if self.airspeed_start_mps <= 0.0:
-            raise InputError(f"airspeed_start_mps={self.airspeed_start_mps!r} must be > 0")
-        self.check_altitudes()
         rb = af.state_from_flight(self.airspeed_start_mps, self.alpha_start_rad, self.theta_start_rad,
                                   self.altitude_start_m, self.beta_start_rad, self.phi_start_rad,
                                   self.psi_start_rad)
         return rb.tolist() + [getattr(self, f"{s}_start_rad") for s in SURFACES]
 
-    def check_altitudes(self) -> None:
-        low, high, ground = self.altitude_min_m, self.altitude_max_m, self.ground_altitude_m
-        if not ALTITUDE_MIN_M <= low < high <= ALTITUDE_MAX_M:
-            raise InputError(f"altitude_min_m={low!r}, altitude_max_m={high!r}: expected "
-                             f"{ALTITUDE_MIN_M:g} <= altitude_min_m < altitude_max_m <= "
-                             f"{ALTITUDE_MAX_M:g} m (the atmosphere model's range)")
+    def check_parameters(self, v) -> None:
+        """The pairs of limits, then the altitudes and surface positions within them."""
+        super().check_parameters(v)
+        low, high, ground = v["altitude_min_m"], v["altitude_max_m"], v["ground_altitude_m"]
         if not low <= ground <= high:
             raise InputError(f"ground_altitude_m={ground!r} is outside altitude_min_m.."
                              f"altitude_max_m ({low:g}..{high:g} m)")
-        start = self.altitude_start_m
+        start = v["altitude_start_m"]
         if start < ground:
             raise InputError(f"altitude_start_m={start!r} is below ground_altitude_m={ground!r}")
         if start > high:
             raise InputError(f"altitude_start_m={start!r} is above altitude_max_m={high!r}")
-
-    def _parameter_names(self):
-        return [v.name for v in self.vars.values() if v.causality.name == "parameter"]
+        for s in SURFACES:
+            position, lo, hi = v[f"{s}_start_rad"], v[f"{s}_min_rad"], v[f"{s}_max_rad"]
+            if not lo <= position <= hi:
+                raise InputError(f"{s}_start_rad={position!r} is outside {s}_min_rad..{s}_max_rad "
+                                 f"({lo!r}..{hi!r} rad)")
 
     def state(self) -> list:
         if not self._running:
             return self.initial_state()
-        if self._x is None:  # initialization failed (logged); outputs keep their last values
+        if self._x is None:
             raise InputError("no state: the initialization failed")
         return self._x
 
@@ -130,7 +138,6 @@ class Airframe(ModelSlave):
                 "aileron_rad": x[13], "rudder_rad": x[14]}
 
     def compute_derived_outputs(self):
-        self.finite("thrust_N")  # else the load factors would turn NaN without a word
         x = self.state()
         params = self.params() if self._model is None else self._model[0]
         forces, _ = af.forces_and_moments(x, self.thrust_N, x[12], x[13], x[14], params)
@@ -142,9 +149,6 @@ class Airframe(ModelSlave):
         self._model = None
 
     def advance(self, current_time, step_size):
-        if self.inputs_changed:  # validated once per setReal
-            self.finite("thrust_N", "elevator_cmd_rad", "aileron_cmd_rad", "rudder_cmd_rad")
-            self.inputs_changed = False
         if self.parameters_changed or self._model is None:
             self._model = (self.params(), self.surface_actuators())
             self.parameters_changed = False

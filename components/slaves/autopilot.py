@@ -2,10 +2,12 @@
 
 Inputs  measured outputs of the airframe and the references airspeed_ref_mps,
         flight_path_ref_rad. Outputs the four actuator commands (direct
-        feedthrough: commands follow the current inputs).
+        feedthrough: commands follow the current inputs; ``feedthrough`` says which).
+All parameters are tunable: set between steps, they act from that communication point on.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import fields
 
 from ..autopilot import AutopilotParams, Compensator, advance_compensators, commands
@@ -13,10 +15,25 @@ from ..ports import AUTOPILOT_MEASURED, AUTOPILOT_OUTPUTS, AUTOPILOT_REFERENCES
 from .base import InputError, ModelSlave
 
 MEASURED = dict(AUTOPILOT_MEASURED)  # = autopilot.Measurements' fields
+HALF_PI = 0.5 * math.pi
+# parameter ranges (docs/fmus.md); the gains and compensator coefficients need only be
+# finite (and the compensators proper, checked with the other parameters)
+RANGES = {"airspeed_trim_mps": (1.0, 300.0), "throttle_trim_norm": (0.0, 1.0),
+          **{name: (-HALF_PI, HALF_PI) for name in (
+              "alpha_trim_rad", "theta_trim_rad", "elevator_trim_rad", "elevator_cmd_min_rad",
+              "elevator_cmd_max_rad")},
+          "throttle_cmd_min_norm": (0.0, 1.0), "throttle_cmd_max_norm": (0.0, 1.0)}
+_LAW = ("airspeed_mps", "alpha_rad", "q_radps", "theta_rad", "airspeed_ref_mps",
+        "flight_path_ref_rad")  # the inputs of the state feedback about the reference
 
 
 class Autopilot(ModelSlave):
     description = "ANCE cruise autopilot: airspeed and flight-path angle tracking (LQR + compensators)"
+    # direct feedthrough, structurally (any gain may be non-zero): components.autopilot
+    feedthrough = {"elevator_cmd_rad": _LAW + ("flight_path_rad",),   # + the gamma compensator
+                   "throttle_cmd_norm": _LAW,                        # + the speed compensator
+                   "aileron_cmd_rad": ("p_radps", "phi_rad"),
+                   "rudder_cmd_rad": ("beta_rad", "r_radps")}
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -28,7 +45,10 @@ class Autopilot(ModelSlave):
             self.input(name, defaults.airspeed_trim_mps if name == "airspeed_ref_mps" else 0.0, doc)
         for f in fields(AutopilotParams):
             unit = "suffix" if f.name.endswith(("_mps", "_rad", "_norm")) else None
-            self.tunable(f.name, getattr(defaults, f.name), f"Autopilot parameter {f.name}", unit)
+            self.tunable(f.name, getattr(defaults, f.name), f"Autopilot parameter {f.name}", unit,
+                         *RANGES.get(f.name, (None, None)))
+        self.ordered("elevator_cmd_min_rad", "elevator_cmd_max_rad")
+        self.ordered("throttle_cmd_min_norm", "throttle_cmd_max_norm")
         for name, doc in AUTOPILOT_OUTPUTS:
             self.output(name, doc)
         self._gamma = self._speed = None
@@ -58,7 +78,6 @@ class Autopilot(ModelSlave):
     def _errors(self):
         """(e_gamma, e_V) of the current inputs (checked and computed once per setReal)."""
         if self.inputs_changed:
-            self.finite(*MEASURED, "airspeed_ref_mps", "flight_path_ref_rad")
             self._last_errors = (self.flight_path_ref_rad - self.flight_path_rad,
                                  self.airspeed_ref_mps - self.airspeed_mps)
             self.inputs_changed = False
@@ -73,6 +92,18 @@ class Autopilot(ModelSlave):
                        gamma.output(e_gamma), speed.output(e_speed))
         return dict(zip(("elevator_cmd_rad", "throttle_cmd_norm", "aileron_cmd_rad",
                          "rudder_cmd_rad"), out))
+
+    def check_parameters(self, v) -> None:
+        """The pairs of output limits, and compensators that can be realized."""
+        super().check_parameters(v)
+        for name in ("gamma", "speed"):
+            order = 2 if name == "gamma" else 1
+            num = [v[f"{name}_num_{k}"] for k in range(order, -1, -1)]
+            den = [v[f"{name}_den_{k}"] for k in range(order, -1, -1)]
+            try:
+                Compensator(num, den)
+            except ValueError as exc:
+                raise InputError(f"{name} compensator ({name}_num_*, {name}_den_*): {exc}") from None
 
     def start(self):
         self._gamma = self._speed = self._key = None

@@ -1,25 +1,38 @@
 """Common machinery of the cruisefmu slaves (pythonfmu 0.7).
 
+* The FMI 2.0 state machine (``fmi_states``): every call checks the state; a call in
+  the wrong state raises ``StateError`` naming the call and the state, which the FMI
+  runtime returns as fmi2Error with that one-line message (docs/fmus.md). Calls the
+  runtime answers in C ask ``check_call`` first.
+* A refused call changes nothing: fmi2SetReal checks every value reference and value
+  (finite; parameters within their range; fixed parameters only before the end of
+  initialization) before it writes any.
 * Ports are Real variables whose FMI unit follows from the name's suffix
-  (``UNIT_SUFFIXES``); ``cruisefmu.build`` writes the units into the XML.
-* Outputs are computed on demand from the current inputs and internal state,
-  so they are valid right after initialization and reflect direct
-  feedthrough (pythonfmu would otherwise serve stale values until doStep).
-* The FMU state (``fmi2GetFMUstate``/serialize) holds every variable and the
-  internal state returned by ``internal_state``; JSON keeps floats exact.
-* Log messages always carry a category and never contain ``%`` (a C host
-  would treat it as a printf directive).
+  (``UNIT_SUFFIXES``); parameters carry a range (``min``/``max`` in the XML).
+* Outputs are computed on demand from the current inputs and internal state, so they
+  are valid right after initialization and reflect direct feedthrough; fmi2GetReal
+  of outputs the model cannot compute is an error, never stale values with fmi2OK.
+* The FMU state (``fmi2GetFMUstate``/serialize) holds every variable, the state
+  machine's state and time, and the internal state returned by ``internal_state``;
+  JSON keeps floats exact.
+* Log messages always carry a category and never contain ``%`` (a C host would treat
+  it as a printf directive).
 """
 from __future__ import annotations
 
 import math
 import uuid
+from collections import ChainMap
 from operator import itemgetter
-from typing import Any, Callable, Dict, Optional
+from typing import Any, Callable, Dict, Mapping, Optional, Tuple
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+from .fmi_states import (ALLOWED, ERROR, INITIALIZATION_MODE, INSTANTIATED, READABLE,
+                         STEP_COMPLETE, STEP_FAILED, TERMINATED, WRITABLE, CallError,
+                         StateError, refusal)
 
 UNIT_SUFFIXES = {
     "_mps": "m/s", "_m": "m", "_rad": "rad", "_radps": "rad/s", "_N": "N", "_W": "W",
@@ -33,6 +46,11 @@ BASE_UNITS = {  # FMI 2.0 BaseUnit exponents of each unit used
     "kg": {"kg": 1}, "kg.m2": {"kg": 1, "m": 2}, "m2": {"m": 2}, "1/s": {"s": -1},
 }
 
+# fmi2DoStep: currentCommunicationPoint must equal the FMU's time (the end of its last step)
+# within TIME_RTOL * max(1, |t|) s; the end of a step may pass a defined stopTime by as much
+TIME_RTOL = 1e-9
+INF = math.inf
+
 
 def unit_of(name: str) -> str:
     """FMI unit of a port named with an SI suffix; dimensionless otherwise."""
@@ -42,14 +60,32 @@ def unit_of(name: str) -> str:
     return "1"
 
 
+def number(x: float) -> str:
+    """The shortest text that reads back as the same double (``repr``), without ``.0``
+    for whole numbers (``1``, ``-2000``, ``0.4363323129985824``)."""
+    text = repr(float(x))
+    return text[:-2] if text.endswith(".0") else text
+
+
+def times_close(t: float, reference: float) -> bool:
+    """|t - reference| <= TIME_RTOL * max(1, |reference|), the reference finite (False for
+    a NaN or infinite t)."""
+    return abs(t - reference) <= TIME_RTOL * max(1.0, abs(reference))
+
+
 class InputError(ValueError):
-    """An input or parameter value the model cannot accept (becomes fmi2Discard)."""
+    """An input or parameter value the model cannot accept: fmi2Error from the call that
+    sets it or reads outputs computed from it, fmi2Discard from fmi2DoStep."""
+
+
+class InitializationError(Exception):
+    """The model could not start from its parameters (fmi2ExitInitializationMode)."""
 
 
 class Terminated(Exception):
     """An event of the model ends the simulation (the airframe's ground contact): the slave
     sets ``terminated`` (the host reads it with fmi2GetBooleanStatus(fmi2Terminated)), logs
-    the message once and this and every later doStep return fmi2Discard."""
+    the message once and the step returns fmi2Discard (state stepFailed)."""
 
 
 class ModelSlave(Fmi2Slave):
@@ -64,46 +100,90 @@ class ModelSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self.units: Dict[str, Optional[str]] = {}
+        # parameter -> (min, max), None where unbounded (every value must be finite)
+        self.ranges: Dict[str, Tuple[Optional[float], Optional[float]]] = {}
+        self._ordered: list = []  # (low, high) parameter pairs that must keep low < high
         self._dirty = True
-        self._running = False
+        self._running = False  # initialization exited (successfully or not)
         self._outputs: Dict[str, float] = {}
         self._real_table = None
-        self._names = None
         self._readers: Dict[tuple, tuple] = {}  # getReal value references -> _reader()
-        self._last_set_vrs = None
+        self._set_vrs = None  # the value references of the last fmi2SetReal, and its plan
+        self._set_plan = None
         self._derived_dirty = True
-        self._failed: Optional[str] = None
+        self._failed: Optional[str] = None  # why the initialization failed
+        self._discarded = ""  # why the last step was discarded
         # True once an event of the model ended the simulation (see Terminated); a new
-        # instance (pythonfmu's fmi2Reset builds one) starts False again
+        # instance (fmi2Reset builds one) starts False again
         self.terminated: bool = False
         self._terminated_message = ""
         self.parameters_changed = True  # set by a setReal of a parameter; slaves may cache on it
-        self._maybe_nonfinite = False  # set once a NaN or inf may have been set
         self.inputs_changed = True  # set by every setReal; a slave may keep what it derived
         # from its inputs (validation, errors) until then
+        self._start_time, self._stop_time, self._time = 0.0, None, 0.0
+        self._enter(INSTANTIATED)
+
+    # ------------------------------------------------------------------ states
+    def _enter(self, state: str) -> None:
+        self._state = state
+        self._readable = state in READABLE  # flags: the hot calls test one attribute
+        self._writable = state in WRITABLE
+
+    @property
+    def fmi_state(self) -> str:
+        """The state machine's state (fmi_states.STATES)."""
+        return self._state
+
+    def _refuse(self, call: str) -> StateError:
+        why = ""
+        if self._state == ERROR and self._failed:
+            why = f"{self._failed}; fmi2Reset or fmi2FreeInstance"
+        elif self._state == STEP_FAILED and self._discarded:
+            why = (f"the last fmi2DoStep returned fmi2Discard: {self._discarded}; "
+                   "fmi2SetFMUstate to an earlier state, fmi2Terminate or fmi2Reset")
+        return refusal(call, self._state, why)
+
+    def check_call(self, call: str) -> None:
+        """Raise StateError unless the FMI 2.0 call ``call`` (e.g. "fmi2GetRealStatus") is
+        allowed in the current state; the runtime asks this before the calls it answers
+        in C (CONTRACTS.md, rule 2)."""
+        allowed = ALLOWED.get(call)
+        if allowed is None:
+            raise CallError(f"{call!r} is not an FMI 2.0 Co-Simulation function")
+        if self._state not in allowed:
+            raise self._refuse(call)
 
     # ------------------------------------------------------------------ ports
     def _add(self, name: str, value: float, causality, description: str, variability=None,
-             initial=None, getter: Optional[Callable[[], float]] = None, unit="suffix") -> None:
-        setattr(self, name, float(value))
+             initial=None, getter: Optional[Callable[[], float]] = None, unit="suffix",
+             low: Optional[float] = None, high: Optional[float] = None) -> None:
+        value = float(value)
+        setattr(self, name, value)
         self.units[name] = unit_of(name) if unit == "suffix" else unit
+        if causality == Fmi2Causality.parameter:
+            self.ranges[name] = (None if low is None else float(low),
+                                 None if high is None else float(high))
+            self._check_range(name, value)
 
-        def setter(v, _name=name):
+        def setter(v, _name=name):  # pythonfmu's path; fmi2SetReal writes the dict directly
             setattr(self, _name, float(v))
-            self._dirty = self.inputs_changed = True
-            self.parameters_changed = self._maybe_nonfinite = True
+            self._dirty = self.inputs_changed = self.parameters_changed = True
 
         self.register_variable(Real(name, causality=causality, description=description,
                                     variability=variability, initial=initial,
                                     getter=getter, setter=setter), nested=False)
 
-    def parameter(self, name: str, value: float, description: str) -> None:
+    def parameter(self, name: str, value: float, description: str, low: Optional[float] = None,
+                  high: Optional[float] = None) -> None:
+        """A fixed parameter in [low, high] (None: unbounded, but finite)."""
         self._add(name, value, Fmi2Causality.parameter, description, Fmi2Variability.fixed,
-                  Fmi2Initial.exact)
+                  Fmi2Initial.exact, low=low, high=high)
 
-    def tunable(self, name: str, value: float, description: str, unit="suffix") -> None:
+    def tunable(self, name: str, value: float, description: str, unit="suffix",
+                low: Optional[float] = None, high: Optional[float] = None) -> None:
+        """A tunable parameter in [low, high]: settable between steps, used from then on."""
         self._add(name, value, Fmi2Causality.parameter, description, Fmi2Variability.tunable,
-                  Fmi2Initial.exact, unit=unit)
+                  Fmi2Initial.exact, unit=unit, low=low, high=high)
 
     def input(self, name: str, value: float, description: str) -> None:
         self._add(name, value, Fmi2Causality.input, description, Fmi2Variability.continuous)
@@ -115,6 +195,37 @@ class ModelSlave(Fmi2Slave):
                                     variability=Fmi2Variability.continuous,
                                     getter=lambda _n=name: self._output(_n)), nested=False)
 
+    def ordered(self, low: str, high: str) -> None:
+        """Parameters ``low`` < ``high`` (a pair of limits), checked with the others
+        (``check_parameters``)."""
+        self._ordered.append((low, high))
+
+    # ------------------------------------------------------------------ parameter checks
+    def range_text(self, name: str) -> str:
+        """'[1, 10000] kg', '>= 0 W', 'any finite value'."""
+        low, high = self.ranges.get(name, (None, None))
+        unit = self.units.get(name)
+        unit = f" {unit}" if unit and unit != "1" else ""
+        if low is not None and high is not None:
+            return f"[{number(low)}, {number(high)}]{unit}"
+        if low is not None:
+            return f">= {number(low)}{unit}"
+        if high is not None:
+            return f"<= {number(high)}{unit}"
+        return "any finite value"
+
+    def _check_range(self, name: str, value: float) -> None:
+        low, high = self.ranges[name]
+        if (low is not None and not value >= low) or (high is not None and not value <= high):
+            raise InputError(f"{name}={value!r} is outside its range {self.range_text(name)}")
+
+    def check_parameters(self, values: Mapping[str, float]) -> None:
+        """Raise InputError for parameter values that do not fit together (``values``: name
+        -> value of every variable). Subclasses add their own relations to these pairs."""
+        for low, high in self._ordered:
+            if not values[low] < values[high]:
+                raise InputError(f"{low}={values[low]!r} must be below {high}={values[high]!r}")
+
     # ------------------------------------------------------------ fast FMI access
     # Outputs named in ``derived_outputs`` are computed by ``compute_derived_outputs``
     # only when a getReal asks for one of them (the airframe's load factors need a
@@ -122,9 +233,10 @@ class ModelSlave(Fmi2Slave):
     derived_outputs: tuple = ()
 
     def _reader(self, vrs) -> tuple:
-        """(read, derived) for this list of value references: ``read()`` returns their
-        values as a list; ``derived`` tells whether a derived output is among them.
-        Built once per distinct list (the master asks for the same few at every step)."""
+        """(read, outputs, derived) for this list of value references: ``read()`` returns
+        their values as a list; ``outputs``/``derived`` tell whether an output / a derived
+        output is among them. Built once per distinct list (the master asks for the same
+        few at every step)."""
         table = self._real_table
         if table is None:
             derived = set(self.derived_outputs)
@@ -146,13 +258,14 @@ class ModelSlave(Fmi2Slave):
         else:
             outputs, d = self._outputs, self.__dict__
             read = lambda: [outputs[n] if k else d[n] for n, k in entries]  # noqa: E731
-        return read, any(kind == 2 for _, kind in entries)
+        return (read, any(kind > 0 for _, kind in entries),
+                any(kind == 2 for _, kind in entries))
 
     def get_real(self, vrs):
         """pythonfmu's get_real without a Python call per variable: outputs are
         refreshed once, then read from the cache."""
-        if self._dirty:
-            self._refresh()
+        if not self._readable:
+            raise self._refuse("fmi2GetReal")
         key = tuple(vrs)
         reader = self._readers.get(key)
         if reader is None:
@@ -162,48 +275,107 @@ class ModelSlave(Fmi2Slave):
                 return super().get_real(vrs)  # not a Real: pythonfmu's own error
             if len(self._readers) < 64:
                 self._readers[key] = reader
-        if reader[1] and self._derived_dirty:
+        read, outputs, derived = reader
+        if outputs and self._dirty:
+            self._refresh()
+        if derived and self._derived_dirty:
             self._refresh_derived()
-        return reader[0]()
+        return read()
+
+    def _plan(self, vrs) -> tuple:
+        """(names, first fixed parameter or None, range checks [(position, name)], whether
+        parameters are among them) of an fmi2SetReal of these value references; CallError
+        for one that cannot be set at all (nothing is written then)."""
+        names, fixed, checks = [], None, []
+        for i, vr in enumerate(vrs):
+            var = self.vars.get(vr) if isinstance(vr, int) else None
+            if var is None:
+                raise CallError(f"valueReference {vr!r} is not a variable of "
+                                f"{self.modelName}")
+            if not isinstance(var, Real):
+                raise CallError(f"{var.name} (valueReference {vr}) is not a Real")
+            if var.causality == Fmi2Causality.output:
+                raise CallError(f"{var.name} (valueReference {vr}) is an output: "
+                                "outputs cannot be set")
+            names.append(var.name)
+            if var.causality == Fmi2Causality.parameter:
+                checks.append((i, var.name))
+                if fixed is None and var.variability == Fmi2Variability.fixed:
+                    fixed = var.name
+        return names, fixed, checks, bool(checks)
 
     def set_real(self, vrs, values):
-        if vrs != self._last_set_vrs:
-            names = self._names
-            if names is None:
-                names = self._names = {vr: v.name for vr, v in self.vars.items()
-                                       if isinstance(v, Real) and v.causality != Fmi2Causality.output}
-                self._parameter_vrs = {vr for vr, v in self.vars.items()
-                                       if v.causality == Fmi2Causality.parameter}
-            try:
-                self._last_set_names = [names[vr] for vr in vrs]
-            except KeyError:
-                return super().set_real(vrs, values)  # an output or not a Real: pythonfmu's error
-            self._last_set_vrs = list(vrs)
-            self._last_set_parameters = not self._parameter_vrs.isdisjoint(vrs)
-        # the C side passes Python floats; plain attributes, so the instance dict is updated
-        self.__dict__.update(zip(self._last_set_names, values))
+        """Write every value or none (CallError/InputError name the first refused one)."""
+        if not self._writable:
+            raise self._refuse("fmi2SetReal")
+        if vrs == self._set_vrs:
+            names, fixed, checks, parameters = self._set_plan
+        else:
+            plan = self._plan(vrs)
+            self._set_vrs, self._set_plan = list(vrs), plan
+            names, fixed, checks, parameters = plan
+        if len(values) != len(names):
+            raise CallError(f"{len(values)} values for {len(names)} value references")
+        if fixed is not None and self._running:
+            raise CallError(f"{fixed} is a fixed parameter: it can be set only before "
+                            f"fmi2ExitInitializationMode (state {self._state})")
         total = sum(values)
         if total - total != 0.0:  # a NaN or inf among them (or an overflow of huge values)
-            self._maybe_nonfinite = True  # from now on ``finite`` checks for real
+            for name, value in zip(names, values):
+                if not math.isfinite(value):
+                    raise InputError(f"{name}={value!r} is not a finite number")
+        if parameters:
+            for i, name in checks:
+                self._check_range(name, values[i])
+            if self._running:  # tunable parameters between steps: checked with the others
+                self.check_parameters(ChainMap(dict(zip(names, values)), self.__dict__))
+        # the C side passes Python floats; plain attributes, so the instance dict is updated
+        self.__dict__.update(zip(names, values))
         self._dirty = self.inputs_changed = True
-        if self._last_set_parameters:
+        if parameters:
             self.parameters_changed = True
+
+    # no Integer, Boolean or String variables: pythonfmu's errors, after the state check
+    def get_integer(self, vrs):
+        self.check_call("fmi2GetInteger")
+        return super().get_integer(vrs)
+
+    def get_boolean(self, vrs):
+        self.check_call("fmi2GetBoolean")
+        return super().get_boolean(vrs)
+
+    def get_string(self, vrs):
+        self.check_call("fmi2GetString")
+        return super().get_string(vrs)
+
+    def set_integer(self, vrs, values):
+        self.check_call("fmi2SetInteger")
+        return super().set_integer(vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self.check_call("fmi2SetBoolean")
+        return super().set_boolean(vrs, values)
+
+    def set_string(self, vrs, values):
+        self.check_call("fmi2SetString")
+        return super().set_string(vrs, values)
 
     def _refresh(self) -> None:
         try:
-            self._outputs.update(self.compute_outputs())
-            self._dirty = False
-            self._derived_dirty = True
-        except Exception as exc:  # noqa: BLE001 - an escape would be fmi2Fatal  # keep the last valid outputs
-            # (an exception escaping to pythonfmu would be fmi2Fatal for the instance)
-            self.warn(str(exc))
+            outputs = self.compute_outputs()
+        except Exception as exc:  # noqa: BLE001 - no outputs for these values: say why
+            raise InputError(f"no outputs for the current values: {exc}") from None
+        self._outputs.update(outputs)
+        self._dirty = False
+        self._derived_dirty = True
 
     def _refresh_derived(self) -> None:
         try:
-            self._outputs.update(self.compute_derived_outputs())
-            self._derived_dirty = False
-        except Exception as exc:  # noqa: BLE001 - keep the last valid outputs
-            self.warn(str(exc))
+            outputs = self.compute_derived_outputs()
+        except Exception as exc:  # noqa: BLE001
+            raise InputError(f"no outputs for the current values: {exc}") from None
+        self._outputs.update(outputs)
+        self._derived_dirty = False
 
     def _output(self, name: str) -> float:
         if self._dirty:
@@ -214,11 +386,18 @@ class ModelSlave(Fmi2Slave):
 
     # ------------------------------------------------------------ model description
     def to_xml(self, model_options: Dict[str, str] = dict()) -> Element:
-        """pythonfmu's XML plus what it leaves out: units, UnitDefinitions,
-        output dependencies, InitialUnknowns, state capabilities, a GUID
-        derived from the bundled code (so a build is reproducible)."""
+        """pythonfmu's XML plus what it leaves out: exact start values (``repr``, pythonfmu
+        writes 16 digits), parameter ranges, units, UnitDefinitions, output dependencies,
+        InitialUnknowns with theirs, state capabilities, a GUID derived from the bundled
+        code (so a build is reproducible)."""
         options = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True, **model_options}
-        root = super().to_xml(options)
+        # pythonfmu reads each start value with get_real, which the state machine refuses
+        # before initialization: read the attributes directly meanwhile
+        self.get_real = lambda vrs: [getattr(self, self.vars[vr].name) for vr in vrs]
+        try:
+            root = super().to_xml(options)
+        finally:
+            del self.get_real
         bundle = (__package__ or "components").split(".")[0]
         root.set("guid", "{%s}" % uuid.uuid5(uuid.NAMESPACE_URL, f"cruisefmu:{bundle}:{self.modelName}"))
         variables = root.find("ModelVariables")
@@ -227,10 +406,21 @@ class ModelSlave(Fmi2Slave):
         for i, sv in enumerate(variables, start=1):
             name = sv.get("name")
             index[name] = i
+            real = sv[0]
+            attrs = {}
             unit = self.units.get(name)
             if unit is not None:
-                sv[0].set("unit", unit)
+                attrs["unit"] = unit
                 used.add(unit)
+            low, high = self.ranges.get(name, (None, None))
+            if low is not None:
+                attrs["min"] = number(low)
+            if high is not None:
+                attrs["max"] = number(high)
+            if real.get("start") is not None:
+                attrs["start"] = repr(float(getattr(self, name)))
+            real.attrib.clear()
+            real.attrib.update(attrs)
         units = Element("UnitDefinitions")
         for unit in sorted(used):
             u = SubElement(units, "Unit", name=unit)
@@ -241,21 +431,23 @@ class ModelSlave(Fmi2Slave):
         structure = root.find("ModelStructure")
         for child in list(structure):
             structure.remove(child)
-        inputs = [n for n, v in ((v.name, v) for v in self.vars.values())
-                  if v.causality == Fmi2Causality.input]
         outputs = SubElement(structure, "Outputs")
         initial = SubElement(structure, "InitialUnknowns")
-        for v in self.vars.values():
-            if v.causality != Fmi2Causality.output:
-                continue
-            deps = inputs if self.feedthrough is None else self.feedthrough.get(v.name, ())
-            attrs = {"index": str(index[v.name]),
-                     "dependencies": " ".join(str(index[d]) for d in deps)}
-            if deps:
-                attrs["dependenciesKind"] = " ".join("dependent" for _ in deps)
-            SubElement(outputs, "Unknown", attrs)
-            SubElement(initial, "Unknown", {"index": str(index[v.name])})
+        parameters = [index[v.name] for v in self.vars.values()
+                      if v.causality == Fmi2Causality.parameter]
+        for name, deps in self.dependencies().items():
+            feed = sorted(index[d] for d in deps)
+            SubElement(outputs, "Unknown", _unknown(index[name], feed, kind=True))
+            # in initialization mode an output may depend on every parameter too
+            SubElement(initial, "Unknown", _unknown(index[name], sorted(feed + parameters)))
         return root
+
+    def dependencies(self) -> Dict[str, tuple]:
+        """Output -> the inputs it depends on directly (direct feedthrough), in the
+        order of the outputs."""
+        inputs = tuple(v.name for v in self.vars.values() if v.causality == Fmi2Causality.input)
+        return {v.name: inputs if self.feedthrough is None else tuple(self.feedthrough.get(v.name, ()))
+                for v in self.vars.values() if v.causality == Fmi2Causality.output}
 
     # ------------------------------------------------------------ to override
     def compute_outputs(self) -> Dict[str, float]:
@@ -279,57 +471,120 @@ class ModelSlave(Fmi2Slave):
         pass
 
     # ------------------------------------------------------------ FMI calls
+    def setup_experiment(self, start_time: float, stop_time: Optional[float] = None,
+                         tolerance: Optional[float] = None):
+        if self._state != INSTANTIATED:
+            raise self._refuse("fmi2SetupExperiment")
+        if not math.isfinite(start_time):
+            raise CallError(f"startTime={start_time!r}: expected a finite time")
+        if stop_time is not None and not (math.isfinite(stop_time) and stop_time >= start_time):
+            raise CallError(f"stopTime={stop_time!r}: expected a finite time "
+                            f">= startTime={start_time!r}")
+        if tolerance is not None and not (math.isfinite(tolerance) and tolerance > 0.0):
+            raise CallError(f"tolerance={tolerance!r}: expected a finite "
+                            "number > 0")
+        self._start_time, self._stop_time = float(start_time), stop_time
+        self._time = self._start_time
+
+    def enter_initialization_mode(self):
+        if self._state != INSTANTIATED:
+            raise self._refuse("fmi2EnterInitializationMode")
+        self._enter(INITIALIZATION_MODE)
+
     def exit_initialization_mode(self):
-        try:
-            self.start()
-        except Exception as exc:  # noqa: BLE001 - an escape would be fmi2Fatal
-            # pythonfmu can only report an exception here as fmi2Fatal, after which the
-            # instance is unusable; report an error and refuse every step instead.
-            self._failed = self._clean(f"{self.instance_name}: initialization failed: {exc}")
-            self.log(self._failed, Fmi2Status.error, "logStatusError")
+        if self._state != INITIALIZATION_MODE:
+            raise self._refuse("fmi2ExitInitializationMode")
         self._running = True
         self._dirty = True
+        try:
+            for name in self.ranges:  # set through fmi2SetReal, they are; in process, maybe not
+                self._check_range(name, self.__dict__[name])
+            self.check_parameters(self.__dict__)
+            self.start()
+        except Exception as exc:  # noqa: BLE001 - any failure of the model's start
+            self._failed = self._clean(f"initialization failed: {exc}")
+            self._enter(ERROR)
+            raise InitializationError(self._failed) from None
+        self._time = self._start_time
+        self._enter(STEP_COMPLETE)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        if self._failed is not None:
-            self.log(self._failed, Fmi2Status.discard, "logStatusDiscard")
-            return False
-        if self.terminated:  # the state stays where the event froze it
-            self.log(f"{self._terminated_message}; the simulation has terminated",
-                     Fmi2Status.discard, "logStatusDiscard")
-            return False
+        if self._state != STEP_COMPLETE:
+            raise self._refuse("fmi2DoStep")
+        if not 0.0 < step_size < INF:
+            raise CallError(f"communicationStepSize={step_size!r} s: expected a "
+                            "finite step > 0")
+        t = self._time
+        if current_time != t and not times_close(current_time, t):
+            raise CallError(f"currentCommunicationPoint={current_time!r} s, but the "
+                            f"FMU is at t={t!r} s (the end of its last step; tolerance "
+                            f"{TIME_RTOL:g} x max(1, |t|) s)")
+        end = current_time + step_size
+        stop = self._stop_time
+        if stop is not None and end > stop and not times_close(end, stop):
+            raise CallError(f"the step to t={end!r} s passes stopTime={stop!r} s "
+                            "(fmi2SetupExperiment)")
         try:
             self.advance(current_time, step_size)
         except Terminated as exc:
             self.terminated, self._terminated_message = True, self._clean(str(exc))
+            self._discarded = self._terminated_message
             self.log(self._terminated_message, Fmi2Status.discard, "logStatusDiscard")
             self._dirty = True
+            self._enter(STEP_FAILED)
             return False
-        except Exception as exc:  # noqa: BLE001 - an escape would be fmi2Fatal
-            self.log(self._clean(f"{self.instance_name} at t={current_time:g} s: {exc}"),
-                     Fmi2Status.discard, "logStatusDiscard")
+        except Exception as exc:  # noqa: BLE001 - the model refused the step: discard
+            self._discarded = self._clean(f"{self.instance_name} at t={current_time:g} s: {exc}")
+            self.log(self._discarded, Fmi2Status.discard, "logStatusDiscard")
+            self._enter(STEP_FAILED)
             return False
+        self._time = end
         self._dirty = True
         return True
+
+    def terminate(self):
+        if self._state not in (STEP_COMPLETE, STEP_FAILED):
+            raise self._refuse("fmi2Terminate")
+        self._enter(TERMINATED)
 
     def _get_fmu_state(self) -> Dict[str, Any]:
         values = {}
         for var in self.vars.values():
             if var.causality != Fmi2Causality.output:
-                values[var.name] = var.getter()
+                values[var.name] = self.__dict__[var.name]
         return {"variables": values, "internal": self.internal_state(),
                 "running": self._running, "terminated": self._terminated_message if
-                self.terminated else None}
+                self.terminated else None,
+                "fmi": {"state": self._state, "time": self._time, "start_time": self._start_time,
+                        "stop_time": self._stop_time, "failed": self._failed,
+                        "discarded": self._discarded}}
 
     def _set_fmu_state(self, state: Dict[str, Any]):
-        by_name = {v.name: v for v in self.vars.values()}
-        for name, value in state["variables"].items():
-            by_name[name].setter(value)
-        self.restore_internal_state(state["internal"])
-        self._running = state["running"]
-        message = state.get("terminated")
+        try:
+            values, fmi = dict(state["variables"]), dict(state["fmi"])
+            internal, running = state["internal"], bool(state["running"])
+            message = state.get("terminated")
+            saved_state = fmi["state"]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CallError(f"not an FMU state of {self.modelName} ({exc})") from None
+        settable = {v.name for v in self.vars.values() if v.causality != Fmi2Causality.output}
+        if set(values) != settable or saved_state not in ALLOWED["fmi2SetFMUstate"]:
+            raise CallError(f"not an FMU state of {self.modelName}")
+        for name, value in values.items():
+            if not (isinstance(value, float) and math.isfinite(value)):
+                raise CallError(f"{name}={value!r} in the state is not a finite "
+                                "number")
+            if name in self.ranges:
+                self._check_range(name, value)
+        self.__dict__.update(values)
+        self._dirty = self.inputs_changed = self.parameters_changed = True
+        self.restore_internal_state(internal)
+        self._running = running
         self.terminated, self._terminated_message = message is not None, message or ""
-        self._dirty = self.inputs_changed = True
+        self._start_time, self._stop_time = fmi["start_time"], fmi["stop_time"]
+        self._time, self._failed, self._discarded = fmi["time"], fmi["failed"], fmi["discarded"]
+        self._enter(saved_state)
+        self._dirty = self._derived_dirty = True
 
     # ------------------------------------------------------------ helpers
     @staticmethod
@@ -339,16 +594,9 @@ class ModelSlave(Fmi2Slave):
     def warn(self, msg: str) -> None:
         self.log(self._clean(msg), Fmi2Status.warning, "logStatusWarning")
 
-    def finite(self, *names: str) -> None:
-        """Raise InputError naming the first variable that is NaN or infinite.
 
-        Free until a non-finite value has been set (``set_real`` sums each batch)."""
-        if not self._maybe_nonfinite:
-            return
-        total = sum(map(self.__dict__.__getitem__, names))
-        if total - total == 0.0:  # the sum of finite values (NaN or inf would propagate)
-            return
-        for name in names:  # or an overflow of huge finite ones: find the culprit, if any
-            value = getattr(self, name)
-            if not math.isfinite(value):
-                raise InputError(f"{name}={value!r} is not a finite number")
+def _unknown(index: int, dependencies: list, kind: bool = False) -> Dict[str, str]:
+    attrs = {"index": str(index), "dependencies": " ".join(map(str, dependencies))}
+    if kind and dependencies:
+        attrs["dependenciesKind"] = " ".join("dependent" for _ in dependencies)
+    return attrs

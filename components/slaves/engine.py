@@ -5,8 +5,9 @@ Outputs thrust_N, power_available_W, propeller_efficiency_norm,
         throttle_position_norm (after the throttle actuator)
 A first-order throttle actuator (components.actuators) sits between the
 command and the engine; commands outside 0..1 saturate there, as a real
-throttle servo does. Negative, NaN or infinite airspeed and altitudes
-outside 0..11 km make doStep return fmi2Discard with a message.
+throttle servo does. NaN and infinite values are refused by fmi2SetReal; a negative
+airspeed or an altitude outside -2..11 km makes fmi2GetReal of the outputs an error and
+fmi2DoStep return fmi2Discard, each with a message naming the input.
 """
 from __future__ import annotations
 
@@ -20,14 +21,22 @@ from ..ports import ENGINE_INPUTS, ENGINE_OUTPUTS
 from .base import InputError, ModelSlave
 
 INPUT_STARTS = {"throttle_norm": 0.5, "airspeed_mps": 54.0, "altitude_m": 2438.0}
+# parameter ranges of the throttle actuator (docs/fmus.md)
+TIME_CONSTANT_RANGE_S = (1e-3, 10.0)
+RATE_LIMIT_RANGE_PER_S = (0.0, 100.0)
+STEP_RANGE_S = (1e-6, 1.0)
 
 
 class EngineSlave(ModelSlave):
-    """Subclasses set ``engine_class``, ``params_class`` and ``param_docs``."""
+    """Subclasses set ``engine_class``, ``params_class``, ``param_docs`` and ``param_ranges``
+    (name -> (min, max), None for unbounded) of the model parameters they expose, and
+    ``ordered_params``, pairs (low, high) that must keep low < high."""
 
     engine_class = None
     params_class = None
     param_docs: dict = {}
+    param_ranges: dict = {}
+    ordered_params: tuple = ()
     feedthrough = {name: ("airspeed_mps", "altitude_m") for name in
                    ("thrust_N", "power_available_W", "propeller_efficiency_norm")}
 
@@ -38,12 +47,18 @@ class EngineSlave(ModelSlave):
         defaults = self.params_class()
         for f in fields(self.params_class):
             if f.name in self.param_docs:
-                self.parameter(f.name, getattr(defaults, f.name), self.param_docs[f.name])
+                self.parameter(f.name, getattr(defaults, f.name), self.param_docs[f.name],
+                               *self.param_ranges[f.name])
+        for low, high in self.ordered_params:
+            self.ordered(low, high)
         act = actuators.THROTTLE
-        self.parameter("throttle_start_norm", 0.5, "Initial throttle actuator position")
-        self.parameter("throttle_time_constant_s", act.time_constant_s, "Throttle actuator lag")
-        self.parameter("throttle_rate_limit_per_s", act.rate_limit_per_s, "Throttle actuator rate limit")
-        self.parameter("integration_step_s", 0.01, "Largest internal RK4 step of the actuator")
+        self.parameter("throttle_start_norm", 0.5, "Initial throttle actuator position", 0.0, 1.0)
+        self.parameter("throttle_time_constant_s", act.time_constant_s, "Throttle actuator lag",
+                       *TIME_CONSTANT_RANGE_S)
+        self.parameter("throttle_rate_limit_per_s", act.rate_limit_per_s, "Throttle actuator rate "
+                       "limit (0: the throttle does not move)", *RATE_LIMIT_RANGE_PER_S)
+        self.parameter("integration_step_s", 0.01, "Largest internal RK4 step of the actuator",
+                       *STEP_RANGE_S)
         for name, doc in ENGINE_OUTPUTS:
             self.output(name, doc)
         self._engine = None
@@ -74,7 +89,6 @@ class EngineSlave(ModelSlave):
         """Validate the inputs (once per setReal: they cannot change in between)."""
         if not self.inputs_changed:
             return
-        self.finite("throttle_norm", "airspeed_mps", "altitude_m")
         if self.airspeed_mps < 0.0:
             raise InputError(f"airspeed_mps={self.airspeed_mps!r} must be >= 0")
         try:

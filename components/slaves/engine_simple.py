@@ -14,3 +14,9 @@ class EngineSimple(EngineSlave):
         "thrust_speed_mps": "0: thrust = throttle P_av / V (Eq. 24); > 0: P_av over this fixed "
                             "speed (Table 3's V_T0 reading, docs/validation.md)",
     }
+    param_ranges = {
+        "brake_power_W": (0.0, 1e6),
+        "propeller_efficiency": (0.0, 1.0),
+        "min_airspeed_mps": (1.0, 100.0),
+        "thrust_speed_mps": (0.0, 300.0),
+    }

@@ -225,6 +225,9 @@ class InstancePool:
     def release(self, inst: Instance) -> None:
         try:
             inst.fmu.terminate()
+        except Exception:  # not initialized, or failed: FMI 2.0 then allows no fmi2Terminate
+            pass
+        try:
             inst.fmu.reset()
         except Exception:  # an instance that cannot be reset is not kept
             inst.free()

@@ -56,8 +56,7 @@ class FmuEngine:
                             out.get("propeller_efficiency_norm", float("nan")))
 
     def close(self) -> None:
-        try:
-            self.fmu.terminate()
+        try:  # held in initialization mode: FMI 2.0 allows no fmi2Terminate there
             self.fmu.freeInstance()
         finally:
             shutil.rmtree(self._dir, ignore_errors=True)
