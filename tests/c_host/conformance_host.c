@@ -1,0 +1,310 @@
+/* FMI 2.0 conformance driver in plain C: runs a script of FMI calls on one FMU and prints
+ * every call's status, the values it returned and the FMU's log messages, so a test can
+ * check what a careless C host gets (tests/test_conformance.py).
+ *
+ *   conformance_host UNZIP_DIR MODEL GUID < SCRIPT
+ *
+ * dlopens UNZIP_DIR/binaries/linux64/MODEL.so. SCRIPT holds one call per line (tokens
+ * separated by blanks, '#' starts a comment):
+ *
+ *   case NAME                 print "case NAME" (starts a group in the output)
+ *   instantiate [NAME]        fmi2Instantiate, Co-Simulation, logging on (instance "host")
+ *   free                      fmi2FreeInstance
+ *   setup START [STOP]        fmi2SetupExperiment (no tolerance; a stop time if given)
+ *   enter | exit | terminate | reset | cancel
+ *   step T H                  fmi2DoStep(T, H, fmi2True)
+ *   set VR=VALUE ...          one fmi2SetReal of all pairs (VALUE as strtod reads it: nan, inf)
+ *   get VR ...                one fmi2GetReal
+ *   setint VR=N | getint VR   fmi2SetInteger / fmi2GetInteger (these FMUs have none)
+ *   getstate S | setstate S | freestate S      fmi2Get/Set/FreeFMUstate, slot S (0..7)
+ *   serialize S | deserialize S                the state of slot S to bytes and back into S
+ *   status | realstatus | boolstatus           fmi2GetStatus(fmi2DoStepStatus),
+ *                                              fmi2GetRealStatus(fmi2LastSuccessfulTime),
+ *                                              fmi2GetBooleanStatus(fmi2Terminated)
+ *   debug 0|1                 fmi2SetDebugLogging without categories
+ *
+ * Output, one line each: "log STATUS CATEGORY MESSAGE" for a logger call (during the call
+ * that follows), "= CALL STATUS" after each call, then "values V ..." (%.17g, exact round
+ * trip) for a getter that returned fmi2OK or fmi2Warning. Exit status 0 when the script
+ * ran to its end (whatever the FMU answered), 2 for a bad script or a missing symbol.
+ */
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef void *fmi2Component;
+typedef void *fmi2ComponentEnvironment;
+typedef void *fmi2FMUstate;
+typedef const char *fmi2String;
+typedef int fmi2Boolean;
+typedef int fmi2Integer;
+typedef double fmi2Real;
+typedef char fmi2Byte;
+typedef unsigned int fmi2ValueReference;
+typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
+typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
+typedef enum { fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated } fmi2StatusKind;
+
+typedef struct {
+    void (*logger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
+    void *(*allocateMemory)(size_t, size_t);
+    void (*freeMemory)(void *);
+    void (*stepFinished)(fmi2ComponentEnvironment, fmi2Status);
+    fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+
+#define MAX_VARS 128
+#define SLOTS 8
+
+static void *lib;
+
+static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
+                   fmi2String category, fmi2String message, ...)
+{
+    char text[4096];
+    va_list args;
+    (void)env;
+    (void)instance;
+    va_start(args, message);
+    vsnprintf(text, sizeof text, message, args); /* the message is a printf format */
+    va_end(args);
+    printf("log %d %s %s\n", (int)status, category ? category : "-", text);
+}
+
+static void *symbol(const char *name)
+{
+    void *f = dlsym(lib, name);
+    if (!f) {
+        fprintf(stderr, "conformance_host: missing %s: %s\n", name, dlerror());
+        exit(2);
+    }
+    return f;
+}
+
+/* a typed FMI function of the library, looked up once */
+#define FN(type, name) ((type)symbol(#name))
+
+typedef fmi2Component (*Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String,
+                                     const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
+typedef void (*FreeInstance)(fmi2Component);
+typedef fmi2Status (*SetupExperiment)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean,
+                                      fmi2Real);
+typedef fmi2Status (*Call)(fmi2Component);
+typedef fmi2Status (*DoStep)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
+typedef fmi2Status (*GetReal)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
+typedef fmi2Status (*SetReal)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[]);
+typedef fmi2Status (*GetInteger)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Integer[]);
+typedef fmi2Status (*SetInteger)(fmi2Component, const fmi2ValueReference[], size_t,
+                                 const fmi2Integer[]);
+typedef fmi2Status (*StateCall)(fmi2Component, fmi2FMUstate *);
+typedef fmi2Status (*SetState)(fmi2Component, fmi2FMUstate);
+typedef fmi2Status (*StateSize)(fmi2Component, fmi2FMUstate, size_t *);
+typedef fmi2Status (*Serialize)(fmi2Component, fmi2FMUstate, fmi2Byte[], size_t);
+typedef fmi2Status (*DeSerialize)(fmi2Component, const fmi2Byte[], size_t, fmi2FMUstate *);
+typedef fmi2Status (*GetStatus)(fmi2Component, const fmi2StatusKind, fmi2Status *);
+typedef fmi2Status (*GetRealStatus)(fmi2Component, const fmi2StatusKind, fmi2Real *);
+typedef fmi2Status (*GetBooleanStatus)(fmi2Component, const fmi2StatusKind, fmi2Boolean *);
+typedef fmi2Status (*DebugLogging)(fmi2Component, fmi2Boolean, size_t, const fmi2String[]);
+
+static void done(const char *call, fmi2Status s)
+{
+    printf("= %s %d\n", call, (int)s);
+}
+
+static void bad_script(int line, const char *what)
+{
+    fprintf(stderr, "conformance_host: script line %d: %s\n", line, what);
+    exit(2);
+}
+
+/* the "VR=VALUE" tokens tok[0..n-1] into vr, value */
+static size_t pairs(char **tok, int n, fmi2ValueReference vr[], fmi2Real value[], int line)
+{
+    if (n > MAX_VARS)
+        bad_script(line, "too many value references");
+    for (int i = 0; i < n; i++) {
+        char *eq = strchr(tok[i], '=');
+        if (!eq)
+            bad_script(line, "expected VR=VALUE");
+        vr[i] = (fmi2ValueReference)strtoul(tok[i], NULL, 10);
+        value[i] = strtod(eq + 1, NULL);
+    }
+    return (size_t)n;
+}
+
+static size_t refs(char **tok, int n, fmi2ValueReference vr[], int line)
+{
+    if (n > MAX_VARS)
+        bad_script(line, "too many value references");
+    for (int i = 0; i < n; i++)
+        vr[i] = (fmi2ValueReference)strtoul(tok[i], NULL, 10);
+    return (size_t)n;
+}
+
+static int slot_of(char **tok, int n, int line)
+{
+    int s = n > 0 ? atoi(tok[0]) : -1;
+    if (s < 0 || s >= SLOTS)
+        bad_script(line, "expected a state slot 0..7");
+    return s;
+}
+
+static double number(char **tok, int n, int i, int line)
+{
+    if (i >= n)
+        bad_script(line, "a number is missing");
+    return strtod(tok[i], NULL);
+}
+
+int main(int argc, char **argv)
+{
+    if (argc != 4) {
+        fprintf(stderr, "usage: %s UNZIP_DIR MODEL GUID < SCRIPT\n", argv[0]);
+        return 2;
+    }
+    const char *dir = argv[1], *model = argv[2], *guid = argv[3];
+    char path[4096], uri[4096];
+    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, model);
+    size_t n = (size_t)snprintf(uri, sizeof uri, "file://");
+    for (const char *p = dir; *p && n + 4 < sizeof uri; p++)
+        n += (size_t)(*p == ' ' ? snprintf(uri + n, 4, "%%20") : snprintf(uri + n, 2, "%c", *p));
+    snprintf(uri + n, sizeof uri - n, "/resources");
+    setvbuf(stdout, NULL, _IOLBF, 0);
+    lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!lib) {
+        fprintf(stderr, "conformance_host: dlopen failed: %s\n", dlerror());
+        return 2;
+    }
+    fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+    fmi2Component c = NULL;
+    fmi2FMUstate states[SLOTS] = {NULL};
+    char *bytes[SLOTS] = {NULL};
+    size_t sizes[SLOTS] = {0};
+    fmi2ValueReference vr[MAX_VARS];
+    fmi2Real value[MAX_VARS];
+    fmi2Integer ivalue[MAX_VARS];
+    char text[8192], *tok[MAX_VARS + 2];
+    int line = 0;
+    while (fgets(text, sizeof text, stdin)) {
+        line++;
+        char *hash = strchr(text, '#');
+        if (hash)
+            *hash = '\0';
+        int ntok = 0;
+        for (char *t = strtok(text, " \t\r\n"); t; t = strtok(NULL, " \t\r\n")) {
+            if (ntok >= MAX_VARS + 2)
+                bad_script(line, "too many tokens");
+            tok[ntok++] = t;
+        }
+        if (ntok == 0)
+            continue;
+        const char *cmd = tok[0];
+        char **arg = tok + 1;
+        int nargs = ntok - 1;
+        if (!strcmp(cmd, "case")) {
+            printf("case %s\n", nargs ? arg[0] : "?");
+        } else if (!strcmp(cmd, "instantiate")) {
+            c = FN(Instantiate, fmi2Instantiate)(nargs ? arg[0] : "host", fmi2CoSimulation, guid,
+                                                 uri, &callbacks, 0, 1);
+            printf("= fmi2Instantiate %s\n", c ? "ok" : "null");
+        } else if (!strcmp(cmd, "free")) {
+            FN(FreeInstance, fmi2FreeInstance)(c);
+            c = NULL;
+            printf("= fmi2FreeInstance done\n");
+        } else if (!strcmp(cmd, "setup")) {
+            done("fmi2SetupExperiment", FN(SetupExperiment, fmi2SetupExperiment)(
+                c, 0, 0.0, number(arg, nargs, 0, line), nargs > 1,
+                nargs > 1 ? number(arg, nargs, 1, line) : 0.0));
+        } else if (!strcmp(cmd, "enter")) {
+            done("fmi2EnterInitializationMode", FN(Call, fmi2EnterInitializationMode)(c));
+        } else if (!strcmp(cmd, "exit")) {
+            done("fmi2ExitInitializationMode", FN(Call, fmi2ExitInitializationMode)(c));
+        } else if (!strcmp(cmd, "terminate")) {
+            done("fmi2Terminate", FN(Call, fmi2Terminate)(c));
+        } else if (!strcmp(cmd, "reset")) {
+            done("fmi2Reset", FN(Call, fmi2Reset)(c));
+        } else if (!strcmp(cmd, "cancel")) {
+            done("fmi2CancelStep", FN(Call, fmi2CancelStep)(c));
+        } else if (!strcmp(cmd, "step")) {
+            done("fmi2DoStep", FN(DoStep, fmi2DoStep)(c, number(arg, nargs, 0, line),
+                                                      number(arg, nargs, 1, line), 1));
+        } else if (!strcmp(cmd, "set")) {
+            size_t k = pairs(arg, nargs, vr, value, line);
+            done("fmi2SetReal", FN(SetReal, fmi2SetReal)(c, vr, k, value));
+        } else if (!strcmp(cmd, "get")) {
+            size_t k = refs(arg, nargs, vr, line);
+            for (size_t i = 0; i < k; i++)
+                value[i] = -12345.0; /* what an untouched value would show */
+            fmi2Status s = FN(GetReal, fmi2GetReal)(c, vr, k, value);
+            done("fmi2GetReal", s);
+            if (s <= fmi2Warning) {
+                printf("values");
+                for (size_t i = 0; i < k; i++)
+                    printf(" %.17g", value[i]);
+                printf("\n");
+            }
+        } else if (!strcmp(cmd, "setint")) {
+            size_t k = pairs(arg, nargs, vr, value, line);
+            for (size_t i = 0; i < k; i++)
+                ivalue[i] = (fmi2Integer)value[i];
+            done("fmi2SetInteger", FN(SetInteger, fmi2SetInteger)(c, vr, k, ivalue));
+        } else if (!strcmp(cmd, "getint")) {
+            size_t k = refs(arg, nargs, vr, line);
+            done("fmi2GetInteger", FN(GetInteger, fmi2GetInteger)(c, vr, k, ivalue));
+        } else if (!strcmp(cmd, "getstate")) {
+            int s = slot_of(arg, nargs, line);
+            done("fmi2GetFMUstate", FN(StateCall, fmi2GetFMUstate)(c, &states[s]));
+        } else if (!strcmp(cmd, "setstate")) {
+            int s = slot_of(arg, nargs, line);
+            done("fmi2SetFMUstate", FN(SetState, fmi2SetFMUstate)(c, states[s]));
+        } else if (!strcmp(cmd, "freestate")) {
+            int s = slot_of(arg, nargs, line);
+            done("fmi2FreeFMUstate", FN(StateCall, fmi2FreeFMUstate)(c, &states[s]));
+        } else if (!strcmp(cmd, "serialize")) {
+            int s = slot_of(arg, nargs, line);
+            fmi2Status st = FN(StateSize, fmi2SerializedFMUstateSize)(c, states[s], &sizes[s]);
+            done("fmi2SerializedFMUstateSize", st);
+            if (st == fmi2OK) {
+                free(bytes[s]);
+                bytes[s] = malloc(sizes[s] ? sizes[s] : 1);
+                done("fmi2SerializeFMUstate",
+                     FN(Serialize, fmi2SerializeFMUstate)(c, states[s], bytes[s], sizes[s]));
+            }
+        } else if (!strcmp(cmd, "deserialize")) {
+            int s = slot_of(arg, nargs, line);
+            if (!bytes[s])
+                bad_script(line, "no serialized state in this slot");
+            done("fmi2DeSerializeFMUstate",
+                 FN(DeSerialize, fmi2DeSerializeFMUstate)(c, bytes[s], sizes[s], &states[s]));
+        } else if (!strcmp(cmd, "status")) {
+            fmi2Status v = fmi2OK;
+            fmi2Status s = FN(GetStatus, fmi2GetStatus)(c, fmi2DoStepStatus, &v);
+            done("fmi2GetStatus", s);
+            if (s <= fmi2Warning)
+                printf("values %d\n", (int)v);
+        } else if (!strcmp(cmd, "realstatus")) {
+            fmi2Real v = 0.0;
+            fmi2Status s = FN(GetRealStatus, fmi2GetRealStatus)(c, fmi2LastSuccessfulTime, &v);
+            done("fmi2GetRealStatus", s);
+            if (s <= fmi2Warning)
+                printf("values %.17g\n", v);
+        } else if (!strcmp(cmd, "boolstatus")) {
+            fmi2Boolean v = 0;
+            fmi2Status s = FN(GetBooleanStatus, fmi2GetBooleanStatus)(c, fmi2Terminated, &v);
+            done("fmi2GetBooleanStatus", s);
+            if (s <= fmi2Warning)
+                printf("values %d\n", (int)v);
+        } else if (!strcmp(cmd, "debug")) {
+            done("fmi2SetDebugLogging", FN(DebugLogging, fmi2SetDebugLogging)(
+                c, nargs && atoi(arg[0]), 0, NULL));
+        } else {
+            bad_script(line, "unknown command");
+        }
+    }
+    for (int s = 0; s < SLOTS; s++)
+        free(bytes[s]);
+    dlclose(lib);
+    return 0;
+}
