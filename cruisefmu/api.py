@@ -178,14 +178,16 @@ class SystemBuilder:
 
     def algorithm(self, method: str | None = None, step_s: float | None = None,
                   stop_time_s: float | None = None, start_time_s: float | None = None,
-                  record_stride: int | None = None, order: Iterable[str] | None = None):
+                  record_stride: int | None = None, order: Iterable[str] | None = None,
+                  iterate_loops: bool | None = None):
         old = getattr(self, "_algorithm", Algorithm())
         new = Algorithm(step_s if step_s is not None else old.step_s,
                         start_time_s if start_time_s is not None else old.start_time_s,
                         stop_time_s if stop_time_s is not None else old.stop_time_s,
                         method if method is not None else old.method,
                         record_stride if record_stride is not None else old.record_stride,
-                        tuple(order) if order is not None else old.order)
+                        tuple(order) if order is not None else old.order,
+                        bool(iterate_loops) if iterate_loops is not None else old.iterate_loops)
         if new.method not in METHODS:
             raise UserError(f"{self.path}: algorithm.method: expected one of {', '.join(METHODS)}, "
                             f"got {new.method!r}")

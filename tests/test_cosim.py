@@ -143,6 +143,7 @@ def test_initialization_reports_values_that_do_not_settle(fmu_dir):
     b = SystemBuilder("loop", stop_time_s=0.02).add("ap", fmu_dir / "Autopilot.fmu",
                                                     parameter_file=design)
     b.connect("ap.elevator_cmd_rad", "ap.theta_rad")
+    b.algorithm(iterate_loops=True)  # else refused before the run (tests/test_master_checks.py)
     m = open_system(b)
     try:
         assert any("did not settle" in w and "ap.elevator_cmd_rad" in w for w in m.state.warnings)

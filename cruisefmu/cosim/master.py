@@ -181,13 +181,28 @@ class Master:
         return self._call(f"reading {port}", inst.get, port.variable)
 
     def set(self, port, value: float) -> None:
-        """Write an unconnected input or a tunable parameter between steps."""
+        """Write an unconnected input or a tunable parameter between steps: one-line
+        UserErrors for anything else (an output, a fixed parameter after initialization, a
+        connected input), a value that is not finite or outside the FMU's declared range."""
         port = self._port(port)
+        v = self.system.variable(port)
+        if v.causality == "output":
+            raise UserError(f"{port} is an output: its value comes from the FMU; set an "
+                            "unconnected input or a tunable parameter")
+        if v.causality == "parameter" and v.variability == "fixed" and self._initialized:
+            raise UserError(f"{port} is a fixed parameter: set it before initialization "
+                            "(--set, set=)")
+        if not (v.causality == "input" or (v.causality == "parameter"
+                                           and v.variability in ("fixed", "tunable"))):
+            raise UserError(f"{port} is a{'n' if v.causality[0] in 'aeiou' else ''} "
+                            f"{v.causality} ({v.variability}): expected an unconnected input or "
+                            "a tunable parameter")
         if port in self.system.connected:
             raise UserError(f"{port} is connected from {self.system.connected[port]}; its value "
                             f"comes from the connection")
         if not math.isfinite(value):
             raise UserError(f"{port}={value!r}: expected a finite number")
+        self.system.fmus[port.instance].check_value(port, float(value), f"setting {port}")
         self._write(port, float(value))
 
     def _write(self, port: Port, value: float) -> None:

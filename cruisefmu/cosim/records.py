@@ -81,6 +81,9 @@ class Algorithm:
     method: str = "gauss-seidel"
     record_stride: int = 1
     order: tuple = ()
+    # an algebraic loop of direct feedthrough is an error unless this is true; then the
+    # initialization's propagation iterates it (a bounded number of passes)
+    iterate_loops: bool = False
 
     @property
     def steps(self) -> int:

@@ -198,7 +198,8 @@ def parse(data: dict, path: Path, initializers: Mapping | None = None) -> Scenar
                                       tuple(parse_port(t, f"{where}.to") for t in targets)))
 
     alg = root.sub("algorithm")
-    alg.unknown({"step_s", "start_time_s", "stop_time_s", "method", "record_stride", "order"})
+    alg.unknown({"step_s", "start_time_s", "stop_time_s", "method", "record_stride", "order",
+                 "iterate_loops"})
     step = alg.number("step_s", 0.01)
     if step <= 0:
         raise alg.fail("step_s", "a communication step > 0", step)
@@ -213,8 +214,11 @@ def parse(data: dict, path: Path, initializers: Mapping | None = None) -> Scenar
                                            for o in order)
             or len(set(order)) != len(order)):
         raise alg.fail("order", f"a list of distinct instance names ({', '.join(instances)})", order)
+    iterate = alg.table.get("iterate_loops", False)
+    if not isinstance(iterate, bool):
+        raise alg.fail("iterate_loops", "true or false", iterate)
     algorithm = Algorithm(step, start, stop, alg.string("method", "gauss-seidel", METHODS),
-                          int(stride), tuple(order))
+                          int(stride), tuple(order), iterate)
 
     init = root.sub("initial")
     initializer = _initializer(init, instances, initializers or {})

@@ -53,6 +53,34 @@ class FmuInfo:
     def inputs(self) -> list[str]:
         return [n for n, v in self.variables.items() if v.causality == "input"]
 
+    def range_text(self, name: str) -> str | None:
+        """The range the FMU declares for a variable as written in its modelDescription.xml
+        ('[1, 10000] kg', '>= 0 W'), None without min and max."""
+        v = self.variables[name]
+        low, high = (getattr(v, a, None) or (getattr(v.declaredType, a, None)
+                     if v.declaredType is not None else None) for a in ("min", "max"))
+        if low is None and high is None:
+            return None
+        text = (f"[{low}, {high}]" if low is not None and high is not None
+                else f">= {low}" if low is not None else f"<= {high}")
+        unit = self.unit(name)
+        return f"{text} {unit}" if unit not in (None, "", "1") else text
+
+    def check_value(self, port: Port, value: float, where: str) -> None:
+        """UserError unless ``value`` lies within the min/max the FMU declares for the
+        variable (FMI 2.0: both inclusive), naming the variable and the range."""
+        v = self.variables[port.variable]
+        bounds = [getattr(v, a, None) or (getattr(v.declaredType, a, None)
+                                          if v.declaredType is not None else None)
+                  for a in ("min", "max")]
+        try:
+            low, high = (None if b is None else float(b) for b in bounds)
+        except ValueError:  # a non-numeric bound: not ours to judge
+            return
+        if (low is not None and not value >= low) or (high is not None and not value <= high):
+            raise UserError(f"{where}: {port}={value!r} is outside its range "
+                            f"{self.range_text(port.variable)} ({self.path.name})")
+
     def feedthrough(self) -> dict:
         """output name -> set of input names it depends on directly."""
         inputs = {n for n, v in self.variables.items() if v.causality == "input"}
@@ -127,11 +155,12 @@ def _require(fmus: dict, port: Port, where: str, causalities=None):
     return v
 
 
-def _check_parameter(fmus: dict, port: Port, where: str) -> None:
+def _check_parameter(fmus: dict, port: Port, value: float, where: str) -> None:
     v = _require(fmus, port, where)
     if v.causality != "parameter" or v.variability not in ("fixed", "tunable"):
         raise UserError(f"{where}: {port} is not a tunable or fixed parameter (causality "
                         f"{v.causality}, variability {v.variability})")
+    fmus[port.instance].check_value(port, value, where)
 
 
 def _check_settable(fmus: dict, connected: dict, port: Port, where: str) -> str:
@@ -201,6 +230,40 @@ def _order(scenario: Scenario, fmus: dict, edges: list) -> tuple:
     return tuple(order)
 
 
+def algebraic_loop(connections, feed: dict) -> list:
+    """The first cycle of direct feedthrough among the connected variables, as the list of
+    Ports around it (the first repeated at the end), or [] without one. Edges: each
+    connection from its output to its inputs, and inside an instance from an input to the
+    outputs that depend on it directly (``feed``: instance -> FmuInfo.feedthrough())."""
+    after: dict = {}
+    for c in connections:
+        for target in c.targets:
+            after.setdefault(c.source, []).append(target)
+            after.setdefault(target, []).extend(
+                Port(target.instance, out) for out, deps in feed[target.instance].items()
+                if target.variable in deps)
+    done, on_path = set(), {}
+    for root in after:
+        if root in done:
+            continue
+        path, stack = [root], [iter(after[root])]
+        on_path[root] = 0
+        while stack:
+            nxt = next(stack[-1], None)
+            if nxt is None:
+                node = path.pop()
+                stack.pop()
+                del on_path[node]
+                done.add(node)
+            elif nxt in on_path:
+                return path[on_path[nxt]:] + [nxt]
+            elif nxt not in done:
+                on_path[nxt] = len(path)
+                path.append(nxt)
+                stack.append(iter(after.get(nxt, ())))
+    return []
+
+
 def build_system(scenario: Scenario) -> System:
     where = str(scenario.path)
     fmus = {}
@@ -232,23 +295,34 @@ def build_system(scenario: Scenario) -> System:
             if any(target.variable in deps for deps in feed[target.instance].values()):
                 edges.append((c.source.instance, target.instance))
 
+    loop = algebraic_loop(scenario.connections, feed)
+    if loop and not scenario.algorithm.iterate_loops:
+        raise UserError(f"{where}: connections: an algebraic loop of direct feedthrough, "
+                        f"{' -> '.join(map(str, loop))} (each output depends directly on the "
+                        "input before it, ModelStructure); break it, or set "
+                        "algorithm.iterate_loops = true to iterate it at initialization")
+
     parameters, explicit, overrides = {}, {}, {}
     for name, spec in scenario.instances.items():
         if spec.parameter_file is not None:
-            for param in spec.file_parameters:
-                _check_parameter(fmus, Port(name, param), f"{spec.parameter_file}: parameters.{param}")
-        for param in spec.parameters:
-            _check_parameter(fmus, Port(name, param), f"{where}: instances.{name}.parameters.{param}")
+            for param, value in spec.file_parameters.items():
+                _check_parameter(fmus, Port(name, param), value,
+                                 f"{spec.parameter_file}: parameters.{param}")
+        for param, value in spec.parameters.items():
+            _check_parameter(fmus, Port(name, param), value,
+                             f"{where}: instances.{name}.parameters.{param}")
         parameters[name] = dict(spec.all_parameters)
     for port, value in scenario.settings.items():
         kind = _check_settable(fmus, connected, port, f"--set {port}")
+        fmus[port.instance].check_value(port, value, f"--set {port}")
         if kind == "parameter":
             parameters[port.instance][port.variable] = value
             explicit[port] = value
         else:
             overrides[port] = value
-    for port in scenario.start_values:
+    for port, value in scenario.start_values.items():
         _check_settable(fmus, connected, port, f"{where}: initial.start_values.{port}")
+        fmus[port.instance].check_value(port, value, f"{where}: initial.start_values.{port}")
 
     references = {}
     for i, ref in enumerate(scenario.references):
