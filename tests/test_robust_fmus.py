@@ -236,11 +236,14 @@ MASTER_RUNS = textwrap.dedent("""
 """)
 
 
-def test_the_master_survives_repeated_runs_that_fail_with_fmi2_fatal(fmu_dir, tmp_path):
-    """20 runs of the open loop with the engine fault above, in one process (as a
-    sweep worker would run them): each must fail cleanly, the process must live."""
+def test_the_master_survives_repeated_runs_that_fail_in_an_fmu(fmu_dir, tmp_path):
+    """20 runs of the open loop with an empty propeller fit range (each bound within its
+    range, so the master lets it through and the engine's initialization fails), in one
+    process (as a sweep worker would run them): each must fail cleanly, the process must
+    live. (This fault was fmi2Fatal with pythonfmu's binary.)"""
     path = copy_scenario("open_loop", tmp_path, fmu_dir,
-                         extra="\n[instances.engine.parameters]\nfit_advance_ratio_min = 5.0\n")
+                         extra="\n[instances.engine.parameters]\nfit_advance_ratio_min = 0.9\n"
+                               "fit_advance_ratio_max = 0.95\n")
     r = subprocess.run([sys.executable, "-c", MASTER_RUNS, str(path), "20"], capture_output=True,
                        text=True, timeout=300, env=_env(), cwd=tmp_path)
     assert r.returncode == 0, f"{_describe(r.returncode)}\n{_tail(r.stderr, 15)}"
