@@ -12,7 +12,7 @@ from cruisefmu.cli import main
 ROOT = Path(__file__).resolve().parents[1]
 TRIM_KEYS = {"alpha_deg", "theta_deg", "elevator_deg", "throttle", "residual"}
 LINEAR_KEYS = {"A", "B", "state_names", "input_names", "modes"}
-MODE_KEYS = {"name", "eigenvalue_real", "eigenvalue_imag", "wn", "zeta"}
+MODE_KEYS = {"name", "eigenvalue_real", "eigenvalue_imag", "natural_frequency_radps", "zeta"}
 
 
 def run(capsys, *argv):
@@ -43,8 +43,8 @@ def test_linearize_json_has_the_documented_keys(capsys):
     assert rec["modes"]
     for mode in rec["modes"]:
         assert MODE_KEYS <= set(mode)
-        assert mode["wn"] == pytest.approx(math.hypot(mode["eigenvalue_real"],
-                                                      mode["eigenvalue_imag"]), rel=1e-9)
+        assert mode["natural_frequency_radps"] == pytest.approx(
+            math.hypot(mode["eigenvalue_real"], mode["eigenvalue_imag"]), rel=1e-9)
 
 
 def test_climb_trim_sets_theta_from_gamma(capsys):

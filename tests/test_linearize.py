@@ -127,7 +127,8 @@ def test_modes_are_named_stable_and_ordered(case):
     _, _, model = case
     found = {m.name: m for m in modes(model)}
     assert {"phugoid", "short period", "height mode", "spiral", "roll", "dutch roll"} <= set(found)
-    assert found["short period"].wn > 5 * found["phugoid"].wn
+    assert (found["short period"].natural_frequency_radps
+            > 5 * found["phugoid"].natural_frequency_radps)
     for name, mode in found.items():
         if name == "heading":  # psi does not feed back: a pure integrator
             assert abs(mode.eigenvalue_real) < 1e-9
@@ -136,7 +137,7 @@ def test_modes_are_named_stable_and_ordered(case):
             assert 0.0 < mode.zeta <= 1.0
     for name in ("phugoid", "short period", "dutch roll"):
         assert found[name].eigenvalue_imag > 0.0
-        assert found[name].wn == pytest.approx(
+        assert found[name].natural_frequency_radps == pytest.approx(
             math.hypot(found[name].eigenvalue_real, found[name].eigenvalue_imag), rel=1e-12)
     eigs = np.linalg.eigvals(model.A)
     assert np.all(eigs.real < 1e-9)
@@ -147,10 +148,11 @@ def test_modes_agree_with_classical_approximations(case):
     aircraft, point, model = case
     found = {m.name: m for m in modes(model)}
     lanchester = math.sqrt(2) * aircraft.airframe.gravity_mps2 / point.airspeed_mps
-    assert found["phugoid"].wn == pytest.approx(lanchester, rel=0.05)
+    assert found["phugoid"].natural_frequency_radps == pytest.approx(lanchester, rel=0.05)
     wq = [af.W, af.Q]
     short = np.linalg.eigvals(model.A[np.ix_(wq, wq)])
-    assert found["short period"].wn == pytest.approx(abs(short[0]), rel=0.05)
+    assert found["short period"].natural_frequency_radps == pytest.approx(abs(short[0]),
+                                                                          rel=0.05)
     assert found["roll"].eigenvalue_real == pytest.approx(model.A[af.P, af.P], rel=0.05)
 
 

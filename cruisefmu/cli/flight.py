@@ -65,7 +65,8 @@ def cmd_linearize(args) -> None:
     for m in found:
         eig = f"{m['eigenvalue_real']:.4f} +- {m['eigenvalue_imag']:.4f}j"
         period = f"{m['period_s']:.2f}" if m["period_s"] else "-"
-        print(f"{m['name']:<22}{eig:>24}{m['wn']:>11.4f}{m['zeta']:>8.3f}{period:>10}")
+        print(f"{m['name']:<22}{eig:>24}{m['natural_frequency_radps']:>11.4f}{m['zeta']:>8.3f}"
+              f"{period:>10}")
 
 
 def cmd_table4(args) -> None:

@@ -45,7 +45,7 @@ class Mode:
     name: str
     eigenvalue_real: float
     eigenvalue_imag: float
-    wn: float
+    natural_frequency_radps: float
     zeta: float
 
     @property
@@ -54,7 +54,8 @@ class Mode:
 
     def as_dict(self) -> dict:
         return {"name": self.name, "eigenvalue_real": self.eigenvalue_real,
-                "eigenvalue_imag": self.eigenvalue_imag, "wn": self.wn, "zeta": self.zeta,
+                "eigenvalue_imag": self.eigenvalue_imag,
+                "natural_frequency_radps": self.natural_frequency_radps, "zeta": self.zeta,
                 "period_s": None if math.isinf(self.period_s) else self.period_s}
 
 
@@ -71,9 +72,9 @@ def linearize(aircraft: Aircraft, point: TrimPoint) -> LinearModel:
 
 
 def _mode(name: str, lam: complex) -> Mode:
-    wn = abs(lam)
-    zeta = -lam.real / wn if wn > 0 else 1.0
-    return Mode(name, float(lam.real), float(abs(lam.imag)), float(wn), float(zeta))
+    natural_frequency = abs(lam)
+    zeta = -lam.real / natural_frequency if natural_frequency > 0 else 1.0
+    return Mode(name, float(lam.real), float(abs(lam.imag)), float(natural_frequency), float(zeta))
 
 
 def _split(eigs):
