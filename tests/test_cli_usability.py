@@ -9,7 +9,7 @@ import pytest
 
 from cruisefmu.cli import build_parser, main
 
-from scenario_files import ROOT, copy_scenario
+from helpers.scenario_files import ROOT, copy_scenario
 
 
 def run(capsys, *argv):

@@ -20,7 +20,7 @@ from cruisefmu.cosim.system import build_system
 from cruisefmu.api import load_scenario as load
 from cruisefmu.flight.plant import Aircraft
 from cruisefmu.flight.trim import trim
-from scenario_files import copy_scenario
+from helpers.scenario_files import copy_scenario
 
 FMI2_DISCARD = 2
 DIVE = dict(airspeed_start_mps=54.0, theta_start_rad=-0.3, altitude_start_m=50.0)

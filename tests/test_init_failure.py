@@ -5,7 +5,7 @@ import json
 import pytest
 
 from cruisefmu.cli import main
-from scenario_files import copy_scenario
+from helpers.scenario_files import copy_scenario
 
 
 @pytest.mark.parametrize("scenario, setting, message", [

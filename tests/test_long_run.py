@@ -38,7 +38,7 @@ from cruisefmu.cosim.observers import CallbackObserver
 from cruisefmu.api import load_scenario as load
 from cruisefmu.cosim.system import build_system
 
-from scenario_files import SCENARIOS, copy_scenario
+from helpers.scenario_files import SCENARIOS, copy_scenario
 
 V0, H0 = 54.0, 2438.0
 BOUNDS = {"speed_mps": 0.05, "altitude_m": 2.0, "gamma_deg": 0.05}

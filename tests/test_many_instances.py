@@ -1,6 +1,6 @@
 """Instantiating and freeing each FMU hundreds of times in one process: no crash, no leak.
 
-Each FMU runs in a process of its own (tests/fmu_fuzz.py ``cycle``): N times
+Each FMU runs in a process of its own (tests/helpers/fmu_fuzz.py ``cycle``): N times
 instantiate, setupExperiment, initialization, one doStep, getReal of every
 output (equal each time), terminate, freeInstance. The four run at the same time.
 
@@ -31,7 +31,7 @@ from pathlib import Path
 
 import pytest
 
-DRIVER = Path(__file__).with_name("fmu_fuzz.py")
+DRIVER = Path(__file__).parent / "helpers" / "fmu_fuzz.py"
 MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
 
 

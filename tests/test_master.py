@@ -19,7 +19,7 @@ from cruisefmu.api import load_scenario as load
 from cruisefmu.cosim.system import build_system
 from cruisefmu.flight.trim import trim
 
-from scenario_files import OPEN_LOOP, copy_scenario, write_scenario
+from helpers.scenario_files import OPEN_LOOP, copy_scenario, write_scenario
 
 
 def run_rows(scenario):

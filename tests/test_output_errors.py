@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from cruisefmu.cli import main
-from scenario_files import SCENARIOS, copy_scenario
+from helpers.scenario_files import SCENARIOS, copy_scenario
 
 
 

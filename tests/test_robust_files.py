@@ -39,7 +39,7 @@ from cruisefmu.api import load_scenario as load
 from cruisefmu.studies.sweep import load_sweep
 from cruisefmu.cosim.system import build_system, read_fmu
 
-from scenario_files import MANOEUVRES, SCENARIOS, SHIPPED, copy_scenario
+from helpers.scenario_files import MANOEUVRES, SCENARIOS, SHIPPED, copy_scenario
 
 SETTINGS = dict(deadline=None, database=None, derandomize=True,
                 suppress_health_check=[HealthCheck.function_scoped_fixture,

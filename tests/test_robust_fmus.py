@@ -1,6 +1,6 @@
 """Random and invalid values into each FMU never crash the process; every call returns a status.
 
-Each FMU is driven through fmpy's FMU2Slave by tests/fmu_fuzz.py in a process of
+Each FMU is driven through fmpy's FMU2Slave by tests/helpers/fmu_fuzz.py in a process of
 its own (so a segfault shows as a failed test, not as a dead test runner):
 hypothesis draws values for the fixed parameters (before initialization), the
 start inputs, and per step the inputs, the tunable parameters and the
@@ -41,9 +41,9 @@ from pathlib import Path
 
 import pytest
 
-from scenario_files import copy_scenario
+from helpers.scenario_files import copy_scenario
 
-DRIVER = Path(__file__).with_name("fmu_fuzz.py")
+DRIVER = Path(__file__).parent / "helpers" / "fmu_fuzz.py"
 MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
 EXAMPLES = 150
 KNOWN_FATAL = {"EngineComplex": ("getReal in initialization mode", "exitInitializationMode")}

@@ -12,7 +12,7 @@ import pytest
 from cruisefmu.cli import main
 from cruisefmu.cosim.results import read_results
 
-from scenario_files import OPEN_LOOP, ROOT, SHIPPED, copy_scenario, write_scenario
+from helpers.scenario_files import OPEN_LOOP, ROOT, SHIPPED, copy_scenario, write_scenario
 
 RUN_KEYS = {"cruisefmu_version", "scenario", "status", "message", "time_reached_s", "steps",
             "wall_time_s", "algorithm", "instances", "settings", "connections", "initialization",

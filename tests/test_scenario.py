@@ -12,7 +12,7 @@ from cruisefmu.api import load_scenario as load
 from cruisefmu.cosim.scenario_file import parse
 from cruisefmu.cosim.events import reference_level
 
-from scenario_files import MANOEUVRES, SCENARIOS, SHIPPED, copy_scenario
+from helpers.scenario_files import MANOEUVRES, SCENARIOS, SHIPPED, copy_scenario
 
 MINIMAL = """
 [instances.airframe]

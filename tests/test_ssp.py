@@ -18,7 +18,7 @@ from cruisefmu.cosim.ssp.schema import NS
 from cruisefmu.cosim.ssp.write import export_ssp
 from cruisefmu.cosim.system import build_system
 
-from scenario_files import copy_scenario
+from helpers.scenario_files import copy_scenario
 
 
 @pytest.fixture

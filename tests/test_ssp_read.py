@@ -13,7 +13,7 @@ from cruisefmu.cosim.ssp.write import export_ssp
 from cruisefmu.cosim.ssp.read import read_ssp
 from cruisefmu.errors import UserError
 
-from scenario_files import copy_scenario
+from helpers.scenario_files import copy_scenario
 
 SSD = """<?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"

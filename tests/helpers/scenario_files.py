@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SCENARIOS = ROOT / "scenarios"
 SHIPPED = ("cruise", "open_loop", "velocity_step", "flight_path_step", "combined_step")
 MANOEUVRES = ("velocity_step", "flight_path_step", "combined_step")

@@ -4,9 +4,9 @@ tests/test_many_instances.py (not a test module).
 A crash of an FMU (segfault, abort, a dead interpreter) kills this process,
 not the test runner, which then reports the exit status and the last case.
 
-    python tests/fmu_fuzz.py fuzz  FMU --examples N --seed S --trace FILE
-    python tests/fmu_fuzz.py cases CASES.json
-    python tests/fmu_fuzz.py cycle FMU --count N
+    python tests/helpers/fmu_fuzz.py fuzz  FMU --examples N --seed S --trace FILE
+    python tests/helpers/fmu_fuzz.py cases CASES.json
+    python tests/helpers/fmu_fuzz.py cycle FMU --count N
 
 A *case* runs on a fresh instance: fmi2SetupExperiment, fmi2SetReal of some
 parameters (before initialization, as FMI allows for fixed ones), enter
