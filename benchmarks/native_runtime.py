@@ -205,8 +205,7 @@ def main(argv=None) -> None:
 
     text = "\n".join(lines)
     print(text)
-    sys.path.insert(0, str(Path(__file__).parent))
-    from docsections import write_section
+    from cruisefmu.studies.docs_sections import write_section
     write_section(ROOT / "docs" / "benchmarks.md", "native-runtime", text)
 
 

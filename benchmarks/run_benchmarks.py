@@ -499,7 +499,7 @@ def main(argv=None) -> int:
         "The sweep ratio is bounded by what the machine's two cores deliver together, measured "
         "beside it.",
     ]
-    from docsections import write_head
+    from cruisefmu.studies.docs_sections import write_head
     write_head(args.out, "\n".join(lines) + "\n")
     print(f"wrote {args.out}")
     return 0

@@ -120,7 +120,7 @@ the API itself adds. A run imports {modules} modules; of python-control, matplot
 design stack (`cruisefmu.studies.design`, `cruisefmu.flight.plant`) it imports:
 {', '.join(heavy) if heavy else 'none'}.
 """
-    from docsections import write_section
+    from cruisefmu.studies.docs_sections import write_section
     write_section(args.out, "startup", body)
     print(body)
     return 0

@@ -155,8 +155,7 @@ def main() -> int:
     simulated = simulated_workers(args.runs * 2, run_s)
     print("simulated:", simulated)
     text = section(overhead, real, simulated, run_s)
-    sys.path.insert(0, str(Path(__file__).parent))
-    from docsections import write_section
+    from cruisefmu.studies.docs_sections import write_section
     write_section(args.out, "sweep-scaling", text)
     print(f"wrote its section of {args.out}")
     return 0

@@ -2,29 +2,31 @@
 import math
 import tomllib
 from dataclasses import fields
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from components.autopilot import AutopilotParams
-from cruisefmu.studies.design import (Criteria, LoopAnalysis, Tuning, closed_loop,
-                                     constraint_values, design, docs_section, evaluate,
-                                     longitudinal_measured, loop_margins, read_design_record,
-                                     trim_gradient, write_design)
 from cruisefmu.flight.fmu_engine import FmuEngine
 from cruisefmu.flight.linearize import linearize
 from cruisefmu.flight.plant import Aircraft
 from cruisefmu.flight.trim import trim
+from cruisefmu.studies.design.design_file import (SHIPPED_DESIGNS, file_name, read_design_record,
+                                                  write_design)
+from cruisefmu.studies.design.loop import LoopAnalysis, closed_loop
+from cruisefmu.studies.design.optimizer import (Criteria, constraint_values, design, evaluate,
+                                                measure)
+from cruisefmu.studies.design.tuning import Tuning, longitudinal_measured, trim_gradient
+from cruisefmu.studies.paper_data import (CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M, DESIGNS,
+                                          FULL_THROTTLE_NORM)
 
-ROOT = Path(__file__).parents[1]
-SHIPPED = ROOT / "scenarios" / "designs" / "autopilot_complex.toml"
-SHIPPED_DESIGNS = {e: ROOT / "scenarios" / "designs" / f"autopilot_{e}.toml" for e in ("complex", "simple")}
+SHIPPED = SHIPPED_DESIGNS / file_name("complex")
+SHIPPED_FILES = {e: SHIPPED_DESIGNS / file_name(e) for e in DESIGNS}
 
 
 def _plant(engine):
     aircraft = Aircraft.with_engine(engine) if isinstance(engine, str) else Aircraft(engine)
-    point = trim(aircraft, 54.0, 2438.0)
+    point = trim(aircraft, CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M)
     return point, *longitudinal_measured(linearize(aircraft, point), point)
 
 
@@ -34,12 +36,12 @@ def _shipped_params() -> AutopilotParams:
 
 @pytest.mark.parametrize("engine", ["simple", "complex"])
 def test_shipped_design_is_stable_with_positive_margins_on_both_engines(engine):
-    _, A, B = _plant(engine)
+    point, A, B = _plant(engine)
     p = _shipped_params()
     poles = np.linalg.eigvals(closed_loop(A, B, p).A)
     assert poles.real.max() < -0.01
     for loop in ("de", "dt"):
-        m = loop_margins(A, B, p, loop)
+        m = LoopAnalysis(A, B, p, point).margins(loop)
         assert m.phase_margin_deg > 30.0
         assert m.gain_margin_dB > 6.0
 
@@ -105,11 +107,11 @@ def test_tuning_gains_scale_the_compensators():
 
 
 # ------------------------------------------------------------------ the shipped designs
-@pytest.mark.parametrize("engine", SHIPPED_DESIGNS)
+@pytest.mark.parametrize("engine", SHIPPED_FILES)
 def test_shipped_design_follows_from_its_tuning_and_meets_its_constraints(engine):
     """The file is what the code makes of its tuning: parameters, margins, steps."""
     point, A, B = _plant(engine)
-    rec = read_design_record(SHIPPED_DESIGNS[engine])
+    rec = read_design_record(SHIPPED_FILES[engine])
     p, _, poles = evaluate(A, B, point, Tuning(**rec["tuning"]))
     # LAPACK's Riccati solution differs in the last digits between CPUs (OpenBLAS picks its
     # kernels per CPU): k_throttle_airspeed 1.7e-9 apart between an Intel Xeon and an AMD
@@ -125,9 +127,10 @@ def test_shipped_design_follows_from_its_tuning_and_meets_its_constraints(engine
     assert mg.gain_margin_dB == pytest.approx(rec["gamma_loop_margins"]["gain_margin_dB"], rel=1e-6)
     criteria = Criteria(**rec["criteria"])
     assert criteria == Criteria.for_engine(engine)
-    from cruisefmu.studies.design import _Evaluation
-    values = constraint_values(_Evaluation(float(-max(poles.real)), g, v, mg, loop.margins("dt"),
-                                           loop.velocity_step(criteria.velocity_step_mps)), criteria)
+    measured = measure(A, B, point, Tuning(**rec["tuning"]), criteria)
+    assert measured.decay_rate_per_s == pytest.approx(-max(poles.real), rel=1e-9)
+    assert (measured.gamma, measured.speed, measured.gamma_margins) == (g, v, mg)
+    values = constraint_values(measured, criteria)
     assert min(values.values()) >= -1e-6, {k: x for k, x in values.items() if x < -1e-6}
     assert rec["optimizer"]["constraints_met"]
     assert mg.phase_margin_deg >= 60.0 and mg.gain_margin_dB >= 20.0
@@ -137,7 +140,7 @@ def test_shipped_complex_design_flies_the_velocity_step_within_the_papers_bands(
     """The nonlinear closed loop (in process, the co-simulation's structure): gamma within
     0.3 deg, altitude within 1 m, the complex engine at full throttle for more than 4 s."""
     from cruisefmu.flight.monolithic import simulate_closed_loop
-    point = trim(Aircraft.with_engine("complex"), 54.0, 2438.0)
+    point = trim(Aircraft.with_engine("complex"), CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M)
     p = _shipped_params()
     from dataclasses import replace
     p = replace(p, alpha_trim_rad=point.alpha_rad, theta_trim_rad=point.theta_rad,
@@ -148,7 +151,7 @@ def test_shipped_complex_design_flies_the_velocity_step_within_the_papers_bands(
     height = r["altitude_m"] - r["altitude_m"][0]
     assert np.abs(gamma).max() < 0.3
     assert np.abs(height).max() < 1.0
-    assert 0.01 * np.count_nonzero(r["throttle_position_norm"] >= 0.999) > 4.0
+    assert 0.01 * np.count_nonzero(r["throttle_position_norm"] >= FULL_THROTTLE_NORM) > 4.0
     assert abs(r["airspeed_mps"][-1] - 58.0) < 0.2
 
 
@@ -156,19 +159,15 @@ def test_trim_gradient_is_the_difference_of_two_trims():
     """d(alpha, elevator, throttle)/dV of the linear model against two nonlinear trims."""
     point, A, B = _plant("complex")
     aircraft = Aircraft.with_engine("complex")
-    lo, hi = trim(aircraft, 53.5, 2438.0), trim(aircraft, 54.5, 2438.0)
+    lo, hi = (trim(aircraft, v, CRUISE_ALTITUDE_M) for v in (53.5, 54.5))
     fd = [hi.alpha_rad - lo.alpha_rad, hi.elevator_rad - lo.elevator_rad,
           hi.throttle_norm - lo.throttle_norm]
     assert trim_gradient(A, B) == pytest.approx(fd, rel=2e-3)
 
 
-def test_docs_design_md_carries_the_generated_section_of_the_shipped_designs():
-    assert docs_section() in (ROOT / "docs" / "design.md").read_text(encoding="utf-8")
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("engine", SHIPPED_DESIGNS)
+@pytest.mark.parametrize("engine", SHIPPED_FILES)
 def test_shipped_design_is_regenerated_identically(engine, tmp_path):
     d = design(Aircraft.with_engine(engine), engine, log=None)
     write_design(d, tmp_path / "d.toml")
-    assert (tmp_path / "d.toml").read_text() == SHIPPED_DESIGNS[engine].read_text()
+    assert (tmp_path / "d.toml").read_text() == SHIPPED_FILES[engine].read_text()

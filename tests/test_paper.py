@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 from cruisefmu.studies import experiments as ex
-from cruisefmu.studies.paper import DESIGNS, FLOWN, run_study
+from cruisefmu.studies.paper.study import run_study
+from cruisefmu.studies.paper_data import DESIGNS, FLOWN
 
 ROOT = Path(__file__).parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -170,9 +171,11 @@ def test_experiment1_readings_are_all_run(study):
 
 
 def test_docs_validation_carries_the_generated_numbers_of_the_study(study):
-    from cruisefmu.studies.report import validation_markdown
+    from cruisefmu.studies.docs import VALIDATION_DOC, VALIDATION_SECTION, validation_markdown
+    from cruisefmu.studies.docs_sections import read_section
     _, metrics = study
-    assert validation_markdown(metrics) in (ROOT / "docs" / "validation.md").read_text()
+    expected = validation_markdown(metrics).rstrip() + "\n"
+    assert read_section(VALIDATION_DOC, VALIDATION_SECTION) == expected
 
 
 @pytest.mark.slow

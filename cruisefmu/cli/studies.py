@@ -11,7 +11,8 @@ from ..errors import UserError
 
 def cmd_design(args) -> None:
     from ..flight.plant import Aircraft
-    from ..studies.design import design, write_design
+    from ..studies.design.design_file import write_design
+    from ..studies.design.optimizer import design
     if args.engine_fmu:
         from ..flight.fmu_engine import FmuEngine
         engine = FmuEngine(args.engine_fmu)
@@ -31,7 +32,8 @@ def cmd_design(args) -> None:
     print(f"  gamma step: overshoot {100 * d.gamma_step.overshoot:.1f} percent, settling {d.gamma_step.settling_time_s:.2f} s")
     print(f"  speed step: overshoot {100 * d.speed_step.overshoot:.1f} percent, settling {d.speed_step.settling_time_s:.2f} s")
     vs = d.velocity_step
-    print(f"  velocity step (+4 m/s, linear, throttle limited): gamma {vs.gamma_min_deg:+.2f} .. "
+    print(f"  velocity step (+{d.criteria.velocity_step_mps:g} m/s, linear, throttle limited): "
+          f"gamma {vs.gamma_min_deg:+.2f} .. "
           f"{vs.gamma_max_deg:+.2f} deg, altitude {vs.altitude_min_m:+.2f} .. {vs.altitude_max_m:+.2f} m, "
           f"full throttle {vs.full_throttle_s:.2f} s")
     print(f"  slowest closed-loop pole: {max(z.real for z in d.poles):.4f} 1/s;"
@@ -41,7 +43,7 @@ def cmd_design(args) -> None:
 
 def cmd_paper(args) -> None:
     from pathlib import Path
-    from ..studies.paper import run_study
+    from ..studies.paper.study import run_study
     out = Path(args.out)
     designs = None if args.redesign else Path(args.designs or Path(args.scenarios) / "designs")
     metrics = run_study(out, Path(args.fmus), Path(args.scenarios), designs_dir=designs,

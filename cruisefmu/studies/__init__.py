@@ -1,1 +1,2 @@
-"""Design and studies: the autopilot design, the paper study, sweeps, plots."""
+"""Design and studies: the autopilot design, the paper study, sweeps (see docs/decisions.md
+for the map). ``paper_data`` holds the paper's numbers; every other module imports them."""

@@ -21,11 +21,8 @@ from scipy.optimize import brentq
 
 from ..flight.plant import Aircraft
 from ..flight.trim import trim
+from .paper_data import CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M, TABLE4
 
-# Paper Table 4 (54 m/s, 2438 m)
-TABLE4_AIRSPEED_MPS = 54.0
-TABLE4_ALTITUDE_M = 2438.0
-TABLE4_THROTTLE_NORM = {"simple": 0.3825, "complex": 0.4704}
 CALIBRATION_PARAMETER = {"simple": "propeller_efficiency", "complex": "power_available_scale"}
 BRACKET = {"simple": (0.4, 1.0), "complex": (0.6, 2.0)}
 
@@ -41,12 +38,12 @@ class Calibration:
 
 def trim_throttle(engine: str, **engine_params) -> float:
     aircraft = Aircraft.with_engine(engine, **engine_params)
-    return trim(aircraft, TABLE4_AIRSPEED_MPS, TABLE4_ALTITUDE_M).throttle_norm
+    return trim(aircraft, CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M).throttle_norm
 
 
 def calibrate(engine: str, target_throttle_norm: float | None = None) -> Calibration:
     """The calibration parameter's value giving Table 4's trim throttle (or ``target``)."""
-    target = TABLE4_THROTTLE_NORM[engine] if target_throttle_norm is None else target_throttle_norm
+    target = TABLE4["throttle_norm"][engine] if target_throttle_norm is None else target_throttle_norm
     name = CALIBRATION_PARAMETER[engine]
     value = brentq(lambda v: trim_throttle(engine, **{name: v}) - target, *BRACKET[engine],
                    xtol=1e-12, rtol=1e-12)

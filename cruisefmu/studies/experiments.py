@@ -12,8 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-SATURATED = 0.999   # throttle position counted as full
+from .paper_data import CRUISE_AIRSPEED_MPS, FULL_THROTTLE_NORM, PAPER_RESULTS, VELOCITY_STEP_MPS
+
 STEADY_WINDOW_S = 2.0
+STEP_TIME_S = 1.0   # every experiment steps its references at this time (the scenarios' time_s)
 
 
 @dataclass(frozen=True)
@@ -23,24 +25,16 @@ class Experiment:
     scenario: str
     speed_step_mps: float
     gamma_step_deg: float
-    paper: dict
+    paper: dict        # what the paper reports (paper_data.PAPER_RESULTS)
 
 
-# The paper's numbers for each experiment (section V). "throttle_difference": the paper
-# writes "a difference of 7 / 12 / 10 percent in the final throttle"; the reading the
-# figures support is percentage points of throttle (docs/validation.md section 3.5).
 EXPERIMENTS = (
     Experiment("velocity", "Velocity step 54 -> 58 m/s, flight-path angle held",
-               "velocity_step.toml", 4.0, 0.0,
-               {"complex_full_throttle_s": "> 4", "throttle_difference": 7.0,
-                "simple_final_error_percent": 32.0, "gamma_band_deg": 0.3,
-                "altitude_band_m": 1.0}),
+               "velocity_step.toml", VELOCITY_STEP_MPS, 0.0, PAPER_RESULTS["velocity"]),
     Experiment("flight_path", "Flight-path angle step 0 -> 2 deg, airspeed held",
-               "flight_path_step.toml", 0.0, 2.0,
-               {"speed_difference_mps": 0.07, "throttle_difference": 12.0}),
+               "flight_path_step.toml", 0.0, 2.0, PAPER_RESULTS["flight_path"]),
     Experiment("combined", "Velocity +2 m/s and flight-path angle 1 deg",
-               "combined_step.toml", 2.0, 1.0,
-               {"throttle_difference": 10.0, "simple_mean_error_percent": 5.0}),
+               "combined_step.toml", 2.0, 1.0, PAPER_RESULTS["combined"]),
 )
 
 V, GAMMA, H = "airframe.airspeed_mps", "airframe.flight_path_rad", "airframe.altitude_m"
@@ -65,12 +59,12 @@ def step_response(t: np.ndarray, y: np.ndarray, t_step: float, y0: float, y1: fl
             "overshoot_percent": float(max(0.0, frac.max() - 1.0) * 100)}
 
 
-def run_metrics(r: dict, exp: Experiment, t_step: float = 1.0) -> dict:
+def run_metrics(r: dict, exp: Experiment, t_step: float = STEP_TIME_S) -> dict:
     return response_metrics(r, exp.speed_step_mps, exp.gamma_step_deg, t_step)
 
 
 def response_metrics(r: dict, speed_step_mps: float, gamma_step_deg: float,
-                     t_step: float = 1.0) -> dict:
+                     t_step: float = STEP_TIME_S) -> dict:
     """Tracking, saturation and steady-throttle metrics of one closed-loop run."""
     t = r["time_s"]
     v, g = r[V], r[GAMMA]
@@ -83,7 +77,7 @@ def response_metrics(r: dict, speed_step_mps: float, gamma_step_deg: float,
         "final_speed_error_mps": float(v_ref - v[-1]),
         "final_gamma_error_deg": math.degrees(g_ref - g[-1]),
         "altitude_change_m": float(r[H][-1] - r[H][0]),
-        "time_at_full_throttle_s": float(dt[throttle >= SATURATED].sum()),
+        "time_at_full_throttle_s": float(dt[throttle >= FULL_THROTTLE_NORM].sum()),
         "steady_throttle": float(throttle[steady].mean()),
         "peak_throttle_command": float(r[THROTTLE_CMD].max()),
         "speed": step_response(t, v, t_step, v[0], v_ref),
@@ -122,7 +116,8 @@ def scenario_path(scenarios_dir: Path, exp: Experiment) -> Path:
 # ------------------------------------------------------------------ experiment 1, simple engine
 @dataclass(frozen=True)
 class Reading:
-    """A reading of the paper's experiment 1 with the simple engine (complex design)."""
+    """A reading of the paper's experiment 1 with the simple engine (complex design); the
+    paper study flies each (``cruisefmu.studies.paper.study``)."""
     key: str
     title: str
     engine_parameters: dict | None   # EngineSimple parameters of a co-simulation; None: linear
@@ -132,38 +127,9 @@ class Reading:
 READINGS = (
     Reading("default", "Eq. 24 thrust T = throttle P_av / V, throttle 0..1 (this model)", {}),
     Reading("thrust_at_trim_speed", "thrust with the trim speed V_T0 as Table 3 writes it, "
-            "T = throttle P_av / V_T0 (EngineSimple thrust_speed_mps = 54)",
-            {"thrust_speed_mps": 54.0}),
+            f"T = throttle P_av / V_T0 (EngineSimple thrust_speed_mps = {CRUISE_AIRSPEED_MPS:g})",
+            {"thrust_speed_mps": CRUISE_AIRSPEED_MPS}),
     Reading("linear_limited", "linear plant about the trim, throttle command 0..1", None, True),
     Reading("linear_unlimited", "linear plant about the trim, no throttle limit "
             "(the paper's 'unfeasible' throttle)", None, False),
 )
-
-
-def linear_reading(reading: Reading, design_file: Path, exp: Experiment) -> dict:
-    """Experiment 1 on the simple engine's linear model, flown with a design file."""
-    import tomllib
-    from dataclasses import replace
-
-    from components.autopilot import AutopilotParams
-
-    from ..flight.linearize import linearize
-    from ..flight.plant import Aircraft
-    from ..flight.trim import trim
-    from .design import LoopAnalysis, longitudinal_measured
-
-    aircraft = Aircraft.with_engine("simple")
-    point = trim(aircraft, 54.0, 2438.0)
-    A, B = longitudinal_measured(linearize(aircraft, point), point)
-    params = tomllib.loads(Path(design_file).read_text(encoding="utf-8"))["parameters"]
-    p = replace(AutopilotParams(**params), alpha_trim_rad=point.alpha_rad,
-                theta_trim_rad=point.theta_rad, elevator_trim_rad=point.elevator_rad,
-                throttle_trim_norm=point.throttle_norm)
-    if not reading.throttle_limited:
-        p = replace(p, throttle_cmd_min_norm=-math.inf, throttle_cmd_max_norm=math.inf)
-    v = LoopAnalysis(A, B, p, point).velocity_step(exp.speed_step_mps, duration_s=29.0)
-    return {"final_speed_error_mps": v.final_speed_error_mps,
-            "final_speed_error_percent": 100 * v.final_speed_error_mps / exp.speed_step_mps,
-            "time_at_full_throttle_s": v.full_throttle_s,
-            "gamma_range_deg": [v.gamma_min_deg, v.gamma_max_deg],
-            "peak_throttle_command": v.peak_throttle_command_unlimited}

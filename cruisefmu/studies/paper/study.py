@@ -1,6 +1,6 @@
-"""``cruisefmu paper``: the paper's study end to end.
+"""The paper's study end to end (``cruisefmu paper``).
 
-1. calibrates the complex engine to Table 4 (``calibration``);
+1. calibrates the complex engine to Table 4 (``studies.calibration``);
 2. designs the autopilot with each engine model (two processes), or reads the
    shipped designs (``designs_dir``);
 3. flies the paper's three experiments with every design x engine pair: the
@@ -17,43 +17,45 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing
 import sys
 import time
-import tomllib
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
 from pathlib import Path
 
-from . import experiments as ex
-from .calibration import TABLE4_ALTITUDE_M, TABLE4_AIRSPEED_MPS, Calibration, calibrate
-from .design import Criteria, design, design_record, read_design_record, write_design
-from ..errors import UserError
-from ..flight.plant import Aircraft
-from ..cosim.run_folder import run_into
-from ..cosim.system import build_system
-from ..cosim.records import Port
-from ..cosim.scenario_file import load
-from ..flight import INITIALIZERS
+from tqdm import tqdm
 
-DESIGNS = ("complex", "simple")          # the models a design is made with
-# engines flown: label -> (FMU file, engine parameters set in the scenario)
-ENGINE_FMUS = {"complex": "EngineComplex.fmu", "simple": "EngineSimple.fmu"}
-FLOWN = ("simple", "complex", "complex_calibrated")
-ENGINES = ENGINE_FMUS   # the two engine models (kept for callers of the former name)
-ROOT = Path(__file__).resolve().parents[2]
+from components.autopilot import AutopilotParams
+
+from ...cosim.records import Port
+from ...cosim.run_folder import run_into
+from ...cosim.scenario_file import load
+from ...cosim.system import build_system
+from ...errors import UserError
+from ...flight import INITIALIZERS
+from ...flight.linearize import linearize
+from ...flight.plant import Aircraft
+from ...flight.trim import trim
+from ...provenance import REPOSITORY_ROOT, commit, sha256_of, utc_now
+from ...version import __version__
+from .. import experiments as ex
+from ..calibration import Calibration, calibrate
+from ..design.design_file import (SHIPPED_DESIGNS, design_record, file_name, read_design_record,
+                                  read_parameters, write_design)
+from ..design.loop import LoopAnalysis
+from ..design.optimizer import Criteria, design
+from ..design.tuning import longitudinal_measured
+from ..paper_data import CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M, DESIGNS, ENGINE_FMUS, FLOWN
+from .report import write_report
 
 
 def _stderr(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-def _design_parameters(design_file: Path) -> dict:
-    try:
-        return tomllib.loads(design_file.read_text(encoding="utf-8"))["parameters"]
-    except (OSError, tomllib.TOMLDecodeError, KeyError) as exc:
-        raise UserError(f"{design_file}: not a design file ({exc})") from None
-
-
 def _with_design(sc, design_file: Path):
-    for name, value in _design_parameters(design_file).items():
+    for name, value in read_parameters(design_file).items():
         sc = sc.with_parameter(Port("autopilot", name), value)
     return sc
 
@@ -71,32 +73,29 @@ def _engine_settings(flown: str, calibration: Calibration) -> tuple[str, dict]:
 def _designs(out_dir: Path, designs_dir: Path | None, log) -> dict:
     """{engine: {"file", "record", "shipped_matches"}}: designed here or read."""
     designs = {}
-    shipped_dir = ROOT / "scenarios" / "designs"
     if designs_dir is None:
         # independent: one process each ("spawn": no state of this process, e.g. a
         # loaded FMU, is copied into the children); each reports on stderr
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
         log(f"designing the autopilot with the {' and '.join(DESIGNS)} engine models "
             "(two processes)")
         with ProcessPoolExecutor(len(DESIGNS), mp_context=multiprocessing.get_context("spawn")) as pool:
             done = dict(zip(DESIGNS, pool.map(_design_for, DESIGNS)))
         for engine in DESIGNS:
-            path = out_dir / "designs" / f"autopilot_{engine}.toml"
+            path = out_dir / "designs" / file_name(engine)
             write_design(done[engine], path)
             designs[engine] = {"file": path, "record": design_record(done[engine])}
     else:
         for engine in DESIGNS:
-            path = Path(designs_dir) / f"autopilot_{engine}.toml"
+            path = Path(designs_dir) / file_name(engine)
             if not path.is_file():
                 raise UserError(f"{path}: no design file for the {engine} engine "
                                 f"(write it with: cruisefmu design --engine {engine} --out {path})")
             designs[engine] = {"file": path, "record": read_design_record(path)}
     for engine, d in designs.items():
-        shipped = shipped_dir / f"autopilot_{engine}.toml"
-        d["shipped"] = str(shipped.relative_to(ROOT)) if shipped.is_file() else None
-        d["shipped_matches"] = (shipped.is_file() and _design_parameters(shipped)
-                                == _design_parameters(d["file"]))
+        shipped = SHIPPED_DESIGNS / file_name(engine)
+        d["shipped"] = str(shipped.relative_to(REPOSITORY_ROOT)) if shipped.is_file() else None
+        d["shipped_matches"] = (shipped.is_file() and read_parameters(shipped)
+                                == read_parameters(d["file"]))
         m = d["record"]["gamma_loop_margins"]
         log(f"design with the {engine} engine: flight-path loop {m['gain_margin_dB']:.1f} dB / "
             f"{m['phase_margin_deg']:.1f} deg"
@@ -105,10 +104,15 @@ def _designs(out_dir: Path, designs_dir: Path | None, log) -> dict:
     return designs
 
 
+def provenance(fmu_dir: Path) -> dict:
+    """Date, version, commit (when in a git checkout) and the FMU files' SHA-256."""
+    return {"date_utc": utc_now(), "version": __version__, "commit": commit(),
+            "fmus": {p.name: sha256_of(p) for p in sorted(Path(fmu_dir).glob("*.fmu"))}}
+
+
 def run_study(out_dir: Path, fmu_dir: Path, scenarios_dir: Path, stop_time_s: float | None = None,
               log=_stderr, designs_dir: Path | None = None, progress: bool = True) -> dict:
     """The whole study into out_dir; returns the metrics (also in metrics.json)."""
-    from .report import provenance, write_report
     out_dir, fmu_dir = Path(out_dir), Path(fmu_dir)
     missing = [n for n in (*ENGINE_FMUS.values(), "Airframe.fmu", "Autopilot.fmu")
                if not (fmu_dir / n).is_file()]
@@ -129,7 +133,6 @@ def run_study(out_dir: Path, fmu_dir: Path, scenarios_dir: Path, stop_time_s: fl
         f"and {len(extra)} readings of experiment 1")
     bar = None
     if progress:
-        from tqdm import tqdm
         bar = tqdm(total=len(jobs) + len(extra), desc="paper runs", unit="run", file=sys.stderr,
                    leave=False)
     bases = {}
@@ -167,8 +170,7 @@ def run_study(out_dir: Path, fmu_dir: Path, scenarios_dir: Path, stop_time_s: fl
         if reading.key == "default":            # the matrix run
             readings[reading.key] = runs[("velocity", "complex", "simple")]["metrics"]
         elif reading.engine_parameters is None:   # in-process, linear plant
-            readings[reading.key] = ex.linear_reading(reading, designs["complex"]["file"],
-                                                      velocity)
+            readings[reading.key] = linear_reading(reading, designs["complex"]["file"], velocity)
         else:
             run_dir = out_dir / "runs" / "velocity_readings" / reading.key
             r = fly(velocity, "complex", ENGINE_FMUS["simple"], reading.engine_parameters, run_dir)
@@ -187,15 +189,32 @@ def run_study(out_dir: Path, fmu_dir: Path, scenarios_dir: Path, stop_time_s: fl
     return metrics
 
 
+def linear_reading(reading: ex.Reading, design_file: Path, exp: ex.Experiment) -> dict:
+    """Experiment 1 on the simple engine's linear model, flown with a design file."""
+    aircraft = Aircraft.with_engine("simple")
+    point = trim(aircraft, CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M)
+    A, B = longitudinal_measured(linearize(aircraft, point), point)
+    p = replace(AutopilotParams(**read_parameters(design_file)), alpha_trim_rad=point.alpha_rad,
+                theta_trim_rad=point.theta_rad, elevator_trim_rad=point.elevator_rad,
+                throttle_trim_norm=point.throttle_norm)
+    if not reading.throttle_limited:
+        p = replace(p, throttle_cmd_min_norm=-math.inf, throttle_cmd_max_norm=math.inf)
+    v = LoopAnalysis(A, B, p, point).velocity_step(exp.speed_step_mps, duration_s=29.0)
+    return {"final_speed_error_mps": v.final_speed_error_mps,
+            "final_speed_error_percent": 100 * v.final_speed_error_mps / exp.speed_step_mps,
+            "time_at_full_throttle_s": v.full_throttle_s,
+            "gamma_range_deg": [v.gamma_min_deg, v.gamma_max_deg],
+            "peak_throttle_command": v.peak_throttle_command_unlimited}
+
+
 def trims(calibration: Calibration) -> dict:
     """Table 4: the trim of each engine (the calibrated complex one included)."""
-    from ..flight.trim import trim
     engines = {"simple": Aircraft.with_engine("simple"), "complex": Aircraft.with_engine("complex"),
                "complex_calibrated": Aircraft.with_engine(
                    "complex", **{calibration.parameter: calibration.value})}
     out = {}
     for name, aircraft in engines.items():
-        point = trim(aircraft, TABLE4_AIRSPEED_MPS, TABLE4_ALTITUDE_M)
+        point = trim(aircraft, CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M)
         out[name] = {"alpha_deg": math.degrees(point.alpha_rad),
                      "theta_deg": math.degrees(point.theta_rad),
                      "elevator_deg": math.degrees(point.elevator_rad),
