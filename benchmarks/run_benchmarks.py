@@ -327,7 +327,8 @@ def machine_scaling(rounds: int = 3) -> list[float]:
 
 def sweep_throughput(n_runs: int, stop_s: float, rounds: int) -> dict:
     """runs/s with 1 and 2 workers, alternated over ``rounds``: {workers: [(runs, wall, running)]}."""
-    from cruisefmu.studies.sweep import load_sweep, run_sweep
+    from cruisefmu.studies.sweep.executor import run_sweep
+    from cruisefmu.studies.sweep.spec import load_sweep
     out = {1: [], 2: []}
     with tempfile.TemporaryDirectory() as tmp:
         sweep_file = Path(tmp) / "bench_sweep.toml"
@@ -354,7 +355,7 @@ values = [2.0]
         for k in range(rounds):
             for workers in (1, 2):
                 counts = run_sweep(sweep, Path(tmp) / f"r{k}w{workers}", workers=workers,
-                                   progress=False, log=lambda *a: None)
+                                   progress=False)
                 out[workers].append((counts["completed"], counts["wall_time_s"],
                                      counts["wall_time_s"] - counts.get("cluster_start_s", 0.0)))
     return out
@@ -462,7 +463,7 @@ def main(argv=None) -> int:
         *[f"| {name} | {a * 1e3:.1f} ms | {b * 1e3:.2f} ms |" for name, (a, b) in resets.items()],
         "", "Sweep workers therefore keep their instances (`cruisefmu.cosim.master.InstancePool`) and reset "
         "them between runs; each worker loads every FMU file of the sweep once when the cluster is "
-        "up (`cruisefmu.studies.sweep.warm_up`).", "",
+        "up (`cruisefmu.studies.sweep.cases.warm_up`).", "",
         f"## Sweep throughput ({args.sweep_runs} runs of the velocity step, 30 s each; {args.sweep_rounds} rounds, 1 and 2 workers alternated)", "",
         "| workers | round | runs | wall time incl. cluster start and warm-up | of which running | runs/s running |",
         "|---|---|---|---|---|---|",

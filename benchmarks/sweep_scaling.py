@@ -59,7 +59,8 @@ def per_task_overhead(n_tasks: int, sizes=(300, 100_000, 1_000_000)) -> dict:
 
 def sweep_throughput(n_runs: int) -> dict:
     """{workers: (runs, running seconds, seconds per run per worker)} for real runs."""
-    from cruisefmu.studies.sweep import load_sweep, run_sweep
+    from cruisefmu.studies.sweep.executor import run_sweep
+    from cruisefmu.studies.sweep.spec import load_sweep
     text = (ROOT / "scenarios" / "sweeps" / "envelope_trim.toml").read_text()
     speeds = ", ".join(f"{45.0 + 17.0 * i / max(1, n_runs // 2 - 1):.3f}" for i in range(n_runs // 2))
     text = text.replace('base = "../cruise.toml"', f'base = "{(ROOT / "scenarios" / "cruise.toml").as_posix()}"')

@@ -1,8 +1,12 @@
-"""Shared fixtures.
+"""Shared fixtures (helpers that are not fixtures live in ``tests/helpers/``).
 
 ``fmu_dir``: a directory holding the four freshly built FMUs (EngineSimple.fmu,
 EngineComplex.fmu, Airframe.fmu, Autopilot.fmu), built once per test session
 from the working tree's components/ with ``cruisefmu.build.build``.
+
+``dask_client``: a Client of the session's one Dask LocalCluster (two single-threaded
+worker processes, made by the sweep executor's ``local_client``), started by the first
+test that asks for it and shared by every sweep of the session.
 """
 from __future__ import annotations
 
@@ -21,3 +25,11 @@ def fmu_dir(tmp_path_factory) -> Path:
     written = build(out)
     assert sorted(p.name for p in written) == sorted(f"{m}.fmu" for m in FMU_MODELS)
     return out
+
+
+@pytest.fixture(scope="session")
+def dask_client():
+    from cruisefmu.studies.sweep.executor import local_client
+
+    with local_client(2) as client:
+        yield client

@@ -9,7 +9,7 @@ is replaced by random bytes, or the valid text is truncated or has a byte
 flipped. The result is written as TOML (a small writer below; arrays of tables
 as arrays of inline tables, which parse to the same dict) and must either load
 and check (``cruisefmu.cosim.scenario.load`` + ``cruisefmu.cosim.system.build_system``,
-``cruisefmu.studies.sweep.load_sweep``) or raise ``UserError`` with a one-line
+``cruisefmu.studies.sweep.spec.load_sweep``) or raise ``UserError`` with a one-line
 message naming the file; any other exception fails the example. A subset goes
 through the command line in-process (``cruisefmu run ... --stop-time 0.05``,
 ``cruisefmu sweep`` for files that do not load): exit status 0, 1 or 2 and no
@@ -36,7 +36,7 @@ from hypothesis import strategies as st
 from cruisefmu.cli import main
 from cruisefmu.errors import UserError
 from cruisefmu.api import load_scenario as load
-from cruisefmu.studies.sweep import load_sweep
+from cruisefmu.studies.sweep.spec import load_sweep
 from cruisefmu.cosim.system import build_system, read_fmu
 
 from helpers.scenario_files import MANOEUVRES, SCENARIOS, SHIPPED, copy_scenario

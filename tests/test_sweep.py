@@ -1,4 +1,5 @@
-"""Sweeps: file checks, case generation, failed runs recorded, resume, plots, Dask workers."""
+"""Sweeps: file checks, case generation, failed runs recorded, resume, plots, Dask workers.
+The sweeps run on the session's one LocalCluster (``dask_client``, tests/conftest.py)."""
 import csv
 import os
 import shutil
@@ -12,8 +13,12 @@ import pytest
 
 from cruisefmu.cli import main
 from cruisefmu.errors import UserError
-from cruisefmu.studies.sweep import (METRICS, axis_label, case_id, columns, load_sweep, run_case,
-                                     run_sweep, write_plots)
+from cruisefmu.studies.sweep import cases
+from cruisefmu.studies.sweep.cases import run_case
+from cruisefmu.studies.sweep.executor import run_sweep
+from cruisefmu.studies.sweep.plots import axis_label, write_plots
+from cruisefmu.studies.sweep.spec import METRICS, case_id, load_sweep
+from cruisefmu.studies.sweep.summary import columns
 
 SCENARIOS = Path(__file__).parents[1] / "scenarios"
 
@@ -116,7 +121,7 @@ def test_a_failing_run_is_recorded_with_its_error(base):
     assert "power is insufficient" in row["message"]
 
 
-def test_sweep_on_two_workers_writes_summary_plots_and_resumes(base, tmp_path):
+def test_sweep_on_two_workers_writes_summary_plots_and_resumes(base, tmp_path, dask_client):
     path = _write(base / "s.toml", f'''name = "small"
 base = "velocity_step.toml"
 stop_time_s = 3.0
@@ -129,7 +134,8 @@ values = [50.0, 56.0, 85.0]
 ''')
     sweep = load_sweep(path)
     out = tmp_path / "out"
-    counts = run_sweep(sweep, out, workers=2, progress=False)
+    counts = run_sweep(sweep, out, dask_client, progress=False)
+    assert counts["workers"] == 2
     assert counts["total"] == 6 and counts["completed"] == 4 and counts["failed"] == 2
     rows = list(csv.DictReader(open(out / "summary.csv")))
     assert len(rows) == 6
@@ -137,12 +143,12 @@ values = [50.0, 56.0, 85.0]
     for v in (50.0, 56.0):  # the central finding holds across the sweep too
         assert float(ok[("simple", v)]["trim_throttle"]) < float(ok[("complex", v)]["trim_throttle"])
     assert (out / "summary_airspeed_mps.png").stat().st_size > 1000
-    again = run_sweep(sweep, out, workers=1, progress=False)
+    again = run_sweep(sweep, out, dask_client, progress=False)
     assert again["skipped"] == 6 and again["ran"] == 0 and again["failed"] == 2
     # drop one finished row (as after a crash): only that run is done again
     lines = (out / "summary.csv").read_text().splitlines()
     (out / "summary.csv").write_text("\n".join(lines[:-1]) + "\n")
-    resumed = run_sweep(sweep, out, workers=1, progress=False)
+    resumed = run_sweep(sweep, out, dask_client, progress=False)
     assert resumed["skipped"] == 5 and resumed["ran"] == 1
     assert resumed["completed"] == 4 and resumed["failed"] == 2
     assert len(list(csv.DictReader(open(out / "summary.csv")))) == 6
@@ -151,7 +157,6 @@ values = [50.0, 56.0, 85.0]
 def test_warm_up_loads_every_fmu_file_of_the_sweep_once_and_the_runs_reuse_them(base):
     """A worker's pool holds one reset instance per FMU file and instance name after
     warm_up; a run takes them from there instead of instantiating."""
-    from cruisefmu.studies import sweep as sweep_module
     from cruisefmu.cosim.instance import InstancePool
     path = _write(base / "w.toml", f'''name = "warm"
 base = "velocity_step.toml"
@@ -160,19 +165,19 @@ metrics = ["trim_throttle"]
 {ENGINES}
 ''')
     sweep = load_sweep(path)
-    sweep_module._POOL = InstancePool()
+    cases._POOL = InstancePool()
     try:
-        assert sweep_module.warm_up(sweep) > 0.0
-        idle = sweep_module._POOL._idle
+        assert cases.warm_up(sweep) > 0.0
+        idle = cases._POOL._idle
         assert sorted(name for name, _ in idle) == ["airframe", "autopilot", "engine", "engine"]
         assert all(len(v) == 1 for v in idle.values())
         kept = {key: v[0] for key, v in idle.items()}
         rows = [run_case(sweep, case) for case in sweep.cases()]
         assert [r["status"] for r in rows] == ["completed", "completed"]
-        assert all(sweep_module._POOL._idle[key] == [inst] for key, inst in kept.items())
+        assert all(cases._POOL._idle[key] == [inst] for key, inst in kept.items())
     finally:
-        sweep_module._POOL.close()
-        sweep_module._POOL = None
+        cases._POOL.close()
+        cases._POOL = None
 
 
 # ------------------------------------------------------------------ the envelope, statuses, exit
@@ -184,11 +189,12 @@ def _envelope(base, speeds, altitudes, name="env") -> Path:
     return _write(base / "sweeps" / f"{name}.toml", text)
 
 
-def test_envelope_trim_reduced_grid_completes_every_run_sea_level_included(base, tmp_path):
+def test_envelope_trim_reduced_grid_completes_every_run_sea_level_included(base, tmp_path,
+                                                                           dask_client):
     """The shipped envelope at its corners and sea level: no run fails (sea level used to
     die of round-off below 0 m), the trim throttle rises with altitude and speed."""
     sweep = load_sweep(_envelope(base, [45.0, 62.0], [0.0, 4000.0]))
-    counts = run_sweep(sweep, tmp_path / "out", workers=1, progress=False)
+    counts = run_sweep(sweep, tmp_path / "out", dask_client, progress=False)
     assert counts["total"] == 8 and counts["completed"] == 8 and counts["failed"] == 0
     rows = list(csv.DictReader(open(tmp_path / "out" / "summary.csv")))
     throttle = {(r["engine"], float(r["airspeed_mps"]), float(r["altitude_m"])): float(r["trim_throttle"])
@@ -203,13 +209,13 @@ def test_envelope_trim_reduced_grid_completes_every_run_sea_level_included(base,
 
 
 @pytest.mark.slow
-def test_shipped_envelope_trim_completes_all_180_runs(base, tmp_path):
+def test_shipped_envelope_trim_completes_all_180_runs(base, tmp_path, dask_client):
     sweep = load_sweep(base / "sweeps" / "envelope_trim.toml")
-    counts = run_sweep(sweep, tmp_path / "out", workers=2, progress=False)
+    counts = run_sweep(sweep, tmp_path / "out", dask_client, progress=False)
     assert counts["total"] == 180 and counts["completed"] == 180
 
 
-def test_retry_failed_reruns_only_the_failed_runs(base, tmp_path):
+def test_retry_failed_reruns_only_the_failed_runs(base, tmp_path, dask_client):
     """A run fails because its FMU file is missing; with the file in place, a plain resume
     skips it, --retry-failed runs it (and only it) again, one row per run remains."""
     shutil.copy(base.parent / "fmus" / "EngineSimple.fmu", base.parent / "fmus" / "Later.fmu")
@@ -230,14 +236,14 @@ values = [50.0, 56.0]
     sweep = load_sweep(path)
     (base.parent / "fmus" / "Later.fmu").unlink()
     out = tmp_path / "out"
-    first = run_sweep(sweep, out, workers=1, progress=False)
+    first = run_sweep(sweep, out, dask_client, progress=False)
     assert first["completed"] == 2 and first["failed"] == 2
     ids = {r["run_id"]: r for r in csv.DictReader(open(out / "summary.csv"))}
     failed = {i for i, r in ids.items() if r["status"] == "failed"}
     assert all("Later.fmu" in ids[i]["message"] for i in failed)
     shutil.copy(base.parent / "fmus" / "EngineSimple.fmu", base.parent / "fmus" / "Later.fmu")
-    assert run_sweep(sweep, out, workers=1, progress=False)["ran"] == 0
-    retried = run_sweep(sweep, out, workers=1, progress=False, retry_failed=True)
+    assert run_sweep(sweep, out, dask_client, progress=False)["ran"] == 0
+    retried = run_sweep(sweep, out, dask_client, progress=False, retry_failed=True)
     assert retried["ran"] == 2 and retried["retried"] == 2 and retried["completed"] == 4
     rows = list(csv.DictReader(open(out / "summary.csv")))
     assert len(rows) == 4 and {r["run_id"] for r in rows} == set(ids)
@@ -251,14 +257,17 @@ def _cli(capsys, *argv):
     return status, out, err
 
 
-def test_a_sweep_with_failed_runs_exits_1_unless_allowed_and_says_where(base, tmp_path, capsys):
+def test_a_sweep_with_failed_runs_exits_1_unless_allowed_and_says_where(base, tmp_path, capsys,
+                                                                       dask_client):
     path = _speed_sweep(base, "x", 1.0, [54.0, 85.0], 'metrics = ["trim_throttle"]')
     out = tmp_path / "out"
-    status, stdout, err = _cli(capsys, "sweep", path, "--workers", 1, "--out", out, "--quiet")
+    status, stdout, err = _cli(capsys, "sweep", path, "--scheduler", dask_client.scheduler.address,
+                               "--out", out, "--quiet")
     assert status == 1
     line = [x for x in err.splitlines() if x.startswith("cruisefmu sweep:")]
     assert len(line) == 1 and "1 of 2 runs failed" in line[0] and str(out / "summary.csv") in line[0]
     assert "--retry-failed" in line[0] and "Traceback" not in err
+    # all runs done: no cluster is started (none given, none needed)
     status, stdout, err = _cli(capsys, "sweep", path, "--out", out, "--quiet", "--allow-failures")
     assert status == 0 and "1 failed" in stdout and "2 already done" in stdout
 

@@ -54,7 +54,8 @@ def cmd_paper(args) -> None:
 
 def cmd_sweep(args) -> int:
     from pathlib import Path
-    from ..studies.sweep import load_sweep, run_sweep
+    from ..studies.sweep.executor import run_sweep
+    from ..studies.sweep.spec import load_sweep
     if args.workers < 1:
         raise UserError(f"--workers {args.workers}: expected a whole number >= 1")
     if not (args.connect_timeout > 0 and math.isfinite(args.connect_timeout)):

@@ -1,0 +1,138 @@
+"""``run_sweep``: every unfinished case of a sweep on Dask, each finished run's row
+appended to summary.csv at once; then the plots and sweep.json.
+
+The runs go to a ``dask.distributed`` Client given by the caller (a cluster shared by
+several sweeps, e.g. the tests' one per session), else to a cluster made for the call and
+closed after it: a LocalCluster of worker processes (pythonfmu FMUs hold the GIL), or the
+existing one at ``scheduler``. A re-run into the same folder skips the runs already there
+(``retry_failed``: except the failed ones). A run's status is ``completed``, ``failed`` or
+``terminated`` (an FMU ended the simulation, e.g. the airframe's ground contact).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import logging
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+from dask.distributed import Client, LocalCluster, as_completed
+from tqdm import tqdm
+
+from ...errors import UserError
+from .cases import run_case, warm_up
+from .plots import write_plots
+from .spec import Sweep, case_id
+from .summary import columns, compact, finished_runs, latest_rows, prepare_output, status_counts
+
+DEFAULT_CONNECT_TIMEOUT_S = 10.0
+
+
+def connect(scheduler: str, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S):
+    """A Client of the cluster at ``scheduler`` with at least one worker, or a one-line
+    UserError after ``timeout_s`` (no scheduler answering, or one without workers)."""
+    try:
+        client = Client(scheduler, timeout=timeout_s)
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        cause = " ".join(str(exc).split()) or type(exc).__name__
+        raise UserError(f"--scheduler {scheduler}: no Dask scheduler answered within "
+                        f"{timeout_s:g} s (--connect-timeout): {cause}") from None
+    try:
+        client.wait_for_workers(1, timeout=timeout_s)
+    except (OSError, TimeoutError):
+        client.close()
+        raise UserError(f"--scheduler {scheduler}: the scheduler has no workers after "
+                        f"{timeout_s:g} s (start some with `dask worker {scheduler}`)") from None
+    return client
+
+
+@contextmanager
+def local_client(workers: int):
+    """A Client of a new LocalCluster of ``workers`` single-threaded worker processes (its
+    dashboard on a free local port), all closed on exit."""
+    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                           dashboard_address="127.0.0.1:0")
+    try:
+        with Client(cluster) as client:
+            client.wait_for_workers(workers)
+            yield client
+    finally:
+        # a worker that hosted pythonfmu FMUs can take more than the nanny's 4 s to exit
+        # (the interpreter's finalization); the nanny then kills it, as intended, with a
+        # warning that would read as a failure of the sweep
+        nanny = logging.getLogger("distributed.nanny")
+        level = nanny.level
+        nanny.setLevel(logging.ERROR)
+        try:
+            cluster.close()
+        finally:
+            nanny.setLevel(level)
+
+
+@contextmanager
+def _cluster_for(client, workers: int, scheduler: str | None, connect_timeout_s: float):
+    """The given client (left open), else one of the scheduler's or of a new local cluster."""
+    if client is not None:
+        yield client
+    elif scheduler:
+        made = connect(scheduler, connect_timeout_s)
+        try:
+            yield made
+        finally:
+            made.close()
+    else:
+        with local_client(workers) as made:
+            yield made
+
+
+def run_sweep(sweep: Sweep, out_dir: Path | str, client=None, workers: int = 2,
+              scheduler: str | None = None, progress: bool = True, retry_failed: bool = False,
+              connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S) -> dict:
+    """Run every unfinished case (and the failed ones again with ``retry_failed``) on
+    ``client`` (a dask.distributed Client, left open), or without one on a cluster made for
+    the runs, none when no run is left: the scheduler at ``scheduler``, else a LocalCluster
+    of ``workers`` processes. Returns counts: ``total``, ``skipped``, ``ran`` in this call,
+    and over the whole summary (runs of earlier calls included) ``completed``, ``failed``,
+    ``terminated``."""
+    out_dir = Path(out_dir)
+    summary = prepare_output(out_dir)
+    cases = sweep.cases()
+    done = finished_runs(summary, retry_failed)
+    todo = [c for c in cases if case_id(c) not in done]
+    cols = columns(sweep)
+    counts = {"total": len(cases), "skipped": len(cases) - len(todo), "ran": 0,
+              "retried": len(set(map(case_id, todo)) & set(latest_rows(summary)))}
+    started = time.perf_counter()
+    if todo:
+        with _cluster_for(client, workers, scheduler, connect_timeout_s) as runner:
+            runner.run(warm_up, sweep)  # every worker loads the FMUs once, before the runs
+            counts["cluster_start_s"] = time.perf_counter() - started
+            counts["workers"] = len(runner.scheduler_info().get("workers", {}))
+            bar = None
+            if progress:
+                bar = tqdm(total=len(todo), desc=sweep.name, unit="run", disable=None)
+            try:
+                new_file = summary.stat().st_size == 0
+                with open(summary, "a", newline="", encoding="utf-8") as f:
+                    writer = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
+                    if new_file:
+                        writer.writeheader()
+                    futures = runner.map(run_case, [sweep] * len(todo), todo, pure=False)
+                    for future in as_completed(futures):
+                        writer.writerow(future.result())
+                        f.flush()
+                        counts["ran"] += 1
+                        if bar is not None:
+                            bar.update(1)
+            finally:
+                if bar is not None:
+                    bar.close()
+    counts["wall_time_s"] = time.perf_counter() - started
+    rows = compact(summary, cols, cases)
+    counts.update(status_counts(rows))
+    write_plots(sweep, out_dir)
+    (out_dir / "sweep.json").write_text(json.dumps(
+        {"sweep": str(sweep.path), "base": str(sweep.base), "workers": workers,
+         "scheduler": scheduler, **counts}, indent=2) + "\n")
+    return counts
