@@ -1,6 +1,6 @@
 """The paper's data, written once (AIAA 2016-3538): the cruise point, Table 4, the
 flight-path loop's margins, what each experiment reports, and what the study flies.
-Everything else imports it; only the numbers here are copied from the paper.
+Everything else imports it: every number copied from the paper is here.
 """
 from __future__ import annotations
 
@@ -37,6 +37,9 @@ ENGINE_FMUS = {"complex": "EngineComplex.fmu", "simple": "EngineSimple.fmu"}
 #: the engines flown: both models, and the complex one calibrated to Table 4's throttle
 #: (the same FMU with its calibration parameter set, ``cruisefmu.studies.calibration``)
 FLOWN = ("simple", "complex", "complex_calibrated")
+#: how the report names each engine flown
+ENGINE_LABELS = {"complex": "complex (decoded)", "simple": "simple",
+                 "complex_calibrated": "complex (calibrated)"}
 
 #: a throttle position (0..1) at or above this counts as full throttle
 FULL_THROTTLE_NORM = 0.999

@@ -19,10 +19,7 @@ from ...flight.figures import (STYLES, _save, _style, commands_figure, outputs_f
                                propulsion_figure)
 from ...flight.trim import TrimError, trim_airframe
 from .. import experiments as ex
-from ..paper_data import CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M, DESIGNS, FLOWN
-
-ENGINE_LABELS = {"complex": "complex (decoded)", "simple": "simple",
-                 "complex_calibrated": "complex (calibrated)"}
+from ..paper_data import CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M, DESIGNS, ENGINE_LABELS, FLOWN
 
 
 # ------------------------------------------------------------------ figures

@@ -12,10 +12,9 @@ from components.engines import SimpleEngineParams
 
 from ...provenance import REPOSITORY_ROOT
 from .. import experiments as ex
-from ..paper_data import (CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M, DESIGNS, FLOWN,
+from ..paper_data import (CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M, DESIGNS, ENGINE_LABELS, FLOWN,
                           PAPER_FULL_THROTTLE_S, PAPER_MARGINS, PAPER_RESULTS, TABLE4,
                           VELOCITY_STEP_MPS)
-from .figures import ENGINE_LABELS
 
 VELOCITY = PAPER_RESULTS["velocity"]
 SIMPLE_ERROR_PERCENT = VELOCITY["simple_final_error_percent"]   # "does not attain ... 32 percent"
