@@ -21,50 +21,24 @@
 from __future__ import annotations
 
 import math
-import uuid
 from collections import ChainMap
 from operator import itemgetter
 from typing import Any, Callable, Dict, Mapping, Optional, Tuple
-from xml.etree.ElementTree import Element, SubElement
+from xml.etree.ElementTree import Element
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
+from .fmu_state import FmuStateMixin
+from .model_description import UNIT_SUFFIXES, complete, number, unit_of  # noqa: F401
 from .fmi_states import (ALLOWED, ERROR, INITIALIZATION_MODE, INSTANTIATED, READABLE,
                          STEP_COMPLETE, STEP_FAILED, TERMINATED, WRITABLE, CallError,
                          StateError, refusal)
-
-UNIT_SUFFIXES = {
-    "_mps": "m/s", "_m": "m", "_rad": "rad", "_radps": "rad/s", "_N": "N", "_W": "W",
-    "_norm": "1", "_s": "s", "_kg": "kg", "_kgm2": "kg.m2", "_m2": "m2", "_per_s": "1/s",
-}
-
-
-BASE_UNITS = {  # FMI 2.0 BaseUnit exponents of each unit used
-    "m/s": {"m": 1, "s": -1}, "m": {"m": 1}, "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1},
-    "N": {"kg": 1, "m": 1, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3}, "1": {}, "s": {"s": 1},
-    "kg": {"kg": 1}, "kg.m2": {"kg": 1, "m": 2}, "m2": {"m": 2}, "1/s": {"s": -1},
-}
 
 # fmi2DoStep: currentCommunicationPoint must equal the FMU's time (the end of its last step)
 # within TIME_RTOL * max(1, |t|) s; the end of a step may pass a defined stopTime by as much
 TIME_RTOL = 1e-9
 INF = math.inf
-
-
-def unit_of(name: str) -> str:
-    """FMI unit of a port named with an SI suffix; dimensionless otherwise."""
-    for suffix in sorted(UNIT_SUFFIXES, key=len, reverse=True):
-        if name.endswith(suffix):
-            return UNIT_SUFFIXES[suffix]
-    return "1"
-
-
-def number(x: float) -> str:
-    """The shortest text that reads back as the same double (``repr``), without ``.0``
-    for whole numbers (``1``, ``-2000``, ``0.4363323129985824``)."""
-    text = repr(float(x))
-    return text[:-2] if text.endswith(".0") else text
 
 
 def times_close(t: float, reference: float) -> bool:
@@ -88,7 +62,7 @@ class Terminated(Exception):
     the message once and the step returns fmi2Discard (state stepFailed)."""
 
 
-class ModelSlave(Fmi2Slave):
+class ModelSlave(FmuStateMixin, Fmi2Slave):
     """Base of every cruisefmu slave; subclasses declare ports in ``__init__``."""
 
     author = "cruisefmu"
@@ -386,10 +360,9 @@ class ModelSlave(Fmi2Slave):
 
     # ------------------------------------------------------------ model description
     def to_xml(self, model_options: Dict[str, str] = dict()) -> Element:
-        """pythonfmu's XML plus what it leaves out: exact start values (``repr``, pythonfmu
-        writes 16 digits), parameter ranges, units, UnitDefinitions, output dependencies,
-        InitialUnknowns with theirs, state capabilities, a GUID derived from the bundled
-        code (so a build is reproducible)."""
+        """pythonfmu's XML completed by ``model_description.complete`` (exact start values,
+        ranges, units, output dependencies, InitialUnknowns, state capabilities, a GUID
+        derived from the bundled code)."""
         options = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True, **model_options}
         # pythonfmu reads each start value with get_real, which the state machine refuses
         # before initialization: read the attributes directly meanwhile
@@ -398,49 +371,7 @@ class ModelSlave(Fmi2Slave):
             root = super().to_xml(options)
         finally:
             del self.get_real
-        bundle = (__package__ or "components").split(".")[0]
-        root.set("guid", "{%s}" % uuid.uuid5(uuid.NAMESPACE_URL, f"cruisefmu:{bundle}:{self.modelName}"))
-        variables = root.find("ModelVariables")
-        index = {}
-        used = set()
-        for i, sv in enumerate(variables, start=1):
-            name = sv.get("name")
-            index[name] = i
-            real = sv[0]
-            attrs = {}
-            unit = self.units.get(name)
-            if unit is not None:
-                attrs["unit"] = unit
-                used.add(unit)
-            low, high = self.ranges.get(name, (None, None))
-            if low is not None:
-                attrs["min"] = number(low)
-            if high is not None:
-                attrs["max"] = number(high)
-            if real.get("start") is not None:
-                attrs["start"] = repr(float(getattr(self, name)))
-            real.attrib.clear()
-            real.attrib.update(attrs)
-        units = Element("UnitDefinitions")
-        for unit in sorted(used):
-            u = SubElement(units, "Unit", name=unit)
-            if BASE_UNITS[unit]:
-                SubElement(u, "BaseUnit", {k: str(v) for k, v in BASE_UNITS[unit].items()})
-        position = list(root).index(root.find("CoSimulation")) + 1
-        root.insert(position, units)
-        structure = root.find("ModelStructure")
-        for child in list(structure):
-            structure.remove(child)
-        outputs = SubElement(structure, "Outputs")
-        initial = SubElement(structure, "InitialUnknowns")
-        parameters = [index[v.name] for v in self.vars.values()
-                      if v.causality == Fmi2Causality.parameter]
-        for name, deps in self.dependencies().items():
-            feed = sorted(index[d] for d in deps)
-            SubElement(outputs, "Unknown", _unknown(index[name], feed, kind=True))
-            # in initialization mode an output may depend on every parameter too
-            SubElement(initial, "Unknown", _unknown(index[name], sorted(feed + parameters)))
-        return root
+        return complete(self, root)
 
     def dependencies(self) -> Dict[str, tuple]:
         """Output -> the inputs it depends on directly (direct feedthrough), in the
@@ -547,45 +478,6 @@ class ModelSlave(Fmi2Slave):
             raise self._refuse("fmi2Terminate")
         self._enter(TERMINATED)
 
-    def _get_fmu_state(self) -> Dict[str, Any]:
-        values = {}
-        for var in self.vars.values():
-            if var.causality != Fmi2Causality.output:
-                values[var.name] = self.__dict__[var.name]
-        return {"variables": values, "internal": self.internal_state(),
-                "running": self._running, "terminated": self._terminated_message if
-                self.terminated else None,
-                "fmi": {"state": self._state, "time": self._time, "start_time": self._start_time,
-                        "stop_time": self._stop_time, "failed": self._failed,
-                        "discarded": self._discarded}}
-
-    def _set_fmu_state(self, state: Dict[str, Any]):
-        try:
-            values, fmi = dict(state["variables"]), dict(state["fmi"])
-            internal, running = state["internal"], bool(state["running"])
-            message = state.get("terminated")
-            saved_state = fmi["state"]
-        except (KeyError, TypeError, ValueError) as exc:
-            raise CallError(f"not an FMU state of {self.modelName} ({exc})") from None
-        settable = {v.name for v in self.vars.values() if v.causality != Fmi2Causality.output}
-        if set(values) != settable or saved_state not in ALLOWED["fmi2SetFMUstate"]:
-            raise CallError(f"not an FMU state of {self.modelName}")
-        for name, value in values.items():
-            if not (isinstance(value, float) and math.isfinite(value)):
-                raise CallError(f"{name}={value!r} in the state is not a finite "
-                                "number")
-            if name in self.ranges:
-                self._check_range(name, value)
-        self.__dict__.update(values)
-        self._dirty = self.inputs_changed = self.parameters_changed = True
-        self.restore_internal_state(internal)
-        self._running = running
-        self.terminated, self._terminated_message = message is not None, message or ""
-        self._start_time, self._stop_time = fmi["start_time"], fmi["stop_time"]
-        self._time, self._failed, self._discarded = fmi["time"], fmi["failed"], fmi["discarded"]
-        self._enter(saved_state)
-        self._dirty = self._derived_dirty = True
-
     # ------------------------------------------------------------ helpers
     @staticmethod
     def _clean(msg: str) -> str:
@@ -593,10 +485,3 @@ class ModelSlave(Fmi2Slave):
 
     def warn(self, msg: str) -> None:
         self.log(self._clean(msg), Fmi2Status.warning, "logStatusWarning")
-
-
-def _unknown(index: int, dependencies: list, kind: bool = False) -> Dict[str, str]:
-    attrs = {"index": str(index), "dependencies": " ".join(map(str, dependencies))}
-    if kind and dependencies:
-        attrs["dependenciesKind"] = " ".join("dependent" for _ in dependencies)
-    return attrs
