@@ -11,7 +11,7 @@ from .version import __version__
 _API = {
     "load_scenario": "cruisefmu.api", "simulate": "cruisefmu.api", "run": "cruisefmu.api",
     "open_system": "cruisefmu.api", "with_changes": "cruisefmu.api",
-    "SystemBuilder": "cruisefmu.api", "inspect_fmu": "cruisefmu.api",
+    "SystemBuilder": "cruisefmu.api", "inspect_fmu": "cruisefmu.api", "export_fmu": "cruisefmu.api",
     "Master": "cruisefmu.cosim.master", "RunState": "cruisefmu.cosim.master",
     "InstancePool": "cruisefmu.cosim.instance", "SimulationError": "cruisefmu.cosim.instance",
     "FmuCallError": "cruisefmu.cosim.instance",

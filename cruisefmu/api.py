@@ -124,6 +124,21 @@ def run(scenario, out_dir: Path | str | None = None, figures: bool = True,
     return run_to_folder(system, out, progress=progress, figures=figures, pool=pool)
 
 
+def export_fmu(scenario, out_path: Path | str, threads: bool = False, **changes):
+    """Write the scenario's system as one FMI 2.0 Co-Simulation FMU, as ``cruisefmu
+    export-fmu`` does (docs/scenarios.md, "One FMU of the whole system"): the child FMUs
+    inside an FMU container, stepped with the scenario's algorithm and step, starting from
+    the state its initialization (the trim) computes at export. ``changes``: ``swap``,
+    ``set``, ``stop_time`` as for ``simulate``; ``threads``: with method ``jacobi``, each
+    child steps in a thread of its own. Returns an ``ExportedFmu`` (path, model
+    identifier, GUID, and the ``plan``: exposed inputs and outputs, baked start values)."""
+    from .export import export_fmu as export
+    from .output_paths import writable_file
+    sc = with_changes(scenario, **changes)
+    writable_file(out_path, "out_path=")
+    return export(sc, out_path, threads=threads)
+
+
 def open_system(scenario, pool=None, events=(), **changes) -> Master:
     """An initialized ``Master`` to step by hand (``step``, ``simulate_until``, ``get``,
     ``set``); use it in a ``with`` block, which frees the FMUs. ``changes`` are those

@@ -1,4 +1,4 @@
-"""``run``, ``compare``, ``export-ssp`` and ``inspect``: scenarios and FMUs, through the
+"""``run``, ``compare``, ``export-ssp``, ``export-fmu`` and ``inspect``: scenarios and FMUs, through the
 Python API (``cruisefmu.api``)."""
 from __future__ import annotations
 
@@ -137,6 +137,48 @@ def cmd_export_ssp(args) -> int:
     return 0
 
 
+def _value(value: float, unit: str) -> str:
+    return f"{value:.6g}{' ' + unit if unit and unit != '1' else ''}"
+
+
+def cmd_export_fmu(args) -> int:
+    from ..api import export_fmu
+    from ..cosim.instance import SimulationError
+    from ..output_paths import writable_file
+    sc = _scenario_from_args(args)
+    writable_file(args.out, "OUT.fmu")
+    try:
+        exported = export_fmu(sc, args.out, threads=args.threads)
+    except SimulationError as exc:
+        print(f"cruisefmu export-fmu: failed while computing the start state: {exc}",
+              file=sys.stderr)
+        return 1
+    plan, alg = exported.plan, sc.algorithm
+    for warning in plan.warnings:
+        print(f"cruisefmu export-fmu: warning: {warning}", file=sys.stderr)
+    for port in plan.not_carried:
+        print(f"cruisefmu export-fmu: warning: the scenario drives {port}, which the FMU does "
+              f"not expose: its run cannot be reproduced with this FMU", file=sys.stderr)
+    print(f"{exported.path}: FMI 2.0 Co-Simulation FMU {exported.identifier} of {sc.name} "
+          f"({', '.join(plan.system.order)} inside, {alg.method}, inner step {alg.step_s:g} s)")
+    inputs = ", ".join(f"{e.name} = {_value(e.start, e.unit)}" for e in plan.inputs) or "none"
+    print(f"inputs (start values): {inputs}")
+    print(f"outputs: {len(plan.outputs)} ({', '.join(e.name for e in plan.outputs[:6])}"
+          f"{', ...' if len(plan.outputs) > 6 else ''})")
+    if plan.initialization:
+        shown = ", ".join(f"{k} {_value(v, '')}" for k, v in plan.initialization.items()
+                          if isinstance(v, float))
+        print(f"start state ({plan.initialization.get('initializer', 'initializer')}): {shown}")
+    names = {e.port: e.name for e in plan.inputs}
+    for r in sc.references:
+        if r.port in names:
+            level = f"to {r.value:g}" if r.value is not None else f"by {r.delta:g}"
+            print(f"the scenario's {r.kind} of {r.port} {level} at t = {r.time_s:g} s is the "
+                  f"host's to apply, on input {names[r.port]}")
+    print(f"documentation: documentation/index.html in the FMU")
+    return 0
+
+
 def _scenario_args(p, out_help: str | None) -> None:
     p.add_argument("scenario", metavar="SCENARIO",
                    help="scenario file (TOML, docs/scenarios.md) or SSP 1.0 package (.ssp)")
@@ -169,6 +211,14 @@ def add_commands(sub) -> None:
     _scenario_args(p, None)
     p.add_argument("out", metavar="OUT.ssp")
     p.set_defaults(func=cmd_export_ssp)
+    p = sub.add_parser("export-fmu", help="write the scenario's system as one FMI 2.0 "
+                                          "Co-Simulation FMU, starting from its trim")
+    _scenario_args(p, None)
+    p.add_argument("out", metavar="OUT.fmu",
+                   help="the FMU file; its name without .fmu is the model identifier")
+    p.add_argument("--threads", action="store_true",
+                   help="with method jacobi: each child FMU steps in a thread of its own")
+    p.set_defaults(func=cmd_export_fmu)
 
 
 def add_inspect(sub) -> None:

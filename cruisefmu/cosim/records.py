@@ -88,6 +88,14 @@ class Algorithm:
 
 
 @dataclass(frozen=True)
+class Export:
+    """``[export]``: the ports ``cruisefmu export-fmu`` exposes when it packs the system as
+    one FMU. ``None`` is the default: every unconnected input, and the recorded outputs."""
+    inputs: tuple | None = None
+    outputs: tuple | None = None
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     path: Path
@@ -101,6 +109,7 @@ class Scenario:
     record: tuple = ()
     settings: dict = field(default_factory=dict)   # --set: Port -> value, checked by the system
     signals: tuple = ()                            # events.Signal objects (Python API)
+    export: Export = Export()                      # [export]: the ports of export-fmu
 
     def with_fmu(self, instance: str, fmu: Path | str, where: str = "--swap") -> "Scenario":
         """The same scenario with one instance's FMU file swapped; ``where`` names the

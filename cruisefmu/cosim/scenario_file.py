@@ -15,8 +15,8 @@ from typing import Mapping
 
 from ..errors import UserError
 from .initializers import load_plugin
-from .records import (METHODS, NAME_RE, Algorithm, Connection, InstanceSpec, Reference, Scenario,
-                      check_times, parse_port, show_key)
+from .records import (METHODS, NAME_RE, Algorithm, Connection, Export, InstanceSpec, Reference,
+                      Scenario, check_times, parse_port, show_key)
 
 
 class _Reader:
@@ -158,7 +158,7 @@ def parse(data: dict, path: Path, initializers: Mapping | None = None) -> Scenar
     """A scenario from the TOML document ``data`` read from ``path``."""
     root = _Reader(path, data)
     root.unknown({"name", "description", "algorithm", "instances", "connections", "initial",
-                  "references", "record"})
+                  "references", "record", "export"})
     base = path.parent
     instances = {}
     inst_table = root.sub("instances", required=True)
@@ -268,8 +268,31 @@ def parse(data: dict, path: Path, initializers: Mapping | None = None) -> Scenar
         raise UserError(f"{path}: record.variables: expected a list of 'instance.variable'")
     record = tuple(parse_port(v, f"{path}: record.variables") for v in variables)
 
+    export = _export(root.sub("export"))
+
     name = root.string("name", path.stem)
     if not name.strip() or any(c in name for c in "/\\") or name in (".", ".."):
         raise root.fail("name", "a name usable as a folder name (no '/')", name)
     return Scenario(name, path, instances, tuple(connections), algorithm,
-                    root.string("description", ""), initializer, start_values, tuple(references), record)
+                    root.string("description", ""), initializer, start_values, tuple(references), record,
+                    export=export)
+
+
+def _export(table: _Reader) -> Export:
+    """``[export]``: ``inputs`` and ``outputs``, lists of 'instance.variable' (absent: the
+    default); which ports they may name is checked against the FMUs by the exporter."""
+    table.unknown({"inputs", "outputs"})
+    lists = {}
+    for key in ("inputs", "outputs"):
+        if key not in table.table:
+            lists[key] = None
+            continue
+        value = table.table[key]
+        if not isinstance(value, list):
+            raise table.fail(key, "a list of 'instance.variable'", value)
+        ports = tuple(parse_port(v, table._where(key)) for v in value)
+        twice = sorted({str(p) for p in ports if ports.count(p) > 1})
+        if twice:
+            raise UserError(f"{table._where(key)}: {', '.join(twice)} listed twice")
+        lists[key] = ports
+    return Export(lists["inputs"], lists["outputs"])

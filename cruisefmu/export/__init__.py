@@ -1,0 +1,79 @@
+"""``cruisefmu export-fmu``: a scenario's system as one FMI 2.0 Co-Simulation FMU.
+
+The system is initialized once here (the trim included) and its start state baked into
+the child FMUs; inside, an FMU container of fmu-manipulation-toolbox steps the children
+with the scenario's algorithm and step (docs/decisions.md says why this and not our own
+master). ``plan`` computes what is exposed and baked, ``container`` builds the container,
+``package`` writes the model description and the archive, ``documentation`` the page
+``documentation/index.html``.
+"""
+from __future__ import annotations
+
+import re
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..cosim.system import build_system
+from ..errors import UserError
+from .container import build_container
+from .documentation import index_html
+from .package import (MODEL_DESCRIPTION, content_guid, model_description, read_entries,
+                      toolbox_version, write_fmu)
+from .plan import ExportPlan, make_plan
+
+IDENTIFIER_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+LICENSE_ENTRY = "documentation/licenses/fmu-manipulation-toolbox.txt"
+
+
+@dataclass(frozen=True)
+class ExportedFmu:
+    """The file written and what it holds (``plan``: ports, start values, the trim)."""
+    path: Path
+    identifier: str
+    plan: ExportPlan
+    guid: str
+
+
+def _identifier(out_path: Path) -> str:
+    if out_path.suffix.lower() != ".fmu":
+        raise UserError(f"{out_path}: the FMU file name must end in .fmu")
+    stem = out_path.stem
+    if not IDENTIFIER_RE.fullmatch(stem):
+        raise UserError(f"{out_path}: the file name without .fmu is the FMU's model identifier "
+                        f"(the name of its binary): letters, digits and '_', not starting with a "
+                        f"digit, got {stem!r}")
+    return stem
+
+
+def _toolbox_license() -> bytes:
+    from importlib.metadata import distribution
+    dist = distribution("fmu-manipulation-toolbox")
+    for name in ("licenses/LICENSE.txt", "LICENSE.txt"):
+        text = dist.read_text(name)
+        if text:
+            return text.encode()
+    raise UserError("export: the licence file of fmu-manipulation-toolbox is not installed")
+
+
+def export_fmu(scenario, out_path: Path | str, threads: bool = False) -> ExportedFmu:
+    """Write the scenario's system (a ``Scenario``, its swaps and settings applied) as the
+    FMU ``out_path`` (its stem is the model identifier). ``threads``: with method
+    ``jacobi``, the children step in threads of their own. Raises UserError for a bad
+    scenario or name, SimulationError if an FMU fails while the start state is computed."""
+    out_path = Path(out_path)
+    identifier = _identifier(out_path)
+    plan = make_plan(build_system(scenario))
+    with tempfile.TemporaryDirectory(prefix="cruisefmu-export-") as tmp:
+        built, messages = build_container(plan, identifier, Path(tmp), threads)
+        entries = read_entries(built)
+    toolbox = toolbox_version()
+    original = entries[MODEL_DESCRIPTION]
+    entries["documentation/index.html"] = index_html(plan, identifier, threads, toolbox,
+                                                     messages).encode("utf-8")
+    entries[LICENSE_ENTRY] = _toolbox_license()
+    entries[MODEL_DESCRIPTION] = model_description(original, plan, identifier, "{}")
+    guid = content_guid(entries)
+    entries[MODEL_DESCRIPTION] = model_description(original, plan, identifier, guid)
+    write_fmu(entries, out_path)
+    return ExportedFmu(out_path, identifier, plan, guid)
