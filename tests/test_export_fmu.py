@@ -177,6 +177,9 @@ def test_cruisefmu_run_uses_it_as_one_instance(exported, reference):
         want = np.asarray(reference[str(e.port)])
         assert np.max(np.abs(np.asarray(result[f"aircraft.{e.name}"]) - want)) <= \
             REL * max(1.0, np.max(np.abs(want))), e.name
+    # the container logs printf formats with arguments: the record has the formatted text
+    log = result.state.fmu_log["aircraft"]
+    assert any("ports and 0 clocked" in m for m in log) and not any(m.endswith(": %s") for m in log)
 
 
 # --------------------------------------------------------------------------- the file

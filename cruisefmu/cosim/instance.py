@@ -6,16 +6,24 @@ The hot calls (``fmi2SetReal``, ``fmi2DoStep``, ``fmi2GetReal``) go through bare
 function pointers with preallocated ctypes buffers (docs/benchmarks.md). A call that
 returns worse than ``fmi2Warning`` raises ``FmuCallError``, from ``Instance.fail`` only,
 naming the instance, the call, the status and the FMU's last log message.
+
+Log messages are printf formats with variadic arguments, which ctypes cannot read: they go
+through fmpy's native formatting proxy (``fmpy.logging.addLoggerProxy``) to one Python
+logger, which hands each message to its instance by the ``componentEnvironment`` the
+instance was created with (the proxy keeps a single, process-wide target).
 """
 from __future__ import annotations
 
 import ctypes
+import itertools
 import shutil
+import weakref
 from collections import deque
 
 from fmpy import extract
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2ValueReference)
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2ValueReference,
+                       printLogMessage)
 
 from ..errors import CruisefmuError
 from .fmi2 import DISCARD, FATAL, Calls, status_name
@@ -48,6 +56,34 @@ class Terminated(Exception):
     def __init__(self, instance: str, message: str):
         super().__init__(message)
         self.instance = instance
+
+
+_LOGGERS: dict[int, weakref.ref] = {}   # componentEnvironment -> the Instance's log method
+_ENVIRONMENTS = itertools.count(1)
+
+
+def _route(env, instance, status, category, message):
+    """The one logger behind fmpy's formatting proxy: to the instance of ``env``, or fmpy's
+    printer for an FMU this module did not instantiate (fmpy's defaults use the proxy too)."""
+    target = _LOGGERS.get(env or 0)
+    log = target() if target is not None else None
+    if log is None:
+        printLogMessage(env, instance, status, category, message)
+    else:
+        log(env, instance, status, category, message)
+
+
+_ROUTER = fmi2CallbackLoggerTYPE(_route)
+
+
+def _formatting(callbacks) -> None:
+    """Route ``callbacks.logger`` through fmpy's native proxy, which formats the message
+    with its variadic arguments; left as it is where the proxy cannot load."""
+    try:
+        from fmpy.logging import addLoggerProxy
+        addLoggerProxy(ctypes.byref(callbacks))
+    except Exception:  # noqa: BLE001 - without the proxy the formats arrive unformatted
+        pass
 
 
 class Buffers:
@@ -83,7 +119,11 @@ class Instance:
             raise SimulationError(f"instance {name!r}: cannot load {info.path.name}: "
                                   f"{' '.join(str(exc).split())}") from None
         self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._environment = next(_ENVIRONMENTS)
+        _LOGGERS[self._environment] = weakref.WeakMethod(self._log)
+        self._callbacks.componentEnvironment = self._environment
+        self._callbacks.logger = _ROUTER
+        _formatting(self._callbacks)
         libc = ctypes.CDLL(None)
         libc.calloc.restype = ctypes.c_void_p
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(libc.calloc)
@@ -204,6 +244,7 @@ class Instance:
 
     # ------------------------------------------------------------------ end
     def cleanup(self) -> None:
+        _LOGGERS.pop(getattr(self, "_environment", 0), None)
         shutil.rmtree(self.unzipdir, ignore_errors=True)
 
     def free(self) -> None:
