@@ -31,7 +31,8 @@ from cruisefmu.errors import UserError
 
 from scenario_files import SCENARIOS, copy_scenario
 
-C_HOST = Path(__file__).with_name("c_host") / "fmu_host.c"
+ROOT = Path(__file__).resolve().parents[1]
+C_HOST = ROOT / "tests" / "c_host" / "fmu_host.c"
 REL = 1e-9
 STEP_AT_S, STEP_TO = 1.0, 58.0
 
@@ -141,21 +142,32 @@ def test_a_swapped_engine_is_inside_and_trimmed_for_itself(velocity_step, fmu_di
 
 
 # --------------------------------------------------------------------------- other hosts
+def readme_block(language: str, needle: str) -> str:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    return next(b for b in re.findall(rf"```{language}\n(.*?)```", text, re.S) if needle in b)
+
+
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
-def test_the_c_host_runs_it_with_an_empty_environment(exported, velocity_step, tmp_path):
-    """Two seconds in tests/c_host/fmu_host.c (no Python in the host, ``env -i``). The host
-    sets inputs in initialization mode only: the reference steps to 58 m/s there, against
-    ``cruisefmu run --set autopilot.airspeed_ref_mps=58 --stop-time 2``."""
+def test_the_c_host_runs_it_with_an_empty_environment_as_the_readme_says(exported, velocity_step,
+                                                                         tmp_path):
+    """Two seconds in tests/c_host/fmu_host.c (no Python in the host, ``env -i``), with the
+    README's value references. The host sets inputs in initialization mode only: the reference
+    steps to 58 m/s there, against ``cruisefmu run --set autopilot.airspeed_ref_mps=58``."""
     host = tmp_path / "fmu_host"
     subprocess.run(["gcc", "-std=c11", "-O1", "-o", str(host), str(C_HOST), "-ldl"], check=True)
     folder = tmp_path / "ance cruise unzipped"
     with zipfile.ZipFile(exported.path) as z:
         z.extractall(folder)
     md = read_model_description(str(exported.path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    names = [e.name for e in exported.plan.outputs]
+    name_of = {v.valueReference: v.name for v in md.modelVariables}
+    line = readme_block("sh", "fmu_host 3000").strip().splitlines()[-1].split()
+    sets, gets = [a for a in line if re.fullmatch(r"\d+=\S+", a)], [a for a in line if a[0] == "?"]
+    assert [name_of[int(a.split("=")[0])] for a in sets] == ["airspeed_ref_mps"]
+    assert float(sets[0].split("=")[1]) == STEP_TO
+    names = [name_of[int(a[1:])] for a in gets]
+    assert names == ["airspeed_mps", "thrust_N"]
     args = [str(host), "200", "0.01", str(folder), md.coSimulation.modelIdentifier, md.guid,
-            f"{vr['airspeed_ref_mps']}={STEP_TO!r}"] + [f"?{vr[n]}" for n in names]
+            *sets, *gets]
     res = subprocess.run(args, capture_output=True, text=True, timeout=300, cwd=tmp_path,
                          env={"PATH": "/usr/bin:/bin"})
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr
@@ -163,9 +175,23 @@ def test_the_c_host_runs_it_with_an_empty_environment(exported, velocity_step, t
                      if line.startswith("out ")])
     want = simulate(velocity_step, set={"autopilot.airspeed_ref_mps": STEP_TO}, stop_time=2.0)
     assert rows.shape == (201, 1 + len(names))
-    for k, e in enumerate(exported.plan.outputs):
-        expected = np.asarray(want[str(e.port)])
-        assert np.max(np.abs(rows[:, 1 + k] - expected)) <= REL * max(1.0, np.max(np.abs(expected))), e.name
+    ports = {e.name: str(e.port) for e in exported.plan.outputs}
+    for k, name in enumerate(names):
+        expected = np.asarray(want[ports[name]])
+        assert np.max(np.abs(rows[:, 1 + k] - expected)) <= REL * max(1.0, np.max(np.abs(expected)))
+    assert rows[-1, 1] > 54.5   # the reference of 58 m/s acts
+
+
+def test_the_readme_fmpy_example_gives_the_numbers_of_cruisefmu_run(exported, reference):
+    code = readme_block("python", "ance_cruise.fmu").replace('"out/ance_cruise.fmu"',
+                                                             repr(str(exported.path)))
+    space: dict = {}
+    exec(compile(code, "README.md", "exec"), space)
+    result = space["result"]
+    ports = {e.name: str(e.port) for e in exported.plan.outputs}
+    for name in result.dtype.names[1:]:
+        want = np.asarray(reference[ports[name]])
+        assert np.max(np.abs(result[name] - want)) <= REL * max(1.0, np.max(np.abs(want))), name
 
 
 def test_cruisefmu_run_uses_it_as_one_instance(exported, reference):
