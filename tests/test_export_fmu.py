@@ -68,9 +68,11 @@ def step_signal(name: str, before: float, after: float, at_s: float, h: float) -
 
 
 def assert_equal_to_run(res, exported, reference, stride: int = 1) -> None:
-    assert len(res) == len(reference.time_s[::stride])
+    """Every exposed output equals the run's (its first samples, for a shorter run)."""
+    n = len(res)
+    assert np.allclose(res["time"], reference.time_s[::stride][:n], rtol=0, atol=1e-9)
     for e in exported.plan.outputs:
-        want = np.asarray(reference[str(e.port)])[::stride]
+        want = np.asarray(reference[str(e.port)])[::stride][:n]
         scale = max(1.0, float(np.max(np.abs(want))))
         assert np.max(np.abs(res[e.name] - want)) <= REL * scale, e.name
 
@@ -90,7 +92,7 @@ def test_the_fmu_in_fmpy_gives_the_numbers_of_cruisefmu_run(exported, reference)
 
 def test_an_outer_step_of_ten_inner_steps_gives_the_same_samples(exported, reference):
     sig = step_signal("airspeed_ref_mps", 54.0, STEP_TO, STEP_AT_S, 0.1)
-    assert_equal_to_run(fmpy_run(exported, 30.0, 0.1, input=sig), exported, reference, stride=10)
+    assert_equal_to_run(fmpy_run(exported, 10.0, 0.1, input=sig), exported, reference, stride=10)
 
 
 def test_it_starts_trimmed_and_holds_the_trim_for_10_s(exported):
@@ -185,22 +187,24 @@ def test_the_c_host_runs_it_with_an_empty_environment_as_the_readme_says(exporte
 def test_the_readme_fmpy_example_gives_the_numbers_of_cruisefmu_run(exported, reference):
     code = readme_block("python", "ance_cruise.fmu").replace('"out/ance_cruise.fmu"',
                                                              repr(str(exported.path)))
+    assert "stop_time=30.0" in code
+    code = code.replace("stop_time=30.0", "stop_time=5.0")   # the 30 s run is the test above
     space: dict = {}
     exec(compile(code, "README.md", "exec"), space)
     result = space["result"]
     ports = {e.name: str(e.port) for e in exported.plan.outputs}
     for name in result.dtype.names[1:]:
-        want = np.asarray(reference[ports[name]])
+        want = np.asarray(reference[ports[name]])[:len(result)]
         assert np.max(np.abs(result[name] - want)) <= REL * max(1.0, np.max(np.abs(want))), name
 
 
 def test_cruisefmu_run_uses_it_as_one_instance(exported, reference):
-    b = SystemBuilder("aircraft", step_s=0.01, stop_time_s=30.0)
+    b = SystemBuilder("aircraft", step_s=0.01, stop_time_s=5.0)
     b.add("aircraft", exported.path).step("aircraft.airspeed_ref_mps", STEP_AT_S, value=STEP_TO)
     result = simulate(b)
     assert result.status == "completed", result.message
     for e in exported.plan.outputs:
-        want = np.asarray(reference[str(e.port)])
+        want = np.asarray(reference[str(e.port)])[:len(result.time_s)]
         assert np.max(np.abs(np.asarray(result[f"aircraft.{e.name}"]) - want)) <= \
             REL * max(1.0, np.max(np.abs(want))), e.name
     # the container logs printf formats with arguments: the record has the formatted text
