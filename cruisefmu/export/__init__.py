@@ -63,6 +63,9 @@ def export_fmu(scenario, out_path: Path | str, threads: bool = False) -> Exporte
     scenario or name, SimulationError if an FMU fails while the start state is computed."""
     out_path = Path(out_path)
     identifier = _identifier(out_path)
+    if threads and scenario.algorithm.method != "jacobi":
+        raise UserError(f"threads (--threads): the children step in threads of their own with "
+                        f"method 'jacobi' only; {scenario.path} uses {scenario.algorithm.method!r}")
     plan = make_plan(build_system(scenario))
     with tempfile.TemporaryDirectory(prefix="cruisefmu-export-") as tmp:
         built, messages = build_container(plan, identifier, Path(tmp), threads)

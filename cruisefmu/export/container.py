@@ -63,9 +63,6 @@ def build_container(plan: ExportPlan, identifier: str, work_dir: Path,
     from fmu_manipulation_toolbox.container import FMUContainer, FMUContainerError
 
     system, alg = plan.system, plan.scenario.algorithm
-    if threads and alg.method != "jacobi":
-        raise UserError(f"--threads: the children step in threads with method 'jacobi' only; "
-                        f"{plan.scenario.path} uses {alg.method!r}")
     for name in system.order:
         shutil.copyfile(system.fmus[name].path, work_dir / child_file(name))
     with _toolbox_messages() as records:
