@@ -38,7 +38,6 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).parent))
 
-from docsections import write_section  # noqa: E402
 from run_benchmarks import machine  # noqa: E402
 
 SCENARIO = ROOT / "scenarios" / "velocity_step.toml"
@@ -213,6 +212,7 @@ docs/decisions.md draws the conclusion.
   after 10 s its airspeed is {ssp['airspeed']:.3f} m/s and its altitude {ssp['altitude']:.1f} m
   (the trim: 54 m/s, 2438 m): it starts from the FMUs' declared start values, not the trim.
 """
+    from cruisefmu.studies.docs_sections import write_section
     write_section(args.out, "export-fmu", body)
     print(body)
 

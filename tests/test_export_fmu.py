@@ -29,7 +29,7 @@ from cruisefmu.cosim.master import initial_values
 from cruisefmu.cosim.system import build_system
 from cruisefmu.errors import UserError
 
-from scenario_files import SCENARIOS, copy_scenario
+from helpers.scenario_files import SCENARIOS, copy_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 C_HOST = ROOT / "tests" / "c_host" / "fmu_host.c"
