@@ -21,7 +21,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fmpy import read_model_description, simulate_fmu
-from fmpy.validation import validate_fmu
 
 from cruisefmu.api import SystemBuilder, export_fmu, inspect_fmu, load_scenario, simulate
 from cruisefmu.cli import main
@@ -29,6 +28,7 @@ from cruisefmu.cosim.master import initial_values
 from cruisefmu.cosim.system import build_system
 from cruisefmu.errors import UserError
 
+from helpers.fmu_checks import assert_checkers_clean
 from helpers.scenario_files import SCENARIOS, copy_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -268,15 +268,7 @@ def test_cruisefmu_run_uses_it_as_one_instance(exported, reference):
 
 # --------------------------------------------------------------------------- the file
 def test_fmpy_validate_and_fmutool_check_are_clean(exported):
-    assert validate_fmu(str(exported.path)) == []
-    tool = Path(sys.executable).with_name("fmutool")
-    res = subprocess.run([str(tool), "-input", str(exported.path), "-check"],
-                         capture_output=True, text=True, timeout=120)
-    out = res.stdout + res.stderr
-    assert res.returncode == 0, out
-    assert "This FMU seems to be compliant with FMI-2.0." in out
-    assert "No semantic error against the FMI-2 standard." in out
-    assert not re.search(r"^\s*(ERROR|CRITICAL|WARNING)\b", out, re.M), out
+    assert_checkers_clean(exported.path)
 
 
 def test_inputs_and_outputs_carry_units_start_values_and_the_port_inside(exported):

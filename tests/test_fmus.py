@@ -26,7 +26,6 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException, calloc, free
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-from fmpy.validation import validate_fmu
 
 from components import actuators
 from components import airframe as af
@@ -36,6 +35,8 @@ from components.integrator import advance
 from cruisefmu.build import build, code_hash
 from cruisefmu.flight.plant import Aircraft
 from cruisefmu.flight.trim import trim
+
+from helpers.fmu_checks import assert_checkers_clean
 
 MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
 ENGINES = {"EngineSimple": SimpleEngine(), "EngineComplex": ComplexEngine()}
@@ -207,20 +208,8 @@ def test_code_hash_depends_on_content_not_location(tmp_path):
 
 # --------------------------------------------------------------------------- conformance
 @pytest.mark.parametrize("model", MODELS)
-def test_fmpy_validation_finds_no_problem(fmu_dir, model):
-    assert validate_fmu(str(fmu_dir / f"{model}.fmu")) == []
-
-
-@pytest.mark.parametrize("model", MODELS)
-def test_fmu_manipulation_toolbox_check_reports_compliance_and_no_error(fmu_dir, model):
-    tool = Path(sys.executable).with_name("fmutool")
-    res = subprocess.run([str(tool), "-input", str(fmu_dir / f"{model}.fmu"), "-check"],
-                         capture_output=True, text=True, timeout=120)
-    out = res.stdout + res.stderr
-    assert res.returncode == 0, out
-    assert "This FMU seems to be compliant with FMI-2.0." in out
-    assert "No semantic error against the FMI-2 standard." in out
-    assert not re.search(r"^\s*(ERROR|CRITICAL|WARNING)\b", out, re.M), out
+def test_fmpy_validation_and_fmutool_check_are_clean(fmu_dir, model):
+    assert_checkers_clean(fmu_dir / f"{model}.fmu")
 
 
 # --------------------------------------------------------------------------- units, structure
