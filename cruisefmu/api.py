@@ -159,6 +159,21 @@ def run(scenario, out_dir: Path | str | None = None, figures: bool = True,
                          option="out_dir=", events=events)
 
 
+def export_fmu(scenario, out_path: Path | str, threads: bool = False, **changes):
+    """Write the scenario's system as one FMI 2.0 Co-Simulation FMU, as ``cruisefmu
+    export-fmu`` does (docs/scenarios.md, "One FMU of the whole system"): the child FMUs
+    inside an FMU container, stepped with the scenario's algorithm and step, starting from
+    the state its initialization (the trim) computes at export. ``changes``: ``swap``,
+    ``set``, ``stop_time`` as for ``simulate``; ``threads``: with method ``jacobi``, each
+    child steps in a thread of its own. Returns an ``ExportedFmu`` (path, model
+    identifier, GUID, and the ``plan``: exposed inputs and outputs, baked start values)."""
+    from .export import export_fmu as export
+    from .output_paths import writable_file
+    sc = with_changes(scenario, **changes)
+    writable_file(out_path, "out_path=")
+    return export(sc, out_path, threads=threads)
+
+
 def open_system(scenario, pool=None, events=(), **changes) -> Master:
     """An initialized ``Master`` to step by hand (``step``, ``simulate_until``, ``get``,
     ``set``); use it in a ``with`` block, which frees the FMUs. ``changes`` are those
@@ -207,14 +222,16 @@ class SystemBuilder:
 
     def algorithm(self, method: str | None = None, step_s: float | None = None,
                   stop_time_s: float | None = None, start_time_s: float | None = None,
-                  record_stride: int | None = None, order: Iterable[str] | None = None):
+                  record_stride: int | None = None, order: Iterable[str] | None = None,
+                  iterate_loops: bool | None = None):
         old = getattr(self, "_algorithm", Algorithm())
         new = Algorithm(step_s if step_s is not None else old.step_s,
                         start_time_s if start_time_s is not None else old.start_time_s,
                         stop_time_s if stop_time_s is not None else old.stop_time_s,
                         method if method is not None else old.method,
                         record_stride if record_stride is not None else old.record_stride,
-                        tuple(order) if order is not None else old.order
+                        tuple(order) if order is not None else old.order,
+                        bool(iterate_loops) if iterate_loops is not None else old.iterate_loops
                         ).checked(f"{self.path}: algorithm")
         self._algorithm = new
         return self

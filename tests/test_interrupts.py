@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 
 import cruisefmu
-from scenario_files import copy_scenario
+from helpers.scenario_files import copy_scenario
 
 STOP_S = "6"  # 600 steps: a short run
 

@@ -18,7 +18,7 @@ import pytest
 import cruisefmu
 from cruisefmu.cli import main
 from cruisefmu.cosim import observers
-from scenario_files import copy_scenario
+from helpers.scenario_files import copy_scenario
 
 
 @pytest.fixture(scope="module")

@@ -19,7 +19,7 @@ import cruisefmu
 from cruisefmu.cli import main
 from cruisefmu.cosim.observers import Progress
 from cruisefmu.cosim.results import Result
-from scenario_files import ROOT, copy_scenario
+from helpers.scenario_files import ROOT, copy_scenario
 
 
 @pytest.fixture(scope="module")

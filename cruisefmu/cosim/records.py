@@ -81,6 +81,9 @@ class Algorithm:
     method: str = "gauss-seidel"
     record_stride: int = 1
     order: tuple = ()
+    # an algebraic loop of direct feedthrough is an error unless this is true; then the
+    # initialization's propagation iterates it (a bounded number of passes)
+    iterate_loops: bool = False
 
     @property
     def steps(self) -> int:
@@ -112,6 +115,14 @@ class Algorithm:
 
 
 @dataclass(frozen=True)
+class Export:
+    """``[export]``: the ports ``cruisefmu export-fmu`` exposes when it packs the system as
+    one FMU. ``None`` is the default: every unconnected input, and the recorded outputs."""
+    inputs: tuple | None = None
+    outputs: tuple | None = None
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     path: Path
@@ -125,6 +136,7 @@ class Scenario:
     record: tuple = ()
     settings: dict = field(default_factory=dict)   # --set: Port -> value, checked by the system
     signals: tuple = ()                            # events.Signal objects (Python API)
+    export: Export = Export()                      # [export]: the ports of export-fmu
     # how the changes are named in messages: {"set": "--set" or "set=", "swap", "record",
     # "signals"} (``cruisefmu.api.with_changes`` fills it in; the system's checks use it)
     change_names: dict = field(default_factory=dict, compare=False)

@@ -16,8 +16,8 @@ from typing import Mapping
 
 from ..errors import UserError
 from .initializers import load_plugin
-from .records import (METHODS, NAME_RE, Algorithm, Connection, InstanceSpec, Reference, Scenario,
-                      block_label, parse_port, show_key)
+from .records import (METHODS, NAME_RE, Algorithm, Connection, Export, InstanceSpec, Reference,
+                      Scenario, block_label, parse_port, show_key)
 
 
 class _Reader:
@@ -186,7 +186,7 @@ def _initializer(init: _Reader, instances: dict, initializers: Mapping):
 
 
 TOP_KEYS = ("name", "description", "algorithm", "instances", "connections", "initial",
-            "references", "record")
+            "references", "record", "export")
 
 
 def parse(data: dict, path: Path, initializers: Mapping | None = None,
@@ -203,12 +203,13 @@ def parse(data: dict, path: Path, initializers: Mapping | None = None,
     initializer, start_values = _initial(root, instances, initializers or {})
     references = _references(root, algorithm, lines.get("references", ()))
     record = _record(root)
+    export = _export(root.sub("export"))
     name = root.string("name", path.stem)
     if not name.strip() or any(c in name for c in "/\\") or name in (".", ".."):
         raise root.fail("name", "a name usable as a folder name (no '/')", name)
     return Scenario(name, path, instances, connections, algorithm,
                     root.string("description", ""), initializer, start_values, references, record,
-                    block_lines=lines)
+                    export=export, block_lines=lines)
 
 
 def _instances(root: _Reader) -> dict:
@@ -265,7 +266,8 @@ def _connections(root: _Reader, lines) -> tuple:
 def _algorithm(root: _Reader, instances: dict) -> Algorithm:
     """``[algorithm]``: typed here, its values checked by ``Algorithm.checked``."""
     alg = root.sub("algorithm")
-    alg.unknown({"step_s", "start_time_s", "stop_time_s", "method", "record_stride", "order"})
+    alg.unknown({"step_s", "start_time_s", "stop_time_s", "method", "record_stride", "order",
+                 "iterate_loops"})
     order = alg.table.get("order", [])
     if not isinstance(order, list) or any(not isinstance(o, str) for o in order):
         raise alg.fail("order", f"a list of distinct instance names ({', '.join(instances)})",
@@ -274,10 +276,13 @@ def _algorithm(root: _Reader, instances: dict) -> Algorithm:
     method = alg.table.get("method", "gauss-seidel")
     if not isinstance(method, str):
         raise alg.fail("method", f"one of {', '.join(METHODS)}", method)
+    iterate = alg.table.get("iterate_loops", False)
+    if not isinstance(iterate, bool):
+        raise alg.fail("iterate_loops", "true or false", iterate)
     return Algorithm(alg.number("step_s", 0.01), alg.number("start_time_s", 0.0),
                      alg.number("stop_time_s", 30.0), method,
                      int(stride) if stride == int(stride) else stride,
-                     tuple(order)).checked(f"{root.path}: algorithm", instances)
+                     tuple(order), iterate).checked(f"{root.path}: algorithm", instances)
 
 
 def _initial(root: _Reader, instances: dict, initializers: Mapping) -> tuple:
@@ -341,3 +346,23 @@ def _record(root: _Reader) -> tuple:
     if not isinstance(variables, list):
         raise UserError(f"{path}: record.variables: expected a list of 'instance.variable'")
     return tuple(parse_port(v, f"{path}: record.variables") for v in variables)
+
+
+def _export(table: _Reader) -> Export:
+    """``[export]``: ``inputs`` and ``outputs``, lists of 'instance.variable' (absent: the
+    default); which ports they may name is checked against the FMUs by the exporter."""
+    table.unknown({"inputs", "outputs"})
+    lists = {}
+    for key in ("inputs", "outputs"):
+        if key not in table.table:
+            lists[key] = None
+            continue
+        value = table.table[key]
+        if not isinstance(value, list):
+            raise table.fail(key, "a list of 'instance.variable'", value)
+        ports = tuple(parse_port(v, table._where(key)) for v in value)
+        twice = sorted({str(p) for p in ports if ports.count(p) > 1})
+        if twice:
+            raise UserError(f"{table._where(key)}: {', '.join(twice)} listed twice")
+        lists[key] = ports
+    return Export(lists["inputs"], lists["outputs"])
