@@ -125,20 +125,16 @@ class TrimInitializer(Initializer):
             return engine.get("thrust_N")
 
         logged = len(engine.messages)
-        full = thrust(1.0)  # the engine first: its data end before the atmosphere's
-        # the engine keeps its last outputs, with a warning, when it cannot compute them:
-        # an airspeed or altitude it does not accept is the condition's fault (bad input),
-        # anything else the FMU's (a failed run)
+        try:
+            full = thrust(1.0)  # the engine first: its data end before the atmosphere's
+        except FmuCallError:  # an FMU that refuses to answer for inputs it does not accept
+            _refused(engine, logged)
+            raise
+        # one that keeps its last outputs, with a warning, when it cannot compute them
         for message in list(engine.messages)[logged:]:
-            if not message.startswith("[warning]"):
-                continue
-            reason = message.split(": ", 1)[-1]
-            quantity = ("altitude" if "altitude_m=" in reason else
-                        "speed" if "airspeed_mps=" in reason else None)
-            if quantity is None:
+            if message.startswith("[warning]"):
+                _refused(engine, logged)
                 raise FmuCallError(engine.name, "fmi2GetReal(thrust_N)", 1, message)
-            raise TrimError(quantity, f"{quantity}: the engine FMU {engine.info.path.name} "
-                            f"refuses the condition: {reason}")
         airframe_params = system.parameters[self.airframe]
         params = af.AirframeParams(mass_kg=airframe_params.get("mass_kg", af.AirframeParams().mass_kg))
         a = trim_airframe(params, self.airspeed_mps, self.altitude_m, self.flight_path_rad)
@@ -178,3 +174,16 @@ class TrimInitializer(Initializer):
         kept = {p: v for p, v in values.items()
                 if p.variable in instances[p.instance].info.variables and p not in system.connected}
         return kept, record
+
+
+def _refused(engine, logged: int) -> None:
+    """TrimError when the engine's messages since ``logged`` say it does not accept the
+    airspeed or altitude of the condition (bad input, not a failed FMU)."""
+    from .trim import TrimError
+    for message in list(engine.messages)[logged:]:
+        reason = message.split(": ", 1)[-1]
+        quantity = ("altitude" if "altitude_m=" in reason else
+                    "speed" if "airspeed_mps=" in reason else None)
+        if quantity is not None:
+            raise TrimError(quantity, f"{quantity}: the engine FMU {engine.info.path.name} "
+                            f"refuses the condition: {reason.split(': ')[-1]}")
