@@ -56,6 +56,19 @@ def main(argv=None) -> int:
             signal.signal(signum, handler)
 
 
+def program() -> int:
+    """The ``cruisefmu`` program: ``main`` on the command line's arguments; then, until the
+    process ends, SIGINT and SIGTERM are ignored (the work is done; Python's finalization
+    would otherwise let them end the process without a word, exit -2)."""
+    status = main()
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        try:
+            signal.signal(signum, signal.SIG_IGN)
+        except ValueError:
+            pass
+    return status
+
+
 def _interrupted(exc: BaseException) -> str:
     return str(exc) if isinstance(exc, Interrupted) else "interrupted by SIGINT"
 

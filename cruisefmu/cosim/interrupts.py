@@ -27,12 +27,13 @@ _MAIN = threading.main_thread().ident
 
 class Interrupted(KeyboardInterrupt):
     """Work stopped by SIGINT or SIGTERM. ``signum``; ``result``, the run's samples so
-    far (a ``Result``) when one was being made; ``where``, the results file, if any.
+    far (a ``Result``) when one was being made; ``where``, the results file, if any;
+    ``detail``, what was kept, in words (a sweep's finished runs).
     A ``KeyboardInterrupt``, so code written for Ctrl-C handles it."""
 
-    def __init__(self, signum: int = signal.SIGINT, result=None, where=None):
+    def __init__(self, signum: int = signal.SIGINT, result=None, where=None, detail: str = ""):
         super().__init__(signum)
-        self.signum, self.result, self.where = signum, result, where
+        self.signum, self.result, self.where, self.detail = signum, result, where, detail
 
     @property
     def exit_status(self) -> int:
@@ -45,7 +46,7 @@ class Interrupted(KeyboardInterrupt):
         if state is not None:
             text += f" at t={state.time_s:g} s ({len(self.result.time_s)} samples kept"
             text += f" in {self.where})" if self.where else ")"
-        return text
+        return text + (f"; {self.detail}" if self.detail else "")
 
 
 def raise_interrupted(signum, frame):

@@ -125,36 +125,52 @@ class CsvRecorder(Observer):
         self.fd = None
 
 
-class Progress(Observer):
-    """Progress over the communication steps: a tqdm bar on a terminal; elsewhere (a log,
-    a pipe) one line per 10 % on ``stream``: ``name: 40% (1200 of 3000 steps, t = 12 s)``."""
+class ProgressLine:
+    """Progress over a count (steps, runs): a tqdm bar on a terminal; elsewhere (a log, a
+    pipe) one line per 10 % on ``stream`` (default stderr), never a carriage return:
+    ``vs: 40% (1200 of 3000 steps, t = 12 s)``."""
 
-    def __init__(self, total_steps: int, desc: str, stream=None):
-        self.total, self.desc = total_steps, desc
-        self.stream = stream
+    def __init__(self, total: int, desc: str, unit: str = "step", stream=None):
+        import sys
+        self.total, self.desc, self.unit = total, desc, unit
+        self.stream = stream if stream is not None else sys.stderr
         self.bar = None
         self._done, self._tenth = 0, 1
-
-    def started(self, ports, units) -> None:
-        import sys
-        stream = self.stream if self.stream is not None else sys.stderr
-        self.stream = stream
-        if getattr(stream, "isatty", lambda: False)():
+        if getattr(self.stream, "isatty", lambda: False)():
             from tqdm import tqdm
-            self.bar = tqdm(total=self.total, desc=self.desc, unit="step", leave=False,
-                            mininterval=0.5, file=stream)
+            self.bar = tqdm(total=total, desc=desc, unit=unit, leave=False, mininterval=0.5,
+                            file=self.stream)
 
-    def stepped(self, t: float) -> None:
+    def update(self, n: int = 1, note: str = "") -> None:
         if self.bar is not None:
-            self.bar.update(1)
+            self.bar.update(n)
             return
-        self._done += 1
-        if self._done * 10 >= self._tenth * self.total:
+        self._done += n
+        if self.total and self._done * 10 >= self._tenth * self.total:
             while self._done * 10 >= self._tenth * self.total and self._tenth <= 10:
                 self._tenth += 1
-            print(f"{self.desc}: {10 * (self._tenth - 1)}% ({self._done} of {self.total} steps, "
-                  f"t = {t:g} s)", file=self.stream, flush=True)
+            print(f"{self.desc}: {10 * (self._tenth - 1)}% ({self._done} of {self.total} "
+                  f"{self.unit}s{', ' + note if note else ''})", file=self.stream, flush=True)
 
-    def finished(self, state) -> None:
+    def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+
+
+class Progress(Observer):
+    """Progress over the communication steps of a run (``ProgressLine``)."""
+
+    def __init__(self, total_steps: int, desc: str, stream=None):
+        self.total, self.desc, self.stream = total_steps, desc, stream
+        self.line = None
+
+    def started(self, ports, units) -> None:
+        self.line = ProgressLine(self.total, self.desc, "step", self.stream)
+
+    def stepped(self, t: float) -> None:
+        if self.line is not None:
+            self.line.update(1, f"t = {t:g} s")
+
+    def finished(self, state) -> None:
+        if self.line is not None:
+            self.line.close()
