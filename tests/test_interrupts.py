@@ -111,7 +111,7 @@ def _interrupt_at_random_moments(scenario, calibration, tmp_path, count: int, se
         out = tmp_path / f"run{k}"
         proc = _start(_command(scenario, out))
         _wait_for_record(proc, out)
-        time.sleep(rng.uniform(0.0, 0.9 * duration))
+        time.sleep(rng.uniform(0.0, 0.7 * duration))  # within the run, whatever the load
         proc.send_signal(signal.SIGINT)
         states.append(_check_interrupted(proc, out, full_rows))
     return states
@@ -280,3 +280,74 @@ def test_stepping_by_hand_a_signal_inside_a_step_stops_after_it(scenario):
         assert master.time_s == pytest.approx(1.01)
         assert master.simulate_until(1.5) == pytest.approx(1.5)
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+# ---------------------------------------------------------------- compare, sweep, paper
+def _wait_for(path: Path, proc: subprocess.Popen, timeout_s: float = 300.0) -> None:
+    end = time.monotonic() + timeout_s
+    while not path.exists():
+        if proc.poll() is not None or time.monotonic() > end:
+            raise AssertionError(f"no {path}: {proc.communicate()}")
+        time.sleep(0.01)
+
+
+def _one_line_interrupted(proc: subprocess.Popen, status: int = 130) -> str:
+    _, err = proc.communicate(timeout=300)
+    lines = [line for line in err.strip().splitlines() if "%" not in line]  # progress lines
+    assert proc.returncode == status and "Traceback" not in err, (proc.returncode, err)
+    assert len(lines) == 1 and "interrupted by SIG" in lines[0], err
+    return lines[0]
+
+
+def test_sigint_during_compare_keeps_the_finished_variant_and_the_one_under_way(
+        scenario, fmu_dir, tmp_path):
+    out = tmp_path / "cmp"
+    proc = _start(["compare", str(scenario), "--swap-each",
+                   f"engine={fmu_dir / 'EngineComplex.fmu'},{fmu_dir / 'EngineSimple.fmu'}",
+                   "--out", str(out), "--quiet", "--stop-time", STOP_S])
+    _wait_for(out / "EngineSimple" / "run.json", proc)  # the second variant has started
+    proc.send_signal(signal.SIGINT)
+    _one_line_interrupted(proc)
+    assert _record(out / "EngineComplex")["status"] == "completed"
+    assert _record(out / "EngineSimple")["status"] in ("interrupted", "completed")
+    assert not (out / "compare.png").exists()
+
+
+def test_sigint_during_a_sweep_keeps_the_finished_runs_and_a_rerun_completes(
+        fmu_dir, tmp_path, dask_client):
+    from helpers.scenario_files import SCENARIOS
+    import shutil
+    shutil.copytree(SCENARIOS, tmp_path / "scenarios")
+    shutil.copytree(fmu_dir, tmp_path / "fmus")
+    sweep = tmp_path / "scenarios" / "sweeps" / "small.toml"
+    sweep.write_text((SCENARIOS / "sweeps" / "envelope_trim.toml").read_text()
+                     .replace("num = 18", "num = 4").replace("num = 5", "num = 2"))
+    out = tmp_path / "out"
+    argv = ["sweep", str(sweep), "--scheduler", dask_client.scheduler.address, "--out", str(out),
+            "--quiet"]
+    proc = _start(argv)
+    _wait_for(out / "summary.csv", proc)  # a run has finished
+    proc.send_signal(signal.SIGINT)
+    line = _one_line_interrupted(proc)
+    assert "runs finished now" in line and str(out / "summary.csv") in line
+    def summary():
+        with open(out / "summary.csv", newline="") as f:
+            return list(csv.DictReader(f))
+    kept = summary()
+    assert 1 <= len(kept) <= 16
+    again = subprocess.run([sys.executable, "-m", "cruisefmu", *argv], capture_output=True,
+                           text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    assert f"{len(kept)} already done" in again.stdout and len(summary()) == 16
+
+
+@pytest.mark.slow
+def test_sigint_during_the_paper_keeps_the_runs_so_far(tmp_path):
+    out = tmp_path / "paper"
+    proc = _start(["paper", "--out", str(out)])
+    _wait_for(out / "runs" / "velocity" / "design_complex__engine_simple" / "run.json", proc, 600)
+    proc.send_signal(signal.SIGINT)
+    _one_line_interrupted(proc)
+    records = [json.loads(p.read_text()) for p in out.glob("runs/*/*/run.json")]
+    assert records and all(r["status"] in ("completed", "interrupted") for r in records)
+    assert not (out / "report.md").exists()

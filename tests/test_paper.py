@@ -16,11 +16,29 @@ SCENARIOS = ROOT / "scenarios"
 
 
 @pytest.fixture(scope="module")
-def study(fmu_dir, tmp_path_factory):
+def study_and_progress(fmu_dir, tmp_path_factory):
+    """The study, run once with its progress written to a log (not a terminal)."""
+    import contextlib
+    import io
     out = tmp_path_factory.mktemp("paper")
-    metrics = run_study(out, fmu_dir, SCENARIOS, log=lambda *a: None,
-                        designs_dir=SCENARIOS / "designs", progress=False)
-    return out, metrics
+    log = io.StringIO()
+    with contextlib.redirect_stderr(log):
+        metrics = run_study(out, fmu_dir, SCENARIOS, log=lambda *a: None,
+                            designs_dir=SCENARIOS / "designs", progress=True)
+    return out, metrics, log.getvalue()
+
+
+@pytest.fixture(scope="module")
+def study(study_and_progress):
+    return study_and_progress[:2]
+
+
+def test_progress_in_a_log_is_one_line_per_ten_percent_without_carriage_returns(
+        study_and_progress):
+    progress = study_and_progress[2]
+    assert "\r" not in progress
+    lines = [line for line in progress.splitlines() if line.startswith("paper runs: ")]
+    assert [line.split()[2] for line in lines] == [f"{p}%" for p in range(10, 101, 10)]
 
 
 def _runs(metrics):
@@ -95,7 +113,9 @@ def test_report_html_is_rendered_markdown_with_table_headers_and_table4(study):
     assert "<h2>Table 4: trim at 54 m/s and 2438 m</h2>" in text
     assert "47.04" in text and "38.25" in text
     assert text.count("<figcaption>") == text.count("<img")
-    assert 'href="' in text                                    # links to the docs
+    # the page goes anywhere: the docs are named as text, no link leads out of the file
+    assert "<code>docs/validation.md</code>" in text and "../" not in text
+    assert not re.search(r'href="(?!https?://|#)', text)
 
 
 def test_throttle_differences_in_points_and_percent_for_both_calibrations(study):

@@ -319,6 +319,43 @@ def _summary_in_process(sweep, out: Path) -> list[dict]:
     return rows
 
 
+def test_an_unknown_metric_is_named(base):
+    path = _write(base / "m.toml", 'base = "velocity_step.toml"\nmetrics = ["trim_throttle", '
+                  '"speed", "steady_throttle", "gamma"]\n[[axes]]\ntarget = "trim.airspeed_mps"\n'
+                  'values = [50.0]\n')
+    with pytest.raises(UserError) as err:
+        load_sweep(path)
+    assert str(err.value).startswith(f"{path}: metrics: 'speed', 'gamma' are not metrics")
+
+
+def test_the_plot_title_is_clear_of_every_panel_and_its_labels(base, tmp_path, monkeypatch):
+    """The shipped velocity-step envelope's seven metrics (three columns of panels), from a
+    summary of made-up values: the layout is what is checked."""
+    import random
+    from matplotlib.figure import Figure
+    figures = []
+    monkeypatch.setattr(Figure, "savefig", lambda fig, *a, **k: figures.append(fig))
+    sweep = load_sweep(base / "sweeps" / "envelope_velocity_step.toml")
+    rng = random.Random(1)
+    out = tmp_path / "out"
+    out.mkdir()
+    with open(out / "summary.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns(sweep), extrasaction="ignore")
+        writer.writeheader()
+        for case in sweep.cases():
+            writer.writerow({"run_id": case_id(case), **{k: v[1] for k, v in case.items()},
+                             **{m: rng.uniform(-1.0, 1.0) for m in sweep.metrics},
+                             "status": "completed", "message": "", "wall_time_s": 1.0})
+    write_plots(sweep, out)
+    assert figures
+    for fig in figures:
+        renderer = fig.canvas.get_renderer()
+        title = fig._suptitle.get_window_extent(renderer)
+        for ax in fig.axes:
+            if ax.get_visible():
+                assert not title.overlaps(ax.get_tightbbox(renderer)), ax.get_ylabel()
+
+
 def test_plots_label_units_share_one_legend_and_skip_single_valued_axes(base, tmp_path):
     assert axis_label("speed_settling_time_s") == "speed settling time [s]"
     assert axis_label("trim_alpha_deg") == "trim alpha [deg]"
@@ -405,3 +442,4 @@ def test_an_unreachable_scheduler_fails_within_the_connect_timeout_with_one_line
     assert status == 2 and time.monotonic() - started < 15
     lines = err.strip().splitlines()
     assert len(lines) == 1 and address in lines[0] and "2 s" in lines[0] and "--connect-timeout" in lines[0]
+    assert not (tmp_path / "out" / "summary.csv").exists()  # no empty summary left behind

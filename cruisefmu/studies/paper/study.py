@@ -11,7 +11,8 @@
 5. writes DIR/report.md, a self-contained DIR/report.html, DIR/metrics.json and
    the figures, PNG and SVG (``report``).
 
-Progress goes to stderr: one line per stage, a bar over the runs.
+Progress goes to stderr: one line per stage, a bar over the runs (on a terminal; in a
+log, one line per 10 % of the runs).
 """
 from __future__ import annotations
 
@@ -20,14 +21,13 @@ import math
 import multiprocessing
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
-from tqdm import tqdm
 
 from components.autopilot import AutopilotParams
 
+from ...cosim.observers import ProgressLine
 from ...cosim.records import Port
 from ...cosim.run_folder import run_into
 from ...cosim.scenario_file import load
@@ -60,6 +60,20 @@ def _with_design(sc, design_file: Path):
     return sc
 
 
+def _design_pool():
+    """A pool of one "spawn" process per design whose processes ignore SIGINT: a terminal's
+    Ctrl-C reaches the whole process group, and it is this process's to act on (leaving the
+    pool terminates them at once). They inherit the ignored signal from their start on (a
+    handler set later would leave their start-up open to it), so SIGINT is ignored here while
+    they are made, a few milliseconds."""
+    import signal
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        return multiprocessing.get_context("spawn").Pool(len(DESIGNS))
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def _design_for(engine: str):
     return design(Aircraft.with_engine(engine), engine, criteria=Criteria.for_engine(engine))
 
@@ -78,7 +92,8 @@ def _designs(out_dir: Path, designs_dir: Path | None, log) -> dict:
         # loaded FMU, is copied into the children); each reports on stderr
         log(f"designing the autopilot with the {' and '.join(DESIGNS)} engine models "
             "(two processes)")
-        with ProcessPoolExecutor(len(DESIGNS), mp_context=multiprocessing.get_context("spawn")) as pool:
+        # the children leave Ctrl-C to this process, which ends them (Pool's exit) at once
+        with _design_pool() as pool:
             done = dict(zip(DESIGNS, pool.map(_design_for, DESIGNS)))
         for engine in DESIGNS:
             path = out_dir / "designs" / file_name(engine)
@@ -133,8 +148,7 @@ def run_study(out_dir: Path, fmu_dir: Path, scenarios_dir: Path, stop_time_s: fl
         f"and {len(extra)} readings of experiment 1")
     bar = None
     if progress:
-        bar = tqdm(total=len(jobs) + len(extra), desc="paper runs", unit="run", file=sys.stderr,
-                   leave=False)
+        bar = ProgressLine(len(jobs) + len(extra), "paper runs", "run")
     bases = {}
 
     def base(exp):

@@ -13,13 +13,15 @@ from __future__ import annotations
 import csv
 import json
 import logging
+import signal
 import time
 from contextlib import contextmanager
 from pathlib import Path
 
 from dask.distributed import Client, LocalCluster, as_completed
-from tqdm import tqdm
 
+from ...cosim.interrupts import Interrupted
+from ...cosim.observers import ProgressLine
 from ...errors import UserError
 from .cases import run_case, warm_up
 from .plots import write_plots
@@ -51,8 +53,10 @@ def connect(scheduler: str, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S):
 def local_client(workers: int):
     """A Client of a new LocalCluster of ``workers`` single-threaded worker processes (its
     dashboard on a free local port), all closed on exit."""
+    # silence_logs: the workers' own warnings (e.g. a task cancelled when Ctrl-C closes the
+    # cluster under a running run) would read as failures; their errors still show
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address="127.0.0.1:0")
+                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     try:
         with Client(cluster) as client:
             client.wait_for_workers(workers)
@@ -104,30 +108,14 @@ def run_sweep(sweep: Sweep, out_dir: Path | str, client=None, workers: int = 2,
     counts = {"total": len(cases), "skipped": len(cases) - len(todo), "ran": 0,
               "retried": len(set(map(case_id, todo)) & set(latest_rows(summary)))}
     started = time.perf_counter()
-    if todo:
-        with _cluster_for(client, workers, scheduler, connect_timeout_s) as runner:
-            runner.run(warm_up, sweep)  # every worker loads the FMUs once, before the runs
-            counts["cluster_start_s"] = time.perf_counter() - started
-            counts["workers"] = len(runner.scheduler_info().get("workers", {}))
-            bar = None
-            if progress:
-                bar = tqdm(total=len(todo), desc=sweep.name, unit="run", disable=None)
-            try:
-                new_file = summary.stat().st_size == 0
-                with open(summary, "a", newline="", encoding="utf-8") as f:
-                    writer = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
-                    if new_file:
-                        writer.writeheader()
-                    futures = runner.map(run_case, [sweep] * len(todo), todo, pure=False)
-                    for future in as_completed(futures):
-                        writer.writerow(future.result())
-                        f.flush()
-                        counts["ran"] += 1
-                        if bar is not None:
-                            bar.update(1)
-            finally:
-                if bar is not None:
-                    bar.close()
+    try:
+        if todo:
+            _run_cases(sweep, todo, summary, cols, counts, started, client, workers, scheduler,
+                       progress, connect_timeout_s)
+    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM: the finished runs are in the summary
+        raise Interrupted(getattr(exc, "signum", signal.SIGINT), detail=(
+            f"{counts['ran']} of {len(todo)} runs finished now, in {summary}; the same command "
+            "again runs the rest")) from None
     counts["wall_time_s"] = time.perf_counter() - started
     rows = compact(summary, cols, cases)
     counts.update(status_counts(rows))
@@ -136,3 +124,49 @@ def run_sweep(sweep: Sweep, out_dir: Path | str, client=None, workers: int = 2,
         {"sweep": str(sweep.path), "base": str(sweep.base), "workers": workers,
          "scheduler": scheduler, **counts}, indent=2) + "\n")
     return counts
+
+
+def _run_cases(sweep, todo, summary, cols, counts, started, client, workers, scheduler,
+               progress, connect_timeout_s) -> None:
+    """The runs of ``todo`` on the cluster, each finished run's row appended to the summary."""
+    with _cluster_for(client, workers, scheduler, connect_timeout_s) as runner:
+        runner.run(warm_up, sweep)  # every worker loads the FMUs once, before the runs
+        counts["cluster_start_s"] = time.perf_counter() - started
+        counts["workers"] = len(runner.scheduler_info().get("workers", {}))
+        bar = ProgressLine(len(todo), sweep.name, "run") if progress else None
+        futures = runner.map(run_case, [sweep] * len(todo), todo, pure=False)
+        with _Rows(summary, cols) as rows:
+            try:
+                for future in as_completed(futures):
+                    rows.append(future.result())
+                    counts["ran"] += 1
+                    if bar is not None:
+                        bar.update(1)
+            finally:
+                if bar is not None:
+                    bar.close()
+
+
+class _Rows:
+    """summary.csv opened for appending at the first row (with the header if new), each row
+    flushed at once."""
+
+    def __init__(self, summary: Path, cols: list):
+        self.summary, self.cols, self.file, self.writer = summary, cols, None, None
+
+    def append(self, row: dict) -> None:
+        if self.file is None:
+            new_file = not self.summary.exists() or self.summary.stat().st_size == 0
+            self.file = open(self.summary, "a", newline="", encoding="utf-8")
+            self.writer = csv.DictWriter(self.file, fieldnames=self.cols, extrasaction="ignore")
+            if new_file:
+                self.writer.writeheader()
+        self.writer.writerow(row)
+        self.file.flush()
+
+    def __enter__(self) -> "_Rows":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.file is not None:
+            self.file.close()

@@ -112,7 +112,9 @@ def write_plots(sweep: Sweep, out_dir: Path) -> list[Path]:
         handles += [Line2D([], [], ls="none", marker=FAILURE_MARKS[k][0], color=FAILURE_MARKS[k][1],
                            ms=7, label=FAILURE_MARKS[k][2]) for k in FAILURE_MARKS if k in marks_used]
         fig.suptitle(f"{sweep.name}: metrics against {axis_label(axis.name, axis.target)}")
-        fig.tight_layout(rect=(0, 0, 1 - 2.4 / fig.get_figwidth(), 1))
+        # the panels below a band of 0.5 in for the title (tight_layout alone lets the title
+        # run into the top panels' labels), the legend in a band on the right
+        fig.tight_layout(rect=(0, 0, 1 - 2.4 / fig.get_figwidth(), 1 - 0.5 / fig.get_figheight()))
         if handles:
             fig.legend(handles=handles, loc="upper right", fontsize=8, frameon=False)
         path = out_dir / f"summary_{axis.name}.png"

@@ -212,8 +212,13 @@ def load_sweep(path: Path | str) -> Sweep:
     if runs > MAX_RUNS:
         raise _fail(path, "axes", f"at most {MAX_RUNS} runs", runs)
     metrics = data.get("metrics", list(METRICS))
-    if not isinstance(metrics, list) or any(m not in METRICS for m in metrics):
+    if not isinstance(metrics, list) or not all(isinstance(m, str) for m in metrics):
         raise _fail(path, "metrics", f"a list of metric names ({', '.join(METRICS)})", metrics)
+    unknown = [m for m in metrics if m not in METRICS]
+    if unknown:
+        raise UserError(f"{path}: metrics: {', '.join(repr(m) for m in unknown)} "
+                        f"{'is not a metric' if len(unknown) == 1 else 'are not metrics'} "
+                        f"(expected names among {', '.join(METRICS)})")
     stop = data.get("stop_time_s")
     if stop is not None and (not _finite(stop) or stop <= 0):
         raise _fail(path, "stop_time_s", "a finite number > 0", stop)

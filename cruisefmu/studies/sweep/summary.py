@@ -62,13 +62,17 @@ def compact(summary: Path, cols: list, cases: list) -> list[dict]:
 
 def prepare_output(out_dir: Path, option: str = "--out") -> Path:
     """Create the output folder and check that summary.csv can be written there: a one-line
-    UserError naming the path and the cause otherwise (before any run starts)."""
+    UserError naming the path and the cause otherwise (before any run starts). A summary
+    not there yet is not created: the first finished run writes it (with its header), so a
+    sweep that fails before any run (no scheduler) leaves no empty summary.csv."""
     summary = writable_folder(out_dir, option) / "summary.csv"
     if summary.is_dir():
         raise UserError(f"{option} {out_dir}: {summary} is a folder, expected the summary file")
-    try:
-        with open(summary, "a", encoding="utf-8"):
-            pass
-    except OSError as exc:
-        raise UserError(f"{option} {out_dir}: cannot write {summary}: {exc.strerror or exc}") from None
+    if summary.exists():
+        try:
+            with open(summary, "a", encoding="utf-8"):
+                pass
+        except OSError as exc:
+            raise UserError(f"{option} {out_dir}: cannot write {summary}: "
+                            f"{exc.strerror or exc}") from None
     return summary
