@@ -465,7 +465,7 @@ def main(argv=None) -> int:
         "## Reusing FMU instances: fmi2Reset against a fresh instantiation", "",
         "| FMU instance | instantiate + free | terminate + reset |", "|---|---|---|",
         *[f"| {name} | {a * 1e3:.1f} ms | {b * 1e3:.2f} ms |" for name, (a, b) in resets.items()],
-        "", "Sweep workers therefore keep their instances (`cruisefmu.cosim.master.InstancePool`) and reset "
+        "", "Sweep workers therefore keep their instances (`cruisefmu.cosim.instance.InstancePool`) and reset "
         "them between runs; each worker loads every FMU file of the sweep once when the cluster is "
         "up (`cruisefmu.studies.sweep.cases.warm_up`).", "",
         f"## Sweep throughput ({args.sweep_runs} runs of the velocity step, 30 s each; {args.sweep_rounds} rounds, 1 and 2 workers alternated)", "",
