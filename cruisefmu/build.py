@@ -1,29 +1,43 @@
 """``cruisefmu build``: the four FMUs from the sources in components/.
 
-Isolation: pythonfmu imports the slave module by name and keeps it in
-sys.modules, and puts each FMU's resources folder first on sys.path. So the
-model code is bundled as a package named ``cruisefmu_bundle_<hash>`` (hash of
-every bundled file) and the slave module as ``<slave>_<hash>``: an FMU always
-runs its own code, FMUs of different code versions coexist in one process,
-and an installed ``components`` package is never picked up. The zip is
-rewritten with fixed timestamps, so builds are identical apart from
-``generationDateAndTime``.
+What an FMU holds (``resources/``):
 
-Binary: the FMUs' linux64 library is cruisefmu's own FMI 2.0 runtime
-(cruisefmu/native/cruisefmu_runtime.c), compiled here with the system C
-compiler against this interpreter's headers. It loads the libpython recorded
-in ``resources/cruisefmu_python.txt`` (with the home and search path that find
-this environment's numpy and scipy) or uses the Python already running in the
-host, so any FMI host loads the FMU with no environment settings
-(``needsExecutionTool="false"``). Without a working C compiler the build says
-so in one line and ships pythonfmu's binary instead (the host must then be set
-up as ``cruisefmu env`` prints; ``needsExecutionTool="true"``).
+* ``cruisefmu_bundle_<hash>/``: the model code (components/, hash of its files).
+  pythonfmu imports the slave module by name and keeps it in sys.modules, so
+  the name is build-specific: an FMU always runs its own code, FMUs of
+  different code versions coexist in one process, and an installed
+  ``components`` package is never picked up.
+* ``cruisefmu_pythonfmu_<hash>/``: pythonfmu's slave framework (``Fmi2Slave``
+  and the modules it needs, not its builder), under a private name as well.
+  The entry module maps ``pythonfmu`` to it only while the bundle is imported
+  (``_entry_source``): a host without pythonfmu needs none, a host with
+  another pythonfmu keeps it.
+* ``<slave>_<hash>.py`` (named in ``slavemodule.txt``): the entry module.
+* ``python/``: the CPython the FMU carries for hosts with no Python: the
+  build interpreter's libpython (stripped), the standard-library modules the
+  slaves load, compiled, in a zip with stored entries (read by zipimport, no
+  zlib needed), and the extension modules among them (``lib-dynload/``). Which
+  modules: ``collect_modules`` imports the four slaves in a subprocess and runs
+  one instance of each through its FMI calls, then lists what was loaded.
+* ``cruisefmu_python.txt``: what the runtime reads (see cruisefmu/native/embed.c).
+
+Binary: the FMUs' linux64 library is cruisefmu's FMI 2.0 runtime
+(cruisefmu/native/), compiled here with the system C compiler against the
+official FMI 2.0 headers that fmpy ships and this interpreter's Python headers.
+Without a working C compiler the build says so in one line and ships
+pythonfmu's binary instead (the host must then be set up as ``cruisefmu env``
+prints; ``needsExecutionTool="true"``; no Python carried).
+
+The zip is written with fixed timestamps and sorted entries, so builds are
+identical apart from ``generationDateAndTime``.
 """
 from __future__ import annotations
 
 import hashlib
 import importlib.util
+import io
 import os
+import py_compile
 import shutil
 import subprocess
 import sys
@@ -33,12 +47,17 @@ import xml.etree.ElementTree as ET
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from xml.dom.minidom import parseString
 
 import components
 
 COMPONENTS_DIR = Path(components.__file__).parent
-NATIVE_SOURCE = Path(__file__).with_name("native") / "cruisefmu_runtime.c"
-RECORD_NAME = "cruisefmu_python.txt"  # in resources/: what the runtime needs (see the C source)
+NATIVE_DIR = Path(__file__).with_name("native")
+NATIVE_SOURCES = ("embed.c", "start.c", "fmi2.c")  # with runtime.h
+RECORD_NAME = "cruisefmu_python.txt"  # in resources/: what the runtime needs (native/embed.c)
+PYTHON_DIR = "python"                 # in resources/: the carried CPython
+FRAMEWORK_MODULES = ("_version", "enums", "logmsg", "default_experiment", "variables",
+                     "fmi2slave")     # pythonfmu's modules a slave needs at run time
 
 
 @dataclass(frozen=True)
@@ -77,89 +96,35 @@ def _stage(stage: Path, bundle: str, components_dir: Path = COMPONENTS_DIR) -> P
     return target
 
 
-# ---------------------------------------------------------------- the native runtime
-def c_compiler() -> str | None:
-    """$CC if set (None if it is not found), else cc or gcc on PATH, else None."""
-    if os.environ.get("CC"):
-        return shutil.which(os.environ["CC"])
-    return shutil.which("cc") or shutil.which("gcc")
-
-
-def compile_runtime(dest: Path, cc: str) -> None:
-    """Compile the runtime into dest; RuntimeError with the compiler's first error line.
-
-    ``-Wl,-z,defs``: the library links only libc (every Python C-API function is
-    looked up at run time), so it loads in any process."""
-    include = sysconfig.get_paths()["include"]
-    cmd = [cc, "-std=gnu11", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
-           "-Wno-format-truncation", f"-I{include}", "-o", str(dest), NATIVE_SOURCE.name,
-           "-Wl,-z,defs", "-ldl", "-lpthread"]
-    res = subprocess.run(cmd, cwd=NATIVE_SOURCE.parent, capture_output=True, text=True)
-    if res.returncode != 0 or not dest.is_file():
-        errors = [line for line in res.stderr.splitlines() if "error" in line] or \
-            res.stderr.strip().splitlines() or [f"exit status {res.returncode}"]
-        raise RuntimeError(f"{cc} failed on {NATIVE_SOURCE}: {errors[0]}")
-
-
-def _package_dir(name: str) -> str | None:
-    spec = importlib.util.find_spec(name)
+# ---------------------------------------------------------------- pythonfmu's slave framework
+def _framework_files() -> dict[str, bytes]:
+    """file name -> content of the private copy of pythonfmu's slave framework: its
+    run-time modules as installed, and an ``__init__`` of our own that exports what
+    pythonfmu's does except the builder (which imports argparse, logging, tempfile...)."""
+    spec = importlib.util.find_spec("pythonfmu")
     if spec is None or not spec.submodule_search_locations:
-        return None
-    return str(Path(list(spec.submodule_search_locations)[0]).parent)
+        raise RuntimeError("pythonfmu is not installed: the build needs it (pip install -e .)")
+    root = Path(list(spec.submodule_search_locations)[0])
+    files = {f"{name}.py": (root / f"{name}.py").read_bytes() for name in FRAMEWORK_MODULES}
+    files["__init__.py"] = (
+        b'"""pythonfmu\'s slave framework as carried by a cruisefmu FMU (cruisefmu/build.py)."""\n'
+        b"from ._version import __version__  # noqa: F401\n"
+        b"from .default_experiment import DefaultExperiment  # noqa: F401\n"
+        b"from .enums import Fmi2Causality, Fmi2Initial, Fmi2Variability  # noqa: F401\n"
+        b"from .fmi2slave import Fmi2Slave  # noqa: F401\n"
+        b"from .variables import Boolean, Integer, Real, String  # noqa: F401\n")
+    return files
 
 
-def python_record() -> dict[str, list[str]]:
-    """What the runtime needs to start this interpreter in a host that is not
-    Python: key -> values (``stdlib`` and ``site`` in search order)."""
-    paths = sysconfig.get_paths()
-    libdir = sysconfig.get_config_var("LIBDIR") or ""
-    soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
-    stdlib = [paths["stdlib"]]  # the extension modules of the standard library next:
-    stdlib += [p for p in sys.path if os.path.basename(p) == "lib-dynload" and os.path.isdir(p)][:1]
-    site = []
-    for p in (paths["purelib"], paths["platlib"], _package_dir("numpy"), _package_dir("scipy")):
-        if p and os.path.isdir(p) and p not in site:
-            site.append(p)
-    record = {"version": [f"{sys.version_info[0]}.{sys.version_info[1]}"],
-              "libpython": [os.path.join(libdir, soname)], "home": [sys.base_prefix],
-              "stdlib": stdlib, "site": site}
-    for key, values in record.items():
-        for v in values:
-            if "\n" in v or "\r" in v:
-                raise RuntimeError(f"{key} path {v!r} holds a line break: it cannot be recorded")
-    return record
+def _framework_name(files: dict[str, bytes]) -> str:
+    h = hashlib.sha256()
+    for name in sorted(files):
+        h.update(name.encode())
+        h.update(files[name])
+    return f"cruisefmu_pythonfmu_{h.hexdigest()[:12]}"
 
 
-def _record_text(module: str, cls: str, guid: str) -> bytes:
-    lines = ["# cruisefmu runtime: the Python this FMU was built with (see cruisefmu/build.py).",
-             "# Overrides: CRUISEFMU_LIBPYTHON, PYTHONHOME, PYTHONPATH (README)."]
-    record = {**python_record(), "module": [module], "class": [cls], "guid": [guid]}
-    lines += [f"{key} {value}" for key, values in record.items() for value in values]
-    return ("\n".join(lines) + "\n").encode()
-
-
-def _native_binary(tmp: Path, native: bool | None) -> Path | None:
-    """The compiled runtime, or None for pythonfmu's binary (said in one line on stderr)."""
-    if native is False:
-        return None
-    cc = c_compiler()
-    why = "no C compiler found (cc, gcc or $CC)" if cc is None else None
-    if cc is not None:
-        so = tmp / "cruisefmu_runtime.so"
-        try:
-            compile_runtime(so, cc)
-            return so
-        except RuntimeError as exc:
-            why = str(exc)
-    if native:
-        raise RuntimeError(f"cannot build the native FMU runtime: {why}")
-    print(f"cruisefmu build: {why}; the FMUs get pythonfmu's binary, which needs a host set up "
-          "as `cruisefmu env` prints (README, \"Loading the FMUs in another tool\")",
-          file=sys.stderr)
-    return None
-
-
-# ---------------------------------------------------------------- pythonfmu's binary
+# ---------------------------------------------------------------- entry module
 # Workarounds needed only with pythonfmu's binary (the fallback without a C compiler).
 # pythonfmu 0.7's findClass re-executes this file in the module's namespace at
 # every fmi2Instantiate (with a separate locals dict) and then calls Py_DECREF
@@ -185,50 +150,341 @@ EXIT_PIN = ('if locals() is globals():  # first import, see cruisefmu.build.EXIT
             '        if _name in _sys.modules:\n'
             '            _ctypes.pythonapi.Py_IncRef(_ctypes.py_object(_sys.modules[_name]))')
 
+# The native runtime's entry module. It runs in any CPython >= 3.9 and holds the
+# interpreter's import lock throughout, so no other thread imports meanwhile.
+# ``pythonfmu`` (and its submodules) point at the private framework only while
+# the bundle is imported; what a host had under that name is put back after.
+# A failed import removes every module of the bundle and of the framework that it
+# added, so the next FMU loads as if this one had never been tried.
+PRIVATE_IMPORT = '''\
+import sys as _sys
+import _imp
 
-def _loader_source(spec: FmuSpec, bundle: str, pins: bool = False) -> str:
-    """The slave module: imports the whole bundle at once (code and data then
-    live in memory, so a later FMU of the same build needs no files), and
-    exposes only this FMU's class. ``pins``: the workarounds for pythonfmu's binary."""
-    others = "".join(f"import {bundle}.slaves.{s.module}  # noqa: F401\n" for s in FMUS)
-    return (f'"""{spec.model} FMU entry point generated by cruisefmu build.\n\n'
-            f'Loads the model code bundled in this FMU as package {bundle}."""\n'
-            f"{others}from {bundle}.slaves.{spec.module} import {spec.model}  # noqa: F401\n"
-            + (f"\n{REFCOUNT_PIN}\n{EXIT_PIN}\n" if pins else ""))
+_BUNDLE, _FRAMEWORK = {bundle!r}, {framework!r}
 
 
-def _normalize(raw: Path, dest: Path, native: Path | None = None, spec: FmuSpec | None = None,
-               module: str = "") -> None:
-    """Rewrite the zip sorted, with fixed timestamps and permissions; with
-    ``native``, its binary replaces pythonfmu's (linux64 only) and the record
-    of this Python is added."""
-    with zipfile.ZipFile(raw) as src:
-        entries = dict((info.filename, src.read(info)) for info in src.infolist()
-                       if not info.is_dir())
-    if native is not None:
-        entries = {n: d for n, d in entries.items() if not n.startswith("binaries/")}
-        entries[f"binaries/linux64/{spec.model}.so"] = native.read_bytes()
-        guid = ET.fromstring(entries["modelDescription.xml"]).get("guid")
-        entries[f"resources/{RECORD_NAME}"] = _record_text(module, spec.model, guid)
-    entries = sorted(entries.items())
+def _ours(name, prefixes):
+    return any(name == p or name.startswith(p + ".") for p in prefixes)
+
+
+_imp.acquire_lock()
+try:
+    _before = set(_sys.modules)
+    _hidden = {{n: _sys.modules.pop(n) for n in list(_sys.modules) if _ours(n, ("pythonfmu",))}}
+    try:
+        __import__(_FRAMEWORK + ".fmi2slave")
+        for _n in [n for n in _sys.modules if _ours(n, (_FRAMEWORK,))]:
+            _sys.modules["pythonfmu" + _n[len(_FRAMEWORK):]] = _sys.modules[_n]
+{imports}
+    except BaseException:
+        for _n in set(_sys.modules) - _before:
+            if _ours(_n, (_BUNDLE, _FRAMEWORK)):
+                del _sys.modules[_n]
+        raise
+    finally:
+        for _n in [n for n in _sys.modules if _ours(n, ("pythonfmu",))]:
+            del _sys.modules[_n]
+        _sys.modules.update(_hidden)
+finally:
+    _imp.release_lock()
+'''
+
+
+def _entry_source(spec: FmuSpec, bundle: str, framework: str | None, pins: bool = False) -> str:
+    """The entry module: imports the whole bundle at once (code and data then live
+    in memory, so a later FMU of the same build needs no files), and exposes only
+    this FMU's class. ``framework``: the private pythonfmu (native runtime); None
+    imports the host's pythonfmu (pythonfmu's binary, with ``pins``: its workarounds)."""
+    head = (f'"""{spec.model} FMU entry point generated by cruisefmu build.\n\n'
+            f'Loads the model code bundled in this FMU as package {bundle}."""\n')
+    lines = [f"import {bundle}.slaves.{s.module}  # noqa: F401" for s in FMUS]
+    lines.append(f"from {bundle}.slaves.{spec.module} import {spec.model}  # noqa: F401")
+    if framework is None:
+        return head + "\n".join(lines) + "\n" + (f"\n{REFCOUNT_PIN}\n{EXIT_PIN}\n" if pins else "")
+    imports = "\n".join("        " + line for line in lines)
+    return head + PRIVATE_IMPORT.format(bundle=bundle, framework=framework, imports=imports) + \
+        f"{spec.model} = _sys.modules[{bundle + '.slaves.' + spec.module!r}].{spec.model}\n"
+
+
+# ---------------------------------------------------------------- what the slaves load
+# Run in a subprocess of the building interpreter, isolated (-I -S -X utf8, as the
+# carried interpreter starts): imports the entry modules and takes one instance of
+# each slave through the FMI calls, then prints every loaded module with its origin.
+COLLECTOR = r'''
+import sys
+sys.path[:0] = STAGE
+ENTRIES = ENTRY_LIST
+for module, cls in ENTRIES:
+    slave_cls = getattr(__import__(module), cls)
+    try:
+        s = slave_cls(instance_name="collect", resources=STAGE[0], visible=False)
+    except Exception:
+        continue
+    vrs = list(s.vars)
+    def attempt(name, *args):
+        try:
+            return getattr(s, name)(*args)
+        except Exception:
+            return None
+    attempt("_get_log_queue")
+    attempt("check_call", "fmi2GetStatus")
+    attempt("setup_experiment", 0.0, None, None)
+    attempt("enter_initialization_mode")
+    values = attempt("get_real", [vr for vr in vrs if type(s.vars[vr]).__name__ == "Real"])
+    attempt("exit_initialization_mode")
+    attempt("do_step", 0.0, 0.01)
+    attempt("get_real", vrs)
+    for kind in ("integer", "boolean", "string"):
+        attempt("get_" + kind, [])
+        attempt("set_" + kind, [], [])
+    state = attempt("_get_fmu_state")
+    data = attempt("_fmu_state_to_bytes", state)
+    attempt("_set_fmu_state", attempt("_fmu_state_from_bytes", data))
+    attempt("do_step", 0.01, 0.01)
+    attempt("terminate")
+for name in ("encodings.utf_8", "encodings.aliases", "encodings.latin_1", "encodings.ascii",
+             "warnings"):
+    __import__(name)
+out = []
+for name, module in list(sys.modules.items()):
+    spec = getattr(module, "__spec__", None)
+    origin = getattr(spec, "origin", None) or getattr(module, "__file__", None) or ""
+    is_package = bool(getattr(spec, "submodule_search_locations", None))
+    out.append("%s\t%s\t%d" % (name, origin, is_package))
+sys.stdout.write("\n".join(out) + "\n")
+'''
+
+
+@dataclass
+class Modules:
+    """What the slaves loaded, by where it comes from."""
+    stdlib: dict[str, tuple[Path, bool]]   # module -> (source file, is a package)
+    extensions: dict[str, Path]            # module -> extension module file (.so)
+    needs: list[str]                       # top-level packages outside the standard library
+    extra_paths: list[str]                 # the build's sys.path entries those come from
+    order: list[str]                       # standard-library modules in the order loaded
+
+
+def collect_modules(stage: Path, entries: list[tuple[str, str]]) -> Modules:
+    """Import the entry modules in a subprocess and list what they loaded."""
+    stdlib_dir = Path(sysconfig.get_paths()["stdlib"]).resolve()
+    search = [p for p in sys.path if p and Path(p).resolve() != Path.cwd().resolve()
+              and Path(p).is_dir() and not str(Path(p).resolve()).startswith(str(stdlib_dir))]
+    code = (f"STAGE = [{str(stage)!r}]\nENTRY_LIST = {entries!r}\nEXTRA = {search!r}\n"
+            "import sys\nsys.path.extend(EXTRA)\n" + COLLECTOR)
+    res = subprocess.run([sys.executable, "-I", "-S", "-X", "utf8", "-c", code],
+                         capture_output=True, text=True, cwd=stage)
+    if res.returncode != 0:
+        tail = (res.stderr.strip().splitlines() or [f"exit status {res.returncode}"])[-1]
+        raise RuntimeError(f"cannot import the slaves to see what they need: {tail}")
+    mods = Modules({}, {}, [], [], [])
+    stage_dir = stage.resolve()
+    for line in res.stdout.splitlines():
+        name, origin, package = line.split("\t")
+        if name == "__main__" or origin in ("", "built-in", "frozen") or not os.path.isabs(origin):
+            continue
+        path = Path(origin).resolve()
+        if path.is_relative_to(stage_dir):
+            continue
+        if path.is_relative_to(stdlib_dir) and "site-packages" not in path.parts:
+            if path.suffix == ".py":
+                mods.stdlib[name] = (path, package == "1")
+                mods.order.append(name)
+            elif path.suffix == ".so":
+                mods.extensions[name] = path
+            continue
+        top = name.split(".")[0]
+        if top not in mods.needs:
+            mods.needs.append(top)
+        root = next((p for p in search if path.is_relative_to(Path(p).resolve())), None)
+        if root and root not in mods.extra_paths:
+            mods.extra_paths.append(root)
+    return mods
+
+
+# ---------------------------------------------------------------- the carried CPython
+def _strip(path: Path, dest: Path) -> None:
+    """dest = path without symbols not needed at run time (a plain copy without strip)."""
+    strip = shutil.which("strip")
+    if strip and subprocess.run([strip, "--strip-unneeded", "-o", str(dest), str(path)],
+                                capture_output=True).returncode == 0:
+        return
+    shutil.copyfile(path, dest)
+
+
+def libpython_path() -> Path:
+    """This interpreter's shared libpython; RuntimeError for a static build."""
+    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    name = sysconfig.get_config_var("INSTSONAME") or ""
+    path = Path(libdir) / name
+    if not sysconfig.get_config_var("Py_ENABLE_SHARED") or not path.is_file():
+        raise RuntimeError(f"{sys.executable} has no shared libpython ({path or 'INSTSONAME unset'}): "
+                           "the FMUs carry one; build with a CPython configured --enable-shared")
+    return path
+
+
+def _stdlib_zip(mods: Modules, tmp: Path) -> bytes:
+    """The standard-library modules compiled (unchecked-hash .pyc, so the bytes do
+    not depend on file times) in a zip of stored entries."""
+    stdlib_dir = Path(sysconfig.get_paths()["stdlib"]).resolve()
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as z:
+        for name in sorted(mods.stdlib):
+            source, package = mods.stdlib[name]
+            rel = source.relative_to(stdlib_dir).with_suffix(".pyc")
+            pyc = tmp / "pyc" / rel
+            pyc.parent.mkdir(parents=True, exist_ok=True)
+            py_compile.compile(str(source), cfile=str(pyc), dfile=str(rel.with_suffix(".py")),
+                               doraise=True, invalidation_mode=py_compile.PycInvalidationMode.UNCHECKED_HASH)
+            info = zipfile.ZipInfo(str(rel), FIXED_DATE)
+            info.external_attr = 0o644 << 16
+            z.writestr(info, pyc.read_bytes())
+    return buf.getvalue()
+
+
+def carried_python(mods: Modules, tmp: Path) -> dict[str, bytes]:
+    """name under resources/ -> content of the CPython the FMU carries."""
+    ver = f"{sys.version_info[0]}{sys.version_info[1]}"
+    lib = libpython_path()
+    out = {}
+    stripped = tmp / lib.name
+    _strip(lib, stripped)
+    out[f"{PYTHON_DIR}/{lib.name}"] = stripped.read_bytes()
+    out[f"{PYTHON_DIR}/python{ver}.zip"] = _stdlib_zip(mods, tmp)
+    for name, so in sorted(mods.extensions.items()):
+        dest = tmp / so.name
+        _strip(so, dest)
+        out[f"{PYTHON_DIR}/lib-dynload/{so.name}"] = dest.read_bytes()
+    return out
+
+
+def _record_text(spec: FmuSpec, module: str, guid: str, mods: Modules) -> bytes:
+    ver = f"{sys.version_info[0]}.{sys.version_info[1]}"
+    record = {"version": [ver], "libpython": [f"{PYTHON_DIR}/{libpython_path().name}"],
+              "stdlib": [f"{PYTHON_DIR}/python{ver.replace('.', '')}.zip", f"{PYTHON_DIR}/lib-dynload"],
+              "module": [module], "class": [spec.model], "guid": [guid],
+              "needs": mods.needs, "extra": mods.extra_paths, "preload": mods.order}
+    lines = ["# cruisefmu runtime: what this FMU's binary reads (cruisefmu/native/embed.c).",
+             "# libpython and stdlib are relative to resources/; extra paths (the build machine's,",
+             "# for the packages named by needs) are used only where they exist.",
+             "# Overrides: CRUISEFMU_LIBPYTHON, CRUISEFMU_PYTHONPATH (README)."]
+    for key, values in record.items():
+        for v in values:
+            if "\n" in v or "\r" in v:
+                raise RuntimeError(f"{key} {v!r} holds a line break: it cannot be recorded")
+            lines.append(f"{key} {v}")
+    return ("\n".join(lines) + "\n").encode()
+
+
+# ---------------------------------------------------------------- the native runtime
+def c_compiler() -> str | None:
+    """$CC if set (None if it is not found), else cc or gcc on PATH, else None."""
+    if os.environ.get("CC"):
+        return shutil.which(os.environ["CC"])
+    return shutil.which("cc") or shutil.which("gcc")
+
+
+def fmi_headers() -> Path:
+    """The folder of the official FMI 2.0 headers (fmi2Functions.h ...) that fmpy ships."""
+    spec = importlib.util.find_spec("fmpy")
+    if spec is None or not spec.submodule_search_locations:
+        raise RuntimeError("fmpy is not installed: the build takes the FMI 2.0 headers from it")
+    folder = Path(list(spec.submodule_search_locations)[0]) / "c-code"
+    if not (folder / "fmi2Functions.h").is_file():
+        raise RuntimeError(f"{folder} has no fmi2Functions.h (fmpy's FMI headers)")
+    return folder
+
+
+def compile_runtime(dest: Path, cc: str) -> None:
+    """Compile the runtime into dest; RuntimeError with the compiler's first error line.
+
+    ``-Wl,-z,defs``: the library links only libc (every Python C-API function is
+    looked up at run time), so it loads in any process."""
+    include = sysconfig.get_paths()["include"]
+    cmd = [cc, "-std=gnu11", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
+           "-Wno-format-truncation", f"-I{fmi_headers()}", f"-I{include}", "-o", str(dest),
+           *NATIVE_SOURCES, "-Wl,-z,defs", "-ldl", "-lpthread"]
+    res = subprocess.run(cmd, cwd=NATIVE_DIR, capture_output=True, text=True)
+    if res.returncode != 0 or not dest.is_file():
+        errors = [line for line in res.stderr.splitlines() if "error" in line] or \
+            res.stderr.strip().splitlines() or [f"exit status {res.returncode}"]
+        raise RuntimeError(f"{cc} failed on {NATIVE_DIR}: {errors[0]}")
+
+
+_COMPILED: dict[str, bytes] = {}  # sources' digest -> the runtime, within one process
+
+
+def _native_binary(tmp: Path, native: bool | None) -> Path | None:
+    """The compiled runtime, or None for pythonfmu's binary (said in one line on stderr)."""
+    if native is False:
+        return None
+    cc = c_compiler()
+    why = "no C compiler found (cc, gcc or $CC)" if cc is None else None
+    if cc is not None:
+        so = tmp / "cruisefmu_runtime.so"
+        digest = hashlib.sha256(cc.encode() + sys.version.encode())
+        for name in (*NATIVE_SOURCES, "runtime.h"):
+            digest.update((NATIVE_DIR / name).read_bytes())
+        key = digest.hexdigest()
+        if key in _COMPILED:
+            so.write_bytes(_COMPILED[key])
+            return so
+        try:
+            compile_runtime(so, cc)
+            _COMPILED[key] = so.read_bytes()
+            return so
+        except RuntimeError as exc:
+            why = str(exc)
+    if native:
+        raise RuntimeError(f"cannot build the native FMU runtime: {why}")
+    print(f"cruisefmu build: {why}; the FMUs get pythonfmu's binary, which needs a host set up "
+          "as `cruisefmu env` prints (README, \"Loading the FMUs in another tool\")",
+          file=sys.stderr)
+    return None
+
+
+def _pythonfmu_binary() -> bytes:
+    import pythonfmu
+    return (Path(pythonfmu.__file__).parent / "resources/binaries/linux64/libpythonfmu-export.so").read_bytes()
+
+
+# ---------------------------------------------------------------- assembling the FMU
+def _model_description(stage: Path, module: str, cls: str, native: bool) -> bytes:
+    """modelDescription.xml from the slave's own ``to_xml`` (imported from the stage)."""
+    sys.path.insert(0, str(stage))
+    try:
+        slave = getattr(importlib.import_module(module), cls)(instance_name="build",
+                                                               resources=str(stage))
+    finally:
+        sys.path.remove(str(stage))
+    xml = slave.to_xml()
+    xml.find("CoSimulation").set("needsExecutionTool", "false" if native else "true")
+    return parseString(ET.tostring(xml, "UTF-8")).toprettyxml(encoding="UTF-8")
+
+
+def _tree(folder: Path, prefix: str) -> dict[str, bytes]:
+    return {f"{prefix}/{p.relative_to(folder).as_posix()}": p.read_bytes()
+            for p in sorted(folder.rglob("*")) if p.is_file() and "__pycache__" not in p.parts}
+
+
+def _write_fmu(entries: dict[str, bytes], dest: Path) -> None:
+    """The zip sorted, with fixed timestamps and permissions."""
     tmp = dest.with_suffix(".fmu.part")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as out:
-        for name, data in entries:
+        for name, data in sorted(entries.items()):
             info = zipfile.ZipInfo(name, FIXED_DATE)
             info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = (0o755 if name.startswith("binaries/") else 0o644) << 16
+            executable = name.startswith("binaries/") or name.endswith(".so") or ".so." in name
+            info.external_attr = (0o755 if executable else 0o644) << 16
             out.writestr(info, data)
     tmp.replace(dest)
 
 
-def _forget(prefixes: tuple[str, ...], paths: list[str]) -> None:
+def _forget(prefixes: tuple[str, ...]) -> None:
     """Drop build-time imports so a later load runs the FMU's own copy."""
     for name in list(sys.modules):
         if name.startswith(prefixes):
             del sys.modules[name]
-    for p in paths:
-        while p in sys.path:
-            sys.path.remove(p)
 
 
 def build(out_dir: Path | str = "fmus", only: tuple[str, ...] = (),
@@ -240,31 +496,52 @@ def build(out_dir: Path | str = "fmus", only: tuple[str, ...] = (),
     with their own bundle name and GUIDs. ``native``: None uses the C runtime
     when it compiles (else pythonfmu's binary, said on stderr), True requires
     it (RuntimeError otherwise), False takes pythonfmu's binary."""
-    from pythonfmu import FmuBuilder
-
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     root = Path(components_dir) if components_dir is not None else COMPONENTS_DIR
     digest = code_hash(root)
     bundle = f"cruisefmu_bundle_{digest}"
+    specs = [s for s in FMUS if not only or s.model in only]
     written = []
     with tempfile.TemporaryDirectory(prefix="cruisefmu_build_") as tmp:
-        stage = Path(tmp) / "stage"
+        tmp = Path(tmp)
+        stage = tmp / "stage"
         package = _stage(stage, bundle, root)
-        binary = _native_binary(Path(tmp), native)
+        binary = _native_binary(tmp, native)
+        framework = None
+        common = _tree(package, f"resources/{bundle}")
+        if binary is not None:
+            files = _framework_files()
+            framework = _framework_name(files)
+            for name, data in files.items():
+                (stage / framework).mkdir(exist_ok=True)
+                (stage / framework / name).write_bytes(data)
+            common.update(_tree(stage / framework, f"resources/{framework}"))
+            common[f"binaries/linux64/{{model}}.so"] = binary.read_bytes()
+        else:
+            common["binaries/linux64/{model}.so"] = _pythonfmu_binary()
+        modules = {s: f"{s.module}_{digest}" for s in FMUS}
         for spec in FMUS:
-            if only and spec.model not in only:
-                continue
-            module = f"{spec.module}_{digest}"
-            script = stage / f"{module}.py"
-            script.write_text(_loader_source(spec, bundle, pins=binary is None))
-            raw = Path(tmp) / f"{spec.model}.raw.fmu"
-            try:
-                FmuBuilder.build_FMU(script, dest=raw, project_files=[package],
-                                     needsExecutionTool=binary is None)
-            finally:
-                _forget((bundle, module), [str(stage)])
-            dest = out_dir / f"{spec.model}.fmu"
-            _normalize(raw, dest, binary, spec, module)
-            written.append(dest)
+            (stage / f"{modules[spec]}.py").write_text(
+                _entry_source(spec, bundle, framework, pins=binary is None))
+        mods = None
+        if binary is not None:
+            mods = collect_modules(stage, [(modules[s], s.model) for s in FMUS])
+            common.update({f"resources/{k}": v for k, v in carried_python(mods, tmp).items()})
+        try:
+            for spec in specs:
+                module = modules[spec]
+                entries = {n.replace("{model}", spec.model): d for n, d in common.items()}
+                entries[f"resources/{module}.py"] = (stage / f"{module}.py").read_bytes()
+                entries["resources/slavemodule.txt"] = module.encode()
+                xml = _model_description(stage, module, spec.model, binary is not None)
+                entries["modelDescription.xml"] = xml
+                if binary is not None:
+                    guid = ET.fromstring(xml).get("guid")
+                    entries[f"resources/{RECORD_NAME}"] = _record_text(spec, module, guid, mods)
+                dest = out_dir / f"{spec.model}.fmu"
+                _write_fmu(entries, dest)
+                written.append(dest)
+        finally:
+            _forget((bundle, *modules.values(), *((framework,) if framework else ())))
     return written

@@ -2,9 +2,12 @@
 FMI 2.0 host (dlopen, fmi2Instantiate ... fmi2FreeInstance, dlclose), run as a
 separate process with an empty environment (``env -i PATH=/usr/bin:/bin``)
 from a temporary working directory: the FMUs' binary (cruisefmu's runtime,
-cruisefmu/native) starts the Python they were built with by itself."""
+cruisefmu/native) starts the CPython each FMU carries (resources/python/).
+The same runs with every Python installation of the machine hidden: in a
+private mount namespace (``unshare -m``; root only)."""
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import subprocess
@@ -17,12 +20,13 @@ from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from components.engines import ComplexEngine
-from cruisefmu.build import RECORD_NAME
+from cruisefmu.build import RECORD_NAME, libpython_path
 from cruisefmu.hostenv import host_environment
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
 
 SOURCE = Path(__file__).with_name("c_host") / "fmu_host.c"
+REPO = Path(__file__).resolve().parents[1]
 ENGINE = ComplexEngine()
 MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
 CLEAN_ENV = {"PATH": "/usr/bin:/bin"}
@@ -38,28 +42,32 @@ INPUTS = {  # start values set in initialization mode, per FMU
 }
 
 
+def compile_host(dest: Path) -> Path:
+    res = subprocess.run(["gcc", "-std=c11", "-Wall", "-Wextra", "-Werror", "-O1", "-o", str(dest),
+                          str(SOURCE), "-ldl", "-lpthread"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    return dest
+
+
 @pytest.fixture(scope="module")
 def host(tmp_path_factory) -> Path:
-    exe = tmp_path_factory.mktemp("c_host") / "fmu_host"
-    res = subprocess.run(["gcc", "-std=c11", "-Wall", "-Wextra", "-Werror", "-O1", "-o", str(exe),
-                          str(SOURCE), "-ldl"], capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr
-    return exe
+    return compile_host(tmp_path_factory.mktemp("c_host") / "fmu_host")
+
+
+def unzip(fmu: Path, folder: Path) -> Path:
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(folder)
+    for so in [*folder.glob("binaries/*/*"), *folder.glob("resources/python/**/*.so*")]:
+        so.chmod(0o755)
+    return folder
 
 
 @pytest.fixture(scope="module")
 def fmus(fmu_dir, tmp_path_factory):
     """model -> (unzip folder, model description); the folders' names hold a space (URI %20)."""
     root = tmp_path_factory.mktemp("c host fmus")
-    out = {}
-    for model in MODELS:
-        folder = root / f"{model} unzipped"
-        with zipfile.ZipFile(fmu_dir / f"{model}.fmu") as z:
-            z.extractall(folder)
-        for so in folder.glob("binaries/*/*"):
-            so.chmod(0o755)
-        out[model] = (folder, read_model_description(str(fmu_dir / f"{model}.fmu")))
-    return out
+    return {m: (unzip(fmu_dir / f"{m}.fmu", root / f"{m} unzipped"),
+                read_model_description(str(fmu_dir / f"{m}.fmu"))) for m in MODELS}
 
 
 def fmu_args(folder: Path, md, sets: dict, gets) -> list[str]:
@@ -68,13 +76,17 @@ def fmu_args(folder: Path, md, sets: dict, gets) -> list[str]:
             + [f"{vr[k]}={v!r}" for k, v in sets.items()] + [f"?{vr[k]}" for k in gets])
 
 
-def run_host(host, groups: list[list[str]], steps: int, h: float, cwd: Path, env=None,
-             timeout: float = 120) -> subprocess.CompletedProcess:
-    args = [str(host), str(steps), repr(h)]
+def host_command(host, groups: list[list[str]], steps: int, h: float, threads: bool = False):
+    args = [str(host)] + (["--threads"] if threads else []) + [str(steps), repr(h)]
     for i, group in enumerate(groups):
         args += (["--"] if i else []) + group
-    return subprocess.run(args, capture_output=True, text=True, timeout=timeout, cwd=cwd,
-                          env=CLEAN_ENV if env is None else env)
+    return args
+
+
+def run_host(host, groups: list[list[str]], steps: int, h: float, cwd: Path, env=None,
+             timeout: float = 120, threads: bool = False) -> subprocess.CompletedProcess:
+    return subprocess.run(host_command(host, groups, steps, h, threads), capture_output=True,
+                          text=True, timeout=timeout, cwd=cwd, env=CLEAN_ENV if env is None else env)
 
 
 def outputs(stdout: str, index: int = 0) -> list[list[float]]:
@@ -84,6 +96,10 @@ def outputs(stdout: str, index: int = 0) -> list[list[float]]:
 
 def output_names(md) -> list[str]:
     return [v.name for v in md.modelVariables if v.causality == "output"]
+
+
+def all_four(fmus) -> list[list[str]]:
+    return [fmu_args(*fmus[m], INPUTS[m], output_names(fmus[m][1])) for m in MODELS]
 
 
 def fmpy_rows(folder: Path, md, sets: dict, steps: int, h: float) -> list[list[float]]:
@@ -106,20 +122,128 @@ def fmpy_rows(folder: Path, md, sets: dict, steps: int, h: float) -> list[list[f
     return rows
 
 
-def test_all_four_fmus_run_in_a_clean_environment_and_equal_fmpy(host, fmus, tmp_path):
-    groups = [fmu_args(*fmus[m], INPUTS[m], output_names(fmus[m][1])) for m in MODELS]
-    res = run_host(host, groups, STEPS, STEP_S, tmp_path)
+def record(folder: Path) -> dict[str, list[str]]:
+    out: dict[str, list[str]] = {}
+    for line in (folder / "resources" / RECORD_NAME).read_text().splitlines():
+        if line and not line.startswith("#"):
+            key, _, value = line.partition(" ")
+            out.setdefault(key, []).append(value)
+    return out
+
+
+@pytest.fixture(scope="module")
+def normal_run(host, fmus, tmp_path_factory):
+    res = run_host(host, all_four(fmus), STEPS, STEP_S, tmp_path_factory.mktemp("normal run"))
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr
-    assert "log 3" not in res.stdout and "log 4" not in res.stdout, res.stdout
+    return res
+
+
+def test_all_four_fmus_run_in_a_clean_environment_and_equal_fmpy(normal_run, fmus, tmp_path):
+    assert "log 3" not in normal_run.stdout and "log 4" not in normal_run.stdout, normal_run.stdout
     for i, model in enumerate(MODELS):
-        got = outputs(res.stdout, i)
+        got = outputs(normal_run.stdout, i)
         want = fmpy_rows(*fmus[model], INPUTS[model], STEPS, STEP_S)
         assert len(got) == len(want) == STEPS + 1
         for k, (g, w) in enumerate(zip(got, want)):
             assert g == pytest.approx(w, rel=1e-12, abs=1e-12), (model, k)
-    assert list(tmp_path.iterdir()) == []  # nothing written to the working directory
 
 
+def test_nothing_is_written_to_the_working_directory_or_the_fmu_folder(host, fmus, tmp_path):
+    before = {p for folder, _ in fmus.values() for p in folder.rglob("*")}
+    res = run_host(host, all_four(fmus), 2, STEP_S, tmp_path)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr
+    assert list(tmp_path.iterdir()) == []
+    assert {p for folder, _ in fmus.values() for p in folder.rglob("*")} == before  # no __pycache__
+
+
+# --------------------------------------------------------------------------- no Python visible
+@functools.lru_cache(maxsize=1)
+def _python_installations() -> tuple[list[str], list[str]]:
+    """(folders to cover, libpython files to mask): pyenv's, the system's, the project's venv."""
+    folders = [os.path.realpath(p) for p in ["/root/.pyenv", str(REPO / ".venv"), sys.prefix,
+                                             sys.base_prefix] if os.path.isdir(p)]
+    for root in ("/usr/lib", "/usr/local/lib", "/usr/lib64"):
+        folders += [os.path.realpath(p) for p in Path(root).glob("python3*") if p.is_dir()]
+    libs = []
+    for root in ("/usr/lib", "/usr/local/lib", "/usr/lib64", "/lib"):
+        for p in Path(root).rglob("libpython3*.so*") if Path(root).is_dir() else ():
+            real = os.path.realpath(p)
+            if os.path.isfile(real) and not any(real.startswith(f + "/") for f in folders):
+                libs.append(real)
+    covered = []
+    for f in sorted(set(folders), key=len):  # no folder inside one already covered
+        if not any(f.startswith(c + "/") or f == c for c in covered):
+            covered.append(f)
+    return covered, sorted(set(libs))
+
+
+def hidden_python_script(command: list[str], keep: list[str]) -> str:
+    """A shell script for ``unshare -m``: every Python installation covered by an empty
+    folder, every libpython masked by /dev/null, the ``keep`` folders (packages an FMU
+    records beyond the standard library) mounted back; then a check that no Python is
+    left, then ``command``."""
+    folders, libs = _python_installations()
+    lines = ["set -e", "mount --make-rprivate / 2>/dev/null || true",
+             'empty=$(mktemp -d); stash=$(mktemp -d)']
+    for i, k in enumerate(keep):
+        lines += [f"mkdir -p $stash/{i}", f"mount --bind '{k}' $stash/{i}"]
+    lines += [f"mount --bind $empty '{f}'" for f in folders]
+    lines += [f"mount --bind /dev/null '{lib}'" for lib in libs]
+    for i, k in enumerate(keep):
+        cover = next((f for f in folders if k.startswith(f + "/")), None)
+        if cover:  # a tmpfs over the cover, so the folder can be made inside it
+            lines += [f"mount -t tmpfs none '{cover}'", f"mkdir -p '{k}'"]
+        lines.append(f"mount --bind $stash/{i} '{k}'")
+    lines += ["for p in /root/.pyenv/versions " + " ".join(f"'{f}/bin/python3'" for f in folders)
+              + "; do [ -e \"$p\" ] && { echo \"still visible: $p\" >&2; exit 90; }; done",
+              "for lib in " + (" ".join(f"'{lib}'" for lib in libs) or "/dev/null")
+              + '; do [ -s "$lib" ] && { echo "not masked: $lib" >&2; exit 91; }; done',
+              "exec " + " ".join(f"'{c}'" for c in command)]
+    return "\n".join(lines) + "\n"
+
+
+def no_python_available() -> str | None:
+    """Why no private mount namespace can be had here, or None."""
+    if shutil.which("unshare") is None:
+        return "unshare (util-linux) is not installed"
+    if os.geteuid() != 0:
+        return "a private mount namespace needs root (unshare -m)"
+    res = subprocess.run(["unshare", "-m", "true"], capture_output=True, text=True)
+    if res.returncode != 0:
+        return f"unshare -m fails here: {res.stderr.strip()}"
+    return None
+
+
+def run_without_python(command: list[str], keep: list[str], cwd: Path, timeout: float = 300):
+    script = hidden_python_script(command, keep)
+    return subprocess.run(["unshare", "-m", "sh", "-c", script], capture_output=True, text=True,
+                          cwd=cwd, env=CLEAN_ENV, timeout=timeout)
+
+
+def test_every_fmu_runs_with_no_python_installation_visible_bit_for_bit(
+        host, fmus, normal_run, tmp_path_factory):
+    why = no_python_available()
+    if why:
+        pytest.skip(why)
+    keep = sorted({p for m in MODELS for p in record(fmus[m][0]).get("extra", [])})
+    # the host and the FMUs outside every covered folder
+    work = tmp_path_factory.mktemp("hidden")
+    exe = shutil.copy(host, work / "fmu_host")
+    res = run_without_python(host_command(exe, all_four(fmus), STEPS, STEP_S), keep, work)
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    assert "log 3" not in res.stdout and "log 4" not in res.stdout, res.stdout
+    for i in range(len(MODELS)):
+        assert outputs(res.stdout, i) == outputs(normal_run.stdout, i)  # bit for bit
+
+
+def test_the_hidden_python_check_covers_the_build_interpreter():
+    folders, libs = _python_installations()
+    lib = str(libpython_path().resolve())
+    assert any(lib.startswith(f + "/") for f in folders) or lib in libs, (lib, folders, libs)
+    assert any(str(REPO / ".venv").startswith(f) for f in folders) or not (REPO / ".venv").exists()
+
+
+# --------------------------------------------------------------------------- the model through C
 @pytest.mark.parametrize("start,command,speed,altitude", [
     (0.6, 0.6, 54.0, 2438.0), (0.2, 0.9, 35.0, 500.0), (1.0, 0.3, 5.0, 7000.0)])
 def test_c_host_gets_the_python_models_thrust_and_exits_cleanly(host, fmus, tmp_path, start,
@@ -158,65 +282,75 @@ def test_the_binary_links_no_libpython_and_only_libc(fmus):
     assert needed == ["libc.so.6"], needed
 
 
-def _copy_with_record(fmus, tmp_path, model: str, key: str, value: str) -> tuple[Path, object]:
-    """A copy of the unzipped FMU whose recorded ``key`` lines say ``value`` instead."""
+# --------------------------------------------------------------------------- what is missing
+def _copy(fmus, tmp_path, model: str) -> tuple[Path, object]:
     folder, md = fmus[model]
     copy = tmp_path / f"{model} copy"
-    shutil.copytree(folder, copy)
-    record = copy / "resources" / RECORD_NAME
-    lines = record.read_text().splitlines()
-    first = next(i for i, line in enumerate(lines) if line.startswith(key + " "))
-    lines = [line for line in lines if not line.startswith(key + " ")]
-    lines.insert(first, f"{key} {value}")
-    record.write_text("\n".join(lines) + "\n")
+    shutil.copytree(folder, copy, symlinks=True)
     return copy, md
 
 
-@pytest.mark.parametrize("key,value,named", [
-    ("libpython", "/nonexistent/lib/libpython3.11.so.1.0", "/nonexistent/lib/libpython3.11.so.1.0"),
-    ("home", "/nonexistent/python", "/nonexistent/python"),
-    ("stdlib", "/nonexistent/python/lib/python3.11", "/nonexistent/python/lib/python3.11"),
-    ("site", "/nonexistent/site-packages", "/nonexistent/site-packages"),
-])
-def test_a_missing_recorded_python_fails_instantiate_with_one_message_naming_it(
-        host, fmus, tmp_path, key, value, named):
-    copy, md = _copy_with_record(fmus, tmp_path, "EngineSimple", key, value)
-    res = run_host(host, [fmu_args(copy, md, {}, ("thrust_N",))], 1, 0.1, tmp_path)
+def _one_fatal_message(res) -> str:
     assert res.returncode == 2, res.stdout + res.stderr
     assert "fmi2Instantiate failed" in res.stderr          # NULL from fmi2Instantiate
     logs = [line for line in res.stdout.splitlines() if line.startswith("log ")]
     assert len(logs) == 1, res.stdout
     assert logs[0].startswith("log 4 logStatusFatal c_host: fmi2Instantiate: "), logs[0]
-    assert named in logs[0] and RECORD_NAME in logs[0], logs[0]
+    return logs[0]
 
 
-def test_missing_packages_fail_instantiate_with_the_import_error_and_the_search_path(
+def test_a_missing_carried_libpython_fails_instantiate_with_one_message_naming_it(
         host, fmus, tmp_path):
-    empty = tmp_path / "empty site-packages"
-    empty.mkdir()
-    copy, md = _copy_with_record(fmus, tmp_path, "EngineComplex", "site", str(empty))
+    copy, md = _copy(fmus, tmp_path, "EngineSimple")
+    lib = copy / "resources" / record(copy)["libpython"][0]
+    lib.unlink()
     res = run_host(host, [fmu_args(copy, md, {}, ("thrust_N",))], 1, 0.1, tmp_path)
-    assert res.returncode == 2, res.stdout + res.stderr
-    logs = [line for line in res.stdout.splitlines() if line.startswith("log ")]
-    assert len(logs) == 1, res.stdout
-    assert "No module named 'numpy'" in logs[0] and str(empty) in logs[0], logs[0]
+    message = _one_fatal_message(res)
+    assert str(lib) in message and "carried by the FMU" in message, message
 
 
-def test_environment_variables_override_the_recorded_python(host, fmus, tmp_path):
-    copy, md = _copy_with_record(fmus, tmp_path, "EngineSimple", "libpython", "/nonexistent/libpy.so")
-    record = (copy / "resources" / RECORD_NAME).read_text()
-    copy_site = next(line.split(" ", 1)[1] for line in record.splitlines() if line.startswith("site "))
-    (copy / "resources" / RECORD_NAME).write_text(record.replace(copy_site, "/nonexistent/site"))
-    env = host_environment()
-    args = [fmu_args(copy, md, {}, ("thrust_N",))]
-    res = run_host(host, args, 1, 0.1, tmp_path)
-    assert res.returncode == 2 and "/nonexistent/libpy.so" in res.stdout
-    overrides = {**CLEAN_ENV, "CRUISEFMU_LIBPYTHON": env["LD_PRELOAD"],
-                 "PYTHONHOME": env["PYTHONHOME"], "PYTHONPATH": env["PYTHONPATH"]}
-    res = run_host(host, args, 1, 0.1, tmp_path, env=overrides)
+def test_cruisefmu_libpython_starts_another_libpython_of_the_build_version(host, fmus, tmp_path):
+    """The override: the build machine's libpython instead of the carried one (here
+    with the carried one deleted), still with the carried standard library."""
+    copy, md = _copy(fmus, tmp_path, "EngineSimple")
+    (copy / "resources" / record(copy)["libpython"][0]).unlink()
+    env = {**CLEAN_ENV, "CRUISEFMU_LIBPYTHON": str(libpython_path())}
+    res = run_host(host, [fmu_args(copy, md, {}, ("thrust_N",))], 1, 0.1, tmp_path, env=env)
     assert res.returncode == 0, res.stdout + res.stderr
-    preloaded = {**CLEAN_ENV, **env}  # what `cruisefmu env` prints works as well
-    res = run_host(host, args, 1, 0.1, tmp_path, env=preloaded)
+    assert len(outputs(res.stdout)) == 2
+
+
+def test_a_libpython_of_another_version_to_start_is_refused_with_one_message(
+        host, fmus, tmp_path):
+    others = sorted(p for p in Path("/root/.pyenv/versions").glob("3.*/lib/libpython3.*.so.1.0")
+                    if f"python{sys.version_info[0]}.{sys.version_info[1]}." not in p.name)
+    if not others:
+        pytest.skip("no libpython of another version on this machine")
+    folder, md = fmus["EngineSimple"]
+    env = {**CLEAN_ENV, "CRUISEFMU_LIBPYTHON": str(others[0])}
+    res = run_host(host, [fmu_args(folder, md, {}, ("thrust_N",))], 1, 0.1, tmp_path, env=env)
+    message = _one_fatal_message(res)
+    assert f"built with Python {sys.version_info[0]}.{sys.version_info[1]}" in message, message
+
+
+def test_cruisefmu_pythonpath_is_searched_first(host, fmus, tmp_path):
+    """A module of the standard library shadowed through CRUISEFMU_PYTHONPATH: the
+    FMU's import of it fails with the override's message, so the path was used."""
+    shadow = tmp_path / "shadow"
+    shadow.mkdir()
+    (shadow / "dataclasses.py").write_text("raise ImportError('dataclasses from CRUISEFMU_PYTHONPATH')\n")
+    folder, md = fmus["EngineSimple"]
+    env = {**CLEAN_ENV, "CRUISEFMU_PYTHONPATH": str(shadow)}
+    res = run_host(host, [fmu_args(folder, md, {}, ("thrust_N",))], 1, 0.1, tmp_path, env=env)
+    message = _one_fatal_message(res)
+    assert "dataclasses from CRUISEFMU_PYTHONPATH" in message, message
+
+
+def test_a_preloaded_libpython_of_the_build_version_is_started_instead(host, fmus, tmp_path):
+    """What `cruisefmu env` prints (for pythonfmu's binary) works with this one too."""
+    folder, md = fmus["EngineSimple"]
+    env = {**CLEAN_ENV, **host_environment()}
+    res = run_host(host, [fmu_args(folder, md, {}, ("thrust_N",))], 1, 0.1, tmp_path, env=env)
     assert res.returncode == 0, res.stdout + res.stderr
     assert len(outputs(res.stdout)) == 2
 
@@ -232,8 +366,7 @@ def _repeat(host, fmus, tmp_path, count: int) -> None:
 
 
 def test_10_host_processes_in_a_row_each_with_all_four_fmus_exit_0(host, fmus, tmp_path):
-    """10 here (each process pays Python's start and the Autopilot's scipy import,
-    1.5..5 s on the shared 2-core machine); 200 in the slow test below."""
+    """10 here; 200 in the slow test below."""
     _repeat(host, fmus, tmp_path, 10)
 
 
@@ -246,9 +379,8 @@ def test_host_environment_points_at_this_interpreter_and_env_prints_it_for_sh():
     env = host_environment()
     assert set(env) == {"LD_PRELOAD", "PYTHONHOME", "PYTHONPATH"}
     assert Path(env["LD_PRELOAD"]).is_file() and "libpython3" in Path(env["LD_PRELOAD"]).name
-    assert (Path(env["PYTHONHOME"]) / "lib" / "python3.11" / "os.py").is_file()
-    site = Path(env["PYTHONPATH"])
-    assert (site / "numpy").is_dir() and (site / "scipy").is_dir()
+    version = f"python{sys.version_info[0]}.{sys.version_info[1]}"
+    assert (Path(env["PYTHONHOME"]) / "lib" / version / "os.py").is_file()
     res = subprocess.run([sys.executable, "-m", "cruisefmu", "env"], capture_output=True, text=True)
     assert res.returncode == 0
     script = res.stdout + "\nprintf '%s\\n' \"$LD_PRELOAD\" \"$PYTHONHOME\" \"$PYTHONPATH\"\n"
