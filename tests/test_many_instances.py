@@ -91,3 +91,92 @@ def test_the_processes_that_cycled_the_fmus_exit_cleanly(cycled):
 @pytest.mark.slow
 def test_each_fmu_instantiated_and_freed_2000_times_in_one_process(fmu_dir):
     check(cycles(fmu_dir, 2000), 500, 2000, 10 * 1024)
+
+
+# --------------------------------------------------------------------------- threads
+# Threads that each instantiate an FMU at the same moment (tests/c_host/fmu_host.c
+# --threads: every thread dlopens its FMU RTLD_LOCAL, all meet at a barrier, then each
+# calls fmi2Instantiate and steps). The first start of Python is the race: every copy of
+# the runtime (one per FMU binary, and one per unzip folder of the same FMU) must agree
+# on one interpreter. Each process must exit 0 with the outputs of a single-threaded run.
+from test_c_host import (INPUTS, compile_host, fmu_args, output_names, outputs,  # noqa: E402
+                         run_host, unzip)
+
+THREAD_CASES = {
+    "two FMUs": ("EngineSimple", "Airframe"),
+    "four FMUs": ("EngineSimple", "EngineComplex", "Airframe", "Autopilot"),
+    "one FMU unzipped twice": ("EngineComplex", "EngineComplex"),
+}
+
+
+@pytest.fixture(scope="module")
+def threaded(fmu_dir, tmp_path_factory):
+    """(host, case -> argument groups, case -> single-threaded outputs per FMU)"""
+    from fmpy import read_model_description
+
+    tmp = tmp_path_factory.mktemp("threads")
+    host = compile_host(tmp / "fmu_host")
+    groups, want = {}, {}
+    for case, models in THREAD_CASES.items():
+        groups[case] = []
+        for i, model in enumerate(models):
+            folder = unzip(fmu_dir / f"{model}.fmu", tmp / case / f"{i} {model}")
+            md = read_model_description(str(fmu_dir / f"{model}.fmu"))
+            groups[case].append(fmu_args(folder, md, INPUTS[model], output_names(md)))
+        res = run_host(host, groups[case], 5, 0.05, tmp)
+        assert res.returncode == 0, res.stdout[-2000:] + res.stderr
+        want[case] = [outputs(res.stdout, i) for i in range(len(models))]
+    return host, groups, want, tmp
+
+
+def _threaded_runs(threaded, case: str, count: int) -> None:
+    host, groups, want, tmp = threaded
+    failures = []
+    for n in range(count):
+        res = run_host(host, groups[case], 5, 0.05, tmp, threads=True, timeout=300)
+        got = [outputs(res.stdout, i) for i in range(len(groups[case]))]
+        if res.returncode != 0 or got != want[case]:
+            failures.append((n, _describe(res.returncode), res.stdout[-300:] + res.stderr[-500:]))
+    assert failures == [], f"{len(failures)} of {count} processes failed: {failures[:3]}"
+
+
+@pytest.mark.parametrize("case", THREAD_CASES)
+def test_threads_instantiating_fmus_at_the_same_moment_5_processes(threaded, case):
+    _threaded_runs(threaded, case, 5)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", THREAD_CASES)
+def test_threads_instantiating_fmus_at_the_same_moment_50_processes(threaded, case):
+    _threaded_runs(threaded, case, 50)
+
+
+def test_python_threads_instantiating_four_fmus_at_the_same_moment(fmu_dir, tmp_path):
+    """The same race in a Python host: four threads of fmpy, a barrier, four FMUs."""
+    code = f"""
+import json, threading
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+models = {list(MODELS)!r}
+barrier = threading.Barrier(len(models))
+out = {{}}
+def run(model):
+    path = {str(fmu_dir)!r} + "/" + model + ".fmu"
+    md = read_model_description(path)
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=model)
+    barrier.wait()
+    s.instantiate()
+    s.setupExperiment(startTime=0.0); s.enterInitializationMode(); s.exitInitializationMode()
+    s.doStep(0.0, 0.05)
+    out[model] = s.getReal([v.valueReference for v in md.modelVariables if v.causality == "output"])
+    s.terminate(); s.freeInstance()
+threads = [threading.Thread(target=run, args=(m,)) for m in models]
+for t in threads: t.start()
+for t in threads: t.join()
+print(json.dumps(out))
+"""
+    for _ in range(3):
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             cwd=tmp_path, timeout=300)
+        assert res.returncode == 0, res.stderr[-2000:]
+        assert sorted(json.loads(res.stdout.splitlines()[-1])) == sorted(MODELS)
