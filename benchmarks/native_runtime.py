@@ -1,33 +1,39 @@
-"""cruisefmu's FMI runtime (cruisefmu/native) beside pythonfmu 0.7's binary, in one run.
+"""cruisefmu's FMI runtime (cruisefmu/native) and what the FMUs carry, beside pythonfmu 0.7's binary.
 
     .venv/bin/python benchmarks/native_runtime.py [--calls 20000] [--repeats 5] [--rounds 3]
-        [--starts 7]
+        [--starts 7] [--components DIR]
 
-Builds EngineSimple, EngineComplex and Autopilot both ways (``build(native=True)``
-and ``build(native=False)``) and measures, alternating old and new:
-1. the cost of one fmi2GetReal (4 outputs) and one fmi2SetReal (3 inputs) of
+Builds the four FMUs both ways (``build(native=True)``, the default, and
+``build(native=False)``, pythonfmu's binary) and measures, alternating old and new:
+1. the size of each FMU file and of what it carries (the 5 MB budget);
+2. start-up in a C host (tests/c_host/fmu_host.c): a process that loads one FMU,
+   instantiates, initializes, does one fmi2DoStep and exits, wall time and the
+   CPU time of the process (user + system, which the machine's load does not
+   inflate); the new binary with an empty environment (the CPython the FMU
+   carries), the old one with the settings of ``cruisefmu env``; best and median
+   of ``--starts`` (target: 0.15 s);
+3. fmi2Instantiate in a Python host (fmpy, a fresh process per FMU): the first
+   instantiation of the process (it imports the model code) and a repeated one
+   (target: 20 ms);
+4. the cost of one fmi2GetReal (4 outputs) and one fmi2SetReal (3 inputs) of
    EngineSimple in this Python process, through fmpy's FMU2Slave (ctypes,
    GIL released and re-taken) and through bare PYFUNCTYPE pointers as
-   cruisefmu.master calls them; best of ``--rounds`` x ``--repeats``;
-2. start-up in a C host (tests/c_host/fmu_host.c): wall time of a process that
-   loads one FMU, instantiates, initializes and does one step, then exits
-   (the host alone is ~1 ms); the new binary with an empty environment, the
-   old one with the settings of ``cruisefmu env``; best and median of ``--starts``;
-3. what the entry modules import (``python -X importtime``): cumulative time
-   of numpy, scipy and the whole entry module.
+   cruisefmu's master calls them; best of ``--rounds`` x ``--repeats``.
+``--components``: bundle another components folder (default: this checkout's).
 Writes its section of docs/benchmarks.md (not a test).
 """
 from __future__ import annotations
 
 import argparse
 import ctypes
+import json
 import os
 import platform
-import re
 import statistics
 import subprocess
 import sys
 import tempfile
+import textwrap
 import time
 import zipfile
 from pathlib import Path
@@ -38,19 +44,74 @@ sys.path.insert(0, str(ROOT))
 from fmpy import read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
-from cruisefmu.build import build  # noqa: E402
+from cruisefmu.build import PYTHON_DIR, build  # noqa: E402
 from cruisefmu.hostenv import host_environment  # noqa: E402
 
-MODELS = ("EngineSimple", "EngineComplex", "Autopilot")
+MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
 HOST_SOURCE = ROOT / "tests" / "c_host" / "fmu_host.c"
+BUDGET_MB = 5.0
+C_HOST_TARGET_S = 0.15
+PYTHON_HOST_TARGET_MS = 20.0
 
 
 def unzip(fmu: Path, dest: Path) -> Path:
     with zipfile.ZipFile(fmu) as z:
         z.extractall(dest)
-    for so in dest.glob("binaries/*/*"):
+    for so in [*dest.glob("binaries/*/*"), *dest.glob(f"resources/{PYTHON_DIR}/**/*.so*")]:
         so.chmod(0o755)
     return dest
+
+
+def sizes(fmu: Path) -> dict[str, int]:
+    """Compressed bytes in the FMU file: total, and of the carried libpython, standard
+    library (zip and extension modules), everything else."""
+    out = {"file": fmu.stat().st_size, "libpython": 0, "stdlib": 0, "rest": 0}
+    with zipfile.ZipFile(fmu) as z:
+        for info in z.infolist():
+            name = info.filename
+            key = ("libpython" if "/libpython" in name else
+                   "stdlib" if name.startswith(f"resources/{PYTHON_DIR}/") and
+                   ("lib-dynload" in name or name.endswith(".zip")) else "rest")
+            out[key] += info.compress_size
+    return out
+
+
+def start(host: Path, folder: Path, md, env: dict, cwd: Path) -> tuple[float, float, int]:
+    """(wall s, CPU s of the process: user + system, exit status); the step must have been done."""
+    before = os.times()
+    t0 = time.perf_counter()
+    res = subprocess.run([str(host), "1", "0.05", str(folder), md.coSimulation.modelIdentifier,
+                          md.guid], capture_output=True, text=True, env=env, cwd=cwd, timeout=300)
+    wall = time.perf_counter() - t0
+    after = os.times()
+    cpu = (after.children_user - before.children_user) + (after.children_system - before.children_system)
+    if "status" in res.stdout or "fmu_host:" in res.stderr:
+        raise RuntimeError(f"C host failed ({res.returncode}): {res.stderr.strip()[-300:]}")
+    return wall, cpu, res.returncode
+
+
+INSTANTIATE = textwrap.dedent("""
+    import json, sys, time
+    from fmpy.fmi2 import FMU2Slave
+    folder, model, guid, repeats = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4])
+    s = FMU2Slave(guid=guid, unzipDirectory=folder, modelIdentifier=model)
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        s.instantiate()
+        times.append(time.perf_counter() - t0)
+        s.fmi2FreeInstance(s.component)
+    print(json.dumps(times))
+""")
+
+
+def python_host_ms(folder: Path, md, repeats: int = 5) -> tuple[float, float]:
+    """(first fmi2Instantiate of a fresh fmpy process, median of the repeated ones) in ms."""
+    res = subprocess.run([sys.executable, "-c", INSTANTIATE, str(folder),
+                          md.coSimulation.modelIdentifier, md.guid, str(repeats + 1)],
+                         capture_output=True, text=True, check=True, cwd=folder)
+    times = json.loads(res.stdout.splitlines()[-1])
+    return times[0] * 1e3, statistics.median(times[1:]) * 1e3
 
 
 def per_call_us(folder: Path, md, calls: int, repeats: int) -> dict[str, float]:
@@ -70,9 +131,8 @@ def per_call_us(folder: Path, md, calls: int, repeats: int) -> dict[str, float]:
     s.getReal(outs)
     proto = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint),
                               ctypes.c_size_t, ctypes.POINTER(ctypes.c_double))
-    lib = s.dll
-    get_raw = proto(("fmi2GetReal", lib))
-    set_raw = proto(("fmi2SetReal", lib))
+    get_raw = proto(("fmi2GetReal", s.dll))
+    set_raw = proto(("fmi2SetReal", s.dll))
     out_vr, in_vr = (ctypes.c_uint * 4)(*outs), (ctypes.c_uint * 3)(*ins)
     out_v, in_v = (ctypes.c_double * 4)(), (ctypes.c_double * 3)(*values)
     comp = ctypes.c_void_p(s.component)
@@ -97,29 +157,13 @@ def per_call_us(folder: Path, md, calls: int, repeats: int) -> dict[str, float]:
     return result
 
 
-def start_s(host: Path, folder: Path, md, env: dict, cwd: Path) -> tuple[float, int]:
-    """(wall time, exit status); the step must have been done (an abort at exit is counted)."""
-    t0 = time.perf_counter()
-    res = subprocess.run([str(host), "1", "0.05", str(folder), md.coSimulation.modelIdentifier,
-                          md.guid], capture_output=True, text=True, env=env, cwd=cwd, timeout=300)
-    elapsed = time.perf_counter() - t0
-    if "status" in res.stdout or "fmu_host:" in res.stderr:
-        raise RuntimeError(f"C host failed ({res.returncode}): {res.stderr.strip()[-300:]}")
-    return elapsed, res.returncode
-
-
-def import_times_ms(folder: Path) -> dict[str, float]:
-    """Cumulative import time (ms) of numpy, scipy and the entry module."""
-    module = (folder / "resources" / "slavemodule.txt").read_text().strip()
-    code = f"import sys; sys.path.insert(0, {str(folder / 'resources')!r}); import {module}"
-    res = subprocess.run([sys.executable, "-X", "importtime", "-c", code], capture_output=True,
-                         text=True, cwd=folder)
-    out = {}
-    for line in res.stderr.splitlines():
-        m = re.match(r"import time:\s+\d+ \|\s+(\d+) \|(\s*)(\S+)", line)
-        if m and m.group(3) in ("numpy", "scipy", module):
-            out[m.group(3) if m.group(3) != module else "entry module"] = int(m.group(1)) / 1000
-    return out
+def glibc_needed(folder: Path) -> str:
+    """The newest GLIBC_ symbol version the carried files need (objdump -T)."""
+    versions = set()
+    for so in [*folder.glob("binaries/linux64/*.so"), *folder.glob(f"resources/{PYTHON_DIR}/**/*.so*")]:
+        res = subprocess.run(["objdump", "-T", str(so)], capture_output=True, text=True)
+        versions |= {w.strip("()") for w in res.stdout.split() if w.strip("()").startswith("GLIBC_2.")}
+    return max(versions, key=lambda v: tuple(int(x) for x in v[6:].split(".")), default="?")
 
 
 def main(argv=None) -> None:
@@ -128,19 +172,30 @@ def main(argv=None) -> None:
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--starts", type=int, default=7)
     p.add_argument("--rounds", type=int, default=3)
+    p.add_argument("--components", type=Path, default=None)
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="cruisefmu_bench_") as tmp:
         tmp = Path(tmp)
         host = tmp / "fmu_host"
-        subprocess.run(["gcc", "-std=c11", "-O1", "-o", str(host), str(HOST_SOURCE), "-ldl"],
-                       check=True)
-        kinds = {"new": True, "old": False}
-        folders, mds = {}, {}
-        for kind, native in kinds.items():
-            for fmu in build(tmp / kind, only=MODELS, native=native):
-                model = fmu.stem
-                folders[kind, model] = unzip(fmu, tmp / f"{kind} {model}")
-                mds[model] = read_model_description(str(fmu))
+        subprocess.run(["gcc", "-std=c11", "-O1", "-o", str(host), str(HOST_SOURCE), "-ldl",
+                        "-lpthread"], check=True)
+        folders, mds, size = {}, {}, {}
+        for kind, native in (("new", True), ("old", False)):
+            for fmu in build(tmp / kind, components_dir=args.components, native=native):
+                folders[kind, fmu.stem] = unzip(fmu, tmp / f"{kind} {fmu.stem}")
+                mds[fmu.stem] = read_model_description(str(fmu))
+                size[kind, fmu.stem] = sizes(fmu)
+        glibc = glibc_needed(folders["new", "EngineSimple"])
+        clean = {"PATH": "/usr/bin:/bin"}
+        old_env = {**clean, **host_environment()}
+        starts = {}
+        for model in MODELS:
+            for _ in range(args.starts):
+                for kind, env in (("old", old_env), ("new", clean)):
+                    wall, cpu, rc = start(host, folders[kind, model], mds[model], env, tmp)
+                    starts.setdefault((kind, model), []).append((wall, cpu, rc))
+        python_host = {(kind, m): python_host_ms(folders[kind, m], mds[m])
+                       for m in MODELS for kind in ("old", "new")}
         calls = {"old": {}, "new": {}}
         for _ in range(args.rounds):  # alternated: the machine's speed drifts
             for kind in ("old", "new"):
@@ -148,60 +203,81 @@ def main(argv=None) -> None:
                                   args.repeats)
                 for key, us in got.items():
                     calls[kind][key] = min(us, calls[kind].get(key, us))
-        clean = {"PATH": "/usr/bin:/bin"}
-        old_env = {**clean, **host_environment()}
-        starts, aborts = {}, {"old": 0, "new": 0}
-        for model in MODELS:
-            for _ in range(args.starts):
-                for kind, env in (("old", old_env), ("new", clean)):
-                    elapsed, rc = start_s(host, folders[kind, model], mds[model], env, tmp)
-                    starts.setdefault((kind, model), []).append(elapsed)
-                    aborts[kind] += rc != 0
-        imports = {model: import_times_ms(folders["new", model]) for model in MODELS}
-        res = subprocess.run([sys.executable, "-X", "importtime", "-c",
-                              "import numpy, scipy.linalg, scipy.signal"], capture_output=True, text=True)
-        top = re.finditer(r"import time:\s+\d+ \|\s+(\d+) \| (\S+)\n", res.stderr + "\n")
-        eager = sum(int(m.group(1)) for m in top
-                    if m.group(2) in ("numpy", "scipy", "scipy.linalg", "scipy.signal")) / 1000
+        needs = sorted({line.split(" ", 1)[1] for m in MODELS for line in
+                        (folders["new", m] / "resources" / "cruisefmu_python.txt").read_text().splitlines()
+                        if line.startswith("needs ")})
 
     lines: list[str] = []
-
-    def emit(text: str = "") -> None:
-        lines.append(text)
-
-    emit("## Native FMI runtime beside pythonfmu's binary (benchmarks/native_runtime.py)\n")
+    emit = lines.append
+    mb = 1024 * 1024
+    emit("## Native FMI runtime and the FMU's own CPython, beside pythonfmu's binary "
+         "(benchmarks/native_runtime.py)\n")
     emit(f"Machine: {platform.machine()}, {os.cpu_count()} cores, {platform.platform()}, "
-          f"Python {platform.python_version()}; load average at the end "
-          f"{os.getloadavg()[0]:.1f} (the machine is shared).\n")
-    emit(f"Per call, EngineSimple in this process, best of {args.rounds} alternated rounds of "
-          f"{args.repeats} x {args.calls} calls:\n")
+         f"Python {platform.python_version()}; load average at the end "
+         f"{os.getloadavg()[0]:.1f} (the machine is shared: wall times grow with the load, the "
+         f"CPU time of a process much less). Model code: "
+         f"{args.components or 'components/ of this checkout'}"
+         + (f" (it imports {', '.join(needs)} beyond the standard library, which the FMU does not "
+            "carry)" if needs else " (standard library only)") + ".\n")
+    new_best = {m: min(w for w, _, _ in starts["new", m]) for m in MODELS}
+    new_cpu = {m: statistics.median(c for _, c, _ in starts["new", m]) for m in MODELS}
+    first_ms = {m: python_host["new", m][0] for m in MODELS}
+    again_ms = {m: python_host["new", m][1] for m in MODELS}
+    biggest = max(size["new", m]["file"] for m in MODELS) / mb
+    emit("| target | measured | status |")
+    emit("|---|---|---|")
+    emit(f"| at most {BUDGET_MB:g} MB per FMU file | {biggest:.2f} MB (the largest) | "
+         f"{'met' if biggest <= BUDGET_MB else '**not met**'} |")
+    worst = max(new_best.values())
+    emit(f"| C host, load to the first fmi2DoStep at most {C_HOST_TARGET_S:g} s per FMU | best "
+         f"{min(new_best.values()):.3f}..{worst:.3f} s wall; CPU {min(new_cpu.values()):.3f}.."
+         f"{max(new_cpu.values()):.3f} s (median) | {'met' if worst <= C_HOST_TARGET_S else '**not met**'} |")
+    worst_first = max(first_ms.values())
+    emit(f"| Python host (fmpy), fmi2Instantiate at most {PYTHON_HOST_TARGET_MS:g} ms | repeated "
+         f"{min(again_ms.values()):.1f}..{max(again_ms.values()):.1f} ms; the first of a process "
+         f"(imports the model code) {min(first_ms.values()):.0f}..{worst_first:.0f} ms | "
+         + ("met" if max(again_ms.values()) <= PYTHON_HOST_TARGET_MS else "**not met**")
+         + (" (repeated); the first **not met**" if worst_first > PYTHON_HOST_TARGET_MS else "")
+         + " |")
+    emit(f"\nWhat an FMU file holds (compressed), and the newest glibc symbol version its "
+         f"binaries need: {glibc}.\n")
+    emit("| FMU | file | carried libpython | carried standard library | model code, "
+         "pythonfmu's framework, runtime, XML | pythonfmu-binary build |")
+    emit("|---|---|---|---|---|---|")
+    for m in MODELS:
+        s, o = size["new", m], size["old", m]
+        emit(f"| {m} | {s['file'] / mb:.2f} MB | {s['libpython'] / mb:.2f} MB | "
+             f"{s['stdlib'] / mb:.2f} MB | {s['rest'] / mb:.2f} MB | {o['file'] / mb:.2f} MB |")
+    emit(f"\nStart-up in the C host (process start, fmi2Instantiate, initialization, one "
+         f"fmi2DoStep, exit), {args.starts} starts each, alternated:\n")
+    emit("| FMU | cruisefmu runtime, empty environment: wall best / median, CPU median | "
+         "pythonfmu binary, `cruisefmu env` set: wall best / median, CPU median |")
+    emit("|---|---|---|")
+    for m in MODELS:
+        cells = []
+        for kind in ("new", "old"):
+            walls = [w for w, _, _ in starts[kind, m]]
+            cpus = [c for _, c, _ in starts[kind, m]]
+            cells.append(f"{min(walls):.3f} / {statistics.median(walls):.3f} s, "
+                         f"{statistics.median(cpus):.3f} s")
+        emit(f"| {m} | {cells[0]} | {cells[1]} |")
+    aborts = {k: sum(rc != 0 for m in MODELS for _, _, rc in starts[k, m]) for k in ("new", "old")}
+    total = len(MODELS) * args.starts
+    emit(f"\nProcesses that did not exit with 0 (after the step): cruisefmu runtime "
+         f"{aborts['new']} of {total}, pythonfmu binary {aborts['old']} of {total}.")
+    emit("\nfmi2Instantiate in fmpy (this interpreter), a fresh process per FMU: the first "
+         "instantiation imports the model code; the repeated ones (median of 5) do not:\n")
+    emit("| FMU | cruisefmu runtime: first / repeated | pythonfmu binary: first / repeated |")
+    emit("|---|---|---|")
+    for m in MODELS:
+        n, o = python_host["new", m], python_host["old", m]
+        emit(f"| {m} | {n[0]:.1f} / {n[1]:.2f} ms | {o[0]:.1f} / {o[1]:.2f} ms |")
+    emit(f"\nPer call, EngineSimple in this process, best of {args.rounds} alternated rounds of "
+         f"{args.repeats} x {args.calls} calls:\n")
     emit("| call | pythonfmu 0.7 binary | cruisefmu runtime |")
     emit("|---|---|---|")
     for key in calls["old"]:
         emit(f"| {key} | {calls['old'][key]:.2f} us | {calls['new'][key]:.2f} us |")
-    emit(f"\nStart-up in the C host (process start to the first fmi2DoStep done, and exit), "
-          f"{args.starts} starts each:\n")
-    emit("| FMU | pythonfmu binary, `cruisefmu env` set: best / median | cruisefmu runtime, "
-          "empty environment: best / median |")
-    emit("|---|---|---|")
-    for model in MODELS:
-        o, n = starts["old", model], starts["new", model]
-        emit(f"| {model} | {min(o):.2f} / {statistics.median(o):.2f} s | "
-              f"{min(n):.2f} / {statistics.median(n):.2f} s |")
-    total = len(MODELS) * args.starts
-    emit(f"\nProcesses that did not exit with 0 (after the step): pythonfmu binary "
-          f"{aborts['old']} of {total}, cruisefmu runtime {aborts['new']} of {total}.")
-    emit("\nImports of the entry module (`python -X importtime`, cumulative):\n")
-    emit("| FMU | numpy | scipy | whole entry module |")
-    emit("|---|---|---|---|")
-    for model in MODELS:
-        i = imports[model]
-        emit(f"| {model} | {i.get('numpy', 0):.0f} ms | "
-              + (f"{i['scipy']:.0f} ms" if "scipy" in i else "not imported")
-              + f" | {i.get('entry module', 0):.0f} ms |")
-    emit(f"\n`import numpy, scipy.linalg, scipy.signal` alone: {eager:.0f} ms, what every FMU "
-         f"imported before; now none imports scipy (components/autopilot.py realizes and "
-         f"discretizes its compensators itself).")
 
     text = "\n".join(lines)
     print(text)

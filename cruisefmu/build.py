@@ -152,58 +152,135 @@ EXIT_PIN = ('if locals() is globals():  # first import, see cruisefmu.build.EXIT
 
 # The native runtime's entry module. It runs in any CPython >= 3.9 and holds the
 # interpreter's import lock throughout, so no other thread imports meanwhile.
-# ``pythonfmu`` (and its submodules) point at the private framework only while
-# the bundle is imported; what a host had under that name is put back after.
-# A failed import removes every module of the bundle and of the framework that it
-# added, so the next FMU loads as if this one had never been tried.
+# * ``pythonfmu`` (and its submodules) point at the private framework only while
+#   the bundle is imported; what a host had under that name is put back after.
+# * It imports this FMU's slave only. A bundle package already loaded by an FMU of
+#   the same build (the same code: the name is its hash) gets this FMU's folder on
+#   its ``__path__`` too, so a host that deleted the other FMU's folder loses nothing.
+# * In a CPython of the build's version the modules come from the code compiled at
+#   build time (``BYTECODE``; their ``__file__`` is still the source beside it), so
+#   nothing is compiled at start-up; any other version compiles the sources.
+# * A failed import removes every module of the bundle and of the framework that it
+#   added, so the next FMU loads as if this one had never been tried.
 PRIVATE_IMPORT = '''\
 import sys as _sys
 import _imp
+from _frozen_importlib import ModuleSpec as _ModuleSpec
+from _frozen_importlib_external import MAGIC_NUMBER as _MAGIC
 
 _BUNDLE, _FRAMEWORK = {bundle!r}, {framework!r}
+_HERE = __file__.rpartition("/")[0]
 
 
 def _ours(name, prefixes):
     return any(name == p or name.startswith(p + ".") for p in prefixes)
 
 
+class _Compiled:
+    """Finds the bundle's modules in the code compiled at build time."""
+
+    def __init__(self, table):
+        self.table = table
+
+    def find_spec(self, name, path=None, target=None):
+        entry = self.table.get(name)
+        if entry is None:
+            return None
+        package, relative, code = entry
+        origin = _HERE + "/" + relative
+        spec = _ModuleSpec(name, _Loader(code), origin=origin, is_package=package)
+        spec.has_location = True
+        if package:
+            spec.submodule_search_locations = [origin.rpartition("/")[0]]
+        return spec
+
+
+class _Loader:
+    def __init__(self, code):
+        self.code = code
+
+    def create_module(self, spec):
+        return None
+
+    def exec_module(self, module):
+        exec(self.code, module.__dict__)
+
+
+def _compiled():
+    try:
+        with open(_HERE + {bytecode!r}, "rb") as f:
+            data = f.read()
+    except OSError:
+        return None
+    if data[:len(_MAGIC)] != _MAGIC:
+        return None
+    import marshal
+    return _Compiled(marshal.loads(data[len(_MAGIC):]))
+
+
 _imp.acquire_lock()
 try:
     _before = set(_sys.modules)
     _hidden = {{n: _sys.modules.pop(n) for n in list(_sys.modules) if _ours(n, ("pythonfmu",))}}
+    _finder = _compiled()
+    if _finder is not None:
+        _sys.meta_path.insert(0, _finder)
     try:
+        for _n in (_BUNDLE, _BUNDLE + ".slaves", _FRAMEWORK):
+            _paths = getattr(_sys.modules.get(_n), "__path__", None)
+            _mine = _HERE + "/" + _n.replace(".", "/")
+            if _paths is not None and _mine not in _paths:
+                _paths.append(_mine)
         __import__(_FRAMEWORK + ".fmi2slave")
         for _n in [n for n in _sys.modules if _ours(n, (_FRAMEWORK,))]:
             _sys.modules["pythonfmu" + _n[len(_FRAMEWORK):]] = _sys.modules[_n]
-{imports}
+        __import__({slave!r})
     except BaseException:
         for _n in set(_sys.modules) - _before:
             if _ours(_n, (_BUNDLE, _FRAMEWORK)):
                 del _sys.modules[_n]
         raise
     finally:
+        if _finder is not None:
+            _sys.meta_path.remove(_finder)
         for _n in [n for n in _sys.modules if _ours(n, ("pythonfmu",))]:
             del _sys.modules[_n]
         _sys.modules.update(_hidden)
 finally:
     _imp.release_lock()
+{model} = _sys.modules[{slave!r}].{model}
 '''
+BYTECODE = f"/{PYTHON_DIR}/bytecode.bin"  # in resources/: the bundle compiled for the carried CPython
 
 
 def _entry_source(spec: FmuSpec, bundle: str, framework: str | None, pins: bool = False) -> str:
-    """The entry module: imports the whole bundle at once (code and data then live
-    in memory, so a later FMU of the same build needs no files), and exposes only
-    this FMU's class. ``framework``: the private pythonfmu (native runtime); None
-    imports the host's pythonfmu (pythonfmu's binary, with ``pins``: its workarounds)."""
+    """The entry module: imports this FMU's slave and exposes its class. ``framework``:
+    the private pythonfmu (native runtime); None imports the host's pythonfmu and the
+    whole bundle at once (pythonfmu's binary, with ``pins``: its workarounds)."""
     head = (f'"""{spec.model} FMU entry point generated by cruisefmu build.\n\n'
             f'Loads the model code bundled in this FMU as package {bundle}."""\n')
-    lines = [f"import {bundle}.slaves.{s.module}  # noqa: F401" for s in FMUS]
-    lines.append(f"from {bundle}.slaves.{spec.module} import {spec.model}  # noqa: F401")
     if framework is None:
+        lines = [f"import {bundle}.slaves.{s.module}  # noqa: F401" for s in FMUS]
+        lines.append(f"from {bundle}.slaves.{spec.module} import {spec.model}  # noqa: F401")
         return head + "\n".join(lines) + "\n" + (f"\n{REFCOUNT_PIN}\n{EXIT_PIN}\n" if pins else "")
-    imports = "\n".join("        " + line for line in lines)
-    return head + PRIVATE_IMPORT.format(bundle=bundle, framework=framework, imports=imports) + \
-        f"{spec.model} = _sys.modules[{bundle + '.slaves.' + spec.module!r}].{spec.model}\n"
+    return head + PRIVATE_IMPORT.format(bundle=bundle, framework=framework, bytecode=BYTECODE,
+                                        slave=f"{bundle}.slaves.{spec.module}", model=spec.model)
+
+
+def compiled_bundle(stage: Path, packages: list[str]) -> bytes:
+    """The modules of ``packages`` (folders in the stage) compiled by this interpreter:
+    its magic number, then a marshalled {module: (is package, path in resources/, code)}."""
+    import marshal
+    table = {}
+    for package in packages:
+        for source in sorted((stage / package).rglob("*.py")):
+            rel = source.relative_to(stage)
+            parts = rel.with_suffix("").parts
+            is_package = parts[-1] == "__init__"
+            name = ".".join(parts[:-1] if is_package else parts)
+            code = compile(source.read_bytes(), rel.as_posix(), "exec", dont_inherit=True)
+            table[name] = (is_package, rel.as_posix(), code)
+    return importlib.util.MAGIC_NUMBER + marshal.dumps(table)
 
 
 # ---------------------------------------------------------------- what the slaves load
@@ -528,6 +605,7 @@ def build(out_dir: Path | str = "fmus", only: tuple[str, ...] = (),
         if binary is not None:
             mods = collect_modules(stage, [(modules[s], s.model) for s in FMUS])
             common.update({f"resources/{k}": v for k, v in carried_python(mods, tmp).items()})
+            common[f"resources{BYTECODE}"] = compiled_bundle(stage, [bundle, framework])
         try:
             for spec in specs:
                 module = modules[spec]

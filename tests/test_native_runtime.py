@@ -24,7 +24,7 @@ from test_c_host import compile_host, fmu_args, host_command, outputs, unzip
 from test_fmus import CALLBACKS, LOG  # one logger callback for the process
 
 import cruisefmu.build as build_module
-from cruisefmu.build import COMPONENTS_DIR, PYTHON_DIR, RECORD_NAME, build
+from cruisefmu.build import BYTECODE, COMPONENTS_DIR, PYTHON_DIR, RECORD_NAME, build
 
 MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
 BUDGET_BYTES = 5 * 1024 * 1024
@@ -339,7 +339,8 @@ def test_free_instance_never_calls_check_call(contract_fmu):
 @pytest.fixture(scope="module")
 def broken_fmu(tmp_path_factory):
     """EngineSimple whose model code fails to import (after part of the bundle is loaded):
-    built from a copy of components/ (its own bundle name), then its slave module broken."""
+    built from a copy of components/ (its own bundle name), then its slave module broken
+    and the compiled bundle left out (so the broken source is what is imported)."""
     tmp = tmp_path_factory.mktemp("broken")
     copy = tmp / "components"
     shutil.copytree(COMPONENTS_DIR, copy, ignore=shutil.ignore_patterns("__pycache__"))
@@ -349,6 +350,8 @@ def broken_fmu(tmp_path_factory):
     fmu = tmp / "EngineSimple.fmu"
     with zipfile.ZipFile(built) as src, zipfile.ZipFile(fmu, "w") as dst:
         for info in src.infolist():
+            if info.filename == f"resources{BYTECODE}":
+                continue
             data = src.read(info)
             if info.filename.endswith("/slaves/engine_simple.py"):
                 data += b"\nraise ImportError('broken on purpose')\n"
@@ -435,3 +438,17 @@ def test_no_fmu_imports_scipy_and_numpy_only_where_the_record_says(fmu_dir, tmp_
                              cwd=tmp_path, check=True)
         needs = _record(fmu_dir / f"{model}.fmu").get("needs", [])
         assert res.stdout.split("\n")[0] == str(sorted(set(needs) & {"numpy"})), (model, res.stdout)
+
+
+def test_in_the_builds_cpython_the_bundle_is_not_compiled_again_and_files_are_its_sources(engine):
+    """The code compiled at build time is loaded (no compile at start-up); ``__file__`` is
+    still the source beside it, so the models find their data next to it."""
+    folder, md, _ = engine
+    s = _slave(engine, "compiled")
+    s.instantiate(callbacks=CALLBACKS)
+    bundle = next(n for n in Path(folder, "resources").iterdir()
+                              if n.name.startswith("cruisefmu_bundle_")).name
+    module = sys.modules[f"{bundle}.engines"]
+    assert type(module.__spec__.loader).__name__ == "_Loader"
+    assert Path(module.__file__).is_file() and Path(module.__file__).name == "engines.py"
+    s.freeInstance()
