@@ -166,6 +166,18 @@ def glibc_needed(folder: Path) -> str:
     return max(versions, key=lambda v: tuple(int(x) for x in v[6:].split(".")), default="?")
 
 
+def components_label(folder: Path | None) -> str:
+    """Which model code was bundled: this checkout's, or a folder with its git branch and commit."""
+    if folder is None:
+        return "components/ of this checkout"
+    git = ["git", "-C", str(folder)]
+    branch = subprocess.run([*git, "rev-parse", "--abbrev-ref", "HEAD"], capture_output=True, text=True)
+    commit = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+    if branch.returncode != 0:
+        return str(folder)
+    return f"components/ of branch {branch.stdout.strip()} (commit {commit.stdout.strip()})"
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--calls", type=int, default=20000)
@@ -216,7 +228,7 @@ def main(argv=None) -> None:
          f"Python {platform.python_version()}; load average at the end "
          f"{os.getloadavg()[0]:.1f} (the machine is shared: wall times grow with the load, the "
          f"CPU time of a process much less). Model code: "
-         f"{args.components or 'components/ of this checkout'}"
+         f"{components_label(args.components)}"
          + (f" (it imports {', '.join(needs)} beyond the standard library, which the FMU does not "
             "carry)" if needs else " (standard library only)") + ".\n")
     new_best = {m: min(w for w, _, _ in starts["new", m]) for m in MODELS}

@@ -419,6 +419,22 @@ def _stdlib_zip(mods: Modules, tmp: Path) -> bytes:
     return buf.getvalue()
 
 
+# Extension modules a carried module falls back to when one it loaded cannot be
+# loaded on another machine: hashlib's _hashlib needs OpenSSL's libcrypto; without
+# it hashlib uses CPython's own hash modules, so they travel with it.
+FALLBACKS = {"hashlib": ("_md5", "_sha1", "_sha2", "_sha256", "_sha512", "_sha3", "_blake2")}
+
+
+def _fallback_extensions(mods: Modules) -> dict[str, Path]:
+    dynload = next((p.parent for p in mods.extensions.values()), None)
+    out = {}
+    for module, names in FALLBACKS.items():
+        if module in mods.stdlib and dynload is not None:
+            for name in names:
+                out.update({name: so for so in dynload.glob(f"{name}.*.so")})
+    return out
+
+
 def carried_python(mods: Modules, tmp: Path) -> dict[str, bytes]:
     """name under resources/ -> content of the CPython the FMU carries."""
     ver = f"{sys.version_info[0]}{sys.version_info[1]}"
@@ -428,7 +444,7 @@ def carried_python(mods: Modules, tmp: Path) -> dict[str, bytes]:
     _strip(lib, stripped)
     out[f"{PYTHON_DIR}/{lib.name}"] = stripped.read_bytes()
     out[f"{PYTHON_DIR}/python{ver}.zip"] = _stdlib_zip(mods, tmp)
-    for name, so in sorted(mods.extensions.items()):
+    for name, so in sorted({**_fallback_extensions(mods), **mods.extensions}.items()):
         dest = tmp / so.name
         _strip(so, dest)
         out[f"{PYTHON_DIR}/lib-dynload/{so.name}"] = dest.read_bytes()

@@ -447,7 +447,7 @@ def test_in_the_builds_cpython_the_bundle_is_not_compiled_again_and_files_are_it
     s = _slave(engine, "compiled")
     s.instantiate(callbacks=CALLBACKS)
     bundle = next(n for n in Path(folder, "resources").iterdir()
-                              if n.name.startswith("cruisefmu_bundle_")).name
+                  if n.name.startswith("cruisefmu_bundle_")).name
     module = sys.modules[f"{bundle}.engines"]
     assert type(module.__spec__.loader).__name__ == "_Loader"
     assert Path(module.__file__).is_file() and Path(module.__file__).name == "engines.py"
