@@ -159,14 +159,15 @@ EXIT_PIN = ('if locals() is globals():  # first import, see cruisefmu.build.EXIT
 #   its ``__path__`` too, so a host that deleted the other FMU's folder loses nothing.
 # * In a CPython of the build's version the modules come from the code compiled at
 #   build time (``BYTECODE``; their ``__file__`` is still the source beside it), so
-#   nothing is compiled at start-up; any other version compiles the sources.
+#   nothing is compiled at start-up; any other version compiles the sources. The
+#   finder stands just before the path finder: import hooks of the host come first.
 # * A failed import removes every module of the bundle and of the framework that it
 #   added, so the next FMU loads as if this one had never been tried.
 PRIVATE_IMPORT = '''\
 import sys as _sys
 import _imp
 from _frozen_importlib import ModuleSpec as _ModuleSpec
-from _frozen_importlib_external import MAGIC_NUMBER as _MAGIC
+from _frozen_importlib_external import MAGIC_NUMBER as _MAGIC, PathFinder as _PathFinder
 
 _BUNDLE, _FRAMEWORK = {bundle!r}, {framework!r}
 _HERE = __file__.rpartition("/")[0]
@@ -223,8 +224,9 @@ try:
     _before = set(_sys.modules)
     _hidden = {{n: _sys.modules.pop(n) for n in list(_sys.modules) if _ours(n, ("pythonfmu",))}}
     _finder = _compiled()
-    if _finder is not None:
-        _sys.meta_path.insert(0, _finder)
+    if _finder is not None:  # where it stands in for the sources: the host's finders go first
+        _at = [i for i, f in enumerate(_sys.meta_path) if f is _PathFinder]
+        _sys.meta_path.insert(_at[0] if _at else len(_sys.meta_path), _finder)
     try:
         for _n in (_BUNDLE, _BUNDLE + ".slaves", _FRAMEWORK):
             _paths = getattr(_sys.modules.get(_n), "__path__", None)
