@@ -88,7 +88,7 @@ FMPY_RUN = textwrap.dedent("""
 
 
 @pytest.mark.parametrize("minor", sorted(FMPY_PINS, key=lambda v: tuple(map(int, v.split(".")))))
-def test_every_fmu_runs_in_fmpy_on_this_cpython_as_on_3_11(minor, unzipped, venv_cache):
+def test_every_fmu_runs_in_fmpy_on_this_cpython_as_in_this_process(minor, unzipped, venv_cache):
     python = interpreter(minor)
     if python is None:
         pytest.skip(f"no CPython {minor} on this machine (looked in {PYENV})")
@@ -108,7 +108,7 @@ def test_every_fmu_runs_in_fmpy_on_this_cpython_as_on_3_11(minor, unzipped, venv
     assert got["version"].startswith(minor + ".")
     assert got["pythonfmu"] == []       # the private framework only, nothing under that name
     for model, (folder, md) in unzipped.items():
-        want = fmpy_rows(folder, md, INPUTS[model], STEPS, STEP_S)   # this process: 3.11
+        want = fmpy_rows(folder, md, INPUTS[model], STEPS, STEP_S)   # this process (CI: 3.11)
         assert len(got["rows"][model]) == len(want)
         for k, (g, w) in enumerate(zip(got["rows"][model], want)):
             assert g == pytest.approx(w, rel=1e-12, abs=1e-12), (model, k)

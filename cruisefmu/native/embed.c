@@ -31,7 +31,7 @@
  * library, ':'-separated). A libpython of the build's version loaded but not
  * started (LD_PRELOAD) is started instead of the carried one.
  */
-#define _GNU_SOURCE
+#define _GNU_SOURCE 1
 #include "runtime.h"
 
 #include <dlfcn.h>

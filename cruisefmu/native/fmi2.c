@@ -19,7 +19,7 @@
  *
  * The runtime unpacks nothing: it reads resources/ where the host unzipped it.
  */
-#define _GNU_SOURCE
+#define _GNU_SOURCE 1
 #include "runtime.h"
 
 #include <ctype.h>
