@@ -159,17 +159,20 @@ def test_nothing_is_written_to_the_working_directory_or_the_fmu_folder(host, fmu
 # --------------------------------------------------------------------------- no Python visible
 @functools.lru_cache(maxsize=1)
 def _python_installations() -> tuple[list[str], list[str]]:
-    """(folders to cover, libpython files to mask): pyenv's, the system's, the project's venv."""
+    """(folders to cover, files to mask): pyenv's, the system's, the project's venv; every
+    libpython and python executable outside them."""
     folders = [os.path.realpath(p) for p in ["/root/.pyenv", str(REPO / ".venv"), sys.prefix,
                                              sys.base_prefix] if os.path.isdir(p)]
     for root in ("/usr/lib", "/usr/local/lib", "/usr/lib64"):
         folders += [os.path.realpath(p) for p in Path(root).glob("python3*") if p.is_dir()]
-    libs = []
-    for root in ("/usr/lib", "/usr/local/lib", "/usr/lib64", "/lib"):
-        for p in Path(root).rglob("libpython3*.so*") if Path(root).is_dir() else ():
-            real = os.path.realpath(p)
-            if os.path.isfile(real) and not any(real.startswith(f + "/") for f in folders):
-                libs.append(real)
+    libs = []  # every libpython, and the system's python executables (Debian's links libpython in)
+    candidates = [p for root in ("/usr/lib", "/usr/local/lib", "/usr/lib64", "/lib") if Path(root).is_dir()
+                  for p in Path(root).rglob("libpython3*.so*")]
+    candidates += [p for root in ("/usr/bin", "/usr/local/bin") for p in Path(root).glob("python3*")]
+    for p in candidates:
+        real = os.path.realpath(p)
+        if os.path.isfile(real) and not any(real.startswith(f + "/") for f in folders):
+            libs.append(real)
     covered = []
     for f in sorted(set(folders), key=len):  # no folder inside one already covered
         if not any(f.startswith(c + "/") or f == c for c in covered):
