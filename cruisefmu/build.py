@@ -324,9 +324,15 @@ for module, cls in ENTRIES:
 for name in ("encodings.utf_8", "encodings.aliases", "encodings.latin_1", "encodings.ascii",
              "warnings"):
     __import__(name)
+loaded = list(sys.modules.items())
+import importlib.machinery
 out = []
-for name, module in list(sys.modules.items()):
+for name, module in loaded:
     spec = getattr(module, "__spec__", None)
+    if spec is not None and spec.name != name:  # a module that put another in its place
+        parent = name.rpartition(".")[0]
+        path = getattr(sys.modules.get(parent), "__path__", None) if parent else None
+        spec = importlib.machinery.PathFinder.find_spec(name, path) or spec
     origin = getattr(spec, "origin", None) or getattr(module, "__file__", None) or ""
     is_package = bool(getattr(spec, "submodule_search_locations", None))
     out.append("%s\t%s\t%d" % (name, origin, is_package))
