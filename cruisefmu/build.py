@@ -204,7 +204,8 @@ class _Loader:
         return None
 
     def exec_module(self, module):
-        exec(self.code, module.__dict__)
+        import marshal
+        exec(marshal.loads(self.code), module.__dict__)
 
 
 def _compiled():
@@ -271,7 +272,8 @@ def _entry_source(spec: FmuSpec, bundle: str, framework: str | None, pins: bool 
 
 def compiled_bundle(stage: Path, packages: list[str]) -> bytes:
     """The modules of ``packages`` (folders in the stage) compiled by this interpreter:
-    its magic number, then a marshalled {module: (is package, path in resources/, code)}."""
+    its magic number, then a marshalled {module: (is package, path in resources/, marshalled
+    code)}: only the modules an FMU imports are unmarshalled."""
     import marshal
     table = {}
     for package in packages:
@@ -281,7 +283,7 @@ def compiled_bundle(stage: Path, packages: list[str]) -> bytes:
             is_package = parts[-1] == "__init__"
             name = ".".join(parts[:-1] if is_package else parts)
             code = compile(source.read_bytes(), rel.as_posix(), "exec", dont_inherit=True)
-            table[name] = (is_package, rel.as_posix(), code)
+            table[name] = (is_package, rel.as_posix(), marshal.dumps(code))  # loaded when imported
     return importlib.util.MAGIC_NUMBER + marshal.dumps(table)
 
 
