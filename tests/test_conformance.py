@@ -44,7 +44,7 @@ pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not 
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCE = Path(__file__).with_name("c_host") / "conformance_host.c"
-RUNTIME = ROOT / "cruisefmu" / "native" / "cruisefmu_runtime.c"
+RUNTIME = ROOT / "cruisefmu" / "native"  # the runtime's C files
 MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
 DRIVERS = ("c", "fmpy")
 CLEAN_ENV = {"PATH": "/usr/bin:/bin"}
@@ -692,7 +692,7 @@ def test_brake_power_reads_back_exactly_from_the_xml(models):
 
 # ------------------------------------------------------------------ calls answered in C
 def _runtime_calls_check_call() -> bool:
-    return "check_call" in RUNTIME.read_text()
+    return any("check_call" in c.read_text() for c in RUNTIME.glob("*.c"))
 
 
 def case_status_in_wrong_state(m: Model) -> list[str]:
