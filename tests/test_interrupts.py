@@ -28,6 +28,22 @@ from helpers.scenario_files import copy_scenario
 STOP_S = "6"  # 600 steps: a short run
 
 
+def _default_signals() -> None:
+    """In a child: SIGINT as a terminal's foreground program has it (a shell ignores it in
+    its background jobs, and the ignored signal is inherited; cruisefmu leaves it ignored)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+@pytest.fixture(autouse=True)
+def sigint_live():
+    """The same in this process, for the tests of the Python API."""
+    previous = signal.getsignal(signal.SIGINT)
+    if previous == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
 @pytest.fixture(scope="module")
 def scenario(fmu_dir, tmp_path_factory) -> Path:
     return copy_scenario("velocity_step", tmp_path_factory.mktemp("sc"), fmu_dir)
@@ -43,7 +59,8 @@ def _start(argv: list[str], code: str | None = None) -> subprocess.Popen:
         args = [sys.executable, "-m", "cruisefmu", *argv]
     else:
         args = [sys.executable, "-c", code, *argv]
-    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_default_signals)
 
 
 def _record(out: Path) -> dict | None:
@@ -207,7 +224,8 @@ def test_sigint_inside_an_fmu_call_or_the_trim_ends_interrupted(scenario, calibr
     out = tmp_path / where
     env = {**os.environ, "CRUISEFMU_TEST_INSIDE": where}
     proc = subprocess.Popen([sys.executable, "-c", INSIDE, *_command(scenario, out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=_default_signals)
     record = _check_interrupted(proc, out, calibration[0])
     assert not any("KeyboardInterrupt" in m for log in record["fmu_log"].values() for m in log)
     if where == "do_step":  # the 50th fmi2DoStep of three instances: step 17
