@@ -57,6 +57,10 @@ def test_a_folder_given_as_an_fmu_is_named_as_a_folder(cruise, fmu_dir, capsys):
         cruisefmu.simulate(cruise, swap={"engine": fmu_dir})
     assert main(["run", str(cruise), "--swap", f"engine={fmu_dir}", "--quiet"]) == 2
     assert "--swap engine=...: " in capsys.readouterr().err
+    assert main(["compare", str(cruise), "--swap-each",
+                 f"engine={fmu_dir / 'EngineSimple.fmu'},{fmu_dir}", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"--swap-each engine=...: {fmu_dir} is a folder, expected an FMU file" in err
 
 
 def test_an_fmu_given_as_a_scenario_is_named_as_an_fmu(fmu_dir, tmp_path, capsys):

@@ -143,8 +143,11 @@ class Scenario:
     # line of each [[connections]] / [[references]] block in the file, 1-based, when known
     block_lines: dict = field(default_factory=dict, compare=False)
 
-    def named(self, change: str) -> str:
-        """How the change ``change`` ("set", "swap", "record", "signals") is named."""
+    def named(self, change: str, instance: str | None = None) -> str:
+        """How the change ``change`` ("set", "swap", "record", "signals") is named; a swap
+        by the option that made it for that ``instance`` (``--swap-each`` of compare)."""
+        if instance is not None and f"{change}:{instance}" in self.change_names:
+            return self.change_names[f"{change}:{instance}"]
         return self.change_names.get(change, {"set": "--set", "swap": "--swap",
                                                "signals": "signal"}.get(change, change))
 
@@ -163,7 +166,8 @@ class Scenario:
         spec = instances[instance]
         instances[instance] = replace(spec, fmu=Path(fmu).resolve(),
                                       original_fmu=spec.original_fmu or spec.fmu)
-        return replace(self, instances=instances)
+        return replace(self, instances=instances,
+                       change_names={**self.change_names, f"swap:{instance}": where})
 
     def with_setting(self, port: Port, value: float, where: str = "--set") -> "Scenario":
         """``--set``: a parameter or an unconnected input's start value; it wins over every

@@ -234,8 +234,9 @@ def _check_swap(scenario: Scenario, name: str, info: FmuInfo) -> None:
                          f"expected {' or '.join(sorted(causalities))}")
     if missing or wrong:
         parts = ([f"missing {', '.join(missing)}"] if missing else []) + wrong
-        raise UserError(f"{scenario.named('swap')} {name}={info.path}: {info.path.name} does not fit instance "
-                        f"{name!r} of {scenario.path.name}: {'; '.join(parts)}")
+        raise UserError(f"{scenario.named('swap', name)} {name}={info.path}: {info.path.name} "
+                        f"does not fit instance {name!r} of {scenario.path.name}: "
+                        f"{'; '.join(parts)}")
 
 
 def _order(scenario: Scenario, fmus: dict, edges: list) -> tuple:
@@ -296,7 +297,7 @@ def build_system(scenario: Scenario) -> System:
     where = str(scenario.path)
     fmus = {}
     for name, spec in scenario.instances.items():
-        key = (f"{scenario.named('swap')} {name}=..." if spec.original_fmu is not None
+        key = (f"{scenario.named('swap', name)} {name}=..." if spec.original_fmu is not None
                else f"{where}: instances.{name}.fmu")
         fmus[name] = read_fmu(spec.fmu, name, key)
         if spec.original_fmu is not None:
