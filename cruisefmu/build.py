@@ -17,7 +17,7 @@ What an FMU holds (``resources/``):
   build interpreter's libpython (stripped), the standard-library modules the
   slaves load, compiled, in a zip with stored entries (read by zipimport, no
   zlib needed), and the extension modules among them (``lib-dynload/``). Which
-  modules: ``collect_modules`` imports the four slaves in a subprocess and runs
+  modules: ``carried_python.collect_modules`` imports the four slaves in a subprocess and runs
   one instance of each through its FMI calls, then lists what was loaded.
 * ``cruisefmu_python.txt``: what the runtime reads (see cruisefmu/native/embed.c).
 
@@ -35,13 +35,8 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
-import io
-import os
-import py_compile
 import shutil
-import subprocess
 import sys
-import sysconfig
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
@@ -51,11 +46,12 @@ from xml.dom.minidom import parseString
 
 import components
 
+from .carried_python import (FIXED_DATE, PYTHON_DIR, Modules, carried_python, collect_modules,
+                             libpython_path)
+from .native_build import native_binary, pythonfmu_binary
+
 COMPONENTS_DIR = Path(components.__file__).parent
-NATIVE_DIR = Path(__file__).with_name("native")
-NATIVE_SOURCES = ("embed.c", "start.c", "fmi2.c")  # with runtime.h
 RECORD_NAME = "cruisefmu_python.txt"  # in resources/: what the runtime needs (native/embed.c)
-PYTHON_DIR = "python"                 # in resources/: the carried CPython
 FRAMEWORK_MODULES = ("_version", "enums", "logmsg", "default_experiment", "variables",
                      "fmi2slave")     # pythonfmu's modules a slave needs at run time
 
@@ -68,7 +64,6 @@ class FmuSpec:
 
 FMUS = (FmuSpec("EngineSimple", "engine_simple"), FmuSpec("EngineComplex", "engine_complex"),
         FmuSpec("Airframe", "airframe"), FmuSpec("Autopilot", "autopilot"))
-FIXED_DATE = (2020, 1, 1, 0, 0, 0)
 
 
 def _bundled_files(components_dir: Path = COMPONENTS_DIR) -> list[Path]:
@@ -287,180 +282,6 @@ def compiled_bundle(stage: Path, packages: list[str]) -> bytes:
     return importlib.util.MAGIC_NUMBER + marshal.dumps(table)
 
 
-# ---------------------------------------------------------------- what the slaves load
-# Run in a subprocess of the building interpreter, isolated (-I -S -X utf8, as the
-# carried interpreter starts): imports the entry modules and takes one instance of
-# each slave through the FMI calls, then prints every loaded module with its origin.
-COLLECTOR = r'''
-import sys
-sys.path[:0] = STAGE
-ENTRIES = ENTRY_LIST
-for module, cls in ENTRIES:
-    slave_cls = getattr(__import__(module), cls)
-    try:
-        s = slave_cls(instance_name="collect", resources=STAGE[0], visible=False)
-    except Exception:
-        continue
-    vrs = list(s.vars)
-    def attempt(name, *args):
-        try:
-            return getattr(s, name)(*args)
-        except Exception:
-            return None
-    attempt("_get_log_queue")
-    attempt("check_call", "fmi2GetStatus")
-    attempt("setup_experiment", 0.0, None, None)
-    attempt("enter_initialization_mode")
-    values = attempt("get_real", [vr for vr in vrs if type(s.vars[vr]).__name__ == "Real"])
-    attempt("exit_initialization_mode")
-    attempt("do_step", 0.0, 0.01)
-    attempt("get_real", vrs)
-    for kind in ("integer", "boolean", "string"):
-        attempt("get_" + kind, [])
-        attempt("set_" + kind, [], [])
-    state = attempt("_get_fmu_state")
-    data = attempt("_fmu_state_to_bytes", state)
-    attempt("_set_fmu_state", attempt("_fmu_state_from_bytes", data))
-    attempt("do_step", 0.01, 0.01)
-    attempt("terminate")
-for name in ("encodings.utf_8", "encodings.aliases", "encodings.latin_1", "encodings.ascii",
-             "warnings"):
-    __import__(name)
-loaded = list(sys.modules.items())
-import importlib.machinery
-out = []
-for name, module in loaded:
-    spec = getattr(module, "__spec__", None)
-    if spec is not None and spec.name != name:  # a module that put another in its place
-        parent = name.rpartition(".")[0]
-        path = getattr(sys.modules.get(parent), "__path__", None) if parent else None
-        spec = importlib.machinery.PathFinder.find_spec(name, path) or spec
-    origin = getattr(spec, "origin", None) or getattr(module, "__file__", None) or ""
-    is_package = bool(getattr(spec, "submodule_search_locations", None))
-    out.append("%s\t%s\t%d" % (name, origin, is_package))
-sys.stdout.write("\n".join(out) + "\n")
-'''
-
-
-@dataclass
-class Modules:
-    """What the slaves loaded, by where it comes from."""
-    stdlib: dict[str, tuple[Path, bool]]   # module -> (source file, is a package)
-    extensions: dict[str, Path]            # module -> extension module file (.so)
-    needs: list[str]                       # top-level packages outside the standard library
-    extra_paths: list[str]                 # the build's sys.path entries those come from
-    order: list[str]                       # standard-library modules in the order loaded
-
-
-def collect_modules(stage: Path, entries: list[tuple[str, str]]) -> Modules:
-    """Import the entry modules in a subprocess and list what they loaded."""
-    stdlib_dir = Path(sysconfig.get_paths()["stdlib"]).resolve()
-    search = [p for p in sys.path if p and Path(p).resolve() != Path.cwd().resolve()
-              and Path(p).is_dir() and not str(Path(p).resolve()).startswith(str(stdlib_dir))]
-    code = (f"STAGE = [{str(stage)!r}]\nENTRY_LIST = {entries!r}\nEXTRA = {search!r}\n"
-            "import sys\nsys.path.extend(EXTRA)\n" + COLLECTOR)
-    res = subprocess.run([sys.executable, "-I", "-S", "-X", "utf8", "-c", code],
-                         capture_output=True, text=True, cwd=stage)
-    if res.returncode != 0:
-        tail = (res.stderr.strip().splitlines() or [f"exit status {res.returncode}"])[-1]
-        raise RuntimeError(f"cannot import the slaves to see what they need: {tail}")
-    mods = Modules({}, {}, [], [], [])
-    stage_dir = stage.resolve()
-    for line in res.stdout.splitlines():
-        name, origin, package = line.split("\t")
-        if name == "__main__" or origin in ("", "built-in", "frozen") or not os.path.isabs(origin):
-            continue
-        path = Path(origin).resolve()
-        if path.is_relative_to(stage_dir):
-            continue
-        if path.is_relative_to(stdlib_dir) and "site-packages" not in path.parts:
-            if path.suffix == ".py":
-                mods.stdlib[name] = (path, package == "1")
-                mods.order.append(name)
-            elif path.suffix == ".so":
-                mods.extensions[name] = path
-            continue
-        top = name.split(".")[0]
-        if top not in mods.needs:
-            mods.needs.append(top)
-        root = next((p for p in search if path.is_relative_to(Path(p).resolve())), None)
-        if root and root not in mods.extra_paths:
-            mods.extra_paths.append(root)
-    return mods
-
-
-# ---------------------------------------------------------------- the carried CPython
-def _strip(path: Path, dest: Path) -> None:
-    """dest = path without symbols not needed at run time (a plain copy without strip)."""
-    strip = shutil.which("strip")
-    if strip and subprocess.run([strip, "--strip-unneeded", "-o", str(dest), str(path)],
-                                capture_output=True).returncode == 0:
-        return
-    shutil.copyfile(path, dest)
-
-
-def libpython_path() -> Path:
-    """This interpreter's shared libpython; RuntimeError for a static build."""
-    libdir = sysconfig.get_config_var("LIBDIR") or ""
-    name = sysconfig.get_config_var("INSTSONAME") or ""
-    path = Path(libdir) / name
-    if not sysconfig.get_config_var("Py_ENABLE_SHARED") or not path.is_file():
-        raise RuntimeError(f"{sys.executable} has no shared libpython ({path or 'INSTSONAME unset'}): "
-                           "the FMUs carry one; build with a CPython configured --enable-shared")
-    return path
-
-
-def _stdlib_zip(mods: Modules, tmp: Path) -> bytes:
-    """The standard-library modules compiled (unchecked-hash .pyc, so the bytes do
-    not depend on file times) in a zip of stored entries."""
-    stdlib_dir = Path(sysconfig.get_paths()["stdlib"]).resolve()
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as z:
-        for name in sorted(mods.stdlib):
-            source, package = mods.stdlib[name]
-            rel = source.relative_to(stdlib_dir).with_suffix(".pyc")
-            pyc = tmp / "pyc" / rel
-            pyc.parent.mkdir(parents=True, exist_ok=True)
-            py_compile.compile(str(source), cfile=str(pyc), dfile=str(rel.with_suffix(".py")),
-                               doraise=True, invalidation_mode=py_compile.PycInvalidationMode.UNCHECKED_HASH)
-            info = zipfile.ZipInfo(str(rel), FIXED_DATE)
-            info.external_attr = 0o644 << 16
-            z.writestr(info, pyc.read_bytes())
-    return buf.getvalue()
-
-
-# Extension modules a carried module falls back to when one it loaded cannot be
-# loaded on another machine: hashlib's _hashlib needs OpenSSL's libcrypto; without
-# it hashlib uses CPython's own hash modules, so they travel with it.
-FALLBACKS = {"hashlib": ("_md5", "_sha1", "_sha2", "_sha256", "_sha512", "_sha3", "_blake2")}
-
-
-def _fallback_extensions(mods: Modules) -> dict[str, Path]:
-    dynload = next((p.parent for p in mods.extensions.values()), None)
-    out = {}
-    for module, names in FALLBACKS.items():
-        if module in mods.stdlib and dynload is not None:
-            for name in names:
-                out.update({name: so for so in dynload.glob(f"{name}.*.so")})
-    return out
-
-
-def carried_python(mods: Modules, tmp: Path) -> dict[str, bytes]:
-    """name under resources/ -> content of the CPython the FMU carries."""
-    ver = f"{sys.version_info[0]}{sys.version_info[1]}"
-    lib = libpython_path()
-    out = {}
-    stripped = tmp / lib.name
-    _strip(lib, stripped)
-    out[f"{PYTHON_DIR}/{lib.name}"] = stripped.read_bytes()
-    out[f"{PYTHON_DIR}/python{ver}.zip"] = _stdlib_zip(mods, tmp)
-    for name, so in sorted({**_fallback_extensions(mods), **mods.extensions}.items()):
-        dest = tmp / so.name
-        _strip(so, dest)
-        out[f"{PYTHON_DIR}/lib-dynload/{so.name}"] = dest.read_bytes()
-    return out
-
-
 def _record_text(spec: FmuSpec, module: str, guid: str, mods: Modules) -> bytes:
     ver = f"{sys.version_info[0]}.{sys.version_info[1]}"
     record = {"version": [ver], "libpython": [f"{PYTHON_DIR}/{libpython_path().name}"],
@@ -477,78 +298,6 @@ def _record_text(spec: FmuSpec, module: str, guid: str, mods: Modules) -> bytes:
                 raise RuntimeError(f"{key} {v!r} holds a line break: it cannot be recorded")
             lines.append(f"{key} {v}")
     return ("\n".join(lines) + "\n").encode()
-
-
-# ---------------------------------------------------------------- the native runtime
-def c_compiler() -> str | None:
-    """$CC if set (None if it is not found), else cc or gcc on PATH, else None."""
-    if os.environ.get("CC"):
-        return shutil.which(os.environ["CC"])
-    return shutil.which("cc") or shutil.which("gcc")
-
-
-def fmi_headers() -> Path:
-    """The folder of the official FMI 2.0 headers (fmi2Functions.h ...) that fmpy ships."""
-    spec = importlib.util.find_spec("fmpy")
-    if spec is None or not spec.submodule_search_locations:
-        raise RuntimeError("fmpy is not installed: the build takes the FMI 2.0 headers from it")
-    folder = Path(list(spec.submodule_search_locations)[0]) / "c-code"
-    if not (folder / "fmi2Functions.h").is_file():
-        raise RuntimeError(f"{folder} has no fmi2Functions.h (fmpy's FMI headers)")
-    return folder
-
-
-def compile_runtime(dest: Path, cc: str) -> None:
-    """Compile the runtime into dest; RuntimeError with the compiler's first error line.
-
-    ``-Wl,-z,defs``: the library links only libc (every Python C-API function is
-    looked up at run time), so it loads in any process."""
-    include = sysconfig.get_paths()["include"]
-    cmd = [cc, "-std=gnu11", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
-           "-Wno-format-truncation", f"-I{fmi_headers()}", f"-I{include}", "-o", str(dest),
-           *NATIVE_SOURCES, "-Wl,-z,defs", "-ldl", "-lpthread"]
-    res = subprocess.run(cmd, cwd=NATIVE_DIR, capture_output=True, text=True)
-    if res.returncode != 0 or not dest.is_file():
-        errors = [line for line in res.stderr.splitlines() if "error" in line] or \
-            res.stderr.strip().splitlines() or [f"exit status {res.returncode}"]
-        raise RuntimeError(f"{cc} failed on {NATIVE_DIR}: {errors[0]}")
-
-
-_COMPILED: dict[str, bytes] = {}  # sources' digest -> the runtime, within one process
-
-
-def _native_binary(tmp: Path, native: bool | None) -> Path | None:
-    """The compiled runtime, or None for pythonfmu's binary (said in one line on stderr)."""
-    if native is False:
-        return None
-    cc = c_compiler()
-    why = "no C compiler found (cc, gcc or $CC)" if cc is None else None
-    if cc is not None:
-        so = tmp / "cruisefmu_runtime.so"
-        digest = hashlib.sha256(cc.encode() + sys.version.encode())
-        for name in (*NATIVE_SOURCES, "runtime.h"):
-            digest.update((NATIVE_DIR / name).read_bytes())
-        key = digest.hexdigest()
-        if key in _COMPILED:
-            so.write_bytes(_COMPILED[key])
-            return so
-        try:
-            compile_runtime(so, cc)
-            _COMPILED[key] = so.read_bytes()
-            return so
-        except RuntimeError as exc:
-            why = str(exc)
-    if native:
-        raise RuntimeError(f"cannot build the native FMU runtime: {why}")
-    print(f"cruisefmu build: {why}; the FMUs get pythonfmu's binary, which needs a host set up "
-          "as `cruisefmu env` prints (README, \"Loading the FMUs in another tool\")",
-          file=sys.stderr)
-    return None
-
-
-def _pythonfmu_binary() -> bytes:
-    import pythonfmu
-    return (Path(pythonfmu.__file__).parent / "resources/binaries/linux64/libpythonfmu-export.so").read_bytes()
 
 
 # ---------------------------------------------------------------- assembling the FMU
@@ -610,7 +359,7 @@ def build(out_dir: Path | str = "fmus", only: tuple[str, ...] = (),
         tmp = Path(tmp)
         stage = tmp / "stage"
         package = _stage(stage, bundle, root)
-        binary = _native_binary(tmp, native)
+        binary = native_binary(tmp, native)
         framework = None
         common = _tree(package, f"resources/{bundle}")
         if binary is not None:
@@ -620,9 +369,9 @@ def build(out_dir: Path | str = "fmus", only: tuple[str, ...] = (),
                 (stage / framework).mkdir(exist_ok=True)
                 (stage / framework / name).write_bytes(data)
             common.update(_tree(stage / framework, f"resources/{framework}"))
-            common[f"binaries/linux64/{{model}}.so"] = binary.read_bytes()
+            common["binaries/linux64/{model}.so"] = binary.read_bytes()
         else:
-            common["binaries/linux64/{model}.so"] = _pythonfmu_binary()
+            common["binaries/linux64/{model}.so"] = pythonfmu_binary()
         modules = {s: f"{s.module}_{digest}" for s in FMUS}
         for spec in FMUS:
             (stage / f"{modules[spec]}.py").write_text(

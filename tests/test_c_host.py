@@ -20,7 +20,8 @@ from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from components.engines import ComplexEngine
-from cruisefmu.build import RECORD_NAME, libpython_path
+from cruisefmu.build import RECORD_NAME
+from cruisefmu.carried_python import libpython_path
 from cruisefmu.hostenv import host_environment
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")

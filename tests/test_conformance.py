@@ -370,7 +370,7 @@ def _run_fmpy(m: Model) -> dict:
     """The same script through fmpy's FMU2Slave, in this process."""
     s = FMU2Slave(guid=m.guid, unzipDirectory=str(m.folder), modelIdentifier=m.name,
                   instanceName="host")
-    states, blobs = {}, {}
+    states = {}
     cases: dict[str, list[Event]] = {}
     current = None
 

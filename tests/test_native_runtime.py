@@ -24,7 +24,8 @@ from test_c_host import compile_host, fmu_args, host_command, outputs, unzip
 from test_fmus import CALLBACKS, LOG  # one logger callback for the process
 
 import cruisefmu.build as build_module
-from cruisefmu.build import BYTECODE, COMPONENTS_DIR, PYTHON_DIR, RECORD_NAME, build
+from cruisefmu.build import BYTECODE, COMPONENTS_DIR, RECORD_NAME, build
+from cruisefmu.carried_python import PYTHON_DIR
 
 MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
 BUDGET_BYTES = 5 * 1024 * 1024

@@ -175,7 +175,7 @@ def cmd_export_fmu(args) -> int:
             level = f"to {r.value:g}" if r.value is not None else f"by {r.delta:g}"
             print(f"the scenario's {r.kind} of {r.port} {level} at t = {r.time_s:g} s is the "
                   f"host's to apply, on input {names[r.port]}")
-    print(f"documentation: documentation/index.html in the FMU")
+    print("documentation: documentation/index.html in the FMU")
     return 0
 
 
