@@ -1,6 +1,7 @@
 """6-DOF rigid-body airframe of the ANCE (Eqs 14-23), body axes x fwd, y right, z down.
 
-State x = [u v w p q r phi theta psi x_N x_E x_D] (m/s, rad/s, rad, m).
+State x = [u v w p q r phi theta psi x_N x_E x_D] (m/s, rad/s, rad, m), a list of
+floats (``cruisefmu.flight.arrays`` gives the tool numpy versions of these functions).
 Controls are surface deflections (rad) after the actuators; thrust in N.
 """
 from __future__ import annotations
@@ -9,8 +10,6 @@ from math import asin, atan2, cos, sin, sqrt  # bound names: faster in the hot p
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import NamedTuple
-
-import numpy as np
 
 from .actuators import rates as actuator_rates
 from .aerodynamics import AeroCoefficients, coefficients
@@ -120,12 +119,10 @@ def rigid_body_derivatives(x, forces, moments, params: AirframeParams) -> list:
 
 
 def derivatives(x, thrust_N: float, elevator_rad: float, aileron_rad: float, rudder_rad: float,
-                params: AirframeParams) -> np.ndarray:
-    """dx/dt of the airframe for given thrust and surface deflections."""
-    if isinstance(x, np.ndarray):  # Python floats: scalar math on numpy scalars is ~5x slower
-        x = x.tolist()
+                params: AirframeParams) -> list:
+    """dx/dt of the airframe (a list) for given thrust and surface deflections."""
     forces, moments = forces_and_moments(x, thrust_N, elevator_rad, aileron_rad, rudder_rad, params)
-    return np.array(rigid_body_derivatives(x, forces, moments, params))
+    return rigid_body_derivatives(x, forces, moments, params)
 
 
 def flight_path_angle(x) -> float:
@@ -145,9 +142,9 @@ def load_factors(x, forces, thrust_N: float, params: AirframeParams):
 
 def state_from_flight(airspeed_mps: float, alpha_rad: float, theta_rad: float,
                       altitude_m: float, beta_rad: float = 0.0, phi_rad: float = 0.0,
-                      psi_rad: float = 0.0) -> np.ndarray:
-    """Rigid-body state for a wings-level steady condition at the given air data."""
-    x = np.zeros(12)
+                      psi_rad: float = 0.0) -> list:
+    """Rigid-body state (12 floats) for a steady condition at the given air data."""
+    x = [0.0] * 12
     x[U] = airspeed_mps * cos(alpha_rad) * cos(beta_rad)
     x[V] = airspeed_mps * sin(beta_rad)
     x[W] = airspeed_mps * sin(alpha_rad) * cos(beta_rad)
@@ -156,18 +153,11 @@ def state_from_flight(airspeed_mps: float, alpha_rad: float, theta_rad: float,
     return x
 
 
-def derivatives_with_actuators(x, thrust_N: float, commands, params: AirframeParams,
-                               surface_actuators) -> np.ndarray:
-    """dx/dt of the 15 states [12 rigid body, elevator, aileron, rudder] for surface
-    commands (elevator, aileron, rudder) through first-order actuators (components.actuators)."""
-    xs = x.tolist() if isinstance(x, np.ndarray) else list(x)
-    return np.array(derivatives_list(xs, thrust_N, commands, params, surface_actuators))
-
-
 def derivatives_list(xs: list, thrust_N: float, commands, params: AirframeParams,
                      surface_actuators) -> list:
-    """derivatives_with_actuators on a list of 15 floats, returning a list (the fast path
-    the FMU and the monolithic floor integrate with)."""
+    """dx/dt of the 15 states [12 rigid body, elevator, aileron, rudder] (a list of floats)
+    for surface commands (elevator, aileron, rudder) through first-order actuators
+    (components.actuators): what the Airframe FMU integrates."""
     forces, moments = forces_and_moments(xs, thrust_N, xs[12], xs[13], xs[14], params)
     dx = rigid_body_derivatives(xs, forces, moments, params)
     dx += actuator_rates(surface_actuators, xs[12:15], commands)

@@ -13,16 +13,15 @@ the stability augmentation does not fight the reference.
     aileron_cmd  = -(k_phi phi + k_p p),  rudder_cmd = -(k_r r + k_beta beta)
 
 Tf_gamma(s) = (n2 s^2 + n1 s + n0)/(d2 s^2 + d1 s + d0), Tf_V(s) = (n1 s + n0)/(d1 s + d0).
-The compensator states are advanced exactly for inputs held over a step (zero-order hold).
-The same realization feeds the design tools (``cruisefmu.design``).
+The compensator states are advanced exactly for inputs held over a step (zero-order hold),
+with the matrix exponential computed here in Python floats (the matrices are at most 3x3).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 from functools import cached_property
 from typing import NamedTuple
-
-import numpy as np
 
 from .actuators import ELEVATOR, THROTTLE
 
@@ -80,13 +79,10 @@ class AutopilotParams:
     def speed_tf(self):
         return (self.speed_num_1, self.speed_num_0), (self.speed_den_1, self.speed_den_0)
 
-    def gains(self) -> np.ndarray:
-        """K as a 2x4 array: rows (elevator, throttle), columns FEEDBACK_SIGNALS."""
-        return np.array(self.gain_rows)
-
     @cached_property
     def gain_rows(self) -> tuple:
-        """K as two tuples of floats (computed once; the dataclass is frozen)."""
+        """K as two tuples of floats, rows (elevator, throttle), columns FEEDBACK_SIGNALS
+        (computed once; the dataclass is frozen)."""
         return tuple(tuple(getattr(self, f"k_{u}_{y}") for y in FEEDBACK_SIGNALS)
                      for u in ("elevator", "throttle"))
 
@@ -95,68 +91,94 @@ class AutopilotParams:
         return tuple(f.name for f in fields(cls))
 
 
+def _trim_leading_zeros(coefficients) -> list:
+    values = [float(c) for c in coefficients]
+    k = 0
+    while k < len(values) and values[k] == 0.0:
+        k += 1
+    return values[k:]
+
+
 def realize(num, den):
-    """(A, B, C, D) of num(s)/den(s), leading zeros stripped; D is a scalar."""
-    num, den = np.trim_zeros(np.asarray(num, float), "f"), np.trim_zeros(np.asarray(den, float), "f")
-    if den.size == 0:
+    """(A, B, C, D) of num(s)/den(s), leading zeros stripped: A an n x n list of rows,
+    B and C lists of n floats, D a float."""
+    num, den = _trim_leading_zeros(num), _trim_leading_zeros(den)
+    if not den:
         raise ValueError("compensator denominator is all zeros")
-    if num.size > den.size:
+    if len(num) > len(den):
         raise ValueError("compensator is improper (numerator degree above denominator)")
-    if num.size == 0:
-        num = np.zeros(1)
+    if not num:
+        num = [0.0]
     scale = den[0]
-    den, num = den / scale, num / scale
-    num = np.concatenate([np.zeros(den.size - num.size), num])
-    n, d = den.size - 1, float(num[0])
+    den, num = [v / scale for v in den], [v / scale for v in num]
+    num = [0.0] * (len(den) - len(num)) + num
+    n, d = len(den) - 1, num[0]
     # controllable canonical form, the realization scipy.signal.tf2ss gives (a static gain
-    # as one state that nothing drives); written here so the FMU needs no scipy.signal,
-    # whose import costs about 0.5 s
+    # as one state that nothing drives)
     if n == 0:
-        return np.zeros((1, 1)), np.zeros(1), np.zeros(1), d
-    a = np.zeros((n, n))
-    a[0, :] = -den[1:]
-    a[1:, :-1] = np.eye(n - 1)
-    b = np.zeros(n)
-    b[0] = 1.0
-    return a, b, num[1:] - d * den[1:], d
+        return [[0.0]], [0.0], [0.0], d
+    a = [[-v for v in den[1:]]] + [[1.0 if j == i else 0.0 for j in range(n)] for i in range(n - 1)]
+    b = [1.0] + [0.0] * (n - 1)
+    return a, b, [v - d * w for v, w in zip(num[1:], den[1:])], d
 
 
-def expm(m: np.ndarray) -> np.ndarray:
-    """Matrix exponential of a small matrix: scaling and squaring of an 18-term Taylor
-    series (after scaling the norm is below 0.5, so the truncation is below 1e-19)."""
-    norm = float(np.max(np.sum(np.abs(m), axis=1))) if m.size else 0.0
-    squarings = max(0, int(np.ceil(np.log2(norm / 0.5)))) if norm > 0.5 else 0
-    x = m / 2.0 ** squarings
-    result = term = np.eye(m.shape[0])
+def _dot(xs, ys) -> float:
+    """Sum of products, left to right (not ``sum()``, whose rounding changed in Python 3.12:
+    an FMU gives the same bits in every Python)."""
+    total = 0.0
+    for a, b in zip(xs, ys):
+        total += a * b
+    return total
+
+
+def _matmul(x: list, y: list) -> list:
+    columns = list(zip(*y))
+    return [[_dot(row, col) for col in columns] for row in x]
+
+
+def expm(m: list) -> list:
+    """Matrix exponential of a small square matrix (a list of rows): scaling and squaring
+    of an 18-term Taylor series (after scaling the norm is below 0.5, so the truncation
+    is below 1e-19)."""
+    size = len(m)
+    norm = 0.0   # the largest absolute row sum
+    for row in m:
+        total = 0.0
+        for v in row:
+            total += abs(v)
+        norm = total if total > norm else norm
+    squarings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
+    x = [[v / 2.0 ** squarings for v in row] for row in m]
+    result = term = [[1.0 if j == i else 0.0 for j in range(size)] for i in range(size)]
     for k in range(1, 19):
-        term = term @ x / k
-        result = result + term
+        term = [[v / k for v in row] for row in _matmul(term, x)]
+        result = [[r + t for r, t in zip(rr, tr)] for rr, tr in zip(result, term)]
     for _ in range(squarings):
-        result = result @ result
+        result = _matmul(result, result)
     return result
 
 
-def zoh(a: np.ndarray, b: np.ndarray, step_s: float):
-    """Exact discretization for an input held over step_s: (Phi, Gamma)."""
+def zoh(a: list, b: list, step_s: float):
+    """Exact discretization for an input held over step_s: (Phi as a list of rows,
+    Gamma as a list)."""
     n = len(b)
-    m = np.zeros((n + 1, n + 1))
-    m[:n, :n], m[:n, n] = a * step_s, b * step_s
+    m = [[v * step_s for v in row] + [bi * step_s] for row, bi in zip(a, b)] + [[0.0] * (n + 1)]
     e = expm(m)
-    return e[:n, :n], e[:n, n]
+    return [row[:n] for row in e[:n]], [row[n] for row in e[:n]]
 
 
 class Compensator:
     """One SISO compensator with exact zero-order-hold state update.
 
-    The state ``x`` is a list of floats and the step runs on Python floats: the
-    compensators have at most two states, too few for numpy to pay off."""
+    The state ``x`` is a list of floats and the step runs on Python floats (at most two
+    states)."""
 
     def __init__(self, num, den):
         self.a, self.b, self.c, self.d = realize(num, den)
-        trimmed = np.trim_zeros(np.asarray(den, float), "f")
-        self.integrating = trimmed.size > 1 and trimmed[-1] == 0.0   # a pole at s = 0
+        trimmed = _trim_leading_zeros(den)
+        self.integrating = len(trimmed) > 1 and trimmed[-1] == 0.0   # a pole at s = 0
         self.x = [0.0] * len(self.b)
-        self._c = self.c.tolist()
+        self._c = self.c
         self._step = None
 
     def output(self, error: float) -> float:
@@ -168,8 +190,8 @@ class Compensator:
     def advance(self, error: float, step_s: float) -> None:
         if self.x:
             if step_s != self._step:  # the communication step rarely changes
-                phi, gamma = zoh(self.a, self.b, step_s)
-                self._phi, self._gamma, self._step = phi.tolist(), gamma.tolist(), step_s
+                self._phi, self._gamma = zoh(self.a, self.b, step_s)
+                self._step = step_s
             x = self.x
             new = []
             for row, g in zip(self._phi, self._gamma):

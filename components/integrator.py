@@ -1,21 +1,19 @@
 """Fixed-step classical Runge-Kutta (RK4), global error O(h^4).
 
-The state is a numpy array (or a float), or a list of floats: the list form
-does the stage arithmetic on Python floats, which for the 15 states of the
-airframe is faster than numpy's per-call overhead (docs/benchmarks.md).
+The state is a list of floats (what the FMUs integrate: the stage arithmetic on
+Python floats), a float, or any vector type with ``+`` and multiplication by a
+float, such as the tool's numpy arrays; this module needs neither.
 """
 from __future__ import annotations
 
 import math
-from typing import Callable
+from typing import Any, Callable
 
-import numpy as np
-
-Derivative = Callable[[float, np.ndarray], np.ndarray]
+Derivative = Callable[[float, Any], Any]
 MAX_SUBSTEPS = 100_000  # per call of advance: a bound instead of a hang
 
 
-def rk4_step(f: Derivative, t: float, x: np.ndarray, h: float) -> np.ndarray:
+def rk4_step(f: Derivative, t: float, x, h: float):
     """One RK4 step; for a list state ``f`` must return a list too."""
     if isinstance(x, list):
         return rk4_step_list(f, t, x, h)
@@ -37,7 +35,7 @@ def rk4_step_list(f: Callable[[float, list], list], t: float, x: list, h: float)
     return [a + h6 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
 
 
-def advance(f: Derivative, t: float, x: np.ndarray, duration: float, max_step: float) -> np.ndarray:
+def advance(f: Derivative, t: float, x, duration: float, max_step: float):
     """Integrate over ``duration`` with equal RK4 steps no longer than ``max_step``."""
     if duration <= 0.0:
         return x

@@ -54,7 +54,7 @@ FIXED_DATE = (2020, 1, 1, 0, 0, 0)
 
 def _bundled_files(components_dir: Path = COMPONENTS_DIR) -> list[Path]:
     return sorted(p for p in components_dir.rglob("*")
-                  if p.is_file() and "__pycache__" not in p.parts and p.suffix in (".py", ".csv"))
+                  if p.is_file() and "__pycache__" not in p.parts and p.suffix in (".py", ".csv", ".json"))
 
 
 def code_hash(components_dir: Path | str | None = None) -> str:

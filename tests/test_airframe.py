@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from components import airframe as af
+from cruisefmu.flight import arrays
 from components.aerodynamics import AeroCoefficients
 from components.integrator import advance
 from cruisefmu.flight.plant import Aircraft
@@ -57,7 +58,7 @@ def test_symmetric_trim_has_no_lateral_forces_or_moments(trim_point):
         x, trim_point.thrust_N, trim_point.elevator_rad, 0.0, 0.0, PARAMS)
     assert fy == pytest.approx(0.0, abs=1e-9 * abs(fz))
     assert roll == pytest.approx(0.0, abs=1e-9) and yaw == pytest.approx(0.0, abs=1e-9)
-    dx = af.derivatives(x, trim_point.thrust_N, trim_point.elevator_rad, 0.0, 0.0, PARAMS)
+    dx = arrays.derivatives(x, trim_point.thrust_N, trim_point.elevator_rad, 0.0, 0.0, PARAMS)
     for i in (af.V, af.P, af.R, af.PHI, af.PSI, af.EAST):
         assert dx[i] == pytest.approx(0.0, abs=1e-12)
     for i in (af.U, af.W, af.Q, af.THETA, af.DOWN):  # the trim itself
@@ -76,7 +77,7 @@ def test_translational_power_is_thrust_power_minus_drag_power(state):
     x[af.U], x[af.V], x[af.W] = state["u"], state["v"], state["w"]
     x[af.P], x[af.Q], x[af.R] = state["p"], state["q"], state["r"]
     x[af.PHI], x[af.THETA], x[af.DOWN] = state["phi"], state["theta"], -3000.0
-    dx = af.derivatives(x, state["thrust"], -0.05, 0.02, -0.03, PARAMS)
+    dx = arrays.derivatives(x, state["thrust"], -0.05, 0.02, -0.03, PARAMS)
     m, g = PARAMS.mass_kg, PARAMS.gravity_mps2
     power = m * float(x[:3] @ dx[:3]) - m * g * dx[af.DOWN]
     ad = af.air_data(x)
@@ -93,7 +94,7 @@ def test_translational_energy_conserved_without_thrust_and_drag(trim_point):
     x0 = perturbed(trim_point)
 
     def f(t, x):
-        return af.derivatives(x, 0.0, trim_point.elevator_rad, 0.0, 0.0, NO_DRAG)
+        return arrays.derivatives(x, 0.0, trim_point.elevator_rad, 0.0, 0.0, NO_DRAG)
 
     x = advance(f, 0.0, x0, 20.0, 0.02)
     e0, e1 = translational_energy(x0, NO_DRAG), translational_energy(x, NO_DRAG)
@@ -107,7 +108,7 @@ def test_total_energy_conserved_without_thrust_drag_and_moments(trim_point):
     x0 = perturbed(trim_point)
 
     def f(t, x):
-        return af.derivatives(x, 0.0, trim_point.elevator_rad, 0.0, 0.0, NO_DRAG_NO_MOMENTS)
+        return arrays.derivatives(x, 0.0, trim_point.elevator_rad, 0.0, 0.0, NO_DRAG_NO_MOMENTS)
 
     x = advance(f, 0.0, x0, 20.0, 0.02)
     p = NO_DRAG_NO_MOMENTS
@@ -123,13 +124,13 @@ def test_total_energy_conserved_without_thrust_drag_and_moments(trim_point):
 
 def test_gravity_only_free_fall_is_a_parabola():
     """No aerodynamics, no thrust, no rotation: NED velocity gains g t downward."""
-    x0 = af.state_from_flight(50.0, 0.1, 0.3, 5000.0, beta_rad=0.05, phi_rad=0.2, psi_rad=0.7)
-    dx0 = af.derivatives(x0, 0.0, 0.0, 0.0, 0.0, NO_AERO)
+    x0 = arrays.state_from_flight(50.0, 0.1, 0.3, 5000.0, beta_rad=0.05, phi_rad=0.2, psi_rad=0.7)
+    dx0 = arrays.derivatives(x0, 0.0, 0.0, 0.0, 0.0, NO_AERO)
     ned_velocity = dx0[af.NORTH:]
     assert np.linalg.norm(ned_velocity) == pytest.approx(50.0, rel=1e-12)
 
     def f(t, x):
-        return af.derivatives(x, 0.0, 0.0, 0.0, 0.0, NO_AERO)
+        return arrays.derivatives(x, 0.0, 0.0, 0.0, 0.0, NO_AERO)
 
     t = 6.0
     x = advance(f, 0.0, x0, t, 0.05)
@@ -142,5 +143,5 @@ def test_gravity_only_free_fall_is_a_parabola():
 
 def test_flight_path_angle_is_theta_minus_alpha_wings_level():
     """Eq. 26: gamma = theta - alpha when beta = phi = 0."""
-    x = af.state_from_flight(54.0, math.radians(3.0), math.radians(5.0), 1000.0)
+    x = arrays.state_from_flight(54.0, math.radians(3.0), math.radians(5.0), 1000.0)
     assert af.flight_path_angle(x) == pytest.approx(math.radians(2.0), rel=1e-12)

@@ -190,16 +190,17 @@ def test_a_missing_recorded_python_fails_instantiate_with_one_message_naming_it(
     assert named in logs[0] and RECORD_NAME in logs[0], logs[0]
 
 
-def test_missing_packages_fail_instantiate_with_the_import_error_and_the_search_path(
-        host, fmus, tmp_path):
+def test_an_fmu_runs_with_an_empty_recorded_site_packages(host, fmus, tmp_path):
+    """The model code needs the standard library only (tests/test_stdlib_models.py): the
+    recorded site-packages may be empty (it held numpy once)."""
     empty = tmp_path / "empty site-packages"
     empty.mkdir()
     copy, md = _copy_with_record(fmus, tmp_path, "EngineComplex", "site", str(empty))
     res = run_host(host, [fmu_args(copy, md, {}, ("thrust_N",))], 1, 0.1, tmp_path)
-    assert res.returncode == 2, res.stdout + res.stderr
-    logs = [line for line in res.stdout.splitlines() if line.startswith("log ")]
-    assert len(logs) == 1, res.stdout
-    assert "No module named 'numpy'" in logs[0] and str(empty) in logs[0], logs[0]
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert outputs(res.stdout) == outputs(run_host(host, [fmu_args(*fmus["EngineComplex"], {},
+                                                                   ("thrust_N",))],
+                                                   1, 0.1, tmp_path).stdout)
 
 
 def test_environment_variables_override_the_recorded_python(host, fmus, tmp_path):
@@ -246,7 +247,8 @@ def test_host_environment_points_at_this_interpreter_and_env_prints_it_for_sh():
     env = host_environment()
     assert set(env) == {"LD_PRELOAD", "PYTHONHOME", "PYTHONPATH"}
     assert Path(env["LD_PRELOAD"]).is_file() and "libpython3" in Path(env["LD_PRELOAD"]).name
-    assert (Path(env["PYTHONHOME"]) / "lib" / "python3.11" / "os.py").is_file()
+    assert (Path(env["PYTHONHOME"]) / "lib" / f"python{sys.version_info[0]}.{sys.version_info[1]}"
+            / "os.py").is_file()
     site = Path(env["PYTHONPATH"])
     assert (site / "numpy").is_dir() and (site / "scipy").is_dir()
     res = subprocess.run([sys.executable, "-m", "cruisefmu", "env"], capture_output=True, text=True)

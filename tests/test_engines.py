@@ -123,6 +123,7 @@ def test_engine_points_fade_smoothly_out_of_the_fit():
 def test_complex_fit_reproduces_engine_points_at_2438m():
     """Eq. 11 cubic through the usable Table 2 points at 2438 m, within 2 %."""
     points = engine_points(COMPLEX.params, COMPLEX.fits, COMPLEX.table, 2438.0)
+    points = type(points)(*(np.array(v) for v in dataclasses.astuple(points)))
     p = COMPLEX.params
     used = (points.weight == 1.0) & (points.speed_mps >= p.speed_min_mps) & (
         points.speed_mps <= p.speed_max_mps)

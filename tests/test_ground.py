@@ -36,7 +36,7 @@ def _reference_crossing(start: dict, ground_m: float, h: float = 1e-4) -> float:
     """Time at which the in-process model (RK4, step h, zero thrust and controls) descends
     through ground_m - GROUND_TOLERANCE_M, by linear interpolation between steps."""
     x = af.state_from_flight(start["airspeed_start_mps"], 0.0, start["theta_start_rad"],
-                             start["altitude_start_m"]).tolist() + [0.0, 0.0, 0.0]
+                             start["altitude_start_m"]) + [0.0, 0.0, 0.0]
     probe = Airframe(instance_name="probe")
     params, acts = probe.params(), probe.surface_actuators()
     f = lambda t, s: af.derivatives_list(s, 0.0, (0.0, 0.0, 0.0), params, acts)  # noqa: E731

@@ -105,16 +105,17 @@ def test_advance_with_no_duration_returns_the_state(duration):
 
 
 def test_list_rk4_equals_array_rk4_bit_for_bit_on_the_airframe():
-    """The FMU's fast path (lists of floats) computes exactly what the numpy path does."""
+    """The FMU's path (lists of floats) computes exactly what the tool's numpy path does."""
     from components import actuators
+    from cruisefmu.flight import arrays
     acts = (actuators.ELEVATOR, actuators.AILERON, actuators.RUDDER)
     params = af.AirframeParams()
     point = trim(Aircraft.with_engine("simple"), 54.0, 2438.0)
     x0 = np.concatenate([point.state(), [point.elevator_rad, 0.0, 0.0]])
     x0[af.Q] += 0.05
     commands = (point.elevator_rad - 0.02, 0.01, -0.01)
-    as_array = advance(lambda t, x: af.derivatives_with_actuators(x, point.thrust_N, commands, params,
-                                                                  acts), 0.0, x0, 1.0, 0.01)
+    as_array = advance(lambda t, x: arrays.derivatives_with_actuators(x, point.thrust_N, commands,
+                                                                      params, acts), 0.0, x0, 1.0, 0.01)
     as_list = advance(lambda t, x: af.derivatives_list(x, point.thrust_N, commands, params, acts),
                       0.0, x0.tolist(), 1.0, 0.01)
     assert isinstance(as_list, list) and all(type(v) is float for v in as_list)

@@ -166,9 +166,10 @@ def test_without_a_c_compiler_the_build_says_so_in_one_line_and_uses_pythonfmus_
         build(tmp_path / "strict", only=("EngineSimple",), native=True)
 
 
-def test_no_fmu_imports_scipy(fmu_dir, tmp_path):
-    """Start-up: every FMU needs numpy only (components/autopilot.py realizes and
-    discretizes its compensators itself, tests/test_compensator.py)."""
+def test_no_fmu_imports_numpy_or_scipy(fmu_dir, tmp_path):
+    """Start-up: the model code needs the standard library only (the complex engine's
+    fits ship as data, the autopilot discretizes its compensators itself;
+    tests/test_stdlib_models.py)."""
     import subprocess
     for model in MODELS:
         folder = Path(extract(str(fmu_dir / f"{model}.fmu"), str(tmp_path / model)))
@@ -177,4 +178,4 @@ def test_no_fmu_imports_scipy(fmu_dir, tmp_path):
                 "print(sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'numpy'}))")
         res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                              cwd=tmp_path, check=True)
-        assert res.stdout.split("\n")[0] == str(["numpy"]), (model, res.stdout, res.stderr)
+        assert res.stdout.split("\n")[0] == "[]", (model, res.stdout, res.stderr)

@@ -92,7 +92,7 @@ class Airframe(ModelSlave):
         rb = af.state_from_flight(self.airspeed_start_mps, self.alpha_start_rad, self.theta_start_rad,
                                   self.altitude_start_m, self.beta_start_rad, self.phi_start_rad,
                                   self.psi_start_rad)
-        return rb.tolist() + [getattr(self, f"{s}_start_rad") for s in SURFACES]
+        return rb + [getattr(self, f"{s}_start_rad") for s in SURFACES]
 
     def check_altitudes(self) -> None:
         low, high, ground = self.altitude_min_m, self.altitude_max_m, self.ground_altitude_m

@@ -25,6 +25,8 @@ from components import airframe as af
 from components.engines import make_engine
 from components.integrator import rk4_step
 
+from . import arrays
+
 COMMANDS = ("elevator_cmd_rad", "aileron_cmd_rad", "rudder_cmd_rad", "throttle_norm")
 # recorded signals, named as the FMU outputs (airframe.*, engine.*)
 OUTPUTS = ("airspeed_mps", "alpha_rad", "beta_rad", "p_radps", "q_radps", "r_radps", "phi_rad",
@@ -83,8 +85,8 @@ def simulate(engine, point, commands: dict | None = None, duration_s: float = 10
 
         def f(_t, s, cmd=cmd):
             ds = np.empty(N_STATES)
-            ds[:15] = af.derivatives_with_actuators(s[:15], thrust_of(s), cmd[:3], params,
-                                                    SURFACE_ACTUATORS)
+            ds[:15] = arrays.derivatives_with_actuators(s[:15], thrust_of(s), cmd[:3], params,
+                                                        SURFACE_ACTUATORS)
             ds[15] = throttle_actuator.derivative(s[15], cmd[3])
             return ds
 

@@ -18,6 +18,8 @@ if TYPE_CHECKING:
 from components import airframe as af
 from components.engines import make_engine
 
+from . import arrays
+
 INPUT_NAMES = ("throttle_norm", "elevator_rad", "aileron_rad", "rudder_rad")
 OUTPUT_NAMES = ("airspeed_mps", "alpha_rad", "beta_rad", "p_radps", "q_radps", "r_radps",
                 "phi_rad", "theta_rad", "psi_rad", "flight_path_rad", "altitude_m")
@@ -40,7 +42,7 @@ class Aircraft:
         return throttle_norm * self.engine.evaluate(1.0, ad.airspeed_mps, -x[af.DOWN]).thrust_N
 
     def update(self, t, x, u, params=None) -> np.ndarray:
-        return af.derivatives(x, self.thrust_N(x, u[THROTTLE]), u[ELEVATOR], u[AILERON],
+        return arrays.derivatives(x, self.thrust_N(x, u[THROTTLE]), u[ELEVATOR], u[AILERON],
                               u[RUDDER], self.airframe)
 
     def output(self, t, x, u, params=None) -> np.ndarray:

@@ -12,6 +12,7 @@ from components import airframe as af
 from components.atmosphere import check_altitude
 
 from ..errors import UserError
+from . import arrays
 
 if TYPE_CHECKING:  # the plant imports python-control; a trimmed run never needs it
     from .plant import Aircraft
@@ -38,7 +39,7 @@ class TrimPoint:
             object.__setattr__(self, name, float(value))
 
     def state(self) -> np.ndarray:
-        return af.state_from_flight(self.airspeed_mps, self.alpha_rad, self.theta_rad,
+        return arrays.state_from_flight(self.airspeed_mps, self.alpha_rad, self.theta_rad,
                                     self.altitude_m)
 
     def inputs(self) -> np.ndarray:
@@ -72,8 +73,8 @@ def trim_airframe(params: af.AirframeParams, airspeed_mps: float, altitude_m: fl
 
     def residual(z: np.ndarray) -> np.ndarray:
         alpha, elevator, thrust = z
-        x = af.state_from_flight(airspeed_mps, alpha, alpha + flight_path_rad, altitude_m)
-        dx = af.derivatives(x, thrust, elevator, 0.0, 0.0, params)
+        x = arrays.state_from_flight(airspeed_mps, alpha, alpha + flight_path_rad, altitude_m)
+        dx = arrays.derivatives(x, thrust, elevator, 0.0, 0.0, params)
         return np.array([dx[af.U], dx[af.W], dx[af.Q]])
 
     guess = np.array([0.02, -0.05, 0.05 * params.mass_kg * params.gravity_mps2])
@@ -112,7 +113,7 @@ def trim(aircraft: Aircraft, airspeed_mps: float, altitude_m: float,
     Raises TrimError if the throttle needed lies outside 0..1 or no solution is found.
     """
     a = trim_airframe(aircraft.airframe, airspeed_mps, altitude_m, flight_path_rad)
-    x = af.state_from_flight(airspeed_mps, a.alpha_rad, a.alpha_rad + flight_path_rad, altitude_m)
+    x = arrays.state_from_flight(airspeed_mps, a.alpha_rad, a.alpha_rad + flight_path_rad, altitude_m)
     throttle = throttle_for_thrust(a.thrust_N, aircraft.thrust_N(x, 1.0), airspeed_mps,
                                    altitude_m, flight_path_rad)
     return TrimPoint(airspeed_mps, altitude_m, flight_path_rad, a.alpha_rad,

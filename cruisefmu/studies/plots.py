@@ -258,12 +258,13 @@ def compare_figure(variants: dict, path, title: str | None = None, references: d
 def propeller_figure(path, params=None, altitude_m: float = 2438.0, svg: bool = False) -> Path:
     """Paper Fig. 2 as used: the chart's C_T, C_P and eta against J, the fitted range and
     the cubics f1 (J of C_P) and f2 (eta of J), and the engine points at ``altitude_m``."""
-    from components.engines import (ComplexEngineParams, engine_points, fit_propeller,
-                                    read_table)
+    from components.engines import ComplexEngineParams
+
+    from ..flight.engine_fits import engine_points, fit_propeller, table
     params = params or ComplexEngineParams()
-    chart = read_table(params.propeller_chart)
+    chart = table(params.propeller_chart)
     fits = fit_propeller(params)
-    points = engine_points(params, fits, read_table(params.engine_table), altitude_m)
+    points = engine_points(params, fits, table(params.engine_table), altitude_m)
     j, ct, cp, eta = chart[:, 0], chart[:, 1], chart[:, 2], chart[:, 3]
     fig = Figure(figsize=(10, 4.4))
     ax_c, ax_e = fig.subplots(1, 2)
@@ -277,7 +278,7 @@ def propeller_figure(path, params=None, altitude_m: float = 2438.0, svg: bool = 
     ax_e.plot(js, np.polyval(fits.efficiency_of_j, js), color=STYLES[2][0], lw=1.4,
               label="f2: eta(J) fit (Eqs 6, 8)")
     used = points.weight > 0
-    n = np.asarray(read_table(params.engine_table)[:, 0]) / 60.0
+    n = table(params.engine_table)[:, 0] / 60.0
     j_points = points.speed_mps / (n * params.propeller_diameter_m)
     ax_e.plot(j_points[used], points.efficiency[used], "^", color=STYLES[3][0], ms=6,
               label=f"engine points at {altitude_m:g} m")
