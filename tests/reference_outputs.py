@@ -6,8 +6,8 @@ parameters at their defaults and, for EngineComplex, at values off the shipped f
 table) and two closed loops through the public API; ``engine_models()`` evaluates the
 engine models in process over a grid of throttle, airspeed and altitude. Both return
 {run: {variable: [values]}}. ``python tests/reference_outputs.py OUT.json`` builds the
-FMUs of the checkout it lives in and writes {"fmus": ..., "engines": ...} (floats as
-``repr``).
+FMUs of the checkout it lives in and writes {"autopilot": the design flown, "fmus": ...,
+"engines": ...} (floats as ``repr``).
 
 tests/data/outputs_9cb2642.json is that record for main at 9cb2642, whose FMUs still
 imported numpy, written from a checkout of it; tests/test_same_outputs.py compares
@@ -97,6 +97,12 @@ def _autopilot_steps() -> list:
     return out
 
 
+def shipped_design() -> dict:
+    """The Autopilot parameters of scenarios/designs/autopilot_complex.toml, which the
+    scenarios flown here name (a record keeps them: a regenerated design changes them)."""
+    return _design("autopilot_complex")
+
+
 def _design(name: str) -> dict:
     """The Autopilot parameters of a shipped design (scenarios/designs)."""
     import tomllib
@@ -106,10 +112,14 @@ def _design(name: str) -> dict:
     return {k: float(v) for k, v in table.items() if isinstance(v, (int, float))}
 
 
-def _closed_loop(fmu_dir: Path, scenario: str, engine: str) -> dict:
+def _closed_loop(fmu_dir: Path, scenario: str, engine: str, autopilot: dict) -> dict:
+    """The scenario for 10 s with ``autopilot``'s gains and compensators set (the trim
+    values are the trim the master computes, as in any run)."""
     from cruisefmu.api import load_scenario, simulate
     sc = load_scenario(ROOT / "scenarios" / f"{scenario}.toml", fmu_dir=fmu_dir)
-    result = simulate(sc, swap={"engine": str(fmu_dir / f"{engine}.fmu")}, stop_time=10.0)
+    gains = {f"autopilot.{k}": v for k, v in autopilot.items() if "_trim_" not in k}
+    result = simulate(sc, swap={"engine": str(fmu_dir / f"{engine}.fmu")}, set=gains,
+                      stop_time=10.0)
     assert result.ok, result.message
     every = 10  # 0.1 s of the 0.01 s communication step
     return {"time_s": result.time_s[::every].tolist(),
@@ -137,7 +147,8 @@ def engine_models() -> dict:
     return out
 
 
-def fmu_runs(fmu_dir: Path) -> dict:
+def fmu_runs(fmu_dir: Path, autopilot: dict) -> dict:
+    """``autopilot``: the Autopilot parameters (a design's) of the runs with an autopilot."""
     fmu_dir = Path(fmu_dir)
     return {
         "EngineSimple": _run_alone(fmu_dir / "EngineSimple.fmu", {}, _engine_steps()),
@@ -148,11 +159,12 @@ def fmu_runs(fmu_dir: Path) -> dict:
                                                           "alpha_start_rad": 0.03,
                                                           "theta_start_rad": 0.03},
                                _airframe_steps()),
-        "Autopilot": _run_alone(fmu_dir / "Autopilot.fmu", _design("autopilot_complex"),
+        "Autopilot": _run_alone(fmu_dir / "Autopilot.fmu", autopilot,
                                 _autopilot_steps()),
-        "velocity_step with EngineComplex": _closed_loop(fmu_dir, "velocity_step", "EngineComplex"),
+        "velocity_step with EngineComplex": _closed_loop(fmu_dir, "velocity_step", "EngineComplex",
+                                                         autopilot),
         "flight_path_step with EngineSimple": _closed_loop(fmu_dir, "flight_path_step",
-                                                           "EngineSimple"),
+                                                           "EngineSimple", autopilot),
     }
 
 
@@ -162,7 +174,9 @@ def main(argv=None) -> None:
     out = Path((argv or sys.argv[1:])[0])
     with tempfile.TemporaryDirectory() as tmp:
         build(Path(tmp))
-        record = {"fmus": fmu_runs(Path(tmp)), "engines": engine_models()}
+        autopilot = shipped_design()
+        record = {"autopilot": autopilot, "fmus": fmu_runs(Path(tmp), autopilot),
+                  "engines": engine_models()}
     # one line per variable
     text = re.sub(r"\[([^\[\]{}\"]*)\]", lambda m: "[" + " ".join(m.group(1).split()) + "]",
                   json.dumps(record, indent=1))

@@ -55,8 +55,9 @@ def test_the_engine_models_give_the_outputs_of_9cb2642_over_a_grid():
 
 def test_the_fmus_give_the_outputs_of_9cb2642(fmu_dir):
     """Each FMU alone on changing inputs, and two closed loops (velocity step with the
-    complex engine, flight-path step with the simple one) for 10 s."""
-    worst = _compare(reference_outputs.fmu_runs(fmu_dir), RECORD["fmus"])
+    complex engine, flight-path step with the simple one) for 10 s, with the autopilot
+    design the record was made with."""
+    worst = _compare(reference_outputs.fmu_runs(fmu_dir, RECORD["autopilot"]), RECORD["fmus"])
     print(worst)
     assert all(w <= RELATIVE for w, _ in worst.values()), worst
     for run in ("EngineSimple", "EngineComplex", "Airframe"):
