@@ -1,24 +1,40 @@
-# Two entry points: `make demo` and `make test`. Both create .venv on first use, with
-# PYTHON (default python3), which must be Python 3.11: `make PYTHON=python3.11 demo`.
-# `make clean` removes .venv, the built FMUs and the build files (not out/).
-PYTHON ?= python3
-VENV := .venv
+# Two entry points: `make demo` and `make test`. Both create the venv (VENV, default .venv)
+# on first use with PYTHON, which must be CPython 3.11, 3.12 or 3.13:
+# `make PYTHON=python3.13 demo`. Without PYTHON an existing venv of one of those versions is
+# used as it is, else python3. A venv of another version than PYTHON's is recreated.
+# `make clean` removes the venv, the built FMUs and the build files (not out/).
+SUPPORTED := 3.11 3.12 3.13
+VENV ?= .venv
 BIN := $(VENV)/bin
-# true when the interpreter given as $(1) runs and is Python 3.11
-IS_PY311 = $(1) -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' >/dev/null 2>&1
+# "X.Y" of the interpreter given as $(1), empty when it does not run
+PRINT_VERSION := -c 'import sys; print("%d.%d" % sys.version_info[:2])'
+version_of = $(shell $(1) $(PRINT_VERSION) 2>/dev/null)
+ifeq ($(origin PYTHON),undefined)
+  PYTHON := $(if $(filter $(SUPPORTED),$(call version_of,$(BIN)/python)),$(BIN)/python,python3)
+endif
+PYVER := $(call version_of,$(PYTHON))
+# true when the interpreter given as $(1) runs and is Python $(PYVER)
+IS_PYVER = { [ -n "$(PYVER)" ] && [ "$$($(1) $(PRINT_VERSION) 2>/dev/null)" = "$(PYVER)" ]; }
+# the install stamps name the version: another PYTHON's version finds none and reinstalls
+STAMP := $(BIN)/.installed-$(PYVER)
+# pytest worker processes (pytest-xdist), one test file per worker at a time; 0 = in process
+PYTEST_WORKERS ?= 2
+PYTEST := $(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile
 
-.PHONY: demo test test-all build clean venv
+.PHONY: demo test test-all test-fmus build clean venv
 
-# The runtime install (what `make demo` needs). A .venv whose python does not run or is not
-# 3.11 (left by an earlier failure or another PYTHON) is removed first; a .venv this recipe
-# creates is removed again if creating it or the install fails, so no half-made .venv stays.
-$(BIN)/.installed: pyproject.toml
-	@if [ -e $(VENV) ] && ! $(call IS_PY311,$(BIN)/python); then \
-	    echo "make: removing $(VENV): its python is missing or not Python 3.11"; rm -rf $(VENV); fi
+# The runtime install (what `make demo` needs). A venv whose python does not run or is not
+# PYTHON's version (left by an earlier failure or another PYTHON) is removed first; a venv
+# this recipe creates is removed again if creating it or the install fails, so no half-made
+# venv stays.
+$(STAMP): pyproject.toml
+	@if [ -e $(VENV) ] && ! $(call IS_PYVER,$(BIN)/python); then \
+	    echo "make: removing $(VENV): its python is missing or not Python $(or $(PYVER),PYTHON's version)"; \
+	    rm -rf $(VENV); fi
 	@if [ ! -e $(VENV) ]; then \
-	    if ! $(call IS_PY311,$(PYTHON)); then \
-	        echo "make: PYTHON=$(PYTHON) is not a Python 3.11 interpreter" \
-	             "($$($(PYTHON) --version 2>&1 | head -n 1 || true)); run e.g. make PYTHON=python3.11 $(MAKECMDGOALS)" >&2; \
+	    if [ -z "$(filter $(SUPPORTED),$(PYVER))" ]; then \
+	        echo "make: PYTHON=$(PYTHON) is not Python 3.11, 3.12 or 3.13" \
+	             "($$($(PYTHON) --version 2>&1 | head -n 1 || true)); run e.g. make PYTHON=python3.12 $(MAKECMDGOALS)" >&2; \
 	        exit 1; fi; \
 	    echo "make: creating $(VENV) with $$($(PYTHON) --version 2>&1)"; \
 	    $(PYTHON) -m venv $(VENV) || { rm -rf $(VENV); exit 1; }; \
@@ -31,26 +47,32 @@ $(BIN)/.installed: pyproject.toml
 	touch $@
 
 # The test extras on top (`make test` only).
-$(BIN)/.installed-test: $(BIN)/.installed
+$(STAMP)-test: $(STAMP)
 	@echo "make: installing the test extras into $(VENV)"
 	$(BIN)/python -m pip install --progress-bar on -e '.[test]'
 	touch $@
 
-venv: $(BIN)/.installed
+venv: $(STAMP)
 
-demo: $(BIN)/.installed
+demo: $(STAMP)
 	$(BIN)/cruisefmu table4
 	$(BIN)/cruisefmu build
 	$(BIN)/cruisefmu paper --out out/paper
 	@echo "report: out/paper/report.md (self-contained: out/paper/report.html)"
 
-test: $(BIN)/.installed-test
-	$(BIN)/python -m pytest -q -m "not slow"
+test: $(STAMP)-test
+	$(PYTEST) -m "not slow"
 
-test-all: $(BIN)/.installed-test
-	$(BIN)/python -m pytest -q
+test-all: $(STAMP)-test
+	$(PYTEST)
 
-build: $(BIN)/.installed
+# The FMUs' own tests (what CI runs on the other Pythons, after `make demo` there).
+FMU_TESTS := tests/test_fmus.py tests/test_c_host.py tests/test_native_runtime.py \
+             tests/test_same_outputs.py tests/test_stdlib_models.py
+test-fmus: $(STAMP)-test
+	$(PYTEST) -m "not slow" $(FMU_TESTS)
+
+build: $(STAMP)
 	$(BIN)/cruisefmu build
 
 clean:

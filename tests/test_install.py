@@ -1,6 +1,7 @@
-"""The install path and the README's fmpy snippet as a new user meets them: `make` with a
-wrong PYTHON leaves no .venv (nor a half-made one), and the snippet gives rows every 0.01 s
-and, without scipy, names the missing package once logging is on."""
+"""The install path and the README's fmpy snippet as a new user meets them: `make` accepts
+CPython 3.11 to 3.13, refuses any other PYTHON in one line and leaves no .venv (nor a
+half-made one), recreates a .venv of another version than PYTHON's, and the snippet gives
+rows every 0.01 s and, without scipy, names the missing package once logging is on."""
 from __future__ import annotations
 
 import os
@@ -27,18 +28,73 @@ def project(tmp_path) -> Path:
     return tmp_path
 
 
-def _make(folder: Path, python: str, target: str = "venv") -> subprocess.CompletedProcess:
-    return subprocess.run(["make", f"PYTHON={python}", target], cwd=folder, capture_output=True,
-                          text=True, timeout=300)
+def _make(folder: Path, python: str | None, target: str = "venv") -> subprocess.CompletedProcess:
+    """make [PYTHON=python] target (no PYTHON at all for None)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHON", "VENV")}
+    return subprocess.run(["make"] + ([f"PYTHON={python}"] if python else []) + [target],
+                          cwd=folder, capture_output=True, text=True, timeout=300, env=env)
+
+
+def _fake_python(folder: Path, version: str, name: str = "fakepy", venv_fails: bool = True) -> Path:
+    """An interpreter that says it is CPython <version>; its `-m venv` creates the folder
+    and fails (so no test installs anything)."""
+    fake = folder / name
+    fake.parent.mkdir(parents=True, exist_ok=True)
+    fake.write_text(textwrap.dedent(f"""\
+        #!/bin/sh
+        if [ "$1" = "--version" ]; then echo "Python {version}.0"; exit 0; fi
+        if [ "$1" = "-m" ] && [ "$2" = "venv" ]; then mkdir -p "$3/bin"; exit {int(venv_fails)}; fi
+        echo {version}
+        """))
+    fake.chmod(0o755)
+    return fake
 
 
 @pytest.mark.parametrize("python", ["/nonexistent/python3", "false", "python2"])
 def test_a_wrong_python_is_refused_before_any_venv_exists(project, python):
     result = _make(project, python)
     assert result.returncode != 0
-    assert f"PYTHON={python} is not a Python 3.11 interpreter" in result.stderr
-    assert "make PYTHON=python3.11" in result.stderr
+    assert f"PYTHON={python} is not Python 3.11, 3.12 or 3.13" in result.stderr
+    assert "make PYTHON=python3.12" in result.stderr
+    assert len(result.stderr.splitlines()) <= 2   # the line, and make's own "Error 1"
     assert not (project / ".venv").exists()
+
+
+@pytest.mark.parametrize("version", ["3.10", "3.14"])
+def test_a_python_outside_3_11_to_3_13_is_refused_naming_the_range(project, version):
+    fake = _fake_python(project, version)
+    result = _make(project, str(fake))
+    assert result.returncode != 0
+    assert f"is not Python 3.11, 3.12 or 3.13 (Python {version}.0)" in result.stderr
+    assert not (project / ".venv").exists()
+
+
+@pytest.mark.parametrize("version", ["3.11", "3.12", "3.13"])
+def test_each_supported_python_gets_a_venv(project, version):
+    """The version check lets 3.11, 3.12 and 3.13 through to `-m venv` (which fails here)."""
+    result = _make(project, str(_fake_python(project, version)))
+    assert f"creating .venv with Python {version}.0" in result.stdout, result.stderr
+
+
+def test_a_venv_of_another_version_than_python_is_recreated(project):
+    """.venv made with 3.13, then make PYTHON=<a 3.12>: the old .venv goes, a new one is made."""
+    _fake_python(project / ".venv" / "bin", "3.13", name="python")
+    (project / ".venv" / "bin" / ".installed-3.13").touch()
+    result = _make(project, str(_fake_python(project, "3.12")))
+    assert "removing .venv: its python is missing or not Python 3.12" in result.stdout
+    assert "creating .venv with Python 3.12.0" in result.stdout
+    assert not (project / ".venv" / "bin" / "python").exists()
+
+
+def test_without_python_an_existing_venv_of_a_supported_version_is_kept(project):
+    _fake_python(project / ".venv" / "bin", "3.13", name="python")
+    stamp = project / ".venv" / "bin" / ".installed-3.13"
+    stamp.touch()
+    os.utime(project / "pyproject.toml", (1, 1))   # older than the stamp: nothing to do
+    result = _make(project, None)
+    assert result.returncode == 0, result.stderr
+    assert "removing" not in result.stdout and "creating" not in result.stdout
+    assert stamp.exists()
 
 
 def test_a_broken_venv_is_removed_not_reused(project):
@@ -51,13 +107,7 @@ def test_a_broken_venv_is_removed_not_reused(project):
 def test_a_venv_that_fails_half_way_is_removed(project):
     """An interpreter that passes the version check but whose `-m venv` dies after creating
     the folder (a full disk, say): no .venv remains for the next make to trust."""
-    fake = project / "fakepy"
-    fake.write_text(textwrap.dedent(f"""\
-        #!/bin/sh
-        if [ "$1" = "-m" ] && [ "$2" = "venv" ]; then mkdir -p "$3/bin"; exit 1; fi
-        exec {sys.executable} "$@"
-        """))
-    fake.chmod(0o755)
+    fake = _fake_python(project, f"{sys.version_info[0]}.{sys.version_info[1]}")
     result = _make(project, str(fake))
     assert result.returncode != 0 and "creating .venv" in result.stdout
     assert not (project / ".venv").exists()
@@ -87,8 +137,8 @@ def test_readme_fmpy_snippet_gives_a_row_every_0p01_s(fmu_dir):
 
 
 def test_the_readme_snippet_needs_no_scipy(fmu_dir, tmp_path):
-    """The FMUs import numpy only: the snippet runs in an interpreter that cannot import
-    scipy."""
+    """The FMUs import neither numpy nor scipy (fmpy itself needs numpy): the snippet runs
+    in an interpreter that cannot import scipy."""
     block = _blocker(tmp_path, "scipy")
     code = _snippet().replace('"fmus/', f'"{fmu_dir.as_posix()}/') + "\nprint(len(result))\n"
     run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
