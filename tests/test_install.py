@@ -30,7 +30,9 @@ def project(tmp_path) -> Path:
 
 def _make(folder: Path, python: str | None, target: str = "venv") -> subprocess.CompletedProcess:
     """make [PYTHON=python] target (no PYTHON at all for None)."""
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHON", "VENV")}
+    # nothing from an outer make (`make PYTHON=... test` passes PYTHON down in MAKEFLAGS)
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("PYTHON", "VENV", "MAKEFLAGS", "MFLAGS", "MAKELEVEL", "MAKEOVERRIDES")}
     return subprocess.run(["make"] + ([f"PYTHON={python}"] if python else []) + [target],
                           cwd=folder, capture_output=True, text=True, timeout=300, env=env)
 
