@@ -44,7 +44,7 @@ def wall(argv: list[str], rounds: int) -> tuple[float, list[float]]:
 def warm(rounds: int) -> dict:
     from cruisefmu.api import simulate
     from cruisefmu.cosim.master import Master
-    from cruisefmu.cosim.scenario import load
+    from cruisefmu.api import load_scenario as load
     from cruisefmu.cosim.system import build_system
 
     sc = load(SCENARIO)
@@ -120,7 +120,7 @@ the API itself adds. A run imports {modules} modules; of python-control, matplot
 design stack (`cruisefmu.studies.design`, `cruisefmu.flight.plant`) it imports:
 {', '.join(heavy) if heavy else 'none'}.
 """
-    from docsections import write_section
+    from cruisefmu.studies.docs_sections import write_section
     write_section(args.out, "startup", body)
     print(body)
     return 0

@@ -10,6 +10,7 @@ import pytest
 import cruisefmu
 from cruisefmu.api import SystemBuilder, open_system, simulate
 from cruisefmu.cosim import initializers
+from cruisefmu.flight import INITIALIZERS
 from cruisefmu.cosim.algorithms import ALGORITHMS, GaussSeidel, Jacobi
 from cruisefmu.cosim.events import TimedEvent
 from cruisefmu.cosim.instance import InstancePool
@@ -142,6 +143,7 @@ def test_initialization_reports_values_that_do_not_settle(fmu_dir):
     b = SystemBuilder("loop", stop_time_s=0.02).add("ap", fmu_dir / "Autopilot.fmu",
                                                     parameter_file=design)
     b.connect("ap.elevator_cmd_rad", "ap.theta_rad")
+    b.algorithm(iterate_loops=True)  # else refused before the run (tests/test_master_checks.py)
     m = open_system(b)
     try:
         assert any("did not settle" in w and "ap.elevator_cmd_rad" in w for w in m.state.warnings)
@@ -170,7 +172,7 @@ def test_builder_errors_name_the_system_and_the_value(fmu_dir):
         b.connect("e.throttle_norm", "e.airspeed_mps").system()
 
 
-def test_initializers_are_plug_ins_selected_by_the_scenario():
-    assert "trim" in initializers.registered()
-    assert initializers.get("trim").__name__ == "TrimInitializer"
+def test_initializers_are_plug_ins_passed_in_not_registered():
+    assert initializers.load_plugin(INITIALIZERS["trim"]).__name__ == "TrimInitializer"
+    assert not hasattr(initializers, "register")  # nothing registers itself at import
     assert {GaussSeidel.name, Jacobi.name} == set(ALGORITHMS)

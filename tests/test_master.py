@@ -8,22 +8,26 @@ import numpy as np
 import pytest
 
 from cruisefmu.flight import monolithic
+from cruisefmu.studies import convergence
 from cruisefmu.errors import UserError
 from cruisefmu.cosim.master import Master, initial_values, record_ports
+from cruisefmu.cosim.observers import CallbackObserver
 from cruisefmu.flight.plant import Aircraft
-from cruisefmu.cosim.results import read_results, run_scenario
-from cruisefmu.cosim.scenario import Port, load
+from cruisefmu.cosim.results import read_results
+from cruisefmu.cosim.run_folder import run_into
+from cruisefmu.cosim.records import Port
+from cruisefmu.api import load_scenario as load
 from cruisefmu.cosim.system import build_system
 from cruisefmu.flight.trim import trim
 
-from scenario_files import OPEN_LOOP, copy_scenario, write_scenario
+from helpers.scenario_files import OPEN_LOOP, copy_scenario, write_scenario
 
 
 def run_rows(scenario):
     """Run in memory: (state, ports, array of [t, values...])."""
     system = build_system(scenario)
     rows = []
-    state = Master(system).run(lambda t, row: rows.append([t] + row))
+    state = Master(system).run([CallbackObserver(lambda t, row: rows.append([t] + row))])
     return state, record_ports(system), np.array(rows)
 
 
@@ -163,7 +167,8 @@ def test_failure_mid_run_keeps_the_results(open_loop, tmp_path):
     sc = (open_loop.with_stop_time(5.0).with_setting(Port("airframe", "altitude_start_m"), 10985.0)
           .with_setting(Port("airframe", "altitude_max_m"), 11000.0)
           .with_setting(Port("airframe", "theta_start_rad"), 0.4))
-    state, out = run_scenario(sc, tmp_path / "run", progress=False)
+    out = tmp_path / "run"
+    state = run_into(build_system(sc), out, progress=False).state
     assert state.status == "failed"
     assert "instance 'airframe'" in state.message and "discard" in state.message
     assert "11000" in state.message                       # the FMU's own log message
@@ -199,7 +204,7 @@ def test_monolithic_commands():
 
 
 def _check_convergence(points, absolute=1e-4):
-    orders = monolithic.observed_orders(points)
+    orders = convergence.observed_orders(points)
     errors = [p.error for p in points]
     assert all(a > b for a, b in zip(errors, errors[1:])), errors
     assert all(0.7 < q < 2.5 for q in orders), orders
@@ -213,7 +218,7 @@ def _check_convergence(points, absolute=1e-4):
 def test_cosimulation_converges_to_the_monolithic_model(open_loop):
     """Elevator doublet (-2, +2 deg about the trim, 1 s each) on the open loop,
     4 s, communication steps 0.04 ... 0.005 s (docs/master.md)."""
-    points, mono = monolithic.convergence(open_loop.with_stop_time(4.0), "complex")
+    points, mono = convergence.convergence(open_loop.with_stop_time(4.0), "complex")
     orders = _check_convergence(points)
     assert np.ptp(mono["theta_rad"]) > math.radians(2.0)  # a real manoeuvre, not a trim hold
     print("errors", [f"{p.step_s:g}: {p.error:.3g}" for p in points], "orders", orders)
@@ -225,7 +230,7 @@ def test_cosimulation_converges_to_the_monolithic_model(open_loop):
 def test_cosimulation_converges_long(open_loop, fmu_dir, engine, fmu, method):
     sc = open_loop.with_fmu("engine", fmu_dir / fmu).with_stop_time(20.0)
     sc = replace(sc, algorithm=replace(sc.algorithm, method=method))
-    points, _ = monolithic.convergence(sc, engine)
+    points, _ = convergence.convergence(sc, engine)
     _check_convergence(points, absolute=1e-3)
 
 

@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 from cruisefmu.studies import experiments as ex
-from cruisefmu.studies.paper import DESIGNS, FLOWN, run_study
+from cruisefmu.studies.paper.study import run_study
+from cruisefmu.studies.paper_data import DESIGNS, FLOWN
 
 ROOT = Path(__file__).parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -68,7 +69,7 @@ def test_every_figure_exists_as_png_and_svg_with_reference_lines(study):
 
 
 def test_throttle_commands_and_the_throttle_axis_stay_within_the_actuator_range(study):
-    from cruisefmu.studies.plots import build_commands
+    from cruisefmu.flight.figures import build_commands
     out, metrics = study
     for key, designed, flown, r in _runs(metrics):
         assert 0.0 <= r["peak_throttle_command"] <= 1.0, (key, designed, flown)
@@ -170,9 +171,11 @@ def test_experiment1_readings_are_all_run(study):
 
 
 def test_docs_validation_carries_the_generated_numbers_of_the_study(study):
-    from cruisefmu.studies.report import validation_markdown
+    from cruisefmu.studies.docs import VALIDATION_DOC, VALIDATION_SECTION, validation_markdown
+    from cruisefmu.studies.docs_sections import read_section
     _, metrics = study
-    assert validation_markdown(metrics) in (ROOT / "docs" / "validation.md").read_text()
+    expected = validation_markdown(metrics).rstrip() + "\n"
+    assert read_section(VALIDATION_DOC, VALIDATION_SECTION) == expected
 
 
 @pytest.mark.slow

@@ -8,12 +8,12 @@ import pytest
 
 from cruisefmu.api import simulate
 from cruisefmu.cli import main
-from cruisefmu.cosim.scenario import load
-from cruisefmu.cosim.ssp import export_ssp
-from cruisefmu.cosim.ssp_read import read_ssp
+from cruisefmu.api import load_scenario as load
+from cruisefmu.cosim.ssp.write import export_ssp
+from cruisefmu.cosim.ssp.read import read_ssp
 from cruisefmu.errors import UserError
 
-from scenario_files import copy_scenario
+from helpers.scenario_files import copy_scenario
 
 SSD = """<?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
