@@ -52,7 +52,7 @@ def closed_loop(A, B, p: AutopilotParams, elevator_tau=actuators.ELEVATOR.time_c
     (n_g, d_g), (n_v, d_v) = p.gamma_tf, p.speed_tf
     comp_g = control.tf2ss(control.tf(n_g, d_g), inputs="e_g", outputs="v_e", name="comp_g")
     comp_v = control.tf2ss(control.tf(n_v, d_v), inputs="e_V", outputs="v_t", name="comp_v")
-    K = p.gains()
+    K = np.array(p.gain_rows)
     # controller statics: e_g = g_ref - (theta - alpha); e_V = V_ref - V;
     # u_cmd = v - K [V - V_ref, alpha, q, theta - g_ref]
     D = np.zeros((4, 8))  # outputs e_g, e_V, de_cmd, dt_cmd ; inputs V_ref, g_ref, V, alpha, q, theta, v_e, v_t

@@ -12,9 +12,9 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from components.airframe import AirframeParams
-from components.engines import (ComplexEngineParams, engine_points, fit_propeller, make_engine,
-                                read_table)
+from components.engines import ComplexEngineParams, make_engine
 
+from ...flight.engine_fits import engine_points, fit_propeller, table
 from ...flight.figures import (STYLES, _save, _style, commands_figure, outputs_figure,
                                propulsion_figure)
 from ...flight.trim import TrimError, trim_airframe
@@ -99,9 +99,9 @@ def propeller_figure(path, params=None, altitude_m: float = CRUISE_ALTITUDE_M,
     """Paper Fig. 2 as used: the chart's C_T, C_P and eta against J, the fitted range and
     the cubics f1 (J of C_P) and f2 (eta of J), and the engine points at ``altitude_m``."""
     params = params or ComplexEngineParams()
-    chart = read_table(params.propeller_chart)
+    chart = table(params.propeller_chart)
     fits = fit_propeller(params)
-    points = engine_points(params, fits, read_table(params.engine_table), altitude_m)
+    points = engine_points(params, fits, table(params.engine_table), altitude_m)
     j, ct, cp, eta = chart[:, 0], chart[:, 1], chart[:, 2], chart[:, 3]
     fig = Figure(figsize=(10, 4.4))
     ax_c, ax_e = fig.subplots(1, 2)
@@ -115,7 +115,7 @@ def propeller_figure(path, params=None, altitude_m: float = CRUISE_ALTITUDE_M,
     ax_e.plot(js, np.polyval(fits.efficiency_of_j, js), color=STYLES[2][0], lw=1.4,
               label="f2: eta(J) fit (Eqs 6, 8)")
     used = points.weight > 0
-    n = np.asarray(read_table(params.engine_table)[:, 0]) / 60.0
+    n = table(params.engine_table)[:, 0] / 60.0
     j_points = points.speed_mps / (n * params.propeller_diameter_m)
     ax_e.plot(j_points[used], points.efficiency[used], "^", color=STYLES[3][0], ms=6,
               label=f"engine points at {altitude_m:g} m")
