@@ -1,6 +1,6 @@
 """Today's FMUs and engine models give the outputs they gave when the FMUs imported
 numpy (main at 9cb2642, tests/data/outputs_9cb2642.json, written by
-tests/reference_outputs.py from a checkout of that commit) to 1e-12 relative.
+tests/helpers/reference_outputs.py from a checkout of that commit) to 1e-12 relative.
 
 The default complex engine reads the fits that numpy computed (components/data), so
 its outputs are the same bits; the autopilot's discretization and the fits for
@@ -12,9 +12,8 @@ import json
 import math
 from pathlib import Path
 
-import pytest
 
-import reference_outputs
+from helpers import reference_outputs
 
 RECORD = json.loads((Path(__file__).with_name("data") / "outputs_9cb2642.json").read_text())
 RELATIVE = 1e-12

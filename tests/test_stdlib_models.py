@@ -2,7 +2,7 @@
 on every CPython from 3.9 on (CONTRACTS.md rule 5), giving the same numbers in each.
 
 Two checks: the imports of every module under components/ (parsed, so an import inside
-a function counts too), and tests/model_check.py, which runs every model function,
+a function counts too), and tests/helpers/model_check.py, which runs every model function,
 under each CPython on the machine with no site-packages and numpy hidden."""
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 COMPONENTS = ROOT / "components"
-CHECK = Path(__file__).with_name("model_check.py")
+CHECK = Path(__file__).parent / "helpers" / "model_check.py"
 # the slaves are pythonfmu classes: pythonfmu (pure Python) travels with the FMU
 ALLOWED = {"components/slaves": {"pythonfmu"}}
 VERSIONS = ("3.9", "3.10", "3.11", "3.12", "3.13")

@@ -26,7 +26,7 @@ from pathlib import Path
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 ENGINE_GRID = [(throttle, airspeed, altitude) for altitude in (-2000.0, -350.0, 0.0, 1234.5, 2438.0, 6000.0, 11000.0)
                for airspeed in (0.0, 4.0, 12.5, 20.0, 37.0, 54.0, 71.3, 90.0, 110.0)
                for throttle in (0.0, 0.35, 1.0)]
