@@ -124,7 +124,7 @@ def test_a_hand_written_package_runs(tmp_path, fmu_dir):
     ("unknown element", "Connection 1: unknown element 'middle'"),
     ("integer value", "parameter 'left.altitude_m': only Real values are supported, got Integer"),
     ("no ssd", "system structure SystemStructure.ssd is not in the package"),
-    ("not a zip", "not an SSP package"),
+    ("not a zip", "not a readable SSP package"),
 ])
 def test_a_bad_package_is_one_line_naming_the_element(case, expected, tmp_path, fmu_dir, capsys):
     path = tmp_path / "bad.ssp"

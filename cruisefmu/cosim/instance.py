@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import ctypes
 import shutil
+import tempfile
 from collections import deque
 
-from fmpy import extract
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2ValueReference)
 
 from ..errors import CruisefmuError
+from .archive import unpack_fmu
 from .fmi2 import DISCARD, FATAL, Calls, status_name
 
 
@@ -70,9 +71,11 @@ class Instance:
         info = system.fmus[name]
         self.name, self.info = name, info
         self.messages: deque[str] = deque(maxlen=200)
-        try:
-            self.unzipdir = extract(str(info.path))
+        self.unzipdir = tempfile.mkdtemp(prefix="cruisefmu_fmu_")
+        try:  # checked member by member (docs/security.md), not fmpy's extract
+            unpack_fmu(info.path, self.unzipdir, info.path.name)
         except Exception as exc:
+            self.cleanup()
             raise SimulationError(f"instance {name!r}: cannot unpack {info.path.name}: {exc}") from None
         md = info.description
         try:

@@ -27,6 +27,7 @@ from pathlib import Path
 from fmpy import read_model_description
 
 from ..errors import UserError
+from .archive import check_fmu
 from .records import Port, Scenario
 from .scenario_file import require_file
 
@@ -66,7 +67,8 @@ class FmuInfo:
 
 # Keyed by path, size and modification time: a sweep worker reads each FMU file once.
 @lru_cache(maxsize=64)
-def _model_description(path: str, size: int, mtime_ns: int):
+def _model_description(path: str, size: int, mtime_ns: int, label: str):
+    check_fmu(path, label)  # its archive and XML, before fmpy (lxml) reads it (docs/security.md)
     return read_model_description(path, validate=False)
 
 
@@ -83,7 +85,9 @@ def read_fmu(path: Path, instance: str, where: str | None = None) -> FmuInfo:
                  " (run 'cruisefmu build' first)" if path.parent.name == "fmus" else "")
     try:
         stat = path.stat()
-        md = _model_description(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
+        md = _model_description(str(path.resolve()), stat.st_size, stat.st_mtime_ns, str(path))
+    except UserError as exc:
+        raise UserError(f"{w}: {exc}") from None
     except Exception as exc:  # BadZipFile, KeyError, XML errors; fmpy raises bare Exception
         reason = " ".join(str(exc).split()) or type(exc).__name__
         raise UserError(f"{w}: {path} is not a readable FMU ({reason})") from None

@@ -11,29 +11,34 @@ allows for outputs depending on inputs. Each query is a few FMI calls.
 from __future__ import annotations
 
 import shutil
+import tempfile
 
-from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from components.engines import EngineOutput, check_inputs
 from components.ports import ENGINE_INPUTS, ENGINE_OUTPUTS, ENGINE_REQUIRED, ENGINE_THROTTLE_START, names
 
+from ..cosim.archive import unpack_fmu
+from ..cosim.system import read_fmu
 from ..errors import UserError
 
 
 class FmuEngine:
     def __init__(self, path):
-        try:
-            md = read_model_description(str(path), validate=False)
-        except Exception as exc:
-            raise UserError(f"{path}: not a readable FMU ({exc})") from None
-        self.variables = {v.name: v for v in md.modelVariables}
+        info = read_fmu(path, "engine", f"--engine-fmu {path}")  # its archive and XML checked
+        md = info.description
+        self.variables = info.variables
         for name in ENGINE_REQUIRED:
             if name not in self.variables:
                 raise UserError(f"{path}: engine FMU has no variable {name!r} "
                                 "(expected the engine port contract, see README)")
         self.path = path
-        self._dir = extract(str(path))
+        self._dir = tempfile.mkdtemp(prefix="cruisefmu_fmu_")
+        try:
+            unpack_fmu(path, self._dir)
+        except BaseException:
+            shutil.rmtree(self._dir, ignore_errors=True)
+            raise
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._dir,
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName="engine")
         self.fmu.instantiate()

@@ -18,13 +18,14 @@ import atexit
 import math
 import shutil
 import tempfile
-import zipfile
 from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
 
 from ...errors import UserError
+from ..archive import SafeArchive
 from ..records import (METHODS, Algorithm, Connection, InstanceSpec, Port, Reference, Scenario,
                        check_times)
+from ..xml_input import parse_xml
 from .schema import ANNOTATION_TYPE, NS
 
 DEFAULT_STEP_S = 0.01
@@ -53,35 +54,33 @@ def _number(text, where: str) -> float:
 
 
 class _Package:
+    """The package's archive, every member checked on opening (``cruisefmu.cosim.archive``);
+    members are unpacked one by one, when needed, into a temporary folder of its own."""
+
     def __init__(self, path: Path):
         self.path = path
-        try:
-            self.zip = zipfile.ZipFile(path)
-        except FileNotFoundError:
-            raise UserError(f"{path}: SSP package not found") from None
-        except (zipfile.BadZipFile, OSError) as exc:
-            raise UserError(f"{path}: not an SSP package (a zip file): {exc}") from None
-        self.names = set(self.zip.namelist())
+        self.archive = SafeArchive(path, str(path), "SSP package")
         self.folder = Path(tempfile.mkdtemp(prefix="cruisefmu_ssp_"))
         _extracted.append(str(self.folder))
+        self.unpacked: dict[str, Path] = {}
+
+    def discard(self) -> None:
+        """Remove what was unpacked (the package was refused)."""
+        self.archive.close()
+        shutil.rmtree(self.folder, ignore_errors=True)
 
     def xml(self, name: str, what: str) -> ET.Element:
-        if name not in self.names:
+        if name not in self.archive.members:
             raise UserError(f"{self.path}: {what} {name} is not in the package")
-        try:
-            return ET.fromstring(self.zip.read(name))
-        except ET.ParseError as exc:
-            raise UserError(f"{self.path}: {name}: not valid XML ({exc})") from None
+        return parse_xml(self.archive.read(name), f"{self.path}: {name}")
 
     def file(self, name: str, where: str) -> Path:
-        member = str(PurePosixPath(name))
-        if member not in self.names:
+        member = str(PurePosixPath(name))  # "./resources/x.fmu" is "resources/x.fmu"
+        if member not in self.archive.members:
             raise UserError(f"{where}: source {name!r} is not in the package {self.path.name}")
-        target = self.folder / member
-        if not target.exists():
-            target.parent.mkdir(parents=True, exist_ok=True)
-            target.write_bytes(self.zip.read(member))
-        return target
+        if member not in self.unpacked:
+            self.unpacked[member] = self.archive.extract(member, self.folder)
+        return self.unpacked[member]
 
 
 def _refuse(where: str, element: ET.Element) -> UserError:
@@ -121,6 +120,16 @@ def read_ssp(path: Path | str) -> Scenario:
 
     path = Path(path)
     pkg = _Package(path)
+    try:
+        scenario = _read(pkg, path, read_fmu)
+    except BaseException:
+        pkg.discard()
+        raise
+    pkg.archive.close()
+    return scenario
+
+
+def _read(pkg: _Package, path: Path, read_fmu) -> Scenario:
     root = pkg.xml("SystemStructure.ssd", "system structure")
     if _local(root.tag) != "SystemStructureDescription":
         raise UserError(f"{path}: SystemStructure.ssd: expected <SystemStructureDescription>, got "
