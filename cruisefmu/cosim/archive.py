@@ -157,7 +157,10 @@ class SafeArchive:
                 self.extract(name, folder)
         except BaseException:
             for entry in folder.iterdir():
-                shutil.rmtree(entry) if entry.is_dir() and not entry.is_symlink() else entry.unlink()
+                if entry.is_dir() and not entry.is_symlink():
+                    shutil.rmtree(entry)
+                else:
+                    entry.unlink()
             raise
         return folder
 
@@ -175,7 +178,10 @@ class SafeArchive:
                 written += len(chunk)
                 if written > info.file_size:  # zipfile stops at the declared size; never trust it
                     raise self._refuse(info.filename, "its data is longer than it declares")
-                out.append(chunk) if dst is None else dst.write(chunk)
+                if dst is None:
+                    out.append(chunk)
+                else:
+                    dst.write(chunk)
         except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError) as exc:
             raise self._refuse(info.filename, f"its data is corrupt ({exc})") from None
         return b"".join(out) if dst is None else None
