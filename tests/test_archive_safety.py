@@ -19,7 +19,7 @@ from cruisefmu.cosim import archive
 from cruisefmu.cosim.archive import SafeArchive, name_problem, unpack_fmu
 from cruisefmu.errors import UserError
 
-from scenario_files import copy_scenario
+from helpers.scenario_files import copy_scenario
 
 AIRFRAME = "resources/Airframe.fmu"
 
