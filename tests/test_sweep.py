@@ -1,11 +1,7 @@
 """Sweeps: file checks, case generation, failed runs recorded, resume, plots, Dask workers.
 The sweeps run on the session's one LocalCluster (``dask_client``, tests/conftest.py)."""
 import csv
-import os
 import shutil
-import socket
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -19,6 +15,8 @@ from cruisefmu.studies.sweep.executor import run_sweep
 from cruisefmu.studies.sweep.plots import axis_label, write_plots
 from cruisefmu.studies.sweep.spec import METRICS, case_id, load_sweep
 from cruisefmu.studies.sweep.summary import columns
+
+from helpers.dask_processes import dask_processes, free_port
 
 SCENARIOS = Path(__file__).parents[1] / "scenarios"
 
@@ -337,45 +335,11 @@ def test_plots_label_units_share_one_legend_and_skip_single_valued_axes(base, tm
 
 
 # ------------------------------------------------------------------ real Dask scheduler
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture()
 def dask_cluster(tmp_path):
     """`dask scheduler` and two `dask worker` processes on 127.0.0.1, stopped afterwards."""
-    dask = Path(sys.executable).with_name("dask")
-    port = _free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    logs = [open(tmp_path / f"dask{k}.log", "w") for k in range(3)]
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parents[1])}
-    procs = [subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--no-dashboard"], stdout=logs[0], stderr=subprocess.STDOUT, env=env)]
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=1).close()
-            break
-        except OSError:
-            time.sleep(0.2)
-    procs += [subprocess.Popen([str(dask), "worker", address, "--nthreads", "1", "--nworkers", "1",
-                                "--no-dashboard", "--no-nanny", "--host", "127.0.0.1"], stdout=log,
-                               stderr=subprocess.STDOUT, env=env) for log in logs[1:]]
-    try:
+    with dask_processes(tmp_path, workers=2) as address:
         yield address
-    finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in reversed(procs):
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
-        for log in logs:
-            log.close()
 
 
 def test_a_real_scheduler_with_two_workers_gives_the_local_cluster_summary(base, tmp_path, dask_cluster):
@@ -397,7 +361,7 @@ def test_a_real_scheduler_with_two_workers_gives_the_local_cluster_summary(base,
 
 def test_an_unreachable_scheduler_fails_within_the_connect_timeout_with_one_line(base, tmp_path,
                                                                                   capsys):
-    address = f"tcp://127.0.0.1:{_free_port()}"   # nothing listens there
+    address = f"tcp://127.0.0.1:{free_port()}"   # nothing listens there
     path = _envelope(base, [50.0], [0.0], name="u")
     started = time.monotonic()
     status, stdout, err = _cli(capsys, "sweep", path, "--scheduler", address, "--connect-timeout", 2,

@@ -55,16 +55,21 @@ def cmd_paper(args) -> None:
 def cmd_sweep(args) -> int:
     from pathlib import Path
     from ..studies.sweep.executor import run_sweep
+    from ..studies.sweep.security import cluster_security, open_network_warning
     from ..studies.sweep.spec import load_sweep
     if args.workers < 1:
         raise UserError(f"--workers {args.workers}: expected a whole number >= 1")
     if not (args.connect_timeout > 0 and math.isfinite(args.connect_timeout)):
         raise UserError(f"--connect-timeout {args.connect_timeout:g}: expected a number of seconds > 0")
+    security = cluster_security(args.scheduler, args.tls_ca_file, args.tls_cert, args.tls_key)
+    warning = open_network_warning(args.scheduler)
+    if warning:
+        print(f"cruisefmu sweep: {warning}", file=sys.stderr)
     sweep = load_sweep(args.sweep)
     out = Path(args.out) if args.out else Path("out") / "sweeps" / sweep.name
     counts = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler,
                        progress=not args.quiet, retry_failed=args.retry_failed,
-                       connect_timeout_s=args.connect_timeout)
+                       connect_timeout_s=args.connect_timeout, security=security)
     summary = out / "summary.csv"
     print(f"summary: {summary} ({counts['total']} runs: {counts['completed']} completed, "
           f"{counts['failed']} failed, {counts['terminated']} terminated; {counts['ran']} run now, "
@@ -110,7 +115,14 @@ def add_sweep(sub) -> None:
     p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (docs/sweeps.md)")
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     p.add_argument("--scheduler", metavar="ADDRESS",
-                   help="an existing Dask scheduler instead, e.g. tcp://127.0.0.1:8786")
+                   help="an existing Dask scheduler instead, e.g. tls://HOST:8786 (with the "
+                        "--tls options) or tcp://127.0.0.1:8786 (docs/security.md)")
+    p.add_argument("--tls-ca-file", metavar="CA.pem",
+                   help="the CA that signed the cluster's certificates (tls:// only)")
+    p.add_argument("--tls-cert", metavar="CERT.pem", help="this client's certificate (tls:// only)")
+    p.add_argument("--tls-key", metavar="KEY.pem",
+                   help="this client's private key (tls:// only; default: in --tls-cert); "
+                        "without the --tls options, Dask's distributed.comm.tls configuration")
     p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
                    help="seconds to wait for the scheduler and its first worker (default 10)")
     p.add_argument("--out", metavar="DIR", help="output folder (default out/sweeps/<name>)")

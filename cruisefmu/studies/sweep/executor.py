@@ -29,13 +29,22 @@ from .summary import columns, compact, finished_runs, latest_rows, prepare_outpu
 DEFAULT_CONNECT_TIMEOUT_S = 10.0
 
 
-def connect(scheduler: str, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S):
+def connect(scheduler: str, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S, security=None):
     """A Client of the cluster at ``scheduler`` with at least one worker, or a one-line
-    UserError after ``timeout_s`` (no scheduler answering, or one without workers)."""
+    UserError after ``timeout_s`` (no scheduler answering, a TLS handshake refused, or a
+    scheduler without workers). ``security``: a ``distributed.security.Security`` for a
+    tls:// scheduler (``security.cluster_security``), None for Dask's configured default."""
     try:
-        client = Client(scheduler, timeout=timeout_s)
+        client = Client(scheduler, timeout=timeout_s, security=security)
     except (OSError, TimeoutError, ValueError, TypeError) as exc:
         cause = " ".join(str(exc).split()) or type(exc).__name__
+        if any(word in cause for word in ("SSL", "TLS", "certificate")):
+            raise UserError(f"--scheduler {scheduler}: the TLS handshake failed: the cluster did "
+                            f"not accept this client's certificate, or its own is not signed by "
+                            f"--tls-ca-file ({cause})") from None
+        if scheduler.startswith("tcp://") and "reset by peer" in cause:
+            cause += ("; a TLS scheduler closes plain tcp:// connections: try tls:// with the "
+                      "certificate options")
         raise UserError(f"--scheduler {scheduler}: no Dask scheduler answered within "
                         f"{timeout_s:g} s (--connect-timeout): {cause}") from None
     try:
@@ -71,12 +80,13 @@ def local_client(workers: int):
 
 
 @contextmanager
-def _cluster_for(client, workers: int, scheduler: str | None, connect_timeout_s: float):
+def _cluster_for(client, workers: int, scheduler: str | None, connect_timeout_s: float,
+                 security=None):
     """The given client (left open), else one of the scheduler's or of a new local cluster."""
     if client is not None:
         yield client
     elif scheduler:
-        made = connect(scheduler, connect_timeout_s)
+        made = connect(scheduler, connect_timeout_s, security)
         try:
             yield made
         finally:
@@ -88,11 +98,12 @@ def _cluster_for(client, workers: int, scheduler: str | None, connect_timeout_s:
 
 def run_sweep(sweep: Sweep, out_dir: Path | str, client=None, workers: int = 2,
               scheduler: str | None = None, progress: bool = True, retry_failed: bool = False,
-              connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S) -> dict:
+              connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S, security=None) -> dict:
     """Run every unfinished case (and the failed ones again with ``retry_failed``) on
     ``client`` (a dask.distributed Client, left open), or without one on a cluster made for
-    the runs, none when no run is left: the scheduler at ``scheduler``, else a LocalCluster
-    of ``workers`` processes. Returns counts: ``total``, ``skipped``, ``ran`` in this call,
+    the runs, none when no run is left: the scheduler at ``scheduler`` (through ``security``,
+    a ``distributed.security.Security``, for tls://), else a LocalCluster of ``workers``
+    processes. Returns counts: ``total``, ``skipped``, ``ran`` in this call,
     and over the whole summary (runs of earlier calls included) ``completed``, ``failed``,
     ``terminated``."""
     out_dir = Path(out_dir)
@@ -105,7 +116,7 @@ def run_sweep(sweep: Sweep, out_dir: Path | str, client=None, workers: int = 2,
               "retried": len(set(map(case_id, todo)) & set(latest_rows(summary)))}
     started = time.perf_counter()
     if todo:
-        with _cluster_for(client, workers, scheduler, connect_timeout_s) as runner:
+        with _cluster_for(client, workers, scheduler, connect_timeout_s, security) as runner:
             runner.run(warm_up, sweep)  # every worker loads the FMUs once, before the runs
             counts["cluster_start_s"] = time.perf_counter() - started
             counts["workers"] = len(runner.scheduler_info().get("workers", {}))
@@ -134,5 +145,5 @@ def run_sweep(sweep: Sweep, out_dir: Path | str, client=None, workers: int = 2,
     write_plots(sweep, out_dir)
     (out_dir / "sweep.json").write_text(json.dumps(
         {"sweep": str(sweep.path), "base": str(sweep.base), "workers": workers,
-         "scheduler": scheduler, **counts}, indent=2) + "\n")
+         "scheduler": scheduler, "tls": security is not None, **counts}, indent=2) + "\n")
     return counts
