@@ -152,14 +152,18 @@ def test_a_package_declaring_more_than_the_limit_is_refused_unread(exported, san
 
 def test_a_member_that_really_expands_past_the_limit_is_not_unpacked(exported, sandbox, capsys,
                                                                       monkeypatch):
-    """An honest deflated member of 3 MiB of zeros (3 kB packed) against a 2 MiB limit."""
-    monkeypatch.setattr(archive, "MAX_TOTAL_BYTES", 2 * 1024 ** 2)
+    """An honest deflated member of 3 MiB of zeros (3 kB packed) where the limit leaves
+    2 MiB beyond what the package's own members hold."""
+    with zipfile.ZipFile(exported) as z:
+        own = sum(info.file_size for info in z.infolist())
+    limit = own + 2 * 1024 ** 2
+    monkeypatch.setattr(archive, "MAX_TOTAL_BYTES", limit)
     package = sandbox / "bomb.ssp"
     package.write_bytes(exported.read_bytes())
     with zipfile.ZipFile(package, "a", zipfile.ZIP_DEFLATED) as z:
         z.writestr("resources/zeros.bin", b"\0" * (3 * 1024 ** 2))
-    assert package.stat().st_size < 500_000
-    refused(package, sandbox, capsys, "expand to more than 2097152 bytes")
+    assert package.stat().st_size - exported.stat().st_size < 500_000
+    refused(package, sandbox, capsys, "'resources/zeros.bin'", f"expand to more than {limit} bytes")
 
 
 def test_a_member_longer_than_it_declares_is_refused_and_removed(exported, sandbox, capsys):
