@@ -128,12 +128,27 @@ def test_help_does_not_import_the_numerical_stack(argv):
     assert res.stdout.strip().splitlines()[-1] == "[]"
 
 
-def test_a_run_imports_neither_control_nor_the_design_stack(tmp_path, fmu_dir):
-    scenario = copy_scenario("velocity_step", tmp_path, fmu_dir)
-    code = ("import sys\nfrom cruisefmu.cli import main\nstatus = main(['run', %r, '--stop-time', "
-            "'0.1', '--quiet', '--no-plots', '--out', %r])\nprint(status, sorted(m for m in "
-            "('control', 'matplotlib', 'cruisefmu.studies.design', 'cruisefmu.flight.plant', "
-            "'cruisefmu.flight.linearize') if m in sys.modules))"
-            % (str(scenario), str(tmp_path / "o")))
+HEAVY = ("scipy", "control", "matplotlib", "cruisefmu.studies.design", "cruisefmu.flight.plant",
+         "cruisefmu.flight.linearize")
+
+
+def _heavy_imports(argv, heavy=HEAVY) -> str:
+    """'<exit status> [the heavy modules imported]' of main(argv) in a fresh interpreter."""
+    code = ("import sys\nfrom cruisefmu.cli import main\nstatus = main(%r)\nprint(status, "
+            "sorted(m for m in %r if m in sys.modules))" % (list(argv), heavy))
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
-    assert res.stdout.strip().splitlines()[-1] == "0 []", res.stderr[-1500:]
+    assert res.returncode == 0, res.stderr[-1500:]
+    return res.stdout.strip().splitlines()[-1]
+
+
+def test_a_run_imports_neither_scipy_nor_control_nor_the_design_stack(tmp_path, fmu_dir):
+    """The trim is numpy only (cruisefmu.flight.solve): a run starts without scipy."""
+    scenario = copy_scenario("velocity_step", tmp_path, fmu_dir)
+    argv = ["run", str(scenario), "--stop-time", "0.1", "--quiet", "--no-plots",
+            "--out", str(tmp_path / "o")]
+    assert _heavy_imports(argv) == "0 []"
+
+
+@pytest.mark.parametrize("argv", [["trim"], ["table4"]])
+def test_trim_and_table4_import_neither_scipy_nor_control(argv):
+    assert _heavy_imports(argv, ("scipy", "control", "matplotlib")) == "0 []"

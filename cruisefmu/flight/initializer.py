@@ -82,7 +82,8 @@ class TrimInitializer(Initializer):
     def start_values(self, master) -> tuple[dict, dict]:
         from components import airframe as af
 
-        from .trim import throttle_for_thrust, trim_airframe
+        from .solve import bracketed_root
+        from .trim import TrimError, throttle_for_thrust, trim_airframe
 
         system, instances = master.system, master.instances
         airframe_params = system.parameters[self.airframe]
@@ -103,8 +104,13 @@ class TrimInitializer(Initializer):
         throttle = throttle_for_thrust(a.thrust_N, full, self.airspeed_mps, self.altitude_m,
                                        self.flight_path_rad)
         if abs(thrust(throttle) - a.thrust_N) > 1e-6 * max(1.0, a.thrust_N):  # nonlinear engine
-            from scipy.optimize import brentq
-            throttle = brentq(lambda d: thrust(d) - a.thrust_N, 0.0, 1.0, xtol=1e-14)
+            try:
+                throttle = bracketed_root(lambda d: thrust(d) - a.thrust_N, 0.0, 1.0, xtol=1e-14)
+            except ValueError:
+                raise TrimError(f"no trim at {self.airspeed_mps:g} m/s, {self.altitude_m:g} m: "
+                                f"engine {self.engine!r} gives {thrust(0.0):.6g} N at throttle 0 "
+                                f"and {full:.6g} N at 1, no throttle gives the "
+                                f"{a.thrust_N:.6g} N needed") from None
         theta = a.alpha_rad + self.flight_path_rad
         af_, en = self.airframe, self.engine
         values = {

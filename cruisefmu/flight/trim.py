@@ -6,12 +6,12 @@ from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.optimize import root
 
 from components import airframe as af
 from components.atmosphere import check_altitude
 
 from ..errors import UserError
+from .solve import newton
 
 if TYPE_CHECKING:  # the plant imports python-control; a trimmed run never needs it
     from .plant import Aircraft
@@ -71,22 +71,21 @@ def trim_airframe(params: af.AirframeParams, airspeed_mps: float, altitude_m: fl
     _check_condition(airspeed_mps, altitude_m, flight_path_rad)
 
     def residual(z: np.ndarray) -> np.ndarray:
-        alpha, elevator, thrust = z
+        alpha, elevator, thrust = z.tolist()
         x = af.state_from_flight(airspeed_mps, alpha, alpha + flight_path_rad, altitude_m)
         dx = af.derivatives(x, thrust, elevator, 0.0, 0.0, params)
         return np.array([dx[af.U], dx[af.W], dx[af.Q]])
 
-    guess = np.array([0.02, -0.05, 0.05 * params.mass_kg * params.gravity_mps2])
-    sol = root(residual, guess, method="hybr", options={"xtol": 1e-13})
-    res = float(np.max(np.abs(residual(sol.x))))
-    if abs(sol.x[0]) > 0.35 and res <= 1e-8:
+    weight_N = params.mass_kg * params.gravity_mps2
+    sol = newton(residual, [0.02, -0.05, 0.05 * weight_N], typical=[0.1, 0.1, 0.1 * weight_N])
+    alpha = float(sol.x[0])
+    if abs(alpha) > 0.35 and sol.residual <= 1e-8:
         raise TrimError(f"no trim at {airspeed_mps:g} m/s, {altitude_m:g} m: the angle of attack would "
-                        f"be {math.degrees(sol.x[0]):.1f} deg, beyond the +-20 deg of the linear "
+                        f"be {math.degrees(alpha):.1f} deg, beyond the +-20 deg of the linear "
                         "aerodynamic model (speed too low)")
-    if res > 1e-8 or abs(sol.x[0]) > 0.35:
-        reason = " ".join(str(sol.message).split())
-        raise TrimError(f"no trim at {airspeed_mps:g} m/s, {altitude_m:g} m: {reason}")
-    return AirframeTrim(float(sol.x[0]), float(sol.x[1]), float(sol.x[2]), res)
+    if sol.residual > 1e-8 or abs(alpha) > 0.35:
+        raise TrimError(f"no trim at {airspeed_mps:g} m/s, {altitude_m:g} m: {sol.message}")
+    return AirframeTrim(alpha, float(sol.x[1]), float(sol.x[2]), sol.residual)
 
 
 def throttle_for_thrust(thrust_N: float, full_thrust_N: float, airspeed_mps: float,
