@@ -183,7 +183,8 @@ def _save(fig: Figure, path, svg: bool) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=110)
+    # zlib level 1: a third of the PNG encoder's time at level 6, files about 1.3 x larger
+    fig.savefig(path, dpi=110, pil_kwargs={"compress_level": 1})
     if svg:
         fig.savefig(path.with_suffix(".svg"), metadata={"Date": None})  # reproducible file
     return path
@@ -200,8 +201,26 @@ def _finish(fig: Figure, axes, path, title: str | None, svg: bool = False) -> Pa
         axes[0].legend(handles, labels, fontsize=8, loc="best")
     if title:
         fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
+    _layout(fig, axes, bool(title))
     return _save(fig, path, svg)
+
+
+# Fixed margins, inches: tick labels and a y label on the left of each panel, its title
+# above, the time label under the last row. tight_layout would measure every text first,
+# a whole extra draw of the figure (a third of the time a run's figures take).
+MARGINS_IN = {"left": 0.9, "right": 0.15, "bottom": 0.55, "top": 0.35, "suptitle": 0.3,
+              "wspace": 0.95, "hspace": 0.6}
+
+
+def _layout(fig: Figure, axes, title: bool) -> None:
+    rows, cols = axes[0].get_subplotspec().get_gridspec().get_geometry()
+    w, h = fig.get_size_inches()
+    m = MARGINS_IN
+    top = m["top"] + (m["suptitle"] if title else 0.0)
+    axis_w = (w - m["left"] - m["right"] - (cols - 1) * m["wspace"]) / cols
+    axis_h = (h - m["bottom"] - top - (rows - 1) * m["hspace"]) / rows
+    fig.subplots_adjust(left=m["left"] / w, right=1.0 - m["right"] / w, bottom=m["bottom"] / h,
+                        top=1.0 - top / h, wspace=m["wspace"] / axis_w, hspace=m["hspace"] / axis_h)
 
 
 def build_outputs(variants: dict, references: dict | None = None):
