@@ -8,12 +8,10 @@ Measures, on this machine and in one run:
    alternated with the same system as one monolithic in-process simulation
    (cruisefmu.flight.monolithic.simulate_closed_loop: same models, same sampled structure, no
    FMI): the floor; and the whole run as `cruisefmu run` does it, recording included;
-2. fmpy's own SSP master (fmpy.ssp.simulation.simulate_ssp) on the exported SSP of the
-   trimmed cruise, beside our master on the same system;
-3. the split of a communication step into model computation (the floor), slave
+2. the split of a communication step into model computation (the floor), slave
    bookkeeping (the slaves driven in-process), FMI calls (ctypes + pythonfmu's bridge,
    from a call that moves no variable) and master overhead; a cProfile of the loop;
-4. fmi2Reset against a fresh instantiation; sweep throughput with 1 and 2 workers,
+3. fmi2Reset against a fresh instantiation; sweep throughput with 1 and 2 workers,
    alternated, beside this machine's own 2-process scaling on pure Python work.
 """
 from __future__ import annotations
@@ -22,7 +20,6 @@ import argparse
 import cProfile
 import io
 import os
-import platform
 import pstats
 import statistics
 import sys
@@ -34,6 +31,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).parent))
+
+from bench_env import fmus_missing, machine  # noqa: E402
 
 from components.autopilot import AutopilotParams  # noqa: E402
 from cruisefmu.cosim.instance import Instance  # noqa: E402
@@ -47,19 +47,6 @@ from cruisefmu.cosim.system import build_system  # noqa: E402
 from cruisefmu.flight.trim import trim  # noqa: E402
 
 SCENARIOS = ROOT / "scenarios"
-
-
-def machine() -> str:
-    cpu = "unknown CPU"
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return (f"{cpu}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, "
-            f"Python {platform.python_version()}")
 
 
 def median_time(fn, repeats: int) -> tuple[float, list]:
@@ -244,24 +231,6 @@ def instructions_per_step(steps: tuple = (300, 600)) -> dict | None:
             for mode in ("cosim", "floor")}
 
 
-def fmpy_ssp(repeats: int):
-    from cruisefmu.cosim.ssp import export_ssp
-    from fmpy.ssp.simulation import simulate_ssp
-    from fmpy.ssp.ssd import read_ssd, read_ssv
-    import zipfile
-    sc = load(SCENARIOS / "cruise.toml")
-    with tempfile.TemporaryDirectory() as tmp:
-        path = export_ssp(sc, Path(tmp) / "cruise.ssp")
-        with zipfile.ZipFile(path) as z:
-            ssv = [n for n in z.namelist() if n.endswith(".ssv")][0]
-        params = read_ssv(str(path), resource=ssv)
-        read_ssd(str(path))
-        t, _ = median_time(lambda: simulate_ssp(str(path), stop_time=sc.algorithm.stop_time_s,
-                                                step_size=sc.algorithm.step_s,
-                                                parameter_set=params), repeats)
-    return t
-
-
 def profile_loop() -> str:
     sc = load(SCENARIOS / "velocity_step.toml")
     system = build_system(sc)
@@ -371,8 +340,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sweep-rounds", type=int, default=2)
     ap.add_argument("--out", default=str(ROOT / "docs" / "benchmarks.md"))
     args = ap.parse_args(argv)
-    if not (ROOT / "fmus" / "Airframe.fmu").is_file():
-        print("build the FMUs first: .venv/bin/cruisefmu build", file=sys.stderr)
+    if fmus_missing():
         return 2
     r = args.repeats
     print("co-simulation against the monolithic floor ...", flush=True)
@@ -385,10 +353,6 @@ def main(argv=None) -> int:
     print("split of a step ...", flush=True)
     t_slaves = in_process_slaves(max(3, r // 2))
     fmi_call_us, py_call_us = bridge_cost()
-    print("fmpy SSP master ...", flush=True)
-    t_ssp = fmpy_ssp(max(1, r // 2))
-    _, init_cr, loop_cr = cosim("cruise.toml", r, "jacobi")
-    _, init_gs, loop_gs = cosim("cruise.toml", r)
     prof = profile_loop()
     print("instruction counts (valgrind) ...", flush=True)
     instr = instructions_per_step()
@@ -419,15 +383,15 @@ def main(argv=None) -> int:
         "| target | measured | status |", "|---|---|---|",
         f"| co-simulation within 1.5 x the monolithic floor (stepping loop) | {ratio:.2f} x "
         f"(rounds {_spread(ratios)}; {loop_vs:.3f} s against {t_floor:.3f} s) | {ok(ratio <= 1.5)} |",
-        f"| not slower than fmpy's SSP master on the same system (trimmed cruise, 30 s) | ours "
-        f"{init_cr + loop_cr:.3f} s (Jacobi), {init_gs + loop_gs:.3f} s (Gauss-Seidel); fmpy "
-        f"{t_ssp:.3f} s | {ok(init_cr + loop_cr <= t_ssp)} |",
         f"| 30 s scenario at 100 Hz at least 100 x faster than real time | {rt_full:.0f} x for the "
         f"whole run ({t_full:.3f} s: instantiation, trim, 3000 steps, {n_recorded} variables recorded "
         f"at every step); {rt_loop:.0f} x for the stepping loop alone | {ok(rt_full >= 100)} |",
         f"| sweep throughput on 2 workers at least 1.7 x that of 1 | {sweep_ratio:.2f} x (rounds "
         f"{_spread(sweep_ratios)}; this machine's own 2-process scaling on pure Python: "
         f"{_spread(scaling)}) | {ok(sweep_ratio >= 1.7)} |", "",
+        "Beside the peers (OSP libcosim, fmpy's SSP master) on the same system: the section of "
+        "`benchmarks/peers.py` below; start-up: that of `benchmarks/startup.py`; sweeps beyond two "
+        "workers: that of `benchmarks/sweep_scaling.py`.", "",
         "## Velocity-step scenario through the co-simulation (30 s, 100 Hz, 3000 steps)", "",
         "| part | wall time |", "|---|---|",
         f"| instantiation and initialization (3 FMUs, trim) | {init_vs:.3f} s |",
