@@ -7,6 +7,7 @@ with one line naming the cause; no traceback.
 """
 from __future__ import annotations
 
+import gc
 import sys
 
 from ..errors import UserError
@@ -22,8 +23,22 @@ def _user_errors() -> tuple:
 
 
 def main(argv=None) -> int:
+    """Run one command; ``argv`` None means this process is the command (its arguments
+    are ``sys.argv``, and it exits when main returns)."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    try:
+        return _run(args)
+    finally:
+        if argv is None:
+            # the process ends now: leave its objects to the OS instead of the garbage
+            # collector's passes over every module at interpreter shutdown (a tenth of a
+            # short run's process, docs/benchmarks.md); files are closed and stdout is
+            # still flushed
+            gc.freeze()
+
+
+def _run(args) -> int:
     try:
         status = args.func(args)
     except BrokenPipeError:  # output piped into e.g. head
