@@ -49,6 +49,9 @@ STYLES = (  # colour, line style, marker: Okabe-Ito colours of distinct lightnes
     ("#000000", "-", None), ("#D55E00", "--", "o"), ("#0072B2", "-.", "s"),
     ("#009E73", ":", "^"), ("#CC79A7", (0, (5, 1, 1, 1)), "v"), ("#E69F00", (0, (1, 1)), "D"),
 )
+# a fixed title height: matplotlib otherwise measures the top tick labels of every panel at
+# every draw to place its title above them (no panel has top tick labels)
+TITLE = {"fontsize": 10, "y": 1.0, "pad": 4.0}
 REFERENCE_STYLE = {"color": "0.45", "lw": 1.0, "ls": (0, (6, 3)), "gid": "reference",
                    "label": "reference", "zorder": 1}
 
@@ -95,7 +98,7 @@ def _draw_outputs(axes, variants: dict, references: dict | None = None) -> None:
         if not drawn:
             _missing(ax, title)
         ax.ticklabel_format(axis="y", useOffset=False)
-        ax.set_title(title, fontsize=10)
+        ax.set_title(title, **TITLE)
         ax.set_ylabel(ylabel)
 
 
@@ -129,7 +132,7 @@ def _draw_commands(axes, variants: dict, references: dict | None = None) -> None
             _mark_excursions(ax, peaks, n)
         if not drawn:
             _missing(ax, title)
-        ax.set_title(title + (" (actuator: thick; command: thin, x)" if both else ""), fontsize=10)
+        ax.set_title(title + (" (actuator: thick; command: thin, x)" if both else ""), **TITLE)
         ax.set_ylabel(ylabel)
 
 
@@ -173,9 +176,9 @@ def _draw_propulsion(axes, variants: dict) -> None:
                 style = _style(k, n, thin=True)
                 style.update(marker=None, alpha=0.8)
                 ax_p.plot(t, full / 1e3, **style)
-    ax_t.set_title("Thrust", fontsize=10)
+    ax_t.set_title("Thrust", **TITLE)
     ax_t.set_ylabel("T (N)")
-    ax_p.set_title("Power: at the throttle (thick), full-throttle P_av(V, H) (thin)", fontsize=10)
+    ax_p.set_title("Power: at the throttle (thick), full-throttle P_av(V, H) (thin)", **TITLE)
     ax_p.set_ylabel("power (kW)")
 
 
