@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import datetime
 import hashlib
+import os
 import platform
 import subprocess
 from functools import lru_cache
@@ -61,7 +62,14 @@ def utc_now() -> str:
 
 
 def machine() -> str:
-    return platform.platform()
+    """``platform.platform()``; on Linux composed from ``os.uname()`` and the C library, the
+    same text without the ``uname -p`` subprocess platform.platform() starts for the
+    processor name (a fifth of a second under load, in every process that writes a run's record)."""
+    u = os.uname()
+    if u.sysname != "Linux":
+        return platform.platform()
+    lib, version = platform.libc_ver()
+    return f"Linux-{u.release}-{u.machine}" + (f"-with-{lib}{version}" if lib else "")
 
 
 def record() -> dict:
