@@ -33,7 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).parent))
 
-from bench_env import fmus_missing, machine  # noqa: E402
+from bench_env import fmus_missing, load_average, machine  # noqa: E402
 
 from components.autopilot import AutopilotParams  # noqa: E402
 from cruisefmu.cosim.instance import Instance  # noqa: E402
@@ -343,6 +343,7 @@ def main(argv=None) -> int:
     if fmus_missing():
         return 2
     r = args.repeats
+    load_before = load_average()
     print("co-simulation against the monolithic floor ...", flush=True)
     loops, floors, ratios = cosim_against_floor(r)
     sc, init_vs, _ = cosim("velocity_step.toml", 3)
@@ -374,7 +375,8 @@ def main(argv=None) -> int:
     us = lambda x: f"{x * 1e6:.0f}"  # noqa: E731
     lines = [
         "# Benchmarks", "",
-        f"Measured by `benchmarks/run_benchmarks.py` on {time.strftime('%Y-%m-%d')}; machine: {machine()}.",
+        f"Measured by `benchmarks/run_benchmarks.py` on {time.strftime('%Y-%m-%d')}; machine: {machine()}; "
+        f"load average (1/5/15 min) {load_before} at the start and {load_average()} at the end.",
         f"Co-simulation and floor are measured {r} times in alternation (the machine's speed drifts by "
         "up to 40 % within minutes: it is a shared 2-core virtual machine); figures are medians, "
         "ranges are min..max.",

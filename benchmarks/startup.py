@@ -145,6 +145,8 @@ def phases_child(out_dir: str, figures: bool) -> None:
         draw_run(result, Path(out_dir), "velocity_step")
         marks.append(("outputs.png and commands.png drawn", clock()))
     print(json.dumps([(name, b - a) for (_, a), (name, b) in zip(marks, marks[1:])]))
+    import gc
+    gc.freeze()  # as the command does before its process exits (cruisefmu.cli.main)
 
 
 def phases(figures: bool, tries: int = 3) -> tuple[list, float]:
@@ -257,8 +259,8 @@ load, the ratios much less). {args.rounds} rounds, each running every item once 
 the modules' own times summed): {', '.join(f'{name} {ms:.0f} ms' for name, ms in largest)}.
 
 **Where a fresh `run --no-plots` process spends its time** (the fastest of 3 children timing
-their own phases; whole process {run_total:.3f} s, of which the interpreter's own start
-{max(0.0, run_total - own) * 1e3:.0f} ms):
+their own phases; whole process {run_total:.3f} s, of which the interpreter's own start and
+exit {max(0.0, run_total - own) * 1e3:.0f} ms):
 
 | phase | wall time |
 |---|---|
