@@ -264,7 +264,7 @@ FMUs on its worker threads; each FMU call takes the Python interpreter's lock, s
 at a time, plus the threads' hand-overs. Our master makes its FMI calls through bare function
 pointers on batched, preallocated buffers (docs/benchmarks.md, the split of a step).
 """
-    from docsections import write_section
+    from cruisefmu.studies.docs_sections import write_section
     write_section(args.out, "peers", body)
     print(body)
     return 0

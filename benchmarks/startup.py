@@ -274,7 +274,7 @@ coefficient table, which a warm process has cached) and writing results.csv; the
 is the FMU runtime's and the models' (`benchmarks/native_runtime.py`).
 {"PYTHONDONTWRITEBYTECODE was set: modules without a bytecode cache were compiled at every start." if pyc else ""}
 """
-    from docsections import write_section
+    from cruisefmu.studies.docs_sections import write_section
     write_section(args.out, "startup", body)
     print(body)
     return 0

@@ -59,7 +59,8 @@ def per_task_overhead(n_tasks: int, sizes=(300, 100_000, 1_000_000)) -> dict:
 
 def sweep_throughput(n_runs: int) -> dict:
     """{workers: (runs, running seconds, seconds per run per worker)} for real runs."""
-    from cruisefmu.studies.sweep import load_sweep, run_sweep
+    from cruisefmu.studies.sweep.executor import run_sweep
+    from cruisefmu.studies.sweep.spec import load_sweep
     text = (ROOT / "scenarios" / "sweeps" / "envelope_trim.toml").read_text()
     speeds = ", ".join(f"{45.0 + 17.0 * i / max(1, n_runs // 2 - 1):.3f}" for i in range(n_runs // 2))
     text = text.replace('base = "../cruise.toml"', f'base = "{(ROOT / "scenarios" / "cruise.toml").as_posix()}"')
@@ -155,8 +156,7 @@ def main() -> int:
     simulated = simulated_workers(args.runs * 2, run_s)
     print("simulated:", simulated)
     text = section(overhead, real, simulated, run_s)
-    sys.path.insert(0, str(Path(__file__).parent))
-    from docsections import write_section
+    from cruisefmu.studies.docs_sections import write_section
     write_section(args.out, "sweep-scaling", text)
     print(f"wrote its section of {args.out}")
     return 0

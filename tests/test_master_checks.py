@@ -17,7 +17,7 @@ import pytest
 from cruisefmu.api import SystemBuilder, open_system
 from cruisefmu.cli import main
 from cruisefmu.errors import UserError
-from scenario_files import copy_scenario, write_scenario
+from helpers.scenario_files import copy_scenario, write_scenario
 
 LOOP = """
 name = "loop"
