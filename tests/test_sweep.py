@@ -251,6 +251,61 @@ values = [50.0, 56.0]
     assert kept == {i: r for i, r in ids.items() if i not in failed}   # not run again
 
 
+@pytest.mark.parametrize("run_s, workers, cases, expected", [
+    (0.09, 64, 100_000, 36),    # short runs, a large cluster: the scheduler sets the size
+    (0.09, 2, 100_000, 3),      # short runs, two workers: 5 % of a task's time at most
+    (30.0, 100, 100_000, 1),    # long runs travel alone
+    (0.09, 64, 300, 1),         # too few cases for 4 tasks per worker: no batching
+    (0.09, 2, 20, 2),           # balance first: 4 tasks per worker
+    (float("nan"), 2, 100, 1),  # unknown run time
+])
+def test_cases_per_task_keeps_the_scheduler_a_small_share_of_short_runs(run_s, workers, cases,
+                                                                         expected):
+    from cruisefmu.studies.sweep.batching import (OVERHEAD_SHARE, SCHEDULER_SHARE, TASK_COST_S,
+                                                  cases_per_task)
+    size = cases_per_task(run_s, workers, cases)
+    assert size == expected
+    if cases == 100_000:  # not capped by the balance: the two shares hold
+        task_s = size * run_s
+        assert TASK_COST_S <= OVERHEAD_SHARE * task_s
+        assert workers * TASK_COST_S <= SCHEDULER_SHARE * task_s
+
+
+def test_a_batched_sweep_keeps_one_row_per_case_resume_and_retry(base, tmp_path, dask_client):
+    """Tasks of 4 cases give the rows that one case per task gives (the runs are
+    deterministic); a lost row is run again alone; --retry-failed runs the failed cases only."""
+    path = _speed_sweep(base, "b", 1.0, [50.0, 52.0, 54.0, 56.0, 85.0, 90.0],
+                        'metrics = ["trim_throttle", "steady_throttle"]')
+    sweep = load_sweep(path)
+    batched = run_sweep(sweep, tmp_path / "b4", dask_client, progress=False, batch=4)
+    single = run_sweep(sweep, tmp_path / "b1", dask_client, progress=False, batch=1)
+    assert batched["cases_per_task"] == 4 and single["cases_per_task"] == 1
+    assert batched["completed"] == 4 and batched["failed"] == 2 and batched["ran"] == 6
+
+    def rows(folder):
+        with open(folder / "summary.csv") as f:
+            return {r["run_id"]: {k: v for k, v in r.items() if k != "wall_time_s"}
+                    for r in csv.DictReader(f)}
+    assert rows(tmp_path / "b4") == rows(tmp_path / "b1") and len(rows(tmp_path / "b4")) == 6
+    lines = (tmp_path / "b4" / "summary.csv").read_text().splitlines()
+    (tmp_path / "b4" / "summary.csv").write_text("\n".join(lines[:-1]) + "\n")
+    resumed = run_sweep(sweep, tmp_path / "b4", dask_client, progress=False, batch=4)
+    assert resumed["skipped"] == 5 and resumed["ran"] == 1 and len(rows(tmp_path / "b4")) == 6
+    retried = run_sweep(sweep, tmp_path / "b4", dask_client, progress=False, batch=4,
+                        retry_failed=True)
+    assert retried["ran"] == 2 and retried["retried"] == 2 and len(rows(tmp_path / "b4")) == 6
+    auto = run_sweep(sweep, tmp_path / "auto", dask_client, progress=False)
+    assert auto["cases_per_task"] >= 1 and rows(tmp_path / "auto") == rows(tmp_path / "b1")
+
+
+@pytest.mark.parametrize("value", [0, True, 2.5])
+def test_a_bad_batch_size_is_refused_before_any_run(base, tmp_path, value):
+    sweep = load_sweep(_speed_sweep(base, "z", 1.0, [54.0]))
+    with pytest.raises(UserError, match="batch="):
+        run_sweep(sweep, tmp_path / "z", progress=False, batch=value)
+    assert not (tmp_path / "z").exists()
+
+
 def _cli(capsys, *argv):
     status = main([str(a) for a in argv])
     out, err = capsys.readouterr()
@@ -270,6 +325,14 @@ def test_a_sweep_with_failed_runs_exits_1_unless_allowed_and_says_where(base, tm
     # all runs done: no cluster is started (none given, none needed)
     status, stdout, err = _cli(capsys, "sweep", path, "--out", out, "--quiet", "--allow-failures")
     assert status == 0 and "1 failed" in stdout and "2 already done" in stdout
+
+
+def test_sweep_cli_refuses_a_batch_below_one_in_one_line(base, tmp_path, capsys):
+    path = _speed_sweep(base, "y", 1.0, [54.0])
+    status, stdout, err = _cli(capsys, "sweep", path, "--batch", "0", "--out", tmp_path / "o",
+                               "--quiet")
+    assert status == 2 and stdout == "" and len(err.strip().splitlines()) == 1
+    assert "--batch 0" in err and not (tmp_path / "o").exists()
 
 
 def test_terminated_runs_are_counted_apart_exit_1_and_marked_in_the_plots(base, tmp_path, capsys):

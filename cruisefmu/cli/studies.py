@@ -58,13 +58,15 @@ def cmd_sweep(args) -> int:
     from ..studies.sweep.spec import load_sweep
     if args.workers < 1:
         raise UserError(f"--workers {args.workers}: expected a whole number >= 1")
+    if args.batch is not None and args.batch < 1:
+        raise UserError(f"--batch {args.batch}: expected a whole number of cases per task >= 1")
     if not (args.connect_timeout > 0 and math.isfinite(args.connect_timeout)):
         raise UserError(f"--connect-timeout {args.connect_timeout:g}: expected a number of seconds > 0")
     sweep = load_sweep(args.sweep)
     out = Path(args.out) if args.out else Path("out") / "sweeps" / sweep.name
     counts = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler,
                        progress=not args.quiet, retry_failed=args.retry_failed,
-                       connect_timeout_s=args.connect_timeout)
+                       connect_timeout_s=args.connect_timeout, batch=args.batch)
     summary = out / "summary.csv"
     print(f"summary: {summary} ({counts['total']} runs: {counts['completed']} completed, "
           f"{counts['failed']} failed, {counts['terminated']} terminated; {counts['ran']} run now, "
@@ -114,6 +116,9 @@ def add_sweep(sub) -> None:
     p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
                    help="seconds to wait for the scheduler and its first worker (default 10)")
     p.add_argument("--out", metavar="DIR", help="output folder (default out/sweeps/<name>)")
+    p.add_argument("--batch", type=int, metavar="N",
+                   help="cases per Dask task (default: chosen from the first runs' time so the "
+                        "scheduler's cost per task stays small, docs/sweeps.md)")
     p.add_argument("--retry-failed", action="store_true",
                    help="run the failed runs of an earlier sweep into the same folder again")
     p.add_argument("--allow-failures", action="store_true",

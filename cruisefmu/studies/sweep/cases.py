@@ -1,6 +1,6 @@
-"""One run of a sweep in this process (``run_case``): the case applied to the base
-scenario, the run, and its summary row (metrics, status, message), never raising for a
-failed run. A worker keeps its FMU instances between runs (``warm_up``, an InstancePool
+"""One run of a sweep in this process (``run_case``; ``run_cases`` for the several cases
+of a batched task): the case applied to the base scenario, the run, and its summary row
+(metrics, status, message), never raising for a failed run. A worker keeps its FMU instances between runs (``warm_up``, an InstancePool
 per process).
 """
 from __future__ import annotations
@@ -141,6 +141,12 @@ def run_case(sweep: Sweep, case: dict, reuse: bool = True) -> dict:
         row.update(status="failed", message=f"{type(exc).__name__}: {' '.join(str(exc).split())}")
     row["wall_time_s"] = time.perf_counter() - started
     return row
+
+
+def run_cases(sweep: Sweep, cases: list) -> list[dict]:
+    """Several cases in this process, one after the other: their rows, in order (one Dask
+    task of a batched sweep, ``batching.cases_per_task``)."""
+    return [run_case(sweep, case) for case in cases]
 
 
 def warm_up(sweep: Sweep) -> float:

@@ -1,6 +1,11 @@
 """``run_sweep``: every unfinished case of a sweep on Dask, each finished run's row
 appended to summary.csv at once; then the plots and sweep.json.
 
+Short runs travel several to a task (``batching.cases_per_task``): the first two cases
+of each worker are tasks of their own, and their run time and what the scheduler added to
+it set how many cases the later tasks carry (or ``batch`` does); rows, resume and
+``retry_failed`` stay per case.
+
 The runs go to a ``dask.distributed`` Client given by the caller (a cluster shared by
 several sweeps, e.g. the tests' one per session), else to a cluster made for the call and
 closed after it: a LocalCluster of worker processes (pythonfmu FMUs hold the GIL), or the
@@ -13,6 +18,7 @@ from __future__ import annotations
 import csv
 import json
 import logging
+import statistics
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -21,7 +27,8 @@ from dask.distributed import Client, LocalCluster, as_completed
 from tqdm import tqdm
 
 from ...errors import UserError
-from .cases import run_case, warm_up
+from .batching import TASK_COST_S, batches, cases_per_task
+from .cases import run_case, run_cases, warm_up
 from .plots import write_plots
 from .spec import Sweep, case_id
 from .summary import columns, compact, finished_runs, latest_rows, prepare_output, status_counts
@@ -88,13 +95,17 @@ def _cluster_for(client, workers: int, scheduler: str | None, connect_timeout_s:
 
 def run_sweep(sweep: Sweep, out_dir: Path | str, client=None, workers: int = 2,
               scheduler: str | None = None, progress: bool = True, retry_failed: bool = False,
-              connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S) -> dict:
+              connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S,
+              batch: int | None = None) -> dict:
     """Run every unfinished case (and the failed ones again with ``retry_failed``) on
     ``client`` (a dask.distributed Client, left open), or without one on a cluster made for
     the runs, none when no run is left: the scheduler at ``scheduler``, else a LocalCluster
-    of ``workers`` processes. Returns counts: ``total``, ``skipped``, ``ran`` in this call,
-    and over the whole summary (runs of earlier calls included) ``completed``, ``failed``,
-    ``terminated``."""
+    of ``workers`` processes. ``batch``: cases per task (default: chosen from the first
+    runs' time). Returns counts: ``total``, ``skipped``, ``ran`` in this call,
+    ``cases_per_task``, and over the whole summary (runs of earlier calls included)
+    ``completed``, ``failed``, ``terminated``."""
+    if batch is not None and (isinstance(batch, bool) or not isinstance(batch, int) or batch < 1):
+        raise UserError(f"batch={batch!r}: expected a whole number of cases per task >= 1")
     out_dir = Path(out_dir)
     summary = prepare_output(out_dir)
     cases = sweep.cases()
@@ -118,13 +129,36 @@ def run_sweep(sweep: Sweep, out_dir: Path | str, client=None, workers: int = 2,
                     writer = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
                     if new_file:
                         writer.writeheader()
-                    futures = runner.map(run_case, [sweep] * len(todo), todo, pure=False)
-                    for future in as_completed(futures):
-                        writer.writerow(future.result())
+
+                    def record(rows: list) -> None:
+                        writer.writerows(rows)
                         f.flush()
-                        counts["ran"] += 1
+                        counts["ran"] += len(rows)
                         if bar is not None:
-                            bar.update(1)
+                            bar.update(len(rows))
+
+                    rest, size, n = todo, batch, max(1, counts["workers"])
+                    if size is None:  # two cases per worker first, one per task, timed
+                        first, rest = todo[:2 * n], todo[2 * n:]
+                        times, wave = [], time.perf_counter()
+                        for future in as_completed(runner.map(run_case, [sweep] * len(first),
+                                                              first, pure=False)):
+                            row = future.result()
+                            record([row])
+                            times.append(row["wall_time_s"])
+                        # a worker's first run is slower (its caches fill): the faster half
+                        run_s = statistics.median(sorted(times)[:max(1, len(times) // 2)])
+                        # what the wave took beyond the workers' runs, per task: the scheduler's
+                        # and the transport's share (more than TASK_COST_S on a loaded machine)
+                        beyond = time.perf_counter() - wave - sum(times) / n
+                        cost = max(TASK_COST_S, beyond * n / len(first))
+                        counts["task_cost_s"] = cost
+                        size = cases_per_task(run_s, n, len(rest), cost)
+                    counts["cases_per_task"] = size
+                    tasks = batches(rest, size)
+                    for future in as_completed(runner.map(run_cases, [sweep] * len(tasks), tasks,
+                                                          pure=False)):
+                        record(future.result())
             finally:
                 if bar is not None:
                     bar.close()
