@@ -9,17 +9,16 @@ inversely proportional to it:
 * complex model: ``power_available_scale`` (a factor on P_av(V, H) of Eq. 11),
   1 for the decoded model.
 
-``calibrate`` finds the value by a root-find on the trim throttle (brentq on
-the full trim, not the closed form, so any engine model with such a
-parameter works), docs/validation.md section 3.4.
+``calibrate`` finds the value by a root-find on the trim throttle
+(``cruisefmu.flight.solve.bracketed_root`` on the full trim, not the closed form, so any
+engine model with such a parameter works), docs/validation.md section 3.4.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
-from scipy.optimize import brentq
-
 from ..flight.plant import Aircraft
+from ..flight.solve import bracketed_root
 from ..flight.trim import trim
 from .paper_data import CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M, TABLE4
 
@@ -45,6 +44,6 @@ def calibrate(engine: str, target_throttle_norm: float | None = None) -> Calibra
     """The calibration parameter's value giving Table 4's trim throttle (or ``target``)."""
     target = TABLE4["throttle_norm"][engine] if target_throttle_norm is None else target_throttle_norm
     name = CALIBRATION_PARAMETER[engine]
-    value = brentq(lambda v: trim_throttle(engine, **{name: v}) - target, *BRACKET[engine],
-                   xtol=1e-12, rtol=1e-12)
+    value = bracketed_root(lambda v: trim_throttle(engine, **{name: v}) - target,
+                           *BRACKET[engine], xtol=1e-12)
     return Calibration(engine, name, float(value), target, trim_throttle(engine, **{name: value}))
