@@ -28,6 +28,9 @@ $(BIN)/.installed: pyproject.toml
 	    if [ -e $(VENV)/.new ]; then rm -rf $(VENV); echo "make: install failed; removed the new $(VENV)" >&2; fi; \
 	    exit 1; }
 	@rm -f $(VENV)/.new
+	@# bytecode written once: a command then starts without compiling the project's modules
+	@# (with PYTHONDONTWRITEBYTECODE set, every start would compile them; docs/benchmarks.md)
+	@$(BIN)/python -m compileall -q cruisefmu components >/dev/null
 	touch $@
 
 # The test extras on top (`make test` only).
