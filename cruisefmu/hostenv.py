@@ -1,13 +1,13 @@
-"""Environment settings for FMI hosts that want to override what an FMU recorded.
+"""The environment a host sets up for pythonfmu's own binary, and the libpython a user may
+preload instead of the Python an FMU carries.
 
-The FMUs' own binary (cruisefmu/native) needs no settings: it starts the
-Python recorded at build time. These variables take precedence over the
-record: a libpython already loaded (LD_PRELOAD) is used instead of the
-recorded one, PYTHONHOME replaces the recorded home and standard library,
-PYTHONPATH the recorded site-packages (CRUISEFMU_LIBPYTHON names another
-libpython without preloading it). pythonfmu's binary, which the build ships
-when no C compiler is found, needs all three. ``cruisefmu env`` prints them
-for the current interpreter; README, "Loading the FMUs in another tool".
+cruisefmu's runtime (cruisefmu/native) needs no settings: in a Python host it joins the
+host's interpreter, elsewhere it starts the CPython the FMU carries. It reads none of
+``PYTHONHOME``/``PYTHONPATH``; a libpython of the build's version preloaded with
+``LD_PRELOAD`` (or named by ``CRUISEFMU_LIBPYTHON``) is started instead of the carried one.
+pythonfmu's binary, which the build ships only when no C compiler is found, needs all three
+variables. ``cruisefmu env`` prints them for the current interpreter; README, "Loading the
+FMUs in another tool".
 """
 from __future__ import annotations
 

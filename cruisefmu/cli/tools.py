@@ -1,4 +1,4 @@
-"""``build`` and ``env``: the FMUs and the host settings that override what they recorded."""
+"""``build`` and ``env``: the FMUs, and the host settings of the fallback binary."""
 from __future__ import annotations
 
 from ..output_paths import writable_folder
@@ -13,8 +13,9 @@ def cmd_build(args) -> None:
 
 def cmd_env(args) -> None:
     from ..hostenv import shell_lines
-    print("# optional: settings that make the cruisefmu FMUs use this interpreter instead of the")
-    print("# one recorded at build time (README: Loading the FMUs in another tool)")
+    print("# the settings pythonfmu's fallback binary needs (a build without a C compiler); for")
+    print("# cruisefmu's runtime only LD_PRELOAD matters, optionally: it then starts this libpython")
+    print("# instead of the one the FMU carries (README: Loading the FMUs in another tool)")
     print("\n".join(shell_lines()))
 
 
@@ -25,6 +26,6 @@ def add_build(sub) -> None:
 
 
 def add_env(sub) -> None:
-    p = sub.add_parser("env", help="settings that override the Python an FMU recorded at build "
-                                   "time (not needed on the machine that built it)")
+    p = sub.add_parser("env", help="host settings for pythonfmu's fallback binary (cruisefmu's "
+                                   "own runtime needs none)")
     p.set_defaults(func=cmd_env)
