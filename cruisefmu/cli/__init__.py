@@ -9,6 +9,7 @@ and run.json kept (``cruisefmu.cosim.interrupts``).
 """
 from __future__ import annotations
 
+import gc
 import signal
 import sys
 
@@ -78,8 +79,22 @@ def _interrupt_status(exc: BaseException) -> int:
 
 
 def _main(argv) -> int:
+    """Run one command; ``argv`` None means this process is the command (its arguments
+    are ``sys.argv``, and it exits when main returns)."""
     parser = build_parser()  # imported after the signal handlers: Ctrl-C here is one line too
     args = parser.parse_args(argv)
+    try:
+        return _run(args)
+    finally:
+        if argv is None:
+            # the process ends now: leave its objects to the OS instead of the garbage
+            # collector's passes over every module at interpreter shutdown (a tenth of a
+            # short run's process, docs/benchmarks.md); files are closed and stdout is
+            # still flushed
+            gc.freeze()
+
+
+def _run(args) -> int:
     try:
         status = args.func(args)
     except BrokenPipeError:  # output piped into e.g. head

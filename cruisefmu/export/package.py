@@ -21,6 +21,8 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
+from ..cosim.archive import SafeArchive
+from ..cosim.xml_input import parse_xml
 from ..version import __version__
 from .plan import ExportPlan
 
@@ -46,8 +48,8 @@ def _unit_elements(plan: ExportPlan, used: set) -> list:
     """<Unit> elements of the units ``used``, from the children's model descriptions."""
     found = {}
     for info in plan.system.fmus.values():
-        with zipfile.ZipFile(info.path) as z:
-            root = ET.fromstring(z.read(MODEL_DESCRIPTION))
+        with SafeArchive(info.path, str(info.path), "FMU") as z:  # checked as read_fmu checks it
+            root = parse_xml(z.read(MODEL_DESCRIPTION), f"{info.path}: {MODEL_DESCRIPTION}")
         for unit in root.iterfind("UnitDefinitions/Unit"):
             found.setdefault(unit.get("name"), unit)
     return [found.get(name, ET.Element("Unit", name=name)) for name in sorted(used)]

@@ -49,6 +49,9 @@ STYLES = (  # colour, line style, marker: Okabe-Ito colours of distinct lightnes
     ("#000000", "-", None), ("#D55E00", "--", "o"), ("#0072B2", "-.", "s"),
     ("#009E73", ":", "^"), ("#CC79A7", (0, (5, 1, 1, 1)), "v"), ("#E69F00", (0, (1, 1)), "D"),
 )
+# a fixed title height: matplotlib otherwise measures the top tick labels of every panel at
+# every draw to place its title above them (no panel has top tick labels)
+TITLE = {"fontsize": 10, "y": 1.0, "pad": 4.0}
 REFERENCE_STYLE = {"color": "0.45", "lw": 1.0, "ls": (0, (6, 3)), "gid": "reference",
                    "label": "reference", "zorder": 1}
 
@@ -107,7 +110,7 @@ def _draw_outputs(axes, variants: dict, references: dict | None = None) -> None:
         if not drawn:
             _missing(ax, title)
         ax.ticklabel_format(axis="y", useOffset=False)
-        ax.set_title(title, fontsize=10)
+        ax.set_title(title, **TITLE)
         ax.set_ylabel(ylabel)
 
 
@@ -141,7 +144,7 @@ def _draw_commands(axes, variants: dict, references: dict | None = None) -> None
             _mark_excursions(ax, peaks, n)
         if not drawn:
             _missing(ax, title)
-        ax.set_title(title + (" (actuator: thick; command: thin, x)" if both else ""), fontsize=10)
+        ax.set_title(title + (" (actuator: thick; command: thin, x)" if both else ""), **TITLE)
         ax.set_ylabel(ylabel)
 
 
@@ -185,9 +188,9 @@ def _draw_propulsion(axes, variants: dict) -> None:
                 style = _style(k, n, thin=True)
                 style.update(marker=None, alpha=0.8)
                 ax_p.plot(t, full / 1e3, **style)
-    ax_t.set_title("Thrust", fontsize=10)
+    ax_t.set_title("Thrust", **TITLE)
     ax_t.set_ylabel("T (N)")
-    ax_p.set_title("Power: at the throttle (thick), full-throttle P_av(V, H) (thin)", fontsize=10)
+    ax_p.set_title("Power: at the throttle (thick), full-throttle P_av(V, H) (thin)", **TITLE)
     ax_p.set_ylabel("power (kW)")
 
 
@@ -195,7 +198,8 @@ def _save(fig: Figure, path, svg: bool) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=110)
+    # zlib level 1: a third of the PNG encoder's time at level 6, files about 1.3 x larger
+    fig.savefig(path, dpi=110, pil_kwargs={"compress_level": 1})
     if svg:
         fig.savefig(path.with_suffix(".svg"), metadata={"Date": None})  # reproducible file
     return path
@@ -212,8 +216,26 @@ def _finish(fig: Figure, axes, path, title: str | None, svg: bool = False) -> Pa
         axes[0].legend(handles, labels, fontsize=8, loc="best")
     if title:
         fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
+    _layout(fig, axes, bool(title))
     return _save(fig, path, svg)
+
+
+# Fixed margins, inches: tick labels and a y label on the left of each panel, its title
+# above, the time label under the last row. tight_layout would measure every text first,
+# a whole extra draw of the figure (a third of the time a run's figures take).
+MARGINS_IN = {"left": 0.9, "right": 0.15, "bottom": 0.55, "top": 0.35, "suptitle": 0.3,
+              "wspace": 0.95, "hspace": 0.6}
+
+
+def _layout(fig: Figure, axes, title: bool) -> None:
+    rows, cols = axes[0].get_subplotspec().get_gridspec().get_geometry()
+    w, h = fig.get_size_inches()
+    m = MARGINS_IN
+    top = m["top"] + (m["suptitle"] if title else 0.0)
+    axis_w = (w - m["left"] - m["right"] - (cols - 1) * m["wspace"]) / cols
+    axis_h = (h - m["bottom"] - top - (rows - 1) * m["hspace"]) / rows
+    fig.subplots_adjust(left=m["left"] / w, right=1.0 - m["right"] / w, bottom=m["bottom"] / h,
+                        top=1.0 - top / h, wspace=m["wspace"] / axis_w, hspace=m["hspace"] / axis_h)
 
 
 def build_outputs(variants: dict, references: dict | None = None):

@@ -108,6 +108,7 @@ class TrimInitializer(Initializer):
     def _start_values(self, master) -> tuple[dict, dict]:
         from components import airframe as af
 
+        from .solve import bracketed_root
         from .trim import TrimError, throttle_for_thrust, trim_airframe
 
         system, instances = master.system, master.instances
@@ -141,8 +142,12 @@ class TrimInitializer(Initializer):
         throttle = throttle_for_thrust(a.thrust_N, full, self.airspeed_mps, self.altitude_m,
                                        self.flight_path_rad)
         if abs(thrust(throttle) - a.thrust_N) > 1e-6 * max(1.0, a.thrust_N):  # nonlinear engine
-            from scipy.optimize import brentq
-            throttle = brentq(lambda d: thrust(d) - a.thrust_N, 0.0, 1.0, xtol=1e-14)
+            try:
+                throttle = bracketed_root(lambda d: thrust(d) - a.thrust_N, 0.0, 1.0, xtol=1e-14)
+            except ValueError:
+                raise TrimError("power", f"power: engine {self.engine!r} gives "
+                                f"{thrust(0.0):.6g} N at throttle 0 and {full:.6g} N at 1, no "
+                                f"throttle gives the {a.thrust_N:.6g} N needed") from None
         theta = a.alpha_rad + self.flight_path_rad
         af_, en = self.airframe, self.engine
         values = {

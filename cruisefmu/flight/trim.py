@@ -6,13 +6,14 @@ from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.optimize import root
 
 from components import airframe as af
 from components.atmosphere import ALTITUDE_MAX_M, ALTITUDE_MIN_M, density
 from components.engines import ENGINE_ALTITUDE_MAX_M, ENGINE_ALTITUDE_MIN_M
 
 from ..errors import UserError
+from . import arrays
+from .solve import newton
 
 if TYPE_CHECKING:  # the plant imports python-control; a trimmed run never needs it
     from .plant import Aircraft
@@ -48,7 +49,7 @@ class TrimPoint:
             object.__setattr__(self, name, float(value))
 
     def state(self) -> np.ndarray:
-        return af.state_from_flight(self.airspeed_mps, self.alpha_rad, self.theta_rad,
+        return arrays.state_from_flight(self.airspeed_mps, self.alpha_rad, self.theta_rad,
                                     self.altitude_m)
 
     def inputs(self) -> np.ndarray:
@@ -103,26 +104,26 @@ def trim_airframe(params: af.AirframeParams, airspeed_mps: float, altitude_m: fl
     _check_condition(airspeed_mps, altitude_m, flight_path_rad)
 
     def residual(z: np.ndarray) -> np.ndarray:
-        alpha, elevator, thrust = z
-        x = af.state_from_flight(airspeed_mps, alpha, alpha + flight_path_rad, altitude_m)
-        dx = af.derivatives(x, thrust, elevator, 0.0, 0.0, params)
+        alpha, elevator, thrust = z.tolist()
+        x = arrays.state_from_flight(airspeed_mps, alpha, alpha + flight_path_rad, altitude_m)
+        dx = arrays.derivatives(x, thrust, elevator, 0.0, 0.0, params)
         return np.array([dx[af.U], dx[af.W], dx[af.Q]])
 
-    guess = np.array([0.02, -0.05, 0.05 * params.mass_kg * params.gravity_mps2])
-    sol = root(residual, guess, method="hybr", options={"xtol": 1e-13})
-    res = float(np.max(np.abs(residual(sol.x))))
-    if abs(sol.x[0]) > ALPHA_LIMIT_RAD and res <= 1e-8:
+    weight_N = params.mass_kg * params.gravity_mps2
+    sol = newton(residual, [0.02, -0.05, 0.05 * weight_N], typical=[0.1, 0.1, 0.1 * weight_N])
+    alpha = float(sol.x[0])
+    if abs(alpha) > ALPHA_LIMIT_RAD and sol.residual <= 1e-8:
         slowest = _slowest_speed(params, altitude_m, flight_path_rad)
         raise TrimError("speed", f"speed {airspeed_mps:g} m/s is too slow at {altitude_m:g} m: "
-                        f"the angle of attack would be {math.degrees(sol.x[0]):.1f} deg, beyond the "
+                        f"the angle of attack would be {math.degrees(alpha):.1f} deg, beyond the "
                         f"+-{math.degrees(ALPHA_LIMIT_RAD):.0f} deg of the linear aerodynamic model"
                         + (f" (about {slowest:.0f} m/s or more trims there)"
                            if slowest > airspeed_mps else ""))
-    if res > 1e-8 or abs(sol.x[0]) > ALPHA_LIMIT_RAD:
-        reason = " ".join(str(sol.message).split())
+    if sol.residual > 1e-8 or abs(alpha) > ALPHA_LIMIT_RAD:
         raise TrimError("angle of attack", f"angle of attack: no solution within the linear "
-                        f"aerodynamic model at {airspeed_mps:g} m/s, {altitude_m:g} m ({reason})")
-    return AirframeTrim(float(sol.x[0]), float(sol.x[1]), float(sol.x[2]), res)
+                        f"aerodynamic model at {airspeed_mps:g} m/s, {altitude_m:g} m "
+                        f"({sol.message})")
+    return AirframeTrim(alpha, float(sol.x[1]), float(sol.x[2]), sol.residual)
 
 
 def throttle_for_thrust(thrust_N: float, full_thrust_N: float, airspeed_mps: float,
@@ -154,7 +155,7 @@ def trim(aircraft: Aircraft, airspeed_mps: float, altitude_m: float,
         check_altitude_range(altitude_m, ENGINE_ALTITUDE_MIN_M, ENGINE_ALTITUDE_MAX_M,
                              "the engine data")
     a = trim_airframe(aircraft.airframe, airspeed_mps, altitude_m, flight_path_rad)
-    x = af.state_from_flight(airspeed_mps, a.alpha_rad, a.alpha_rad + flight_path_rad, altitude_m)
+    x = arrays.state_from_flight(airspeed_mps, a.alpha_rad, a.alpha_rad + flight_path_rad, altitude_m)
     throttle = throttle_for_thrust(a.thrust_N, aircraft.thrust_N(x, 1.0), airspeed_mps,
                                    altitude_m, flight_path_rad)
     return TrimPoint(airspeed_mps, altitude_m, flight_path_rad, a.alpha_rad,

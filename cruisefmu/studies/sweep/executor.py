@@ -1,6 +1,11 @@
 """``run_sweep``: every unfinished case of a sweep on Dask, each finished run's row
 appended to summary.csv at once; then the plots and sweep.json.
 
+Short runs travel several to a task (``batching.cases_per_task``): the first two cases
+of each worker are tasks of their own, and their run time and what the scheduler added to
+it set how many cases the later tasks carry (or ``batch`` does); rows, resume and
+``retry_failed`` stay per case.
+
 The runs go to a ``dask.distributed`` Client given by the caller (a cluster shared by
 several sweeps, e.g. the tests' one per session), else to a cluster made for the call and
 closed after it: a LocalCluster of worker processes (pythonfmu FMUs hold the GIL), or the
@@ -14,6 +19,7 @@ import csv
 import json
 import logging
 import signal
+import statistics
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -23,7 +29,8 @@ from dask.distributed import Client, LocalCluster, as_completed
 from ...cosim.interrupts import Interrupted
 from ...cosim.observers import ProgressLine
 from ...errors import UserError
-from .cases import run_case, warm_up
+from .batching import TASK_COST_S, batches, cases_per_task
+from .cases import run_case, run_cases, warm_up
 from .plots import write_plots
 from .spec import Sweep, case_id
 from .summary import columns, compact, finished_runs, latest_rows, prepare_output, status_counts
@@ -31,13 +38,22 @@ from .summary import columns, compact, finished_runs, latest_rows, prepare_outpu
 DEFAULT_CONNECT_TIMEOUT_S = 10.0
 
 
-def connect(scheduler: str, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S):
+def connect(scheduler: str, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S, security=None):
     """A Client of the cluster at ``scheduler`` with at least one worker, or a one-line
-    UserError after ``timeout_s`` (no scheduler answering, or one without workers)."""
+    UserError after ``timeout_s`` (no scheduler answering, a TLS handshake refused, or a
+    scheduler without workers). ``security``: a ``distributed.security.Security`` for a
+    tls:// scheduler (``security.cluster_security``), None for Dask's configured default."""
     try:
-        client = Client(scheduler, timeout=timeout_s)
+        client = Client(scheduler, timeout=timeout_s, security=security)
     except (OSError, TimeoutError, ValueError, TypeError) as exc:
         cause = " ".join(str(exc).split()) or type(exc).__name__
+        if any(word in cause for word in ("SSL", "TLS", "certificate")):
+            raise UserError(f"--scheduler {scheduler}: the TLS handshake failed: the cluster did "
+                            f"not accept this client's certificate, or its own is not signed by "
+                            f"--tls-ca-file ({cause})") from None
+        if scheduler.startswith("tcp://") and "reset by peer" in cause:
+            cause += ("; a TLS scheduler closes plain tcp:// connections: try tls:// with the "
+                      "certificate options")
         raise UserError(f"--scheduler {scheduler}: no Dask scheduler answered within "
                         f"{timeout_s:g} s (--connect-timeout): {cause}") from None
     try:
@@ -75,12 +91,13 @@ def local_client(workers: int):
 
 
 @contextmanager
-def _cluster_for(client, workers: int, scheduler: str | None, connect_timeout_s: float):
+def _cluster_for(client, workers: int, scheduler: str | None, connect_timeout_s: float,
+                 security=None):
     """The given client (left open), else one of the scheduler's or of a new local cluster."""
     if client is not None:
         yield client
     elif scheduler:
-        made = connect(scheduler, connect_timeout_s)
+        made = connect(scheduler, connect_timeout_s, security)
         try:
             yield made
         finally:
@@ -92,13 +109,18 @@ def _cluster_for(client, workers: int, scheduler: str | None, connect_timeout_s:
 
 def run_sweep(sweep: Sweep, out_dir: Path | str, client=None, workers: int = 2,
               scheduler: str | None = None, progress: bool = True, retry_failed: bool = False,
-              connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S) -> dict:
+              connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S, security=None,
+              batch: int | None = None) -> dict:
     """Run every unfinished case (and the failed ones again with ``retry_failed``) on
     ``client`` (a dask.distributed Client, left open), or without one on a cluster made for
-    the runs, none when no run is left: the scheduler at ``scheduler``, else a LocalCluster
-    of ``workers`` processes. Returns counts: ``total``, ``skipped``, ``ran`` in this call,
-    and over the whole summary (runs of earlier calls included) ``completed``, ``failed``,
+    the runs, none when no run is left: the scheduler at ``scheduler`` (through ``security``,
+    a ``distributed.security.Security``, for tls://), else a LocalCluster of ``workers``
+    processes. ``batch``: cases per task (default: chosen from the first runs' time).
+    Returns counts: ``total``, ``skipped``, ``ran`` in this call, ``cases_per_task``, and
+    over the whole summary (runs of earlier calls included) ``completed``, ``failed``,
     ``terminated``."""
+    if batch is not None and (isinstance(batch, bool) or not isinstance(batch, int) or batch < 1):
+        raise UserError(f"batch={batch!r}: expected a whole number of cases per task >= 1")
     out_dir = Path(out_dir)
     summary = prepare_output(out_dir)
     cases = sweep.cases()
@@ -110,8 +132,8 @@ def run_sweep(sweep: Sweep, out_dir: Path | str, client=None, workers: int = 2,
     started = time.perf_counter()
     try:
         if todo:
-            _run_cases(sweep, todo, summary, cols, counts, started, client, workers, scheduler,
-                       progress, connect_timeout_s)
+            with _cluster_for(client, workers, scheduler, connect_timeout_s, security) as runner:
+                _run_cases(runner, sweep, todo, summary, cols, counts, started, batch, progress)
     except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM: the finished runs are in the summary
         raise Interrupted(getattr(exc, "signum", signal.SIGINT), detail=(
             f"{counts['ran']} of {len(todo)} runs finished now, in {summary}; the same command "
@@ -122,46 +144,67 @@ def run_sweep(sweep: Sweep, out_dir: Path | str, client=None, workers: int = 2,
     write_plots(sweep, out_dir)
     (out_dir / "sweep.json").write_text(json.dumps(
         {"sweep": str(sweep.path), "base": str(sweep.base), "workers": workers,
-         "scheduler": scheduler, **counts}, indent=2) + "\n")
+         "scheduler": scheduler, "tls": security is not None, **counts}, indent=2) + "\n")
     return counts
 
 
-def _run_cases(sweep, todo, summary, cols, counts, started, client, workers, scheduler,
-               progress, connect_timeout_s) -> None:
-    """The runs of ``todo`` on the cluster, each finished run's row appended to the summary."""
-    with _cluster_for(client, workers, scheduler, connect_timeout_s) as runner:
-        runner.run(warm_up, sweep)  # every worker loads the FMUs once, before the runs
-        counts["cluster_start_s"] = time.perf_counter() - started
-        counts["workers"] = len(runner.scheduler_info().get("workers", {}))
-        bar = ProgressLine(len(todo), sweep.name, "run") if progress else None
-        futures = runner.map(run_case, [sweep] * len(todo), todo, pure=False)
-        with _Rows(summary, cols) as rows:
-            try:
-                for future in as_completed(futures):
-                    rows.append(future.result())
-                    counts["ran"] += 1
-                    if bar is not None:
-                        bar.update(1)
-            finally:
+def _run_cases(runner, sweep, todo, summary, cols, counts, started, batch, progress) -> None:
+    """The runs of ``todo`` on ``runner``, each finished run's row appended to the summary
+    (``_Rows``): two cases per worker first, one per task, timed, then batches."""
+    runner.run(warm_up, sweep)  # every worker loads the FMUs once, before the runs
+    counts["cluster_start_s"] = time.perf_counter() - started
+    counts["workers"] = len(runner.scheduler_info().get("workers", {}))
+    bar = ProgressLine(len(todo), sweep.name, "run") if progress else None
+    try:
+        with _Rows(summary, cols) as summary_rows:
+            def record(rows: list) -> None:
+                summary_rows.extend(rows)
+                counts["ran"] += len(rows)
                 if bar is not None:
-                    bar.close()
+                    bar.update(len(rows))
+
+            rest, size, n = todo, batch, max(1, counts["workers"])
+            if size is None:  # two cases per worker first, one per task, timed
+                first, rest = todo[:2 * n], todo[2 * n:]
+                times, wave = [], time.perf_counter()
+                for future in as_completed(runner.map(run_case, [sweep] * len(first), first,
+                                                      pure=False)):
+                    row = future.result()
+                    record([row])
+                    times.append(row["wall_time_s"])
+                # a worker's first run is slower (its caches fill): the faster half
+                run_s = statistics.median(sorted(times)[:max(1, len(times) // 2)])
+                # what the wave took beyond the workers' runs, per task: the scheduler's
+                # and the transport's share (more than TASK_COST_S on a loaded machine)
+                beyond = time.perf_counter() - wave - sum(times) / n
+                cost = max(TASK_COST_S, beyond * n / len(first))
+                counts["task_cost_s"] = cost
+                size = cases_per_task(run_s, n, len(rest), cost)
+            counts["cases_per_task"] = size
+            tasks = batches(rest, size)
+            for future in as_completed(runner.map(run_cases, [sweep] * len(tasks), tasks,
+                                                  pure=False)):
+                record(future.result())
+    finally:
+        if bar is not None:
+            bar.close()
 
 
 class _Rows:
-    """summary.csv opened for appending at the first row (with the header if new), each row
-    flushed at once."""
+    """summary.csv, opened for appending at the first rows (with the header if new: a sweep
+    that fails before any run leaves no summary), each batch of rows flushed at once."""
 
     def __init__(self, summary: Path, cols: list):
         self.summary, self.cols, self.file, self.writer = summary, cols, None, None
 
-    def append(self, row: dict) -> None:
+    def extend(self, rows: list) -> None:
         if self.file is None:
             new_file = not self.summary.exists() or self.summary.stat().st_size == 0
             self.file = open(self.summary, "a", newline="", encoding="utf-8")
             self.writer = csv.DictWriter(self.file, fieldnames=self.cols, extrasaction="ignore")
             if new_file:
                 self.writer.writeheader()
-        self.writer.writerow(row)
+        self.writer.writerows(rows)
         self.file.flush()
 
     def __enter__(self) -> "_Rows":
