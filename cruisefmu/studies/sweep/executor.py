@@ -18,14 +18,16 @@ from __future__ import annotations
 import csv
 import json
 import logging
+import signal
 import statistics
 import time
 from contextlib import contextmanager
 from pathlib import Path
 
 from dask.distributed import Client, LocalCluster, as_completed
-from tqdm import tqdm
 
+from ...cosim.interrupts import Interrupted
+from ...cosim.observers import ProgressLine
 from ...errors import UserError
 from .batching import TASK_COST_S, batches, cases_per_task
 from .cases import run_case, run_cases, warm_up
@@ -67,8 +69,10 @@ def connect(scheduler: str, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S, securi
 def local_client(workers: int):
     """A Client of a new LocalCluster of ``workers`` single-threaded worker processes (its
     dashboard on a free local port), all closed on exit."""
+    # silence_logs: the workers' own warnings (e.g. a task cancelled when Ctrl-C closes the
+    # cluster under a running run) would read as failures; their errors still show
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address="127.0.0.1:0")
+                           dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
     try:
         with Client(cluster) as client:
             client.wait_for_workers(workers)
@@ -126,53 +130,14 @@ def run_sweep(sweep: Sweep, out_dir: Path | str, client=None, workers: int = 2,
     counts = {"total": len(cases), "skipped": len(cases) - len(todo), "ran": 0,
               "retried": len(set(map(case_id, todo)) & set(latest_rows(summary)))}
     started = time.perf_counter()
-    if todo:
-        with _cluster_for(client, workers, scheduler, connect_timeout_s, security) as runner:
-            runner.run(warm_up, sweep)  # every worker loads the FMUs once, before the runs
-            counts["cluster_start_s"] = time.perf_counter() - started
-            counts["workers"] = len(runner.scheduler_info().get("workers", {}))
-            bar = None
-            if progress:
-                bar = tqdm(total=len(todo), desc=sweep.name, unit="run", disable=None)
-            try:
-                new_file = summary.stat().st_size == 0
-                with open(summary, "a", newline="", encoding="utf-8") as f:
-                    writer = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
-                    if new_file:
-                        writer.writeheader()
-
-                    def record(rows: list) -> None:
-                        writer.writerows(rows)
-                        f.flush()
-                        counts["ran"] += len(rows)
-                        if bar is not None:
-                            bar.update(len(rows))
-
-                    rest, size, n = todo, batch, max(1, counts["workers"])
-                    if size is None:  # two cases per worker first, one per task, timed
-                        first, rest = todo[:2 * n], todo[2 * n:]
-                        times, wave = [], time.perf_counter()
-                        for future in as_completed(runner.map(run_case, [sweep] * len(first),
-                                                              first, pure=False)):
-                            row = future.result()
-                            record([row])
-                            times.append(row["wall_time_s"])
-                        # a worker's first run is slower (its caches fill): the faster half
-                        run_s = statistics.median(sorted(times)[:max(1, len(times) // 2)])
-                        # what the wave took beyond the workers' runs, per task: the scheduler's
-                        # and the transport's share (more than TASK_COST_S on a loaded machine)
-                        beyond = time.perf_counter() - wave - sum(times) / n
-                        cost = max(TASK_COST_S, beyond * n / len(first))
-                        counts["task_cost_s"] = cost
-                        size = cases_per_task(run_s, n, len(rest), cost)
-                    counts["cases_per_task"] = size
-                    tasks = batches(rest, size)
-                    for future in as_completed(runner.map(run_cases, [sweep] * len(tasks), tasks,
-                                                          pure=False)):
-                        record(future.result())
-            finally:
-                if bar is not None:
-                    bar.close()
+    try:
+        if todo:
+            with _cluster_for(client, workers, scheduler, connect_timeout_s, security) as runner:
+                _run_cases(runner, sweep, todo, summary, cols, counts, started, batch, progress)
+    except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM: the finished runs are in the summary
+        raise Interrupted(getattr(exc, "signum", signal.SIGINT), detail=(
+            f"{counts['ran']} of {len(todo)} runs finished now, in {summary}; the same command "
+            "again runs the rest")) from None
     counts["wall_time_s"] = time.perf_counter() - started
     rows = compact(summary, cols, cases)
     counts.update(status_counts(rows))
@@ -181,3 +146,70 @@ def run_sweep(sweep: Sweep, out_dir: Path | str, client=None, workers: int = 2,
         {"sweep": str(sweep.path), "base": str(sweep.base), "workers": workers,
          "scheduler": scheduler, "tls": security is not None, **counts}, indent=2) + "\n")
     return counts
+
+
+def _run_cases(runner, sweep, todo, summary, cols, counts, started, batch, progress) -> None:
+    """The runs of ``todo`` on ``runner``, each finished run's row appended to the summary
+    (``_Rows``): two cases per worker first, one per task, timed, then batches."""
+    runner.run(warm_up, sweep)  # every worker loads the FMUs once, before the runs
+    counts["cluster_start_s"] = time.perf_counter() - started
+    counts["workers"] = len(runner.scheduler_info().get("workers", {}))
+    bar = ProgressLine(len(todo), sweep.name, "run") if progress else None
+    try:
+        with _Rows(summary, cols) as summary_rows:
+            def record(rows: list) -> None:
+                summary_rows.extend(rows)
+                counts["ran"] += len(rows)
+                if bar is not None:
+                    bar.update(len(rows))
+
+            rest, size, n = todo, batch, max(1, counts["workers"])
+            if size is None:  # two cases per worker first, one per task, timed
+                first, rest = todo[:2 * n], todo[2 * n:]
+                times, wave = [], time.perf_counter()
+                for future in as_completed(runner.map(run_case, [sweep] * len(first), first,
+                                                      pure=False)):
+                    row = future.result()
+                    record([row])
+                    times.append(row["wall_time_s"])
+                # a worker's first run is slower (its caches fill): the faster half
+                run_s = statistics.median(sorted(times)[:max(1, len(times) // 2)])
+                # what the wave took beyond the workers' runs, per task: the scheduler's
+                # and the transport's share (more than TASK_COST_S on a loaded machine)
+                beyond = time.perf_counter() - wave - sum(times) / n
+                cost = max(TASK_COST_S, beyond * n / len(first))
+                counts["task_cost_s"] = cost
+                size = cases_per_task(run_s, n, len(rest), cost)
+            counts["cases_per_task"] = size
+            tasks = batches(rest, size)
+            for future in as_completed(runner.map(run_cases, [sweep] * len(tasks), tasks,
+                                                  pure=False)):
+                record(future.result())
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+class _Rows:
+    """summary.csv, opened for appending at the first rows (with the header if new: a sweep
+    that fails before any run leaves no summary), each batch of rows flushed at once."""
+
+    def __init__(self, summary: Path, cols: list):
+        self.summary, self.cols, self.file, self.writer = summary, cols, None, None
+
+    def extend(self, rows: list) -> None:
+        if self.file is None:
+            new_file = not self.summary.exists() or self.summary.stat().st_size == 0
+            self.file = open(self.summary, "a", newline="", encoding="utf-8")
+            self.writer = csv.DictWriter(self.file, fieldnames=self.cols, extrasaction="ignore")
+            if new_file:
+                self.writer.writeheader()
+        self.writer.writerows(rows)
+        self.file.flush()
+
+    def __enter__(self) -> "_Rows":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.file is not None:
+            self.file.close()
