@@ -60,7 +60,7 @@ class AutopilotParams:
     k_rudder_beta: float = 0.0
     # Elevator on the speed change from the trim, V - airspeed_trim_mps (not the speed
     # error): the trim elevator's gradient with speed, so a speed change does not make the
-    # aircraft climb or dive (cruisefmu.studies.design.trim_gradient_gain).
+    # aircraft climb or dive (cruisefmu.studies.design.tuning.trim_gradient_gain).
     k_elevator_speed_change: float = 0.0
     # Output limits: the commands are clipped to the actuators' ranges (components.actuators)
     # at the autopilot's output; a compensator with integral action stops integrating while

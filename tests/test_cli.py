@@ -10,7 +10,7 @@ import pytest
 from cruisefmu.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-TRIM_KEYS = {"alpha_deg", "theta_deg", "elevator_deg", "throttle", "residual"}
+TRIM_KEYS = {"alpha_deg", "theta_deg", "elevator_deg", "throttle_norm", "residual"}
 LINEAR_KEYS = {"A", "B", "state_names", "input_names", "modes"}
 MODE_KEYS = {"name", "eigenvalue_real", "eigenvalue_imag", "natural_frequency_radps", "zeta"}
 
@@ -63,7 +63,7 @@ def test_trim_and_linearize_answer_across_the_envelope(capsys, engine, speed, al
     status, out, err = run(capsys, "trim", *args)
     assert status == 0, err
     rec = json.loads(out)
-    assert 0.0 < rec["throttle"] < 1.0 and rec["residual"] < 1e-8
+    assert 0.0 < rec["throttle_norm"] < 1.0 and rec["residual"] < 1e-8
     assert -5.0 < rec["alpha_deg"] < 15.0
     status, out, err = run(capsys, "linearize", *args)
     assert status == 0, err
@@ -76,7 +76,7 @@ def test_trim_throttle_rises_with_speed_above_minimum_power(capsys):
     throttles = []
     for speed in ("40", "50", "55", "60", "65"):
         _, out, _ = run(capsys, "trim", "--engine", "simple", "--json", "--speed", speed)
-        throttles.append(json.loads(out)["throttle"])
+        throttles.append(json.loads(out)["throttle_norm"])
     assert throttles == sorted(throttles)
 
 

@@ -691,18 +691,11 @@ def test_brake_power_reads_back_exactly_from_the_xml(models):
 
 
 # ------------------------------------------------------------------ calls answered in C
-def _runtime_calls_check_call() -> bool:
-    return any("check_call" in c.read_text() for c in RUNTIME.glob("*.c"))
-
-
 def case_status_in_wrong_state(m: Model) -> list[str]:
     return ["instantiate", "status", "realstatus", "boolstatus", "setup 0", "enter", "status",
             "exit", "status", "terminate", "status", "free"]
 
 
-@pytest.mark.skipif(not _runtime_calls_check_call(),
-                    reason="the runtime does not call check_call yet (CONTRACTS.md rule 2, i16rt); "
-                           "test_slave_states.py checks check_call itself")
 @pytest.mark.parametrize("model", MODELS)
 def test_status_inquiries_before_a_step_are_refused_naming_the_state(host, models, model, tmp_path):
     m = models[model]

@@ -13,7 +13,6 @@ import html
 import re
 import shutil
 import subprocess
-import sys
 import zipfile
 from dataclasses import replace
 from pathlib import Path
@@ -29,6 +28,7 @@ from cruisefmu.cosim.system import build_system
 from cruisefmu.errors import UserError
 
 from helpers.fmu_checks import assert_checkers_clean
+from helpers.hidden_python import no_python_available, run_without_python
 from helpers.scenario_files import SCENARIOS, copy_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -184,58 +184,30 @@ def test_the_c_host_runs_it_with_an_empty_environment_as_the_readme_says(exporte
     assert rows[-1, 1] > 54.5   # the reference of 58 m/s acts
 
 
-def hidden_python_script(tmp_path: Path, command: list[str]) -> Path:
-    """A shell script for ``unshare -m`` that hides every Python of the machine (the build's
-    interpreter and venv, pyenv, the system's) behind empty mounts, then runs ``command``
-    with an empty environment."""
-    dirs = {Path(sys.prefix), Path(sys.base_prefix), Path("/root/.pyenv"),
-            *Path("/usr/lib").glob("python3*"), *Path("/usr/local/lib").glob("python3*")}
-    files = [*Path("/usr/bin").glob("python3*"), *Path("/usr/local/bin").glob("python3*")]
-    dirs = [d for d in sorted(dirs) if d.is_dir()]
-    dirs = [d for d in dirs if not any(o != d and o in d.parents for o in dirs)]  # outermost
-    lines = ["set -e"] + [f"mount -t tmpfs none '{d}'" for d in dirs]
-    lines += [f"mount --bind /dev/null '{f}'" for f in files if f.is_file() and not f.is_symlink()]
-    lines.append("exec env -i PATH=/usr/bin:/bin " + " ".join(f"'{a}'" for a in command))
-    script = tmp_path / "hidden.sh"
-    script.write_text("\n".join(lines) + "\n")
-    return script
-
-
-@pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("unshare") is None,
-                    reason="needs gcc and unshare")
-def test_with_every_python_hidden_it_runs_wherever_its_children_do(exported, velocity_step,
-                                                                   tmp_path):
-    """As portable as the component FMUs: in a private mount namespace with every Python of
-    the machine hidden, the exported FMU gives cruisefmu run's numbers if its children run
-    there at all (they carry their own CPython since issue 16; before, they need the build
-    machine's Python and this test is skipped)."""
+def test_with_every_python_hidden_it_gives_the_numbers_of_cruisefmu_run(exported, velocity_step,
+                                                                         tmp_path):
+    """As portable as the component FMUs (which carry their own CPython): in a private mount
+    namespace with every Python of the machine hidden, the exported FMU in the C host gives
+    cruisefmu run's numbers."""
+    why = no_python_available()
+    if why:
+        pytest.skip(why)
     host = tmp_path / "fmu_host"
     subprocess.run(["gcc", "-std=c11", "-O1", "-o", str(host), str(C_HOST), "-ldl"], check=True)
     folder = tmp_path / "unzipped"
     with zipfile.ZipFile(exported.path) as z:
         z.extractall(folder)
-    children = []
-    for i, name in enumerate(exported.plan.system.order):
-        child = folder / "resources" / f"{i:02x}"
-        md = read_model_description(str(child / "modelDescription.xml"))
-        children += (["--"] if children else []) + [str(child), md.coSimulation.modelIdentifier,
-                                                    md.guid]
-    probe = subprocess.run(["unshare", "-m", "sh", str(hidden_python_script(
-        tmp_path, [str(host), "1", "0.01", *children]))], capture_output=True, text=True, timeout=300)
-    if probe.returncode != 0:
-        pytest.skip("the child FMUs do not run with the machine's Python hidden (they need the "
-                    f"build machine's Python): {probe.stdout.strip().splitlines()[-1:]} "
-                    f"{probe.stderr.strip()[-300:]}")
     md = read_model_description(str(exported.path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
-    run = subprocess.run(["unshare", "-m", "sh", str(hidden_python_script(
-        tmp_path, [str(host), "200", "0.01", str(folder), md.coSimulation.modelIdentifier, md.guid,
-                   f"{vr['airspeed_ref_mps']}={STEP_TO!r}", f"?{vr['airspeed_mps']}"]))],
-        capture_output=True, text=True, timeout=300)
+    run = run_without_python([str(host), "200", "0.01", str(folder), md.coSimulation.modelIdentifier,
+                              md.guid, f"{vr['airspeed_ref_mps']}={STEP_TO!r}",
+                              f"?{vr['airspeed_mps']}"], [], tmp_path)
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr
-    got = [float(line.split()[-1]) for line in run.stdout.splitlines() if line.startswith("out ")]
+    got = np.array([float(line.split()[-1]) for line in run.stdout.splitlines()
+                    if line.startswith("out ")])
     want = simulate(velocity_step, set={"autopilot.airspeed_ref_mps": STEP_TO}, stop_time=2.0)
-    assert np.max(np.abs(np.array(got) - want["airframe.airspeed_mps"])) <= REL * 58.0
+    assert got.shape == (201,)
+    assert np.max(np.abs(got - want["airframe.airspeed_mps"])) <= REL * 58.0
 
 
 def test_the_readme_fmpy_example_gives_the_numbers_of_cruisefmu_run(exported, reference):

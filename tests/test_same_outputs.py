@@ -36,7 +36,8 @@ def _compare(new: dict, old: dict) -> dict:
     assert new.keys() == old.keys()
     worst = {}
     for run in old:
-        assert new[run].keys() == old[run].keys(), run
+        # every variable of the record; a run now also records its references (issue 18)
+        assert new[run].keys() >= old[run].keys(), run
         worst[run] = max((largest_relative_difference(new[run][v], old[run][v]), v)
                          for v in old[run])
     return worst

@@ -63,7 +63,7 @@ def test_bracketed_root_refuses_a_bracket_without_sign_change():
 
 
 def test_trim_reports_the_angle_of_attack_when_the_speed_is_too_low():
-    with pytest.raises(TrimError, match="speed too low"):
+    with pytest.raises(TrimError, match=r"speed 18 m/s is too slow at 2438 m: the angle of attack would be"):
         trim_airframe(af.AirframeParams(), 18.0, 2438.0)
 
 
@@ -74,6 +74,7 @@ class _Engine:
     def __init__(self, full_thrust_N: float, idle_thrust_N: float = 0.0):
         self.info = SimpleNamespace(variables=dict.fromkeys(ENGINE_REQUIRED))
         self.full, self.idle, self.values = full_thrust_N, idle_thrust_N, {}
+        self.messages = []   # what the FMU logged (the initializer reads its warnings)
 
     def set(self, name, value):
         self.values[name] = value
@@ -91,7 +92,8 @@ class _Airframe:
 
 
 def _master(engine):
-    system = SimpleNamespace(parameters={"airframe": {}}, connected={})
+    system = SimpleNamespace(parameters={"airframe": {}}, connected={},
+                             scenario=SimpleNamespace(path="bench.toml"))
     return SimpleNamespace(system=system, instances={"airframe": _Airframe(), "engine": engine})
 
 
@@ -109,5 +111,5 @@ def test_trim_initializer_names_an_engine_that_cannot_give_the_thrust():
     """Idle thrust above the need: no throttle in 0..1 trims; one line naming the engine."""
     engine = _Engine(400.0, idle_thrust_N=300.0)
     init = TrimInitializer(54.0, 2438.0, autopilot=None)
-    with pytest.raises(TrimError, match=r"engine 'engine' gives 300 N at throttle 0"):
+    with pytest.raises(TrimError, match=r"^bench.toml: TrimInitializer.*engine 'engine' gives 300 N at throttle 0"):
         init.start_values(_master(engine))

@@ -27,7 +27,7 @@ def _trim(args):
 
 def trim_record(point) -> dict:
     return {"alpha_deg": math.degrees(point.alpha_rad), "theta_deg": math.degrees(point.theta_rad),
-            "elevator_deg": math.degrees(point.elevator_rad), "throttle": point.throttle_norm,
+            "elevator_deg": math.degrees(point.elevator_rad), "throttle_norm": point.throttle_norm,
             "thrust_N": point.thrust_N, "residual": point.residual}
 
 

@@ -77,7 +77,9 @@ def reference_lines(data) -> dict:
     return refs
 
 
-def _style(k: int, n: int, thin: bool = False) -> dict:
+def line_style(k: int, n: int, thin: bool = False) -> dict:
+    """Matplotlib line keywords for curve k of n: colour, dash and marker from STYLES, the
+    first curve widest so that curves drawn over it stay visible."""
     color, ls, marker = STYLES[k % len(STYLES)]
     width = 0.8 if thin else 1.2 + 1.2 * (n - 1 - k) / max(n - 1, 1)   # first widest
     return {"color": color, "ls": ls, "lw": width, "marker": marker, "markevery": 0.1 + 0.013 * k,
@@ -104,7 +106,7 @@ def _draw_outputs(axes, variants: dict, references: dict | None = None) -> None:
             col = find_column(data, names)
             if col is None:
                 continue
-            ax.plot(data["time_s"], np.asarray(data[col]) * factor, label=label, **_style(k, n))
+            ax.plot(data["time_s"], np.asarray(data[col]) * factor, label=label, **line_style(k, n))
             drawn = True
         _draw_references(ax, names, factor, references)
         if not drawn:
@@ -124,7 +126,7 @@ def _draw_commands(axes, variants: dict, references: dict | None = None) -> None
             cmd, pos = find_column(data, commands), find_column(data, positions)
             t = data["time_s"]
             if pos is not None:
-                ax.plot(t, np.asarray(data[pos]) * factor, label=label, **_style(k, n))
+                ax.plot(t, np.asarray(data[pos]) * factor, label=label, **line_style(k, n))
                 drawn = True
             if cmd is not None:
                 y = np.asarray(data[cmd]) * factor
@@ -132,7 +134,7 @@ def _draw_commands(axes, variants: dict, references: dict | None = None) -> None
                     peaks.append((k, float(y.max()), float(t[int(np.argmax(y))]),
                                   float(y.min()), float(t[int(np.argmin(y))])))
                     y = np.clip(y, 0.0, 1.0)
-                style = _style(k, n, thin=True)
+                style = line_style(k, n, thin=True)
                 style.update(ls="-", marker="x", markevery=0.07 + 0.011 * k, alpha=0.9)
                 ax.plot(t, y, label=None if pos is not None else label, **style)
                 both = both or pos is not None
@@ -178,14 +180,14 @@ def _draw_propulsion(axes, variants: dict) -> None:
         thrust, power, throttle = _power_columns(data)
         t = data["time_s"]
         if thrust is not None:
-            ax_t.plot(t, data[thrust], label=label, **_style(k, n))
+            ax_t.plot(t, data[thrust], label=label, **line_style(k, n))
         if power is not None:
-            ax_p.plot(t, np.asarray(data[power]) / 1e3, label=label, **_style(k, n))
+            ax_p.plot(t, np.asarray(data[power]) / 1e3, label=label, **line_style(k, n))
             if throttle is not None:
                 position = np.asarray(data[throttle])
                 with np.errstate(divide="ignore", invalid="ignore"):
                     full = np.where(position > 1e-3, np.asarray(data[power]) / position, np.nan)
-                style = _style(k, n, thin=True)
+                style = line_style(k, n, thin=True)
                 style.update(marker=None, alpha=0.8)
                 ax_p.plot(t, full / 1e3, **style)
     ax_t.set_title("Thrust", **TITLE)
@@ -194,7 +196,8 @@ def _draw_propulsion(axes, variants: dict) -> None:
     ax_p.set_ylabel("power (kW)")
 
 
-def _save(fig: Figure, path, svg: bool) -> Path:
+def save_figure(fig: Figure, path, svg: bool) -> Path:
+    """Write fig as PNG at path (folders made), and beside it as a reproducible SVG if svg."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     FigureCanvasAgg(fig)
@@ -217,7 +220,7 @@ def _finish(fig: Figure, axes, path, title: str | None, svg: bool = False) -> Pa
     if title:
         fig.suptitle(title, fontsize=11)
     _layout(fig, axes, bool(title))
-    return _save(fig, path, svg)
+    return save_figure(fig, path, svg)
 
 
 # Fixed margins, inches: tick labels and a y label on the left of each panel, its title

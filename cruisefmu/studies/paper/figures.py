@@ -15,8 +15,8 @@ from components.airframe import AirframeParams
 from components.engines import ComplexEngineParams, make_engine
 
 from ...flight.engine_fits import engine_points, fit_propeller, table
-from ...flight.figures import (STYLES, _save, _style, commands_figure, outputs_figure,
-                               propulsion_figure)
+from ...flight.figures import (STYLES, commands_figure, line_style, outputs_figure,
+                               propulsion_figure, save_figure)
 from ...flight.trim import TrimError, trim_airframe
 from .. import experiments as ex
 from ..paper_data import CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M, DESIGNS, ENGINE_LABELS, FLOWN
@@ -131,7 +131,7 @@ def propeller_figure(path, params=None, altitude_m: float = CRUISE_ALTITUDE_M,
     ax_e.set_title("Efficiency", fontsize=10)
     fig.suptitle("Fig. 2: propeller 5868-9, Clark Y, 20 deg (NACA TR-640), as used", fontsize=11)
     fig.tight_layout()
-    return _save(fig, path, svg)
+    return save_figure(fig, path, svg)
 
 
 def power_available_figure(path, engines: dict, power_required, trims: dict,
@@ -147,7 +147,7 @@ def power_available_figure(path, engines: dict, power_required, trims: dict,
     labels = list(engines)
     for k, label in enumerate(labels):
         p = [engines[label].power_available_W(v, altitude_m) / 1e3 for v in speeds]
-        ax.plot(speeds, p, label=f"P_av, {label}", **_style(k, len(labels)))
+        ax.plot(speeds, p, label=f"P_av, {label}", **line_style(k, len(labels)))
     v_req, p_req = power_required
     ax.plot(v_req, np.asarray(p_req) / 1e3, gid="reference", color="0.45", lw=1.2,
             ls=(0, (6, 3)), label="power required, level flight")
@@ -170,4 +170,4 @@ def power_available_figure(path, engines: dict, power_required, trims: dict,
     ax.grid(True, lw=0.4, alpha=0.6)
     ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
-    return _save(fig, path, svg)
+    return save_figure(fig, path, svg)
