@@ -1,6 +1,7 @@
 # Two entry points: `make demo` and `make test`. Both create the venv (VENV, default .venv)
 # on first use with PYTHON, which must be CPython 3.11, 3.12 or 3.13:
-# `make PYTHON=python3.13 demo`. Without PYTHON an existing venv of one of those versions is
+# `make PYTHON=python3.13 demo` (a name pyenv has but has not selected is found in pyenv's
+# versions folder). Without PYTHON an existing venv of one of those versions is
 # used as it is, else python3. A venv of another version than PYTHON's is recreated.
 # `make clean` removes the venv, the built FMUs and the build files (not out/).
 SUPPORTED := 3.11 3.12 3.13
@@ -13,6 +14,17 @@ ifeq ($(origin PYTHON),undefined)
   PYTHON := $(if $(filter $(SUPPORTED),$(call version_of,$(BIN)/python)),$(BIN)/python,python3)
 endif
 PYVER := $(call version_of,$(PYTHON))
+# A python3.11/3.12/3.13 that does not run (a pyenv shim of a version pyenv has not
+# selected): pyenv's own interpreter of that version, when it is installed
+ASKED := $(filter $(SUPPORTED),$(patsubst python%,%,$(notdir $(PYTHON))))
+ifeq ($(PYVER)-$(if $(ASKED),yes),-yes)
+  PYENV_PYTHON := $(lastword $(sort $(wildcard $(or $(PYENV_ROOT),$(HOME)/.pyenv)/versions/$(ASKED).*/bin/python$(ASKED))))
+  ifneq ($(PYENV_PYTHON),)
+    $(info make: $(PYTHON) does not run here; using $(PYENV_PYTHON))
+    override PYTHON := $(PYENV_PYTHON)
+    PYVER := $(call version_of,$(PYTHON))
+  endif
+endif
 # true when the interpreter given as $(1) runs and is Python $(PYVER)
 IS_PYVER = { [ -n "$(PYVER)" ] && [ "$$($(1) $(PRINT_VERSION) 2>/dev/null)" = "$(PYVER)" ]; }
 # the install stamps name the version: another PYTHON's version finds none and reinstalls

@@ -52,6 +52,25 @@ def _fake_python(folder: Path, version: str, name: str = "fakepy", venv_fails: b
     return fake
 
 
+def test_a_pyenv_shim_of_an_unselected_version_falls_back_to_pyenvs_interpreter(project):
+    """PYTHON=python3.13 where that name does not run (pyenv's shim when pyenv has selected
+    another version): make takes PYENV_ROOT/versions/3.13.*/bin/python3.13."""
+    shim_dir = project / "shims"
+    shim = shim_dir / "python3.13"
+    shim_dir.mkdir()
+    shim.write_text("#!/bin/sh\necho 'pyenv: python3.13: command not found' >&2\nexit 127\n")
+    shim.chmod(0o755)
+    pyenv_root = project / "pyenv"
+    _fake_python(pyenv_root / "versions" / "3.13.5" / "bin", "3.13", name="python3.13")
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("PYTHON", "VENV", "MAKEFLAGS", "MFLAGS", "MAKELEVEL", "MAKEOVERRIDES")}
+    env.update(PATH=f"{shim_dir}:{env['PATH']}", PYENV_ROOT=str(pyenv_root))
+    result = subprocess.run(["make", "PYTHON=python3.13", "venv"], cwd=project,
+                            capture_output=True, text=True, timeout=300, env=env)
+    assert f"using {pyenv_root}/versions/3.13.5/bin/python3.13" in result.stdout, result.stderr
+    assert "creating .venv with Python 3.13.0" in result.stdout, result.stderr
+
+
 @pytest.mark.parametrize("python", ["/nonexistent/python3", "false", "python2"])
 def test_a_wrong_python_is_refused_before_any_venv_exists(project, python):
     result = _make(project, python)
