@@ -22,7 +22,8 @@ from components.engines import ComplexEngine
 from cruisefmu.build import RECORD_NAME
 from cruisefmu.carried_python import libpython_path
 from cruisefmu.hostenv import host_environment
-from helpers.hidden_python import no_python_available, python_installations, run_without_python
+from helpers.hidden_python import (CLEAN_ENV, no_python_available, python_installations,
+                                   run_without_python)
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
 
@@ -30,7 +31,6 @@ SOURCE = Path(__file__).with_name("c_host") / "fmu_host.c"
 REPO = Path(__file__).resolve().parents[1]
 ENGINE = ComplexEngine()
 MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
-CLEAN_ENV = {"PATH": "/usr/bin:/bin"}
 STEP_S, STEPS = 0.05, 40  # 2 s
 INPUTS = {  # start values set in initialization mode, per FMU
     "EngineSimple": {"throttle_start_norm": 0.4, "throttle_norm": 0.7, "airspeed_mps": 50.0,

@@ -40,14 +40,13 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2DoStepStatus,
                        fmi2LastSuccessfulTime, fmi2Terminated)
 
+from helpers.hidden_python import CLEAN_ENV
+
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
 
-ROOT = Path(__file__).resolve().parents[1]
 SOURCE = Path(__file__).with_name("c_host") / "conformance_host.c"
-RUNTIME = ROOT / "cruisefmu" / "native"  # the runtime's C files
 MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
 DRIVERS = ("c", "fmpy")
-CLEAN_ENV = {"PATH": "/usr/bin:/bin"}
 OK, DISCARD, ERROR = 0, 2, 3
 H = 0.05  # communication step of the cases
 BAD_VR = 9999

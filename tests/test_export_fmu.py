@@ -30,9 +30,9 @@ from cruisefmu.errors import UserError
 from helpers.fmu_checks import assert_checkers_clean
 from helpers.hidden_python import no_python_available, run_without_python
 from helpers.scenario_files import SCENARIOS, copy_scenario
+from test_c_host import compile_host, unzip
 
 ROOT = Path(__file__).resolve().parents[1]
-C_HOST = ROOT / "tests" / "c_host" / "fmu_host.c"
 REL = 1e-9
 STEP_AT_S, STEP_TO = 1.0, 58.0
 
@@ -149,18 +149,30 @@ def readme_block(language: str, needle: str) -> str:
     return next(b for b in re.findall(rf"```{language}\n(.*?)```", text, re.S) if needle in b)
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
-def test_the_c_host_runs_it_with_an_empty_environment_as_the_readme_says(exported, velocity_step,
-                                                                         tmp_path):
+@pytest.fixture(scope="module")
+def in_c_host(exported, tmp_path_factory):
+    """(the C host of tests/c_host compiled, the exported FMU unzipped into a folder whose
+    name holds spaces, its model description)."""
+    if shutil.which("gcc") is None:
+        pytest.skip("gcc is not installed")
+    work = tmp_path_factory.mktemp("c host")
+    host = compile_host(work / "fmu_host")
+    folder = unzip(exported.path, work / "ance cruise unzipped")
+    return host, folder, read_model_description(str(exported.path))
+
+
+@pytest.fixture(scope="module")
+def run_at_58(velocity_step):
+    """``cruisefmu run --set autopilot.airspeed_ref_mps=58`` for 2 s: the C host sets inputs in
+    initialization mode only, so its reference is 58 m/s from the start."""
+    return simulate(velocity_step, set={"autopilot.airspeed_ref_mps": STEP_TO}, stop_time=2.0)
+
+
+def test_the_c_host_runs_it_with_an_empty_environment_as_the_readme_says(exported, in_c_host,
+                                                                         run_at_58, tmp_path):
     """Two seconds in tests/c_host/fmu_host.c (no Python in the host, ``env -i``), with the
-    README's value references. The host sets inputs in initialization mode only: the reference
-    steps to 58 m/s there, against ``cruisefmu run --set autopilot.airspeed_ref_mps=58``."""
-    host = tmp_path / "fmu_host"
-    subprocess.run(["gcc", "-std=c11", "-O1", "-o", str(host), str(C_HOST), "-ldl"], check=True)
-    folder = tmp_path / "ance cruise unzipped"
-    with zipfile.ZipFile(exported.path) as z:
-        z.extractall(folder)
-    md = read_model_description(str(exported.path))
+    README's value references, against ``cruisefmu run --set autopilot.airspeed_ref_mps=58``."""
+    host, folder, md = in_c_host
     name_of = {v.valueReference: v.name for v in md.modelVariables}
     line = readme_block("sh", "fmu_host 3000").strip().splitlines()[-1].split()
     sets, gets = [a for a in line if re.fullmatch(r"\d+=\S+", a)], [a for a in line if a[0] == "?"]
@@ -175,16 +187,15 @@ def test_the_c_host_runs_it_with_an_empty_environment_as_the_readme_says(exporte
     assert res.returncode == 0, res.stdout[-2000:] + res.stderr
     rows = np.array([[float(x) for x in line.split()[3:]] for line in res.stdout.splitlines()
                      if line.startswith("out ")])
-    want = simulate(velocity_step, set={"autopilot.airspeed_ref_mps": STEP_TO}, stop_time=2.0)
     assert rows.shape == (201, 1 + len(names))
     ports = {e.name: str(e.port) for e in exported.plan.outputs}
     for k, name in enumerate(names):
-        expected = np.asarray(want[ports[name]])
+        expected = np.asarray(run_at_58[ports[name]])
         assert np.max(np.abs(rows[:, 1 + k] - expected)) <= REL * max(1.0, np.max(np.abs(expected)))
     assert rows[-1, 1] > 54.5   # the reference of 58 m/s acts
 
 
-def test_with_every_python_hidden_it_gives_the_numbers_of_cruisefmu_run(exported, velocity_step,
+def test_with_every_python_hidden_it_gives_the_numbers_of_cruisefmu_run(in_c_host, run_at_58,
                                                                          tmp_path):
     """As portable as the component FMUs (which carry their own CPython): in a private mount
     namespace with every Python of the machine hidden, the exported FMU in the C host gives
@@ -192,12 +203,7 @@ def test_with_every_python_hidden_it_gives_the_numbers_of_cruisefmu_run(exported
     why = no_python_available()
     if why:
         pytest.skip(why)
-    host = tmp_path / "fmu_host"
-    subprocess.run(["gcc", "-std=c11", "-O1", "-o", str(host), str(C_HOST), "-ldl"], check=True)
-    folder = tmp_path / "unzipped"
-    with zipfile.ZipFile(exported.path) as z:
-        z.extractall(folder)
-    md = read_model_description(str(exported.path))
+    host, folder, md = in_c_host
     vr = {v.name: v.valueReference for v in md.modelVariables}
     run = run_without_python([str(host), "200", "0.01", str(folder), md.coSimulation.modelIdentifier,
                               md.guid, f"{vr['airspeed_ref_mps']}={STEP_TO!r}",
@@ -205,9 +211,8 @@ def test_with_every_python_hidden_it_gives_the_numbers_of_cruisefmu_run(exported
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr
     got = np.array([float(line.split()[-1]) for line in run.stdout.splitlines()
                     if line.startswith("out ")])
-    want = simulate(velocity_step, set={"autopilot.airspeed_ref_mps": STEP_TO}, stop_time=2.0)
     assert got.shape == (201,)
-    assert np.max(np.abs(got - want["airframe.airspeed_mps"])) <= REL * 58.0
+    assert np.max(np.abs(got - run_at_58["airframe.airspeed_mps"])) <= REL * 58.0
 
 
 def test_the_readme_fmpy_example_gives_the_numbers_of_cruisefmu_run(exported, reference):

@@ -10,7 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[2]
+from .scenario_files import ROOT
+
 CLEAN_ENV = {"PATH": "/usr/bin:/bin"}
 
 
@@ -18,7 +19,7 @@ CLEAN_ENV = {"PATH": "/usr/bin:/bin"}
 def python_installations() -> tuple[list[str], list[str]]:
     """(folders to cover, files to mask): pyenv's, the system's, the project's venv; every
     libpython and python executable outside them."""
-    folders = [os.path.realpath(p) for p in ["/root/.pyenv", str(REPO / ".venv"), sys.prefix,
+    folders = [os.path.realpath(p) for p in ["/root/.pyenv", str(ROOT / ".venv"), sys.prefix,
                                              sys.base_prefix] if os.path.isdir(p)]
     for root in ("/usr/lib", "/usr/local/lib", "/usr/lib64"):
         folders += [os.path.realpath(p) for p in Path(root).glob("python3*") if p.is_dir()]
