@@ -132,11 +132,13 @@ class SafeArchive:
 
     def extract(self, name: str, folder: Path | str) -> Path:
         """Write member ``name`` under ``folder`` (creating its sub-folders) and return its path."""
+        return self._extract(name, Path(folder).resolve())
+
+    def _extract(self, name: str, root: Path) -> Path:
         info = self._require(name)
-        folder = Path(folder)
-        target = _inside(folder, name, self._refuse)
+        target = _inside(root, name, self._refuse)
         target.parent.mkdir(parents=True, exist_ok=True)
-        _inside(folder, name, self._refuse)  # again, now that the sub-folders exist
+        _inside(root, name, self._refuse)  # again, now that the sub-folders exist
         with self._open(info) as src:
             try:
                 with open(target, "xb") as dst:  # exclusive: never through an existing file or link
@@ -146,15 +148,19 @@ class SafeArchive:
                 raise
         return target
 
-    def extract_all(self, folder: Path | str) -> Path:
-        """Every member under ``folder`` (new or empty); on a refusal it is emptied again."""
+    def extract_all(self, folder: Path | str, leave: tuple[str, ...] = ()) -> Path:
+        """Every member under ``folder`` (new or empty) but those ``leave`` names (a member,
+        or a folder: every member under it); on a refusal the folder is emptied again."""
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         if any(folder.iterdir()):
             raise UserError(f"{self.label}: cannot unpack into {folder}: the folder is not empty")
+        root = folder.resolve()
+        under = tuple(p.rstrip("/") + "/" for p in leave)
         try:
             for name in self.members:
-                self.extract(name, folder)
+                if name not in leave and not name.startswith(under):
+                    self._extract(name, root)
         except BaseException:
             for entry in folder.iterdir():
                 if entry.is_dir() and not entry.is_symlink():
@@ -187,11 +193,11 @@ class SafeArchive:
         return b"".join(out) if dst is None else None
 
 
-def _inside(folder: Path, name: str, refuse) -> Path:
-    """``folder / name``, refused unless it resolves inside ``folder``."""
-    root = folder.resolve()
+def _inside(root: Path, name: str, refuse) -> Path:
+    """``root / name``, refused unless it resolves inside ``root`` (a resolved folder)."""
     target = root.joinpath(*name.split("/"))
-    if not target.resolve().is_relative_to(root) or target.resolve() == root:
+    resolved = target.resolve()
+    if resolved == root or not resolved.is_relative_to(root):
         raise refuse(name, "it resolves outside the folder it is unpacked into")
     return target
 
@@ -214,13 +220,14 @@ def check_fmu(path: Path | str, label: str | None = None) -> None:
         _check_fmu(fmu)
 
 
-def unpack_fmu(path: Path | str, folder: Path | str, label: str | None = None) -> Path:
+def unpack_fmu(path: Path | str, folder: Path | str, label: str | None = None,
+               leave=None) -> Path:
     """The FMU at ``path`` unpacked into ``folder`` (new or empty), after the checks of
     ``check_fmu``; used instead of fmpy's ``extract``, which refuses backslashes, ':' and
     absolute names but unpacks ``..`` members (renamed by ``zipfile``), duplicates and
-    archives of any size."""
+    archives of any size. ``leave(archive)``: the members (or folders) to leave packed."""
     with SafeArchive(path, label, "FMU") as fmu:
         _check_fmu(fmu)
-        return fmu.extract_all(folder)
+        return fmu.extract_all(folder, tuple(leave(fmu)) if leave else ())
 
 

@@ -28,6 +28,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 from ..errors import CruisefmuError
 from .archive import unpack_fmu
 from .fmi2 import DISCARD, FATAL, Calls, status_name
+from .python_host import carried_interpreter
 
 
 class SimulationError(CruisefmuError):
@@ -108,8 +109,10 @@ class Instance:
         self.name, self.info = name, info
         self.messages: deque[str] = deque(maxlen=200)
         self.unzipdir = tempfile.mkdtemp(prefix="cruisefmu_fmu_")
-        try:  # checked member by member (docs/security.md), not fmpy's extract
-            unpack_fmu(info.path, self.unzipdir, info.path.name)
+        # checked member by member (docs/security.md), not fmpy's extract; a carried
+        # CPython stays packed: this process runs Python (cosim/python_host.py)
+        try:
+            unpack_fmu(info.path, self.unzipdir, info.path.name, leave=carried_interpreter)
         except Exception as exc:
             self.cleanup()
             raise SimulationError(f"instance {name!r}: cannot unpack {info.path.name}: {exc}") from None

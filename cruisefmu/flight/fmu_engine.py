@@ -19,6 +19,7 @@ from components.engines import EngineOutput, check_inputs
 from components.ports import ENGINE_INPUTS, ENGINE_OUTPUTS, ENGINE_REQUIRED, ENGINE_THROTTLE_START, names
 
 from ..cosim.archive import unpack_fmu
+from ..cosim.python_host import carried_interpreter
 from ..cosim.system import read_fmu
 from ..errors import UserError
 
@@ -35,7 +36,7 @@ class FmuEngine:
         self.path = path
         self._dir = tempfile.mkdtemp(prefix="cruisefmu_fmu_")
         try:
-            unpack_fmu(path, self._dir)
+            unpack_fmu(path, self._dir, leave=carried_interpreter)
         except BaseException:
             shutil.rmtree(self._dir, ignore_errors=True)
             raise
