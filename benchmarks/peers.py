@@ -246,6 +246,8 @@ Measured on {time.strftime('%Y-%m-%d %H:%M')}; machine: {machine()}; load averag
 3 FMUs (the same files), 16 connections, trimmed at 54 m/s and 2438 m, reference 54 -> 58 m/s at
 1 s, 30 s at 0.01 s, every output of every FMU recorded at every step; each timing from the FMU
 files to the samples in memory (unpacking, instantiation, initialization, 3000 steps, recording).
+Each unpacks the FMUs its own way: cruisefmu leaves the CPython each FMU carries packed (8.3 of
+its 8.8 MB; the runtime joins the running interpreter, docs/decisions.md), the peers unpack it all.
 {args.rounds} rounds after one warm-up run each, the four alternated in every round; medians (ranges
 min..max), ratios per round against cruisefmu with the peers' Jacobi scheme.
 Re-run: `.venv/bin/python benchmarks/peers.py`.

@@ -263,12 +263,16 @@ def reset_vs_instantiate(repeats: int = 20) -> dict:
         for _ in range(repeats):
             Instance(name, system).free()
         fresh = (time.perf_counter() - t) / repeats
-        inst = Instance(name, system)
-        t = time.perf_counter()
-        for _ in range(repeats):
-            inst.fmu.terminate()
-            inst.fmu.reset()
-        reset = (time.perf_counter() - t) / repeats
+        inst, reset = Instance(name, system), 0.0
+        for _ in range(repeats):  # an initialized instance, as a run leaves it to the pool
+            inst.setup_experiment(0.0)
+            inst.enter_initialization_mode()
+            inst.exit_initialization_mode()
+            t = time.perf_counter()
+            if not inst.reset():  # fmi2Terminate + fmi2Reset, as InstancePool.release does
+                raise SystemExit(f"{name}: fmi2Reset refused: {inst.last_message()}")
+            reset += time.perf_counter() - t
+        reset /= repeats
         inst.free()
         out[name] = (fresh, reset)
     return out

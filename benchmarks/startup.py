@@ -41,6 +41,7 @@ HEAVY = ("scipy", "control", "matplotlib", "cruisefmu.studies.design", "cruisefm
          "cruisefmu.flight.linearize")
 BUNDLE = re.compile(r"_[0-9a-f]{12}$")
 FEW = ["airframe.airspeed_mps", "airframe.altitude_m", "engine.thrust_N"]   # connected outputs
+STEPS = "3000 steps, every output recorded in memory"  # a phase of the run
 
 
 def wall(argv: list[str]) -> float:
@@ -67,11 +68,14 @@ def rounds(n: int) -> dict[str, list[float]]:
     from cruisefmu.api import load_scenario, simulate
     from cruisefmu.cosim.master import Master
     from cruisefmu.cosim.system import build_system
+    from run_benchmarks import floor_case
     sc = load_scenario(SCENARIO)
     system = build_system(sc)
     assert simulate(sc).ok  # warm: FMU files read, bundles imported, tables built
+    run_floor = floor_case()
+    run_floor(0.02)
     out = {k: [] for k in ("help", "trim", "table4", "run", "run_figures", "simulate",
-                           "simulate_few", "master")}
+                           "simulate_few", "master", "floor")}
     samples = variables = 0
     with tempfile.TemporaryDirectory() as tmp:
         cmds = commands(tmp)
@@ -92,6 +96,9 @@ def rounds(n: int) -> dict[str, list[float]]:
             m.simulate_until(sc.algorithm.stop_time_s)
             m.close()
             out["master"].append(time.perf_counter() - t)
+            t = time.perf_counter()
+            run_floor(sc.algorithm.stop_time_s)
+            out["floor"].append(time.perf_counter() - t)
     out["samples"], out["variables"] = samples, variables
     return out
 
@@ -134,7 +141,7 @@ def phases_child(out_dir: str, figures: bool) -> None:
     end = clock()
     write_json(Path(out_dir) / "run.json", run_record(system, state))
     result = Result.of_run(system, state, memory)
-    marks.append(("3000 steps, every output recorded in memory", end - csv_time[0]))
+    marks.append((STEPS, end - csv_time[0]))
     marks.append(("results.csv written", end))
     marks.append(("run.json and the result", clock()))
     if figures:
@@ -232,6 +239,7 @@ def main(argv=None) -> int:
     fig_extra = "\n".join(f"| {name} | {seconds * 1e3:.0f} ms |" for name, seconds in fig_phases
                           if "matplotlib" in name or "drawn" in name)
     own = sum(s for _, s in run_phases)
+    steps = dict(run_phases)[STEPS]
     body = f"""## Start-up and the Python API (`benchmarks/startup.py`)
 
 Measured on {time.strftime('%Y-%m-%d %H:%M')}; machine: {machine()}; load average (1/5/15 min)
@@ -252,6 +260,11 @@ load, the ratios much less). {args.rounds} rounds, each running every item once 
 | `simulate()` / master alone | {statistics.median(api_ratio):.3f} x ({spread(api_ratio, '{:.3f}')}) | at most 1.1 x | {ok(statistics.median(api_ratio) <= 1.1)} |
 {row("simulate_few", f"`simulate(record=...)` of {len(FEW)} connected outputs")}
 | `simulate(record=...)` / master alone (the API's own cost) | {statistics.median(few_ratio):.3f} x | at most 1.1 x | {ok(statistics.median(few_ratio) <= 1.1)} |
+{row("floor", "the models alone: the monolithic floor's 3000 steps (the same models in one Python loop, no FMI)")}
+
+**What bounds a run from below.** The models' own cost, the monolithic floor's 3000 steps in
+this process, is {med['floor']:.3f} s (median). In the fastest `run --no-plots` child below, the 3000
+co-simulation steps alone took {steps * 1e3:.0f} ms: {steps / 0.5:.0%} of the 0.5 s target for the whole process.
 
 **A run imports {modules} modules; of scipy, python-control, matplotlib and the design stack
 (`cruisefmu.studies.design`, `cruisefmu.flight.plant`, `cruisefmu.flight.linearize`) it imports:
@@ -268,7 +281,7 @@ exit {max(0.0, run_total - own) * 1e3:.0f} ms):
 {fig_extra}
 
 What the process adds to the warm `simulate()` is the interpreter, the imports, the FMUs'
-start-up (unpacking each FMU, loading its binary, the runtime importing the model bundle, and
+start-up (unpacking each FMU but the CPython it carries, loading its binary, the runtime importing the model bundle, and
 the bundles' first computations in initialization, such as the complex engine's P_av(V)
 coefficient table, which a warm process has cached) and writing results.csv; the FMU start-up
 is the FMU runtime's and the models' (`benchmarks/native_runtime.py`).

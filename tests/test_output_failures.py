@@ -8,6 +8,7 @@ import errno
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -159,13 +160,16 @@ def test_a_second_run_into_the_same_folder_refuses_naming_it(tmp_path, scenario,
 
 def test_two_runs_started_at_once_into_one_folder_one_refuses(tmp_path, scenario):
     out = tmp_path / "out"
+    """The first run is long (3000 s of flight) and is stopped with SIGINT once the second has
+    refused: the refusal does not depend on how fast the first run would have ended."""
     argv = [sys.executable, "-m", "cruisefmu", "run", str(scenario), "--out", str(out), "--quiet",
-            "--no-plots", "--stop-time", "3"]
+            "--no-plots", "--stop-time", "3000"]
     first = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True)
     while not (out / "run.json").exists() and first.poll() is None:
         time.sleep(0.01)
-    second = subprocess.run(argv, stderr=subprocess.PIPE, text=True, timeout=300)
+    second = subprocess.run(argv[:-1] + ["3"], stderr=subprocess.PIPE, text=True, timeout=300)
+    first.send_signal(signal.SIGINT)
     first.communicate(timeout=300)
-    assert first.returncode == 0
     assert second.returncode == 2 and "another run is writing" in second.stderr
-    assert _record(out)["status"] == "completed"
+    assert first.returncode == 130
+    assert _record(out)["status"] == "interrupted"  # the first run's own record, not the second's

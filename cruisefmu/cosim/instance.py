@@ -276,7 +276,7 @@ class InstancePool:
     """FMU instances kept across runs in one process (a sweep worker, a Monte Carlo
     loop): a run takes an idle instance of the same FMU file (same SHA-256) and
     instance name, terminated and fmi2Reset when the previous run ended. A reset
-    costs under 1 ms against 10 to 20 ms for an instantiation (docs/benchmarks.md)."""
+    costs about 1 ms against about 30 ms for an instantiation (docs/benchmarks.md)."""
 
     def __init__(self):
         self._idle: dict[tuple, list] = {}
