@@ -167,7 +167,20 @@ def test_trim_gradient_is_the_difference_of_two_trims():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("engine", SHIPPED_FILES)
-def test_shipped_design_is_regenerated_identically(engine, tmp_path):
+def test_shipped_design_is_regenerated_to_the_optimizers_resolution(engine, tmp_path):
+    """The optimizer run again gives the shipped design: bit for bit on the CPU that made it
+    (an Intel Xeon). Elsewhere LAPACK's last digits steer COBYLA (its final trust region 1e-4
+    in the logs of the tuning) to a neighbour: on an AMD EPYC the simple engine's tuning
+    moves by up to 0.11 % and its gain margin by 0.0006 dB. Checked: each tuning value
+    within 0.5 % and the properties the design is chosen for within 0.01 dB and deg."""
     d = design(Aircraft.with_engine(engine), engine, log=None)
     write_design(d, tmp_path / "d.toml")
-    assert (tmp_path / "d.toml").read_text() == SHIPPED_FILES[engine].read_text()
+    new, shipped = read_design_record(tmp_path / "d.toml"), read_design_record(SHIPPED_FILES[engine])
+    for name, value in shipped["tuning"].items():
+        assert new["tuning"][name] == pytest.approx(value, rel=5e-3, abs=1e-12), name
+    for name in ("gain_margin_dB", "phase_margin_deg"):
+        assert new["gamma_loop_margins"][name] == pytest.approx(
+            shipped["gamma_loop_margins"][name], abs=0.01), name
+    for step in ("gamma_step", "speed_step"):
+        for name in ("overshoot", "rise_time_s", "settling_time_s"):
+            assert new[step][name] == pytest.approx(shipped[step][name], rel=1e-2, abs=1e-9), (step, name)

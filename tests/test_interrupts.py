@@ -4,7 +4,7 @@ SIGTERM), one line, no traceback, the rows so far in results.csv and run.json fi
 The FMUs run in the master's interpreter (cruisefmu's runtime): a KeyboardInterrupt
 raised inside one of their calls would be caught by the slave and reported as an FMU
 error, so the signal must never be acted on inside an FMU call (cruisefmu.cosim.interrupts).
-The moments: seeded random times within the run (instantiation, trim, steps, the end),
+The moments: seeded random times within the run (instantiation, trim, steps),
 and signals sent from inside an FMU's fmi2DoStep, inside the trim's FMU calls and inside
 the airframe trim itself.
 """
@@ -25,7 +25,11 @@ import pytest
 import cruisefmu
 from helpers.scenario_files import copy_scenario
 
-STOP_S = "6"  # 600 steps: a short run
+STOP_S = "6"  # 600 steps: a short run (the calibration, the signals sent from inside a call)
+# The runs interrupted at a moment drawn within the calibration's duration are ten times
+# longer, so the moment falls inside them however much faster the machine has become since
+# the calibration ran (a run of 6 s takes about 0.15 s after its run.json appears).
+LONG_STOP_S = "60"
 
 
 def _default_signals() -> None:
@@ -49,8 +53,13 @@ def scenario(fmu_dir, tmp_path_factory) -> Path:
     return copy_scenario("velocity_step", tmp_path_factory.mktemp("sc"), fmu_dir)
 
 
-def _command(scenario: Path, out: Path) -> list[str]:
-    return ["run", str(scenario), "--out", str(out), "--quiet", "--no-plots", "--stop-time", STOP_S]
+def _command(scenario: Path, out: Path, stop_s: str = STOP_S) -> list[str]:
+    return ["run", str(scenario), "--out", str(out), "--quiet", "--no-plots", "--stop-time", stop_s]
+
+
+def _long_rows(calibration) -> int:
+    """Rows of a whole run of LONG_STOP_S: its steps and the row at the start."""
+    return (calibration[0] - 1) * round(float(LONG_STOP_S) / float(STOP_S)) + 1
 
 
 def _start(argv: list[str], code: str | None = None) -> subprocess.Popen:
@@ -121,16 +130,16 @@ def calibration(scenario, tmp_path_factory):
 
 
 def _interrupt_at_random_moments(scenario, calibration, tmp_path, count: int, seed: int):
-    full_rows, duration = calibration
+    duration = calibration[1]
     rng = random.Random(seed)
     states = []
     for k in range(count):
         out = tmp_path / f"run{k}"
-        proc = _start(_command(scenario, out))
+        proc = _start(_command(scenario, out, LONG_STOP_S))
         _wait_for_record(proc, out)
         time.sleep(rng.uniform(0.0, 0.7 * duration))  # within the run, whatever the load
         proc.send_signal(signal.SIGINT)
-        states.append(_check_interrupted(proc, out, full_rows))
+        states.append(_check_interrupted(proc, out, _long_rows(calibration)))
     return states
 
 
@@ -146,11 +155,11 @@ def test_sigint_at_fifty_random_moments_of_a_run_ends_interrupted(scenario, cali
 
 def test_sigterm_ends_the_run_interrupted_with_status_143(scenario, calibration, tmp_path):
     out = tmp_path / "term"
-    proc = _start(_command(scenario, out))
+    proc = _start(_command(scenario, out, LONG_STOP_S))
     _wait_for_record(proc, out)
     time.sleep(0.5 * calibration[1])
     proc.send_signal(signal.SIGTERM)
-    _check_interrupted(proc, out, calibration[0], "SIGTERM")
+    _check_interrupted(proc, out, _long_rows(calibration), "SIGTERM")
 
 
 # A wrapper that sends SIGINT to its own process from inside a chosen call, then runs the
@@ -309,12 +318,15 @@ def _wait_for(path: Path, proc: subprocess.Popen, timeout_s: float = 300.0) -> N
         time.sleep(0.01)
 
 
-def _one_line_interrupted(proc: subprocess.Popen, status: int = 130) -> str:
+def _one_line_interrupted(proc: subprocess.Popen, status: int = 130, narrated: bool = False) -> str:
+    """The one line of the interruption, last; ``narrated``: the command's own account of
+    what it did before (the paper's steps) may come first, never a second such line."""
     _, err = proc.communicate(timeout=300)
     lines = [line for line in err.strip().splitlines() if "%" not in line]  # progress lines
     assert proc.returncode == status and "Traceback" not in err, (proc.returncode, err)
-    assert len(lines) == 1 and "interrupted by SIG" in lines[0], err
-    return lines[0]
+    assert "interrupted by SIG" in lines[-1] and (narrated or len(lines) == 1), err
+    assert sum("interrupted" in line for line in lines) == 1, err
+    return lines[-1]
 
 
 def test_sigint_during_compare_keeps_the_finished_variant_and_the_one_under_way(
@@ -365,7 +377,7 @@ def test_sigint_during_the_paper_keeps_the_runs_so_far(tmp_path):
     proc = _start(["paper", "--out", str(out)])
     _wait_for(out / "runs" / "velocity" / "design_complex__engine_simple" / "run.json", proc, 600)
     proc.send_signal(signal.SIGINT)
-    _one_line_interrupted(proc)
+    _one_line_interrupted(proc, narrated=True)
     records = [json.loads(p.read_text()) for p in out.glob("runs/*/*/run.json")]
     assert records and all(r["status"] in ("completed", "interrupted") for r in records)
     assert not (out / "report.md").exists()
