@@ -109,11 +109,10 @@ class TrimInitializer(Initializer):
         from components import airframe as af
 
         from .solve import bracketed_root
-        from .trim import TrimError, throttle_for_thrust, trim_airframe
+        from .trim import TrimError, check_speed, throttle_for_thrust, trim_airframe
 
         system, instances = master.system, master.instances
-        if not (math.isfinite(self.airspeed_mps) and self.airspeed_mps > 0.0):
-            raise TrimError("speed", f"speed {self.airspeed_mps!r} m/s: expected a finite speed > 0")
+        check_speed(self.airspeed_mps)  # before the engine is asked
         engine = instances[self.engine]
         engine.set("airspeed_mps", self.airspeed_mps)
         engine.set("altitude_m", self.altitude_m)

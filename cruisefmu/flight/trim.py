@@ -80,9 +80,14 @@ def check_altitude_range(altitude_m: float, low_m: float, high_m: float, what: s
                         f"{low_m:g} m")
 
 
-def _check_condition(airspeed_mps: float, altitude_m: float, flight_path_rad: float) -> None:
+def check_speed(airspeed_mps: float) -> None:
+    """TrimError (quantity speed) unless airspeed_mps is a finite speed > 0."""
     if not (math.isfinite(airspeed_mps) and airspeed_mps > 0.0):
         raise TrimError("speed", f"speed {airspeed_mps!r} m/s: expected a finite speed > 0")
+
+
+def _check_condition(airspeed_mps: float, altitude_m: float, flight_path_rad: float) -> None:
+    check_speed(airspeed_mps)
     check_altitude_range(altitude_m, ALTITUDE_MIN_M, ALTITUDE_MAX_M, "the atmosphere model")
     if not abs(flight_path_rad) < math.pi / 4:
         raise TrimError("flight-path angle", f"flight-path angle {math.degrees(flight_path_rad):g} "
@@ -151,9 +156,9 @@ def trim(aircraft: Aircraft, airspeed_mps: float, altitude_m: float,
     Raises TrimError if the altitude is outside the engine data, the throttle needed lies
     outside 0..1 or no solution is found.
     """
-    if math.isfinite(airspeed_mps) and airspeed_mps > 0.0:  # the engine's range first
-        check_altitude_range(altitude_m, ENGINE_ALTITUDE_MIN_M, ENGINE_ALTITUDE_MAX_M,
-                             "the engine data")
+    check_speed(airspeed_mps)  # then the engine's range, before the airframe's
+    check_altitude_range(altitude_m, ENGINE_ALTITUDE_MIN_M, ENGINE_ALTITUDE_MAX_M,
+                         "the engine data")
     a = trim_airframe(aircraft.airframe, airspeed_mps, altitude_m, flight_path_rad)
     x = arrays.state_from_flight(airspeed_mps, a.alpha_rad, a.alpha_rad + flight_path_rad, altitude_m)
     throttle = throttle_for_thrust(a.thrust_N, aircraft.thrust_N(x, 1.0), airspeed_mps,
