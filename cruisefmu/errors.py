@@ -5,7 +5,7 @@ variable or value) with a one-line message, exit status 2 on the command line, a
 ``OutputError`` an output file or folder that cannot be written (in the way, no
 permission, disk full);
 ``cruisefmu.cosim.instance.SimulationError`` (and its ``FmuCallError``) is a run that
-failed in an FMU.
+failed in an FMU. ``os_reason`` words a file-system failure for those one-line messages.
 """
 
 
@@ -27,3 +27,9 @@ class UserError(CruisefmuError, ValueError):
 class OutputError(UserError):
     """An output file or folder that cannot be written (a folder in the way, no permission,
     disk full, another run writing there); the message names the path and the cause."""
+
+
+def os_reason(exc: OSError) -> str:
+    """Why a file-system call failed, for a one-line message: ``No space left on device``
+    (the text without the errno and path that ``str(exc)`` adds)."""
+    return exc.strerror or str(exc) or type(exc).__name__

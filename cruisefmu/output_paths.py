@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .errors import UserError
+from .errors import UserError, os_reason
 
 
 def writable_folder(path, option: str):
@@ -21,7 +21,7 @@ def writable_folder(path, option: str):
         probe.touch()
         probe.unlink()
     except OSError as exc:
-        raise UserError(f"{option} {folder}: cannot write there: {exc.strerror or exc}"
+        raise UserError(f"{option} {folder}: cannot write there: {os_reason(exc)}"
                         + (f" ({exc.filename})" if exc.filename and str(exc.filename) != str(folder)
                            else "")) from None
     return folder

@@ -14,7 +14,7 @@ from pathlib import Path
 from .cosim.results import Result
 from .cosim.run_folder import check_in_the_way, folder_lock, run_into
 from .cosim.system import System, build_system
-from .errors import OutputError, UserError
+from .errors import OutputError, UserError, os_reason
 
 FIGURES = ("outputs.png", "commands.png")
 
@@ -75,7 +75,7 @@ def run_to_folder(system: System, out_dir: Path | str, progress: bool = False,
                     (out_dir / name).unlink(missing_ok=True)
         except OSError as exc:
             raise OutputError(f"{option} {out_dir}: cannot write {exc.filename or 'a figure'}: "
-                              f"{exc.strerror or exc}") from None
+                              f"{os_reason(exc)}") from None
     return FolderRun(result, out_dir, drawn)
 
 
@@ -129,5 +129,5 @@ def compare_variants(variants: dict, instance: str, out_dir: Path | str, title: 
                                         references=reference_lines(next(iter(data.values()))))
             except OSError as exc:
                 raise OutputError(f"{out_option} {out_dir}: cannot write compare.png: "
-                                  f"{exc.strerror or exc}") from None
+                                  f"{os_reason(exc)}") from None
     return Comparison(runs, figure)

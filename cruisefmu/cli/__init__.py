@@ -14,7 +14,7 @@ import signal
 import sys
 
 from ..cosim.interrupts import Interrupted, raise_interrupted
-from ..errors import UserError
+from ..errors import UserError, os_reason
 
 
 def build_parser():
@@ -105,7 +105,7 @@ def _run(args) -> int:
         return _interrupt_status(exc)
     except OSError as exc:  # a file system failure while writing (disk full, removed folder)
         where = f"{exc.filename}: " if exc.filename else ""
-        print(f"cruisefmu {args.command}: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        print(f"cruisefmu {args.command}: error: {where}{os_reason(exc)}", file=sys.stderr)
         return 2
     except Exception as exc:
         if not isinstance(exc, _user_errors()):

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import os_reason
+
 
 class Observer:
     def started(self, ports: list, units: list[str]) -> None:
@@ -83,7 +85,7 @@ class CsvRecorder(Observer):
                 pass
             os.close(self.fd)
             self.fd = None
-        return OSError(exc.errno, exc.strerror or str(exc), str(self.path))
+        return OSError(exc.errno, os_reason(exc), str(self.path))
 
     def _open(self, ports, units) -> None:
         self.buffer = io.StringIO()

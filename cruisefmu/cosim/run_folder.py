@@ -23,7 +23,7 @@ from contextlib import contextmanager
 from dataclasses import asdict
 from pathlib import Path
 
-from ..errors import OutputError
+from ..errors import OutputError, os_reason
 from ..provenance import commit, machine, utc_now
 from ..version import __version__
 from . import interrupts
@@ -86,10 +86,6 @@ def write_json(path: Path, data: dict) -> None:
     tmp.replace(path)
 
 
-def _cause(exc: OSError) -> str:
-    return exc.strerror or str(exc) or type(exc).__name__
-
-
 class RunRecord:
     """run.json: written at the start; the space of the final record reserved beside it
     (``run.json.part``, filled in and renamed over run.json at the end), so it can be
@@ -101,10 +97,9 @@ class RunRecord:
         self.reserved = 0
 
     def start(self, data: dict) -> None:
-        text = _text(data)
-        self.part.write_bytes(text)
-        self.part.replace(self.path)
-        self.reserved = 2 * len(text) + 16384  # the final record adds the log and start values
+        write_json(self.path, data)  # through self.part, replaced atomically
+        # the final record adds the log and start values
+        self.reserved = 2 * self.path.stat().st_size + 16384
         with open(self.part, "wb") as f:
             f.write(b" " * self.reserved)
 
@@ -143,7 +138,8 @@ def folder_lock(folder: Path, option: str = "out_dir="):
         Path(folder).mkdir(parents=True, exist_ok=True)
         f = open(path, "a+")
     except OSError as exc:
-        raise OutputError(f"{option} {folder}: cannot write there: {_cause(exc)} ({path})") from None
+        raise OutputError(f"{option} {folder}: cannot write there: {os_reason(exc)} "
+                          f"({path})") from None
     try:
         fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
@@ -192,7 +188,7 @@ def run_into(system: System, out_dir: Path | str, progress: bool = True, pool=No
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise OutputError(f"{option} {out_dir}: cannot write there: {_cause(exc)}") from None
+        raise OutputError(f"{option} {out_dir}: cannot write there: {os_reason(exc)}") from None
     check_in_the_way(out_dir, (RESULTS, RECORD, RECORD + ".part", LOCK, *also), option)
     with folder_lock(out_dir, option), interrupts.section() as section:
         master = Master(system, pool, events)
@@ -201,7 +197,7 @@ def run_into(system: System, out_dir: Path | str, progress: bool = True, pool=No
             record.start(run_record(system, master.state, started))
         except OSError as exc:
             raise OutputError(f"{option} {out_dir}: cannot write {record.path}: "
-                              f"{_cause(exc)}") from None
+                              f"{os_reason(exc)}") from None
         ports = record_ports(system)
         memory = MemoryRecorder()
         observers = [memory]
@@ -215,7 +211,7 @@ def run_into(system: System, out_dir: Path | str, progress: bool = True, pool=No
             failure = exc
             if master.state.status in ("running", "completed"):
                 master.state.status = "failed"
-                master.state.message = f"cannot write {exc.filename or out_dir}: {_cause(exc)}"
+                master.state.message = f"cannot write {exc.filename or out_dir}: {os_reason(exc)}"
         except BaseException:
             try:
                 _finish(record, system, master.state, started)
@@ -233,12 +229,12 @@ def run_into(system: System, out_dir: Path | str, progress: bool = True, pool=No
         try:
             _finish(record, system, state, started)
         except OSError as exc:
-            raise OutputError(f"{option} {out_dir}: cannot write {record.path}: {_cause(exc)}"
-                              + (f" (and {failure.filename}: {_cause(failure)})" if failure
+            raise OutputError(f"{option} {out_dir}: cannot write {record.path}: {os_reason(exc)}"
+                              + (f" (and {failure.filename}: {os_reason(failure)})" if failure
                                  else "")) from None
         if failure is not None:
             raise OutputError(f"{option} {out_dir}: cannot write {failure.filename or out_dir}: "
-                              f"{_cause(failure)}; the run reached t={state.time_s:g} s, "
+                              f"{os_reason(failure)}; the run reached t={state.time_s:g} s, "
                               f"{record.path} says failed") from None
         return result
 

@@ -14,7 +14,7 @@ import tomllib
 from pathlib import Path
 from typing import Mapping
 
-from ..errors import UserError
+from ..errors import UserError, os_reason
 from .initializers import load_plugin
 from .records import (METHODS, NAME_RE, Algorithm, Connection, Export, InstanceSpec, Reference,
                       Scenario, block_label, parse_port, show_key)
@@ -87,7 +87,7 @@ def read_text(path: Path, what: str) -> str:
     except IsADirectoryError:
         raise UserError(f"{path}: is a folder, expected a {what} (TOML)") from None
     except OSError as exc:
-        raise UserError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+        raise UserError(f"{path}: cannot read {what} ({os_reason(exc)})") from None
     if data.startswith(b"PK\x03\x04"):
         kind = {".fmu": "an FMU", ".ssp": "an SSP package"}.get(path.suffix.lower(), "a zip file")
         raise UserError(f"{path}: is {kind}, expected a {what} (TOML)")

@@ -7,7 +7,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-from ...errors import UserError
+from ...errors import UserError, os_reason
 from ...output_paths import writable_folder
 from .spec import Sweep, case_id
 
@@ -74,5 +74,5 @@ def prepare_output(out_dir: Path, option: str = "--out") -> Path:
                 pass
         except OSError as exc:
             raise UserError(f"{option} {out_dir}: cannot write {summary}: "
-                            f"{exc.strerror or exc}") from None
+                            f"{os_reason(exc)}") from None
     return summary
