@@ -23,6 +23,7 @@ from pathlib import Path
 import pytest
 
 import cruisefmu
+from helpers.processes import wait_for_file
 from helpers.scenario_files import copy_scenario
 
 STOP_S = "6"  # 600 steps: a short run (the calibration, the signals sent from inside a call)
@@ -79,16 +80,9 @@ def _record(out: Path) -> dict | None:
         return None
 
 
-def _wait_for_record(proc: subprocess.Popen, out: Path, timeout_s: float = 120.0) -> float:
+def _wait_for_record(proc: subprocess.Popen, out: Path) -> float:
     """Wait until run.json exists (the run has started); returns the time it appeared."""
-    end = time.monotonic() + timeout_s
-    while time.monotonic() < end:
-        if (out / "run.json").exists():
-            return time.monotonic()
-        if proc.poll() is not None:
-            raise AssertionError(f"ended before the run started: {proc.communicate()}")
-        time.sleep(0.005)
-    raise AssertionError("no run.json")
+    return wait_for_file(out / "run.json", proc)
 
 
 def _rows(out: Path) -> list[list[str]]:
@@ -310,14 +304,6 @@ def test_stepping_by_hand_a_signal_inside_a_step_stops_after_it(scenario):
 
 
 # ---------------------------------------------------------------- compare, sweep, paper
-def _wait_for(path: Path, proc: subprocess.Popen, timeout_s: float = 300.0) -> None:
-    end = time.monotonic() + timeout_s
-    while not path.exists():
-        if proc.poll() is not None or time.monotonic() > end:
-            raise AssertionError(f"no {path}: {proc.communicate()}")
-        time.sleep(0.01)
-
-
 def _one_line_interrupted(proc: subprocess.Popen, status: int = 130, narrated: bool = False) -> str:
     """The one line of the interruption, last; ``narrated``: the command's own account of
     what it did before (the paper's steps) may come first, never a second such line."""
@@ -335,7 +321,7 @@ def test_sigint_during_compare_keeps_the_finished_variant_and_the_one_under_way(
     proc = _start(["compare", str(scenario), "--swap-each",
                    f"engine={fmu_dir / 'EngineComplex.fmu'},{fmu_dir / 'EngineSimple.fmu'}",
                    "--out", str(out), "--quiet", "--stop-time", STOP_S])
-    _wait_for(out / "EngineSimple" / "run.json", proc)  # the second variant has started
+    wait_for_file(out / "EngineSimple" / "run.json", proc, 300)  # the second variant has started
     proc.send_signal(signal.SIGINT)
     _one_line_interrupted(proc)
     assert _record(out / "EngineComplex")["status"] == "completed"
@@ -356,7 +342,7 @@ def test_sigint_during_a_sweep_keeps_the_finished_runs_and_a_rerun_completes(
     argv = ["sweep", str(sweep), "--scheduler", dask_client.scheduler.address, "--out", str(out),
             "--quiet"]
     proc = _start(argv)
-    _wait_for(out / "summary.csv", proc)  # a run has finished
+    wait_for_file(out / "summary.csv", proc, 300)  # a run has finished
     proc.send_signal(signal.SIGINT)
     line = _one_line_interrupted(proc)
     assert "runs finished now" in line and str(out / "summary.csv") in line
@@ -375,7 +361,8 @@ def test_sigint_during_a_sweep_keeps_the_finished_runs_and_a_rerun_completes(
 def test_sigint_during_the_paper_keeps_the_runs_so_far(tmp_path):
     out = tmp_path / "paper"
     proc = _start(["paper", "--out", str(out)])
-    _wait_for(out / "runs" / "velocity" / "design_complex__engine_simple" / "run.json", proc, 600)
+    wait_for_file(out / "runs" / "velocity" / "design_complex__engine_simple" / "run.json", proc,
+                  600)
     proc.send_signal(signal.SIGINT)
     _one_line_interrupted(proc, narrated=True)
     records = [json.loads(p.read_text()) for p in out.glob("runs/*/*/run.json")]

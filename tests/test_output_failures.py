@@ -11,7 +11,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -19,6 +18,7 @@ import pytest
 import cruisefmu
 from cruisefmu.cli import main
 from cruisefmu.cosim import observers
+from helpers.processes import wait_for_file
 from helpers.scenario_files import copy_scenario
 
 
@@ -159,14 +159,13 @@ def test_a_second_run_into_the_same_folder_refuses_naming_it(tmp_path, scenario,
 
 
 def test_two_runs_started_at_once_into_one_folder_one_refuses(tmp_path, scenario):
-    out = tmp_path / "out"
     """The first run is long (3000 s of flight) and is stopped with SIGINT once the second has
     refused: the refusal does not depend on how fast the first run would have ended."""
+    out = tmp_path / "out"
     argv = [sys.executable, "-m", "cruisefmu", "run", str(scenario), "--out", str(out), "--quiet",
             "--no-plots", "--stop-time", "3000"]
     first = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True)
-    while not (out / "run.json").exists() and first.poll() is None:
-        time.sleep(0.01)
+    wait_for_file(out / "run.json", first)
     second = subprocess.run(argv[:-1] + ["3"], stderr=subprocess.PIPE, text=True, timeout=300)
     first.send_signal(signal.SIGINT)
     first.communicate(timeout=300)
