@@ -7,11 +7,13 @@ import numpy as np
 import pytest
 
 from components.autopilot import AutopilotParams
+from cruisefmu.errors import UserError
 from cruisefmu.flight.fmu_engine import FmuEngine
 from cruisefmu.flight.linearize import linearize
 from cruisefmu.flight.plant import Aircraft
 from cruisefmu.flight.trim import trim
-from cruisefmu.studies.design.design_file import (SHIPPED_DESIGNS, file_name, read_design_record,
+from cruisefmu.studies.design.design_file import (SHIPPED_DESIGNS, compare_designs,
+                                                  comparison_text, file_name, read_design_record,
                                                   write_design)
 from cruisefmu.studies.design.loop import LoopAnalysis, closed_loop
 from cruisefmu.studies.design.optimizer import (Criteria, constraint_values, design, evaluate,
@@ -171,16 +173,50 @@ def test_shipped_design_is_regenerated_to_the_optimizers_resolution(engine, tmp_
     """The optimizer run again gives the shipped design: bit for bit on the CPU that made it
     (an Intel Xeon). Elsewhere LAPACK's last digits steer COBYLA (its final trust region 1e-4
     in the logs of the tuning) to a neighbour: on an AMD EPYC the simple engine's tuning
-    moves by up to 0.11 % and its gain margin by 0.0006 dB. Checked: each tuning value
-    within 0.5 % and the properties the design is chosen for within 0.01 dB and deg."""
+    moves by up to 0.11 % and its gain margin by 0.0006 dB, within the resolution that
+    ``compare_designs`` allows (the tests below check its thresholds)."""
     d = design(Aircraft.with_engine(engine), engine, log=None)
     write_design(d, tmp_path / "d.toml")
-    new, shipped = read_design_record(tmp_path / "d.toml"), read_design_record(SHIPPED_FILES[engine])
-    for name, value in shipped["tuning"].items():
-        assert new["tuning"][name] == pytest.approx(value, rel=5e-3, abs=1e-12), name
-    for name in ("gain_margin_dB", "phase_margin_deg"):
-        assert new["gamma_loop_margins"][name] == pytest.approx(
-            shipped["gamma_loop_margins"][name], abs=0.01), name
-    for step in ("gamma_step", "speed_step"):
-        for name in ("overshoot", "rise_time_s", "settling_time_s"):
-            assert new[step][name] == pytest.approx(shipped[step][name], rel=1e-2, abs=1e-9), (step, name)
+    c = compare_designs(read_design_record(tmp_path / "d.toml"),
+                        read_design_record(SHIPPED_FILES[engine]))
+    assert c["same"], c["outside"]
+
+
+def _moved(record: dict, table: str, name: str, by: float, relative: bool = True) -> dict:
+    """The design record with one value moved, and its parameters no longer bit for bit."""
+    moved = {**record, table: dict(record[table]), "parameters": dict(record["parameters"])}
+    moved[table][name] = record[table][name] * (1 + by) if relative else record[table][name] + by
+    moved["parameters"]["k_elevator_alpha"] *= 1 + 1e-9
+    return moved
+
+
+@pytest.mark.parametrize("table, name, by, relative, same", [
+    ("tuning", "gamma_gain", 1e-3, True, True),
+    ("tuning", "gamma_gain", 1e-2, True, False),
+    ("gamma_loop_margins", "gain_margin_dB", 0.006, False, True),
+    ("speed_loop_margins", "phase_margin_deg", 0.02, False, False),
+    ("gamma_step", "settling_time_s", 5e-3, True, True),
+    ("gamma_step", "overshoot", 2e-2, True, False),
+])
+def test_a_design_is_the_same_within_the_optimizers_resolution_only(table, name, by, relative,
+                                                                    same):
+    shipped = read_design_record(SHIPPED_FILES["complex"])
+    c = compare_designs(_moved(shipped, table, name, by, relative), shipped)
+    assert c["same"] is same and not c["identical"]
+    assert (f"{table}.{name}" in " ".join(c["outside"])) is not same
+    assert comparison_text(c).startswith("matches to the optimizer's resolution" if same
+                                         else "DIFFERS")
+
+
+def test_a_design_compared_with_itself_is_identical():
+    shipped = read_design_record(SHIPPED_FILES["simple"])
+    c = compare_designs(shipped, shipped)
+    assert c["identical"] and c["same"] and c["largest_tuning_change"][1] == 0.0
+    assert comparison_text(c) == "matches bit for bit"
+
+
+def test_a_file_that_is_not_a_design_is_one_line_naming_it(tmp_path):
+    path = tmp_path / "d.toml"
+    path.write_text("[parameters]\nk = 1.0\n")
+    with pytest.raises(UserError, match=r"d.toml: not a design file .*no 'design' key"):
+        read_design_record(path)

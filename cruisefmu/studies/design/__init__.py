@@ -24,5 +24,6 @@ One module per job:
   steps, loop-at-a-time margins, the velocity step with the throttle limit (step 6);
 * ``optimizer``: the criteria, the constraints and ``design()`` (steps 1 and 5);
 * ``design_file``: a design as the Autopilot FMU's parameter file and back
-  (``write_design``, ``read_design_record``).
+  (``write_design``, ``read_design_record``), and whether a design made again is the shipped
+  one to the optimizer's resolution (``compare_designs``).
 """

@@ -22,6 +22,13 @@ if TYPE_CHECKING:
 #: the designs shipped with the project (scenarios fly them, ``cruisefmu paper`` reads them)
 SHIPPED_DESIGNS = REPOSITORY_ROOT / "scenarios" / "designs"
 
+# The optimizer's resolution (docs/design.md): COBYLA ends in a trust region of 1e-4, and
+# LAPACK's last digits differ by CPU, so a design made again elsewhere can land on a
+# neighbour of the shipped one. Within these it is the same design.
+TUNING_RTOL = 5e-3           # each tuning value, relative
+MARGIN_ATOL = 0.01           # the flight-path and airspeed loops' margins, dB and deg
+STEP_RTOL = 1e-2             # the unit steps' overshoot, rise and settling times, relative
+
 RECORD_TABLES = ("tuning", "gamma_step", "speed_step", "gamma_loop_margins",
                  "speed_loop_margins", "velocity_step", "bandwidths", "criteria", "optimizer")
 
@@ -75,14 +82,23 @@ def write_design(d: Design, path) -> None:
 
 def read_design_record(path) -> dict:
     """The [design.*] tables of a design file in the layout of ``design_record``, and its
-    [parameters]."""
-    doc = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    d = doc["design"]
-    rec = {k: v for k, v in d.items() if isinstance(v, dict)}
-    rec["engine"] = d["engine"]
-    poles = rec.pop("closed_loop_poles")
-    rec["closed_loop_poles"] = [list(z) for z in zip(poles["real"], poles["imag"])]
-    rec["parameters"] = doc["parameters"]
+    [parameters]; a one-line UserError naming the file otherwise."""
+    try:
+        doc = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        d = doc["design"]
+        rec = {k: v for k, v in d.items() if isinstance(v, dict)}
+        rec["engine"] = d["engine"]
+        poles = rec.pop("closed_loop_poles")
+        rec["closed_loop_poles"] = [list(z) for z in zip(poles["real"], poles["imag"])]
+        rec["parameters"] = doc["parameters"]
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise UserError(f"{path}: not a design file ({exc})") from None
+    except KeyError as exc:
+        raise UserError(f"{path}: not a design file written by `cruisefmu design` "
+                        f"(it has no {exc} key)") from None
+    except (TypeError, AttributeError):
+        raise UserError(f"{path}: not a design file written by `cruisefmu design` (its "
+                        "[design] tables are not those `design` writes)") from None
     return rec
 
 
@@ -93,3 +109,42 @@ def read_parameters(path) -> dict:
         return tomllib.loads(Path(path).read_text(encoding="utf-8"))["parameters"]
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, KeyError) as exc:
         raise UserError(f"{path}: not a design file ({exc})") from None
+
+
+def compare_designs(new: dict, shipped: dict) -> dict:
+    """How a design made again (a ``read_design_record``) stands to the shipped one:
+    ``identical`` (every parameter bit for bit), ``same`` (within the optimizer's resolution:
+    TUNING_RTOL, MARGIN_ATOL, STEP_RTOL), ``largest_tuning_change`` (name, relative change)
+    and ``outside``: a line per value beyond its resolution."""
+    outside = []
+    changes = {}
+    for name, old in shipped["tuning"].items():
+        value = new["tuning"][name]
+        changes[name] = abs(value - old) / abs(old) if old else abs(value)
+        if changes[name] > TUNING_RTOL:
+            outside.append(f"tuning.{name} {old!r} -> {value!r}")
+    for loop in ("gamma_loop_margins", "speed_loop_margins"):
+        for name in ("gain_margin_dB", "phase_margin_deg"):
+            old, value = shipped[loop][name], new[loop][name]
+            if value != old and not abs(value - old) <= MARGIN_ATOL:  # == for infinite margins
+                outside.append(f"{loop}.{name} {old!r} -> {value!r}")
+    for step in ("gamma_step", "speed_step"):
+        for name in ("overshoot", "rise_time_s", "settling_time_s"):
+            old, value = shipped[step][name], new[step][name]
+            if not abs(value - old) <= STEP_RTOL * abs(old) + 1e-9:
+                outside.append(f"{step}.{name} {old!r} -> {value!r}")
+    largest = max(changes.items(), key=lambda item: item[1])
+    return {"identical": new["parameters"] == shipped["parameters"], "same": not outside,
+            "largest_tuning_change": largest, "outside": outside}
+
+
+def comparison_text(c: dict) -> str:
+    """``compare_designs`` in a few words: 'matches bit for bit', 'matches to the
+    optimizer's resolution (largest tuning change 0.11 %, weight_speed)' or 'DIFFERS: ...'."""
+    if c["identical"]:
+        return "matches bit for bit"
+    name, change = c["largest_tuning_change"]
+    if c["same"]:
+        return (f"matches to the optimizer's resolution (largest tuning change "
+                f"{100 * change:.2g} %, {name})")
+    return "DIFFERS: " + "; ".join(c["outside"])

@@ -30,6 +30,18 @@ def table(header, rows) -> list[str]:
     return lines + [""]
 
 
+def _shipped_cell(d: dict) -> str:
+    """The shipped design file against this design (``design_file.compare_designs``)."""
+    c = d.get("shipped_comparison")
+    if c is None:
+        return "–"
+    if c["identical"]:
+        return "matches"
+    if c["same"]:
+        return f"matches to {100 * c['largest_tuning_change'][1]:.2g} % (the optimizer's resolution)"
+    return "differs"
+
+
 def _docs_link(out_dir: Path, name: str) -> str:
     """A document of the repository, named as text: the report goes anywhere (``--out``) and
     report.html is one self-contained file, where a relative link would lead nowhere."""
@@ -152,7 +164,7 @@ def render_markdown(m: dict, figs: dict, out_dir: Path) -> str:
                      f"{d['gamma_step']['settling_time_s']:.2f} / {d['speed_step']['settling_time_s']:.2f}",
                      "yes" if d["optimizer"]["constraints_met"] else
                      "no: " + ", ".join(d["optimizer"].get("unmet", [])),
-                     "–" if d["shipped"] is None else ("matches" if d["shipped_matches"] else "differs")])
+                     _shipped_cell(d)])
     L += table(["designed with", "flight-path loop GM dB / PM deg", "airspeed loop GM dB / PM deg",
                  "bandwidth gamma / V rad/s", "settling gamma / V s", "constraints met",
                  "shipped design file"], rows)

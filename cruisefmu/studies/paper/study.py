@@ -41,8 +41,8 @@ from ...provenance import REPOSITORY_ROOT, commit, sha256_of, utc_now
 from ...version import __version__
 from .. import experiments as ex
 from ..calibration import Calibration, calibrate
-from ..design.design_file import (SHIPPED_DESIGNS, design_record, file_name, read_design_record,
-                                  read_parameters, write_design)
+from ..design.design_file import (SHIPPED_DESIGNS, compare_designs, comparison_text, design_record,
+                                  file_name, read_design_record, read_parameters, write_design)
 from ..design.loop import LoopAnalysis
 from ..design.optimizer import Criteria, design
 from ..design.tuning import longitudinal_measured
@@ -109,13 +109,14 @@ def _designs(out_dir: Path, designs_dir: Path | None, log) -> dict:
     for engine, d in designs.items():
         shipped = SHIPPED_DESIGNS / file_name(engine)
         d["shipped"] = str(shipped.relative_to(REPOSITORY_ROOT)) if shipped.is_file() else None
-        d["shipped_matches"] = (shipped.is_file() and read_parameters(shipped)
-                                == read_parameters(d["file"]))
+        c = d["shipped_comparison"] = (compare_designs(read_design_record(d["file"]),
+                                                       read_design_record(shipped))
+                                       if shipped.is_file() else None)
+        d["shipped_matches"] = c is not None and c["same"]
         m = d["record"]["gamma_loop_margins"]
         log(f"design with the {engine} engine: flight-path loop {m['gain_margin_dB']:.1f} dB / "
             f"{m['phase_margin_deg']:.1f} deg"
-            + ("" if d["shipped"] is None else
-               f"; shipped {d['shipped']} {'matches' if d['shipped_matches'] else 'DIFFERS'}"))
+            + ("" if c is None else f"; shipped {d['shipped']} {comparison_text(c)}"))
     return designs
 
 
@@ -245,7 +246,9 @@ def _metrics(designs, runs, calibration: Calibration, readings: dict) -> dict:
                            "trim_throttle_norm": calibration.trim_throttle_norm},
            "table4": trims(calibration),
            "designs": {e: {**d["record"], "shipped": d["shipped"],
-                           "shipped_matches": d["shipped_matches"]} for e, d in designs.items()},
+                           "shipped_matches": d["shipped_matches"],
+                           "shipped_comparison": d["shipped_comparison"]}
+                       for e, d in designs.items()},
            "experiments": {}, "velocity_readings": readings}
     for exp in ex.EXPERIMENTS:
         entry = {"title": exp.title, "paper": exp.paper, "by_design": {}}
