@@ -16,6 +16,9 @@ def writable_folder(path, option: str):
     try:
         if folder.exists() and not folder.is_dir():
             raise UserError(f"{option} {folder}: is a file, expected a folder")
+        blocking = next((p for p in folder.parents if p.exists() and not p.is_dir()), None)
+        if blocking is not None:
+            raise UserError(f"{option} {folder}: {blocking} is a file, expected a folder")
         folder.mkdir(parents=True, exist_ok=True)
         probe = folder / f".cruisefmu-write-check-{os.getpid()}"
         probe.touch()

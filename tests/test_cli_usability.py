@@ -1,5 +1,6 @@
-"""The CLI as a new user meets it: --version, defaults in every --help, inspect, a swap
-that does not fit, output folders per variant, stale figures, unconnected inputs."""
+"""The CLI as a new user meets it: --version, defaults in every --help, a mistake in the
+arguments, inspect, a swap that does not fit, output folders per variant, stale figures,
+unconnected inputs."""
 import argparse
 import re
 import subprocess
@@ -40,6 +41,24 @@ def test_every_help_shows_the_defaults():
                 assert "default" in shown and " ".join(shown.split()) in text, (name, action.dest)
     top = parser.format_help()
     assert "``" not in top and "Typical use" in top
+
+
+@pytest.mark.parametrize("argv, said", [
+    (["run", "scenarios/cruise.toml", "--stop-time", "abc"],
+     "cruisefmu run: error: argument --stop-time: invalid float value: 'abc'"),
+    (["design", "--engine", "complx", "--out", "d.toml"],
+     "cruisefmu design: error: argument --engine: invalid choice: 'complx'"),
+    (["run"], "cruisefmu run: error: the following arguments are required: SCENARIO"),
+    (["runn"], "cruisefmu: error: argument COMMAND: invalid choice: 'runn'"),
+])
+def test_a_mistake_on_the_command_line_is_one_line_pointing_to_the_help(capsys, argv, said):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exc.value.code == 2
+    assert len(err.splitlines()) == 1 and err.startswith(said), err
+    command = said.split(": error")[0]
+    assert err.rstrip().endswith(f"(see {command} --help)"), err
 
 
 def test_inspect_lists_variables_with_units(fmu_dir, capsys):

@@ -1,5 +1,6 @@
 """Every output path that cannot be written is one line naming the path and the cause, exit 2,
-before any work is done: run/compare --out, export-ssp OUT.ssp, build --out, sweep --out."""
+before any work is done: run/compare --out, export-ssp OUT.ssp, build --out, sweep --out,
+design --out, paper --out."""
 from __future__ import annotations
 
 import os
@@ -39,7 +40,7 @@ def _cases(tmp_path: Path):
     a_folder = tmp_path / "a_folder"
     a_folder.mkdir()
     return {"is a file": (a_file, "is a file, expected a folder"),
-            "under a file": (a_file / "sub", "Not a directory"),
+            "under a file": (a_file / "sub", f"{a_file} is a file, expected a folder"),
             "unwritable": (_unwritable(tmp_path), "cannot write there"),
             "a folder": (a_folder, "is a folder, expected a file name")}
 
@@ -82,3 +83,31 @@ def test_sweep_summary_that_is_a_folder_is_one_line_and_exit_2(tmp_path, fmu_dir
     (tmp_path / "out" / "summary.csv").mkdir(parents=True)
     _check(capsys, ["sweep", _sweep(tmp_path, fmu_dir), "--quiet", "--out", tmp_path / "out"],
            tmp_path / "out" / "summary.csv", "is a folder, expected the summary file")
+
+
+@pytest.fixture
+def no_study_work(monkeypatch):
+    """The design's optimization and the paper's study replaced by a failure: a test that
+    passes with it has refused the output path before any of that work."""
+    import cruisefmu.studies.design.optimizer as optimizer
+    import cruisefmu.studies.paper.study as study
+
+    def work(*args, **kwargs):
+        raise AssertionError("the work started before the output path was checked")
+    monkeypatch.setattr(optimizer, "design", work)
+    monkeypatch.setattr(study, "run_study", work)
+
+
+@pytest.mark.parametrize("case", ["a folder", "under a file", "unwritable"])
+def test_design_to_a_path_that_cannot_be_a_file_is_refused_before_the_optimization(
+        tmp_path, capsys, no_study_work, case):
+    path, cause = _cases(tmp_path)[case]
+    target = path if case == "a folder" else path / "d.toml"
+    _check(capsys, ["design", "--engine", "simple", "--out", target], target, cause)
+
+
+@pytest.mark.parametrize("case", ["is a file", "under a file", "unwritable"])
+def test_paper_into_a_folder_that_cannot_be_written_is_refused_before_the_study(
+        tmp_path, capsys, no_study_work, case):
+    path, cause = _cases(tmp_path)[case]
+    _check(capsys, ["paper", "--out", path], path, cause)

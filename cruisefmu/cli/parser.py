@@ -23,6 +23,15 @@ class _Formatter(argparse.RawDescriptionHelpFormatter):
         return text
 
 
+class _Parser(argparse.ArgumentParser):
+    """A mistake on the command line is one line, as every other error: the command, what
+    is wrong and where the help is (exit status 2); the subcommands' parsers are of this class
+    too (argparse makes them of their parent's)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 class _Version(argparse.Action):
     def __init__(self, option_strings, dest, **kwargs):
         super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
@@ -35,7 +44,7 @@ class _Version(argparse.Action):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="cruisefmu", description=DESCRIPTION,
+    parser = _Parser(prog="cruisefmu", description=DESCRIPTION,
                                      formatter_class=_Formatter)
     parser.add_argument("--version", action=_Version)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")

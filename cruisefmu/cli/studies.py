@@ -11,8 +11,10 @@ from ..errors import UserError
 
 def cmd_design(args) -> None:
     from ..flight.plant import Aircraft
+    from ..output_paths import writable_file
     from ..studies.design.design_file import write_design
     from ..studies.design.optimizer import design
+    writable_file(args.out, "--out")  # before the optimization, not after it
     if args.engine_fmu:
         from ..flight.fmu_engine import FmuEngine
         engine = FmuEngine(args.engine_fmu)
@@ -43,8 +45,9 @@ def cmd_design(args) -> None:
 
 def cmd_paper(args) -> None:
     from pathlib import Path
+    from ..output_paths import writable_folder
     from ..studies.paper.study import run_study
-    out = Path(args.out)
+    out = writable_folder(args.out, "--out")
     designs = None if args.redesign else Path(args.designs or Path(args.scenarios) / "designs")
     metrics = run_study(out, Path(args.fmus), Path(args.scenarios), designs_dir=designs,
                         progress=not args.quiet)
