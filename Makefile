@@ -73,7 +73,6 @@ demo: $(STAMP)
 	$(BIN)/cruisefmu table4
 	$(BIN)/cruisefmu build
 	$(BIN)/cruisefmu paper --out out/paper
-	@echo "report: out/paper/report.md (self-contained: out/paper/report.html)"
 
 test: $(STAMP)-test
 	$(PYTEST) -m "not slow"
