@@ -14,7 +14,7 @@ from cruisefmu.errors import UserError
 from cruisefmu.cosim.master import Master, initial_values, record_ports
 from cruisefmu.cosim.observers import CallbackObserver
 from cruisefmu.api import load_scenario as load
-from cruisefmu.cosim.ssp.schema import NS
+from cruisefmu.cosim.ssp.schema import ANNOTATION_TYPE, NS
 from cruisefmu.cosim.ssp.write import export_ssp
 from cruisefmu.cosim.system import build_system
 
@@ -68,6 +68,28 @@ def test_connector_types_units_and_default_experiment(exported):
     assert float(exp.get("startTime")) == 0.0 and float(exp.get("stopTime")) == 30.0
     master = exp.find(f".//{q('cf', 'Master')}")
     assert master.get("stepSize") == "0.01" and master.get("order") == "airframe engine"
+
+
+def test_omsimulator_finds_its_fixed_step_master_first_and_every_component_typed(exported):
+    """What OMSimulator needs to import the package (checked by hand with OMSimulator 3.0,
+    docs/scenarios.md): its own annotation first among the system's (it reads only the first;
+    it matches the prefixed tag names literally), a fixed-step master at the scenario's step,
+    and a type on every component (its Python reader skips one without)."""
+    sc, path = exported
+    with zipfile.ZipFile(path) as z:
+        text = z.read("SystemStructure.ssd").decode("utf-8")
+    root = ET.fromstring(text)
+    q = lambda p, t: f"{{{NS[p]}}}{t}"  # noqa: E731
+    system = root.find(q("ssd", "System"))
+    first, second = system.find(q("ssd", "Annotations")).findall(q("ssc", "Annotation"))
+    assert first.get("type") == "org.openmodelica" and second.get("type") == ANNOTATION_TYPE
+    master = first.find(f"{q('oms', 'Annotations')}/{q('oms', 'SimulationInformation')}/"
+                        f"{q('oms', 'FixedStepMaster')}")
+    assert float(master.get("stepSize")) == sc.algorithm.step_s
+    assert "<oms:Annotations>" in text and "<oms:FixedStepMaster " in text
+    components = list(system.iter(q("ssd", "Component")))
+    assert len(components) == 2
+    assert {c.get("type") for c in components} == {"application/x-fmu-sharedlibrary"}
 
 
 def test_parameter_set_holds_the_trim_of_our_master(exported):

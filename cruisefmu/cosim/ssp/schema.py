@@ -6,8 +6,11 @@ from xml.etree import ElementTree as ET
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
       "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
-      "cf": "urn:cruisefmu:scenario"}
+      "cf": "urn:cruisefmu:scenario",
+      "oms": "https://raw.githubusercontent.com/OpenModelica/OMSimulator/master/schema/oms.xsd"}
 ANNOTATION_TYPE = "org.cruisefmu.cosim.scenario"
+OMSIMULATOR_ANNOTATION_TYPE = "org.openmodelica"   # written for OMSimulator, never read
+FMU_COMPONENT_TYPE = "application/x-fmu-sharedlibrary"   # SSP 1.0's default, written out
 for _prefix, _uri in NS.items():
     ET.register_namespace(_prefix, _uri)
 

@@ -17,7 +17,11 @@ OUT.ssp is a zip with
 
 What SSP 1.0 cannot say goes into annotations of type
 ``org.cruisefmu.cosim.scenario`` (the master's step, method and call order, and the
-reference events). Unconnected inputs are not exposed as connectors (an SSP
+reference events). For OMSimulator, which makes a system only from its own annotation
+and reads only a system's first one, the system's annotations start with an
+``org.openmodelica`` one: a fixed-step master at the scenario's step. Components
+carry their type (``application/x-fmu-sharedlibrary``, SSP 1.0's default) written out,
+as OMSimulator's Python reader skips a component without one. Unconnected inputs are not exposed as connectors (an SSP
 master would drive every exposed input, fmpy's from a connection or 0.0);
 their start values are in the parameter set. See docs/master.md.
 """
@@ -32,7 +36,7 @@ from ...version import __version__
 from ..master import initial_values
 from ..records import Port, Scenario
 from ..system import System, build_system
-from .schema import ANNOTATION_TYPE, qualified
+from .schema import ANNOTATION_TYPE, FMU_COMPONENT_TYPE, OMSIMULATOR_ANNOTATION_TYPE, qualified
 
 _q = qualified
 
@@ -86,6 +90,18 @@ def parameter_values(system: System, start_values: dict) -> dict:
     return values
 
 
+def _omsimulator_annotation(annotations: ET.Element, step_s: float) -> None:
+    """OMSimulator's system annotation: its fixed-step master ("oms-ma") at ``step_s``; the
+    tolerances are its defaults and unused by a fixed-step master."""
+    info = ET.SubElement(ET.SubElement(ET.SubElement(annotations, _q("ssc", "Annotation"),
+                                                     type=OMSIMULATOR_ANNOTATION_TYPE),
+                                       _q("oms", "Annotations")),
+                         _q("oms", "SimulationInformation"))
+    ET.SubElement(info, _q("oms", "FixedStepMaster"),
+                  {"description": "oms-ma", "stepSize": _num(step_s),
+                   "absoluteTolerance": "0.0001", "relativeTolerance": "0.0001"})
+
+
 def ssd_document(system: System, values: dict, resources: dict, ssv_name: str) -> ET.Element:
     sc = system.scenario
     root = ET.Element(_q("ssd", "SystemStructureDescription"),
@@ -100,7 +116,7 @@ def ssd_document(system: System, values: dict, resources: dict, ssv_name: str) -
     for name in system.fmus:
         info = system.fmus[name]
         comp = ET.SubElement(elements, _q("ssd", "Component"),
-                             {"name": name, "source": resources[name],
+                             {"name": name, "type": FMU_COMPONENT_TYPE, "source": resources[name],
                               "implementation": "CoSimulation"})
         connectors = ET.SubElement(comp, _q("ssd", "Connectors"))
         connected = {var for var, _ in system.inputs_of[name]}
@@ -129,8 +145,9 @@ def ssd_document(system: System, values: dict, resources: dict, ssv_name: str) -
                            "endElement": target.instance, "endConnector": target.variable})
     if not len(connections):
         sysel.remove(connections)
-    ann = ET.SubElement(ET.SubElement(sysel, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
-                        type=ANNOTATION_TYPE)
+    annotations = ET.SubElement(sysel, _q("ssd", "Annotations"))
+    _omsimulator_annotation(annotations, sc.algorithm.step_s)
+    ann = ET.SubElement(annotations, _q("ssc", "Annotation"), type=ANNOTATION_TYPE)
     refs = ET.SubElement(ann, _q("cf", "References"))
     for r in sc.references:
         attrs = {"variable": str(r.port), "kind": r.kind, "time": _num(r.time_s)}
