@@ -160,18 +160,15 @@ def with_reference_input(package: Path, port) -> None:
 
 class FmpySsp:
     def __init__(self, sc, folder: Path):
-        from fmpy.ssp.ssd import read_ssv
         from cruisefmu.cosim.events import reference_level
-        from cruisefmu.cosim.ssp.write import export_ssp
+        from cruisefmu.cosim.ssp.write import export_ssp, fmpy_parameter_set
         from cruisefmu.cosim.system import build_system
         self.sc = sc
         system = build_system(sc)
         (self.reference, events), = system.references.items()
         self.path = export_ssp(sc, folder / f"{sc.name}.ssp")
         with_reference_input(self.path, self.reference)
-        with zipfile.ZipFile(self.path) as z:
-            ssv = next(n for n in z.namelist() if n.endswith(".ssv"))
-        self.parameters = read_ssv(str(self.path), resource=ssv)
+        self.parameters = fmpy_parameter_set(self.path)
         initial = next(p.value for p in self.parameters.parameters if p.name == str(self.reference))
 
         def level(t: float) -> float:

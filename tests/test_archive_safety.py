@@ -202,13 +202,13 @@ def test_an_ssv_with_an_external_entity_is_refused(exported, sandbox, capsys):
     secret = sandbox / "outside" / "secret.txt"
     secret.write_text("not for the package")
     files = members_of(exported)
-    ssv = files["resources/cruise.ssv"].decode()
+    ssv = files["resources/engine.ssv"].decode()
     head, rest = ssv.split("?>", 1)
-    files["resources/cruise.ssv"] = (
+    files["resources/engine.ssv"] = (
         f'{head}?><!DOCTYPE ssv:ParameterSet [<!ENTITY x SYSTEM "file://{secret}">]>'
         + rest.replace('version="1.0"', 'version="&x;"', 1)).encode()
     package = write_zip(sandbox / "xxe.ssp", files.items())
-    refused(package, sandbox, capsys, "resources/cruise.ssv", "DTD")
+    refused(package, sandbox, capsys, "resources/engine.ssv", "DTD")
 
 
 # ------------------------------------------------------------------ FMUs

@@ -47,6 +47,17 @@ def test_call_order_follows_the_direct_feedthrough(tmp_path, fmu_dir):
     assert len(system.connected) == 16
 
 
+def test_call_order_does_not_depend_on_the_order_of_declaration(tmp_path, fmu_dir):
+    """The airframe's load factors depend directly on the thrust, but no connection reads
+    them: the engine's thrust, which depends directly on the airframe's airspeed, comes after
+    the airframe however the instances are listed (an SSP package from OMSimulator lists the
+    engine first)."""
+    sc = load(copy_scenario("cruise", tmp_path, fmu_dir))
+    for names in (["engine", "autopilot", "airframe"], ["autopilot", "engine", "airframe"]):
+        order = build_system(replace(sc, instances={n: sc.instances[n] for n in names})).order
+        assert order[0] == "airframe", (names, order)
+
+
 def test_explicit_order(tmp_path, fmu_dir):
     text = OPEN_LOOP.replace("stop_time_s = 1.0", "stop_time_s = 1.0\norder = ['engine']")
     path = write_scenario(tmp_path, text, fmu_dir)

@@ -1,5 +1,10 @@
-"""SSP 1.0 export: schema-valid SSD and SSV read back with fmpy.ssp, and a run with
-fmpy's own SSP master compared with ours."""
+"""SSP 1.0 export: schema-valid SSD and SSV read back with fmpy.ssp, a run with fmpy's own
+SSP master compared with ours, what OMSimulator needs, and the package run as it is in OSP
+libcosim."""
+import json
+import subprocess
+import sys
+import textwrap
 import zipfile
 from dataclasses import replace
 from xml.etree import ElementTree as ET
@@ -13,9 +18,10 @@ from cruisefmu.cli import main
 from cruisefmu.errors import UserError
 from cruisefmu.cosim.master import Master, initial_values, record_ports
 from cruisefmu.cosim.observers import CallbackObserver
+from cruisefmu.cosim.records import Port
 from cruisefmu.api import load_scenario as load
 from cruisefmu.cosim.ssp.schema import ANNOTATION_TYPE, NS
-from cruisefmu.cosim.ssp.write import export_ssp
+from cruisefmu.cosim.ssp.write import export_ssp, fmpy_parameter_set
 from cruisefmu.cosim.system import build_system
 
 from helpers.scenario_files import copy_scenario
@@ -35,10 +41,12 @@ def test_package_layout_and_schema_validity(exported):
     sc, path = exported
     with zipfile.ZipFile(path) as z:
         names = set(z.namelist())
-    assert names == {"SystemStructure.ssd", "resources/open_loop.ssv", "resources/Airframe.fmu",
-                     "resources/EngineComplex.fmu"}
+    assert names == {"SystemStructure.ssd", "resources/airframe.ssv", "resources/engine.ssv",
+                     "resources/Airframe.fmu", "resources/EngineComplex.fmu"}
     ssd = read_ssd(str(path), validate=True)
-    params = read_ssv(str(path), resource="resources/open_loop.ssv", validate=True)
+    for instance in ("airframe", "engine"):
+        params = read_ssv(str(path), resource=f"resources/{instance}.ssv", validate=True)
+        assert len(params.parameters) > 0 and all("." not in p.name for p in params.parameters)
     assert ssd.version == "1.0" and ssd.name == "open_loop"
     comps = {c.name: c for c in ssd.system.elements}
     assert {n: c.source for n, c in comps.items()} == {"airframe": "resources/Airframe.fmu",
@@ -51,8 +59,9 @@ def test_package_layout_and_schema_validity(exported):
              for c in ssd.system.connections}
     assert pairs == {(c.source.instance, c.source.variable, t.instance, t.variable)
                      for c in sc.connections for t in c.targets}
-    assert ssd.system.parameterBindings[0].source == "resources/open_loop.ssv"
-    assert len(params.parameters) > 0
+    assert not ssd.system.parameterBindings   # per component: what every SSP tool reads
+    assert {n: [b.source for b in c.parameterBindings] for n, c in comps.items()} == {
+        "airframe": ["resources/airframe.ssv"], "engine": ["resources/engine.ssv"]}
 
 
 def test_connector_types_units_and_default_experiment(exported):
@@ -94,8 +103,7 @@ def test_omsimulator_finds_its_fixed_step_master_first_and_every_component_typed
 
 def test_parameter_set_holds_the_trim_of_our_master(exported):
     sc, path = exported
-    params = {p.name: float(p.value) for p in
-              read_ssv(str(path), resource="resources/open_loop.ssv").parameters}
+    params = {p.name: float(p.value) for p in fmpy_parameter_set(path).parameters}
     start, _ = initial_values(build_system(sc))
     for port, value in start.items():
         assert params[str(port)] == value  # exact: repr round-trip
@@ -118,7 +126,7 @@ def test_fmpy_runs_the_package_near_our_jacobi_master(exported):
     order of the step. Away from it both runs stay at the trim and agree to within
     that kick, which halves with the step."""
     sc, path = exported
-    params = read_ssv(str(path), resource="resources/open_loop.ssv")
+    params = fmpy_parameter_set(path)
     gaps = []
     for h in (0.01, 0.005):
         r = simulate_ssp(str(path), stop_time=2.0, step_size=h, parameter_set=params)
@@ -142,8 +150,7 @@ def test_closed_loop_manoeuvre_exports_with_its_references(tmp_path, fmu_dir):
     path = export_ssp(sc.with_stop_time(5.0), tmp_path / "fp.ssp")
     ssd = read_ssd(str(path), validate=True)
     assert [c.name for c in ssd.system.elements] == ["airframe", "engine", "autopilot"]
-    params = {p.name: float(p.value) for p in
-              read_ssv(str(path), resource="resources/flight_path_step.ssv").parameters}
+    params = {p.name: float(p.value) for p in fmpy_parameter_set(path).parameters}
     assert params["autopilot.k_aileron_phi"] == 0.5          # from the parameter file
     assert params["autopilot.flight_path_ref_rad"] == 0.0     # initial level of the reference
     with zipfile.ZipFile(path) as z:
@@ -170,3 +177,40 @@ def test_export_refuses_a_bad_scenario(tmp_path, fmu_dir):
     with pytest.raises(UserError, match="not found"):
         export_ssp(sc, tmp_path / "x.ssp")
     assert not (tmp_path / "x.ssp").exists()
+
+
+LIBCOSIM_RUN = textwrap.dedent("""
+    import json, sys
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+    log_output_level(CosimLogLevel.WARNING)
+    ex = CosimExecution.from_ssp_file(sys.argv[1])   # no step given: the package's
+    observer = CosimObserver.create_last_value()
+    ex.add_observer(observer)
+    index = {s.name.decode(): s.index for s in ex.slave_infos()}
+    ref = {v.name.decode(): v.reference for v in ex.slave_variables(index["airframe"])}
+    assert ex.simulate_until(int(2e9))
+    print("values", json.dumps({name: observer.last_real_values(index["airframe"], [ref[name]])[0]
+                                for name in ("airspeed_mps", "altitude_m")}), flush=True)
+""")
+
+
+def test_osp_libcosim_runs_the_package_as_it_is_with_its_values_and_step(open_loop, tmp_path):
+    """libcosim reads the step only from its own annotation (without one it cannot load the
+    package) and parameter values only from component-level bindings: export-ssp writes
+    both, so the package runs there unchanged. At throttle 0.6 the aircraft leaves the trim;
+    libcosim couples as our Jacobi method does. Run in a child process: a libcosim that
+    failed would take the process with it."""
+    pytest.importorskip("libcosimpy")
+    sc = open_loop.with_setting(Port("engine", "throttle_norm"), 0.6)
+    path = export_ssp(sc, tmp_path / "ol.ssp")
+    res = subprocess.run([sys.executable, "-c", LIBCOSIM_RUN, str(path)], capture_output=True,
+                         text=True, timeout=300)
+    assert res.returncode == 0, res.stderr[-2000:]
+    (line,) = [line for line in res.stdout.splitlines() if line.startswith("values ")]
+    theirs = json.loads(line.split(" ", 1)[1])
+    ours = _ours(sc, 0.01, 2.0)
+    assert theirs["airspeed_mps"] == pytest.approx(ours["airframe.airspeed_mps"][-1], rel=1e-12)
+    assert theirs["altitude_m"] == pytest.approx(ours["airframe.altitude_m"][-1], rel=1e-12)
+    assert abs(theirs["airspeed_mps"] - 54.0) > 0.01   # the throttle of 0.6 acted

@@ -2,6 +2,7 @@
 did; a package written by hand in another tool's layout runs; every bad package is one
 line naming the element, exit 2."""
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,9 +12,12 @@ from cruisefmu.cli import main
 from cruisefmu.api import load_scenario as load
 from cruisefmu.cosim.ssp.write import export_ssp
 from cruisefmu.cosim.ssp.read import read_ssp
+from cruisefmu.cosim.system import build_system
 from cruisefmu.errors import UserError
 
 from helpers.scenario_files import copy_scenario
+
+DATA = Path(__file__).parent / "data"
 
 SSD = """<?xml version="1.0" encoding="UTF-8"?>
 <ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -224,3 +228,42 @@ def test_another_tools_annotation_is_its_own_business(tmp_path, fmu_dir):
              '<ex:Window xmlns:ex="urn:example"><ex:Frobnicate/></ex:Window>'
              '</ssc:Annotation></ssd:Annotations>')
     assert read_ssp(hand_written(tmp_path / "ok.ssp", fmu_dir, extra=extra)).name == "two_engines"
+
+
+OMS_STEP = ('<ssd:Annotations><ssc:Annotation type="org.openmodelica">'
+            '<oms:Annotations xmlns:oms="urn:any-schema-address"><oms:SimulationInformation>'
+            '<oms:FixedStepMaster description="oms-ma" stepSize="0.005"/>'
+            '</oms:SimulationInformation></oms:Annotations></ssc:Annotation></ssd:Annotations>')
+OSP_STEP = ('<ssd:DefaultExperiment startTime="0" stopTime="1.5"><ssd:Annotations>'
+            '<ssc:Annotation type="com.opensimulationplatform">'
+            '<osp:Algorithm xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations">'
+            '<osp:FixedStepAlgorithm baseStepSize="0.025"/></osp:Algorithm>'
+            '</ssc:Annotation></ssd:Annotations></ssd:DefaultExperiment>')
+
+
+@pytest.mark.parametrize("tool, step_s", [("OMSimulator", 0.005), ("OSP libcosim", 0.025)])
+def test_another_tools_fixed_step_is_the_communication_step(tmp_path, fmu_dir, tool, step_s):
+    ssd = SSD.replace("{extra}", OMS_STEP if tool == "OMSimulator" else "")
+    if tool == "OSP libcosim":
+        ssd = ssd.replace('<ssd:DefaultExperiment startTime="0" stopTime="1.5"/>', OSP_STEP)
+    sc = read_ssp(hand_written(tmp_path / "p.ssp", fmu_dir, ssd=ssd))
+    assert sc.algorithm.step_s == step_s and sc.algorithm.steps == round(1.5 / step_s)
+
+
+def test_a_package_omsimulator_wrote_runs_at_its_step_with_the_airframe_first(tmp_path, fmu_dir):
+    """tests/data/omsimulator_open_loop.ssd: the airframe and the complex engine wired open
+    loop in OMSimulator 3.0.0-114 (throttle 0.6, the trim's elevator, step 0.005 s) and
+    exported there. Its layout is OMSimulator's: the engine listed first, each component's
+    values inline, the FMUs as resources/000N_name.fmu, version "2.0", the step in its own
+    annotation only. OMSimulator's own run of it ends at 54.608015610477786 m/s at 5 s."""
+    path = tmp_path / "oms.ssp"
+    with zipfile.ZipFile(path, "w") as z:
+        z.write(DATA / "omsimulator_open_loop.ssd", "SystemStructure.ssd")
+        z.write(fmu_dir / "Airframe.fmu", "resources/0001_airframe.fmu")
+        z.write(fmu_dir / "EngineComplex.fmu", "resources/0002_engine.fmu")
+    sc = read_ssp(path)
+    assert list(sc.instances) == ["engine", "airframe"] and sc.algorithm.step_s == 0.005
+    assert build_system(sc).order == ("airframe", "engine")
+    r = simulate(sc)
+    assert r.ok, r.message
+    assert r["airframe.airspeed_mps"][-1] == pytest.approx(54.608015610477786, rel=1e-12)

@@ -244,8 +244,9 @@ def _check_swap(scenario: Scenario, name: str, info: FmuInfo) -> None:
 
 
 def _order(scenario: Scenario, fmus: dict, edges: list) -> tuple:
-    """Topological order of the direct-feedthrough graph; declaration order breaks ties
-    and cycles (docs/master.md)."""
+    """Topological order of the direct-feedthrough graph (an edge A -> B: a connection from A
+    into an input of B on which an output of B that a connection reads depends directly);
+    declaration order breaks ties and cycles (docs/master.md)."""
     if scenario.algorithm.order:
         rest = [n for n in fmus if n not in scenario.algorithm.order]
         return tuple(scenario.algorithm.order) + tuple(rest)
@@ -310,6 +311,7 @@ def build_system(scenario: Scenario) -> System:
     connected = {}
     edges = []
     feed = {name: info.feedthrough() for name, info in fmus.items()}
+    read = {c.source for c in scenario.connections}   # the outputs a connection reads
     for i, c in enumerate(scenario.connections):
         w = f"{where}: {scenario.block('connections', i)}"
         src = _require(fmus, c.source, f"{w}: from", ("output",))
@@ -325,7 +327,8 @@ def build_system(scenario: Scenario) -> System:
                 raise UserError(f"{w}: unit mismatch, {c.source} is in {su!r} but {target} is in {du!r}")
             connected[target] = c.source
             inputs_of[target.instance].append((target.variable, c.source))
-            if any(target.variable in deps for deps in feed[target.instance].values()):
+            if any(target.variable in deps and Port(target.instance, out) in read
+                   for out, deps in feed[target.instance].items()):
                 edges.append((c.source.instance, target.instance))
 
     loop = algebraic_loop(scenario.connections, feed)

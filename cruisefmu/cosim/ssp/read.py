@@ -12,7 +12,8 @@ Anything else (sub-systems, system-level connectors, parameter mappings, signal
 dictionaries, non-Real values) is refused with one line naming the element and its line,
 and so is every element SSP 1.0 does not allow where it stands (``known``), anywhere
 in the files read.
-Without the master annotation the communication step is 0.01 s.
+Without the master annotation the communication step is the fixed step another tool's
+annotation gives (``FOREIGN_STEPS``: OMSimulator's, OSP libcosim's), or else 0.01 s.
 """
 from __future__ import annotations
 
@@ -29,9 +30,14 @@ from ..records import (METHODS, Algorithm, Connection, InstanceSpec, Port, Refer
                        check_times)
 from ..xml_input import parse_xml
 from . import known
-from .schema import ANNOTATION_TYPE, NS
+from .schema import ANNOTATION_TYPE, NS, OMSIMULATOR_ANNOTATION_TYPE, OSP_ANNOTATION_TYPE
 
 DEFAULT_STEP_S = 0.01
+#: where other tools write a fixed communication step: (annotation type, the annotation's
+#: parent, the element's local name, its attribute in s); matched by local name, so a tool's
+#: schema address may change
+FOREIGN_STEPS = ((OMSIMULATOR_ANNOTATION_TYPE, "System", "FixedStepMaster", "stepSize"),
+                 (OSP_ANNOTATION_TYPE, "DefaultExperiment", "FixedStepAlgorithm", "baseStepSize"))
 _SSD, _SSC, _SSV, _CF = (f"{{{NS[k]}}}" for k in ("ssd", "ssc", "ssv", "cf"))
 _extracted: list[str] = []
 
@@ -238,12 +244,22 @@ def _read(pkg: _Package, path: Path, read_fmu) -> Scenario:
                     root.get("description", ""), None, start_values, references)
 
 
-def _annotation(parent: ET.Element | None):
+def _annotation(parent: ET.Element | None, kind: str = ANNOTATION_TYPE):
     if parent is None:
         return None
     for ann in parent.iter(f"{_SSC}Annotation"):
-        if ann.get("type") == ANNOTATION_TYPE:
+        if ann.get("type") == kind:
             return ann
+    return None
+
+
+def _foreign_step(parents: dict, where: str) -> float | None:
+    """The fixed step another tool's annotation gives (``FOREIGN_STEPS``), or None."""
+    for kind, parent, name, attribute in FOREIGN_STEPS:
+        ann = _annotation(parents[parent], kind)
+        for el in ann.iter() if ann is not None else ():
+            if _local(el.tag) == name and el.get(attribute) is not None:
+                return _number(el.get(attribute), f"{where}: {kind} {name} {attribute}")
     return None
 
 
@@ -256,7 +272,9 @@ def _experiment(root: ET.Element, system: ET.Element, path: Path) -> tuple[Algor
     master = _annotation(exp)
     m = master.find(f"{_CF}Master") if master is not None else None
     step, method, order, stride = DEFAULT_STEP_S, "gauss-seidel", (), 1
-    if m is not None:
+    if m is None:
+        step = _foreign_step({"System": system, "DefaultExperiment": exp}, w) or DEFAULT_STEP_S
+    else:
         step = _number(m.get("stepSize", DEFAULT_STEP_S), f"{w}: Master stepSize")
         method = m.get("method", method)
         if method not in METHODS:

@@ -7,17 +7,20 @@ OUT.ssp is a zip with
   per instance (``resources/<file>.fmu``, implementation CoSimulation) whose
   Connectors are the FMU's outputs, its connected inputs and the parameters
   the scenario sets (kind output, input, parameter; each with ``ssc:Real``
-  and its unit); the Connections; the Units used; a DefaultExperiment with the
-  start and stop time; a system ParameterBinding to the parameter set;
-* ``resources/<scenario>.ssv``: the ParameterSet (SSP1
+  and its unit) and a ParameterBinding to its parameter set; the Connections; the
+  Units used; a DefaultExperiment with the start and stop time;
+* ``resources/<instance>.ssv``: per component, the ParameterSet (SSP1
   SystemStructureParameterValues) of every parameter (parameter file, inline,
   ``--set``) and every start value the master sets, the trim included
-  (``cruisefmu.cosim.master.initial_values``), named ``instance.variable``;
+  (``cruisefmu.cosim.master.initial_values``), named by variable. Component-level
+  bindings are what every SSP tool reads (OSP libcosim reads no other);
 * ``resources/*.fmu``: the FMUs.
 
 What SSP 1.0 cannot say goes into annotations of type
 ``org.cruisefmu.cosim.scenario`` (the master's step, method and call order, and the
-reference events). For OMSimulator, which makes a system only from its own annotation
+reference events). The step is also written for OSP libcosim, as its fixed-step algorithm
+in the DefaultExperiment (``com.opensimulationplatform``; without it libcosim cannot load
+the package), and for OMSimulator, which makes a system only from its own annotation
 and reads only a system's first one, the system's annotations start with an
 ``org.openmodelica`` one: a fixed-step master at the scenario's step. Components
 carry their type (``application/x-fmu-sharedlibrary``, SSP 1.0's default) written out,
@@ -28,7 +31,7 @@ their start values are in the parameter set. See docs/master.md.
 from __future__ import annotations
 
 import zipfile
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
 
 from ...errors import UserError
@@ -36,7 +39,8 @@ from ...version import __version__
 from ..master import initial_values
 from ..records import Port, Scenario
 from ..system import System, build_system
-from .schema import ANNOTATION_TYPE, FMU_COMPONENT_TYPE, OMSIMULATOR_ANNOTATION_TYPE, qualified
+from .schema import (ANNOTATION_TYPE, FMU_COMPONENT_TYPE, OMSIMULATOR_ANNOTATION_TYPE,
+                     OSP_ANNOTATION_TYPE, qualified)
 
 _q = qualified
 
@@ -102,15 +106,19 @@ def _omsimulator_annotation(annotations: ET.Element, step_s: float) -> None:
                    "absoluteTolerance": "0.0001", "relativeTolerance": "0.0001"})
 
 
-def ssd_document(system: System, values: dict, resources: dict, ssv_name: str) -> ET.Element:
+def ssv_names(system: System, values: dict) -> dict:
+    """Instance -> the resource of its parameter set, for the instances that have values."""
+    return {name: f"resources/{name}.ssv" for name in system.fmus
+            if any(port.instance == name for port in values)}
+
+
+def ssd_document(system: System, values: dict, resources: dict, ssvs: dict) -> ET.Element:
     sc = system.scenario
     root = ET.Element(_q("ssd", "SystemStructureDescription"),
                       {"version": "1.0", "name": sc.name, "generationTool": f"cruisefmu {__version__}"})
     if sc.description:
         root.set("description", sc.description)
     sysel = ET.SubElement(root, _q("ssd", "System"), name=sc.name)
-    bindings = ET.SubElement(sysel, _q("ssd", "ParameterBindings"))
-    ET.SubElement(bindings, _q("ssd", "ParameterBinding"), source=f"resources/{ssv_name}")
     elements = ET.SubElement(sysel, _q("ssd", "Elements"))
     units = set()
     for name in system.fmus:
@@ -137,6 +145,9 @@ def ssd_document(system: System, values: dict, resources: dict, ssv_name: str) -
             if v.type == "Real" and unit:
                 typed.set("unit", unit)
                 units.add(unit)
+        if name in ssvs:
+            ET.SubElement(ET.SubElement(comp, _q("ssd", "ParameterBindings")),
+                          _q("ssd", "ParameterBinding"), source=ssvs[name])
     connections = ET.SubElement(sysel, _q("ssd", "Connections"))
     for c in sc.connections:
         for target in c.targets:
@@ -165,21 +176,28 @@ def ssd_document(system: System, values: dict, resources: dict, ssv_name: str) -
     alg = sc.algorithm
     exp = ET.SubElement(root, _q("ssd", "DefaultExperiment"),
                         startTime=_num(alg.start_time_s), stopTime=_num(alg.stop_time_s))
-    ann = ET.SubElement(ET.SubElement(exp, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
-                        type=ANNOTATION_TYPE)
+    annotations = ET.SubElement(exp, _q("ssd", "Annotations"))
+    osp = ET.SubElement(annotations, _q("ssc", "Annotation"), type=OSP_ANNOTATION_TYPE)
+    ET.SubElement(ET.SubElement(osp, _q("osp", "Algorithm")), _q("osp", "FixedStepAlgorithm"),
+                  baseStepSize=_num(alg.step_s))
+    ann = ET.SubElement(annotations, _q("ssc", "Annotation"), type=ANNOTATION_TYPE)
     ET.SubElement(ann, _q("cf", "Master"), {"stepSize": _num(alg.step_s), "method": alg.method,
                                              "order": " ".join(system.order),
                                              "recordStride": str(alg.record_stride)})
     return root
 
 
-def ssv_document(system: System, values: dict, name: str) -> ET.Element:
+def ssv_document(system: System, values: dict, instance: str) -> ET.Element:
+    """The parameter set of one instance: its values in ``values``, named by variable."""
     root = ET.Element(_q("ssv", "ParameterSet"),
-                      {"version": "1.0", "name": name, "generationTool": f"cruisefmu {__version__}"})
+                      {"version": "1.0", "name": instance,
+                       "generationTool": f"cruisefmu {__version__}"})
     params = ET.SubElement(root, _q("ssv", "Parameters"))
     units = set()
     for port, value in values.items():
-        p = ET.SubElement(params, _q("ssv", "Parameter"), name=str(port))
+        if port.instance != instance:
+            continue
+        p = ET.SubElement(params, _q("ssv", "Parameter"), name=port.variable)
         real = ET.SubElement(p, _q("ssv", "Real"), value=_num(value))
         unit = system.fmus[port.instance].unit(port.variable)
         if unit:
@@ -209,14 +227,14 @@ def export_ssp(scenario: Scenario, out_path: Path | str) -> Path:
     start_values, _ = initial_values(system)
     values = parameter_values(system, start_values)
     resources = _resource_names(system)
-    ssv_name = f"{scenario.name}.ssv"
-    ssd = _xml(ssd_document(system, values, resources, ssv_name))
-    ssv = _xml(ssv_document(system, values, scenario.name))
+    ssvs = ssv_names(system, values)
+    ssd = _xml(ssd_document(system, values, resources, ssvs))
     out_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = out_path.with_name(out_path.name + ".part")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("SystemStructure.ssd", ssd)
-        z.writestr(f"resources/{ssv_name}", ssv)
+        for instance, member in ssvs.items():
+            z.writestr(member, _xml(ssv_document(system, values, instance)))
         written = set()
         for name, resource in resources.items():
             if resource not in written:
@@ -224,3 +242,22 @@ def export_ssp(scenario: Scenario, out_path: Path | str) -> Path:
                 written.add(resource)
     tmp.replace(out_path)
     return out_path
+
+
+def fmpy_parameter_set(package: Path | str):
+    """The package's values as the one parameter set fmpy's ``simulate_ssp(parameter_set=)``
+    takes (fmpy applies no ParameterBinding itself): every component's set, merged, its names
+    made ``instance.variable``."""
+    from fmpy.ssp.ssd import read_ssv
+    with zipfile.ZipFile(package) as z:
+        members = sorted(n for n in z.namelist() if n.endswith(".ssv"))
+    merged = None
+    for member in members:
+        values = read_ssv(str(package), resource=member)
+        for parameter in values.parameters:
+            parameter.name = f"{PurePosixPath(member).stem}.{parameter.name}"
+        if merged is None:
+            merged = values
+        else:
+            merged.parameters += values.parameters
+    return merged
