@@ -14,7 +14,7 @@ import sysconfig
 from pathlib import Path
 
 NATIVE_DIR = Path(__file__).with_name("native")
-NATIVE_SOURCES = ("embed.c", "start.c", "fmi2.c")  # with runtime.h
+NATIVE_SOURCES = ("embed.c", "start.c", "live.c", "fmi2.c")  # with runtime.h
 
 
 # ---------------------------------------------------------------- the native runtime

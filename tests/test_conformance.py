@@ -706,3 +706,25 @@ def test_status_inquiries_before_a_step_are_refused_naming_the_state(host, model
                      (6, "initializationMode")):
         _refused(events[k], f"{events[k].call} is not allowed in state {state}")
     assert events[8].status == OK and events[10].status == OK   # after a step, after terminate
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_calls_on_a_freed_instance_are_refused_not_a_crash(host, models, model, tmp_path):
+    """FMI++ 2.1 calls fmi2Terminate and fmi2FreeInstance twice on one instance (its
+    terminate() and its destructor). The runtime knows the instances it made and has not
+    freed: every call on another pointer is fmi2Error, a second free does nothing, and the
+    host lives on, instantiating again."""
+    m = models[model]
+    output = m.outputs[0]
+    script = "\n".join(["case freed", "instantiate", "setup 0", "enter", "exit", "terminate",
+                        "free keep", "terminate", f"get {m.vr[output]}", "step 0 0.05",
+                        "free keep", "instantiate", "setup 0", "enter", "exit", "free"]) + "\n"
+    res = subprocess.run([str(host), str(m.folder), model, m.guid], input=script,
+                         capture_output=True, text=True, env=CLEAN_ENV, cwd=tmp_path, timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
+    events = _parse(res.stdout)["freed"]
+    assert [(e.call, e.status) for e in events[5:]] == [
+        ("fmi2FreeInstance", "done"), ("fmi2Terminate", ERROR), ("fmi2GetReal", ERROR),
+        ("fmi2DoStep", ERROR), ("fmi2FreeInstance", "done"), ("fmi2Instantiate", "ok"),
+        ("fmi2SetupExperiment", OK), ("fmi2EnterInitializationMode", OK),
+        ("fmi2ExitInitializationMode", OK), ("fmi2FreeInstance", "done")]

@@ -13,7 +13,8 @@
  *  - the calls answered in C (status inquiries, derivatives, cancel, debug
  *    logging, FMU state) first call slave.check_call("<fmi2 name>") when the
  *    slave has that method; an exception there is the rule above;
- *  - fmi2Reset builds a fresh slave object; fmi2FreeInstance is always allowed.
+ *  - fmi2Reset builds a fresh slave object; fmi2FreeInstance is always allowed;
+ *  - a call on a component this copy did not make, or has freed, is refused (live.c).
  * No call raises into the host; fmi2Instantiate returns NULL with one logged
  * message (fmi2Fatal, category logStatusFatal) naming what is missing.
  *
@@ -691,8 +692,15 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
             decref(in->cls);
         py.GILState_Release(gil);
     }
-    if (ok)
+    if (ok && cf_live_add(in) == 0)
         return in;
+    if (ok) {
+        snprintf(err, sizeof err, "out of memory");
+        PyGILState_STATE gil = py.GILState_Ensure();
+        drop_slave(in);
+        decref(in->cls);
+        py.GILState_Release(gil);
+    }
     if (in->rec.needs[0] && strstr(err, "No module named"))
         log_to(functions, name, fmi2Fatal, "logStatusFatal", "%s: fmi2Instantiate: %s (this FMU's "
                "model code imports %s, beyond the standard library)", name, err, in->rec.needs);
@@ -705,8 +713,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
 void fmi2FreeInstance(fmi2Component c)
 {
     Instance *in = c;
-    if (!in)
-        return;
+    if (!in || !cf_live_remove(in))
+        return; /* freed already (FMI++ frees twice) or never made: nothing to do */
     if (cf_python_usable()) {
         PyGILState_STATE gil = py.GILState_Ensure();
         drain_log(in);
@@ -721,7 +729,7 @@ void fmi2FreeInstance(fmi2Component c)
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[])
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     if (!in)
         return fmi2Error;
     if (nCategories > 0 && !categories)
@@ -765,7 +773,7 @@ static fmi2Status call_method(Instance *in, const char *call_name, const char *m
 /* an FMI call that is one call of a slave method without arguments */
 static fmi2Status plain_call(fmi2Component c, const char *call_name, const char *method)
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     PyGILState_STATE gil;
     if (!in || enter(in, &gil) != 0)
         return fmi2Error;
@@ -784,7 +792,7 @@ static PyObject *optional_float(int defined, double value)
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     PyGILState_STATE gil;
     if (!in || enter(in, &gil) != 0)
         return fmi2Error;
@@ -817,7 +825,7 @@ fmi2Status fmi2Terminate(fmi2Component c)
 
 fmi2Status fmi2Reset(fmi2Component c)
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     PyGILState_STATE gil;
     if (!in || enter(in, &gil) != 0)
         return fmi2Error;
@@ -834,7 +842,7 @@ fmi2Status fmi2Reset(fmi2Component c)
 static fmi2Status get_call(fmi2Component c, const char *call_name, int real, const char *method,
                            const fmi2ValueReference vr[], size_t nvr, void *value, Convert convert)
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     fmi2Status s;
     PyGILState_STATE gil;
     if (!in)
@@ -864,7 +872,7 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     fmi2Status s;
     PyGILState_STATE gil;
     if (!in)
@@ -912,7 +920,7 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 static fmi2Status set_call(fmi2Component c, const char *call_name, int real, const char *method,
                            const fmi2ValueReference vr[], size_t nvr, const void *value, ToPython convert)
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     fmi2Status s;
     PyGILState_STATE gil;
     if (!in)
@@ -991,7 +999,7 @@ static fmi2Status store_state(Instance *in, const char *call_name, PyObject *val
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     PyGILState_STATE gil;
     if (!in)
         return fmi2Error;
@@ -1012,7 +1020,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     PyGILState_STATE gil;
     if (!in)
         return fmi2Error;
@@ -1029,7 +1037,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     PyGILState_STATE gil;
     if (!in)
         return fmi2Error;
@@ -1064,7 +1072,7 @@ static fmi2Status serialized(Instance *in, const char *call_name, State *st, cha
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     PyGILState_STATE gil;
     if (!in)
         return fmi2Error;
@@ -1090,7 +1098,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
                                  size_t size)
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     PyGILState_STATE gil;
     if (!in)
         return fmi2Error;
@@ -1121,7 +1129,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate)
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     PyGILState_STATE gil;
     if (!in)
         return fmi2Error;
@@ -1145,7 +1153,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
 /* A call this FMU does not provide: check_call first, then `status` with `why` logged. */
 static fmi2Status unsupported(fmi2Component c, const char *call_name, fmi2Status status, const char *why)
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     if (!in)
         return fmi2Error;
     fmi2Status s = checked(in, call_name);
@@ -1185,7 +1193,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     (void)noSetFMUStatePriorToCurrentPoint;
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     PyGILState_STATE gil;
     if (!in || enter(in, &gil) != 0)
         return fmi2Error;
@@ -1229,7 +1237,7 @@ fmi2Status fmi2CancelStep(fmi2Component c)
 static fmi2Status status_call(fmi2Component c, const char *call_name, const void *value, int answers,
                               const char *why)
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     if (!in)
         return fmi2Error;
     if (!value)
@@ -1246,7 +1254,7 @@ static fmi2Status status_call(fmi2Component c, const char *call_name, const void
 /* steps never pend: the status of the last one */
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     fmi2Status r = status_call(c, "fmi2GetStatus", value, s == fmi2DoStepStatus,
                                "only fmi2DoStepStatus is available");
     if (r <= fmi2Warning && s == fmi2DoStepStatus)
@@ -1256,7 +1264,7 @@ fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *va
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     fmi2Status r = status_call(c, "fmi2GetRealStatus", value, s == fmi2LastSuccessfulTime,
                                "only fmi2LastSuccessfulTime is available");
     if (r <= fmi2Warning && s == fmi2LastSuccessfulTime)
@@ -1273,7 +1281,7 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 /* true after a step the model refused because it ended the simulation */
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    Instance *in = c;
+    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     fmi2Status r = status_call(c, "fmi2GetBooleanStatus", value, s == fmi2Terminated,
                                "only fmi2Terminated is available");
     if (r <= fmi2Warning && s == fmi2Terminated)

@@ -119,6 +119,12 @@ int cf_python_usable(void);
 int cf_start_interpreter(void *handle, const char *home, const char *const *paths, int n,
                          char *err, size_t errsize);
 
+/* live.c: the instances made and not yet freed (thread-safe). cf_live_add: 0, or -1 out of
+ * memory; cf_live_remove: 1 if p was live (it is not any more), else 0; cf_live: 1 if live. */
+int cf_live_add(const void *p);
+int cf_live_remove(const void *p);
+int cf_live(const void *p);
+
 /* ------------------------------------------------------------------ small helpers */
 void cf_copy(char *dst, size_t size, const char *src);
 int cf_is_file(const char *path);

@@ -9,7 +9,8 @@
  *
  *   case NAME                 print "case NAME" (starts a group in the output)
  *   instantiate [NAME]        fmi2Instantiate, Co-Simulation, logging on (instance "host")
- *   free                      fmi2FreeInstance
+ *   free [keep]               fmi2FreeInstance; with keep the host keeps the freed pointer and
+ *                             passes it to the calls that follow, as FMI++ 2.1 does
  *   setup START [STOP]        fmi2SetupExperiment (no tolerance; a stop time if given)
  *   enter | exit | terminate | reset | cancel
  *   step T H                  fmi2DoStep(T, H, fmi2True)
@@ -211,7 +212,8 @@ int main(int argc, char **argv)
             printf("= fmi2Instantiate %s\n", c ? "ok" : "null");
         } else if (!strcmp(cmd, "free")) {
             FN(FreeInstance, fmi2FreeInstance)(c);
-            c = NULL;
+            if (!(nargs && !strcmp(arg[0], "keep")))
+                c = NULL;
             printf("= fmi2FreeInstance done\n");
         } else if (!strcmp(cmd, "setup")) {
             done("fmi2SetupExperiment", FN(SetupExperiment, fmi2SetupExperiment)(
