@@ -23,7 +23,7 @@ from pathlib import Path
 import pytest
 
 import cruisefmu
-from helpers.processes import wait_for_file
+from helpers.processes import default_signals, wait_for_file
 from helpers.scenario_files import copy_scenario
 
 STOP_S = "6"  # 600 steps: a short run (the calibration, the signals sent from inside a call)
@@ -31,12 +31,6 @@ STOP_S = "6"  # 600 steps: a short run (the calibration, the signals sent from i
 # longer, so the moment falls inside them however much faster the machine has become since
 # the calibration ran (a run of 6 s takes about 0.15 s after its run.json appears).
 LONG_STOP_S = "60"
-
-
-def _default_signals() -> None:
-    """In a child: SIGINT as a terminal's foreground program has it (a shell ignores it in
-    its background jobs, and the ignored signal is inherited; cruisefmu leaves it ignored)."""
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 @pytest.fixture(autouse=True)
@@ -70,7 +64,7 @@ def _start(argv: list[str], code: str | None = None) -> subprocess.Popen:
     else:
         args = [sys.executable, "-c", code, *argv]
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=_default_signals)
+                            preexec_fn=default_signals)
 
 
 def _record(out: Path) -> dict | None:
@@ -228,7 +222,7 @@ def test_sigint_inside_an_fmu_call_or_the_trim_ends_interrupted(scenario, calibr
     env = {**os.environ, "CRUISEFMU_TEST_INSIDE": where}
     proc = subprocess.Popen([sys.executable, "-c", INSIDE, *_command(scenario, out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                            preexec_fn=_default_signals)
+                            preexec_fn=default_signals)
     record = _check_interrupted(proc, out, calibration[0])
     assert not any("KeyboardInterrupt" in m for log in record["fmu_log"].values() for m in log)
     if where == "do_step":  # the 50th fmi2DoStep of three instances: step 17

@@ -18,7 +18,7 @@ import pytest
 import cruisefmu
 from cruisefmu.cli import main
 from cruisefmu.cosim import observers
-from helpers.processes import wait_for_file
+from helpers.processes import default_signals, wait_for_file
 from helpers.scenario_files import copy_scenario
 
 
@@ -164,7 +164,7 @@ def test_two_runs_started_at_once_into_one_folder_one_refuses(tmp_path, scenario
     out = tmp_path / "out"
     argv = [sys.executable, "-m", "cruisefmu", "run", str(scenario), "--out", str(out), "--quiet",
             "--no-plots", "--stop-time", "3000"]
-    first = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True)
+    first = subprocess.Popen(argv, stderr=subprocess.PIPE, text=True, preexec_fn=default_signals)
     wait_for_file(out / "run.json", first)
     second = subprocess.run(argv[:-1] + ["3"], stderr=subprocess.PIPE, text=True, timeout=300)
     first.send_signal(signal.SIGINT)
