@@ -267,3 +267,18 @@ def test_a_package_omsimulator_wrote_runs_at_its_step_with_the_airframe_first(tm
     r = simulate(sc)
     assert r.ok, r.message
     assert r["airframe.airspeed_mps"][-1] == pytest.approx(54.608015610477786, rel=1e-12)
+
+
+def test_a_package_that_gives_no_step_runs_at_the_default_with_one_warning(tmp_path, fmu_dir,
+                                                                          capsys):
+    path = hand_written(tmp_path / "hand.ssp", fmu_dir)
+    (note,) = read_ssp(path).notes
+    assert note.startswith(str(path)) and "gives no communication step" in note
+    status = main(["run", str(path), "--quiet", "--no-plots", "--stop-time", "0.1",
+                   "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    assert status == 0
+    assert [line for line in err.splitlines() if "warning" in line] == [
+        f"cruisefmu run: warning: {note}"]
+    assert not read_ssp(hand_written(tmp_path / "oms.ssp", fmu_dir,
+                                     ssd=SSD.replace("{extra}", OMS_STEP))).notes

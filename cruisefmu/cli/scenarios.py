@@ -62,10 +62,12 @@ def _scenario_from_args(args):
 
 
 def _checked_system(sc, args, command: str):
-    """The checked system; inputs nobody connects, sets or drives are a warning each
-    (an error with --strict)."""
+    """The checked system; what the scenario's reader assumed, and inputs nobody connects,
+    sets or drives, are a warning each (the inputs an error with --strict)."""
     from ..cosim.system import build_system
     system = build_system(sc)
+    for note in sc.notes:
+        print(f"cruisefmu {command}: warning: {note}", file=sys.stderr)
     unset = [f"{port} (keeps its start value {start})" for port, start in system.unset_inputs]
     if unset and getattr(args, "strict", False):
         raise UserError(f"--strict: {len(unset)} input(s) neither connected, set nor driven: "

@@ -137,6 +137,9 @@ class Scenario:
     settings: dict = field(default_factory=dict)   # --set: Port -> value, checked by the system
     signals: tuple = ()                            # events.Signal objects (Python API)
     export: Export = Export()                      # [export]: the ports of export-fmu
+    # what the reader had to assume, a line each (an SSP package that gives no step); the
+    # command line prints them as warnings
+    notes: tuple = field(default=(), compare=False)
     # how the changes are named in messages: {"set": "--set" or "set=", "swap", "record",
     # "signals"} (``cruisefmu.api.with_changes`` fills it in; the system's checks use it)
     change_names: dict = field(default_factory=dict, compare=False)

@@ -13,7 +13,8 @@ dictionaries, non-Real values) is refused with one line naming the element and i
 and so is every element SSP 1.0 does not allow where it stands (``known``), anywhere
 in the files read.
 Without the master annotation the communication step is the fixed step another tool's
-annotation gives (``FOREIGN_STEPS``: OMSimulator's, OSP libcosim's), or else 0.01 s.
+annotation gives (``FOREIGN_STEPS``: OMSimulator's, OSP libcosim's), or else 0.01 s,
+said in the scenario's ``notes``.
 """
 from __future__ import annotations
 
@@ -234,14 +235,14 @@ def _read(pkg: _Package, path: Path, read_fmu) -> Scenario:
         else:
             parameters[instance][variable] = value
 
-    algorithm, references = _experiment(root, system, path)
+    algorithm, references, notes = _experiment(root, system, path)
     unknown = [name for name in algorithm.order if name not in instances]
     if unknown:
         raise UserError(f"{path}: DefaultExperiment: Master order names {', '.join(unknown)}, "
                         f"which are not components ({', '.join(instances)})")
     specs = {n: InstanceSpec(n, instances[n], parameters[n]) for n in instances}
     return Scenario(sysname, path, specs, tuple(connections), algorithm,
-                    root.get("description", ""), None, start_values, references)
+                    root.get("description", ""), None, start_values, references, notes=notes)
 
 
 def _annotation(parent: ET.Element | None, kind: str = ANNOTATION_TYPE):
@@ -263,7 +264,8 @@ def _foreign_step(parents: dict, where: str) -> float | None:
     return None
 
 
-def _experiment(root: ET.Element, system: ET.Element, path: Path) -> tuple[Algorithm, tuple]:
+def _experiment(root: ET.Element, system: ET.Element, path: Path) -> tuple[Algorithm, tuple, tuple]:
+    """The algorithm, the reference events and the notes of what was assumed."""
     exp = root.find(f"{_SSD}DefaultExperiment")
     w = f"{path}: DefaultExperiment"
     start = _number(exp.get("startTime", "0"), f"{w} startTime") if exp is not None else 0.0
@@ -272,8 +274,14 @@ def _experiment(root: ET.Element, system: ET.Element, path: Path) -> tuple[Algor
     master = _annotation(exp)
     m = master.find(f"{_CF}Master") if master is not None else None
     step, method, order, stride = DEFAULT_STEP_S, "gauss-seidel", (), 1
+    notes = ()
     if m is None:
-        step = _foreign_step({"System": system, "DefaultExperiment": exp}, w) or DEFAULT_STEP_S
+        step = _foreign_step({"System": system, "DefaultExperiment": exp}, w)
+        if step is None:
+            step = DEFAULT_STEP_S
+            notes = (f"{path}: the package gives no communication step (no annotation of "
+                     f"cruisefmu, OMSimulator or OSP libcosim): {DEFAULT_STEP_S:g} s, the "
+                     "default",)
     else:
         step = _number(m.get("stepSize", DEFAULT_STEP_S), f"{w}: Master stepSize")
         method = m.get("method", method)
@@ -293,4 +301,4 @@ def _experiment(root: ET.Element, system: ET.Element, path: Path) -> tuple[Algor
                                     _number(delta, f"{rw} delta") if delta is not None else None,
                                     _number(r.get("value"), f"{rw} value") if delta is None else None))
     check_times(step, start, stop, f"{w} stopTime")  # a whole number of steps
-    return Algorithm(step, start, stop, method, stride, order), tuple(references)
+    return Algorithm(step, start, stop, method, stride, order), tuple(references), notes
