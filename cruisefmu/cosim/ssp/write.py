@@ -18,15 +18,19 @@ OUT.ssp is a zip with
 
 What SSP 1.0 cannot say goes into annotations of type
 ``org.cruisefmu.cosim.scenario`` (the master's step, method and call order, and the
-reference events). The step is also written for OSP libcosim, as its fixed-step algorithm
-in the DefaultExperiment (``com.opensimulationplatform``; without it libcosim cannot load
-the package), and for OMSimulator, which makes a system only from its own annotation
-and reads only a system's first one, the system's annotations start with an
-``org.openmodelica`` one: a fixed-step master at the scenario's step. Components
-carry their type (``application/x-fmu-sharedlibrary``, SSP 1.0's default) written out,
-as OMSimulator's Python reader skips a component without one. Unconnected inputs are not exposed as connectors (an SSP
-master would drive every exposed input, fmpy's from a connection or 0.0);
-their start values are in the parameter set. See docs/master.md.
+reference events). The step is also written for the other tools:
+
+* for OSP libcosim, as its fixed-step algorithm in the DefaultExperiment
+  (``com.opensimulationplatform``; without it libcosim cannot load the package);
+* for OMSimulator, which makes a system only from its own annotation and reads only a
+  system's first one: the system's annotations start with an ``org.openmodelica`` one,
+  a fixed-step master at the scenario's step.
+
+Components carry their type (``application/x-fmu-sharedlibrary``, SSP 1.0's default)
+written out, as OMSimulator's Python reader skips a component without one. Unconnected
+inputs are not exposed as connectors (an SSP master would drive every exposed input,
+fmpy's from a connection or 0.0); their start values are in the parameter set. See
+docs/master.md.
 """
 from __future__ import annotations
 
