@@ -62,6 +62,13 @@ static char *dup_text(const char *s)
     return d;
 }
 
+/* The instance behind c; NULL for a component this copy did not make or has freed
+ * (live.c), which every call refuses. */
+static Instance *live_instance(fmi2Component c)
+{
+    return cf_live(c) ? c : NULL;
+}
+
 /* ------------------------------------------------------------------ logging */
 static const char *category_of(fmi2Status s)
 {
@@ -667,7 +674,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         cf_copy(resources, sizeof resources, own);
     }
     Instance *in = calloc(1, sizeof *in);
-    if (!in || !(in->name = dup_text(name)) || !(in->resources = dup_text(resources))) {
+    if (!in || !(in->name = dup_text(name)) || !(in->resources = dup_text(resources))
+        || cf_live_add(in) != 0) {
         log_to(functions, name, fmi2Fatal, "logStatusFatal", "%s: fmi2Instantiate: out of memory", name);
         free_instance(in);
         return NULL;
@@ -692,15 +700,9 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
             decref(in->cls);
         py.GILState_Release(gil);
     }
-    if (ok && cf_live_add(in) == 0)
+    if (ok)
         return in;
-    if (ok) {
-        snprintf(err, sizeof err, "out of memory");
-        PyGILState_STATE gil = py.GILState_Ensure();
-        drop_slave(in);
-        decref(in->cls);
-        py.GILState_Release(gil);
-    }
+    cf_live_remove(in);
     if (in->rec.needs[0] && strstr(err, "No module named"))
         log_to(functions, name, fmi2Fatal, "logStatusFatal", "%s: fmi2Instantiate: %s (this FMU's "
                "model code imports %s, beyond the standard library)", name, err, in->rec.needs);
@@ -729,7 +731,7 @@ void fmi2FreeInstance(fmi2Component c)
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                const fmi2String categories[])
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
+    Instance *in = live_instance(c);
     if (!in)
         return fmi2Error;
     if (nCategories > 0 && !categories)
@@ -773,7 +775,7 @@ static fmi2Status call_method(Instance *in, const char *call_name, const char *m
 /* an FMI call that is one call of a slave method without arguments */
 static fmi2Status plain_call(fmi2Component c, const char *call_name, const char *method)
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
+    Instance *in = live_instance(c);
     PyGILState_STATE gil;
     if (!in || enter(in, &gil) != 0)
         return fmi2Error;
@@ -792,7 +794,7 @@ static PyObject *optional_float(int defined, double value)
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
+    Instance *in = live_instance(c);
     PyGILState_STATE gil;
     if (!in || enter(in, &gil) != 0)
         return fmi2Error;
@@ -825,7 +827,7 @@ fmi2Status fmi2Terminate(fmi2Component c)
 
 fmi2Status fmi2Reset(fmi2Component c)
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
+    Instance *in = live_instance(c);
     PyGILState_STATE gil;
     if (!in || enter(in, &gil) != 0)
         return fmi2Error;
@@ -842,7 +844,7 @@ fmi2Status fmi2Reset(fmi2Component c)
 static fmi2Status get_call(fmi2Component c, const char *call_name, int real, const char *method,
                            const fmi2ValueReference vr[], size_t nvr, void *value, Convert convert)
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
+    Instance *in = live_instance(c);
     fmi2Status s;
     PyGILState_STATE gil;
     if (!in)
@@ -872,7 +874,7 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
+    Instance *in = live_instance(c);
     fmi2Status s;
     PyGILState_STATE gil;
     if (!in)
@@ -920,7 +922,7 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 static fmi2Status set_call(fmi2Component c, const char *call_name, int real, const char *method,
                            const fmi2ValueReference vr[], size_t nvr, const void *value, ToPython convert)
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
+    Instance *in = live_instance(c);
     fmi2Status s;
     PyGILState_STATE gil;
     if (!in)
@@ -999,7 +1001,7 @@ static fmi2Status store_state(Instance *in, const char *call_name, PyObject *val
 
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
+    Instance *in = live_instance(c);
     PyGILState_STATE gil;
     if (!in)
         return fmi2Error;
@@ -1020,7 +1022,7 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
+    Instance *in = live_instance(c);
     PyGILState_STATE gil;
     if (!in)
         return fmi2Error;
@@ -1037,7 +1039,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
+    Instance *in = live_instance(c);
     PyGILState_STATE gil;
     if (!in)
         return fmi2Error;
@@ -1072,7 +1074,7 @@ static fmi2Status serialized(Instance *in, const char *call_name, State *st, cha
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
+    Instance *in = live_instance(c);
     PyGILState_STATE gil;
     if (!in)
         return fmi2Error;
@@ -1098,7 +1100,7 @@ fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, si
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
                                  size_t size)
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
+    Instance *in = live_instance(c);
     PyGILState_STATE gil;
     if (!in)
         return fmi2Error;
@@ -1129,7 +1131,7 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate)
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
+    Instance *in = live_instance(c);
     PyGILState_STATE gil;
     if (!in)
         return fmi2Error;
@@ -1153,7 +1155,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
 /* A call this FMU does not provide: check_call first, then `status` with `why` logged. */
 static fmi2Status unsupported(fmi2Component c, const char *call_name, fmi2Status status, const char *why)
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
+    Instance *in = live_instance(c);
     if (!in)
         return fmi2Error;
     fmi2Status s = checked(in, call_name);
@@ -1193,7 +1195,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
                       fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
 {
     (void)noSetFMUStatePriorToCurrentPoint;
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
+    Instance *in = live_instance(c);
     PyGILState_STATE gil;
     if (!in || enter(in, &gil) != 0)
         return fmi2Error;
@@ -1237,7 +1239,7 @@ fmi2Status fmi2CancelStep(fmi2Component c)
 static fmi2Status status_call(fmi2Component c, const char *call_name, const void *value, int answers,
                               const char *why)
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
+    Instance *in = live_instance(c);
     if (!in)
         return fmi2Error;
     if (!value)
@@ -1254,21 +1256,19 @@ static fmi2Status status_call(fmi2Component c, const char *call_name, const void
 /* steps never pend: the status of the last one */
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     fmi2Status r = status_call(c, "fmi2GetStatus", value, s == fmi2DoStepStatus,
                                "only fmi2DoStepStatus is available");
-    if (r <= fmi2Warning && s == fmi2DoStepStatus)
-        *value = in->last_step_status;
+    if (r <= fmi2Warning && s == fmi2DoStepStatus) /* status_call found c live */
+        *value = ((Instance *)c)->last_step_status;
     return r;
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     fmi2Status r = status_call(c, "fmi2GetRealStatus", value, s == fmi2LastSuccessfulTime,
                                "only fmi2LastSuccessfulTime is available");
-    if (r <= fmi2Warning && s == fmi2LastSuccessfulTime)
-        *value = in->last_successful_time;
+    if (r <= fmi2Warning && s == fmi2LastSuccessfulTime) /* status_call found c live */
+        *value = ((Instance *)c)->last_successful_time;
     return r;
 }
 
@@ -1281,11 +1281,10 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Int
 /* true after a step the model refused because it ended the simulation */
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    Instance *in = cf_live(c) ? c : NULL; /* freed or never made: refused */
     fmi2Status r = status_call(c, "fmi2GetBooleanStatus", value, s == fmi2Terminated,
                                "only fmi2Terminated is available");
-    if (r <= fmi2Warning && s == fmi2Terminated)
-        *value = in->wants_to_terminate;
+    if (r <= fmi2Warning && s == fmi2Terminated) /* status_call found c live */
+        *value = ((Instance *)c)->wants_to_terminate;
     return r;
 }
 
