@@ -48,10 +48,10 @@ import components
 
 from .carried_python import (FIXED_DATE, PYTHON_DIR, Modules, carried_python, collect_modules,
                              libpython_path)
+from .cosim.python_host import RECORD_NAME  # in resources/: what the runtime needs (native/embed.c)
 from .native_build import native_binary, pythonfmu_binary
 
 COMPONENTS_DIR = Path(components.__file__).parent
-RECORD_NAME = "cruisefmu_python.txt"  # in resources/: what the runtime needs (native/embed.c)
 FRAMEWORK_MODULES = ("_version", "enums", "logmsg", "default_experiment", "variables",
                      "fmi2slave")     # pythonfmu's modules a slave needs at run time
 

@@ -44,8 +44,7 @@ class _Version(argparse.Action):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="cruisefmu", description=DESCRIPTION,
-                                     formatter_class=_Formatter)
+    parser = _Parser(prog="cruisefmu", description=DESCRIPTION, formatter_class=_Formatter)
     parser.add_argument("--version", action=_Version)
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     flight.add_commands(sub)

@@ -12,7 +12,8 @@ from __future__ import annotations
 
 from .archive import SafeArchive
 
-RECORD = "resources/cruisefmu_python.txt"
+RECORD_NAME = "cruisefmu_python.txt"  # in resources/; written by cruisefmu/build.py
+RECORD = f"resources/{RECORD_NAME}"
 INTERPRETER_KEYS = ("libpython", "stdlib")
 
 

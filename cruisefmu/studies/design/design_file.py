@@ -83,16 +83,14 @@ def write_design(d: Design, path) -> None:
 def read_design_record(path) -> dict:
     """The [design.*] tables of a design file in the layout of ``design_record``, and its
     [parameters]; a one-line UserError naming the file otherwise."""
+    doc = _load(path)
     try:
-        doc = tomllib.loads(Path(path).read_text(encoding="utf-8"))
         d = doc["design"]
         rec = {k: v for k, v in d.items() if isinstance(v, dict)}
         rec["engine"] = d["engine"]
         poles = rec.pop("closed_loop_poles")
         rec["closed_loop_poles"] = [list(z) for z in zip(poles["real"], poles["imag"])]
         rec["parameters"] = doc["parameters"]
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise UserError(f"{path}: not a design file ({exc})") from None
     except KeyError as exc:
         raise UserError(f"{path}: not a design file written by `cruisefmu design` "
                         f"(it has no {exc} key)") from None
@@ -106,8 +104,16 @@ def read_parameters(path) -> dict:
     """The [parameters] table of a design file (the Autopilot FMU's parameters), or a
     one-line UserError naming the file."""
     try:
-        return tomllib.loads(Path(path).read_text(encoding="utf-8"))["parameters"]
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, KeyError) as exc:
+        return _load(path)["parameters"]
+    except KeyError as exc:
+        raise UserError(f"{path}: not a design file ({exc})") from None
+
+
+def _load(path) -> dict:
+    """The TOML document of a design file, or a one-line UserError naming the file."""
+    try:
+        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
         raise UserError(f"{path}: not a design file ({exc})") from None
 
 
