@@ -690,6 +690,16 @@ def test_brake_power_reads_back_exactly_from_the_xml(models):
 
 
 # ------------------------------------------------------------------ calls answered in C
+def _run_case(host: Path, m: Model, name: str, lines: list[str], cwd: Path) -> list:
+    """One case of script lines in the C host, alone (empty environment): its events. The
+    host must reach the script's end."""
+    script = "\n".join([f"case {name}", *lines]) + "\n"
+    res = subprocess.run([str(host), str(m.folder), m.name, m.guid], input=script,
+                         capture_output=True, text=True, env=CLEAN_ENV, cwd=cwd, timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
+    return _parse(res.stdout)[name]
+
+
 def case_status_in_wrong_state(m: Model) -> list[str]:
     return ["instantiate", "status", "realstatus", "boolstatus", "setup 0", "enter", "status",
             "exit", "status", "terminate", "status", "free"]
@@ -698,10 +708,7 @@ def case_status_in_wrong_state(m: Model) -> list[str]:
 @pytest.mark.parametrize("model", MODELS)
 def test_status_inquiries_before_a_step_are_refused_naming_the_state(host, models, model, tmp_path):
     m = models[model]
-    script = "case status\n" + "\n".join(case_status_in_wrong_state(m)) + "\n"
-    res = subprocess.run([str(host), str(m.folder), model, m.guid], input=script,
-                         capture_output=True, text=True, env=CLEAN_ENV, cwd=tmp_path, timeout=120)
-    events = _parse(res.stdout)["status"]
+    events = _run_case(host, m, "status", case_status_in_wrong_state(m), tmp_path)
     for k, state in ((1, "instantiated"), (2, "instantiated"), (3, "instantiated"),
                      (6, "initializationMode")):
         _refused(events[k], f"{events[k].call} is not allowed in state {state}")
@@ -716,13 +723,10 @@ def test_calls_on_a_freed_instance_are_refused_not_a_crash(host, models, model, 
     host lives on, instantiating again."""
     m = models[model]
     output = m.outputs[0]
-    script = "\n".join(["case freed", "instantiate", "setup 0", "enter", "exit", "terminate",
-                        "free keep", "terminate", f"get {m.vr[output]}", "step 0 0.05",
-                        "free keep", "instantiate", "setup 0", "enter", "exit", "free"]) + "\n"
-    res = subprocess.run([str(host), str(m.folder), model, m.guid], input=script,
-                         capture_output=True, text=True, env=CLEAN_ENV, cwd=tmp_path, timeout=120)
-    assert res.returncode == 0, res.stderr[-2000:]
-    events = _parse(res.stdout)["freed"]
+    events = _run_case(host, m, "freed", [
+        "instantiate", "setup 0", "enter", "exit", "terminate", "free keep", "terminate",
+        f"get {m.vr[output]}", "step 0 0.05", "free keep", "instantiate", "setup 0", "enter",
+        "exit", "free"], tmp_path)
     assert [(e.call, e.status) for e in events[5:]] == [
         ("fmi2FreeInstance", "done"), ("fmi2Terminate", ERROR), ("fmi2GetReal", ERROR),
         ("fmi2DoStep", ERROR), ("fmi2FreeInstance", "done"), ("fmi2Instantiate", "ok"),

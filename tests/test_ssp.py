@@ -20,7 +20,7 @@ from cruisefmu.cosim.master import Master, initial_values, record_ports
 from cruisefmu.cosim.observers import CallbackObserver
 from cruisefmu.cosim.records import Port
 from cruisefmu.api import load_scenario as load
-from cruisefmu.cosim.ssp.schema import ANNOTATION_TYPE, NS
+from cruisefmu.cosim.ssp.schema import ANNOTATION_TYPE, qualified as q
 from cruisefmu.cosim.ssp.write import export_ssp, fmpy_parameter_set
 from cruisefmu.cosim.system import build_system
 
@@ -68,7 +68,6 @@ def test_connector_types_units_and_default_experiment(exported):
     _, path = exported
     with zipfile.ZipFile(path) as z:
         root = ET.fromstring(z.read("SystemStructure.ssd"))
-    q = lambda p, t: f"{{{NS[p]}}}{t}"  # noqa: E731
     thrust = [c for c in root.iter(q("ssd", "Connector")) if c.get("name") == "thrust_N"]
     assert all(c.find(q("ssc", "Real")).get("unit") == "N" for c in thrust) and len(thrust) == 2
     units = {u.get("name"): u.find(q("ssc", "BaseUnit")).attrib for u in root.iter(q("ssc", "Unit"))}
@@ -88,7 +87,6 @@ def test_omsimulator_finds_its_fixed_step_master_first_and_every_component_typed
     with zipfile.ZipFile(path) as z:
         text = z.read("SystemStructure.ssd").decode("utf-8")
     root = ET.fromstring(text)
-    q = lambda p, t: f"{{{NS[p]}}}{t}"  # noqa: E731
     system = root.find(q("ssd", "System"))
     first, second = system.find(q("ssd", "Annotations")).findall(q("ssc", "Annotation"))
     assert first.get("type") == "org.openmodelica" and second.get("type") == ANNOTATION_TYPE
@@ -155,9 +153,9 @@ def test_closed_loop_manoeuvre_exports_with_its_references(tmp_path, fmu_dir):
     assert params["autopilot.flight_path_ref_rad"] == 0.0     # initial level of the reference
     with zipfile.ZipFile(path) as z:
         root = ET.fromstring(z.read("SystemStructure.ssd"))
-    (ref,) = root.iter(f"{{{NS['cf']}}}Reference")
+    (ref,) = root.iter(q("cf", "Reference"))
     assert ref.get("variable") == "autopilot.flight_path_ref_rad" and float(ref.get("time")) == 1.0
-    assert float(root.find(f"{{{NS['ssd']}}}DefaultExperiment").get("stopTime")) == 5.0
+    assert float(root.find(q("ssd", "DefaultExperiment")).get("stopTime")) == 5.0
 
 
 def test_export_ssp_cli(tmp_path, fmu_dir, capsys):
