@@ -44,8 +44,8 @@ sys.path.insert(0, str(ROOT))
 from fmpy import read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
-from cruisefmu.build import build  # noqa: E402
-from cruisefmu.carried_python import PYTHON_DIR  # noqa: E402
+from cruisefmu.fmu_build.build import build  # noqa: E402
+from cruisefmu.fmu_build.carried_python import PYTHON_DIR  # noqa: E402
 from cruisefmu.hostenv import host_environment  # noqa: E402
 
 MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")

@@ -35,11 +35,11 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 from bench_env import fmus_missing, load_average, machine  # noqa: E402
 
-from components.autopilot import AutopilotParams  # noqa: E402
+from cruisefmu_components.autopilot import AutopilotParams  # noqa: E402
 from cruisefmu.cosim.instance import Instance  # noqa: E402
 from cruisefmu.cosim.master import Master  # noqa: E402
 from cruisefmu.cosim.observers import CallbackObserver
-from components.engines import make_engine  # noqa: E402
+from cruisefmu_components.engines import make_engine  # noqa: E402
 from cruisefmu.flight.monolithic import simulate_closed_loop  # noqa: E402
 from cruisefmu.flight.plant import Aircraft  # noqa: E402
 from cruisefmu.api import load_scenario as load  # noqa: E402
@@ -126,9 +126,9 @@ def in_process_slaves(repeats: int) -> float:
     """The stepping loop with the same slave classes called as Python objects, no FMI:
     median seconds spent inside their set_real, do_step and get_real over 3000 steps
     (the driver's own routing is not counted)."""
-    from components.slaves.airframe import Airframe
-    from components.slaves.autopilot import Autopilot
-    from components.slaves.engine_complex import EngineComplex
+    from cruisefmu_components.slaves.airframe import Airframe
+    from cruisefmu_components.slaves.autopilot import Autopilot
+    from cruisefmu_components.slaves.engine_complex import EngineComplex
     from cruisefmu.cosim.master import initial_values
     sc = load(SCENARIOS / "velocity_step.toml")
     system = build_system(sc)
@@ -182,7 +182,7 @@ def bridge_cost(calls: int = 20000) -> tuple[float, float]:
     """(us per fmi2GetReal of no variable through FMI, us per the same get_real called in
     Python): the difference is the ctypes + pythonfmu C++ cost of one FMI call."""
     import ctypes
-    from components.slaves.engine_complex import EngineComplex
+    from cruisefmu_components.slaves.engine_complex import EngineComplex
     system = build_system(load(SCENARIOS / "cruise.toml"))
     m = Master(system)
     m.instantiate()

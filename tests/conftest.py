@@ -2,7 +2,7 @@
 
 ``fmu_dir``: a directory holding the four freshly built FMUs (EngineSimple.fmu,
 EngineComplex.fmu, Airframe.fmu, Autopilot.fmu), built once per test session
-from the working tree's components/ with ``cruisefmu.build.build``.
+from the working tree's components/ with ``cruisefmu.fmu_build.build.build``.
 
 ``dask_client``: a Client of the session's one Dask LocalCluster (two single-threaded
 worker processes, made by the sweep executor's ``local_client``), started by the first
@@ -19,7 +19,7 @@ FMU_MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory) -> Path:
-    from cruisefmu.build import build
+    from cruisefmu.fmu_build.build import build
 
     out = tmp_path_factory.mktemp("fmus")
     written = build(out)

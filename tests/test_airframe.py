@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from components import airframe as af
+from cruisefmu_components import airframe as af
 from cruisefmu.flight import arrays
-from components.aerodynamics import AeroCoefficients
-from components.integrator import advance
+from cruisefmu_components.aerodynamics import AeroCoefficients
+from cruisefmu_components.integrator import advance
 from cruisefmu.flight.plant import Aircraft
 from cruisefmu.flight.trim import trim
 

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from components import atmosphere as atm
-from components.atmosphere import AtmosphereRangeError
+from cruisefmu_components import atmosphere as atm
+from cruisefmu_components.atmosphere import AtmosphereRangeError
 
 # Standard ISA (ICAO / U.S. Standard Atmosphere 1976): altitude m -> (T K, p Pa, rho kg/m^3)
 STANDARD_ISA = {

@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from components import actuators
-from components.autopilot import (AutopilotParams, Compensator, Measurements,
+from cruisefmu_components import actuators
+from cruisefmu_components.autopilot import (AutopilotParams, Compensator, Measurements,
                                   advance_compensators, commands, unlimited_commands)
 
 P = AutopilotParams(airspeed_trim_mps=54.0, alpha_trim_rad=0.0145, theta_trim_rad=0.0145,

@@ -18,9 +18,9 @@ import pytest
 from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-from components.engines import ComplexEngine
-from cruisefmu.build import RECORD_NAME
-from cruisefmu.carried_python import libpython_path
+from cruisefmu_components.engines import ComplexEngine
+from cruisefmu.fmu_build.build import RECORD_NAME
+from cruisefmu.fmu_build.carried_python import libpython_path
 from cruisefmu.hostenv import host_environment
 from helpers.hidden_python import (CLEAN_ENV, no_python_available, python_installations,
                                    run_without_python)

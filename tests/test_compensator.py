@@ -8,7 +8,7 @@ import pytest
 from scipy.linalg import expm as scipy_expm
 from scipy.signal import cont2discrete, tf2ss
 
-from components.autopilot import AutopilotParams, expm, realize, zoh
+from cruisefmu_components.autopilot import AutopilotParams, expm, realize, zoh
 
 DESIGNS = sorted((Path(__file__).parents[1] / "scenarios" / "designs").glob("*.toml"))
 

@@ -41,10 +41,10 @@ def test_the_generic_layer_imports_nothing_of_the_aircraft():
         for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom):
                 module = ("." * node.level) + (node.module or "")
-                assert not module.startswith(("components", "..flight", "..studies")), (path, module)
+                assert not module.startswith(("cruisefmu_components", "components", "..flight", "..studies")), (path, module)
                 assert "trim" not in module, (path, module)
             elif isinstance(node, ast.Import):
-                assert not any(a.name.startswith("components") for a in node.names), path
+                assert not any(a.name.startswith(("cruisefmu_components", "components")) for a in node.names), path
 
 
 def test_an_uncoupled_throttle_step_follows_the_first_order_actuator(fmu_dir):

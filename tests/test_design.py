@@ -6,7 +6,7 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
-from components.autopilot import AutopilotParams
+from cruisefmu_components.autopilot import AutopilotParams
 from cruisefmu.errors import UserError
 from cruisefmu.flight.fmu_engine import FmuEngine
 from cruisefmu.flight.linearize import linearize

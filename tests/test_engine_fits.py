@@ -9,8 +9,8 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from components import engines
-from components.engines import ComplexEngine, ComplexEngineParams, EngineInputError, polyfit3
+from cruisefmu_components import engines
+from cruisefmu_components.engines import ComplexEngine, ComplexEngineParams, EngineInputError, polyfit3
 from cruisefmu.flight import engine_fits
 
 

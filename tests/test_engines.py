@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from components.atmosphere import AtmosphereRangeError, density_ratio, power_altitude_factor
-from components.engines import (
+from cruisefmu_components.atmosphere import AtmosphereRangeError, density_ratio, power_altitude_factor
+from cruisefmu_components.engines import (
     ComplexEngine,
     EngineInputError,
     EngineOutput,

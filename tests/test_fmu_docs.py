@@ -49,7 +49,7 @@ def tables(fmu: Path) -> str:
 
 def state_table() -> str:
     """The calls per state of components/slaves/fmi_states.py, as docs/fmus.md shows them."""
-    from components.slaves.fmi_states import ALLOWED, STATES
+    from cruisefmu_components.slaves.fmi_states import ALLOWED, STATES
     rows = ["| call | " + " | ".join(STATES) + " |", "|---|" + "---|" * len(STATES)]
     for call, allowed in ALLOWED.items():
         rows.append(f"| `{call}` | " + " | ".join("x" if s in allowed else "" for s in STATES) + " |")

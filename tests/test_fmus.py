@@ -27,12 +27,12 @@ from fmpy.fmi1 import FMICallException, calloc, free
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
-from components import actuators
-from components import airframe as af
-from components.autopilot import AutopilotParams, Compensator, Measurements, commands
-from components.engines import ComplexEngine, SimpleEngine, SimpleEngineParams
-from components.integrator import advance
-from cruisefmu.build import build, code_hash
+from cruisefmu_components import actuators
+from cruisefmu_components import airframe as af
+from cruisefmu_components.autopilot import AutopilotParams, Compensator, Measurements, commands
+from cruisefmu_components.engines import ComplexEngine, SimpleEngine, SimpleEngineParams
+from cruisefmu_components.integrator import advance
+from cruisefmu.fmu_build.build import build, code_hash
 from cruisefmu.flight.plant import Aircraft
 from cruisefmu.flight.trim import trim
 
@@ -480,7 +480,7 @@ def _ap_parameters(p: AutopilotParams) -> dict[str, float]:
 
 def test_autopilot_inputs_are_the_measurements_of_the_control_law():
     """The slave passes itself as the Measurements of components.autopilot.commands."""
-    from components.slaves.autopilot import MEASURED
+    from cruisefmu_components.slaves.autopilot import MEASURED
     assert tuple(MEASURED) == Measurements._fields
 
 
@@ -653,7 +653,7 @@ def test_fmus_of_two_code_versions_run_their_own_code_side_by_side(fmu_dir, tmp_
 
     code = textwrap.dedent(f"""
         import importlib.util, json, sys
-        import components.engines as installed
+        import cruisefmu_components.engines as installed
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
         slaves, dirs = {{}}, {{}}
@@ -690,7 +690,7 @@ def test_fmus_of_two_code_versions_run_their_own_code_side_by_side(fmu_dir, tmp_
             "fmu": out, "dirs": dirs, "bundle_files": files,
             "expected_altered": alt_engines.SimpleEngine().evaluate(0.6, 54.0, 2438.0).thrust_N,
             "installed_file": installed.__file__,
-            "installed_is_loaded": sys.modules["components.engines"] is installed,
+            "installed_is_loaded": sys.modules["cruisefmu_components.engines"] is installed,
             "installed_efficiency": installed.SimpleEngineParams().propeller_efficiency,
             "installed_thrust": installed.SimpleEngine().evaluate(0.6, 54.0, 2438.0).thrust_N,
         }}))
@@ -720,7 +720,7 @@ def test_fmus_of_two_code_versions_run_their_own_code_side_by_side(fmu_dir, tmp_
 def test_each_fmu_can_be_instantiated_200_times_in_one_process(fmu_dir, tmp_path):
     """The slave module's dict keeps a reference count equal to the references it really
     has over 200 instantiations (pythonfmu 0.7's binary lost one per instantiation, which
-    REFCOUNT_PIN in cruisefmu.build makes up for in the fallback build; the native runtime
+    REFCOUNT_PIN in cruisefmu.fmu_build.build makes up for in the fallback build; the native runtime
     imports the module once and loses none). A shortfall is a use-after-free once the
     module is released."""
     code = textwrap.dedent(f"""

@@ -11,11 +11,11 @@ from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-from components import airframe as af
-from components.integrator import advance
-from components.slaves.airframe import GROUND_TOLERANCE_M, Airframe
-from components.slaves.base import InitializationError
-from components.slaves.fmi_states import StateError
+from cruisefmu_components import airframe as af
+from cruisefmu_components.integrator import advance
+from cruisefmu_components.slaves.airframe import GROUND_TOLERANCE_M, Airframe
+from cruisefmu_components.slaves.base import InitializationError
+from cruisefmu_components.slaves.fmi_states import StateError
 from cruisefmu.cosim.results import read_results
 from cruisefmu.cosim.run_folder import run_into
 from cruisefmu.cosim.system import build_system

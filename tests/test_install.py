@@ -196,3 +196,13 @@ def _blocker(tmp_path, prefix: str):
         sys.meta_path.insert(0, _Blocked())
         """))
     return block
+
+def test_every_package_folder_is_listed_in_pyproject():
+    """pyproject.toml lists the packages by name (components/ is installed as
+    cruisefmu_components): a new folder left out would be missing from the wheel."""
+    import tomllib
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    folders = {"cruisefmu": "cruisefmu", "components": "cruisefmu_components"}
+    found = {".".join([name, *init.parent.relative_to(ROOT / folder).parts])
+             for folder, name in folders.items() for init in (ROOT / folder).rglob("__init__.py")}
+    assert found == listed

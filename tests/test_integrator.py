@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from components import airframe as af
-from components.integrator import advance, rk4_step
+from cruisefmu_components import airframe as af
+from cruisefmu_components.integrator import advance, rk4_step
 from cruisefmu.flight.plant import Aircraft
 from cruisefmu.flight.trim import trim
 
@@ -106,7 +106,7 @@ def test_advance_with_no_duration_returns_the_state(duration):
 
 def test_list_rk4_equals_array_rk4_bit_for_bit_on_the_airframe():
     """The FMU's path (lists of floats) computes exactly what the tool's numpy path does."""
-    from components import actuators
+    from cruisefmu_components import actuators
     from cruisefmu.flight import arrays
     acts = (actuators.ELEVATOR, actuators.AILERON, actuators.RUDDER)
     params = af.AirframeParams()

@@ -9,16 +9,17 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("cruisefmu", "components")
+# folder -> the name it is imported by (components/ is installed as cruisefmu_components)
+PACKAGES = {"cruisefmu": "cruisefmu", "components": "cruisefmu_components"}
 MAX_LINES = 500
 
 
 def _modules() -> dict[str, tuple[Path, bool]]:
     """{dotted name: (file, is a package __init__)} of every module of the packages."""
     found = {}
-    for package in PACKAGES:
-        for path in sorted((ROOT / package).rglob("*.py")):
-            parts = list(path.relative_to(ROOT).with_suffix("").parts)
+    for folder, package in PACKAGES.items():
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            parts = [package] + list(path.relative_to(ROOT / folder).with_suffix("").parts)
             is_package = parts[-1] == "__init__"
             found[".".join(parts[:-1] if is_package else parts)] = (path, is_package)
     return found
@@ -119,11 +120,25 @@ def test_the_studies_import_neither_the_cli_nor_the_api_and_nothing_below_import
         if _in(module, "cruisefmu.studies"):
             up = {m for m in imported if _in(m, "cruisefmu.cli", "cruisefmu.api", "cruisefmu.runs")}
             assert not up, (module, up)
-        if _in(module, "cruisefmu.cosim", "cruisefmu.flight", "components"):
+        if _in(module, "cruisefmu.cosim", "cruisefmu.flight", "cruisefmu_components"):
             studies = {m for m in imported if _in(m, "cruisefmu.studies")}
             assert not studies, (module, studies)
 
 
 def test_the_papers_data_is_a_leaf_of_the_studies():
     """paper_data holds the paper's numbers; it imports only the port contracts."""
-    assert GRAPH["cruisefmu.studies.paper_data"] == {"components.ports"}
+    assert GRAPH["cruisefmu.studies.paper_data"] == {"cruisefmu_components.ports"}
+
+
+def test_no_module_imports_the_model_code_by_its_folder_name():
+    """components/ is installed as cruisefmu_components: an import of the bare folder name
+    would load a second copy of every model module (two classes of each error)."""
+    for module, (path, is_package) in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                names = [node.module or ""]
+            else:
+                continue
+            assert not any(n == "components" or n.startswith("components.") for n in names), module

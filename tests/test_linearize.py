@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from components import airframe as af
-from components.atmosphere import density
-from components.integrator import advance
+from cruisefmu_components import airframe as af
+from cruisefmu_components.atmosphere import density
+from cruisefmu_components.integrator import advance
 from cruisefmu.flight.linearize import (
     LATERAL_INPUTS,
     LATERAL_STATES,

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from components.autopilot import AutopilotParams
+from cruisefmu_components.autopilot import AutopilotParams
 from cruisefmu.cosim.master import Master, record_ports
 from cruisefmu.cosim.observers import CallbackObserver
 from cruisefmu.flight.monolithic import simulate_closed_loop

@@ -23,9 +23,9 @@ from fmpy.fmi2 import (FMU2Slave, fmi2DoStepStatus, fmi2LastSuccessfulTime, fmi2
 from test_c_host import compile_host, fmu_args, host_command, outputs, unzip
 from test_fmus import CALLBACKS, LOG  # one logger callback for the process
 
-import cruisefmu.build as build_module
-from cruisefmu.build import BYTECODE, COMPONENTS_DIR, RECORD_NAME, build
-from cruisefmu.carried_python import PYTHON_DIR
+import cruisefmu.fmu_build.build as build_module
+from cruisefmu.fmu_build.build import BYTECODE, COMPONENTS_DIR, RECORD_NAME, build
+from cruisefmu.fmu_build.carried_python import PYTHON_DIR
 
 MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
 BUDGET_BYTES = 5 * 1024 * 1024

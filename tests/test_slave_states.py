@@ -14,10 +14,10 @@ from pathlib import Path
 import pytest
 import pythonfmu
 
-from components.slaves import fmi_states as fs
-from components.slaves.base import CallError, InputError
-from components.slaves.engine_simple import EngineSimple
-from components.slaves.fmi_states import StateError
+from cruisefmu_components.slaves import fmi_states as fs
+from cruisefmu_components.slaves.base import CallError, InputError
+from cruisefmu_components.slaves.engine_simple import EngineSimple
+from cruisefmu_components.slaves.fmi_states import StateError
 
 ROOT = Path(__file__).resolve().parents[1]
 RUNTIME = ROOT / "cruisefmu" / "native" / "fmi2.c"  # the runtime's FMI functions

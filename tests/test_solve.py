@@ -6,12 +6,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from components.ports import ENGINE_REQUIRED
+from cruisefmu_components.ports import ENGINE_REQUIRED
 from cruisefmu.cosim.records import Port
 from cruisefmu.flight.initializer import TrimInitializer
 from cruisefmu.flight.solve import bracketed_root, newton
 from cruisefmu.flight.trim import TrimError, trim_airframe
-from components import airframe as af
+from cruisefmu_components import airframe as af
 
 
 def test_newton_finds_the_intersection_of_a_circle_and_a_parabola_to_rounding():

@@ -3,7 +3,7 @@ import math
 
 import pytest
 
-from components.atmosphere import density
+from cruisefmu_components.atmosphere import density
 from cruisefmu.flight.plant import Aircraft
 from cruisefmu.flight.trim import TrimError, trim
 

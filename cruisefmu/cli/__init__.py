@@ -26,8 +26,8 @@ def build_parser():
 def _user_errors() -> tuple:
     """The exception types that mean bad input (the model's own are imported only
     when an error is being reported, so the CLI starts without numpy)."""
-    from components.atmosphere import AtmosphereRangeError
-    from components.engines import EngineInputError
+    from cruisefmu_components.atmosphere import AtmosphereRangeError
+    from cruisefmu_components.engines import EngineInputError
     return (UserError, AtmosphereRangeError, EngineInputError)
 
 

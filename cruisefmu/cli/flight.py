@@ -5,7 +5,7 @@ import argparse
 import json
 import math
 
-from components.ports import CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M
+from cruisefmu_components.ports import CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M
 
 
 def _flight_args(p: argparse.ArgumentParser) -> None:

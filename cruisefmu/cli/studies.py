@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 import sys
 
-from components.ports import CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M
+from cruisefmu_components.ports import CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M
 
 from ..errors import UserError
 

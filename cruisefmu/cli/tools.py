@@ -5,7 +5,7 @@ from ..output_paths import writable_folder
 
 
 def cmd_build(args) -> None:
-    from ..build import build
+    from ..fmu_build.build import build
     writable_folder(args.out, "--out")
     for path in build(args.out):
         print(path)

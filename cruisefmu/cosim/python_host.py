@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from .archive import SafeArchive
 
-RECORD_NAME = "cruisefmu_python.txt"  # in resources/; written by cruisefmu/build.py
+RECORD_NAME = "cruisefmu_python.txt"  # in resources/; written by cruisefmu/fmu_build/build.py
 RECORD = f"resources/{RECORD_NAME}"
 INTERPRETER_KEYS = ("libpython", "stdlib")
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from components import airframe as af
+from cruisefmu_components import airframe as af
 
 
 def _floats(x) -> list:

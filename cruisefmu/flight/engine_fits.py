@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from components import engines
-from components.engines import (ENGINE_ALTITUDE_MAX_M, ENGINE_ALTITUDE_MIN_M, HP_W,
+from cruisefmu_components import engines
+from cruisefmu_components.engines import (ENGINE_ALTITUDE_MAX_M, ENGINE_ALTITUDE_MIN_M, HP_W,
                                 ComplexEngineParams, CoefficientTable, EngineInputError,
                                 PowerCurvePoints, PropellerFits, fit_key)
-from components.atmosphere import density, power_altitude_factor
+from cruisefmu_components.atmosphere import density, power_altitude_factor
 
 FIT_FILE = engines.DATA_DIR / engines.FIT_TABLE_FILE
 SHIPPED_PARAMETERS = (ComplexEngineParams(),)   # the parameter sets the file holds

@@ -15,8 +15,8 @@ import tempfile
 
 from fmpy.fmi2 import FMU2Slave
 
-from components.engines import EngineOutput, check_inputs
-from components.ports import ENGINE_INPUTS, ENGINE_OUTPUTS, ENGINE_REQUIRED, ENGINE_THROTTLE_START, names
+from cruisefmu_components.engines import EngineOutput, check_inputs
+from cruisefmu_components.ports import ENGINE_INPUTS, ENGINE_OUTPUTS, ENGINE_REQUIRED, ENGINE_THROTTLE_START, names
 
 from ..cosim.archive import unpack_fmu
 from ..cosim.python_host import carried_interpreter

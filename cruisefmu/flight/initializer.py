@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from components.ports import AIRFRAME_TRIM_VARIABLES, ENGINE_REQUIRED, ENGINE_THROTTLE_START
+from cruisefmu_components.ports import AIRFRAME_TRIM_VARIABLES, ENGINE_REQUIRED, ENGINE_THROTTLE_START
 
 from ..cosim.initializers import Initializer
 from ..cosim.instance import FmuCallError
@@ -106,7 +106,7 @@ class TrimInitializer(Initializer):
             raise TrimError(exc.quantity, exc.reason, self.condition(master.system)) from None
 
     def _start_values(self, master) -> tuple[dict, dict]:
-        from components import airframe as af
+        from cruisefmu_components import airframe as af
 
         from .solve import bracketed_root
         from .trim import TrimError, check_speed, throttle_for_thrust, trim_airframe

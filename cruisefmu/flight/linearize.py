@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from components import airframe as af
-from components.atmosphere import ALTITUDE_MAX_M
+from cruisefmu_components import airframe as af
+from cruisefmu_components.atmosphere import ALTITUDE_MAX_M
 
 from .plant import INPUT_NAMES, OUTPUT_NAMES, Aircraft
 from .trim import TrimPoint

@@ -18,10 +18,10 @@ from typing import Callable
 
 import numpy as np
 
-from components import actuators
-from components import airframe as af
-from components.engines import make_engine
-from components.integrator import rk4_step
+from cruisefmu_components import actuators
+from cruisefmu_components import airframe as af
+from cruisefmu_components.engines import make_engine
+from cruisefmu_components.integrator import rk4_step
 
 from . import arrays
 
@@ -124,8 +124,8 @@ def simulate_closed_loop(engine, point, autopilot, speed_ref, gamma_ref, duratio
     speed_ref, gamma_ref: functions of time (m/s, rad). Returns time, V, gamma,
     altitude, throttle position and elevator position arrays.
     """
-    from components.autopilot import Compensator, Measurements, advance_compensators, commands as law
-    from components.integrator import advance
+    from cruisefmu_components.autopilot import Compensator, Measurements, advance_compensators, commands as law
+    from cruisefmu_components.integrator import advance
     model = make_engine(engine) if isinstance(engine, str) else engine
     params = af.AirframeParams()
     acts = SURFACE_ACTUATORS

@@ -15,8 +15,8 @@ import numpy as np
 if TYPE_CHECKING:
     import control
 
-from components import airframe as af
-from components.engines import make_engine
+from cruisefmu_components import airframe as af
+from cruisefmu_components.engines import make_engine
 
 from . import arrays
 

@@ -7,9 +7,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from components import airframe as af
-from components.atmosphere import ALTITUDE_MAX_M, ALTITUDE_MIN_M, density
-from components.engines import ENGINE_ALTITUDE_MAX_M, ENGINE_ALTITUDE_MIN_M
+from cruisefmu_components import airframe as af
+from cruisefmu_components.atmosphere import ALTITUDE_MAX_M, ALTITUDE_MIN_M, density
+from cruisefmu_components.engines import ENGINE_ALTITUDE_MAX_M, ENGINE_ALTITUDE_MIN_M
 
 from ..errors import UserError
 from . import arrays

@@ -87,7 +87,7 @@ extern PythonApi py;
 /* ------------------------------------------------------------------ what the FMU records */
 #define CF_MAX_PATHS 8
 
-/* resources/cruisefmu_python.txt, written by cruisefmu/build.py */
+/* resources/cruisefmu_python.txt, written by cruisefmu/fmu_build/build.py */
 typedef struct {
     char file[PATH_MAX + 64];
     char resources[PATH_MAX];

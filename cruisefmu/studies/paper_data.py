@@ -4,7 +4,7 @@ Everything else imports it: every number copied from the paper is here.
 """
 from __future__ import annotations
 
-from components.ports import CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M  # noqa: F401 (re-exported)
+from cruisefmu_components.ports import CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M  # noqa: F401 (re-exported)
 
 #: Table 4: trim at the cruise point (deg, and throttle 0..1 per engine model)
 TABLE4 = {"alpha_deg": 0.754, "theta_deg": 0.754, "elevator_deg": -3.118,

@@ -12,7 +12,7 @@ FMUs of the checkout it lives in and writes {"autopilot": the design flown, "fmu
 tests/data/outputs_9cb2642.json is that record for main at 9cb2642, whose FMUs still
 imported numpy, written from a checkout of it; tests/test_same_outputs.py compares
 today's code with it. This file uses only what both versions have: fmpy,
-cruisefmu.build.build, cruisefmu.api and components.engines.make_engine.
+cruisefmu.fmu_build.build.build, cruisefmu.api and components.engines.make_engine.
 """
 from __future__ import annotations
 
@@ -137,7 +137,7 @@ MODEL_GRID = [(throttle, airspeed, altitude)
 
 
 def engine_models() -> dict:
-    from components.engines import make_engine
+    from cruisefmu_components.engines import make_engine
     out = {}
     for run, (name, params) in ENGINE_MODELS.items():
         engine = make_engine(name, **params)
@@ -170,7 +170,7 @@ def fmu_runs(fmu_dir: Path, autopilot: dict) -> dict:
 
 def main(argv=None) -> None:
     sys.path.insert(0, str(ROOT))  # this checkout's code, whatever is installed
-    from cruisefmu.build import build
+    from cruisefmu.fmu_build.build import build
     out = Path((argv or sys.argv[1:])[0])
     with tempfile.TemporaryDirectory() as tmp:
         build(Path(tmp))

@@ -15,8 +15,8 @@ import control
 import numpy as np
 from scipy.linalg import expm
 
-from components import actuators
-from components.autopilot import AutopilotParams
+from cruisefmu_components import actuators
+from cruisefmu_components.autopilot import AutopilotParams
 
 from ...flight.trim import TrimPoint
 from ..paper_data import FULL_THROTTLE_NORM

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import minimize
 
-from components.autopilot import AutopilotParams
+from cruisefmu_components.autopilot import AutopilotParams
 
 from ...flight.linearize import linearize
 from ...flight.plant import Aircraft

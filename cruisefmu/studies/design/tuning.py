@@ -10,7 +10,7 @@ from dataclasses import dataclass, replace
 import control
 import numpy as np
 
-from components.autopilot import AutopilotParams
+from cruisefmu_components.autopilot import AutopilotParams
 
 from ...flight.linearize import LinearModel
 from ...flight.trim import TrimPoint

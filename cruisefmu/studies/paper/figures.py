@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from components.airframe import AirframeParams
-from components.engines import ComplexEngineParams, make_engine
+from cruisefmu_components.airframe import AirframeParams
+from cruisefmu_components.engines import ComplexEngineParams, make_engine
 
 from ...flight.engine_fits import engine_points, fit_propeller, table
 from ...flight.figures import (STYLES, commands_figure, line_style, outputs_figure,

@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from components.engines import SimpleEngineParams
+from cruisefmu_components.engines import SimpleEngineParams
 
 from .. import experiments as ex
 from ..paper_data import (CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M, DESIGNS, ENGINE_LABELS, FLOWN,

@@ -25,7 +25,7 @@ from dataclasses import replace
 from pathlib import Path
 
 
-from components.autopilot import AutopilotParams
+from cruisefmu_components.autopilot import AutopilotParams
 
 from ...cosim.observers import ProgressLine
 from ...cosim.records import Port

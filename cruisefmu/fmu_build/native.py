@@ -13,7 +13,7 @@ import sys
 import sysconfig
 from pathlib import Path
 
-NATIVE_DIR = Path(__file__).with_name("native")
+NATIVE_DIR = Path(__file__).resolve().parents[1] / "native"
 NATIVE_SOURCES = ("embed.c", "start.c", "live.c", "fmi2.c")  # with runtime.h
 
 

@@ -44,14 +44,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.dom.minidom import parseString
 
-import components
+import cruisefmu_components
 
 from .carried_python import (FIXED_DATE, PYTHON_DIR, Modules, carried_python, collect_modules,
                              libpython_path)
-from .cosim.python_host import RECORD_NAME  # in resources/: what the runtime needs (native/embed.c)
-from .native_build import native_binary, pythonfmu_binary
+from ..cosim.python_host import RECORD_NAME  # in resources/: what the runtime needs (native/embed.c)
+from .native import native_binary, pythonfmu_binary
 
-COMPONENTS_DIR = Path(components.__file__).parent
+COMPONENTS_DIR = Path(cruisefmu_components.__file__).parent
 FRAMEWORK_MODULES = ("_version", "enums", "logmsg", "default_experiment", "variables",
                      "fmi2slave")     # pythonfmu's modules a slave needs at run time
 
@@ -102,7 +102,7 @@ def _framework_files() -> dict[str, bytes]:
     root = Path(list(spec.submodule_search_locations)[0])
     files = {f"{name}.py": (root / f"{name}.py").read_bytes() for name in FRAMEWORK_MODULES}
     files["__init__.py"] = (
-        b'"""pythonfmu\'s slave framework as carried by a cruisefmu FMU (cruisefmu/build.py)."""\n'
+        b'"""pythonfmu\'s slave framework as carried by a cruisefmu FMU (cruisefmu/fmu_build/build.py)."""\n'
         b"from ._version import __version__  # noqa: F401\n"
         b"from .default_experiment import DefaultExperiment  # noqa: F401\n"
         b"from .enums import Fmi2Causality, Fmi2Initial, Fmi2Variability  # noqa: F401\n"
@@ -130,7 +130,7 @@ def _framework_name(files: dict[str, bytes]) -> str:
 # the dict appended to a list in itself) keeps the count short by one per
 # instance and the dict is freed too early, and then released again, when the
 # interpreter is finalized.
-REFCOUNT_PIN = ('if locals() is not globals():  # re-executed by pythonfmu, see cruisefmu.build\n'
+REFCOUNT_PIN = ('if locals() is not globals():  # re-executed by pythonfmu, see cruisefmu.fmu_build.build\n'
                 '    import ctypes\n'
                 '    ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))')
 
@@ -139,7 +139,7 @@ REFCOUNT_PIN = ('if locals() is not globals():  # re-executed by pythonfmu, see 
 # exit, after the C++ statics of scipy's _uarray extension are destroyed; the
 # module's free function then corrupts the heap (an intermittent SIGSEGV as the
 # host exits). Keeping that module alive (one extra reference) skips its free.
-EXIT_PIN = ('if locals() is globals():  # first import, see cruisefmu.build.EXIT_PIN\n'
+EXIT_PIN = ('if locals() is globals():  # first import, see cruisefmu.fmu_build.build.EXIT_PIN\n'
             '    import ctypes as _ctypes, sys as _sys\n'
             '    for _name in ("scipy._lib._uarray._uarray",):\n'
             '        if _name in _sys.modules:\n'
