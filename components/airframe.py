@@ -154,11 +154,12 @@ def state_from_flight(airspeed_mps: float, alpha_rad: float, theta_rad: float,
 
 
 def derivatives_list(xs: list, thrust_N: float, commands, params: AirframeParams,
-                     surface_actuators) -> list:
+                     surface_actuators, modes=None) -> list:
     """dx/dt of the 15 states [12 rigid body, elevator, aileron, rudder] (a list of floats)
     for surface commands (elevator, aileron, rudder) through first-order actuators
-    (components.actuators): what the Airframe FMU integrates."""
+    (components.actuators): what the Airframe FMU integrates. ``modes``: the actuators'
+    held modes (Model Exchange), None for their clips as they are."""
     forces, moments = forces_and_moments(xs, thrust_N, xs[12], xs[13], xs[14], params)
     dx = rigid_body_derivatives(xs, forces, moments, params)
-    dx += actuator_rates(surface_actuators, xs[12:15], commands)
+    dx += actuator_rates(surface_actuators, xs[12:15], commands, modes)
     return dx

@@ -13,8 +13,11 @@ the stability augmentation does not fight the reference.
     aileron_cmd  = -(k_phi phi + k_p p),  rudder_cmd = -(k_r r + k_beta beta)
 
 Tf_gamma(s) = (n2 s^2 + n1 s + n0)/(d2 s^2 + d1 s + d0), Tf_V(s) = (n1 s + n0)/(d1 s + d0).
-The compensator states are advanced exactly for inputs held over a step (zero-order hold),
-with the matrix exponential computed here in Python floats (the matrices are at most 3x3).
+Each compensator is realized as dx/dt = A x + B e, v = C x + D e (controllable canonical
+form). Co-Simulation advances x exactly for the error held over a step (zero-order hold),
+with the matrix exponential computed here in Python floats (the matrices are at most 3x3);
+Model Exchange integrates dx/dt itself (``Compensator.derivative``), with the output limits
+and the anti-windup switch held as modes between events (``limit_modes``).
 """
 from __future__ import annotations
 
@@ -187,6 +190,23 @@ class Compensator:
             y += ci * xi
         return y
 
+    def derivative(self, error: float) -> list:
+        """dx/dt = A x + B error, the continuous form that ``advance`` discretizes."""
+        out = []
+        for row, b in zip(self.a, self.b):
+            v = b * error
+            for a, xi in zip(row, self.x):
+                v += a * xi
+            out.append(v)
+        return out
+
+    def output_rate(self, error: float) -> float:
+        """d(output)/dt through the state, the error held: C dx/dt."""
+        rate = 0.0
+        for ci, dxi in zip(self._c, self.derivative(error)):
+            rate += ci * dxi
+        return rate
+
     def advance(self, error: float, step_s: float) -> None:
         if self.x:
             if step_s != self._step:  # the communication step rarely changes
@@ -237,14 +257,24 @@ def _clip(value: float, lo: float, hi: float) -> float:
     return lo if value < lo else hi if value > hi else value
 
 
+def _held(value: float, lo: float, hi: float, mode: int) -> float:
+    return lo if mode < 0 else hi if mode > 0 else value
+
+
 def commands(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
-             flight_path_ref_rad: float, v_elevator: float, v_throttle: float):
+             flight_path_ref_rad: float, v_elevator: float, v_throttle: float, modes=None):
     """(elevator_cmd_rad, throttle_cmd_norm, aileron_cmd_rad, rudder_cmd_rad), the
-    elevator and throttle clipped to their limits."""
+    elevator and throttle clipped to their limits (with ``modes``, ``limit_modes``' held
+    limit of each instead)."""
     elevator, throttle = unlimited_commands(p, m, airspeed_ref_mps, flight_path_ref_rad,
                                             v_elevator, v_throttle)
-    return (_clip(elevator, p.elevator_cmd_min_rad, p.elevator_cmd_max_rad),
-            _clip(throttle, p.throttle_cmd_min_norm, p.throttle_cmd_max_norm),
+    if modes is None:
+        elevator = _clip(elevator, p.elevator_cmd_min_rad, p.elevator_cmd_max_rad)
+        throttle = _clip(throttle, p.throttle_cmd_min_norm, p.throttle_cmd_max_norm)
+    else:
+        elevator = _held(elevator, p.elevator_cmd_min_rad, p.elevator_cmd_max_rad, modes[0])
+        throttle = _held(throttle, p.throttle_cmd_min_norm, p.throttle_cmd_max_norm, modes[1])
+    return (elevator, throttle,
             -(p.k_aileron_phi * m.phi_rad + p.k_aileron_p * m.p_radps),
             -(p.k_rudder_r * m.r_radps + p.k_rudder_beta * m.beta_rad))
 
@@ -273,3 +303,72 @@ def advance_compensators(p: AutopilotParams, m: Measurements, airspeed_ref_mps: 
                 comp.x = state
         else:
             comp.advance(error, step_s)
+
+
+# --------------------------------------------------------------------- Model Exchange
+# Modes: (elevator limit, throttle limit, gamma compensator frozen, speed compensator
+# frozen); a limit mode is -1 (the unlimited command below its lower limit), 0 or +1, a
+# frozen mode 1 while conditional integration holds the compensator (0 otherwise): the
+# continuous form of ``advance_compensators``' anti-windup, held between events.
+INDICATORS = (
+    ("elevator_cmd_max", "the unlimited elevator command - elevator_cmd_max_rad"),
+    ("elevator_cmd_min", "the unlimited elevator command - elevator_cmd_min_rad"),
+    ("gamma_windup", "beyond an elevator limit: d/dt of the gamma compensator's output through "
+                     "its state (its sign freezes an integrating compensator); else 1"),
+    ("throttle_cmd_max", "the unlimited throttle command - throttle_cmd_max_norm"),
+    ("throttle_cmd_min", "the unlimited throttle command - throttle_cmd_min_norm"),
+    ("speed_windup", "beyond a throttle limit: d/dt of the speed compensator's output through "
+                     "its state; else 1"))  # (name, expression)
+
+
+def _channels(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
+              flight_path_ref_rad: float, gamma: Compensator, speed: Compensator):
+    """((compensator, error, unlimited command, lo, hi) of the elevator and the throttle."""
+    e_gamma = flight_path_ref_rad - m.flight_path_rad
+    e_speed = airspeed_ref_mps - m.airspeed_mps
+    raw = unlimited_commands(p, m, airspeed_ref_mps, flight_path_ref_rad, gamma.output(e_gamma),
+                             speed.output(e_speed))
+    return ((gamma, e_gamma, raw[0], p.elevator_cmd_min_rad, p.elevator_cmd_max_rad),
+            (speed, e_speed, raw[1], p.throttle_cmd_min_norm, p.throttle_cmd_max_norm))
+
+
+def limit_modes(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
+                flight_path_ref_rad: float, gamma: Compensator, speed: Compensator) -> tuple:
+    """The modes at this point: each command's limit, and each integrating compensator
+    frozen where its command is beyond a limit and its state would drive it further out
+    (C dx/dt of the same sign as the excess: ``advance_compensators``' test, per unit time)."""
+    limits, frozen = [], []
+    for comp, error, value, lo, hi in _channels(p, m, airspeed_ref_mps, flight_path_ref_rad,
+                                                gamma, speed):
+        mode = -1 if value < lo else 1 if value > hi else 0
+        rate = comp.output_rate(error) if comp.integrating and mode else 0.0
+        limits.append(mode)
+        frozen.append(1 if (mode > 0 and rate > 0.0) or (mode < 0 and rate < 0.0) else 0)
+    return (limits[0], limits[1], frozen[0], frozen[1])
+
+
+def compensator_derivatives(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
+                            flight_path_ref_rad: float, gamma: Compensator, speed: Compensator,
+                            modes) -> tuple:
+    """(dx/dt of the gamma compensator, of the speed compensator) for the held modes: zero
+    while a compensator is frozen."""
+    out = []
+    for (comp, error, _, _, _), frozen in zip(
+            _channels(p, m, airspeed_ref_mps, flight_path_ref_rad, gamma, speed), modes[2:]):
+        out.append([0.0] * len(comp.x) if frozen else comp.derivative(error))
+    return tuple(out)
+
+
+def limit_indicators(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
+                     flight_path_ref_rad: float, gamma: Compensator, speed: Compensator,
+                     modes) -> list:
+    """Three event indicators per channel (INDICATORS), smooth while the modes are held:
+    unlimited command - upper limit, - lower limit, and the anti-windup switch C dx/dt
+    while the command is beyond a limit (1 within the limits or without integral action,
+    where the switch cannot act)."""
+    out = []
+    for (comp, error, value, lo, hi), mode in zip(
+            _channels(p, m, airspeed_ref_mps, flight_path_ref_rad, gamma, speed), modes[:2]):
+        out += (value - hi, value - lo,
+                comp.output_rate(error) if comp.integrating and mode else 1.0)
+    return out

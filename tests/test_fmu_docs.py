@@ -1,11 +1,14 @@
 """docs/fmus.md says what the FMUs declare: its per-FMU tables of variables (causality,
-variability, unit, start, range) and of direct feedthrough are the ones rendered here from
-each built FMU's modelDescription.xml, and its table of calls per state is the slaves'.
+variability, unit, start, range), of dependencies (ModelStructure/Outputs), of continuous
+states (Derivatives, nominals) and of event indicators are the ones rendered here from each
+built FMU's modelDescription.xml and its slave, and its tables of calls per state are the
+slaves' (both interfaces).
 
     .venv/bin/python tests/test_fmu_docs.py FMU_DIR    # prints the tables to paste
 """
 from __future__ import annotations
 
+import importlib
 import sys
 import xml.etree.ElementTree as ET
 import zipfile
@@ -13,6 +16,8 @@ from pathlib import Path
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "fmus.md"
 MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
+SLAVES = {"EngineSimple": "engine_simple", "EngineComplex": "engine_complex",
+          "Airframe": "airframe", "Autopilot": "autopilot"}
 
 
 def _range(real) -> str:
@@ -26,8 +31,14 @@ def _range(real) -> str:
     return "finite"
 
 
-def tables(fmu: Path) -> str:
-    """The markdown of one FMU's variables and dependencies, from its modelDescription.xml."""
+def _names(variables, unknown, wanted) -> str:
+    deps = [variables[int(i) - 1] for i in unknown.get("dependencies", "").split()]
+    return ", ".join(f"`{d.get('name')}`" for d in deps if wanted(d)) or "none"
+
+
+def tables(fmu: Path, model: str) -> str:
+    """The markdown of one FMU's variables, dependencies, states and event indicators, from
+    its modelDescription.xml (the indicators' expressions from its slave)."""
     with zipfile.ZipFile(fmu) as z:
         root = ET.fromstring(z.read("modelDescription.xml"))
     variables = list(root.find("ModelVariables"))
@@ -39,36 +50,59 @@ def tables(fmu: Path) -> str:
         rows.append(f"| `{sv.get('name')}` | {causality} | {sv.get('variability')} | "
                     f"{real.get('unit') or ''} | {real.get('start') or ''} | "
                     f"{_range(real) if causality == 'parameter' else ''} |")
-    rows += ["", "| output | depends directly on (ModelStructure/Outputs) |", "|---|---|"]
-    for unknown in root.find("ModelStructure").find("Outputs"):
+    structure = root.find("ModelStructure")
+    is_input = lambda v: v.get("causality") == "input"  # noqa: E731
+    rows += ["", "| output | depends directly on the inputs | and on the states |", "|---|---|---|"]
+    for unknown in structure.find("Outputs"):
         name = variables[int(unknown.get("index")) - 1].get("name")
-        deps = [variables[int(i) - 1].get("name") for i in unknown.get("dependencies", "").split()]
-        rows.append(f"| `{name}` | {', '.join(f'`{d}`' for d in deps) or 'no input'} |")
+        rows.append(f"| `{name}` | {_names(variables, unknown, is_input)} | "
+                    f"{_names(variables, unknown, lambda v: not is_input(v))} |")
+    slave = getattr(importlib.import_module(f"cruisefmu_components.slaves.{SLAVES[model]}"),
+                    model)(instance_name="doc")
+    nominals = {s.name: s.nominal for s in slave.states}
+    rows += ["", "| # | continuous state | unit | nominal | its derivative depends on |",
+             "|---|---|---|---|---|"]
+    for k, unknown in enumerate(structure.find("Derivatives"), 1):
+        real = variables[int(unknown.get("index")) - 1].find("Real")
+        state = variables[int(real.get("derivative")) - 1]
+        rows.append(f"| {k} | `{state.get('name')}` | {state.find('Real').get('unit')} | "
+                    f"{nominals[state.get('name')]:g} | "
+                    f"{_names(variables, unknown, lambda v: True)} |")
+    assert len(slave.indicators) == int(root.get("numberOfEventIndicators"))
+    rows += ["", "| # | event indicator | value |", "|---|---|---|"]
+    rows += [f"| {k} | `{name}` | {text} |" for k, (name, text) in enumerate(slave.indicators, 1)]
     return "\n".join(rows)
 
 
-def state_table() -> str:
-    """The calls per state of components/slaves/fmi_states.py, as docs/fmus.md shows them."""
-    from cruisefmu_components.slaves.fmi_states import ALLOWED, STATES
-    rows = ["| call | " + " | ".join(STATES) + " |", "|---|" + "---|" * len(STATES)]
-    for call, allowed in ALLOWED.items():
-        rows.append(f"| `{call}` | " + " | ".join("x" if s in allowed else "" for s in STATES) + " |")
+def state_table(interface: str) -> str:
+    """The calls per state of one interface (components/slaves/fmi_states.py), as
+    docs/fmus.md shows them."""
+    from cruisefmu_components.slaves.fmi_states import MACHINES
+    machine = MACHINES[interface]
+    rows = ["| call | " + " | ".join(machine.states) + " |",
+            "|---|" + "---|" * len(machine.states)]
+    for call in machine.rows():
+        allowed = machine.allowed[call]
+        rows.append(f"| `{call}` | " + " | ".join("x" if s in allowed else ""
+                                                  for s in machine.states) + " |")
     return "\n".join(rows)
 
 
-def test_the_doc_lists_each_fmus_variables_ranges_and_dependencies_as_built(fmu_dir):
+def test_the_doc_lists_each_fmus_variables_dependencies_states_and_indicators_as_built(fmu_dir):
     text = DOC.read_text()
     for model in MODELS:
-        expected = tables(fmu_dir / f"{model}.fmu")
+        expected = tables(fmu_dir / f"{model}.fmu", model)
         assert expected in text, f"docs/fmus.md, {model}: expected the tables\n{expected}"
 
 
-def test_the_doc_shows_the_slaves_table_of_calls_per_state():
-    expected = state_table()
-    assert expected in DOC.read_text(), f"docs/fmus.md: expected\n{expected}"
+def test_the_doc_shows_the_slaves_tables_of_calls_per_state():
+    for interface in ("coSimulation", "modelExchange"):
+        expected = state_table(interface)
+        assert expected in DOC.read_text(), f"docs/fmus.md: expected\n{expected}"
 
 
 if __name__ == "__main__":
-    print(state_table(), end="\n\n")
+    for interface in ("coSimulation", "modelExchange"):
+        print(state_table(interface), end="\n\n")
     for model in MODELS:
-        print(f"### {model}\n\n{tables(Path(sys.argv[1]) / f'{model}.fmu')}\n")
+        print(f"### {model}\n\n{tables(Path(sys.argv[1]) / f'{model}.fmu', model)}\n")

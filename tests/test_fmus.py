@@ -215,14 +215,21 @@ def test_fmpy_validation_and_fmutool_check_are_clean(fmu_dir, model):
 # --------------------------------------------------------------------------- units, structure
 SI_SUFFIX = {  # name suffix -> unit; longest suffix wins
     "_mps": "m/s", "_radps": "rad/s", "_per_s": "1/s", "_rad": "rad", "_norm": "1", "_kg": "kg",
-    "_m": "m", "_N": "N", "_W": "W", "_s": "s",
+    "_m": "m", "_N": "N", "_W": "W", "_s": "s", "_rad_s": "rad.s", "_rad_s2": "rad.s2",
 }
 BASE = {"m/s": {"m": 1, "s": -1}, "rad/s": {"rad": 1, "s": -1}, "1/s": {"s": -1},
         "rad": {"rad": 1}, "1": {}, "kg": {"kg": 1}, "m": {"m": 1},
-        "N": {"kg": 1, "m": 1, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3}, "s": {"s": 1}}
+        "N": {"kg": 1, "m": 1, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3}, "s": {"s": 1},
+        "m/s2": {"m": 1, "s": -2}, "rad/s2": {"rad": 1, "s": -2}, "rad.s": {"rad": 1, "s": 1},
+        "rad.s2": {"rad": 1, "s": 2}}
+PER_SECOND = {"m/s": "m/s2", "rad/s": "rad/s2", "rad": "rad/s", "m": "m/s", "1": "1/s",
+              "rad.s": "rad", "rad.s2": "rad.s"}  # a state's unit -> its derivative's
 
 
 def _suffix_unit(name: str):
+    """The unit of a name's SI suffix; der(<name>): that unit per second."""
+    if name.startswith("der(") and name.endswith(")"):
+        return PER_SECOND[_suffix_unit(name[4:-1]) or "1"]
     for suffix in sorted(SI_SUFFIX, key=len, reverse=True):
         if name.endswith(suffix):
             return SI_SUFFIX[suffix]
@@ -253,28 +260,35 @@ def test_every_real_port_declares_the_unit_of_its_si_suffix_and_units_are_define
 
 
 @pytest.mark.parametrize("model", MODELS)
-def test_model_structure_lists_every_output_in_outputs_and_initial_unknowns(fmu_dir, model):
+def test_model_structure_lists_every_output_state_and_derivative_with_its_dependencies(fmu_dir,
+                                                                                        model):
     root = _xml(fmu_dir / f"{model}.fmu")
     variables = list(root.find("ModelVariables"))
     outputs = {str(i) for i, sv in enumerate(variables, 1) if sv.get("causality") == "output"}
+    derivatives = {str(i): sv[0].get("derivative") for i, sv in enumerate(variables, 1)
+                   if sv[0].get("derivative")}
+    states = set(derivatives.values())
     structure = root.find("ModelStructure")
     listed = [u.get("index") for u in structure.find("Outputs")]
     initial = [u.get("index") for u in structure.find("InitialUnknowns")]
     assert sorted(listed) == sorted(outputs) and len(listed) == len(outputs)
-    assert sorted(initial) == sorted(outputs)
+    assert [u.get("index") for u in structure.find("Derivatives")] == list(derivatives)
+    assert sorted(initial, key=int) == initial
+    assert set(initial) == outputs | states | set(derivatives) and len(set(initial)) == len(initial)
+    assert int(root.get("numberOfEventIndicators")) > 0 and root.find("ModelExchange") is not None
     inputs = {str(i) for i, sv in enumerate(variables, 1) if sv.get("causality") == "input"}
-    for u in structure.find("Outputs"):
-        assert set(u.get("dependencies", "").split()) <= inputs
+    for u in [*structure.find("Outputs"), *structure.find("Derivatives")]:
+        assert set(u.get("dependencies", "").split()) <= inputs | states
 
 
 @pytest.mark.parametrize("model", ["EngineSimple", "EngineComplex"])
 def test_engine_outputs_depend_directly_on_airspeed_and_altitude_only(unzipped, model):
     md = unzipped[model][1]
     deps = {u.variable.name: {d.name for d in u.dependencies} for u in md.outputs}
-    assert deps == {"thrust_N": {"airspeed_mps", "altitude_m"},
-                    "power_available_W": {"airspeed_mps", "altitude_m"},
+    assert deps == {"thrust_N": {"airspeed_mps", "altitude_m", "throttle_position_norm"},
+                    "power_available_W": {"airspeed_mps", "altitude_m", "throttle_position_norm"},
                     "propeller_efficiency_norm": {"airspeed_mps", "altitude_m"},
-                    "throttle_position_norm": set()}
+                    "throttle_position_norm": {"throttle_position_norm"}}   # and the state
 
 
 @pytest.mark.parametrize("model", MODELS)

@@ -191,7 +191,7 @@ def test_a_python_exception_is_an_error_status_with_one_line_and_the_instance_li
     s.freeInstance()
 
 
-def test_a_wrong_guid_or_model_exchange_gives_null_with_one_message(engine):
+def test_a_wrong_guid_or_an_unknown_fmu_type_gives_null_with_one_message(engine):
     s = _slave(engine, "guid", guid="{00000000-0000-0000-0000-000000000000}")
     with pytest.raises(Exception, match="instantiate"):
         s.instantiate(callbacks=CALLBACKS)
@@ -200,11 +200,12 @@ def test_a_wrong_guid_or_model_exchange_gives_null_with_one_message(engine):
     assert "GUID {00000000-0000-0000-0000-000000000000} does not match" in message
     s.freeLibrary()
     _, md, _ = engine
-    t = _slave(engine, "me")
-    component = t.fmi2Instantiate(b"me", 0, md.guid.encode(),
+    t = _slave(engine, "kind")
+    component = t.fmi2Instantiate(b"kind", 2, md.guid.encode(),
                                   f"file://{engine[0]}/resources".encode(), byref(CALLBACKS), 0, 0)
     assert not component
-    assert "Co-Simulation only" in _messages("me")[0][2]
+    assert "fmuType 2 is neither fmi2ModelExchange (0) nor fmi2CoSimulation (1)" in \
+        _messages("kind")[0][2]
     t.freeLibrary()
 
 

@@ -20,7 +20,7 @@ from cruisefmu_components.slaves.engine_simple import EngineSimple
 from cruisefmu_components.slaves.fmi_states import StateError
 
 ROOT = Path(__file__).resolve().parents[1]
-RUNTIME = ROOT / "cruisefmu" / "native" / "fmi2.c"  # the runtime's FMI functions
+RUNTIME = sorted((ROOT / "cruisefmu" / "native").glob("fmi2*.c"))  # the runtime's FMI 2.0 functions
 PYTHON39 = sorted(Path("/root/.pyenv/versions").glob("3.9*/bin/python"))
 
 
@@ -62,10 +62,11 @@ def test_the_table_is_the_standards_for_the_calls_that_move_the_state():
 def test_every_fmi_call_the_runtime_exports_for_an_instance_has_a_row():
     # the definitions at the start of a line (the exported functions; helpers are static)
     exported = set(re.findall(r"^(?:fmi2Status|fmi2Component|void|const char \*)\s*(fmi2\w+)\(",
-                              RUNTIME.read_text(), re.M))
-    assert {"fmi2DoStep", "fmi2GetReal", "fmi2GetStatus"} <= exported
+                              "".join(f.read_text() for f in RUNTIME), re.M))
+    assert {"fmi2DoStep", "fmi2GetReal", "fmi2GetStatus", "fmi2GetDerivatives"} <= exported
     instance_free = {"fmi2GetTypesPlatform", "fmi2GetVersion", "fmi2Instantiate"}
-    assert exported - instance_free <= set(fs.ALLOWED), exported - instance_free - set(fs.ALLOWED)
+    for table in (fs.ALLOWED, fs.ME_ALLOWED):   # both interfaces answer every call
+        assert exported - instance_free == set(table), exported - instance_free ^ set(table)
 
 
 @pytest.mark.parametrize("call, state", [
@@ -90,7 +91,7 @@ def test_check_call_allows_a_call_where_the_standard_does(call, state):
 
 
 def test_check_call_of_a_name_that_is_no_fmi_call_is_an_error():
-    with pytest.raises(CallError, match="'fmi2DoTheStep' is not an FMI 2.0 Co-Simulation"):
+    with pytest.raises(CallError, match="'fmi2DoTheStep' is not an FMI 2.0 function of an instance"):
         _engine().check_call("fmi2DoTheStep")
 
 

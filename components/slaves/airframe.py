@@ -18,6 +18,13 @@ is frozen there, one message ``ground contact at t=<time> s ...`` is logged (cat
 logStatusDiscard), ``terminated`` is set (fmi2GetBooleanStatus(fmi2Terminated)) and
 the step returns fmi2Discard (state stepFailed: the host terminates, resets or restores an
 earlier FMU state). Parameter ranges and relations: docs/fmus.md.
+
+Model Exchange: the same 15 states (``STATES``, the rigid body's ``af.STATE_NAMES`` and the
+three surfaces) with the actuators' clips held as modes between events; four event
+indicators per actuator and one for the ground (``indicators``): crossing
+``ground_altitude_m - GROUND_TOLERANCE_M`` downwards is an event at which the model ends the
+simulation (terminateSimulation, the same message); leaving the altitude limits or falling
+below 1 m/s makes fmi2GetDerivatives return fmi2Discard.
 """
 from __future__ import annotations
 
@@ -28,8 +35,9 @@ from .. import actuators
 from .. import airframe as af
 from ..atmosphere import ALTITUDE_MAX_M, ALTITUDE_MIN_M
 from ..integrator import advance, rk4_step_list
-from ..ports import AIRFRAME_INPUTS, AIRFRAME_OUTPUTS, SURFACES
-from .base import InputError, ModelSlave, Terminated
+from ..ports import AIRFRAME_INPUTS, AIRFRAME_OUTPUTS, CRUISE_AIRSPEED_MPS, SURFACES
+from .base import Discarded, InputError, ModelSlave, Terminated
+from .fmu_state import are_actuator_modes, is_number
 
 DEFAULT_ACTUATORS = {"elevator": actuators.ELEVATOR, "aileron": actuators.AILERON,
                      "rudder": actuators.RUDDER}
@@ -40,12 +48,35 @@ MASS_RANGE_KG = (1.0, 10000.0)
 STEP_RANGE_S = (1e-6, 1.0)
 TIME_CONSTANT_RANGE_S = (1e-3, 10.0)
 RATE_LIMIT_RANGE_RADPS = (0.0, 100.0)
+POSITION_NOMINAL_M = 1000.0  # the nominal of the positions (the others: below)
+# the continuous states (Model Exchange), in the order of x: (name, nominal, description)
+STATES = tuple(zip(af.STATE_NAMES + tuple(f"{s}_rad" for s in SURFACES),
+                   (CRUISE_AIRSPEED_MPS,) * 3 + (1.0,) * 6 + (POSITION_NOMINAL_M,) * 3 + (1.0,) * 3,
+                   ("Body x velocity", "Body y velocity", "Body z velocity", "Roll rate",
+                    "Pitch rate", "Yaw rate", "Bank angle", "Pitch angle", "Heading",
+                    "North position", "East position", "Down position (minus the altitude)",
+                    "Elevator position", "Aileron position", "Rudder position")))
+VELOCITY = ("u_mps", "v_mps", "w_mps")
+FORCES = VELOCITY + ("p_radps", "q_radps", "r_radps", "down_m", "elevator_rad", "aileron_rad",
+                     "rudder_rad")  # what the aerodynamic forces and moments depend on
 
 
 class Airframe(ModelSlave):
     description = "ANCE UAV 6-DOF rigid-body airframe with first-order surface actuators"
     feedthrough = {"load_factor_x": ("thrust_N",), "load_factor_z": ("thrust_N",)}
     derived_outputs = ("load_factor_x", "load_factor_y", "load_factor_z")  # need the forces
+    indicators = tuple(m for s in SURFACES for m in actuators.indicator_meanings(
+        s, f"{s}_cmd_rad", f"{s}_rad", f"{s}_min_rad", f"{s}_max_rad", f"{s}_time_constant_s",
+        f"{s}_rate_limit_radps")) + (("ground_contact", f"altitude_m - (ground_altitude_m - "
+                                      f"{GROUND_TOLERANCE_M:g} m): ends the simulation "
+                                      "downwards"),)
+    state_dependencies = {
+        "airspeed_mps": VELOCITY, "alpha_rad": ("u_mps", "w_mps"), "beta_rad": VELOCITY,
+        **{f"{n}": (n,) for n in ("p_radps", "q_radps", "r_radps", "phi_rad", "theta_rad",
+                                  "psi_rad", "north_m", "east_m", "elevator_rad", "aileron_rad",
+                                  "rudder_rad")},
+        "flight_path_rad": VELOCITY + ("phi_rad", "theta_rad"), "altitude_m": ("down_m",),
+        **{f"load_factor_{k}": FORCES + ("phi_rad", "theta_rad") for k in "xyz"}}
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -84,6 +115,8 @@ class Airframe(ModelSlave):
             self.ordered(f"{s}_min_rad", f"{s}_max_rad")
         for name, doc in AIRFRAME_OUTPUTS:
             self.output(name, doc)
+        for name, nominal, doc in STATES:
+            self.continuous_state(name, nominal, doc)
         self._x = None
         self._model = None
 
@@ -148,17 +181,28 @@ class Airframe(ModelSlave):
         self._x = self.initial_state()
         self._model = None
 
-    def advance(self, current_time, step_size):
+    def _parts(self) -> tuple:
+        """(AirframeParams, the surface actuators), rebuilt when parameters changed."""
         if self.parameters_changed or self._model is None:
             self._model = (self.params(), self.surface_actuators())
             self.parameters_changed = False
-        params, acts = self._model
-        thrust = self.thrust_N
-        commands = (self.elevator_cmd_rad, self.aileron_cmd_rad, self.rudder_cmd_rad)
+        return self._model
+
+    def _commands(self) -> tuple:
+        return (self.elevator_cmd_rad, self.aileron_cmd_rad, self.rudder_cmd_rad)
+
+    def _rhs(self, modes):
+        """f(t, x) of the 15 states for the current inputs: the function both interfaces
+        integrate (Co-Simulation with modes None)."""
+        params, acts = self._parts()
+        thrust, commands = self.thrust_N, self._commands()
 
         def f(t, x):
-            return af.derivatives_list(x, thrust, commands, params, acts)
+            return af.derivatives_list(x, thrust, commands, params, acts, modes)
+        return f
 
+    def advance(self, current_time, step_size):
+        f = self._rhs(None)
         x = advance(f, current_time, self._x, step_size, self.integration_step_s)
         total = sum(x)
         if not total - total == 0.0 and not all(map(math.isfinite, x)):
@@ -198,14 +242,76 @@ class Airframe(ModelSlave):
 
     def _contact(self, x: list, t_contact: float):
         self._x = x
+        raise Terminated(self._contact_message(x, t_contact))
+
+    def _contact_message(self, x: list, t_contact: float) -> str:
         vt = af.velocity_angles(x)[0]
         sink = -math.sin(af.flight_path_angle(x)) * vt
-        raise Terminated(f"ground contact at t={t_contact:.6g} s (ground_altitude_m="
-                         f"{self.ground_altitude_m:g} m, sink rate {sink:.3g} m/s, "
-                         f"airspeed {vt:.3g} m/s)")
+        return (f"ground contact at t={t_contact:.6g} s (ground_altitude_m="
+                f"{self.ground_altitude_m:g} m, sink rate {sink:.3g} m/s, airspeed {vt:.3g} m/s)")
 
     def internal_state(self):
         return {"x": None if self._x is None else [float(v) for v in self._x]}
 
+    def check_internal_state(self, internal, variables) -> None:
+        x = internal.get("x", ()) if isinstance(internal, dict) and set(internal) == {"x"} else ()
+        if not (x is None or (isinstance(x, list) and len(x) == len(STATES)
+                              and all(map(is_number, x)))):
+            raise self._bad_state("internal", internal, f'expected {{"x": null or '
+                                  f'{len(STATES)} finite numbers}}')
+
     def restore_internal_state(self, state):
         self._x = None if state["x"] is None else [float(v) for v in state["x"]]
+
+    # ----------------------------------------------------------------- the model-side interface
+    def state_vector(self) -> list:
+        return self.state()
+
+    def set_state_vector(self, x: list) -> None:
+        self._x = x
+
+    def derivatives(self, modes) -> list:
+        """dx/dt; fmi2Discard outside the altitude limits and below 1 m/s."""
+        x = self.state()
+        altitude = -x[af.DOWN]
+        if not self.altitude_min_m <= altitude <= self.altitude_max_m:
+            raise Discarded(f"altitude_m={altitude:.6g} is outside altitude_min_m..altitude_max_m "
+                            f"({self.altitude_min_m:g}..{self.altitude_max_m:g} m)")
+        if not math.sqrt(x[0] ** 2 + x[1] ** 2 + x[2] ** 2) > 1.0:
+            raise Discarded("airspeed is below 1 m/s")
+        return self._rhs(modes)(self._time, x)
+
+    def choose_modes(self):
+        x = self.state()
+        return tuple(actuators.modes(self._parts()[1], x[12:15], self._commands()))
+
+    def event_indicators(self, modes) -> list:
+        x = self.state()
+        return actuators.indicators(self._parts()[1], x[12:15], self._commands(), modes) + [
+            -x[af.DOWN] - (self.ground_altitude_m - GROUND_TOLERANCE_M)]
+
+    def ended(self):
+        x = self.state()
+        if -x[af.DOWN] < self.ground_altitude_m:
+            return self._contact_message(x, self._time)
+        return None
+
+    def check_modes(self, modes) -> None:
+        if not are_actuator_modes(modes, len(SURFACES)):
+            raise self._bad_state("modes", modes, f"expected {len(SURFACES)} pairs of -1, 0 "
+                                  "or 1 (position and rate limit of each surface)")
+
+    def derivative_dependencies(self) -> dict:
+        """The structure of Eqs 14-17 and the actuators (ModelStructure/Derivatives)."""
+        angles = ("phi_rad", "theta_rad")
+        rates = ("p_radps", "q_radps", "r_radps")
+        navigation = VELOCITY + angles
+        deps = {"u_mps": FORCES + ("theta_rad", "thrust_N"), "v_mps": FORCES + angles,
+                "w_mps": FORCES + angles + ("thrust_N",), "p_radps": FORCES,
+                "q_radps": FORCES + ("thrust_N",), "r_radps": FORCES,
+                "phi_rad": rates + angles, "theta_rad": ("q_radps", "r_radps", "phi_rad"),
+                "psi_rad": ("q_radps", "r_radps") + angles,
+                "north_m": navigation + ("psi_rad",), "east_m": navigation + ("psi_rad",),
+                "down_m": navigation}
+        deps.update({f"{s}_rad": (f"{s}_rad", f"{s}_cmd_rad") for s in SURFACES})
+        return deps

@@ -4,15 +4,25 @@ Inputs  measured outputs of the airframe and the references airspeed_ref_mps,
         flight_path_ref_rad. Outputs the four actuator commands (direct
         feedthrough: commands follow the current inputs; ``feedthrough`` says which).
 All parameters are tunable: set between steps, they act from that communication point on.
+
+Model Exchange: the compensators' states (``STATES``: two of Tf_gamma, one of Tf_V, in
+the controllable canonical form of ``components.autopilot.realize``; a compensator realized
+with fewer states leaves its last ones unused, their derivatives 0) are continuous states,
+integrated by the host where Co-Simulation advances them exactly over each step with the
+error held (zero-order hold). The command limits and the anti-windup switch are modes held
+between events, with six event indicators (``components.autopilot.INDICATORS``). Tunable
+parameters are set in event mode (FMI 2.0).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import fields
 
-from ..autopilot import AutopilotParams, Compensator, advance_compensators, commands
+from ..autopilot import (INDICATORS, AutopilotParams, Compensator, advance_compensators,
+                         commands, compensator_derivatives, limit_indicators, limit_modes)
 from ..ports import AUTOPILOT_MEASURED, AUTOPILOT_OUTPUTS, AUTOPILOT_REFERENCES
 from .base import InputError, ModelSlave
+from .fmu_state import is_mode, is_number
 
 MEASURED = dict(AUTOPILOT_MEASURED)  # = autopilot.Measurements' fields
 HALF_PI = 0.5 * math.pi
@@ -25,6 +35,11 @@ RANGES = {"airspeed_trim_mps": (1.0, 300.0), "throttle_trim_norm": (0.0, 1.0),
           "throttle_cmd_min_norm": (0.0, 1.0), "throttle_cmd_max_norm": (0.0, 1.0)}
 _LAW = ("airspeed_mps", "alpha_rad", "q_radps", "theta_rad", "airspeed_ref_mps",
         "flight_path_ref_rad")  # the inputs of the state feedback about the reference
+# the continuous states (Model Exchange): the gamma compensator's two (its error in rad,
+# integrated once and twice), the speed compensator's one (its error in m/s, integrated)
+GAMMA_STATES = ("gamma_compensator_x1_rad_s", "gamma_compensator_x2_rad_s2")
+SPEED_STATES = ("speed_compensator_x_m",)
+STATES = GAMMA_STATES + SPEED_STATES
 
 
 class Autopilot(ModelSlave):
@@ -34,6 +49,8 @@ class Autopilot(ModelSlave):
                    "throttle_cmd_norm": _LAW,                        # + the speed compensator
                    "aileron_cmd_rad": ("p_radps", "phi_rad"),
                    "rudder_cmd_rad": ("beta_rad", "r_radps")}
+    indicators = INDICATORS
+    state_dependencies = {"elevator_cmd_rad": GAMMA_STATES, "throttle_cmd_norm": SPEED_STATES}
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -51,8 +68,12 @@ class Autopilot(ModelSlave):
         self.ordered("throttle_cmd_min_norm", "throttle_cmd_max_norm")
         for name, doc in AUTOPILOT_OUTPUTS:
             self.output(name, doc)
+        for name, doc in zip(STATES, ("Gamma compensator state 1", "Gamma compensator state 2",
+                                      "Speed compensator state")):
+            self.continuous_state(name, 1.0, f"{doc} (components.autopilot.realize)")
         self._gamma = self._speed = None
         self._key = None
+        self._padding = [0.0] * len(STATES)  # x as a host set it (the unused states' values)
 
     def params(self) -> AutopilotParams:
         return AutopilotParams(**{f.name: getattr(self, f.name) for f in fields(AutopilotParams)})
@@ -89,7 +110,7 @@ class Autopilot(ModelSlave):
         # the slave's inputs carry the names of Measurements' fields, so it serves as one
         # (saves building a tuple at every step)
         out = commands(p, self, self.airspeed_ref_mps, self.flight_path_ref_rad,
-                       gamma.output(e_gamma), speed.output(e_speed))
+                       gamma.output(e_gamma), speed.output(e_speed), self.modes)
         return dict(zip(("elevator_cmd_rad", "throttle_cmd_norm", "aileron_cmd_rad",
                          "rudder_cmd_rad"), out))
 
@@ -117,11 +138,96 @@ class Autopilot(ModelSlave):
 
     def internal_state(self):
         if self._gamma is None:
-            return {"gamma": None, "speed": None}
-        return {"gamma": [float(v) for v in self._gamma.x], "speed": [float(v) for v in self._speed.x]}
+            return {"gamma": None, "speed": None, "padding": list(self._padding)}
+        return {"gamma": [float(v) for v in self._gamma.x], "speed": [float(v) for v in self._speed.x],
+                "padding": list(self._padding)}
+
+    def check_internal_state(self, internal, variables) -> None:
+        """Each compensator's state as long as its realization from the state's own
+        coefficients (null for both before the initialization), finite numbers."""
+        ok = isinstance(internal, dict) and set(internal) == {"gamma", "speed", "padding"}
+        padding = internal.get("padding") if ok else None
+        ok = ok and isinstance(padding, list) and len(padding) == len(STATES) and all(
+            map(is_number, padding))
+        if ok and internal["gamma"] is None:
+            ok = internal["speed"] is None
+        elif ok:
+            p = AutopilotParams(**{f.name: variables[f.name] for f in fields(AutopilotParams)})
+            try:
+                sizes = len(Compensator(*p.gamma_tf).x), len(Compensator(*p.speed_tf).x)
+            except ValueError:
+                sizes = ()
+            ok = bool(sizes) and all(
+                isinstance(internal[k], list) and len(internal[k]) == n and all(
+                    map(is_number, internal[k])) for k, n in zip(("gamma", "speed"), sizes))
+        if not ok:
+            raise self._bad_state("internal", internal, '{"gamma", "speed": null or the '
+                                  'compensators\' states, "padding": 3 finite numbers}')
 
     def restore_internal_state(self, state):
+        self._padding = list(state["padding"])
         self._compensators()
         if state["gamma"] is not None:
             self._gamma.x = [float(v) for v in state["gamma"]]
             self._speed.x = [float(v) for v in state["speed"]]
+
+    # ----------------------------------------------------------------- the model-side interface
+    def _law(self):
+        """(params, gamma, speed) and the inputs checked."""
+        p, gamma, speed = self._compensators()
+        self._errors()
+        return p, gamma, speed
+
+    def _padded(self, gamma_values, speed_values) -> list:
+        x = list(self._padding)
+        x[:len(gamma_values)] = gamma_values
+        x[len(GAMMA_STATES):len(GAMMA_STATES) + len(speed_values)] = speed_values
+        return x
+
+    def state_vector(self) -> list:
+        _, gamma, speed = self._compensators()
+        return self._padded(gamma.x, speed.x)
+
+    def set_state_vector(self, x: list) -> None:
+        _, gamma, speed = self._compensators()
+        self._padding = list(x)
+        gamma.x = x[:len(gamma.x)]
+        speed.x = x[len(GAMMA_STATES):len(GAMMA_STATES) + len(speed.x)]
+
+    def derivatives(self, modes) -> list:
+        p, gamma, speed = self._law()
+        if modes is None:
+            modes = self.choose_modes()
+        dg, ds = compensator_derivatives(p, self, self.airspeed_ref_mps, self.flight_path_ref_rad,
+                                         gamma, speed, modes)
+        out = [0.0] * len(STATES)
+        out[:len(dg)] = dg
+        out[len(GAMMA_STATES):len(GAMMA_STATES) + len(ds)] = ds
+        return out
+
+    def nominals(self) -> list:
+        """Per state, the change that moves its command by one unit (rad of elevator, the
+        throttle's whole range): 1 / |C_i| (1 for a state the output does not see)."""
+        _, gamma, speed = self._compensators()
+        return self._padded(*([1.0 / abs(c) if c != 0.0 else 1.0 for c in comp.c]
+                              for comp in (gamma, speed)))
+
+    def choose_modes(self):
+        p, gamma, speed = self._law()
+        return limit_modes(p, self, self.airspeed_ref_mps, self.flight_path_ref_rad, gamma, speed)
+
+    def event_indicators(self, modes) -> list:
+        p, gamma, speed = self._law()
+        return limit_indicators(p, self, self.airspeed_ref_mps, self.flight_path_ref_rad, gamma,
+                                speed, modes)
+
+    def check_modes(self, modes) -> None:
+        if not (isinstance(modes, list) and len(modes) == 4 and all(map(is_mode, modes))
+                and modes[2] in (0, 1) and modes[3] in (0, 1)):
+            raise self._bad_state("modes", modes, "expected [elevator limit, throttle limit: "
+                                  "-1, 0 or 1; gamma frozen, speed frozen: 0 or 1]")
+
+    def derivative_dependencies(self) -> dict:
+        gamma_errors = ("flight_path_ref_rad", "flight_path_rad")
+        return {GAMMA_STATES[0]: GAMMA_STATES + gamma_errors, GAMMA_STATES[1]: GAMMA_STATES[:1],
+                SPEED_STATES[0]: SPEED_STATES + ("airspeed_ref_mps", "airspeed_mps")}

@@ -1,39 +1,44 @@
 """Common machinery of the cruisefmu slaves (pythonfmu 0.7).
 
-* The FMI 2.0 state machine (``fmi_states``): every call checks the state; a call in
-  the wrong state raises ``StateError`` naming the call and the state, which the FMI
-  runtime returns as fmi2Error with that one-line message (docs/fmus.md). Calls the
-  runtime answers in C ask ``check_call`` first.
+* The FMI 2.0 state machines (``fmi_states``), one per interface: an instance follows the
+  one of the ``fmuType`` it was instantiated for (the runtime passes ``fmu_type``;
+  Co-Simulation without it). Every call checks the state; a call in the wrong state raises
+  ``StateError`` naming the call and the state, which the FMI runtime returns as fmi2Error
+  with that one-line message (docs/fmus.md). Calls the runtime answers in C ask
+  ``check_call`` first. The Model Exchange calls: ``model_exchange.ModelExchangeMixin``.
 * A refused call changes nothing: fmi2SetReal checks every value reference and value
   (finite; parameters within their range; fixed parameters only before the end of
-  initialization) before it writes any.
+  initialization) before it writes any (``access.VariableAccessMixin``).
 * Ports are Real variables whose FMI unit follows from the name's suffix
   (``UNIT_SUFFIXES``); parameters carry a range (``min``/``max`` in the XML).
 * Outputs are computed on demand from the current inputs and internal state, so they
   are valid right after initialization and reflect direct feedthrough; fmi2GetReal
   of outputs the model cannot compute is an error, never stale values with fmi2OK.
+* The model-side interface both interfaces use (continuous states, derivatives, event
+  indicators, modes): ``continuous.ContinuousModel``.
 * The FMU state (``fmi2GetFMUstate``/serialize) holds every variable, the state
   machine's state and time, and the internal state returned by ``internal_state``;
-  JSON keeps floats exact.
+  JSON keeps floats exact; a state is checked field by field before it is set.
 * Log messages always carry a category and never contain ``%`` (a C host would treat
   it as a printf directive).
 """
 from __future__ import annotations
 
 import math
-from collections import ChainMap
-from operator import itemgetter
 from typing import Any, Callable, Dict, Mapping, Optional, Tuple
 from xml.etree.ElementTree import Element
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
+from .access import InputError, VariableAccessMixin
+from .continuous import ContinuousModel, Discarded  # noqa: F401
 from .fmu_state import FmuStateMixin
 from .model_description import UNIT_SUFFIXES, complete, number, unit_of  # noqa: F401
-from .fmi_states import (ALLOWED, ERROR, INITIALIZATION_MODE, INSTANTIATED, READABLE,
-                         STEP_COMPLETE, STEP_FAILED, TERMINATED, WRITABLE, CallError,
-                         StateError, refusal)
+from .model_exchange import ModelExchangeMixin
+from .fmi_states import (CO_SIMULATION, ERROR, EVENT_MODE, INITIALIZATION_MODE, INSTANTIATED,
+                         MACHINES, MODEL_EXCHANGE, STEP_COMPLETE, STEP_FAILED, TERMINATED,
+                         CallError, StateError)
 
 # fmi2DoStep: currentCommunicationPoint must equal the FMU's time (the end of its last step)
 # within TIME_RTOL * max(1, |t|) s; the end of a step may pass a defined stopTime by as much
@@ -47,11 +52,6 @@ def times_close(t: float, reference: float) -> bool:
     return abs(t - reference) <= TIME_RTOL * max(1.0, abs(reference))
 
 
-class InputError(ValueError):
-    """An input or parameter value the model cannot accept: fmi2Error from the call that
-    sets it or reads outputs computed from it, fmi2Discard from fmi2DoStep."""
-
-
 class InitializationError(Exception):
     """The model could not start from its parameters (fmi2ExitInitializationMode)."""
 
@@ -62,17 +62,27 @@ class Terminated(Exception):
     the message once and the step returns fmi2Discard (state stepFailed)."""
 
 
-class ModelSlave(FmuStateMixin, Fmi2Slave):
+class ModelSlave(FmuStateMixin, ModelExchangeMixin, VariableAccessMixin, ContinuousModel,
+                 Fmi2Slave):
     """Base of every cruisefmu slave; subclasses declare ports in ``__init__``."""
 
     author = "cruisefmu"
     license = "MIT"
+    log_categories = {**Fmi2Slave.log_categories,
+                      "logEvents": "Events of the model (Model Exchange): the end of the "
+                                   "simulation at an event"}
 
     # output name -> input names it depends on directly; None = every input
     feedthrough: Optional[Dict[str, tuple]] = None
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        interface = kwargs.get("fmu_type", CO_SIMULATION)
+        if interface not in MACHINES:
+            raise CallError(f"fmu_type={interface!r}: expected {CO_SIMULATION!r} or "
+                            f"{MODEL_EXCHANGE!r}")
+        self.interface = interface
+        self._machine = MACHINES[interface]
         self.units: Dict[str, Optional[str]] = {}
         # parameter -> (min, max), None where unbounded (every value must be finite)
         self.ranges: Dict[str, Tuple[Optional[float], Optional[float]]] = {}
@@ -80,6 +90,7 @@ class ModelSlave(FmuStateMixin, Fmi2Slave):
         self._dirty = True
         self._running = False  # initialization exited (successfully or not)
         self._outputs: Dict[str, float] = {}
+        self._computed: set = set()  # outputs, states and derivatives: never set, not in a state
         self._real_table = None
         self._readers: Dict[tuple, tuple] = {}  # getReal value references -> _reader()
         self._set_vrs = None  # the value references of the last fmi2SetReal, and its plan
@@ -95,17 +106,19 @@ class ModelSlave(FmuStateMixin, Fmi2Slave):
         self.inputs_changed = True  # set by every setReal; a slave may keep what it derived
         # from its inputs (validation, errors) until then
         self._start_time, self._stop_time, self._time = 0.0, None, 0.0
+        self._init_continuous()
+        self._init_model_exchange()
         self._enter(INSTANTIATED)
 
     # ------------------------------------------------------------------ states
     def _enter(self, state: str) -> None:
         self._state = state
-        self._readable = state in READABLE  # flags: the hot calls test one attribute
-        self._writable = state in WRITABLE
+        self._readable = state in self._machine.readable  # flags: the hot calls test one
+        self._writable = state in self._machine.writable  # attribute
 
     @property
     def fmi_state(self) -> str:
-        """The state machine's state (fmi_states.STATES)."""
+        """The state machine's state (fmi_states.STATES or ME_STATES)."""
         return self._state
 
     def _refuse(self, call: str) -> StateError:
@@ -115,15 +128,15 @@ class ModelSlave(FmuStateMixin, Fmi2Slave):
         elif self._state == STEP_FAILED and self._discarded:
             why = (f"the last fmi2DoStep returned fmi2Discard: {self._discarded}; "
                    "fmi2SetFMUstate to an earlier state, fmi2Terminate or fmi2Reset")
-        return refusal(call, self._state, why)
+        return self._machine.refusal(call, self._state, why)
 
     def check_call(self, call: str) -> None:
         """Raise StateError unless the FMI 2.0 call ``call`` (e.g. "fmi2GetRealStatus") is
         allowed in the current state; the runtime asks this before the calls it answers
         in C (CONTRACTS.md, rule 2)."""
-        allowed = ALLOWED.get(call)
+        allowed = self._machine.allowed.get(call)
         if allowed is None:
-            raise CallError(f"{call!r} is not an FMI 2.0 Co-Simulation function")
+            raise CallError(f"{call!r} is not an FMI 2.0 function of an instance")
         if self._state not in allowed:
             raise self._refuse(call)
 
@@ -164,6 +177,7 @@ class ModelSlave(FmuStateMixin, Fmi2Slave):
 
     def output(self, name: str, description: str) -> None:
         self._outputs[name] = 0.0
+        self._computed.add(name)
         self.units[name] = unit_of(name)
         self.register_variable(Real(name, causality=Fmi2Causality.output, description=description,
                                     variability=Fmi2Variability.continuous,
@@ -200,169 +214,12 @@ class ModelSlave(FmuStateMixin, Fmi2Slave):
             if not values[low] < values[high]:
                 raise InputError(f"{low}={values[low]!r} must be below {high}={values[high]!r}")
 
-    # ------------------------------------------------------------ fast FMI access
-    # Outputs named in ``derived_outputs`` are computed by ``compute_derived_outputs``
-    # only when a getReal asks for one of them (the airframe's load factors need a
-    # force evaluation that its other outputs do not).
-    derived_outputs: tuple = ()
-
-    def _reader(self, vrs) -> tuple:
-        """(read, outputs, derived) for this list of value references: ``read()`` returns
-        their values as a list; ``outputs``/``derived`` tell whether an output / a derived
-        output is among them. Built once per distinct list (the master asks for the same
-        few at every step)."""
-        table = self._real_table
-        if table is None:
-            derived = set(self.derived_outputs)
-            table = self._real_table = {
-                vr: (v.name, 0 if v.causality != Fmi2Causality.output else
-                     2 if v.name in derived else 1)
-                for vr, v in self.vars.items() if isinstance(v, Real)}
-        entries = [table[vr] for vr in vrs]  # KeyError: not a Real
-        names = [name for name, _ in entries]
-        kinds = {kind > 0 for _, kind in entries}
-        if len(names) == 1:
-            read_one = itemgetter(names[0])
-            source = self._outputs if entries[0][1] else self.__dict__
-            read = lambda: [read_one(source)]  # noqa: E731
-        elif len(kinds) == 1:  # all outputs or all other variables: one C-level getter
-            read_many = itemgetter(*names)
-            source = self._outputs if kinds == {True} else self.__dict__
-            read = lambda: list(read_many(source))  # noqa: E731
-        else:
-            outputs, d = self._outputs, self.__dict__
-            read = lambda: [outputs[n] if k else d[n] for n, k in entries]  # noqa: E731
-        return (read, any(kind > 0 for _, kind in entries),
-                any(kind == 2 for _, kind in entries))
-
-    def get_real(self, vrs):
-        """pythonfmu's get_real without a Python call per variable: outputs are
-        refreshed once, then read from the cache."""
-        if not self._readable:
-            raise self._refuse("fmi2GetReal")
-        key = tuple(vrs)
-        reader = self._readers.get(key)
-        if reader is None:
-            try:
-                reader = self._reader(vrs)
-            except KeyError:
-                return super().get_real(vrs)  # not a Real: pythonfmu's own error
-            if len(self._readers) < 64:
-                self._readers[key] = reader
-        read, outputs, derived = reader
-        if outputs and self._dirty:
-            self._refresh()
-        if derived and self._derived_dirty:
-            self._refresh_derived()
-        return read()
-
-    def _plan(self, vrs) -> tuple:
-        """(names, first fixed parameter or None, range checks [(position, name)], whether
-        parameters are among them) of an fmi2SetReal of these value references; CallError
-        for one that cannot be set at all (nothing is written then)."""
-        names, fixed, checks = [], None, []
-        for i, vr in enumerate(vrs):
-            var = self.vars.get(vr) if isinstance(vr, int) else None
-            if var is None:
-                raise CallError(f"valueReference {vr!r} is not a variable of "
-                                f"{self.modelName}")
-            if not isinstance(var, Real):
-                raise CallError(f"{var.name} (valueReference {vr}) is not a Real")
-            if var.causality == Fmi2Causality.output:
-                raise CallError(f"{var.name} (valueReference {vr}) is an output: "
-                                "outputs cannot be set")
-            names.append(var.name)
-            if var.causality == Fmi2Causality.parameter:
-                checks.append((i, var.name))
-                if fixed is None and var.variability == Fmi2Variability.fixed:
-                    fixed = var.name
-        return names, fixed, checks, bool(checks)
-
-    def set_real(self, vrs, values):
-        """Write every value or none (CallError/InputError name the first refused one)."""
-        if not self._writable:
-            raise self._refuse("fmi2SetReal")
-        if vrs == self._set_vrs:
-            names, fixed, checks, parameters = self._set_plan
-        else:
-            plan = self._plan(vrs)
-            self._set_vrs, self._set_plan = list(vrs), plan
-            names, fixed, checks, parameters = plan
-        if len(values) != len(names):
-            raise CallError(f"{len(values)} values for {len(names)} value references")
-        if fixed is not None and self._running:
-            raise CallError(f"{fixed} is a fixed parameter: it can be set only before "
-                            f"fmi2ExitInitializationMode (state {self._state})")
-        total = sum(values)
-        if total - total != 0.0:  # a NaN or inf among them (or an overflow of huge values)
-            for name, value in zip(names, values):
-                if not math.isfinite(value):
-                    raise InputError(f"{name}={value!r} is not a finite number")
-        if parameters:
-            for i, name in checks:
-                self._check_range(name, values[i])
-            if self._running:  # tunable parameters between steps: checked with the others
-                self.check_parameters(ChainMap(dict(zip(names, values)), self.__dict__))
-        # the C side passes Python floats; plain attributes, so the instance dict is updated
-        self.__dict__.update(zip(names, values))
-        self._dirty = self.inputs_changed = True
-        if parameters:
-            self.parameters_changed = True
-
-    # no Integer, Boolean or String variables: pythonfmu's errors, after the state check
-    def get_integer(self, vrs):
-        self.check_call("fmi2GetInteger")
-        return super().get_integer(vrs)
-
-    def get_boolean(self, vrs):
-        self.check_call("fmi2GetBoolean")
-        return super().get_boolean(vrs)
-
-    def get_string(self, vrs):
-        self.check_call("fmi2GetString")
-        return super().get_string(vrs)
-
-    def set_integer(self, vrs, values):
-        self.check_call("fmi2SetInteger")
-        return super().set_integer(vrs, values)
-
-    def set_boolean(self, vrs, values):
-        self.check_call("fmi2SetBoolean")
-        return super().set_boolean(vrs, values)
-
-    def set_string(self, vrs, values):
-        self.check_call("fmi2SetString")
-        return super().set_string(vrs, values)
-
-    def _refresh(self) -> None:
-        try:
-            outputs = self.compute_outputs()
-        except Exception as exc:  # noqa: BLE001 - no outputs for these values: say why
-            raise InputError(f"no outputs for the current values: {exc}") from None
-        self._outputs.update(outputs)
-        self._dirty = False
-        self._derived_dirty = True
-
-    def _refresh_derived(self) -> None:
-        try:
-            outputs = self.compute_derived_outputs()
-        except Exception as exc:  # noqa: BLE001
-            raise InputError(f"no outputs for the current values: {exc}") from None
-        self._outputs.update(outputs)
-        self._derived_dirty = False
-
-    def _output(self, name: str) -> float:
-        if self._dirty:
-            self._refresh()
-        if self._derived_dirty and name in self.derived_outputs:
-            self._refresh_derived()
-        return self._outputs[name]
-
     # ------------------------------------------------------------ model description
-    def to_xml(self, model_options: Dict[str, str] = dict()) -> Element:
+    def to_xml(self, model_options: Dict[str, str] = dict(), model_exchange: bool = True) -> Element:
         """pythonfmu's XML completed by ``model_description.complete`` (exact start values,
         ranges, units, output dependencies, InitialUnknowns, state capabilities, a GUID
-        derived from the bundled code)."""
+        derived from the bundled code; with ``model_exchange`` the ModelExchange element,
+        Derivatives and the event indicators)."""
         options = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True, **model_options}
         # pythonfmu reads each start value with get_real, which the state machine refuses
         # before initialization: read the attributes directly meanwhile
@@ -371,7 +228,7 @@ class ModelSlave(FmuStateMixin, Fmi2Slave):
             root = super().to_xml(options)
         finally:
             del self.get_real
-        return complete(self, root)
+        return complete(self, root, model_exchange)
 
     def dependencies(self) -> Dict[str, tuple]:
         """Output -> the inputs it depends on directly (direct feedthrough), in the
@@ -432,12 +289,14 @@ class ModelSlave(FmuStateMixin, Fmi2Slave):
                 self._check_range(name, self.__dict__[name])
             self.check_parameters(self.__dict__)
             self.start()
+            if self.interface == MODEL_EXCHANGE:
+                self.modes = self.choose_modes()
         except Exception as exc:  # noqa: BLE001 - any failure of the model's start
             self._failed = self._clean(f"initialization failed: {exc}")
             self._enter(ERROR)
             raise InitializationError(self._failed) from None
         self._time = self._start_time
-        self._enter(STEP_COMPLETE)
+        self._enter(EVENT_MODE if self.interface == MODEL_EXCHANGE else STEP_COMPLETE)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self._state != STEP_COMPLETE:
@@ -474,7 +333,7 @@ class ModelSlave(FmuStateMixin, Fmi2Slave):
         return True
 
     def terminate(self):
-        if self._state not in (STEP_COMPLETE, STEP_FAILED):
+        if self._state not in self._machine.allowed["fmi2Terminate"]:
             raise self._refuse("fmi2Terminate")
         self._enter(TERMINATED)
 

@@ -8,9 +8,15 @@ command and the engine; commands outside 0..1 saturate there, as a real
 throttle servo does. NaN and infinite values are refused by fmi2SetReal; a negative
 airspeed or an altitude outside -2..11 km makes fmi2GetReal of the outputs an error and
 fmi2DoStep return fmi2Discard, each with a message naming the input.
+
+Model Exchange: one continuous state, the throttle position (the output
+``throttle_position_norm``), with the actuator's clips (the command's 0..1 and the rate
+limit) held as modes between events; its four event indicators are the actuator's. The
+engine model sees the position clamped to 0..1 (a solver may overshoot it by round-off).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import fields
 
 from .. import actuators
@@ -19,6 +25,7 @@ from ..engines import EngineInputError, check_engine_altitude
 from ..integrator import advance
 from ..ports import ENGINE_INPUTS, ENGINE_OUTPUTS
 from .base import InputError, ModelSlave
+from .fmu_state import are_actuator_modes, is_number
 
 INPUT_STARTS = {"throttle_norm": 0.5, "airspeed_mps": 54.0, "altitude_m": 2438.0}
 # parameter ranges of the throttle actuator (docs/fmus.md)
@@ -39,6 +46,12 @@ class EngineSlave(ModelSlave):
     ordered_params: tuple = ()
     feedthrough = {name: ("airspeed_mps", "altitude_m") for name in
                    ("thrust_N", "power_available_W", "propeller_efficiency_norm")}
+    indicators = actuators.indicator_meanings("throttle", "throttle_norm", "throttle_position_norm",
+                                              "0", "1", "throttle_time_constant_s",
+                                              "throttle_rate_limit_per_s")
+    state_dependencies = {"thrust_N": ("throttle_position_norm",),
+                          "power_available_W": ("throttle_position_norm",),
+                          "throttle_position_norm": ("throttle_position_norm",)}
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -61,6 +74,7 @@ class EngineSlave(ModelSlave):
                        *STEP_RANGE_S)
         for name, doc in ENGINE_OUTPUTS:
             self.output(name, doc)
+        self.continuous_state("throttle_position_norm", 1.0, "Throttle actuator position")
         self._engine = None
         self._engine_key = None
         self._throttle = 0.5
@@ -100,8 +114,9 @@ class EngineSlave(ModelSlave):
     def compute_outputs(self):
         self._check()
         position = self.throttle_position()
+        clamped = 0.0 if position < 0.0 else 1.0 if position > 1.0 else position
         try:
-            out = self.engine().evaluate(position, self.airspeed_mps, self.altitude_m)
+            out = self.engine().evaluate(clamped, self.airspeed_mps, self.altitude_m)
         except EngineInputError as exc:
             raise InputError(str(exc)) from None
         return {"thrust_N": out.thrust_N, "power_available_W": out.power_available_W,
@@ -112,15 +127,57 @@ class EngineSlave(ModelSlave):
         self._throttle = min(max(self.throttle_start_norm, 0.0), 1.0)
         self.engine()
 
+    def _rhs(self):
+        """f(t, x) of the throttle position with the clips as they are (Co-Simulation)."""
+        act, command = self.actuator(), self.throttle_norm
+        return lambda t, x: act.derivative(x, command)
+
     def advance(self, current_time, step_size):
         self._check()
-        act, command = self.actuator(), self.throttle_norm
-        x = float(advance(lambda t, x: act.derivative(x, command), current_time, self._throttle,
-                          step_size, self.integration_step_s))
+        x = float(advance(self._rhs(), current_time, self._throttle, step_size,
+                          self.integration_step_s))
         self._throttle = 0.0 if x < 0.0 else 1.0 if x > 1.0 else x
 
     def internal_state(self):
         return {"throttle": self._throttle}
 
+    def check_internal_state(self, internal, variables) -> None:
+        value = internal.get("throttle") if isinstance(internal, dict) and set(internal) == {
+            "throttle"} else None
+        # Co-Simulation clamps the position to 0..1; a Model Exchange host may set any value
+        low, high = (0.0, 1.0) if self.interface == "coSimulation" else (-math.inf, math.inf)
+        if not (is_number(value) and low <= value <= high):
+            raise self._bad_state("internal", internal, '{"throttle": a finite number' + (
+                " in 0..1}" if low == 0.0 else "}"))
+
     def restore_internal_state(self, state):
         self._throttle = state["throttle"]
+
+    # ----------------------------------------------------------------- the model-side interface
+    def state_vector(self) -> list:
+        return [self.throttle_position()]
+
+    def set_state_vector(self, x: list) -> None:
+        self._throttle = x[0]
+
+    def derivatives(self, modes) -> list:
+        if modes is None:
+            return [self._rhs()(self._time, self.throttle_position())]
+        return actuators.rates((self.actuator(),), (self.throttle_position(),),
+                               (self.throttle_norm,), modes)
+
+    def choose_modes(self):
+        return tuple(actuators.modes((self.actuator(),), (self.throttle_position(),),
+                                     (self.throttle_norm,)))
+
+    def event_indicators(self, modes) -> list:
+        return actuators.indicators((self.actuator(),), (self.throttle_position(),),
+                                    (self.throttle_norm,), modes)
+
+    def check_modes(self, modes) -> None:
+        if not are_actuator_modes(modes, 1):
+            raise self._bad_state("modes", modes, "expected one pair of -1, 0 or 1 (the "
+                                  "throttle's position and rate limit)")
+
+    def derivative_dependencies(self) -> dict:
+        return {"throttle_position_norm": ("throttle_position_norm", "throttle_norm")}

@@ -2,8 +2,10 @@
 
 Exact start values (``repr``; pythonfmu writes 16 digits), parameter ranges
 (``min``/``max``), units from the names' SI suffixes and their UnitDefinitions,
-output dependencies (direct feedthrough) and InitialUnknowns, and a GUID derived
-from the bundled code (so a build is reproducible).
+output dependencies (direct feedthrough and the continuous states), the continuous
+states' ``derivative`` attributes and ``Derivatives``, complete InitialUnknowns, the
+``ModelExchange`` element and ``numberOfEventIndicators`` (when the binary offers Model
+Exchange), and a GUID derived from the bundled code (so a build is reproducible).
 """
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ from pythonfmu import Fmi2Causality
 UNIT_SUFFIXES = {
     "_mps": "m/s", "_m": "m", "_rad": "rad", "_radps": "rad/s", "_N": "N", "_W": "W",
     "_norm": "1", "_s": "s", "_kg": "kg", "_kgm2": "kg.m2", "_m2": "m2", "_per_s": "1/s",
+    "_rad_s": "rad.s", "_rad_s2": "rad.s2",
 }
 
 
@@ -23,7 +26,14 @@ BASE_UNITS = {  # FMI 2.0 BaseUnit exponents of each unit used
     "m/s": {"m": 1, "s": -1}, "m": {"m": 1}, "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1},
     "N": {"kg": 1, "m": 1, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3}, "1": {}, "s": {"s": 1},
     "kg": {"kg": 1}, "kg.m2": {"kg": 1, "m": 2}, "m2": {"m": 2}, "1/s": {"s": -1},
+    "m/s2": {"m": 1, "s": -2}, "rad/s2": {"rad": 1, "s": -2}, "rad.s": {"rad": 1, "s": 1},
+    "rad.s2": {"rad": 1, "s": 2},
 }
+# the Model Exchange capabilities (the CoSimulation element's come from pythonfmu's options)
+MODEL_EXCHANGE = {"needsExecutionTool": "false", "completedIntegratorStepNotNeeded": "true",
+                  "canBeInstantiatedOnlyOncePerProcess": "false",
+                  "canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
+                  "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"}
 
 
 def unit_of(name: str) -> str:
@@ -41,13 +51,14 @@ def number(x: float) -> str:
     return text[:-2] if text.endswith(".0") else text
 
 
-def complete(slave, root: Element) -> Element:
+def complete(slave, root: Element, model_exchange: bool = True) -> Element:
     """``root`` (pythonfmu's XML of ``slave``) with the additions above."""
     bundle = (__package__ or "components").split(".")[0]
     root.set("guid", "{%s}" % uuid.uuid5(uuid.NAMESPACE_URL, f"cruisefmu:{bundle}:{slave.modelName}"))
     variables = root.find("ModelVariables")
     index = {}
     used = set()
+    derivative_of = {s.derivative: s.name for s in slave.states}
     for i, sv in enumerate(variables, start=1):
         name = sv.get("name")
         index[name] = i
@@ -64,6 +75,8 @@ def complete(slave, root: Element) -> Element:
             attrs["max"] = number(high)
         if real.get("start") is not None:
             attrs["start"] = repr(float(getattr(slave, name)))
+        if name in derivative_of:
+            attrs["derivative"] = str(index[derivative_of[name]])
         real.attrib.clear()
         real.attrib.update(attrs)
     units = Element("UnitDefinitions")
@@ -71,21 +84,45 @@ def complete(slave, root: Element) -> Element:
         u = SubElement(units, "Unit", name=unit)
         if BASE_UNITS[unit]:
             SubElement(u, "BaseUnit", {k: str(v) for k, v in BASE_UNITS[unit].items()})
-    position = list(root).index(root.find("CoSimulation")) + 1
+    cosimulation = root.find("CoSimulation")
+    position = list(root).index(cosimulation) + 1
     root.insert(position, units)
-    structure = root.find("ModelStructure")
+    if model_exchange:  # before CoSimulation (the schema's order)
+        root.insert(position - 1, Element("ModelExchange", {
+            "modelIdentifier": cosimulation.get("modelIdentifier"), **MODEL_EXCHANGE}))
+        root.set("numberOfEventIndicators", str(len(slave.indicator_names)))
+    _structure(slave, root.find("ModelStructure"), index)
+    return root
+
+
+def _structure(slave, structure: Element, index: Dict[str, int]) -> None:
+    """Outputs (on inputs and states), Derivatives (on states and inputs) and the
+    InitialUnknowns: every output, state and derivative, on the inputs and all parameters."""
     for child in list(structure):
         structure.remove(child)
     outputs = SubElement(structure, "Outputs")
-    initial = SubElement(structure, "InitialUnknowns")
     parameters = [index[v.name] for v in slave.vars.values()
                   if v.causality == Fmi2Causality.parameter]
+    initial = {}
     for name, deps in slave.dependencies().items():
-        feed = sorted(index[d] for d in deps)
-        SubElement(outputs, "Unknown", _unknown(index[name], feed, kind=True))
+        states = slave.state_dependencies.get(name, ())
+        SubElement(outputs, "Unknown", _unknown(index[name], sorted(
+            index[d] for d in (*deps, *states)), kind=True))
         # in initialization mode an output may depend on every parameter too
-        SubElement(initial, "Unknown", _unknown(index[name], sorted(feed + parameters)))
-    return root
+        initial[index[name]] = sorted(index[d] for d in deps) + parameters
+    if slave.states:
+        derivatives = SubElement(structure, "Derivatives")
+        needs = slave.derivative_dependencies()
+        for state in slave.states:
+            deps = needs[state.name]
+            SubElement(derivatives, "Unknown", _unknown(index[state.derivative],
+                                                        sorted(index[d] for d in deps), kind=True))
+            inputs = [index[d] for d in deps if d not in {s.name for s in slave.states}]
+            initial[index[state.derivative]] = inputs + parameters
+            initial.setdefault(index[state.name], list(parameters))
+    unknowns = SubElement(structure, "InitialUnknowns")
+    for i in sorted(initial):
+        SubElement(unknowns, "Unknown", _unknown(i, sorted(set(initial[i]))))
 
 
 def _unknown(index: int, dependencies: list, kind: bool = False) -> Dict[str, str]:

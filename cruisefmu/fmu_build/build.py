@@ -23,10 +23,12 @@ What an FMU holds (``resources/``):
 
 Binary: the FMUs' linux64 library is cruisefmu's FMI 2.0 runtime
 (cruisefmu/native/), compiled here with the system C compiler against the
-official FMI 2.0 headers that fmpy ships and this interpreter's Python headers.
-Without a working C compiler the build says so in one line and ships
-pythonfmu's binary instead (the host must then be set up as ``cruisefmu env``
-prints; ``needsExecutionTool="true"``; no Python carried).
+official FMI 2.0 headers that fmpy ships and this interpreter's Python headers;
+each FMU then offers Co-Simulation and Model Exchange. Without a working C
+compiler the build says so in one line and ships pythonfmu's binary instead
+(the host must then be set up as ``cruisefmu env`` prints;
+``needsExecutionTool="true"``; no Python carried; Co-Simulation only: the
+model description declares no ModelExchange).
 
 The zip is written with fixed timestamps and sorted entries, so builds are
 identical apart from ``generationDateAndTime``.
@@ -309,7 +311,7 @@ def _model_description(stage: Path, module: str, cls: str, native: bool) -> byte
                                                                resources=str(stage))
     finally:
         sys.path.remove(str(stage))
-    xml = slave.to_xml()
+    xml = slave.to_xml(model_exchange=native)  # pythonfmu's binary has Co-Simulation only
     xml.find("CoSimulation").set("needsExecutionTool", "false" if native else "true")
     return parseString(ET.tostring(xml, "UTF-8")).toprettyxml(encoding="UTF-8")
 

@@ -56,6 +56,25 @@ for module, cls in ENTRIES:
     attempt("_set_fmu_state", attempt("_fmu_state_from_bytes", data))
     attempt("do_step", 0.01, 0.01)
     attempt("terminate")
+    try:  # the same slave as Model Exchange (``attempt`` calls the global s)
+        s = slave_cls(instance_name="collect", resources=STAGE[0], visible=False,
+                      fmu_type="modelExchange")
+    except Exception:
+        continue
+    for name, *args in (("setup_experiment", 0.0, None, None), ("enter_initialization_mode",),
+                        ("exit_initialization_mode",), ("new_discrete_states",),
+                        ("enter_continuous_time_mode",), ("set_time", 0.01)):
+        attempt(name, *args)
+    n = len(getattr(s, "states", ()))
+    for name in ("get_continuous_states", "get_derivatives", "get_nominals_of_continuous_states"):
+        attempt(name, n)
+    attempt("set_continuous_states", attempt("get_continuous_states", n) or [])
+    attempt("get_event_indicators", len(getattr(s, "indicator_names", ())))
+    attempt("completed_integrator_step", True)
+    attempt("_set_fmu_state", attempt("_fmu_state_from_bytes",
+                                      attempt("_fmu_state_to_bytes", attempt("_get_fmu_state"))))
+    attempt("enter_event_mode")
+    attempt("terminate")
 for name in ("encodings.utf_8", "encodings.aliases", "encodings.latin_1", "encodings.ascii",
              "warnings"):
     __import__(name)

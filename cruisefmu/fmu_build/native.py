@@ -14,7 +14,8 @@ import sysconfig
 from pathlib import Path
 
 NATIVE_DIR = Path(__file__).resolve().parents[1] / "native"
-NATIVE_SOURCES = ("embed.c", "start.c", "live.c", "fmi2.c")  # with runtime.h
+NATIVE_SOURCES = ("embed.c", "start.c", "live.c", "slave.c", "instance.c", "fmu_state.c", "fmi2.c",
+                  "fmi2_cs.c", "fmi2_me.c")  # with runtime.h
 
 
 # ---------------------------------------------------------------- the native runtime

@@ -1,11 +1,24 @@
-/* cruisefmu's FMI 2.0 runtime: the internal header shared by its three files.
+/* cruisefmu's FMI runtime: the internal header shared by its files.
  *
- *   embed.c  finding, joining or starting CPython; the process-wide start lock
- *   start.c  starting the CPython the FMU carries (the only file that uses the
- *            version-specific PyConfig API; the carried Python is the build's)
- *   fmi2.c   the FMI 2.0 Co-Simulation functions, calling the pythonfmu slave
+ *   embed.c       finding, joining or starting CPython; the process-wide start lock
+ *   start.c       starting the CPython the FMU carries (the only file that uses the
+ *                 version-specific PyConfig API; the carried Python is the build's)
+ *   live.c        the instances this copy made and has not freed
+ *   slave.c       calling the slave: logging, exceptions to statuses, the GIL, values
+ *   instance.c    an instance's life: the resources, the slave object, reset, free
+ *   fmu_state.c   FMU states and their serialization
+ *   fmi2.c        FMI 2.0: the common functions (instance, initialization, variables,
+ *                 FMU state)
+ *   fmi2_cs.c     FMI 2.0 Co-Simulation: fmi2DoStep and the status inquiries
+ *   fmi2_me.c     FMI 2.0 Model Exchange: states, derivatives, event indicators, modes
  *
- * embed.c and fmi2.c are compiled against the stable ABI of CPython 3.9
+ * slave.c, instance.c and fmu_state.c know no FMI version: they work on an Instance,
+ * return cf_status (the numbers of fmi2Status and fmi3Status alike) and reach the host's
+ * logger through in->log, which the API's file sets. An fmi3.c beside fmi2.c would
+ * call them as fmi2*.c do (one slave method per FMI function; docs/fmus.md, "The
+ * model-side interface").
+ *
+ * All but start.c are compiled against the stable ABI of CPython 3.9
  * (Py_LIMITED_API 0x03090000, set here), so one binary joins any interpreter
  * from 3.9 on that is already in the process. Every C-API function is called
  * through a pointer looked up with dlsym (the library links only libc): Python.h
@@ -23,7 +36,6 @@
 #include <limits.h>
 #include <stddef.h>
 
-#include "fmi2Functions.h"
 
 
 /* ------------------------------------------------------------------ the C-API used */
@@ -129,5 +141,111 @@ int cf_live(const void *p);
 void cf_copy(char *dst, size_t size, const char *src);
 int cf_is_file(const char *path);
 int cf_is_dir(const char *path);
+
+/* ------------------------------------------------------------------ an instance (instance.c) */
+/* the status of a call: the values of fmi2Status and of fmi3Status */
+typedef enum { CF_OK = 0, CF_WARNING = 1, CF_DISCARD = 2, CF_ERROR = 3, CF_FATAL = 4 } cf_status;
+
+typedef struct Instance Instance;
+/* the host's logger, as the API's file calls it (text: one line, not a format) */
+typedef void (*cf_logger)(const Instance *in, cf_status status, const char *category,
+                          const char *text);
+
+struct Instance {
+    char *name, *resources;
+    const char *interface;                /* "coSimulation" or "modelExchange": the slave's fmu_type */
+    cf_logger log;                        /* set by the API's file */
+    void *host;                           /* the API's copy of the host's callbacks (malloc'd) */
+    int logging_on, visible;
+    char **categories;
+    size_t n_categories;
+    Record rec;
+    PyObject *cls, *slave, *queue, *get_real, *set_real, *do_step, *check_call;
+    PyObject *strings;                    /* the bytes behind the pointers a string getter returned */
+    double last_successful_time;          /* Co-Simulation bookkeeping (fmi2_cs.c) */
+    cf_status last_step_status;
+    int wants_to_terminate;
+};
+
+/* A new instance whose slave is made (fmu_type `interface`) and registered live, or NULL
+ * with err set (one line). `host` becomes the instance's: freed with it, or at once when
+ * this fails. */
+Instance *cf_instance_new(const char *name, const char *interface, const char *resource_uri,
+                          const char *guid, cf_logger log, void *host, int visible,
+                          int logging_on, char *err, size_t errsize);
+Instance *cf_live_instance(void *c);          /* c if this copy made it and has not freed it */
+void cf_instance_free(Instance *in);          /* unregistered, its slave dropped, freed */
+cf_status cf_instance_reset(Instance *in, const char *call_name); /* a fresh slave */
+/* the logging switch and categories; CF_ERROR out of memory (nothing changed) */
+cf_status cf_set_logging(Instance *in, int logging_on, size_t n, const char *const categories[]);
+
+/* ------------------------------------------------------------------ calling the slave (slave.c) */
+const char *cf_category_of(cf_status s);
+/* to the host's logger if the category is on (errors always), printf-formatted */
+__attribute__((format(printf, 4, 5)))
+void cf_log(const Instance *in, cf_status status, const char *category, const char *fmt, ...);
+void cf_decref(PyObject *o);
+PyObject *cf_call(PyObject *f, PyObject *a, PyObject *b); /* f(a) or f(a, b); b may be NULL */
+int cf_utf8_of(PyObject *str, char *dst, size_t size);   /* 0, or -1 with an exception */
+cf_status cf_take_exception(char *dst, size_t size);     /* the pending one, cleared */
+void cf_drain_log(Instance *in);                          /* the slave's queued messages */
+cf_status cf_failed(Instance *in, const char *call_name); /* after a failed call: logged */
+cf_status cf_null_argument(Instance *in, const char *call_name, const char *what);
+/* the GIL for a call on the slave: 0, or -1 (logged) when the instance has no slave */
+int cf_enter(Instance *in, PyGILState_STATE *gil);
+cf_status cf_leave(Instance *in, PyGILState_STATE gil, cf_status s);
+cf_status cf_check(Instance *in, const char *call_name);   /* slave.check_call, with the GIL */
+cf_status cf_checked(Instance *in, const char *call_name); /* the same, taking the GIL */
+/* a call this FMU does not provide: check_call first, then `status` with `why` logged */
+cf_status cf_unsupported(Instance *in, const char *call_name, cf_status status, const char *why);
+/* slave.method(a, b, c) (NULL-terminated; with the GIL), its result dropped */
+cf_status cf_call_method(Instance *in, const char *call_name, const char *method, PyObject *a,
+                         PyObject *b, PyObject *c);
+/* slave.method() with the GIL taken and released */
+cf_status cf_plain_call(Instance *in, const char *call_name, const char *method);
+/* slave.method(n) -> n floats into out; slave.method([x...]): both take the GIL */
+cf_status cf_get_reals(Instance *in, const char *call_name, const char *method, double out[],
+                       size_t n);
+cf_status cf_set_reals(Instance *in, const char *call_name, const char *method, const double x[],
+                       size_t n);
+/* slave.method(x) with a float, taking the GIL */
+cf_status cf_call_real(Instance *in, const char *call_name, const char *method, double x);
+/* slave.method(flag as a bool, or no argument for flag -1) -> a tuple whose items go, per
+ * letter of `kinds`, into the next pointer: 'b' an int (truth), 'd' a double. Takes the GIL. */
+cf_status cf_call_results(Instance *in, const char *call_name, const char *method, int flag,
+                          const char *kinds, ...);
+
+/* values: C arrays of the FMI types (FMI 2.0's; FMI 3.0's Float64, Int32 and value
+ * references have the same C types) to and from Python */
+typedef PyObject *(*cf_to_python)(const void *values, size_t i);
+typedef int (*cf_from_python)(PyObject *item, void *out, size_t i);
+PyObject *cf_from_vr(const void *v, size_t i);      /* unsigned int */
+PyObject *cf_from_real(const void *v, size_t i);    /* double */
+PyObject *cf_from_integer(const void *v, size_t i); /* int */
+PyObject *cf_from_boolean(const void *v, size_t i); /* int, 0 false */
+PyObject *cf_from_string(const void *v, size_t i);  /* const char *, NULL as "" */
+int cf_to_real(PyObject *item, void *out, size_t i);
+int cf_to_integer(PyObject *item, void *out, size_t i);
+int cf_to_boolean(PyObject *item, void *out, size_t i);
+PyObject *cf_value_list(const void *values, size_t n, cf_to_python convert); /* new list or NULL */
+/* get_<kind>(vrs) into out / set_<kind>(vrs, values), with the GIL; cached: the bound
+ * method if the instance keeps it, else NULL and the name looked up */
+cf_status cf_get_values(Instance *in, const char *call_name, PyObject *cached, const char *name,
+                        const unsigned int vr[], size_t nvr, void *out, cf_from_python convert);
+cf_status cf_set_values(Instance *in, const char *call_name, PyObject *cached, const char *name,
+                        const unsigned int vr[], size_t nvr, const void *values,
+                        cf_to_python convert);
+
+/* ------------------------------------------------------------------ FMU states (fmu_state.c) */
+/* An FMU state is an opaque pointer to the runtime's State; a state passed in to be
+ * written is overwritten (FMI 2.0, 2.1.8). Each takes the GIL and asks check_call. */
+cf_status cf_get_state(Instance *in, const char *call_name, void **state);
+cf_status cf_set_state(Instance *in, const char *call_name, void *state);
+cf_status cf_free_state(Instance *in, const char *call_name, void **state);
+cf_status cf_state_size(Instance *in, const char *call_name, void *state, size_t *size);
+cf_status cf_serialize_state(Instance *in, const char *call_name, void *state, char *out,
+                             size_t size);
+cf_status cf_deserialize_state(Instance *in, const char *call_name, const char *data, size_t size,
+                               void **state);
 
 #endif

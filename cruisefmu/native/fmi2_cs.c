@@ -1,0 +1,150 @@
+/* cruisefmu runtime: the FMI 2.0 Co-Simulation functions (see runtime.h and fmi2.c).
+ *
+ * fmi2DoStep calls slave.do_step(t, h): True is fmi2OK, False a step the model refused and
+ * logged (fmi2Discard; fmi2Terminated when the slave's `terminated` says it ended the
+ * simulation), an exception the rule of slave.c. Steps are synchronous: the status
+ * inquiries answer from the runtime's bookkeeping of the last step (last successful time,
+ * last status, terminated), which a failed call leaves as it was; they, cancel and the
+ * input and output derivatives ask slave.check_call first, so an instance of Model Exchange
+ * refuses them too.
+ */
+#include "runtime.h"
+
+#include "fmi2Functions.h"
+
+static fmi2Status unsupported(fmi2Component c, const char *call_name, const char *why)
+{
+    Instance *in = cf_live_instance(c);
+    return in ? (fmi2Status)cf_unsupported(in, call_name, CF_ERROR, why) : fmi2Error;
+}
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[])
+{
+    (void)vr, (void)nvr, (void)order, (void)value;
+    return unsupported(c, "fmi2SetRealInputDerivatives", "not supported (canInterpolateInputs is false)");
+}
+
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                        const fmi2Integer order[], fmi2Real value[])
+{
+    (void)vr, (void)nvr, (void)order, (void)value;
+    return unsupported(c, "fmi2GetRealOutputDerivatives", "not supported (maxOutputDerivativeOrder is 0)");
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                      fmi2Real communicationStepSize, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    (void)noSetFMUStatePriorToCurrentPoint;
+    Instance *in = cf_live_instance(c);
+    PyGILState_STATE gil;
+    if (!in || cf_enter(in, &gil) != 0)
+        return fmi2Error;
+    cf_status s;
+    PyObject *t = py.Float_FromDouble(currentCommunicationPoint);
+    PyObject *h = py.Float_FromDouble(communicationStepSize);
+    PyObject *r = t && h ? cf_call(in->do_step, t, h) : NULL;
+    cf_decref(t);
+    cf_decref(h);
+    int ok = r ? py.Object_IsTrue(r) : -1;
+    cf_decref(r);
+    if (ok < 0) { /* an exception: the bookkeeping stays as it was */
+        s = cf_failed(in, "fmi2DoStep");
+    } else if (ok) {
+        s = CF_OK;
+        in->last_successful_time = currentCommunicationPoint + communicationStepSize;
+        in->wants_to_terminate = 0;
+        in->last_step_status = s;
+    } else { /* the model refused the step and logged why; its state is where it was */
+        s = CF_DISCARD;
+        in->last_successful_time = currentCommunicationPoint;
+        /* FMI 2.0 4.2.3: fmi2Terminated true only when the model ends the simulation (its
+         * `terminated` attribute, e.g. ground contact); a refused input is a plain discard */
+        PyObject *flag = py.Object_GetAttrString(in->slave, "terminated");
+        int terminated = flag ? py.Object_IsTrue(flag) : 0;
+        cf_decref(flag);
+        if (!flag || terminated < 0)
+            py.Err_Clear();
+        in->wants_to_terminate = terminated > 0;
+        in->last_step_status = s;
+    }
+    return (fmi2Status)cf_leave(in, gil, s);
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    return unsupported(c, "fmi2CancelStep", "no step is pending (steps are synchronous)");
+}
+
+/* fmi2Get*Status: check_call, then the one kind each answers (1), or not (0: fmi2Discard);
+ * the instance when the caller fills in the answer, else NULL with *status */
+static Instance *status_call(fmi2Component c, const char *call_name, const void *value, int answers,
+                             const char *why, fmi2Status *status)
+{
+    Instance *in = cf_live_instance(c);
+    *status = fmi2Error;
+    if (!in)
+        return NULL;
+    if (!value) {
+        *status = (fmi2Status)cf_null_argument(in, call_name, "value");
+        return NULL;
+    }
+    *status = (fmi2Status)cf_checked(in, call_name);
+    if (*status > fmi2Warning)
+        return NULL;
+    if (answers)
+        return in;
+    cf_log(in, CF_DISCARD, "logStatusDiscard", "%s: %s: %s", in->name, call_name, why);
+    *status = fmi2Discard;
+    return NULL;
+}
+
+/* steps never pend: the status of the last one */
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
+{
+    fmi2Status r;
+    Instance *in = status_call(c, "fmi2GetStatus", value, s == fmi2DoStepStatus,
+                               "only fmi2DoStepStatus is available", &r);
+    if (in)
+        *value = (fmi2Status)in->last_step_status;
+    return r;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+{
+    fmi2Status r;
+    Instance *in = status_call(c, "fmi2GetRealStatus", value, s == fmi2LastSuccessfulTime,
+                               "only fmi2LastSuccessfulTime is available", &r);
+    if (in)
+        *value = in->last_successful_time;
+    return r;
+}
+
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
+{
+    (void)s;
+    fmi2Status r;
+    status_call(c, "fmi2GetIntegerStatus", value, 0, "FMI 2.0 defines no integer status", &r);
+    return r;
+}
+
+/* true after a step the model refused because it ended the simulation */
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    fmi2Status r;
+    Instance *in = status_call(c, "fmi2GetBooleanStatus", value, s == fmi2Terminated,
+                               "only fmi2Terminated is available", &r);
+    if (in)
+        *value = in->wants_to_terminate;
+    return r;
+}
+
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
+{
+    fmi2Status r;
+    Instance *in = status_call(c, "fmi2GetStringStatus", value, s == fmi2PendingStatus,
+                               "only fmi2PendingStatus is available", &r);
+    if (in)
+        *value = "no step pending (steps are synchronous)";
+    return r;
+}
