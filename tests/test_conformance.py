@@ -29,71 +29,27 @@ from __future__ import annotations
 import math
 import shutil
 import subprocess
-import zipfile
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
-from fmpy import read_model_description
-from fmpy.fmi1 import FMICallException, calloc, free
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2DoStepStatus,
-                       fmi2LastSuccessfulTime, fmi2Terminated)
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave, fmi2DoStepStatus, fmi2LastSuccessfulTime, fmi2Terminated
 
+from helpers.conformance import (CALLBACKS as _CALLBACKS, DISCARD, ERROR, LOG as _LOG, OK, Event,
+                                 Model, clean as _clean, compile_host, errors as _errors,
+                                 load_model as _model, parse as _parse, refused as _refused,
+                                 run_case as _run_case)
 from helpers.hidden_python import CLEAN_ENV
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
 
-SOURCE = Path(__file__).with_name("c_host") / "conformance_host.c"
 MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
 DRIVERS = ("c", "fmpy")
-OK, DISCARD, ERROR = 0, 2, 3
 H = 0.05  # communication step of the cases
 BAD_VR = 9999
 
 
 # ------------------------------------------------------------------------- the FMUs
-@dataclass
-class Model:
-    """What the cases need of one FMU's modelDescription.xml."""
-    name: str
-    folder: Path
-    guid: str
-    vr: dict
-    starts: dict          # name -> the start attribute's text
-    ranges: dict          # parameter -> (min text or None, max text or None)
-    inputs: list
-    outputs: list
-    fixed: list
-    tunable: list
-    units: dict = field(default_factory=dict)
-
-
-def _model(name: str, fmu: Path, folder: Path) -> Model:
-    with zipfile.ZipFile(fmu) as z:
-        z.extractall(folder)
-    for so in folder.glob("binaries/*/*"):
-        so.chmod(0o755)
-    md = read_model_description(str(fmu))
-    import xml.etree.ElementTree as ET
-    root = ET.parse(folder / "modelDescription.xml").getroot()
-    starts, ranges, units = {}, {}, {}
-    for sv in root.iter("ScalarVariable"):
-        real = sv.find("Real")
-        if real.get("start") is not None:
-            starts[sv.get("name")] = real.get("start")
-        if sv.get("causality") == "parameter":
-            ranges[sv.get("name")] = (real.get("min"), real.get("max"))
-        units[sv.get("name")] = real.get("unit")
-    by = {v.name: v for v in md.modelVariables}
-    return Model(name, folder, md.guid, {n: v.valueReference for n, v in by.items()}, starts, ranges,
-                 [n for n, v in by.items() if v.causality == "input"],
-                 [n for n, v in by.items() if v.causality == "output"],
-                 [n for n, v in by.items() if v.causality == "parameter" and v.variability == "fixed"],
-                 [n for n, v in by.items() if v.causality == "parameter" and v.variability == "tunable"],
-                 units)
-
-
 @pytest.fixture(scope="module")
 def models(fmu_dir, tmp_path_factory) -> dict:
     root = tmp_path_factory.mktemp("conformance fmus")  # a space: the URI needs %20
@@ -294,33 +250,6 @@ CASES = {name[5:]: fn for name, fn in globals().items() if name.startswith("case
 
 
 # ------------------------------------------------------------------------- the drivers
-@dataclass
-class Event:
-    call: str
-    status: object          # int, or "ok"/"null"/"done" for instantiate and free
-    values: list | None
-    logs: list              # (status, category, message) logged during the call
-
-
-def _parse(stdout: str) -> dict[str, list[Event]]:
-    cases: dict[str, list[Event]] = {}
-    current, logs = None, []
-    for line in stdout.splitlines():
-        if line.startswith("case "):
-            current = cases.setdefault(line[5:], [])
-        elif line.startswith("log "):
-            status, category, message = line[4:].split(" ", 2)
-            logs.append((int(status), category, message))
-        elif line.startswith("= "):
-            call, status = line[2:].split(" ")
-            current.append(Event(call, int(status) if status.lstrip("-").isdigit() else status,
-                                 None, logs))
-            logs = []
-        elif line.startswith("values"):
-            current[-1].values = [float(x) for x in line.split()[1:]]
-    return cases
-
-
 def _script(m: Model) -> str:
     lines = []
     for name, build in CASES.items():
@@ -332,11 +261,8 @@ def _script(m: Model) -> str:
 
 @pytest.fixture(scope="module")
 def host(tmp_path_factory) -> Path:
-    exe = tmp_path_factory.mktemp("conformance_host") / "conformance_host"
-    res = subprocess.run(["gcc", "-std=c11", "-Wall", "-Wextra", "-Werror", "-O1", "-o", str(exe),
-                          str(SOURCE), "-ldl"], capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr
-    return exe
+    return compile_host(tmp_path_factory.mktemp("conformance_host") / "conformance_host")
+
 
 
 def _run_c(host: Path, models: dict, tmp_path_factory) -> dict:
@@ -354,15 +280,6 @@ def _run_c(host: Path, models: dict, tmp_path_factory) -> dict:
         assert list(cwd.iterdir()) == []   # nothing written to the working directory
         out[name] = _parse(stdout)
     return out
-
-
-_LOG: list = []
-_LOGGER = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: _LOG.append(
-    (int(status), (cat or b"").decode(), (msg or b"").decode())))
-_CALLBACKS = fmi2CallbackFunctions()
-_CALLBACKS.logger = _LOGGER
-_CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-_CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
 
 
 def _run_fmpy(m: Model) -> dict:
@@ -427,26 +344,6 @@ def results(host, models, tmp_path_factory) -> dict:
     """driver -> model -> case -> [Event]."""
     return {"c": _run_c(host, models, tmp_path_factory),
             "fmpy": {name: _run_fmpy(m) for name, m in models.items()}}
-
-
-def _errors(event: Event) -> list[str]:
-    return [msg for status, _, msg in event.logs if status == ERROR]
-
-
-def _refused(event: Event, *texts: str) -> str:
-    """The one error message of a call that returned fmi2Error; it holds every text."""
-    assert event.status == ERROR, event
-    errors = _errors(event)
-    assert len(errors) == 1, event
-    for text in texts:
-        assert text in errors[0], (text, errors[0])
-    assert "\n" not in errors[0] and "Traceback" not in errors[0]
-    return errors[0]
-
-
-def _clean(event: Event):
-    assert event.status in (OK, "ok", "done"), event
-    assert not _errors(event), event
 
 
 # ------------------------------------------------------------------------- the tests
@@ -690,15 +587,6 @@ def test_brake_power_reads_back_exactly_from_the_xml(models):
 
 
 # ------------------------------------------------------------------ calls answered in C
-def _run_case(host: Path, m: Model, name: str, lines: list[str], cwd: Path) -> list:
-    """One case of script lines in the C host, alone (empty environment): its events. The
-    host must reach the script's end."""
-    script = "\n".join([f"case {name}", *lines]) + "\n"
-    res = subprocess.run([str(host), str(m.folder), m.name, m.guid], input=script,
-                         capture_output=True, text=True, env=CLEAN_ENV, cwd=cwd, timeout=120)
-    assert res.returncode == 0, res.stderr[-2000:]
-    return _parse(res.stdout)[name]
-
 
 def case_status_in_wrong_state(m: Model) -> list[str]:
     return ["instantiate", "status", "realstatus", "boolstatus", "setup 0", "enter", "status",

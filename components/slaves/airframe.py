@@ -246,7 +246,7 @@ class Airframe(ModelSlave):
 
     def _contact_message(self, x: list, t_contact: float) -> str:
         vt = af.velocity_angles(x)[0]
-        sink = -math.sin(af.flight_path_angle(x)) * vt
+        sink = -math.sin(af.flight_path_angle(x)) * vt + 0.0  # no -0
         return (f"ground contact at t={t_contact:.6g} s (ground_altitude_m="
                 f"{self.ground_altitude_m:g} m, sink rate {sink:.3g} m/s, airspeed {vt:.3g} m/s)")
 

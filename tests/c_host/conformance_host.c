@@ -24,6 +24,21 @@
  *                                              fmi2GetBooleanStatus(fmi2Terminated)
  *   debug 0|1                 fmi2SetDebugLogging without categories
  *
+ * Model Exchange:
+ *   instantiate_me [NAME]     fmi2Instantiate, Model Exchange, logging on
+ *   settime T                 fmi2SetTime
+ *   setx V ...                fmi2SetContinuousStates of the values (nx = their number)
+ *   getx N | getdx N | nominals N | indicators N [null]
+ *                             fmi2GetContinuousStates / fmi2GetDerivatives /
+ *                             fmi2GetNominalsOfContinuousStates / fmi2GetEventIndicators of N
+ *                             values (with null: a NULL array)
+ *   eventmode | ctmode        fmi2EnterEventMode / fmi2EnterContinuousTimeMode
+ *   newdiscrete               fmi2NewDiscreteStates; values: newDiscreteStatesNeeded
+ *                             terminateSimulation nominalsOfContinuousStatesChanged
+ *                             valuesOfContinuousStatesChanged nextEventTimeDefined nextEventTime
+ *   completed                 fmi2CompletedIntegratorStep(fmi2True); values: enterEventMode
+ *                             terminateSimulation
+ *
  * Output, one line each: "log STATUS CATEGORY MESSAGE" for a logger call (during the call
  * that follows), "= CALL STATUS" after each call, then "values V ..." (%.17g, exact round
  * trip) for a getter that returned fmi2OK or fmi2Warning. Exit status 0 when the script
@@ -47,6 +62,11 @@ typedef unsigned int fmi2ValueReference;
 typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
 typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
 typedef enum { fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated } fmi2StatusKind;
+typedef struct {
+    fmi2Boolean newDiscreteStatesNeeded, terminateSimulation, nominalsOfContinuousStatesChanged,
+        valuesOfContinuousStatesChanged, nextEventTimeDefined;
+    fmi2Real nextEventTime;
+} fmi2EventInfo;
 
 typedef struct {
     void (*logger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
@@ -108,6 +128,11 @@ typedef fmi2Status (*GetStatus)(fmi2Component, const fmi2StatusKind, fmi2Status 
 typedef fmi2Status (*GetRealStatus)(fmi2Component, const fmi2StatusKind, fmi2Real *);
 typedef fmi2Status (*GetBooleanStatus)(fmi2Component, const fmi2StatusKind, fmi2Boolean *);
 typedef fmi2Status (*DebugLogging)(fmi2Component, fmi2Boolean, size_t, const fmi2String[]);
+typedef fmi2Status (*SetTime)(fmi2Component, fmi2Real);
+typedef fmi2Status (*RealArray)(fmi2Component, fmi2Real[], size_t);
+typedef fmi2Status (*SetStates)(fmi2Component, const fmi2Real[], size_t);
+typedef fmi2Status (*NewDiscreteStates)(fmi2Component, fmi2EventInfo *);
+typedef fmi2Status (*CompletedStep)(fmi2Component, fmi2Boolean, fmi2Boolean *, fmi2Boolean *);
 
 static void done(const char *call, fmi2Status s)
 {
@@ -157,6 +182,30 @@ static double number(char **tok, int n, int i, int line)
     if (i >= n)
         bad_script(line, "a number is missing");
     return strtod(tok[i], NULL);
+}
+
+static void print_values(fmi2Status s, const fmi2Real value[], size_t k)
+{
+    if (s > fmi2Warning)
+        return;
+    printf("values");
+    for (size_t i = 0; i < k; i++)
+        printf(" %.17g", value[i]);
+    printf("\n");
+}
+
+/* getx | getdx | nominals | indicators N [null]: one array getter of Model Exchange */
+static void real_array(const char *call, RealArray f, fmi2Component c, char **tok, int n, int line,
+                       fmi2Real value[])
+{
+    size_t k = (size_t)number(tok, n, 0, line);
+    if (k > MAX_VARS)
+        bad_script(line, "too many values");
+    for (size_t i = 0; i < k; i++)
+        value[i] = -12345.0;
+    fmi2Status s = f(c, n > 1 && !strcmp(tok[1], "null") ? NULL : value, k);
+    done(call, s);
+    print_values(s, value, k);
 }
 
 int main(int argc, char **argv)
@@ -241,12 +290,7 @@ int main(int argc, char **argv)
                 value[i] = -12345.0; /* what an untouched value would show */
             fmi2Status s = FN(GetReal, fmi2GetReal)(c, vr, k, value);
             done("fmi2GetReal", s);
-            if (s <= fmi2Warning) {
-                printf("values");
-                for (size_t i = 0; i < k; i++)
-                    printf(" %.17g", value[i]);
-                printf("\n");
-            }
+            print_values(s, value, k);
         } else if (!strcmp(cmd, "setint")) {
             size_t k = pairs(arg, nargs, vr, value, line);
             for (size_t i = 0; i < k; i++)
@@ -298,6 +342,50 @@ int main(int argc, char **argv)
             done("fmi2GetBooleanStatus", s);
             if (s <= fmi2Warning)
                 printf("values %d\n", (int)v);
+        } else if (!strcmp(cmd, "instantiate_me")) {
+            c = FN(Instantiate, fmi2Instantiate)(nargs ? arg[0] : "host", fmi2ModelExchange, guid,
+                                                 uri, &callbacks, 0, 1);
+            printf("= fmi2Instantiate %s\n", c ? "ok" : "null");
+        } else if (!strcmp(cmd, "settime")) {
+            done("fmi2SetTime", FN(SetTime, fmi2SetTime)(c, number(arg, nargs, 0, line)));
+        } else if (!strcmp(cmd, "setx")) {
+            if (nargs > MAX_VARS)
+                bad_script(line, "too many values");
+            for (int i = 0; i < nargs; i++)
+                value[i] = strtod(arg[i], NULL);
+            done("fmi2SetContinuousStates",
+                 FN(SetStates, fmi2SetContinuousStates)(c, value, (size_t)nargs));
+        } else if (!strcmp(cmd, "getx")) {
+            real_array("fmi2GetContinuousStates", FN(RealArray, fmi2GetContinuousStates), c, arg,
+                       nargs, line, value);
+        } else if (!strcmp(cmd, "getdx")) {
+            real_array("fmi2GetDerivatives", FN(RealArray, fmi2GetDerivatives), c, arg, nargs, line,
+                       value);
+        } else if (!strcmp(cmd, "nominals")) {
+            real_array("fmi2GetNominalsOfContinuousStates",
+                       FN(RealArray, fmi2GetNominalsOfContinuousStates), c, arg, nargs, line, value);
+        } else if (!strcmp(cmd, "indicators")) {
+            real_array("fmi2GetEventIndicators", FN(RealArray, fmi2GetEventIndicators), c, arg,
+                       nargs, line, value);
+        } else if (!strcmp(cmd, "eventmode")) {
+            done("fmi2EnterEventMode", FN(Call, fmi2EnterEventMode)(c));
+        } else if (!strcmp(cmd, "ctmode")) {
+            done("fmi2EnterContinuousTimeMode", FN(Call, fmi2EnterContinuousTimeMode)(c));
+        } else if (!strcmp(cmd, "newdiscrete")) {
+            fmi2EventInfo info = {9, 9, 9, 9, 9, -12345.0};
+            fmi2Status s = FN(NewDiscreteStates, fmi2NewDiscreteStates)(c, &info);
+            done("fmi2NewDiscreteStates", s);
+            if (s <= fmi2Warning)
+                printf("values %d %d %d %d %d %.17g\n", info.newDiscreteStatesNeeded,
+                       info.terminateSimulation, info.nominalsOfContinuousStatesChanged,
+                       info.valuesOfContinuousStatesChanged, info.nextEventTimeDefined,
+                       info.nextEventTime);
+        } else if (!strcmp(cmd, "completed")) {
+            fmi2Boolean enter = 9, terminate = 9;
+            fmi2Status s = FN(CompletedStep, fmi2CompletedIntegratorStep)(c, 1, &enter, &terminate);
+            done("fmi2CompletedIntegratorStep", s);
+            if (s <= fmi2Warning)
+                printf("values %d %d\n", enter, terminate);
         } else if (!strcmp(cmd, "debug")) {
             done("fmi2SetDebugLogging", FN(DebugLogging, fmi2SetDebugLogging)(
                 c, nargs && atoi(arg[0]), 0, NULL));

@@ -1,0 +1,138 @@
+"""What the conformance tests of both interfaces share (tests/test_conformance.py for
+Co-Simulation, tests/test_conformance_me.py for Model Exchange): the FMU as the cases see it
+(``Model``), the C host's output parsed into ``Event``s, the host compiled, a case run in it
+alone with an empty environment, fmpy's logger, and the checks of a refused or clean call."""
+from __future__ import annotations
+
+import subprocess
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fmpy import read_model_description
+from fmpy.fmi1 import calloc, free
+from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+from .hidden_python import CLEAN_ENV
+
+SOURCE = Path(__file__).resolve().parents[1] / "c_host" / "conformance_host.c"
+OK, DISCARD, ERROR = 0, 2, 3
+
+
+@dataclass
+class Model:
+    """What the cases need of one FMU's modelDescription.xml."""
+    name: str
+    folder: Path
+    guid: str
+    vr: dict
+    starts: dict          # name -> the start attribute's text
+    ranges: dict          # parameter -> (min text or None, max text or None)
+    inputs: list
+    outputs: list
+    fixed: list
+    tunable: list
+    units: dict = field(default_factory=dict)
+
+
+def load_model(name: str, fmu: Path, folder: Path) -> Model:
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(folder)
+    for so in folder.glob("binaries/*/*"):
+        so.chmod(0o755)
+    md = read_model_description(str(fmu))
+    import xml.etree.ElementTree as ET
+    root = ET.parse(folder / "modelDescription.xml").getroot()
+    starts, ranges, units = {}, {}, {}
+    for sv in root.iter("ScalarVariable"):
+        real = sv.find("Real")
+        if real.get("start") is not None:
+            starts[sv.get("name")] = real.get("start")
+        if sv.get("causality") == "parameter":
+            ranges[sv.get("name")] = (real.get("min"), real.get("max"))
+        units[sv.get("name")] = real.get("unit")
+    by = {v.name: v for v in md.modelVariables}
+    return Model(name, folder, md.guid, {n: v.valueReference for n, v in by.items()}, starts, ranges,
+                 [n for n, v in by.items() if v.causality == "input"],
+                 [n for n, v in by.items() if v.causality == "output"],
+                 [n for n, v in by.items() if v.causality == "parameter" and v.variability == "fixed"],
+                 [n for n, v in by.items() if v.causality == "parameter" and v.variability == "tunable"],
+                 units)
+
+
+
+@dataclass
+class Event:
+    call: str
+    status: object          # int, or "ok"/"null"/"done" for instantiate and free
+    values: list | None
+    logs: list              # (status, category, message) logged during the call
+
+
+def parse(stdout: str) -> dict[str, list[Event]]:
+    cases: dict[str, list[Event]] = {}
+    current, logs = None, []
+    for line in stdout.splitlines():
+        if line.startswith("case "):
+            current = cases.setdefault(line[5:], [])
+        elif line.startswith("log "):
+            status, category, message = line[4:].split(" ", 2)
+            logs.append((int(status), category, message))
+        elif line.startswith("= "):
+            call, status = line[2:].split(" ")
+            current.append(Event(call, int(status) if status.lstrip("-").isdigit() else status,
+                                 None, logs))
+            logs = []
+        elif line.startswith("values"):
+            current[-1].values = [float(x) for x in line.split()[1:]]
+    return cases
+
+
+
+def compile_host(exe: Path) -> Path:
+    """tests/c_host/conformance_host.c compiled into exe."""
+    res = subprocess.run(["gcc", "-std=c11", "-Wall", "-Wextra", "-Werror", "-O1", "-o", str(exe),
+                          str(SOURCE), "-ldl"], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    return exe
+
+
+def run_case(host: Path, m: Model, name: str, lines: list[str], cwd: Path) -> list:
+    """One case of script lines in the C host, alone (empty environment): its events. The
+    host must reach the script's end."""
+    script = "\n".join([f"case {name}", *lines]) + "\n"
+    res = subprocess.run([str(host), str(m.folder), m.name, m.guid], input=script,
+                         capture_output=True, text=True, env=CLEAN_ENV, cwd=cwd, timeout=120)
+    assert res.returncode == 0, res.stderr[-2000:]
+    return parse(res.stdout)[name]
+
+
+# fmpy's callbacks: every message of an instance into LOG (status, category, message)
+LOG: list = []
+LOGGER = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: LOG.append(
+    (int(status), (cat or b"").decode(), (msg or b"").decode())))
+CALLBACKS = fmi2CallbackFunctions()
+CALLBACKS.logger = LOGGER
+CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+CALLBACKS.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+
+
+def errors(event: Event) -> list[str]:
+    return [msg for status, _, msg in event.logs if status == ERROR]
+
+
+def refused(event: Event, *texts: str) -> str:
+    """The one error message of a call that returned fmi2Error; it holds every text."""
+    assert event.status == ERROR, event
+    found = errors(event)
+    assert len(found) == 1, event
+    for text in texts:
+        assert text in found[0], (text, found[0])
+    assert "\n" not in found[0] and "Traceback" not in found[0]
+    return found[0]
+
+
+def clean(event: Event):
+    assert event.status in (OK, "ok", "done"), event
+    assert not errors(event), event
