@@ -11,7 +11,6 @@ import os
 import shutil
 import subprocess
 import sys
-import zipfile
 from pathlib import Path
 
 import pytest
@@ -19,15 +18,14 @@ from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave
 
 from cruisefmu_components.engines import ComplexEngine
-from cruisefmu.fmu_build.build import RECORD_NAME
 from cruisefmu.fmu_build.carried_python import libpython_path
 from cruisefmu.hostenv import host_environment
+from helpers.c_hosts import compile_c, record, unzip
 from helpers.hidden_python import (CLEAN_ENV, no_python_available, python_installations,
                                    run_without_python)
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
 
-SOURCE = Path(__file__).with_name("c_host") / "fmu_host.c"
 REPO = Path(__file__).resolve().parents[1]
 ENGINE = ComplexEngine()
 MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
@@ -43,24 +41,9 @@ INPUTS = {  # start values set in initialization mode, per FMU
 }
 
 
-def compile_host(dest: Path) -> Path:
-    res = subprocess.run(["gcc", "-std=c11", "-Wall", "-Wextra", "-Werror", "-O1", "-o", str(dest),
-                          str(SOURCE), "-ldl", "-lpthread"], capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr
-    return dest
-
-
 @pytest.fixture(scope="module")
 def host(tmp_path_factory) -> Path:
-    return compile_host(tmp_path_factory.mktemp("c_host") / "fmu_host")
-
-
-def unzip(fmu: Path, folder: Path) -> Path:
-    with zipfile.ZipFile(fmu) as z:
-        z.extractall(folder)
-    for so in [*folder.glob("binaries/*/*"), *folder.glob("resources/python/**/*.so*")]:
-        so.chmod(0o755)
-    return folder
+    return compile_c("fmu_host.c", tmp_path_factory.mktemp("c_host") / "fmu_host")
 
 
 @pytest.fixture(scope="module")
@@ -121,15 +104,6 @@ def fmpy_rows(folder: Path, md, sets: dict, steps: int, h: float) -> list[list[f
     s.terminate()
     s.freeInstance()
     return rows
-
-
-def record(folder: Path) -> dict[str, list[str]]:
-    out: dict[str, list[str]] = {}
-    for line in (folder / "resources" / RECORD_NAME).read_text().splitlines():
-        if line and not line.startswith("#"):
-            key, _, value = line.partition(" ")
-            out.setdefault(key, []).append(value)
-    return out
 
 
 @pytest.fixture(scope="module")

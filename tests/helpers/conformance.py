@@ -14,9 +14,9 @@ from fmpy.fmi1 import calloc, free
 from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
+from .c_hosts import compile_c
 from .hidden_python import CLEAN_ENV
 
-SOURCE = Path(__file__).resolve().parents[1] / "c_host" / "conformance_host.c"
 OK, DISCARD, ERROR = 0, 2, 3
 
 
@@ -92,10 +92,7 @@ def parse(stdout: str) -> dict[str, list[Event]]:
 
 def compile_host(exe: Path) -> Path:
     """tests/c_host/conformance_host.c compiled into exe."""
-    res = subprocess.run(["gcc", "-std=c11", "-Wall", "-Wextra", "-Werror", "-O1", "-o", str(exe),
-                          str(SOURCE), "-ldl"], capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr
-    return exe
+    return compile_c("conformance_host.c", exe)
 
 
 def run_case(host: Path, m: Model, name: str, lines: list[str], cwd: Path) -> list:

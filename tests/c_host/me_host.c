@@ -1,0 +1,333 @@
+/* Minimal FMI 2.0 Model Exchange host in plain C: explicit Euler with event handling, to
+ * check that the cruisefmu FMUs run as Model Exchange outside Python with no setup
+ * (tests/test_c_host_me.py; FMI 2.0.4 section 3.2.4's calling sequence).
+ *
+ *   me_host STEPS STEP_S UNZIP_DIR MODEL GUID NX NZ [VR=VALUE ...] [@T:VR=VALUE ...] [?VR ...]
+ *                        [-- UNZIP_DIR MODEL GUID NX NZ ... ...]
+ *
+ * For each FMU (up to 8, separated by --; NX states, NZ event indicators as its
+ * modelDescription.xml says): dlopens UNZIP_DIR/binaries/linux64/MODEL.so, instantiates it
+ * for Model Exchange with the file:// URI of UNZIP_DIR/resources, sets every VR=VALUE in
+ * initialization mode, runs the event iteration (fmi2NewDiscreteStates until no new
+ * discrete states are needed) and enters continuous-time mode. Then every FMU takes STEPS
+ * explicit Euler steps of STEP_S seconds side by side (not connected):
+ *
+ *   dx = fmi2GetDerivatives; x += h dx; fmi2SetTime(k h); fmi2SetContinuousStates(x);
+ *   z = fmi2GetEventIndicators: a state event where one changes sign (z_prev <= 0 < z or
+ *   z <= 0 < z_prev); fmi2CompletedIntegratorStep; a time event where an @T:VR=VALUE is due
+ *   (T <= k h + h/2): fmi2EnterEventMode, the values set, the event iteration,
+ *   fmi2EnterContinuousTimeMode (and x read again if the FMU changed it).
+ *
+ * Printed, per FMU <fmu> (0, 1, ...):
+ *   out <fmu> <step> <time> <value> ...    the ?VR outputs after initialization and each step
+ *   event <fmu> <step> <time> <kind> [<indicator> ...]   kind: state (the indicators that
+ *                                          changed sign, 0-based), time, or step
+ *   terminated <fmu> <step> <time>          the FMU ended the simulation (terminateSimulation):
+ *                                          it is terminated and takes no more steps
+ *   log <status> <category> <message>       the FMU's log messages
+ * Every status is checked: any call that does not return fmi2OK prints
+ *   status <call> <status>
+ * and ends the run with exit status 3; bad arguments or a missing symbol exit 2. At the end
+ * every instance still running is terminated and freed, and every library dlclosed.
+ */
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef void *fmi2Component;
+typedef void *fmi2ComponentEnvironment;
+typedef const char *fmi2String;
+typedef int fmi2Boolean;
+typedef double fmi2Real;
+typedef unsigned int fmi2ValueReference;
+typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
+typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
+typedef struct {
+    fmi2Boolean newDiscreteStatesNeeded, terminateSimulation, nominalsOfContinuousStatesChanged,
+        valuesOfContinuousStatesChanged, nextEventTimeDefined;
+    fmi2Real nextEventTime;
+} fmi2EventInfo;
+typedef struct {
+    void (*logger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
+    void *(*allocateMemory)(size_t, size_t);
+    void (*freeMemory)(void *);
+    void (*stepFinished)(fmi2ComponentEnvironment, fmi2Status);
+    fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+
+typedef fmi2Component (*Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String,
+                                     const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
+typedef fmi2Status (*SetupExperiment)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real,
+                                      fmi2Boolean, fmi2Real);
+typedef fmi2Status (*Call)(fmi2Component);
+typedef fmi2Status (*GetReal)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
+typedef fmi2Status (*SetReal)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[]);
+typedef fmi2Status (*RealArray)(fmi2Component, fmi2Real[], size_t);
+typedef fmi2Status (*SetStates)(fmi2Component, const fmi2Real[], size_t);
+typedef fmi2Status (*SetTime)(fmi2Component, fmi2Real);
+typedef fmi2Status (*NewDiscreteStates)(fmi2Component, fmi2EventInfo *);
+typedef fmi2Status (*CompletedStep)(fmi2Component, fmi2Boolean, fmi2Boolean *, fmi2Boolean *);
+typedef void (*FreeInstance)(fmi2Component);
+
+#define MAX_FMUS 8
+#define MAX_VARS 64
+
+typedef struct {
+    void *lib;
+    fmi2Component c;
+    const char *dir, *model, *guid;
+    size_t nx, nz;
+    fmi2ValueReference set_vr[MAX_VARS], get_vr[MAX_VARS], event_vr[MAX_VARS];
+    fmi2Real set_value[MAX_VARS], event_value[MAX_VARS], event_time[MAX_VARS], got[MAX_VARS];
+    size_t n_set, n_get, n_events, next_event;
+    fmi2Real x[MAX_VARS], dx[MAX_VARS], z[MAX_VARS], z_prev[MAX_VARS];
+    int running;
+    Instantiate instantiate;
+    SetupExperiment setup;
+    Call enter, leave, terminate, enter_event, enter_continuous;
+    GetReal get_real;
+    SetReal set_real;
+    RealArray get_x, get_dx, get_z;
+    SetStates set_x;
+    SetTime set_time;
+    NewDiscreteStates new_discrete;
+    CompletedStep completed;
+    FreeInstance free_instance;
+} Fmu;
+
+static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
+                   fmi2String category, fmi2String message, ...)
+{
+    char text[4096];
+    va_list args;
+    (void)env;
+    (void)instance;
+    va_start(args, message);
+    vsnprintf(text, sizeof text, message, args); /* the message is a printf format */
+    va_end(args);
+    printf("log %d %s %s\n", (int)status, category ? category : "-", text);
+}
+
+static const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+
+static void *symbol(void *lib, const char *name)
+{
+    void *f = dlsym(lib, name);
+    if (!f) {
+        fprintf(stderr, "me_host: missing %s: %s\n", name, dlerror());
+        exit(2);
+    }
+    return f;
+}
+
+/* every status is checked: anything but fmi2OK ends the run */
+static void check(fmi2Status s, const char *call)
+{
+    if (s != fmi2OK) {
+        printf("status %s %d\n", call, (int)s);
+        fflush(stdout);
+        exit(3);
+    }
+}
+
+static void usage(const char *why)
+{
+    fprintf(stderr, "me_host: %s\n", why);
+    exit(2);
+}
+
+/* argv[*i...] up to "--" or the end: one FMU's arguments */
+static void parse_fmu(Fmu *f, int argc, char **argv, int *i)
+{
+    if (*i + 5 > argc)
+        usage("expected UNZIP_DIR MODEL GUID NX NZ");
+    f->dir = argv[*i], f->model = argv[*i + 1], f->guid = argv[*i + 2];
+    f->nx = strtoul(argv[*i + 3], NULL, 10), f->nz = strtoul(argv[*i + 4], NULL, 10);
+    if (f->nx > MAX_VARS || f->nz > MAX_VARS)
+        usage("too many states or event indicators");
+    for (*i += 5; *i < argc && strcmp(argv[*i], "--") != 0; (*i)++) {
+        char *a = argv[*i], *eq = strchr(a, '=');
+        if (a[0] == '?' && f->n_get < MAX_VARS) {
+            f->get_vr[f->n_get++] = (fmi2ValueReference)strtoul(a + 1, NULL, 10);
+        } else if (a[0] == '@' && eq && strchr(a, ':') && f->n_events < MAX_VARS) {
+            f->event_time[f->n_events] = strtod(a + 1, NULL);
+            f->event_vr[f->n_events] = (fmi2ValueReference)strtoul(strchr(a, ':') + 1, NULL, 10);
+            f->event_value[f->n_events++] = strtod(eq + 1, NULL);
+        } else if (eq && f->n_set < MAX_VARS) {
+            f->set_vr[f->n_set] = (fmi2ValueReference)strtoul(a, NULL, 10);
+            f->set_value[f->n_set++] = strtod(eq + 1, NULL);
+        } else {
+            usage("bad argument");
+        }
+    }
+}
+
+static void load_fmu(Fmu *f)
+{
+    char path[4096];
+    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", f->dir, f->model);
+    f->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!f->lib) {
+        fprintf(stderr, "me_host: dlopen failed: %s\n", dlerror());
+        exit(2);
+    }
+    f->instantiate = (Instantiate)symbol(f->lib, "fmi2Instantiate");
+    f->setup = (SetupExperiment)symbol(f->lib, "fmi2SetupExperiment");
+    f->enter = (Call)symbol(f->lib, "fmi2EnterInitializationMode");
+    f->leave = (Call)symbol(f->lib, "fmi2ExitInitializationMode");
+    f->terminate = (Call)symbol(f->lib, "fmi2Terminate");
+    f->enter_event = (Call)symbol(f->lib, "fmi2EnterEventMode");
+    f->enter_continuous = (Call)symbol(f->lib, "fmi2EnterContinuousTimeMode");
+    f->get_real = (GetReal)symbol(f->lib, "fmi2GetReal");
+    f->set_real = (SetReal)symbol(f->lib, "fmi2SetReal");
+    f->get_x = (RealArray)symbol(f->lib, "fmi2GetContinuousStates");
+    f->get_dx = (RealArray)symbol(f->lib, "fmi2GetDerivatives");
+    f->get_z = (RealArray)symbol(f->lib, "fmi2GetEventIndicators");
+    f->set_x = (SetStates)symbol(f->lib, "fmi2SetContinuousStates");
+    f->set_time = (SetTime)symbol(f->lib, "fmi2SetTime");
+    f->new_discrete = (NewDiscreteStates)symbol(f->lib, "fmi2NewDiscreteStates");
+    f->completed = (CompletedStep)symbol(f->lib, "fmi2CompletedIntegratorStep");
+    f->free_instance = (FreeInstance)symbol(f->lib, "fmi2FreeInstance");
+}
+
+static void print_outputs(Fmu *f, int index, int k, double t)
+{
+    if (!f->n_get)
+        return;
+    check(f->get_real(f->c, f->get_vr, f->n_get, f->got), "fmi2GetReal");
+    printf("out %d %d %.17g", index, k, t);
+    for (size_t i = 0; i < f->n_get; i++)
+        printf(" %.17g", f->got[i]);
+    printf("\n");
+}
+
+/* fmi2NewDiscreteStates until no new discrete states are needed: 1 when the FMU ends the
+ * simulation; *changed when it changed its states */
+static int event_iteration(Fmu *f, int *changed)
+{
+    fmi2EventInfo info = {1, 0, 0, 0, 0, 0.0};
+    *changed = 0;
+    for (int round = 0; info.newDiscreteStatesNeeded && !info.terminateSimulation; round++) {
+        if (round == 100)
+            usage("no end to the event iteration after 100 rounds");
+        check(f->new_discrete(f->c, &info), "fmi2NewDiscreteStates");
+        *changed |= info.valuesOfContinuousStatesChanged;
+    }
+    return info.terminateSimulation;
+}
+
+static void ended(Fmu *f, int index, int k, double t)
+{
+    printf("terminated %d %d %.17g\n", index, k, t);
+    check(f->terminate(f->c), "fmi2Terminate");
+    f->running = 0;
+}
+
+static void init_fmu(Fmu *f, int index)
+{
+    char uri[4096];
+    size_t n = (size_t)snprintf(uri, sizeof uri, "file://");
+    for (const char *p = f->dir; *p && n + 4 < sizeof uri; p++)
+        n += (size_t)(*p == ' ' ? snprintf(uri + n, 4, "%%20") : snprintf(uri + n, 2, "%c", *p));
+    snprintf(uri + n, sizeof uri - n, "/resources");
+    f->c = f->instantiate("me_host", fmi2ModelExchange, f->guid, uri, &callbacks, 0, 1);
+    if (!f->c) {
+        fprintf(stderr, "me_host: fmi2Instantiate failed\n");
+        exit(2);
+    }
+    check(f->setup(f->c, 0, 0.0, 0.0, 0, 0.0), "fmi2SetupExperiment");
+    check(f->enter(f->c), "fmi2EnterInitializationMode");
+    if (f->n_set)
+        check(f->set_real(f->c, f->set_vr, f->n_set, f->set_value), "fmi2SetReal");
+    check(f->leave(f->c), "fmi2ExitInitializationMode");
+    f->running = 1;
+    int changed;
+    if (event_iteration(f, &changed)) {
+        ended(f, index, 0, 0.0);
+        return;
+    }
+    check(f->enter_continuous(f->c), "fmi2EnterContinuousTimeMode");
+    check(f->get_x(f->c, f->x, f->nx), "fmi2GetContinuousStates");
+    check(f->get_z(f->c, f->z_prev, f->nz), "fmi2GetEventIndicators");
+}
+
+/* one explicit Euler step of one FMU, of h to t_next, with its events */
+static void step_fmu(Fmu *f, int index, int k, double t_next, double h)
+{
+    check(f->get_dx(f->c, f->dx, f->nx), "fmi2GetDerivatives");
+    for (size_t i = 0; i < f->nx; i++)
+        f->x[i] += h * f->dx[i];
+    check(f->set_time(f->c, t_next), "fmi2SetTime");
+    check(f->set_x(f->c, f->x, f->nx), "fmi2SetContinuousStates");
+    check(f->get_z(f->c, f->z, f->nz), "fmi2GetEventIndicators");
+    char crossed[1024] = "";
+    size_t used = 0;
+    for (size_t i = 0; i < f->nz; i++)
+        if ((f->z_prev[i] <= 0.0 && f->z[i] > 0.0) || (f->z_prev[i] > 0.0 && f->z[i] <= 0.0))
+            used += (size_t)snprintf(crossed + used, sizeof crossed - used, " %zu", i);
+    fmi2Boolean step_event = 0, terminate = 0;
+    check(f->completed(f->c, 1, &step_event, &terminate), "fmi2CompletedIntegratorStep");
+    if (terminate) {
+        ended(f, index, k, t_next);
+        return;
+    }
+    int time_event = f->next_event < f->n_events && f->event_time[f->next_event] <= t_next + 0.5 * h;
+    if (!used && !time_event && !step_event) {
+        memcpy(f->z_prev, f->z, f->nz * sizeof *f->z);
+        return;
+    }
+    printf("event %d %d %.17g %s%s\n", index, k, t_next,
+           used ? "state" : time_event ? "time" : "step", crossed);
+    check(f->enter_event(f->c), "fmi2EnterEventMode");
+    for (; f->next_event < f->n_events && f->event_time[f->next_event] <= t_next + 0.5 * h;
+         f->next_event++)
+        check(f->set_real(f->c, &f->event_vr[f->next_event], 1, &f->event_value[f->next_event]),
+              "fmi2SetReal");
+    int changed;
+    if (event_iteration(f, &changed)) {
+        ended(f, index, k, t_next);
+        return;
+    }
+    check(f->enter_continuous(f->c), "fmi2EnterContinuousTimeMode");
+    if (changed)
+        check(f->get_x(f->c, f->x, f->nx), "fmi2GetContinuousStates");
+    check(f->get_z(f->c, f->z_prev, f->nz), "fmi2GetEventIndicators");
+}
+
+int main(int argc, char **argv)
+{
+    static Fmu fmus[MAX_FMUS];
+    if (argc < 8)
+        usage("usage: me_host STEPS STEP_S UNZIP_DIR MODEL GUID NX NZ [VR=VALUE ...] "
+              "[@T:VR=VALUE ...] [?VR ...] [-- ...]");
+    setvbuf(stdout, NULL, _IOLBF, 0);
+    int steps = atoi(argv[1]);
+    double h = atof(argv[2]);
+    int n_fmus = 0;
+    for (int i = 3; i < argc && n_fmus < MAX_FMUS; i++)
+        parse_fmu(&fmus[n_fmus++], argc, argv, &i);
+    for (int j = 0; j < n_fmus; j++) {
+        load_fmu(&fmus[j]);
+        init_fmu(&fmus[j], j);
+        if (fmus[j].running)
+            print_outputs(&fmus[j], j, 0, 0.0);
+    }
+    for (int k = 1; k <= steps; k++) {
+        for (int j = 0; j < n_fmus; j++) {
+            if (!fmus[j].running)
+                continue;
+            step_fmu(&fmus[j], j, k, k * h, h);
+            if (fmus[j].running)
+                print_outputs(&fmus[j], j, k, k * h);
+        }
+    }
+    for (int j = 0; j < n_fmus; j++) {
+        if (fmus[j].running)
+            check(fmus[j].terminate(fmus[j].c), "fmi2Terminate");
+        fmus[j].free_instance(fmus[j].c);
+        dlclose(fmus[j].lib);
+    }
+    return 0;
+}
