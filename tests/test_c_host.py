@@ -41,9 +41,13 @@ INPUTS = {  # start values set in initialization mode, per FMU
 }
 
 
+def compile_host(dest: Path) -> Path:
+    return compile_c("fmu_host.c", dest)
+
+
 @pytest.fixture(scope="module")
 def host(tmp_path_factory) -> Path:
-    return compile_c("fmu_host.c", tmp_path_factory.mktemp("c_host") / "fmu_host")
+    return compile_host(tmp_path_factory.mktemp("c_host") / "fmu_host")
 
 
 @pytest.fixture(scope="module")

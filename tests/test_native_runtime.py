@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 import pythonfmu
+from fmpy.validation import validate_fmu
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2DoStepStatus, fmi2LastSuccessfulTime, fmi2PendingStatus,
@@ -422,6 +423,8 @@ def test_without_a_c_compiler_the_build_says_so_in_one_line_and_uses_pythonfmus_
     assert len(err) == 1 and "no C compiler found" in err[0] and "cruisefmu env" in err[0], err
     md = read_model_description(str(fmu))
     assert md.coSimulation.needsExecutionTool is True
+    assert md.modelExchange is None and md.numberOfEventIndicators == 0  # Co-Simulation only
+    assert validate_fmu(str(fmu)) == []
     original = Path(pythonfmu.__file__).parent / "resources/binaries/linux64/libpythonfmu-export.so"
     with zipfile.ZipFile(fmu) as z:
         assert z.read("binaries/linux64/EngineSimple.so") == original.read_bytes()
