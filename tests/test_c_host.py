@@ -20,9 +20,8 @@ from fmpy.fmi2 import FMU2Slave
 from cruisefmu_components.engines import ComplexEngine
 from cruisefmu.fmu_build.carried_python import libpython_path
 from cruisefmu.hostenv import host_environment
-from helpers.c_hosts import compile_c, record, unzip
-from helpers.hidden_python import (CLEAN_ENV, no_python_available, python_installations,
-                                   run_without_python)
+from helpers.c_hosts import compile_c, fmpy_initialized, record, run_hidden, unzip
+from helpers.hidden_python import CLEAN_ENV, python_installations
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
 
@@ -92,15 +91,10 @@ def all_four(fmus) -> list[list[str]]:
 
 def fmpy_rows(folder: Path, md, sets: dict, steps: int, h: float) -> list[list[float]]:
     """The same run through fmpy in this (Python) process."""
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    gets = [vr[n] for n in output_names(md)]
     s = FMU2Slave(guid=md.guid, unzipDirectory=str(folder),
                   modelIdentifier=md.coSimulation.modelIdentifier, instanceName="fmpy")
-    s.instantiate()
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
-    s.setReal([vr[k] for k in sets], list(sets.values()))
-    s.exitInitializationMode()
+    vr = fmpy_initialized(s, md, sets)
+    gets = [vr[n] for n in output_names(md)]
     rows = [list(s.getReal(gets))]
     for k in range(steps):
         s.doStep(k * h, h)
@@ -138,16 +132,9 @@ def test_nothing_is_written_to_the_working_directory_or_the_fmu_folder(host, fmu
 # --------------------------------------------------------------------------- no Python visible
 def test_every_fmu_runs_with_no_python_installation_visible_bit_for_bit(
         host, fmus, normal_run, tmp_path_factory):
-    why = no_python_available()
-    if why:
-        pytest.skip(why)
-    keep = sorted({p for m in MODELS for p in record(fmus[m][0]).get("extra", [])})
-    # the host and the FMUs outside every covered folder
-    work = tmp_path_factory.mktemp("hidden")
-    exe = shutil.copy(host, work / "fmu_host")
-    res = run_without_python(host_command(exe, all_four(fmus), STEPS, STEP_S), keep, work)
-    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
-    assert "log 3" not in res.stdout and "log 4" not in res.stdout, res.stdout
+    res = run_hidden(host, [fmus[m][0] for m in MODELS],
+                     lambda exe: host_command(exe, all_four(fmus), STEPS, STEP_S),
+                     tmp_path_factory.mktemp("hidden"))
     for i in range(len(MODELS)):
         assert outputs(res.stdout, i) == outputs(normal_run.stdout, i)  # bit for bit
 

@@ -16,8 +16,8 @@ from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Model, fmi2Real
 
 from cruisefmu_components.slaves.airframe import Airframe
-from helpers.c_hosts import compile_c, record, unzip
-from helpers.hidden_python import CLEAN_ENV, no_python_available, run_without_python
+from helpers.c_hosts import compile_c, fmpy_initialized, run_hidden, unzip
+from helpers.hidden_python import CLEAN_ENV
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
 
@@ -83,16 +83,11 @@ def lines(stdout: str, kind: str, index: int) -> list[list[float]]:
 def fmpy_euler(folder: Path, md, sets: dict, events: list, steps: int = STEPS,
                h: float = STEP_S) -> tuple[list, list]:
     """me_host.c's algorithm through fmpy in this process: (out rows, event rows)."""
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    gets = [vr[n] for n in outputs_of(md)]
     nx, nz = md.numberOfContinuousStates, md.numberOfEventIndicators
     s = FMU2Model(guid=md.guid, unzipDirectory=str(folder),
                   modelIdentifier=md.modelExchange.modelIdentifier, instanceName="fmpy")
-    s.instantiate()
-    s.setupExperiment(startTime=0.0)
-    s.enterInitializationMode()
-    s.setReal([vr[k] for k in sets], list(sets.values()))
-    s.exitInitializationMode()
+    vr = fmpy_initialized(s, md, sets)
+    gets = [vr[n] for n in outputs_of(md)]
 
     def iterate():
         needed, terminate = True, False
@@ -196,12 +191,6 @@ def test_ground_contact_ends_the_model_exchange_run_at_the_cosimulation_fmus_tim
 
 def test_every_fmu_runs_as_model_exchange_with_no_python_installation_visible_bit_for_bit(
         host, fmus, normal_run, tmp_path_factory):
-    why = no_python_available()
-    if why:
-        pytest.skip(why)
-    keep = sorted({p for m in MODELS for p in record(fmus[m][0]).get("extra", [])})
-    work = tmp_path_factory.mktemp("me hidden")
-    exe = shutil.copy(host, work / "me_host")
-    res = run_without_python(command(exe, all_four(fmus)), keep, work)
-    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
-    assert res.stdout.replace(str(exe), "") == normal_run.stdout.replace(str(host), "")
+    res = run_hidden(host, [fmus[m][0] for m in MODELS], lambda exe: command(exe, all_four(fmus)),
+                     tmp_path_factory.mktemp("me hidden"))
+    assert res.stdout == normal_run.stdout

@@ -32,13 +32,13 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2DoStepStatus, fmi2LastSuccessfulTime, fmi2Terminated
 
-from helpers.conformance import (CALLBACKS as _CALLBACKS, DISCARD, ERROR, LOG as _LOG, OK, Event,
-                                 Model, clean as _clean, compile_host, errors as _errors,
-                                 load_model as _model, parse as _parse, refused as _refused,
-                                 run_case as _run_case)
+from helpers.conformance import (CALLBACKS as _CALLBACKS, DISCARD, ERROR, OK, Model,
+                                 assert_same_events,
+                                 clean as _clean, compile_host,
+                                 load_model as _model, parse as _parse, play, script,
+                                 refused as _refused, run_case as _run_case)
 from helpers.hidden_python import CLEAN_ENV
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
@@ -250,13 +250,8 @@ CASES = {name[5:]: fn for name, fn in globals().items() if name.startswith("case
 
 
 # ------------------------------------------------------------------------- the drivers
-def _script(m: Model) -> str:
-    lines = []
-    for name, build in CASES.items():
-        body = build(m)
-        if body:
-            lines += [f"case {name}", *body]
-    return "\n".join(lines) + "\n"
+def _script(m) -> str:
+    return script(CASES, m)
 
 
 @pytest.fixture(scope="module")
@@ -287,8 +282,6 @@ def _run_fmpy(m: Model) -> dict:
     s = FMU2Slave(guid=m.guid, unzipDirectory=str(m.folder), modelIdentifier=m.name,
                   instanceName="host")
     states = {}
-    cases: dict[str, list[Event]] = {}
-    current = None
 
     def pairs(args):
         return [int(a.split("=")[0]) for a in args], [float(a.split("=")[1]) for a in args]
@@ -313,28 +306,8 @@ def _run_fmpy(m: Model) -> dict:
         "boolstatus": lambda a: ("fmi2GetBooleanStatus",
                                  lambda: [int(s.getBooleanStatus(fmi2Terminated))]),
     }
-    for line in _script(m).splitlines():
-        cmd, *args = line.split()
-        if cmd == "case":
-            current = cases.setdefault(args[0], [])
-            continue
-        del _LOG[:]
-        if cmd == "instantiate":
-            s.instantiate(callbacks=_CALLBACKS, loggingOn=True)
-            current.append(Event("fmi2Instantiate", "ok", None, list(_LOG)))
-            continue
-        if cmd == "free":
-            s.fmi2FreeInstance(s.component)
-            current.append(Event("fmi2FreeInstance", "done", None, list(_LOG)))
-            continue
-        call, fn = calls[cmd](args)
-        try:
-            result, status = fn(), OK
-        except FMICallException as exc:
-            result, status = None, exc.status
-        values = result if isinstance(result, list) else None
-        current.append(Event(call, status, [float(v) for v in values] if values else values,
-                             list(_LOG)))
+    cases = play(_script(m), calls, lambda cmd: s.instantiate(callbacks=_CALLBACKS, loggingOn=True),
+                 lambda: s.fmi2FreeInstance(s.component))
     s.freeLibrary()
     return cases
 
@@ -349,15 +322,7 @@ def results(host, models, tmp_path_factory) -> dict:
 # ------------------------------------------------------------------------- the tests
 @pytest.mark.parametrize("model", MODELS)
 def test_both_hosts_get_the_same_statuses_values_and_messages(results, model):
-    c, py = results["c"][model], results["fmpy"][model]
-    assert list(c) == list(py)
-    for case in c:
-        assert [(e.call, e.status) for e in c[case]] == [(e.call, e.status) for e in py[case]], case
-        for a, b in zip(c[case], py[case]):
-            assert _errors(a) == _errors(b), (case, a.call)
-            if a.values is not None and b.values is not None:
-                assert a.values == b.values or all(
-                    (x == y) or (math.isnan(x) and math.isnan(y)) for x, y in zip(a.values, b.values))
+    assert_same_events(results["c"][model], results["fmpy"][model])
 
 
 @pytest.mark.parametrize("driver", DRIVERS)

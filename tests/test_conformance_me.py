@@ -29,8 +29,8 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model, FMU2Slave, fmi2FMUstate, fmi2Real
 
 from cruisefmu_components.slaves import airframe, autopilot, engine_complex, engine_simple
-from helpers.conformance import (CALLBACKS, ERROR, LOG, OK, Event, clean, compile_host, errors,
-                                 load_model, parse, refused)
+from helpers.conformance import (CALLBACKS, ERROR, OK, assert_same_events, clean, compile_host,
+                                 load_model, parse, play, refused, script)
 from helpers.hidden_python import CLEAN_ENV
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
@@ -174,13 +174,6 @@ def case_me_events(m) -> list[str]:
 CASES = {name[5:]: fn for name, fn in globals().items() if name.startswith("case_")}
 
 
-def _script(m) -> str:
-    lines = []
-    for name, build in CASES.items():
-        lines += [f"case {name}", *build(m)]
-    return "\n".join(lines) + "\n"
-
-
 # ------------------------------------------------------------------------- the drivers
 @pytest.fixture(scope="module")
 def host(tmp_path_factory) -> Path:
@@ -191,7 +184,7 @@ def _run_c(host: Path, models: dict, tmp_path_factory) -> dict:
     out = {}
     for name, m in models.items():
         cwd = tmp_path_factory.mktemp(f"cwd_me_{name}")
-        res = subprocess.run([str(host), str(m.folder), name, m.guid], input=_script(m),
+        res = subprocess.run([str(host), str(m.folder), name, m.guid], input=script(CASES, m),
                              capture_output=True, text=True, env=CLEAN_ENV, cwd=cwd, timeout=300)
         assert res.returncode == 0, f"{name}: exit {res.returncode}\n{res.stderr}"
         assert list(cwd.iterdir()) == []   # nothing written to the working directory
@@ -215,8 +208,6 @@ def _run_fmpy(m) -> dict:
                       instanceName="host")
     s = model
     states, blobs = {}, {}
-    cases: dict[str, list[Event]] = {}
-    current = None
     do_step = _raw(model, "fmi2DoStep", c_int, c_void_p, c_double, c_double, c_int)
     get_status = _raw(model, "fmi2GetStatus", c_int, c_void_p, c_int, POINTER(c_int))
 
@@ -235,12 +226,15 @@ def _run_fmpy(m) -> dict:
         s.setContinuousStates(values, len(args))
 
     def serialize(slot):
+        """The C host's two calls: the size, then the bytes of that size."""
         size = c_size_t()
-        yield "fmi2SerializedFMUstateSize", lambda: s.fmi2SerializedFMUstateSize(
-            s.component, states[slot], byref(size))
-        buffer = create_string_buffer(size.value)
-        yield "fmi2SerializeFMUstate", lambda: (s.fmi2SerializeFMUstate(
-            s.component, states[slot], buffer, size), blobs.__setitem__(slot, buffer.raw))[0]
+
+        def write():
+            buffer = create_string_buffer(size.value)
+            s.fmi2SerializeFMUstate(s.component, states[slot], buffer, size)
+            blobs[slot] = buffer.raw
+        return [("fmi2SerializedFMUstateSize", lambda: s.fmi2SerializedFMUstateSize(
+            s.component, states[slot], byref(size))), ("fmi2SerializeFMUstate", write)]
 
     def deserialize(slot):
         state = states.setdefault(slot, fmi2FMUstate())
@@ -281,57 +275,32 @@ def _run_fmpy(m) -> dict:
             s.component, 0, byref(c_int())))),
     }
 
-    def record(call, fn):
-        try:
-            result, status = fn(), OK
-        except FMICallException as exc:
-            result, status = None, exc.status
-        values = result if isinstance(result, list) else None
-        current.append(Event(call, status, values, list(LOG)))
-        del LOG[:]
+    def instantiate(cmd):
+        nonlocal s
+        s = model if cmd == "instantiate_me" else slave
+        s.instantiate(callbacks=CALLBACKS, loggingOn=True)
 
-    for line in _script(m).splitlines():
-        cmd, *args = line.split()
-        if cmd == "case":
-            current = cases.setdefault(args[0], [])
-            continue
-        del LOG[:]
-        if cmd in ("instantiate_me", "instantiate"):
-            s = model if cmd == "instantiate_me" else slave
-            s.instantiate(callbacks=CALLBACKS, loggingOn=True)
-            current.append(Event("fmi2Instantiate", "ok", None, list(LOG)))
-        elif cmd == "free":
-            s.fmi2FreeInstance(s.component)
-            current.append(Event("fmi2FreeInstance", "done", None, list(LOG)))
-        elif cmd == "serialize":
-            for call, fn in serialize(args[0]):
-                record(call, fn)
-        else:
-            record(*calls[cmd](args))
+    calls["serialize"] = lambda a: serialize(a[0])
+    cases = play(script(CASES, m), calls, instantiate, lambda: s.fmi2FreeInstance(s.component))
     model.freeLibrary()
     return cases
 
 
 @pytest.fixture(scope="module")
 def results(host, models, tmp_path_factory) -> dict:
-    """driver -> model -> case -> [Event]."""
-    return {"c": _run_c(host, models, tmp_path_factory),
-            "fmpy": {name: _run_fmpy(m) for name, m in models.items()}}
+    """driver -> model -> case -> [Event]: the C host's, then fmpy's."""
+    c = _run_c(host, models, tmp_path_factory)
+    return {"c": c, "fmpy": {name: _run_fmpy(m) for name, m in models.items()}}
 
 
-# ------------------------------------------------------------------------- the tests
 @pytest.mark.parametrize("model", MODELS)
 def test_both_hosts_get_the_same_statuses_values_and_messages(results, model):
     c, py = results["c"][model], results["fmpy"][model]
-    assert list(c) == list(py) == list(CASES)
-    for case in c:
-        assert [(e.call, e.status) for e in c[case]] == [(e.call, e.status) for e in py[case]], case
-        for a, b in zip(c[case], py[case]):
-            assert errors(a) == errors(b), (case, a.call)
-            assert [log for log in a.logs if log[1] == "logEvents"] == \
-                [log for log in b.logs if log[1] == "logEvents"]
-            if a.values is not None and b.values is not None:
-                assert a.values == b.values, (case, a.call)
+    assert list(c) == list(CASES)
+    assert_same_events(c, py)
+    for case in c:   # and the same end of the simulation, said once
+        assert [log for e in c[case] for log in e.logs if log[1] == "logEvents"] == \
+            [log for e in py[case] for log in e.logs if log[1] == "logEvents"]
 
 
 @pytest.mark.parametrize("driver", DRIVERS)

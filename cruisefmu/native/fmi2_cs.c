@@ -76,75 +76,68 @@ fmi2Status fmi2CancelStep(fmi2Component c)
     return unsupported(c, "fmi2CancelStep", "no step is pending (steps are synchronous)");
 }
 
-/* fmi2Get*Status: check_call, then the one kind each answers (1), or not (0: fmi2Discard);
- * the instance when the caller fills in the answer, else NULL with *status */
-static Instance *status_call(fmi2Component c, const char *call_name, const void *value, int answers,
-                             const char *why, fmi2Status *status)
+/* what each fmi2Get*Status answers: one kind, from the bookkeeping of the last step */
+typedef enum { STEP_STATUS, LAST_TIME, NO_INTEGER, TERMINATED, PENDING } Answer;
+static const struct {
+    fmi2StatusKind kind;
+    const char *call_name, *why;
+} ANSWERS[] = {
+    {fmi2DoStepStatus, "fmi2GetStatus", "only fmi2DoStepStatus is available"},
+    {fmi2LastSuccessfulTime, "fmi2GetRealStatus", "only fmi2LastSuccessfulTime is available"},
+    {(fmi2StatusKind)-1, "fmi2GetIntegerStatus", "FMI 2.0 defines no integer status"},
+    {fmi2Terminated, "fmi2GetBooleanStatus", "only fmi2Terminated is available"},
+    {fmi2PendingStatus, "fmi2GetStringStatus", "only fmi2PendingStatus is available"},
+};
+
+/* fmi2Get*Status: check_call, then its one kind written into value, or fmi2Discard */
+static fmi2Status status_call(fmi2Component c, Answer answer, fmi2StatusKind kind, void *value)
 {
+    const char *call_name = ANSWERS[answer].call_name;
     Instance *in = cf_live_instance(c);
-    *status = fmi2Error;
     if (!in)
-        return NULL;
-    if (!value) {
-        *status = (fmi2Status)cf_null_argument(in, call_name, "value");
-        return NULL;
+        return fmi2Error;
+    if (!value)
+        return (fmi2Status)cf_null_argument(in, call_name, "value");
+    fmi2Status s = (fmi2Status)cf_checked(in, call_name);
+    if (s > fmi2Warning)
+        return s;
+    if (kind != ANSWERS[answer].kind || answer == NO_INTEGER) {
+        cf_log(in, CF_DISCARD, "logStatusDiscard", "%s: %s: %s", in->name, call_name,
+               ANSWERS[answer].why);
+        return fmi2Discard;
     }
-    *status = (fmi2Status)cf_checked(in, call_name);
-    if (*status > fmi2Warning)
-        return NULL;
-    if (answers)
-        return in;
-    cf_log(in, CF_DISCARD, "logStatusDiscard", "%s: %s: %s", in->name, call_name, why);
-    *status = fmi2Discard;
-    return NULL;
+    if (answer == STEP_STATUS) /* steps never pend: the status of the last one */
+        *(fmi2Status *)value = (fmi2Status)in->last_step_status;
+    else if (answer == LAST_TIME)
+        *(fmi2Real *)value = in->last_successful_time;
+    else if (answer == TERMINATED) /* after a step the model refused as it ended the simulation */
+        *(fmi2Boolean *)value = in->wants_to_terminate;
+    else
+        *(fmi2String *)value = "no step pending (steps are synchronous)";
+    return s;
 }
 
-/* steps never pend: the status of the last one */
 fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
 {
-    fmi2Status r;
-    Instance *in = status_call(c, "fmi2GetStatus", value, s == fmi2DoStepStatus,
-                               "only fmi2DoStepStatus is available", &r);
-    if (in)
-        *value = (fmi2Status)in->last_step_status;
-    return r;
+    return status_call(c, STEP_STATUS, s, value);
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
 {
-    fmi2Status r;
-    Instance *in = status_call(c, "fmi2GetRealStatus", value, s == fmi2LastSuccessfulTime,
-                               "only fmi2LastSuccessfulTime is available", &r);
-    if (in)
-        *value = in->last_successful_time;
-    return r;
+    return status_call(c, LAST_TIME, s, value);
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
 {
-    (void)s;
-    fmi2Status r;
-    status_call(c, "fmi2GetIntegerStatus", value, 0, "FMI 2.0 defines no integer status", &r);
-    return r;
+    return status_call(c, NO_INTEGER, s, value);
 }
 
-/* true after a step the model refused because it ended the simulation */
 fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    fmi2Status r;
-    Instance *in = status_call(c, "fmi2GetBooleanStatus", value, s == fmi2Terminated,
-                               "only fmi2Terminated is available", &r);
-    if (in)
-        *value = in->wants_to_terminate;
-    return r;
+    return status_call(c, TERMINATED, s, value);
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
 {
-    fmi2Status r;
-    Instance *in = status_call(c, "fmi2GetStringStatus", value, s == fmi2PendingStatus,
-                               "only fmi2PendingStatus is available", &r);
-    if (in)
-        *value = "no step pending (steps are synchronous)";
-    return r;
+    return status_call(c, PENDING, s, value);
 }

@@ -81,18 +81,6 @@ cf_status cf_get_state(Instance *in, const char *call_name, void **state)
     return cf_leave(in, gil, s);
 }
 
-cf_status cf_set_state(Instance *in, const char *call_name, void *state)
-{
-    PyGILState_STATE gil;
-    State *st = state_of(in, call_name, state);
-    if (!st || cf_enter(in, &gil) != 0)
-        return CF_ERROR;
-    cf_status s = cf_check(in, call_name);
-    if (s <= CF_WARNING)
-        s = worse(s, cf_call_method(in, call_name, "_set_fmu_state", st->value, NULL, NULL));
-    return cf_leave(in, gil, s);
-}
-
 cf_status cf_free_state(Instance *in, const char *call_name, void **state)
 {
     PyGILState_STATE gil;
@@ -125,54 +113,56 @@ static cf_status serialized(Instance *in, const char *call_name, State *st, char
     return CF_OK;
 }
 
-cf_status cf_state_size(Instance *in, const char *call_name, void *state, size_t *size)
+/* state_of, the GIL, check_call, then with data NULL slave._set_fmu_state(the state), else the
+ * state's serialization as *data, *n (valid while the state lives: its bytes are kept in
+ * the State). */
+static cf_status state_call(Instance *in, const char *call_name, void *state, char **data,
+                            Py_ssize_t *n)
 {
     PyGILState_STATE gil;
     State *st = state_of(in, call_name, state);
-    if (!st)
-        return CF_ERROR;
-    if (!size)
-        return cf_null_argument(in, call_name, "size");
-    if (cf_enter(in, &gil) != 0)
+    if (!st || cf_enter(in, &gil) != 0)
         return CF_ERROR;
     cf_status s = cf_check(in, call_name);
-    if (s <= CF_WARNING) {
-        char *data;
-        Py_ssize_t n;
-        cf_status got = serialized(in, call_name, st, &data, &n);
-        if (got == CF_OK)
-            *size = (size_t)n;
-        s = worse(s, got);
-    }
+    if (s <= CF_WARNING)
+        s = worse(s, data ? serialized(in, call_name, st, data, n)
+                          : cf_call_method(in, call_name, "_set_fmu_state", st->value, NULL, NULL));
     return cf_leave(in, gil, s);
+}
+
+cf_status cf_set_state(Instance *in, const char *call_name, void *state)
+{
+    return state_call(in, call_name, state, NULL, NULL);
+}
+
+cf_status cf_state_size(Instance *in, const char *call_name, void *state, size_t *size)
+{
+    char *data;
+    Py_ssize_t n;
+    if (!size)
+        return cf_null_argument(in, call_name, "size");
+    cf_status s = state_call(in, call_name, state, &data, &n);
+    if (s <= CF_WARNING)
+        *size = (size_t)n;
+    return s;
 }
 
 cf_status cf_serialize_state(Instance *in, const char *call_name, void *state, char *out,
                              size_t size)
 {
-    PyGILState_STATE gil;
-    State *st = state_of(in, call_name, state);
-    if (!st)
-        return CF_ERROR;
+    char *data;
+    Py_ssize_t n;
     if (!out && size)
         return cf_null_argument(in, call_name, "serializedState");
-    if (cf_enter(in, &gil) != 0)
+    cf_status s = state_call(in, call_name, state, &data, &n);
+    if (s <= CF_WARNING && (size_t)n != size) {
+        cf_log(in, CF_ERROR, "logStatusError", "%s: %s: size %zu, the state has %zd bytes "
+               "(the serialized state's size)", in->name, call_name, size, n);
         return CF_ERROR;
-    cf_status s = cf_check(in, call_name);
-    if (s <= CF_WARNING) {
-        char *data;
-        Py_ssize_t n;
-        cf_status got = serialized(in, call_name, st, &data, &n);
-        if (got == CF_OK && (size_t)n != size) {
-            cf_log(in, CF_ERROR, "logStatusError", "%s: %s: size %zu, the state has %zd bytes "
-                   "(the serialized state's size)", in->name, call_name, size, n);
-            got = CF_ERROR;
-        } else if (got == CF_OK) {
-            memcpy(out, data, size);
-        }
-        s = worse(s, got);
     }
-    return cf_leave(in, gil, s);
+    if (s <= CF_WARNING)
+        memcpy(out, data, size);
+    return s;
 }
 
 cf_status cf_deserialize_state(Instance *in, const char *call_name, const char *data, size_t size,

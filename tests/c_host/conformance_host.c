@@ -44,78 +44,23 @@
  * trip) for a getter that returned fmi2OK or fmi2Warning. Exit status 0 when the script
  * ran to its end (whatever the FMU answered), 2 for a bad script or a missing symbol.
  */
-#include <dlfcn.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
 #include <string.h>
 
-typedef void *fmi2Component;
-typedef void *fmi2ComponentEnvironment;
-typedef void *fmi2FMUstate;
-typedef const char *fmi2String;
-typedef int fmi2Boolean;
-typedef int fmi2Integer;
-typedef double fmi2Real;
-typedef char fmi2Byte;
-typedef unsigned int fmi2ValueReference;
-typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
-typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
-typedef enum { fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated } fmi2StatusKind;
-typedef struct {
-    fmi2Boolean newDiscreteStatesNeeded, terminateSimulation, nominalsOfContinuousStatesChanged,
-        valuesOfContinuousStatesChanged, nextEventTimeDefined;
-    fmi2Real nextEventTime;
-} fmi2EventInfo;
-
-typedef struct {
-    void (*logger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
-    void *(*allocateMemory)(size_t, size_t);
-    void (*freeMemory)(void *);
-    void (*stepFinished)(fmi2ComponentEnvironment, fmi2Status);
-    fmi2ComponentEnvironment componentEnvironment;
-} fmi2CallbackFunctions;
+#include "fmi2_host.h"
 
 #define MAX_VARS 128
 #define SLOTS 8
 
 static void *lib;
 
-static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
-                   fmi2String category, fmi2String message, ...)
-{
-    char text[4096];
-    va_list args;
-    (void)env;
-    (void)instance;
-    va_start(args, message);
-    vsnprintf(text, sizeof text, message, args); /* the message is a printf format */
-    va_end(args);
-    printf("log %d %s %s\n", (int)status, category ? category : "-", text);
-}
-
 static void *symbol(const char *name)
 {
-    void *f = dlsym(lib, name);
-    if (!f) {
-        fprintf(stderr, "conformance_host: missing %s: %s\n", name, dlerror());
-        exit(2);
-    }
-    return f;
+    return host_symbol(lib, "conformance_host", name);
 }
 
 /* a typed FMI function of the library, looked up once */
 #define FN(type, name) ((type)symbol(#name))
 
-typedef fmi2Component (*Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String,
-                                     const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
-typedef void (*FreeInstance)(fmi2Component);
-typedef fmi2Status (*SetupExperiment)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean,
-                                      fmi2Real);
-typedef fmi2Status (*Call)(fmi2Component);
-typedef fmi2Status (*DoStep)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
-typedef fmi2Status (*GetReal)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
-typedef fmi2Status (*SetReal)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[]);
 typedef fmi2Status (*GetInteger)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Integer[]);
 typedef fmi2Status (*SetInteger)(fmi2Component, const fmi2ValueReference[], size_t,
                                  const fmi2Integer[]);
@@ -128,11 +73,6 @@ typedef fmi2Status (*GetStatus)(fmi2Component, const fmi2StatusKind, fmi2Status 
 typedef fmi2Status (*GetRealStatus)(fmi2Component, const fmi2StatusKind, fmi2Real *);
 typedef fmi2Status (*GetBooleanStatus)(fmi2Component, const fmi2StatusKind, fmi2Boolean *);
 typedef fmi2Status (*DebugLogging)(fmi2Component, fmi2Boolean, size_t, const fmi2String[]);
-typedef fmi2Status (*SetTime)(fmi2Component, fmi2Real);
-typedef fmi2Status (*RealArray)(fmi2Component, fmi2Real[], size_t);
-typedef fmi2Status (*SetStates)(fmi2Component, const fmi2Real[], size_t);
-typedef fmi2Status (*NewDiscreteStates)(fmi2Component, fmi2EventInfo *);
-typedef fmi2Status (*CompletedStep)(fmi2Component, fmi2Boolean, fmi2Boolean *, fmi2Boolean *);
 
 static void done(const char *call, fmi2Status s)
 {
@@ -215,19 +155,14 @@ int main(int argc, char **argv)
         return 2;
     }
     const char *dir = argv[1], *model = argv[2], *guid = argv[3];
-    char path[4096], uri[4096];
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, model);
+    char uri[4096];
     size_t n = (size_t)snprintf(uri, sizeof uri, "file://");
     for (const char *p = dir; *p && n + 4 < sizeof uri; p++)
         n += (size_t)(*p == ' ' ? snprintf(uri + n, 4, "%%20") : snprintf(uri + n, 2, "%c", *p));
     snprintf(uri + n, sizeof uri - n, "/resources");
     setvbuf(stdout, NULL, _IOLBF, 0);
-    lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
-        fprintf(stderr, "conformance_host: dlopen failed: %s\n", dlerror());
-        return 2;
-    }
-    fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+    lib = host_open(dir, model, "conformance_host");
+    fmi2CallbackFunctions callbacks = {host_logger, calloc, free, NULL, NULL};
     fmi2Component c = NULL;
     fmi2FMUstate states[SLOTS] = {NULL};
     char *bytes[SLOTS] = {NULL};

@@ -38,56 +38,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-typedef void *fmi2Component;
-typedef void *fmi2ComponentEnvironment;
-typedef const char *fmi2String;
-typedef int fmi2Boolean;
-typedef double fmi2Real;
-typedef unsigned int fmi2ValueReference;
-typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
-typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
-
-typedef struct {
-    void (*logger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
-    void *(*allocateMemory)(size_t, size_t);
-    void (*freeMemory)(void *);
-    void (*stepFinished)(fmi2ComponentEnvironment, fmi2Status);
-    fmi2ComponentEnvironment componentEnvironment;
-} fmi2CallbackFunctions;
-
-typedef fmi2Component (*Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String,
-                                     const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
-typedef fmi2Status (*SetupExperiment)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real,
-                                      fmi2Boolean, fmi2Real);
-typedef fmi2Status (*ComponentCall)(fmi2Component);
-typedef fmi2Status (*RealAccess)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
-typedef fmi2Status (*SetRealFn)(fmi2Component, const fmi2ValueReference[], size_t,
-                                const fmi2Real[]);
-typedef fmi2Status (*DoStep)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
-typedef void (*FreeInstance)(fmi2Component);
-
-static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
-                   fmi2String category, fmi2String message, ...)
-{
-    char text[4096];
-    va_list args;
-    (void)env;
-    (void)instance;
-    va_start(args, message);
-    vsnprintf(text, sizeof text, message, args); /* the message is a printf format */
-    va_end(args);
-    printf("log %d %s %s\n", (int)status, category ? category : "-", text);
-    fflush(stdout);
-}
+#include "fmi2_host.h"
 
 static void *symbol(void *lib, const char *name)
 {
-    void *f = dlsym(lib, name);
-    if (!f) {
-        fprintf(stderr, "fmu_host: missing %s: %s\n", name, dlerror());
-        exit(2);
-    }
-    return f;
+    return host_symbol(lib, "fmu_host", name);
 }
 
 static void check(fmi2Status s, const char *what)
@@ -102,9 +57,9 @@ typedef struct {
     void *lib;
     fmi2Component c;
     SetupExperiment setup;
-    ComponentCall enter, leave, terminate;
-    SetRealFn set_real;
-    RealAccess get_real;
+    Call enter, leave, terminate;
+    SetReal set_real;
+    GetReal get_real;
     DoStep do_step;
     FreeInstance free_instance;
     Instantiate instantiate;
@@ -116,7 +71,7 @@ typedef struct {
     size_t out_len, out_cap;
 } Fmu;
 
-static const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+static const fmi2CallbackFunctions callbacks = {host_logger, calloc, free, NULL, NULL};
 static int skip_failed;
 
 /* argv[*i...] up to "--" or the end: one FMU's arguments */
@@ -145,22 +100,15 @@ static void parse_fmu(Fmu *f, int argc, char **argv, int *i)
 /* dlopen the FMU's binary and look up the functions used */
 static void load_fmu(Fmu *f)
 {
-    const char *dir = f->dir, *model = f->model;
-    char path[4096];
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, model);
-    f->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!f->lib) {
-        fprintf(stderr, "fmu_host: dlopen failed: %s\n", dlerror());
-        exit(2);
-    }
+    f->lib = host_open(f->dir, f->model, "fmu_host");
     f->instantiate = (Instantiate)symbol(f->lib, "fmi2Instantiate");
     f->setup = (SetupExperiment)symbol(f->lib, "fmi2SetupExperiment");
-    f->enter = (ComponentCall)symbol(f->lib, "fmi2EnterInitializationMode");
-    f->leave = (ComponentCall)symbol(f->lib, "fmi2ExitInitializationMode");
-    f->set_real = (SetRealFn)symbol(f->lib, "fmi2SetReal");
-    f->get_real = (RealAccess)symbol(f->lib, "fmi2GetReal");
+    f->enter = (Call)symbol(f->lib, "fmi2EnterInitializationMode");
+    f->leave = (Call)symbol(f->lib, "fmi2ExitInitializationMode");
+    f->set_real = (SetReal)symbol(f->lib, "fmi2SetReal");
+    f->get_real = (GetReal)symbol(f->lib, "fmi2GetReal");
     f->do_step = (DoStep)symbol(f->lib, "fmi2DoStep");
-    f->terminate = (ComponentCall)symbol(f->lib, "fmi2Terminate");
+    f->terminate = (Call)symbol(f->lib, "fmi2Terminate");
     f->free_instance = (FreeInstance)symbol(f->lib, "fmi2FreeInstance");
 }
 

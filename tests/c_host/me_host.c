@@ -30,46 +30,9 @@
  * and ends the run with exit status 3; bad arguments or a missing symbol exit 2. At the end
  * every instance still running is terminated and freed, and every library dlclosed.
  */
-#include <dlfcn.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
 #include <string.h>
 
-typedef void *fmi2Component;
-typedef void *fmi2ComponentEnvironment;
-typedef const char *fmi2String;
-typedef int fmi2Boolean;
-typedef double fmi2Real;
-typedef unsigned int fmi2ValueReference;
-typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
-typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
-typedef struct {
-    fmi2Boolean newDiscreteStatesNeeded, terminateSimulation, nominalsOfContinuousStatesChanged,
-        valuesOfContinuousStatesChanged, nextEventTimeDefined;
-    fmi2Real nextEventTime;
-} fmi2EventInfo;
-typedef struct {
-    void (*logger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
-    void *(*allocateMemory)(size_t, size_t);
-    void (*freeMemory)(void *);
-    void (*stepFinished)(fmi2ComponentEnvironment, fmi2Status);
-    fmi2ComponentEnvironment componentEnvironment;
-} fmi2CallbackFunctions;
-
-typedef fmi2Component (*Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String,
-                                     const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
-typedef fmi2Status (*SetupExperiment)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real,
-                                      fmi2Boolean, fmi2Real);
-typedef fmi2Status (*Call)(fmi2Component);
-typedef fmi2Status (*GetReal)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
-typedef fmi2Status (*SetReal)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[]);
-typedef fmi2Status (*RealArray)(fmi2Component, fmi2Real[], size_t);
-typedef fmi2Status (*SetStates)(fmi2Component, const fmi2Real[], size_t);
-typedef fmi2Status (*SetTime)(fmi2Component, fmi2Real);
-typedef fmi2Status (*NewDiscreteStates)(fmi2Component, fmi2EventInfo *);
-typedef fmi2Status (*CompletedStep)(fmi2Component, fmi2Boolean, fmi2Boolean *, fmi2Boolean *);
-typedef void (*FreeInstance)(fmi2Component);
+#include "fmi2_host.h"
 
 #define MAX_FMUS 8
 #define MAX_VARS 64
@@ -97,29 +60,11 @@ typedef struct {
     FreeInstance free_instance;
 } Fmu;
 
-static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
-                   fmi2String category, fmi2String message, ...)
-{
-    char text[4096];
-    va_list args;
-    (void)env;
-    (void)instance;
-    va_start(args, message);
-    vsnprintf(text, sizeof text, message, args); /* the message is a printf format */
-    va_end(args);
-    printf("log %d %s %s\n", (int)status, category ? category : "-", text);
-}
-
-static const fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+static const fmi2CallbackFunctions callbacks = {host_logger, calloc, free, NULL, NULL};
 
 static void *symbol(void *lib, const char *name)
 {
-    void *f = dlsym(lib, name);
-    if (!f) {
-        fprintf(stderr, "me_host: missing %s: %s\n", name, dlerror());
-        exit(2);
-    }
-    return f;
+    return host_symbol(lib, "me_host", name);
 }
 
 /* every status is checked: anything but fmi2OK ends the run */
@@ -166,13 +111,7 @@ static void parse_fmu(Fmu *f, int argc, char **argv, int *i)
 
 static void load_fmu(Fmu *f)
 {
-    char path[4096];
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", f->dir, f->model);
-    f->lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!f->lib) {
-        fprintf(stderr, "me_host: dlopen failed: %s\n", dlerror());
-        exit(2);
-    }
+    f->lib = host_open(f->dir, f->model, "me_host");
     f->instantiate = (Instantiate)symbol(f->lib, "fmi2Instantiate");
     f->setup = (SetupExperiment)symbol(f->lib, "fmi2SetupExperiment");
     f->enter = (Call)symbol(f->lib, "fmi2EnterInitializationMode");

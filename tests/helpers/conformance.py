@@ -4,13 +4,14 @@ Co-Simulation, tests/test_conformance_me.py for Model Exchange): the FMU as the 
 alone with an empty environment, fmpy's logger, and the checks of a refused or clean call."""
 from __future__ import annotations
 
+import math
 import subprocess
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from fmpy import read_model_description
-from fmpy.fmi1 import calloc, free
+from fmpy.fmi1 import FMICallException, calloc, free
 from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
@@ -133,3 +134,61 @@ def refused(event: Event, *texts: str) -> str:
 def clean(event: Event):
     assert event.status in (OK, "ok", "done"), event
     assert not errors(event), event
+
+
+def play(script: str, calls: dict, instantiate, release) -> dict[str, list[Event]]:
+    """A conformance script through fmpy, in this process: case -> [Event], as ``parse``
+    gives them for the C host. ``calls``: command -> f(args) giving (call name, function) or
+    a list of them (one command, several FMI calls); a function's list result is the values,
+    FMICallException its status. ``instantiate(command)`` and ``release()`` do the
+    instantiate* and free commands."""
+    cases: dict[str, list[Event]] = {}
+    current = None
+    for line in script.splitlines():
+        cmd, *args = line.split()
+        if cmd == "case":
+            current = cases.setdefault(args[0], [])
+            continue
+        del LOG[:]
+        if cmd.startswith("instantiate"):
+            instantiate(cmd)
+            current.append(Event("fmi2Instantiate", "ok", None, list(LOG)))
+            continue
+        if cmd == "free":
+            release()
+            current.append(Event("fmi2FreeInstance", "done", None, list(LOG)))
+            continue
+        steps = calls[cmd](args)
+        for call, fn in [steps] if isinstance(steps, tuple) else steps:
+            try:
+                result, status = fn(), OK
+            except FMICallException as exc:
+                result, status = None, exc.status
+            values = result if isinstance(result, list) else None
+            current.append(Event(call, status, [float(v) for v in values] if values else values,
+                                 list(LOG)))
+            del LOG[:]
+    return cases
+
+
+def assert_same_events(c: dict, py: dict) -> None:
+    """The C host's and fmpy's events of one FMU: the same calls, statuses, error messages
+    and values, case by case."""
+    assert list(c) == list(py)
+    for case in c:
+        assert [(e.call, e.status) for e in c[case]] == [(e.call, e.status) for e in py[case]], case
+        for a, b in zip(c[case], py[case]):
+            assert errors(a) == errors(b), (case, a.call)
+            if a.values is not None and b.values is not None:
+                assert a.values == b.values or all(
+                    (x == y) or (math.isnan(x) and math.isnan(y)) for x, y in zip(a.values, b.values))
+
+
+def script(cases: dict, m) -> str:
+    """The conformance script of one FMU: every case (name -> f(m) -> lines) with lines."""
+    lines = []
+    for name, build in cases.items():
+        body = build(m)
+        if body:
+            lines += [f"case {name}", *body]
+    return "\n".join(lines) + "\n"
