@@ -188,7 +188,8 @@ def bridge_cost(calls: int = 20000) -> tuple[float, float]:
     m.instantiate()
     m.initialize()
     inst = m.instances["engine"]
-    none, buf = ctypes.c_size_t(0), inst.out_buf
+    node = next(n for n in m.algorithm.coupling.nodes if n.member.name == "engine")
+    none, buf = ctypes.c_size_t(0), node.outputs
     fmi = []
     for _ in range(5):
         t = time.perf_counter()

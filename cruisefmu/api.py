@@ -27,7 +27,7 @@ from .runs import FolderRun, run_to_folder, variant_folder
 
 #: how each change is named in messages: the API's argument names (the CLI passes its options)
 API_NAMES = {"swap": "swap=", "set": "set=", "stop_time": "stop_time=", "signals": "signals=",
-             "record": "record="}
+             "record": "record=", "algorithm": "algorithm=", "algorithm_options": "algorithm_options="}
 
 
 def load_scenario(path: Path | str, fmu_dir: Path | str | None = None,
@@ -67,9 +67,12 @@ def _as_scenario(scenario) -> Scenario:
 def with_changes(scenario, swap: Mapping[str, str] | None = None,
                  set: Mapping[str, float] | None = None, stop_time: float | None = None,
                  signals: Mapping[str, Callable[[float], float]] | None = None,
-                 record: Iterable[str] | None = None, names: Mapping[str, str] = API_NAMES) -> Scenario:
+                 record: Iterable[str] | None = None, algorithm: str | None = None,
+                 algorithm_options: Mapping[str, object] | None = None,
+                 names: Mapping[str, str] = API_NAMES) -> Scenario:
     """The scenario with the changes of ``simulate`` applied (the file is untouched).
-    ``names``: how each change is called in error messages."""
+    ``names``: how each change is called in error messages (an option ``key`` of the
+    algorithm by ``names["option:key"]`` when there is one, e.g. a command-line flag)."""
     sc = _as_scenario(scenario)
     sc = replace(sc, change_names={**sc.change_names,
                                    **{k: names[k] for k in ("set", "swap", "signals") if k in names}})
@@ -84,6 +87,11 @@ def with_changes(scenario, swap: Mapping[str, str] | None = None,
         sc = sc.with_setting(_port(name, where), number, names["set"])
     for name, function in (signals or {}).items():
         sc = sc.with_signal(FunctionSignal(_port(name, f"{names['signals']} {name!r}"), function))
+    if algorithm is not None or algorithm_options:
+        given = names.get("algorithm_options", API_NAMES["algorithm_options"])
+        sc = sc.with_algorithm(algorithm, algorithm_options, names.get("algorithm", "algorithm="),
+                               {k: names.get(f"option:{k}", f"{given} {k!r}")
+                                for k in algorithm_options or {}})
     if stop_time is not None:
         sc = sc.with_stop_time(stop_time, names["stop_time"])
     if record is not None:
@@ -98,7 +106,8 @@ def simulate(scenario, swap: Mapping[str, str] | None = None,
              set: Mapping[str, float] | None = None, stop_time: float | None = None,
              record: Iterable[str] | None = None,
              signals: Mapping[str, Callable[[float], float]] | None = None,
-             events=(), pool=None, progress: bool = False) -> Result:
+             events=(), pool=None, progress: bool = False, algorithm: str | None = None,
+             algorithm_options: Mapping[str, object] | None = None) -> Result:
     """Run a scenario (a path, a ``Scenario`` or a ``SystemBuilder``) and return its
     ``Result``.
 
@@ -106,12 +115,17 @@ def simulate(scenario, swap: Mapping[str, str] | None = None,
     or an unconnected input, winning over every other layer; ``stop_time`` in s;
     ``record``: the variables to keep (default the scenario's list, or every output);
     ``signals``: {"instance.variable": f(t_s)} inputs driven by Python functions;
-    ``events``: ``TimedEvent``s; ``pool``: an ``InstancePool`` reused across calls.
+    ``events``: ``TimedEvent``s; ``pool``: an ``InstancePool`` reused across calls;
+    ``algorithm``: the co-simulation algorithm instead of the scenario's (a name of
+    ``cruisefmu.cosim.algorithms.ALGORITHMS``: ``"gauss-seidel"``, ``"jacobi"``) and
+    ``algorithm_options`` its ``[algorithm]`` options over the scenario's; the result's
+    ``algorithm_report`` says what it did.
     A run that fails in an FMU returns a Result whose ``status`` says so; bad input found
     during the run (e.g. no trim) raises ``UserError``, an exception in ``signals=`` or
     ``events=`` propagates, and SIGINT/SIGTERM raise ``Interrupted``, each with the
     samples so far as ``exc.result``."""
-    sc = with_changes(scenario, swap, set, stop_time, signals, record)
+    sc = with_changes(scenario, swap, set, stop_time, signals, record, algorithm,
+                      algorithm_options)
     system = build_system(sc)
     recorder = MemoryRecorder()
     observers = [recorder]
@@ -177,7 +191,7 @@ def export_fmu(scenario, out_path: Path | str, threads: bool = False, **changes)
 def open_system(scenario, pool=None, events=(), **changes) -> Master:
     """An initialized ``Master`` to step by hand (``step``, ``simulate_until``, ``get``,
     ``set``); use it in a ``with`` block, which frees the FMUs. ``changes`` are those
-    of ``simulate`` (swap, set, stop_time, signals, record)."""
+    of ``simulate`` (swap, set, stop_time, signals, record, algorithm, algorithm_options)."""
     master = Master(build_system(with_changes(scenario, **changes)), pool, events)
     try:
         master.initialize()
@@ -223,15 +237,19 @@ class SystemBuilder:
     def algorithm(self, method: str | None = None, step_s: float | None = None,
                   stop_time_s: float | None = None, start_time_s: float | None = None,
                   record_stride: int | None = None, order: Iterable[str] | None = None,
-                  iterate_loops: bool | None = None):
+                  iterate_loops: bool | None = None, **options):
+        """The ``[algorithm]`` table: what is given changes; ``options`` are the
+        algorithm's own keys (e.g. ``rtol=1e-4``), kept while the method stays."""
         old = getattr(self, "_algorithm", Algorithm())
+        same = method is None or method == old.method
         new = Algorithm(step_s if step_s is not None else old.step_s,
                         start_time_s if start_time_s is not None else old.start_time_s,
                         stop_time_s if stop_time_s is not None else old.stop_time_s,
                         method if method is not None else old.method,
                         record_stride if record_stride is not None else old.record_stride,
                         tuple(order) if order is not None else old.order,
-                        bool(iterate_loops) if iterate_loops is not None else old.iterate_loops
+                        bool(iterate_loops) if iterate_loops is not None else old.iterate_loops,
+                        {**(old.options if same else {}), **options}
                         ).checked(f"{self.path}: algorithm")
         self._algorithm = new
         return self

@@ -20,14 +20,23 @@ FIGURES = ("outputs.png", "commands.png")
 
 
 def variant_folder(sc) -> str:
-    """out/<this> for a scenario: its name, plus each swap (instance-FMU stem) and a
-    digest of the set values, so variants never overwrite each other's results."""
+    """out/<this> for a scenario: its name, plus each swap (instance-FMU stem), a digest
+    of the set values, and the algorithm unless it is the default Gauss-Seidel without
+    options (its name, a digest of its options), so variants never overwrite each
+    other's results."""
     parts = [sc.name]
     parts += [f"{n}-{spec.fmu.stem}" for n, spec in sc.instances.items() if spec.original_fmu]
     if sc.settings:
-        text = ";".join(f"{p}={v!r}" for p, v in sorted(sc.settings.items(), key=lambda i: str(i[0])))
-        parts.append("set-" + hashlib.sha256(text.encode()).hexdigest()[:8])
+        parts.append("set-" + _digest(sorted(sc.settings.items(), key=lambda i: str(i[0]))))
+    alg = sc.algorithm
+    if alg.method != "gauss-seidel" or alg.options:
+        parts.append(alg.method + (f"-{_digest(sorted(alg.options.items()))}" if alg.options else ""))
     return ".".join(parts)
+
+
+def _digest(items) -> str:
+    text = ";".join(f"{k}={v!r}" for k, v in items)
+    return hashlib.sha256(text.encode()).hexdigest()[:8]
 
 
 def label_of(sc) -> str:

@@ -11,7 +11,7 @@ import cruisefmu
 from cruisefmu.api import SystemBuilder, open_system, simulate
 from cruisefmu.cosim import initializers
 from cruisefmu.flight import INITIALIZERS
-from cruisefmu.cosim.algorithms import ALGORITHMS, GaussSeidel, Jacobi
+from cruisefmu.cosim.algorithms import ALGORITHMS, algorithm_class
 from cruisefmu.cosim.events import TimedEvent
 from cruisefmu.cosim.instance import InstancePool
 from cruisefmu.cosim.master import Master
@@ -36,7 +36,7 @@ def two_engines(fmu_dir, stop_time_s=1.0, method="gauss-seidel"):
 def test_the_generic_layer_imports_nothing_of_the_aircraft():
     import ast
     folder = Path(cruisefmu.__file__).parent / "cosim"
-    for path in folder.glob("*.py"):
+    for path in folder.rglob("*.py"):
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom):
@@ -179,4 +179,4 @@ def test_builder_errors_name_the_system_and_the_value(fmu_dir):
 def test_initializers_are_plug_ins_passed_in_not_registered():
     assert initializers.load_plugin(INITIALIZERS["trim"]).__name__ == "TrimInitializer"
     assert not hasattr(initializers, "register")  # nothing registers itself at import
-    assert {GaussSeidel.name, Jacobi.name} == set(ALGORITHMS)
+    assert all(algorithm_class(name).name == name for name in ALGORITHMS)

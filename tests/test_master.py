@@ -260,8 +260,9 @@ variables = ["airframe.load_factor_x", "airframe.load_factor_y", "airframe.load_
     system = build_system(sc)
     master = Master(system)
     master.instantiate()
-    assert "load_factor_z" not in master.instances["airframe"].outputs
-    assert "north_m" not in master.instances["airframe"].outputs
+    read_per_step = master.algorithm.plan.member("airframe").outputs
+    assert "load_factor_z" not in read_per_step and "north_m" not in read_per_step
+    assert "airspeed_mps" in read_per_step
     master.close()
     state, ports, data = run_rows(sc)
     assert state.status == "completed", state.message

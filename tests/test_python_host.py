@@ -10,6 +10,7 @@ from cruisefmu.api import load_scenario
 from cruisefmu.cosim.archive import SafeArchive, unpack_fmu
 from cruisefmu.cosim.master import Master
 from cruisefmu.cosim.python_host import RECORD, carried_interpreter
+from cruisefmu.cosim.records import Port
 from cruisefmu.cosim.system import build_system
 
 from helpers.scenario_files import copy_scenario
@@ -42,7 +43,7 @@ def test_an_instance_of_the_master_runs_without_the_carried_interpreter_unpacked
             assert "modelDescription.xml" in unpacked and "resources/python/bytecode.bin" in unpacked
         master.initialize()
         master.simulate_until(1.0)
-        assert abs(master.instances["airframe"].values["airspeed_mps"] - 54.0) < 1e-6
+        assert abs(master.algorithm.values()[Port("airframe", "airspeed_mps")] - 54.0) < 1e-6
     finally:
         master.close()
 

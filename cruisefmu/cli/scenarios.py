@@ -6,11 +6,18 @@ import json
 import sys
 from pathlib import Path
 
+from ..cosim.algorithms import ALGORITHMS
 from ..errors import UserError
+
+#: the algorithms' options as flags: flag -> (``[algorithm]`` key, type, metavar, help). A
+#: flag comes with the first algorithm that takes its key; agreed (issue 30): ``--rtol R``,
+#: ``--atol A``, ``--extrapolation constant|linear|quadratic``.
+ALGORITHM_FLAGS: dict[str, tuple] = {}
 
 #: how the API's changes are called on this command line (in error messages)
 CLI_NAMES = {"swap": "--swap", "set": "--set", "stop_time": "--stop-time", "signals": "signals",
-             "record": "record"}
+             "record": "record", "algorithm": "--algorithm",
+             **{f"option:{key}": flag for flag, (key, *_) in ALGORITHM_FLAGS.items()}}
 
 
 def cmd_inspect(args) -> None:
@@ -47,7 +54,8 @@ def _split(item: str, option: str, form: str, sep: str = "=") -> tuple[str, str]
 
 
 def _scenario_from_args(args):
-    """The scenario (TOML or .ssp) with --swap, --set and --stop-time applied (file untouched)."""
+    """The scenario (TOML or .ssp) with --swap, --set, --stop-time, --algorithm and the
+    algorithm's option flags applied (file untouched)."""
     from ..api import load_scenario, with_changes
     swap = dict(_split(item, "--swap", "INSTANCE=PATH.fmu") for item in args.swap or ())
     settings = {}
@@ -57,8 +65,11 @@ def _scenario_from_args(args):
             settings[lhs] = float(text)
         except ValueError:
             raise UserError(f"--set {item}: {text!r} is not a number") from None
+    options = {key: getattr(args, f"option_{key}") for key, *_ in ALGORITHM_FLAGS.values()
+               if getattr(args, f"option_{key}", None) is not None}
     return with_changes(load_scenario(args.scenario), swap=swap, set=settings,
-                        stop_time=args.stop_time, names=CLI_NAMES)
+                        stop_time=args.stop_time, algorithm=args.algorithm,
+                        algorithm_options=options, names=CLI_NAMES)
 
 
 def _checked_system(sc, args, command: str):
@@ -201,6 +212,11 @@ def _scenario_args(p, out_help: str | None) -> None:
                    help="set a parameter or an unconnected input's start value; it wins over the "
                         "scenario, the parameter file and the trim (repeatable)")
     p.add_argument("--stop-time", type=float, metavar="S", help="stop time instead of the scenario's")
+    p.add_argument("--algorithm", metavar="NAME",
+                   help=f"co-simulation algorithm instead of the scenario's algorithm.method: "
+                        f"{', '.join(ALGORITHMS)} (docs/master.md)")
+    for flag, (key, kind, metavar, text) in ALGORITHM_FLAGS.items():
+        p.add_argument(flag, dest=f"option_{key}", type=kind, metavar=metavar, help=text)
     if out_help is not None:
         p.add_argument("--out", metavar="DIR", help=out_help)
         p.add_argument("--quiet", action="store_true", help="no progress bar")

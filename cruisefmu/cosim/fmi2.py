@@ -32,6 +32,17 @@ def status_name(status: int) -> str:
     return STATUS[status] if 0 <= status < len(STATUS) else str(status)
 
 
+class Buffers:
+    """Preallocated ctypes arrays for one batched fmi2SetReal/fmi2GetReal: ``vr`` (value
+    references), ``size`` and ``value``; ``value`` may be given, a view into a larger array."""
+
+    def __init__(self, vrs, value=None):
+        self.n = len(vrs)
+        self.size = c_size_t(self.n)
+        self.vr = (c_uint * self.n)(*vrs)
+        self.value = (c_double * self.n)() if value is None else value
+
+
 class Calls:
     """The FMI functions of one library, bound to one component. Each method returns the
     fmi2Status as an int; ``set_real``/``get_real``/``do_step`` are also bare pointers

@@ -27,7 +27,7 @@ from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFr
 
 from ..errors import CruisefmuError
 from .archive import unpack_fmu
-from .fmi2 import DISCARD, FATAL, Calls, status_name
+from .fmi2 import DISCARD, FATAL, WARNING, Buffers, Calls, status_name
 from .python_host import carried_interpreter
 
 
@@ -53,11 +53,12 @@ class FmuCallError(SimulationError):
 
 
 class Terminated(Exception):
-    """An FMU ended the simulation (fmi2DoStep discard with fmi2Terminated true)."""
+    """An FMU ended the simulation (fmi2DoStep discard with fmi2Terminated true).
+    ``time_s``: when, if the algorithm knows a time inside the step (else the step's start)."""
 
-    def __init__(self, instance: str, message: str):
+    def __init__(self, instance: str, message: str, time_s: float | None = None):
         super().__init__(message)
-        self.instance = instance
+        self.instance, self.time_s = instance, time_s
 
 
 _LOGGERS: dict[int, weakref.ref] = {}   # componentEnvironment -> the Instance's log method
@@ -88,20 +89,11 @@ def _formatting(callbacks) -> None:
         pass
 
 
-class Buffers:
-    """Preallocated ctypes arrays for one batched fmi2SetReal/fmi2GetReal."""
-
-    def __init__(self, vrs):
-        self.n = len(vrs)
-        self.size = ctypes.c_size_t(self.n)
-        self.vr = (fmi2ValueReference * self.n)(*vrs)
-        self.value = (fmi2Real * self.n)()
-
-
 class Instance:
-    """One instantiated FMU of a ``System`` (``cruisefmu.cosim.system``), its wiring
-    resolved to value references. ``outputs`` are the outputs some connection reads:
-    they are read after every step into ``out_buf``."""
+    """One instantiated FMU of a ``System`` (``cruisefmu.cosim.system``): typed FMI calls by
+    variable name, the bare pointers of the three calls of a step (``fast_set_real``,
+    ``fast_do_step``, ``fast_get_real``) and the FMU's log. Which values move between
+    instances, and their buffers, are the algorithm's (``cruisefmu.cosim.algorithms``)."""
 
     # loggingOn: a pythonfmu FMU drops its messages unless logging is on (no measurable cost)
     def __init__(self, name: str, system, log_all: bool = True):
@@ -151,30 +143,6 @@ class Instance:
         self.component = calls.component
         self.fast_set_real, self.fast_get_real = calls.fast_set_real, calls.fast_get_real
         self.fast_do_step = calls.fast_do_step
-        self.wire(system)
-
-    # ------------------------------------------------------------------ wiring
-    def wire(self, system) -> None:
-        """Resolve this instance's connections in ``system`` to value references."""
-        info = self.info
-        self.inputs = system.inputs_of[self.name]
-        self._sources = [(src.instance, src.variable) for _, src in self.inputs]
-        self.in_buf = Buffers([info.variables[v].valueReference for v, _ in self.inputs])
-        read = {src.variable for inputs in system.inputs_of.values() for _, src in inputs
-                if src.instance == self.name}
-        self.outputs = [v for v in info.outputs() if v in read]
-        self.index = {v: i for i, v in enumerate(self.outputs)}
-        self.out_buf = Buffers([info.variables[v].valueReference for v in self.outputs])
-        self.gather = None
-
-    def resolve(self, instances: dict) -> None:
-        """Point each input at the output buffer slot of its source (after all are wired)."""
-        self.gather = [(instances[i].out_buf.value, instances[i].index[v]) for i, v in self._sources]
-
-    @property
-    def values(self) -> dict[str, float]:
-        """The connected outputs as last read (name -> value)."""
-        return dict(zip(self.outputs, self.out_buf.value))
 
     # ------------------------------------------------------------------ log
     def _log(self, env, instance, status, category, message):
@@ -197,7 +165,7 @@ class Instance:
         raise FmuCallError(self.name, call, status, self.last_message())
 
     def check(self, call: str, status: int) -> None:
-        if status > 1:
+        if status > WARNING:
             self.fail(call, status)
 
     def setup_experiment(self, start_time_s: float) -> None:
@@ -229,16 +197,6 @@ class Instance:
         self.check("fmi2GetReal", self.calls.get_real((fmi2ValueReference * 1)(self.vr(variable)), buf))
         return buf[0]
 
-    def set_inputs(self) -> None:
-        """fmi2SetReal of every connected input from its source's last read output."""
-        buf = self.in_buf
-        if buf.n:
-            buf.value[:] = [a[i] for a, i in self.gather]
-            self.check("fmi2SetReal", self.fast_set_real(self.component, buf.vr, buf.size, buf.value))
-
-    def read_outputs(self) -> None:
-        self.get_many(self.out_buf)
-
     def get_many(self, buf: Buffers) -> None:
         """fmi2GetReal of the variables of ``buf`` into buf.value."""
         if buf.n:
@@ -269,7 +227,7 @@ class Instance:
         if self.fatal:
             return False
         self.calls.terminate()  # an instance already terminated may answer error: reset decides
-        return self.calls.reset() <= 1
+        return self.calls.reset() <= WARNING
 
 
 class InstancePool:
@@ -288,7 +246,6 @@ class InstancePool:
             inst = idle.pop()
             inst.info = system.fmus[name]
             inst.messages.clear()
-            inst.wire(system)
             return inst
         return Instance(name, system)
 

@@ -10,18 +10,22 @@ Per communication step [t, t + h] (docs/master.md):
 
 1. timed events due at t, then input signals (references, functions of time), each
    input written only when its value changes;
-2. the algorithm's ``do_step`` (``cruisefmu.cosim.algorithms``: Gauss-Seidel in
-   ``System.order``, or Jacobi);
+2. the algorithm (``cruisefmu.cosim.algorithms``, the scenario's ``algorithm.method``):
+   ``inputs_changed(t, ports)`` if the master wrote inputs since the last step, then
+   ``do_step(t, h)``, which moves every value between the FMUs and advances them to t + h;
 3. observers: ``stepped`` after every step, ``sample`` every ``record_stride`` steps
-   with the values at t + h (a step event at t_e first shows in the sample at t_e + h).
+   with the values at t + h (a step event at t_e first shows in the sample at t_e + h),
+   read through the algorithm's ``sampler``.
 
-Initialization: instantiate, fmi2SetupExperiment, parameters (parameter file, inline,
-``--set``), fmi2EnterInitializationMode, the initializer's start values (except
-``--set`` parameters), ``initial.start_values`` and ``--set`` inputs, propagation of
-the connected values, fmi2ExitInitializationMode, propagation again. Propagation
-repeats Gauss-Seidel passes of set-inputs/get-outputs until no connected value
-changes, at most one pass per instance plus one; values still moving after that are
-reported in ``RunState.warnings``.
+The master keeps time, events, signals, observers and the run; the algorithm owns the
+coupling (its plan, its value buffers) and says what it did (``RunState.algorithm_report``).
+
+Initialization: instantiate (the algorithm's ``instantiate``), the algorithm's ``setup``
+with the plan of the coupling, fmi2SetupExperiment, parameters (parameter file, inline,
+``--set``), fmi2EnterInitializationMode, the initializer's start values (except ``--set``
+parameters), ``initial.start_values`` and ``--set`` inputs, the algorithm's
+``propagate``, fmi2ExitInitializationMode, ``propagate`` again, the algorithm's
+``start``. Its warnings (values that do not settle) go to ``RunState.warnings``.
 
 Signals: while the master has FMUs loaded, SIGINT and SIGTERM are recorded, not acted
 on, during FMU calls and steps (``cruisefmu.cosim.interrupts``), so an FMU running in
@@ -45,9 +49,10 @@ from dataclasses import dataclass, field
 
 from ..errors import UserError
 from . import interrupts
-from .algorithms import ALGORITHMS
+from .algorithms import algorithm_class
+from .algorithms.coupling import plan_of
 from .events import ReferenceSignal, SignalDriver
-from .instance import Buffers, FmuCallError, Instance, InstancePool, SimulationError, Terminated
+from .instance import FmuCallError, Instance, InstancePool, SimulationError, Terminated
 from .observers import Observer
 from .records import Port, parse_port
 from .system import System
@@ -67,6 +72,7 @@ class RunState:
     warnings: list = field(default_factory=list)
     wall_time_s: float = 0.0
     fmu_log: dict = field(default_factory=dict)  # instance -> last log messages
+    algorithm_report: dict = field(default_factory=dict)  # the algorithm's report()
 
 
 class Master:
@@ -84,7 +90,9 @@ class Master:
         self._events = sorted((check_event(e, alg) for e in events), key=lambda e: e.time_s)
         self.step_s = alg.step_s
         self.time_s = alg.start_time_s
+        self.algorithm = algorithm_class(alg.method)(system, alg.options)
         self._steps = 0
+        self._written: list[Port] = []  # inputs written since the last step
         self._initialized = False
         self._signals = interrupts.Handler()
 
@@ -93,13 +101,9 @@ class Master:
         self._signals.acquire()  # from the first FMU loaded to close()
         for name in self.system.order:
             with interrupts.section():
-                self.instances[name] = (self.pool.acquire(name, self.system)
-                                        if self.pool is not None else Instance(name, self.system))
+                self.instances[name] = self.algorithm.instantiate(name, self.pool)
             interrupts.check()
-        for inst in self.instances.values():
-            inst.resolve(self.instances)
-        self.algorithm = ALGORITHMS[self.scenario.algorithm.method]()
-        self.algorithm.setup([self.instances[n] for n in self.system.order])
+        self.algorithm.setup(plan_of(self.system, self.instances))
 
     @contextmanager
     def _calls(self, what: str | None = None, context: str = ""):
@@ -162,32 +166,15 @@ class Master:
         signals = [ReferenceSignal(p, evs) for p, evs in system.references.items()]
         signals += list(sc.signals)
         self._driver = SignalDriver(signals, initial, self._write)
+        with self._calls():
+            self.algorithm.start(start)
+        self._written.clear()
         self._initialized = True
 
     def _propagate(self, when: str) -> None:
-        """Gauss-Seidel passes of set-inputs/get-outputs until the connected values
-        settle; at most one pass per instance plus one."""
-        insts = [self.instances[n] for n in self.system.order]
+        """The algorithm moves the connected values until they settle."""
         with self._calls():
-            for inst in insts:
-                inst.read_outputs()
-        before = [list(inst.out_buf.value) for inst in insts]
-        passes = len(insts) + 1
-        for _ in range(passes):
-            interrupts.check()
-            with self._calls():
-                for inst in insts:
-                    inst.set_inputs()
-                    inst.read_outputs()
-            after = [list(inst.out_buf.value) for inst in insts]
-            if after == before:
-                return
-            moving = [f"{inst.name}.{v}" for inst, old, new in zip(insts, before, after)
-                      for v, x, y in zip(inst.outputs, old, new) if x != y]
-            before = after
-        self.state.warnings.append(
-            f"initialization: the connected values did not settle {when} after {passes} "
-            f"passes (an algebraic loop?); still changing: {', '.join(moving[:6])}")
+            self.state.warnings += self.algorithm.propagate(when)
 
     # ------------------------------------------------------------------ access
     def _port(self, port) -> Port:
@@ -239,6 +226,7 @@ class Master:
         inst = self.instances[port.instance]
         with self._calls(f"setting {port}"):
             inst.set(port.variable, value)
+        self._written.append(port)
 
     # ------------------------------------------------------------------ stepping
     @property
@@ -263,9 +251,16 @@ class Master:
             events.pop(0).action(self)
         try:  # no context manager on the hot path
             self._driver.apply(t)
+            if self._written:
+                self.algorithm.inputs_changed(t, tuple(self._written))
+                self._written.clear()
             self.algorithm.do_step(t, self.step_s)
         except FmuCallError as exc:
             exc.time_s = t
+            raise
+        except Terminated as exc:  # an algorithm that knows when in the step it ended says so
+            if exc.time_s is not None:
+                self.time_s = self.state.time_s = exc.time_s
             raise
         self._steps += 1
         self.state.steps = self._steps
@@ -290,36 +285,13 @@ class Master:
         return self.time_s
 
     def snapshot(self, ports) -> list[float]:
-        """Values of ``ports`` now: connected outputs from the last read, every other
-        variable by one fmi2GetReal per instance (prepared on the first call)."""
+        """Values of ``ports`` now, through the algorithm's ``sampler`` (prepared on the
+        first call): connected outputs as it moved them, every other variable read."""
         plan = getattr(self, "_record_plan", None)
         if plan is None or plan[0] is not ports:
-            plan = self._record_plan = (ports, *self._prepare_record(ports))
-        _, reads, slots = plan
+            plan = self._record_plan = (ports, self.algorithm.sampler(ports))
         with self._calls():
-            for inst, buf in reads:
-                inst.get_many(buf)
-        return [a[i] for a, i in slots]
-
-    def _prepare_record(self, ports) -> tuple[list, list]:
-        extra: dict[str, list[str]] = {}  # instance -> recorded variables not read per step
-        for p in ports:
-            if p.variable not in self.instances[p.instance].index:
-                variables = extra.setdefault(p.instance, [])
-                if p.variable not in variables:
-                    variables.append(p.variable)
-        reads, where = [], {}
-        for name, variables in extra.items():
-            inst = self.instances[name]
-            buf = Buffers([inst.vr(v) for v in variables])
-            reads.append((inst, buf))
-            where.update({(name, v): (buf.value, k) for k, v in enumerate(variables)})
-        slots = []
-        for p in ports:
-            inst = self.instances[p.instance]
-            slots.append((inst.out_buf.value, inst.index[p.variable]) if p.variable in inst.index
-                         else where[(p.instance, p.variable)])
-        return reads, slots
+            return plan[1]()
 
     def run(self, observers=()) -> RunState:
         """Initialize and step to the stop time; each observer's ``sample`` gets the
@@ -376,6 +348,7 @@ class Master:
                 error = exc
             finally:
                 self.state.wall_time_s = wallclock.perf_counter() - started
+                self.state.algorithm_report = self.algorithm.report()
                 failure = self._finish(observers)
                 self.close()
             if error is None and failure is not None:
@@ -409,7 +382,12 @@ class Master:
             o.sample(self.time_s, row)
 
     def close(self) -> None:
+        """The algorithm closes (its report goes to the state), then every instance is
+        freed or returned to the pool."""
         with interrupts.section():
+            if self.instances:
+                self.state.algorithm_report = self.algorithm.report()
+                self.algorithm.close()
             for name, inst in self.instances.items():
                 if inst.messages:
                     self.state.fmu_log[name] = list(inst.messages)[-20:]

@@ -18,8 +18,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from ..errors import UserError
+from .algorithms import algorithm_class
 
-METHODS = ("gauss-seidel", "jacobi")
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -75,6 +75,10 @@ class Reference:
 
 @dataclass(frozen=True)
 class Algorithm:
+    """``[algorithm]``: the master's grid (``step_s`` from ``start_time_s`` to
+    ``stop_time_s``: communication points, events, signals and samples), the algorithm
+    (``method``, a name of ``cruisefmu.cosim.algorithms.ALGORITHMS``) and its ``options``
+    as given (the keys it takes, e.g. ``rtol``; ``all_options`` adds its defaults)."""
     step_s: float = 0.01
     start_time_s: float = 0.0
     stop_time_s: float = 30.0
@@ -84,6 +88,12 @@ class Algorithm:
     # an algebraic loop of direct feedthrough is an error unless this is true; then the
     # initialization's propagation iterates it (a bounded number of passes)
     iterate_loops: bool = False
+    options: dict = field(default_factory=dict)
+
+    @property
+    def all_options(self) -> dict:
+        """The options in effect: the algorithm's defaults, overridden by the given ones."""
+        return {**algorithm_class(self.method).defaults(), **self.options}
 
     @property
     def steps(self) -> int:
@@ -95,8 +105,7 @@ class Algorithm:
         ``order`` may list (unchecked when None)."""
         def fail(key: str, expected: str, got) -> UserError:
             return UserError(f"{where}.{key}: expected {expected}, got {got!r}")
-        if self.method not in METHODS:
-            raise fail("method", f"one of {', '.join(METHODS)}", self.method)
+        options = algorithm_class(self.method, f"{where}.method").check_options(self.options, where)
         if not (isinstance(self.step_s, (int, float)) and math.isfinite(self.step_s)
                 and self.step_s > 0):
             raise fail("step_s", "a communication step > 0", self.step_s)
@@ -111,7 +120,7 @@ class Algorithm:
                                       or len(set(order)) != len(order)):
             raise fail("order", f"a list of distinct instance names ({', '.join(instances)})",
                        list(order))
-        return replace(self, record_stride=int(stride), order=tuple(order))
+        return replace(self, record_stride=int(stride), order=tuple(order), options=options)
 
 
 @dataclass(frozen=True)
@@ -201,6 +210,26 @@ class Scenario:
 
     def with_initializer(self, initializer) -> "Scenario":
         return replace(self, initializer=initializer)
+
+    def with_algorithm(self, method: str | None = None, options=None, where: str = "--algorithm",
+                       names=None) -> "Scenario":
+        """The same scenario run by the algorithm ``method`` (None: its own) with
+        ``options`` ({key: value}) over the scenario's. ``where`` names the change, and
+        ``names`` each option ({"rtol": "--rtol"}; default ``<where> 'rtol'``), in
+        messages. The scenario's own options that ``method`` does not take are left out,
+        a note each; a given option it does not take is a UserError naming it."""
+        alg = self.algorithm
+        method = alg.method if method is None else method
+        cls = algorithm_class(method, where)
+        options = dict(options or {})
+        labels = {key: (names or {}).get(key, f"{where} {key!r}") for key in options}
+        given = cls.check_options(options, where, labels)
+        kept = {k: v for k, v in alg.options.items() if k in cls.options}
+        notes = tuple(f"{where} {method}: the scenario's algorithm.{k} = {v!r} is not an option "
+                      f"of {method}; left out" for k, v in alg.options.items()
+                      if k not in cls.options)
+        return replace(self, algorithm=replace(alg, method=method, options={**kept, **given}),
+                       notes=self.notes + notes)
 
     def with_stop_time(self, stop_time_s: float, where: str = "--stop-time") -> "Scenario":
         where = f"{where} {stop_time_s:g}"

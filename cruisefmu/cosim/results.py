@@ -19,19 +19,21 @@ from ..errors import UserError
 
 class Result(Mapping):
     """``result["airframe.airspeed_mps"]`` (numpy array), ``result.time_s``, ``units``,
-    ``status``, ``message``, ``ok``; ``to_csv``, ``to_dataframe``, ``plot``.
+    ``status``, ``message``, ``ok``, ``algorithm_report``; ``to_csv``, ``to_dataframe``,
+    ``plot``.
 
     ``state`` and ``system`` are the master's RunState and the checked System when the
     result comes from a run in this process (None when read from a file)."""
 
     def __init__(self, name: str, time_s, values: dict, units: dict, status: str = "completed",
-                 message: str = "", state=None, system=None):
+                 message: str = "", state=None, system=None, algorithm_report: dict | None = None):
         self.name = name
         self.time_s = np.asarray(time_s, dtype=float)
         self._columns = {n: np.asarray(v, dtype=float) for n, v in values.items()}
         self.names = list(self._columns)
         self.units = {"time_s": "s", **{n: units.get(n, "") for n in self.names}}
         self._status, self._message = status, message
+        self._report = dict(algorithm_report or {})
         self.state, self.system = state, system
 
     @classmethod
@@ -51,6 +53,12 @@ class Result(Mapping):
     @property
     def message(self) -> str:
         return self.state.message if self.state is not None else self._message
+
+    @property
+    def algorithm_report(self) -> dict:
+        """What the algorithm did (``steps``, and what else it counts: rejected steps,
+        iterations, estimated errors), as in run.json."""
+        return dict(self.state.algorithm_report) if self.state is not None else dict(self._report)
 
     @property
     def ok(self) -> bool:
@@ -128,8 +136,8 @@ def _split_header(column: str) -> tuple[str, str]:
 
 
 def read_results(path: Path | str) -> Result:
-    """A ``results.csv`` (as ``cruisefmu run`` writes it) as a ``Result``; the status and
-    message come from the ``run.json`` beside it when there is one."""
+    """A ``results.csv`` (as ``cruisefmu run`` writes it) as a ``Result``; the status,
+    message and algorithm report come from the ``run.json`` beside it when there is one."""
     path = Path(path)
     try:
         with open(path, newline="", encoding="utf-8") as f:
@@ -146,14 +154,15 @@ def read_results(path: Path | str) -> Result:
     if columns[0][0] != "time_s":
         raise UserError(f"{path}: first column {header[0]!r}, expected 'time_s [s]'")
     data = np.array(rows, dtype=float).reshape(-1, len(header))
-    status, message, name = "completed", "", path.parent.name
+    status, message, name, report = "completed", "", path.parent.name, {}
     record = path.with_name("run.json")
     if record.is_file():
         try:
             run = json.loads(record.read_text(encoding="utf-8"))
             status, message = run.get("status", status), run.get("message", message)
             name = run.get("scenario", {}).get("name", name)
+            report = run.get("algorithm_report") or {}
         except (OSError, ValueError):
             pass
     return Result(name, data[:, 0], {n: data[:, i] for i, (n, _) in enumerate(columns) if i},
-                  {n: u for n, u in columns[1:]}, status, message)
+                  {n: u for n, u in columns[1:]}, status, message, algorithm_report=report)

@@ -4,7 +4,8 @@ start and at the end, plus the samples in memory (a ``Result``), so nothing is r
 results.csv: ``time_s [s]`` then ``instance.variable [unit]`` per recorded variable.
 run.json: scenario, resolved parameters (with the parameter file and its SHA-256) and
 start values, FMU files with GUID and SHA-256 (and the file a ``--swap`` replaced),
-``--set`` values, algorithm, start and end time (UTC), version, commit, machine, wall
+``--set`` values, algorithm (with its options in effect) and its report (steps and what
+else the algorithm counts), start and end time (UTC), version, commit, machine, wall
 time, the FMUs' last log messages and status (``running``, ``completed``, ``terminated``
 or ``failed`` with the message, or ``interrupted``), so a stopped run says so.
 
@@ -46,7 +47,9 @@ def run_record(system: System, state: RunState, started_utc: str | None = None,
         "started_utc": started_utc, "finished_utc": finished_utc,
         "time_reached_s": state.time_s, "steps": state.steps,
         "wall_time_s": state.wall_time_s,
-        "algorithm": asdict(sc.algorithm) | {"order": list(system.order)},
+        "algorithm": asdict(sc.algorithm) | {"order": list(system.order),
+                                             "options": sc.algorithm.all_options},
+        "algorithm_report": state.algorithm_report,
         "instances": {name: _instance_record(system, name) for name in system.fmus},
         "settings": {str(p): v for p, v in sc.settings.items()},
         "connections": [{"from": str(c.source), "to": [str(t) for t in c.targets]}
@@ -243,5 +246,5 @@ def _finish(record: RunRecord, system: System, state: RunState, started: str) ->
     full = run_record(system, state, started, utc_now())
     reduced = {k: full[k] for k in ("cruisefmu_version", "commit", "scenario", "status", "message",
                                     "started_utc", "finished_utc", "time_reached_s", "steps",
-                                    "wall_time_s", "results", "machine")}
+                                    "wall_time_s", "algorithm_report", "results", "machine")}
     record.finish(full, reduced)

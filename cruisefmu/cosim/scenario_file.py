@@ -15,8 +15,9 @@ from pathlib import Path
 from typing import Mapping
 
 from ..errors import UserError, os_reason
+from .algorithms import ALGORITHMS, algorithm_class
 from .initializers import load_plugin
-from .records import (METHODS, NAME_RE, Algorithm, Connection, Export, InstanceSpec, Reference,
+from .records import (NAME_RE, Algorithm, Connection, Export, InstanceSpec, Reference,
                       Scenario, block_label, parse_port, show_key)
 
 
@@ -263,26 +264,40 @@ def _connections(root: _Reader, lines) -> tuple:
     return tuple(connections)
 
 
+ALGORITHM_KEYS = ("step_s", "start_time_s", "stop_time_s", "method", "record_stride", "order",
+                  "iterate_loops")
+"""The ``[algorithm]`` keys of every algorithm; the others are the options of the one that
+``method`` names (its class's ``options``)."""
+
+
 def _algorithm(root: _Reader, instances: dict) -> Algorithm:
     """``[algorithm]``: typed here, its values checked by ``Algorithm.checked``."""
     alg = root.sub("algorithm")
-    alg.unknown({"step_s", "start_time_s", "stop_time_s", "method", "record_stride", "order",
-                 "iterate_loops"})
+    method = alg.table.get("method", "gauss-seidel")
+    if not isinstance(method, str) or method not in ALGORITHMS:
+        raise alg.fail("method", f"one of {', '.join(ALGORITHMS)}", method)
+    takes = algorithm_class(method).options
+    for name in alg.table:
+        if name in ALGORITHM_KEYS or name in takes:
+            continue
+        users = [n for n in ALGORITHMS if name in algorithm_class(n).options]
+        if users:
+            raise UserError(f"{alg._where(name)}: only used with method = "
+                            f"{' or '.join(map(repr, users))} (method is {method!r})")
+        alg.unknown({*ALGORITHM_KEYS, *takes})
     order = alg.table.get("order", [])
     if not isinstance(order, list) or any(not isinstance(o, str) for o in order):
         raise alg.fail("order", f"a list of distinct instance names ({', '.join(instances)})",
                        order)
     stride = alg.number("record_stride", 1)
-    method = alg.table.get("method", "gauss-seidel")
-    if not isinstance(method, str):
-        raise alg.fail("method", f"one of {', '.join(METHODS)}", method)
     iterate = alg.table.get("iterate_loops", False)
     if not isinstance(iterate, bool):
         raise alg.fail("iterate_loops", "true or false", iterate)
     return Algorithm(alg.number("step_s", 0.01), alg.number("start_time_s", 0.0),
                      alg.number("stop_time_s", 30.0), method,
                      int(stride) if stride == int(stride) else stride,
-                     tuple(order), iterate).checked(f"{root.path}: algorithm", instances)
+                     tuple(order), iterate, {k: alg.table[k] for k in takes if k in alg.table}
+                     ).checked(f"{root.path}: algorithm", instances)
 
 
 def _initial(root: _Reader, instances: dict, initializers: Mapping) -> tuple:

@@ -7,7 +7,7 @@ declared units; no input connected twice; parameters (inline, from a
 parameter file or ``--set``) exist and are tunable or fixed (not constant,
 not calculated, not an input or output); start values and ``--set`` target
 parameters or unconnected inputs; references drive unconnected inputs or
-tunable parameters; the scenario's initializer accepts the system. Inputs that
+tunable parameters; the scenario's initializer and algorithm accept the system. Inputs that
 are neither connected, set nor driven are listed in ``System.unset_inputs``
 (the CLI warns, ``--strict`` refuses).
 
@@ -27,6 +27,7 @@ from pathlib import Path
 from fmpy import read_model_description
 
 from ..errors import UserError
+from .algorithms import algorithm_class
 from .archive import check_fmu
 from .records import Port, Scenario
 from .scenario_file import require_file
@@ -384,6 +385,7 @@ def build_system(scenario: Scenario) -> System:
                     overrides, references, connected, driven)
     if scenario.initializer is not None:
         scenario.initializer.check(system)
+    algorithm_class(scenario.algorithm.method).check(system)
     written = set(connected) | set(overrides) | set(scenario.start_values) | set(driven)
     if scenario.initializer is not None:
         written |= set(getattr(scenario.initializer, "writes", lambda s: ())(system))

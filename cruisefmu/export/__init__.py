@@ -63,6 +63,12 @@ def export_fmu(scenario, out_path: Path | str, threads: bool = False) -> Exporte
     scenario or name, SimulationError if an FMU fails while the start state is computed."""
     out_path = Path(out_path)
     identifier = _identifier(out_path)
+    alg = scenario.algorithm
+    if alg.method not in ("gauss-seidel", "jacobi") or alg.options:
+        given = f" with options {alg.options}" if alg.options else ""
+        raise UserError(f"export: the FMU container steps its children by Gauss-Seidel or Jacobi "
+                        f"at a fixed step, with no options; {scenario.path} uses "
+                        f"{alg.method!r}{given}")
     if threads and scenario.algorithm.method != "jacobi":
         raise UserError(f"threads (--threads): the children step in threads of their own with "
                         f"method 'jacobi' only; {scenario.path} uses {scenario.algorithm.method!r}")

@@ -122,9 +122,8 @@ def make_plan(system: System) -> ExportPlan:
     try:
         master.initialize()
         values.update(master.start_values)
-        for name, inst in master.instances.items():
-            for (variable, _), value in zip(inst.inputs, inst.in_buf.value):
-                values[Port(name, variable)] = value
+        values.update({port: value for port, value in master.algorithm.values().items()
+                       if port in system.connected})  # the connected inputs as set
         starts = {p: values[p] if p in values else master.get(p) for p in inputs}
         starts.update({p: master.get(p) for p in outputs})
         initialization, warnings = dict(master.state.initialization), tuple(master.state.warnings)

@@ -61,8 +61,8 @@ CHILDREN = {
 # not looked into: their content is another schema's, and the reader refuses them anyway
 OPAQUE = {"ParameterMapping"}
 # cruisefmu's own annotation (cruisefmu/cosim/ssp/write.py writes it)
-OWN = {"Annotation": {"Master", "References"}, "References": {"Reference"}, "Master": set(),
-       "Reference": set()}
+OWN = {"Annotation": {"Master", "References"}, "References": {"Reference"},
+       "Master": {"Option"}, "Option": set(), "Reference": set()}
 
 
 def parse(data: bytes) -> tuple[ET.Element, dict]:

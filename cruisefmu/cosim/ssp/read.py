@@ -27,7 +27,8 @@ from xml.etree import ElementTree as ET
 
 from ...errors import UserError
 from ..archive import SafeArchive
-from ..records import (METHODS, Algorithm, Connection, InstanceSpec, Port, Reference, Scenario,
+from ..algorithms import ALGORITHMS, algorithm_class
+from ..records import (Algorithm, Connection, InstanceSpec, Port, Reference, Scenario,
                        check_times)
 from ..xml_input import parse_xml
 from . import known
@@ -273,7 +274,7 @@ def _experiment(root: ET.Element, system: ET.Element, path: Path) -> tuple[Algor
         else start + 10.0
     master = _annotation(exp)
     m = master.find(f"{_CF}Master") if master is not None else None
-    step, method, order, stride = DEFAULT_STEP_S, "gauss-seidel", (), 1
+    step, method, order, stride, options = DEFAULT_STEP_S, "gauss-seidel", (), 1, {}
     notes = ()
     if m is None:
         step = _foreign_step({"System": system, "DefaultExperiment": exp}, w)
@@ -285,8 +286,10 @@ def _experiment(root: ET.Element, system: ET.Element, path: Path) -> tuple[Algor
     else:
         step = _number(m.get("stepSize", DEFAULT_STEP_S), f"{w}: Master stepSize")
         method = m.get("method", method)
-        if method not in METHODS:
-            raise UserError(f"{w}: Master method: expected one of {', '.join(METHODS)}, got {method!r}")
+        if method not in ALGORITHMS:
+            raise UserError(f"{w}: Master method: expected one of {', '.join(ALGORITHMS)}, got {method!r}")
+        options = algorithm_class(method).check_options(
+            {o.get("name"): _option(o.get("value")) for o in m.iter(f"{_CF}Option")}, f"{w}: Master")
         order = tuple(m.get("order", "").split())
         stride = int(_number(m.get("recordStride", "1"), f"{w}: Master recordStride"))
     references = []
@@ -301,4 +304,13 @@ def _experiment(root: ET.Element, system: ET.Element, path: Path) -> tuple[Algor
                                     _number(delta, f"{rw} delta") if delta is not None else None,
                                     _number(r.get("value"), f"{rw} value") if delta is None else None))
     check_times(step, start, stop, f"{w} stopTime")  # a whole number of steps
-    return Algorithm(step, start, stop, method, stride, order), tuple(references), notes
+    return (Algorithm(step, start, stop, method, stride, order, options=options), tuple(references),
+            notes)
+
+
+def _option(text: str | None):
+    """An algorithm option's value as written: a number where it reads as one."""
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return text

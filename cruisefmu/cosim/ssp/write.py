@@ -185,9 +185,13 @@ def ssd_document(system: System, values: dict, resources: dict, ssvs: dict) -> E
     ET.SubElement(ET.SubElement(osp, _q("osp", "Algorithm")), _q("osp", "FixedStepAlgorithm"),
                   baseStepSize=_num(alg.step_s))
     ann = ET.SubElement(annotations, _q("ssc", "Annotation"), type=ANNOTATION_TYPE)
-    ET.SubElement(ann, _q("cf", "Master"), {"stepSize": _num(alg.step_s), "method": alg.method,
-                                             "order": " ".join(system.order),
-                                             "recordStride": str(alg.record_stride)})
+    master = ET.SubElement(ann, _q("cf", "Master"),
+                           {"stepSize": _num(alg.step_s), "method": alg.method,
+                            "order": " ".join(system.order),
+                            "recordStride": str(alg.record_stride)})
+    for key, value in alg.options.items():
+        ET.SubElement(master, _q("cf", "Option"), name=key,
+                      value=_num(value) if isinstance(value, float) else str(value))
     return root
 
 
