@@ -1,5 +1,5 @@
 """The master's stepping loop of this checkout beside another commit's, side by side in
-one run (not a test; prints a table, writes nothing into docs/).
+one run; writes its section of docs/benchmarks.md (not a test).
 
     .venv/bin/python benchmarks/master_loop.py --against main [--rounds 7] [--repeats 3]
         [--instructions]
@@ -24,9 +24,18 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(Path(__file__).parent))
+
+from bench_env import load_average, machine  # noqa: E402
+
+from cruisefmu.studies.docs_sections import write_section  # noqa: E402
+
+DOC = ROOT / "docs" / "benchmarks.md"
 SCENARIO = ROOT / "scenarios" / "velocity_step.toml"
 METHODS = ("gauss-seidel", "jacobi")
 
@@ -129,9 +138,13 @@ def main(argv=None) -> None:
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--instructions", action="store_true",
                    help="also count the instructions per step under valgrind (a few minutes)")
+    p.add_argument("--out", type=Path, default=DOC,
+                   help="the Markdown file whose section master-loop is written (default "
+                        "docs/benchmarks.md)")
     args = p.parse_args(argv)
     this = f"this checkout ({commit_of('HEAD')}{'+' if _dirty() else ''})"
     other = f"{args.against} ({commit_of(args.against)})"
+    before = load_average()
     with tempfile.TemporaryDirectory(prefix="cruisefmu_against_") as tmp:
         trees = {this: ROOT, other: export(args.against, Path(tmp))}
         rounds = []
@@ -142,21 +155,33 @@ def main(argv=None) -> None:
                 f"{name.split(' ')[0]} {rounds[-1][name]['gauss-seidel']['loop']:.3f} s"
                 for name in trees), file=sys.stderr)
         counted = instructions(trees) if args.instructions else None
-    print(f"velocity step, 30 s, 3000 steps; {args.rounds} rounds of one child per tree, "
-          f"best of {args.repeats} repeats in each child\n")
-    print(f"| method | what | {this} | {other} | ratio per round (this / other) |")
-    print("|---|---|---|---|---|")
+    lines = [
+        f"## The master's loop beside {args.against}'s (`benchmarks/master_loop.py`)", "",
+        f"Measured on {time.strftime('%Y-%m-%d %H:%M')}; machine: {machine()}; load average "
+        f"{before} before and {load_average()} after (the 2 cores are shared). The velocity "
+        f"step, 30 s, 3000 steps, the same FMU files and model code for both trees; "
+        f"{args.rounds} rounds of one child process per tree, in turn, the best of "
+        f"{args.repeats} repeats in each child; medians over the rounds (ranges min..max), "
+        f"ratios per round. Re-run: `.venv/bin/python benchmarks/master_loop.py --against "
+        f"{args.against}{' --instructions' if counted else ''}`.", "",
+        f"| method | what | {this} | {other} | this / {args.against}, per round |",
+        "|---|---|---|---|---|"]
     for method in METHODS:
-        for what, label in (("loop", "stepping loop"), ("run", "Master.run, every output recorded")):
+        for what, label in (("loop", "stepping loop"), ("run", "`Master.run`, every output "
+                                                               "recorded")):
             a = [r[this][method][what] for r in rounds]
             b = [r[other][method][what] for r in rounds]
             ratios = [x / y for x, y in zip(a, b)]
-            print(f"| {method} | {label} | {_spread(a, 's')} | {_spread(b, 's')} | "
-                  f"{statistics.median(ratios):.3f} ({min(ratios):.3f}..{max(ratios):.3f}) |")
+            lines.append(f"| {method} | {label} | {_spread(a, 's')} | {_spread(b, 's')} | "
+                         f"{statistics.median(ratios):.3f} ({min(ratios):.3f}..{max(ratios):.3f}) |")
         if counted:
             a, b = counted[(this, method)], counted[(other, method)]
-            print(f"| {method} | instructions per step (callgrind) | {a / 1e3:.1f} k | "
-                  f"{b / 1e3:.1f} k | {a / b:.4f} |")
+            lines.append(f"| {method} | instructions per step (callgrind; 600 - 300 steps) | "
+                         f"{a / 1e3:.1f} k | {b / 1e3:.1f} k | {a / b:.4f} |")
+    body = "\n".join(lines) + "\n"
+    print(body)
+    write_section(args.out, "master-loop", body)
+    print(f"wrote the section master-loop of {args.out}", file=sys.stderr)
 
 
 def _spread(values, unit: str) -> str:

@@ -403,7 +403,9 @@ def main(argv=None) -> int:
         f"{_spread(scaling)}) | {ok(sweep_ratio >= 1.7)} |", "",
         "Beside the peers (OSP libcosim, fmpy's SSP master) on the same system: the section of "
         "`benchmarks/peers.py` below; start-up: that of `benchmarks/startup.py`; sweeps beyond two "
-        "workers: that of `benchmarks/sweep_scaling.py`.", "",
+        "workers: that of `benchmarks/sweep_scaling.py`; the master's loop beside another commit's: "
+        "that of `benchmarks/master_loop.py`; accuracy against cost: `benchmarks/accuracy.py`, its "
+        "table in docs/master.md.", "",
         "## Velocity-step scenario through the co-simulation (30 s, 100 Hz, 3000 steps)", "",
         "| part | wall time |", "|---|---|",
         f"| instantiation and initialization (3 FMUs, trim) | {init_vs:.3f} s |",
