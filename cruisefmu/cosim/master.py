@@ -252,7 +252,7 @@ class Master:
         try:  # no context manager on the hot path
             self._driver.apply(t)
             if self._written:
-                self.algorithm.inputs_changed(t, tuple(self._written))
+                self.algorithm.inputs_changed(t, tuple(dict.fromkeys(self._written)))
                 self._written.clear()
             self.algorithm.do_step(t, self.step_s)
         except FmuCallError as exc:

@@ -108,7 +108,8 @@ class Node:
     def __init__(self, member: Member, outputs, inputs):
         inst = member.instance
         self.member, self.instance, self.component = member, inst, inst.component
-        self._set, self._do_step, self._get = inst.fast_set_real, inst.fast_do_step, inst.fast_get_real
+        self._set, self._get = inst.fast_set_real, inst.fast_get_real
+        self._do_step = getattr(inst, "fast_do_step", None)  # none in a Model Exchange instance
         self.inputs = Buffers([inst.vr(v) for v in member.inputs],
                               _view(inputs, member.first_input, len(member.inputs)))
         self.outputs = Buffers([inst.vr(v) for v in member.outputs],
