@@ -13,8 +13,9 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..cosim.master import Master, record_ports
-from ..cosim.observers import CallbackObserver
-from ..cosim.records import Port, Reference
+from ..cosim.observers import CallbackObserver, MemoryRecorder
+from ..cosim.records import Port, Reference, parse_port
+from ..cosim.results import Result
 from ..cosim.system import build_system
 from ..flight.monolithic import piecewise, simulate
 from ..flight.plant import Aircraft
@@ -108,18 +109,19 @@ def closed_loop(scenario, steps=(0.04, 0.02, 0.01, 0.005, 0.0025), reference_ste
     communication step and at ``reference_step_s`` for ``duration_s``; the error of a step
     is the largest difference from the reference run at its communication points (each
     step a multiple of the reference step). Returns (points, reference ``Result``)."""
-    from ..api import simulate
     alg = scenario.algorithm
-    record = list(CLOSED_LOOP)
+    record = tuple(parse_port(name, "closed_loop") for name in CLOSED_LOOP)
 
     def run(h: float):
-        sc = replace(scenario, algorithm=replace(alg, step_s=h, record_stride=1,
-                                                 method=method or alg.method))
+        sc = replace(scenario, record=record, algorithm=replace(
+            alg, step_s=h, record_stride=1, method=method or alg.method))
         started = time.perf_counter()
-        result = simulate(sc, stop_time=alg.start_time_s + duration_s, record=record)
-        if result.status != "completed":
-            raise RuntimeError(f"closed loop at step {h:g} s {result.status}: {result.message}")
-        return result, time.perf_counter() - started
+        system = build_system(sc.with_stop_time(alg.start_time_s + duration_s, "closed_loop"))
+        recorder = MemoryRecorder()
+        state = Master(system).run([recorder])
+        if state.status != "completed":
+            raise RuntimeError(f"closed loop at step {h:g} s {state.status}: {state.message}")
+        return Result.of_run(system, state, recorder), time.perf_counter() - started
 
     reference, _ = run(reference_step_s)
     points = []
