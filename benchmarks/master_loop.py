@@ -14,7 +14,7 @@ output recorded in memory; it reports the best of its repeats (the load of other
 ever adds time). The table gives the medians over the rounds (ranges min..max) and, per
 round, this checkout's time over the other's. With ``--instructions`` (valgrind's callgrind),
 also the instructions per step of each tree's stepping loop: the difference of two run
-lengths (300 and 600 steps), which the machine's load does not move.
+lengths (300 and 1500 steps), which the machine's load does not move.
 """
 from __future__ import annotations
 
@@ -88,7 +88,7 @@ m.close()
 """
 
 
-def instructions(trees: dict, steps=(300, 600)) -> dict:
+def instructions(trees: dict, steps=(300, 1500)) -> dict:
     """{(tree name, method): instructions per step}, two valgrind runs at a time."""
     import os
     import re
@@ -176,7 +176,7 @@ def main(argv=None) -> None:
                          f"{statistics.median(ratios):.3f} ({min(ratios):.3f}..{max(ratios):.3f}) |")
         if counted:
             a, b = counted[(this, method)], counted[(other, method)]
-            lines.append(f"| {method} | instructions per step (callgrind; 600 - 300 steps) | "
+            lines.append(f"| {method} | instructions per step (callgrind; 1500 - 300 steps) | "
                          f"{a / 1e3:.1f} k | {b / 1e3:.1f} k | {a / b:.4f} |")
     body = "\n".join(lines) + "\n"
     print(body)
