@@ -23,7 +23,9 @@ from .cosim.results import Result
 from .cosim.system import System, build_system, read_fmu, variable_rows
 from .errors import UserError
 from .flight import INITIALIZERS
+from .fmu_build.folder import located, stand_in
 from .runs import FolderRun, run_to_folder, variant_folder
+from .shipped import find
 
 #: how each change is named in messages: the API's argument names (the CLI passes its options)
 API_NAMES = {"swap": "swap=", "set": "set=", "stop_time": "stop_time=", "signals": "signals=",
@@ -33,8 +35,13 @@ API_NAMES = {"swap": "swap=", "set": "set=", "stop_time": "stop_time=", "signals
 def load_scenario(path: Path | str, fmu_dir: Path | str | None = None,
                   initializers: Mapping | None = None) -> Scenario:
     """A scenario file (TOML, docs/scenarios.md) or an SSP 1.0 package (``.ssp``) as a
-    checked record. ``fmu_dir``: take each instance's FMU file (by its file name) from
-    this folder instead of where the scenario points (e.g. a fresh build).
+    checked record. ``path``: a file, or the name of a scenario (``velocity_step``) of the
+    working folder's ``scenarios/`` or shipped with cruisefmu; a relative path or name is
+    looked up here first, then among the shipped files (``cruisefmu.shipped.find``).
+    ``fmu_dir``: take each instance's FMU file (by its file name) from this folder instead
+    of where the scenario points (e.g. a fresh build); without it, our FMUs that the
+    scenario names in a ``fmus`` folder not holding them come from ``./fmus`` or the
+    per-user cache, built there on first use (``cruisefmu.fmu_build.folder``).
     ``initializers``: the ``[initial]`` plug-ins offered, {flag key: class or
     "module:Class"} (default ``cruisefmu.flight.INITIALIZERS``, the trim)."""
     if str(path).lower().endswith(".fmu"):
@@ -44,12 +51,9 @@ def load_scenario(path: Path | str, fmu_dir: Path | str | None = None,
         from .cosim.ssp.read import read_ssp
         sc = read_ssp(path)
     else:
-        sc = scenario_file.load(path, INITIALIZERS if initializers is None else initializers)
-    if fmu_dir is not None:
-        folder = Path(fmu_dir).resolve()
-        sc = replace(sc, instances={n: replace(s, fmu=folder / s.fmu.name)
-                                    for n, s in sc.instances.items()})
-    return sc
+        sc = scenario_file.load(find(path, "scenario").path,
+                                INITIALIZERS if initializers is None else initializers)
+    return located(sc, fmu_dir)
 
 
 def _port(text, where: str) -> Port:
@@ -91,7 +95,7 @@ def with_changes(scenario, swap: Mapping[str, str] | None = None,
             record = [record]
         sc = replace(sc, record=tuple(_port(r, f"{names['record']} {r!r}") for r in record),
                      change_names={**sc.change_names, "record": names["record"]})
-    return sc
+    return located(sc)  # a swap to one of our FMUs in a fmus/ folder that does not hold it
 
 
 def simulate(scenario, swap: Mapping[str, str] | None = None,
@@ -190,7 +194,7 @@ def open_system(scenario, pool=None, events=(), **changes) -> Master:
 def inspect_fmu(path: Path | str) -> list[dict]:
     """The variables of an FMU: name, causality, variability, type, unit, start,
     description, in value-reference order."""
-    return variable_rows(read_fmu(Path(path), Path(path).stem, f"inspect {path}"))
+    return variable_rows(read_fmu(stand_in(path), Path(path).stem, f"inspect {path}"))
 
 
 class SystemBuilder:

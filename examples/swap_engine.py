@@ -10,9 +10,10 @@ from _common import ROOT, options
 
 args = options(__doc__)
 scenario = cruisefmu.load_scenario(ROOT / "scenarios" / "velocity_step.toml", fmu_dir=args.fmus)
+fmus = scenario.instances["engine"].fmu.parent   # where the scenario's FMUs were found
 results = {}
 for engine in ("EngineComplex", "EngineSimple"):
-    results[engine] = cruisefmu.simulate(scenario, swap={"engine": args.fmus / f"{engine}.fmu"},
+    results[engine] = cruisefmu.simulate(scenario, swap={"engine": fmus / f"{engine}.fmu"},
                                          stop_time=15.0)
 
 print(f"{'engine':<14}{'status':>10}{'V at 15 s m/s':>15}{'full throttle s':>17}"

@@ -4,17 +4,33 @@
 EngineComplex.fmu, Airframe.fmu, Autopilot.fmu), built once per test session
 from the working tree's components/ with ``cruisefmu.fmu_build.build.build``.
 
+``user_cache``: (autouse, session) ``XDG_CACHE_HOME`` points into the session's temporary
+folder, so no test reads or fills the user's own cache of built FMUs (platformdirs).
+
 ``dask_client``: a Client of the session's one Dask LocalCluster (two single-threaded
 worker processes, made by the sweep executor's ``local_client``), started by the first
 test that asks for it and shared by every sweep of the session.
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
 
 FMU_MODELS = ("EngineSimple", "EngineComplex", "Airframe", "Autopilot")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def user_cache(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("user_cache")
+    before = os.environ.get("XDG_CACHE_HOME")
+    os.environ["XDG_CACHE_HOME"] = str(folder)
+    yield folder
+    if before is None:
+        del os.environ["XDG_CACHE_HOME"]
+    else:
+        os.environ["XDG_CACHE_HOME"] = before
 
 
 @pytest.fixture(scope="session")

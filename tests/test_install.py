@@ -199,10 +199,15 @@ def _blocker(tmp_path, prefix: str):
 
 def test_every_package_folder_is_listed_in_pyproject():
     """pyproject.toml lists the packages by name (components/ is installed as
-    cruisefmu_components): a new folder left out would be missing from the wheel."""
+    cruisefmu_components, scenarios/ and examples/ as the data of cruisefmu._shipped): a
+    new folder left out would be missing from the wheel."""
     import tomllib
-    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    setuptools = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed = set(setuptools["packages"])
+    data = {name for name, folder in setuptools["package-dir"].items()
+            if not (ROOT / folder / "__init__.py").exists()}
     folders = {"cruisefmu": "cruisefmu", "components": "cruisefmu_components"}
     found = {".".join([name, *init.parent.relative_to(ROOT / folder).parts])
              for folder, name in folders.items() for init in (ROOT / folder).rglob("__init__.py")}
-    assert found == listed
+    assert found == listed - data
+    assert data == {"cruisefmu._shipped.scenarios", "cruisefmu._shipped.examples"}

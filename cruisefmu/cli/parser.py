@@ -3,13 +3,15 @@ from __future__ import annotations
 
 import argparse
 
-from . import flight, scenarios, studies, tools
+from . import flight, project, scenarios, studies, tools
 
 DESCRIPTION = """\
 The ANCE UAV cruise-autopilot study of AIAA 2016-3538 as FMI 2.0 co-simulation FMUs
 (EngineSimple, EngineComplex, Airframe, Autopilot) and a co-simulation master.
-Typical use: `cruisefmu build`, then `cruisefmu run scenarios/velocity_step.toml`
-(README.md; the scenario format is docs/scenarios.md, the Python API docs/api.md)."""
+Typical use: `cruisefmu run velocity_step` (a scenario shipped with cruisefmu: `cruisefmu
+scenarios` lists them; the FMUs are built on first use) or `cruisefmu run
+scenarios/velocity_step.toml`; `cruisefmu init DIR` writes a starter project (README.md; the
+scenario format is docs/scenarios.md, the Python API docs/api.md)."""
 
 
 class _Formatter(argparse.RawDescriptionHelpFormatter):
@@ -55,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     studies.add_sweep(sub)
     tools.add_env(sub)
     scenarios.add_inspect(sub)
+    project.add_commands(sub)
     for p in sub.choices.values():
         p.formatter_class = _Formatter
         for action in p._actions:  # argparse writes no help line for an option without help

@@ -15,15 +15,28 @@ CLI_NAMES = {"swap": "--swap", "set": "--set", "stop_time": "--stop-time", "sign
 
 def cmd_inspect(args) -> None:
     """An FMU's variables, or (given a scenario) every instance's, with what the scenario
-    sets and connects."""
+    sets and connects; which file was read (a shipped one, or the working folder's, and
+    the FMUs') is said on stderr."""
     from ..api import inspect_fmu
     if str(args.fmu).lower().endswith(".fmu"):
-        rows = inspect_fmu(args.fmu)
+        from ..fmu_build.folder import stand_in
+        path = Path(args.fmu_dir) / Path(args.fmu).name if args.fmu_dir else stand_in(args.fmu)
+        if path != Path(args.fmu):
+            print(f"cruisefmu inspect: {args.fmu} is not built there: {path}", file=sys.stderr)
+        rows = inspect_fmu(path)
         columns = ["name", "causality", "variability", "unit", "start", "description"]
     else:
         from ..api import load_scenario
         from ..cosim.system import build_system
-        rows = build_system(load_scenario(args.fmu)).variables()
+        from ..shipped import find
+        found = find(args.fmu) if not str(args.fmu).lower().endswith(".ssp") else None
+        sc = load_scenario(found.path if found else args.fmu, fmu_dir=args.fmu_dir)
+        if found is not None:
+            print(f"cruisefmu inspect: scenario {sc.name}: {found.path} ({found.origin()})",
+                  file=sys.stderr)
+        folders = sorted({str(spec.fmu.parent) for spec in sc.instances.values()})
+        print(f"cruisefmu inspect: FMUs from {', '.join(folders)}", file=sys.stderr)
+        rows = build_system(sc).variables()
         columns = ["port", "causality", "variability", "unit", "start", "value", "connected_from"]
     if args.json:
         print(json.dumps(rows))
@@ -57,8 +70,8 @@ def _scenario_from_args(args):
             settings[lhs] = float(text)
         except ValueError:
             raise UserError(f"--set {item}: {text!r} is not a number") from None
-    return with_changes(load_scenario(args.scenario), swap=swap, set=settings,
-                        stop_time=args.stop_time, names=CLI_NAMES)
+    return with_changes(load_scenario(args.scenario, fmu_dir=args.fmu_dir), swap=swap,
+                        set=settings, stop_time=args.stop_time, names=CLI_NAMES)
 
 
 def _checked_system(sc, args, command: str):
@@ -192,9 +205,20 @@ def cmd_export_fmu(args) -> int:
     return 0
 
 
+FMU_DIR_HELP = ("take every instance's FMU (by its file name) from DIR (default: where the "
+                "scenario points; our FMUs not built there: ./fmus, else the per-user cache, "
+                "built on first use)")
+
+
+def fmu_dir_arg(p, help_text: str = FMU_DIR_HELP) -> None:
+    p.add_argument("--fmu-dir", metavar="DIR", help=help_text)
+
+
 def _scenario_args(p, out_help: str | None) -> None:
     p.add_argument("scenario", metavar="SCENARIO",
-                   help="scenario file (TOML, docs/scenarios.md) or SSP 1.0 package (.ssp)")
+                   help="scenario file (TOML, docs/scenarios.md) or SSP 1.0 package (.ssp), or "
+                        "the name of one in ./scenarios or shipped (cruisefmu scenarios)")
+    fmu_dir_arg(p)
     p.add_argument("--swap", action="append", metavar="INSTANCE=PATH.fmu",
                    help="run an instance from another FMU file (repeatable)")
     p.add_argument("--set", action="append", metavar="INSTANCE.VARIABLE=VALUE",
@@ -238,7 +262,8 @@ def add_inspect(sub) -> None:
     p = sub.add_parser("inspect", help="list the variables of an FMU, or of every instance of a "
                                        "scenario: causality, variability, unit, start")
     p.add_argument("fmu", metavar="FMU|SCENARIO",
-                   help="an FMI 2.0 .fmu file, or a scenario (TOML or .ssp): every instance's "
-                        "variables with the value the scenario sets and the connection")
+                   help="an FMI 2.0 .fmu file, or a scenario (TOML or .ssp, or its name): every "
+                        "instance's variables with the value the scenario sets and the connection")
+    fmu_dir_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON array")
     p.set_defaults(func=cmd_inspect)

@@ -1,12 +1,14 @@
 """``design``, ``paper`` and ``sweep``: the autopilot design and the studies built on it."""
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 
 from cruisefmu_components.ports import CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M
 
 from ..errors import UserError
+from .scenarios import fmu_dir_arg
 
 
 def cmd_design(args) -> None:
@@ -45,11 +47,13 @@ def cmd_design(args) -> None:
 
 def cmd_paper(args) -> None:
     from pathlib import Path
+    from ..fmu_build.folder import default_folder
     from ..output_paths import writable_folder
     from ..studies.paper.study import run_study
     out = writable_folder(args.out, "--out")
     designs = None if args.redesign else Path(args.designs or Path(args.scenarios) / "designs")
-    metrics = run_study(out, Path(args.fmus), Path(args.scenarios), designs_dir=designs,
+    fmus = Path(args.fmu_dir) if args.fmu_dir else default_folder()
+    metrics = run_study(out, fmus, Path(args.scenarios), designs_dir=designs,
                         progress=not args.quiet)
     print(f"report: {out / 'report.md'} and {out / 'report.html'}; metrics: {out / 'metrics.json'} "
           f"({metrics['wall_time_s']:.0f} s)")
@@ -59,6 +63,7 @@ def cmd_sweep(args) -> int:
     from pathlib import Path
     from ..studies.sweep.executor import run_sweep
     from ..studies.sweep.security import cluster_security, open_network_warning
+    from ..shipped import find
     from ..studies.sweep.spec import load_sweep
     if args.workers < 1:
         raise UserError(f"--workers {args.workers}: expected a whole number >= 1")
@@ -70,7 +75,7 @@ def cmd_sweep(args) -> int:
     warning = open_network_warning(args.scheduler)
     if warning:
         print(f"cruisefmu sweep: {warning}", file=sys.stderr)
-    sweep = load_sweep(args.sweep)
+    sweep = load_sweep(find(args.sweep, "sweep").path, fmu_dir=args.fmu_dir)
     out = Path(args.out) if args.out else Path("out") / "sweeps" / sweep.name
     counts = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler,
                        progress=not args.quiet, retry_failed=args.retry_failed,
@@ -105,10 +110,15 @@ def add_design(sub) -> None:
 def add_paper(sub) -> None:
     p = sub.add_parser("paper", help="the paper's three experiments with both engines, and a report")
     p.add_argument("--out", default="out/paper", metavar="DIR")
-    p.add_argument("--fmus", default="fmus", metavar="DIR", help="folder of the built FMUs")
-    p.add_argument("--scenarios", default="scenarios", metavar="DIR")
+    fmu_dir_arg(p, "folder of the built FMUs (default: ./fmus where it holds the four, else "
+                   "the per-user cache, built on first use); --fmus is the old spelling")
+    p.add_argument("--fmus", dest="fmu_dir", metavar="DIR", help=argparse.SUPPRESS)
+    p.add_argument("--scenarios", default="scenarios", metavar="DIR",
+                   help="folder of the experiments' scenario files; each file missing here is "
+                        "the shipped one")
     p.add_argument("--designs", metavar="DIR",
-                   help="folder of autopilot_<complex|simple>.toml to fly (default SCENARIOS/designs)")
+                   help="folder of autopilot_<complex|simple>.toml to fly (default SCENARIOS/designs;"
+                        " a file missing there is the shipped one)")
     p.add_argument("--redesign", action="store_true",
                    help="design both autopilots afresh (a few minutes) instead of reading --designs;"
                         " the report says whether they equal the shipped ones")
@@ -118,7 +128,10 @@ def add_paper(sub) -> None:
 
 def add_sweep(sub) -> None:
     p = sub.add_parser("sweep", help="many runs of a scenario on Dask: summary.csv and plots")
-    p.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (docs/sweeps.md)")
+    p.add_argument("sweep", metavar="SWEEP.toml",
+                   help="sweep file (docs/sweeps.md), or the name of one in ./scenarios/sweeps or "
+                        "shipped (cruisefmu scenarios)")
+    fmu_dir_arg(p)
     p.add_argument("--workers", type=int, default=2, help="local worker processes (default 2)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="an existing Dask scheduler instead, e.g. tls://HOST:8786 (with the "

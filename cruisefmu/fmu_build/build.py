@@ -49,6 +49,7 @@ import cruisefmu_components
 from .carried_python import (FIXED_DATE, PYTHON_DIR, Modules, carried_python, collect_modules,
                              libpython_path)
 from ..cosim.python_host import RECORD_NAME  # in resources/: what the runtime needs (native/embed.c)
+from ..version import __version__
 from .native import native_binary, pythonfmu_binary
 
 COMPONENTS_DIR = Path(cruisefmu_components.__file__).parent
@@ -310,6 +311,7 @@ def _model_description(stage: Path, module: str, cls: str, native: bool) -> byte
     finally:
         sys.path.remove(str(stage))
     xml = slave.to_xml()
+    xml.set("generationTool", f"cruisefmu {__version__} ({xml.get('generationTool')})")
     xml.find("CoSimulation").set("needsExecutionTool", "false" if native else "true")
     return parseString(ET.tostring(xml, "UTF-8")).toprettyxml(encoding="UTF-8")
 

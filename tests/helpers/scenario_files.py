@@ -74,3 +74,11 @@ to = "engine.altitude_m"
 from = "engine.thrust_N"
 to = "airframe.thrust_N"
 """
+
+
+def run_cli(capsys, *argv) -> tuple[int, str, str]:
+    """``cruisefmu ARGV...`` in this process: (exit status, stdout, stderr)."""
+    from cruisefmu.cli import main
+    status = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return status, out.out, out.err

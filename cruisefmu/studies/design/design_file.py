@@ -14,13 +14,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ...errors import UserError
-from ...provenance import REPOSITORY_ROOT
+from ...shipped import FOLDERS
+from ...shipped import root as shipped_root
 
 if TYPE_CHECKING:
     from .optimizer import Design
 
 #: the designs shipped with the project (scenarios fly them, ``cruisefmu paper`` reads them)
-SHIPPED_DESIGNS = REPOSITORY_ROOT / "scenarios" / "designs"
+SHIPPED_DESIGNS = shipped_root() / FOLDERS["design"]
 
 # The optimizer's resolution (docs/design.md): COBYLA ends in a trust region of 1e-4, and
 # LAPACK's last digits differ by CPU, so a design made again elsewhere can land on a

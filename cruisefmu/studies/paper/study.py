@@ -2,7 +2,7 @@
 
 1. calibrates the complex engine to Table 4 (``studies.calibration``);
 2. designs the autopilot with each engine model (two processes), or reads the
-   shipped designs (``designs_dir``);
+   designs of ``designs_dir`` (a file missing there: the shipped one);
 3. flies the paper's three experiments with every design x engine pair: the
    simple engine, the decoded complex engine and the calibrated complex engine
    (the same FMU with ``power_available_scale`` set);
@@ -37,7 +37,9 @@ from ...flight import INITIALIZERS
 from ...flight.linearize import linearize
 from ...flight.plant import Aircraft
 from ...flight.trim import trim
-from ...provenance import REPOSITORY_ROOT, commit, sha256_of, utc_now
+from ...provenance import commit, sha256_of, utc_now
+from ...shipped import find
+from ...shipped import root as shipped_root
 from ...version import __version__
 from .. import experiments as ex
 from ..calibration import Calibration, calibrate
@@ -101,14 +103,14 @@ def _designs(out_dir: Path, designs_dir: Path | None, log) -> dict:
             designs[engine] = {"file": path, "record": design_record(done[engine])}
     else:
         for engine in DESIGNS:
-            path = Path(designs_dir) / file_name(engine)
+            path = find(Path(designs_dir) / file_name(engine), "design").path
             if not path.is_file():
                 raise UserError(f"{path}: no design file for the {engine} engine "
                                 f"(write it with: cruisefmu design --engine {engine} --out {path})")
             designs[engine] = {"file": path, "record": read_design_record(path)}
     for engine, d in designs.items():
         shipped = SHIPPED_DESIGNS / file_name(engine)
-        d["shipped"] = str(shipped.relative_to(REPOSITORY_ROOT)) if shipped.is_file() else None
+        d["shipped"] = str(shipped.relative_to(shipped_root())) if shipped.is_file() else None
         c = d["shipped_comparison"] = (compare_designs(read_design_record(d["file"]),
                                                        read_design_record(shipped))
                                        if shipped.is_file() else None)
@@ -154,7 +156,7 @@ def run_study(out_dir: Path, fmu_dir: Path, scenarios_dir: Path, stop_time_s: fl
 
     def base(exp):
         if exp.key not in bases:
-            sc = load(ex.scenario_path(scenarios_dir, exp), INITIALIZERS)
+            sc = load(find(ex.scenario_path(scenarios_dir, exp)).path, INITIALIZERS)
             if stop_time_s is not None:
                 sc = sc.with_stop_time(stop_time_s)
             bases[exp.key] = sc.with_fmu("airframe", fmu_dir / "Airframe.fmu").with_fmu(

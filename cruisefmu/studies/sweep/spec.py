@@ -21,6 +21,7 @@ from ...cosim.scenario_file import load, read_toml
 from ...cosim.system import build_system
 from ...errors import UserError
 from ...flight import INITIALIZERS
+from ...fmu_build.folder import located
 
 METRICS = ("trim_throttle", "trim_alpha_deg", "trim_elevator_deg", "steady_throttle",
            "final_speed_error_mps", "final_gamma_error_deg", "time_at_full_throttle_s",
@@ -50,6 +51,7 @@ class Sweep:
     axes: tuple
     metrics: tuple
     stop_time_s: float | None = None
+    fmu_dir: Path | None = None   # --fmu-dir: every FMU by its file name from there
 
     def cases(self) -> list[dict]:
         """Every run as {axis name: (value, label)}, in a stable order."""
@@ -188,7 +190,9 @@ def _check_target_form(path, key: str, target: str) -> None:
         raise _fail(path, key, TARGET_FORMS, target)
 
 
-def load_sweep(path: Path | str) -> Sweep:
+def load_sweep(path: Path | str, fmu_dir: Path | str | None = None) -> Sweep:
+    """The sweep file, checked; ``fmu_dir``: every run's FMUs (by file name) from that
+    folder (``cruisefmu.fmu_build.folder.located``)."""
     path = Path(path)
     data = read_toml(path, "sweep file")
     allowed = {"name", "base", "axes", "metrics", "stop_time_s"}
@@ -227,7 +231,8 @@ def load_sweep(path: Path | str) -> Sweep:
             or any(c in name for c in "/\\") or name in (".", "..")):
         raise _fail(path, "name", "a name usable as a folder name (no '/')", name)
     sweep = Sweep(path, name, _resolved(path, "base", base), parsed,
-                  tuple(metrics), None if stop is None else float(stop))
+                  tuple(metrics), None if stop is None else float(stop),
+                  None if fmu_dir is None else Path(fmu_dir).resolve())
     check_targets(sweep, base)
     return sweep
 
@@ -237,7 +242,7 @@ def check_targets(sweep: Sweep, base_text: str) -> None:
     first case: an error names the sweep file and the base, or the axis and its key."""
     path = sweep.path
     try:
-        scenario = load(sweep.base, INITIALIZERS)
+        scenario = located(load(sweep.base, INITIALIZERS), sweep.fmu_dir)
         build_system(scenario)
     except UserError as exc:
         raise UserError(f"{path}: base {base_text!r}: {exc}") from None
@@ -303,4 +308,4 @@ def apply_case(sc, sweep: Sweep, case: dict):
             sc = sc.with_parameter(Port(inst, param), value)
         else:
             raise UserError(f"{where} {axis.name!r}: unknown target {t!r}")
-    return sc
+    return located(sc, sweep.fmu_dir)

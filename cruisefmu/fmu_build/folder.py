@@ -1,0 +1,123 @@
+"""Where the project's own FMUs come from when a command needs them (docs/decisions.md, "The
+FMUs of an installed package").
+
+A scenario names its FMU files by path; the shipped scenarios, and those ``cruisefmu init``
+writes, name ours as ``../fmus/<Model>.fmu``. Such a reference is used where the file
+exists. One to one of the four FMUs this package builds, in a folder ``fmus`` that does not
+hold it (an installed package, a project not built yet), is taken from the FMU folder:
+``./fmus`` (what ``cruisefmu build`` writes) where it holds the file, else the per-user
+cache, where the FMUs are built once, the first time a command needs them, with one line
+saying so. ``--fmu-dir`` (``fmu_dir=``) instead takes every instance's FMU from one folder.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import shutil
+import sys
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+from ..errors import UserError, os_reason
+from ..version import __version__
+
+#: ``cruisefmu build``'s default folder, the one the shipped scenarios name
+FMU_FOLDER = "fmus"
+
+
+def _stderr(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def model_files() -> tuple[str, ...]:
+    """The file names of the FMUs this package builds."""
+    from .build import FMUS
+
+    return tuple(f"{spec.model}.fmu" for spec in FMUS)
+
+
+def cache_root() -> Path:
+    """The per-user cache's folder of built FMUs (platformdirs: ``$XDG_CACHE_HOME/cruisefmu``
+    or ``~/.cache/cruisefmu`` on Linux)."""
+    import platformdirs
+
+    return platformdirs.user_cache_path("cruisefmu") / "fmus"
+
+
+def cache_key() -> str:
+    """The cache folder's name: the version, the Python and a digest of what the FMUs are
+    made of (the model code, the runtime's C sources, this build and the C compiler), so a
+    changed model or another interpreter gets FMUs of its own."""
+    from .build import code_hash
+    from .native import NATIVE_DIR, c_compiler
+
+    digest = hashlib.sha256(f"{__version__}\n{sys.version}\n{c_compiler()}\n{code_hash()}".encode())
+    for path in sorted([*NATIVE_DIR.glob("*.[ch]"), *Path(__file__).parent.glob("*.py")]):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return f"{__version__}-py{sys.version_info[0]}.{sys.version_info[1]}-{digest.hexdigest()[:12]}"
+
+
+def _holds(folder: Path, names) -> bool:
+    return all((folder / name).is_file() for name in names)
+
+
+def cached(log: Callable[[str], None] = _stderr) -> Path:
+    """The per-user cache's FMUs of this version, built there the first time (one process
+    builds, under a lock; a build cut short leaves no folder that looks complete)."""
+    folder = cache_root() / cache_key()
+    if _holds(folder, model_files()):
+        return folder
+    try:
+        folder.parent.mkdir(parents=True, exist_ok=True)
+        with open(folder.parent / ".lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if not _holds(folder, model_files()):
+                log(f"cruisefmu: the FMUs are not built yet: building them once into {folder}")
+                from .build import build
+
+                part = folder.with_name(folder.name + ".part")
+                shutil.rmtree(part, ignore_errors=True)
+                shutil.rmtree(folder, ignore_errors=True)
+                build(part)
+                part.rename(folder)
+    except OSError as exc:
+        raise UserError(
+            f"cannot build the FMUs into {folder}: {os_reason(exc)} (build them with "
+            f"'cruisefmu build --out DIR' and give --fmu-dir DIR)"
+        ) from None
+    return folder
+
+
+def default_folder(names=None, log: Callable[[str], None] = _stderr) -> Path:
+    """The FMU folder for the FMUs named (default: all four): ``./fmus`` where it holds
+    them, else the per-user cache."""
+    here = Path(FMU_FOLDER)
+    if _holds(here, names or model_files()):
+        return here.resolve()
+    return cached(log)
+
+
+def stand_in(path: Path | str, log: Callable[[str], None] = _stderr) -> Path:
+    """The FMU file a reference means: itself where it exists, and for one of ours in a
+    folder ``fmus`` that does not hold it, the FMU folder's."""
+    path = Path(path)
+    if path.is_file() or path.parent.name != FMU_FOLDER or path.name not in model_files():
+        return path
+    return default_folder((path.name,), log) / path.name
+
+
+def located(scenario, fmu_dir: Path | str | None = None, log: Callable[[str], None] = _stderr):
+    """The scenario with every instance's FMU file where it is: with ``fmu_dir``, that
+    folder's file of the same name; otherwise ``stand_in`` of the reference."""
+    if fmu_dir is not None:
+        folder = Path(fmu_dir).resolve()
+        paths = {n: folder / s.fmu.name for n, s in scenario.instances.items()}
+    else:
+        paths = {n: stand_in(s.fmu, log) for n, s in scenario.instances.items()}
+    if all(paths[n] == s.fmu for n, s in scenario.instances.items()):
+        return scenario
+    return replace(
+        scenario, instances={n: replace(s, fmu=paths[n]) for n, s in scenario.instances.items()}
+    )
