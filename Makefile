@@ -4,6 +4,8 @@
 # versions folder). Without PYTHON an existing venv of one of those versions is
 # used as it is, else python3. A venv of another version than PYTHON's is recreated.
 # `make clean` removes the venv, the built FMUs and the build files (not out/).
+# `make dist` writes the sdist and the wheel to DIST (default dist/) and checks them with
+# twine; `make lint`: ruff (lint and format) and mypy on cruisefmu/ and components/.
 SUPPORTED := 3.11 3.12 3.13
 VENV ?= .venv
 BIN := $(VENV)/bin
@@ -33,7 +35,7 @@ STAMP := $(BIN)/.installed-$(PYVER)
 PYTEST_WORKERS ?= 2
 PYTEST := $(BIN)/python -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile
 
-.PHONY: demo test test-all test-fmus build clean venv
+.PHONY: demo test test-all test-fmus build clean venv dist lint
 
 # The runtime install (what `make demo` needs). A venv whose python does not run or is not
 # PYTHON's version (left by an earlier failure or another PYTHON) is removed first; a venv
@@ -89,5 +91,25 @@ test-fmus: $(STAMP)-test
 build: $(STAMP)
 	$(BIN)/cruisefmu build
 
+# The release: sdist and wheel by the pinned build backend (pyproject.toml), checked.
+DIST ?= dist
+dist: $(STAMP)-test
+	rm -f $(DIST)/cruisefmu-*.tar.gz $(DIST)/cruisefmu-*.whl
+	$(BIN)/python -m build --outdir $(DIST)
+	$(BIN)/twine check --strict $(DIST)/cruisefmu-*.tar.gz $(DIST)/cruisefmu-*.whl
+
+# Every check runs, then make fails if one found something. mypy sees components/ under
+# its installed name through a link in build/lint; it checks it as Python 3.10, the
+# oldest mypy knows (the FMUs run it from 3.9 on: ruff checks its syntax as 3.9).
+LINT_PATHS := cruisefmu components
+lint: $(STAMP)-test
+	@mkdir -p build/lint && ln -sfn ../../components build/lint/cruisefmu_components
+	@status=0; \
+	$(BIN)/ruff check $(LINT_PATHS) || status=1; \
+	$(BIN)/ruff format --check $(LINT_PATHS) || status=1; \
+	$(BIN)/mypy || status=1; \
+	$(BIN)/mypy --python-version 3.10 -p cruisefmu_components || status=1; \
+	exit $$status
+
 clean:
-	rm -rf $(VENV) fmus/*.fmu build *.egg-info
+	rm -rf $(VENV) fmus/*.fmu build *.egg-info dist
