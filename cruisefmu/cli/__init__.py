@@ -2,8 +2,8 @@
 
 Commands live by subject (``flight``: trim, linearize, table4; ``scenarios``: run,
 compare, export-ssp, inspect; ``studies``: design, paper, sweep; ``tools``: build,
-env; ``project``: scenarios, init), each a thin layer over the Python API or the study it names. Bad input exits 2
-with one line naming the cause; no traceback. SIGINT (Ctrl-C) and SIGTERM end a command
+env; ``project``: scenarios, init), each a thin layer over the Python API or the study it
+names. Bad input exits 2 with one line naming the cause; no traceback. SIGINT (Ctrl-C) and SIGTERM end a command
 with one line and exit status 130 or 143; a run they stop ends as ``interrupted``, its rows
 and run.json kept (``cruisefmu.cosim.interrupts``).
 """

@@ -117,8 +117,8 @@ def add_paper(sub) -> None:
                    help="folder of the experiments' scenario files; each file missing here is "
                         "the shipped one")
     p.add_argument("--designs", metavar="DIR",
-                   help="folder of autopilot_<complex|simple>.toml to fly (default SCENARIOS/designs;"
-                        " a file missing there is the shipped one)")
+                   help="folder of autopilot_<complex|simple>.toml to fly (default "
+                        "SCENARIOS/designs; a file missing there is the shipped one)")
     p.add_argument("--redesign", action="store_true",
                    help="design both autopilots afresh (a few minutes) instead of reading --designs;"
                         " the report says whether they equal the shipped ones")
