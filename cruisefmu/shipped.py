@@ -31,6 +31,15 @@ STARTER_FOLDERS = (Path("scenarios"), Path("scenarios/designs"), Path("examples"
 STARTER_SWEEP = Path("scenarios/sweeps/envelope_trim.toml")
 
 
+def is_file(path: Path) -> bool:
+    """``path.is_file()``, False also where the path cannot be looked at (a name too long):
+    its reader then says what is wrong with it."""
+    try:
+        return path.is_file()
+    except OSError:
+        return False
+
+
 def root() -> Path:
     """The folder holding the shipped ``scenarios/`` and ``examples/``: the package data of
     an installed wheel, else the checkout the package runs from (an editable install)."""
@@ -68,12 +77,12 @@ def find(text: Path | str, kind: str = "scenario") -> Found:
     named = _is_name(path)
     relative = [path] + ([FOLDERS[kind] / f"{path.stem}.toml"] if named else [])
     for candidate in relative:
-        if candidate.is_file():
+        if is_file(candidate):
             return Found(candidate, False)
     shipped_scenarios = (root() / "scenarios").resolve()
     for candidate in relative:
         shipped = (root() / candidate).resolve()
-        if shipped.is_file() and shipped.is_relative_to(shipped_scenarios):
+        if is_file(shipped) and shipped.is_relative_to(shipped_scenarios):
             return Found(shipped, True)
     if not named:
         return Found(path, False)

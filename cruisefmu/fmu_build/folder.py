@@ -21,6 +21,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from ..errors import UserError, os_reason
+from ..shipped import is_file
 from ..version import __version__
 
 #: ``cruisefmu build``'s default folder, the one the shipped scenarios name
@@ -103,7 +104,7 @@ def stand_in(path: Path | str, log: Callable[[str], None] = _stderr) -> Path:
     """The FMU file a reference means: itself where it exists, and for one of ours in a
     folder ``fmus`` that does not hold it, the FMU folder's."""
     path = Path(path)
-    if path.is_file() or path.parent.name != FMU_FOLDER or path.name not in model_files():
+    if is_file(path) or path.parent.name != FMU_FOLDER or path.name not in model_files():
         return path
     return default_folder((path.name,), log) / path.name
 
