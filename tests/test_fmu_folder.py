@@ -137,3 +137,26 @@ def test_a_cache_that_cannot_be_written_is_one_line_naming_it(empty_cache, monke
     status, _, err = _run_short(capsys, "velocity_step")
     assert status == 2 and len(err.splitlines()) == 1, err
     assert f"cannot build the FMUs into {blocker}/cruisefmu/fmus/" in err and "--fmu-dir" in err
+
+
+def test_compare_and_a_bare_fmu_path_take_our_fmus_from_the_cache_too(filled_cache, capsys):
+    """The README's `compare --swap-each engine=fmus/...`, and a path (`design --engine-fmu`)
+    in a project whose fmus/ is not built."""
+    status, out, err = run(
+        capsys,
+        "compare",
+        "velocity_step",
+        "--stop-time",
+        "0.1",
+        "--quiet",
+        "--swap-each",
+        "engine=fmus/EngineComplex.fmu,fmus/EngineSimple.fmu",
+        "--out",
+        "c",
+    )
+    assert status == 0, err
+    used = {_fmus_used(r.parent)["engine"] for r in Path("c").glob("*/run.json")}
+    assert used == {filled_cache / "EngineComplex.fmu", filled_cache / "EngineSimple.fmu"}
+    from cruisefmu.fmu_build.folder import stand_in
+
+    assert stand_in("fmus/EngineSimple.fmu") == filled_cache / "EngineSimple.fmu"

@@ -120,13 +120,14 @@ def cmd_run(args) -> int:
 
 
 def cmd_compare(args) -> int:
+    from ..fmu_build.folder import located
     from ..runs import compare_variants, variant_names
     sc = _scenario_from_args(args)
     instance, files = _split(args.swap_each, "--swap-each", "INSTANCE=A.fmu,B.fmu")
     paths = [f for f in files.split(",") if f.strip()]
     if not paths:
         raise UserError(f"--swap-each {args.swap_each!r}: expected INSTANCE=A.fmu,B.fmu")
-    variants = {name: sc.with_fmu(instance, path, "--swap-each")
+    variants = {name: located(sc.with_fmu(instance, path, "--swap-each"))
                 for name, path in zip(variant_names(paths), paths)}
     out = Path(args.out) if args.out else Path("out") / f"{sc.name}_compare"
     status = 0

@@ -19,7 +19,8 @@ def cmd_design(args) -> None:
     writable_file(args.out, "--out")  # before the optimization, not after it
     if args.engine_fmu:
         from ..flight.fmu_engine import FmuEngine
-        engine = FmuEngine(args.engine_fmu)
+        from ..fmu_build.folder import stand_in
+        engine = FmuEngine(stand_in(args.engine_fmu))
         aircraft, name = Aircraft(engine), str(args.engine_fmu)
     else:
         engine, aircraft, name = None, Aircraft.with_engine(args.engine), args.engine
