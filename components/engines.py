@@ -337,8 +337,8 @@ SHIPPED_TABLES = _shipped_tables()
 @lru_cache(maxsize=8)
 def coefficient_table(params: ComplexEngineParams) -> CoefficientTable:
     """The fits for ``params``: from components/data/engine_complex_fits.json when it holds
-    them (written with numpy by ``cruisefmu.flight.engine_fits``, for the default
-    parameters), else computed here (``compute_coefficient_table``)."""
+    them (``compute_coefficient_table``'s, written by ``cruisefmu.flight.engine_fits`` for
+    the default parameters), else computed here (``compute_coefficient_table``)."""
     key = fit_key(params)
     for shipped_key, table in SHIPPED_TABLES:
         if shipped_key == key:

@@ -1,5 +1,6 @@
-"""The complex engine's fits: the shipped data file is what numpy writes, and the
-Python-float fits the FMU falls back on for other parameters agree with numpy's."""
+"""The complex engine's fits: the shipped data file is what the model's Python-float fits
+write, the same bits on every CPU, and those fits agree with numpy.polyfit's (whose last
+digits depend on the CPU's LAPACK kernels) to a stated tolerance."""
 from __future__ import annotations
 
 import dataclasses
@@ -14,9 +15,32 @@ from cruisefmu_components.engines import ComplexEngine, ComplexEngineParams, Eng
 from cruisefmu.flight import engine_fits
 
 
-def test_the_shipped_fit_file_is_what_numpy_writes_bit_for_bit():
-    """components/data/engine_complex_fits.json == `python -m cruisefmu.flight.engine_fits`."""
+def test_the_shipped_fit_file_is_what_the_python_float_fits_write_on_any_cpu():
+    """components/data/engine_complex_fits.json == `python -m cruisefmu.flight.engine_fits`,
+    bit for bit: the Python-float fits use only correctly rounded arithmetic (+ - * /,
+    sqrt, math.fsum) and the model's atmosphere, no BLAS or LAPACK."""
     assert engine_fits.FIT_FILE.read_text(encoding="utf-8") == engine_fits.fit_file_text()
+
+
+# numpy.polyfit (LAPACK's SVD least squares) and the Python-float fits (Householder QR) solve
+# the same problem by different routes: the cubics' coefficients differ by up to 2.3e-11
+# relative (an ill-conditioned Vandermonde matrix), their values over the engine's range by
+# 1e-13 of each quantity's largest value; numpy's own results move by 7.5e-14 relative
+# between an Intel Xeon and an AMD EPYC. 1e-12 bounds the values with room to spare.
+FIT_VALUE_TOLERANCE = 1e-12
+
+
+def test_the_shipped_fits_agree_with_numpys_to_the_stated_tolerance():
+    """Thrust, power and efficiency of the default engine with the shipped fits and with
+    numpy.polyfit's fits made on this machine, over airspeed 0..100 m/s and -2..11 km."""
+    params = ComplexEngineParams()
+    shipped, reference = ComplexEngine(params), _reference_engine(params)
+    assert shipped.coefficients is engines.SHIPPED_TABLES[0][1].coefficients
+    points = [(v, h) for v in np.linspace(0.0, 100.0, 21).tolist()
+              for h in np.linspace(-2000.0, 11000.0, 27).tolist()]
+    new = np.array([shipped.evaluate(0.8, v, h) for v, h in points])
+    old = np.array([reference.evaluate(0.8, v, h) for v, h in points])
+    assert np.all(np.abs(new - old) <= FIT_VALUE_TOLERANCE * np.abs(old).max(axis=0))
 
 
 def test_the_default_engine_uses_the_shipped_table():
@@ -70,7 +94,7 @@ def test_fits_off_the_table_agree_with_numpy_to_1e_12(diameter, j_min, j_max, st
     old = np.array([reference.evaluate(0.8, v, h) for v, h in points])
     # a fit's error is relative to the data it was fitted to, not to each value: 1e-12 of
     # each quantity's largest value over the grid (small powers far off the table included)
-    assert np.all(np.abs(new - old) <= 1e-12 * np.abs(old).max(axis=0))
+    assert np.all(np.abs(new - old) <= FIT_VALUE_TOLERANCE * np.abs(old).max(axis=0))
 
 
 def test_polyfit3_is_numpys_weighted_cubic():

@@ -1,11 +1,13 @@
 """Today's FMUs and engine models give the outputs they gave when the FMUs imported
 numpy (main at 9cb2642, tests/data/outputs_9cb2642.json, written by
-tests/helpers/reference_outputs.py from a checkout of that commit) to 1e-12 relative.
+tests/helpers/reference_outputs.py from a checkout of that commit) to 1e-12 relative
+(the closed loops 1e-11).
 
-The default complex engine reads the fits that numpy computed (components/data), so
-its outputs are the same bits; the autopilot's discretization and the fits for
-parameters off the shipped table are computed in Python floats now, which moves
-them by rounding only."""
+The simple engine and the airframe are the same bits. The complex engine's shipped fits
+(components/data) are computed in Python floats now, as are the fits for parameters off
+the shipped table and the autopilot's discretization, where 9cb2642 had numpy's (whose
+last digits depend on the CPU): that moves them by rounding only (4e-14 relative for the
+default complex engine)."""
 from __future__ import annotations
 
 import json
@@ -17,6 +19,10 @@ from helpers import reference_outputs
 
 RECORD = json.loads((Path(__file__).with_name("data") / "outputs_9cb2642.json").read_text())
 RELATIVE = 1e-12
+# A closed loop carries the complex engine's fit rounding (2e-14 in thrust) through 1000
+# steps of feedback: 3e-12 of airframe.q_radps where it crosses zero (measured against
+# 1e-9 of its peak, largest_relative_difference)
+CLOSED_LOOP_RELATIVE = 1e-11
 
 
 def largest_relative_difference(new: list, old: list) -> float:
@@ -50,7 +56,7 @@ def test_the_engine_models_give_the_outputs_of_9cb2642_over_a_grid():
     worst = _compare(reference_outputs.engine_models(), RECORD["engines"])
     print(worst)
     assert all(w <= RELATIVE for w, _ in worst.values()), worst
-    assert worst["simple"][0] == worst["complex"][0] == 0.0   # the same bits
+    assert worst["simple"][0] == 0.0   # no Python-float change in it: the same bits
 
 
 def test_the_fmus_give_the_outputs_of_9cb2642(fmu_dir):
@@ -59,6 +65,7 @@ def test_the_fmus_give_the_outputs_of_9cb2642(fmu_dir):
     design the record was made with."""
     worst = _compare(reference_outputs.fmu_runs(fmu_dir, RECORD["autopilot"]), RECORD["fmus"])
     print(worst)
-    assert all(w <= RELATIVE for w, _ in worst.values()), worst
-    for run in ("EngineSimple", "EngineComplex", "Airframe"):
+    for run, (w, _) in worst.items():
+        assert w <= (CLOSED_LOOP_RELATIVE if " with " in run else RELATIVE), (run, worst)
+    for run in ("EngineSimple", "Airframe"):
         assert worst[run][0] == 0.0, run   # no Python-float change in these: the same bits

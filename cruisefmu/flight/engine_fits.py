@@ -1,11 +1,17 @@
-"""The complex engine's fits with numpy, and the data file the FMUs read them from.
+"""The complex engine's fits: the data file the FMUs read them from, and numpy's fits as
+an independent check of it.
 
-``components.engines`` runs inside the FMUs with the standard library only; the
-least-squares fits of its complex model (Eqs 5-8 and 11) are done here, once, with
-numpy.polyfit, and written to components/data/engine_complex_fits.json with ``repr``
-floats (JSBSim-style: tables as data, written once, referenced by name). The FMU
-looks a parameter set up there by ``components.engines.fit_key`` and fits in Python
-floats only for parameters the file does not hold.
+``components.engines`` runs inside the FMUs with the standard library only. The
+least-squares fits of its complex model (Eqs 5-8 and 11) for the default parameters are
+written to components/data/engine_complex_fits.json with ``repr`` floats (JSBSim-style:
+tables as data, written once, referenced by name), computed by the model's own
+Python-float fits (``components.engines.compute_coefficient_table``: Householder QR with
+correctly rounded sums), so the file is the same bits on every CPU; numpy.polyfit's
+results depend on the CPU's LAPACK kernels in their last digits (docs/decisions.md,
+"What is bit for bit across machines"). The FMU looks a parameter set up in the file by
+``components.engines.fit_key`` and fits in Python floats for parameters the file does not
+hold. ``coefficient_table`` here is the same fits by numpy.polyfit, which the tests hold
+the file's to within a stated tolerance, and the report's figures draw.
 
     python -m cruisefmu.flight.engine_fits      rewrites the file (tests check it is current)
 """
@@ -75,7 +81,8 @@ def fit_power_curve(points: PowerCurvePoints) -> np.ndarray:
 
 
 def coefficient_table(params: ComplexEngineParams) -> CoefficientTable:
-    """The fits of ``params`` with numpy, as Python floats."""
+    """The fits of ``params`` with numpy.polyfit, as Python floats (the check of the file's;
+    their last digits depend on the CPU)."""
     fits = fit_propeller(params)
     engine_table = table(params.engine_table)
     span = ENGINE_ALTITUDE_MAX_M - ENGINE_ALTITUDE_MIN_M
@@ -89,10 +96,11 @@ def coefficient_table(params: ComplexEngineParams) -> CoefficientTable:
 
 
 def fit_file_text(parameter_sets=SHIPPED_PARAMETERS) -> str:
-    """The text of components/data/engine_complex_fits.json (json writes floats as repr)."""
+    """The text of components/data/engine_complex_fits.json: the Python-float fits of each
+    parameter set (the same bits on every machine; json writes floats as repr)."""
     tables = []
     for params in parameter_sets:
-        t = coefficient_table(params)
+        t = engines.compute_coefficient_table(params)
         tables.append({"key": fit_key(params),
                        "advance_ratio_of_cp": list(t.fits.advance_ratio_of_cp),
                        "efficiency_of_j": list(t.fits.efficiency_of_j),
@@ -101,7 +109,8 @@ def fit_file_text(parameter_sets=SHIPPED_PARAMETERS) -> str:
                        "coefficients": [list(r) for r in t.coefficients]})
     record = {"about": "Fits of the complex engine model (components.engines): f1 = J(C_P) and "
                        "f2 = eta(J) (Eqs 5-8, highest power first), and per altitude node the "
-                       "cubics P_av(V) and eta(V) of Eq. 11. Written with numpy by "
+                       "cubics P_av(V) and eta(V) of Eq. 11. Computed in Python floats "
+                       "(components.engines.compute_coefficient_table) and written by "
                        "`python -m cruisefmu.flight.engine_fits`; do not edit.",
               "tables": tables}
     # one line per list of numbers (a node's coefficients, the grid)
