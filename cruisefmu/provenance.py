@@ -17,9 +17,9 @@ REPOSITORY_ROOT = Path(__file__).resolve().parent.parent
 """The checkout the package runs from (meaningful in an editable install)."""
 
 
-def _git(*args: str) -> str | None:
+def _git(*args: str, root: Path = REPOSITORY_ROOT) -> str | None:
     try:
-        res = subprocess.run(["git", "-C", str(REPOSITORY_ROOT), *args], capture_output=True,
+        res = subprocess.run(["git", "-C", str(root), *args], capture_output=True,
                              text=True, timeout=10)
     except (OSError, subprocess.SubprocessError):
         return None
@@ -37,6 +37,35 @@ def commit() -> str | None:
         return None
     dirty = _git("status", "--porcelain", "--untracked-files=no")
     return head + (" (with uncommitted changes)" if dirty else "")
+
+
+def source_date_epoch(root: Path = REPOSITORY_ROOT) -> int | None:
+    """The time a build records, in seconds since 1970 (as reproducible-build tools choose
+    it): ``SOURCE_DATE_EPOCH`` when set; else the date of the checked-out commit when the
+    checkout at ``root`` has no uncommitted change to a tracked file; else None (now).
+    A ``SOURCE_DATE_EPOCH`` that is not a whole number is a one-line UserError."""
+    given = os.environ.get("SOURCE_DATE_EPOCH")
+    if given is not None:
+        if not given.strip().isdigit():
+            from .errors import UserError
+            raise UserError(f"SOURCE_DATE_EPOCH={given!r}: expected a whole number of seconds "
+                            "since 1970-01-01 UTC")
+        return int(given)
+    if not (Path(root) / ".git").exists() or _git("status", "--porcelain",
+                                                  "--untracked-files=no", root=root):
+        return None
+    date = _git("log", "-1", "--format=%ct", root=root)
+    return int(date) if date and date.isdigit() else None
+
+
+def build_time(root: Path = REPOSITORY_ROOT) -> str:
+    """``source_date_epoch`` (else now) as ISO 8601 UTC to the second, ``2026-12-17T07:30:00Z``:
+    the FMUs' ``generationDateAndTime``, so two builds of one commit are the same bytes."""
+    epoch = source_date_epoch(root)
+    if epoch is None:
+        return utc_now()
+    return datetime.datetime.fromtimestamp(epoch, datetime.timezone.utc).strftime(
+        "%Y-%m-%dT%H:%M:%SZ")
 
 
 def version_text() -> str:

@@ -33,6 +33,7 @@ from cruisefmu_components.autopilot import AutopilotParams, Compensator, Measure
 from cruisefmu_components.engines import ComplexEngine, SimpleEngine, SimpleEngineParams
 from cruisefmu_components.integrator import advance
 from cruisefmu.fmu_build.build import build, code_hash
+from cruisefmu.provenance import sha256_of
 from cruisefmu.flight.plant import Aircraft
 from cruisefmu.flight.trim import trim
 
@@ -173,28 +174,21 @@ def test_build_writes_four_fmus_each_with_its_binary_and_bundled_code(fmu_dir, u
     assert len(bundles) == 1
 
 
-def _entries(fmu: Path) -> dict[str, bytes]:
-    with zipfile.ZipFile(fmu) as z:
-        out = {i.filename: z.read(i) for i in z.infolist()}
-    out["modelDescription.xml"] = re.sub(rb'generationDateAndTime="[^"]*"',
-                                         b'generationDateAndTime="*"', out["modelDescription.xml"])
-    return out
-
-
-def test_second_build_is_identical_apart_from_generation_date_and_keeps_guids(tmp_path):
+def test_two_builds_of_one_source_are_the_same_bytes_and_keep_guids(tmp_path, monkeypatch):
+    """What `make demo` twice does: the same FMU files, SHA-256 for SHA-256 (the time
+    recorded is SOURCE_DATE_EPOCH, or the commit's date in a clean checkout)."""
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1781690400")
     build(tmp_path / "first")
     again = build(tmp_path / "second")
     assert [p.name for p in again] == [f"{m}.fmu" for m in MODELS]
     guids = set()
     for model in MODELS:
         first, second = tmp_path / "first" / f"{model}.fmu", tmp_path / "second" / f"{model}.fmu"
-        assert _entries(first) == _entries(second)
-        with zipfile.ZipFile(first) as a, zipfile.ZipFile(second) as b:
-            assert [(i.filename, i.date_time, i.external_attr) for i in a.infolist()] == \
-                   [(i.filename, i.date_time, i.external_attr) for i in b.infolist()]
-        guid = read_model_description(str(first)).guid
-        assert guid == read_model_description(str(second)).guid
-        guids.add(guid)
+        assert sha256_of(first) == sha256_of(second), model
+        md = read_model_description(str(first))
+        assert md.generationDateAndTime == "2026-06-17T10:00:00Z"
+        assert md.guid == read_model_description(str(second)).guid
+        guids.add(md.guid)
     assert len(guids) == 4
 
 

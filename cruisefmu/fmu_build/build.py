@@ -28,8 +28,10 @@ Without a working C compiler the build says so in one line and ships
 pythonfmu's binary instead (the host must then be set up as ``cruisefmu env``
 prints; ``needsExecutionTool="true"``; no Python carried).
 
-The zip is written with fixed timestamps and sorted entries, so builds are
-identical apart from ``generationDateAndTime``.
+The zip is written with fixed timestamps and sorted entries, and
+``generationDateAndTime`` is ``SOURCE_DATE_EPOCH``, else the commit's date in a checkout
+without uncommitted changes (``provenance.build_time``), so two builds of one commit are
+the same bytes (the same SHA-256 in run.json and the report).
 """
 from __future__ import annotations
 
@@ -49,6 +51,7 @@ import cruisefmu_components
 from .carried_python import (FIXED_DATE, PYTHON_DIR, Modules, carried_python, collect_modules,
                              libpython_path)
 from ..cosim.python_host import RECORD_NAME  # in resources/: what the runtime needs (native/embed.c)
+from ..provenance import build_time
 from .native import native_binary, pythonfmu_binary
 
 COMPONENTS_DIR = Path(cruisefmu_components.__file__).parent
@@ -301,8 +304,9 @@ def _record_text(spec: FmuSpec, module: str, guid: str, mods: Modules) -> bytes:
 
 
 # ---------------------------------------------------------------- assembling the FMU
-def _model_description(stage: Path, module: str, cls: str, native: bool) -> bytes:
-    """modelDescription.xml from the slave's own ``to_xml`` (imported from the stage)."""
+def _model_description(stage: Path, module: str, cls: str, native: bool, built: str) -> bytes:
+    """modelDescription.xml from the slave's own ``to_xml`` (imported from the stage), with
+    ``built`` as its generationDateAndTime (pythonfmu writes the time of the call)."""
     sys.path.insert(0, str(stage))
     try:
         slave = getattr(importlib.import_module(module), cls)(instance_name="build",
@@ -310,6 +314,7 @@ def _model_description(stage: Path, module: str, cls: str, native: bool) -> byte
     finally:
         sys.path.remove(str(stage))
     xml = slave.to_xml()
+    xml.set("generationDateAndTime", built)
     xml.find("CoSimulation").set("needsExecutionTool", "false" if native else "true")
     return parseString(ET.tostring(xml, "UTF-8")).toprettyxml(encoding="UTF-8")
 
@@ -354,6 +359,7 @@ def build(out_dir: Path | str = "fmus", only: tuple[str, ...] = (),
     digest = code_hash(root)
     bundle = f"cruisefmu_bundle_{digest}"
     specs = [s for s in FMUS if not only or s.model in only]
+    built = build_time()
     written = []
     with tempfile.TemporaryDirectory(prefix="cruisefmu_build_") as tmp:
         tmp = Path(tmp)
@@ -387,7 +393,7 @@ def build(out_dir: Path | str = "fmus", only: tuple[str, ...] = (),
                 entries = {n.replace("{model}", spec.model): d for n, d in common.items()}
                 entries[f"resources/{module}.py"] = (stage / f"{module}.py").read_bytes()
                 entries["resources/slavemodule.txt"] = module.encode()
-                xml = _model_description(stage, module, spec.model, binary is not None)
+                xml = _model_description(stage, module, spec.model, binary is not None, built)
                 entries["modelDescription.xml"] = xml
                 if binary is not None:
                     guid = ET.fromstring(xml).get("guid")
