@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .cosim.results import Result
-from .cosim.run_folder import check_in_the_way, folder_lock, run_into
+from .cosim.run_folder import check_in_the_way, check_run_folder, folder_lock, run_into
 from .cosim.system import System, build_system
 from .errors import OutputError, UserError, os_reason
 
@@ -102,14 +102,17 @@ def compare_variants(variants: dict, instance: str, out_dir: Path | str, title: 
                      progress: bool = False, on_run=None, out_option: str = "out_dir=") -> Comparison:
     """Run each scenario of ``variants`` ({name: Scenario}) into ``out_dir/<name>`` and
     overlay them in ``compare.png``. Every variant is checked before the output folder is
-    made and the first run starts. ``on_run(name, FolderRun)`` is called after each run;
-    ``out_option`` names ``out_dir`` in messages."""
+    made and the first run starts; a comparison run again into the same folder replaces
+    its own runs. ``on_run(name, FolderRun)`` is called after each run; ``out_option``
+    names ``out_dir`` in messages."""
     from .output_paths import writable_folder
     if not variants:
         raise UserError(f"compare {instance}: expected at least one FMU file")
     systems = {name: build_system(sc) for name, sc in variants.items()}
     out_dir = writable_folder(out_dir, out_option)
-    check_in_the_way(out_dir, ["compare.png", *systems], out_option)
+    check_in_the_way(out_dir, ["compare.png"], out_option)
+    for name in systems:
+        check_run_folder(out_dir / name, out_option, also=FIGURES)
     runs, data = {}, {}
     with folder_lock(out_dir, out_option):
         for name, system in systems.items():

@@ -271,3 +271,27 @@ def test_no_traceback_from_the_installed_command(tmp_path, fmu_dir):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert "algorithm.step_s" in proc.stderr
+
+
+def test_the_readmes_compare_runs_twice_into_its_folder(tmp_path, fmu_dir, capsys, monkeypatch):
+    """`compare` replaces its own earlier runs (each variant's folder), as `run` does, with
+    and without --out; a file where a variant's folder goes is still refused."""
+    scenario = copy_scenario("velocity_step", tmp_path, fmu_dir)
+    monkeypatch.chdir(tmp_path)
+    each = f"engine={fmu_dir / 'EngineComplex.fmu'},{fmu_dir / 'EngineSimple.fmu'}"
+    for out in ([], ["--out", "mine"]):
+        for _ in range(2):
+            status, stdout, err = run(capsys, "compare", scenario, "--swap-each", each,
+                                      "--stop-time", 0.5, "--quiet", *out)
+            assert status == 0, err
+    for folder in (tmp_path / "out" / "velocity_step_compare", tmp_path / "mine"):
+        assert (folder / "compare.png").is_file()
+        for variant in ("EngineComplex", "EngineSimple"):
+            assert json.loads((folder / variant / "run.json").read_text())["status"] == "completed"
+    (tmp_path / "blocked").mkdir()
+    (tmp_path / "blocked" / "EngineSimple").write_text("not a folder\n")
+    status, _, err = run(capsys, "compare", scenario, "--swap-each", each, "--out", "blocked",
+                         "--quiet")
+    assert status == 2 and len(err.strip().splitlines()) == 1
+    assert "blocked/EngineSimple is a file, in the way of the run folder EngineSimple" in err
+    assert not (tmp_path / "blocked" / "EngineComplex").exists()

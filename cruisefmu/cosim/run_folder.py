@@ -33,6 +33,7 @@ from .results import Result
 from .system import System
 
 RESULTS, RECORD, LOCK = "results.csv", "run.json", ".cruisefmu.lock"
+RUN_FILES = (RESULTS, RECORD, RECORD + ".part", LOCK)   # what a run writes into its folder
 _held: dict[str, list] = {}  # folder -> [open lock file, depth]: the locks this process holds
 
 
@@ -175,6 +176,16 @@ def check_in_the_way(folder: Path, names, option: str) -> None:
                               f"run's {name}")
 
 
+def check_run_folder(folder: Path, option: str, also=()) -> None:
+    """The same for a run folder inside ``folder``'s parent: a file where it goes is in the
+    way; an earlier run's folder is not (the run replaces its results), unless a folder
+    sits where one of the run's files goes (``RUN_FILES`` and ``also``)."""
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"{option} {folder.parent}: {folder} is a file, in the way of the "
+                          f"run folder {folder.name}")
+    check_in_the_way(folder, (*RUN_FILES, *also), option)
+
+
 def run_into(system: System, out_dir: Path | str, progress: bool = True, pool=None,
              option: str = "out_dir=", also=(), events=()) -> Result:
     """Run the checked ``system`` and record it into ``out_dir`` (created if need be);
@@ -189,7 +200,7 @@ def run_into(system: System, out_dir: Path | str, progress: bool = True, pool=No
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(f"{option} {out_dir}: cannot write there: {os_reason(exc)}") from None
-    check_in_the_way(out_dir, (RESULTS, RECORD, RECORD + ".part", LOCK, *also), option)
+    check_in_the_way(out_dir, (*RUN_FILES, *also), option)
     with folder_lock(out_dir, option), interrupts.section() as section:
         master = Master(system, pool, events)
         record, started = RunRecord(out_dir), utc_now()
