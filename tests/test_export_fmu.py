@@ -19,13 +19,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from fmpy import read_model_description, simulate_fmu
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi2 import FMU2Slave
 
 from cruisefmu.api import SystemBuilder, export_fmu, inspect_fmu, load_scenario, simulate
 from cruisefmu.cli import main
 from cruisefmu.cosim.master import initial_values
 from cruisefmu.cosim.system import build_system
 from cruisefmu.errors import UserError
+from cruisefmu.export.container import keep_host_inputs
 
 from helpers.fmu_checks import assert_checkers_clean
 from helpers.hidden_python import no_python_available, run_without_python
@@ -166,6 +168,40 @@ def run_at_58(velocity_step):
     """``cruisefmu run --set autopilot.airspeed_ref_mps=58`` for 2 s: the C host sets inputs in
     initialization mode only, so its reference is 58 m/s from the start."""
     return simulate(velocity_step, set={"autopilot.airspeed_ref_mps": STEP_TO}, stop_time=2.0)
+
+
+def test_an_input_set_before_initialization_in_fmpy_reaches_58_mps(exported, run_at_58):
+    """fmpy's ``start_values`` sets an input between instantiation and initialization (FMI 2.0
+    allows it for an input with a start value): the container used to set its own start
+    value over it in fmi2EnterInitializationMode, and the FMU flew on at 54 m/s."""
+    res = fmpy_run(exported, 30.0, 0.01, start_values={"airspeed_ref_mps": STEP_TO})
+    assert_equal_to_run(res[:201], exported, run_at_58)   # the run with the reference at 58
+    assert res["airspeed_mps"][-1] == pytest.approx(STEP_TO, abs=0.1)
+
+
+def test_an_input_set_in_instantiated_mode_is_what_the_fmu_reads_back_and_flies(exported):
+    md = read_model_description(str(exported.path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(exported.path)),
+                      modelIdentifier=md.coSimulation.modelIdentifier, instanceName="ance")
+    slave.instantiate()
+    try:
+        slave.setupExperiment(startTime=0.0)
+        slave.setReal([vr["airspeed_ref_mps"]], [STEP_TO])
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        assert slave.getReal([vr["airspeed_ref_mps"]]) == [STEP_TO]
+        for k in range(100):
+            slave.doStep(k * 0.01, 0.01)
+        assert slave.getReal([vr["throttle_position_norm"]])[0] > 0.9   # it speeds up
+    finally:
+        slave.terminate()
+        slave.freeInstance()
+
+
+def test_a_container_configuration_of_another_format_is_refused():
+    with pytest.raises(UserError, match="starts with '# Version 8', expected '# Version 7'"):
+        keep_host_inputs(b"# Version 8\n", set())
 
 
 def test_the_c_host_runs_it_with_an_empty_environment_as_the_readme_says(exported, in_c_host,

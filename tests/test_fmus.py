@@ -261,6 +261,36 @@ def test_model_structure_lists_every_output_in_outputs_and_initial_unknowns(fmu_
         assert set(u.get("dependencies", "").split()) <= inputs
 
 
+@pytest.mark.parametrize("before_setup", [True, False], ids=["before setup", "after setup"])
+@pytest.mark.parametrize("model", MODELS)
+def test_inputs_and_parameters_set_before_initialization_are_kept_through_it(unzipped, model,
+                                                                            before_setup):
+    """FMI 2.0 lets a host set an input or parameter with a start value in the instantiated
+    state (fmpy's ``start_values`` does, after fmi2SetupExperiment); the value read back
+    after initialization is the one set, not the start value."""
+    md = unzipped[model][1]
+    values = {}
+    for v in md.modelVariables:
+        if v.causality in ("input", "parameter") and v.type == "Real" and v.start is not None:
+            x = 1.01 * float(v.start) + 1e-3
+            values[v.valueReference] = min(float(v.max or x), max(float(v.min or x), x))
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped[model][0], modelIdentifier=model,
+                      instanceName=f"{model}_{next(_names)}")
+    slave.instantiate(callbacks=CALLBACKS)
+    try:
+        if before_setup:
+            slave.setReal(list(values), list(values.values()))
+        slave.setupExperiment(startTime=0.0)
+        if not before_setup:
+            slave.setReal(list(values), list(values.values()))
+        slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        assert slave.getReal(list(values)) == list(values.values())
+    finally:
+        slave.terminate()
+        slave.freeInstance()
+
+
 @pytest.mark.parametrize("model", ["EngineSimple", "EngineComplex"])
 def test_engine_outputs_depend_directly_on_airspeed_and_altitude_only(unzipped, model):
     md = unzipped[model][1]

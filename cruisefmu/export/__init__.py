@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..cosim.system import build_system
 from ..errors import UserError
-from .container import build_container
+from .container import CONFIG, build_container, exposed_inputs, keep_host_inputs
 from .documentation import index_html
 from .package import (MODEL_DESCRIPTION, content_guid, model_description, read_entries,
                       toolbox_version, write_fmu)
@@ -70,6 +70,7 @@ def export_fmu(scenario, out_path: Path | str, threads: bool = False) -> Exporte
     with tempfile.TemporaryDirectory(prefix="cruisefmu-export-") as tmp:
         built, messages = build_container(plan, identifier, Path(tmp), threads)
         entries = read_entries(built)
+    entries[CONFIG] = keep_host_inputs(entries[CONFIG], exposed_inputs(plan))
     toolbox = toolbox_version()
     original = entries[MODEL_DESCRIPTION]
     entries["documentation/index.html"] = index_html(plan, identifier, threads, toolbox,

@@ -12,9 +12,15 @@ Its scheduling is the scenario's algorithm:
 * ``jacobi``: the *parallel* mode (all inputs from time t, all step, all outputs read):
   the master's ``Jacobi``; ``threads=True`` steps the children in threads of their own.
 
-The baked start values are the container's start values: set after fmi2SetupExperiment,
-and those of inputs again in initialization mode, before the container propagates the
-links in initialization order.
+The baked start values are the container's start values: its runtime sets them all in
+fmi2SetupExperiment, and those of the children's inputs again in
+fmi2EnterInitializationMode (a flag per value in ``resources/container.txt``), before it
+propagates the links in initialization order. For an input the container exposes, that
+second setting would overwrite what the host set in the meantime (FMI 2.0 allows setting an
+input with a start value between instantiation and initialization, which fmpy's
+``start_values`` does): ``keep_host_inputs`` clears the flag of the exposed inputs' start
+values, so they are set once, in fmi2SetupExperiment, and the host's value wins. The
+children keep a value set before initialization (tests/test_fmus.py).
 """
 from __future__ import annotations
 
@@ -56,6 +62,41 @@ def _toolbox_messages():
         logger.handlers[:] = saved[2]
 
 
+CONFIG = "resources/container.txt"
+CONFIG_VERSION = "# Version 7"   # fmu-manipulation-toolbox 2.0's container.txt
+
+
+def keep_host_inputs(config: bytes, exposed: set) -> bytes:
+    """``container.txt`` with the re-set flag cleared on the start values of ``exposed``
+    ({(child file, value reference)}: the children's inputs the container exposes). A
+    configuration of another format, or one without such a start value, is refused."""
+    lines = config.decode("utf-8").split("\n")
+    if lines[0].strip() != CONFIG_VERSION:
+        raise UserError(f"export: {CONFIG} of fmu-manipulation-toolbox starts with "
+                        f"{lines[0]!r}, expected {CONFIG_VERSION!r} (the pinned version's)")
+    child, found = None, set()
+    for i, line in enumerate(lines):
+        if line.startswith("#"):
+            words = line.split()
+            # "# Start values of <file> - <type>: <FMU_VR> <DIM> <RESET> <VALUE>", then a count
+            child = words[4] if line.startswith("# Start values of ") else None
+            counted = False
+            continue
+        if child is None:
+            continue
+        if not counted:
+            counted = True
+            continue
+        vr, dim, reset, *value = line.split(" ")
+        if (child, int(vr)) in exposed and reset == "1":
+            lines[i] = " ".join([vr, dim, "0", *value])
+            found.add((child, int(vr)))
+    if found != exposed:
+        missing = ", ".join(f"{f} value reference {vr}" for f, vr in sorted(exposed - found))
+        raise UserError(f"export: {CONFIG} has no start value to keep for {missing}")
+    return "\n".join(lines).encode("utf-8")
+
+
 def build_container(plan: ExportPlan, identifier: str, work_dir: Path,
                     threads: bool = False) -> tuple[Path, list[str]]:
     """Build ``work_dir/<identifier>.fmu``; returns it and the toolbox's warnings.
@@ -91,3 +132,10 @@ def build_container(plan: ExportPlan, identifier: str, work_dir: Path,
                             f"{' '.join(str(getattr(exc, 'reason', exc)).split())}") from None
     warnings = [r.getMessage() for r in records if r.levelno >= logging.WARNING]
     return work_dir / f"{identifier}.fmu", warnings
+
+
+def exposed_inputs(plan: ExportPlan) -> set:
+    """{(child file, value reference)} of the children's inputs the container exposes."""
+    fmus = plan.system.fmus
+    return {(child_file(e.port.instance),
+             fmus[e.port.instance].variables[e.port.variable].valueReference) for e in plan.inputs}
