@@ -21,11 +21,11 @@ def study_and_progress(fmu_dir, tmp_path_factory):
     import contextlib
     import io
     out = tmp_path_factory.mktemp("paper")
-    log = io.StringIO()
+    log, stages = io.StringIO(), []
     with contextlib.redirect_stderr(log):
-        metrics = run_study(out, fmu_dir, SCENARIOS, log=lambda *a: None,
+        metrics = run_study(out, fmu_dir, SCENARIOS, log=stages.append,
                             designs_dir=SCENARIOS / "designs", progress=True)
-    return out, metrics, log.getvalue()
+    return out, metrics, log.getvalue(), stages
 
 
 @pytest.fixture(scope="module")
@@ -142,7 +142,6 @@ def test_designed_loops_have_the_papers_phase_margin(study):
     _, metrics = study
     for engine, d in metrics["designs"].items():
         assert d["optimizer"]["constraints_met"], engine
-        assert d["shipped_matches"], engine
         assert max(re for re, _ in d["closed_loop_poles"]) < 0
         assert d["gamma_loop_margins"]["phase_margin_deg"] >= 60.0
         assert d["gamma_loop_margins"]["gain_margin_dB"] >= 20.0
@@ -207,3 +206,54 @@ def test_make_demo_leaves_git_status_clean():
     before = status()
     subprocess.run(["make", "demo"], cwd=ROOT, check=True, capture_output=True)
     assert status() == before
+
+
+def test_paper_without_redesign_says_where_the_designs_were_read_and_never_matches(
+        study_and_progress):
+    """The designs read from scenarios/designs are the shipped files themselves: comparing
+    them with the shipped ones could not fail, so nothing is compared or said to match."""
+    out, metrics, _, stages = study_and_progress
+    report = (out / "report.md").read_text()
+    for engine, d in metrics["designs"].items():
+        assert d["source"] == "read" and d["file"] == f"scenarios/designs/autopilot_{engine}.toml"
+        assert d["shipped_matches"] is None and d["shipped_comparison"] is None
+        assert f"read from `{d['file']}`" in report
+        assert any(f"read from {d['file']}" in line for line in stages)
+    assert "matches" not in report and not any("matches" in line for line in stages)
+
+
+def test_every_row_of_table_c_that_differs_from_the_paper_is_in_the_summary(study):
+    """A row whose sign, order of magnitude or bound differs (the flight-path step's final
+    speed difference, the other sign here) is listed under "What agrees, what differs"."""
+    from cruisefmu.studies.paper.findings import paper_rows, summary
+    out, metrics = study
+    text = "\n".join(summary(metrics))
+    rows = paper_rows(metrics)
+    differing = [r for r in rows if r.departures()]
+    assert "flight path: final speed difference complex - simple" in [r.quantity for r in differing]
+    for row in rows:
+        assert (f"* {row.quantity}: paper" in text) is bool(row.departures()), row.quantity
+    assert text in (out / "report.md").read_text()
+
+
+def test_the_summarys_verdicts_follow_the_numbers(study):
+    """The same report from numbers that say otherwise says otherwise: no sentence of the
+    summary is written whatever the numbers."""
+    import copy
+    from cruisefmu.studies.paper.findings import departure, summary
+    _, metrics = study
+    m = copy.deepcopy(metrics)
+    d = m["experiments"]["velocity"]["by_design"]["simple"]["differences"]["complex"]
+    d["steady_throttle_difference_points"] = -1.0
+    m["experiments"]["velocity"]["by_design"]["complex"]["engines"]["simple"][
+        "final_speed_error_percent"] = 30.0
+    m["experiments"]["velocity"]["by_design"]["complex"]["engines"]["complex"][
+        "time_at_full_throttle_s"] = 3.0
+    text = "\n".join(summary(m))
+    assert "**Differs: the central finding.**" in text and "-1.00 points" in text
+    assert "**Agrees: experiment 1, simple engine.**" in text
+    assert "met by neither" in text
+    assert "velocity: final speed error, simple engine: paper" not in text
+    assert departure(-0.03, 0.07) == "the opposite sign"
+    assert departure(0.9, 32.0).endswith("an order of magnitude apart")
+    assert departure(6.7, 5.0) is None and departure(0.5, bound=("within ±", 0.3)) is not None

@@ -17,7 +17,8 @@ from ..provenance import REPOSITORY_ROOT
 from . import experiments as ex
 from .design.design_file import SHIPPED_DESIGNS, file_name, read_design_record
 from .docs_sections import write_section
-from .paper.markdown_report import difference, table
+from .paper.findings import difference
+from .paper.markdown_report import table
 from .paper_data import (CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M, DESIGNS, PAPER_FULL_THROTTLE_S,
                          PAPER_RESULTS, VELOCITY_STEP_MPS)
 

@@ -85,7 +85,9 @@ def _engine_settings(flown: str, calibration: Calibration) -> tuple[str, dict]:
 
 
 def _designs(out_dir: Path, designs_dir: Path | None, log) -> dict:
-    """{engine: {"file", "record", "shipped_matches"}}: designed here or read."""
+    """{engine: {"file", "record", "source", "shipped", "shipped_comparison",
+    "shipped_matches"}}: designed here, and then compared with the shipped design, or read
+    from ``designs_dir`` (``source`` "read": nothing to compare, the report says where from)."""
     designs = {}
     if designs_dir is None:
         # independent: one process each ("spawn": no state of this process, e.g. a
@@ -98,26 +100,38 @@ def _designs(out_dir: Path, designs_dir: Path | None, log) -> dict:
         for engine in DESIGNS:
             path = out_dir / "designs" / file_name(engine)
             write_design(done[engine], path)
-            designs[engine] = {"file": path, "record": design_record(done[engine])}
+            designs[engine] = {"file": path, "record": design_record(done[engine]),
+                               "source": "designed"}
     else:
         for engine in DESIGNS:
             path = Path(designs_dir) / file_name(engine)
             if not path.is_file():
                 raise UserError(f"{path}: no design file for the {engine} engine "
                                 f"(write it with: cruisefmu design --engine {engine} --out {path})")
-            designs[engine] = {"file": path, "record": read_design_record(path)}
+            designs[engine] = {"file": path, "record": read_design_record(path), "source": "read"}
     for engine, d in designs.items():
         shipped = SHIPPED_DESIGNS / file_name(engine)
-        d["shipped"] = str(shipped.relative_to(REPOSITORY_ROOT)) if shipped.is_file() else None
+        d["shipped"] = _shown(shipped) if shipped.is_file() else None
+        compared = d["source"] == "designed" and shipped.is_file()   # a file read is the file
         c = d["shipped_comparison"] = (compare_designs(read_design_record(d["file"]),
                                                        read_design_record(shipped))
-                                       if shipped.is_file() else None)
-        d["shipped_matches"] = c is not None and c["same"]
+                                       if compared else None)
+        d["shipped_matches"] = None if c is None else c["same"]
         m = d["record"]["gamma_loop_margins"]
+        where = (f"read from {_shown(d['file'])}" if d["source"] == "read" else
+                 f"shipped {d['shipped']} {comparison_text(c)}" if c is not None else
+                 "no shipped design to compare")
         log(f"design with the {engine} engine: flight-path loop {m['gain_margin_dB']:.1f} dB / "
-            f"{m['phase_margin_deg']:.1f} deg"
-            + ("" if c is None else f"; shipped {d['shipped']} {comparison_text(c)}"))
+            f"{m['phase_margin_deg']:.1f} deg; {where}")
     return designs
+
+
+def _shown(path: Path) -> str:
+    """A path as the report shows it: relative to the repository when inside it."""
+    try:
+        return str(Path(path).resolve().relative_to(REPOSITORY_ROOT))
+    except ValueError:
+        return str(path)
 
 
 def provenance(fmu_dir: Path) -> dict:
@@ -245,8 +259,8 @@ def _metrics(designs, runs, calibration: Calibration, readings: dict) -> dict:
                            "target_throttle_norm": calibration.target_throttle_norm,
                            "trim_throttle_norm": calibration.trim_throttle_norm},
            "table4": trims(calibration),
-           "designs": {e: {**d["record"], "shipped": d["shipped"],
-                           "shipped_matches": d["shipped_matches"],
+           "designs": {e: {**d["record"], "source": d["source"], "file": _shown(d["file"]),
+                           "shipped": d["shipped"], "shipped_matches": d["shipped_matches"],
                            "shipped_comparison": d["shipped_comparison"]}
                        for e, d in designs.items()},
            "experiments": {}, "velocity_readings": readings}
