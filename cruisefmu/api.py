@@ -56,6 +56,17 @@ def _port(text, where: str) -> Port:
     return text if isinstance(text, Port) else parse_port(text, where)
 
 
+def _signal(name: str, function, where: str) -> FunctionSignal:
+    """An input driven by ``function(t_s)``; anything but a callable is a one-line UserError
+    (a constant value is ``set=``'s)."""
+    port = _port(name, f"{where} {name!r}")
+    if not callable(function):
+        raise UserError(f"{where} {{{str(port)!r}: {function!r}}}: expected a function of the "
+                        f"time t_s giving the input's value; a constant is set={{{str(port)!r}: "
+                        f"{function!r}}}")
+    return FunctionSignal(port, function)
+
+
 def _as_scenario(scenario) -> Scenario:
     if isinstance(scenario, Scenario):
         return scenario
@@ -83,7 +94,7 @@ def with_changes(scenario, swap: Mapping[str, str] | None = None,
             raise UserError(f"{where}: expected a number, got {value!r}") from None
         sc = sc.with_setting(_port(name, where), number, names["set"])
     for name, function in (signals or {}).items():
-        sc = sc.with_signal(FunctionSignal(_port(name, f"{names['signals']} {name!r}"), function))
+        sc = sc.with_signal(_signal(name, function, names["signals"]))
     if stop_time is not None:
         sc = sc.with_stop_time(stop_time, names["stop_time"])
     if record is not None:
@@ -285,7 +296,7 @@ class SystemBuilder:
 
     def signal(self, port: str, function: Callable[[float], float]):
         """Drive an unconnected input by ``function(t_s)`` at every communication point."""
-        self._signals.append(FunctionSignal(_port(port, f"{self.path}: signal"), function))
+        self._signals.append(_signal(port, function, f"{self.path}: signal()"))
         return self
 
     def record(self, *ports: str):

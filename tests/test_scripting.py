@@ -176,6 +176,37 @@ def test_read_results_gives_the_same_result_as_the_run(velocity_step, tmp_path):
     assert (tmp_path / "again.csv").read_text() == (tmp_path / "out" / "results.csv").read_text()
 
 
+def test_read_results_takes_the_run_folder_run_returns(velocity_step, tmp_path):
+    done = cruisefmu.run(velocity_step, tmp_path / "out", stop_time=0.5, figures=False)
+    back = cruisefmu.read_results(done.out_dir)
+    assert back.status == "completed" and back.names == done.result.names
+    assert (back["airframe.airspeed_mps"] == done.result["airframe.airspeed_mps"]).all()
+
+
+def test_results_without_their_run_json_have_an_unknown_status(velocity_step, tmp_path):
+    cruisefmu.simulate(velocity_step, stop_time=0.2).to_csv(tmp_path / "results.csv")
+    back = cruisefmu.read_results(tmp_path / "results.csv")
+    assert back.status == "unknown" and not back.ok and "no run.json" in back.message
+
+
+@pytest.mark.parametrize("make, why", [
+    (lambda p: p.mkdir(), "a folder without results.csv, expected a run folder"),
+    (lambda p: p.write_bytes(b"\xff\xfe\x00"), "not a results.csv (not UTF-8 text)"),
+    (lambda p: p.write_text("time_s [s],a [m]\n0.0,1.0\n0.1\n"), "a row without 2 values"),
+])
+def test_read_results_of_anything_else_is_one_line_naming_it(tmp_path, make, why):
+    make(tmp_path / "thing")
+    with pytest.raises(cruisefmu.UserError, match=re.escape(why)) as caught:
+        cruisefmu.read_results(tmp_path / "thing")
+    assert str(tmp_path / "thing") in str(caught.value) and "\n" not in str(caught.value)
+
+
+def test_a_signal_that_is_not_a_function_names_signals_and_what_it_expects(velocity_step):
+    with pytest.raises(cruisefmu.UserError, match=r"signals= \{'autopilot.airspeed_ref_mps': "
+                       r"58.0\}: expected a function of the time t_s .* a constant is set="):
+        cruisefmu.simulate(velocity_step, signals={"autopilot.airspeed_ref_mps": 58.0})
+
+
 def test_to_dataframe_needs_the_pandas_extra_and_says_so(velocity_step, monkeypatch):
     result = cruisefmu.simulate(velocity_step, stop_time=0.5, record=["airframe.airspeed_mps"])
     pytest.importorskip("pandas")

@@ -3,7 +3,7 @@ reads back from a ``results.csv``.
 
 A ``Result`` is a read-only mapping from column name to numpy array: ``"time_s"`` and
 each recorded ``"instance.variable"``, with ``units`` per column and how the run ended
-(``status``, ``message``). The figures take it as they take any such mapping.
+(``status``, ``message``; ``unknown`` for results read back without their run.json). The figures take it as they take any such mapping.
 """
 from __future__ import annotations
 
@@ -128,9 +128,16 @@ def _split_header(column: str) -> tuple[str, str]:
 
 
 def read_results(path: Path | str) -> Result:
-    """A ``results.csv`` (as ``cruisefmu run`` writes it) as a ``Result``; the status and
-    message come from the ``run.json`` beside it when there is one."""
+    """A run read back as a ``Result``: a run folder (what ``run()`` returns as ``out_dir``:
+    its ``results.csv``) or a ``results.csv`` (as ``cruisefmu run`` writes it). The status and
+    message come from the ``run.json`` beside it; without one (e.g. a file ``to_csv`` wrote)
+    the status is ``unknown``. Anything else is a one-line ``UserError`` naming the path."""
     path = Path(path)
+    if path.is_dir():
+        if not (path / "results.csv").is_file():
+            raise UserError(f"{path}: a folder without results.csv, expected a run folder "
+                            "(results.csv and run.json, as run() writes them) or a results.csv")
+        path = path / "results.csv"
     try:
         with open(path, newline="", encoding="utf-8") as f:
             reader = csv.reader(f)
@@ -140,20 +147,26 @@ def read_results(path: Path | str) -> Result:
             rows = [[float(v) for v in row] for row in reader]
     except FileNotFoundError:
         raise UserError(f"{path}: results file not found") from None
+    except UnicodeDecodeError:
+        raise UserError(f"{path}: not a results.csv (not UTF-8 text)") from None
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read it: {exc.strerror or exc}") from None
     except ValueError as exc:
         raise UserError(f"{path}: not a results.csv of numbers ({exc})") from None
     columns = [_split_header(h) for h in header]
     if columns[0][0] != "time_s":
         raise UserError(f"{path}: first column {header[0]!r}, expected 'time_s [s]'")
+    if any(len(row) != len(header) for row in rows):
+        raise UserError(f"{path}: a row without {len(header)} values, expected one per column")
     data = np.array(rows, dtype=float).reshape(-1, len(header))
-    status, message, name = "completed", "", path.parent.name
+    status, message, name = "unknown", "no run.json beside the results", path.parent.name
     record = path.with_name("run.json")
     if record.is_file():
         try:
             run = json.loads(record.read_text(encoding="utf-8"))
-            status, message = run.get("status", status), run.get("message", message)
+            status, message = run.get("status", status), run.get("message", "")
             name = run.get("scenario", {}).get("name", name)
-        except (OSError, ValueError):
-            pass
+        except (OSError, ValueError, AttributeError) as exc:
+            message = f"{record} cannot be read: {exc}"
     return Result(name, data[:, 0], {n: data[:, i] for i, (n, _) in enumerate(columns) if i},
                   {n: u for n, u in columns[1:]}, status, message)
