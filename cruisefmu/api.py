@@ -23,7 +23,7 @@ from .cosim.results import Result
 from .cosim.system import System, build_system, read_fmu, variable_rows
 from .errors import UserError
 from .flight import INITIALIZERS
-from .runs import FolderRun, run_to_folder, variant_folder
+from .runs import FolderRun, check_size, run_to_folder, variant_folder
 
 #: how each change is named in messages: the API's argument names (the CLI passes its options)
 API_NAMES = {"swap": "swap=", "set": "set=", "stop_time": "stop_time=", "signals": "signals=",
@@ -109,7 +109,7 @@ def simulate(scenario, swap: Mapping[str, str] | None = None,
              set: Mapping[str, float] | None = None, stop_time: float | None = None,
              record: Iterable[str] | None = None,
              signals: Mapping[str, Callable[[float], float]] | None = None,
-             events=(), pool=None, progress: bool = False) -> Result:
+             events=(), pool=None, progress: bool = False, allow_large: bool = False) -> Result:
     """Run a scenario (a path, a ``Scenario`` or a ``SystemBuilder``) and return its
     ``Result``.
 
@@ -117,13 +117,15 @@ def simulate(scenario, swap: Mapping[str, str] | None = None,
     or an unconnected input, winning over every other layer; ``stop_time`` in s;
     ``record``: the variables to keep (default the scenario's list, or every output);
     ``signals``: {"instance.variable": f(t_s)} inputs driven by Python functions;
-    ``events``: ``TimedEvent``s; ``pool``: an ``InstancePool`` reused across calls.
+    ``events``: ``TimedEvent``s; ``pool``: an ``InstancePool`` reused across calls;
+    ``allow_large``: run beyond 1e7 steps or 5e7 recorded values (``runs.check_size``).
     A run that fails in an FMU returns a Result whose ``status`` says so; bad input found
     during the run (e.g. no trim) raises ``UserError``, an exception in ``signals=`` or
     ``events=`` propagates, and SIGINT/SIGTERM raise ``Interrupted``, each with the
     samples so far as ``exc.result``."""
     sc = with_changes(scenario, swap, set, stop_time, signals, record)
     system = build_system(sc)
+    check_size(system, allow_large)
     recorder = MemoryRecorder()
     observers = [recorder]
     if progress:
@@ -154,16 +156,18 @@ def _attach(exc: BaseException, result: Result) -> None:
 
 
 def run(scenario, out_dir: Path | str | None = None, figures: bool = True,
-        progress: bool = False, pool=None, events=(), **changes) -> FolderRun:
+        progress: bool = False, pool=None, events=(), allow_large: bool = False,
+        **changes) -> FolderRun:
     """Run a scenario into a folder as ``cruisefmu run`` does: ``results.csv``,
     ``run.json`` and (with ``figures``) ``outputs.png``, ``commands.png``. ``out_dir``
     defaults to ``out/<variant>`` (the scenario's name, its swaps and set values);
-    ``events`` and ``changes`` are those of ``simulate``. Returns the folder, the figures
+    ``events``, ``allow_large`` and ``changes`` are those of ``simulate``. Returns the folder, the figures
     and the ``Result``. A file that cannot be written raises ``OutputError``, another run
     writing into the folder too; whatever ends the run, run.json is final."""
     from .output_paths import writable_folder
     sc = with_changes(scenario, **changes)
     system = build_system(sc)
+    check_size(system, allow_large)
     out = writable_folder(out_dir if out_dir is not None else Path("out") / variant_folder(sc),
                           "out_dir=")
     return run_to_folder(system, out, progress=progress, figures=figures, pool=pool,

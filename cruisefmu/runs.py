@@ -18,6 +18,30 @@ from .errors import OutputError, UserError, os_reason
 
 FIGURES = ("outputs.png", "commands.png")
 
+#: a run beyond either limit is refused unless allowed (``allow_large``, ``--allow-large``):
+#: 1e7 steps is about half an hour of the paper's system here, 5e7 recorded values about
+#: 1 GB of results.csv (``BYTES_PER_VALUE``) or 1.2 GB of memory for ``simulate``
+MAX_STEPS = 10_000_000
+MAX_RECORDED_VALUES = 50_000_000
+BYTES_PER_VALUE = 20   # a value in results.csv: repr of a float and its comma
+
+
+def check_size(system: System, allowed: bool, allow: str = "allow_large=True") -> None:
+    """A one-line UserError for a run of more than MAX_STEPS steps or MAX_RECORDED_VALUES
+    recorded values (a stop time far beyond sense fills the disk, or the memory, before
+    anyone notices), naming the numbers and ``allow``, the way to run it anyway."""
+    from .cosim.master import record_ports
+    alg = system.scenario.algorithm
+    steps = (alg.stop_time_s - alg.start_time_s) / alg.step_s
+    values = (steps / alg.record_stride + 1.0) * (len(record_ports(system)) + 1)
+    if allowed or (steps <= MAX_STEPS and values <= MAX_RECORDED_VALUES):
+        return
+    raise UserError(f"stop time {alg.stop_time_s:g} s: {steps:.3g} steps of {alg.step_s:g} s and "
+                    f"{values:.3g} recorded values (results.csv about "
+                    f"{values * BYTES_PER_VALUE / 1e9:.3g} GB) are more than a run does unasked "
+                    f"(at most {MAX_STEPS:.0e} steps and {MAX_RECORDED_VALUES:.0e} values, about "
+                    f"{MAX_RECORDED_VALUES * BYTES_PER_VALUE / 1e9:g} GB); {allow} runs it anyway")
+
 
 def variant_folder(sc) -> str:
     """out/<this> for a scenario: its name, plus each swap (instance-FMU stem) and a
@@ -99,16 +123,20 @@ class Comparison:
 
 
 def compare_variants(variants: dict, instance: str, out_dir: Path | str, title: str,
-                     progress: bool = False, on_run=None, out_option: str = "out_dir=") -> Comparison:
+                     progress: bool = False, on_run=None, out_option: str = "out_dir=",
+                     allow_large: bool = False, allow: str = "allow_large=True") -> Comparison:
     """Run each scenario of ``variants`` ({name: Scenario}) into ``out_dir/<name>`` and
     overlay them in ``compare.png``. Every variant is checked before the output folder is
     made and the first run starts; a comparison run again into the same folder replaces
     its own runs. ``on_run(name, FolderRun)`` is called after each run; ``out_option``
-    names ``out_dir`` in messages."""
+    names ``out_dir`` in messages; ``allow_large``: no limit on a run's size (``check_size``,
+    whose message names ``allow``)."""
     from .output_paths import writable_folder
     if not variants:
         raise UserError(f"compare {instance}: expected at least one FMU file")
     systems = {name: build_system(sc) for name, sc in variants.items()}
+    for system in systems.values():
+        check_size(system, allow_large, allow)
     out_dir = writable_folder(out_dir, out_option)
     check_in_the_way(out_dir, ["compare.png"], out_option)
     for name in systems:

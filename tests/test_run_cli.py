@@ -295,3 +295,36 @@ def test_the_readmes_compare_runs_twice_into_its_folder(tmp_path, fmu_dir, capsy
     assert status == 2 and len(err.strip().splitlines()) == 1
     assert "blocked/EngineSimple is a file, in the way of the run folder EngineSimple" in err
     assert not (tmp_path / "blocked" / "EngineComplex").exists()
+
+
+def test_a_stop_time_far_beyond_sense_is_refused_naming_the_numbers(tmp_path, fmu_dir, capsys,
+                                                                   monkeypatch):
+    """--stop-time 1e300 wrote 900 MB of results.csv in 10 minutes; now it is one line with
+    the steps, the values and the way to run it anyway, and nothing is written."""
+    scenario = copy_scenario("velocity_step", tmp_path, fmu_dir)
+    out = tmp_path / "huge"
+    status, _, err = run(capsys, "run", scenario, "--stop-time", "1e300", "--out", out, "--quiet")
+    assert status == 2 and len(err.strip().splitlines()) == 1
+    assert "stop time 1e+300 s: 1e+302 steps of 0.01 s" in err and "--allow-large" in err
+    assert not out.exists()
+    import cruisefmu
+    from cruisefmu import runs
+    with pytest.raises(cruisefmu.UserError, match="allow_large=True runs it anyway"):
+        cruisefmu.simulate(scenario, stop_time=1e300)
+    monkeypatch.setattr(runs, "MAX_STEPS", 10)   # the limit lifted, a short run shows it
+    status, _, err = run(capsys, "compare", scenario, "--swap-each",
+                         f"engine={fmu_dir / 'EngineSimple.fmu'}", "--stop-time", 0.2,
+                         "--out", out, "--quiet")
+    assert status == 2 and "20 steps of 0.01 s" in err
+    for command in (["run"], ["compare", "--swap-each", f"engine={fmu_dir / 'EngineSimple.fmu'}"]):
+        status, _, err = run(capsys, *command, scenario, "--stop-time", 0.2, "--out", out,
+                             "--quiet", "--no-plots" if command == ["run"] else "--quiet",
+                             "--allow-large")
+        assert status == 0, err
+
+
+def test_a_stop_time_of_zero_in_the_api_reads_stop_time_equals_zero(tmp_path, fmu_dir):
+    import cruisefmu
+    scenario = copy_scenario("velocity_step", tmp_path, fmu_dir)
+    with pytest.raises(cruisefmu.UserError, match=r"^stop_time=0: expected a stop time after"):
+        cruisefmu.simulate(scenario, stop_time=0)

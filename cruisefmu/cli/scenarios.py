@@ -89,9 +89,10 @@ def _exit_status(state) -> int:
 
 def cmd_run(args) -> int:
     from ..output_paths import writable_folder
-    from ..runs import run_to_folder, variant_folder
+    from ..runs import check_size, run_to_folder, variant_folder
     sc = _scenario_from_args(args)
     system = _checked_system(sc, args, "run")
+    check_size(system, args.allow_large, "--allow-large")
     out = writable_folder(args.out if args.out else Path("out") / variant_folder(sc), "--out")
     run = run_to_folder(system, out, progress=not args.quiet, figures=not args.no_plots,
                         option="--out")
@@ -127,7 +128,8 @@ def cmd_compare(args) -> int:
             status = max(status, _exit_status(state))
 
     comparison = compare_variants(variants, instance, out, sc.name, progress=not args.quiet,
-                                  on_run=report, out_option="--out")
+                                  on_run=report, out_option="--out",
+                                  allow_large=args.allow_large, allow="--allow-large")
     if comparison.figure is not None:
         print(f"figure: {comparison.figure}")
     return status
@@ -204,6 +206,9 @@ def _scenario_args(p, out_help: str | None) -> None:
     if out_help is not None:
         p.add_argument("--out", metavar="DIR", help=out_help)
         p.add_argument("--quiet", action="store_true", help="no progress bar")
+        p.add_argument("--allow-large", action="store_true",
+                       help="run beyond 1e7 steps or 5e7 recorded values (about 1 GB of "
+                            "results.csv), which is refused otherwise")
 
 
 def add_commands(sub) -> None:

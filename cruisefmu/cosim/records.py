@@ -203,7 +203,7 @@ class Scenario:
         return replace(self, initializer=initializer)
 
     def with_stop_time(self, stop_time_s: float, where: str = "--stop-time") -> "Scenario":
-        where = f"{where} {stop_time_s:g}"
+        where = f"{where}{'' if where.endswith('=') else ' '}{stop_time_s:g}"
         alg = self.algorithm
         check_times(alg.step_s, alg.start_time_s, stop_time_s, where)
         return replace(self, algorithm=replace(alg, stop_time_s=float(stop_time_s)))
