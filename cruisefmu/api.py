@@ -56,6 +56,14 @@ def _port(text, where: str) -> Port:
     return text if isinstance(text, Port) else parse_port(text, where)
 
 
+def _initial_key(name, sc: Scenario) -> str | None:
+    """KEY of a ``set=`` name ``initial.KEY`` (a key of the scenario's initializer, e.g. the
+    trim's airspeed_mps), unless the scenario has an instance named ``initial``."""
+    if isinstance(name, str) and name.startswith("initial.") and "initial" not in sc.instances:
+        return name[len("initial."):]
+    return None
+
+
 def _signal(name: str, function, where: str) -> FunctionSignal:
     """An input driven by ``function(t_s)``; anything but a callable is a one-line UserError
     (a constant value is ``set=``'s)."""
@@ -92,7 +100,11 @@ def with_changes(scenario, swap: Mapping[str, str] | None = None,
             number = float(value)
         except (TypeError, ValueError):
             raise UserError(f"{where}: expected a number, got {value!r}") from None
-        sc = sc.with_setting(_port(name, where), number, names["set"])
+        key = _initial_key(name, sc)
+        if key is not None:
+            sc = scenario_file.with_initial(sc, key, number, names["set"])
+        else:
+            sc = sc.with_setting(_port(name, where), number, names["set"])
     for name, function in (signals or {}).items():
         sc = sc.with_signal(_signal(name, function, names["signals"]))
     if stop_time is not None:
@@ -114,7 +126,9 @@ def simulate(scenario, swap: Mapping[str, str] | None = None,
     ``Result``.
 
     ``swap``: {instance: FMU file}; ``set``: {"instance.variable": value}, a parameter
-    or an unconnected input, winning over every other layer; ``stop_time`` in s;
+    or an unconnected input, winning over every other layer, or {"initial.KEY": value}, a
+    number of the ``[initial]`` initializer (the trim's airspeed_mps, altitude_m,
+    flight_path_deg); ``stop_time`` in s;
     ``record``: the variables to keep (default the scenario's list, or every output);
     ``signals``: {"instance.variable": f(t_s)} inputs driven by Python functions;
     ``events``: ``TimedEvent``s; ``pool``: an ``InstancePool`` reused across calls;

@@ -44,13 +44,19 @@ def check_size(system: System, allowed: bool, allow: str = "allow_large=True") -
 
 
 def variant_folder(sc) -> str:
-    """out/<this> for a scenario: its name, plus each swap (instance-FMU stem) and a
-    digest of the set values, so variants never overwrite each other's results."""
+    """out/<this> for a scenario: its name, plus each swap (instance-FMU stem), a digest of
+    the set values (``--set``, ``initial.*`` included) and a changed stop time, so variants
+    never overwrite each other's results."""
     parts = [sc.name]
     parts += [f"{n}-{spec.fmu.stem}" for n, spec in sc.instances.items() if spec.original_fmu]
-    if sc.settings:
-        text = ";".join(f"{p}={v!r}" for p, v in sorted(sc.settings.items(), key=lambda i: str(i[0])))
+    settings = {**{str(p): v for p, v in sc.settings.items()},
+                **{f"initial.{k}": v for k, v in sc.initial_settings.items()}}
+    if settings:
+        text = ";".join(f"{p}={v!r}" for p, v in sorted(settings.items()))
         parts.append("set-" + hashlib.sha256(text.encode()).hexdigest()[:8])
+    stop = sc.algorithm.stop_time_s
+    if sc.file_stop_time_s is not None and stop != sc.file_stop_time_s:
+        parts.append(f"stop-{stop:g}s")
     return ".".join(parts)
 
 

@@ -49,7 +49,7 @@ def test_run_writes_results_record_and_figures(tmp_path, fmu_dir, capsys, monkey
     monkeypatch.chdir(tmp_path)
     status, stdout, err = run(capsys, "run", scenario, "--stop-time", 2.0, "--quiet")
     assert status == 0, err
-    out = tmp_path / "out" / "velocity_step"               # default: out/<scenario name>
+    out = tmp_path / "out" / "velocity_step.stop-2s"   # default: out/<scenario name>.<changes>
     for f in ("results.csv", "run.json", "outputs.png", "commands.png"):
         assert (out / f).is_file() and (out / f).stat().st_size > 0, f
     assert (out / "outputs.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -284,7 +284,7 @@ def test_the_readmes_compare_runs_twice_into_its_folder(tmp_path, fmu_dir, capsy
             status, stdout, err = run(capsys, "compare", scenario, "--swap-each", each,
                                       "--stop-time", 0.5, "--quiet", *out)
             assert status == 0, err
-    for folder in (tmp_path / "out" / "velocity_step_compare", tmp_path / "mine"):
+    for folder in (tmp_path / "out" / "velocity_step.stop-0.5s_compare", tmp_path / "mine"):
         assert (folder / "compare.png").is_file()
         for variant in ("EngineComplex", "EngineSimple"):
             assert json.loads((folder / variant / "run.json").read_text())["status"] == "completed"
@@ -328,3 +328,42 @@ def test_a_stop_time_of_zero_in_the_api_reads_stop_time_equals_zero(tmp_path, fm
     scenario = copy_scenario("velocity_step", tmp_path, fmu_dir)
     with pytest.raises(cruisefmu.UserError, match=r"^stop_time=0: expected a stop time after"):
         cruisefmu.simulate(scenario, stop_time=0)
+
+
+def test_a_shorter_run_goes_to_a_folder_of_its_own(tmp_path, fmu_dir, capsys, monkeypatch):
+    """`--stop-time 1` is a variant: it no longer overwrites the scenario's own results."""
+    scenario = copy_scenario("velocity_step", tmp_path, fmu_dir)
+    monkeypatch.chdir(tmp_path)
+    assert run(capsys, "run", scenario, "--stop-time", 2.0, "--quiet", "--no-plots")[0] == 0
+    assert run(capsys, "run", scenario, "--stop-time", 1.0, "--quiet", "--no-plots")[0] == 0
+    two, one = (tmp_path / "out" / f"velocity_step.stop-{s}s" for s in (2, 1))
+    assert len(read_results(two)["time_s"]) == 201 and len(read_results(one)["time_s"]) == 101
+    status, _, err = run(capsys, "compare", scenario, "--swap-each",
+                         f"engine={fmu_dir / 'EngineSimple.fmu'}", "--stop-time", 0.5, "--quiet")
+    assert status == 0, err
+    assert (tmp_path / "out" / "velocity_step.stop-0.5s_compare" / "EngineSimple").is_dir()
+
+
+def test_set_initial_changes_the_trim_from_the_command_line(tmp_path, fmu_dir, capsys,
+                                                            monkeypatch):
+    """--set initial.airspeed_mps=60 trims at 60 m/s, as a sweep's trim axis does; the run
+    has a folder of its own and run.json records the setting."""
+    scenario = write_scenario(tmp_path, OPEN_LOOP, fmu_dir)
+    monkeypatch.chdir(tmp_path)
+    status, stdout, err = run(capsys, "run", scenario, "--set", "initial.airspeed_mps=60",
+                              "--stop-time", 0.5, "--quiet", "--no-plots")
+    assert status == 0, err
+    (folder,) = (tmp_path / "out").glob("*.set-*")
+    rec = json.loads((folder / "run.json").read_text())
+    assert rec["settings"] == {"initial.airspeed_mps": 60.0}
+    assert rec["initialization"]["airspeed_mps"] == 60.0
+    assert read_results(folder)["airframe.airspeed_mps"][0] == pytest.approx(60.0)
+    for item, said in (("initial.mass_kg=3", "the trim initializer has no number 'mass_kg' "
+                                             "(expected one of airspeed_mps, altitude_m, "
+                                             "flight_path_deg)"),
+                       ("initial.airspeed_mps=-1", "initial.airspeed_mps: expected a number > 0")):
+        status, _, err = run(capsys, "run", scenario, "--set", item, "--quiet")
+        assert status == 2 and said in err and len(err.strip().splitlines()) == 1, err
+    import cruisefmu
+    result = cruisefmu.simulate(scenario, set={"initial.altitude_m": 1000.0}, stop_time=0.1)
+    assert result.state.initialization["altitude_m"] == 1000.0

@@ -37,7 +37,7 @@ def velocity_step(fmu_dir, tmp_path_factory) -> Path:
     (dict(set={"airframe.mass_kg": math.nan}), "set= airframe.mass_kg=nan"),
     (dict(set={"airframe.lift_N": 1.0}), "set= airframe.lift_N: Airframe.fmu has no variable"),
     (dict(set={"airframe": 1.0}), "set= 'airframe': expected 'instance.variable'"),
-    (dict(stop_time=0.0), "stop_time= 0: expected a stop time after"),
+    (dict(stop_time=0.0), "stop_time=0: expected a stop time after"),
     (dict(record=["engine.foo"]), "record= 'engine.foo': EngineComplex.fmu has no variable 'foo'"),
     (dict(swap={"engine": "."}), "swap= engine=...: "),
     (dict(swap={"wing": "x.fmu"}), "swap= wing=...: no instance 'wing'"),

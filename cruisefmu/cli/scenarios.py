@@ -108,7 +108,7 @@ def cmd_run(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from ..runs import compare_variants, variant_names
+    from ..runs import compare_variants, variant_folder, variant_names
     sc = _scenario_from_args(args)
     instance, files = _split(args.swap_each, "--swap-each", "INSTANCE=A.fmu,B.fmu")
     paths = [f for f in files.split(",") if f.strip()]
@@ -116,7 +116,7 @@ def cmd_compare(args) -> int:
         raise UserError(f"--swap-each {args.swap_each!r}: expected INSTANCE=A.fmu,B.fmu")
     variants = {name: sc.with_fmu(instance, path, "--swap-each")
                 for name, path in zip(variant_names(paths), paths)}
-    out = Path(args.out) if args.out else Path("out") / f"{sc.name}_compare"
+    out = Path(args.out) if args.out else Path("out") / f"{variant_folder(sc)}_compare"
     status = 0
 
     def report(name, run):
@@ -201,8 +201,10 @@ def _scenario_args(p, out_help: str | None) -> None:
                    help="run an instance from another FMU file (repeatable)")
     p.add_argument("--set", action="append", metavar="INSTANCE.VARIABLE=VALUE",
                    help="set a parameter or an unconnected input's start value; it wins over the "
-                        "scenario, the parameter file and the trim (repeatable)")
-    p.add_argument("--stop-time", type=float, metavar="S", help="stop time instead of the scenario's")
+                        "scenario, the parameter file and the trim; initial.KEY=VALUE changes "
+                        "the trim (initial.airspeed_mps, altitude_m, flight_path_deg) (repeatable)")
+    p.add_argument("--stop-time", type=float, metavar="S", help="stop time instead of the "
+                   "scenario's (the run goes to a folder of its own, .stop-<S>s)")
     if out_help is not None:
         p.add_argument("--out", metavar="DIR", help=out_help)
         p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -214,14 +216,15 @@ def _scenario_args(p, out_help: str | None) -> None:
 def add_commands(sub) -> None:
     p = sub.add_parser("run", help="run a scenario: results.csv, run.json, outputs.png, commands.png")
     _scenario_args(p, "output folder (default out/<scenario name>, with .<instance>-<FMU> per "
-                      "--swap and .set-<digest> for --set values)")
+                      "--swap, .set-<digest> for --set values and .stop-<S>s for --stop-time)")
     p.add_argument("--no-plots", action="store_true",
                    help="skip the figures (and remove an earlier run's from the folder)")
     p.add_argument("--strict", action="store_true",
                    help="refuse inputs that are neither connected, set nor driven")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("compare", help="run a scenario once per FMU of one instance, overlay figure")
-    _scenario_args(p, "output folder (default out/<scenario name>_compare)")
+    _scenario_args(p, "output folder (default out/<scenario name>_compare, the name with the "
+                      "suffixes of run for --swap, --set and --stop-time)")
     p.add_argument("--swap-each", required=True, metavar="INSTANCE=A.fmu,B.fmu",
                    help="the instance and the FMU files to run it from, one run each")
     p.set_defaults(func=cmd_compare)

@@ -16,7 +16,9 @@ import importlib
 class Initializer:
     """The interface. ``parse`` builds one from the ``[initial]`` table reader and the
     instance names; ``check(system)`` raises UserError for a system it cannot serve;
-    ``start_values(master)`` returns ({Port: value}, record for run.json)."""
+    ``start_values(master)`` returns ({Port: value}, record for run.json). Optional:
+    ``as_toml()``, the ``[initial]`` keys that give it back, which ``--set initial.KEY``
+    needs (``scenario_file.with_initial``)."""
     key = ""
     keys: tuple = ()  # the [initial] keys it reads besides its flag
 

@@ -135,6 +135,11 @@ class Scenario:
     references: tuple = ()
     record: tuple = ()
     settings: dict = field(default_factory=dict)   # --set: Port -> value, checked by the system
+    # --set initial.KEY=VALUE: {KEY: value}, already applied to the initializer (a record of
+    # what changed it, for run.json and the variant's folder)
+    initial_settings: dict = field(default_factory=dict)
+    # the stop time before --stop-time changed it (None: unchanged), for the variant's folder
+    file_stop_time_s: float | None = field(default=None, compare=False)
     signals: tuple = ()                            # events.Signal objects (Python API)
     export: Export = Export()                      # [export]: the ports of export-fmu
     # what the reader had to assume, a line each (an SSP package that gives no step); the
@@ -206,7 +211,9 @@ class Scenario:
         where = f"{where}{'' if where.endswith('=') else ' '}{stop_time_s:g}"
         alg = self.algorithm
         check_times(alg.step_s, alg.start_time_s, stop_time_s, where)
-        return replace(self, algorithm=replace(alg, stop_time_s=float(stop_time_s)))
+        return replace(self, algorithm=replace(alg, stop_time_s=float(stop_time_s)),
+                       file_stop_time_s=(alg.stop_time_s if self.file_stop_time_s is None
+                                         else self.file_stop_time_s))
 
 
 def check_times(step: float, start: float, stop: float, where: str) -> None:

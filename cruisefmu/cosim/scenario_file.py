@@ -11,6 +11,7 @@ import hashlib
 import math
 import re
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 from typing import Mapping
 
@@ -183,6 +184,25 @@ def _initializer(init: _Reader, instances: dict, initializers: Mapping):
     cls = load_plugin(initializers[chosen])
     init.unknown(own | set(cls.keys))
     return cls.parse(init, instances)
+
+
+def with_initial(sc: Scenario, key: str, value: float, where: str = "--set") -> Scenario:
+    """The scenario with one number of its ``[initial]`` initializer changed
+    (``--set initial.KEY=VALUE``, e.g. the trim's airspeed_mps), parsed and checked by the
+    initializer as a file's value is; ``where`` names the option in messages."""
+    init = sc.initializer
+    label = f"{where} initial.{key}={value:g}"
+    if init is None or not hasattr(init, "as_toml"):
+        raise UserError(f"{label}: {sc.path} has no initializer whose keys can be set "
+                        "([initial] with e.g. trim = true)")
+    table = init.as_toml()
+    numbers = [k for k in init.keys if isinstance(table.get(k), (int, float))
+               and not isinstance(table.get(k), bool)]
+    if key not in numbers:
+        raise UserError(f"{label}: the {init.key} initializer has no number {key!r} (expected "
+                        f"one of {', '.join(numbers)})")
+    new = type(init).parse(_Reader(Path(where), {**table, key: value}, "initial"), sc.instances)
+    return replace(sc, initializer=new, initial_settings={**sc.initial_settings, key: value})
 
 
 TOP_KEYS = ("name", "description", "algorithm", "instances", "connections", "initial",
