@@ -24,6 +24,7 @@ from .cosim.system import System, build_system, read_fmu, variable_rows
 from .errors import UserError
 from .flight import INITIALIZERS
 from .runs import FolderRun, check_size, run_to_folder, variant_folder
+from .stepping import OpenSystem
 
 #: how each change is named in messages: the API's argument names (the CLI passes its options)
 API_NAMES = {"swap": "swap=", "set": "set=", "stop_time": "stop_time=", "signals": "signals=",
@@ -203,17 +204,18 @@ def export_fmu(scenario, out_path: Path | str, threads: bool = False, **changes)
     return export(sc, out_path, threads=threads)
 
 
-def open_system(scenario, pool=None, events=(), **changes) -> Master:
-    """An initialized ``Master`` to step by hand (``step``, ``simulate_until``, ``get``,
-    ``set``); use it in a ``with`` block, which frees the FMUs. ``changes`` are those
-    of ``simulate`` (swap, set, stop_time, signals, record)."""
+def open_system(scenario, pool=None, events=(), **changes) -> OpenSystem:
+    """An initialized system to step by hand (``cruisefmu.stepping.OpenSystem``: ``step``,
+    ``simulate_until``, ``get``, ``set``, ``record`` and ``result``); use it in a ``with``
+    block, which frees the FMUs. ``changes`` are those of ``simulate`` (swap, set,
+    stop_time, signals, record)."""
     master = Master(build_system(with_changes(scenario, **changes)), pool, events)
     try:
         master.initialize()
     except BaseException:
         master.close()
         raise
-    return master
+    return OpenSystem(master)
 
 
 def inspect_fmu(path: Path | str) -> list[dict]:

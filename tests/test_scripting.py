@@ -161,6 +161,47 @@ def test_times_off_the_run_are_errors_with_the_values(cruise):
             system.step()
 
 
+def test_a_system_stepped_by_hand_records_what_simulate_records(cruise):
+    """record() then result(): the samples of stepping by hand, setting the reference at
+    1 s, are those of simulate with the same change as a timed event, bit for bit."""
+    ref = "autopilot.airspeed_ref_mps"
+    with cruisefmu.open_system(cruise, stop_time=1.5) as system:
+        system.record("airframe.airspeed_mps", "engine.thrust_N")
+        system.simulate_until(1.0)
+        system.set(ref, 58.0)
+        assert system.step(0.25) == pytest.approx(1.25)
+        system.step()
+        system.step(0.24)
+    by_hand = system.result()
+    want = cruisefmu.simulate(cruise, stop_time=1.5, record=["airframe.airspeed_mps",
+                                                             "engine.thrust_N"],
+                              events=[cruisefmu.TimedEvent(1.0, lambda m: m.set(ref, 58.0))])
+    assert by_hand.status == "completed" and len(by_hand.time_s) == 151
+    assert by_hand.units == want.units
+    for name in want:
+        assert (by_hand[name] == want[name]).all(), name
+
+
+def test_stepping_by_hand_refuses_going_back_odd_steps_and_calls_after_the_with_block(cruise):
+    with cruisefmu.open_system(cruise, stop_time=1.0) as system:
+        system.simulate_until(0.5)
+        with pytest.raises(cruisefmu.UserError, match=r"simulate_until\(0.2\): behind the "
+                                                      r"current time, t=0.5 s"):
+            system.simulate_until(0.2)
+        with pytest.raises(cruisefmu.UserError, match=r"step\(0.005\): expected a whole number "
+                                                      r"of communication steps of step_s=0.01 s"):
+            system.step(0.005)
+        with pytest.raises(cruisefmu.UserError, match="Airframe.fmu has no variable 'nothing'"):
+            system.record("airframe.nothing")
+        system.record()
+        system.step(0.1)
+    assert system.result().status == "stopped" and system.result().time_s[-1] == pytest.approx(0.6)
+    for call in (lambda: system.get("airframe.airspeed_mps"), lambda: system.step(),
+                 lambda: system.simulate_until(0.8), lambda: system.set("autopilot.airspeed_ref_mps", 1.0)):
+        with pytest.raises(cruisefmu.UserError, match="the system is closed .* at t=0.6 s"):
+            call()
+
+
 # ---------------------------------------------------------------- results
 def test_read_results_gives_the_same_result_as_the_run(velocity_step, tmp_path):
     done = cruisefmu.run(velocity_step, tmp_path / "out", stop_time=2.0, figures=False)
