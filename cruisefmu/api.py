@@ -20,7 +20,8 @@ from .cosim.observers import MemoryRecorder, Progress
 from .cosim.records import (NAME_RE, Algorithm, Connection, InstanceSpec, Port, Reference,
                             Scenario, parse_port)
 from .cosim.results import Result
-from .cosim.system import System, build_system, read_fmu, variable_rows
+from .cosim.system import (System, build_system, check_connection, check_parameter, read_fmu,
+                           require_port, variable_rows)
 from .errors import UserError
 from .flight import INITIALIZERS
 from .runs import FolderRun, check_size, run_to_folder, variant_folder
@@ -244,6 +245,7 @@ class SystemBuilder:
         self._signals: list[FunctionSignal] = []
         self._record: list[Port] = []
         self._initializer = None
+        self._fmus = {}   # instance -> FmuInfo, read by add: every later call is checked at once
         self.algorithm(method=method, step_s=step_s, stop_time_s=stop_time_s,
                        start_time_s=start_time_s, record_stride=record_stride)
 
@@ -269,32 +271,52 @@ class SystemBuilder:
 
     def add(self, name: str, fmu: Path | str, parameters: Mapping[str, float] | None = None,
             parameter_file: Path | str | None = None):
-        """An FMU instance, with parameters (and a parameter file under them)."""
+        """An FMU instance, with parameters (and a parameter file under them). The FMU is
+        read now: a missing or unreadable file, or a parameter it does not have, is a
+        one-line UserError naming this call."""
+        where = f"{self.path}: add({name!r}, {str(fmu)!r})"
         if not NAME_RE.fullmatch(name):
             raise UserError(f"{self.path}: instance {name!r}: a name is letters, digits and '_'")
         if name in self._instances:
             raise UserError(f"{self.path}: instance {name!r} is already added")
+        info = read_fmu(Path(fmu), name, where)
         pfile, file_values, digest = None, {}, None
         if parameter_file is not None:
             pfile = Path(parameter_file).resolve()
             file_values, digest = scenario_file.load_parameter_file(pfile, f"{self.path}: {name}.parameter_file")
-        self._instances[name] = InstanceSpec(name, Path(fmu).resolve(),
-                                             {k: float(v) for k, v in (parameters or {}).items()},
-                                             pfile, file_values, digest)
+        values = {k: float(v) for k, v in (parameters or {}).items()}
+        for param, value in {**file_values, **values}.items():
+            check_parameter({name: info}, Port(name, param), value, f"{where}: parameters {param!r}")
+        self._fmus[name] = info
+        self._instances[name] = InstanceSpec(name, Path(fmu).resolve(), values, pfile,
+                                             file_values, digest)
         return self
 
+    def _checked(self, port, where: str, causalities=None) -> Port:
+        """``port`` parsed and found among the instances added so far."""
+        port = _port(port, where)
+        require_port(self._fmus, port, where, causalities)
+        return port
+
     def connect(self, source: str, *targets: str):
-        """``source`` output to one or more inputs (``"instance.variable"``)."""
+        """``source`` output to one or more inputs (``"instance.variable"``), checked now:
+        instances added, an output to inputs, one type and unit."""
+        where = f"{self.path}: connect({', '.join(repr(str(p)) for p in (source, *targets))})"
         if not targets:
-            raise UserError(f"{self.path}: connect({source!r}): expected at least one target")
-        self._connections.append(Connection(_port(source, f"{self.path}: connect from"),
-                                            tuple(_port(t, f"{self.path}: connect to")
-                                                  for t in targets)))
+            raise UserError(f"{where}: expected at least one target")
+        src = self._checked(source, where, ("output",))
+        dsts = tuple(_port(t, where) for t in targets)
+        for target in dsts:
+            check_connection(self._fmus, src, target, where)
+        self._connections.append(Connection(src, dsts))
         return self
 
     def start(self, port: str, value: float):
         """A start value: a parameter or an unconnected input (``initial.start_values``)."""
-        self._start_values[_port(port, f"{self.path}: start")] = float(value)
+        where = f"{self.path}: start({str(port)!r}, {value!r})"
+        port = self._checked(port, where, ("input", "parameter"))
+        self._fmus[port.instance].check_value(port, float(value), where)
+        self._start_values[port] = float(value)
         return self
 
     def step(self, port: str, time_s: float, value: float | None = None,
@@ -311,16 +333,17 @@ class SystemBuilder:
     def _reference(self, port, kind, time_s, duration_s, value, delta) -> Reference:
         if (value is None) == (delta is None):
             raise UserError(f"{self.path}: {kind} {port}: expected exactly one of value or delta")
-        return Reference(_port(port, f"{self.path}: {kind}"), kind, float(time_s),
-                         float(duration_s), delta, value)
+        return Reference(self._checked(port, f"{self.path}: {kind}({str(port)!r})", ("input",)),
+                         kind, float(time_s), float(duration_s), delta, value)
 
     def signal(self, port: str, function: Callable[[float], float]):
         """Drive an unconnected input by ``function(t_s)`` at every communication point."""
+        self._checked(port, f"{self.path}: signal({str(port)!r})", ("input",))
         self._signals.append(_signal(port, function, f"{self.path}: signal()"))
         return self
 
     def record(self, *ports: str):
-        self._record += [_port(p, f"{self.path}: record") for p in ports]
+        self._record += [self._checked(p, f"{self.path}: record({str(p)!r})") for p in ports]
         return self
 
     def initializer(self, initializer):

@@ -180,3 +180,28 @@ def test_initializers_are_plug_ins_passed_in_not_registered():
     assert initializers.load_plugin(INITIALIZERS["trim"]).__name__ == "TrimInitializer"
     assert not hasattr(initializers, "register")  # nothing registers itself at import
     assert {GaussSeidel.name, Jacobi.name} == set(ALGORITHMS)
+
+
+def test_the_system_builder_checks_each_call_as_it_is_made(fmu_dir, tmp_path):
+    """A missing FMU fails at add, an unknown variable at connect (or record, start, step),
+    naming the call, not later in the terms of a scenario file ([[connections]] 16)."""
+    b = SystemBuilder("by_hand")
+    with pytest.raises(UserError, match=r"^<python:by_hand>: add\('e', '.*Nope.fmu'\): FMU file "
+                                        r".*Nope.fmu not found"):
+        b.add("e", tmp_path / "Nope.fmu")
+    b.add("e", fmu_dir / "EngineSimple.fmu").add("a", fmu_dir / "Airframe.fmu")
+    for call, said in [
+            (lambda: b.connect("e.thrust", "a.thrust_N"),
+             r"connect\('e.thrust', 'a.thrust_N'\): EngineSimple.fmu has no variable 'thrust'"),
+            (lambda: b.connect("e.thrust_N", "a.thrust"),
+             r"connect\('e.thrust_N', 'a.thrust'\): to: Airframe.fmu has no variable 'thrust'"),
+            (lambda: b.connect("e.thrust_N", "x.y"), r"to: unknown instance 'x' \(instances: e, a\)"),
+            (lambda: b.connect("e.thrust_N", "a.elevator_cmd_rad"), r"unit mismatch"),
+            (lambda: b.record("e.nope"), r"record\('e.nope'\): EngineSimple.fmu has no variable"),
+            (lambda: b.step("a.airspeed_mps", 1.0, value=2.0), r"a.airspeed_mps is an output"),
+            (lambda: b.add("p", fmu_dir / "EngineSimple.fmu", parameters={"massa": 1.0}),
+             r"add\('p', .*\): parameters 'massa': EngineSimple.fmu has no variable 'massa'")]:
+        with pytest.raises(UserError, match=said):
+            call()
+    b.connect("e.thrust_N", "a.thrust_N")
+    assert len(b.scenario().connections) == 1 and "p" not in b.scenario().instances

@@ -104,18 +104,18 @@ def test_a_set_value_outside_the_fmus_range_exits_2_naming_the_variable_and_rang
 
 
 def test_scenario_values_outside_the_fmus_range_are_refused_before_the_run(fmu_dir):
-    b = SystemBuilder("ranges").add("engine", fmu_dir / "EngineSimple.fmu",
-                                    parameters={"throttle_time_constant_s": 0.0})
-    with pytest.raises(UserError, match=r"instances.engine.parameters.throttle_time_constant_s: "
+    """The SystemBuilder refuses them at the call that gives them."""
+    with pytest.raises(UserError, match=r"add\('engine', .*\): parameters "
+                                        r"'throttle_time_constant_s': "
                                         r"engine.throttle_time_constant_s=0.0 is outside its range "
                                         r"\[0.001, 10\] s \(EngineSimple.fmu\)"):
-        b.system()
+        SystemBuilder("ranges").add("engine", fmu_dir / "EngineSimple.fmu",
+                                    parameters={"throttle_time_constant_s": 0.0})
     b = SystemBuilder("ranges").add("airframe", fmu_dir / "Airframe.fmu")
-    b.start("airframe.elevator_max_rad", 2.0)
-    with pytest.raises(UserError, match=r"initial.start_values.airframe.elevator_max_rad: "
+    with pytest.raises(UserError, match=r"start\('airframe.elevator_max_rad', 2.0\): "
                                         r"airframe.elevator_max_rad=2.0 is outside its range "
                                         r"\[-1.5707963267948966, 1.5707963267948966\] rad"):
-        b.system()
+        b.start("airframe.elevator_max_rad", 2.0)
 
 
 def test_setting_a_fixed_parameter_after_initialization_or_an_output_is_a_user_error(fmu_dir,

@@ -173,7 +173,9 @@ class System:
         return rows
 
 
-def _require(fmus: dict, port: Port, where: str, causalities=None):
+def require_port(fmus: dict, port: Port, where: str, causalities=None):
+    """The variable ``port`` names among ``fmus`` ({instance: FmuInfo}), of one of
+    ``causalities`` if given; a one-line UserError naming ``where`` otherwise."""
     if port.instance not in fmus:
         raise UserError(f"{where}: unknown instance {port.instance!r} "
                         f"(instances: {', '.join(fmus)})")
@@ -187,8 +189,8 @@ def _require(fmus: dict, port: Port, where: str, causalities=None):
     return v
 
 
-def _check_parameter(fmus: dict, port: Port, value: float, where: str) -> None:
-    v = _require(fmus, port, where)
+def check_parameter(fmus: dict, port: Port, value: float, where: str) -> None:
+    v = require_port(fmus, port, where)
     if v.causality != "parameter" or v.variability not in ("fixed", "tunable"):
         raise UserError(f"{where}: {port} is not a tunable or fixed parameter (causality "
                         f"{v.causality}, variability {v.variability})")
@@ -198,7 +200,7 @@ def _check_parameter(fmus: dict, port: Port, value: float, where: str) -> None:
 def _check_settable(fmus: dict, connected: dict, port: Port, where: str) -> str:
     """A start value target: a fixed/tunable parameter or an unconnected input.
     Returns the causality."""
-    v = _require(fmus, port, where)
+    v = require_port(fmus, port, where)
     if v.causality == "input":
         if port in connected:
             raise UserError(f"{where}: {port} is connected from {connected[port]}; its value "
@@ -298,6 +300,18 @@ def algebraic_loop(connections, feed: dict) -> list:
     return []
 
 
+def check_connection(fmus: dict, source: Port, target: Port, where: str) -> None:
+    """One connection: an output to an input, of one type and one unit; a one-line
+    UserError naming ``where`` otherwise."""
+    src = require_port(fmus, source, f"{where}: from", ("output",))
+    dst = require_port(fmus, target, f"{where}: to", ("input",))
+    if src.type != dst.type:
+        raise UserError(f"{where}: type mismatch, {source} is {src.type} but {target} is {dst.type}")
+    su, du = fmus[source.instance].unit(source.variable), fmus[target.instance].unit(target.variable)
+    if su is not None and du is not None and su != du:
+        raise UserError(f"{where}: unit mismatch, {source} is in {su!r} but {target} is in {du!r}")
+
+
 def build_system(scenario: Scenario) -> System:
     where = str(scenario.path)
     fmus = {}
@@ -314,17 +328,12 @@ def build_system(scenario: Scenario) -> System:
     read = {c.source for c in scenario.connections}   # the outputs a connection reads
     for i, c in enumerate(scenario.connections):
         w = f"{where}: {scenario.block('connections', i)}"
-        src = _require(fmus, c.source, f"{w}: from", ("output",))
+        require_port(fmus, c.source, f"{w}: from", ("output",))
         for target in c.targets:
-            dst = _require(fmus, target, f"{w}: to", ("input",))
+            check_connection(fmus, c.source, target, w)
             if target in connected:
                 raise UserError(f"{w}: to: input {target} is already connected from "
                                 f"{connected[target]}")
-            if src.type != dst.type:
-                raise UserError(f"{w}: type mismatch, {c.source} is {src.type} but {target} is {dst.type}")
-            su, du = fmus[c.source.instance].unit(c.source.variable), fmus[target.instance].unit(target.variable)
-            if su is not None and du is not None and su != du:
-                raise UserError(f"{w}: unit mismatch, {c.source} is in {su!r} but {target} is in {du!r}")
             connected[target] = c.source
             inputs_of[target.instance].append((target.variable, c.source))
             if any(target.variable in deps and Port(target.instance, out) in read
@@ -342,11 +351,11 @@ def build_system(scenario: Scenario) -> System:
     for name, spec in scenario.instances.items():
         if spec.parameter_file is not None:
             for param, value in spec.file_parameters.items():
-                _check_parameter(fmus, Port(name, param), value,
-                                 f"{spec.parameter_file}: parameters.{param}")
+                check_parameter(fmus, Port(name, param), value,
+                                f"{spec.parameter_file}: parameters.{param}")
         for param, value in spec.parameters.items():
-            _check_parameter(fmus, Port(name, param), value,
-                             f"{where}: instances.{name}.parameters.{param}")
+            check_parameter(fmus, Port(name, param), value,
+                            f"{where}: instances.{name}.parameters.{param}")
         parameters[name] = dict(spec.all_parameters)
     for port, value in scenario.settings.items():
         kind = _check_settable(fmus, connected, port, f"{scenario.named('set')} {port}")
@@ -378,7 +387,7 @@ def build_system(scenario: Scenario) -> System:
     driven = tuple(dict.fromkeys([*references, *(s.port for s in scenario.signals)]))
     record_key = scenario.change_names.get("record", f"{where}: record.variables")
     for port in scenario.record:
-        _require(fmus, port, f"{record_key} {str(port)!r}" if "record" in scenario.change_names
+        require_port(fmus, port, f"{record_key} {str(port)!r}" if "record" in scenario.change_names
                  else record_key)
     system = System(scenario, fmus, _order(scenario, fmus, edges), inputs_of, parameters, explicit,
                     overrides, references, connected, driven)
@@ -402,7 +411,7 @@ def _start(variable):
 
 def _check_driven(fmus: dict, connected: dict, port: Port, where: str) -> None:
     """A reference or signal target: an unconnected input or a tunable parameter."""
-    v = _require(fmus, port, where, ("input", "parameter"))
+    v = require_port(fmus, port, where, ("input", "parameter"))
     if v.causality == "parameter" and v.variability != "tunable":
         raise UserError(f"{where}: {port} is a {v.variability} parameter; references drive "
                         f"unconnected inputs or tunable parameters")
