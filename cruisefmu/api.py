@@ -222,7 +222,7 @@ def open_system(scenario, pool=None, events=(), **changes) -> OpenSystem:
 def inspect_fmu(path: Path | str) -> list[dict]:
     """The variables of an FMU: name, causality, variability, type, unit, start,
     description, in value-reference order."""
-    return variable_rows(read_fmu(Path(path), Path(path).stem, f"inspect {path}"))
+    return variable_rows(read_fmu(Path(path), Path(path).stem, ""))   # messages name the path
 
 
 class SystemBuilder:

@@ -43,6 +43,22 @@ def test_every_help_shows_the_defaults():
     assert "``" not in top and "Typical use" in top
 
 
+def test_every_command_and_option_has_a_help_text():
+    """--help of each command says what it does and what each option is (design --speed,
+    paper --out, table4 and env had none); export-ssp --swap runs nothing."""
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.choices and isinstance(a.choices, dict))
+    for name, p in sub.choices.items():
+        assert p.description and len(p.description) > 10, name
+        for action in p._actions:
+            if action.option_strings and action.dest != "help":
+                text = (action.help or "").replace("(default: %(default)s)", "").strip()
+                assert text, (name, action.option_strings)
+    for name in ("export-ssp", "export-fmu"):
+        swap = next(a for a in sub.choices[name]._actions if "--swap" in a.option_strings)
+        assert "run" not in swap.help, name
+
+
 @pytest.mark.parametrize("argv, said", [
     (["run", "scenarios/cruise.toml", "--stop-time", "abc"],
      "cruisefmu run: error: argument --stop-time: invalid float value: 'abc'"),
@@ -69,6 +85,24 @@ def test_inspect_lists_variables_with_units(fmu_dir, capsys):
     assert lines["throttle_norm"][1] == "input" and lines["altitude_m"][3] == "m"
     status, _, err = run(capsys, "inspect", fmu_dir / "missing.fmu")
     assert status == 2 and "missing.fmu" in err and len(err.splitlines()) == 1
+    bad = fmu_dir.parent / "inspect-bad.fmu"
+    bad.write_text("not a zip\n")
+    status, _, err = run(capsys, "inspect", bad)
+    assert status == 2 and err.count(str(bad)) == 1, err   # the path once, not twice
+    assert err.startswith(f"cruisefmu inspect: error: {bad}: not a readable FMU")
+
+
+def test_start_values_are_numbers_in_inspect_json_and_inspect_fmu(fmu_dir, capsys):
+    """A Real's start is a number (it was the XML's text, "0.5"), as the FMU reads it back."""
+    import json
+    from cruisefmu.api import inspect_fmu
+    rows = {r["name"]: r for r in inspect_fmu(fmu_dir / "EngineSimple.fmu")}
+    assert rows["throttle_norm"]["start"] == 0.5 and rows["altitude_m"]["start"] == 2438.0
+    assert all(isinstance(r["start"], float) for r in rows.values() if r["type"] == "Real"
+               and r["start"] is not None)
+    status, out, _ = run(capsys, "inspect", fmu_dir / "EngineSimple.fmu", "--json")
+    assert status == 0
+    assert {r["name"]: r["start"] for r in json.loads(out)}["throttle_norm"] == 0.5
 
 
 def test_a_swap_that_does_not_fit_names_the_swap_and_the_ports(tmp_path, fmu_dir, capsys):
@@ -91,8 +125,9 @@ def test_variants_run_without_out_do_not_overwrite_each_other(tmp_path, fmu_dir,
     assert run(capsys, "run", scenario, "--stop-time", "0.2", "--quiet", "--no-plots", "--set",
                "airframe.mass_kg=190")[0] == 0
     folders = sorted(p.name for p in (tmp_path / "out").iterdir())
-    assert folders[0] == "cruise" and "cruise.engine-EngineSimple" in folders
-    assert any(f.startswith("cruise.set-") for f in folders) and len(folders) == 3
+    assert folders[0] == "cruise.engine-EngineSimple.stop-0.2s" and "cruise.stop-0.2s" in folders
+    assert any(f.startswith("cruise.set-") and f.endswith(".stop-0.2s") for f in folders)
+    assert len(folders) == 3
 
 
 def test_no_plots_removes_an_earlier_runs_figures(tmp_path, fmu_dir, capsys):

@@ -345,7 +345,7 @@ def test_the_export_table_chooses_the_ports(velocity_step, tmp_path):
                                            "expected an output"),
     ('outputs = ["wing.lift_N"]', "export.outputs: wing.lift_N: no such variable"),
     ('inputs = "autopilot.airspeed_ref_mps"', "export.inputs: expected a list"),
-    ('colour = "red"', "export.colour: unknown key"),
+    ('colour = "red"', "export.colour: expected one of"),
 ])
 def test_a_bad_export_table_is_one_line_naming_the_key(velocity_step, tmp_path, capsys, table,
                                                        message):

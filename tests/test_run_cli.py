@@ -194,7 +194,7 @@ def _bad_cases(tmp, fmu_dir):
         "--stop-time before start": (ol, ["--stop-time", "-1"], ["--stop-time", "after start_time_s=0"]),
         "malformed TOML": (ol + "\n[instances.broken\n", [], ["not valid TOML"]),
         "unknown key": (ol.replace("[algorithm]", "[algorithm]\nsolver = 'rk4'"), [],
-                        ["algorithm.solver: unknown key"]),
+                        ["algorithm.solver: expected one of"]),
         "missing parameter file": (ol.replace('fmu = "{fmus}/Airframe.fmu"',
                                               'fmu = "{fmus}/Airframe.fmu"\nparameter_file = "gone.toml"'),
                                    [], ["instances.airframe.parameter_file", "gone.toml", "not found"]),

@@ -171,8 +171,8 @@ def test_with_setting_and_with_fmu_check_the_instance(tmp_path):
 # ------------------------------------------------------------------ malformed input
 BAD = [
     ("name = 'x'\n[instances.a\n", "not valid TOML"),
-    ("colour = 1\n" + MINIMAL, "colour: unknown key"),
-    (MINIMAL + "fmu_file = 'x'\n", "instances.airframe.fmu_file: unknown key"),
+    ("colour = 1\n" + MINIMAL, "colour: expected one of"),
+    (MINIMAL + "fmu_file = 'x'\n", "instances.airframe.fmu_file: expected one of"),
     ("[instances]\n", "instances: expected at least one instance"),
     ("[instances.'a.b']\nfmu = 'x.fmu'\n", "no dots"),
     (MINIMAL + "[algorithm]\nstep_s = 0\n", "algorithm.step_s: expected a communication step > 0"),
@@ -181,7 +181,7 @@ BAD = [
     (MINIMAL + "[algorithm]\nstart_time_s = 5\nstop_time_s = 5\n", "algorithm.stop_time_s"),
     (MINIMAL + "[algorithm]\nstep_s = 0.03\nstop_time_s = 1\n", "whole number of steps"),
     (MINIMAL + "[algorithm]\nmethod = 'rk4'\n", "algorithm.method: expected one of"),
-    (MINIMAL + "[algorithm]\ntolerance = 1e-6\n", "algorithm.tolerance: unknown key"),
+    (MINIMAL + "[algorithm]\ntolerance = 1e-6\n", "algorithm.tolerance: expected one of"),
     (MINIMAL + "[algorithm]\norder = ['airframe', 'airframe']\n", "algorithm.order"),
     (MINIMAL + "[algorithm]\norder = ['engine']\n", "algorithm.order"),
     (MINIMAL + "[initial]\ntrim = 'yes'\n", "initial.trim: expected true or false"),
@@ -191,11 +191,11 @@ BAD = [
      "initial.autopilot: expected an instance name"),
     (MINIMAL + "[initial]\ntrim = true\nairspeed_mps = 54\naltitude_m = 1\n", "initial.engine"),
     (MINIMAL + "[initial]\nairspeed_mps = 54\n", "initial.airspeed_mps: only used with trim = true"),
-    (MINIMAL + "[initial]\nspeed = 54\n", "initial.speed: unknown key"),
+    (MINIMAL + "[initial]\nspeed = 54\n", "initial.speed: expected one of"),
     (MINIMAL + "[initial.start_values]\nalpha = 1\n", "initial.start_values.alpha"),
     (MINIMAL + "[[connections]]\nfrom = 'airframe.alpha_rad'\n", "[[connections]] 1 (line 4): to"),
     (MINIMAL + "[[connections]]\nfrom = 'alpha'\nto = 'x.y'\n", "[[connections]] 1 (line 4): from"),
-    (MINIMAL + "[[connections]]\nfrom = 'a.b'\nto = 'x.y'\nvia = 1\n", "[[connections]] 1 (line 4): via: unknown key"),
+    (MINIMAL + "[[connections]]\nfrom = 'a.b'\nto = 'x.y'\nvia = 1\n", "[[connections]] 1 (line 4): via: expected one of"),
     (MINIMAL + "[[references]]\nvariable = 'airframe.x'\ntime_s = 0.005\nvalue = 1\n",
      "[[references]] 1 (line 4): time_s: expected a communication point"),
     (MINIMAL + "[[references]]\nvariable = 'airframe.x'\ntime_s = -1\nvalue = 1\n", "[[references]] 1 (line 4): time_s"),
@@ -205,9 +205,9 @@ BAD = [
     (MINIMAL + "[[references]]\nvariable = 'airframe.x'\nkind = 'pulse'\nvalue = 1\n",
      "[[references]] 1 (line 4): kind"),
     (MINIMAL + "[[references]]\nvariable = 'airframe.x'\nvalue = 1\nunit = 'deg'\n",
-     "[[references]] 1 (line 4): unit: unknown key"),
+     "[[references]] 1 (line 4): unit: expected one of"),
     (MINIMAL + "[record]\nvariables = 'airframe.alpha_rad'\n", "record.variables"),
-    (MINIMAL + "[record]\nevery = 2\n", "record.every: unknown key"),
+    (MINIMAL + "[record]\nevery = 2\n", "record.every: expected one of"),
     ("name = 'a/b'\n" + MINIMAL, "name: expected a name usable as a folder name"),
 ]
 
@@ -217,6 +217,21 @@ def test_malformed_scenarios_give_one_line_naming_the_file_and_key(tmp_path, tex
     message = error_of(tmp_path, text)
     assert expected in message
     assert str(tmp_path / "s.toml") in message
+
+
+def test_a_typo_in_a_scenario_file_reads_as_one_in_a_sweep_file(tmp_path):
+    """The same mistake, a misspelt key, gives the same sentence in both kinds of file."""
+    import re
+    from cruisefmu.studies.sweep.spec import load_sweep
+    form = r"^(?P<file>.+\.toml): (?P<key>\w+): expected one of [\w, ]+ \(unknown key\)$"
+    scenario = error_of(tmp_path, "algoritm = 1\n" + MINIMAL)
+    sweep_file = tmp_path / "w.toml"
+    sweep_file.write_text('name = "w"\nbase = "s.toml"\naxess = []\n')
+    with pytest.raises(UserError) as info:
+        load_sweep(sweep_file)
+    for message, key in ((scenario, "algoritm"), (str(info.value), "axess")):
+        found = re.match(form, message)
+        assert found and found["key"] == key, message
 
 
 def test_missing_scenario_file(tmp_path):

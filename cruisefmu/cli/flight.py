@@ -9,7 +9,8 @@ from cruisefmu_components.ports import CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M
 
 
 def _flight_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--engine", choices=("simple", "complex"), default="complex")
+    p.add_argument("--engine", choices=("simple", "complex"), default="complex",
+                   help="the engine model")
     p.add_argument("--speed", type=float, default=CRUISE_AIRSPEED_MPS, metavar="M_S",
                    help="true airspeed, m/s")
     p.add_argument("--altitude", type=float, default=CRUISE_ALTITUDE_M, metavar="M",
@@ -95,5 +96,8 @@ def add_commands(sub) -> None:
     p = sub.add_parser("linearize", help="linear model and modes about a trim")
     _flight_args(p)
     p.set_defaults(func=cmd_linearize)
-    p = sub.add_parser("table4", help="trim of both engines beside the paper's Table 4")
+    p = sub.add_parser("table4", help="trim of both engines beside the paper's Table 4",
+                       description="The trim at the cruise point (54 m/s, 2438 m) with the simple "
+                                   "and the complex engine, beside the paper's Table 4: angle of "
+                                   "attack, pitch angle, elevator and throttle.")
     p.set_defaults(func=cmd_table4)

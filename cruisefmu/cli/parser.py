@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import textwrap
 
 from . import flight, scenarios, studies, tools
 
@@ -55,8 +56,13 @@ def build_parser() -> argparse.ArgumentParser:
     studies.add_sweep(sub)
     tools.add_env(sub)
     scenarios.add_inspect(sub)
-    for p in sub.choices.values():
+    summaries = {a.dest: a.help for a in sub._choices_actions}
+    for name, p in sub.choices.items():
         p.formatter_class = _Formatter
+        if p.description is None:   # --help says what the command does, as the list of commands
+            p.description = summaries[name][0].upper() + summaries[name][1:] + "."
+        if "\n" not in p.description:
+            p.description = textwrap.fill(p.description, 80)
         for action in p._actions:  # argparse writes no help line for an option without help
             if action.help is None and action.option_strings:
                 action.help = "(default: %(default)s)" if not any(

@@ -195,10 +195,13 @@ def cmd_export_fmu(args) -> int:
 
 
 def _scenario_args(p, out_help: str | None) -> None:
+    """SCENARIO, --swap, --set, --stop-time, and (``out_help``: a command that runs) --out,
+    --quiet, --allow-large."""
     p.add_argument("scenario", metavar="SCENARIO",
                    help="scenario file (TOML, docs/scenarios.md) or SSP 1.0 package (.ssp)")
     p.add_argument("--swap", action="append", metavar="INSTANCE=PATH.fmu",
-                   help="run an instance from another FMU file (repeatable)")
+                   help=("run an instance from another FMU file" if out_help is not None else
+                         "take an instance's FMU from another file") + " (repeatable)")
     p.add_argument("--set", action="append", metavar="INSTANCE.VARIABLE=VALUE",
                    help="set a parameter or an unconnected input's start value; it wins over the "
                         "scenario, the parameter file and the trim; initial.KEY=VALUE changes "

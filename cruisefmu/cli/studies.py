@@ -94,24 +94,32 @@ def cmd_sweep(args) -> int:
 
 def add_design(sub) -> None:
     p = sub.add_parser("design", help="design the cruise autopilot for an engine")
-    p.add_argument("--engine", choices=("simple", "complex"), default="complex")
+    p.add_argument("--engine", choices=("simple", "complex"), default="complex",
+                   help="the engine model to design with")
     p.add_argument("--engine-fmu", metavar="PATH.fmu", help="design against an engine FMU instead")
-    p.add_argument("--speed", type=float, default=CRUISE_AIRSPEED_MPS, metavar="M_S")
-    p.add_argument("--altitude", type=float, default=CRUISE_ALTITUDE_M, metavar="M")
-    p.add_argument("--out", required=True, metavar="DESIGN.toml")
+    p.add_argument("--speed", type=float, default=CRUISE_AIRSPEED_MPS, metavar="M_S",
+                   help="true airspeed of the design point, m/s")
+    p.add_argument("--altitude", type=float, default=CRUISE_ALTITUDE_M, metavar="M",
+                   help="altitude of the design point, m")
+    p.add_argument("--out", required=True, metavar="DESIGN.toml",
+                   help="the design file to write: the Autopilot FMU's parameters (a scenario "
+                        "takes it as parameter_file) and how they were made")
     p.set_defaults(func=cmd_design)
 
 
 def add_paper(sub) -> None:
     p = sub.add_parser("paper", help="the paper's three experiments with both engines, and a report")
-    p.add_argument("--out", default="out/paper", metavar="DIR")
+    p.add_argument("--out", default="out/paper", metavar="DIR",
+                   help="folder of report.md, report.html, metrics.json, the figures and the runs")
     p.add_argument("--fmus", default="fmus", metavar="DIR", help="folder of the built FMUs")
-    p.add_argument("--scenarios", default="scenarios", metavar="DIR")
+    p.add_argument("--scenarios", default="scenarios", metavar="DIR",
+                   help="folder of the experiments' scenario files (velocity_step.toml, "
+                        "flight_path_step.toml, combined_step.toml)")
     p.add_argument("--designs", metavar="DIR",
                    help="folder of autopilot_<complex|simple>.toml to fly (default SCENARIOS/designs)")
     p.add_argument("--redesign", action="store_true",
                    help="design both autopilots afresh (a few minutes) instead of reading --designs;"
-                        " the report says whether they equal the shipped ones")
+                        " the report says how they stand to the shipped ones")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_paper)
 

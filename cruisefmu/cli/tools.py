@@ -27,5 +27,11 @@ def add_build(sub) -> None:
 
 def add_env(sub) -> None:
     p = sub.add_parser("env", help="host settings for pythonfmu's fallback binary (cruisefmu's "
-                                   "own runtime needs none)")
+                                   "own runtime needs none)",
+                       description="Prints the shell lines (export ...) a host needs to run FMUs "
+                                   "built with pythonfmu's fallback binary (a build without a C "
+                                   "compiler): LD_PRELOAD of this Python's libpython, PYTHONHOME "
+                                   "and PYTHONPATH. FMUs with cruisefmu's own runtime need none of "
+                                   "them (with LD_PRELOAD they start that libpython instead of "
+                                   "the one they carry).")
     p.set_defaults(func=cmd_env)

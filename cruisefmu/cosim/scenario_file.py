@@ -74,8 +74,8 @@ class _Reader:
     def unknown(self, allowed) -> None:
         for name in self.table:
             if name not in allowed:
-                raise UserError(f"{self._where(name)}: unknown key (expected one of "
-                                f"{', '.join(sorted(allowed))})")
+                raise UserError(f"{self._where(name)}: expected one of "
+                                f"{', '.join(sorted(allowed))} (unknown key)")   # as a sweep file's
 
 
 def read_text(path: Path, what: str) -> str:
@@ -123,16 +123,18 @@ def load(path: Path | str, initializers: Mapping | None = None) -> Scenario:
 
 
 def require_file(path: Path, where: str, what: str, hint: str = "") -> None:
-    """A one-line UserError unless ``path`` is a readable file; ``hint`` ends the not-found message."""
+    """A one-line UserError unless ``path`` is a readable file; ``hint`` ends the not-found
+    message. ``where`` (the key that named the file) starts it, unless empty."""
+    lead = f"{where}: " if where else ""
     try:
         found, folder = path.is_file(), path.is_dir()
     except OSError as exc:  # e.g. a file name too long
-        raise UserError(f"{where}: cannot read {what} {path} ({exc.strerror})") from None
+        raise UserError(f"{lead}cannot read {what} {path} ({exc.strerror})") from None
     if folder:
         article = "an" if what.startswith(("FMU", "SSP", "a", "e", "i", "o", "u")) else "a"
-        raise UserError(f"{where}: {path} is a folder, expected {article} {what}")
+        raise UserError(f"{lead}{path} is a folder, expected {article} {what}")
     if not found:
-        raise UserError(f"{where}: {what} {path} not found" + hint)
+        raise UserError(f"{lead}{what} {path} not found" + hint)
 
 
 def load_parameter_file(path: Path, where: str) -> tuple[dict, str]:

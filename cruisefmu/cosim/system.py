@@ -93,11 +93,27 @@ class FmuInfo:
         return result
 
 
+def start_value(v):
+    """A variable's start value as its type's Python value (the model description's text:
+    a float for Real, an int for Integer and Enumeration, a bool for Boolean), or None."""
+    text = v.start
+    if text is None or v.type == "String":
+        return text
+    try:
+        if v.type == "Real":
+            return float(text)
+        if v.type == "Boolean":
+            return {"true": True, "false": False, "1": True, "0": False}[str(text).strip()]
+        return int(text)
+    except (KeyError, ValueError):
+        return text   # not what FMI allows: shown as written
+
+
 def variable_rows(info: FmuInfo) -> list[dict]:
-    """An FMU's variables: name, causality, variability, type, unit, start, description,
-    value_reference, in the model description's order."""
+    """An FMU's variables: name, causality, variability, type, unit, start (a number for a
+    number), description, value_reference, in the model description's order."""
     return [{"name": name, "causality": v.causality, "variability": v.variability,
-             "type": v.type, "unit": info.unit(name) or "", "start": v.start,
+             "type": v.type, "unit": info.unit(name) or "", "start": start_value(v),
              "description": v.description or "", "value_reference": v.valueReference}
             for name, v in info.variables.items()]
 
@@ -115,23 +131,25 @@ def _sha256(path: str, size: int, mtime_ns: int) -> str:
 
 
 def read_fmu(path: Path, instance: str, where: str | None = None) -> FmuInfo:
-    """The model description of an FMU file; ``where`` names the key that gave it."""
+    """The model description of an FMU file; ``where`` names the key that gave it (""
+    for none: the messages start with the path)."""
     path = Path(path)
-    w = where or f"instance {instance!r}"
+    w = f"instance {instance!r}" if where is None else where
+    lead = f"{w}: " if w else ""
     require_file(path, w, "FMU file",
                  " (run 'cruisefmu build' first)" if path.parent.name == "fmus" else "")
     try:
         stat = path.stat()
         md = _model_description(str(path.resolve()), stat.st_size, stat.st_mtime_ns, str(path))
-    except UserError as exc:
-        raise UserError(f"{w}: {exc}") from None
+    except UserError as exc:   # it names the path
+        raise UserError(f"{lead}{exc}") from None
     except Exception as exc:  # BadZipFile, KeyError, XML errors; fmpy raises bare Exception
         reason = " ".join(str(exc).split()) or type(exc).__name__
-        raise UserError(f"{w}: {path} is not a readable FMU ({reason})") from None
+        raise UserError(f"{lead}{path} is not a readable FMU ({reason})") from None
     if md.fmiVersion != "2.0":
-        raise UserError(f"{w}: {path} is FMI {md.fmiVersion}, expected FMI 2.0")
+        raise UserError(f"{lead}{path} is FMI {md.fmiVersion}, expected FMI 2.0")
     if md.coSimulation is None:
-        raise UserError(f"{w}: {path} does not support co-simulation")
+        raise UserError(f"{lead}{path} does not support co-simulation")
     digest = _sha256(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
     return FmuInfo(path, md, {v.name: v for v in md.modelVariables}, digest)
 
