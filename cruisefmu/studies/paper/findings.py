@@ -9,7 +9,6 @@ does not meet a bound the paper gives ("more than 4 s", "within ±0.3 deg", "bel
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from .. import experiments as ex
