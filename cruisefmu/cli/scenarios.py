@@ -113,9 +113,10 @@ def _exit_status(state) -> int:
 
 def cmd_run(args) -> int:
     from ..output_paths import writable_folder
-    from ..runs import run_to_folder, variant_folder
+    from ..runs import check_size, run_to_folder, variant_folder
     sc = _scenario_from_args(args)
     system = _checked_system(sc, args, "run")
+    check_size(system, args.allow_large, "--allow-large")
     out = writable_folder(args.out if args.out else Path("out") / variant_folder(sc), "--out")
     run = run_to_folder(system, out, progress=not args.quiet, figures=not args.no_plots,
                         option="--out")
@@ -132,7 +133,7 @@ def cmd_run(args) -> int:
 
 def cmd_compare(args) -> int:
     from ..fmu_build.folder import located
-    from ..runs import compare_variants, variant_names
+    from ..runs import compare_variants, variant_folder, variant_names
     sc = _scenario_from_args(args)
     instance, files = _split(args.swap_each, "--swap-each", "INSTANCE=A.fmu,B.fmu")
     paths = [f for f in files.split(",") if f.strip()]
@@ -140,7 +141,7 @@ def cmd_compare(args) -> int:
         raise UserError(f"--swap-each {args.swap_each!r}: expected INSTANCE=A.fmu,B.fmu")
     variants = {name: located(sc.with_fmu(instance, path, "--swap-each"))
                 for name, path in zip(variant_names(paths), paths)}
-    out = Path(args.out) if args.out else Path("out") / f"{sc.name}_compare"
+    out = Path(args.out) if args.out else Path("out") / f"{variant_folder(sc)}_compare"
     status = 0
 
     def report(name, run):
@@ -152,7 +153,8 @@ def cmd_compare(args) -> int:
             status = max(status, _exit_status(state))
 
     comparison = compare_variants(variants, instance, out, sc.name, progress=not args.quiet,
-                                  on_run=report, out_option="--out")
+                                  on_run=report, out_option="--out",
+                                  allow_large=args.allow_large, allow="--allow-large")
     if comparison.figure is not None:
         print(f"figure: {comparison.figure}")
     return status
@@ -227,16 +229,21 @@ def fmu_dir_arg(p, help_text: str = FMU_DIR_HELP) -> None:
 
 
 def _scenario_args(p, out_help: str | None) -> None:
+    """SCENARIO, --swap, --set, --stop-time, and (``out_help``: a command that runs) --out,
+    --quiet, --allow-large."""
     p.add_argument("scenario", metavar="SCENARIO",
                    help="scenario file (TOML, docs/scenarios.md) or SSP 1.0 package (.ssp), or "
                         "the name of one in ./scenarios or shipped (cruisefmu scenarios)")
     fmu_dir_arg(p)
     p.add_argument("--swap", action="append", metavar="INSTANCE=PATH.fmu",
-                   help="run an instance from another FMU file (repeatable)")
+                   help=("run an instance from another FMU file" if out_help is not None else
+                         "take an instance's FMU from another file") + " (repeatable)")
     p.add_argument("--set", action="append", metavar="INSTANCE.VARIABLE=VALUE",
                    help="set a parameter or an unconnected input's start value; it wins over the "
-                        "scenario, the parameter file and the trim (repeatable)")
-    p.add_argument("--stop-time", type=float, metavar="S", help="stop time instead of the scenario's")
+                        "scenario, the parameter file and the trim; initial.KEY=VALUE changes "
+                        "the trim (initial.airspeed_mps, altitude_m, flight_path_deg) (repeatable)")
+    p.add_argument("--stop-time", type=float, metavar="S", help="stop time instead of the "
+                   "scenario's (the run goes to a folder of its own, .stop-<S>s)")
     p.add_argument("--algorithm", metavar="NAME",
                    help=f"co-simulation algorithm instead of the scenario's algorithm.method: "
                         f"{', '.join(ALGORITHMS)} (docs/master.md)")
@@ -245,19 +252,23 @@ def _scenario_args(p, out_help: str | None) -> None:
     if out_help is not None:
         p.add_argument("--out", metavar="DIR", help=out_help)
         p.add_argument("--quiet", action="store_true", help="no progress bar")
+        p.add_argument("--allow-large", action="store_true",
+                       help="run beyond 1e7 steps or 5e7 recorded values (about 1 GB of "
+                            "results.csv), which is refused otherwise")
 
 
 def add_commands(sub) -> None:
     p = sub.add_parser("run", help="run a scenario: results.csv, run.json, outputs.png, commands.png")
     _scenario_args(p, "output folder (default out/<scenario name>, with .<instance>-<FMU> per "
-                      "--swap and .set-<digest> for --set values)")
+                      "--swap, .set-<digest> for --set values and .stop-<S>s for --stop-time)")
     p.add_argument("--no-plots", action="store_true",
                    help="skip the figures (and remove an earlier run's from the folder)")
     p.add_argument("--strict", action="store_true",
                    help="refuse inputs that are neither connected, set nor driven")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("compare", help="run a scenario once per FMU of one instance, overlay figure")
-    _scenario_args(p, "output folder (default out/<scenario name>_compare)")
+    _scenario_args(p, "output folder (default out/<scenario name>_compare, the name with the "
+                      "suffixes of run for --swap, --set and --stop-time)")
     p.add_argument("--swap-each", required=True, metavar="INSTANCE=A.fmu,B.fmu",
                    help="the instance and the FMU files to run it from, one run each")
     p.set_defaults(func=cmd_compare)
