@@ -20,21 +20,30 @@ from .cosim.observers import MemoryRecorder, Progress
 from .cosim.records import (NAME_RE, Algorithm, Connection, InstanceSpec, Port, Reference,
                             Scenario, parse_port)
 from .cosim.results import Result
-from .cosim.system import System, build_system, read_fmu, variable_rows
+from .cosim.system import (System, build_system, check_connection, check_parameter, read_fmu,
+                           require_port, variable_rows)
 from .errors import UserError
 from .flight import INITIALIZERS
-from .runs import FolderRun, run_to_folder, variant_folder
+from .fmu_build.folder import located, stand_in
+from .runs import FolderRun, check_size, run_to_folder, variant_folder
+from .shipped import find
+from .stepping import OpenSystem
 
 #: how each change is named in messages: the API's argument names (the CLI passes its options)
 API_NAMES = {"swap": "swap=", "set": "set=", "stop_time": "stop_time=", "signals": "signals=",
-             "record": "record="}
+             "record": "record=", "algorithm": "algorithm=", "algorithm_options": "algorithm_options="}
 
 
 def load_scenario(path: Path | str, fmu_dir: Path | str | None = None,
                   initializers: Mapping | None = None) -> Scenario:
     """A scenario file (TOML, docs/scenarios.md) or an SSP 1.0 package (``.ssp``) as a
-    checked record. ``fmu_dir``: take each instance's FMU file (by its file name) from
-    this folder instead of where the scenario points (e.g. a fresh build).
+    checked record. ``path``: a file, or the name of a scenario (``velocity_step``) of the
+    working folder's ``scenarios/`` or shipped with cruisefmu; a relative path or name is
+    looked up here first, then among the shipped files (``cruisefmu.shipped.find``).
+    ``fmu_dir``: take each instance's FMU file (by its file name) from this folder instead
+    of where the scenario points (e.g. a fresh build); without it, our FMUs that the
+    scenario names in a ``fmus`` folder not holding them come from ``./fmus`` or the
+    per-user cache, built there on first use (``cruisefmu.fmu_build.folder``).
     ``initializers``: the ``[initial]`` plug-ins offered, {flag key: class or
     "module:Class"} (default ``cruisefmu.flight.INITIALIZERS``, the trim)."""
     if str(path).lower().endswith(".fmu"):
@@ -44,16 +53,32 @@ def load_scenario(path: Path | str, fmu_dir: Path | str | None = None,
         from .cosim.ssp.read import read_ssp
         sc = read_ssp(path)
     else:
-        sc = scenario_file.load(path, INITIALIZERS if initializers is None else initializers)
-    if fmu_dir is not None:
-        folder = Path(fmu_dir).resolve()
-        sc = replace(sc, instances={n: replace(s, fmu=folder / s.fmu.name)
-                                    for n, s in sc.instances.items()})
-    return sc
+        sc = scenario_file.load(find(path, "scenario").path,
+                                INITIALIZERS if initializers is None else initializers)
+    return located(sc, fmu_dir)
 
 
 def _port(text, where: str) -> Port:
     return text if isinstance(text, Port) else parse_port(text, where)
+
+
+def _initial_key(name, sc: Scenario) -> str | None:
+    """KEY of a ``set=`` name ``initial.KEY`` (a key of the scenario's initializer, e.g. the
+    trim's airspeed_mps), unless the scenario has an instance named ``initial``."""
+    if isinstance(name, str) and name.startswith("initial.") and "initial" not in sc.instances:
+        return name[len("initial."):]
+    return None
+
+
+def _signal(name: str, function, where: str) -> FunctionSignal:
+    """An input driven by ``function(t_s)``; anything but a callable is a one-line UserError
+    (a constant value is ``set=``'s)."""
+    port = _port(name, f"{where} {name!r}")
+    if not callable(function):
+        raise UserError(f"{where} {{{str(port)!r}: {function!r}}}: expected a function of the "
+                        f"time t_s giving the input's value; a constant is set={{{str(port)!r}: "
+                        f"{function!r}}}")
+    return FunctionSignal(port, function)
 
 
 def _as_scenario(scenario) -> Scenario:
@@ -67,9 +92,12 @@ def _as_scenario(scenario) -> Scenario:
 def with_changes(scenario, swap: Mapping[str, str] | None = None,
                  set: Mapping[str, float] | None = None, stop_time: float | None = None,
                  signals: Mapping[str, Callable[[float], float]] | None = None,
-                 record: Iterable[str] | None = None, names: Mapping[str, str] = API_NAMES) -> Scenario:
+                 record: Iterable[str] | None = None, algorithm: str | None = None,
+                 algorithm_options: Mapping[str, object] | None = None,
+                 names: Mapping[str, str] = API_NAMES) -> Scenario:
     """The scenario with the changes of ``simulate`` applied (the file is untouched).
-    ``names``: how each change is called in error messages."""
+    ``names``: how each change is called in error messages (an option ``key`` of the
+    algorithm by ``names["option:key"]`` when there is one, e.g. a command-line flag)."""
     sc = _as_scenario(scenario)
     sc = replace(sc, change_names={**sc.change_names,
                                    **{k: names[k] for k in ("set", "swap", "signals") if k in names}})
@@ -81,9 +109,18 @@ def with_changes(scenario, swap: Mapping[str, str] | None = None,
             number = float(value)
         except (TypeError, ValueError):
             raise UserError(f"{where}: expected a number, got {value!r}") from None
-        sc = sc.with_setting(_port(name, where), number, names["set"])
+        key = _initial_key(name, sc)
+        if key is not None:
+            sc = scenario_file.with_initial(sc, key, number, names["set"])
+        else:
+            sc = sc.with_setting(_port(name, where), number, names["set"])
     for name, function in (signals or {}).items():
-        sc = sc.with_signal(FunctionSignal(_port(name, f"{names['signals']} {name!r}"), function))
+        sc = sc.with_signal(_signal(name, function, names["signals"]))
+    if algorithm is not None or algorithm_options:
+        given = names.get("algorithm_options", API_NAMES["algorithm_options"])
+        sc = sc.with_algorithm(algorithm, algorithm_options, names.get("algorithm", "algorithm="),
+                               {k: names.get(f"option:{k}", f"{given} {k!r}")
+                                for k in algorithm_options or {}})
     if stop_time is not None:
         sc = sc.with_stop_time(stop_time, names["stop_time"])
     if record is not None:
@@ -91,28 +128,39 @@ def with_changes(scenario, swap: Mapping[str, str] | None = None,
             record = [record]
         sc = replace(sc, record=tuple(_port(r, f"{names['record']} {r!r}") for r in record),
                      change_names={**sc.change_names, "record": names["record"]})
-    return sc
+    return located(sc)  # a swap to one of our FMUs in a fmus/ folder that does not hold it
 
 
 def simulate(scenario, swap: Mapping[str, str] | None = None,
              set: Mapping[str, float] | None = None, stop_time: float | None = None,
              record: Iterable[str] | None = None,
              signals: Mapping[str, Callable[[float], float]] | None = None,
-             events=(), pool=None, progress: bool = False) -> Result:
+             events=(), pool=None, progress: bool = False, algorithm: str | None = None,
+             algorithm_options: Mapping[str, object] | None = None,
+             allow_large: bool = False) -> Result:
     """Run a scenario (a path, a ``Scenario`` or a ``SystemBuilder``) and return its
     ``Result``.
 
     ``swap``: {instance: FMU file}; ``set``: {"instance.variable": value}, a parameter
-    or an unconnected input, winning over every other layer; ``stop_time`` in s;
+    or an unconnected input, winning over every other layer, or {"initial.KEY": value}, a
+    number of the ``[initial]`` initializer (the trim's airspeed_mps, altitude_m,
+    flight_path_deg); ``stop_time`` in s;
     ``record``: the variables to keep (default the scenario's list, or every output);
     ``signals``: {"instance.variable": f(t_s)} inputs driven by Python functions;
-    ``events``: ``TimedEvent``s; ``pool``: an ``InstancePool`` reused across calls.
+    ``events``: ``TimedEvent``s; ``pool``: an ``InstancePool`` reused across calls;
+    ``algorithm``: the co-simulation algorithm instead of the scenario's (a name of
+    ``cruisefmu.cosim.algorithms.ALGORITHMS``: ``"gauss-seidel"``, ``"jacobi"``) and
+    ``algorithm_options`` its ``[algorithm]`` options over the scenario's; the result's
+    ``algorithm_report`` says what it did.
+    ``allow_large``: run beyond 1e7 steps or 5e7 recorded values (``runs.check_size``).
     A run that fails in an FMU returns a Result whose ``status`` says so; bad input found
     during the run (e.g. no trim) raises ``UserError``, an exception in ``signals=`` or
     ``events=`` propagates, and SIGINT/SIGTERM raise ``Interrupted``, each with the
     samples so far as ``exc.result``."""
-    sc = with_changes(scenario, swap, set, stop_time, signals, record)
+    sc = with_changes(scenario, swap, set, stop_time, signals, record, algorithm,
+                      algorithm_options)
     system = build_system(sc)
+    check_size(system, allow_large)
     recorder = MemoryRecorder()
     observers = [recorder]
     if progress:
@@ -143,16 +191,18 @@ def _attach(exc: BaseException, result: Result) -> None:
 
 
 def run(scenario, out_dir: Path | str | None = None, figures: bool = True,
-        progress: bool = False, pool=None, events=(), **changes) -> FolderRun:
+        progress: bool = False, pool=None, events=(), allow_large: bool = False,
+        **changes) -> FolderRun:
     """Run a scenario into a folder as ``cruisefmu run`` does: ``results.csv``,
     ``run.json`` and (with ``figures``) ``outputs.png``, ``commands.png``. ``out_dir``
     defaults to ``out/<variant>`` (the scenario's name, its swaps and set values);
-    ``events`` and ``changes`` are those of ``simulate``. Returns the folder, the figures
+    ``events``, ``allow_large`` and ``changes`` are those of ``simulate``. Returns the folder, the figures
     and the ``Result``. A file that cannot be written raises ``OutputError``, another run
     writing into the folder too; whatever ends the run, run.json is final."""
     from .output_paths import writable_folder
     sc = with_changes(scenario, **changes)
     system = build_system(sc)
+    check_size(system, allow_large)
     out = writable_folder(out_dir if out_dir is not None else Path("out") / variant_folder(sc),
                           "out_dir=")
     return run_to_folder(system, out, progress=progress, figures=figures, pool=pool,
@@ -174,23 +224,24 @@ def export_fmu(scenario, out_path: Path | str, threads: bool = False, **changes)
     return export(sc, out_path, threads=threads)
 
 
-def open_system(scenario, pool=None, events=(), **changes) -> Master:
-    """An initialized ``Master`` to step by hand (``step``, ``simulate_until``, ``get``,
-    ``set``); use it in a ``with`` block, which frees the FMUs. ``changes`` are those
-    of ``simulate`` (swap, set, stop_time, signals, record)."""
+def open_system(scenario, pool=None, events=(), **changes) -> OpenSystem:
+    """An initialized system to step by hand (``cruisefmu.stepping.OpenSystem``: ``step``,
+    ``simulate_until``, ``get``, ``set``, ``record`` and ``result``); use it in a ``with``
+    block, which frees the FMUs. ``changes`` are those of ``simulate`` (swap, set,
+    stop_time, signals, record, algorithm, algorithm_options)."""
     master = Master(build_system(with_changes(scenario, **changes)), pool, events)
     try:
         master.initialize()
     except BaseException:
         master.close()
         raise
-    return master
+    return OpenSystem(master)
 
 
 def inspect_fmu(path: Path | str) -> list[dict]:
     """The variables of an FMU: name, causality, variability, type, unit, start,
     description, in value-reference order."""
-    return variable_rows(read_fmu(Path(path), Path(path).stem, f"inspect {path}"))
+    return variable_rows(read_fmu(stand_in(path), Path(path).stem, ""))  # messages name the path
 
 
 class SystemBuilder:
@@ -213,6 +264,7 @@ class SystemBuilder:
         self._signals: list[FunctionSignal] = []
         self._record: list[Port] = []
         self._initializer = None
+        self._fmus = {}   # instance -> FmuInfo, read by add: every later call is checked at once
         self.algorithm(method=method, step_s=step_s, stop_time_s=stop_time_s,
                        start_time_s=start_time_s, record_stride=record_stride)
 
@@ -223,47 +275,71 @@ class SystemBuilder:
     def algorithm(self, method: str | None = None, step_s: float | None = None,
                   stop_time_s: float | None = None, start_time_s: float | None = None,
                   record_stride: int | None = None, order: Iterable[str] | None = None,
-                  iterate_loops: bool | None = None):
+                  iterate_loops: bool | None = None, **options):
+        """The ``[algorithm]`` table: what is given changes; ``options`` are the
+        algorithm's own keys (e.g. ``rtol=1e-4``), kept while the method stays."""
         old = getattr(self, "_algorithm", Algorithm())
+        same = method is None or method == old.method
         new = Algorithm(step_s if step_s is not None else old.step_s,
                         start_time_s if start_time_s is not None else old.start_time_s,
                         stop_time_s if stop_time_s is not None else old.stop_time_s,
                         method if method is not None else old.method,
                         record_stride if record_stride is not None else old.record_stride,
                         tuple(order) if order is not None else old.order,
-                        bool(iterate_loops) if iterate_loops is not None else old.iterate_loops
+                        bool(iterate_loops) if iterate_loops is not None else old.iterate_loops,
+                        {**(old.options if same else {}), **options}
                         ).checked(f"{self.path}: algorithm")
         self._algorithm = new
         return self
 
     def add(self, name: str, fmu: Path | str, parameters: Mapping[str, float] | None = None,
             parameter_file: Path | str | None = None):
-        """An FMU instance, with parameters (and a parameter file under them)."""
+        """An FMU instance, with parameters (and a parameter file under them). The FMU is
+        read now: a missing or unreadable file, or a parameter it does not have, is a
+        one-line UserError naming this call."""
+        where = f"{self.path}: add({name!r}, {str(fmu)!r})"
         if not NAME_RE.fullmatch(name):
             raise UserError(f"{self.path}: instance {name!r}: a name is letters, digits and '_'")
         if name in self._instances:
             raise UserError(f"{self.path}: instance {name!r} is already added")
+        info = read_fmu(Path(fmu), name, where)
         pfile, file_values, digest = None, {}, None
         if parameter_file is not None:
             pfile = Path(parameter_file).resolve()
             file_values, digest = scenario_file.load_parameter_file(pfile, f"{self.path}: {name}.parameter_file")
-        self._instances[name] = InstanceSpec(name, Path(fmu).resolve(),
-                                             {k: float(v) for k, v in (parameters or {}).items()},
-                                             pfile, file_values, digest)
+        values = {k: float(v) for k, v in (parameters or {}).items()}
+        for param, value in {**file_values, **values}.items():
+            check_parameter({name: info}, Port(name, param), value, f"{where}: parameters {param!r}")
+        self._fmus[name] = info
+        self._instances[name] = InstanceSpec(name, Path(fmu).resolve(), values, pfile,
+                                             file_values, digest)
         return self
 
+    def _checked(self, port, where: str, causalities=None) -> Port:
+        """``port`` parsed and found among the instances added so far."""
+        port = _port(port, where)
+        require_port(self._fmus, port, where, causalities)
+        return port
+
     def connect(self, source: str, *targets: str):
-        """``source`` output to one or more inputs (``"instance.variable"``)."""
+        """``source`` output to one or more inputs (``"instance.variable"``), checked now:
+        instances added, an output to inputs, one type and unit."""
+        where = f"{self.path}: connect({', '.join(repr(str(p)) for p in (source, *targets))})"
         if not targets:
-            raise UserError(f"{self.path}: connect({source!r}): expected at least one target")
-        self._connections.append(Connection(_port(source, f"{self.path}: connect from"),
-                                            tuple(_port(t, f"{self.path}: connect to")
-                                                  for t in targets)))
+            raise UserError(f"{where}: expected at least one target")
+        src = self._checked(source, where, ("output",))
+        dsts = tuple(_port(t, where) for t in targets)
+        for target in dsts:
+            check_connection(self._fmus, src, target, where)
+        self._connections.append(Connection(src, dsts))
         return self
 
     def start(self, port: str, value: float):
         """A start value: a parameter or an unconnected input (``initial.start_values``)."""
-        self._start_values[_port(port, f"{self.path}: start")] = float(value)
+        where = f"{self.path}: start({str(port)!r}, {value!r})"
+        port = self._checked(port, where, ("input", "parameter"))
+        self._fmus[port.instance].check_value(port, float(value), where)
+        self._start_values[port] = float(value)
         return self
 
     def step(self, port: str, time_s: float, value: float | None = None,
@@ -280,16 +356,17 @@ class SystemBuilder:
     def _reference(self, port, kind, time_s, duration_s, value, delta) -> Reference:
         if (value is None) == (delta is None):
             raise UserError(f"{self.path}: {kind} {port}: expected exactly one of value or delta")
-        return Reference(_port(port, f"{self.path}: {kind}"), kind, float(time_s),
-                         float(duration_s), delta, value)
+        return Reference(self._checked(port, f"{self.path}: {kind}({str(port)!r})", ("input",)),
+                         kind, float(time_s), float(duration_s), delta, value)
 
     def signal(self, port: str, function: Callable[[float], float]):
         """Drive an unconnected input by ``function(t_s)`` at every communication point."""
-        self._signals.append(FunctionSignal(_port(port, f"{self.path}: signal"), function))
+        self._checked(port, f"{self.path}: signal({str(port)!r})", ("input",))
+        self._signals.append(_signal(port, function, f"{self.path}: signal()"))
         return self
 
     def record(self, *ports: str):
-        self._record += [_port(p, f"{self.path}: record") for p in ports]
+        self._record += [self._checked(p, f"{self.path}: record({str(p)!r})") for p in ports]
         return self
 
     def initializer(self, initializer):

@@ -2,14 +2,17 @@
 from __future__ import annotations
 
 import argparse
+import textwrap
 
-from . import flight, scenarios, studies, tools
+from . import flight, project, scenarios, studies, tools
 
 DESCRIPTION = """\
 The ANCE UAV cruise-autopilot study of AIAA 2016-3538 as FMI 2.0 co-simulation FMUs
 (EngineSimple, EngineComplex, Airframe, Autopilot) and a co-simulation master.
-Typical use: `cruisefmu build`, then `cruisefmu run scenarios/velocity_step.toml`
-(README.md; the scenario format is docs/scenarios.md, the Python API docs/api.md)."""
+Typical use: `cruisefmu run velocity_step` (a scenario shipped with cruisefmu: `cruisefmu
+scenarios` lists them; the FMUs are built on first use) or `cruisefmu run
+scenarios/velocity_step.toml`; `cruisefmu init DIR` writes a starter project (README.md; the
+scenario format is docs/scenarios.md, the Python API docs/api.md)."""
 
 
 class _Formatter(argparse.RawDescriptionHelpFormatter):
@@ -55,8 +58,14 @@ def build_parser() -> argparse.ArgumentParser:
     studies.add_sweep(sub)
     tools.add_env(sub)
     scenarios.add_inspect(sub)
-    for p in sub.choices.values():
+    project.add_commands(sub)
+    summaries = {a.dest: a.help for a in sub._choices_actions}
+    for name, p in sub.choices.items():
         p.formatter_class = _Formatter
+        if p.description is None:   # --help says what the command does, as the list of commands
+            p.description = summaries[name][0].upper() + summaries[name][1:] + "."
+        if "\n" not in p.description:
+            p.description = textwrap.fill(p.description, 80)
         for action in p._actions:  # argparse writes no help line for an option without help
             if action.help is None and action.option_strings:
                 action.help = "(default: %(default)s)" if not any(

@@ -6,24 +6,44 @@ import json
 import sys
 from pathlib import Path
 
+from ..cosim.algorithms import ALGORITHMS
 from ..errors import UserError
+
+#: the algorithms' options as flags: flag -> (``[algorithm]`` key, type, metavar, help). A
+#: flag comes with the first algorithm that takes its key; agreed (issue 30): ``--rtol R``,
+#: ``--atol A``, ``--extrapolation constant|linear|quadratic``.
+ALGORITHM_FLAGS: dict[str, tuple] = {}
 
 #: how the API's changes are called on this command line (in error messages)
 CLI_NAMES = {"swap": "--swap", "set": "--set", "stop_time": "--stop-time", "signals": "signals",
-             "record": "record"}
+             "record": "record", "algorithm": "--algorithm",
+             **{f"option:{key}": flag for flag, (key, *_) in ALGORITHM_FLAGS.items()}}
 
 
 def cmd_inspect(args) -> None:
     """An FMU's variables, or (given a scenario) every instance's, with what the scenario
-    sets and connects."""
+    sets and connects; which file was read (a shipped one, or the working folder's, and
+    the FMUs') is said on stderr."""
     from ..api import inspect_fmu
     if str(args.fmu).lower().endswith(".fmu"):
-        rows = inspect_fmu(args.fmu)
+        from ..fmu_build.folder import stand_in
+        path = Path(args.fmu_dir) / Path(args.fmu).name if args.fmu_dir else stand_in(args.fmu)
+        if path != Path(args.fmu):
+            print(f"cruisefmu inspect: {args.fmu} is not built there: {path}", file=sys.stderr)
+        rows = inspect_fmu(path)
         columns = ["name", "causality", "variability", "unit", "start", "description"]
     else:
         from ..api import load_scenario
         from ..cosim.system import build_system
-        rows = build_system(load_scenario(args.fmu)).variables()
+        from ..shipped import find
+        found = find(args.fmu) if not str(args.fmu).lower().endswith(".ssp") else None
+        sc = load_scenario(found.path if found else args.fmu, fmu_dir=args.fmu_dir)
+        if found is not None:
+            print(f"cruisefmu inspect: scenario {sc.name}: {found.path} ({found.origin()})",
+                  file=sys.stderr)
+        folders = sorted({str(spec.fmu.parent) for spec in sc.instances.values()})
+        print(f"cruisefmu inspect: FMUs from {', '.join(folders)}", file=sys.stderr)
+        rows = build_system(sc).variables()
         columns = ["port", "causality", "variability", "unit", "start", "value", "connected_from"]
     if args.json:
         print(json.dumps(rows))
@@ -47,7 +67,8 @@ def _split(item: str, option: str, form: str, sep: str = "=") -> tuple[str, str]
 
 
 def _scenario_from_args(args):
-    """The scenario (TOML or .ssp) with --swap, --set and --stop-time applied (file untouched)."""
+    """The scenario (TOML or .ssp) with --swap, --set, --stop-time, --algorithm and the
+    algorithm's option flags applied (file untouched)."""
     from ..api import load_scenario, with_changes
     swap = dict(_split(item, "--swap", "INSTANCE=PATH.fmu") for item in args.swap or ())
     settings = {}
@@ -57,8 +78,11 @@ def _scenario_from_args(args):
             settings[lhs] = float(text)
         except ValueError:
             raise UserError(f"--set {item}: {text!r} is not a number") from None
-    return with_changes(load_scenario(args.scenario), swap=swap, set=settings,
-                        stop_time=args.stop_time, names=CLI_NAMES)
+    options = {key: getattr(args, f"option_{key}") for key, *_ in ALGORITHM_FLAGS.values()
+               if getattr(args, f"option_{key}", None) is not None}
+    return with_changes(load_scenario(args.scenario, fmu_dir=args.fmu_dir), swap=swap,
+                        set=settings, stop_time=args.stop_time, algorithm=args.algorithm,
+                        algorithm_options=options, names=CLI_NAMES)
 
 
 def _checked_system(sc, args, command: str):
@@ -89,9 +113,10 @@ def _exit_status(state) -> int:
 
 def cmd_run(args) -> int:
     from ..output_paths import writable_folder
-    from ..runs import run_to_folder, variant_folder
+    from ..runs import check_size, run_to_folder, variant_folder
     sc = _scenario_from_args(args)
     system = _checked_system(sc, args, "run")
+    check_size(system, args.allow_large, "--allow-large")
     out = writable_folder(args.out if args.out else Path("out") / variant_folder(sc), "--out")
     run = run_to_folder(system, out, progress=not args.quiet, figures=not args.no_plots,
                         option="--out")
@@ -107,15 +132,16 @@ def cmd_run(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from ..runs import compare_variants, variant_names
+    from ..fmu_build.folder import located
+    from ..runs import compare_variants, variant_folder, variant_names
     sc = _scenario_from_args(args)
     instance, files = _split(args.swap_each, "--swap-each", "INSTANCE=A.fmu,B.fmu")
     paths = [f for f in files.split(",") if f.strip()]
     if not paths:
         raise UserError(f"--swap-each {args.swap_each!r}: expected INSTANCE=A.fmu,B.fmu")
-    variants = {name: sc.with_fmu(instance, path, "--swap-each")
+    variants = {name: located(sc.with_fmu(instance, path, "--swap-each"))
                 for name, path in zip(variant_names(paths), paths)}
-    out = Path(args.out) if args.out else Path("out") / f"{sc.name}_compare"
+    out = Path(args.out) if args.out else Path("out") / f"{variant_folder(sc)}_compare"
     status = 0
 
     def report(name, run):
@@ -127,7 +153,8 @@ def cmd_compare(args) -> int:
             status = max(status, _exit_status(state))
 
     comparison = compare_variants(variants, instance, out, sc.name, progress=not args.quiet,
-                                  on_run=report, out_option="--out")
+                                  on_run=report, out_option="--out",
+                                  allow_large=args.allow_large, allow="--allow-large")
     if comparison.figure is not None:
         print(f"figure: {comparison.figure}")
     return status
@@ -192,31 +219,56 @@ def cmd_export_fmu(args) -> int:
     return 0
 
 
+FMU_DIR_HELP = ("take every instance's FMU (by its file name) from DIR (default: where the "
+                "scenario points; our FMUs not built there: ./fmus, else the per-user cache, "
+                "built on first use)")
+
+
+def fmu_dir_arg(p, help_text: str = FMU_DIR_HELP) -> None:
+    p.add_argument("--fmu-dir", metavar="DIR", help=help_text)
+
+
 def _scenario_args(p, out_help: str | None) -> None:
+    """SCENARIO, --swap, --set, --stop-time, and (``out_help``: a command that runs) --out,
+    --quiet, --allow-large."""
     p.add_argument("scenario", metavar="SCENARIO",
-                   help="scenario file (TOML, docs/scenarios.md) or SSP 1.0 package (.ssp)")
+                   help="scenario file (TOML, docs/scenarios.md) or SSP 1.0 package (.ssp), or "
+                        "the name of one in ./scenarios or shipped (cruisefmu scenarios)")
+    fmu_dir_arg(p)
     p.add_argument("--swap", action="append", metavar="INSTANCE=PATH.fmu",
-                   help="run an instance from another FMU file (repeatable)")
+                   help=("run an instance from another FMU file" if out_help is not None else
+                         "take an instance's FMU from another file") + " (repeatable)")
     p.add_argument("--set", action="append", metavar="INSTANCE.VARIABLE=VALUE",
                    help="set a parameter or an unconnected input's start value; it wins over the "
-                        "scenario, the parameter file and the trim (repeatable)")
-    p.add_argument("--stop-time", type=float, metavar="S", help="stop time instead of the scenario's")
+                        "scenario, the parameter file and the trim; initial.KEY=VALUE changes "
+                        "the trim (initial.airspeed_mps, altitude_m, flight_path_deg) (repeatable)")
+    p.add_argument("--stop-time", type=float, metavar="S", help="stop time instead of the "
+                   "scenario's (the run goes to a folder of its own, .stop-<S>s)")
+    p.add_argument("--algorithm", metavar="NAME",
+                   help=f"co-simulation algorithm instead of the scenario's algorithm.method: "
+                        f"{', '.join(ALGORITHMS)} (docs/master.md)")
+    for flag, (key, kind, metavar, text) in ALGORITHM_FLAGS.items():
+        p.add_argument(flag, dest=f"option_{key}", type=kind, metavar=metavar, help=text)
     if out_help is not None:
         p.add_argument("--out", metavar="DIR", help=out_help)
         p.add_argument("--quiet", action="store_true", help="no progress bar")
+        p.add_argument("--allow-large", action="store_true",
+                       help="run beyond 1e7 steps or 5e7 recorded values (about 1 GB of "
+                            "results.csv), which is refused otherwise")
 
 
 def add_commands(sub) -> None:
     p = sub.add_parser("run", help="run a scenario: results.csv, run.json, outputs.png, commands.png")
     _scenario_args(p, "output folder (default out/<scenario name>, with .<instance>-<FMU> per "
-                      "--swap and .set-<digest> for --set values)")
+                      "--swap, .set-<digest> for --set values and .stop-<S>s for --stop-time)")
     p.add_argument("--no-plots", action="store_true",
                    help="skip the figures (and remove an earlier run's from the folder)")
     p.add_argument("--strict", action="store_true",
                    help="refuse inputs that are neither connected, set nor driven")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("compare", help="run a scenario once per FMU of one instance, overlay figure")
-    _scenario_args(p, "output folder (default out/<scenario name>_compare)")
+    _scenario_args(p, "output folder (default out/<scenario name>_compare, the name with the "
+                      "suffixes of run for --swap, --set and --stop-time)")
     p.add_argument("--swap-each", required=True, metavar="INSTANCE=A.fmu,B.fmu",
                    help="the instance and the FMU files to run it from, one run each")
     p.set_defaults(func=cmd_compare)
@@ -238,7 +290,8 @@ def add_inspect(sub) -> None:
     p = sub.add_parser("inspect", help="list the variables of an FMU, or of every instance of a "
                                        "scenario: causality, variability, unit, start")
     p.add_argument("fmu", metavar="FMU|SCENARIO",
-                   help="an FMI 2.0 .fmu file, or a scenario (TOML or .ssp): every instance's "
-                        "variables with the value the scenario sets and the connection")
+                   help="an FMI 2.0 .fmu file, or a scenario (TOML or .ssp, or its name): every "
+                        "instance's variables with the value the scenario sets and the connection")
+    fmu_dir_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON array")
     p.set_defaults(func=cmd_inspect)

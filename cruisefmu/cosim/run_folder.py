@@ -4,7 +4,8 @@ start and at the end, plus the samples in memory (a ``Result``), so nothing is r
 results.csv: ``time_s [s]`` then ``instance.variable [unit]`` per recorded variable.
 run.json: scenario, resolved parameters (with the parameter file and its SHA-256) and
 start values, FMU files with GUID and SHA-256 (and the file a ``--swap`` replaced),
-``--set`` values, algorithm, start and end time (UTC), version, commit, machine, wall
+``--set`` values, algorithm (with its options in effect) and its report (steps and what
+else the algorithm counts), start and end time (UTC), version, commit, machine, wall
 time, the FMUs' last log messages and status (``running``, ``completed``, ``terminated``
 or ``failed`` with the message, or ``interrupted``), so a stopped run says so.
 
@@ -33,6 +34,7 @@ from .results import Result
 from .system import System
 
 RESULTS, RECORD, LOCK = "results.csv", "run.json", ".cruisefmu.lock"
+RUN_FILES = (RESULTS, RECORD, RECORD + ".part", LOCK)   # what a run writes into its folder
 _held: dict[str, list] = {}  # folder -> [open lock file, depth]: the locks this process holds
 
 
@@ -46,9 +48,12 @@ def run_record(system: System, state: RunState, started_utc: str | None = None,
         "started_utc": started_utc, "finished_utc": finished_utc,
         "time_reached_s": state.time_s, "steps": state.steps,
         "wall_time_s": state.wall_time_s,
-        "algorithm": asdict(sc.algorithm) | {"order": list(system.order)},
+        "algorithm": asdict(sc.algorithm) | {"order": list(system.order),
+                                             "options": sc.algorithm.all_options},
+        "algorithm_report": state.algorithm_report,
         "instances": {name: _instance_record(system, name) for name in system.fmus},
-        "settings": {str(p): v for p, v in sc.settings.items()},
+        "settings": {**{str(p): v for p, v in sc.settings.items()},
+                     **{f"initial.{k}": v for k, v in sc.initial_settings.items()}},
         "connections": [{"from": str(c.source), "to": [str(t) for t in c.targets]}
                         for c in sc.connections],
         "initialization": state.initialization, "start_values": state.start_values,
@@ -175,6 +180,16 @@ def check_in_the_way(folder: Path, names, option: str) -> None:
                               f"run's {name}")
 
 
+def check_run_folder(folder: Path, option: str, also=()) -> None:
+    """The same for a run folder inside ``folder``'s parent: a file where it goes is in the
+    way; an earlier run's folder is not (the run replaces its results), unless a folder
+    sits where one of the run's files goes (``RUN_FILES`` and ``also``)."""
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"{option} {folder.parent}: {folder} is a file, in the way of the "
+                          f"run folder {folder.name}")
+    check_in_the_way(folder, (*RUN_FILES, *also), option)
+
+
 def run_into(system: System, out_dir: Path | str, progress: bool = True, pool=None,
              option: str = "out_dir=", also=(), events=()) -> Result:
     """Run the checked ``system`` and record it into ``out_dir`` (created if need be);
@@ -189,7 +204,7 @@ def run_into(system: System, out_dir: Path | str, progress: bool = True, pool=No
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(f"{option} {out_dir}: cannot write there: {os_reason(exc)}") from None
-    check_in_the_way(out_dir, (RESULTS, RECORD, RECORD + ".part", LOCK, *also), option)
+    check_in_the_way(out_dir, (*RUN_FILES, *also), option)
     with folder_lock(out_dir, option), interrupts.section() as section:
         master = Master(system, pool, events)
         record, started = RunRecord(out_dir), utc_now()
@@ -243,5 +258,5 @@ def _finish(record: RunRecord, system: System, state: RunState, started: str) ->
     full = run_record(system, state, started, utc_now())
     reduced = {k: full[k] for k in ("cruisefmu_version", "commit", "scenario", "status", "message",
                                     "started_utc", "finished_utc", "time_reached_s", "steps",
-                                    "wall_time_s", "results", "machine")}
+                                    "wall_time_s", "algorithm_report", "results", "machine")}
     record.finish(full, reduced)

@@ -11,12 +11,14 @@ import hashlib
 import math
 import re
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 from typing import Mapping
 
 from ..errors import UserError, os_reason
+from .algorithms import ALGORITHMS, algorithm_class
 from .initializers import load_plugin
-from .records import (METHODS, NAME_RE, Algorithm, Connection, Export, InstanceSpec, Reference,
+from .records import (NAME_RE, Algorithm, Connection, Export, InstanceSpec, Reference,
                       Scenario, block_label, parse_port, show_key)
 
 
@@ -73,8 +75,8 @@ class _Reader:
     def unknown(self, allowed) -> None:
         for name in self.table:
             if name not in allowed:
-                raise UserError(f"{self._where(name)}: unknown key (expected one of "
-                                f"{', '.join(sorted(allowed))})")
+                raise UserError(f"{self._where(name)}: expected one of "
+                                f"{', '.join(sorted(allowed))} (unknown key)")   # as a sweep file's
 
 
 def read_text(path: Path, what: str) -> str:
@@ -122,16 +124,18 @@ def load(path: Path | str, initializers: Mapping | None = None) -> Scenario:
 
 
 def require_file(path: Path, where: str, what: str, hint: str = "") -> None:
-    """A one-line UserError unless ``path`` is a readable file; ``hint`` ends the not-found message."""
+    """A one-line UserError unless ``path`` is a readable file; ``hint`` ends the not-found
+    message. ``where`` (the key that named the file) starts it, unless empty."""
+    lead = f"{where}: " if where else ""
     try:
         found, folder = path.is_file(), path.is_dir()
     except OSError as exc:  # e.g. a file name too long
-        raise UserError(f"{where}: cannot read {what} {path} ({exc.strerror})") from None
+        raise UserError(f"{lead}cannot read {what} {path} ({exc.strerror})") from None
     if folder:
         article = "an" if what.startswith(("FMU", "SSP", "a", "e", "i", "o", "u")) else "a"
-        raise UserError(f"{where}: {path} is a folder, expected {article} {what}")
+        raise UserError(f"{lead}{path} is a folder, expected {article} {what}")
     if not found:
-        raise UserError(f"{where}: {what} {path} not found" + hint)
+        raise UserError(f"{lead}{what} {path} not found" + hint)
 
 
 def load_parameter_file(path: Path, where: str) -> tuple[dict, str]:
@@ -183,6 +187,25 @@ def _initializer(init: _Reader, instances: dict, initializers: Mapping):
     cls = load_plugin(initializers[chosen])
     init.unknown(own | set(cls.keys))
     return cls.parse(init, instances)
+
+
+def with_initial(sc: Scenario, key: str, value: float, where: str = "--set") -> Scenario:
+    """The scenario with one number of its ``[initial]`` initializer changed
+    (``--set initial.KEY=VALUE``, e.g. the trim's airspeed_mps), parsed and checked by the
+    initializer as a file's value is; ``where`` names the option in messages."""
+    init = sc.initializer
+    label = f"{where} initial.{key}={value:g}"
+    if init is None or not hasattr(init, "as_toml"):
+        raise UserError(f"{label}: {sc.path} has no initializer whose keys can be set "
+                        "([initial] with e.g. trim = true)")
+    table = init.as_toml()
+    numbers = [k for k in init.keys if isinstance(table.get(k), (int, float))
+               and not isinstance(table.get(k), bool)]
+    if key not in numbers:
+        raise UserError(f"{label}: the {init.key} initializer has no number {key!r} (expected "
+                        f"one of {', '.join(numbers)})")
+    new = type(init).parse(_Reader(Path(where), {**table, key: value}, "initial"), sc.instances)
+    return replace(sc, initializer=new, initial_settings={**sc.initial_settings, key: value})
 
 
 TOP_KEYS = ("name", "description", "algorithm", "instances", "connections", "initial",
@@ -263,26 +286,40 @@ def _connections(root: _Reader, lines) -> tuple:
     return tuple(connections)
 
 
+ALGORITHM_KEYS = ("step_s", "start_time_s", "stop_time_s", "method", "record_stride", "order",
+                  "iterate_loops")
+"""The ``[algorithm]`` keys of every algorithm; the others are the options of the one that
+``method`` names (its class's ``options``)."""
+
+
 def _algorithm(root: _Reader, instances: dict) -> Algorithm:
     """``[algorithm]``: typed here, its values checked by ``Algorithm.checked``."""
     alg = root.sub("algorithm")
-    alg.unknown({"step_s", "start_time_s", "stop_time_s", "method", "record_stride", "order",
-                 "iterate_loops"})
+    method = alg.table.get("method", "gauss-seidel")
+    if not isinstance(method, str) or method not in ALGORITHMS:
+        raise alg.fail("method", f"one of {', '.join(ALGORITHMS)}", method)
+    takes = algorithm_class(method).options
+    for name in alg.table:
+        if name in ALGORITHM_KEYS or name in takes:
+            continue
+        users = [n for n in ALGORITHMS if name in algorithm_class(n).options]
+        if users:
+            raise UserError(f"{alg._where(name)}: only used with method = "
+                            f"{' or '.join(map(repr, users))} (method is {method!r})")
+        alg.unknown({*ALGORITHM_KEYS, *takes})
     order = alg.table.get("order", [])
     if not isinstance(order, list) or any(not isinstance(o, str) for o in order):
         raise alg.fail("order", f"a list of distinct instance names ({', '.join(instances)})",
                        order)
     stride = alg.number("record_stride", 1)
-    method = alg.table.get("method", "gauss-seidel")
-    if not isinstance(method, str):
-        raise alg.fail("method", f"one of {', '.join(METHODS)}", method)
     iterate = alg.table.get("iterate_loops", False)
     if not isinstance(iterate, bool):
         raise alg.fail("iterate_loops", "true or false", iterate)
     return Algorithm(alg.number("step_s", 0.01), alg.number("start_time_s", 0.0),
                      alg.number("stop_time_s", 30.0), method,
                      int(stride) if stride == int(stride) else stride,
-                     tuple(order), iterate).checked(f"{root.path}: algorithm", instances)
+                     tuple(order), iterate, {k: alg.table[k] for k in takes if k in alg.table}
+                     ).checked(f"{root.path}: algorithm", instances)
 
 
 def _initial(root: _Reader, instances: dict, initializers: Mapping) -> tuple:
