@@ -12,7 +12,13 @@ from ..errors import UserError
 #: the algorithms' options as flags: flag -> (``[algorithm]`` key, type, metavar, help). A
 #: flag comes with the first algorithm that takes its key; agreed (issue 30): ``--rtol R``,
 #: ``--atol A``, ``--extrapolation constant|linear|quadratic``.
-ALGORITHM_FLAGS: dict[str, tuple] = {}
+ALGORITHM_FLAGS: dict[str, tuple] = {
+    "--rtol": ("rtol", float, "R", "relative tolerance of the error-controlled solver (algorithm "
+                                   "model-exchange; default 1e-6)"),
+    "--atol": ("atol", float, "A", "absolute tolerance of the error-controlled solver, per unit "
+                                   "of each state's nominal (algorithm model-exchange; default "
+                                   "1e-6)"),
+}
 
 #: how the API's changes are called on this command line (in error messages)
 CLI_NAMES = {"swap": "--swap", "set": "--set", "stop_time": "--stop-time", "signals": "signals",
@@ -31,6 +37,9 @@ def cmd_inspect(args) -> None:
         if path != Path(args.fmu):
             print(f"cruisefmu inspect: {args.fmu} is not built there: {path}", file=sys.stderr)
         rows = inspect_fmu(path)
+        from ..cosim.system import read_fmu
+        print(f"cruisefmu inspect: {path.name}: {read_fmu(path, path.stem, '').interfaces()}",
+              file=sys.stderr)
         columns = ["name", "causality", "variability", "unit", "start", "description"]
     else:
         from ..api import load_scenario
@@ -43,7 +52,11 @@ def cmd_inspect(args) -> None:
                   file=sys.stderr)
         folders = sorted({str(spec.fmu.parent) for spec in sc.instances.values()})
         print(f"cruisefmu inspect: FMUs from {', '.join(folders)}", file=sys.stderr)
-        rows = build_system(sc).variables()
+        system = build_system(sc)
+        for name, info in system.fmus.items():
+            print(f"cruisefmu inspect: instance {name} ({info.path.name}): {info.interfaces()}",
+                  file=sys.stderr)
+        rows = system.variables()
         columns = ["port", "causality", "variability", "unit", "start", "value", "connected_from"]
     if args.json:
         print(json.dumps(rows))

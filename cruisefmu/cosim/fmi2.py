@@ -46,9 +46,10 @@ class Buffers:
 class Calls:
     """The FMI functions of one library, bound to one component. Each method returns the
     fmi2Status as an int; ``set_real``/``get_real``/``do_step`` are also bare pointers
-    (``fast_*``) for the stepping loop."""
+    (``fast_*``) for the stepping loop. ``step``: fmi2DoStep is required (a Co-Simulation
+    instance); without it ``fast_do_step`` is None where the binary has none (Model Exchange)."""
 
-    def __init__(self, dll, component: int):
+    def __init__(self, dll, component: int, step: bool = True):
         self.component = c_void_p(component)
         self._typed = {}
         for name, args in _SIGNATURES.items():
@@ -58,13 +59,15 @@ class Calls:
                 continue  # optional in practice (fmi2GetBooleanStatus)
             function.restype, function.argtypes = c_int, (c_void_p, *args)
             self._typed[name] = function
-        missing = [n for n in _SIGNATURES if n not in self._typed and n != "fmi2GetBooleanStatus"]
+        optional = {"fmi2GetBooleanStatus"} | (set() if step else {"fmi2DoStep"})
+        missing = [n for n in _SIGNATURES if n not in self._typed and n not in optional]
         if missing:
             raise AttributeError(f"the binary does not export {', '.join(missing)}")
         bare = ctypes.PYFUNCTYPE(c_int)
         self.fast_set_real = bare(ctypes.cast(dll["fmi2SetReal"], c_void_p).value)
         self.fast_get_real = bare(ctypes.cast(dll["fmi2GetReal"], c_void_p).value)
-        self.fast_do_step = bare(ctypes.cast(dll["fmi2DoStep"], c_void_p).value)
+        self.fast_do_step = (bare(ctypes.cast(dll["fmi2DoStep"], c_void_p).value)
+                             if "fmi2DoStep" in self._typed else None)
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None) -> int:
         return self._typed["fmi2SetupExperiment"](

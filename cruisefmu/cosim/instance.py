@@ -95,6 +95,11 @@ class Instance:
     ``fast_do_step``, ``fast_get_real``) and the FMU's log. Which values move between
     instances, and their buffers, are the algorithm's (``cruisefmu.cosim.algorithms``)."""
 
+    # fmpy's class that instantiates, and the interface (the model description's element);
+    # the model-exchange algorithm's instance changes both
+    fmu_class = FMU2Slave
+    interface = "coSimulation"
+
     # loggingOn: a pythonfmu FMU drops its messages unless logging is on (no measurable cost)
     def __init__(self, name: str, system, log_all: bool = True):
         info = system.fmus[name]
@@ -110,8 +115,8 @@ class Instance:
             raise SimulationError(f"instance {name!r}: cannot unpack {info.path.name}: {exc}") from None
         md = info.description
         try:
-            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
-                                 modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+            self.fmu = self.fmu_class(guid=md.guid, unzipDirectory=self.unzipdir, instanceName=name,
+                                      modelIdentifier=getattr(md, self.interface).modelIdentifier)
         except Exception as exc:  # e.g. no binary for this platform
             self.cleanup()
             raise SimulationError(f"instance {name!r}: cannot load {info.path.name}: "
@@ -134,7 +139,7 @@ class Instance:
                                   f"{self.last_message() or exc}") from None
         self.fatal = False
         try:
-            self.calls = Calls(self.fmu.dll, self.fmu.component)
+            self.calls = Calls(self.fmu.dll, self.fmu.component, self.interface == "coSimulation")
         except AttributeError as exc:
             self.fmu.freeInstance()
             self.cleanup()

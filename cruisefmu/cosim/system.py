@@ -52,6 +52,19 @@ class FmuInfo:
     def outputs(self) -> list[str]:
         return [n for n, v in self.variables.items() if v.causality == "output"]
 
+    def interfaces(self) -> str:
+        """What the FMU offers, for ``inspect``: "FMI 2.0 Co-Simulation and Model Exchange
+        (15 continuous states, 13 event indicators)"."""
+        md = self.description
+        kinds = [k for k, e in (("Co-Simulation", md.coSimulation), ("Model Exchange",
+                                                                     md.modelExchange)) if e]
+        text = f"FMI {md.fmiVersion} {' and '.join(kinds)}"
+        if md.modelExchange is not None:
+            nx, nz = md.numberOfContinuousStates, md.numberOfEventIndicators
+            text += (f" ({nx} continuous state{'s' * (nx != 1)}, {nz} event "
+                     f"indicator{'s' * (nz != 1)})")
+        return text
+
     def inputs(self) -> list[str]:
         return [n for n, v in self.variables.items() if v.causality == "input"]
 
