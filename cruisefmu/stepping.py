@@ -23,8 +23,9 @@ from .errors import UserError
 class OpenSystem:
     """An initialized system to step by hand: ``step(h_s=None)``, ``simulate_until(t_s)``,
     ``get``/``set`` between steps, ``record(*ports)`` and ``result()``; ``time_s``,
-    ``stop_time_s``, ``step_s``, ``state`` and ``system`` (the checked blueprint), and
-    ``master`` for the rest. Use it in a ``with`` block, which frees the FMUs."""
+    ``stop_time_s``, ``step_s``, ``state``, ``system`` (the checked blueprint) and
+    ``algorithm`` (the running one: its ``plan``, ``values()``, ``report()``), and ``master``
+    for the rest. Use it in a ``with`` block, which frees the FMUs."""
 
     def __init__(self, master: Master):
         self.master = master
@@ -37,6 +38,11 @@ class OpenSystem:
     @property
     def state(self):
         return self.master.state
+
+    @property
+    def algorithm(self):
+        """The running co-simulation algorithm (``cruisefmu.cosim.algorithms.base``)."""
+        return self.master.algorithm
 
     @property
     def time_s(self) -> float:

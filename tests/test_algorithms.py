@@ -6,6 +6,7 @@ the command line and the API. Algorithms written for the tests are one class eac
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -103,11 +104,12 @@ def test_a_scenario_file_gives_the_options_of_its_algorithm(fmu_dir, tmp_path, m
     assert sc.algorithm.options == {"rtol": 1e-5}
     assert sc.algorithm.all_options == {"rtol": 1e-5, "max_iterations": 10, "extrapolation": "constant"}
     bad = {'rtol = 1e-5': "algorithm.rtol: expected a finite number > 0, got -1",
-           'tolerance = 1': "algorithm.tolerance: unknown key (expected one of extrapolation, "
-                            "iterate_loops, max_iterations, method, order, record_stride, rtol, "}
+           'tolerance = 1': "algorithm.tolerance: expected one of extrapolation, iterate_loops, "
+                            "max_iterations, method, order, record_stride, rtol, start_time_s, "
+                            "step_s, stop_time_s (unknown key)"}
     for key, message in bad.items():
         wrong = text.replace("rtol = 1e-5", key if key != "rtol = 1e-5" else "rtol = -1")
-        with pytest.raises(UserError, match=message.replace("(", r"\(")):
+        with pytest.raises(UserError, match=re.escape(message)):
             load_scenario(write_scenario(tmp_path, wrong, fmu_dir, "bad.toml"))
     gs = text.replace('method = "watching"', 'method = "gauss-seidel"')
     with pytest.raises(UserError, match=r"bad.toml: algorithm.rtol: only used with method = "
@@ -184,7 +186,7 @@ def test_run_algorithm_jacobi_records_it_and_its_report_in_run_json(fmu_dir, tmp
     status, out, err = cli(capsys, "run", scenario, "--algorithm", "jacobi", "--stop-time", 1.5,
                            "--quiet", "--no-plots")
     assert status == 0, err
-    folder = tmp_path / "out" / "velocity_step.jacobi"   # not over the Gauss-Seidel run's
+    folder = tmp_path / "out" / "velocity_step.stop-1.5s.jacobi"   # not over the Gauss-Seidel run's
     record = json.loads((folder / "run.json").read_text())
     assert record["algorithm"]["method"] == "jacobi" and record["algorithm"]["options"] == {}
     assert record["algorithm_report"] == {"steps": 150}

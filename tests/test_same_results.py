@@ -1,7 +1,8 @@
 """The master gives the results it gave before the algorithm took over the coupling
 (issue 30), bit for bit: every shipped scenario with Gauss-Seidel and with Jacobi, and a
 system whose initialization does not settle, against tests/data/scenario_results_97a2af4.json
-(written by tests/helpers/scenario_results.py from main at 97a2af4).
+(written by tests/helpers/scenario_results.py from main at 97a2af4, with today's engine fit
+file: the code before the algorithm took over the coupling, the data of now).
 
 Every column's float64 bytes are compared through their SHA-256; where a digest differs,
 the recorded samples say by how much and from when."""

@@ -13,7 +13,8 @@ every ``EVERY_S`` (to show where two versions part when the digests differ).
 ``python tests/helpers/scenario_results.py OUT.json [FMU_DIR]`` writes that record.
 tests/data/scenario_results_97a2af4.json is the record of main at 97a2af4 (before the
 algorithm took over the coupling, issue 30), written from that checkout with the FMUs that
-``make demo`` built there; tests/test_same_results.py compares today's master with it. This
+``make demo`` built there, its engine fit file replaced by today's (issue 33 made the shipped
+fits Python-float arithmetic, which moved the complex engine by 4e-14 relative); tests/test_same_results.py compares today's master with it. This
 file uses only what both versions have: ``cruisefmu.api`` (``load_scenario``, ``simulate``,
 ``SystemBuilder``) and the ``method`` field of the scenario's algorithm record.
 """

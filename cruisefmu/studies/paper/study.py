@@ -37,7 +37,7 @@ from ...flight import INITIALIZERS
 from ...flight.linearize import linearize
 from ...flight.plant import Aircraft
 from ...flight.trim import trim
-from ...provenance import commit, sha256_of, utc_now
+from ...provenance import REPOSITORY_ROOT, commit, sha256_of, utc_now
 from ...shipped import find
 from ...shipped import root as shipped_root
 from ...version import __version__
