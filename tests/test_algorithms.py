@@ -113,7 +113,8 @@ def test_a_scenario_file_gives_the_options_of_its_algorithm(fmu_dir, tmp_path, m
             load_scenario(write_scenario(tmp_path, wrong, fmu_dir, "bad.toml"))
     gs = text.replace('method = "watching"', 'method = "gauss-seidel"')
     with pytest.raises(UserError, match=r"bad.toml: algorithm.rtol: only used with method = "
-                                        r"'watching' \(method is 'gauss-seidel'\)"):
+                                        r"'model-exchange' or 'watching' \(method is "
+                                        r"'gauss-seidel'\)"):
         load_scenario(write_scenario(tmp_path, gs, fmu_dir, "bad.toml"))
 
 
@@ -204,7 +205,8 @@ def test_an_unknown_algorithm_is_one_line_and_exit_status_2(fmu_dir, tmp_path, c
         status, _, err = cli(capsys, *command, "--algorithm", "rk4")
         assert status == 2
         assert err.strip().splitlines() == [
-            f"cruisefmu {command[0]}: error: --algorithm: expected one of gauss-seidel, jacobi, got 'rk4'"]
+            f"cruisefmu {command[0]}: error: --algorithm: expected one of gauss-seidel, jacobi, "
+            "model-exchange, got 'rk4'"]
 
 
 def test_the_master_runs_the_algorithm_the_api_names(velocity_step):
