@@ -18,15 +18,7 @@ from cruisefmu.studies.docs_sections import read_section
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import accuracy  # noqa: E402  (benchmarks/accuracy.py: the steps, reference and section)
-
-NUMBER = re.compile(r"(?<![\w.])-?\d+(?:\.\d+)?(?:e-?\d+)?")
-
-
-def _unit_of_last_digit(text: str) -> float:
-    mantissa, _, exponent = text.lstrip("-").partition("e")
-    decimals = len(mantissa.partition(".")[2])
-    return 10.0 ** (int(exponent or 0) - decimals)
-
+from helpers.doc_numbers import assert_same_numbers  # noqa: E402
 
 @pytest.fixture(scope="module")
 def section() -> str:
@@ -42,9 +34,7 @@ def test_the_closed_loop_accuracy_table_of_the_docs_is_what_the_code_gives(fmu_d
     sc = load_scenario(accuracy.SCENARIO, fmu_dir=fmu_dir)
     points, _ = closed_loop(sc, accuracy.STEPS, accuracy.REFERENCE_STEP_S, accuracy.DURATION_S)
     now = closed_loop_markdown(points, accuracy.REFERENCE_STEP_S, accuracy.DURATION_S, walls)
-    assert NUMBER.sub("#", now).strip() == NUMBER.sub("#", section).strip()   # the same text
-    for doc, new in zip(NUMBER.findall(section), NUMBER.findall(now)):
-        assert abs(float(doc) - float(new)) <= 1.0001 * _unit_of_last_digit(doc), (doc, new)
+    assert_same_numbers(section, now)
 
 
 def test_the_table_shows_first_order_coupling():

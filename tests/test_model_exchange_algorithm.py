@@ -145,6 +145,29 @@ def test_a_tunable_parameter_set_by_an_event_acts_from_that_point(folder):
     assert result.algorithm_report["events"]["time"] == 2   # the reference step, the event
 
 
+def test_a_next_event_time_a_member_gives_is_an_event_inside_the_step(folder, monkeypatch):
+    """Our FMUs have no time events of their own; a member that gives nextEventTime (here the
+    autopilot, at 0.505 s, between two communication points) gets its event there."""
+    from cruisefmu.cosim.algorithms import me_instance, model_exchange
+    original, at = me_instance.ModelExchangeInstance.new_discrete_states, []
+
+    def announcing(self):
+        info = original(self)
+        if self.name == "autopilot":
+            info.nextEventTimeDefined, info.nextEventTime = (1, 0.505) if at == [0.0] else (0, 0.0)
+        return info
+
+    def event(self, t):
+        at.append(t)
+        return event.original(self, t)
+    event.original = model_exchange.ModelExchange._event
+    monkeypatch.setattr(me_instance.ModelExchangeInstance, "new_discrete_states", announcing)
+    monkeypatch.setattr(model_exchange.ModelExchange, "_event", event)
+    result = simulate(folder / "velocity_step.toml", algorithm=ME, stop_time=0.6)
+    assert result.status == "completed", result.message
+    assert at[:2] == [0.0, 0.505] and result.algorithm_report["events"]["time"] == 1
+
+
 def test_a_swapped_engine_runs_as_model_exchange_and_equals_its_own_reference(folder, fmu_dir):
     result = simulate(folder / "velocity_step.toml", algorithm=ME, stop_time=10.0,
                       algorithm_options={"rtol": 1e-8, "atol": 1e-8},

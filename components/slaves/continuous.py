@@ -30,7 +30,6 @@ FMI 3.0 runtime would too; docs/fmus.md ("The model-side interface") is the cont
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Dict, List, Optional
 
 from pythonfmu import Fmi2Causality, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Initial
@@ -69,14 +68,14 @@ class ContinuousModel:
     """The interface above, for ``ModelSlave``; the slaves implement the model methods."""
 
     indicators: tuple = ()   # (name, expression) of each event indicator, in order
-    state_dependencies: Dict[str, tuple] = {}   # output -> the states it depends on
+    state_dependencies: dict[str, tuple] = {}   # output -> the states it depends on
 
     @property
     def indicator_names(self) -> tuple:
         return tuple(name for name, _ in self.indicators)
 
     def _init_continuous(self) -> None:
-        self.states: List[StateVariable] = []
+        self.states: list[StateVariable] = []
         self.modes = None            # None: every clip as it is (Co-Simulation)
         self._continuous: set = set()  # the variables computed by _refresh_continuous
         self._continuous_dirty = True
@@ -102,7 +101,7 @@ class ContinuousModel:
                                     getter=lambda _n=name: self._continuous_value(_n)),
                                nested=False)
 
-    def derivative_dependencies(self) -> Dict[str, tuple]:
+    def derivative_dependencies(self) -> dict[str, tuple]:
         """State -> the states and inputs its derivative depends on (default: all of them)."""
         inputs = tuple(v.name for v in self.vars.values() if v.causality == Fmi2Causality.input)
         every = tuple(s.name for s in self.states) + inputs
@@ -146,5 +145,5 @@ class ContinuousModel:
     def choose_modes(self):
         return ()
 
-    def ended(self) -> Optional[str]:
+    def ended(self) -> str | None:
         return None

@@ -15,7 +15,7 @@ algorithm converges to as its tolerances shrink (docs/master.md).
 """
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -66,8 +66,8 @@ class ClosedLoop:
     def rhs(self, x: list, modes) -> list:
         m, cmd, pilot = self._law(x, modes[2])
         throttle = x[15]
-        thrust = self.engine.evaluate(0.0 if throttle < 0.0 else 1.0 if throttle > 1.0 else throttle,
-                                      m.airspeed_mps, -x[af.DOWN]).thrust_N
+        held = 0.0 if throttle < 0.0 else 1.0 if throttle > 1.0 else throttle
+        thrust = self.engine.evaluate(held, m.airspeed_mps, -x[af.DOWN]).thrust_N
         dx = af.derivatives_list(x[:15], thrust, (cmd[0], cmd[2], cmd[3]), self.params, SURFACES,
                                  modes[0])
         dx += actuators.rates((actuators.THROTTLE,), (throttle,), (cmd[1],), modes[1])
@@ -87,7 +87,7 @@ class ClosedLoop:
 
 
 def _crossed(z0: list, z1: list) -> bool:
-    return any((a <= 0.0 < b) or (b <= 0.0 < a) for a, b in zip(z0, z1))
+    return any((a <= 0.0 < b) or (b <= 0.0 < a) for a, b in zip(z0, z1, strict=True))
 
 
 def simulate(engine, point, autopilot: AutopilotParams, speed_ref: Callable[[float], float],
@@ -102,7 +102,8 @@ def simulate(engine, point, autopilot: AutopilotParams, speed_ref: Callable[[flo
     located."""
     n = int(round(duration_s / step_s))
     if n < 1 or abs(n * step_s - duration_s) > 1e-9 * max(1.0, duration_s):
-        raise ValueError(f"duration {duration_s!r} s is not a whole number of steps of {step_s!r} s")
+        raise ValueError(f"duration {duration_s!r} s is not a whole number of steps of "
+                         f"{step_s!r} s")
     loop = ClosedLoop(engine, autopilot, airframe or af.AirframeParams())
     x = point.state().tolist() + [point.elevator_rad, 0.0, 0.0, point.throttle_norm]
     x += [0.0] * (loop.ng + loop.ns)
@@ -146,7 +147,7 @@ def simulate(engine, point, autopilot: AutopilotParams, speed_ref: Callable[[flo
             times.append((k + 1) * step_s)
             rows.append(loop.outputs(x, modes))
     data = np.array(rows)
-    out = {"time_s": np.array(times), **{name: data[:, i] for i, name in enumerate(OUTPUTS)}}
+    out: dict = {"time_s": np.array(times), **{name: data[:, i] for i, name in enumerate(OUTPUTS)}}
     out["events"] = events
     return out
 

@@ -22,7 +22,7 @@ from fmpy.sundials.cvode import (CV_BDF, CV_NORMAL, CV_ROOT_RETURN, CVode, CVode
                                  CVodeSVtolerances, CVRhsFn, CVRootFn)
 from fmpy.sundials.cvode_ls import CVodeSetLinearSolver
 from fmpy.sundials.libraries import sundials_core, sundials_cvode
-from fmpy.sundials.nvector_serial import N_VDestroy_Serial, N_VNew_Serial, NV_DATA_S
+from fmpy.sundials.nvector_serial import NV_DATA_S, N_VDestroy_Serial, N_VNew_Serial
 from fmpy.sundials.sundials_context import SUNContext_Create
 from fmpy.sundials.sundials_types import SUN_COMM_NULL, SUNContext, realtype
 from fmpy.sundials.sundials_version import SUNDIALSGetVersionNumber
@@ -80,6 +80,8 @@ class Cvode:
     ``roots(t, x, z)`` fill dx and z; ``atol``: the absolute tolerance of each state (n
     floats), ``rtol`` the relative one. ``x`` points at the states after ``advance``."""
 
+    description = SOLVER   # for reports
+
     def __init__(self, n: int, nz: int, rhs, roots, t0: float, x0, rtol: float, atol):
         self.n, self.nz, self.rtol = n, nz, rtol
         self._rhs, self._roots = rhs, roots
@@ -109,6 +111,11 @@ class Cvode:
         self._found = (c_int * max(nz, 1))()
         self.t = realtype(t0)
 
+    @property
+    def time(self) -> float:
+        """The time reached."""
+        return self.t.value
+
     def _error(self, line, function, file, message, code, data, context) -> None:
         self.message = (message or b"").decode("utf-8", "replace")
 
@@ -136,7 +143,7 @@ class Cvode:
         except Recoverable as exc:
             self.failure = exc   # kept in case CVODE gives up after it
             return 1
-        except BaseException as exc:  # noqa: BLE001 - raised again from advance
+        except BaseException as exc:   # raised again from advance
             self.failure = exc
             return -1
 

@@ -56,7 +56,7 @@ class ModelExchangeInstance(Instance):
         self.nx, self.nz = md.numberOfContinuousStates, md.numberOfEventIndicators
         self.continuous_inputs = {v.name for v in md.modelVariables
                                   if v.causality == "input" and v.variability == "continuous"}
-        self.mode = None   # initialization until exit_initialization_mode
+        self.mode: str | None = None   # initialization until exit_initialization_mode
         dll = self.fmu.dll
         self._typed = {}
         for call, args in _SIGNATURES.items():
@@ -64,7 +64,7 @@ class ModelExchangeInstance(Instance):
             function.restype, function.argtypes = c_int, (c_void_p, *args)
             self._typed[call] = function
         bare = ctypes.PYFUNCTYPE(c_int)
-        pointer = lambda call: bare(ctypes.cast(dll[call], c_void_p).value)  # noqa: E731
+        pointer = lambda call: bare(ctypes.cast(dll[call], c_void_p).value or 0)  # noqa: E731
         self.fast_set_time = pointer("fmi2SetTime")
         self.fast_set_states = pointer("fmi2SetContinuousStates")
         self.fast_derivatives = pointer("fmi2GetDerivatives")

@@ -13,7 +13,8 @@ ODE by SUNDIALS CVODE, error-controlled with the scenario's ``rtol`` and ``atol`
 * Events: a state event where an event indicator changes sign (CVODE's root finding); a
   time event at a communication point where the master wrote inputs or parameters (a
   reference step, a signal, a timed event: ``inputs_changed``), where a member asked for one
-  (fmi2CompletedIntegratorStep) or where a Co-Simulation member's outputs changed. At an
+  (fmi2CompletedIntegratorStep) or where a Co-Simulation member's outputs changed; and at the
+  earliest nextEventTime a member gave at its last event (inside a step). At an
   event every member enters event mode, the event iteration runs (fmi2NewDiscreteStates of
   every member, then the connections, until no member needs more and no connected value
   changes) and CVODE starts again from there. A member that asks to end the simulation
@@ -25,25 +26,30 @@ ODE by SUNDIALS CVODE, error-controlled with the scenario's ``rtol`` and ``atol`
 from __future__ import annotations
 
 import ctypes
+import math
 from ctypes import c_double, c_size_t, c_void_p
+from typing import Any
 
 from ...errors import UserError
 from ..fmi2 import DISCARD, WARNING
 from ..instance import SimulationError, Terminated
 from .base import Algorithm, number
-from .cvode import SOLVER, Cvode, Recoverable, SolverError
+from .cvode import Cvode, Recoverable, SolverError
 from .me_instance import CONTINUOUS, ModelExchangeInstance
 
 MAX_EVENT_ITERATIONS = 20
 
 
 def _address(pointer) -> int:
-    return ctypes.cast(pointer, c_void_p).value
+    return ctypes.cast(pointer, c_void_p).value or 0
 
 
 class ModelExchange(Algorithm):
     name = "model-exchange"
     options = {"rtol": number(1e-6, above=0.0), "atol": number(1e-6, above=0.0)}
+    # the solver: Cvode's interface (advance, reinit, statistics, free, x, time); the
+    # comparison of docs/decisions.md puts scipy's methods behind it (benchmarks/)
+    solver_class = Cvode
 
     @classmethod
     def check(cls, system) -> None:
@@ -56,10 +62,12 @@ class ModelExchange(Algorithm):
     def __init__(self, system, options=None):
         super().__init__(system, options)
         self.me, self.cs, self.nx, self.nz = [], [], 0, 0
-        self.solver: Cvode | None = None
+        self.solver: Any = None   # a solver_class from the initial event on
         self.counts = {"state_events": 0, "time_events": 0, "event_iterations": 0}
         self.totals: dict = {}
         self._pending = False
+        self._placed = None   # (t, the states' bytes) of the last _place
+        self.next_event_s = math.inf   # the earliest nextEventTime a member gave
 
     def instantiate(self, name: str, pool=None):
         """A Model Exchange instance where the FMU offers it (never pooled), else the base's
@@ -88,9 +96,15 @@ class ModelExchange(Algorithm):
 
     # ------------------------------------------------------------------ the ODE
     def _place(self, t: float, x_address: int) -> None:
-        """Time and states into every member, then the connections."""
+        """Time and states into every member, then the connections; nothing when they are
+        those of the last call (CVODE evaluates the indicators at tout, then the step ends
+        there) and nothing else happened since (``_placed`` is cleared at events and steps)."""
+        key = (t, ctypes.string_at(x_address, 8 * self.nx))
+        if key == self._placed:
+            return
+        self._placed = key
         time = c_double(t)
-        for node, k in zip(self.me, self.state_at):
+        for node, k in zip(self.me, self.state_at, strict=True):
             inst = node.instance
             status = inst.fast_set_time(node.component, time)
             if status > WARNING:
@@ -115,7 +129,7 @@ class ModelExchange(Algorithm):
     def _evaluate(self, t, x, out, at: list, fast: str, count: str, call: str) -> None:
         self._place(t, _address(x))
         base = _address(out)
-        for node, k in zip(self.me, at):
+        for node, k in zip(self.me, at, strict=True):
             inst = node.instance
             n = getattr(inst, count)
             if n:
@@ -136,6 +150,7 @@ class ModelExchange(Algorithm):
     def _event(self, t: float) -> None:
         """Every member in event mode, the event iteration, continuous-time mode again; the
         solver starts (again) at t from the members' states."""
+        self._placed = None
         for node in self.me:
             node.instance.enter_event_mode()
         outputs = self.coupling.outputs
@@ -156,7 +171,10 @@ class ModelExchange(Algorithm):
         else:
             raise SimulationError(f"model-exchange: the event iteration at t={t:g} s did not "
                                   f"settle after {MAX_EVENT_ITERATIONS} rounds")
-        for node, k in zip(self.me, self.state_at):
+        self.next_event_s = min([n.instance.info_buffer.nextEventTime for n in self.me
+                                 if n.instance.info_buffer.nextEventTimeDefined
+                                 and n.instance.info_buffer.nextEventTime > t], default=math.inf)
+        for node, k in zip(self.me, self.state_at, strict=True):
             inst = node.instance
             inst.enter_continuous_time_mode()
             if inst.nx:
@@ -164,8 +182,8 @@ class ModelExchange(Algorithm):
                 inst.nominals(self.nominal, k)
         atol = [self.settings["atol"] * abs(self.nominal[i]) for i in range(self.nx)]
         if self.solver is None:
-            self.solver = Cvode(self.nx, self.nz, self._rhs, self._roots, t, self.x,
-                                self.settings["rtol"], atol)
+            self.solver = self.solver_class(self.nx, self.nz, self._rhs, self._roots, t, self.x,
+                                            self.settings["rtol"], atol)
         else:
             self._add_statistics()
             self.solver.reinit(t, self.x, atol)
@@ -184,6 +202,7 @@ class ModelExchange(Algorithm):
 
     def do_step(self, time_s: float, step_s: float) -> None:
         coupling, end = self.coupling, time_s + step_s
+        self._placed = None   # the master may have written inputs since
         if self._pending or any(n.instance.mode != CONTINUOUS for n in self.me):
             self._pending = False   # the members are at time_s since the last step
             self.counts["time_events"] += 1
@@ -193,11 +212,11 @@ class ModelExchange(Algorithm):
             for node in self.cs:
                 node.set_inputs(coupling.outputs)
                 node.do_step(coupling.time_s, coupling.step_s)
-        while True:
-            t, roots = self._advance(end)
-            if not roots:
+        while True:   # to the end of the step, stopping at each state and time event
+            t, roots = self._advance(min(end, self.next_event_s))
+            if not roots and t != self.next_event_s:
                 break
-            self.counts["state_events"] += 1
+            self.counts["state_events" if roots else "time_events"] += 1
             self._place(t, _address(self.solver.x))
             self._event(t)
             if t >= end:
@@ -219,7 +238,7 @@ class ModelExchange(Algorithm):
         try:
             return self.solver.advance(end)
         except Recoverable as exc:   # discarded again and again: CVODE gave up
-            raise SimulationError(f"model-exchange: near t={self.solver.t.value:g} s CVODE "
+            raise SimulationError(f"model-exchange: near t={self.solver.time:g} s CVODE "
                                   f"could not go on: {exc} (fmi2Discard)") from None
         except SolverError as exc:
             raise SimulationError(f"model-exchange: {exc}") from None
@@ -238,7 +257,8 @@ class ModelExchange(Algorithm):
         steps, the right-hand sides evaluated (the Jacobians' finite differences included),
         the events, and the members stepped as Co-Simulation."""
         totals = self.statistics()
-        return {"steps": self.steps, "solver": SOLVER, "rtol": self.settings["rtol"],
+        return {"steps": self.steps, "solver": self.solver_class.description,
+                "rtol": self.settings["rtol"],
                 "atol": self.settings["atol"], "states": self.nx, "event_indicators": self.nz,
                 "solver_steps": totals.get("steps", 0),
                 "rhs_evaluations": totals.get("rhs_evaluations", 0)
