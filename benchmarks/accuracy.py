@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).parent))
 
-from bench_env import fmus_missing, load_average, machine  # noqa: E402
+from bench_env import fmus_missing, load_average, machine, rounds_of  # noqa: E402
 
 from cruisefmu.api import load_scenario  # noqa: E402
 from cruisefmu.studies.convergence import closed_loop, closed_loop_markdown  # noqa: E402
@@ -46,13 +46,8 @@ def main(argv=None) -> None:
         raise SystemExit(1)
     before = load_average()
     sc = load_scenario(SCENARIO)
-    rounds = []
-    for k in range(args.rounds):
-        points, _ = closed_loop(sc, STEPS, REFERENCE_STEP_S, DURATION_S)
-        if rounds and [q.errors for q in points] != [q.errors for q in rounds[0]]:
-            raise SystemExit("the errors differ between two rounds of the same runs")
-        rounds.append(points)
-        print(f"round {k + 1} of {args.rounds}", file=sys.stderr)
+    rounds = rounds_of(args.rounds,
+                       lambda: closed_loop(sc, STEPS, REFERENCE_STEP_S, DURATION_S)[0])
     walls = {h: statistics.median(r[i].wall_time_s for r in rounds) for i, h in enumerate(STEPS)}
     body = "\n".join([
         f"Measured by `benchmarks/accuracy.py` on {time.strftime('%Y-%m-%d')}; machine: "

@@ -33,3 +33,16 @@ def fmus_missing() -> bool:
         return False
     print("build the FMUs first: .venv/bin/cruisefmu build", file=sys.stderr)
     return True
+
+
+def rounds_of(count: int, measure) -> list:
+    """``measure()`` (rows with ``errors`` each) ``count`` times, saying so on stderr; the
+    rounds. Exits when two rounds' errors differ: they do not depend on the machine."""
+    rounds: list = []
+    for k in range(count):
+        rows = measure()
+        if rounds and [r.errors for r in rows] != [r.errors for r in rounds[0]]:
+            raise SystemExit("the errors differ between two rounds of the same runs")
+        rounds.append(rows)
+        print(f"round {k + 1} of {count}", file=sys.stderr)
+    return rounds

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(Path(__file__).parent))
 
-from bench_env import fmus_missing, load_average, machine  # noqa: E402
+from bench_env import fmus_missing, load_average, machine, rounds_of  # noqa: E402
 
 from cruisefmu.api import load_scenario  # noqa: E402
 from cruisefmu.cosim.algorithms import ALGORITHMS  # noqa: E402
@@ -81,13 +81,7 @@ def main(argv=None) -> None:
         raise SystemExit(1)
     before = load_average()
     sc = load_scenario(SCENARIO)
-    rounds = []
-    for k in range(args.rounds):
-        rows = accuracy(sc, TOLERANCES)
-        if rounds and [r.errors for r in rows] != [r.errors for r in rounds[0]]:
-            raise SystemExit("the errors differ between two rounds of the same runs")
-        rounds.append(rows)
-        print(f"round {k + 1} of {args.rounds}", file=sys.stderr)
+    rounds = rounds_of(args.rounds, lambda: accuracy(sc, TOLERANCES))
     walls = {r.label: statistics.median(rs[i].wall_time_s for rs in rounds)
              for i, r in enumerate(rounds[0])}
     duration = sc.algorithm.stop_time_s - sc.algorithm.start_time_s

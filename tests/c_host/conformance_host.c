@@ -156,10 +156,7 @@ int main(int argc, char **argv)
     }
     const char *dir = argv[1], *model = argv[2], *guid = argv[3];
     char uri[4096];
-    size_t n = (size_t)snprintf(uri, sizeof uri, "file://");
-    for (const char *p = dir; *p && n + 4 < sizeof uri; p++)
-        n += (size_t)(*p == ' ' ? snprintf(uri + n, 4, "%%20") : snprintf(uri + n, 2, "%c", *p));
-    snprintf(uri + n, sizeof uri - n, "/resources");
+    host_resource_uri(dir, uri, sizeof uri);
     setvbuf(stdout, NULL, _IOLBF, 0);
     lib = host_open(dir, model, "conformance_host");
     fmi2CallbackFunctions callbacks = {host_logger, calloc, free, NULL, NULL};

@@ -92,4 +92,27 @@ static inline void *host_open(const char *dir, const char *model, const char *ho
     return lib;
 }
 
+/* the resource location of an FMU unzipped at dir: file://<dir>/resources, spaces escaped */
+static inline void host_resource_uri(const char *dir, char *uri, size_t size)
+{
+    size_t n = (size_t)snprintf(uri, size, "file://");
+    for (const char *p = dir; *p && n + 4 < size; p++)
+        n += (size_t)(*p == ' ' ? snprintf(uri + n, 4, "%%20") : snprintf(uri + n, 2, "%c", *p));
+    snprintf(uri + n, size - n, "/resources");
+}
+
+/* the functions every host calls, looked up into the like-named fields of its Fmu `f`
+   (whose lib is open); a macro, as each host's Fmu is a struct of its own */
+#define HOST_LOAD_COMMON(f, host)                                                              \
+    do {                                                                                       \
+        (f)->instantiate = (Instantiate)host_symbol((f)->lib, host, "fmi2Instantiate");        \
+        (f)->setup = (SetupExperiment)host_symbol((f)->lib, host, "fmi2SetupExperiment");      \
+        (f)->enter = (Call)host_symbol((f)->lib, host, "fmi2EnterInitializationMode");         \
+        (f)->leave = (Call)host_symbol((f)->lib, host, "fmi2ExitInitializationMode");          \
+        (f)->terminate = (Call)host_symbol((f)->lib, host, "fmi2Terminate");                   \
+        (f)->get_real = (GetReal)host_symbol((f)->lib, host, "fmi2GetReal");                   \
+        (f)->set_real = (SetReal)host_symbol((f)->lib, host, "fmi2SetReal");                   \
+        (f)->free_instance = (FreeInstance)host_symbol((f)->lib, host, "fmi2FreeInstance");    \
+    } while (0)
+
 #endif

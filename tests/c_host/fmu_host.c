@@ -101,25 +101,15 @@ static void parse_fmu(Fmu *f, int argc, char **argv, int *i)
 static void load_fmu(Fmu *f)
 {
     f->lib = host_open(f->dir, f->model, "fmu_host");
-    f->instantiate = (Instantiate)symbol(f->lib, "fmi2Instantiate");
-    f->setup = (SetupExperiment)symbol(f->lib, "fmi2SetupExperiment");
-    f->enter = (Call)symbol(f->lib, "fmi2EnterInitializationMode");
-    f->leave = (Call)symbol(f->lib, "fmi2ExitInitializationMode");
-    f->set_real = (SetReal)symbol(f->lib, "fmi2SetReal");
-    f->get_real = (GetReal)symbol(f->lib, "fmi2GetReal");
+    HOST_LOAD_COMMON(f, "fmu_host");
     f->do_step = (DoStep)symbol(f->lib, "fmi2DoStep");
-    f->terminate = (Call)symbol(f->lib, "fmi2Terminate");
-    f->free_instance = (FreeInstance)symbol(f->lib, "fmi2FreeInstance");
 }
 
 /* instantiate and initialize the loaded FMU */
 static void init_fmu(Fmu *f)
 {
     char uri[4096];
-    size_t n = (size_t)snprintf(uri, sizeof uri, "file://");
-    for (const char *p = f->dir; *p && n + 4 < sizeof uri; p++)
-        n += (size_t)(*p == ' ' ? snprintf(uri + n, 4, "%%20") : snprintf(uri + n, 2, "%c", *p));
-    snprintf(uri + n, sizeof uri - n, "/resources");
+    host_resource_uri(f->dir, uri, sizeof uri);
     f->c = f->instantiate("c_host", fmi2CoSimulation, f->guid, uri, &callbacks, 0, 1);
     if (!f->c) {
         fprintf(stderr, "fmu_host: fmi2Instantiate failed\n");

@@ -112,15 +112,9 @@ static void parse_fmu(Fmu *f, int argc, char **argv, int *i)
 static void load_fmu(Fmu *f)
 {
     f->lib = host_open(f->dir, f->model, "me_host");
-    f->instantiate = (Instantiate)symbol(f->lib, "fmi2Instantiate");
-    f->setup = (SetupExperiment)symbol(f->lib, "fmi2SetupExperiment");
-    f->enter = (Call)symbol(f->lib, "fmi2EnterInitializationMode");
-    f->leave = (Call)symbol(f->lib, "fmi2ExitInitializationMode");
-    f->terminate = (Call)symbol(f->lib, "fmi2Terminate");
+    HOST_LOAD_COMMON(f, "me_host");
     f->enter_event = (Call)symbol(f->lib, "fmi2EnterEventMode");
     f->enter_continuous = (Call)symbol(f->lib, "fmi2EnterContinuousTimeMode");
-    f->get_real = (GetReal)symbol(f->lib, "fmi2GetReal");
-    f->set_real = (SetReal)symbol(f->lib, "fmi2SetReal");
     f->get_x = (RealArray)symbol(f->lib, "fmi2GetContinuousStates");
     f->get_dx = (RealArray)symbol(f->lib, "fmi2GetDerivatives");
     f->get_z = (RealArray)symbol(f->lib, "fmi2GetEventIndicators");
@@ -128,7 +122,6 @@ static void load_fmu(Fmu *f)
     f->set_time = (SetTime)symbol(f->lib, "fmi2SetTime");
     f->new_discrete = (NewDiscreteStates)symbol(f->lib, "fmi2NewDiscreteStates");
     f->completed = (CompletedStep)symbol(f->lib, "fmi2CompletedIntegratorStep");
-    f->free_instance = (FreeInstance)symbol(f->lib, "fmi2FreeInstance");
 }
 
 static void print_outputs(Fmu *f, int index, int k, double t)
@@ -167,10 +160,7 @@ static void ended(Fmu *f, int index, int k, double t)
 static void init_fmu(Fmu *f, int index)
 {
     char uri[4096];
-    size_t n = (size_t)snprintf(uri, sizeof uri, "file://");
-    for (const char *p = f->dir; *p && n + 4 < sizeof uri; p++)
-        n += (size_t)(*p == ' ' ? snprintf(uri + n, 4, "%%20") : snprintf(uri + n, 2, "%c", *p));
-    snprintf(uri + n, sizeof uri - n, "/resources");
+    host_resource_uri(f->dir, uri, sizeof uri);
     f->c = f->instantiate("me_host", fmi2ModelExchange, f->guid, uri, &callbacks, 0, 1);
     if (!f->c) {
         fprintf(stderr, "me_host: fmi2Instantiate failed\n");
