@@ -63,13 +63,28 @@ def test_an_uncoupled_throttle_step_follows_the_first_order_actuator(fmu_dir):
     assert r.units["simple.thrust_N"] == "N"
 
 
-@pytest.mark.parametrize("method", sorted(ALGORITHMS))
+@pytest.mark.parametrize("method", sorted(set(ALGORITHMS) - {"model-exchange"}))
 def test_both_algorithms_give_the_same_uncoupled_system(fmu_dir, method):
     base = simulate(two_engines(fmu_dir).step("complex.throttle_norm", 0.1, value=0.9))
     other = simulate(two_engines(fmu_dir, method=method).step("complex.throttle_norm", 0.1,
                                                               value=0.9))
     for name in base.names:
         assert np.array_equal(base[name], other[name]), name
+
+
+def test_model_exchange_gives_the_uncoupled_system_to_the_integrators_accuracy(fmu_dir):
+    """No connections, no coupling error: CVODE and each engine's own RK4 at 0.01 s differ by
+    their integrators alone. The RK4 is within 1e-7 of the exact lag here; CVODE controls its
+    local error to rtol = 1e-6, and its global error after the restart where the rate limit
+    ends (BDF from order 1) is about ten times that (1.1e-5): bound 50 rtol of each scale."""
+    base = simulate(two_engines(fmu_dir).step("complex.throttle_norm", 0.1, value=0.9))
+    other = simulate(two_engines(fmu_dir, method="model-exchange")
+                     .step("complex.throttle_norm", 0.1, value=0.9))
+    assert other.status == "completed", other.message
+    assert other.algorithm_report["events"] == {"state": 1, "time": 1}   # the step, the limit
+    for name in base.names:
+        scale = max(1.0, float(np.abs(base[name]).max()))
+        assert np.abs(base[name] - other[name]).max() < 50 * 1e-6 * scale, name
 
 
 def test_stepping_by_hand_reads_and_writes_between_steps(fmu_dir):
