@@ -19,7 +19,8 @@ _API = {
     "FunctionSignal": "cruisefmu.cosim.events", "TimedEvent": "cruisefmu.cosim.events",
     "Port": "cruisefmu.cosim.records", "TrimInitializer": "cruisefmu.flight.initializer",
     "UserError": "cruisefmu.errors", "CruisefmuError": "cruisefmu.errors",
-    "OutputError": "cruisefmu.errors", "Interrupted": "cruisefmu.cosim.interrupts",
+    "OutputError": "cruisefmu.errors", "ClusterError": "cruisefmu.errors",
+    "Interrupted": "cruisefmu.cosim.interrupts",
 }
 __all__ = ["__version__", *_API]
 

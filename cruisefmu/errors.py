@@ -5,7 +5,9 @@ variable or value) with a one-line message, exit status 2 on the command line, a
 ``OutputError`` an output file or folder that cannot be written (in the way, no
 permission, disk full);
 ``cruisefmu.cosim.instance.SimulationError`` (and its ``FmuCallError``) is a run that
-failed in an FMU. ``os_reason`` words a file-system failure for those one-line messages.
+failed in an FMU; ``ClusterError`` a sweep whose Dask cluster failed under it (the
+scheduler lost, no worker left), the rows finished so far kept (exit status 1).
+``os_reason`` words a file-system failure for those one-line messages.
 """
 
 
@@ -27,6 +29,12 @@ class UserError(CruisefmuError, ValueError):
 class OutputError(UserError):
     """An output file or folder that cannot be written (a folder in the way, no permission,
     disk full, another run writing there); the message names the path and the cause."""
+
+
+class ClusterError(CruisefmuError):
+    """A sweep's cluster failed under it (the scheduler lost and not back in time, no
+    worker left): one line naming the address and the rows kept; the same sweep again
+    resumes."""
 
 
 def os_reason(exc: OSError) -> str:

@@ -5,7 +5,7 @@ EngineComplex.fmu, Airframe.fmu, Autopilot.fmu), built once per test session
 from the working tree's components/ with ``cruisefmu.fmu_build.build.build``.
 
 ``dask_client``: a Client of the session's one Dask LocalCluster (two single-threaded
-worker processes, made by the sweep executor's ``local_client``), started by the first
+worker processes, made by the sweep's ``cluster.local_client``), started by the first
 test that asks for it and shared by every sweep of the session.
 """
 from __future__ import annotations
@@ -29,7 +29,7 @@ def fmu_dir(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def dask_client():
-    from cruisefmu.studies.sweep.executor import local_client
+    from cruisefmu.studies.sweep.cluster import local_client
 
     with local_client(2) as client:
         yield client

@@ -352,7 +352,7 @@ def test_terminated_runs_are_counted_apart_exit_1_and_marked_in_the_plots(base, 
             w.writerow([case_id(case), case["airspeed_mps"][1], 0.4 if st != "failed" else "",
                         0.4 if st == "completed" else "", st, msg, 0.1])
     status, stdout, err = _cli(capsys, "sweep", path, "--out", out, "--quiet")
-    assert status == 1 and "1 completed, 1 failed, 1 terminated" in stdout
+    assert status == 1 and "1 completed, 1 failed, 0 crashed, 1 terminated" in stdout
     assert "1 terminated" in err and "3 already done" in stdout
     assert (out / "summary_airspeed_mps.png").stat().st_size > 1000
 

@@ -3,9 +3,10 @@
 Commands live by subject (``flight``: trim, linearize, table4; ``scenarios``: run,
 compare, export-ssp, inspect; ``studies``: design, paper, sweep; ``tools``: build,
 env), each a thin layer over the Python API or the study it names. Bad input exits 2
-with one line naming the cause; no traceback. SIGINT (Ctrl-C) and SIGTERM end a command
-with one line and exit status 130 or 143; a run they stop ends as ``interrupted``, its rows
-and run.json kept (``cruisefmu.cosim.interrupts``).
+with one line naming the cause; no traceback. A sweep whose cluster fails under it (the
+scheduler lost, no worker left) exits 1 with one line, its rows kept. SIGINT (Ctrl-C) and
+SIGTERM end a command with one line and exit status 130 or 143; a run they stop ends as
+``interrupted``, its rows and run.json kept (``cruisefmu.cosim.interrupts``).
 """
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ import signal
 import sys
 
 from ..cosim.interrupts import Interrupted, raise_interrupted
-from ..errors import UserError, os_reason
+from ..errors import ClusterError, UserError, os_reason
 
 
 def build_parser():
@@ -45,29 +46,40 @@ def _take_signals() -> dict:
     return previous
 
 
+def _ignore_signals() -> None:
+    """SIGINT and SIGTERM ignored: the command is ending (a second Ctrl-C must not break
+    the line that says so, nor Python's finalization end the process without a word)."""
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        try:
+            signal.signal(signum, signal.SIG_IGN)
+        except ValueError:  # not the main thread
+            pass
+
+
 def main(argv=None) -> int:
+    """Run one command; ``argv`` None means this process is the command (then SIGINT and
+    SIGTERM stay ignored once it is done, until the process ends), else the signal
+    handlers before are restored."""
     previous = _take_signals()
     try:
         return _main(argv)
     except KeyboardInterrupt as exc:  # before or after a command's own handling
+        _ignore_signals()
         print(f"cruisefmu: {_interrupted(exc)}", file=sys.stderr)
         return _interrupt_status(exc)
     finally:
-        for signum, handler in previous.items():
-            signal.signal(signum, handler)
+        if argv is None:
+            _ignore_signals()
+        else:
+            for signum, handler in previous.items():
+                signal.signal(signum, handler)
 
 
 def program() -> int:
-    """The ``cruisefmu`` program: ``main`` on the command line's arguments; then, until the
-    process ends, SIGINT and SIGTERM are ignored (the work is done; Python's finalization
-    would otherwise let them end the process without a word, exit -2)."""
-    status = main()
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        try:
-            signal.signal(signum, signal.SIG_IGN)
-        except ValueError:
-            pass
-    return status
+    """The ``cruisefmu`` program: ``main`` on the command line's arguments. From the first
+    line of cruisefmu the process runs, SIGINT and SIGTERM end it with one line (exit 130
+    or 143), the imports of a command included."""
+    return main()
 
 
 def _interrupted(exc: BaseException) -> str:
@@ -101,8 +113,12 @@ def _run(args) -> int:
         sys.stderr.close()
         return 0
     except KeyboardInterrupt as exc:
+        _ignore_signals()  # main restores the handlers of a caller in this process
         print(f"cruisefmu {args.command}: {_interrupted(exc)}", file=sys.stderr)
         return _interrupt_status(exc)
+    except ClusterError as exc:  # a sweep's cluster failed under it: the rows are kept
+        print(f"cruisefmu {args.command}: error: {exc}", file=sys.stderr)
+        return 1
     except OSError as exc:  # a file system failure while writing (disk full, removed folder)
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"cruisefmu {args.command}: error: {where}{os_reason(exc)}", file=sys.stderr)

@@ -55,6 +55,12 @@ def cmd_paper(args) -> None:
           f"({metrics['wall_time_s']:.0f} s)")
 
 
+def _seconds(option: str, value: float, low_ok: bool = False) -> None:
+    if not (math.isfinite(value) and (value >= 0 if low_ok else value > 0)):
+        raise UserError(f"{option} {value:g}: expected a number of seconds "
+                        f"{'>= 0' if low_ok else '> 0'}")
+
+
 def cmd_sweep(args) -> int:
     from pathlib import Path
     from ..studies.sweep.executor import run_sweep
@@ -64,8 +70,10 @@ def cmd_sweep(args) -> int:
         raise UserError(f"--workers {args.workers}: expected a whole number >= 1")
     if args.batch is not None and args.batch < 1:
         raise UserError(f"--batch {args.batch}: expected a whole number of cases per task >= 1")
-    if not (args.connect_timeout > 0 and math.isfinite(args.connect_timeout)):
-        raise UserError(f"--connect-timeout {args.connect_timeout:g}: expected a number of seconds > 0")
+    if args.crash_retries < 0:
+        raise UserError(f"--crash-retries {args.crash_retries}: expected a whole number >= 0")
+    _seconds("--connect-timeout", args.connect_timeout)
+    _seconds("--reconnect-timeout", args.reconnect_timeout, low_ok=True)
     security = cluster_security(args.scheduler, args.tls_ca_file, args.tls_cert, args.tls_key)
     warning = open_network_warning(args.scheduler)
     if warning:
@@ -75,17 +83,21 @@ def cmd_sweep(args) -> int:
     counts = run_sweep(sweep, out, workers=args.workers, scheduler=args.scheduler,
                        progress=not args.quiet, retry_failed=args.retry_failed,
                        connect_timeout_s=args.connect_timeout, security=security,
-                       batch=args.batch)
+                       batch=args.batch, crash_retries=args.crash_retries,
+                       reconnect_timeout_s=args.reconnect_timeout,
+                       on_note=lambda line: print(f"cruisefmu sweep: {line}", file=sys.stderr))
     summary = out / "summary.csv"
     print(f"summary: {summary} ({counts['total']} runs: {counts['completed']} completed, "
-          f"{counts['failed']} failed, {counts['terminated']} terminated; {counts['ran']} run now, "
-          f"{counts['skipped']} already done; {counts['wall_time_s']:.1f} s)")
-    bad = counts["failed"] + counts["terminated"]
-    if bad:
-        print(f"cruisefmu sweep: {counts['failed']} of {counts['total']} runs failed and "
-              f"{counts['terminated']} terminated (ground contact or another end set by an FMU); "
-              f"why is in the status and message columns of {summary}"
-              + ("; rerun the failed ones with --retry-failed" if counts["failed"] else "")
+          f"{counts['failed']} failed, {counts['crashed']} crashed, {counts['terminated']} "
+          f"terminated; {counts['ran']} run now, {counts['skipped']} already done; "
+          f"{counts['wall_time_s']:.1f} s)")
+    retried = counts["failed"] + counts["crashed"]
+    if retried + counts["terminated"]:
+        print(f"cruisefmu sweep: {counts['failed']} of {counts['total']} runs failed, "
+              f"{counts['crashed']} crashed (killed their worker) and {counts['terminated']} "
+              f"terminated (ground contact or another end set by an FMU); why is in the status "
+              f"and message columns of {summary}"
+              + ("; rerun the failed and crashed ones with --retry-failed" if retried else "")
               + ("" if args.allow_failures else " (exit 1; --allow-failures exits 0)"),
               file=sys.stderr)
         return 0 if args.allow_failures else 1
@@ -130,14 +142,24 @@ def add_sweep(sub) -> None:
                    help="this client's private key (tls:// only; default: in --tls-cert); "
                         "without the --tls options, Dask's distributed.comm.tls configuration")
     p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
-                   help="seconds to wait for the scheduler and its first worker (default 10)")
+                   help="seconds to wait for the scheduler's answer (the whole handshake) "
+                        "and for its first worker (default 10)")
+    p.add_argument("--reconnect-timeout", type=float, default=10.0, metavar="S",
+                   help="seconds to wait for a scheduler whose connection broke, or for a "
+                        "worker when the cluster has none left, before giving up with the "
+                        "rows kept (default 10; 0: give up at once)")
+    p.add_argument("--crash-retries", type=int, default=2, metavar="N",
+                   help="workers more a run that kills its worker is tried on (Dask's "
+                        "allowed-failures, for this sweep; default 2) before it runs alone "
+                        "in a child process and is recorded crashed if it crashes there too")
     p.add_argument("--out", metavar="DIR", help="output folder (default out/sweeps/<name>)")
     p.add_argument("--batch", type=int, metavar="N",
                    help="cases per Dask task (default: chosen from the first runs' time so the "
                         "scheduler's cost per task stays small, docs/sweeps.md)")
     p.add_argument("--retry-failed", action="store_true",
-                   help="run the failed runs of an earlier sweep into the same folder again")
+                   help="run the failed and crashed runs of an earlier sweep into the same "
+                        "folder again")
     p.add_argument("--allow-failures", action="store_true",
-                   help="exit 0 even when runs failed or were terminated")
+                   help="exit 0 even when runs failed, crashed or were terminated")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_sweep)

@@ -1,7 +1,9 @@
 """One run of a sweep in this process (``run_case``; ``run_cases`` for the several cases
 of a batched task): the case applied to the base scenario, the run, and its summary row
-(metrics, status, message), never raising for a failed run. A worker keeps its FMU instances between runs (``warm_up``, an InstancePool
-per process).
+(metrics, status, message), never raising for a failed run. A worker keeps its FMU
+instances between runs (``warm_up``, an InstancePool per process, ``close_pool`` at the
+end of the sweep). ``empty_row``: the row of a run without metrics (one that killed its
+process, a task that failed on the cluster).
 """
 from __future__ import annotations
 
@@ -87,11 +89,31 @@ def _pool() -> InstancePool:
     return _POOL
 
 
+def close_pool() -> None:
+    """Free this process's kept instances (their unpacked FMUs go with them)."""
+    global _POOL
+    pool, _POOL = _POOL, None
+    if pool is not None:
+        pool.close()
+
+
+def _first_row(case: dict) -> dict:
+    return {"run_id": case_id(case), **{k: v[1] for k, v in case.items()}}
+
+
+def empty_row(sweep: Sweep, case: dict, status: str, message: str,
+              wall_time_s: float = 0.0) -> dict:
+    """The summary row of a case without metrics: ``crashed`` (the run killed the process
+    it ran in) or ``failed`` (e.g. its task failed on the cluster), with why."""
+    return {**_first_row(case), **{m: None for m in sweep.metrics},
+            "status": status, "message": message, "wall_time_s": wall_time_s}
+
+
 def run_case(sweep: Sweep, case: dict, reuse: bool = True) -> dict:
     """Run one case in this process; never raises for a failed run. With ``reuse``
     the FMU instances are reset and kept for the next run in this process."""
     started = time.perf_counter()
-    row = {"run_id": case_id(case), **{k: v[1] for k, v in case.items()}}
+    row = _first_row(case)
     try:
         sc = apply_case(load(sweep.base, INITIALIZERS), sweep, case)
         # record only what the metrics read (when the scenario has those instances)

@@ -1,16 +1,10 @@
 """The figures of a sweep: every metric against each axis with more than one value
 (DIR/summary_<axis>.png), with the units from the names. Matplotlib's Agg canvas is used
-directly (no pyplot: the caller's backend is left alone)."""
+directly (no pyplot: the caller's backend is left alone), imported when a figure is drawn."""
 from __future__ import annotations
 
 import math
 from pathlib import Path
-
-from matplotlib import colormaps
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
-from matplotlib.transforms import blended_transform_factory
 
 from .spec import Sweep
 from .summary import latest_rows
@@ -36,10 +30,21 @@ def axis_label(name: str, fallback: str = "") -> str:
 
 
 FAILURE_MARKS = {"failed": ("x", "red", "failed run"),
+                 "crashed": ("*", "purple", "crashed run (killed its worker)"),
                  "terminated": ("v", "darkorange", "terminated run (e.g. ground contact)"),
                  "empty": ("|", "grey", "metric not computed (see message)")}
 LINESTYLES = ("-", "--", ":", "-.")
 MARKERS = ("o", "s", "^", "D", "v", "P")
+
+
+def _plotted_axes(sweep: Sweep) -> list:
+    """The axes that get a figure: varied, not an FMU axis (that one is a line style)."""
+    return [a for a in sweep.axes if len(set(a.labels)) > 1 and not a.target.startswith("fmu:")]
+
+
+def plot_paths(sweep: Sweep, out_dir: Path) -> list[Path]:
+    """The figure files ``write_plots`` draws for the sweep (when it has rows to draw)."""
+    return [out_dir / f"summary_{axis.name}.png" for axis in _plotted_axes(sweep)]
 
 
 def write_plots(sweep: Sweep, out_dir: Path) -> list[Path]:
@@ -48,13 +53,18 @@ def write_plots(sweep: Sweep, out_dir: Path) -> list[Path]:
     other grid axes as colour, named in one legend shared by the panels. Runs that failed
     or were terminated, and completed runs without the metric, are marked along the
     bottom of each panel. No figure for a single-valued axis."""
+    from matplotlib import colormaps
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.transforms import blended_transform_factory
     rows = list(latest_rows(out_dir / "summary.csv").values())
     varied = [a for a in sweep.axes if len(set(a.labels)) > 1]
     metrics = [m for m in sweep.metrics if any(r.get(m) not in (None, "") for r in rows)]
     if not rows or not metrics:
         return []
     written = []
-    for axis in (a for a in varied if not a.target.startswith("fmu:")):
+    for axis in _plotted_axes(sweep):
         styled = [a for a in varied if a.target.startswith("fmu:")]
         coloured = [a for a in varied if a is not axis and not a.random and a not in styled]
         style_keys = sorted({tuple(r[a.name] for a in styled) for r in rows})
@@ -117,7 +127,7 @@ def write_plots(sweep: Sweep, out_dir: Path) -> list[Path]:
         fig.tight_layout(rect=(0, 0, 1 - 2.4 / fig.get_figwidth(), 1 - 0.5 / fig.get_figheight()))
         if handles:
             fig.legend(handles=handles, loc="upper right", fontsize=8, frameon=False)
-        path = out_dir / f"summary_{axis.name}.png"
+        path = out_dir / f"summary_{axis.name}.png"   # as plot_paths names it
         fig.savefig(path, dpi=90)
         written.append(path)
     return written

@@ -4,8 +4,9 @@ A Dask scheduler runs what any client submits, on its workers, as their user.
 ``cluster_security`` gives the ``distributed.security.Security`` for a ``tls://``
 scheduler: the certificate options (CA, this client's certificate and key), else Dask's
 own configuration (``distributed.comm.tls.*``); every mistake is one line before any
-connection. ``open_network_warning`` is the one-line warning for a plain ``tcp://``
-scheduler on a host other than this one.
+connection. ``open_network_warning`` is the one-line warning for a plain ``tcp://`` or
+``ws://`` scheduler on a host other than this one (and for ``wss://``, whose client
+certificates these options do not give).
 """
 from __future__ import annotations
 
@@ -35,16 +36,25 @@ def _is_local(host: str) -> bool:
         return False
 
 
+PLAIN = {"tcp": "plain TCP", "ws": "a plain WebSocket"}   # no encryption, no client check
+
+
 def open_network_warning(scheduler: str | None) -> str | None:
-    """The warning for a plain tcp:// scheduler on another host, or None."""
+    """The warning for a plain tcp:// or ws:// scheduler (or a wss:// one) on another host,
+    or None."""
     if not scheduler:
         return None
     protocol, host = _protocol_and_host(scheduler)
-    if protocol != "tcp" or _is_local(host):
+    if _is_local(host) or protocol not in (*PLAIN, "wss"):
         return None
-    return (f"warning: --scheduler {scheduler} is plain TCP: the cluster is open to its network "
-            "(anyone who reaches it can run code on its workers); use tls:// with --tls-ca-file, "
-            "--tls-cert and --tls-key (docs/security.md)")
+    advice = "use tls:// with --tls-ca-file, --tls-cert and --tls-key (docs/security.md)"
+    if protocol == "wss":
+        return (f"warning: --scheduler {scheduler} is WebSocket over TLS without this client's "
+                "certificate (the certificate options are for tls://): unless the cluster "
+                "requires certificates of its own configuration, anyone who reaches it can run "
+                f"code on its workers; {advice}")
+    return (f"warning: --scheduler {scheduler} is {PLAIN[protocol]}: the cluster is open to its "
+            f"network (anyone who reaches it can run code on its workers); {advice}")
 
 
 def cluster_security(scheduler: str | None, ca_file=None, cert=None, key=None):

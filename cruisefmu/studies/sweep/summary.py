@@ -1,17 +1,27 @@
 """DIR/summary.csv of a sweep: one row per run, appended as each run finishes (a crash or
 Ctrl-C loses nothing finished); a resume reads which runs are done, and the file is compacted
 to one row per run, in the sweep's order, when the sweep ends.
+
+Every row is one line (control characters in a value are written escaped, ``\\n``), and
+``Rows`` appends each batch of rows with whole-line writes: a write that fails (a full
+disk) is cut back to the last whole row before the one-line error, and a writer killed
+mid-row leaves at most one torn line at the end, which ``drop_torn_row`` removes at the
+next start (that run is made again).
 """
 from __future__ import annotations
 
 import csv
+import io
+import os
 from pathlib import Path
 
-from ...errors import UserError, os_reason
+from ...errors import OutputError, UserError, os_reason
 from ...output_paths import writable_folder
 from .spec import Sweep, case_id
 
-FINISHED = ("completed", "failed", "terminated")   # statuses a resume does not run again
+# statuses a resume does not run again; ``--retry-failed`` runs the RETRIED ones again
+FINISHED = ("completed", "failed", "terminated", "crashed")
+RETRIED = ("failed", "crashed")
 
 
 def columns(sweep: Sweep) -> list[str]:
@@ -32,9 +42,9 @@ def latest_rows(summary: Path) -> dict:
 
 
 def finished_runs(summary: Path, retry_failed: bool = False) -> set:
-    """Ids of the runs a resume skips: completed, failed and terminated ones (the failed
-    ones too unless ``retry_failed``)."""
-    skip = [st for st in FINISHED if not (retry_failed and st == "failed")]
+    """Ids of the runs a resume skips: completed, failed, crashed and terminated ones (the
+    failed and crashed ones too unless ``retry_failed``)."""
+    skip = [st for st in FINISHED if not (retry_failed and st in RETRIED)]
     return {rid for rid, row in latest_rows(summary).items() if row.get("status") in skip}
 
 
@@ -45,18 +55,127 @@ def status_counts(rows) -> dict:
     return counts
 
 
-def compact(summary: Path, cols: list, cases: list) -> list[dict]:
+def _one_line(value) -> str:
+    """A cell's text with control characters escaped, so that every row is one line."""
+    text = "" if value is None else str(value)
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
+def csv_text(cols: list, rows, header: bool = False) -> bytes:
+    """Rows as CSV lines (``\\r\\n`` after each), the header first with ``header``."""
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=cols, extrasaction="ignore")
+    if header:
+        writer.writeheader()
+    writer.writerows({k: _one_line(v) for k, v in row.items() if k in cols} for row in rows)
+    return buffer.getvalue().encode("utf-8")
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
+
+
+class Rows:
+    """summary.csv, opened for appending at the first rows (with the header if new or
+    empty: a sweep that fails before any run leaves no summary). Each batch of rows is
+    written at once with unbuffered writes; if a write fails the file is cut back to its
+    size before the batch and the error is an ``OutputError`` naming the file."""
+
+    def __init__(self, summary: Path, cols: list, option: str = "--out"):
+        self.summary, self.cols, self.option, self.fd = summary, cols, option, None
+
+    def extend(self, rows: list) -> None:
+        if not rows:
+            return
+        try:
+            if self.fd is None:
+                self.fd = os.open(self.summary, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o666)
+            size = os.fstat(self.fd).st_size
+        except OSError as exc:
+            raise self._error(exc) from None
+        data = csv_text(self.cols, rows, header=size == 0)
+        try:
+            _write_all(self.fd, data)
+        except OSError as exc:
+            try:
+                os.ftruncate(self.fd, size)  # the rows before stay whole; these are lost
+            except OSError:
+                pass
+            raise self._error(exc, f"; the summary is cut back to its last whole row, "
+                                   f"{len(rows)} run(s) not recorded") from None
+
+    def _error(self, exc: OSError, more: str = "") -> OutputError:
+        return OutputError(f"{self.option} {self.summary.parent}: cannot write {self.summary}: "
+                           f"{os_reason(exc)}{more}")
+
+    def close(self) -> None:
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd = None
+
+    def __enter__(self) -> "Rows":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def drop_torn_row(summary: Path, option: str = "--out") -> str | None:
+    """Cut summary.csv back to its last whole line (a sweep killed, or out of disk, in the
+    middle of a row leaves half a line at the end); returns the line saying so, or None
+    when the file ends with a whole row (or is not there)."""
+    try:
+        with open(summary, "rb") as f:
+            data = f.read()
+    except FileNotFoundError:
+        return None
+    except OSError as exc:
+        raise UserError(f"{summary}: cannot read the summary of the earlier runs "
+                        f"({os_reason(exc)})") from None
+    if not data or data.endswith(b"\n"):
+        return None
+    keep = data.rfind(b"\n") + 1
+    torn = data[keep:]
+    try:
+        os.truncate(summary, keep)
+    except OSError as exc:
+        raise OutputError(f"{option} {summary.parent}: cannot cut the torn last row of "
+                          f"{summary}: {os_reason(exc)}") from None
+    if keep == 0:
+        return (f"{summary}: its header was cut short ({len(torn)} bytes, a sweep stopped "
+                "while writing it): removed; every run is made")
+    run_id = torn[:12].decode("ascii", "replace")
+    which = (f"run {run_id}" if len(torn) > 12 and torn[12:13] == b","
+             and all(c in "0123456789abcdef" for c in run_id) else "that run")
+    return (f"{summary}: its last row was cut short ({len(torn)} bytes, a sweep stopped "
+            f"while writing it): removed; {which} is made again")
+
+
+def compact(summary: Path, cols: list, cases: list, option: str = "--out") -> list[dict]:
     """Rewrite summary.csv with one row per run (its last), in the sweep's order, rows of
-    runs no longer in the sweep after them; atomic (a crash keeps the old file)."""
+    runs no longer in the sweep after them; atomic (a crash keeps the old file), and not
+    rewritten when it is so already."""
     rows = latest_rows(summary)
     order = [case_id(c) for c in cases]
     kept = [rows[i] for i in order if i in rows] + [r for i, r in rows.items() if i not in set(order)]
-    tmp = summary.with_suffix(".csv.part")
-    with open(tmp, "w", newline="", encoding="utf-8") as f:
-        writer = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(kept)
-    tmp.replace(summary)
+    text = csv_text(cols, kept, header=True)
+    try:
+        same = summary.read_bytes() == text
+    except OSError:
+        same = False
+    if not same:
+        tmp = summary.with_suffix(".csv.part")
+        try:
+            tmp.write_bytes(text)
+            tmp.replace(summary)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise OutputError(f"{option} {summary.parent}: cannot write {tmp}: "
+                              f"{os_reason(exc)}; {summary} keeps every row") from None
     return [r for r in kept if r["run_id"] in set(order)]
 
 
