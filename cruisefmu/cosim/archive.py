@@ -146,6 +146,11 @@ class SafeArchive:
             except UserError:
                 target.unlink(missing_ok=True)
                 raise
+            except OSError as exc:  # e.g. a full disk: the error names the file
+                target.unlink(missing_ok=True)
+                if exc.filename is None:
+                    raise OSError(exc.errno, exc.strerror, str(target)) from None
+                raise
         return target
 
     def extract_all(self, folder: Path | str, leave: tuple[str, ...] = ()) -> Path:
@@ -207,15 +212,18 @@ def _mib(n: int) -> str:
 
 
 def _check_fmu(fmu: SafeArchive) -> None:
+    from .fmi_versions import check_version
     from .xml_input import parse_xml
     if "modelDescription.xml" not in fmu.members:
         raise UserError(f"{fmu.label}: no modelDescription.xml in the FMU")
-    parse_xml(fmu.read("modelDescription.xml"), f"{fmu.label}: modelDescription.xml")
+    check_version(parse_xml(fmu.read("modelDescription.xml"), f"{fmu.label}: modelDescription.xml"),
+                  fmu.label)
 
 
 def check_fmu(path: Path | str, label: str | None = None) -> None:
-    """Refuse an FMU whose archive or modelDescription.xml is unsafe (one line): the check
-    before its model description is handed to fmpy (``cruisefmu.cosim.system.read_fmu``)."""
+    """Refuse an FMU whose archive or modelDescription.xml is unsafe, or of an FMI version
+    cruisefmu does not read (``fmi_versions``; one line): the check before its model
+    description is handed to fmpy (``cruisefmu.cosim.system.read_fmu``)."""
     with SafeArchive(path, label, "FMU") as fmu:
         _check_fmu(fmu)
 

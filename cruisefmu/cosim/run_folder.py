@@ -10,8 +10,9 @@ or ``failed`` with the message, or ``interrupted``), so a stopped run says so.
 
 The folder is locked for the run (``folder_lock``: a second run into it refuses with one
 line), files in the way are found before anything runs, and the space of the final
-run.json is reserved when the run starts, so a disk that fills up during the run still
-gets a final run.json; every file-system failure is an ``OutputError`` naming the path.
+run.json is reserved before the run starts, so a disk that fills up during the run still
+gets a final run.json, and a disk too full for it fails before the run with no ``running``
+record left; every file-system failure is an ``OutputError`` naming the path.
 """
 from __future__ import annotations
 
@@ -80,28 +81,44 @@ def _text(data: dict) -> bytes:
 
 
 def write_json(path: Path, data: dict) -> None:
-    """``data`` as JSON at ``path``, replaced atomically (a reader never sees half a file)."""
+    """``data`` as JSON at ``path``, replaced atomically (a reader never sees half a file;
+    a failed write leaves the old file and no ``.part``)."""
     tmp = path.with_suffix(".json.part")
-    tmp.write_bytes(_text(data))
-    tmp.replace(path)
+    try:
+        tmp.write_bytes(_text(data))
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 class RunRecord:
-    """run.json: written at the start; the space of the final record reserved beside it
-    (``run.json.part``, filled in and renamed over run.json at the end), so it can be
-    written on a disk the run has filled."""
+    """run.json: the space of the final record reserved first (``run.json.part``, filled in
+    and renamed over run.json at the end, so it can be written on a disk the run has
+    filled), then the record of the run starting (status ``running``). A disk too full for
+    both fails in ``start``, with neither left behind: run.json is final or absent."""
 
     def __init__(self, folder: Path):
         self.path = folder / RECORD
         self.part = folder / (RECORD + ".part")
+        self.starting = folder / (RECORD + ".start")
         self.reserved = 0
 
     def start(self, data: dict) -> None:
-        write_json(self.path, data)  # through self.part, replaced atomically
+        text = _text(data)
         # the final record adds the log and start values
-        self.reserved = 2 * self.path.stat().st_size + 16384
-        with open(self.part, "wb") as f:
-            f.write(b" " * self.reserved)
+        self.reserved = 2 * len(text) + 16384
+        try:
+            with open(self.part, "wb") as f:
+                f.write(b" " * self.reserved)
+                f.flush()
+                os.fsync(f.fileno())  # the blocks allocated now, not when the disk is full
+            self.starting.write_bytes(text)
+            self.starting.replace(self.path)
+        except BaseException:
+            self.part.unlink(missing_ok=True)
+            self.starting.unlink(missing_ok=True)
+            raise
 
     def finish(self, data: dict, reduced: dict) -> None:
         """The final record into the reserved space; if it does not fit (disk full), the
@@ -189,15 +206,17 @@ def run_into(system: System, out_dir: Path | str, progress: bool = True, pool=No
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutputError(f"{option} {out_dir}: cannot write there: {os_reason(exc)}") from None
-    check_in_the_way(out_dir, (RESULTS, RECORD, RECORD + ".part", LOCK, *also), option)
+    check_in_the_way(out_dir, (RESULTS, RECORD, RECORD + ".part", RECORD + ".start", LOCK, *also),
+                     option)
     with folder_lock(out_dir, option), interrupts.section() as section:
         master = Master(system, pool, events)
         record, started = RunRecord(out_dir), utc_now()
         try:
             record.start(run_record(system, master.state, started))
         except OSError as exc:
-            raise OutputError(f"{option} {out_dir}: cannot write {record.path}: "
-                              f"{os_reason(exc)}") from None
+            raise OutputError(f"{option} {out_dir}: cannot write {exc.filename or record.path}: "
+                              f"{os_reason(exc)} (the space for run.json is reserved before "
+                              f"the run starts; nothing was run)") from None
         ports = record_ports(system)
         memory = MemoryRecorder()
         observers = [memory]

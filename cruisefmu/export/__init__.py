@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..cosim.system import build_system
-from ..errors import UserError
+from ..errors import OutputError, UserError, os_reason
 from .container import build_container
 from .documentation import index_html
 from .package import (MODEL_DESCRIPTION, content_guid, model_description, read_entries,
@@ -68,8 +68,12 @@ def export_fmu(scenario, out_path: Path | str, threads: bool = False) -> Exporte
                         f"method 'jacobi' only; {scenario.path} uses {scenario.algorithm.method!r}")
     plan = make_plan(build_system(scenario))
     with tempfile.TemporaryDirectory(prefix="cruisefmu-export-") as tmp:
-        built, messages = build_container(plan, identifier, Path(tmp), threads)
-        entries = read_entries(built)
+        try:
+            built, messages = build_container(plan, identifier, Path(tmp), threads)
+            entries = read_entries(built)
+        except OSError as exc:  # e.g. the temporary folder's disk full
+            raise OutputError(f"{out_path}: cannot build the FMU in the temporary folder: "
+                              f"cannot write {exc.filename or tmp}: {os_reason(exc)}") from None
     toolbox = toolbox_version()
     original = entries[MODEL_DESCRIPTION]
     entries["documentation/index.html"] = index_html(plan, identifier, threads, toolbox,

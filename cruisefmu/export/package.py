@@ -22,6 +22,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from ..cosim.archive import SafeArchive
+from ..errors import OutputError, os_reason
 from ..cosim.xml_input import parse_xml
 from ..version import __version__
 from .plan import ExportPlan
@@ -116,10 +117,11 @@ def content_guid(entries: dict) -> str:
 
 def write_fmu(entries: dict, out_path: Path) -> Path:
     """The entries as a zip at ``out_path`` (through a ``.part`` file): sorted, fixed
-    timestamps, the binaries executable."""
-    out_path.parent.mkdir(parents=True, exist_ok=True)
+    timestamps, the binaries executable. A file-system failure is an ``OutputError``
+    naming the file, with no ``.part`` left."""
     tmp = out_path.with_name(out_path.name + ".part")
     try:
+        out_path.parent.mkdir(parents=True, exist_ok=True)
         with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
             for name in sorted(entries):
                 info = zipfile.ZipInfo(name, ZIP_TIME)
@@ -128,6 +130,10 @@ def write_fmu(entries: dict, out_path: Path) -> Path:
                 info.external_attr = (0o100000 | mode) << 16
                 z.writestr(info, entries[name])
         tmp.replace(out_path)
+    except OSError as exc:  # a full disk: the path, not only "No space left on device"
+        tmp.unlink(missing_ok=True)
+        raise OutputError(f"{out_path}: cannot write {exc.filename or tmp}: "
+                          f"{os_reason(exc)}") from None
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise
