@@ -98,11 +98,17 @@ def read_text(path: Path, what: str) -> str:
 
 
 def read_toml(path: Path, what: str, text: str | None = None) -> dict:
-    """A TOML file as a dict; a one-line UserError naming the file otherwise."""
+    """A TOML file as a dict; a one-line UserError naming the file otherwise (arrays or
+    tables nested deeper than the parser's recursion can follow included)."""
+    text = read_text(path, what) if text is None else text
     try:
-        return tomllib.loads(read_text(path, what) if text is None else text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise UserError(f"{path}: not a {what} cruisefmu reads: its arrays or tables are "
+                        f"nested too deeply for the TOML parser (a {what} nests a few "
+                        "levels)") from None
 
 
 def block_lines(text: str, table: str) -> list[int]:

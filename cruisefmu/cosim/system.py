@@ -128,8 +128,6 @@ def read_fmu(path: Path, instance: str, where: str | None = None) -> FmuInfo:
     except Exception as exc:  # BadZipFile, KeyError, XML errors; fmpy raises bare Exception
         reason = " ".join(str(exc).split()) or type(exc).__name__
         raise UserError(f"{w}: {path} is not a readable FMU ({reason})") from None
-    if md.fmiVersion != "2.0":
-        raise UserError(f"{w}: {path} is FMI {md.fmiVersion}, expected FMI 2.0")
     if md.coSimulation is None:
         raise UserError(f"{w}: {path} does not support co-simulation")
     digest = _sha256(str(path.resolve()), stat.st_size, stat.st_mtime_ns)

@@ -8,11 +8,11 @@ criteria, the optimizer's outcome and the closed-loop poles.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ...cosim.scenario_file import read_toml
 from ...errors import UserError
 from ...provenance import REPOSITORY_ROOT
 
@@ -111,10 +111,7 @@ def read_parameters(path) -> dict:
 
 def _load(path) -> dict:
     """The TOML document of a design file, or a one-line UserError naming the file."""
-    try:
-        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise UserError(f"{path}: not a design file ({exc})") from None
+    return read_toml(Path(path), "design file")
 
 
 def compare_designs(new: dict, shipped: dict) -> dict:
