@@ -150,6 +150,45 @@ def test_sigterm_ends_the_run_interrupted_with_status_143(scenario, calibration,
     _check_interrupted(proc, out, _long_rows(calibration), "SIGTERM")
 
 
+def _handlers_in_place(pid: int) -> bool:
+    """cruisefmu's command line has taken SIGINT and SIGTERM: the process catches SIGTERM
+    (Python alone does not), which ``cruisefmu.cli.main`` installs as its first act."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            caught = next(line for line in f if line.startswith("SigCgt:")).split()[1]
+    except (OSError, StopIteration):
+        return False
+    return bool(int(caught, 16) & (1 << (signal.SIGTERM - 1)))
+
+
+IMPORT_MOMENTS = 16
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc/PID/status")
+def test_sigint_at_random_moments_of_a_commands_imports_is_one_line_and_130(scenario, tmp_path):
+    """From the moment the program's handlers are in place (a few milliseconds after
+    Python's own start-up, before any of the command's imports: numpy, fmpy, the model),
+    through the imports and into the run: exit 130, one line, no traceback, and run.json
+    final (interrupted) if the run had started."""
+    rng = random.Random(31)
+    for k in range(IMPORT_MOMENTS):
+        out = tmp_path / f"run{k}"
+        proc = _start(["run", str(scenario), "--out", str(out), "--quiet", "--no-plots",
+                       "--stop-time", LONG_STOP_S])
+        end = time.monotonic() + 60
+        while not _handlers_in_place(proc.pid):
+            assert proc.poll() is None and time.monotonic() < end, proc.communicate()
+            time.sleep(0.0005)
+        time.sleep(rng.uniform(0.0, 0.6))   # the imports take about 0.3 s on this machine
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode == 130, (proc.returncode, err)
+        assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+        assert "interrupted by SIGINT" in err, err
+        record = _record(out)
+        assert record is None or record["status"] == "interrupted", record
+
+
 # A wrapper that sends SIGINT to its own process from inside a chosen call, then runs the
 # command line in the same process. The slaves' code comes from the FMUs' bundles, loaded
 # at the first instantiation: the base class is patched right after that.

@@ -135,6 +135,29 @@ def test_a_disk_that_fills_up_during_the_run_leaves_run_json_final(tmp_path, sce
     assert proc.stdout.split()[-2:] == ["\\r", "\\n"]  # results.csv ends with a whole row
 
 
+def test_a_disk_too_full_for_run_json_fails_before_the_run_with_no_running_record(tmp_path,
+                                                                                scenario):
+    """A 16 kB tmpfs as --out (root only): the space of the final run.json does not fit, so
+    the run does not start: one line naming run.json, exit 2, and no run.json (no
+    ``running`` record), run.json.part or results.csv left."""
+    if os.geteuid() != 0 or shutil.which("unshare") is None:
+        pytest.skip("needs root and unshare to mount a small tmpfs")
+    disk = tmp_path / "disk"
+    disk.mkdir()
+    out = disk / "out"
+    script = (f"mount -t tmpfs -o size=16k tmpfs {disk} || exit 77; "
+              f"{sys.executable} -m cruisefmu run {scenario} --out {out} --quiet --no-plots "
+              f"--stop-time 10; status=$?; ls -A {out}; exit $status")
+    proc = subprocess.run(["unshare", "-m", "sh", "-c", script], capture_output=True, text=True,
+                          timeout=300)
+    if proc.returncode == 77:
+        pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.strip()}")
+    line = _one_line(proc.stderr)
+    assert proc.returncode == 2 and f"cannot write {out / 'run.json'}" in line, proc.stderr
+    assert "No space left on device" in line and "nothing was run" in line
+    assert proc.stdout.split() == [".cruisefmu.lock"]   # the folder's lock only
+
+
 def test_a_second_run_into_the_same_folder_refuses_naming_it(tmp_path, scenario, capsys):
     out = tmp_path / "out"
     holder = subprocess.Popen(

@@ -17,20 +17,31 @@ SCENARIOS = ROOT / "scenarios"
 
 @pytest.fixture(scope="module")
 def study_and_progress(fmu_dir, tmp_path_factory):
-    """The study, run once with its progress written to a log (not a terminal)."""
+    """The study, run once with its progress written to a log (not a terminal), its
+    temporary files in a folder of their own (what is left there: the last item)."""
     import contextlib
     import io
+    import tempfile
     out = tmp_path_factory.mktemp("paper")
+    temporary = tmp_path_factory.mktemp("paper_tmp")
     log = io.StringIO()
-    with contextlib.redirect_stderr(log):
-        metrics = run_study(out, fmu_dir, SCENARIOS, log=lambda *a: None,
-                            designs_dir=SCENARIOS / "designs", progress=True)
-    return out, metrics, log.getvalue()
+    before, tempfile.tempdir = tempfile.tempdir, str(temporary)
+    try:
+        with contextlib.redirect_stderr(log):
+            metrics = run_study(out, fmu_dir, SCENARIOS, log=lambda *a: None,
+                                designs_dir=SCENARIOS / "designs", progress=True)
+    finally:
+        tempfile.tempdir = before
+    return out, metrics, log.getvalue(), sorted(p.name for p in temporary.iterdir())
 
 
 @pytest.fixture(scope="module")
 def study(study_and_progress):
     return study_and_progress[:2]
+
+
+def test_the_study_leaves_nothing_in_the_temporary_folder(study_and_progress):
+    assert study_and_progress[3] == []
 
 
 def test_progress_in_a_log_is_one_line_per_ten_percent_without_carriage_returns(

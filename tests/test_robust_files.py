@@ -482,3 +482,44 @@ def test_malformed_sweeps_through_the_cli_exit_2_with_one_line(world, sweep_pool
                         capsys) == 2
 
     check()
+
+
+DEEP = 500   # arrays or inline tables nested this deep: beyond tomllib's recursion
+
+
+def _text(path: Path, text: str) -> Path:
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize("nesting", ["array", "table"])
+@pytest.mark.parametrize("kind", ["scenario", "sweep", "parameter file", "design file"])
+def test_toml_nested_500_deep_is_one_line_exit_2_in_every_kind_of_file(world, capsys, tmp_path,
+                                                                      kind, nesting):
+    value = "[" * DEEP + "]" * DEEP if nesting == "array" else "{a = " * DEEP + "1" + "}" * DEEP
+    deep = f"x = {value}\n"
+    scenario = world["dir"] / "cruise.toml"
+    if kind == "scenario":
+        path = _text(tmp_path / "deep.toml", deep + scenario.read_text())
+        argv = ["run", path, "--quiet", "--out", tmp_path / "out"]
+    elif kind == "sweep":
+        path = _text(world["sweeps"] / "deep.toml", deep + 'base = "../cruise.toml"\n')
+        argv = ["sweep", path, "--quiet", "--out", tmp_path / "out"]
+    elif kind == "parameter file":
+        path = _text(tmp_path / "deep_parameters.toml", "[parameters]\n" + deep)
+        uses = scenario.read_text().replace('fmu = "', f'parameter_file = "{path}"\nfmu = "', 1)
+        argv = ["run", _text(tmp_path / "uses.toml", uses), "--quiet", "--out", tmp_path / "out"]
+    else:  # paper reads the designs it flies before any run
+        designs = tmp_path / "designs"
+        designs.mkdir()
+        for engine in ("complex", "simple"):
+            path = _text(designs / f"autopilot_{engine}.toml", deep)
+        path = designs / "autopilot_complex.toml"
+        argv = ["paper", "--designs", designs, "--fmus", world["fmu_dir"], "--quiet",
+                "--out", tmp_path / "out"]
+    capsys.readouterr()
+    status = main([str(a) for a in argv])
+    err = capsys.readouterr().err
+    lines = [line for line in err.strip().splitlines() if "error" in line]  # paper's progress apart
+    assert status == 2 and len(lines) == 1 and "Traceback" not in err, err
+    assert str(path) in lines[0] and "nested too deeply" in lines[0], lines[0]

@@ -1,8 +1,8 @@
 """Sweeps on a secured cluster: a real `dask scheduler` and `dask worker` with mutual TLS
 (certificates made here with openssl), a sweep through `--scheduler tls://127.0.0.1:PORT`
 with the certificate options completes; without the client's certificate, or with one the
-cluster's CA did not sign, it is refused with one line, exit 2; a plain `tcp://` scheduler
-on another host is a one-line warning."""
+cluster's CA did not sign, it is refused with one line, exit 2; a plain `tcp://` or `ws://`
+(or a `wss://`) scheduler on another host is a one-line warning."""
 from __future__ import annotations
 
 import shutil
@@ -118,14 +118,19 @@ def test_a_client_the_cluster_does_not_know_is_refused_with_one_line(client, two
         len((tmp_path / "o" / "summary.csv").read_text().splitlines()) <= 1
 
 
-def test_tcp_to_another_host_warns_that_the_cluster_is_open(two_runs, tmp_path, capsys):
-    """192.0.2.1 (TEST-NET-1) answers nobody: the warning, then the connect timeout."""
-    status = main(["sweep", str(two_runs), "--scheduler", "tcp://192.0.2.1:8786",
+@pytest.mark.parametrize("protocol", ["tcp", "ws", "wss"])
+def test_a_plain_scheduler_on_another_host_warns_that_the_cluster_is_open(two_runs, tmp_path,
+                                                                          capsys, protocol):
+    """192.0.2.1 (TEST-NET-1) answers nobody: the warning, then the connect timeout. A
+    WebSocket scheduler is warned as a TCP one (wss:// is encrypted, but the certificate
+    options that let only the CA's clients in are for tls://)."""
+    address = f"{protocol}://192.0.2.1:8786"
+    status = main(["sweep", str(two_runs), "--scheduler", address,
                    "--connect-timeout", "0.5", "--quiet", "--out", str(tmp_path / "o")])
     lines = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(lines) == 2, lines
-    assert "warning" in lines[0] and "tcp://192.0.2.1:8786" in lines[0] and "network" in lines[0]
-    assert "tls://" in lines[0]
+    assert "warning" in lines[0] and address in lines[0] and "can run code" in lines[0]
+    assert "tls://" in lines[0] and "no Dask scheduler answered" in lines[1]
 
 
 @pytest.mark.parametrize("argv, expected", [

@@ -1,6 +1,8 @@
 """A real Dask cluster of processes on 127.0.0.1 for the sweep tests: `dask scheduler`
 and single-threaded `dask worker`s (``extra`` options given to both, e.g. TLS
-certificates), their output in log files under ``logs``, stopped on exit."""
+certificates), their output in log files under ``logs``, stopped on exit. ``port``: the
+scheduler's (default a free one); ``processes``: a list that gets the Popen objects,
+the scheduler first (a test that kills one)."""
 from __future__ import annotations
 
 import os
@@ -21,12 +23,13 @@ def free_port() -> int:
 
 
 @contextmanager
-def dask_processes(logs: Path, workers: int = 2, protocol: str = "tcp", extra=()):
+def dask_processes(logs: Path, workers: int = 2, protocol: str = "tcp", extra=(),
+                   port: int | None = None, processes: list | None = None):
     """Yields the scheduler's address, e.g. tcp://127.0.0.1:PORT."""
     dask = Path(sys.executable).with_name("dask")
-    port = free_port()
+    port = port or free_port()
     address = f"{protocol}://127.0.0.1:{port}"
-    files = [open(Path(logs) / f"dask{k}.log", "w") for k in range(workers + 1)]
+    files = [open(Path(logs) / f"dask{k}.log", "a") for k in range(workers + 1)]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     procs = [subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port),
                                "--protocol", protocol, "--no-dashboard", *map(str, extra)],
@@ -43,15 +46,20 @@ def dask_processes(logs: Path, workers: int = 2, protocol: str = "tcp", extra=()
                                     "1", "--no-dashboard", "--no-nanny", "--host", "127.0.0.1",
                                     *map(str, extra)], stdout=log, stderr=subprocess.STDOUT, env=env)
                   for log in files[1:]]
+        if processes is not None:
+            processes.extend(procs)
         yield address
     finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in reversed(procs):
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        # the workers first, then the scheduler: a worker told to stop while its scheduler
+        # closes can hang in Dask's shutdown until it is killed (20 s lost per test)
+        for group in (procs[1:], procs[:1]):
+            for p in group:
+                p.terminate()
+            for p in group:
+                try:
+                    p.wait(timeout=20)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait()
         for f in files:
             f.close()
