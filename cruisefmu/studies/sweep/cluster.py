@@ -129,11 +129,13 @@ def local_client(workers: int, local_directory: Path | str | None = None):
     ``local_directory``, default Dask's), all closed on exit."""
     import dask
     where = {} if local_directory is None else {"temporary-directory": str(local_directory)}
-    # silence_logs: the workers' own warnings (e.g. a task cancelled when Ctrl-C closes the
-    # cluster under a running run) would read as failures; their errors still show
+    # silence_logs: the workers' own log (a task cancelled when Ctrl-C closes the cluster
+    # under a running run, a heartbeat that meets the closing scheduler after a crash
+    # restarted its worker) would read as failures; the sweep reports every failure itself,
+    # in the rows (a task that failed on the cluster included) or in one line
     with dask.config.set(where):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
+                               dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL)
         try:
             with Client(cluster) as client:
                 client.wait_for_workers(workers)
