@@ -135,27 +135,60 @@ def test_a_disk_that_fills_up_during_the_run_leaves_run_json_final(tmp_path, sce
     assert proc.stdout.split()[-2:] == ["\\r", "\\n"]  # results.csv ends with a whole row
 
 
-def test_a_disk_too_full_for_run_json_fails_before_the_run_with_no_running_record(tmp_path,
-                                                                                scenario):
-    """A 16 kB tmpfs as --out (root only): the space of the final run.json does not fit, so
-    the run does not start: one line naming run.json, exit 2, and no run.json (no
-    ``running`` record), run.json.part or results.csv left."""
+def _on_a_16k_disk(tmp_path, command: str) -> tuple[subprocess.CompletedProcess, Path]:
+    """``command`` (a shell command line using DISK) run with a 16 kB tmpfs mounted at DISK
+    in a private mount namespace (root only; a skip where mount is not allowed); its
+    stdout ends with the files left in DISK (``find``)."""
     if os.geteuid() != 0 or shutil.which("unshare") is None:
         pytest.skip("needs root and unshare to mount a small tmpfs")
     disk = tmp_path / "disk"
     disk.mkdir()
-    out = disk / "out"
     script = (f"mount -t tmpfs -o size=16k tmpfs {disk} || exit 77; "
-              f"{sys.executable} -m cruisefmu run {scenario} --out {out} --quiet --no-plots "
-              f"--stop-time 10; status=$?; ls -A {out}; exit $status")
+              f"{command.replace('DISK', str(disk))}; status=$?; cd {disk}; "
+              "[ -f out/summary.csv ] && tail -c 2 out/summary.csv | od -An -c; "
+              "find . -type f | sort; exit $status")
     proc = subprocess.run(["unshare", "-m", "sh", "-c", script], capture_output=True, text=True,
                           timeout=300)
     if proc.returncode == 77:
         pytest.skip(f"cannot mount a tmpfs here: {proc.stderr.strip()}")
+    return proc, disk
+
+
+def test_a_disk_too_full_for_run_json_fails_before_the_run_with_no_running_record(tmp_path,
+                                                                                scenario):
+    """A 16 kB tmpfs as --out: the space of the final run.json does not fit, so the run
+    does not start: one line naming run.json, exit 2, and no run.json (no ``running``
+    record), run.json.part or results.csv left."""
+    proc, disk = _on_a_16k_disk(tmp_path, f"{sys.executable} -m cruisefmu run {scenario} "
+                                          f"--out DISK/out --quiet --no-plots --stop-time 10")
     line = _one_line(proc.stderr)
-    assert proc.returncode == 2 and f"cannot write {out / 'run.json'}" in line, proc.stderr
+    assert proc.returncode == 2 and f"cannot write {disk / 'out' / 'run.json'}" in line, line
     assert "No space left on device" in line and "nothing was run" in line
-    assert proc.stdout.split() == [".cruisefmu.lock"]   # the folder's lock only
+    assert proc.stdout.split() == ["./out/.cruisefmu.lock"]   # the folder's lock only
+
+
+@pytest.mark.parametrize("command", ["sweep", "export-fmu", "export-ssp"])
+def test_a_full_disk_names_the_file_it_could_not_write(tmp_path, scenario, command):
+    """The other writers on the 16 kB tmpfs: one line naming the file and the cause, exit
+    2, no .part file left; a sweep's summary keeps whole rows only."""
+    if command == "sweep":
+        sweep = tmp_path / "s.toml"
+        sweep.write_text(f'base = "{scenario}"\nstop_time_s = 0.2\n[[axes]]\n'
+                         'target = "trim.airspeed_mps"\ngrid = { start = 50.0, stop = 60.0, '
+                         'num = 60 }\n')
+        argv, target = f"sweep {sweep} --out DISK/out --quiet --batch 1", "DISK/out/summary.csv"
+    else:
+        suffix = {"export-fmu": "fmu", "export-ssp": "ssp"}[command]
+        argv = f"{command} {scenario} DISK/cruise.{suffix}"
+        target = f"DISK/cruise.{suffix}.part"
+    proc, disk = _on_a_16k_disk(tmp_path, f"{sys.executable} -m cruisefmu {argv} >/dev/null")
+    line = _one_line(proc.stderr)
+    assert proc.returncode == 2, proc.stderr
+    assert f"cannot write {target.replace('DISK', str(disk))}: No space left on device" in line
+    left = proc.stdout.split()
+    assert not any(name.endswith(".part") for name in left), left
+    if command == "sweep":   # rows were written, and the file ends with a whole one
+        assert "./out/summary.csv" in left and left[:2] == ["\\r", "\\n"], left
 
 
 def test_a_second_run_into_the_same_folder_refuses_naming_it(tmp_path, scenario, capsys):

@@ -166,11 +166,9 @@ def folder_lock(folder: Path, option: str = "out_dir="):
         raise OutputError(f"{option} {folder}: another run is writing into this folder"
                           f"{f' (process {holder})' if holder else ''}; wait for it or choose "
                           f"another folder (lock {path})") from None
-    try:
-        f.seek(0)
-        f.truncate()
-        f.write(str(os.getpid()))
-        f.flush()
+    try:  # unbuffered: nothing is left to flush when the file is closed on a full disk
+        os.ftruncate(f.fileno(), 0)
+        os.write(f.fileno(), str(os.getpid()).encode())
     except OSError:
         pass  # the lock is held all the same
     _held[key] = [f, 1]
@@ -180,7 +178,10 @@ def folder_lock(folder: Path, option: str = "out_dir="):
         _held[key][1] -= 1
         if _held[key][1] == 0:
             del _held[key]
-            f.close()  # releases the lock; the file stays (removing it would race a new run)
+            try:
+                f.close()  # releases the lock; the file stays (removing it would race a new run)
+            except OSError:
+                pass  # the lock goes with the descriptor all the same
 
 
 def check_in_the_way(folder: Path, names, option: str) -> None:

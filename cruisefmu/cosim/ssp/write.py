@@ -38,7 +38,7 @@ import zipfile
 from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
 
-from ...errors import UserError
+from ...errors import OutputError, UserError, os_reason
 from ...version import __version__
 from ..master import initial_values
 from ..records import Port, Scenario
@@ -233,18 +233,23 @@ def export_ssp(scenario: Scenario, out_path: Path | str) -> Path:
     resources = _resource_names(system)
     ssvs = ssv_names(system, values)
     ssd = _xml(ssd_document(system, values, resources, ssvs))
-    out_path.parent.mkdir(parents=True, exist_ok=True)
     tmp = out_path.with_name(out_path.name + ".part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-        z.writestr("SystemStructure.ssd", ssd)
-        for instance, member in ssvs.items():
-            z.writestr(member, _xml(ssv_document(system, values, instance)))
-        written = set()
-        for name, resource in resources.items():
-            if resource not in written:
-                z.write(system.fmus[name].path, resource)
-                written.add(resource)
-    tmp.replace(out_path)
+    try:
+        out_path.parent.mkdir(parents=True, exist_ok=True)
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("SystemStructure.ssd", ssd)
+            for instance, member in ssvs.items():
+                z.writestr(member, _xml(ssv_document(system, values, instance)))
+            written = set()
+            for name, resource in resources.items():
+                if resource not in written:
+                    z.write(system.fmus[name].path, resource)
+                    written.add(resource)
+        tmp.replace(out_path)
+    except OSError as exc:  # a full disk: the path, not only "No space left on device"
+        tmp.unlink(missing_ok=True)
+        where = f" ({exc.filename})" if exc.filename and str(exc.filename) != str(tmp) else ""
+        raise OutputError(f"{out_path}: cannot write {tmp}: {os_reason(exc)}{where}") from None
     return out_path
 
 

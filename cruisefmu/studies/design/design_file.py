@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from ...cosim.scenario_file import read_toml
-from ...errors import UserError
+from ...errors import OutputError, UserError, os_reason
 from ...provenance import REPOSITORY_ROOT
 
 if TYPE_CHECKING:
@@ -61,9 +61,10 @@ def design_record(d: Design) -> dict:
 
 
 def write_design(d: Design, path) -> None:
-    """The design as a parameter file for the Autopilot FMU ([parameters]) plus a report table."""
+    """The design as a parameter file for the Autopilot FMU ([parameters]) plus a report
+    table, replaced whole (through a ``.part`` file): a file-system failure is an
+    ``OutputError`` naming the file, the file before kept."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     lines = [f"# Autopilot design for the {d.engine} engine, written by `cruisefmu design`.",
              "# [parameters] are the Autopilot FMU's parameters (scenario: parameter_file = ...).",
              "", "[parameters]"]
@@ -77,7 +78,14 @@ def write_design(d: Design, path) -> None:
     lines += ["", "[design.closed_loop_poles]",
               "real = [" + ", ".join(repr(z[0]) for z in rec["closed_loop_poles"]) + "]",
               "imag = [" + ", ".join(repr(z[1]) for z in rec["closed_loop_poles"]) + "]", ""]
-    path.write_text("\n".join(lines), encoding="utf-8")
+    tmp = path.with_name(path.name + ".part")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_text("\n".join(lines), encoding="utf-8")
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise OutputError(f"{path}: cannot write {exc.filename or tmp}: {os_reason(exc)}") from None
 
 
 def read_design_record(path) -> dict:
