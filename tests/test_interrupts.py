@@ -169,19 +169,25 @@ def test_sigint_at_random_moments_of_a_commands_imports_is_one_line_and_130(scen
     """From the moment the program's handlers are in place (a few milliseconds after
     Python's own start-up, before any of the command's imports: numpy, fmpy, the model),
     through the imports and into the run: exit 130, one line, no traceback, and run.json
-    final (interrupted) if the run had started."""
+    final (interrupted) if the run had started. A signal during an import is put off to
+    its end (numpy's C initialization would turn it into an ImportError and its traceback,
+    cruisefmu.cosim.interrupts.raise_interrupted)."""
     rng = random.Random(31)
     for k in range(IMPORT_MOMENTS):
         out = tmp_path / f"run{k}"
         proc = _start(["run", str(scenario), "--out", str(out), "--quiet", "--no-plots",
-                       "--stop-time", LONG_STOP_S])
+                       "--stop-time", "3000"])   # far longer than the moments drawn
         end = time.monotonic() + 60
         while not _handlers_in_place(proc.pid):
             assert proc.poll() is None and time.monotonic() < end, proc.communicate()
             time.sleep(0.0005)
         time.sleep(rng.uniform(0.0, 0.6))   # the imports take about 0.3 s on this machine
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=120)
+        try:
+            _, err = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            raise AssertionError(f"SIGINT lost: the run went on ({proc.communicate()})") from None
         assert proc.returncode == 130, (proc.returncode, err)
         assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
         assert "interrupted by SIGINT" in err, err

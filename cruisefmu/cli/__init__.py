@@ -14,6 +14,7 @@ import gc
 import signal
 import sys
 
+from ..cosim import interrupts
 from ..cosim.interrupts import Interrupted, raise_interrupted
 from ..errors import ClusterError, UserError, os_reason
 
@@ -60,6 +61,7 @@ def main(argv=None) -> int:
     """Run one command; ``argv`` None means this process is the command (then SIGINT and
     SIGTERM stay ignored once it is done, until the process ends), else the signal
     handlers before are restored."""
+    interrupts.raised(forget=True)
     previous = _take_signals()
     try:
         return _main(argv)
@@ -128,4 +130,9 @@ def _run(args) -> int:
             raise
         print(f"cruisefmu {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    signum = interrupts.raised()
+    if signum is not None and status != 128 + signum:  # the signal was swallowed on its way
+        _ignore_signals()
+        print(f"cruisefmu {args.command}: {Interrupted(signum)}", file=sys.stderr)
+        return 128 + signum
     return status or 0

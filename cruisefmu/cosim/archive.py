@@ -211,27 +211,28 @@ def _mib(n: int) -> str:
     return f"{n / 1024 ** 2:g} MiB"
 
 
-def _check_fmu(fmu: SafeArchive) -> None:
-    from .fmi_versions import check_version
+def _check_fmu(fmu: SafeArchive):
+    """The parsed modelDescription.xml of a safe archive and safe XML."""
     from .xml_input import parse_xml
     if "modelDescription.xml" not in fmu.members:
         raise UserError(f"{fmu.label}: no modelDescription.xml in the FMU")
-    check_version(parse_xml(fmu.read("modelDescription.xml"), f"{fmu.label}: modelDescription.xml"),
-                  fmu.label)
+    return parse_xml(fmu.read("modelDescription.xml"), f"{fmu.label}: modelDescription.xml")
 
 
 def check_fmu(path: Path | str, label: str | None = None) -> None:
     """Refuse an FMU whose archive or modelDescription.xml is unsafe, or of an FMI version
     cruisefmu does not read (``fmi_versions``; one line): the check before its model
     description is handed to fmpy (``cruisefmu.cosim.system.read_fmu``)."""
+    from .fmi_versions import check_version
     with SafeArchive(path, label, "FMU") as fmu:
-        _check_fmu(fmu)
+        check_version(_check_fmu(fmu), fmu.label)
 
 
 def unpack_fmu(path: Path | str, folder: Path | str, label: str | None = None,
                leave=None) -> Path:
-    """The FMU at ``path`` unpacked into ``folder`` (new or empty), after the checks of
-    ``check_fmu``; used instead of fmpy's ``extract``, which refuses backslashes, ':' and
+    """The FMU at ``path`` unpacked into ``folder`` (new or empty), after the safety checks
+    of ``check_fmu`` (not its FMI version: every FMU a run unpacks went through
+    ``read_fmu`` first); used instead of fmpy's ``extract``, which refuses backslashes, ':' and
     absolute names but unpacks ``..`` members (renamed by ``zipfile``), duplicates and
     archives of any size. ``leave(archive)``: the members (or folders) to leave packed."""
     with SafeArchive(path, label, "FMU") as fmu:

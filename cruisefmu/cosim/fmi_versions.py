@@ -1,6 +1,7 @@
 """The FMI versions cruisefmu reads, in one place: every FMU's modelDescription.xml is
 checked here before anything else reads it (``archive.check_fmu``, on the way to fmpy's
-reader and to unpacking), so another version, or a model description without an
+reader in ``system.read_fmu``, which every FMU goes through before it is unpacked), so
+another version, or a model description without an
 attribute its version requires, is one line naming the file, not fmpy's error about a
 missing element. ``READABLE`` maps each version read to the check of what it requires; a
 version the master learns to read (FMI 3.0) is added there.

@@ -49,10 +49,44 @@ class Interrupted(KeyboardInterrupt):
         return text + (f"; {self.detail}" if self.detail else "")
 
 
+RESEND_S = 0.01   # how often a signal put off during an import is sent again
+_deferred: list = []   # the signal raise_interrupted put off, while an import runs
+
+
+def _importing(frame) -> bool:
+    """An import is under way in the frame's stack (importlib's frames are in it)."""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            return True
+        frame = frame.f_back
+    return False
+
+
 def raise_interrupted(signum, frame):
     """A signal handler raising ``Interrupted(signum)`` (the command line installs it for
-    both signals, so SIGTERM ends a command as Ctrl-C does, with exit status 143)."""
+    both signals, so SIGTERM ends a command as Ctrl-C does, with exit status 143).
+
+    Not inside an import: a C extension that imports (numpy's own initialization) turns
+    the exception into an ImportError with a traceback, and a ``try: import ... except
+    ImportError`` loses it. There the signal is put off and sent again to the main thread
+    every ``RESEND_S`` until the import has ended, and then raised."""
+    if frame is not None and _importing(frame):
+        if not _deferred:
+            _deferred.append(signum)
+            timer = threading.Timer(RESEND_S, _resend, (signum,))
+            timer.daemon = True
+            timer.start()
+        return
+    _deferred.clear()
+    _state.raised = signum
     raise Interrupted(signum)
+
+
+def _resend(signum: int) -> None:
+    """The put-off signal, again, while a handler of this module still takes it."""
+    if _deferred and signal.getsignal(signum) in (raise_interrupted, _handler):
+        _deferred.clear()
+        signal.pthread_kill(_MAIN, signum)
 
 
 class _State:
@@ -61,6 +95,8 @@ class _State:
     depth = 0           # nesting of sections
     pending = None      # signum recorded inside a section
     section = None      # the outermost open section
+    raised = None       # signum raise_interrupted raised (check() raises it again, in case
+                        # some code swallowed it: a library's ``except BaseException``)
 
 
 _state = _State()
@@ -75,11 +111,14 @@ def _handler(signum, frame):
         if _state.pending is None:
             _state.pending = signum
         return
-    _deliver(signum, None)
+    _deliver(signum, None, frame)
 
 
-def _deliver(signum: int, section) -> None:
+def _deliver(signum: int, section, frame=None) -> None:
     previous = _state.previous.get(signum, signal.SIG_DFL)
+    if previous is raise_interrupted and section is None:
+        raise_interrupted(signum, frame)   # raises, or puts it off while an import runs
+        return
     if previous in (signal.default_int_handler, raise_interrupted):
         raise Interrupted(signum, getattr(section, "result", None),
                           getattr(section, "where", None)) from None
@@ -178,7 +217,19 @@ def pending() -> int | None:
 
 def check() -> None:
     """Raise ``Interrupted`` when a signal was recorded in the current section (the
-    master calls this between steps and between initialization calls). The signal
-    stays recorded: the outermost section acts on it too. Another thread's master runs on."""
-    if _state.pending is not None and _in_main():
-        raise Interrupted(_state.pending)
+    master calls this between steps and between initialization calls), or when
+    ``raise_interrupted`` raised one that did not end the command (some code swallowed
+    it). The signal stays recorded: the outermost section acts on it too. Another
+    thread's master runs on."""
+    signum = _state.pending if _state.pending is not None else _state.raised
+    if signum is not None and _in_main():
+        raise Interrupted(signum)
+
+
+def raised(forget: bool = False) -> int | None:
+    """The signal ``raise_interrupted`` raised during this command, or None (``forget``:
+    and none from now on; the command line forgets at the start of each command)."""
+    signum = _state.raised
+    if forget:
+        _state.raised = None
+    return signum
