@@ -37,7 +37,7 @@ def velocity_step(fmu_dir, tmp_path_factory) -> Path:
     (dict(set={"airframe.mass_kg": math.nan}), "set= airframe.mass_kg=nan"),
     (dict(set={"airframe.lift_N": 1.0}), "set= airframe.lift_N: Airframe.fmu has no variable"),
     (dict(set={"airframe": 1.0}), "set= 'airframe': expected 'instance.variable'"),
-    (dict(stop_time=0.0), "stop_time= 0: expected a stop time after"),
+    (dict(stop_time=0.0), "stop_time=0: expected a stop time after"),
     (dict(record=["engine.foo"]), "record= 'engine.foo': EngineComplex.fmu has no variable 'foo'"),
     (dict(swap={"engine": "."}), "swap= engine=...: "),
     (dict(swap={"wing": "x.fmu"}), "swap= wing=...: no instance 'wing'"),
@@ -161,6 +161,47 @@ def test_times_off_the_run_are_errors_with_the_values(cruise):
             system.step()
 
 
+def test_a_system_stepped_by_hand_records_what_simulate_records(cruise):
+    """record() then result(): the samples of stepping by hand, setting the reference at
+    1 s, are those of simulate with the same change as a timed event, bit for bit."""
+    ref = "autopilot.airspeed_ref_mps"
+    with cruisefmu.open_system(cruise, stop_time=1.5) as system:
+        system.record("airframe.airspeed_mps", "engine.thrust_N")
+        system.simulate_until(1.0)
+        system.set(ref, 58.0)
+        assert system.step(0.25) == pytest.approx(1.25)
+        system.step()
+        system.step(0.24)
+    by_hand = system.result()
+    want = cruisefmu.simulate(cruise, stop_time=1.5, record=["airframe.airspeed_mps",
+                                                             "engine.thrust_N"],
+                              events=[cruisefmu.TimedEvent(1.0, lambda m: m.set(ref, 58.0))])
+    assert by_hand.status == "completed" and len(by_hand.time_s) == 151
+    assert by_hand.units == want.units
+    for name in want:
+        assert (by_hand[name] == want[name]).all(), name
+
+
+def test_stepping_by_hand_refuses_going_back_odd_steps_and_calls_after_the_with_block(cruise):
+    with cruisefmu.open_system(cruise, stop_time=1.0) as system:
+        system.simulate_until(0.5)
+        with pytest.raises(cruisefmu.UserError, match=r"simulate_until\(0.2\): behind the "
+                                                      r"current time, t=0.5 s"):
+            system.simulate_until(0.2)
+        with pytest.raises(cruisefmu.UserError, match=r"step\(0.005\): expected a whole number "
+                                                      r"of communication steps of step_s=0.01 s"):
+            system.step(0.005)
+        with pytest.raises(cruisefmu.UserError, match="Airframe.fmu has no variable 'nothing'"):
+            system.record("airframe.nothing")
+        system.record()
+        system.step(0.1)
+    assert system.result().status == "stopped" and system.result().time_s[-1] == pytest.approx(0.6)
+    for call in (lambda: system.get("airframe.airspeed_mps"), lambda: system.step(),
+                 lambda: system.simulate_until(0.8), lambda: system.set("autopilot.airspeed_ref_mps", 1.0)):
+        with pytest.raises(cruisefmu.UserError, match="the system is closed .* at t=0.6 s"):
+            call()
+
+
 # ---------------------------------------------------------------- results
 def test_read_results_gives_the_same_result_as_the_run(velocity_step, tmp_path):
     done = cruisefmu.run(velocity_step, tmp_path / "out", stop_time=2.0, figures=False)
@@ -174,6 +215,37 @@ def test_read_results_gives_the_same_result_as_the_run(velocity_step, tmp_path):
     assert (tmp_path / "v.png").stat().st_size > 0 and figure.axes[0].get_ylabel().endswith("[m/s]")
     back.to_csv(tmp_path / "again.csv")
     assert (tmp_path / "again.csv").read_text() == (tmp_path / "out" / "results.csv").read_text()
+
+
+def test_read_results_takes_the_run_folder_run_returns(velocity_step, tmp_path):
+    done = cruisefmu.run(velocity_step, tmp_path / "out", stop_time=0.5, figures=False)
+    back = cruisefmu.read_results(done.out_dir)
+    assert back.status == "completed" and back.names == done.result.names
+    assert (back["airframe.airspeed_mps"] == done.result["airframe.airspeed_mps"]).all()
+
+
+def test_results_without_their_run_json_have_an_unknown_status(velocity_step, tmp_path):
+    cruisefmu.simulate(velocity_step, stop_time=0.2).to_csv(tmp_path / "results.csv")
+    back = cruisefmu.read_results(tmp_path / "results.csv")
+    assert back.status == "unknown" and not back.ok and "no run.json" in back.message
+
+
+@pytest.mark.parametrize("make, why", [
+    (lambda p: p.mkdir(), "a folder without results.csv, expected a run folder"),
+    (lambda p: p.write_bytes(b"\xff\xfe\x00"), "not a results.csv (not UTF-8 text)"),
+    (lambda p: p.write_text("time_s [s],a [m]\n0.0,1.0\n0.1\n"), "a row without 2 values"),
+])
+def test_read_results_of_anything_else_is_one_line_naming_it(tmp_path, make, why):
+    make(tmp_path / "thing")
+    with pytest.raises(cruisefmu.UserError, match=re.escape(why)) as caught:
+        cruisefmu.read_results(tmp_path / "thing")
+    assert str(tmp_path / "thing") in str(caught.value) and "\n" not in str(caught.value)
+
+
+def test_a_signal_that_is_not_a_function_names_signals_and_what_it_expects(velocity_step):
+    with pytest.raises(cruisefmu.UserError, match=r"signals= \{'autopilot.airspeed_ref_mps': "
+                       r"58.0\}: expected a function of the time t_s .* a constant is set="):
+        cruisefmu.simulate(velocity_step, signals={"autopilot.airspeed_ref_mps": 58.0})
 
 
 def test_to_dataframe_needs_the_pandas_extra_and_says_so(velocity_step, monkeypatch):

@@ -7,7 +7,7 @@ declared units; no input connected twice; parameters (inline, from a
 parameter file or ``--set``) exist and are tunable or fixed (not constant,
 not calculated, not an input or output); start values and ``--set`` target
 parameters or unconnected inputs; references drive unconnected inputs or
-tunable parameters; the scenario's initializer accepts the system. Inputs that
+tunable parameters; the scenario's initializer and algorithm accept the system. Inputs that
 are neither connected, set nor driven are listed in ``System.unset_inputs``
 (the CLI warns, ``--strict`` refuses).
 
@@ -27,6 +27,7 @@ from pathlib import Path
 from fmpy import read_model_description
 
 from ..errors import UserError
+from .algorithms import algorithm_class
 from .archive import check_fmu
 from .records import Port, Scenario
 from .scenario_file import require_file
@@ -93,11 +94,27 @@ class FmuInfo:
         return result
 
 
+def start_value(v):
+    """A variable's start value as its type's Python value (the model description's text:
+    a float for Real, an int for Integer and Enumeration, a bool for Boolean), or None."""
+    text = v.start
+    if text is None or v.type == "String":
+        return text
+    try:
+        if v.type == "Real":
+            return float(text)
+        if v.type == "Boolean":
+            return {"true": True, "false": False, "1": True, "0": False}[str(text).strip()]
+        return int(text)
+    except (KeyError, ValueError):
+        return text   # not what FMI allows: shown as written
+
+
 def variable_rows(info: FmuInfo) -> list[dict]:
-    """An FMU's variables: name, causality, variability, type, unit, start, description,
-    value_reference, in the model description's order."""
+    """An FMU's variables: name, causality, variability, type, unit, start (a number for a
+    number), description, value_reference, in the model description's order."""
     return [{"name": name, "causality": v.causality, "variability": v.variability,
-             "type": v.type, "unit": info.unit(name) or "", "start": v.start,
+             "type": v.type, "unit": info.unit(name) or "", "start": start_value(v),
              "description": v.description or "", "value_reference": v.valueReference}
             for name, v in info.variables.items()]
 
@@ -115,21 +132,23 @@ def _sha256(path: str, size: int, mtime_ns: int) -> str:
 
 
 def read_fmu(path: Path, instance: str, where: str | None = None) -> FmuInfo:
-    """The model description of an FMU file; ``where`` names the key that gave it."""
+    """The model description of an FMU file; ``where`` names the key that gave it (""
+    for none: the messages start with the path)."""
     path = Path(path)
-    w = where or f"instance {instance!r}"
+    w = f"instance {instance!r}" if where is None else where
+    lead = f"{w}: " if w else ""
     require_file(path, w, "FMU file",
                  " (run 'cruisefmu build' first)" if path.parent.name == "fmus" else "")
     try:
         stat = path.stat()
         md = _model_description(str(path.resolve()), stat.st_size, stat.st_mtime_ns, str(path))
-    except UserError as exc:
-        raise UserError(f"{w}: {exc}") from None
+    except UserError as exc:   # it names the path
+        raise UserError(f"{lead}{exc}") from None
     except Exception as exc:  # BadZipFile, KeyError, XML errors; fmpy raises bare Exception
         reason = " ".join(str(exc).split()) or type(exc).__name__
-        raise UserError(f"{w}: {path} is not a readable FMU ({reason})") from None
+        raise UserError(f"{lead}{path} is not a readable FMU ({reason})") from None
     if md.coSimulation is None:
-        raise UserError(f"{w}: {path} does not support co-simulation")
+        raise UserError(f"{lead}{path} does not support co-simulation")
     digest = _sha256(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
     return FmuInfo(path, md, {v.name: v for v in md.modelVariables}, digest)
 
@@ -171,7 +190,9 @@ class System:
         return rows
 
 
-def _require(fmus: dict, port: Port, where: str, causalities=None):
+def require_port(fmus: dict, port: Port, where: str, causalities=None):
+    """The variable ``port`` names among ``fmus`` ({instance: FmuInfo}), of one of
+    ``causalities`` if given; a one-line UserError naming ``where`` otherwise."""
     if port.instance not in fmus:
         raise UserError(f"{where}: unknown instance {port.instance!r} "
                         f"(instances: {', '.join(fmus)})")
@@ -185,8 +206,8 @@ def _require(fmus: dict, port: Port, where: str, causalities=None):
     return v
 
 
-def _check_parameter(fmus: dict, port: Port, value: float, where: str) -> None:
-    v = _require(fmus, port, where)
+def check_parameter(fmus: dict, port: Port, value: float, where: str) -> None:
+    v = require_port(fmus, port, where)
     if v.causality != "parameter" or v.variability not in ("fixed", "tunable"):
         raise UserError(f"{where}: {port} is not a tunable or fixed parameter (causality "
                         f"{v.causality}, variability {v.variability})")
@@ -196,7 +217,7 @@ def _check_parameter(fmus: dict, port: Port, value: float, where: str) -> None:
 def _check_settable(fmus: dict, connected: dict, port: Port, where: str) -> str:
     """A start value target: a fixed/tunable parameter or an unconnected input.
     Returns the causality."""
-    v = _require(fmus, port, where)
+    v = require_port(fmus, port, where)
     if v.causality == "input":
         if port in connected:
             raise UserError(f"{where}: {port} is connected from {connected[port]}; its value "
@@ -296,6 +317,18 @@ def algebraic_loop(connections, feed: dict) -> list:
     return []
 
 
+def check_connection(fmus: dict, source: Port, target: Port, where: str) -> None:
+    """One connection: an output to an input, of one type and one unit; a one-line
+    UserError naming ``where`` otherwise."""
+    src = require_port(fmus, source, f"{where}: from", ("output",))
+    dst = require_port(fmus, target, f"{where}: to", ("input",))
+    if src.type != dst.type:
+        raise UserError(f"{where}: type mismatch, {source} is {src.type} but {target} is {dst.type}")
+    su, du = fmus[source.instance].unit(source.variable), fmus[target.instance].unit(target.variable)
+    if su is not None and du is not None and su != du:
+        raise UserError(f"{where}: unit mismatch, {source} is in {su!r} but {target} is in {du!r}")
+
+
 def build_system(scenario: Scenario) -> System:
     where = str(scenario.path)
     fmus = {}
@@ -312,17 +345,12 @@ def build_system(scenario: Scenario) -> System:
     read = {c.source for c in scenario.connections}   # the outputs a connection reads
     for i, c in enumerate(scenario.connections):
         w = f"{where}: {scenario.block('connections', i)}"
-        src = _require(fmus, c.source, f"{w}: from", ("output",))
+        require_port(fmus, c.source, f"{w}: from", ("output",))
         for target in c.targets:
-            dst = _require(fmus, target, f"{w}: to", ("input",))
+            check_connection(fmus, c.source, target, w)
             if target in connected:
                 raise UserError(f"{w}: to: input {target} is already connected from "
                                 f"{connected[target]}")
-            if src.type != dst.type:
-                raise UserError(f"{w}: type mismatch, {c.source} is {src.type} but {target} is {dst.type}")
-            su, du = fmus[c.source.instance].unit(c.source.variable), fmus[target.instance].unit(target.variable)
-            if su is not None and du is not None and su != du:
-                raise UserError(f"{w}: unit mismatch, {c.source} is in {su!r} but {target} is in {du!r}")
             connected[target] = c.source
             inputs_of[target.instance].append((target.variable, c.source))
             if any(target.variable in deps and Port(target.instance, out) in read
@@ -340,11 +368,11 @@ def build_system(scenario: Scenario) -> System:
     for name, spec in scenario.instances.items():
         if spec.parameter_file is not None:
             for param, value in spec.file_parameters.items():
-                _check_parameter(fmus, Port(name, param), value,
-                                 f"{spec.parameter_file}: parameters.{param}")
+                check_parameter(fmus, Port(name, param), value,
+                                f"{spec.parameter_file}: parameters.{param}")
         for param, value in spec.parameters.items():
-            _check_parameter(fmus, Port(name, param), value,
-                             f"{where}: instances.{name}.parameters.{param}")
+            check_parameter(fmus, Port(name, param), value,
+                            f"{where}: instances.{name}.parameters.{param}")
         parameters[name] = dict(spec.all_parameters)
     for port, value in scenario.settings.items():
         kind = _check_settable(fmus, connected, port, f"{scenario.named('set')} {port}")
@@ -376,12 +404,13 @@ def build_system(scenario: Scenario) -> System:
     driven = tuple(dict.fromkeys([*references, *(s.port for s in scenario.signals)]))
     record_key = scenario.change_names.get("record", f"{where}: record.variables")
     for port in scenario.record:
-        _require(fmus, port, f"{record_key} {str(port)!r}" if "record" in scenario.change_names
+        require_port(fmus, port, f"{record_key} {str(port)!r}" if "record" in scenario.change_names
                  else record_key)
     system = System(scenario, fmus, _order(scenario, fmus, edges), inputs_of, parameters, explicit,
                     overrides, references, connected, driven)
     if scenario.initializer is not None:
         scenario.initializer.check(system)
+    algorithm_class(scenario.algorithm.method).check(system)
     written = set(connected) | set(overrides) | set(scenario.start_values) | set(driven)
     if scenario.initializer is not None:
         written |= set(getattr(scenario.initializer, "writes", lambda s: ())(system))
@@ -400,7 +429,7 @@ def _start(variable):
 
 def _check_driven(fmus: dict, connected: dict, port: Port, where: str) -> None:
     """A reference or signal target: an unconnected input or a tunable parameter."""
-    v = _require(fmus, port, where, ("input", "parameter"))
+    v = require_port(fmus, port, where, ("input", "parameter"))
     if v.causality == "parameter" and v.variability != "tunable":
         raise UserError(f"{where}: {port} is a {v.variability} parameter; references drive "
                         f"unconnected inputs or tunable parameters")

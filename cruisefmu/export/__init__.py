@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..cosim.system import build_system
 from ..errors import OutputError, UserError, os_reason
-from .container import build_container
+from .container import CONFIG, build_container, exposed_inputs, keep_host_inputs
 from .documentation import index_html
 from .package import (MODEL_DESCRIPTION, content_guid, model_description, read_entries,
                       toolbox_version, write_fmu)
@@ -63,6 +63,12 @@ def export_fmu(scenario, out_path: Path | str, threads: bool = False) -> Exporte
     scenario or name, SimulationError if an FMU fails while the start state is computed."""
     out_path = Path(out_path)
     identifier = _identifier(out_path)
+    alg = scenario.algorithm
+    if alg.method not in ("gauss-seidel", "jacobi") or alg.options:
+        given = f" with options {alg.options}" if alg.options else ""
+        raise UserError(f"export: the FMU container steps its children by Gauss-Seidel or Jacobi "
+                        f"at a fixed step, with no options; {scenario.path} uses "
+                        f"{alg.method!r}{given}")
     if threads and scenario.algorithm.method != "jacobi":
         raise UserError(f"threads (--threads): the children step in threads of their own with "
                         f"method 'jacobi' only; {scenario.path} uses {scenario.algorithm.method!r}")
@@ -74,6 +80,7 @@ def export_fmu(scenario, out_path: Path | str, threads: bool = False) -> Exporte
         except OSError as exc:  # e.g. the temporary folder's disk full
             raise OutputError(f"{out_path}: cannot build the FMU in the temporary folder: "
                               f"cannot write {exc.filename or tmp}: {os_reason(exc)}") from None
+    entries[CONFIG] = keep_host_inputs(entries[CONFIG], exposed_inputs(plan))
     toolbox = toolbox_version()
     original = entries[MODEL_DESCRIPTION]
     entries["documentation/index.html"] = index_html(plan, identifier, threads, toolbox,
