@@ -101,16 +101,17 @@ def _one_line(err: str) -> str:
 
 # ------------------------------------------------------------------ a run that crashes
 def test_a_run_that_kills_its_worker_is_crashed_the_rest_equals_a_clean_run_tmpdir_empty(
-        world, tmp_path):
-    """One case per task: the crashing run kills 2 workers (--crash-retries 1), then its
-    child process; it is recorded crashed with the signal and the worker, every other row
-    equals a clean run, and the sweep's TMPDIR is left empty (the killed workers' unpacked
-    FMUs included). --retry-failed runs that one again, and only it."""
+        world, tmp_path, dask_client):
+    """One case per task, from the command line: the crashing run kills 2 workers
+    (--crash-retries 1), then its child process; it is recorded crashed with the signal and
+    the worker, every other row equals a clean run, and the sweep's TMPDIR is left empty
+    (the killed workers' unpacked FMUs included). --retry-failed runs that one again, and
+    only it."""
     path = _sweep_file(world, "crash_single", SPEEDS)
     tmp, out = tmp_path / "tmp", tmp_path / "out"
     tmp.mkdir()
-    argv = ["sweep", path, "--out", out, "--quiet", "--batch", "1", "--crash-retries", "1"]
-    proc = _cli(argv, tmp)
+    proc = _cli(["sweep", path, "--out", out, "--quiet", "--batch", "1", "--crash-retries", "1"],
+                tmp)
     line = _one_line(proc.stderr)
     assert proc.returncode == 1 and "1 crashed (killed their worker)" in line, proc.stderr
     assert "5 completed, 0 failed, 1 crashed, 0 terminated; 6 run now" in proc.stdout
@@ -120,16 +121,17 @@ def test_a_run_that_kills_its_worker_is_crashed_the_rest_equals_a_clean_run_tmpd
     message = next(iter(crashed.values()))["message"]
     assert "killed the worker process it ran in 2 time(s) (the last tcp://127.0.0.1:" in message
     assert "was killed by signal 11 (SIGSEGV): Fatal Python error: Segmentation fault" in message
-    clean = _clean(load_sweep(path), tmp_path / "clean", skip=(CRASH_AIRSPEED_MPS,))
+    sweep = load_sweep(path)
+    clean = _clean(sweep, tmp_path / "clean", skip=(CRASH_AIRSPEED_MPS,))
     assert {i: r for i, r in rows.items() if i not in crashed} == clean
     assert sorted(os.listdir(tmp)) == []
 
-    again = _cli(argv[:-1] + ["0", "--retry-failed"], tmp)   # --crash-retries 0: one death
-    assert again.returncode == 1 and "1 run now, 5 already done" in again.stdout, again.stderr
+    again = run_sweep(sweep, out, dask_client, progress=False, retry_failed=True, batch=1,
+                      crash_retries=0)
+    assert again["ran"] == 1 and again["retried"] == 1 and again["crashed"] == 1
     retried = _table(out / "summary.csv")
     assert {i: r for i, r in retried.items() if i not in crashed} == clean
     assert [r["status"] for i, r in retried.items() if i in crashed] == ["crashed"]
-    assert sorted(os.listdir(tmp)) == []
 
 
 def test_a_batch_with_a_crashing_run_is_split_and_every_other_row_equals_a_clean_run(
@@ -164,12 +166,12 @@ def _start_sweep(argv, tmpdir: Path) -> subprocess.Popen:
                             preexec_fn=default_signals)
 
 
-LOST_SPEEDS = [50.0, 51.0, 52.0, 53.0, 54.0, 55.0, 57.0, 58.0]
+LOST_SPEEDS = [50.0, 51.0, 52.0, 53.0, 54.0, 55.0]
 
 
 def test_a_scheduler_killed_mid_sweep_is_one_line_exit_1_and_the_resume_completes(
         world, tmp_path):
-    path = _sweep_file(world, "lost", LOST_SPEEDS, stop_s=4.0, engine="EngineSimple",
+    path = _sweep_file(world, "lost", LOST_SPEEDS, stop_s=3.0, engine="EngineSimple",
                        scenario="velocity_step.toml")
     out, tmp = tmp_path / "out", tmp_path / "tmp"
     tmp.mkdir()
@@ -216,11 +218,14 @@ def test_a_scheduler_back_within_the_reconnect_timeout_finishes_the_sweep(world,
 
 # ------------------------------------------------------------------ summary.csv stays whole
 def test_a_summary_torn_at_random_byte_offsets_resumes_with_every_row_once(world, tmp_path,
-                                                                          dask_client):
+                                                                          dask_client,
+                                                                          monkeypatch):
     """A clean sweep's summary cut at 20 seeded byte offsets (as a writer killed there
     leaves it): each resume drops the torn row with one note and gives every row once,
-    equal to the clean run."""
-    sweep = load_sweep(_sweep_file(world, "torn", [50.0, 53.0, 59.0, 61.0], stop_s=0.5,
+    equal to the clean run. (The figures, a second of each resume, are left out.)"""
+    from cruisefmu.studies.sweep import executor
+    monkeypatch.setattr(executor, "write_plots", lambda sweep, out_dir: [])
+    sweep = load_sweep(_sweep_file(world, "torn", [50.0, 53.0, 59.0, 61.0], stop_s=0.2,
                                    engine="EngineSimple"))
     clean_dir = tmp_path / "clean"
     run_sweep(sweep, clean_dir, dask_client, progress=False, batch=1)

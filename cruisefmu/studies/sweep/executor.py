@@ -186,9 +186,10 @@ def _run_cases(session, sweep, todo, summary, cols, counts, started, batch, prog
     the summary (``Rows``): two cases per worker first, one per task, timed, then batches."""
     from .cases import warm_up
     runner = session.client
-    runner.run(warm_up, sweep, on_error="return")  # every worker loads the FMUs once
-    counts["cluster_start_s"] = time.perf_counter() - started
     counts["workers"] = len(runner.scheduler_info(n_workers=-1).get("workers", {}))
+    if len(todo) > counts["workers"]:  # a worker with more than one run: it loads the FMUs once
+        runner.run(warm_up, sweep, on_error="return")
+    counts["cluster_start_s"] = time.perf_counter() - started
     bar = ProgressLine(len(todo), sweep.name, "run") if progress else None
     try:
         with Rows(summary, cols) as summary_rows:
