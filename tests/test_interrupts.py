@@ -195,6 +195,48 @@ def test_sigint_at_random_moments_of_a_commands_imports_is_one_line_and_130(scen
         assert record is None or record["status"] == "interrupted", record
 
 
+DEFERRED = r"""
+import os, signal, sys
+from cruisefmu.cosim import interrupts
+signal.signal(signal.SIGINT, interrupts.raise_interrupted)
+sys.path.insert(0, sys.argv[1])
+import time
+try:
+    import signals_itself            # its body sends SIGINT, then goes on
+    for _ in range(1000):            # the signal comes within 10 ms of the import's end
+        time.sleep(0.001)
+except KeyboardInterrupt as exc:
+    print("raised after the import:", type(exc).__name__, signals_itself_done())
+try:
+    os.kill(os.getpid(), signal.SIGINT)
+    for _ in range(10 ** 6):
+        pass
+except BaseException:                # some code swallows it
+    pass
+try:
+    interrupts.check()
+except KeyboardInterrupt as exc:
+    print("raised again by check:", type(exc).__name__)
+"""
+
+
+def test_a_signal_during_an_import_waits_for_its_end_and_a_swallowed_one_is_raised_again(
+        tmp_path):
+    """The command line's handler: a SIGINT sent from inside a module's import is raised
+    once the import is done (within 10 ms of it; the module whole in sys.modules), not
+    inside it; one that some code swallowed is raised again by the master's next check."""
+    (tmp_path / "signals_itself.py").write_text(
+        "import os, signal, sys, time\nos.kill(os.getpid(), signal.SIGINT)\n"
+        "time.sleep(0.05)\nDONE = True\n")
+    code = DEFERRED.replace("signals_itself_done()",
+                            "sys.modules['signals_itself'].DONE")
+    proc = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines() == ["raised after the import: Interrupted True",
+                                        "raised again by check: Interrupted"], proc.stdout
+
+
 # A wrapper that sends SIGINT to its own process from inside a chosen call, then runs the
 # command line in the same process. The slaves' code comes from the FMUs' bundles, loaded
 # at the first instantiation: the base class is patched right after that.

@@ -62,7 +62,7 @@ def main(argv=None) -> int:
     """Run one command; ``argv`` None means this process is the command (then SIGINT and
     SIGTERM stay ignored once it is done, until the process ends), else the signal
     handlers before are restored."""
-    interrupts.raised(forget=True)
+    interrupts.forget()
     previous = _take_signals()
     try:
         return _main(argv)
@@ -71,6 +71,7 @@ def main(argv=None) -> int:
         print(f"cruisefmu: {_interrupted(exc)}", file=sys.stderr)
         return _interrupt_status(exc)
     finally:
+        interrupts.forget()   # a caller in this process runs on without them
         if argv is None:
             _ignore_signals()
         else:

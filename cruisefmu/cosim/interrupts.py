@@ -226,10 +226,13 @@ def check() -> None:
         raise Interrupted(signum)
 
 
-def raised(forget: bool = False) -> int | None:
-    """The signal ``raise_interrupted`` raised during this command, or None (``forget``:
-    and none from now on; the command line forgets at the start of each command)."""
-    signum = _state.raised
-    if forget:
-        _state.raised = None
-    return signum
+def raised() -> int | None:
+    """The signal ``raise_interrupted`` raised since ``forget``, or None."""
+    return _state.raised
+
+
+def forget() -> None:
+    """No signal raised or put off any more (the command line, at the start and the end of
+    each command)."""
+    _state.raised = None
+    _deferred.clear()
