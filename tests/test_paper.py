@@ -17,20 +17,31 @@ SCENARIOS = ROOT / "scenarios"
 
 @pytest.fixture(scope="module")
 def study_and_progress(fmu_dir, tmp_path_factory):
-    """The study, run once with its progress written to a log (not a terminal)."""
+    """The study, run once with its progress written to a log (not a terminal), its
+    temporary files in a folder of their own (what is left there: the last item)."""
     import contextlib
     import io
+    import tempfile
     out = tmp_path_factory.mktemp("paper")
+    temporary = tmp_path_factory.mktemp("paper_tmp")
     log, stages = io.StringIO(), []
-    with contextlib.redirect_stderr(log):
-        metrics = run_study(out, fmu_dir, SCENARIOS, log=stages.append,
-                            designs_dir=SCENARIOS / "designs", progress=True)
-    return out, metrics, log.getvalue(), stages
+    before, tempfile.tempdir = tempfile.tempdir, str(temporary)
+    try:
+        with contextlib.redirect_stderr(log):
+            metrics = run_study(out, fmu_dir, SCENARIOS, log=stages.append,
+                                designs_dir=SCENARIOS / "designs", progress=True)
+    finally:
+        tempfile.tempdir = before
+    return out, metrics, log.getvalue(), stages, sorted(p.name for p in temporary.iterdir())
 
 
 @pytest.fixture(scope="module")
 def study(study_and_progress):
     return study_and_progress[:2]
+
+
+def test_the_study_leaves_nothing_in_the_temporary_folder(study_and_progress):
+    assert study_and_progress[4] == []
 
 
 def test_progress_in_a_log_is_one_line_per_ten_percent_without_carriage_returns(
@@ -212,7 +223,7 @@ def test_paper_without_redesign_says_where_the_designs_were_read_and_never_match
         study_and_progress):
     """The designs read from scenarios/designs are the shipped files themselves: comparing
     them with the shipped ones could not fail, so nothing is compared or said to match."""
-    out, metrics, _, stages = study_and_progress
+    out, metrics, _, stages, _ = study_and_progress
     report = (out / "report.md").read_text()
     for engine, d in metrics["designs"].items():
         assert d["source"] == "read" and d["file"] == f"scenarios/designs/autopilot_{engine}.toml"
