@@ -11,8 +11,9 @@ or ``failed`` with the message, or ``interrupted``), so a stopped run says so.
 
 The folder is locked for the run (``folder_lock``: a second run into it refuses with one
 line), files in the way are found before anything runs, and the space of the final
-run.json is reserved when the run starts, so a disk that fills up during the run still
-gets a final run.json; every file-system failure is an ``OutputError`` naming the path.
+run.json is reserved before the run starts, so a disk that fills up during the run still
+gets a final run.json, and a disk too full for it fails before the run with no ``running``
+record left; every file-system failure is an ``OutputError`` naming the path.
 """
 from __future__ import annotations
 
@@ -34,7 +35,7 @@ from .results import Result
 from .system import System
 
 RESULTS, RECORD, LOCK = "results.csv", "run.json", ".cruisefmu.lock"
-RUN_FILES = (RESULTS, RECORD, RECORD + ".part", LOCK)   # what a run writes into its folder
+RUN_FILES = (RESULTS, RECORD, RECORD + ".part", RECORD + ".start", LOCK)   # what a run writes
 _held: dict[str, list] = {}  # folder -> [open lock file, depth]: the locks this process holds
 
 
@@ -85,28 +86,44 @@ def _text(data: dict) -> bytes:
 
 
 def write_json(path: Path, data: dict) -> None:
-    """``data`` as JSON at ``path``, replaced atomically (a reader never sees half a file)."""
+    """``data`` as JSON at ``path``, replaced atomically (a reader never sees half a file;
+    a failed write leaves the old file and no ``.part``)."""
     tmp = path.with_suffix(".json.part")
-    tmp.write_bytes(_text(data))
-    tmp.replace(path)
+    try:
+        tmp.write_bytes(_text(data))
+        tmp.replace(path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 class RunRecord:
-    """run.json: written at the start; the space of the final record reserved beside it
-    (``run.json.part``, filled in and renamed over run.json at the end), so it can be
-    written on a disk the run has filled."""
+    """run.json: the space of the final record reserved first (``run.json.part``, filled in
+    and renamed over run.json at the end, so it can be written on a disk the run has
+    filled), then the record of the run starting (status ``running``). A disk too full for
+    both fails in ``start``, with neither left behind: run.json is final or absent."""
 
     def __init__(self, folder: Path):
         self.path = folder / RECORD
         self.part = folder / (RECORD + ".part")
+        self.starting = folder / (RECORD + ".start")
         self.reserved = 0
 
     def start(self, data: dict) -> None:
-        write_json(self.path, data)  # through self.part, replaced atomically
+        text = _text(data)
         # the final record adds the log and start values
-        self.reserved = 2 * self.path.stat().st_size + 16384
-        with open(self.part, "wb") as f:
-            f.write(b" " * self.reserved)
+        self.reserved = 2 * len(text) + 16384
+        try:
+            with open(self.part, "wb") as f:
+                f.write(b" " * self.reserved)
+                f.flush()
+                os.fsync(f.fileno())  # the blocks allocated now, not when the disk is full
+            self.starting.write_bytes(text)
+            self.starting.replace(self.path)
+        except BaseException:
+            self.part.unlink(missing_ok=True)
+            self.starting.unlink(missing_ok=True)
+            raise
 
     def finish(self, data: dict, reduced: dict) -> None:
         """The final record into the reserved space; if it does not fit (disk full), the
@@ -154,11 +171,9 @@ def folder_lock(folder: Path, option: str = "out_dir="):
         raise OutputError(f"{option} {folder}: another run is writing into this folder"
                           f"{f' (process {holder})' if holder else ''}; wait for it or choose "
                           f"another folder (lock {path})") from None
-    try:
-        f.seek(0)
-        f.truncate()
-        f.write(str(os.getpid()))
-        f.flush()
+    try:  # unbuffered: nothing is left to flush when the file is closed on a full disk
+        os.ftruncate(f.fileno(), 0)
+        os.write(f.fileno(), str(os.getpid()).encode())
     except OSError:
         pass  # the lock is held all the same
     _held[key] = [f, 1]
@@ -168,7 +183,10 @@ def folder_lock(folder: Path, option: str = "out_dir="):
         _held[key][1] -= 1
         if _held[key][1] == 0:
             del _held[key]
-            f.close()  # releases the lock; the file stays (removing it would race a new run)
+            try:
+                f.close()  # releases the lock; the file stays (removing it would race a new run)
+            except OSError:
+                pass  # the lock goes with the descriptor all the same
 
 
 def check_in_the_way(folder: Path, names, option: str) -> None:
@@ -211,8 +229,9 @@ def run_into(system: System, out_dir: Path | str, progress: bool = True, pool=No
         try:
             record.start(run_record(system, master.state, started))
         except OSError as exc:
-            raise OutputError(f"{option} {out_dir}: cannot write {record.path}: "
-                              f"{os_reason(exc)}") from None
+            raise OutputError(f"{option} {out_dir}: cannot write {exc.filename or record.path}: "
+                              f"{os_reason(exc)} (the space for run.json is reserved before "
+                              f"the run starts; nothing was run)") from None
         ports = record_ports(system)
         memory = MemoryRecorder()
         observers = [memory]
