@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 import pythonfmu
+from fmpy.validation import validate_fmu
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2DoStepStatus, fmi2LastSuccessfulTime, fmi2PendingStatus,
@@ -191,7 +192,7 @@ def test_a_python_exception_is_an_error_status_with_one_line_and_the_instance_li
     s.freeInstance()
 
 
-def test_a_wrong_guid_or_model_exchange_gives_null_with_one_message(engine):
+def test_a_wrong_guid_or_an_unknown_fmu_type_gives_null_with_one_message(engine):
     s = _slave(engine, "guid", guid="{00000000-0000-0000-0000-000000000000}")
     with pytest.raises(Exception, match="instantiate"):
         s.instantiate(callbacks=CALLBACKS)
@@ -200,11 +201,12 @@ def test_a_wrong_guid_or_model_exchange_gives_null_with_one_message(engine):
     assert "GUID {00000000-0000-0000-0000-000000000000} does not match" in message
     s.freeLibrary()
     _, md, _ = engine
-    t = _slave(engine, "me")
-    component = t.fmi2Instantiate(b"me", 0, md.guid.encode(),
+    t = _slave(engine, "kind")
+    component = t.fmi2Instantiate(b"kind", 2, md.guid.encode(),
                                   f"file://{engine[0]}/resources".encode(), byref(CALLBACKS), 0, 0)
     assert not component
-    assert "Co-Simulation only" in _messages("me")[0][2]
+    assert "fmuType 2 is neither fmi2ModelExchange (0) nor fmi2CoSimulation (1)" in \
+        _messages("kind")[0][2]
     t.freeLibrary()
 
 
@@ -421,6 +423,8 @@ def test_without_a_c_compiler_the_build_says_so_in_one_line_and_uses_pythonfmus_
     assert len(err) == 1 and "no C compiler found" in err[0] and "cruisefmu env" in err[0], err
     md = read_model_description(str(fmu))
     assert md.coSimulation.needsExecutionTool is True
+    assert md.modelExchange is None and md.numberOfEventIndicators == 0  # Co-Simulation only
+    assert validate_fmu(str(fmu)) == []
     original = Path(pythonfmu.__file__).parent / "resources/binaries/linux64/libpythonfmu-export.so"
     with zipfile.ZipFile(fmu) as z:
         assert z.read("binaries/linux64/EngineSimple.so") == original.read_bytes()

@@ -24,78 +24,43 @@
  *                                              fmi2GetBooleanStatus(fmi2Terminated)
  *   debug 0|1                 fmi2SetDebugLogging without categories
  *
+ * Model Exchange:
+ *   instantiate_me [NAME]     fmi2Instantiate, Model Exchange, logging on
+ *   settime T                 fmi2SetTime
+ *   setx V ...                fmi2SetContinuousStates of the values (nx = their number)
+ *   getx N | getdx N | nominals N | indicators N [null]
+ *                             fmi2GetContinuousStates / fmi2GetDerivatives /
+ *                             fmi2GetNominalsOfContinuousStates / fmi2GetEventIndicators of N
+ *                             values (with null: a NULL array)
+ *   eventmode | ctmode        fmi2EnterEventMode / fmi2EnterContinuousTimeMode
+ *   newdiscrete               fmi2NewDiscreteStates; values: newDiscreteStatesNeeded
+ *                             terminateSimulation nominalsOfContinuousStatesChanged
+ *                             valuesOfContinuousStatesChanged nextEventTimeDefined nextEventTime
+ *   completed                 fmi2CompletedIntegratorStep(fmi2True); values: enterEventMode
+ *                             terminateSimulation
+ *
  * Output, one line each: "log STATUS CATEGORY MESSAGE" for a logger call (during the call
  * that follows), "= CALL STATUS" after each call, then "values V ..." (%.17g, exact round
  * trip) for a getter that returned fmi2OK or fmi2Warning. Exit status 0 when the script
  * ran to its end (whatever the FMU answered), 2 for a bad script or a missing symbol.
  */
-#include <dlfcn.h>
-#include <stdarg.h>
-#include <stdio.h>
-#include <stdlib.h>
 #include <string.h>
 
-typedef void *fmi2Component;
-typedef void *fmi2ComponentEnvironment;
-typedef void *fmi2FMUstate;
-typedef const char *fmi2String;
-typedef int fmi2Boolean;
-typedef int fmi2Integer;
-typedef double fmi2Real;
-typedef char fmi2Byte;
-typedef unsigned int fmi2ValueReference;
-typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
-typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
-typedef enum { fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated } fmi2StatusKind;
-
-typedef struct {
-    void (*logger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
-    void *(*allocateMemory)(size_t, size_t);
-    void (*freeMemory)(void *);
-    void (*stepFinished)(fmi2ComponentEnvironment, fmi2Status);
-    fmi2ComponentEnvironment componentEnvironment;
-} fmi2CallbackFunctions;
+#include "fmi2_host.h"
 
 #define MAX_VARS 128
 #define SLOTS 8
 
 static void *lib;
 
-static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status status,
-                   fmi2String category, fmi2String message, ...)
-{
-    char text[4096];
-    va_list args;
-    (void)env;
-    (void)instance;
-    va_start(args, message);
-    vsnprintf(text, sizeof text, message, args); /* the message is a printf format */
-    va_end(args);
-    printf("log %d %s %s\n", (int)status, category ? category : "-", text);
-}
-
 static void *symbol(const char *name)
 {
-    void *f = dlsym(lib, name);
-    if (!f) {
-        fprintf(stderr, "conformance_host: missing %s: %s\n", name, dlerror());
-        exit(2);
-    }
-    return f;
+    return host_symbol(lib, "conformance_host", name);
 }
 
 /* a typed FMI function of the library, looked up once */
 #define FN(type, name) ((type)symbol(#name))
 
-typedef fmi2Component (*Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String,
-                                     const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
-typedef void (*FreeInstance)(fmi2Component);
-typedef fmi2Status (*SetupExperiment)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean,
-                                      fmi2Real);
-typedef fmi2Status (*Call)(fmi2Component);
-typedef fmi2Status (*DoStep)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
-typedef fmi2Status (*GetReal)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
-typedef fmi2Status (*SetReal)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[]);
 typedef fmi2Status (*GetInteger)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Integer[]);
 typedef fmi2Status (*SetInteger)(fmi2Component, const fmi2ValueReference[], size_t,
                                  const fmi2Integer[]);
@@ -159,6 +124,30 @@ static double number(char **tok, int n, int i, int line)
     return strtod(tok[i], NULL);
 }
 
+static void print_values(fmi2Status s, const fmi2Real value[], size_t k)
+{
+    if (s > fmi2Warning)
+        return;
+    printf("values");
+    for (size_t i = 0; i < k; i++)
+        printf(" %.17g", value[i]);
+    printf("\n");
+}
+
+/* getx | getdx | nominals | indicators N [null]: one array getter of Model Exchange */
+static void real_array(const char *call, RealArray f, fmi2Component c, char **tok, int n, int line,
+                       fmi2Real value[])
+{
+    size_t k = (size_t)number(tok, n, 0, line);
+    if (k > MAX_VARS)
+        bad_script(line, "too many values");
+    for (size_t i = 0; i < k; i++)
+        value[i] = -12345.0;
+    fmi2Status s = f(c, n > 1 && !strcmp(tok[1], "null") ? NULL : value, k);
+    done(call, s);
+    print_values(s, value, k);
+}
+
 int main(int argc, char **argv)
 {
     if (argc != 4) {
@@ -166,19 +155,11 @@ int main(int argc, char **argv)
         return 2;
     }
     const char *dir = argv[1], *model = argv[2], *guid = argv[3];
-    char path[4096], uri[4096];
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, model);
-    size_t n = (size_t)snprintf(uri, sizeof uri, "file://");
-    for (const char *p = dir; *p && n + 4 < sizeof uri; p++)
-        n += (size_t)(*p == ' ' ? snprintf(uri + n, 4, "%%20") : snprintf(uri + n, 2, "%c", *p));
-    snprintf(uri + n, sizeof uri - n, "/resources");
+    char uri[4096];
+    host_resource_uri(dir, uri, sizeof uri);
     setvbuf(stdout, NULL, _IOLBF, 0);
-    lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
-        fprintf(stderr, "conformance_host: dlopen failed: %s\n", dlerror());
-        return 2;
-    }
-    fmi2CallbackFunctions callbacks = {logger, calloc, free, NULL, NULL};
+    lib = host_open(dir, model, "conformance_host");
+    fmi2CallbackFunctions callbacks = {host_logger, calloc, free, NULL, NULL};
     fmi2Component c = NULL;
     fmi2FMUstate states[SLOTS] = {NULL};
     char *bytes[SLOTS] = {NULL};
@@ -241,12 +222,7 @@ int main(int argc, char **argv)
                 value[i] = -12345.0; /* what an untouched value would show */
             fmi2Status s = FN(GetReal, fmi2GetReal)(c, vr, k, value);
             done("fmi2GetReal", s);
-            if (s <= fmi2Warning) {
-                printf("values");
-                for (size_t i = 0; i < k; i++)
-                    printf(" %.17g", value[i]);
-                printf("\n");
-            }
+            print_values(s, value, k);
         } else if (!strcmp(cmd, "setint")) {
             size_t k = pairs(arg, nargs, vr, value, line);
             for (size_t i = 0; i < k; i++)
@@ -298,6 +274,50 @@ int main(int argc, char **argv)
             done("fmi2GetBooleanStatus", s);
             if (s <= fmi2Warning)
                 printf("values %d\n", (int)v);
+        } else if (!strcmp(cmd, "instantiate_me")) {
+            c = FN(Instantiate, fmi2Instantiate)(nargs ? arg[0] : "host", fmi2ModelExchange, guid,
+                                                 uri, &callbacks, 0, 1);
+            printf("= fmi2Instantiate %s\n", c ? "ok" : "null");
+        } else if (!strcmp(cmd, "settime")) {
+            done("fmi2SetTime", FN(SetTime, fmi2SetTime)(c, number(arg, nargs, 0, line)));
+        } else if (!strcmp(cmd, "setx")) {
+            if (nargs > MAX_VARS)
+                bad_script(line, "too many values");
+            for (int i = 0; i < nargs; i++)
+                value[i] = strtod(arg[i], NULL);
+            done("fmi2SetContinuousStates",
+                 FN(SetStates, fmi2SetContinuousStates)(c, value, (size_t)nargs));
+        } else if (!strcmp(cmd, "getx")) {
+            real_array("fmi2GetContinuousStates", FN(RealArray, fmi2GetContinuousStates), c, arg,
+                       nargs, line, value);
+        } else if (!strcmp(cmd, "getdx")) {
+            real_array("fmi2GetDerivatives", FN(RealArray, fmi2GetDerivatives), c, arg, nargs, line,
+                       value);
+        } else if (!strcmp(cmd, "nominals")) {
+            real_array("fmi2GetNominalsOfContinuousStates",
+                       FN(RealArray, fmi2GetNominalsOfContinuousStates), c, arg, nargs, line, value);
+        } else if (!strcmp(cmd, "indicators")) {
+            real_array("fmi2GetEventIndicators", FN(RealArray, fmi2GetEventIndicators), c, arg,
+                       nargs, line, value);
+        } else if (!strcmp(cmd, "eventmode")) {
+            done("fmi2EnterEventMode", FN(Call, fmi2EnterEventMode)(c));
+        } else if (!strcmp(cmd, "ctmode")) {
+            done("fmi2EnterContinuousTimeMode", FN(Call, fmi2EnterContinuousTimeMode)(c));
+        } else if (!strcmp(cmd, "newdiscrete")) {
+            fmi2EventInfo info = {9, 9, 9, 9, 9, -12345.0};
+            fmi2Status s = FN(NewDiscreteStates, fmi2NewDiscreteStates)(c, &info);
+            done("fmi2NewDiscreteStates", s);
+            if (s <= fmi2Warning)
+                printf("values %d %d %d %d %d %.17g\n", info.newDiscreteStatesNeeded,
+                       info.terminateSimulation, info.nominalsOfContinuousStatesChanged,
+                       info.valuesOfContinuousStatesChanged, info.nextEventTimeDefined,
+                       info.nextEventTime);
+        } else if (!strcmp(cmd, "completed")) {
+            fmi2Boolean enter = 9, terminate = 9;
+            fmi2Status s = FN(CompletedStep, fmi2CompletedIntegratorStep)(c, 1, &enter, &terminate);
+            done("fmi2CompletedIntegratorStep", s);
+            if (s <= fmi2Warning)
+                printf("values %d %d\n", enter, terminate);
         } else if (!strcmp(cmd, "debug")) {
             done("fmi2SetDebugLogging", FN(DebugLogging, fmi2SetDebugLogging)(
                 c, nargs && atoi(arg[0]), 0, NULL));
