@@ -180,6 +180,7 @@ class Compensator:
         self.x = [0.0] * len(self.b)
         self._c = self.c
         self._step = None
+        self._steps: dict = {}  # step -> (Phi, Gamma), for a master that varies its step
 
     def output(self, error: float) -> float:
         y = self.d * error
@@ -189,8 +190,14 @@ class Compensator:
 
     def advance(self, error: float, step_s: float) -> None:
         if self.x:
-            if step_s != self._step:  # the communication step rarely changes
-                self._phi, self._gamma = zoh(self.a, self.b, step_s)
+            if step_s != self._step:  # the communication step rarely changes, or
+                # takes a few sizes again and again (an adaptive step: kept, at most 64)
+                known = self._steps.get(step_s)
+                if known is None:
+                    if len(self._steps) >= 64:
+                        self._steps.clear()
+                    known = self._steps[step_s] = zoh(self.a, self.b, step_s)
+                self._phi, self._gamma = known
                 self._step = step_s
             x = self.x
             new = []

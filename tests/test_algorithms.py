@@ -82,35 +82,36 @@ def test_the_algorithm_holds_the_connected_values_the_fmus_have(velocity_step):
 # ------------------------------------------------------------------ options
 def test_options_are_checked_per_algorithm_with_one_line_naming_the_key(more_algorithms):
     cls = algorithm_class("watching")
-    assert cls.check_options({"rtol": 1e-4, "max_iterations": 3.0}, "s.toml: algorithm") == \
-        {"rtol": 1e-4, "max_iterations": 3}
-    for given, message in (({"rtol": 0.0}, r"s.toml: algorithm.rtol: expected a finite number > 0, got 0.0"),
-                           ({"rtol": "1e-4"}, "algorithm.rtol: expected a finite number"),
-                           ({"max_iterations": 2.5}, "algorithm.max_iterations: expected a whole number >= 1"),
-                           ({"extrapolation": "cubic"}, "algorithm.extrapolation: expected one of constant, linear"),
+    assert cls.check_options({"gain": 1e-4, "count": 3.0}, "s.toml: algorithm") == \
+        {"gain": 1e-4, "count": 3}
+    for given, message in (({"gain": 0.0}, r"s.toml: algorithm.gain: expected a finite number > 0, got 0.0"),
+                           ({"gain": "1e-4"}, "algorithm.gain: expected a finite number"),
+                           ({"count": 2.5}, "algorithm.count: expected a whole number >= 1"),
+                           ({"mode": "cubic"}, "algorithm.mode: expected one of constant, linear"),
                            ({"atol": 1.0}, "algorithm.atol: not an option of algorithm 'watching' "
-                                           r"\(its options: rtol, max_iterations, extrapolation\)")):
+                                           r"\(its options: gain, count, mode\)")):
         with pytest.raises(UserError, match=message):
             cls.check_options(given, "s.toml: algorithm")
-    with pytest.raises(UserError, match=r"--rtol: not an option of algorithm 'gauss-seidel' \(its options: none\)"):
-        algorithm_class("gauss-seidel").check_options({"rtol": 1e-4}, "x", {"rtol": "--rtol"})
+    with pytest.raises(UserError, match=r"--gain: not an option of algorithm 'gauss-seidel' "
+                                        r"\(its options: extrapolation, max_iterations, rtol, atol\)"):
+        algorithm_class("gauss-seidel").check_options({"gain": 1e-4}, "x", {"gain": "--gain"})
 
 
 def test_a_scenario_file_gives_the_options_of_its_algorithm(fmu_dir, tmp_path, more_algorithms):
     text = (copy_scenario("open_loop", tmp_path, fmu_dir).read_text()
-            .replace('method = "gauss-seidel"', 'method = "watching"\nrtol = 1e-5'))
+            .replace('method = "gauss-seidel"', 'method = "watching"\ngain = 1e-5'))
     sc = load_scenario(write_scenario(tmp_path, text, fmu_dir, "w.toml"))
-    assert sc.algorithm.options == {"rtol": 1e-5}
-    assert sc.algorithm.all_options == {"rtol": 1e-5, "max_iterations": 10, "extrapolation": "constant"}
-    bad = {'rtol = 1e-5': "algorithm.rtol: expected a finite number > 0, got -1",
-           'tolerance = 1': "algorithm.tolerance: unknown key (expected one of extrapolation, "
-                            "iterate_loops, max_iterations, method, order, record_stride, rtol, "}
+    assert sc.algorithm.options == {"gain": 1e-5}
+    assert sc.algorithm.all_options == {"gain": 1e-5, "count": 10, "mode": "constant"}
+    bad = {'gain = 1e-5': "algorithm.gain: expected a finite number > 0, got -1",
+           'tolerance = 1': "algorithm.tolerance: unknown key (expected one of count, gain, "
+                            "iterate_loops, method, mode, order, record_stride, "}
     for key, message in bad.items():
-        wrong = text.replace("rtol = 1e-5", key if key != "rtol = 1e-5" else "rtol = -1")
+        wrong = text.replace("gain = 1e-5", key if key != "gain = 1e-5" else "gain = -1")
         with pytest.raises(UserError, match=message.replace("(", r"\(")):
             load_scenario(write_scenario(tmp_path, wrong, fmu_dir, "bad.toml"))
     gs = text.replace('method = "watching"', 'method = "gauss-seidel"')
-    with pytest.raises(UserError, match=r"bad.toml: algorithm.rtol: only used with method = "
+    with pytest.raises(UserError, match=r"bad.toml: algorithm.gain: only used with method = "
                                         r"'watching' \(method is 'gauss-seidel'\)"):
         load_scenario(write_scenario(tmp_path, gs, fmu_dir, "bad.toml"))
 
@@ -118,14 +119,14 @@ def test_a_scenario_file_gives_the_options_of_its_algorithm(fmu_dir, tmp_path, m
 def test_another_algorithm_leaves_out_the_options_it_does_not_take_with_a_note(
         fmu_dir, tmp_path, more_algorithms):
     text = (copy_scenario("open_loop", tmp_path, fmu_dir).read_text()
-            .replace('method = "gauss-seidel"', 'method = "watching"\nrtol = 1e-5'))
+            .replace('method = "gauss-seidel"', 'method = "watching"\ngain = 1e-5'))
     sc = load_scenario(write_scenario(tmp_path, text, fmu_dir, "w.toml"))
     jacobi = sc.with_algorithm("jacobi")
     assert jacobi.algorithm.method == "jacobi" and jacobi.algorithm.options == {}
-    assert jacobi.notes == ("--algorithm jacobi: the scenario's algorithm.rtol = 1e-05 is not an "
+    assert jacobi.notes == ("--algorithm jacobi: the scenario's algorithm.gain = 1e-05 is not an "
                             "option of jacobi; left out",)
-    with pytest.raises(UserError, match=r"algorithm_options= 'rtol': expected a finite number > 0"):
-        simulate(sc, algorithm_options={"rtol": -1.0})
+    with pytest.raises(UserError, match=r"algorithm_options= 'gain': expected a finite number > 0"):
+        simulate(sc, algorithm_options={"gain": -1.0})
     with pytest.raises(UserError, match=r"^algorithm=: expected one of gauss-seidel, jacobi, .*got 'rk4'$"):
         simulate(sc, algorithm="rk4")
 
@@ -141,7 +142,7 @@ def test_the_algorithm_learns_of_inputs_the_master_changed_before_the_step(
     told = [s for s in seen if s[0] == "inputs_changed"]
     assert told == [("inputs_changed", pytest.approx(1.0), ("autopilot.airspeed_ref_mps",))]
     assert seen[0] == ("start", 0.0) and seen[-1] == ("close", 3)
-    assert result.algorithm_report == {"steps": 200, "inputs_changed": 1}
+    assert result.algorithm_report == {"steps": 200, "inputs_changed": 1}   # its own report
     plain = simulate(velocity_step, stop_time=2.0)
     for name in plain.names:   # Gauss-Seidel underneath: the same numbers
         assert np.array_equal(plain[name], result[name]), name
@@ -186,9 +187,12 @@ def test_run_algorithm_jacobi_records_it_and_its_report_in_run_json(fmu_dir, tmp
     assert status == 0, err
     folder = tmp_path / "out" / "velocity_step.jacobi"   # not over the Gauss-Seidel run's
     record = json.loads((folder / "run.json").read_text())
-    assert record["algorithm"]["method"] == "jacobi" and record["algorithm"]["options"] == {}
-    assert record["algorithm_report"] == {"steps": 150}
-    assert read_results(folder / "results.csv").algorithm_report == {"steps": 150}
+    assert record["algorithm"]["method"] == "jacobi"
+    assert record["algorithm"]["options"] == {"extrapolation": "constant", "max_iterations": 1,
+                                              "rtol": 1e-4, "atol": 1e-6}   # in effect
+    report = record["algorithm_report"]
+    assert report["steps"] == 150 and report["rejected"] == report["iterated"] == 0
+    assert read_results(folder / "results.csv").algorithm_report == report
     sc = load_scenario(scenario)
     same = simulate(replace(sc, algorithm=replace(sc.algorithm, method="jacobi")), stop_time=1.5)
     data = read_results(folder / "results.csv")
@@ -202,17 +206,18 @@ def test_an_unknown_algorithm_is_one_line_and_exit_status_2(fmu_dir, tmp_path, c
         status, _, err = cli(capsys, *command, "--algorithm", "rk4")
         assert status == 2
         assert err.strip().splitlines() == [
-            f"cruisefmu {command[0]}: error: --algorithm: expected one of gauss-seidel, jacobi, got 'rk4'"]
+            f"cruisefmu {command[0]}: error: --algorithm: expected one of gauss-seidel, jacobi, adaptive, "
+                f"got 'rk4'"]
 
 
 def test_the_master_runs_the_algorithm_the_api_names(velocity_step):
     with open_system(velocity_step, algorithm="jacobi", stop_time=0.2) as m:
         assert m.algorithm.name == "jacobi"
         m.simulate_until(0.2)
-        assert m.algorithm.report() == {"steps": 20}
-    assert m.state.algorithm_report == {"steps": 20}
+        assert m.algorithm.report()["steps"] == 20
+    assert m.state.algorithm_report["steps"] == 20
     state = Master(build_system(velocity_step.with_stop_time(0.1))).run()
-    assert state.algorithm_report == {"steps": 10}
+    assert state.algorithm_report["steps"] == 10
 
 
 def test_export_fmu_refuses_an_algorithm_its_container_cannot_step(velocity_step, tmp_path,
@@ -227,7 +232,7 @@ def test_export_fmu_refuses_an_algorithm_its_container_cannot_step(velocity_step
 def test_the_algorithm_and_its_options_go_through_an_ssp_package(velocity_step, tmp_path,
                                                                  more_algorithms):
     from cruisefmu.cosim.ssp.write import export_ssp
-    sc = velocity_step.with_algorithm("watching", {"rtol": 1e-6, "extrapolation": "linear"})
+    sc = velocity_step.with_algorithm("watching", {"gain": 1e-6, "mode": "linear"})
     path = export_ssp(sc.with_stop_time(0.1), tmp_path / "w.ssp")
     back = load_scenario(path).algorithm
-    assert back.method == "watching" and back.options == {"rtol": 1e-6, "extrapolation": "linear"}
+    assert back.method == "watching" and back.options == {"gain": 1e-6, "mode": "linear"}

@@ -64,12 +64,18 @@ def test_an_uncoupled_throttle_step_follows_the_first_order_actuator(fmu_dir):
 
 
 @pytest.mark.parametrize("method", sorted(ALGORITHMS))
-def test_both_algorithms_give_the_same_uncoupled_system(fmu_dir, method):
+def test_every_algorithm_gives_the_same_uncoupled_system(fmu_dir, method):
+    """Bit for bit at a fixed step; the adaptive step integrates the engines over steps of
+    its own (their RK4 substeps fall elsewhere): within 10 times its default tolerances
+    (rtol 1e-4, atol 1e-6)."""
     base = simulate(two_engines(fmu_dir).step("complex.throttle_norm", 0.1, value=0.9))
     other = simulate(two_engines(fmu_dir, method=method).step("complex.throttle_norm", 0.1,
                                                               value=0.9))
     for name in base.names:
-        assert np.array_equal(base[name], other[name]), name
+        if method == "adaptive":
+            assert np.allclose(other[name], base[name], rtol=1e-3, atol=1e-5), name
+        else:
+            assert np.array_equal(base[name], other[name]), name
 
 
 def test_stepping_by_hand_reads_and_writes_between_steps(fmu_dir):

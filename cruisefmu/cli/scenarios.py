@@ -10,9 +10,17 @@ from ..cosim.algorithms import ALGORITHMS
 from ..errors import UserError
 
 #: the algorithms' options as flags: flag -> (``[algorithm]`` key, type, metavar, help). A
-#: flag comes with the first algorithm that takes its key; agreed (issue 30): ``--rtol R``,
-#: ``--atol A``, ``--extrapolation constant|linear|quadratic``.
-ALGORITHM_FLAGS: dict[str, tuple] = {}
+#: flag comes with the first algorithm that takes its key; each means the same for every
+#: algorithm that takes it (docs/master.md, "Options").
+ALGORITHM_FLAGS: dict[str, tuple] = {
+    "--rtol": ("rtol", float, "R", "the algorithm's relative error tolerance (algorithm.rtol): "
+               "an error is within it when at most atol + rtol * |value|"),
+    "--atol": ("atol", float, "A", "the algorithm's absolute error tolerance (algorithm.atol), "
+               "in each connected value's unit"),
+    "--extrapolation": ("extrapolation", str, "constant|linear|quadratic",
+                        "how inputs are extrapolated over a step (algorithm.extrapolation; "
+                        "gauss-seidel, jacobi, adaptive)"),
+}
 
 #: how the API's changes are called on this command line (in error messages)
 CLI_NAMES = {"swap": "--swap", "set": "--set", "stop_time": "--stop-time", "signals": "signals",
@@ -91,7 +99,20 @@ def _checked_system(sc, args, command: str):
 
 def _status_line(sc, state) -> str:
     return (f"status: {state.status} at t = {state.time_s:g} s of {sc.algorithm.stop_time_s:g} s "
-            f"({state.steps} steps of {sc.algorithm.step_s:g} s, {state.wall_time_s:.1f} s wall)")
+            f"({state.steps} steps of {sc.algorithm.step_s:g} s, {state.wall_time_s:.1f} s wall)"
+            + _error_text(sc, state.algorithm_report))
+
+
+def _error_text(sc, report: dict) -> str:
+    """What the algorithm says of its error, for the status line ('' without a report)."""
+    if "largest_local_error" not in report:
+        return ""
+    own = (f"{report['steps']} steps of its own, {report['rejected']} rejected, "
+           if sc.algorithm.method == "adaptive" else "")
+    iterated = f"{report['iterated']} iterated, " if report.get("iterated") else ""
+    return (f"; {sc.algorithm.method}: {own}{iterated}largest local error "
+            f"{report['largest_local_error']:.2g} x (atol + rtol |y|), rtol {report['rtol']:g}, "
+            f"atol {report['atol']:g}")
 
 
 def _exit_status(state) -> int:

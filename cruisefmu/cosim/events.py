@@ -48,6 +48,11 @@ class Signal:
     def finished(self, t: float) -> bool:
         return False
 
+    def next_change(self, t: float, step_s: float) -> float:
+        """The first communication point after ``t`` at which the value may change (here:
+        the next one, ``t + step_s``; a signal that knows better says so)."""
+        return t + step_s
+
 
 @dataclass(frozen=True)
 class ReferenceSignal(Signal):
@@ -56,6 +61,15 @@ class ReferenceSignal(Signal):
 
     def value(self, t: float, initial: float) -> float | None:
         return reference_level(self.events, t, initial)
+
+    def next_change(self, t: float, step_s: float) -> float:
+        """The next event's start after ``t``, or ``t + step_s`` during a ramp."""
+        for ev in self.events:
+            if ev.time_s > t + 1e-9:
+                return ev.time_s
+            if ev.kind != "step" and t < ev.time_s + ev.duration_s - 1e-9:
+                return t + step_s
+        return math.inf
 
     def finished(self, t: float) -> bool:
         last = self.events[-1]
@@ -112,3 +126,7 @@ class SignalDriver:
                 done.append(signal)
         if done:
             self._active = [s for s in self._active if all(s is not d for d in done)]
+
+    def next_change(self, t: float, step_s: float) -> float:
+        """The first communication point after ``t`` at which a signal may write."""
+        return min((s.next_change(t, step_s) for s in self._active), default=math.inf)

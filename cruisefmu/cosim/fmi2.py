@@ -25,7 +25,14 @@ _SIGNATURES = {  # argument types after the fmi2Component
     "fmi2GetReal": (POINTER(c_uint), c_size_t, POINTER(c_double)),
     "fmi2DoStep": (c_double, c_double, c_int),
     "fmi2GetBooleanStatus": (c_int, POINTER(c_int)),
+    "fmi2GetFMUstate": (POINTER(c_void_p),),
+    "fmi2SetFMUstate": (c_void_p,),
+    "fmi2FreeFMUstate": (POINTER(c_void_p),),
+    "fmi2SetRealInputDerivatives": (POINTER(c_uint), c_size_t, POINTER(c_int), POINTER(c_double)),
 }
+OPTIONAL = ("fmi2GetBooleanStatus", "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate",
+            "fmi2SetRealInputDerivatives")
+"""Calls a binary may lack: the status query, and those its capability flags make optional."""
 
 
 def status_name(status: int) -> str:
@@ -55,10 +62,10 @@ class Calls:
             try:
                 function = dll[name]  # a new pointer object: fmpy's own stays as fmpy set it
             except AttributeError:
-                continue  # optional in practice (fmi2GetBooleanStatus)
+                continue  # an optional one (OPTIONAL)
             function.restype, function.argtypes = c_int, (c_void_p, *args)
             self._typed[name] = function
-        missing = [n for n in _SIGNATURES if n not in self._typed and n != "fmi2GetBooleanStatus"]
+        missing = [n for n in _SIGNATURES if n not in self._typed and n not in OPTIONAL]
         if missing:
             raise AttributeError(f"the binary does not export {', '.join(missing)}")
         bare = ctypes.PYFUNCTYPE(c_int)
@@ -88,6 +95,21 @@ class Calls:
 
     def get_real(self, vrs, values) -> int:
         return self._typed["fmi2GetReal"](self.component, vrs, len(vrs), values)
+
+    def get_state(self, state: c_void_p) -> int:
+        """fmi2GetFMUstate into ``state`` (a new state when its value is None, else the one
+        it holds, overwritten)."""
+        return self._typed["fmi2GetFMUstate"](self.component, ctypes.byref(state))
+
+    def set_state(self, state: c_void_p) -> int:
+        return self._typed["fmi2SetFMUstate"](self.component, state)
+
+    def free_state(self, state: c_void_p) -> int:
+        return self._typed["fmi2FreeFMUstate"](self.component, ctypes.byref(state))
+
+    def has(self, name: str) -> bool:
+        """Whether the binary exports the FMI function ``name``."""
+        return name in self._typed
 
     def terminated(self) -> bool:
         """fmi2GetBooleanStatus(fmi2Terminated); False where the FMU cannot answer."""

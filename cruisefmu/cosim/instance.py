@@ -206,6 +206,20 @@ class Instance:
         """fmi2GetBooleanStatus(fmi2Terminated): the FMU asks to end the simulation."""
         return self.calls.terminated()
 
+    # ------------------------------------------------------------------ FMU state
+    def save_state(self, state: ctypes.c_void_p) -> None:
+        """fmi2GetFMUstate into ``state`` (``c_void_p()`` the first time, then overwritten)."""
+        self.check("fmi2GetFMUstate", self.calls.get_state(state))
+
+    def restore_state(self, state: ctypes.c_void_p) -> None:
+        """fmi2SetFMUstate: the FMU back to a state ``save_state`` took."""
+        self.check("fmi2SetFMUstate", self.calls.set_state(state))
+
+    def free_state(self, state: ctypes.c_void_p) -> None:
+        """fmi2FreeFMUstate; never raises (it runs while a run is wound up)."""
+        if state.value and not self.fatal:
+            self.calls.free_state(state)
+
     # ------------------------------------------------------------------ end
     def cleanup(self) -> None:
         _LOGGERS.pop(getattr(self, "_environment", 0), None)

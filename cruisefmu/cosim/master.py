@@ -15,7 +15,15 @@ Per communication step [t, t + h] (docs/master.md):
    ``do_step(t, h)``, which moves every value between the FMUs and advances them to t + h;
 3. observers: ``stepped`` after every step, ``sample`` every ``record_stride`` steps
    with the values at t + h (a step event at t_e first shows in the sample at t_e + h),
-   read through the algorithm's ``sampler``.
+   read through the algorithm's ``sampler`` (or, for an algorithm that records at its own
+   step times, ``step_times``, at each of those).
+
+An algorithm that steps across communication points (``looks_ahead``, the adaptive step)
+is told before each step how far it may go (``lookahead``): to the next time the master
+writes an input (a reference's next event, every point of a ramp or a function signal, a
+timed event) or the end of what it was asked to run (the stop time, ``simulate_until``'s
+time, one step for ``step()``), so its FMUs are at exactly that time when the master
+writes; the samples in between are its sampler's (interpolated).
 
 The master keeps time, events, signals, observers and the run; the algorithm owns the
 coupling (its plan, its value buffers) and says what it did (``RunState.algorithm_report``).
@@ -93,6 +101,7 @@ class Master:
         self.algorithm = algorithm_class(alg.method)(system, alg.options)
         self._steps = 0
         self._written: list[Port] = []  # inputs written since the last step
+        self._until = math.inf  # the end of what the caller asked to run (lookahead)
         self._initialized = False
         self._signals = interrupts.Handler()
 
@@ -241,6 +250,7 @@ class Master:
         if self._steps >= self.scenario.algorithm.steps:
             raise UserError(f"step(): the system is at its stop time, t={self.time_s:g} s "
                             f"(stop_time_s={self.stop_time_s:g}); nothing is stepped")
+        self._until = self.time_s + self.step_s  # a caller may set inputs after it
         with interrupts.section():
             return self._step()
 
@@ -254,6 +264,8 @@ class Master:
             if self._written:
                 self.algorithm.inputs_changed(t, tuple(dict.fromkeys(self._written)))
                 self._written.clear()
+            if self.algorithm.looks_ahead:
+                self.algorithm.lookahead(self._horizon(t))
             self.algorithm.do_step(t, self.step_s)
         except FmuCallError as exc:
             exc.time_s = t
@@ -267,6 +279,16 @@ class Master:
         self.time_s = self.state.time_s = self.scenario.algorithm.start_time_s + self._steps * self.step_s
         return self.time_s
 
+    def _horizon(self, t: float) -> float:
+        """The first time after ``t`` at which the master writes an input or stops."""
+        events = self._events
+        until = min(self._until, self.stop_time_s,
+                    self._driver.next_change(t, self.step_s),
+                    events[0].time_s if events else math.inf)
+        # to the communication point (the grid's own rounding), never before the next one
+        k = max(self._steps + 1, round((until - self.scenario.algorithm.start_time_s) / self.step_s))
+        return self.scenario.algorithm.start_time_s + k * self.step_s
+
     def simulate_until(self, t_s: float) -> float:
         """Step until the time reaches ``t_s`` (to the nearest communication point); a
         time past the stop time, or not a finite number, is a UserError (nothing stepped)."""
@@ -278,20 +300,22 @@ class Master:
         if t_s > stop + 1e-9 * max(1.0, abs(stop)):
             raise UserError(f"simulate_until({t_s:g}): past the stop time, stop_time_s={stop:g} "
                             f"(the system is at t={self.time_s:g} s); give a later stop_time=")
+        self._until = t_s
         with interrupts.section():
             while self.time_s < t_s - 1e-9 * max(1.0, abs(t_s)):
                 interrupts.check()
                 self._step()
         return self.time_s
 
-    def snapshot(self, ports) -> list[float]:
-        """Values of ``ports`` now, through the algorithm's ``sampler`` (prepared on the
-        first call): connected outputs as it moved them, every other variable read."""
+    def snapshot(self, ports, time_s: float | None = None) -> list[float]:
+        """Values of ``ports`` now (or at ``time_s``, a time the algorithm has passed),
+        through the algorithm's ``sampler`` (prepared on the first call): connected outputs
+        as it moved them, every other variable read."""
         plan = getattr(self, "_record_plan", None)
         if plan is None or plan[0] is not ports:
             plan = self._record_plan = (ports, self.algorithm.sampler(ports))
         with self._calls():
-            return plan[1]()
+            return plan[1](self.time_s if time_s is None else time_s)
 
     def run(self, observers=()) -> RunState:
         """Initialize and step to the stop time; each observer's ``sample`` gets the
@@ -317,13 +341,20 @@ class Master:
                     sample(self.time_s, row)
                 stride, steps = alg.record_stride, alg.steps
                 pending = interrupts.pending
+                own = self.algorithm.step_times  # None: the grid (every stride)
+                self._until = self.stop_time_s
                 for k in range(steps):
                     if pending() is not None:
                         interrupts.check()
                     t = self._step()
                     for f in stepped:
                         f(t)
-                    if (k + 1) % stride == 0 or k + 1 == steps:
+                    if own is not None:
+                        for ts in own(t):
+                            row = self.snapshot(ports, ts)
+                            for sample in samples:
+                                sample(ts, row)
+                    elif (k + 1) % stride == 0 or k + 1 == steps:
                         row = self.snapshot(ports)
                         for sample in samples:
                             sample(t, row)

@@ -333,11 +333,13 @@ def build_system(scenario: Scenario) -> System:
                 edges.append((c.source.instance, target.instance))
 
     loop = algebraic_loop(scenario.connections, feed)
-    if loop and not scenario.algorithm.iterate_loops:
+    alg = scenario.algorithm
+    if loop and not (alg.iterate_loops or algorithm_class(alg.method).solves_loops(alg.options)):
         raise UserError(f"{where}: connections: an algebraic loop of direct feedthrough, "
                         f"{' -> '.join(map(str, loop))} (each output depends directly on the "
-                        "input before it, ModelStructure); break it, or set "
-                        "algorithm.iterate_loops = true to iterate it at initialization")
+                        "input before it, ModelStructure); break it, set algorithm."
+                        "max_iterations > 1 to iterate every step (gauss-seidel, jacobi), or "
+                        "algorithm.iterate_loops = true to iterate it at initialization only")
 
     parameters, explicit, overrides = {}, {}, {}
     for name, spec in scenario.instances.items():

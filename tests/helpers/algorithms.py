@@ -2,14 +2,16 @@
 tests, each one class: put into ``ALGORITHMS`` by a test (``monkeypatch.setitem``), as the
 package's own are named there.
 
-* ``Watching``: Gauss-Seidel that takes three options of each kind and keeps what the
-  master told it (``inputs_changed``, ``start``, ``close``) in ``SEEN``.
+* ``Watching``: Gauss-Seidel that takes three options of its own, one of each kind
+  (``gain``, ``count``, ``mode``; it uses them for nothing), and keeps what the master told it (``inputs_changed``, ``start``, ``close``) in ``SEEN``.
 * ``EndsInsideAStep``: Gauss-Seidel whose run ends, as an FMU's would, halfway through the
   step from ``end_at_s``, saying when (as a solver that finds an event inside a step does).
 * ``Refusing``: refuses every system with two instances or more, before anything loads.
+* ``RollsBackEveryStep``: the adaptive step, every step rolled back once and taken again.
 """
 from __future__ import annotations
 
+from cruisefmu.cosim.algorithms.adaptive import Adaptive
 from cruisefmu.cosim.algorithms.base import number, one_of, whole
 from cruisefmu.cosim.algorithms.gauss_seidel import GaussSeidel
 from cruisefmu.cosim.instance import Terminated
@@ -20,8 +22,8 @@ SEEN: list = []
 
 class Watching(GaussSeidel):
     name = "watching"
-    options = {"rtol": number(1e-3, above=0.0), "max_iterations": whole(10, 1),
-               "extrapolation": one_of("constant", "constant", "linear")}
+    options = {"gain": number(1e-3, above=0.0), "count": whole(10, 1),
+               "mode": one_of("constant", "constant", "linear")}
 
     def start(self, time_s):
         SEEN.append(("start", time_s))
@@ -30,7 +32,8 @@ class Watching(GaussSeidel):
         SEEN.append(("inputs_changed", time_s, tuple(map(str, ports))))
 
     def report(self):
-        return {**super().report(), "inputs_changed": sum(s[0] == "inputs_changed" for s in SEEN)}
+        return {"steps": self.steps,
+                "inputs_changed": sum(s[0] == "inputs_changed" for s in SEEN)}
 
     def close(self):
         SEEN.append(("close", len(self.plan.members)))
@@ -55,3 +58,17 @@ class Refusing(GaussSeidel):
         if len(system.fmus) > 1:
             raise UserError(f"algorithm {cls.name!r}: runs one instance, the system has "
                             f"{len(system.fmus)}")
+
+
+class RollsBackEveryStep(Adaptive):
+    """The adaptive step with every step taken twice: taken, rolled back through the FMU
+    states (fmi2SetFMUstate), and taken again (``forced`` counts them)."""
+    name = "rolls-back-every-step"
+    forced = 0
+
+    def step(self, time_s, step_s, saved=False):
+        super().step(time_s, step_s, saved)
+        for node in self.coupling.nodes:
+            node.restore()
+        RollsBackEveryStep.forced += 1
+        super().step(time_s, step_s, saved)

@@ -18,6 +18,7 @@ from ..initializers import load_plugin
 ALGORITHMS = {
     "gauss-seidel": "cruisefmu.cosim.algorithms.gauss_seidel:GaussSeidel",
     "jacobi": "cruisefmu.cosim.algorithms.jacobi:Jacobi",
+    "adaptive": "cruisefmu.cosim.algorithms.adaptive:Adaptive",
 }
 
 

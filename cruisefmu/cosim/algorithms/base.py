@@ -17,6 +17,8 @@
   a ``set``: a discontinuity a solver restarts at), then ``do_step(t, h)``, which advances
   every instance to t + h exactly, in as many steps of its own as it likes, and leaves the
   connected values at t + h.
+* ``lookahead(until_s)`` before a step, for an algorithm that ``looks_ahead``: how far
+  its FMUs may go before the master next writes an input or stops.
 * ``sampler(ports)``: what the recorder reads after a step; ``values()``: the connected
   values; ``report()``: what the algorithm did, for ``run.json`` and ``Result``;
   ``close()``: before the instances are freed.
@@ -73,9 +75,16 @@ def one_of(default: str, *choices: str) -> Option:
 class Algorithm:
     """The interface, with the parts every algorithm shares: the instantiation, the
     coupling's buffers and propagation, the sampler and the report. A subclass sets
-    ``name`` and ``options`` and writes ``do_step``; ``steps`` counts its steps."""
+    ``name`` and ``options`` and writes ``do_step``; ``steps`` counts its steps.
+
+    ``looks_ahead``: the algorithm steps across communication points; the master then
+    calls ``lookahead(until_s)`` before each ``do_step``. ``step_times``: None, or a
+    function of the master's time giving the times at which the recorder samples instead
+    of its grid (an adaptive algorithm's own step times)."""
     name: ClassVar[str] = ""
     options: ClassVar[Mapping[str, Option]] = {}
+    looks_ahead: ClassVar[bool] = False
+    step_times = None
 
     @classmethod
     def check_options(cls, given: Mapping, where: str, names: Mapping | None = None) -> dict:
@@ -103,6 +112,13 @@ class Algorithm:
     @classmethod
     def check(cls, system) -> None:
         """A UserError for a system this algorithm cannot run (nothing is loaded yet)."""
+
+    @classmethod
+    def solves_loops(cls, options: Mapping) -> bool:
+        """Whether, with ``options`` (the scenario's, checked), the algorithm solves an
+        algebraic loop of direct feedthrough in every step (the blueprint refuses a loop
+        otherwise, unless ``algorithm.iterate_loops``)."""
+        return False
 
     def __init__(self, system, options: Mapping | None = None):
         self.system = system
@@ -137,14 +153,22 @@ class Algorithm:
         """The master wrote ``ports`` (unconnected inputs, tunable parameters) at
         ``time_s``, before the step from it: their values may jump there."""
 
+    def lookahead(self, until_s: float) -> None:
+        """(``looks_ahead`` only) The master writes no input before ``until_s`` and asks
+        for nothing past it: the FMUs may be stepped up to it, the values at the master's
+        times in between come from ``sampler``."""
+
     def do_step(self, time_s: float, step_s: float) -> None:
         """Advance every instance from ``time_s`` to ``time_s + step_s`` exactly and leave
-        the connected values there. Raises ``FmuCallError`` or ``Terminated``."""
+        the connected values there (an algorithm that ``looks_ahead`` may be past it, within
+        ``lookahead``, its sampler giving the values at ``time_s + step_s``). Raises
+        ``FmuCallError`` or ``Terminated``."""
         raise NotImplementedError
 
     # ------------------------------------------------------------------ reading
-    def sampler(self, ports) -> Callable[[], list]:
-        """A function giving the values of ``ports`` at the time reached."""
+    def sampler(self, ports) -> Callable[[float], list]:
+        """A function of the master's time giving the values of ``ports`` then (the time
+        reached; the time of a sample an algorithm has passed)."""
         return self.coupling.sampler(ports)
 
     def values(self) -> dict:

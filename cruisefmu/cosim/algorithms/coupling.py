@@ -14,7 +14,7 @@ Every FMI status worse than fmi2Warning raises through the instance (``Instance.
 """
 from __future__ import annotations
 
-from ctypes import c_double
+from ctypes import c_double, c_void_p
 from dataclasses import dataclass
 
 from .. import interrupts
@@ -101,9 +101,11 @@ class Node:
     """The moves of one member: ``set_inputs`` (its connected inputs from output slots, one
     fmi2SetReal), ``do_step`` (fmi2DoStep), ``get_outputs`` (one fmi2GetReal into its
     output slots). ``no_prior_state`` is fmi2DoStep's noSetFMUStatePriorToCurrentPoint:
-    true unless an algorithm will roll the FMU back to an earlier state."""
+    true unless an algorithm will roll the FMU back to an earlier state. ``set_values``:
+    its connected inputs to values an algorithm computed; ``save``/``restore``: its FMU
+    state (fmi2GetFMUstate/fmi2SetFMUstate, one state kept and overwritten)."""
     __slots__ = ("member", "instance", "component", "inputs", "outputs", "sources",
-                 "no_prior_state", "_set", "_do_step", "_get")
+                 "no_prior_state", "_state", "_set", "_do_step", "_get")
 
     def __init__(self, member: Member, outputs, inputs):
         inst = member.instance
@@ -116,6 +118,7 @@ class Node:
                                _view(outputs, member.first_output, len(member.outputs)))
         self.sources = member.sources
         self.no_prior_state = 1
+        self._state = None
 
     def set_inputs(self, source) -> None:
         """fmi2SetReal of the connected inputs from ``source``, indexed by output slot: the
@@ -126,6 +129,31 @@ class Node:
             status = self._set(self.component, buf.vr, buf.size, buf.value)
             if status > WARNING:
                 self.instance.fail("fmi2SetReal", status)
+
+    def set_values(self, values) -> None:
+        """fmi2SetReal of the connected inputs to ``values``, in the order of its inputs."""
+        buf = self.inputs
+        if buf.n:
+            buf.value[:] = values
+            status = self._set(self.component, buf.vr, buf.size, buf.value)
+            if status > WARNING:
+                self.instance.fail("fmi2SetReal", status)
+
+    def save(self) -> None:
+        """fmi2GetFMUstate: the state to come back to."""
+        if self._state is None:
+            self._state = c_void_p()
+        self.instance.save_state(self._state)
+
+    def restore(self) -> None:
+        """fmi2SetFMUstate to the state ``save`` took."""
+        self.instance.restore_state(self._state)
+
+    def free(self) -> None:
+        """fmi2FreeFMUstate of the saved state, if any (never raises)."""
+        if self._state is not None:
+            self.instance.free_state(self._state)
+            self._state = None
 
     def do_step(self, time_s: c_double, step_s: c_double) -> None:
         status = self._do_step(self.component, time_s, step_s, self.no_prior_state)
@@ -152,16 +180,16 @@ class Coupling:
         self.nodes = tuple(Node(m, self.outputs, self.inputs) for m in plan.members)
         self.time_s, self.step_s = c_double(0.0), c_double(0.0)
 
-    def propagate(self, when: str) -> list[str]:
+    def propagate(self, when: str, passes: int | None = None) -> list[str]:
         """Read every connected output, then Gauss-Seidel passes over the call order (set
         each member's inputs, read its outputs) until no connected output changes, at most
-        one pass per member plus one. Returns the warning naming the outputs still
-        changing after that (an algebraic loop), or no warning."""
+        ``passes`` (one per member plus one by default). Returns the warning naming the
+        outputs still changing after that (an algebraic loop), or no warning."""
         nodes, outputs = self.nodes, self.outputs
         for node in nodes:
             node.get_outputs()
         before = list(outputs)
-        passes = len(nodes) + 1
+        passes = passes or len(nodes) + 1
         for _ in range(passes):
             interrupts.check()
             for node in nodes:
@@ -198,7 +226,7 @@ class Coupling:
                 where.update({Port(name, v): (buf.value, k) for k, v in enumerate(variables)})
         picks = [(self.outputs, slots[p]) if p in slots else where[p] for p in ports]
 
-        def sample() -> list[float]:
+        def sample(time_s: float | None = None) -> list[float]:  # the values now
             for inst, buf in reads:
                 inst.get_many(buf)
             return [a[i] for a, i in picks]

@@ -1,0 +1,74 @@
+"""Input extrapolation (issue 30): the polynomials over a step (their mean, which an FMU
+holding its input integrates, and their value at the end), and the order of convergence it
+gives Gauss-Seidel and Jacobi on the open-loop doublet of docs/master.md against the
+monolithic model. (Constant extrapolation gives the results of before bit for bit:
+tests/test_same_results.py.)"""
+from __future__ import annotations
+
+import pytest
+
+from cruisefmu.api import load_scenario
+from cruisefmu.cosim.algorithms.extrapolation import History, step_weights
+from cruisefmu.studies.convergence import convergence, observed_orders
+from cruisefmu.errors import UserError
+
+from helpers.scenario_files import copy_scenario
+
+
+def test_the_mean_and_end_of_a_quadratic_over_a_step_are_exact():
+    def y(t):
+        return 3.0 - 2.0 * t + 0.7 * t * t
+    times, t, h = [0.1, 0.25, 0.3], 0.3, 0.08  # unequal steps, as an adaptive run takes
+    mean, end = step_weights(times, t, h)
+    exact_mean = (3.0 * h - (t + h) ** 2 + t ** 2 + 0.7 * ((t + h) ** 3 - t ** 3) / 3.0) / h
+    assert sum(w * y(s) for w, s in zip(mean, times)) == pytest.approx(exact_mean, rel=1e-13)
+    assert sum(w * y(s) for w, s in zip(end, times)) == pytest.approx(y(t + h), rel=1e-13)
+
+
+def test_the_history_keeps_what_the_degree_needs_and_restarts_at_a_discontinuity():
+    history = History(2)
+    history.restart(0.0, [1.0])
+    for k in range(1, 6):
+        history.push(0.1 * k, [1.0 + k])
+    assert history.times == pytest.approx([0.3, 0.4, 0.5]) and history.points[-1] == [6.0]
+    w = history.weights(0.5, 0.1)
+    assert w.end == pytest.approx([7.0]) and w.mean == pytest.approx([6.5])   # a line
+    # through (0.4, 5), (0.5, 6) and a new value 8 at 0.6: Simpson's rule is exact for it
+    assert w.interpolated(0, 8.0) == pytest.approx((6.0 + 4.0 * (7.0 - 1.0 / 8.0) + 8.0) / 6.0)
+    history.restart(0.5, [-1.0])    # after a step of an input: constant until it has points
+    assert history.weights(0.5, 0.1).mean == [-1.0]
+
+
+@pytest.fixture(scope="module")
+def doublet(fmu_dir, tmp_path_factory):
+    path = copy_scenario("open_loop", tmp_path_factory.mktemp("ol"), fmu_dir)
+    return load_scenario(path).with_stop_time(4.0)
+
+
+@pytest.mark.parametrize("method", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("extrapolation, order", [("constant", 1.0), ("linear", 2.0),
+                                                  ("quadratic", 2.0)])
+def test_the_coupling_converges_at_the_order_of_its_extrapolation(doublet, method,
+                                                                 extrapolation, order):
+    """The doublet of docs/master.md (4 s, communication steps 0.04 .. 0.005 s, the
+    airframe's internal step at the reference's 0.001 s, so only the coupling differs):
+    the error of the thrust the airframe holds over a step falls as h^(p+1) for an
+    extrapolation of degree p, so the run converges at order 1 (constant) and 2 (linear).
+    The airframe holds its input constant over a step, at the mean of the polynomial: that
+    leaves an error of order 2 however good the polynomial (the input's variation inside
+    the step), so quadratic extrapolation is order 2 with a smaller error, unless the FMU
+    takes the polynomial itself (canInterpolateInputs)."""
+    sc = doublet.with_algorithm(method, {"extrapolation": extrapolation})
+    points, _ = convergence(sc, "complex")
+    orders = observed_orders(points)
+    assert all(abs(o - order) <= 0.3 for o in orders), orders
+    # at 0.005 s: 2.1e-6 (Gauss-Seidel) and 6.3e-6 (Jacobi) held, 8e-8 or less extrapolated
+    assert points[-1].error < (1e-5 if extrapolation == "constant" else 3e-7)
+
+
+def test_an_unknown_extrapolation_is_one_line_naming_the_flag(doublet):
+    from cruisefmu.cli.scenarios import CLI_NAMES
+    from cruisefmu.api import with_changes
+    with pytest.raises(UserError, match=r"^--extrapolation: expected one of constant, linear, "
+                                        r"quadratic, got 'cubic'$"):
+        with_changes(doublet, algorithm_options={"extrapolation": "cubic"}, names=CLI_NAMES)
