@@ -6,6 +6,7 @@ the command line and the API. Algorithms written for the tests are one class eac
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import replace
 
 import numpy as np
@@ -104,11 +105,12 @@ def test_a_scenario_file_gives_the_options_of_its_algorithm(fmu_dir, tmp_path, m
     assert sc.algorithm.options == {"gain": 1e-5}
     assert sc.algorithm.all_options == {"gain": 1e-5, "count": 10, "mode": "constant"}
     bad = {'gain = 1e-5': "algorithm.gain: expected a finite number > 0, got -1",
-           'tolerance = 1': "algorithm.tolerance: unknown key (expected one of count, gain, "
-                            "iterate_loops, method, mode, order, record_stride, "}
+           'tolerance = 1': "algorithm.tolerance: expected one of count, gain, iterate_loops, "
+                            "method, mode, order, record_stride, start_time_s, step_s, "
+                            "stop_time_s (unknown key)"}
     for key, message in bad.items():
         wrong = text.replace("gain = 1e-5", key if key != "gain = 1e-5" else "gain = -1")
-        with pytest.raises(UserError, match=message.replace("(", r"\(")):
+        with pytest.raises(UserError, match=re.escape(message)):
             load_scenario(write_scenario(tmp_path, wrong, fmu_dir, "bad.toml"))
     gs = text.replace('method = "watching"', 'method = "gauss-seidel"')
     with pytest.raises(UserError, match=r"bad.toml: algorithm.gain: only used with method = "
@@ -185,7 +187,7 @@ def test_run_algorithm_jacobi_records_it_and_its_report_in_run_json(fmu_dir, tmp
     status, out, err = cli(capsys, "run", scenario, "--algorithm", "jacobi", "--stop-time", 1.5,
                            "--quiet", "--no-plots")
     assert status == 0, err
-    folder = tmp_path / "out" / "velocity_step.jacobi"   # not over the Gauss-Seidel run's
+    folder = tmp_path / "out" / "velocity_step.stop-1.5s.jacobi"   # not over the Gauss-Seidel run's
     record = json.loads((folder / "run.json").read_text())
     assert record["algorithm"]["method"] == "jacobi"
     assert record["algorithm"]["options"] == {"extrapolation": "constant", "max_iterations": 1,

@@ -11,6 +11,7 @@ import hashlib
 import math
 import re
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 from typing import Mapping
 
@@ -74,8 +75,8 @@ class _Reader:
     def unknown(self, allowed) -> None:
         for name in self.table:
             if name not in allowed:
-                raise UserError(f"{self._where(name)}: unknown key (expected one of "
-                                f"{', '.join(sorted(allowed))})")
+                raise UserError(f"{self._where(name)}: expected one of "
+                                f"{', '.join(sorted(allowed))} (unknown key)")   # as a sweep file's
 
 
 def read_text(path: Path, what: str) -> str:
@@ -123,16 +124,18 @@ def load(path: Path | str, initializers: Mapping | None = None) -> Scenario:
 
 
 def require_file(path: Path, where: str, what: str, hint: str = "") -> None:
-    """A one-line UserError unless ``path`` is a readable file; ``hint`` ends the not-found message."""
+    """A one-line UserError unless ``path`` is a readable file; ``hint`` ends the not-found
+    message. ``where`` (the key that named the file) starts it, unless empty."""
+    lead = f"{where}: " if where else ""
     try:
         found, folder = path.is_file(), path.is_dir()
     except OSError as exc:  # e.g. a file name too long
-        raise UserError(f"{where}: cannot read {what} {path} ({exc.strerror})") from None
+        raise UserError(f"{lead}cannot read {what} {path} ({exc.strerror})") from None
     if folder:
         article = "an" if what.startswith(("FMU", "SSP", "a", "e", "i", "o", "u")) else "a"
-        raise UserError(f"{where}: {path} is a folder, expected {article} {what}")
+        raise UserError(f"{lead}{path} is a folder, expected {article} {what}")
     if not found:
-        raise UserError(f"{where}: {what} {path} not found" + hint)
+        raise UserError(f"{lead}{what} {path} not found" + hint)
 
 
 def load_parameter_file(path: Path, where: str) -> tuple[dict, str]:
@@ -184,6 +187,25 @@ def _initializer(init: _Reader, instances: dict, initializers: Mapping):
     cls = load_plugin(initializers[chosen])
     init.unknown(own | set(cls.keys))
     return cls.parse(init, instances)
+
+
+def with_initial(sc: Scenario, key: str, value: float, where: str = "--set") -> Scenario:
+    """The scenario with one number of its ``[initial]`` initializer changed
+    (``--set initial.KEY=VALUE``, e.g. the trim's airspeed_mps), parsed and checked by the
+    initializer as a file's value is; ``where`` names the option in messages."""
+    init = sc.initializer
+    label = f"{where} initial.{key}={value:g}"
+    if init is None or not hasattr(init, "as_toml"):
+        raise UserError(f"{label}: {sc.path} has no initializer whose keys can be set "
+                        "([initial] with e.g. trim = true)")
+    table = init.as_toml()
+    numbers = [k for k in init.keys if isinstance(table.get(k), (int, float))
+               and not isinstance(table.get(k), bool)]
+    if key not in numbers:
+        raise UserError(f"{label}: the {init.key} initializer has no number {key!r} (expected "
+                        f"one of {', '.join(numbers)})")
+    new = type(init).parse(_Reader(Path(where), {**table, key: value}, "initial"), sc.instances)
+    return replace(sc, initializer=new, initial_settings={**sc.initial_settings, key: value})
 
 
 TOP_KEYS = ("name", "description", "algorithm", "instances", "connections", "initial",
