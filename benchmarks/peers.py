@@ -40,7 +40,6 @@ sys.path.insert(0, str(Path(__file__).parent))
 from bench_env import fmus_missing, load_average, machine  # noqa: E402
 
 SCENARIO = ROOT / "scenarios" / "velocity_step.toml"
-NS_PER_S = 1_000_000_000
 
 
 def scenario():
@@ -61,64 +60,20 @@ def cruisefmu_run(sc) -> tuple[float, int, float]:
 
 # ------------------------------------------------------------------ OSP libcosim
 class Libcosim:
-    """The scenario as a libcosim execution, built afresh for every run."""
+    """The scenario as a libcosim execution (libcosim_run.py), built afresh for every run."""
 
     def __init__(self, sc):
-        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-        from cruisefmu.cosim.master import initial_values, record_ports
-        from cruisefmu.cosim.ssp.write import parameter_values
-        from cruisefmu.cosim.system import build_system
-        log_output_level(CosimLogLevel.ERROR)
-        self.sc = sc
-        self.system = build_system(sc)
-        start, _ = initial_values(self.system)
-        self.values = parameter_values(self.system, start)
-        self.ports = record_ports(self.system)
-        (self.reference, (event,)), = self.system.references.items()  # one step: an override
-        assert event.kind == "step", event
-        self.reference_time_s = event.time_s
-        self.reference_value = event.target(self.values[self.reference])
-
-    def vr(self, port) -> int:
-        return self.system.fmus[port.instance].variables[port.variable].valueReference
+        from libcosim_run import LibcosimRun
+        self.execution = LibcosimRun(sc)
+        assert len(self.execution.events) == 1   # the velocity step's reference
 
     def run(self) -> tuple[float, int, float]:
-        from libcosimpy.CosimEnums import CosimVariableType
-        from libcosimpy.CosimExecution import CosimExecution
-        from libcosimpy.CosimManipulator import CosimManipulator
-        from libcosimpy.CosimObserver import CosimObserver
-        from libcosimpy.CosimSlave import CosimLocalSlave
-        sc, system, alg = self.sc, self.system, self.sc.algorithm
-        steps = alg.steps
-        t = time.perf_counter()
-        ex = CosimExecution.from_step_size(int(round(alg.step_s * NS_PER_S)))
-        index, slaves = {}, []
-        for name in system.order:
-            slaves.append(CosimLocalSlave(str(system.fmus[name].path), name))
-            index[name] = ex.add_local_slave(slaves[-1])
-        for port, value in self.values.items():
-            ex.real_initial_value(index[port.instance], self.vr(port), float(value))
-        for c in sc.connections:
-            for target in c.targets:
-                ex.connect_real_variables(index[c.source.instance], self.vr(c.source),
-                                          index[target.instance], self.vr(target))
-        observer = CosimObserver.create_time_series(buffer_size=steps + 10)
-        ex.add_observer(observer)
-        for port in self.ports:
-            observer.start_time_series(index[port.instance], self.vr(port), CosimVariableType.REAL)
-        override = CosimManipulator.create_override()
-        ex.add_manipulator(override)
-        assert ex.simulate_until(int(round(self.reference_time_s * NS_PER_S)))
-        override.slave_real_values(index[self.reference.instance], [self.vr(self.reference)],
-                                   [self.reference_value])
-        assert ex.simulate_until(int(round(alg.stop_time_s * NS_PER_S)))
-        series = [observer.time_series_real_samples(index[p.instance], self.vr(p), 1, steps + 10)[2]
-                  for p in self.ports]
-        elapsed = time.perf_counter() - t
-        assert all(len(s) == steps for s in series), [len(s) for s in series]
-        speed = series[self.ports.index(next(p for p in self.ports if p.variable == "airspeed_mps"))]
-        del ex, slaves, observer, override
-        return elapsed, len(series), float(speed[-1])
+        samples = self.execution.run()
+        series = samples.values
+        steps = self.execution.sc.algorithm.steps
+        assert all(len(s) == steps for s in series.values()), [len(s) for s in series.values()]
+        speed = next(v for p, v in series.items() if p.variable == "airspeed_mps")
+        return samples.wall_time_s, len(series), float(speed[-1])
 
 
 def libcosim_threads() -> str:

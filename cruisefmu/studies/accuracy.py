@@ -29,6 +29,7 @@ from ..cosim.system import build_system
 from ..flight.monolithic import closed_loop
 from ..flight.plant import Aircraft
 from ..flight.trim import trim
+from .convergence import e3
 
 SIGNALS = {"airframe.airspeed_mps": ("airspeed_mps", "V", "m/s", 1.0),
            "airframe.flight_path_rad": ("flight_path_rad", "γ", "deg", math.degrees(1.0)),
@@ -107,3 +108,17 @@ def run(scenario, method: str, options=None, step_s: float | None = None,
         raise RuntimeError(f"{sc.name} with {method} {options or ''}: {state.status}: "
                            f"{state.message}")
     return Result.of_run(system, state, recorder), wall
+
+
+def table_row(method: str, parameter: str, steps, errors: dict, wall_s: float | None) -> str:
+    """One row of the accuracy-against-cost table (docs/benchmarks.md): the method, its
+    step or tolerance, its steps, the error of each of SIGNALS and the wall time."""
+    cells = [method, parameter, str(steps), *(e3(errors[p]) for p in SIGNALS)]
+    cells.append("" if wall_s is None else f"{wall_s:.2f}")
+    return "| " + " | ".join(cells) + " |"
+
+
+def table_head() -> list:
+    heads = [f"{label} ({unit})" if unit else label for _, label, unit, _ in SIGNALS.values()]
+    return ["| method | step or tolerance | steps | " + " | ".join(heads) + " | wall (s) |",
+            "|---" * (len(heads) + 4) + "|"]

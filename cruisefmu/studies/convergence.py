@@ -140,8 +140,8 @@ def closed_loop(scenario, steps=(0.04, 0.02, 0.01, 0.005, 0.0025), reference_ste
     return points, reference
 
 
-def _e(value: float) -> str:
-    """Three significant digits, as the tables of docs/master.md write them (4.98e-2)."""
+def e3(value: float) -> str:
+    """Three significant digits, as the tables of the docs write them (4.98e-2)."""
     return f"{value:.2e}".replace("e-0", "e-").replace("e+00", "")
 
 
@@ -154,7 +154,7 @@ def closed_loop_markdown(points, reference_step_s: float, duration_s: float, wal
     lines = ["| h (s) | " + " | ".join(heads) + (" | wall (s) |" if walls else " |"),
              "|---" * (len(heads) + 1 + bool(walls)) + "|"]
     for p in points:
-        cells = [f"{p.step_s:g}", *(_e(p.errors[n]) for n in CLOSED_LOOP)]
+        cells = [f"{p.step_s:g}", *(e3(p.errors[n]) for n in CLOSED_LOOP)]
         if walls:
             cells.append(f"{walls[p.step_s]:.2f}")
         lines.append("| " + " | ".join(cells) + " |")

@@ -29,6 +29,7 @@ fmi2GetFMUstate/fmi2SetFMUstate when its error is too large.
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 
 from ...errors import UserError
 from ..fmi2 import DISCARD, Buffers
@@ -252,13 +253,20 @@ class Dense:
         self.rows.append(self.pending if self.pending is not None else self.read())
         self.pending = None
 
-    def _polynomial(self, first, last: int, time_s: float, columns) -> dict:
-        """Column -> the polynomial through its points first[c] .. last at ``time_s``."""
-        values = {}
-        for start in set(first[c] for c in columns):
+    def _polynomial(self, low: int, last: int, time_s: float, columns) -> dict | list:
+        """The polynomials through the points max(low, since[c]) .. last of each column at
+        ``time_s``: a row when no column restarted after ``low``, else {column: value}."""
+        def through(start: int) -> list:
             times = self.times[start:last + 1]
-            row = combine(lagrange(times, time_s) if len(times) > 1 else [1.0],
-                          self.rows[start:last + 1])
+            return combine(lagrange(times, time_s) if len(times) > 1 else [1.0],
+                           self.rows[start:last + 1])
+        since = self.since
+        if max(since) <= low:   # the usual case: one polynomial for the whole row
+            return through(low)
+        first = {c: max(low, since[c]) for c in columns}
+        values = {}
+        for start in set(first.values()):
+            row = through(start)
             values.update({c: row[c] for c in columns if first[c] == start})
         return values
 
@@ -271,9 +279,9 @@ class Dense:
             return 0.0
         self.pending = row = self.read()
         last = len(self.times) - 1
-        first = {c: max(self.since[c], last - order) for c in self.extra}
-        counted = [c for c in self.extra if first[c] < last or not order]
-        predicted = self._polynomial(first, last, time_s, counted)
+        low = max(0, last - order)
+        counted = [c for c in self.extra if max(low, self.since[c]) < last or not order]
+        predicted = self._polynomial(low, last, time_s, counted)
         return max((abs(predicted[c] - row[c]) / (atol + rtol * abs(row[c])) for c in counted),
                    default=0.0)
 
@@ -283,7 +291,8 @@ class Dense:
         start and after the column's last discontinuity)."""
         times = self.times
         close = 1e-12 * max(1.0, abs(time_s))
-        j = next((k for k, t in enumerate(times) if t >= time_s - close), len(times) - 1)
+        j = bisect_left(times, time_s - close)
+        j = min(j, len(times) - 1)
         if j > 3:   # a later sample needs no earlier point
             drop = j - 3
             del times[:drop], self.rows[:drop]
@@ -292,6 +301,5 @@ class Dense:
         if abs(times[j] - time_s) <= close:
             return list(self.rows[j])
         columns = range(len(self.since))
-        first = {c: max(self.since[c], j - 3) for c in columns}
-        values = self._polynomial(first, j, time_s, columns)
-        return [values[c] for c in columns]
+        values = self._polynomial(max(0, j - 3), j, time_s, columns)
+        return values if isinstance(values, list) else [values[c] for c in columns]
