@@ -145,3 +145,20 @@ def test_fmus_that_cannot_roll_back_are_refused_naming_them(velocity_step, fmu_d
     with pytest.raises(UserError, match=r"algorithm.step_min_s = 0.5 is above "
                                         r"algorithm.step_max_s = 0.1"):
         build_system(velocity_step.with_algorithm("adaptive", {"step_min_s": 0.5, "step_max_s": 0.1}))
+
+
+def test_the_signals_say_when_they_next_write_which_bounds_the_steps():
+    """A step reference: its time; a ramp: every communication point while it lasts; a
+    function of time: every point; after the last event: never."""
+    from cruisefmu.cosim.events import FunctionSignal, ReferenceSignal, SignalDriver
+    from cruisefmu.cosim.records import Port, Reference
+    port = Port("autopilot", "airspeed_ref_mps")
+    refs = ReferenceSignal(port, (Reference(port, "step", 1.0, value=58.0),
+                                  Reference(port, "ramp", 2.0, 0.5, value=60.0)))
+    assert refs.next_change(0.0, 0.01) == 1.0 and refs.next_change(1.0, 0.01) == 2.0
+    assert refs.next_change(2.2, 0.01) == pytest.approx(2.21)
+    assert refs.next_change(2.5, 0.01) == float("inf")
+    wave = FunctionSignal(Port("airframe", "elevator_cmd_rad"), lambda t: 0.01 * t)
+    assert wave.next_change(3.0, 0.01) == pytest.approx(3.01)
+    driver = SignalDriver([refs], {port: 54.0}, lambda p, v: None)
+    assert driver.next_change(0.5, 0.01) == 1.0

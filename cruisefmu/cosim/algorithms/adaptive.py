@@ -111,7 +111,8 @@ class Adaptive(Sweeping):
         """One accepted step from the FMUs' time toward ``limit``."""
         t = self.fmu_time
         if self.ends_by is not None:  # an FMU ended the run before this: halve the way there
-            limit = min(limit, t + 0.5 * (self.ends_by - t))
+            end = self.ends_by
+            limit = min(limit, max(t + 0.5 * (end - t), min(end, t + self.step_min)))
         remaining = limit - t
         h = self.h if remaining > 1.2 * self.h else remaining
         nodes = self.coupling.nodes

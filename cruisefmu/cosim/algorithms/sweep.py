@@ -128,9 +128,7 @@ class Sweeping(Algorithm):
                 node.no_prior_state = 0
 
     def propagate(self, when: str) -> list[str]:
-        passes = None if self.max_iterations == 1 else max(self.max_iterations,
-                                                           len(self.coupling.nodes) + 1)
-        return self.coupling.propagate(when, passes)
+        return self.coupling.propagate(when, None if self.max_iterations == 1 else self._passes())
 
     def start(self, time_s: float) -> None:
         self.history.restart(time_s, self.coupling.outputs)
@@ -143,7 +141,8 @@ class Sweeping(Algorithm):
             self.coupling.propagate("after the inputs changed", self._passes())
             self.history.jumped(self.coupling.outputs)
 
-    def _passes(self):
+    def _passes(self) -> int:
+        """Propagation passes: one per member plus one, or more when iterating."""
         return max(self.max_iterations, len(self.coupling.nodes) + 1)
 
     # ------------------------------------------------------------------ a step
