@@ -13,10 +13,10 @@ from ..errors import UserError
 #: flag comes with the first algorithm that takes its key; each means the same for every
 #: algorithm that takes it (docs/master.md, "Options").
 ALGORITHM_FLAGS: dict[str, tuple] = {
-    "--rtol": ("rtol", float, "R", "the algorithm's relative error tolerance (algorithm.rtol): "
-               "an error is within it when at most atol + rtol * |value|"),
-    "--atol": ("atol", float, "A", "the algorithm's absolute error tolerance (algorithm.atol), "
-               "in each connected value's unit"),
+    "--rtol": ("rtol", float, "R", "the algorithm's relative error tolerance (algorithm.rtol; "
+               "what each algorithm holds to it: docs/scenarios.md)"),
+    "--atol": ("atol", float, "A", "the algorithm's absolute error tolerance (algorithm.atol; "
+               "what each algorithm holds to it: docs/scenarios.md)"),
     "--extrapolation": ("extrapolation", str, "constant|linear|quadratic",
                         "how inputs are extrapolated over a step (algorithm.extrapolation; "
                         "gauss-seidel, jacobi, adaptive)"),
