@@ -46,7 +46,7 @@ class Adaptive(Sweeping):
     name = "adaptive"
     sequential = True
     looks_ahead = True
-    options = {"extrapolation": one_of("linear", *ORDERS), **ERROR_OPTIONS,
+    options = {"extrapolation": one_of("quadratic", *ORDERS), **ERROR_OPTIONS,
                "step_min_s": number(1e-6, above=0.0), "step_max_s": number(1.0, above=0.0),
                "samples": one_of("interpolated", "interpolated", "steps"),
                "max_iterations": whole(1, 1)}
