@@ -144,13 +144,17 @@ def targets(name: str, rows: list) -> list:
     better.sort(reverse=True)
     cheaper.sort(reverse=True)
     shown = [b for k, b in enumerate(better) if k < 4 or b[1] == "adaptive"]
-    lines.append("- at its wall time, the least error in V and γ (the best four, and the "
-                 "adaptive step): " + "; ".join(
-                     f"{family} {base['errors'][V] / v:.3g} x and {base['errors'][GAMMA] / g:.3g} "
-                     "x less" for _, family, v, g in shown) + ".")
+    met = better and better[0][0] >= 10.0
+    lines.append(f"- 10 x less error in V and γ at its wall time: **{'met' if met else 'not met'}"
+                 "**; the least error within it (the best four, and the adaptive step): "
+                 + "; ".join(f"{family} {base['errors'][V] / v:.3g} x and "
+                             f"{base['errors'][GAMMA] / g:.3g} x less"
+                             for _, family, v, g in shown) + ".")
     shown = [c for k, c in enumerate(cheaper) if k < 4 or c[1] == "adaptive"]
-    lines.append("- at its error in V and γ, the least wall time: " + "; ".join(
-        f"{family} {ratio:.2f} x less ({w:.2f} s)" for ratio, family, w in shown) + ".")
+    met = cheaper and cheaper[0][0] >= 3.0
+    lines.append(f"- 3 x less wall time at its error in V and γ: **{'met' if met else 'not met'}"
+                 "**; the least wall time reaching it: " + "; ".join(
+                     f"{family} {ratio:.2f} x less ({w:.2f} s)" for ratio, family, w in shown) + ".")
     cheapest = min(rows, key=lambda r: r["wall"])
     lines.append(f"- the cheapest run of all, {cheapest['family']} at {cheapest['parameter']} "
                  f"({cheapest['wall']:.2f} s), takes {base['wall'] / cheapest['wall']:.2f} x less "
@@ -159,13 +163,15 @@ def targets(name: str, rows: list) -> list:
                  "integration, the Airframe's RK4 at its internal step of 0.01 s) bounds the "
                  "gain in wall time.")
     adaptive, ecco = families.get("adaptive", []), families.get("libcosim, ECCO", [])
-    ahead = []
+    ahead, met = [], True
     for e in ecco:
         v, g = (best_within(adaptive, e["wall"], p) for p in (V, GAMMA))
+        met = met and v is not None and v < e["errors"][V] and g < e["errors"][GAMMA]
         ahead.append(f"{e['parameter']} ({e['wall']:.2f} s): {e['errors'][V] / v:.3g} x less in V, "
                      f"{e['errors'][GAMMA] / g:.3g} x in γ" if v is not None else
                      f"{e['parameter']}: faster than any adaptive run")
-    lines.append("- the adaptive step against ECCO, within each ECCO run's wall time: "
+    lines.append(f"- the adaptive step ahead of ECCO at equal wall time: **{'met' if met else 'not met'}"
+                 "**; the adaptive step's least error within each ECCO run's wall time: "
                  + "; ".join(ahead) + ".")
     return lines + [""]
 
