@@ -150,6 +150,93 @@ def test_sigterm_ends_the_run_interrupted_with_status_143(scenario, calibration,
     _check_interrupted(proc, out, _long_rows(calibration), "SIGTERM")
 
 
+def _handlers_in_place(pid: int) -> bool:
+    """cruisefmu's command line has taken SIGINT and SIGTERM: the process catches SIGTERM
+    (Python alone does not), which ``cruisefmu.cli.main`` installs as its first act."""
+    try:
+        with open(f"/proc/{pid}/status") as f:
+            caught = next(line for line in f if line.startswith("SigCgt:")).split()[1]
+    except (OSError, StopIteration):
+        return False
+    return bool(int(caught, 16) & (1 << (signal.SIGTERM - 1)))
+
+
+IMPORT_MOMENTS = 16
+
+
+@pytest.mark.skipif(not Path("/proc/self/status").exists(), reason="reads /proc/PID/status")
+def test_sigint_at_random_moments_of_a_commands_imports_is_one_line_and_130(scenario, tmp_path):
+    """From the moment the program's handlers are in place (a few milliseconds after
+    Python's own start-up, before any of the command's imports: numpy, fmpy, the model),
+    through the imports and into the run: exit 130, one line, no traceback, and run.json
+    final (interrupted) if the run had started. A signal during an import is put off to
+    its end (numpy's C initialization would turn it into an ImportError and its traceback,
+    cruisefmu.cosim.interrupts.raise_interrupted)."""
+    rng = random.Random(31)
+    for k in range(IMPORT_MOMENTS):
+        out = tmp_path / f"run{k}"
+        proc = _start(["run", str(scenario), "--out", str(out), "--quiet", "--no-plots",
+                       "--stop-time", "3000"])   # far longer than the moments drawn
+        end = time.monotonic() + 60
+        while not _handlers_in_place(proc.pid):
+            assert proc.poll() is None and time.monotonic() < end, proc.communicate()
+            time.sleep(0.0005)
+        time.sleep(rng.uniform(0.0, 0.6))   # the imports take about 0.3 s on this machine
+        proc.send_signal(signal.SIGINT)
+        try:
+            _, err = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            raise AssertionError(f"SIGINT lost: the run went on ({proc.communicate()})") from None
+        assert proc.returncode == 130, (proc.returncode, err)
+        assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+        assert "interrupted by SIGINT" in err, err
+        record = _record(out)
+        assert record is None or record["status"] == "interrupted", record
+
+
+DEFERRED = r"""
+import os, signal, sys
+from cruisefmu.cosim import interrupts
+signal.signal(signal.SIGINT, interrupts.raise_interrupted)
+sys.path.insert(0, sys.argv[1])
+import time
+try:
+    import signals_itself            # its body sends SIGINT, then goes on
+    for _ in range(1000):            # the signal comes within 10 ms of the import's end
+        time.sleep(0.001)
+except KeyboardInterrupt as exc:
+    print("raised after the import:", type(exc).__name__, signals_itself_done())
+try:
+    os.kill(os.getpid(), signal.SIGINT)
+    for _ in range(10 ** 6):
+        pass
+except BaseException:                # some code swallows it
+    pass
+try:
+    interrupts.check()
+except KeyboardInterrupt as exc:
+    print("raised again by check:", type(exc).__name__)
+"""
+
+
+def test_a_signal_during_an_import_waits_for_its_end_and_a_swallowed_one_is_raised_again(
+        tmp_path):
+    """The command line's handler: a SIGINT sent from inside a module's import is raised
+    once the import is done (within 10 ms of it; the module whole in sys.modules), not
+    inside it; one that some code swallowed is raised again by the master's next check."""
+    (tmp_path / "signals_itself.py").write_text(
+        "import os, signal, sys, time\nos.kill(os.getpid(), signal.SIGINT)\n"
+        "time.sleep(0.05)\nDONE = True\n")
+    code = DEFERRED.replace("signals_itself_done()",
+                            "sys.modules['signals_itself'].DONE")
+    proc = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.splitlines() == ["raised after the import: Interrupted True",
+                                        "raised again by check: Interrupted"], proc.stdout
+
+
 # A wrapper that sends SIGINT to its own process from inside a chosen call, then runs the
 # command line in the same process. The slaves' code comes from the FMUs' bundles, loaded
 # at the first instantiation: the base class is patched right after that.

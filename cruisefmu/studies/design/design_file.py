@@ -8,12 +8,12 @@ criteria, the optimizer's outcome and the closed-loop poles.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import asdict
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from ...errors import UserError
+from ...cosim.scenario_file import read_toml
+from ...errors import OutputError, UserError, os_reason
 from ...shipped import FOLDERS
 from ...shipped import root as shipped_root
 
@@ -62,9 +62,10 @@ def design_record(d: Design) -> dict:
 
 
 def write_design(d: Design, path) -> None:
-    """The design as a parameter file for the Autopilot FMU ([parameters]) plus a report table."""
+    """The design as a parameter file for the Autopilot FMU ([parameters]) plus a report
+    table, replaced whole (through a ``.part`` file): a file-system failure is an
+    ``OutputError`` naming the file, the file before kept."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     lines = [f"# Autopilot design for the {d.engine} engine, written by `cruisefmu design`.",
              "# [parameters] are the Autopilot FMU's parameters (scenario: parameter_file = ...).",
              "", "[parameters]"]
@@ -78,7 +79,14 @@ def write_design(d: Design, path) -> None:
     lines += ["", "[design.closed_loop_poles]",
               "real = [" + ", ".join(repr(z[0]) for z in rec["closed_loop_poles"]) + "]",
               "imag = [" + ", ".join(repr(z[1]) for z in rec["closed_loop_poles"]) + "]", ""]
-    path.write_text("\n".join(lines), encoding="utf-8")
+    tmp = path.with_name(path.name + ".part")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_text("\n".join(lines), encoding="utf-8")
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise OutputError(f"{path}: cannot write {exc.filename or tmp}: {os_reason(exc)}") from None
 
 
 def read_design_record(path) -> dict:
@@ -112,10 +120,7 @@ def read_parameters(path) -> dict:
 
 def _load(path) -> dict:
     """The TOML document of a design file, or a one-line UserError naming the file."""
-    try:
-        return tomllib.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
-        raise UserError(f"{path}: not a design file ({exc})") from None
+    return read_toml(Path(path), "design file")
 
 
 def compare_designs(new: dict, shipped: dict) -> dict:
