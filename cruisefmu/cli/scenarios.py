@@ -10,14 +10,16 @@ from ..cosim.algorithms import ALGORITHMS
 from ..errors import UserError
 
 #: the algorithms' options as flags: flag -> (``[algorithm]`` key, type, metavar, help). A
-#: flag comes with the first algorithm that takes its key; agreed (issue 30): ``--rtol R``,
-#: ``--atol A``, ``--extrapolation constant|linear|quadratic``.
+#: flag comes with the first algorithm that takes its key; each means the same for every
+#: algorithm that takes it (docs/master.md, "Options").
 ALGORITHM_FLAGS: dict[str, tuple] = {
-    "--rtol": ("rtol", float, "R", "relative tolerance of the error-controlled solver (algorithm "
-                                   "model-exchange; default 1e-6)"),
-    "--atol": ("atol", float, "A", "absolute tolerance of the error-controlled solver, per unit "
-                                   "of each state's nominal (algorithm model-exchange; default "
-                                   "1e-6)"),
+    "--rtol": ("rtol", float, "R", "the algorithm's relative error tolerance (algorithm.rtol; "
+               "what each algorithm holds to it: docs/scenarios.md)"),
+    "--atol": ("atol", float, "A", "the algorithm's absolute error tolerance (algorithm.atol; "
+               "what each algorithm holds to it: docs/scenarios.md)"),
+    "--extrapolation": ("extrapolation", str, "constant|linear|quadratic",
+                        "how inputs are extrapolated over a step (algorithm.extrapolation; "
+                        "gauss-seidel, jacobi, adaptive)"),
 }
 
 #: how the API's changes are called on this command line (in error messages)
@@ -117,7 +119,20 @@ def _checked_system(sc, args, command: str):
 
 def _status_line(sc, state) -> str:
     return (f"status: {state.status} at t = {state.time_s:g} s of {sc.algorithm.stop_time_s:g} s "
-            f"({state.steps} steps of {sc.algorithm.step_s:g} s, {state.wall_time_s:.1f} s wall)")
+            f"({state.steps} steps of {sc.algorithm.step_s:g} s, {state.wall_time_s:.1f} s wall)"
+            + _error_text(sc, state.algorithm_report))
+
+
+def _error_text(sc, report: dict) -> str:
+    """What the algorithm says of its error, for the status line ('' without a report)."""
+    if "largest_local_error" not in report:
+        return ""
+    own = (f"{report['steps']} steps of its own, {report['rejected']} rejected, "
+           if sc.algorithm.method == "adaptive" else "")
+    iterated = f"{report['iterated']} iterated, " if report.get("iterated") else ""
+    return (f"; {sc.algorithm.method}: {own}{iterated}largest local error "
+            f"{report['largest_local_error']:.2g} x (atol + rtol |y|), rtol {report['rtol']:g}, "
+            f"atol {report['atol']:g}")
 
 
 def _exit_status(state) -> int:

@@ -19,6 +19,7 @@ ALGORITHMS = {
     "gauss-seidel": "cruisefmu.cosim.algorithms.gauss_seidel:GaussSeidel",
     "jacobi": "cruisefmu.cosim.algorithms.jacobi:Jacobi",
     "model-exchange": "cruisefmu.cosim.algorithms.model_exchange:ModelExchange",
+    "adaptive": "cruisefmu.cosim.algorithms.adaptive:Adaptive",
 }
 
 
