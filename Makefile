@@ -74,6 +74,7 @@ venv: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/cruisefmu table4
 	$(BIN)/cruisefmu build
+	$(BIN)/cruisefmu build --fmi-version 3
 	$(BIN)/cruisefmu paper --out out/paper
 
 test: $(STAMP)-test
@@ -90,6 +91,7 @@ test-fmus: $(STAMP)-test
 
 build: $(STAMP)
 	$(BIN)/cruisefmu build
+	$(BIN)/cruisefmu build --fmi-version 3
 
 # The release: sdist and wheel by the pinned build backend (pyproject.toml), checked.
 DIST ?= dist
@@ -112,4 +114,4 @@ lint: $(STAMP)-test
 	exit $$status
 
 clean:
-	rm -rf $(VENV) fmus/*.fmu build *.egg-info dist
+	rm -rf $(VENV) fmus/*.fmu fmus/fmi3 build *.egg-info dist

@@ -92,6 +92,13 @@ def indicator_meanings(prefix: str, command: str, position: str, low: str, high:
         f"{rate} + {rate_limit}")))
 
 
+def indicator_dependencies(prefix: str, command: str, position: str) -> dict:
+    """The variables each of an actuator's four indicators depends on: the position limits
+    the command, the rate limits the command and the position."""
+    return {f"{prefix}_{name}": (command,) if name.startswith("position") else (command, position)
+            for name in INDICATORS}
+
+
 def indicators(actuators, positions, commands, modes) -> list:
     """Four event indicators per actuator, smooth while the modes are held: command -
     position_min, command - position_max (the position clip switches where they cross zero),

@@ -70,3 +70,25 @@ AUTOPILOT_OUTPUTS = (
 
 def names(ports) -> tuple[str, ...]:
     return tuple(name for name, _ in ports)
+
+
+# ----------------------------------------------------------------------------- terminals
+# Each FMU's ports grouped into terminals (FMI 3.0 terminalsAndIcons.xml): (name,
+# description, port names). Members are matched by name (matchingRule "bus"): a host that
+# draws blocks wires the engine's propulsion to the airframe's controls by thrust_N.
+ENGINE_TERMINALS = (
+    ("throttle_command", "The throttle command", ("throttle_norm",)),
+    ("flight_condition", "Where the engine flies: true airspeed and altitude",
+     ("airspeed_mps", "altitude_m")),
+    ("propulsion", "What the engine delivers", names(ENGINE_OUTPUTS)),
+)
+AIRFRAME_TERMINALS = (
+    ("controls", "Thrust and the surface commands", names(AIRFRAME_INPUTS)),
+    ("state", "Air data, attitude, position, load factors and surface positions",
+     names(AIRFRAME_OUTPUTS)),
+)
+AUTOPILOT_TERMINALS = (
+    ("measurements", "The airframe's measured outputs", names(AUTOPILOT_MEASURED)),
+    ("references", "The airspeed and flight-path angle references", names(AUTOPILOT_REFERENCES)),
+    ("commands", "The actuator commands", names(AUTOPILOT_OUTPUTS)),
+)

@@ -4,6 +4,9 @@
 EngineComplex.fmu, Airframe.fmu, Autopilot.fmu), built once per test session
 from the working tree's components/ with ``cruisefmu.fmu_build.build.build``.
 
+``fmu3_dir``: the same four built as FMI 3.0 FMUs (``build(..., fmi_version="3.0")``), once
+per test session.
+
 ``user_cache``: (autouse, session) ``XDG_CACHE_HOME`` points into the session's temporary
 folder, so no test reads or fills the user's own cache of built FMUs (platformdirs).
 
@@ -39,6 +42,16 @@ def fmu_dir(tmp_path_factory) -> Path:
 
     out = tmp_path_factory.mktemp("fmus")
     written = build(out)
+    assert sorted(p.name for p in written) == sorted(f"{m}.fmu" for m in FMU_MODELS)
+    return out
+
+
+@pytest.fixture(scope="session")
+def fmu3_dir(tmp_path_factory) -> Path:
+    from cruisefmu.fmu_build.build import build
+
+    out = tmp_path_factory.mktemp("fmus3")
+    written = build(out, fmi_version="3.0")
     assert sorted(p.name for p in written) == sorted(f"{m}.fmu" for m in FMU_MODELS)
     return out
 

@@ -16,7 +16,9 @@ from pythonfmu import Fmi2Causality, Fmi2Variability, Real
 
 from .fmi_states import CONTINUOUS_TIME_MODE, CallError
 
-OUTPUT, DERIVED, CONTINUOUS = 1, 2, 3  # what _reader's table calls the computed variables
+# what _reader's table calls the computed variables (TIME and INDICATOR: FMI 3.0's time and
+# event indicators, fmi3_variables)
+OUTPUT, DERIVED, CONTINUOUS, TIME, INDICATOR = 1, 2, 3, 4, 5
 
 
 class InputError(ValueError):
@@ -31,18 +33,22 @@ class VariableAccessMixin:
     derived_outputs: tuple = ()
 
     def _reader(self, vrs) -> tuple:
-        """(read, outputs, derived, continuous) for this list of value references: ``read()``
-        returns their values as a list; the others tell whether an output, a derived output,
-        a state or derivative is among them. Built once per distinct list (the master asks
-        for the same few at every step)."""
+        """(read, outputs, derived, continuous, time, indicators) for this list of value
+        references: ``read()`` returns their values as a list; the others tell whether an
+        output, a derived output, a state or derivative, FMI 3.0's time, an event indicator
+        is among them. Built once per distinct list (the master asks for the same few at every
+        step)."""
         table = self._real_table
         if table is None:
             derived = set(self.derived_outputs)
-            table = self._real_table = {
+            table = {
                 vr: (v.name, CONTINUOUS if v.name in self._continuous else
                      0 if v.causality != Fmi2Causality.output else
                      DERIVED if v.name in derived else OUTPUT)
                 for vr, v in self.vars.items() if isinstance(v, Real)}
+            table.update({vr: (extra.name, TIME if extra.causality == "independent" else
+                               INDICATOR) for vr, extra in self.fmi3_variables().items()})
+            self._real_table = table
         entries = [table[vr] for vr in vrs]  # KeyError: not a Real
         names = [name for name, _ in entries]
         kinds = {kind > 0 for _, kind in entries}
@@ -58,7 +64,8 @@ class VariableAccessMixin:
             outputs, d = self._outputs, self.__dict__
             read = lambda: [outputs[n] if k else d[n] for n, k in entries]  # noqa: E731
         found = {kind for _, kind in entries}
-        return read, bool(found - {0}), DERIVED in found, CONTINUOUS in found
+        return (read, bool(found - {0, TIME, INDICATOR}), DERIVED in found, CONTINUOUS in found,
+                TIME in found, INDICATOR in found)
 
     def get_real(self, vrs):
         """pythonfmu's get_real without a Python call per variable: outputs are
@@ -74,13 +81,15 @@ class VariableAccessMixin:
                 return super().get_real(vrs)  # not a Real: pythonfmu's own error
             if len(self._readers) < 64:
                 self._readers[key] = reader
-        read, outputs, derived, continuous = reader
+        read, outputs, derived, continuous, time, indicators = reader
         if outputs and self._dirty:
             self._refresh()
         if derived and self._derived_dirty:
             self._refresh_derived()
         if continuous and self._continuous_dirty:
             self._refresh_continuous()
+        if time or indicators:
+            self._refresh_extras(indicators)
         return read()
 
     def _plan(self, vrs) -> tuple:
@@ -90,6 +99,8 @@ class VariableAccessMixin:
         names, fixed, checks = [], None, []
         for i, vr in enumerate(vrs):
             var = self.vars.get(vr) if isinstance(vr, int) else None
+            if var is None and isinstance(vr, int) and vr in self.fmi3_variables():
+                raise self._refuse_extra(vr)
             if var is None:
                 raise CallError(f"valueReference {vr!r} is not a variable of "
                                 f"{self.modelName}")
@@ -99,9 +110,10 @@ class VariableAccessMixin:
                 raise CallError(f"{var.name} (valueReference {vr}) is an output: "
                                 "outputs cannot be set")
             if var.name in self._computed:
-                raise CallError(f"{var.name} (valueReference {vr}) is computed by the model: "
-                                "a continuous state is set through its start parameters or "
-                                "fmi2SetContinuousStates, a derivative not at all")
+                raise CallError(self._say(
+                    f"{var.name} (valueReference {vr}) is computed by the model: a continuous "
+                    "state is set through its start parameters or fmi2SetContinuousStates, a "
+                    "derivative not at all"))
             names.append(var.name)
             if var.causality == Fmi2Causality.parameter:
                 checks.append((i, var.name))
@@ -122,8 +134,8 @@ class VariableAccessMixin:
         if len(values) != len(names):
             raise CallError(f"{len(values)} values for {len(names)} value references")
         if fixed is not None and self._running:
-            raise CallError(f"{fixed} is a fixed parameter: it can be set only before "
-                            f"fmi2ExitInitializationMode (state {self._state})")
+            raise CallError(self._say(f"{fixed} is a fixed parameter: it can be set only "
+                                      f"before fmi2ExitInitializationMode (state {self._state})"))
         if parameters and self._state == CONTINUOUS_TIME_MODE:
             raise CallError(f"{names[checks[0][0]]} is a parameter: in Model Exchange it can "
                             "be set only in eventMode, not in continuousTimeMode (inputs only)")

@@ -35,7 +35,8 @@ from .. import actuators
 from .. import airframe as af
 from ..atmosphere import ALTITUDE_MAX_M, ALTITUDE_MIN_M
 from ..integrator import advance, rk4_step_list
-from ..ports import AIRFRAME_INPUTS, AIRFRAME_OUTPUTS, CRUISE_AIRSPEED_MPS, SURFACES
+from ..ports import (AIRFRAME_INPUTS, AIRFRAME_OUTPUTS, AIRFRAME_TERMINALS, CRUISE_AIRSPEED_MPS,
+                     SURFACES)
 from .base import Discarded, InputError, ModelSlave, Terminated
 from .fmu_state import are_actuator_modes, is_number
 
@@ -70,6 +71,7 @@ class Airframe(ModelSlave):
         f"{s}_rate_limit_radps")) + (("ground_contact", f"altitude_m - (ground_altitude_m - "
                                       f"{GROUND_TOLERANCE_M:g} m): ends the simulation "
                                       "downwards"),)
+    terminals = AIRFRAME_TERMINALS
     state_dependencies = {
         "airspeed_mps": VELOCITY, "alpha_rad": ("u_mps", "w_mps"), "beta_rad": VELOCITY,
         **{f"{n}": (n,) for n in ("p_radps", "q_radps", "r_radps", "phi_rad", "theta_rad",
@@ -242,7 +244,7 @@ class Airframe(ModelSlave):
 
     def _contact(self, x: list, t_contact: float):
         self._x = x
-        raise Terminated(self._contact_message(x, t_contact))
+        raise Terminated(self._contact_message(x, t_contact), t_contact)
 
     def _contact_message(self, x: list, t_contact: float) -> str:
         vt = af.velocity_angles(x)[0]
@@ -314,4 +316,12 @@ class Airframe(ModelSlave):
                 "north_m": navigation + ("psi_rad",), "east_m": navigation + ("psi_rad",),
                 "down_m": navigation}
         deps.update({f"{s}_rad": (f"{s}_rad", f"{s}_cmd_rad") for s in SURFACES})
+        return deps
+
+    def indicator_dependencies(self) -> dict:
+        """Each surface's four on its command and position; the ground contact on down_m."""
+        deps = {}
+        for s in SURFACES:
+            deps.update(actuators.indicator_dependencies(s, f"{s}_cmd_rad", f"{s}_rad"))
+        deps["ground_contact"] = ("down_m",)
         return deps

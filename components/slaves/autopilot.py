@@ -20,7 +20,8 @@ from dataclasses import fields
 
 from ..autopilot import (INDICATORS, AutopilotParams, Compensator, advance_compensators,
                          commands, compensator_derivatives, limit_indicators, limit_modes)
-from ..ports import AUTOPILOT_MEASURED, AUTOPILOT_OUTPUTS, AUTOPILOT_REFERENCES
+from ..ports import (AUTOPILOT_MEASURED, AUTOPILOT_OUTPUTS, AUTOPILOT_REFERENCES,
+                     AUTOPILOT_TERMINALS)
 from .base import InputError, ModelSlave
 from .fmu_state import is_mode, is_number
 
@@ -50,6 +51,7 @@ class Autopilot(ModelSlave):
                    "aileron_cmd_rad": ("p_radps", "phi_rad"),
                    "rudder_cmd_rad": ("beta_rad", "r_radps")}
     indicators = INDICATORS
+    terminals = AUTOPILOT_TERMINALS
     state_dependencies = {"elevator_cmd_rad": GAMMA_STATES, "throttle_cmd_norm": SPEED_STATES}
 
     def __init__(self, **kwargs):
@@ -231,3 +233,11 @@ class Autopilot(ModelSlave):
         gamma_errors = ("flight_path_ref_rad", "flight_path_rad")
         return {GAMMA_STATES[0]: GAMMA_STATES + gamma_errors, GAMMA_STATES[1]: GAMMA_STATES[:1],
                 SPEED_STATES[0]: SPEED_STATES + ("airspeed_ref_mps", "airspeed_mps")}
+
+    def indicator_dependencies(self) -> dict:
+        """A channel's three (its command beyond each limit, its anti-windup switch) on what
+        its unlimited command depends on: the channel's inputs and compensator states."""
+        elevator = self.feedthrough["elevator_cmd_rad"] + GAMMA_STATES
+        throttle = self.feedthrough["throttle_cmd_norm"] + SPEED_STATES
+        names = self.indicator_names
+        return {**{name: elevator for name in names[:3]}, **{name: throttle for name in names[3:]}}

@@ -1,11 +1,14 @@
 """Common machinery of the cruisefmu slaves (pythonfmu 0.7).
 
-* The FMI 2.0 state machines (``fmi_states``), one per interface: an instance follows the
-  one of the ``fmuType`` it was instantiated for (the runtime passes ``fmu_type``;
-  Co-Simulation without it). Every call checks the state; a call in the wrong state raises
-  ``StateError`` naming the call and the state, which the FMI runtime returns as fmi2Error
-  with that one-line message (docs/fmus.md). Calls the runtime answers in C ask
-  ``check_call`` first. The Model Exchange calls: ``model_exchange.ModelExchangeMixin``.
+* The FMI state machines (``fmi_states`` for FMI 2.0, ``fmi3_states`` for FMI 3.0), one per
+  interface: an instance follows the one of the ``fmuType`` it was instantiated for and of
+  the FMI version of the runtime that made it (the runtime passes ``fmu_type`` and
+  ``fmi_version``; Co-Simulation and FMI 2.0 without them). Every call checks the state; a
+  call in the wrong state raises ``StateError`` naming the call (in its version's name) and
+  the state, which the FMI runtime returns as fmi2Error/fmi3Error with that one-line
+  message (docs/fmus.md). Calls the runtime answers in C ask ``check_call`` first. The Model
+  Exchange calls: ``model_exchange.ModelExchangeMixin``; what FMI 3.0 adds (the variables
+  time and the event indicators, the other value types): ``fmi3_variables``.
 * A refused call changes nothing: fmi2SetReal checks every value reference and value
   (finite; parameters within their range; fixed parameters only before the end of
   initialization) before it writes any (``access.VariableAccessMixin``).
@@ -35,10 +38,14 @@ from .access import InputError, VariableAccessMixin
 from .continuous import ContinuousModel, Discarded  # noqa: F401
 from .fmu_state import FmuStateMixin
 from .model_description import UNIT_SUFFIXES, complete, number, unit_of  # noqa: F401
+from .model_description3 import fmi3_xml, terminals_xml
+from .fmi3_states import MACHINES3
+from .fmi3_variables import Fmi3VariablesMixin
 from .model_exchange import ModelExchangeMixin
-from .fmi_states import (CO_SIMULATION, ERROR, EVENT_MODE, INITIALIZATION_MODE, INSTANTIATED,
-                         MACHINES, MODEL_EXCHANGE, STEP_COMPLETE, STEP_FAILED, TERMINATED,
-                         CallError, StateError)
+from .fmi_states import (CO_SIMULATION, INITIALIZATION_MODE, INSTANTIATED, MACHINES,
+                         MODEL_EXCHANGE, STEP_FAILED, TERMINATED, CallError, StateError)
+
+VERSIONS = {"2.0": MACHINES, "3.0": MACHINES3}  # fmi_version -> fmu_type -> Machine
 
 # fmi2DoStep: currentCommunicationPoint must equal the FMU's time (the end of its last step)
 # within TIME_RTOL * max(1, |t|) s; the end of a step may pass a defined stopTime by as much
@@ -58,31 +65,45 @@ class InitializationError(Exception):
 
 class Terminated(Exception):
     """An event of the model ends the simulation (the airframe's ground contact): the slave
-    sets ``terminated`` (the host reads it with fmi2GetBooleanStatus(fmi2Terminated)), logs
-    the message once and the step returns fmi2Discard (state stepFailed)."""
+    sets ``terminated`` and logs the message once. FMI 2.0: the step returns fmi2Discard
+    (state stepFailed; the host reads fmi2GetBooleanStatus(fmi2Terminated)); FMI 3.0: fmi3OK
+    with terminateSimulation true and lastSuccessfulTime ``time`` (the moment the model
+    ended it, where the state stays; stepMode, and no further step)."""
+
+    def __init__(self, message: str, time: Optional[float] = None):
+        super().__init__(message)
+        self.time = time
 
 
-class ModelSlave(FmuStateMixin, ModelExchangeMixin, VariableAccessMixin, ContinuousModel,
-                 Fmi2Slave):
+class ModelSlave(FmuStateMixin, ModelExchangeMixin, Fmi3VariablesMixin, VariableAccessMixin,
+                 ContinuousModel, Fmi2Slave):
     """Base of every cruisefmu slave; subclasses declare ports in ``__init__``."""
 
     author = "cruisefmu"
     license = "MIT"
     log_categories = {**Fmi2Slave.log_categories,
-                      "logEvents": "Events of the model (Model Exchange): the end of the "
-                                   "simulation at an event"}
+                      "logEvents": "Events of the model: the end of the simulation at an "
+                                   "event (Model Exchange) or in a step (FMI 3.0 "
+                                   "Co-Simulation)"}
 
     # output name -> input names it depends on directly; None = every input
     feedthrough: Optional[Dict[str, tuple]] = None
+    # the ports grouped into terminals (FMI 3.0): (name, description, port names)
+    terminals: tuple = ()
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         interface = kwargs.get("fmu_type", CO_SIMULATION)
+        version = kwargs.get("fmi_version", "2.0")
         if interface not in MACHINES:
             raise CallError(f"fmu_type={interface!r}: expected {CO_SIMULATION!r} or "
                             f"{MODEL_EXCHANGE!r}")
-        self.interface = interface
-        self._machine = MACHINES[interface]
+        if version not in VERSIONS:
+            raise CallError(f"fmi_version={version!r}: expected one of {', '.join(VERSIONS)}")
+        self.interface, self.fmi_version = interface, version
+        self._machine = VERSIONS[version][interface]
+        # the state fmi2DoStep/fmi3DoStep needs (None in Model Exchange: never)
+        self._stepping = self._machine.started if interface == CO_SIMULATION else None
         self.units: Dict[str, Optional[str]] = {}
         # parameter -> (min, max), None where unbounded (every value must be finite)
         self.ranges: Dict[str, Tuple[Optional[float], Optional[float]]] = {}
@@ -121,24 +142,41 @@ class ModelSlave(FmuStateMixin, ModelExchangeMixin, VariableAccessMixin, Continu
         """The state machine's state (fmi_states.STATES or ME_STATES)."""
         return self._state
 
-    def _refuse(self, call: str) -> StateError:
+    def _why(self) -> str:
+        """Why the current state refuses calls, where it has a reason of its own (a failed
+        initialization, a discarded step), in this instance's version's words."""
         why = ""
-        if self._state == ERROR and self._failed:
+        if self._state == self._machine.failed and self._failed:
             why = f"{self._failed}; fmi2Reset or fmi2FreeInstance"
         elif self._state == STEP_FAILED and self._discarded:
             why = (f"the last fmi2DoStep returned fmi2Discard: {self._discarded}; "
                    "fmi2SetFMUstate to an earlier state, fmi2Terminate or fmi2Reset")
-        return self._machine.refusal(call, self._state, why)
+        return self._machine.say(why)
+
+    def _refuse(self, key: str) -> StateError:
+        """The StateError of the call the slave names ``key`` (its FMI 2.0 name) in the
+        current state, in the words of this instance's FMI version."""
+        return self._machine.refusal(self._machine.call(key), self._state, self._why())
+
+    def _allow(self, key: str) -> None:
+        """StateError unless the call the slave names ``key`` is allowed now."""
+        if self._state not in self._machine.allowed[self._machine.call(key)]:
+            raise self._refuse(key)
+
+    def _say(self, text: str) -> str:
+        """``text`` with its FMI 2.0 names in this instance's version's words."""
+        return self._machine.say(text)
 
     def check_call(self, call: str) -> None:
-        """Raise StateError unless the FMI 2.0 call ``call`` (e.g. "fmi2GetRealStatus") is
-        allowed in the current state; the runtime asks this before the calls it answers
-        in C (CONTRACTS.md, rule 2)."""
+        """Raise StateError unless the call ``call`` of this instance's FMI version (e.g.
+        "fmi2GetRealStatus", "fmi3GetOutputDerivatives") is allowed in the current state;
+        the runtime asks this before the calls it answers in C (CONTRACTS.md, rule 2)."""
         allowed = self._machine.allowed.get(call)
         if allowed is None:
-            raise CallError(f"{call!r} is not an FMI 2.0 function of an instance")
+            raise CallError(f"{call!r} is not an FMI {self.fmi_version} function of an "
+                            "instance")
         if self._state not in allowed:
-            raise self._refuse(call)
+            raise self._machine.refusal(call, self._state, self._why())
 
     # ------------------------------------------------------------------ ports
     def _add(self, name: str, value: float, causality, description: str, variability=None,
@@ -230,6 +268,15 @@ class ModelSlave(FmuStateMixin, ModelExchangeMixin, VariableAccessMixin, Continu
             del self.get_real
         return complete(self, root, model_exchange)
 
+    def to_xml3(self, model_options: Dict[str, str] = dict()) -> Element:
+        """The FMI 3.0 model description (``model_description3.fmi3_xml``) of a slave made
+        with fmi_version "3.0": the FMI 2.0 one in FMI 3.0's terms."""
+        return fmi3_xml(self, self.to_xml(model_options, model_exchange=True))
+
+    def terminals_xml(self) -> Element:
+        """terminalsAndIcons.xml of the slave's ``terminals`` (FMI 3.0)."""
+        return terminals_xml(self)
+
     def dependencies(self) -> Dict[str, tuple]:
         """Output -> the inputs it depends on directly (direct feedthrough), in the
         order of the outputs."""
@@ -263,6 +310,12 @@ class ModelSlave(FmuStateMixin, ModelExchangeMixin, VariableAccessMixin, Continu
                          tolerance: Optional[float] = None):
         if self._state != INSTANTIATED:
             raise self._refuse("fmi2SetupExperiment")
+        self._experiment(start_time, stop_time, tolerance)
+
+    def _experiment(self, start_time: float, stop_time: Optional[float],
+                    tolerance: Optional[float]) -> None:
+        """Start and stop time (FMI 2.0's fmi2SetupExperiment, FMI 3.0's
+        fmi3EnterInitializationMode), checked before they are kept."""
         if not math.isfinite(start_time):
             raise CallError(f"startTime={start_time!r}: expected a finite time")
         if stop_time is not None and not (math.isfinite(stop_time) and stop_time >= start_time):
@@ -274,9 +327,15 @@ class ModelSlave(FmuStateMixin, ModelExchangeMixin, VariableAccessMixin, Continu
         self._start_time, self._stop_time = float(start_time), stop_time
         self._time = self._start_time
 
-    def enter_initialization_mode(self):
+    def enter_initialization_mode(self, start_time: Optional[float] = None,
+                                  stop_time: Optional[float] = None,
+                                  tolerance: Optional[float] = None):
+        """FMI 2.0 without arguments; FMI 3.0 with the start time (and the stop time and
+        tolerance when defined) of fmi3EnterInitializationMode."""
         if self._state != INSTANTIATED:
             raise self._refuse("fmi2EnterInitializationMode")
+        if start_time is not None:
+            self._experiment(start_time, stop_time, tolerance)
         self._enter(INITIALIZATION_MODE)
 
     def exit_initialization_mode(self):
@@ -293,14 +352,20 @@ class ModelSlave(FmuStateMixin, ModelExchangeMixin, VariableAccessMixin, Continu
                 self.modes = self.choose_modes()
         except Exception as exc:  # noqa: BLE001 - any failure of the model's start
             self._failed = self._clean(f"initialization failed: {exc}")
-            self._enter(ERROR)
+            self._enter(self._machine.failed)
             raise InitializationError(self._failed) from None
         self._time = self._start_time
-        self._enter(EVENT_MODE if self.interface == MODEL_EXCHANGE else STEP_COMPLETE)
+        self._enter(self._machine.started)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
-        if self._state != STEP_COMPLETE:
+        """True: the step is done; False: the model refused it (logged; FMI 2.0 stepFailed,
+        FMI 3.0 still stepMode) or ended the simulation (``terminated``)."""
+        if self._state != self._stepping:
             raise self._refuse("fmi2DoStep")
+        if self.terminated:  # FMI 3.0 (FMI 2.0 is in stepFailed then): no step after the end
+            raise CallError(self._say(
+                f"the model ended the simulation ({self._terminated_message}); fmi2Terminate, "
+                "fmi2SetFMUstate to an earlier state or fmi2Reset"))
         if not 0.0 < step_size < INF:
             raise CallError(f"communicationStepSize={step_size!r} s: expected a "
                             "finite step > 0")
@@ -312,29 +377,38 @@ class ModelSlave(FmuStateMixin, ModelExchangeMixin, VariableAccessMixin, Continu
         end = current_time + step_size
         stop = self._stop_time
         if stop is not None and end > stop and not times_close(end, stop):
-            raise CallError(f"the step to t={end!r} s passes stopTime={stop!r} s "
-                            "(fmi2SetupExperiment)")
+            raise CallError(self._say(f"the step to t={end!r} s passes stopTime={stop!r} s "
+                                      "(fmi2SetupExperiment)"))
         try:
             self.advance(current_time, step_size)
         except Terminated as exc:
             self.terminated, self._terminated_message = True, self._clean(str(exc))
+            self._dirty = True
+            if self._machine.discarded is None:  # FMI 3.0: fmi3OK with terminateSimulation
+                self._time = current_time if exc.time is None else exc.time
+                self.log(self._terminated_message, Fmi2Status.ok, "logEvents")
+                return False
             self._discarded = self._terminated_message
             self.log(self._terminated_message, Fmi2Status.discard, "logStatusDiscard")
-            self._dirty = True
             self._enter(STEP_FAILED)
             return False
         except Exception as exc:  # noqa: BLE001 - the model refused the step: discard
             self._discarded = self._clean(f"{self.instance_name} at t={current_time:g} s: {exc}")
             self.log(self._discarded, Fmi2Status.discard, "logStatusDiscard")
-            self._enter(STEP_FAILED)
+            if self._machine.discarded is not None:
+                self._enter(self._machine.discarded)
             return False
         self._time = end
         self._dirty = True
         return True
 
+    def do_step3(self, current_time: float, step_size: float) -> tuple:
+        """fmi3DoStep: (discarded, terminateSimulation, lastSuccessfulTime)."""
+        done = self.do_step(current_time, step_size)
+        return (not done and not self.terminated, self.terminated, self._time)
+
     def terminate(self):
-        if self._state not in self._machine.allowed["fmi2Terminate"]:
-            raise self._refuse("fmi2Terminate")
+        self._allow("fmi2Terminate")
         self._enter(TERMINATED)
 
     # ------------------------------------------------------------ helpers

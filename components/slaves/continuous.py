@@ -1,8 +1,9 @@
 """The model-side interface of a slave: the contract between a model and the FMI calls.
 
 Co-Simulation (``base.ModelSlave.do_step`` and each slave's ``advance``) and Model Exchange
-(``model_exchange.ModelExchangeMixin``) reach the model through the same methods, and an
-FMI 3.0 runtime would too; docs/fmus.md ("The model-side interface") is the contract:
+(``model_exchange.ModelExchangeMixin``) reach the model through the same methods, under the
+FMI 2.0 and the FMI 3.0 runtime alike; docs/fmus.md ("The model-side interface") is the
+contract:
 
 * **Declarations.** ``continuous_state(name, nominal, description)`` in ``__init__``, after
   the ports (so their value references never move), in the order of the state vector x. The
@@ -11,7 +12,8 @@ FMI 3.0 runtime would too; docs/fmus.md ("The model-side interface") is the cont
   never set. ``indicators``: the event indicators, (name, expression) in order.
   ``state_dependencies``:
   output -> the states it depends on; ``derivative_dependencies()``: state -> the states and
-  inputs its derivative depends on (ModelStructure).
+  inputs its derivative depends on; ``indicator_dependencies()``: indicator -> the same
+  (ModelStructure).
 * **What a slave implements**, all for the current inputs and parameters:
   ``state_vector()`` x as a list of floats; ``set_state_vector(x)`` (length and finiteness
   already checked); ``derivatives(modes)`` dx/dt at x; ``event_indicators(modes)``;
@@ -104,9 +106,16 @@ class ContinuousModel:
 
     def derivative_dependencies(self) -> Dict[str, tuple]:
         """State -> the states and inputs its derivative depends on (default: all of them)."""
+        return {s.name: self._states_and_inputs() for s in self.states}
+
+    def indicator_dependencies(self) -> Dict[str, tuple]:
+        """Event indicator -> the states and inputs it depends on (default: all of them;
+        FMI 3.0's ModelStructure/EventIndicator)."""
+        return {name: self._states_and_inputs() for name in self.indicator_names}
+
+    def _states_and_inputs(self) -> tuple:
         inputs = tuple(v.name for v in self.vars.values() if v.causality == Fmi2Causality.input)
-        every = tuple(s.name for s in self.states) + inputs
-        return {s.name: every for s in self.states}
+        return tuple(s.name for s in self.states) + inputs
 
     # ------------------------------------------------------------ reading them
     def _refresh_continuous(self) -> None:

@@ -23,7 +23,7 @@ from .. import actuators
 from ..atmosphere import AtmosphereRangeError
 from ..engines import EngineInputError, check_engine_altitude
 from ..integrator import advance
-from ..ports import ENGINE_INPUTS, ENGINE_OUTPUTS
+from ..ports import ENGINE_INPUTS, ENGINE_OUTPUTS, ENGINE_TERMINALS
 from .base import InputError, ModelSlave
 from .fmu_state import are_actuator_modes, is_number
 
@@ -49,6 +49,7 @@ class EngineSlave(ModelSlave):
     indicators = actuators.indicator_meanings("throttle", "throttle_norm", "throttle_position_norm",
                                               "0", "1", "throttle_time_constant_s",
                                               "throttle_rate_limit_per_s")
+    terminals = ENGINE_TERMINALS
     state_dependencies = {"thrust_N": ("throttle_position_norm",),
                           "power_available_W": ("throttle_position_norm",),
                           "throttle_position_norm": ("throttle_position_norm",)}
@@ -181,3 +182,7 @@ class EngineSlave(ModelSlave):
 
     def derivative_dependencies(self) -> dict:
         return {"throttle_position_norm": ("throttle_position_norm", "throttle_norm")}
+
+    def indicator_dependencies(self) -> dict:
+        """The position limits watch the command, the rate limits the command and the position."""
+        return actuators.indicator_dependencies("throttle", "throttle_norm", "throttle_position_norm")

@@ -26,6 +26,8 @@ standard would only allow fmi2Reset, fmi2FreeInstance or fmi2SetFMUstate afterwa
 """
 from __future__ import annotations
 
+import re
+
 CO_SIMULATION, MODEL_EXCHANGE = "coSimulation", "modelExchange"  # the XML elements' names
 
 INSTANTIATED = "instantiated"
@@ -116,18 +118,43 @@ ME_ALLOWED = {
 
 class Machine:
     """One interface's state machine: its states, its table, the states in which the
-    getters and fmi2SetReal work, and what a host can do next in each state."""
+    getters and fmi2SetReal work, and what a host can do next in each state.
+
+    The slave names a call by its FMI 2.0 name (``fmi2DoStep``), the key; ``call(key)`` is
+    this machine's own name of it (``fmi3DoStep`` in FMI 3.0, ``fmi3_states.NAMES``) and
+    ``say(text)`` a message with every FMI 2.0 name in it so translated. ``never`` gives
+    the reason of the calls a state never allows (FMI 3.0: the event mode in
+    Co-Simulation, clocks...); ``failed`` is the state a failed initialization leaves
+    (error in FMI 2.0, terminated in FMI 3.0), ``discarded`` the state a discarded step
+    leaves (stepFailed in FMI 2.0; None: FMI 3.0 stays in stepMode)."""
 
     def __init__(self, interface: str, states: tuple, allowed: dict, readable: frozenset,
-                 writable: frozenset, own: tuple, next_steps: dict):
+                 writable: frozenset, own: tuple, next_steps: dict, version: str = "2.0",
+                 other: tuple = (), names: dict | None = None, never: dict | None = None,
+                 chooser: str = "fmi2Instantiate's fmuType chooses the interface",
+                 failed: str = ERROR, discarded: str | None = STEP_FAILED):
         self.interface, self.states, self.allowed = interface, states, allowed
         self.readable, self.writable, self.own, self.next_steps = readable, writable, own, next_steps
+        self.version, self.other, self.names = version, other, names or {}
+        self.never, self.chooser = never or {}, chooser
+        self.failed, self.discarded = failed, discarded
+        self.started = states[2]  # after a successful initialization: stepComplete or
+        # stepMode (Co-Simulation), eventMode (Model Exchange)
+
+    def call(self, key: str) -> str:
+        """This machine's name of the call the slave names ``key`` (its FMI 2.0 name)."""
+        return self.names.get(key, key)
+
+    def say(self, text: str) -> str:
+        """``text`` with every FMI 2.0 function and status name in this version's words."""
+        if not self.names:
+            return text
+        return re.sub(r"fmi2[A-Za-z]+", lambda m: self.names.get(m.group(), m.group()), text)
 
     def rows(self) -> list:
         """The calls of this interface (the common ones, then its own), as docs/fmus.md
         tabulates them."""
-        other = ME_CALLS if self.interface == CO_SIMULATION else CS_CALLS
-        return [call for call in self.allowed if call not in other]
+        return [call for call in self.allowed if call not in self.other]
 
     def refusal(self, call: str, state: str, why: str = "") -> "StateError":
         """The StateError for ``call`` in ``state``: names both, the states that allow the
@@ -135,11 +162,13 @@ class Machine:
         allowed = sorted(self.allowed.get(call, ()), key=self.states.index)
         if allowed:
             where = f"allowed in {', '.join(allowed)}"
-        elif call in (CS_CALLS if self.interface == MODEL_EXCHANGE else ME_CALLS):
+        elif call in self.other:
             kind = "Co-Simulation" if self.interface == MODEL_EXCHANGE else "Model Exchange"
             mine = "Model Exchange" if self.interface == MODEL_EXCHANGE else "Co-Simulation"
             where = f"a {kind} function; this instance was instantiated for {mine}"
-            why = why or "fmi2Instantiate's fmuType chooses the interface"
+            why = why or self.chooser
+        elif call in self.never:
+            where = f"never allowed here: {self.never[call]}"
         else:
             where = "never allowed here"
         return StateError(f"{call} is not allowed in state {state} ({where}; "
@@ -155,13 +184,13 @@ _NEXT = {
 CO_SIMULATION_MACHINE = Machine(CO_SIMULATION, STATES, ALLOWED, READABLE, WRITABLE, CS_CALLS, {
     **_NEXT, STEP_COMPLETE: "the FMU is initialized and stepping",
     STEP_FAILED: "the last fmi2DoStep returned fmi2Discard; fmi2SetFMUstate to an earlier "
-                 "state, fmi2Terminate or fmi2Reset"})
+                 "state, fmi2Terminate or fmi2Reset"}, other=ME_CALLS)
 MODEL_EXCHANGE_MACHINE = Machine(MODEL_EXCHANGE, ME_STATES, ME_ALLOWED, ME_READABLE, ME_WRITABLE,
                                  ME_CALLS, {
     **_NEXT, EVENT_MODE: "call fmi2NewDiscreteStates until it needs no new discrete states, "
                          "then fmi2EnterContinuousTimeMode",
     CONTINUOUS_TIME_MODE: "the FMU is initialized and integrating; fmi2EnterEventMode at an "
-                          "event"})
+                          "event"}, other=CS_CALLS)
 MACHINES = {CO_SIMULATION: CO_SIMULATION_MACHINE, MODEL_EXCHANGE: MODEL_EXCHANGE_MACHINE}
 # what a host can do next, per Co-Simulation state (the end of a refusal message)
 NEXT = CO_SIMULATION_MACHINE.next_steps

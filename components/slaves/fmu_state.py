@@ -111,8 +111,11 @@ class FmuStateMixin:
                                    ("terminated", terminated, True)):
             if not (isinstance(value, str) or (none and value is None)):
                 raise self._bad_state(field, value, "expected a text" + (" or null" if none else ""))
-        if (fmi["state"] == "error") != (fmi["failed"] is not None):
-            raise self._bad_state("fmi.failed", fmi["failed"], "a text exactly in state error")
+        failed = self._machine.failed  # FMI 2.0: error, a state of failures only; FMI 3.0:
+        if fmi["failed"] is not None and fmi["state"] != failed or (  # terminated
+                failed == "error" and fmi["state"] == failed and fmi["failed"] is None):
+            raise self._bad_state("fmi.failed", fmi["failed"], "a text exactly in state error"
+                                  if failed == "error" else "null, or a text in state terminated")
 
     def _set_fmu_state(self, state: Dict[str, Any]):
         state = self._checked_state(state)

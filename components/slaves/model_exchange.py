@@ -18,7 +18,10 @@ The runtime calls one method per FMI function (cruisefmu/native/fmi2_me.c):
     fmi2CompletedIntegratorStep       completed_integrator_step(noSetFMUStatePriorToCurrentPoint)
                                       -> (enterEventMode, terminateSimulation)
 
-(fmi3UpdateDiscreteStates returns the same six values.) Every method checks the state first;
+fmi3UpdateDiscreteStates calls new_discrete_states (the same six values), the other FMI 3.0
+functions the methods of their FMI 2.0 counterparts (fmi3GetContinuousStateDerivatives
+get_derivatives), and get_number_of_continuous_states, get_number_of_event_indicators and
+evaluate_discrete_states answer FMI 3.0's own. Every method checks the state first;
 a refused call raises StateError or CallError and changes nothing. The modes are chosen at
 the end of the initialization and at each fmi2NewDiscreteStates and held in between; the
 model has no time events (nextEventTimeDefined is false), never changes its states at an
@@ -39,10 +42,6 @@ class ModelExchangeMixin:
     def _init_model_exchange(self) -> None:
         self._reported_nominals = None   # the nominals a host last learned of
 
-    def _allow(self, call: str) -> None:
-        if self._state not in self._machine.allowed[call]:
-            raise self._refuse(call)
-
     def _count(self, n, what: str, expected: int) -> None:
         if not (isinstance(n, int) and n == expected):
             raise CallError(f"{what}={n!r}, but {self.modelName} has {expected} "
@@ -60,8 +59,8 @@ class ModelExchangeMixin:
         values = [float(v) for v in x]
         for state, value in zip(self.states, values):
             if not math.isfinite(value):
-                raise CallError(f"{state.name}={value!r} (fmi2SetContinuousStates) is not a "
-                                "finite number")
+                raise CallError(self._say(f"{state.name}={value!r} (fmi2SetContinuousStates) "
+                                          "is not a finite number"))
         self.set_state_vector(values)
         self._dirty = True
 
@@ -110,10 +109,27 @@ class ModelExchangeMixin:
     def enter_continuous_time_mode(self) -> None:
         self._allow("fmi2EnterContinuousTimeMode")
         if self.terminated:
-            raise CallError(f"the model ended the simulation ({self._terminated_message}); "
-                            "fmi2Terminate, fmi2SetFMUstate to an earlier state or fmi2Reset")
+            raise CallError(self._say(
+                f"the model ended the simulation ({self._terminated_message}); fmi2Terminate, "
+                "fmi2SetFMUstate to an earlier state or fmi2Reset"))
         self._enter(CONTINUOUS_TIME_MODE)
 
     def completed_integrator_step(self, no_set_fmu_state_prior: bool = True) -> tuple:
         self._allow("fmi2CompletedIntegratorStep")
         return (False, self.terminated)
+
+    # ------------------------------------------------------------ FMI 3.0 only
+    def get_number_of_continuous_states(self) -> tuple:
+        """fmi3GetNumberOfContinuousStates: (nContinuousStates,)."""
+        self.check_call("fmi3GetNumberOfContinuousStates")
+        return (len(self.states),)
+
+    def get_number_of_event_indicators(self) -> tuple:
+        """fmi3GetNumberOfEventIndicators: (nEventIndicators,)."""
+        self.check_call("fmi3GetNumberOfEventIndicators")
+        return (len(self.indicator_names),)
+
+    def evaluate_discrete_states(self) -> None:
+        """fmi3EvaluateDiscreteStates: nothing to evaluate (providesEvaluateDiscreteStates is
+        false, so the standard has the call ignored)."""
+        self.check_call("fmi3EvaluateDiscreteStates")

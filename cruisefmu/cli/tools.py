@@ -5,9 +5,11 @@ from ..output_paths import writable_folder
 
 
 def cmd_build(args) -> None:
-    from ..fmu_build.build import build
-    writable_folder(args.out, "--out")
-    for path in build(args.out):
+    from ..fmu_build.build import OUT_DIRS, build
+    version = FMI_VERSIONS[args.fmi_version]
+    out = args.out if args.out is not None else OUT_DIRS[version]
+    writable_folder(out, "--out")
+    for path in build(out, fmi_version=version):
         print(path)
 
 
@@ -19,9 +21,19 @@ def cmd_env(args) -> None:
     print("\n".join(shell_lines()))
 
 
+# --fmi-version: what the user types -> the version of the build
+FMI_VERSIONS = {"2": "2.0", "2.0": "2.0", "3": "3.0", "3.0": "3.0"}
+
+
 def add_build(sub) -> None:
-    p = sub.add_parser("build", help="build the four FMUs")
-    p.add_argument("--out", default="fmus", metavar="DIR", help="output folder (default fmus/)")
+    p = sub.add_parser("build", help="build the four FMUs",
+                       description="Builds EngineSimple, EngineComplex, Airframe and Autopilot "
+                                   "as FMI 2.0 (the default) or FMI 3.0 FMUs, each offering "
+                                   "Co-Simulation and Model Exchange.")
+    p.add_argument("--fmi-version", choices=sorted(FMI_VERSIONS), default="2", metavar="VERSION",
+                   help="the FMI version: 2 (default) or 3")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output folder (default fmus/ for FMI 2.0, fmus/fmi3/ for FMI 3.0)")
     p.set_defaults(func=cmd_build)
 
 

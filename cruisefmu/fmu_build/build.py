@@ -21,14 +21,19 @@ What an FMU holds (``resources/``):
   one instance of each through its FMI calls, then lists what was loaded.
 * ``cruisefmu_python.txt``: what the runtime reads (see cruisefmu/native/embed.c).
 
-Binary: the FMUs' linux64 library is cruisefmu's FMI 2.0 runtime
-(cruisefmu/native/), compiled here with the system C compiler against the
-official FMI 2.0 headers that fmpy ships and this interpreter's Python headers;
-each FMU then offers Co-Simulation and Model Exchange. Without a working C
-compiler the build says so in one line and ships pythonfmu's binary instead
-(the host must then be set up as ``cruisefmu env`` prints;
-``needsExecutionTool="true"``; no Python carried; Co-Simulation only: the
-model description declares no ModelExchange).
+Binary: the FMUs' library is cruisefmu's FMI runtime (cruisefmu/native/) with the front
+end of the FMI version built (``binaries/linux64`` for FMI 2.0, ``binaries/x86_64-linux``
+for FMI 3.0), compiled here with the system C compiler against the official FMI headers
+that fmpy ships and this interpreter's Python headers; each FMU then offers Co-Simulation
+and Model Exchange. Without a working C compiler an FMI 2.0 build says so in one line and
+ships pythonfmu's binary instead (the host must then be set up as ``cruisefmu env``
+prints; ``needsExecutionTool="true"``; no Python carried; Co-Simulation only: the model
+description declares no ModelExchange); an FMI 3.0 build fails (pythonfmu's binary is
+FMI 2.0 only).
+
+FMI 3.0 (``fmi_version="3.0"``, ``cruisefmu build --fmi-version 3``, into ``fmus/fmi3``):
+the same resources, the model description in FMI 3.0's terms (the slave's ``to_xml3``),
+``terminalsAndIcons/terminalsAndIcons.xml`` and ``documentation/`` (``fmi3_files``).
 
 The zip is written with fixed timestamps and sorted entries, and
 ``generationDateAndTime`` is ``SOURCE_DATE_EPOCH``, else the commit's date in a checkout
@@ -55,9 +60,13 @@ from .carried_python import (FIXED_DATE, PYTHON_DIR, Modules, carried_python, co
 from ..cosim.python_host import RECORD_NAME  # in resources/: what the runtime needs (native/embed.c)
 from ..version import __version__
 from ..provenance import build_time
+from .fmi3_files import fmi3_files
 from .native import native_binary, pythonfmu_binary
 
 COMPONENTS_DIR = Path(cruisefmu_components.__file__).parent
+FMI_VERSIONS = ("2.0", "3.0")
+OUT_DIRS = {"2.0": "fmus", "3.0": "fmus/fmi3"}  # each version's default folder
+PLATFORMS = {"2.0": "linux64", "3.0": "x86_64-linux"}  # the binaries' folder (platform tuple)
 FRAMEWORK_MODULES = ("_version", "enums", "logmsg", "default_experiment", "variables",
                      "fmi2slave")     # pythonfmu's modules a slave needs at run time
 
@@ -307,20 +316,33 @@ def _record_text(spec: FmuSpec, module: str, guid: str, mods: Modules) -> bytes:
 
 
 # ---------------------------------------------------------------- assembling the FMU
-def _model_description(stage: Path, module: str, cls: str, native: bool, built: str) -> bytes:
-    """modelDescription.xml from the slave's own ``to_xml`` (imported from the stage), with
-    ``built`` as its generationDateAndTime (pythonfmu writes the time of the call)."""
+def _pretty(xml: ET.Element) -> bytes:
+    return parseString(ET.tostring(xml, "UTF-8")).toprettyxml(encoding="UTF-8")
+
+
+def _model_description(stage: Path, module: str, cls: str, native: bool, built: str,
+                       fmi_version: str = "2.0") -> tuple[dict[str, bytes], ET.Element]:
+    """modelDescription.xml from the slave's own ``to_xml`` or ``to_xml3`` (imported from the
+    stage), with ``built`` as its generationDateAndTime (pythonfmu writes the time of the
+    call); FMI 3.0 adds terminalsAndIcons/ and documentation/ (``fmi3_files``). The files
+    and the model description's root."""
     sys.path.insert(0, str(stage))
     try:
-        slave = getattr(importlib.import_module(module), cls)(instance_name="build",
-                                                               resources=str(stage))
+        slave = getattr(importlib.import_module(module), cls)(
+            instance_name="build", resources=str(stage), fmi_version=fmi_version)
     finally:
         sys.path.remove(str(stage))
-    xml = slave.to_xml(model_exchange=native)  # pythonfmu's binary has Co-Simulation only
+    if fmi_version == "3.0":
+        xml = slave.to_xml3()
+    else:
+        xml = slave.to_xml(model_exchange=native)  # pythonfmu's binary has Co-Simulation only
+        xml.find("CoSimulation").set("needsExecutionTool", "false" if native else "true")
     xml.set("generationTool", f"cruisefmu {__version__} ({xml.get('generationTool')})")
     xml.set("generationDateAndTime", built)
-    xml.find("CoSimulation").set("needsExecutionTool", "false" if native else "true")
-    return parseString(ET.tostring(xml, "UTF-8")).toprettyxml(encoding="UTF-8")
+    files = {"modelDescription.xml": _pretty(xml)}
+    if fmi_version == "3.0":
+        files.update(fmi3_files(slave, xml, _pretty(slave.terminals_xml())))
+    return files, xml
 
 
 def _tree(folder: Path, prefix: str) -> dict[str, bytes]:
@@ -348,16 +370,24 @@ def _forget(prefixes: tuple[str, ...]) -> None:
             del sys.modules[name]
 
 
-def build(out_dir: Path | str = "fmus", only: tuple[str, ...] = (),
-          components_dir: Path | str | None = None, native: bool | None = None) -> list[Path]:
+def build(out_dir: Path | str | None = None, only: tuple[str, ...] = (),
+          components_dir: Path | str | None = None, native: bool | None = None,
+          fmi_version: str = "2.0") -> list[Path]:
     """Build the FMUs (all, or those named in ``only``) into out_dir; return their paths.
 
+    ``out_dir`` defaults to ``fmus`` (FMI 2.0) or ``fmus/fmi3`` (FMI 3.0, ``OUT_DIRS``).
     ``components_dir`` is the model package to bundle (default: the installed
     ``components``); another version of it, e.g. a modified copy, gives FMUs
     with their own bundle name and GUIDs. ``native``: None uses the C runtime
-    when it compiles (else pythonfmu's binary, said on stderr), True requires
-    it (RuntimeError otherwise), False takes pythonfmu's binary."""
-    out_dir = Path(out_dir)
+    when it compiles (else pythonfmu's binary, said on stderr; FMI 2.0 only), True
+    requires it (RuntimeError otherwise), False takes pythonfmu's binary (FMI 2.0 only).
+    ``fmi_version``: "2.0" or "3.0" (``FMI_VERSIONS``)."""
+    if fmi_version not in FMI_VERSIONS:
+        raise ValueError(f"fmi_version={fmi_version!r}: expected one of {', '.join(FMI_VERSIONS)}")
+    if fmi_version != "2.0" and native is False:
+        raise ValueError(f"FMI {fmi_version} FMUs need the native runtime (native=False asks "
+                         "for pythonfmu's binary, which is FMI 2.0 only)")
+    out_dir = Path(OUT_DIRS[fmi_version] if out_dir is None else out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     root = Path(components_dir) if components_dir is not None else COMPONENTS_DIR
     digest = code_hash(root)
@@ -369,7 +399,8 @@ def build(out_dir: Path | str = "fmus", only: tuple[str, ...] = (),
         tmp = Path(tmp)
         stage = tmp / "stage"
         package = _stage(stage, bundle, root)
-        binary = native_binary(tmp, native)
+        binary = native_binary(tmp, native, fmi_version)
+        platform = PLATFORMS[fmi_version]
         framework = None
         common = _tree(package, f"resources/{bundle}")
         if binary is not None:
@@ -379,9 +410,9 @@ def build(out_dir: Path | str = "fmus", only: tuple[str, ...] = (),
                 (stage / framework).mkdir(exist_ok=True)
                 (stage / framework / name).write_bytes(data)
             common.update(_tree(stage / framework, f"resources/{framework}"))
-            common["binaries/linux64/{model}.so"] = binary.read_bytes()
+            common[f"binaries/{platform}/{{model}}.so"] = binary.read_bytes()
         else:
-            common["binaries/linux64/{model}.so"] = pythonfmu_binary()
+            common[f"binaries/{platform}/{{model}}.so"] = pythonfmu_binary()
         modules = {s: f"{s.module}_{digest}" for s in FMUS}
         for spec in FMUS:
             (stage / f"{modules[spec]}.py").write_text(
@@ -397,10 +428,11 @@ def build(out_dir: Path | str = "fmus", only: tuple[str, ...] = (),
                 entries = {n.replace("{model}", spec.model): d for n, d in common.items()}
                 entries[f"resources/{module}.py"] = (stage / f"{module}.py").read_bytes()
                 entries["resources/slavemodule.txt"] = module.encode()
-                xml = _model_description(stage, module, spec.model, binary is not None, built)
-                entries["modelDescription.xml"] = xml
+                files, xml = _model_description(stage, module, spec.model, binary is not None,
+                                                built, fmi_version)
+                entries.update(files)
                 if binary is not None:
-                    guid = ET.fromstring(xml).get("guid")
+                    guid = xml.get("guid") or xml.get("instantiationToken")
                     entries[f"resources/{RECORD_NAME}"] = _record_text(spec, module, guid, mods)
                 dest = out_dir / f"{spec.model}.fmu"
                 _write_fmu(entries, dest)

@@ -23,58 +23,81 @@ FIXED_DATE = (2020, 1, 1, 0, 0, 0)    # every zip entry's time: builds are repro
 # ---------------------------------------------------------------- what the slaves load
 # Run in a subprocess of the building interpreter, isolated (-I -S -X utf8, as the
 # carried interpreter starts): imports the entry modules and takes one instance of
-# each slave through the FMI calls, then prints every loaded module with its origin.
+# each slave, each interface of each FMI version, through the FMI calls (refused ones
+# included), then prints every loaded module with its origin.
 COLLECTOR = r'''
 import sys
 sys.path[:0] = STAGE
 ENTRIES = ENTRY_LIST
-for module, cls in ENTRIES:
-    slave_cls = getattr(__import__(module), cls)
+
+
+def attempt(s, name, *args):
     try:
-        s = slave_cls(instance_name="collect", resources=STAGE[0], visible=False)
+        return getattr(s, name)(*args)
     except Exception:
-        continue
+        return None
+
+
+def co_simulation(s, version):
     vrs = list(s.vars)
-    def attempt(name, *args):
-        try:
-            return getattr(s, name)(*args)
-        except Exception:
-            return None
-    attempt("_get_log_queue")
-    attempt("check_call", "fmi2GetStatus")
-    attempt("setup_experiment", 0.0, None, None)
-    attempt("enter_initialization_mode")
-    values = attempt("get_real", [vr for vr in vrs if type(s.vars[vr]).__name__ == "Real"])
-    attempt("exit_initialization_mode")
-    attempt("do_step", 0.0, 0.01)
-    attempt("get_real", vrs)
+    attempt(s, "_get_log_queue")
+    attempt(s, "check_call", "fmi2GetStatus" if version == "2.0" else "fmi3GetOutputDerivatives")
+    attempt(s, "check_call", "fmi3GetClock")
+    if version == "2.0":
+        attempt(s, "setup_experiment", 0.0, None, None)
+        attempt(s, "enter_initialization_mode")
+    else:
+        attempt(s, "get_real", vrs + list(attempt(s, "fmi3_variables") or ()))
+        attempt(s, "enter_initialization_mode", 0.0, None, None)
+    attempt(s, "get_real", [vr for vr in vrs if type(s.vars[vr]).__name__ == "Real"])
+    attempt(s, "exit_initialization_mode")
+    attempt(s, "do_step" if version == "2.0" else "do_step3", 0.0, 0.01)
+    attempt(s, "get_real", vrs)
     for kind in ("integer", "boolean", "string"):
-        attempt("get_" + kind, [])
-        attempt("set_" + kind, [], [])
-    state = attempt("_get_fmu_state")
-    data = attempt("_fmu_state_to_bytes", state)
-    attempt("_set_fmu_state", attempt("_fmu_state_from_bytes", data))
-    attempt("do_step", 0.01, 0.01)
-    attempt("terminate")
-    try:  # the same slave as Model Exchange (``attempt`` calls the global s)
-        s = slave_cls(instance_name="collect", resources=STAGE[0], visible=False,
-                      fmu_type="modelExchange")
-    except Exception:
-        continue
-    for name, *args in (("setup_experiment", 0.0, None, None), ("enter_initialization_mode",),
-                        ("exit_initialization_mode",), ("new_discrete_states",),
+        attempt(s, "get_" + kind, [])
+        attempt(s, "set_" + kind, [], [])
+    attempt(s, "other_type", "fmi3GetInt32", "Int32", vrs[:1])
+    attempt(s, "set_real", vrs[-1:], [0.0])
+    state = attempt(s, "_get_fmu_state")
+    data = attempt(s, "_fmu_state_to_bytes", state)
+    attempt(s, "_set_fmu_state", attempt(s, "_fmu_state_from_bytes", data))
+    attempt(s, "do_step" if version == "2.0" else "do_step3", 0.01, 0.01)
+    attempt(s, "terminate")
+    attempt(s, "do_step", 0.02, 0.01)
+
+
+def model_exchange(s, version):
+    start = ("setup_experiment", 0.0, None, None), ("enter_initialization_mode",)
+    if version != "2.0":
+        start = (("enter_initialization_mode", 0.0, None, None),)
+    for name, *args in (*start, ("exit_initialization_mode",), ("new_discrete_states",),
                         ("enter_continuous_time_mode",), ("set_time", 0.01)):
-        attempt(name, *args)
+        attempt(s, name, *args)
     n = len(getattr(s, "states", ()))
     for name in ("get_continuous_states", "get_derivatives", "get_nominals_of_continuous_states"):
-        attempt(name, n)
-    attempt("set_continuous_states", attempt("get_continuous_states", n) or [])
-    attempt("get_event_indicators", len(getattr(s, "indicator_names", ())))
-    attempt("completed_integrator_step", True)
-    attempt("_set_fmu_state", attempt("_fmu_state_from_bytes",
-                                      attempt("_fmu_state_to_bytes", attempt("_get_fmu_state"))))
-    attempt("enter_event_mode")
-    attempt("terminate")
+        attempt(s, name, n)
+    attempt(s, "set_continuous_states", attempt(s, "get_continuous_states", n) or [])
+    attempt(s, "get_event_indicators", len(getattr(s, "indicator_names", ())))
+    attempt(s, "get_number_of_continuous_states")
+    attempt(s, "completed_integrator_step", True)
+    attempt(s, "_set_fmu_state", attempt(s, "_fmu_state_from_bytes",
+                                         attempt(s, "_fmu_state_to_bytes",
+                                                 attempt(s, "_get_fmu_state"))))
+    attempt(s, "enter_event_mode")
+    attempt(s, "set_time", 0.02)
+    attempt(s, "terminate")
+
+
+for module, cls in ENTRIES:
+    slave_cls = getattr(__import__(module), cls)
+    for version in ("2.0", "3.0"):  # each interface of each FMI version
+        for kind, run in (("coSimulation", co_simulation), ("modelExchange", model_exchange)):
+            try:
+                s = slave_cls(instance_name="collect", resources=STAGE[0], visible=False,
+                              fmu_type=kind, fmi_version=version)
+            except Exception:
+                continue
+            run(s, version)
 for name in ("encodings.utf_8", "encodings.aliases", "encodings.latin_1", "encodings.ascii",
              "warnings"):
     __import__(name)

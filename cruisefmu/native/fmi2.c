@@ -96,8 +96,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     memcpy(host, functions, sizeof *host);
-    Instance *in = cf_instance_new(name, interface, fmuResourceLocation, fmuGUID, host_log, host,
-                                   visible, loggingOn, err, sizeof err);
+    Instance *in = cf_instance_new(name, interface, "2.0", fmuResourceLocation, fmuGUID, host_log,
+                                   host, visible, loggingOn, err, sizeof err);
     if (!in)
         log_to(functions, name, fmi2Fatal, "logStatusFatal", "%s: fmi2Instantiate: %s", name, err);
     return in;
@@ -124,22 +124,6 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nC
     return (fmi2Status)s;
 }
 
-/* an FMI call that is one call of a slave method without arguments */
-static fmi2Status plain_call(fmi2Component c, const char *call_name, const char *method)
-{
-    Instance *in = cf_live_instance(c);
-    return in ? (fmi2Status)cf_plain_call(in, call_name, method) : fmi2Error;
-}
-
-/* a float, or None when not defined: a new reference or NULL */
-static PyObject *optional_float(int defined, double value)
-{
-    if (defined)
-        return py.Float_FromDouble(value);
-    py.IncRef(py.None);
-    return py.None;
-}
-
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
@@ -148,8 +132,8 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
     if (!in || cf_enter(in, &gil) != 0)
         return fmi2Error;
     PyObject *start = py.Float_FromDouble(startTime);
-    PyObject *stop = optional_float(stopTimeDefined, stopTime);
-    PyObject *tol = optional_float(toleranceDefined, tolerance);
+    PyObject *stop = cf_optional_float(stopTimeDefined, stopTime);
+    PyObject *tol = cf_optional_float(toleranceDefined, tolerance);
     cf_status s = start && stop && tol
         ? cf_call_method(in, "fmi2SetupExperiment", "setup_experiment", start, stop, tol)
         : cf_failed(in, "fmi2SetupExperiment");
@@ -161,17 +145,17 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
-    return plain_call(c, "fmi2EnterInitializationMode", "enter_initialization_mode");
+    return (fmi2Status)cf_plain(c, "fmi2EnterInitializationMode", "enter_initialization_mode");
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
-    return plain_call(c, "fmi2ExitInitializationMode", "exit_initialization_mode");
+    return (fmi2Status)cf_plain(c, "fmi2ExitInitializationMode", "exit_initialization_mode");
 }
 
 fmi2Status fmi2Terminate(fmi2Component c)
 {
-    return plain_call(c, "fmi2Terminate", "terminate");
+    return (fmi2Status)cf_plain(c, "fmi2Terminate", "terminate");
 }
 
 fmi2Status fmi2Reset(fmi2Component c)
@@ -181,60 +165,30 @@ fmi2Status fmi2Reset(fmi2Component c)
 }
 
 /* ------------------------------------------------------------------ variables */
-/* The checks of every fmi2Get/Set<type>: the instance to go on with, or NULL when the
- * answer is *status. */
-static Instance *array_call(fmi2Component c, const char *call_name, const void *vr, size_t nvr,
-                            const void *values, fmi2Status *status)
-{
-    Instance *in = cf_live_instance(c);
-    *status = in ? fmi2OK : fmi2Error;
-    if (!in || nvr == 0)
-        return NULL;
-    if (!vr || !values) {
-        *status = (fmi2Status)cf_null_argument(in, call_name, !vr ? "vr" : "value");
-        return NULL;
-    }
-    return in;
-}
-
-static fmi2Status get_call(fmi2Component c, const char *call_name, int real, const char *method,
-                           const fmi2ValueReference vr[], size_t nvr, void *value,
-                           cf_from_python convert)
-{
-    fmi2Status s;
-    PyGILState_STATE gil;
-    Instance *in = array_call(c, call_name, vr, nvr, value, &s);
-    if (!in)
-        return s;
-    if (cf_enter(in, &gil) != 0)
-        return fmi2Error;
-    cf_status got = cf_get_values(in, call_name, real ? in->get_real : NULL, method, vr, nvr, value,
-                                  convert);
-    return (fmi2Status)cf_leave(in, gil, got);
-}
-
 fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
 {
-    return get_call(c, "fmi2GetReal", 1, "get_real", vr, nvr, value, cf_to_real);
+    return (fmi2Status)cf_get_variables(c, "fmi2GetReal", 1, "get_real", vr, nvr, value, cf_to_real);
 }
 
 fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
 {
-    return get_call(c, "fmi2GetInteger", 0, "get_integer", vr, nvr, value, cf_to_integer);
+    return (fmi2Status)cf_get_variables(c, "fmi2GetInteger", 0, "get_integer", vr, nvr, value,
+                                        cf_to_integer);
 }
 
 fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
 {
-    return get_call(c, "fmi2GetBoolean", 0, "get_boolean", vr, nvr, value, cf_to_boolean);
+    return (fmi2Status)cf_get_variables(c, "fmi2GetBoolean", 0, "get_boolean", vr, nvr, value,
+                                        cf_to_boolean);
 }
 
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
-    fmi2Status s;
+    cf_status s;
     PyGILState_STATE gil;
-    Instance *in = array_call(c, "fmi2GetString", vr, nvr, value, &s);
+    Instance *in = cf_variables_instance(c, "fmi2GetString", vr, nvr, value, &s);
     if (!in)
-        return s;
+        return (fmi2Status)s;
     if (cf_enter(in, &gil) != 0)
         return fmi2Error;
     PyObject *vrs = cf_value_list(vr, nvr, cf_from_vr), *f = py.Object_GetAttrString(in->slave, "get_string");
@@ -274,43 +228,30 @@ fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     return (fmi2Status)cf_leave(in, gil, got);
 }
 
-static fmi2Status set_call(fmi2Component c, const char *call_name, int real, const char *method,
-                           const fmi2ValueReference vr[], size_t nvr, const void *value,
-                           cf_to_python convert)
-{
-    fmi2Status s;
-    PyGILState_STATE gil;
-    Instance *in = array_call(c, call_name, vr, nvr, value, &s);
-    if (!in)
-        return s;
-    if (cf_enter(in, &gil) != 0)
-        return fmi2Error;
-    cf_status got = cf_set_values(in, call_name, real ? in->set_real : NULL, method, vr, nvr, value,
-                                  convert);
-    return (fmi2Status)cf_leave(in, gil, got);
-}
-
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
 {
-    return set_call(c, "fmi2SetReal", 1, "set_real", vr, nvr, value, cf_from_real);
+    return (fmi2Status)cf_set_variables(c, "fmi2SetReal", 1, "set_real", vr, nvr, value, cf_from_real);
 }
 
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Integer value[])
 {
-    return set_call(c, "fmi2SetInteger", 0, "set_integer", vr, nvr, value, cf_from_integer);
+    return (fmi2Status)cf_set_variables(c, "fmi2SetInteger", 0, "set_integer", vr, nvr, value,
+                                        cf_from_integer);
 }
 
 fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                           const fmi2Boolean value[])
 {
-    return set_call(c, "fmi2SetBoolean", 0, "set_boolean", vr, nvr, value, cf_from_boolean);
+    return (fmi2Status)cf_set_variables(c, "fmi2SetBoolean", 0, "set_boolean", vr, nvr, value,
+                                        cf_from_boolean);
 }
 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                          const fmi2String value[])
 {
-    return set_call(c, "fmi2SetString", 0, "set_string", vr, nvr, value, cf_from_string);
+    return (fmi2Status)cf_set_variables(c, "fmi2SetString", 0, "set_string", vr, nvr, value,
+                                        cf_from_string);
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
@@ -318,48 +259,41 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
                                         size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[])
 {
     (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown, (void)dvUnknown;
-    Instance *in = cf_live_instance(c);
-    return in ? (fmi2Status)cf_unsupported(in, "fmi2GetDirectionalDerivative", CF_ERROR,
-                                           "not provided (providesDirectionalDerivative is false)")
-              : fmi2Error;
+    return (fmi2Status)cf_refuse(c, "fmi2GetDirectionalDerivative",
+                                 "not provided (providesDirectionalDerivative is false)");
 }
 
 /* ------------------------------------------------------------------ FMU state */
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    Instance *in = cf_live_instance(c);
-    return in ? (fmi2Status)cf_get_state(in, "fmi2GetFMUstate", (void **)FMUstate) : fmi2Error;
+    return (fmi2Status)cf_get_state(c, "fmi2GetFMUstate", (void **)FMUstate);
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
-    Instance *in = cf_live_instance(c);
-    return in ? (fmi2Status)cf_set_state(in, "fmi2SetFMUstate", FMUstate) : fmi2Error;
+    return (fmi2Status)cf_set_state(c, "fmi2SetFMUstate", FMUstate);
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 {
-    Instance *in = cf_live_instance(c);
-    return in ? (fmi2Status)cf_free_state(in, "fmi2FreeFMUstate", (void **)FMUstate) : fmi2Error;
+    return (fmi2Status)cf_free_state(c, "fmi2FreeFMUstate", (void **)FMUstate);
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size)
 {
-    Instance *in = cf_live_instance(c);
-    return in ? (fmi2Status)cf_state_size(in, "fmi2SerializedFMUstateSize", FMUstate, size) : fmi2Error;
+    return (fmi2Status)cf_state_size(c, "fmi2SerializedFMUstateSize", FMUstate, size);
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[],
                                  size_t size)
 {
-    Instance *in = cf_live_instance(c);
-    return in ? (fmi2Status)cf_serialize_state(in, "fmi2SerializeFMUstate", FMUstate, serializedState, size) : fmi2Error;
+    return (fmi2Status)cf_serialize_state(c, "fmi2SerializeFMUstate", FMUstate, serializedState,
+                                          size);
 }
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate)
 {
-    Instance *in = cf_live_instance(c);
-    return in ? (fmi2Status)cf_deserialize_state(in, "fmi2DeSerializeFMUstate", serializedState, size,
-               (void **)FMUstate) : fmi2Error;
+    return (fmi2Status)cf_deserialize_state(c, "fmi2DeSerializeFMUstate", serializedState, size,
+                                            (void **)FMUstate);
 }

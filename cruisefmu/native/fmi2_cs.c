@@ -14,8 +14,7 @@
 
 static fmi2Status unsupported(fmi2Component c, const char *call_name, const char *why)
 {
-    Instance *in = cf_live_instance(c);
-    return in ? (fmi2Status)cf_unsupported(in, call_name, CF_ERROR, why) : fmi2Error;
+    return (fmi2Status)cf_refuse(c, call_name, why);
 }
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,

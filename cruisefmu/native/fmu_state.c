@@ -64,7 +64,7 @@ static cf_status worse(cf_status a, cf_status b)
     return a > b ? a : b;
 }
 
-cf_status cf_get_state(Instance *in, const char *call_name, void **state)
+static cf_status get_state(Instance *in, const char *call_name, void **state)
 {
     PyGILState_STATE gil;
     if (!state)
@@ -81,7 +81,7 @@ cf_status cf_get_state(Instance *in, const char *call_name, void **state)
     return cf_leave(in, gil, s);
 }
 
-cf_status cf_free_state(Instance *in, const char *call_name, void **state)
+static cf_status free_state(Instance *in, const char *call_name, void **state)
 {
     PyGILState_STATE gil;
     if (!state || !*state)
@@ -130,12 +130,12 @@ static cf_status state_call(Instance *in, const char *call_name, void *state, ch
     return cf_leave(in, gil, s);
 }
 
-cf_status cf_set_state(Instance *in, const char *call_name, void *state)
+static cf_status set_state(Instance *in, const char *call_name, void *state)
 {
     return state_call(in, call_name, state, NULL, NULL);
 }
 
-cf_status cf_state_size(Instance *in, const char *call_name, void *state, size_t *size)
+static cf_status state_size(Instance *in, const char *call_name, void *state, size_t *size)
 {
     char *data;
     Py_ssize_t n;
@@ -147,8 +147,8 @@ cf_status cf_state_size(Instance *in, const char *call_name, void *state, size_t
     return s;
 }
 
-cf_status cf_serialize_state(Instance *in, const char *call_name, void *state, char *out,
-                             size_t size)
+static cf_status serialize_state(Instance *in, const char *call_name, void *state, char *out,
+                                 size_t size)
 {
     char *data;
     Py_ssize_t n;
@@ -165,8 +165,8 @@ cf_status cf_serialize_state(Instance *in, const char *call_name, void *state, c
     return s;
 }
 
-cf_status cf_deserialize_state(Instance *in, const char *call_name, const char *data, size_t size,
-                               void **state)
+static cf_status deserialize_state(Instance *in, const char *call_name, const char *data,
+                                   size_t size, void **state)
 {
     PyGILState_STATE gil;
     if (!state || (!data && size))
@@ -183,4 +183,42 @@ cf_status cf_deserialize_state(Instance *in, const char *call_name, const char *
         s = worse(s, store_state(in, call_name, value, state));
     }
     return cf_leave(in, gil, s);
+}
+
+/* ------------------------------------------------------------------ the FMI functions */
+cf_status cf_get_state(void *c, const char *call_name, void **state)
+{
+    Instance *in = cf_live_instance(c);
+    return in ? get_state(in, call_name, state) : CF_ERROR;
+}
+
+cf_status cf_set_state(void *c, const char *call_name, void *state)
+{
+    Instance *in = cf_live_instance(c);
+    return in ? set_state(in, call_name, state) : CF_ERROR;
+}
+
+cf_status cf_free_state(void *c, const char *call_name, void **state)
+{
+    Instance *in = cf_live_instance(c);
+    return in ? free_state(in, call_name, state) : CF_ERROR;
+}
+
+cf_status cf_state_size(void *c, const char *call_name, void *state, size_t *size)
+{
+    Instance *in = cf_live_instance(c);
+    return in ? state_size(in, call_name, state, size) : CF_ERROR;
+}
+
+cf_status cf_serialize_state(void *c, const char *call_name, void *state, char *out, size_t size)
+{
+    Instance *in = cf_live_instance(c);
+    return in ? serialize_state(in, call_name, state, out, size) : CF_ERROR;
+}
+
+cf_status cf_deserialize_state(void *c, const char *call_name, const char *data, size_t size,
+                               void **state)
+{
+    Instance *in = cf_live_instance(c);
+    return in ? deserialize_state(in, call_name, data, size, state) : CF_ERROR;
 }

@@ -49,12 +49,13 @@ static int new_slave(Instance *in, char *err, size_t errsize)
     PyObject *args = py.Tuple_New(0), *kwargs = py.Dict_New();
     PyObject *name = py.Unicode_FromString(in->name), *res = py.Unicode_FromString(in->resources);
     PyObject *vis = py.Bool_FromLong(in->visible), *type = py.Unicode_FromString(in->interface);
-    PyObject *slave = NULL;
-    if (args && kwargs && name && res && vis && type
+    PyObject *version = py.Unicode_FromString(in->version), *slave = NULL;
+    if (args && kwargs && name && res && vis && type && version
         && !py.Dict_SetItemString(kwargs, "instance_name", name)
         && !py.Dict_SetItemString(kwargs, "resources", res)
         && !py.Dict_SetItemString(kwargs, "visible", vis)
-        && !py.Dict_SetItemString(kwargs, "fmu_type", type))
+        && !py.Dict_SetItemString(kwargs, "fmu_type", type)
+        && !py.Dict_SetItemString(kwargs, "fmi_version", version))
         slave = py.Object_Call(in->cls, args, kwargs);
     cf_decref(args);
     cf_decref(kwargs);
@@ -62,6 +63,7 @@ static int new_slave(Instance *in, char *err, size_t errsize)
     cf_decref(res);
     cf_decref(vis);
     cf_decref(type);
+    cf_decref(version);
     if (!slave) {
         char what[1024];
         cf_take_exception(what, sizeof what);
@@ -247,9 +249,9 @@ static void free_memory(Instance *in)
 }
 
 /* ------------------------------------------------------------------ life cycle */
-Instance *cf_instance_new(const char *name, const char *interface, const char *resource_uri,
-                          const char *guid, cf_logger log, void *host, int visible,
-                          int logging_on, char *err, size_t errsize)
+Instance *cf_instance_new(const char *name, const char *interface, const char *version,
+                          const char *resource_uri, const char *guid, cf_logger log, void *host,
+                          int visible, int logging_on, char *err, size_t errsize)
 {
     char resources[PATH_MAX];
     if (resource_path(resource_uri, resources, sizeof resources) != 0 || !cf_is_dir(resources)) {
@@ -274,14 +276,16 @@ Instance *cf_instance_new(const char *name, const char *interface, const char *r
         return NULL;
     }
     in->interface = interface;
+    in->version = version;
+    in->errors_always = !strcmp(version, "2.0");
     in->log = log;
     in->host = host;
     in->logging_on = logging_on != 0;
     in->visible = visible != 0;
     int ok = cf_read_record(resources, &in->rec, err, errsize) == 0;
     if (ok && in->rec.guid[0] && (!guid || strcmp(guid, in->rec.guid) != 0)) {
-        snprintf(err, errsize, "GUID %s does not match this FMU's %s", guid ? guid : "(NULL)",
-                 in->rec.guid);
+        snprintf(err, errsize, "%s %s does not match this FMU's %s", in->errors_always ? "GUID"
+                 : "instantiationToken", guid ? guid : "(NULL)", in->rec.guid);
         ok = 0;
     }
     ok = ok && cf_ensure_python(&in->rec, err, errsize) == 0;
@@ -336,24 +340,88 @@ cf_status cf_instance_reset(Instance *in, const char *call_name)
     return cf_leave(in, gil, s);
 }
 
-cf_status cf_set_logging(Instance *in, int logging_on, size_t n, const char *const categories[])
+/* a malloc'd copy of the n texts, or NULL (n 0 or out of memory: *ok says which) */
+static char **copy_texts(size_t n, const char *const texts[], int *ok)
 {
     char **copy = n ? calloc(n, sizeof *copy) : NULL;
-    if (n && !copy)
-        return CF_ERROR;
-    for (size_t i = 0; i < n; i++) {
-        if (!(copy[i] = dup_text(categories[i] ? categories[i] : ""))) {
+    *ok = !n || copy;
+    for (size_t i = 0; copy && i < n; i++) {
+        if (!(copy[i] = dup_text(texts[i] ? texts[i] : ""))) {
             while (i--)
                 free(copy[i]);
             free(copy);
-            return CF_ERROR;
+            *ok = 0;
+            return NULL;
         }
     }
+    return copy;
+}
+
+static void set_categories(Instance *in, char **list, size_t n, int excluded)
+{
     for (size_t i = 0; i < in->n_categories; i++)
         free(in->categories[i]);
     free(in->categories);
-    in->categories = copy;
+    in->categories = list;
     in->n_categories = n;
+    in->excluded = excluded;
+}
+
+static int listed(char *const list[], size_t n, const char *name)
+{
+    for (size_t i = 0; i < n; i++)
+        if (!strcmp(list[i], name))
+            return 1;
+    return 0;
+}
+
+cf_status cf_switch_logging(Instance *in, int on, size_t n, const char *const categories[])
+{
+    if (n == 0) { /* every category */
+        set_categories(in, NULL, 0, 0);
+        in->logging_on = on != 0;
+        return CF_OK;
+    }
+    if (!in->logging_on && !on)
+        return CF_OK;
+    /* the new list: (on, only L) -> L + given; (off, only L) -> L - given; (on, all but L)
+     * -> L - given; (off, all but L) -> L + given; logging off is "only none" */
+    int only = in->logging_on ? !in->excluded && in->n_categories > 0 : 1;
+    int excluded = !only, add = only ? on : !on;
+    size_t have = in->logging_on ? in->n_categories : 0, k = 0;
+    char **list = calloc(have + n + 1, sizeof *list);
+    if (!list)
+        return CF_ERROR;
+    for (size_t i = 0; i < have; i++) /* the kept ones, moved */
+        if (add || !listed((char *const *)categories, n, in->categories[i]))
+            list[k++] = in->categories[i];
+    for (size_t i = 0; add && i < n; i++) {
+        const char *name = categories[i] ? categories[i] : "";
+        if (!listed(list, k, name) && !(list[k++] = dup_text(name))) {
+            free(list);
+            return CF_ERROR; /* (the moved ones are still the instance's) */
+        }
+    }
+    for (size_t i = 0; i < have; i++) /* the dropped ones */
+        if (!listed(list, k, in->categories[i]))
+            free(in->categories[i]);
+    free(in->categories);
+    in->categories = NULL;
+    in->n_categories = 0;
+    set_categories(in, list, k, excluded);
+    in->logging_on = excluded || k > 0; /* only none: off */
+    if (!k)
+        set_categories(in, NULL, 0, 0);
+    return CF_OK;
+}
+
+cf_status cf_set_logging(Instance *in, int logging_on, size_t n, const char *const categories[])
+{
+    int ok;
+    char **copy = copy_texts(n, categories, &ok);
+    if (!ok)
+        return CF_ERROR;
+    set_categories(in, copy, n, 0);
     in->logging_on = logging_on != 0;
     return CF_OK;
 }

@@ -7,16 +7,25 @@
  *   slave.c       calling the slave: logging, exceptions to statuses, the GIL, values
  *   instance.c    an instance's life: the resources, the slave object, reset, free
  *   fmu_state.c   FMU states and their serialization
+ *   calls.c       the shapes of the FMI functions of every version: the live instance, the
+ *                 array checks, getters and setters, a call with results
  *   fmi2.c        FMI 2.0: the common functions (instance, initialization, variables,
  *                 FMU state)
  *   fmi2_cs.c     FMI 2.0 Co-Simulation: fmi2DoStep and the status inquiries
  *   fmi2_me.c     FMI 2.0 Model Exchange: states, derivatives, event indicators, modes
+ *   fmi3.c        FMI 3.0: instantiation, the life cycle, logging, FMU state, the
+ *                 functions of the features these FMUs do not have
+ *   fmi3_values.c FMI 3.0: fmi3Get/Set of every value type
+ *   fmi3_cs.c     FMI 3.0 Co-Simulation: fmi3DoStep, fmi3EnterStepMode, output derivatives
+ *   fmi3_me.c     FMI 3.0 Model Exchange: states, derivatives, event indicators, modes
  *
- * slave.c, instance.c and fmu_state.c know no FMI version: they work on an Instance,
- * return cf_status (the numbers of fmi2Status and fmi3Status alike) and reach the host's
- * logger through in->log, which the API's file sets. An fmi3.c beside fmi2.c would
- * call them as fmi2*.c do (one slave method per FMI function; docs/fmus.md, "The
- * model-side interface").
+ * One binary holds one FMI version's front end (fmi2*.c or fmi3*.c, cruisefmu/fmu_build/
+ * native.py) over the same glue: slave.c, instance.c, fmu_state.c and calls.c know no FMI
+ * version. They work on an Instance, return cf_status (the numbers of fmi2Status and
+ * fmi3Status alike) and reach the host's logger through in->log, which the API's file
+ * sets; the slave follows the state machine of the version it is told (in->version). Both
+ * front ends call one slave method per FMI function (docs/fmus.md, "The model-side
+ * interface").
  *
  * All but start.c are compiled against the stable ABI of CPython 3.9
  * (Py_LIMITED_API 0x03090000, set here), so one binary joins any interpreter
@@ -154,11 +163,14 @@ typedef void (*cf_logger)(const Instance *in, cf_status status, const char *cate
 struct Instance {
     char *name, *resources;
     const char *interface;                /* "coSimulation" or "modelExchange": the slave's fmu_type */
+    const char *version;                  /* "2.0" or "3.0": the slave's fmi_version */
     cf_logger log;                        /* set by the API's file */
     void *host;                           /* the API's copy of the host's callbacks (malloc'd) */
     int logging_on, visible;
-    char **categories;
-    size_t n_categories;
+    int errors_always;                    /* FMI 2.0: errors reach the logger with logging off */
+    char **categories;                    /* none: every category; else those on (or, with */
+    size_t n_categories;                  /* `excluded`, those off) */
+    int excluded;
     Record rec;
     PyObject *cls, *slave, *queue, *get_real, *set_real, *do_step, *check_call;
     PyObject *strings;                    /* the bytes behind the pointers a string getter returned */
@@ -167,17 +179,23 @@ struct Instance {
     int wants_to_terminate;
 };
 
-/* A new instance whose slave is made (fmu_type `interface`) and registered live, or NULL
- * with err set (one line). `host` becomes the instance's: freed with it, or at once when
- * this fails. */
-Instance *cf_instance_new(const char *name, const char *interface, const char *resource_uri,
-                          const char *guid, cf_logger log, void *host, int visible,
-                          int logging_on, char *err, size_t errsize);
+/* A new instance whose slave is made (fmu_type `interface`, fmi_version `version`: "2.0"
+ * or "3.0") and registered live, or NULL with err set (one line). resource_uri: a file://
+ * URI or an absolute path of resources/ (NULL or not a folder: beside the binary); guid:
+ * the GUID or instantiation token. `host` becomes the instance's: freed with it, or at once
+ * when this fails. */
+Instance *cf_instance_new(const char *name, const char *interface, const char *version,
+                          const char *resource_uri, const char *guid, cf_logger log, void *host,
+                          int visible, int logging_on, char *err, size_t errsize);
 Instance *cf_live_instance(void *c);          /* c if this copy made it and has not freed it */
 void cf_instance_free(Instance *in);          /* unregistered, its slave dropped, freed */
 cf_status cf_instance_reset(Instance *in, const char *call_name); /* a fresh slave */
-/* the logging switch and categories; CF_ERROR out of memory (nothing changed) */
+/* the logging switch and categories; CF_ERROR out of memory (nothing changed). FMI 2.0's
+ * fmi2SetDebugLogging: the categories given are those on (none: every one). */
 cf_status cf_set_logging(Instance *in, int logging_on, size_t n, const char *const categories[]);
+/* FMI 3.0's fmi3SetDebugLogging: n 0 switches every category; else the categories given
+ * are switched on or off, the others left as they are. CF_ERROR out of memory. */
+cf_status cf_switch_logging(Instance *in, int on, size_t n, const char *const categories[]);
 
 /* ------------------------------------------------------------------ calling the slave (slave.c) */
 const char *cf_category_of(cf_status s);
@@ -210,13 +228,10 @@ cf_status cf_set_reals(Instance *in, const char *call_name, const char *method, 
                        size_t n);
 /* slave.method(x) with a float, taking the GIL */
 cf_status cf_call_real(Instance *in, const char *call_name, const char *method, double x);
-/* slave.method(flag as a bool, or no argument for flag -1) -> a tuple whose items go, per
- * letter of `kinds`, into the next pointer: 'b' an int (truth), 'd' a double. Takes the GIL. */
-cf_status cf_call_results(Instance *in, const char *call_name, const char *method, int flag,
-                          const char *kinds, ...);
 
-/* values: C arrays of the FMI types (FMI 2.0's; FMI 3.0's Float64, Int32 and value
- * references have the same C types) to and from Python */
+/* values: C arrays of the FMI types to and from Python: value references (fmi2ValueReference,
+ * fmi3ValueReference), double (fmi2Real, fmi3Float64), int (fmi2Integer, fmi2Boolean,
+ * fmi3Int32), strings; FMI 3.0's bool Boolean has no converter (these FMUs have none) */
 typedef PyObject *(*cf_to_python)(const void *values, size_t i);
 typedef int (*cf_from_python)(PyObject *item, void *out, size_t i);
 PyObject *cf_from_vr(const void *v, size_t i);      /* unsigned int */
@@ -236,16 +251,53 @@ cf_status cf_set_values(Instance *in, const char *call_name, PyObject *cached, c
                         const unsigned int vr[], size_t nvr, const void *values,
                         cf_to_python convert);
 
+/* ------------------------------------------------------------------ the FMI functions' shapes (calls.c) */
+/* c's instance, or NULL with *status: CF_ERROR for a component that is not live (not
+ * logged), the logged error of an array NULL though n > 0 */
+Instance *cf_instance_for(void *c, const char *call_name, const void *array, size_t n,
+                          const char *what, cf_status *status);
+cf_status cf_plain(void *c, const char *call_name, const char *method);  /* slave.method() */
+/* slave.method(n) -> n floats into out; slave.method([x...]); slave.method(x) */
+cf_status cf_get_array(void *c, const char *call_name, const char *method, double out[], size_t n,
+                       const char *what);
+cf_status cf_set_array(void *c, const char *call_name, const char *method, const double x[],
+                       size_t n, const char *what);
+cf_status cf_real_call(void *c, const char *call_name, const char *method, double x);
+/* a call this FMU does not provide: check_call, then CF_ERROR with `why` logged */
+cf_status cf_refuse(void *c, const char *call_name, const char *why);
+/* The checks of every getter and setter: the instance to go on with, or NULL when the
+ * answer is *status (nvr 0: CF_OK, nothing to do; vr or values NULL: logged). */
+Instance *cf_variables_instance(void *c, const char *call_name, const void *vr, size_t nvr,
+                                const void *values, cf_status *status);
+/* get_<kind>(vrs) into out / set_<kind>(vrs, values) with the checks of every getter and
+ * setter (nvr 0 does nothing; real: the instance's cached get_real/set_real) */
+cf_status cf_get_variables(void *c, const char *call_name, int real, const char *method,
+                           const unsigned int vr[], size_t nvr, void *out, cf_from_python convert);
+cf_status cf_set_variables(void *c, const char *call_name, int real, const char *method,
+                           const unsigned int vr[], size_t nvr, const void *values,
+                           cf_to_python convert);
+PyObject *cf_optional_float(int defined, double value); /* a float, or None: new reference */
+/* slave.method(arguments) -> a tuple whose items go into pointers. The variable arguments
+ * are first the arguments, one per letter of `args` ('b' an int passed as a bool, 'd' a
+ * double; at most 3), then the pointers, one per letter of `kinds` ('b' int *, truth;
+ * 'd' double *; 'z' size_t *). Takes the GIL. */
+cf_status cf_results_call(Instance *in, const char *call_name, const char *method, const char *args,
+                          const char *kinds, ...);
+/* fmi2/fmi3CompletedIntegratorStep: the two output pointers checked (NULL: the logged
+ * error), then slave.completed_integrator_step(no_set) into *enter, *terminate */
+cf_status cf_completed_step(void *c, const char *call_name, int no_set, const void *enter_event,
+                            const void *terminate_simulation, int *enter, int *terminate);
+
 /* ------------------------------------------------------------------ FMU states (fmu_state.c) */
 /* An FMU state is an opaque pointer to the runtime's State; a state passed in to be
- * written is overwritten (FMI 2.0, 2.1.8). Each takes the GIL and asks check_call. */
-cf_status cf_get_state(Instance *in, const char *call_name, void **state);
-cf_status cf_set_state(Instance *in, const char *call_name, void *state);
-cf_status cf_free_state(Instance *in, const char *call_name, void **state);
-cf_status cf_state_size(Instance *in, const char *call_name, void *state, size_t *size);
-cf_status cf_serialize_state(Instance *in, const char *call_name, void *state, char *out,
-                             size_t size);
-cf_status cf_deserialize_state(Instance *in, const char *call_name, const char *data, size_t size,
+ * written is overwritten (FMI 2.0, 2.1.8). Each takes the component (CF_ERROR, not logged,
+ * for one that is not live), the GIL, and asks check_call. */
+cf_status cf_get_state(void *c, const char *call_name, void **state);
+cf_status cf_set_state(void *c, const char *call_name, void *state);
+cf_status cf_free_state(void *c, const char *call_name, void **state);
+cf_status cf_state_size(void *c, const char *call_name, void *state, size_t *size);
+cf_status cf_serialize_state(void *c, const char *call_name, void *state, char *out, size_t size);
+cf_status cf_deserialize_state(void *c, const char *call_name, const char *data, size_t size,
                                void **state);
 
 #endif

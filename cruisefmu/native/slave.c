@@ -10,7 +10,8 @@
  *    instead, logged as "<instance>: <FMI call>: <message>";
  *  - the calls answered in C first call slave.check_call("<FMI name>") when the slave
  *    has that method; an exception there is the rule above.
- * Errors reach the host's logger even with logging off.
+ * FMI 2.0: errors reach the host's logger even with logging off; FMI 3.0 calls the logger
+ * only for the categories on (loggingOn, fmi3SetDebugLogging), as the standard requires.
  */
 #include "runtime.h"
 
@@ -28,16 +29,16 @@ const char *cf_category_of(cf_status s)
 
 static int category_on(const Instance *in, cf_status status, const char *category)
 {
-    if (status >= CF_ERROR)
-        return 1; /* errors are always reported */
+    if (status >= CF_ERROR && in->errors_always)
+        return 1; /* FMI 2.0: errors are always reported */
     if (!in->logging_on)
         return 0;
     if (in->n_categories == 0)
         return 1;
-    for (size_t i = 0; i < in->n_categories; i++)
-        if (!strcmp(in->categories[i], "logAll") || (category && !strcmp(in->categories[i], category)))
-            return 1;
-    return 0;
+    int listed = 0;
+    for (size_t i = 0; i < in->n_categories && !listed; i++)
+        listed = !strcmp(in->categories[i], "logAll") || (category && !strcmp(in->categories[i], category));
+    return in->excluded ? !listed : listed;
 }
 
 void cf_log(const Instance *in, cf_status status, const char *category, const char *fmt, ...)
@@ -309,45 +310,6 @@ cf_status cf_call_real(Instance *in, const char *call_name, const char *method, 
     cf_status s = arg ? cf_call_method(in, call_name, method, arg, NULL, NULL)
                       : cf_failed(in, call_name);
     cf_decref(arg);
-    return cf_leave(in, gil, s);
-}
-
-cf_status cf_call_results(Instance *in, const char *call_name, const char *method, int flag,
-                          const char *kinds, ...)
-{
-    PyGILState_STATE gil;
-    if (cf_enter(in, &gil) != 0)
-        return CF_ERROR;
-    PyObject *r = NULL, *arg = flag >= 0 ? py.Bool_FromLong(flag) : NULL;
-    size_t n = strlen(kinds);
-    cf_status s = flag >= 0 && !arg ? cf_failed(in, call_name)
-                : result_of(in, call_name, method, arg, &r);
-    cf_decref(arg);
-    if (r && py.Sequence_Size(r) != (Py_ssize_t)n) {
-        py.Err_Clear();
-        cf_log(in, CF_ERROR, "logStatusError", "%s: %s: the model returned no %zu results",
-               in->name, call_name, n);
-        s = CF_ERROR;
-    }
-    va_list args;
-    va_start(args, kinds);
-    for (size_t i = 0; s == CF_OK && i < n; i++) {
-        PyObject *item = py.Sequence_GetItem(r, (Py_ssize_t)i);
-        int failed = !item;
-        if (item && kinds[i] == 'b') {
-            int *flag = va_arg(args, int *);
-            int v = py.Object_IsTrue(item);
-            *flag = v > 0;
-            failed = v < 0;
-        } else if (item) {
-            failed = cf_to_real(item, va_arg(args, double *), 0) != 0;
-        }
-        if (failed)
-            s = cf_failed(in, call_name);
-        cf_decref(item);
-    }
-    va_end(args);
-    cf_decref(r);
     return cf_leave(in, gil, s);
 }
 
