@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import math
 import shutil
-import subprocess
 from pathlib import Path
 
 import pytest
@@ -37,9 +36,8 @@ from fmpy.fmi2 import FMU2Slave, fmi2DoStepStatus, fmi2LastSuccessfulTime, fmi2T
 from helpers.conformance import (CALLBACKS as _CALLBACKS, DISCARD, ERROR, OK, Model,
                                  assert_same_events,
                                  clean as _clean, compile_host,
-                                 load_model as _model, parse as _parse, play, script,
-                                 refused as _refused, run_case as _run_case)
-from helpers.hidden_python import CLEAN_ENV
+                                 load_model as _model, play, script,
+                                 refused as _refused, run_case as _run_case, run_scripts)
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
 
@@ -260,23 +258,6 @@ def host(tmp_path_factory) -> Path:
 
 
 
-def _run_c(host: Path, models: dict, tmp_path_factory) -> dict:
-    procs = {}
-    for name, m in models.items():  # the four at once
-        cwd = tmp_path_factory.mktemp(f"cwd_{name}")
-        proc = subprocess.Popen([str(host), str(m.folder), name, m.guid], stdin=subprocess.PIPE,
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd,
-                                env=CLEAN_ENV)
-        procs[name] = (proc, cwd)
-    out = {}
-    for name, (proc, cwd) in procs.items():
-        stdout, stderr = proc.communicate(_script(models[name]), timeout=300)
-        assert proc.returncode == 0, f"{name}: exit {proc.returncode}\n{stderr}\n{stdout[-2000:]}"
-        assert list(cwd.iterdir()) == []   # nothing written to the working directory
-        out[name] = _parse(stdout)
-    return out
-
-
 def _run_fmpy(m: Model) -> dict:
     """The same script through fmpy's FMU2Slave, in this process."""
     s = FMU2Slave(guid=m.guid, unzipDirectory=str(m.folder), modelIdentifier=m.name,
@@ -315,7 +296,7 @@ def _run_fmpy(m: Model) -> dict:
 @pytest.fixture(scope="module")
 def results(host, models, tmp_path_factory) -> dict:
     """driver -> model -> case -> [Event]."""
-    return {"c": _run_c(host, models, tmp_path_factory),
+    return {"c": run_scripts(host, models, _script, tmp_path_factory),
             "fmpy": {name: _run_fmpy(m) for name, m in models.items()}}
 
 
@@ -419,14 +400,21 @@ def test_every_parameter_has_a_range_or_is_a_gain_that_needs_only_be_finite(mode
 @pytest.mark.parametrize("driver", DRIVERS)
 @pytest.mark.parametrize("model", MODELS)
 def test_one_bad_value_reference_or_value_in_a_call_writes_nothing(results, models, model, driver):
-    m, events = models[model], results[driver][model]["mixed_references"]
+    check_mixed_references(models[model], results[driver][model]["mixed_references"],
+                           "fmi2SetReal", "fmi2GetReal", "is a fixed parameter")
+
+
+def check_mixed_references(m: Model, events: list, set_call: str, get_call: str,
+                           fixed: str) -> None:
+    """case_mixed_references: each call with one bad reference or value wrote nothing (the
+    refusal of the fixed parameter's says ``fixed``), the valid call wrote its values."""
     first, second = m.inputs[0], m.inputs[-1]
-    sets = [e for e in events if e.call == "fmi2SetReal"]
-    gets = [e for e in events if e.call == "fmi2GetReal"]
-    _refused(sets[0], f"valueReference {BAD_VR} is not a variable of {model}")
+    sets = [e for e in events if e.call == set_call]
+    gets = [e for e in events if e.call == get_call]
+    _refused(sets[0], f"valueReference {BAD_VR} is not a variable of {m.name}")
     _refused(sets[1], f"{m.outputs[0]} (valueReference {m.vr[m.outputs[0]]}) is an output")
     _refused(sets[2], f"{second}=nan is not a finite number")
-    _refused(sets[3], f"{m.fixed[0]} is a fixed parameter" if m.fixed else
+    _refused(sets[3], f"{m.fixed[0]} {fixed}" if m.fixed else
              f"valueReference {BAD_VR} is not a variable")
     start = [float(m.starts[first]), float(m.starts[second])]
     assert gets[0].values == gets[1].values == start         # the valid values were not written

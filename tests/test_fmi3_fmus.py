@@ -185,7 +185,8 @@ def test_as_cosimulation_in_fmpy_each_gives_its_fmi2_twins_outputs(fmu_dir, fmu3
                                                                   model):
     runs = [simulate_fmu(str(folder / f"{model}.fmu"), fmi_type="CoSimulation", stop_time=STOP,
                          output_interval=H, start_values=starts[model],
-                         output=_outputs(folder / f"{model}.fmu")) for folder in (fmu_dir, fmu3_dir)]
+                         output=_outputs(folder / f"{model}.fmu"))
+            for folder in (fmu_dir, fmu3_dir)]
     assert len(runs[0]) == len(runs[1]) == round(STOP / H) + 1
     for name in runs[0].dtype.names:
         a, b = runs[0][name], runs[1][name]

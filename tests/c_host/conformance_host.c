@@ -47,15 +47,15 @@
 #include <string.h>
 
 #include "fmi2_host.h"
+#include "script.h"
 
-#define MAX_VARS 128
-#define SLOTS 8
+#define HOST "conformance_host"
 
 static void *lib;
 
 static void *symbol(const char *name)
 {
-    return host_symbol(lib, "conformance_host", name);
+    return host_symbol(lib, HOST, name);
 }
 
 /* a typed FMI function of the library, looked up once */
@@ -64,83 +64,18 @@ static void *symbol(const char *name)
 typedef fmi2Status (*GetInteger)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Integer[]);
 typedef fmi2Status (*SetInteger)(fmi2Component, const fmi2ValueReference[], size_t,
                                  const fmi2Integer[]);
-typedef fmi2Status (*StateCall)(fmi2Component, fmi2FMUstate *);
-typedef fmi2Status (*SetState)(fmi2Component, fmi2FMUstate);
-typedef fmi2Status (*StateSize)(fmi2Component, fmi2FMUstate, size_t *);
-typedef fmi2Status (*Serialize)(fmi2Component, fmi2FMUstate, fmi2Byte[], size_t);
-typedef fmi2Status (*DeSerialize)(fmi2Component, const fmi2Byte[], size_t, fmi2FMUstate *);
 typedef fmi2Status (*GetStatus)(fmi2Component, const fmi2StatusKind, fmi2Status *);
 typedef fmi2Status (*GetRealStatus)(fmi2Component, const fmi2StatusKind, fmi2Real *);
 typedef fmi2Status (*GetBooleanStatus)(fmi2Component, const fmi2StatusKind, fmi2Boolean *);
 typedef fmi2Status (*DebugLogging)(fmi2Component, fmi2Boolean, size_t, const fmi2String[]);
 
-static void done(const char *call, fmi2Status s)
-{
-    printf("= %s %d\n", call, (int)s);
-}
-
-static void bad_script(int line, const char *what)
-{
-    fprintf(stderr, "conformance_host: script line %d: %s\n", line, what);
-    exit(2);
-}
-
-/* the "VR=VALUE" tokens tok[0..n-1] into vr, value */
-static size_t pairs(char **tok, int n, fmi2ValueReference vr[], fmi2Real value[], int line)
-{
-    if (n > MAX_VARS)
-        bad_script(line, "too many value references");
-    for (int i = 0; i < n; i++) {
-        char *eq = strchr(tok[i], '=');
-        if (!eq)
-            bad_script(line, "expected VR=VALUE");
-        vr[i] = (fmi2ValueReference)strtoul(tok[i], NULL, 10);
-        value[i] = strtod(eq + 1, NULL);
-    }
-    return (size_t)n;
-}
-
-static size_t refs(char **tok, int n, fmi2ValueReference vr[], int line)
-{
-    if (n > MAX_VARS)
-        bad_script(line, "too many value references");
-    for (int i = 0; i < n; i++)
-        vr[i] = (fmi2ValueReference)strtoul(tok[i], NULL, 10);
-    return (size_t)n;
-}
-
-static int slot_of(char **tok, int n, int line)
-{
-    int s = n > 0 ? atoi(tok[0]) : -1;
-    if (s < 0 || s >= SLOTS)
-        bad_script(line, "expected a state slot 0..7");
-    return s;
-}
-
-static double number(char **tok, int n, int i, int line)
-{
-    if (i >= n)
-        bad_script(line, "a number is missing");
-    return strtod(tok[i], NULL);
-}
-
-static void print_values(fmi2Status s, const fmi2Real value[], size_t k)
-{
-    if (s > fmi2Warning)
-        return;
-    printf("values");
-    for (size_t i = 0; i < k; i++)
-        printf(" %.17g", value[i]);
-    printf("\n");
-}
-
 /* getx | getdx | nominals | indicators N [null]: one array getter of Model Exchange */
 static void real_array(const char *call, RealArray f, fmi2Component c, char **tok, int n, int line,
                        fmi2Real value[])
 {
-    size_t k = (size_t)number(tok, n, 0, line);
+    size_t k = (size_t)number(HOST, tok, n, 0, line);
     if (k > MAX_VARS)
-        bad_script(line, "too many values");
+        bad_script(HOST, line, "too many values");
     for (size_t i = 0; i < k; i++)
         value[i] = -12345.0;
     fmi2Status s = f(c, n > 1 && !strcmp(tok[1], "null") ? NULL : value, k);
@@ -156,39 +91,27 @@ int main(int argc, char **argv)
     }
     const char *dir = argv[1], *model = argv[2], *guid = argv[3];
     char uri[4096];
-    size_t n = (size_t)snprintf(uri, sizeof uri, "file://");
-    for (const char *p = dir; *p && n + 4 < sizeof uri; p++)
-        n += (size_t)(*p == ' ' ? snprintf(uri + n, 4, "%%20") : snprintf(uri + n, 2, "%c", *p));
-    snprintf(uri + n, sizeof uri - n, "/resources");
+    resource_uri(dir, uri, sizeof uri);
     setvbuf(stdout, NULL, _IOLBF, 0);
-    lib = host_open(dir, model, "conformance_host");
+    lib = host_open(dir, model, HOST);
     fmi2CallbackFunctions callbacks = {host_logger, calloc, free, NULL, NULL};
     fmi2Component c = NULL;
-    fmi2FMUstate states[SLOTS] = {NULL};
-    char *bytes[SLOTS] = {NULL};
-    size_t sizes[SLOTS] = {0};
+    static const char *const state_names[] = {"fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate",
+                                        "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate",
+                                        "fmi2DeSerializeFMUstate"};
+    const StateCalls state_calls = state_calls_of(lib, state_names, HOST);
+    Slots slots = {{NULL}, {NULL}, {0}};
     fmi2ValueReference vr[MAX_VARS];
     fmi2Real value[MAX_VARS];
     fmi2Integer ivalue[MAX_VARS];
-    char text[8192], *tok[MAX_VARS + 2];
-    int line = 0;
-    while (fgets(text, sizeof text, stdin)) {
-        line++;
-        char *hash = strchr(text, '#');
-        if (hash)
-            *hash = '\0';
-        int ntok = 0;
-        for (char *t = strtok(text, " \t\r\n"); t; t = strtok(NULL, " \t\r\n")) {
-            if (ntok >= MAX_VARS + 2)
-                bad_script(line, "too many tokens");
-            tok[ntok++] = t;
-        }
-        if (ntok == 0)
+    Script sc = {.line = 0};
+    while (next_call(&sc, HOST)) {
+        const char *cmd = sc.tok[0];
+        char **arg = sc.tok + 1;
+        int nargs = sc.ntok - 1, line = sc.line;
+        if (state_command(&state_calls, c, &slots, cmd, arg, nargs, line, HOST)) {
             continue;
-        const char *cmd = tok[0];
-        char **arg = tok + 1;
-        int nargs = ntok - 1;
-        if (!strcmp(cmd, "case")) {
+        } else if (!strcmp(cmd, "case")) {
             printf("case %s\n", nargs ? arg[0] : "?");
         } else if (!strcmp(cmd, "instantiate")) {
             c = FN(Instantiate, fmi2Instantiate)(nargs ? arg[0] : "host", fmi2CoSimulation, guid,
@@ -201,8 +124,8 @@ int main(int argc, char **argv)
             printf("= fmi2FreeInstance done\n");
         } else if (!strcmp(cmd, "setup")) {
             done("fmi2SetupExperiment", FN(SetupExperiment, fmi2SetupExperiment)(
-                c, 0, 0.0, number(arg, nargs, 0, line), nargs > 1,
-                nargs > 1 ? number(arg, nargs, 1, line) : 0.0));
+                c, 0, 0.0, number(HOST, arg, nargs, 0, line), nargs > 1,
+                nargs > 1 ? number(HOST, arg, nargs, 1, line) : 0.0));
         } else if (!strcmp(cmd, "enter")) {
             done("fmi2EnterInitializationMode", FN(Call, fmi2EnterInitializationMode)(c));
         } else if (!strcmp(cmd, "exit")) {
@@ -214,51 +137,26 @@ int main(int argc, char **argv)
         } else if (!strcmp(cmd, "cancel")) {
             done("fmi2CancelStep", FN(Call, fmi2CancelStep)(c));
         } else if (!strcmp(cmd, "step")) {
-            done("fmi2DoStep", FN(DoStep, fmi2DoStep)(c, number(arg, nargs, 0, line),
-                                                      number(arg, nargs, 1, line), 1));
+            done("fmi2DoStep", FN(DoStep, fmi2DoStep)(c, number(HOST, arg, nargs, 0, line),
+                                                      number(HOST, arg, nargs, 1, line), 1));
         } else if (!strcmp(cmd, "set")) {
-            size_t k = pairs(arg, nargs, vr, value, line);
+            size_t k = pairs(HOST, arg, nargs, vr, value, line);
             done("fmi2SetReal", FN(SetReal, fmi2SetReal)(c, vr, k, value));
         } else if (!strcmp(cmd, "get")) {
-            size_t k = refs(arg, nargs, vr, line);
+            size_t k = refs(HOST, arg, nargs, vr, line);
             for (size_t i = 0; i < k; i++)
                 value[i] = -12345.0; /* what an untouched value would show */
             fmi2Status s = FN(GetReal, fmi2GetReal)(c, vr, k, value);
             done("fmi2GetReal", s);
             print_values(s, value, k);
         } else if (!strcmp(cmd, "setint")) {
-            size_t k = pairs(arg, nargs, vr, value, line);
+            size_t k = pairs(HOST, arg, nargs, vr, value, line);
             for (size_t i = 0; i < k; i++)
                 ivalue[i] = (fmi2Integer)value[i];
             done("fmi2SetInteger", FN(SetInteger, fmi2SetInteger)(c, vr, k, ivalue));
         } else if (!strcmp(cmd, "getint")) {
-            size_t k = refs(arg, nargs, vr, line);
+            size_t k = refs(HOST, arg, nargs, vr, line);
             done("fmi2GetInteger", FN(GetInteger, fmi2GetInteger)(c, vr, k, ivalue));
-        } else if (!strcmp(cmd, "getstate")) {
-            int s = slot_of(arg, nargs, line);
-            done("fmi2GetFMUstate", FN(StateCall, fmi2GetFMUstate)(c, &states[s]));
-        } else if (!strcmp(cmd, "setstate")) {
-            int s = slot_of(arg, nargs, line);
-            done("fmi2SetFMUstate", FN(SetState, fmi2SetFMUstate)(c, states[s]));
-        } else if (!strcmp(cmd, "freestate")) {
-            int s = slot_of(arg, nargs, line);
-            done("fmi2FreeFMUstate", FN(StateCall, fmi2FreeFMUstate)(c, &states[s]));
-        } else if (!strcmp(cmd, "serialize")) {
-            int s = slot_of(arg, nargs, line);
-            fmi2Status st = FN(StateSize, fmi2SerializedFMUstateSize)(c, states[s], &sizes[s]);
-            done("fmi2SerializedFMUstateSize", st);
-            if (st == fmi2OK) {
-                free(bytes[s]);
-                bytes[s] = malloc(sizes[s] ? sizes[s] : 1);
-                done("fmi2SerializeFMUstate",
-                     FN(Serialize, fmi2SerializeFMUstate)(c, states[s], bytes[s], sizes[s]));
-            }
-        } else if (!strcmp(cmd, "deserialize")) {
-            int s = slot_of(arg, nargs, line);
-            if (!bytes[s])
-                bad_script(line, "no serialized state in this slot");
-            done("fmi2DeSerializeFMUstate",
-                 FN(DeSerialize, fmi2DeSerializeFMUstate)(c, bytes[s], sizes[s], &states[s]));
         } else if (!strcmp(cmd, "status")) {
             fmi2Status v = fmi2OK;
             fmi2Status s = FN(GetStatus, fmi2GetStatus)(c, fmi2DoStepStatus, &v);
@@ -282,10 +180,10 @@ int main(int argc, char **argv)
                                                  uri, &callbacks, 0, 1);
             printf("= fmi2Instantiate %s\n", c ? "ok" : "null");
         } else if (!strcmp(cmd, "settime")) {
-            done("fmi2SetTime", FN(SetTime, fmi2SetTime)(c, number(arg, nargs, 0, line)));
+            done("fmi2SetTime", FN(SetTime, fmi2SetTime)(c, number(HOST, arg, nargs, 0, line)));
         } else if (!strcmp(cmd, "setx")) {
             if (nargs > MAX_VARS)
-                bad_script(line, "too many values");
+                bad_script(HOST, line, "too many values");
             for (int i = 0; i < nargs; i++)
                 value[i] = strtod(arg[i], NULL);
             done("fmi2SetContinuousStates",
@@ -325,11 +223,10 @@ int main(int argc, char **argv)
             done("fmi2SetDebugLogging", FN(DebugLogging, fmi2SetDebugLogging)(
                 c, nargs && atoi(arg[0]), 0, NULL));
         } else {
-            bad_script(line, "unknown command");
+            bad_script(HOST, line, "unknown command");
         }
     }
-    for (int s = 0; s < SLOTS; s++)
-        free(bytes[s]);
+    free_slots(&slots);
     dlclose(lib);
     return 0;
 }

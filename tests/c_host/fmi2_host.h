@@ -9,7 +9,7 @@
 #ifndef CRUISEFMU_TEST_FMI2_HOST_H
 #define CRUISEFMU_TEST_FMI2_HOST_H
 
-#include <dlfcn.h>
+#include "host_lib.h"
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -68,28 +68,10 @@ static inline void host_logger(fmi2ComponentEnvironment env, fmi2String instance
     fflush(stdout);
 }
 
-/* the function `name` of an FMU's library; a missing one ends the host (exit status 2) */
-static inline void *host_symbol(void *lib, const char *host, const char *name)
-{
-    void *f = dlsym(lib, name);
-    if (!f) {
-        fprintf(stderr, "%s: missing %s: %s\n", host, name, dlerror());
-        exit(2);
-    }
-    return f;
-}
-
-/* dlopen UNZIP_DIR/binaries/linux64/MODEL.so (RTLD_LOCAL); failing, the host ends (exit 2) */
+/* dlopen UNZIP_DIR/binaries/linux64/MODEL.so (RTLD_LOCAL); failing, the host ends (2) */
 static inline void *host_open(const char *dir, const char *model, const char *host)
 {
-    char path[4096];
-    snprintf(path, sizeof path, "%s/binaries/linux64/%s.so", dir, model);
-    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-    if (!lib) {
-        fprintf(stderr, "%s: dlopen failed: %s\n", host, dlerror());
-        exit(2);
-    }
-    return lib;
+    return host_library(dir, "linux64", model, host);
 }
 
 #endif

@@ -33,19 +33,13 @@
 #include <string.h>
 
 #include "fmi2_host.h"
-
-#define MAX_FMUS 8
-#define MAX_VARS 64
+#include "host_run.h"
 
 typedef struct {
+    Spec s;                 /* the arguments (host_run.h) */
     void *lib;
     fmi2Component c;
-    const char *dir, *model, *guid;
-    size_t nx, nz;
-    fmi2ValueReference set_vr[MAX_VARS], get_vr[MAX_VARS], event_vr[MAX_VARS];
-    fmi2Real set_value[MAX_VARS], event_value[MAX_VARS], event_time[MAX_VARS], got[MAX_VARS];
-    size_t n_set, n_get, n_events, next_event;
-    fmi2Real x[MAX_VARS], dx[MAX_VARS], z[MAX_VARS], z_prev[MAX_VARS];
+    fmi2Real got[MAX_VARS], x[MAX_VARS], dx[MAX_VARS], z[MAX_VARS], z_prev[MAX_VARS];
     int running;
     Instantiate instantiate;
     SetupExperiment setup;
@@ -79,39 +73,12 @@ static void check(fmi2Status s, const char *call)
 
 static void usage(const char *why)
 {
-    fprintf(stderr, "me_host: %s\n", why);
-    exit(2);
-}
-
-/* argv[*i...] up to "--" or the end: one FMU's arguments */
-static void parse_fmu(Fmu *f, int argc, char **argv, int *i)
-{
-    if (*i + 5 > argc)
-        usage("expected UNZIP_DIR MODEL GUID NX NZ");
-    f->dir = argv[*i], f->model = argv[*i + 1], f->guid = argv[*i + 2];
-    f->nx = strtoul(argv[*i + 3], NULL, 10), f->nz = strtoul(argv[*i + 4], NULL, 10);
-    if (f->nx > MAX_VARS || f->nz > MAX_VARS)
-        usage("too many states or event indicators");
-    for (*i += 5; *i < argc && strcmp(argv[*i], "--") != 0; (*i)++) {
-        char *a = argv[*i], *eq = strchr(a, '=');
-        if (a[0] == '?' && f->n_get < MAX_VARS) {
-            f->get_vr[f->n_get++] = (fmi2ValueReference)strtoul(a + 1, NULL, 10);
-        } else if (a[0] == '@' && eq && strchr(a, ':') && f->n_events < MAX_VARS) {
-            f->event_time[f->n_events] = strtod(a + 1, NULL);
-            f->event_vr[f->n_events] = (fmi2ValueReference)strtoul(strchr(a, ':') + 1, NULL, 10);
-            f->event_value[f->n_events++] = strtod(eq + 1, NULL);
-        } else if (eq && f->n_set < MAX_VARS) {
-            f->set_vr[f->n_set] = (fmi2ValueReference)strtoul(a, NULL, 10);
-            f->set_value[f->n_set++] = strtod(eq + 1, NULL);
-        } else {
-            usage("bad argument");
-        }
-    }
+    usage_of("me_host", why);
 }
 
 static void load_fmu(Fmu *f)
 {
-    f->lib = host_open(f->dir, f->model, "me_host");
+    f->lib = host_open(f->s.dir, f->s.model, "me_host");
     f->instantiate = (Instantiate)symbol(f->lib, "fmi2Instantiate");
     f->setup = (SetupExperiment)symbol(f->lib, "fmi2SetupExperiment");
     f->enter = (Call)symbol(f->lib, "fmi2EnterInitializationMode");
@@ -133,13 +100,10 @@ static void load_fmu(Fmu *f)
 
 static void print_outputs(Fmu *f, int index, int k, double t)
 {
-    if (!f->n_get)
+    if (!f->s.n_get)
         return;
-    check(f->get_real(f->c, f->get_vr, f->n_get, f->got), "fmi2GetReal");
-    printf("out %d %d %.17g", index, k, t);
-    for (size_t i = 0; i < f->n_get; i++)
-        printf(" %.17g", f->got[i]);
-    printf("\n");
+    check(f->get_real(f->c, f->s.get_vr, f->s.n_get, f->got), "fmi2GetReal");
+    print_row(index, k, t, f->got, f->s.n_get);
 }
 
 /* fmi2NewDiscreteStates until no new discrete states are needed: 1 when the FMU ends the
@@ -168,18 +132,18 @@ static void init_fmu(Fmu *f, int index)
 {
     char uri[4096];
     size_t n = (size_t)snprintf(uri, sizeof uri, "file://");
-    for (const char *p = f->dir; *p && n + 4 < sizeof uri; p++)
+    for (const char *p = f->s.dir; *p && n + 4 < sizeof uri; p++)
         n += (size_t)(*p == ' ' ? snprintf(uri + n, 4, "%%20") : snprintf(uri + n, 2, "%c", *p));
     snprintf(uri + n, sizeof uri - n, "/resources");
-    f->c = f->instantiate("me_host", fmi2ModelExchange, f->guid, uri, &callbacks, 0, 1);
+    f->c = f->instantiate("me_host", fmi2ModelExchange, f->s.guid, uri, &callbacks, 0, 1);
     if (!f->c) {
         fprintf(stderr, "me_host: fmi2Instantiate failed\n");
         exit(2);
     }
     check(f->setup(f->c, 0, 0.0, 0.0, 0, 0.0), "fmi2SetupExperiment");
     check(f->enter(f->c), "fmi2EnterInitializationMode");
-    if (f->n_set)
-        check(f->set_real(f->c, f->set_vr, f->n_set, f->set_value), "fmi2SetReal");
+    if (f->s.n_set)
+        check(f->set_real(f->c, f->s.set_vr, f->s.n_set, f->s.set_value), "fmi2SetReal");
     check(f->leave(f->c), "fmi2ExitInitializationMode");
     f->running = 1;
     int changed;
@@ -188,41 +152,38 @@ static void init_fmu(Fmu *f, int index)
         return;
     }
     check(f->enter_continuous(f->c), "fmi2EnterContinuousTimeMode");
-    check(f->get_x(f->c, f->x, f->nx), "fmi2GetContinuousStates");
-    check(f->get_z(f->c, f->z_prev, f->nz), "fmi2GetEventIndicators");
+    check(f->get_x(f->c, f->x, f->s.nx), "fmi2GetContinuousStates");
+    check(f->get_z(f->c, f->z_prev, f->s.nz), "fmi2GetEventIndicators");
 }
 
 /* one explicit Euler step of one FMU, of h to t_next, with its events */
 static void step_fmu(Fmu *f, int index, int k, double t_next, double h)
 {
-    check(f->get_dx(f->c, f->dx, f->nx), "fmi2GetDerivatives");
-    for (size_t i = 0; i < f->nx; i++)
+    Spec *sp = &f->s;
+    check(f->get_dx(f->c, f->dx, sp->nx), "fmi2GetDerivatives");
+    for (size_t i = 0; i < sp->nx; i++)
         f->x[i] += h * f->dx[i];
     check(f->set_time(f->c, t_next), "fmi2SetTime");
-    check(f->set_x(f->c, f->x, f->nx), "fmi2SetContinuousStates");
-    check(f->get_z(f->c, f->z, f->nz), "fmi2GetEventIndicators");
-    char crossed[1024] = "";
-    size_t used = 0;
-    for (size_t i = 0; i < f->nz; i++)
-        if ((f->z_prev[i] <= 0.0 && f->z[i] > 0.0) || (f->z_prev[i] > 0.0 && f->z[i] <= 0.0))
-            used += (size_t)snprintf(crossed + used, sizeof crossed - used, " %zu", i);
+    check(f->set_x(f->c, f->x, sp->nx), "fmi2SetContinuousStates");
+    check(f->get_z(f->c, f->z, sp->nz), "fmi2GetEventIndicators");
+    char crossed[1024];
+    size_t used = crossings(f->z_prev, f->z, sp->nz, crossed, sizeof crossed);
     fmi2Boolean step_event = 0, terminate = 0;
     check(f->completed(f->c, 1, &step_event, &terminate), "fmi2CompletedIntegratorStep");
     if (terminate) {
         ended(f, index, k, t_next);
         return;
     }
-    int time_event = f->next_event < f->n_events && f->event_time[f->next_event] <= t_next + 0.5 * h;
+    int time_event = time_event_due(sp, t_next, h);
     if (!used && !time_event && !step_event) {
-        memcpy(f->z_prev, f->z, f->nz * sizeof *f->z);
+        memcpy(f->z_prev, f->z, sp->nz * sizeof *f->z);
         return;
     }
     printf("event %d %d %.17g %s%s\n", index, k, t_next,
            used ? "state" : time_event ? "time" : "step", crossed);
     check(f->enter_event(f->c), "fmi2EnterEventMode");
-    for (; f->next_event < f->n_events && f->event_time[f->next_event] <= t_next + 0.5 * h;
-         f->next_event++)
-        check(f->set_real(f->c, &f->event_vr[f->next_event], 1, &f->event_value[f->next_event]),
+    for (; time_event_due(sp, t_next, h); sp->next_event++)
+        check(f->set_real(f->c, &sp->event_vr[sp->next_event], 1, &sp->event_value[sp->next_event]),
               "fmi2SetReal");
     int changed;
     if (event_iteration(f, &changed)) {
@@ -231,42 +192,51 @@ static void step_fmu(Fmu *f, int index, int k, double t_next, double h)
     }
     check(f->enter_continuous(f->c), "fmi2EnterContinuousTimeMode");
     if (changed)
-        check(f->get_x(f->c, f->x, f->nx), "fmi2GetContinuousStates");
-    check(f->get_z(f->c, f->z_prev, f->nz), "fmi2GetEventIndicators");
+        check(f->get_x(f->c, f->x, sp->nx), "fmi2GetContinuousStates");
+    check(f->get_z(f->c, f->z_prev, sp->nz), "fmi2GetEventIndicators");
+}
+
+static Fmu fmus[MAX_FMUS];
+
+static void start(int j)
+{
+    load_fmu(&fmus[j]);
+    init_fmu(&fmus[j], j);
+}
+
+static int running(int j)
+{
+    return fmus[j].running;
+}
+
+static void step(int j, int k, double t_next, double h)
+{
+    step_fmu(&fmus[j], j, k, t_next, h);
+}
+
+static void print(int j, int k, double t)
+{
+    print_outputs(&fmus[j], j, k, t);
+}
+
+static void finish(int j)
+{
+    if (fmus[j].running)
+        check(fmus[j].terminate(fmus[j].c), "fmi2Terminate");
+    fmus[j].free_instance(fmus[j].c);
+    dlclose(fmus[j].lib);
 }
 
 int main(int argc, char **argv)
 {
-    static Fmu fmus[MAX_FMUS];
     if (argc < 8)
         usage("usage: me_host STEPS STEP_S UNZIP_DIR MODEL GUID NX NZ [VR=VALUE ...] "
               "[@T:VR=VALUE ...] [?VR ...] [-- ...]");
     setvbuf(stdout, NULL, _IOLBF, 0);
-    int steps = atoi(argv[1]);
-    double h = atof(argv[2]);
     int n_fmus = 0;
     for (int i = 3; i < argc && n_fmus < MAX_FMUS; i++)
-        parse_fmu(&fmus[n_fmus++], argc, argv, &i);
-    for (int j = 0; j < n_fmus; j++) {
-        load_fmu(&fmus[j]);
-        init_fmu(&fmus[j], j);
-        if (fmus[j].running)
-            print_outputs(&fmus[j], j, 0, 0.0);
-    }
-    for (int k = 1; k <= steps; k++) {
-        for (int j = 0; j < n_fmus; j++) {
-            if (!fmus[j].running)
-                continue;
-            step_fmu(&fmus[j], j, k, k * h, h);
-            if (fmus[j].running)
-                print_outputs(&fmus[j], j, k, k * h);
-        }
-    }
-    for (int j = 0; j < n_fmus; j++) {
-        if (fmus[j].running)
-            check(fmus[j].terminate(fmus[j].c), "fmi2Terminate");
-        fmus[j].free_instance(fmus[j].c);
-        dlclose(fmus[j].lib);
-    }
+        parse_spec(&fmus[n_fmus++].s, argc, argv, &i, "me_host");
+    const Driver driver = {start, running, step, print, finish};
+    side_by_side(&driver, n_fmus, atoi(argv[1]), atof(argv[2]));
     return 0;
 }

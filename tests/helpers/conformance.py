@@ -14,6 +14,7 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException, calloc, free
 from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.fmi3 import fmi3LogMessageCallback
 
 from .c_hosts import compile_c
 from .hidden_python import CLEAN_ENV
@@ -46,8 +47,8 @@ def load_model(name: str, fmu: Path, folder: Path) -> Model:
     import xml.etree.ElementTree as ET
     root = ET.parse(folder / "modelDescription.xml").getroot()
     starts, ranges, units = {}, {}, {}
-    for sv in root.iter("ScalarVariable"):
-        real = sv.find("Real")
+    for sv in root.find("ModelVariables"):  # FMI 2.0 ScalarVariable/Real, FMI 3.0 Float64
+        real = sv.find("Real") if sv.tag == "ScalarVariable" else sv
         if real.get("start") is not None:
             starts[sv.get("name")] = real.get("start")
         if sv.get("causality") == "parameter":
@@ -91,9 +92,29 @@ def parse(stdout: str) -> dict[str, list[Event]]:
 
 
 
-def compile_host(exe: Path) -> Path:
-    """tests/c_host/conformance_host.c compiled into exe."""
-    return compile_c("conformance_host.c", exe)
+def compile_host(exe: Path, source: str = "conformance_host.c") -> Path:
+    """tests/c_host/conformance_host.c (or conformance3_host.c) compiled into exe."""
+    return compile_c(source, exe)
+
+
+def run_scripts(host: Path, models: dict, script_of, tmp_path_factory) -> dict:
+    """Each model's script (``script_of(model)``) in its own C host process, the four at once,
+    each with an empty environment in an empty working directory, which must stay empty:
+    model -> case -> [Event]."""
+    procs = {}
+    for name, m in models.items():
+        cwd = tmp_path_factory.mktemp(f"cwd_{name}")
+        proc = subprocess.Popen([str(host), str(m.folder), name, m.guid], stdin=subprocess.PIPE,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=cwd,
+                                env=CLEAN_ENV)
+        procs[name] = (proc, cwd)
+    out = {}
+    for name, (proc, cwd) in procs.items():
+        stdout, stderr = proc.communicate(script_of(models[name]), timeout=300)
+        assert proc.returncode == 0, f"{name}: exit {proc.returncode}\n{stderr}\n{stdout[-2000:]}"
+        assert list(cwd.iterdir()) == []   # nothing written to the working directory
+        out[name] = parse(stdout)
+    return out
 
 
 def run_case(host: Path, m: Model, name: str, lines: list[str], cwd: Path) -> list:
@@ -110,6 +131,8 @@ def run_case(host: Path, m: Model, name: str, lines: list[str], cwd: Path) -> li
 LOG: list = []
 LOGGER = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: LOG.append(
     (int(status), (cat or b"").decode(), (msg or b"").decode())))
+LOGGER3 = fmi3LogMessageCallback(lambda env, status, cat, msg: LOG.append(
+    (int(status), (cat or b"").decode(), (msg or b"").decode())))  # FMI 3.0's
 CALLBACKS = fmi2CallbackFunctions()
 CALLBACKS.logger = LOGGER
 CALLBACKS.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
@@ -136,12 +159,14 @@ def clean(event: Event):
     assert not errors(event), event
 
 
-def play(script: str, calls: dict, instantiate, release) -> dict[str, list[Event]]:
+def play(script: str, calls: dict, instantiate, release,
+         version: str = "fmi2") -> dict[str, list[Event]]:
     """A conformance script through fmpy, in this process: case -> [Event], as ``parse``
     gives them for the C host. ``calls``: command -> f(args) giving (call name, function) or
     a list of them (one command, several FMI calls); a function's list result is the values,
-    FMICallException its status. ``instantiate(command)`` and ``release()`` do the
-    instantiate* and free commands."""
+    FMICallException its status. ``instantiate(command)`` (False: it returned NULL) and
+    ``release()`` do the instantiate* and free commands, whose events are named
+    ``<version>Instantiate`` and ``<version>FreeInstance``."""
     cases: dict[str, list[Event]] = {}
     current = None
     for line in script.splitlines():
@@ -151,12 +176,13 @@ def play(script: str, calls: dict, instantiate, release) -> dict[str, list[Event
             continue
         del LOG[:]
         if cmd.startswith("instantiate"):
-            instantiate(cmd)
-            current.append(Event("fmi2Instantiate", "ok", None, list(LOG)))
+            made = instantiate(cmd)
+            current.append(Event(f"{version}Instantiate", "null" if made is False else "ok",
+                                 None, list(LOG)))
             continue
         if cmd == "free":
             release()
-            current.append(Event("fmi2FreeInstance", "done", None, list(LOG)))
+            current.append(Event(f"{version}FreeInstance", "done", None, list(LOG)))
             continue
         steps = calls[cmd](args)
         for call, fn in [steps] if isinstance(steps, tuple) else steps:
