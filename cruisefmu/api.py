@@ -209,19 +209,21 @@ def run(scenario, out_dir: Path | str | None = None, figures: bool = True,
                          option="out_dir=", events=events)
 
 
-def export_fmu(scenario, out_path: Path | str, threads: bool = False, **changes):
-    """Write the scenario's system as one FMI 2.0 Co-Simulation FMU, as ``cruisefmu
-    export-fmu`` does (docs/scenarios.md, "One FMU of the whole system"): the child FMUs
-    inside an FMU container, stepped with the scenario's algorithm and step, starting from
-    the state its initialization (the trim) computes at export. ``changes``: ``swap``,
-    ``set``, ``stop_time`` as for ``simulate``; ``threads``: with method ``jacobi``, each
-    child steps in a thread of its own. Returns an ``ExportedFmu`` (path, model
-    identifier, GUID, and the ``plan``: exposed inputs and outputs, baked start values)."""
+def export_fmu(scenario, out_path: Path | str, threads: bool = False, fmi_version: str = "2.0",
+               **changes):
+    """Write the scenario's system as one FMI 2.0 (``fmi_version="3.0"``: FMI 3.0)
+    Co-Simulation FMU, as ``cruisefmu export-fmu`` does (docs/scenarios.md, "One FMU of the
+    whole system"): the child FMUs inside an FMU container, stepped with the scenario's
+    algorithm and step, starting from the state its initialization (the trim) computes at
+    export. ``changes``: ``swap``, ``set``, ``stop_time`` as for ``simulate``; ``threads``:
+    with method ``jacobi``, each child steps in a thread of its own. Returns an
+    ``ExportedFmu`` (path, model identifier, GUID, and the ``plan``: exposed inputs and
+    outputs, baked start values)."""
     from .export import export_fmu as export
     from .output_paths import writable_file
     sc = with_changes(scenario, **changes)
     writable_file(out_path, "out_path=")
-    return export(sc, out_path, threads=threads)
+    return export(sc, out_path, threads=threads, fmi_version=fmi_version)
 
 
 def open_system(scenario, pool=None, events=(), **changes) -> OpenSystem:

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 from fmpy import extract, read_model_description, simulate_fmu
 from fmpy.fmi2 import FMU2Slave
+from fmpy.validation import validate_fmu
 
 from cruisefmu.api import SystemBuilder, export_fmu, inspect_fmu, load_scenario, simulate
 from cruisefmu.cli import main
@@ -90,6 +91,24 @@ def test_the_fmu_in_fmpy_gives_the_numbers_of_cruisefmu_run(exported, reference)
     res = fmpy_run(exported, 30.0, 0.01, input=sig)
     assert_equal_to_run(res, exported, reference)
     assert res["airspeed_mps"][-1] == pytest.approx(STEP_TO, abs=0.5)  # it did climb to 58 m/s
+
+
+def test_an_fmi3_export_of_fmi3_fmus_is_an_fmi3_fmu_with_the_numbers_of_cruisefmu_run(
+        fmu3_dir, tmp_path):
+    dest = tmp_path / "scenario"
+    (dest / "designs").mkdir(parents=True)
+    shutil.copy(SCENARIOS / "designs" / "autopilot_complex.toml", dest / "designs")
+    scenario = copy_scenario("velocity_step", dest, fmu3_dir)
+    exported = export_fmu(scenario, tmp_path / "ance_cruise3.fmu", fmi_version="3.0")
+    md = read_model_description(str(exported.path))
+    assert md.fmiVersion == "3.0" and md.guid == exported.guid
+    assert validate_fmu(str(exported.path)) == []
+    with zipfile.ZipFile(exported.path) as z:
+        assert "binaries/x86_64-linux/ance_cruise3.so" in z.namelist()
+        assert "fmi3DoStep" in z.read("documentation/index.html").decode()
+    sig = step_signal("airspeed_ref_mps", 54.0, STEP_TO, STEP_AT_S, 0.01)
+    assert_equal_to_run(fmpy_run(exported, 5.0, 0.01, input=sig), exported,
+                        simulate(scenario, stop_time=5.0))
 
 
 def test_an_outer_step_of_ten_inner_steps_gives_the_same_samples(exported, reference):

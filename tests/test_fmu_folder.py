@@ -160,3 +160,40 @@ def test_compare_and_a_bare_fmu_path_take_our_fmus_from_the_cache_too(filled_cac
     from cruisefmu.fmu_build.folder import stand_in
 
     assert stand_in("fmus/EngineSimple.fmu") == filled_cache / "EngineSimple.fmu"
+
+
+def test_our_fmi3_fmus_come_from_fmus_fmi3_here_else_the_caches_fmi3_folder(filled_cache, fmu3_dir,
+                                                                          capsys):
+    """A reference to fmus/fmi3/<Model>.fmu not built there: ./fmus/fmi3 where it holds it
+    (`cruisefmu build --fmi-version 3`), else the cache's fmi3 folder."""
+    from cruisefmu.fmu_build.folder import stand_in
+
+    shutil.copytree(fmu3_dir, filled_cache / "fmi3")
+    assert stand_in("elsewhere/fmus/fmi3/Airframe.fmu") == filled_cache / "fmi3" / "Airframe.fmu"
+    assert stand_in("fmus/Airframe.fmu") == filled_cache / "Airframe.fmu"
+    status, _, err = _run_short(capsys, "velocity_step", "--swap",
+                                "engine=fmus/fmi3/EngineComplex.fmu", "--out", "a")
+    assert status == 0 and "building" not in err, err
+    assert _fmus_used(Path("a"))["engine"] == filled_cache / "fmi3" / "EngineComplex.fmu"
+    shutil.copytree(fmu3_dir, Path("fmus/fmi3"))
+    assert stand_in("elsewhere/fmus/fmi3/Airframe.fmu") == Path("fmus/fmi3/Airframe.fmu").resolve()
+
+
+def test_the_fmi3_fmus_are_built_once_into_the_caches_fmi3_folder(filled_cache, fmu3_dir,
+                                                                 monkeypatch, capsys):
+    from cruisefmu.fmu_build import build as build_module
+    from cruisefmu.fmu_build.folder import stand_in
+
+    built = []
+
+    def fake_build(out, fmi_version="2.0", **_):   # the session's build, copied
+        built.append(fmi_version)
+        shutil.copytree(fmu3_dir, out)
+    monkeypatch.setattr(build_module, "build", fake_build)
+    assert stand_in("fmus/fmi3/Autopilot.fmu") == filled_cache / "fmi3" / "Autopilot.fmu"
+    assert stand_in("fmus/fmi3/Airframe.fmu") == filled_cache / "fmi3" / "Airframe.fmu"
+    assert built == ["3.0"]
+    err = capsys.readouterr().err
+    assert err == ("cruisefmu: the FMI 3.0 FMUs are not built yet: building them once into "
+                   f"{filled_cache / 'fmi3'}\n")
+    assert sorted(p.name for p in filled_cache.glob("*.fmu")) == sorted(model_files())

@@ -1,7 +1,8 @@
 """The same FMU files in the Python hosts users have, each in a venv of its own:
 fmpy on every CPython of the machine that fmpy supports (pyenv's 3.9, 3.10, 3.12,
-3.13; 3.9 needs fmpy 0.3.21), and libcosimpy (OSP libcosim) in a venv with nothing
-else. The runtime joins each host's interpreter through the stable ABI.
+3.13; 3.9 needs fmpy 0.3.21), the FMI 3.0 builds in fmpy on 3.10 and 3.13, and libcosimpy
+(OSP libcosim) in a venv with nothing else. The runtime joins each host's interpreter
+through the stable ABI.
 
 The venvs are made once (pip from the registry, pinned) and kept between test
 sessions in pytest's cache folder (``.pytest_cache``, not tracked); an interpreter
@@ -16,6 +17,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+from fmpy import read_model_description
 from test_c_host import INPUTS, MODELS, STEP_S, STEPS, fmpy_rows, unzip
 
 from cruisefmu.api import load_scenario, simulate
@@ -112,6 +114,71 @@ def test_every_fmu_runs_in_fmpy_on_this_cpython_as_in_this_process(minor, unzipp
         assert len(got["rows"][model]) == len(want)
         for k, (g, w) in enumerate(zip(got["rows"][model], want)):
             assert g == pytest.approx(w, rel=1e-12, abs=1e-12), (model, k)
+
+
+# --------------------------------------------------------------------------- FMI 3.0
+FMPY_RUN3 = textwrap.dedent("""
+    import json, sys
+    from fmpy import simulate_fmu
+    from fmpy.fmi3 import FMU3Slave
+    cases = json.loads(sys.argv[1])
+    out = {}
+    for model, case in cases.items():
+        s = FMU3Slave(guid=case["guid"], unzipDirectory=case["folder"], modelIdentifier=model,
+                      instanceName="host")
+        s.instantiate()
+        s.enterInitializationMode(startTime=0.0)
+        s.setFloat64(case["set_vr"], case["set_values"])
+        s.exitInitializationMode()
+        rows = [list(s.getFloat64(case["get_vr"]))]
+        for k in range(case["steps"]):
+            s.doStep(k * case["h"], case["h"])
+            rows.append(list(s.getFloat64(case["get_vr"])))
+        s.terminate()
+        s.freeInstance()
+        me = simulate_fmu(case["fmu"], fmi_type="ModelExchange", stop_time=1.0,
+                          start_values=case["starts"], output=case["outputs"])
+        out[model] = {"cs": rows, "me": [float(me[n][-1]) for n in case["outputs"]]}
+    print(json.dumps({"rows": out, "version": sys.version.split()[0]}))
+""")
+FMI3_HOSTS = ("3.10", "3.13")
+
+
+@pytest.mark.parametrize("minor", FMI3_HOSTS)
+def test_every_fmi3_fmu_runs_in_fmpy_on_this_cpython_as_its_fmi2_twin(minor, unzipped, fmu3_dir,
+                                                                    venv_cache, tmp_path):
+    """fmpy's FMU3Slave (CS) and simulate_fmu (ME, CVode) on another CPython: the CS rows are
+    the FMI 2.0 twin's in this process (to 1e-12), ME's end point fmpy's here (to 1e-9)."""
+    from fmpy import simulate_fmu
+    python = interpreter(minor)
+    if python is None:
+        pytest.skip(f"no CPython {minor} on this machine (looked in {PYENV})")
+    host = host_venv(venv_cache, python, FMPY_PINS[minor])
+    cases = {}
+    for model, (_, md2) in unzipped.items():
+        fmu = fmu3_dir / f"{model}.fmu"
+        md = read_model_description(str(fmu))
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        outputs = [v.name for v in md.modelVariables if v.causality == "output"]
+        cases[model] = {"guid": md.guid, "folder": str(unzip(fmu, tmp_path / model)),
+                        "fmu": str(fmu), "steps": STEPS, "h": STEP_S, "outputs": outputs,
+                        "set_vr": [vr[k] for k in INPUTS[model]], "starts": INPUTS[model],
+                        "set_values": list(INPUTS[model].values()),
+                        "get_vr": [vr[n] for n in outputs]}
+    res = subprocess.run([str(host), "-c", FMPY_RUN3, json.dumps(cases)], capture_output=True,
+                         text=True, timeout=600, cwd=REPO)
+    assert res.returncode == 0, res.stderr[-3000:]
+    got = json.loads(res.stdout.splitlines()[-1])
+    assert got["version"].startswith(minor + ".")
+    for model, (folder, md2) in unzipped.items():
+        want = fmpy_rows(folder, md2, INPUTS[model], STEPS, STEP_S)   # FMI 2.0, this process
+        assert len(got["rows"][model]["cs"]) == len(want)
+        for k, (g, w) in enumerate(zip(got["rows"][model]["cs"], want)):
+            assert g == pytest.approx(w, rel=1e-12, abs=1e-12), (model, k)
+        here = simulate_fmu(cases[model]["fmu"], fmi_type="ModelExchange", stop_time=1.0,
+                            start_values=INPUTS[model], output=cases[model]["outputs"])
+        assert got["rows"][model]["me"] == pytest.approx(
+            [float(here[n][-1]) for n in cases[model]["outputs"]], rel=1e-9, abs=1e-9), model
 
 
 # --------------------------------------------------------------------------- libcosimpy

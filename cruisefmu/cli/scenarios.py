@@ -188,7 +188,8 @@ def cmd_export_fmu(args) -> int:
     sc = _scenario_from_args(args)
     writable_file(args.out, "OUT.fmu")
     try:
-        exported = export_fmu(sc, args.out, threads=args.threads)
+        exported = export_fmu(sc, args.out, threads=args.threads,
+                              fmi_version=f"{args.fmi_version}.0")
     except SimulationError as exc:
         print(f"cruisefmu export-fmu: failed while computing the start state: {exc}",
               file=sys.stderr)
@@ -199,7 +200,8 @@ def cmd_export_fmu(args) -> int:
     for port in plan.not_carried:
         print(f"cruisefmu export-fmu: warning: the scenario drives {port}, which the FMU does "
               f"not expose: its run cannot be reproduced with this FMU", file=sys.stderr)
-    print(f"{exported.path}: FMI 2.0 Co-Simulation FMU {exported.identifier} of {sc.name} "
+    print(f"{exported.path}: FMI {args.fmi_version}.0 Co-Simulation FMU {exported.identifier} "
+          f"of {sc.name} "
           f"({', '.join(plan.system.order)} inside, {alg.method}, inner step {alg.step_s:g} s)")
     inputs = ", ".join(f"{e.name} = {_value(e.start, e.unit)}" for e in plan.inputs) or "none"
     print(f"inputs (start values): {inputs}")
@@ -276,11 +278,14 @@ def add_commands(sub) -> None:
     _scenario_args(p, None)
     p.add_argument("out", metavar="OUT.ssp")
     p.set_defaults(func=cmd_export_ssp)
-    p = sub.add_parser("export-fmu", help="write the scenario's system as one FMI 2.0 "
-                                          "Co-Simulation FMU, starting from its trim")
+    p = sub.add_parser("export-fmu", help="write the scenario's system as one FMI 2.0 (or "
+                                          "3.0) Co-Simulation FMU, starting from its trim")
     _scenario_args(p, None)
     p.add_argument("out", metavar="OUT.fmu",
                    help="the FMU file; its name without .fmu is the model identifier")
+    p.add_argument("--fmi-version", choices=("2", "3"), default="2", metavar="VERSION",
+                   help="the FMI version of the FMU: 2 (default) or 3; its children are the "
+                        "scenario's FMUs, of either version (--fmu-dir fmus/fmi3: FMI 3.0 ones)")
     p.add_argument("--threads", action="store_true",
                    help="with method jacobi: each child FMU steps in a thread of its own")
     p.set_defaults(func=cmd_export_fmu)
@@ -290,8 +295,9 @@ def add_inspect(sub) -> None:
     p = sub.add_parser("inspect", help="list the variables of an FMU, or of every instance of a "
                                        "scenario: causality, variability, unit, start")
     p.add_argument("fmu", metavar="FMU|SCENARIO",
-                   help="an FMI 2.0 .fmu file, or a scenario (TOML or .ssp, or its name): every "
-                        "instance's variables with the value the scenario sets and the connection")
+                   help="an FMI 2.0 or 3.0 .fmu file, or a scenario (TOML or .ssp, or its name): "
+                        "every instance's variables with the value the scenario sets and the "
+                        "connection")
     fmu_dir_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON array")
     p.set_defaults(func=cmd_inspect)

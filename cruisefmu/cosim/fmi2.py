@@ -32,6 +32,23 @@ def status_name(status: int) -> str:
     return STATUS[status] if 0 <= status < len(STATUS) else str(status)
 
 
+def typed_functions(dll, signatures: dict, optional=()) -> dict:
+    """name -> the library's function with its C signature (an fmiXStatus, the instance,
+    then ``signatures[name]``); AttributeError naming the ones missing, but ``optional``."""
+    typed = {}
+    for name, args in signatures.items():
+        try:
+            function = dll[name]  # a new pointer object: fmpy's own stays as fmpy set it
+        except AttributeError:
+            continue
+        function.restype, function.argtypes = c_int, (c_void_p, *args)
+        typed[name] = function
+    missing = [n for n in signatures if n not in typed and n not in optional]
+    if missing:
+        raise AttributeError(f"the binary does not export {', '.join(missing)}")
+    return typed
+
+
 class Buffers:
     """Preallocated ctypes arrays for one batched fmi2SetReal/fmi2GetReal: ``vr`` (value
     references), ``size`` and ``value``; ``value`` may be given, a view into a larger array."""
@@ -48,19 +65,13 @@ class Calls:
     fmi2Status as an int; ``set_real``/``get_real``/``do_step`` are also bare pointers
     (``fast_*``) for the stepping loop."""
 
+    # the functions without arguments (fmi3.Calls3: FMI 3.0's)
+    EXIT, TERMINATE, RESET = "fmi2ExitInitializationMode", "fmi2Terminate", "fmi2Reset"
+
     def __init__(self, dll, component: int):
         self.component = c_void_p(component)
-        self._typed = {}
-        for name, args in _SIGNATURES.items():
-            try:
-                function = dll[name]  # a new pointer object: fmpy's own stays as fmpy set it
-            except AttributeError:
-                continue  # optional in practice (fmi2GetBooleanStatus)
-            function.restype, function.argtypes = c_int, (c_void_p, *args)
-            self._typed[name] = function
-        missing = [n for n in _SIGNATURES if n not in self._typed and n != "fmi2GetBooleanStatus"]
-        if missing:
-            raise AttributeError(f"the binary does not export {', '.join(missing)}")
+        # fmi2GetBooleanStatus: optional in practice
+        self._typed = typed_functions(dll, _SIGNATURES, optional=("fmi2GetBooleanStatus",))
         bare = ctypes.PYFUNCTYPE(c_int)
         self.fast_set_real = bare(ctypes.cast(dll["fmi2SetReal"], c_void_p).value)
         self.fast_get_real = bare(ctypes.cast(dll["fmi2GetReal"], c_void_p).value)
@@ -75,13 +86,13 @@ class Calls:
         return self._typed["fmi2EnterInitializationMode"](self.component)
 
     def exit_initialization_mode(self) -> int:
-        return self._typed["fmi2ExitInitializationMode"](self.component)
+        return self._typed[self.EXIT](self.component)
 
     def terminate(self) -> int:
-        return self._typed["fmi2Terminate"](self.component)
+        return self._typed[self.TERMINATE](self.component)
 
     def reset(self) -> int:
-        return self._typed["fmi2Reset"](self.component)
+        return self._typed[self.RESET](self.component)
 
     def set_real(self, vrs, values) -> int:
         return self._typed["fmi2SetReal"](self.component, vrs, len(vrs), values)

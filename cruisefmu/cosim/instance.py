@@ -1,6 +1,7 @@
 """FMU instances: one instantiated FMI 2.0 Co-Simulation FMU, with typed, batched access
-to its Real variables (``cruisefmu.cosim.fmi2``), and a pool that keeps instances across
-runs.
+to its Real variables (``cruisefmu.cosim.fmi2``; an FMI 3.0 one: ``Instance3`` over
+``cruisefmu.cosim.fmi3``, which ``open_instance`` chooses by the FMU's version), and a pool
+that keeps instances across runs.
 
 The hot calls (``fmi2SetReal``, ``fmi2DoStep``, ``fmi2GetReal``) go through bare
 function pointers with preallocated ctypes buffers (docs/benchmarks.md). A call that
@@ -24,10 +25,12 @@ from collections import deque
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2ValueReference,
                        printLogMessage)
+from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 
 from ..errors import CruisefmuError
 from .archive import unpack_fmu
 from .fmi2 import DISCARD, FATAL, WARNING, Buffers, Calls, status_name
+from .fmi3 import NAMES as FMI3_NAMES, Calls3
 from .python_host import carried_interpreter
 
 
@@ -95,6 +98,9 @@ class Instance:
     ``fast_do_step``, ``fast_get_real``) and the FMU's log. Which values move between
     instances, and their buffers, are the algorithm's (``cruisefmu.cosim.algorithms``)."""
 
+    slave_class = FMU2Slave   # fmpy's class of the FMI version (Instance3: FMI 3.0's)
+    calls_class = Calls       # the typed calls (cosim/fmi2.py, cosim/fmi3.py)
+
     # loggingOn: a pythonfmu FMU drops its messages unless logging is on (no measurable cost)
     def __init__(self, name: str, system, log_all: bool = True):
         info = system.fmus[name]
@@ -110,12 +116,34 @@ class Instance:
             raise SimulationError(f"instance {name!r}: cannot unpack {info.path.name}: {exc}") from None
         md = info.description
         try:
-            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=self.unzipdir,
-                                 modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+            self.fmu = self.slave_class(guid=md.guid, unzipDirectory=self.unzipdir,
+                                        modelIdentifier=md.coSimulation.modelIdentifier,
+                                        instanceName=name)
         except Exception as exc:  # e.g. no binary for this platform
             self.cleanup()
             raise SimulationError(f"instance {name!r}: cannot load {info.path.name}: "
                                   f"{' '.join(str(exc).split())}") from None
+        try:
+            self._instantiate(log_all)
+        except Exception as exc:
+            self.cleanup()
+            raise SimulationError(f"instance {name!r}: instantiation of {info.path.name} failed: "
+                                  f"{self.last_message() or exc}") from None
+        self.fatal = False
+        try:
+            self.calls = self.calls_class(self.fmu.dll, self.fmu.component)
+        except AttributeError as exc:
+            self.fmu.freeInstance()
+            self.cleanup()
+            raise SimulationError(f"instance {name!r}: {info.path.name}: {exc}") from None
+        calls = self.calls
+        self.component = calls.component
+        self.fast_set_real, self.fast_get_real = calls.fast_set_real, calls.fast_get_real
+        self.fast_do_step = calls.fast_do_step
+
+    def _instantiate(self, log_all: bool) -> None:
+        """FMI 2.0's: the logger through fmpy's formatting proxy, by this instance's
+        componentEnvironment."""
         self._callbacks = fmi2CallbackFunctions()
         self._environment = next(_ENVIRONMENTS)
         _LOGGERS[self._environment] = weakref.WeakMethod(self._log)
@@ -126,23 +154,7 @@ class Instance:
         libc.calloc.restype = ctypes.c_void_p
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(libc.calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(libc.free)
-        try:
-            self.fmu.instantiate(callbacks=self._callbacks, loggingOn=log_all)
-        except Exception as exc:
-            self.cleanup()
-            raise SimulationError(f"instance {name!r}: instantiation of {info.path.name} failed: "
-                                  f"{self.last_message() or exc}") from None
-        self.fatal = False
-        try:
-            self.calls = Calls(self.fmu.dll, self.fmu.component)
-        except AttributeError as exc:
-            self.fmu.freeInstance()
-            self.cleanup()
-            raise SimulationError(f"instance {name!r}: {info.path.name}: {exc}") from None
-        calls = self.calls
-        self.component = calls.component
-        self.fast_set_real, self.fast_get_real = calls.fast_set_real, calls.fast_get_real
-        self.fast_do_step = calls.fast_do_step
+        self.fmu.instantiate(callbacks=self._callbacks, loggingOn=log_all)
 
     # ------------------------------------------------------------------ log
     def _log(self, env, instance, status, category, message):
@@ -212,7 +224,7 @@ class Instance:
         shutil.rmtree(self.unzipdir, ignore_errors=True)
 
     def free(self) -> None:
-        if self.fatal:  # FMI 2.0: no call after fmi2Fatal
+        if self.fatal:  # FMI 2.0 and 3.0: no call after Fatal
             self.cleanup()
             return
         try:
@@ -228,6 +240,48 @@ class Instance:
             return False
         self.calls.terminate()  # an instance already terminated may answer error: reset decides
         return self.calls.reset() <= WARNING
+
+
+# ---------------------------------------------------------------------- FMI 3.0
+class Instance3(Instance):
+    """One instantiated FMI 3.0 FMU, with ``Instance``'s interface (``set``, ``get``,
+    ``get_many``, ``fast_*``, ``fail``, ``step_failed``, ``free``, ``reset``) over FMI 3.0's
+    calls (``cosim/fmi3.py``). Its log messages are plain text (no printf format): the
+    logger is a ctypes callback of the instance, no formatting proxy. The calls are named in
+    FMI 3.0's words in every message (the algorithms name them in FMI 2.0's). A step that
+    ends the simulation (terminateSimulation) is ``Terminated`` at its lastSuccessfulTime."""
+
+    slave_class = FMU3Slave
+    calls_class = Calls3
+
+    def _instantiate(self, log_all: bool) -> None:
+        self._logger = fmi3LogMessageCallback(self._log3)   # kept: the FMU calls it
+        self.fmu.instantiate(loggingOn=log_all, logMessage=self._logger)
+
+    def _log3(self, environment, status, category, message):
+        self._log(environment, None, status, category, message)
+
+    def fail(self, call: str, status: int):
+        """Raise the FmuCallError of ``call`` (named in FMI 3.0's words) having returned
+        ``status`` (worse than warning)."""
+        if status >= FATAL:
+            self.fatal = True
+        raise FmuCallError(self.name, FMI3_NAMES.get(call, call), status, self.last_message())
+
+    def step_failed(self, status: int):
+        """After fmi3DoStep: Terminated when the FMU ended the simulation (terminateSimulation,
+        at its lastSuccessfulTime), else FmuCallError."""
+        if status == DISCARD and self.calls.terminated():
+            raise Terminated(self.name, self.last_text(), self.calls.last_successful_time.value)
+        self.fail("fmi3DoStep", status)
+
+
+def open_instance(name: str, system) -> Instance:
+    """The instance ``name`` of ``system``: an ``Instance`` of an FMI 2.0 FMU, an
+    ``Instance3`` (the same interface) of an FMI 3.0 one."""
+    if system.fmus[name].description.fmiVersion.startswith("3."):
+        return Instance3(name, system)
+    return Instance(name, system)
 
 
 class InstancePool:
@@ -247,7 +301,7 @@ class InstancePool:
             inst.info = system.fmus[name]
             inst.messages.clear()
             return inst
-        return Instance(name, system)
+        return open_instance(name, system)
 
     def release(self, inst: Instance) -> None:
         if not inst.reset():  # an instance that cannot be reset is not kept

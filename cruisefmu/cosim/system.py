@@ -1,8 +1,9 @@
 """The system blueprint: FMU model descriptions, checked wiring, call order.
 
 Kept apart from running (``cruisefmu.cosim.master``): nothing here instantiates an FMU.
-Checks: every FMU file readable and Co-Simulation; every connected or
-recorded variable exists with the right causality; Real to Real; equal
+Checks: every FMU file readable, FMI 2.0 or 3.0 (a system may mix them) and
+Co-Simulation; every connected or recorded variable exists with the right causality; Real
+(or FMI 3.0's Float64) to Real; equal
 declared units; no input connected twice; parameters (inline, from a
 parameter file or ``--set``) exist and are tunable or fixed (not constant,
 not calculated, not an input or output); start values and ``--set`` target
@@ -94,14 +95,24 @@ class FmuInfo:
         return result
 
 
+FMI_VERSIONS = ("2.0", "3.0")  # what a system may mix
+FLOAT_TYPES = ("Real", "Float64", "Float32")  # FMI 2.0's Real is FMI 3.0's Float64
+
+
+def value_type(v) -> str:
+    """The type a connection compares: Real for FMI 2.0's Real and FMI 3.0's floats."""
+    return "Real" if v.type in FLOAT_TYPES else v.type
+
+
 def start_value(v):
     """A variable's start value as its type's Python value (the model description's text:
-    a float for Real, an int for Integer and Enumeration, a bool for Boolean), or None."""
+    a float for Real and Float64, an int for Integer and Enumeration, a bool for Boolean),
+    or None."""
     text = v.start
     if text is None or v.type == "String":
         return text
     try:
-        if v.type == "Real":
+        if v.type in FLOAT_TYPES:
             return float(text)
         if v.type == "Boolean":
             return {"true": True, "false": False, "1": True, "0": False}[str(text).strip()]
@@ -147,8 +158,9 @@ def read_fmu(path: Path, instance: str, where: str | None = None) -> FmuInfo:
     except Exception as exc:  # BadZipFile, KeyError, XML errors; fmpy raises bare Exception
         reason = " ".join(str(exc).split()) or type(exc).__name__
         raise UserError(f"{lead}{path} is not a readable FMU ({reason})") from None
-    if md.fmiVersion != "2.0":
-        raise UserError(f"{lead}{path} is FMI {md.fmiVersion}, expected FMI 2.0")
+    if md.fmiVersion not in FMI_VERSIONS:
+        raise UserError(f"{lead}{path} is FMI {md.fmiVersion}, expected FMI "
+                        f"{' or '.join(FMI_VERSIONS)}")
     if md.coSimulation is None:
         raise UserError(f"{lead}{path} does not support co-simulation")
     digest = _sha256(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
@@ -324,7 +336,7 @@ def check_connection(fmus: dict, source: Port, target: Port, where: str) -> None
     UserError naming ``where`` otherwise."""
     src = require_port(fmus, source, f"{where}: from", ("output",))
     dst = require_port(fmus, target, f"{where}: to", ("input",))
-    if src.type != dst.type:
+    if value_type(src) != value_type(dst):
         raise UserError(f"{where}: type mismatch, {source} is {src.type} but {target} is {dst.type}")
     su, du = fmus[source.instance].unit(source.variable), fmus[target.instance].unit(target.variable)
     if su is not None and du is not None and su != du:

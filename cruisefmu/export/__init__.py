@@ -1,4 +1,5 @@
-"""``cruisefmu export-fmu``: a scenario's system as one FMI 2.0 Co-Simulation FMU.
+"""``cruisefmu export-fmu``: a scenario's system as one FMI 2.0 (or 3.0: ``fmi_version``)
+Co-Simulation FMU.
 
 The system is initialized once here (the trim included) and its start state baked into
 the child FMUs; inside, an FMU container of fmu-manipulation-toolbox steps the children
@@ -56,13 +57,22 @@ def _toolbox_license() -> bytes:
     raise UserError("export: the licence file of fmu-manipulation-toolbox is not installed")
 
 
-def export_fmu(scenario, out_path: Path | str, threads: bool = False) -> ExportedFmu:
+FMI_VERSIONS = ("2.0", "3.0")  # of the container's interface (the toolbox builds both)
+
+
+def export_fmu(scenario, out_path: Path | str, threads: bool = False,
+               fmi_version: str = "2.0") -> ExportedFmu:
     """Write the scenario's system (a ``Scenario``, its swaps and settings applied) as the
-    FMU ``out_path`` (its stem is the model identifier). ``threads``: with method
-    ``jacobi``, the children step in threads of their own. Raises UserError for a bad
-    scenario or name, SimulationError if an FMU fails while the start state is computed."""
+    FMU ``out_path`` (its stem is the model identifier), an FMI ``fmi_version`` ("2.0" or
+    "3.0") Co-Simulation FMU; its children are the scenario's FMUs, of either version.
+    ``threads``: with method ``jacobi``, the children step in threads of their own. Raises
+    UserError for a bad scenario or name, SimulationError if an FMU fails while the start
+    state is computed."""
     out_path = Path(out_path)
     identifier = _identifier(out_path)
+    if fmi_version not in FMI_VERSIONS:
+        raise UserError(f"export: fmi_version={fmi_version!r}: expected one of "
+                        f"{', '.join(FMI_VERSIONS)}")
     alg = scenario.algorithm
     if alg.method not in ("gauss-seidel", "jacobi") or alg.options:
         given = f" with options {alg.options}" if alg.options else ""
@@ -74,13 +84,13 @@ def export_fmu(scenario, out_path: Path | str, threads: bool = False) -> Exporte
                         f"method 'jacobi' only; {scenario.path} uses {scenario.algorithm.method!r}")
     plan = make_plan(build_system(scenario))
     with tempfile.TemporaryDirectory(prefix="cruisefmu-export-") as tmp:
-        built, messages = build_container(plan, identifier, Path(tmp), threads)
+        built, messages = build_container(plan, identifier, Path(tmp), threads, fmi_version)
         entries = read_entries(built)
     entries[CONFIG] = keep_host_inputs(entries[CONFIG], exposed_inputs(plan))
     toolbox = toolbox_version()
     original = entries[MODEL_DESCRIPTION]
     entries["documentation/index.html"] = index_html(plan, identifier, threads, toolbox,
-                                                     messages).encode("utf-8")
+                                                     messages, fmi_version).encode("utf-8")
     entries[LICENSE_ENTRY] = _toolbox_license()
     entries[MODEL_DESCRIPTION] = model_description(original, plan, identifier, "{}")
     guid = content_guid(entries)

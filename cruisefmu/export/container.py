@@ -98,9 +98,10 @@ def keep_host_inputs(config: bytes, exposed: set) -> bytes:
 
 
 def build_container(plan: ExportPlan, identifier: str, work_dir: Path,
-                    threads: bool = False) -> tuple[Path, list[str]]:
-    """Build ``work_dir/<identifier>.fmu``; returns it and the toolbox's warnings.
-    Raises UserError when the toolbox refuses the system."""
+                    threads: bool = False, fmi_version: str = "2.0") -> tuple[Path, list[str]]:
+    """Build ``work_dir/<identifier>.fmu``, a container of FMI ``fmi_version`` ("2.0" or
+    "3.0"); returns it and the toolbox's warnings. Raises UserError when the toolbox refuses
+    the system."""
     from fmu_manipulation_toolbox.container import FMUContainer, FMUContainerError
 
     system, alg = plan.system, plan.scenario.algorithm
@@ -108,7 +109,7 @@ def build_container(plan: ExportPlan, identifier: str, work_dir: Path,
         shutil.copyfile(system.fmus[name].path, work_dir / child_file(name))
     with _toolbox_messages() as records:
         try:
-            c = FMUContainer(identifier, work_dir, fmi_version=2)
+            c = FMUContainer(identifier, work_dir, fmi_version=int(fmi_version[0]))
             c.start_time, c.stop_time = alg.start_time_s, alg.stop_time_s
             for name in system.order:
                 c.get_fmu(child_file(name))

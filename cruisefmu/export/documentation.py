@@ -46,28 +46,33 @@ MODES = {("gauss-seidel", False): "sequential (Gauss-Seidel: each child, in the 
                            "outputs of the start of the step)"}
 
 
+PLATFORMS = {"2.0": "linux64", "3.0": "x86_64-linux"}  # the container's binaries folder
+
+
 def index_html(plan: ExportPlan, identifier: str, threads: bool, toolbox: str,
-               build_messages=()) -> str:
+               build_messages=(), fmi_version: str = "2.0") -> str:
     sc, system = plan.scenario, plan.system
     alg = sc.algorithm
     h = alg.step_s
+    do_step = f"fmi{fmi_version[0]}DoStep"
     parts = [f"<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
              f"<title>{_e(identifier)}</title><style>{STYLE}</style></head><body>",
              f"<h1>{_e(identifier)}: the scenario <code>{_e(sc.name)}</code> as one FMU</h1>",
              f"<p>{_e(sc.description)}</p>" if sc.description else "",
-             "<p>An FMI 2.0 Co-Simulation FMU holding the closed loop of the cruisefmu scenario "
+             f"<p>An FMI {fmi_version} Co-Simulation FMU holding the closed loop of the cruisefmu "
+             "scenario "
              f"<code>{_e(sc.name)}</code>: the FMUs {', '.join(f'<code>{_e(n)}</code>' for n in system.order)} "
              "wired as in the scenario, stepped inside with the scenario's algorithm and step, and "
              "starting from the state the scenario's initialization computed. The host drives the "
              "inputs and reads the outputs like those of any FMU.</p>",
              "<h2>Using it</h2><ul>",
-             f"<li>Inner step <b>h = {_num(h)} s</b>. Each <code>fmi2DoStep</code> runs whole inner "
+             f"<li>Inner step <b>h = {_num(h)} s</b>. Each <code>{do_step}</code> runs whole inner "
              f"steps: use a communication step that is a multiple of {_num(h)} s "
              f"(the default experiment: {_num(alg.start_time_s)} s to {_num(alg.stop_time_s)} s, "
              f"step {_num(h)} s).</li>",
              f"<li>Start at <b>t = {_num(alg.start_time_s)} s</b>: the start values below are the "
              "state there. An input set between two communication points acts from the next "
-             "<code>fmi2DoStep</code> on.</li>",
+             f"<code>{do_step}</code> on.</li>",
              "<li>With the inputs held at their start values the outputs stay at their start "
              "values (a steady start, when the initialization below is a trim).</li></ul>",
              "<h2>Inputs</h2>",
@@ -93,7 +98,8 @@ def index_html(plan: ExportPlan, identifier: str, threads: bool, toolbox: str,
                          for p, v in plan.start_values.items()]))
     parts.append("<h2>Inside</h2>")
     parts.append(f"<p>An FMU container of fmu-manipulation-toolbox {_e(toolbox)} "
-                 f"(its C runtime is <code>binaries/linux64/{_e(identifier)}.so</code>; the children "
+                 f"(its C runtime is <code>binaries/{PLATFORMS[fmi_version]}/{_e(identifier)}.so"
+                 "</code>; the children "
                  f"are unpacked in <code>resources/00</code>, <code>01</code>, ... in call order). "
                  f"Scheduling: {_e(MODES[(alg.method, threads)])}; call order "
                  f"{' &rarr; '.join(f'<code>{_e(n)}</code>' for n in system.order)}; "

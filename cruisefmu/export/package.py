@@ -29,7 +29,7 @@ from .plan import ExportPlan
 MODEL_DESCRIPTION = "modelDescription.xml"
 #: zip timestamp of every entry (the earliest a zip can hold)
 ZIP_TIME = (1980, 1, 1, 0, 0, 0)
-# where FMI 2.0 puts <UnitDefinitions>: after <CoSimulation>/<ModelExchange>
+# where FMI 2.0 and 3.0 put <UnitDefinitions>: after <CoSimulation>/<ModelExchange>
 _AFTER = ("ModelExchange", "CoSimulation")
 
 
@@ -61,8 +61,9 @@ def model_description(xml: bytes, plan: ExportPlan, identifier: str, guid: str) 
     sc, alg = plan.scenario, plan.scenario.algorithm
     for attribute in ("generationDateAndTime", "author", "license", "copyright"):
         root.attrib.pop(attribute, None)
+    fmi3 = root.get("fmiVersion", "").startswith("3.")
     root.set("modelName", identifier)
-    root.set("guid", guid)
+    root.set("instantiationToken" if fmi3 else "guid", guid)
     root.set("description", f"{sc.name}: {sc.description or 'cruisefmu scenario'} (closed loop "
                             f"of {', '.join(plan.system.order)} as one FMU; documentation/index.html)")
     root.set("generationTool", f"cruisefmu {__version__} export-fmu (FMUContainer of "
@@ -75,8 +76,8 @@ def model_description(xml: bytes, plan: ExportPlan, identifier: str, guid: str) 
     exposed = {e.name: e for e in (*plan.inputs, *plan.outputs)}
     links = {f"{c.source.instance}.{c.source.variable}": c.source for c in sc.connections}
     used = set()
-    for sv in root.iterfind("ModelVariables/ScalarVariable"):
-        real = sv.find("Real")
+    for sv in root.find("ModelVariables"):   # FMI 2.0 ScalarVariable/Real, FMI 3.0 Float64
+        real = sv if sv.tag == "Float64" else sv.find("Real")
         name = sv.get("name")
         if real is None:
             continue

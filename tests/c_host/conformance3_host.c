@@ -118,154 +118,152 @@ static fmi3Instance instantiate(const char *cmd, const char *name, const char *t
         !strcmp(cmd, "instantiate_events"), false, NULL, 0, NULL, host_logger, NULL);
 }
 
+static const char *token;
+static char resources[4096];
+static fmi3Instance c;
+static fmi3ValueReference vr[MAX_VARS];
+static fmi3Float64 value[MAX_VARS];
+static fmi3Int32 ivalue[MAX_VARS];
+
+/* one call of the script (script.h); 0 for a command this host does not know */
+static int command(const char *cmd, char **arg, int nargs, int line)
+{
+    if (!strncmp(cmd, "instantiate", 11)) {
+        c = instantiate(cmd, nargs ? arg[0] : "host", token, resources);
+        printf("= fmi3Instantiate %s\n", c ? "ok" : "null");
+    } else if (!strcmp(cmd, "free")) {
+        FN(FreeInstance, fmi3FreeInstance)(c);
+        if (!(nargs && !strcmp(arg[0], "keep")))
+            c = NULL;
+        printf("= fmi3FreeInstance done\n");
+    } else if (!strcmp(cmd, "enter")) {
+        EnterInitialization enter = FN(EnterInitialization, fmi3EnterInitializationMode);
+        done("fmi3EnterInitializationMode",
+             enter(c, false, 0.0, nargs ? number(HOST, arg, nargs, 0, line) : 0.0, nargs > 1,
+                   nargs > 1 ? number(HOST, arg, nargs, 1, line) : 0.0));
+    } else if (!strcmp(cmd, "exit")) {
+        done("fmi3ExitInitializationMode", FN(Call, fmi3ExitInitializationMode)(c));
+    } else if (!strcmp(cmd, "terminate")) {
+        done("fmi3Terminate", FN(Call, fmi3Terminate)(c));
+    } else if (!strcmp(cmd, "reset")) {
+        done("fmi3Reset", FN(Call, fmi3Reset)(c));
+    } else if (!strcmp(cmd, "step")) {
+        fmi3Boolean flags[3] = {true, true, true};
+        double last = -12345.0;
+        fmi3Status s = FN(DoStep, fmi3DoStep)(c, number(HOST, arg, nargs, 0, line),
+                                              number(HOST, arg, nargs, 1, line), true,
+                                              &flags[0], &flags[1], &flags[2], &last);
+        done("fmi3DoStep", s);
+        print_flags(s, flags, 3, &last, 1);
+    } else if (!strcmp(cmd, "set")) {
+        size_t k = pairs(HOST, arg, nargs, vr, value, line);
+        done("fmi3SetFloat64", FN(SetFloat64, fmi3SetFloat64)(c, vr, k, value, k));
+    } else if (!strcmp(cmd, "get")) {
+        size_t k = refs(HOST, arg, nargs, vr, line);
+        for (size_t i = 0; i < k; i++)
+            value[i] = -12345.0; /* what an untouched value would show */
+        fmi3Status s = FN(GetFloat64, fmi3GetFloat64)(c, vr, k, value, k);
+        done("fmi3GetFloat64", s);
+        print_values(s, value, k);
+    } else if (!strcmp(cmd, "setint")) {
+        size_t k = pairs(HOST, arg, nargs, vr, value, line);
+        for (size_t i = 0; i < k; i++)
+            ivalue[i] = (fmi3Int32)value[i];
+        done("fmi3SetInt32", FN(SetInt32, fmi3SetInt32)(c, vr, k, ivalue, k));
+    } else if (!strcmp(cmd, "getint")) {
+        size_t k = refs(HOST, arg, nargs, vr, line);
+        done("fmi3GetInt32", FN(GetInt32, fmi3GetInt32)(c, vr, k, ivalue, k));
+    } else if (!strcmp(cmd, "debug")) {
+        done("fmi3SetDebugLogging", FN(DebugLogging, fmi3SetDebugLogging)(
+            c, nargs && atoi(arg[0]), nargs > 1 ? (size_t)(nargs - 1) : 0,
+            nargs > 1 ? (const fmi3String *)&arg[1] : NULL));
+    } else if (!strcmp(cmd, "outder")) {
+        size_t k = refs(HOST, arg, nargs, vr, line);
+        fmi3Int32 orders[MAX_VARS];
+        for (size_t i = 0; i < k; i++)
+            orders[i] = 1;
+        done("fmi3GetOutputDerivatives", FN(OutputDerivatives, fmi3GetOutputDerivatives)(
+            c, vr, k, orders, value, k));
+    } else if (!strcmp(cmd, "stepmode")) {
+        done("fmi3EnterStepMode", FN(Call, fmi3EnterStepMode)(c));
+    } else if (!strcmp(cmd, "configure")) {
+        done("fmi3EnterConfigurationMode", FN(Call, fmi3EnterConfigurationMode)(c));
+    } else if (!strcmp(cmd, "evaluate")) {
+        done("fmi3EvaluateDiscreteStates", FN(Call, fmi3EvaluateDiscreteStates)(c));
+    } else if (!strcmp(cmd, "clock")) {
+        size_t k = refs(HOST, arg, nargs, vr, line);
+        fmi3Boolean clocks[MAX_VARS];
+        done("fmi3GetClock", FN(GetClock, fmi3GetClock)(c, vr, k, clocks));
+    } else if (!strcmp(cmd, "settime")) {
+        done("fmi3SetTime", FN(SetTime, fmi3SetTime)(c, number(HOST, arg, nargs, 0, line)));
+    } else if (!strcmp(cmd, "setx")) {
+        if (nargs > MAX_VARS)
+            bad_script(HOST, line, "too many values");
+        for (int i = 0; i < nargs; i++)
+            value[i] = strtod(arg[i], NULL);
+        done("fmi3SetContinuousStates",
+             FN(SetStates, fmi3SetContinuousStates)(c, value, (size_t)nargs));
+    } else if (!strcmp(cmd, "getx")) {
+        real_array("fmi3GetContinuousStates", FN(Float64Array, fmi3GetContinuousStates), c, arg,
+                   nargs, line, value);
+    } else if (!strcmp(cmd, "getdx")) {
+        real_array("fmi3GetContinuousStateDerivatives",
+                   FN(Float64Array, fmi3GetContinuousStateDerivatives), c, arg, nargs, line,
+                   value);
+    } else if (!strcmp(cmd, "nominals")) {
+        real_array("fmi3GetNominalsOfContinuousStates",
+                   FN(Float64Array, fmi3GetNominalsOfContinuousStates), c, arg, nargs, line,
+                   value);
+    } else if (!strcmp(cmd, "indicators")) {
+        real_array("fmi3GetEventIndicators", FN(Float64Array, fmi3GetEventIndicators), c, arg,
+                   nargs, line, value);
+    } else if (!strcmp(cmd, "eventmode")) {
+        done("fmi3EnterEventMode", FN(Call, fmi3EnterEventMode)(c));
+    } else if (!strcmp(cmd, "ctmode")) {
+        done("fmi3EnterContinuousTimeMode", FN(Call, fmi3EnterContinuousTimeMode)(c));
+    } else if (!strcmp(cmd, "update")) {
+        fmi3Boolean flags[5] = {true, true, true, true, true};
+        double next = -12345.0;
+        fmi3Status s = FN(UpdateDiscreteStates, fmi3UpdateDiscreteStates)(
+            c, &flags[0], &flags[1], &flags[2], &flags[3], &flags[4], &next);
+        done("fmi3UpdateDiscreteStates", s);
+        print_flags(s, flags, 5, &next, 1);
+    } else if (!strcmp(cmd, "completed")) {
+        fmi3Boolean flags[2] = {true, true};
+        fmi3Status s = FN(CompletedStep, fmi3CompletedIntegratorStep)(c, true, &flags[0],
+                                                                     &flags[1]);
+        done("fmi3CompletedIntegratorStep", s);
+        print_flags(s, flags, 2, NULL, 0);
+    } else if (!strcmp(cmd, "nx") || !strcmp(cmd, "nz")) {
+        size_t n = 12345;
+        int states = !strcmp(cmd, "nx");
+        fmi3Status s = states ? FN(Count, fmi3GetNumberOfContinuousStates)(c, &n)
+                              : FN(Count, fmi3GetNumberOfEventIndicators)(c, &n);
+        done(states ? "fmi3GetNumberOfContinuousStates" : "fmi3GetNumberOfEventIndicators", s);
+        double counted = (double)n;
+        print_values(s, &counted, 1);
+    } else {
+    return 0;
+    }
+    return 1;
+}
+
 int main(int argc, char **argv)
 {
     if (argc != 4) {
         fprintf(stderr, "usage: %s UNZIP_DIR MODEL TOKEN < SCRIPT\n", argv[0]);
         return 2;
     }
-    const char *dir = argv[1], *model = argv[2], *token = argv[3];
-    char resources[4096];
+    const char *dir = argv[1], *model = argv[2];
+    token = argv[3];
     host_resources(dir, resources, sizeof resources);
     setvbuf(stdout, NULL, _IOLBF, 0);
     lib = host_open(dir, model, HOST);
-    fmi3Instance c = NULL;
-    static const char *const state_names[] = {"fmi3GetFMUState", "fmi3SetFMUState", "fmi3FreeFMUState",
-                                        "fmi3SerializedFMUStateSize", "fmi3SerializeFMUState",
-                                        "fmi3DeserializeFMUState"};
+    static const char *const state_names[] = {
+        "fmi3GetFMUState", "fmi3SetFMUState", "fmi3FreeFMUState", "fmi3SerializedFMUStateSize",
+        "fmi3SerializeFMUState", "fmi3DeserializeFMUState"};
     const StateCalls state_calls = state_calls_of(lib, state_names, HOST);
-    Slots slots = {{NULL}, {NULL}, {0}};
-    fmi3ValueReference vr[MAX_VARS];
-    fmi3Float64 value[MAX_VARS];
-    fmi3Int32 ivalue[MAX_VARS];
-    Script sc = {.line = 0};
-    while (next_call(&sc, HOST)) {
-        const char *cmd = sc.tok[0];
-        char **arg = sc.tok + 1;
-        int nargs = sc.ntok - 1, line = sc.line;
-        if (state_command(&state_calls, c, &slots, cmd, arg, nargs, line, HOST)) {
-            continue;
-        } else if (!strcmp(cmd, "case")) {
-            printf("case %s\n", nargs ? arg[0] : "?");
-        } else if (!strncmp(cmd, "instantiate", 11)) {
-            c = instantiate(cmd, nargs ? arg[0] : "host", token, resources);
-            printf("= fmi3Instantiate %s\n", c ? "ok" : "null");
-        } else if (!strcmp(cmd, "free")) {
-            FN(FreeInstance, fmi3FreeInstance)(c);
-            if (!(nargs && !strcmp(arg[0], "keep")))
-                c = NULL;
-            printf("= fmi3FreeInstance done\n");
-        } else if (!strcmp(cmd, "enter")) {
-            EnterInitialization enter = FN(EnterInitialization, fmi3EnterInitializationMode);
-            done("fmi3EnterInitializationMode",
-                 enter(c, false, 0.0, nargs ? number(HOST, arg, nargs, 0, line) : 0.0, nargs > 1,
-                       nargs > 1 ? number(HOST, arg, nargs, 1, line) : 0.0));
-        } else if (!strcmp(cmd, "exit")) {
-            done("fmi3ExitInitializationMode", FN(Call, fmi3ExitInitializationMode)(c));
-        } else if (!strcmp(cmd, "terminate")) {
-            done("fmi3Terminate", FN(Call, fmi3Terminate)(c));
-        } else if (!strcmp(cmd, "reset")) {
-            done("fmi3Reset", FN(Call, fmi3Reset)(c));
-        } else if (!strcmp(cmd, "step")) {
-            fmi3Boolean flags[3] = {true, true, true};
-            double last = -12345.0;
-            fmi3Status s = FN(DoStep, fmi3DoStep)(c, number(HOST, arg, nargs, 0, line),
-                                                  number(HOST, arg, nargs, 1, line), true,
-                                                  &flags[0], &flags[1], &flags[2], &last);
-            done("fmi3DoStep", s);
-            print_flags(s, flags, 3, &last, 1);
-        } else if (!strcmp(cmd, "set")) {
-            size_t k = pairs(HOST, arg, nargs, vr, value, line);
-            done("fmi3SetFloat64", FN(SetFloat64, fmi3SetFloat64)(c, vr, k, value, k));
-        } else if (!strcmp(cmd, "get")) {
-            size_t k = refs(HOST, arg, nargs, vr, line);
-            for (size_t i = 0; i < k; i++)
-                value[i] = -12345.0; /* what an untouched value would show */
-            fmi3Status s = FN(GetFloat64, fmi3GetFloat64)(c, vr, k, value, k);
-            done("fmi3GetFloat64", s);
-            print_values(s, value, k);
-        } else if (!strcmp(cmd, "setint")) {
-            size_t k = pairs(HOST, arg, nargs, vr, value, line);
-            for (size_t i = 0; i < k; i++)
-                ivalue[i] = (fmi3Int32)value[i];
-            done("fmi3SetInt32", FN(SetInt32, fmi3SetInt32)(c, vr, k, ivalue, k));
-        } else if (!strcmp(cmd, "getint")) {
-            size_t k = refs(HOST, arg, nargs, vr, line);
-            done("fmi3GetInt32", FN(GetInt32, fmi3GetInt32)(c, vr, k, ivalue, k));
-        } else if (!strcmp(cmd, "debug")) {
-            done("fmi3SetDebugLogging", FN(DebugLogging, fmi3SetDebugLogging)(
-                c, nargs && atoi(arg[0]), nargs > 1 ? (size_t)(nargs - 1) : 0,
-                nargs > 1 ? (const fmi3String *)&arg[1] : NULL));
-        } else if (!strcmp(cmd, "outder")) {
-            size_t k = refs(HOST, arg, nargs, vr, line);
-            fmi3Int32 orders[MAX_VARS];
-            for (size_t i = 0; i < k; i++)
-                orders[i] = 1;
-            done("fmi3GetOutputDerivatives", FN(OutputDerivatives, fmi3GetOutputDerivatives)(
-                c, vr, k, orders, value, k));
-        } else if (!strcmp(cmd, "stepmode")) {
-            done("fmi3EnterStepMode", FN(Call, fmi3EnterStepMode)(c));
-        } else if (!strcmp(cmd, "configure")) {
-            done("fmi3EnterConfigurationMode", FN(Call, fmi3EnterConfigurationMode)(c));
-        } else if (!strcmp(cmd, "evaluate")) {
-            done("fmi3EvaluateDiscreteStates", FN(Call, fmi3EvaluateDiscreteStates)(c));
-        } else if (!strcmp(cmd, "clock")) {
-            size_t k = refs(HOST, arg, nargs, vr, line);
-            fmi3Boolean clocks[MAX_VARS];
-            done("fmi3GetClock", FN(GetClock, fmi3GetClock)(c, vr, k, clocks));
-        } else if (!strcmp(cmd, "settime")) {
-            done("fmi3SetTime", FN(SetTime, fmi3SetTime)(c, number(HOST, arg, nargs, 0, line)));
-        } else if (!strcmp(cmd, "setx")) {
-            if (nargs > MAX_VARS)
-                bad_script(HOST, line, "too many values");
-            for (int i = 0; i < nargs; i++)
-                value[i] = strtod(arg[i], NULL);
-            done("fmi3SetContinuousStates",
-                 FN(SetStates, fmi3SetContinuousStates)(c, value, (size_t)nargs));
-        } else if (!strcmp(cmd, "getx")) {
-            real_array("fmi3GetContinuousStates", FN(Float64Array, fmi3GetContinuousStates), c, arg,
-                       nargs, line, value);
-        } else if (!strcmp(cmd, "getdx")) {
-            real_array("fmi3GetContinuousStateDerivatives",
-                       FN(Float64Array, fmi3GetContinuousStateDerivatives), c, arg, nargs, line,
-                       value);
-        } else if (!strcmp(cmd, "nominals")) {
-            real_array("fmi3GetNominalsOfContinuousStates",
-                       FN(Float64Array, fmi3GetNominalsOfContinuousStates), c, arg, nargs, line,
-                       value);
-        } else if (!strcmp(cmd, "indicators")) {
-            real_array("fmi3GetEventIndicators", FN(Float64Array, fmi3GetEventIndicators), c, arg,
-                       nargs, line, value);
-        } else if (!strcmp(cmd, "eventmode")) {
-            done("fmi3EnterEventMode", FN(Call, fmi3EnterEventMode)(c));
-        } else if (!strcmp(cmd, "ctmode")) {
-            done("fmi3EnterContinuousTimeMode", FN(Call, fmi3EnterContinuousTimeMode)(c));
-        } else if (!strcmp(cmd, "update")) {
-            fmi3Boolean flags[5] = {true, true, true, true, true};
-            double next = -12345.0;
-            fmi3Status s = FN(UpdateDiscreteStates, fmi3UpdateDiscreteStates)(
-                c, &flags[0], &flags[1], &flags[2], &flags[3], &flags[4], &next);
-            done("fmi3UpdateDiscreteStates", s);
-            print_flags(s, flags, 5, &next, 1);
-        } else if (!strcmp(cmd, "completed")) {
-            fmi3Boolean flags[2] = {true, true};
-            fmi3Status s = FN(CompletedStep, fmi3CompletedIntegratorStep)(c, true, &flags[0],
-                                                                         &flags[1]);
-            done("fmi3CompletedIntegratorStep", s);
-            print_flags(s, flags, 2, NULL, 0);
-        } else if (!strcmp(cmd, "nx") || !strcmp(cmd, "nz")) {
-            size_t n = 12345;
-            int states = !strcmp(cmd, "nx");
-            fmi3Status s = states ? FN(Count, fmi3GetNumberOfContinuousStates)(c, &n)
-                                  : FN(Count, fmi3GetNumberOfEventIndicators)(c, &n);
-            done(states ? "fmi3GetNumberOfContinuousStates" : "fmi3GetNumberOfEventIndicators", s);
-            double counted = (double)n;
-            print_values(s, &counted, 1);
-        } else {
-            bad_script(HOST, line, "unknown command");
-        }
-    }
-    free_slots(&slots);
+    run_script(HOST, &c, &state_calls, command);
     dlclose(lib);
     return 0;
 }

@@ -83,150 +83,148 @@ static void real_array(const char *call, RealArray f, fmi2Component c, char **to
     print_values(s, value, k);
 }
 
+static const char *guid;
+static char uri[4096];
+static fmi2CallbackFunctions callbacks = {host_logger, calloc, free, NULL, NULL};
+static fmi2Component c;
+static fmi2ValueReference vr[MAX_VARS];
+static fmi2Real value[MAX_VARS];
+static fmi2Integer ivalue[MAX_VARS];
+
+/* one call of the script (script.h); 0 for a command this host does not know */
+static int command(const char *cmd, char **arg, int nargs, int line)
+{
+    if (!strcmp(cmd, "instantiate")) {
+        c = FN(Instantiate, fmi2Instantiate)(nargs ? arg[0] : "host", fmi2CoSimulation, guid,
+                                             uri, &callbacks, 0, 1);
+        printf("= fmi2Instantiate %s\n", c ? "ok" : "null");
+    } else if (!strcmp(cmd, "free")) {
+        FN(FreeInstance, fmi2FreeInstance)(c);
+        if (!(nargs && !strcmp(arg[0], "keep")))
+            c = NULL;
+        printf("= fmi2FreeInstance done\n");
+    } else if (!strcmp(cmd, "setup")) {
+        done("fmi2SetupExperiment", FN(SetupExperiment, fmi2SetupExperiment)(
+            c, 0, 0.0, number(HOST, arg, nargs, 0, line), nargs > 1,
+            nargs > 1 ? number(HOST, arg, nargs, 1, line) : 0.0));
+    } else if (!strcmp(cmd, "enter")) {
+        done("fmi2EnterInitializationMode", FN(Call, fmi2EnterInitializationMode)(c));
+    } else if (!strcmp(cmd, "exit")) {
+        done("fmi2ExitInitializationMode", FN(Call, fmi2ExitInitializationMode)(c));
+    } else if (!strcmp(cmd, "terminate")) {
+        done("fmi2Terminate", FN(Call, fmi2Terminate)(c));
+    } else if (!strcmp(cmd, "reset")) {
+        done("fmi2Reset", FN(Call, fmi2Reset)(c));
+    } else if (!strcmp(cmd, "cancel")) {
+        done("fmi2CancelStep", FN(Call, fmi2CancelStep)(c));
+    } else if (!strcmp(cmd, "step")) {
+        done("fmi2DoStep", FN(DoStep, fmi2DoStep)(c, number(HOST, arg, nargs, 0, line),
+                                                  number(HOST, arg, nargs, 1, line), 1));
+    } else if (!strcmp(cmd, "set")) {
+        size_t k = pairs(HOST, arg, nargs, vr, value, line);
+        done("fmi2SetReal", FN(SetReal, fmi2SetReal)(c, vr, k, value));
+    } else if (!strcmp(cmd, "get")) {
+        size_t k = refs(HOST, arg, nargs, vr, line);
+        for (size_t i = 0; i < k; i++)
+            value[i] = -12345.0; /* what an untouched value would show */
+        fmi2Status s = FN(GetReal, fmi2GetReal)(c, vr, k, value);
+        done("fmi2GetReal", s);
+        print_values(s, value, k);
+    } else if (!strcmp(cmd, "setint")) {
+        size_t k = pairs(HOST, arg, nargs, vr, value, line);
+        for (size_t i = 0; i < k; i++)
+            ivalue[i] = (fmi2Integer)value[i];
+        done("fmi2SetInteger", FN(SetInteger, fmi2SetInteger)(c, vr, k, ivalue));
+    } else if (!strcmp(cmd, "getint")) {
+        size_t k = refs(HOST, arg, nargs, vr, line);
+        done("fmi2GetInteger", FN(GetInteger, fmi2GetInteger)(c, vr, k, ivalue));
+    } else if (!strcmp(cmd, "status")) {
+        fmi2Status v = fmi2OK;
+        fmi2Status s = FN(GetStatus, fmi2GetStatus)(c, fmi2DoStepStatus, &v);
+        done("fmi2GetStatus", s);
+        if (s <= fmi2Warning)
+            printf("values %d\n", (int)v);
+    } else if (!strcmp(cmd, "realstatus")) {
+        fmi2Real v = 0.0;
+        fmi2Status s = FN(GetRealStatus, fmi2GetRealStatus)(c, fmi2LastSuccessfulTime, &v);
+        done("fmi2GetRealStatus", s);
+        if (s <= fmi2Warning)
+            printf("values %.17g\n", v);
+    } else if (!strcmp(cmd, "boolstatus")) {
+        fmi2Boolean v = 0;
+        fmi2Status s = FN(GetBooleanStatus, fmi2GetBooleanStatus)(c, fmi2Terminated, &v);
+        done("fmi2GetBooleanStatus", s);
+        if (s <= fmi2Warning)
+            printf("values %d\n", (int)v);
+    } else if (!strcmp(cmd, "instantiate_me")) {
+        c = FN(Instantiate, fmi2Instantiate)(nargs ? arg[0] : "host", fmi2ModelExchange, guid,
+                                             uri, &callbacks, 0, 1);
+        printf("= fmi2Instantiate %s\n", c ? "ok" : "null");
+    } else if (!strcmp(cmd, "settime")) {
+        done("fmi2SetTime", FN(SetTime, fmi2SetTime)(c, number(HOST, arg, nargs, 0, line)));
+    } else if (!strcmp(cmd, "setx")) {
+        if (nargs > MAX_VARS)
+            bad_script(HOST, line, "too many values");
+        for (int i = 0; i < nargs; i++)
+            value[i] = strtod(arg[i], NULL);
+        done("fmi2SetContinuousStates",
+             FN(SetStates, fmi2SetContinuousStates)(c, value, (size_t)nargs));
+    } else if (!strcmp(cmd, "getx")) {
+        real_array("fmi2GetContinuousStates", FN(RealArray, fmi2GetContinuousStates), c, arg,
+                   nargs, line, value);
+    } else if (!strcmp(cmd, "getdx")) {
+        real_array("fmi2GetDerivatives", FN(RealArray, fmi2GetDerivatives), c, arg, nargs, line,
+                   value);
+    } else if (!strcmp(cmd, "nominals")) {
+        real_array("fmi2GetNominalsOfContinuousStates",
+                   FN(RealArray, fmi2GetNominalsOfContinuousStates), c, arg, nargs, line, value);
+    } else if (!strcmp(cmd, "indicators")) {
+        real_array("fmi2GetEventIndicators", FN(RealArray, fmi2GetEventIndicators), c, arg,
+                   nargs, line, value);
+    } else if (!strcmp(cmd, "eventmode")) {
+        done("fmi2EnterEventMode", FN(Call, fmi2EnterEventMode)(c));
+    } else if (!strcmp(cmd, "ctmode")) {
+        done("fmi2EnterContinuousTimeMode", FN(Call, fmi2EnterContinuousTimeMode)(c));
+    } else if (!strcmp(cmd, "newdiscrete")) {
+        fmi2EventInfo info = {9, 9, 9, 9, 9, -12345.0};
+        fmi2Status s = FN(NewDiscreteStates, fmi2NewDiscreteStates)(c, &info);
+        done("fmi2NewDiscreteStates", s);
+        if (s <= fmi2Warning)
+            printf("values %d %d %d %d %d %.17g\n", info.newDiscreteStatesNeeded,
+                   info.terminateSimulation, info.nominalsOfContinuousStatesChanged,
+                   info.valuesOfContinuousStatesChanged, info.nextEventTimeDefined,
+                   info.nextEventTime);
+    } else if (!strcmp(cmd, "completed")) {
+        fmi2Boolean enter = 9, terminate = 9;
+        fmi2Status s = FN(CompletedStep, fmi2CompletedIntegratorStep)(c, 1, &enter, &terminate);
+        done("fmi2CompletedIntegratorStep", s);
+        if (s <= fmi2Warning)
+            printf("values %d %d\n", enter, terminate);
+    } else if (!strcmp(cmd, "debug")) {
+        done("fmi2SetDebugLogging", FN(DebugLogging, fmi2SetDebugLogging)(
+            c, nargs && atoi(arg[0]), 0, NULL));
+    } else {
+    return 0;
+    }
+    return 1;
+}
+
 int main(int argc, char **argv)
 {
     if (argc != 4) {
         fprintf(stderr, "usage: %s UNZIP_DIR MODEL GUID < SCRIPT\n", argv[0]);
         return 2;
     }
-    const char *dir = argv[1], *model = argv[2], *guid = argv[3];
-    char uri[4096];
+    const char *dir = argv[1], *model = argv[2];
+    guid = argv[3];
     resource_uri(dir, uri, sizeof uri);
     setvbuf(stdout, NULL, _IOLBF, 0);
     lib = host_open(dir, model, HOST);
-    fmi2CallbackFunctions callbacks = {host_logger, calloc, free, NULL, NULL};
-    fmi2Component c = NULL;
-    static const char *const state_names[] = {"fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate",
-                                        "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate",
-                                        "fmi2DeSerializeFMUstate"};
+    static const char *const state_names[] = {
+        "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate", "fmi2SerializedFMUstateSize",
+        "fmi2SerializeFMUstate", "fmi2DeSerializeFMUstate"};
     const StateCalls state_calls = state_calls_of(lib, state_names, HOST);
-    Slots slots = {{NULL}, {NULL}, {0}};
-    fmi2ValueReference vr[MAX_VARS];
-    fmi2Real value[MAX_VARS];
-    fmi2Integer ivalue[MAX_VARS];
-    Script sc = {.line = 0};
-    while (next_call(&sc, HOST)) {
-        const char *cmd = sc.tok[0];
-        char **arg = sc.tok + 1;
-        int nargs = sc.ntok - 1, line = sc.line;
-        if (state_command(&state_calls, c, &slots, cmd, arg, nargs, line, HOST)) {
-            continue;
-        } else if (!strcmp(cmd, "case")) {
-            printf("case %s\n", nargs ? arg[0] : "?");
-        } else if (!strcmp(cmd, "instantiate")) {
-            c = FN(Instantiate, fmi2Instantiate)(nargs ? arg[0] : "host", fmi2CoSimulation, guid,
-                                                 uri, &callbacks, 0, 1);
-            printf("= fmi2Instantiate %s\n", c ? "ok" : "null");
-        } else if (!strcmp(cmd, "free")) {
-            FN(FreeInstance, fmi2FreeInstance)(c);
-            if (!(nargs && !strcmp(arg[0], "keep")))
-                c = NULL;
-            printf("= fmi2FreeInstance done\n");
-        } else if (!strcmp(cmd, "setup")) {
-            done("fmi2SetupExperiment", FN(SetupExperiment, fmi2SetupExperiment)(
-                c, 0, 0.0, number(HOST, arg, nargs, 0, line), nargs > 1,
-                nargs > 1 ? number(HOST, arg, nargs, 1, line) : 0.0));
-        } else if (!strcmp(cmd, "enter")) {
-            done("fmi2EnterInitializationMode", FN(Call, fmi2EnterInitializationMode)(c));
-        } else if (!strcmp(cmd, "exit")) {
-            done("fmi2ExitInitializationMode", FN(Call, fmi2ExitInitializationMode)(c));
-        } else if (!strcmp(cmd, "terminate")) {
-            done("fmi2Terminate", FN(Call, fmi2Terminate)(c));
-        } else if (!strcmp(cmd, "reset")) {
-            done("fmi2Reset", FN(Call, fmi2Reset)(c));
-        } else if (!strcmp(cmd, "cancel")) {
-            done("fmi2CancelStep", FN(Call, fmi2CancelStep)(c));
-        } else if (!strcmp(cmd, "step")) {
-            done("fmi2DoStep", FN(DoStep, fmi2DoStep)(c, number(HOST, arg, nargs, 0, line),
-                                                      number(HOST, arg, nargs, 1, line), 1));
-        } else if (!strcmp(cmd, "set")) {
-            size_t k = pairs(HOST, arg, nargs, vr, value, line);
-            done("fmi2SetReal", FN(SetReal, fmi2SetReal)(c, vr, k, value));
-        } else if (!strcmp(cmd, "get")) {
-            size_t k = refs(HOST, arg, nargs, vr, line);
-            for (size_t i = 0; i < k; i++)
-                value[i] = -12345.0; /* what an untouched value would show */
-            fmi2Status s = FN(GetReal, fmi2GetReal)(c, vr, k, value);
-            done("fmi2GetReal", s);
-            print_values(s, value, k);
-        } else if (!strcmp(cmd, "setint")) {
-            size_t k = pairs(HOST, arg, nargs, vr, value, line);
-            for (size_t i = 0; i < k; i++)
-                ivalue[i] = (fmi2Integer)value[i];
-            done("fmi2SetInteger", FN(SetInteger, fmi2SetInteger)(c, vr, k, ivalue));
-        } else if (!strcmp(cmd, "getint")) {
-            size_t k = refs(HOST, arg, nargs, vr, line);
-            done("fmi2GetInteger", FN(GetInteger, fmi2GetInteger)(c, vr, k, ivalue));
-        } else if (!strcmp(cmd, "status")) {
-            fmi2Status v = fmi2OK;
-            fmi2Status s = FN(GetStatus, fmi2GetStatus)(c, fmi2DoStepStatus, &v);
-            done("fmi2GetStatus", s);
-            if (s <= fmi2Warning)
-                printf("values %d\n", (int)v);
-        } else if (!strcmp(cmd, "realstatus")) {
-            fmi2Real v = 0.0;
-            fmi2Status s = FN(GetRealStatus, fmi2GetRealStatus)(c, fmi2LastSuccessfulTime, &v);
-            done("fmi2GetRealStatus", s);
-            if (s <= fmi2Warning)
-                printf("values %.17g\n", v);
-        } else if (!strcmp(cmd, "boolstatus")) {
-            fmi2Boolean v = 0;
-            fmi2Status s = FN(GetBooleanStatus, fmi2GetBooleanStatus)(c, fmi2Terminated, &v);
-            done("fmi2GetBooleanStatus", s);
-            if (s <= fmi2Warning)
-                printf("values %d\n", (int)v);
-        } else if (!strcmp(cmd, "instantiate_me")) {
-            c = FN(Instantiate, fmi2Instantiate)(nargs ? arg[0] : "host", fmi2ModelExchange, guid,
-                                                 uri, &callbacks, 0, 1);
-            printf("= fmi2Instantiate %s\n", c ? "ok" : "null");
-        } else if (!strcmp(cmd, "settime")) {
-            done("fmi2SetTime", FN(SetTime, fmi2SetTime)(c, number(HOST, arg, nargs, 0, line)));
-        } else if (!strcmp(cmd, "setx")) {
-            if (nargs > MAX_VARS)
-                bad_script(HOST, line, "too many values");
-            for (int i = 0; i < nargs; i++)
-                value[i] = strtod(arg[i], NULL);
-            done("fmi2SetContinuousStates",
-                 FN(SetStates, fmi2SetContinuousStates)(c, value, (size_t)nargs));
-        } else if (!strcmp(cmd, "getx")) {
-            real_array("fmi2GetContinuousStates", FN(RealArray, fmi2GetContinuousStates), c, arg,
-                       nargs, line, value);
-        } else if (!strcmp(cmd, "getdx")) {
-            real_array("fmi2GetDerivatives", FN(RealArray, fmi2GetDerivatives), c, arg, nargs, line,
-                       value);
-        } else if (!strcmp(cmd, "nominals")) {
-            real_array("fmi2GetNominalsOfContinuousStates",
-                       FN(RealArray, fmi2GetNominalsOfContinuousStates), c, arg, nargs, line, value);
-        } else if (!strcmp(cmd, "indicators")) {
-            real_array("fmi2GetEventIndicators", FN(RealArray, fmi2GetEventIndicators), c, arg,
-                       nargs, line, value);
-        } else if (!strcmp(cmd, "eventmode")) {
-            done("fmi2EnterEventMode", FN(Call, fmi2EnterEventMode)(c));
-        } else if (!strcmp(cmd, "ctmode")) {
-            done("fmi2EnterContinuousTimeMode", FN(Call, fmi2EnterContinuousTimeMode)(c));
-        } else if (!strcmp(cmd, "newdiscrete")) {
-            fmi2EventInfo info = {9, 9, 9, 9, 9, -12345.0};
-            fmi2Status s = FN(NewDiscreteStates, fmi2NewDiscreteStates)(c, &info);
-            done("fmi2NewDiscreteStates", s);
-            if (s <= fmi2Warning)
-                printf("values %d %d %d %d %d %.17g\n", info.newDiscreteStatesNeeded,
-                       info.terminateSimulation, info.nominalsOfContinuousStatesChanged,
-                       info.valuesOfContinuousStatesChanged, info.nextEventTimeDefined,
-                       info.nextEventTime);
-        } else if (!strcmp(cmd, "completed")) {
-            fmi2Boolean enter = 9, terminate = 9;
-            fmi2Status s = FN(CompletedStep, fmi2CompletedIntegratorStep)(c, 1, &enter, &terminate);
-            done("fmi2CompletedIntegratorStep", s);
-            if (s <= fmi2Warning)
-                printf("values %d %d\n", enter, terminate);
-        } else if (!strcmp(cmd, "debug")) {
-            done("fmi2SetDebugLogging", FN(DebugLogging, fmi2SetDebugLogging)(
-                c, nargs && atoi(arg[0]), 0, NULL));
-        } else {
-            bad_script(HOST, line, "unknown command");
-        }
-    }
-    free_slots(&slots);
+    run_script(HOST, &c, &state_calls, command);
     dlclose(lib);
     return 0;
 }

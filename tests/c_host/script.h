@@ -177,16 +177,32 @@ static inline StateCalls state_calls_of(void *lib, const char *const names[6], c
     f.release = (int (*)(void *, void **))host_symbol(lib, host, names[2]);
     f.size = (int (*)(void *, void *, size_t *))host_symbol(lib, host, names[3]);
     f.serialize = (int (*)(void *, void *, void *, size_t))host_symbol(lib, host, names[4]);
-    f.deserialize = (int (*)(void *, const void *, size_t, void **))host_symbol(lib, host, names[5]);
+    f.deserialize = (int (*)(void *, const void *, size_t, void **))host_symbol(lib, host,
+                                                                               names[5]);
     for (int i = 0; i < 6; i++)
         f.names[i] = names[i];
     return f;
 }
 
-static inline void free_slots(Slots *sl)
+/* every call of the script on stdin: "case NAME" printed, the FMU-state commands on
+ * *instance, then the host's own (``command``: 1 if it knows cmd), else a bad script */
+static inline void run_script(const char *host, void **instance, const StateCalls *states,
+                              int (*command)(const char *cmd, char **arg, int nargs, int line))
 {
+    Slots slots = {{NULL}, {NULL}, {0}};
+    Script sc = {.line = 0};
+    while (next_call(&sc, host)) {
+        const char *cmd = sc.tok[0];
+        char **arg = sc.tok + 1;
+        int nargs = sc.ntok - 1;
+        if (!strcmp(cmd, "case"))
+            printf("case %s\n", nargs ? arg[0] : "?");
+        else if (!state_command(states, *instance, &slots, cmd, arg, nargs, sc.line, host)
+                 && !command(cmd, arg, nargs, sc.line))
+            bad_script(host, sc.line, "unknown command");
+    }
     for (int s = 0; s < SLOTS; s++)
-        free(sl->bytes[s]);
+        free(slots.bytes[s]);
 }
 
 #endif

@@ -111,12 +111,12 @@ class Algorithm:
 
     # ------------------------------------------------------------------ setup
     def instantiate(self, name: str, pool=None):
-        """The instance ``name`` of the system (a Co-Simulation ``Instance``), from
-        ``pool`` when there is one."""
-        from ..instance import Instance  # fmpy: only once something runs
+        """The instance ``name`` of the system (a Co-Simulation ``Instance`` of its FMU's
+        FMI version), from ``pool`` when there is one."""
+        from ..instance import open_instance  # fmpy: only once something runs
         if pool is not None:
             return pool.acquire(name, self.system)
-        return Instance(name, self.system)
+        return open_instance(name, self.system)
 
     def setup(self, plan: Plan) -> None:
         """The plan of the coupling, once the instances exist."""

@@ -42,7 +42,7 @@ from ...errors import UserError
 from ...version import __version__
 from ..master import initial_values
 from ..records import Port, Scenario
-from ..system import System, build_system
+from ..system import System, build_system, value_type
 from .schema import (ANNOTATION_TYPE, FMU_COMPONENT_TYPE, OMSIMULATOR_ANNOTATION_TYPE,
                      OSP_ANNOTATION_TYPE, qualified)
 
@@ -144,9 +144,10 @@ def ssd_document(system: System, values: dict, resources: dict, ssvs: dict) -> E
                 continue
             c = ET.SubElement(connectors, _q("ssd", "Connector"), name=var, kind=kind)
             unit = info.unit(var)
-            typed = ET.SubElement(c, _q("ssc", v.type if v.type in ("Real", "Integer", "Boolean",
-                                                                     "String") else "Real"))
-            if v.type == "Real" and unit:
+            kind_of = value_type(v)  # FMI 3.0's Float64 is ssc:Real too
+            typed = ET.SubElement(c, _q("ssc", kind_of if kind_of in ("Real", "Integer", "Boolean",
+                                                                       "String") else "Real"))
+            if kind_of == "Real" and unit:
                 typed.set("unit", unit)
                 units.add(unit)
         if name in ssvs:

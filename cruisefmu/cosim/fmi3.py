@@ -1,0 +1,93 @@
+"""Typed FMI 3.0 Co-Simulation calls into one loaded FMU binary, returning the status (the
+counterpart of ``fmi2.Calls``, with the same methods).
+
+fmpy loads the library and instantiates (``FMU3Slave``); the calls after that go through
+the functions of its public ``dll`` with the C signatures of the FMI 3.0 headers. The three
+calls of every communication step are given in the FMI 2.0 shape the algorithms call
+(``fast_set_real(component, vr, size, value)``, ``fast_get_real``, ``fast_do_step(component,
+t, h, no_prior_state)``): fmi3SetFloat64 and fmi3GetFloat64 with nValues the number of
+value references, fmi3DoStep into preallocated results. A step that ends the simulation
+(fmi3OK with terminateSimulation true) is reported as ``DISCARD`` with ``terminated()``
+true and ``last_successful_time`` the moment it ended, as FMI 2.0 reports it
+(cosim/instance.py: ``Instance.step_failed``).
+"""
+from __future__ import annotations
+
+import ctypes
+from ctypes import POINTER, c_bool, c_double, c_size_t, c_uint32, c_void_p
+
+from .fmi2 import DISCARD, OK, Calls, typed_functions
+
+_SIGNATURES = {  # argument types after the fmi3Instance
+    "fmi3EnterInitializationMode": (c_bool, c_double, c_double, c_bool, c_double),
+    "fmi3ExitInitializationMode": (),
+    "fmi3Terminate": (),
+    "fmi3Reset": (),
+    "fmi3SetFloat64": (POINTER(c_uint32), c_size_t, POINTER(c_double), c_size_t),
+    "fmi3GetFloat64": (POINTER(c_uint32), c_size_t, POINTER(c_double), c_size_t),
+    "fmi3DoStep": (c_double, c_double, c_bool, POINTER(c_bool), POINTER(c_bool), POINTER(c_bool),
+                   POINTER(c_double)),
+}
+# the FMI 2.0 names the algorithms and the master give the calls -> FMI 3.0's
+NAMES = {"fmi2SetupExperiment": "fmi3EnterInitializationMode",
+         "fmi2EnterInitializationMode": "fmi3EnterInitializationMode",
+         "fmi2ExitInitializationMode": "fmi3ExitInitializationMode",
+         "fmi2SetReal": "fmi3SetFloat64", "fmi2GetReal": "fmi3GetFloat64",
+         "fmi2DoStep": "fmi3DoStep", "fmi2Terminate": "fmi3Terminate", "fmi2Reset": "fmi3Reset"}
+
+
+class Calls3(Calls):
+    """The FMI 3.0 functions of one library, bound to one instance. Each method returns the
+    fmi3Status as an int (the numbers of fmi2Status); ``fast_*`` are the step's three calls
+    in the shape of FMI 2.0's bare pointers."""
+
+    EXIT, TERMINATE, RESET = "fmi3ExitInitializationMode", "fmi3Terminate", "fmi3Reset"
+
+    def __init__(self, dll, component: int):
+        self.component = c_void_p(component)
+        self._typed = typed_functions(dll, _SIGNATURES)
+        self._start_time = 0.0
+        self._event, self._terminate, self._early = c_bool(), c_bool(), c_bool()
+        self.last_successful_time = c_double(0.0)
+        self._flags = (ctypes.byref(self._event), ctypes.byref(self._terminate),
+                       ctypes.byref(self._early), ctypes.byref(self.last_successful_time))
+        set_float64, get_float64 = self._typed["fmi3SetFloat64"], self._typed["fmi3GetFloat64"]
+        do_step = self._typed["fmi3DoStep"]
+
+        def fast_set_real(component, vr, size, value):
+            return set_float64(component, vr, size, value, size)
+
+        def fast_get_real(component, vr, size, value):
+            return get_float64(component, vr, size, value, size)
+
+        def fast_do_step(component, time_s, step_s, no_prior_state):
+            status = do_step(component, time_s, step_s, bool(no_prior_state), *self._flags)
+            return DISCARD if status == OK and self._terminate.value else status
+
+        self.fast_set_real, self.fast_get_real = fast_set_real, fast_get_real
+        self.fast_do_step = fast_do_step
+
+    def setup_experiment(self, start_time: float, stop_time: float | None = None) -> int:
+        """No call in FMI 3.0: the start time goes with fmi3EnterInitializationMode."""
+        self._start_time, self._stop_time = start_time, stop_time
+        return OK
+
+    def enter_initialization_mode(self) -> int:
+        stop = getattr(self, "_stop_time", None)
+        return self._typed["fmi3EnterInitializationMode"](
+            self.component, False, 0.0, self._start_time, stop is not None,
+            0.0 if stop is None else stop)
+
+    def reset(self) -> int:
+        self._terminate.value = False
+        return super().reset()
+
+    def set_real(self, vrs, values) -> int:
+        return self._typed["fmi3SetFloat64"](self.component, vrs, len(vrs), values, len(vrs))
+
+    def get_real(self, vrs, values) -> int:
+        return self._typed["fmi3GetFloat64"](self.component, vrs, len(vrs), values, len(vrs))
+
+    def terminated(self) -> bool:
+        """The last fmi3DoStep's terminateSimulation: the FMU asks to end the simulation."""
+        return bool(self._terminate.value)
