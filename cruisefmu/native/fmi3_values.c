@@ -16,25 +16,22 @@ _Static_assert(sizeof(fmi3ValueReference) == sizeof(unsigned int)
                && sizeof(fmi3Float64) == sizeof(double),
                "slave.c converts FMI 3.0's value references and Float64");
 
-/* nValues of a call on scalars: 0, or CF_ERROR logged */
-static cf_status scalars(fmi3Instance instance, const char *call_name, size_t nvr, size_t n_values)
+/* a call on scalars whose nValues is not its number of value references: CF_ERROR logged */
+static fmi3Status not_scalars(fmi3Instance instance, const char *call_name, size_t nvr,
+                              size_t n_values)
 {
     Instance *in = cf_live_instance(instance);
-    if (!in)
-        return CF_ERROR;
-    if (n_values == nvr)
-        return CF_OK;
-    cf_log(in, CF_ERROR, "logStatusError", "%s: %s: nValues=%zu for %zu value references (every "
-           "variable of this FMU is a scalar)", in->name, call_name, n_values, nvr);
-    return CF_ERROR;
+    if (in)
+        cf_log(in, CF_ERROR, "logStatusError", "%s: %s: nValues=%zu for %zu value references "
+               "(every variable of this FMU is a scalar)", in->name, call_name, n_values, nvr);
+    return fmi3Error;
 }
 
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, fmi3Float64 values[], size_t nValues)
 {
-    cf_status s = scalars(instance, "fmi3GetFloat64", nValueReferences, nValues);
-    if (s != CF_OK)
-        return (fmi3Status)s;
+    if (nValues != nValueReferences)
+        return not_scalars(instance, "fmi3GetFloat64", nValueReferences, nValues);
     return (fmi3Status)cf_get_variables(instance, "fmi3GetFloat64", 1, "get_real", valueReferences,
                                         nValueReferences, values, cf_to_real);
 }
@@ -42,9 +39,8 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, const fmi3Float64 values[], size_t nValues)
 {
-    cf_status s = scalars(instance, "fmi3SetFloat64", nValueReferences, nValues);
-    if (s != CF_OK)
-        return (fmi3Status)s;
+    if (nValues != nValueReferences)
+        return not_scalars(instance, "fmi3SetFloat64", nValueReferences, nValues);
     return (fmi3Status)cf_set_variables(instance, "fmi3SetFloat64", 1, "set_real", valueReferences,
                                         nValueReferences, values, cf_from_real);
 }
