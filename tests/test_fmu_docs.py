@@ -88,6 +88,55 @@ def state_table(interface: str) -> str:
     return "\n".join(rows)
 
 
+def state_table3(interface: str) -> str:
+    """The FMI 3.0 calls per state of one interface (components/slaves/fmi3_states.py), as
+    docs/fmus.md shows them: the getters of every type, the setters of every type but
+    Float64 and the clock functions one row each."""
+    from cruisefmu_components.slaves.fmi3_states import CLOCK_CALLS, MACHINES3, TYPES
+    machine = MACHINES3[interface]
+    families = {"`fmi3Get{VariableType}` (every type)": [f"fmi3Get{t}" for t in TYPES],
+                "`fmi3Set{VariableType}` (every type but Float64)":
+                    [f"fmi3Set{t}" for t in TYPES if t != "Float64"],
+                "the clock functions (`fmi3GetClock`, `fmi3SetClock`, `fmi3Get/SetInterval*`, "
+                "`fmi3Get/SetShift*`)": list(CLOCK_CALLS)}
+    label = {call: name for name, calls in families.items() for call in calls}
+    rows = ["| call | " + " | ".join(machine.states) + " |",
+            "|---|" + "---|" * len(machine.states)]
+    shown = set()
+    for call in machine.rows():
+        name = label.get(call, f"`{call}`")
+        if name in shown:
+            continue
+        shown.add(name)
+        allowed = {frozenset(machine.allowed[c]) for c in families.get(name, [call])}
+        assert len(allowed) == 1, name           # a family is allowed in the same states
+        rows.append(f"| {name} | " + " | ".join("x" if st in machine.allowed[call] else ""
+                                                for st in machine.states) + " |")
+    return "\n".join(rows)
+
+
+def test_the_doc_shows_the_fmi3_tables_of_calls_per_state():
+    for interface in ("coSimulation", "modelExchange"):
+        expected = state_table3(interface)
+        assert expected in DOC.read_text(), f"docs/fmus.md: expected\n{expected}"
+
+
+def test_every_fmi3_function_of_an_instance_has_a_row_in_each_fmi3_machine():
+    """fmi3Functions.h (fmpy's copy of the standard's header): every function that takes an
+    instance, but fmi3FreeInstance (always allowed), is in both tables."""
+    import re
+    from cruisefmu_components.slaves.fmi3_states import MACHINES3
+    from cruisefmu.fmu_build.native import fmi_headers
+    declared = set(re.findall(r"FMI3_Export fmi3\w+TYPE\s+(fmi3\w+);",
+                              (fmi_headers() / "fmi3Functions.h").read_text()))
+    of_instance = declared - {"fmi3GetVersion", "fmi3InstantiateModelExchange",
+                              "fmi3InstantiateCoSimulation", "fmi3InstantiateScheduledExecution"}
+    assert len(of_instance) == 71
+    for machine in MACHINES3.values():
+        missing = of_instance - {"fmi3FreeInstance"} - set(machine.allowed)
+        assert not missing, sorted(missing)
+
+
 def test_the_doc_lists_each_fmus_variables_dependencies_states_and_indicators_as_built(fmu_dir):
     text = DOC.read_text()
     for model in MODELS:
@@ -104,5 +153,7 @@ def test_the_doc_shows_the_slaves_tables_of_calls_per_state():
 if __name__ == "__main__":
     for interface in ("coSimulation", "modelExchange"):
         print(state_table(interface), end="\n\n")
+    for interface in ("coSimulation", "modelExchange"):
+        print(state_table3(interface), end="\n\n")
     for model in MODELS:
         print(f"### {model}\n\n{tables(Path(sys.argv[1]) / f'{model}.fmu', model)}\n")
