@@ -95,7 +95,6 @@ class FmuInfo:
         return result
 
 
-FMI_VERSIONS = ("2.0", "3.0")  # what a system may mix
 FLOAT_TYPES = ("Real", "Float64", "Float32")  # FMI 2.0's Real is FMI 3.0's Float64
 
 
@@ -158,9 +157,6 @@ def read_fmu(path: Path, instance: str, where: str | None = None) -> FmuInfo:
     except Exception as exc:  # BadZipFile, KeyError, XML errors; fmpy raises bare Exception
         reason = " ".join(str(exc).split()) or type(exc).__name__
         raise UserError(f"{lead}{path} is not a readable FMU ({reason})") from None
-    if md.fmiVersion not in FMI_VERSIONS:
-        raise UserError(f"{lead}{path} is FMI {md.fmiVersion}, expected FMI "
-                        f"{' or '.join(FMI_VERSIONS)}")
     if md.coSimulation is None:
         raise UserError(f"{lead}{path} does not support co-simulation")
     digest = _sha256(str(path.resolve()), stat.st_size, stat.st_mtime_ns)
