@@ -98,7 +98,10 @@ class Instance:
     ``fast_do_step``, ``fast_get_real``) and the FMU's log. Which values move between
     instances, and their buffers, are the algorithm's (``cruisefmu.cosim.algorithms``)."""
 
-    slave_class = FMU2Slave   # fmpy's class of the FMI version (Instance3: FMI 3.0's)
+    # fmpy's class that instantiates, and the interface (the model description's element);
+    # Instance3 changes the class, the model-exchange algorithm's instance both
+    fmu_class = FMU2Slave
+    interface = "coSimulation"
     calls_class = Calls       # the typed calls (cosim/fmi2.py, cosim/fmi3.py)
 
     # loggingOn: a pythonfmu FMU drops its messages unless logging is on (no measurable cost)
@@ -116,9 +119,8 @@ class Instance:
             raise SimulationError(f"instance {name!r}: cannot unpack {info.path.name}: {exc}") from None
         md = info.description
         try:
-            self.fmu = self.slave_class(guid=md.guid, unzipDirectory=self.unzipdir,
-                                        modelIdentifier=md.coSimulation.modelIdentifier,
-                                        instanceName=name)
+            self.fmu = self.fmu_class(guid=md.guid, unzipDirectory=self.unzipdir, instanceName=name,
+                                      modelIdentifier=getattr(md, self.interface).modelIdentifier)
         except Exception as exc:  # e.g. no binary for this platform
             self.cleanup()
             raise SimulationError(f"instance {name!r}: cannot load {info.path.name}: "
@@ -251,7 +253,7 @@ class Instance3(Instance):
     FMI 3.0's words in every message (the algorithms name them in FMI 2.0's). A step that
     ends the simulation (terminateSimulation) is ``Terminated`` at its lastSuccessfulTime."""
 
-    slave_class = FMU3Slave
+    fmu_class = FMU3Slave
     calls_class = Calls3
 
     def _instantiate(self, log_all: bool) -> None:
