@@ -3,8 +3,8 @@ checked here before anything else reads it (``archive.check_fmu``, on the way to
 reader in ``system.read_fmu``, which every FMU goes through before it is unpacked), so
 another version, or a model description without an
 attribute its version requires, is one line naming the file, not fmpy's error about a
-missing element. ``READABLE`` maps each version read to the check of what it requires; a
-version the master learns to read (FMI 3.0) is added there.
+missing element. ``READABLE`` maps each version read (FMI 2.0 and, issue 29, FMI 3.0) to
+the check of what it requires.
 """
 from __future__ import annotations
 
@@ -13,29 +13,39 @@ from xml.etree.ElementTree import Element
 from ..errors import UserError
 
 
-def _require(element: Element, attributes, where: str, label: str) -> None:
+def _require(element: Element, attributes, where: str, label: str, version: str) -> None:
     for attribute in attributes:
         if not element.get(attribute):
             raise UserError(f"{label}: modelDescription.xml: {where} has no {attribute} "
-                            "attribute (FMI 2.0 requires it)")
+                            f"attribute (FMI {version} requires it)")
 
 
-def _check_fmi2(root: Element, label: str) -> None:
-    """The attributes FMI 2.0 requires that cruisefmu (and fmpy) read."""
-    _require(root, ("modelName", "guid"), "<fmiModelDescription>", label)
+def _check(root: Element, label: str, version: str, token: str, variables: str) -> None:
+    """The attributes FMI ``version`` requires that cruisefmu (and fmpy) read: the model's
+    name and ``token`` (guid, instantiationToken), each interface's modelIdentifier, each
+    variable's (the elements ``variables`` finds) name and valueReference."""
+    _require(root, ("modelName", token), "<fmiModelDescription>", label, version)
     for kind in ("CoSimulation", "ModelExchange"):
         for element in root.iterfind(kind):
-            _require(element, ("modelIdentifier",), f"<{kind}>", label)
-    for k, variable in enumerate(root.iterfind("ModelVariables/ScalarVariable"), 1):
+            _require(element, ("modelIdentifier",), f"<{kind}>", label, version)
+    for k, variable in enumerate(root.iterfind(variables), 1):
         name = variable.get("name")
-        where = f"ScalarVariable {k}" + (f" ({name!r})" if name else "")
-        _require(variable, ("name", "valueReference"), where, label)
+        where = f"{variable.tag} {k}" + (f" ({name!r})" if name else "")
+        _require(variable, ("name", "valueReference"), where, label, version)
         if not variable.get("valueReference").strip().isdigit():
             raise UserError(f"{label}: modelDescription.xml: {where}: valueReference "
                             f"{variable.get('valueReference')!r} is not a whole number >= 0")
 
 
-READABLE = {"2.0": _check_fmi2}
+def _check_fmi2(root: Element, label: str) -> None:
+    _check(root, label, "2.0", "guid", "ModelVariables/ScalarVariable")
+
+
+def _check_fmi3(root: Element, label: str) -> None:
+    _check(root, label, "3.0", "instantiationToken", "ModelVariables/*")
+
+
+READABLE = {"2.0": _check_fmi2, "3.0": _check_fmi3}
 
 
 def readable_text() -> str:

@@ -109,7 +109,7 @@ static void load_fmu(Fmu *f)
 static void init_fmu(Fmu *f)
 {
     char uri[4096];
-    host_resource_uri(f->dir, uri, sizeof uri);
+    resource_uri(f->dir, uri, sizeof uri);
     f->c = f->instantiate("c_host", fmi2CoSimulation, f->guid, uri, &callbacks, 0, 1);
     if (!f->c) {
         fprintf(stderr, "fmu_host: fmi2Instantiate failed\n");

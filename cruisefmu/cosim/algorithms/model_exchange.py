@@ -51,12 +51,20 @@ class ModelExchange(Algorithm):
     # comparison of docs/decisions.md puts scipy's methods behind it (benchmarks/)
     solver_class = Cvode
 
+    @staticmethod
+    def integrates(info) -> bool:
+        """Whether the FMU's equations join the ODE: an FMI 2.0 FMU that offers Model
+        Exchange. An FMI 3.0 one is stepped through its Co-Simulation interface, as a
+        Co-Simulation member (docs/master.md, "The model-exchange algorithm")."""
+        md = info.description
+        return md.modelExchange is not None and md.fmiVersion == "2.0"
+
     @classmethod
     def check(cls, system) -> None:
-        if not any(info.description.modelExchange is not None for info in system.fmus.values()):
+        if not any(cls.integrates(info) for info in system.fmus.values()):
             fmus = ", ".join(f"{n} ({i.path.name})" for n, i in system.fmus.items())
             raise UserError(f"{system.scenario.path}: algorithm.method = \"model-exchange\": no "
-                            f"instance's FMU offers Model Exchange ({fmus}); use gauss-seidel or "
+                            f"instance's FMU offers FMI 2.0 Model Exchange ({fmus}); use gauss-seidel or "
                             "jacobi")
 
     def __init__(self, system, options=None):
@@ -70,9 +78,9 @@ class ModelExchange(Algorithm):
         self.next_event_s = math.inf   # the earliest nextEventTime a member gave
 
     def instantiate(self, name: str, pool=None):
-        """A Model Exchange instance where the FMU offers it (never pooled), else the base's
-        Co-Simulation instance."""
-        if self.system.fmus[name].description.modelExchange is None:
+        """A Model Exchange instance where the FMU offers it in FMI 2.0 (never pooled), else
+        the base's Co-Simulation instance."""
+        if not self.integrates(self.system.fmus[name]):
             return super().instantiate(name, pool)
         return ModelExchangeInstance(name, self.system)
 
