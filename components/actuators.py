@@ -11,6 +11,7 @@ limit), chosen at an event by ``modes`` with the clips' own comparisons, and fou
 indicators (``indicators``) whose zeros are the clips' switching points. With the modes
 chosen at the point itself, ``rates(..., modes)`` equals ``rates(...)`` bit for bit.
 """
+
 from __future__ import annotations
 
 import math
@@ -81,22 +82,40 @@ def _rates_in_modes(actuators, positions, commands, modes) -> list:
 INDICATORS = ("position_min", "position_max", "rate_max", "rate_min")
 
 
-def indicator_meanings(prefix: str, command: str, position: str, low: str, high: str,
-                       time_constant: str, rate_limit: str) -> tuple:
+def indicator_meanings(
+    prefix: str,
+    command: str,
+    position: str,
+    low: str,
+    high: str,
+    time_constant: str,
+    rate_limit: str,
+) -> tuple:
     """(name, expression) of an actuator's four indicators (``<prefix>_<INDICATORS>``),
     written with the FMU's variable names (the target is the command within its limits, or
     the limit its held position mode names)."""
     rate = f"(target - {position}) / {time_constant}"
-    return tuple((f"{prefix}_{name}", text) for name, text in zip(INDICATORS, (
-        f"{command} - {low}", f"{command} - {high}", f"{rate} - {rate_limit}",
-        f"{rate} + {rate_limit}")))
+    return tuple(
+        (f"{prefix}_{name}", text)
+        for name, text in zip(
+            INDICATORS,
+            (
+                f"{command} - {low}",
+                f"{command} - {high}",
+                f"{rate} - {rate_limit}",
+                f"{rate} + {rate_limit}",
+            ),
+        )
+    )
 
 
 def indicator_dependencies(prefix: str, command: str, position: str) -> dict:
     """The variables each of an actuator's four indicators depends on: the position limits
     the command, the rate limits the command and the position."""
-    return {f"{prefix}_{name}": (command,) if name.startswith("position") else (command, position)
-            for name in INDICATORS}
+    return {
+        f"{prefix}_{name}": (command,) if name.startswith("position") else (command, position)
+        for name in INDICATORS
+    }
 
 
 def indicators(actuators, positions, commands, modes) -> list:

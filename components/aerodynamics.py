@@ -8,6 +8,7 @@ C_l  = C_lb b + C_lp p^ + C_lr r^ + C_lda da + C_ldr dr
 C_n  = C_nb b + C_np p^ + C_nr r^ + C_nda da + C_ndr dr
 with p^ = p b/(2V), q^ = q c/(2V), r^ = r b/(2V). Signs as restored in docs/model.md.
 """
+
 from __future__ import annotations
 
 from dataclasses import astuple, dataclass
@@ -42,18 +43,51 @@ class AeroCoefficients:
     Cn_aileron: float = 0.0292208
     Cn_rudder: float = -0.017189
 
-
     @cached_property
     def values(self) -> tuple:
         """All coefficients in field order (computed once; the dataclass is frozen)."""
         return astuple(self)
 
 
-def coefficients(c: AeroCoefficients, alpha: float, beta: float, p_hat: float, q_hat: float,
-                 r_hat: float, elevator: float, aileron: float, rudder: float):
+def coefficients(
+    c: AeroCoefficients,
+    alpha: float,
+    beta: float,
+    p_hat: float,
+    q_hat: float,
+    r_hat: float,
+    elevator: float,
+    aileron: float,
+    rudder: float,
+):
     """Return (C_L, C_D, C_Y, C_l, C_m, C_n) of Table 3."""
-    (CL0, CLa, CLq, CLde, CD0, CDk, Cm0, Cma, Cmde, Cmq, CYb, CYdr, CYda, CYp, CYr,
-     Clb, Clp, Clr, Clda, Cldr, Cnb, Cnp, Cnr, Cnda, Cndr) = c.values
+    (
+        CL0,
+        CLa,
+        CLq,
+        CLde,
+        CD0,
+        CDk,
+        Cm0,
+        Cma,
+        Cmde,
+        Cmq,
+        CYb,
+        CYdr,
+        CYda,
+        CYp,
+        CYr,
+        Clb,
+        Clp,
+        Clr,
+        Clda,
+        Cldr,
+        Cnb,
+        Cnp,
+        Cnr,
+        Cnda,
+        Cndr,
+    ) = c.values
     cl = CL0 + CLa * alpha + CLq * q_hat + CLde * elevator
     cd = CD0 + CDk * cl * cl
     cm = Cm0 + Cma * alpha + Cmde * elevator + Cmq * q_hat

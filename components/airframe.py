@@ -4,25 +4,39 @@ State x = [u v w p q r phi theta psi x_N x_E x_D] (m/s, rad/s, rad, m), a list o
 floats (``cruisefmu.flight.arrays`` gives the tool numpy versions of these functions).
 Controls are surface deflections (rad) after the actuators; thrust in N.
 """
+
 from __future__ import annotations
 
-from math import asin, atan2, cos, sin, sqrt  # bound names: faster in the hot path
 from dataclasses import dataclass, field
 from functools import cached_property
+from math import asin, atan2, cos, sin, sqrt  # bound names: faster in the hot path
 from typing import NamedTuple
 
 from .actuators import rates as actuator_rates
 from .aerodynamics import AeroCoefficients, coefficients
 from .atmosphere import G_MPS2, density
 
-STATE_NAMES = ("u_mps", "v_mps", "w_mps", "p_radps", "q_radps", "r_radps",
-               "phi_rad", "theta_rad", "psi_rad", "north_m", "east_m", "down_m")
+STATE_NAMES = (
+    "u_mps",
+    "v_mps",
+    "w_mps",
+    "p_radps",
+    "q_radps",
+    "r_radps",
+    "phi_rad",
+    "theta_rad",
+    "psi_rad",
+    "north_m",
+    "east_m",
+    "down_m",
+)
 U, V, W, P, Q, R, PHI, THETA, PSI, NORTH, EAST, DOWN = range(12)
 
 
 @dataclass(frozen=True)
 class AirframeParams:
     """Table 1 mass, inertia and geometry; thrust line (alpha_F, z_F) assumed 0."""
+
     mass_kg: float = 182.055
     Ixx_kgm2: float = 150.0
     Iyy_kgm2: float = 400.0
@@ -39,14 +53,25 @@ class AirframeParams:
     @cached_property
     def constants(self) -> tuple:
         """(m, Ixx, Iyy, Izz, Ixz, Ixx Izz - Ixz^2, S, b, c, alpha_F, z_F, g), computed once."""
-        return (self.mass_kg, self.Ixx_kgm2, self.Iyy_kgm2, self.Izz_kgm2, self.Ixz_kgm2,
-                self.Ixx_kgm2 * self.Izz_kgm2 - self.Ixz_kgm2 ** 2, self.wing_area_m2,
-                self.span_m, self.chord_m, self.thrust_angle_rad, self.thrust_offset_m,
-                self.gravity_mps2)
+        return (
+            self.mass_kg,
+            self.Ixx_kgm2,
+            self.Iyy_kgm2,
+            self.Izz_kgm2,
+            self.Ixz_kgm2,
+            self.Ixx_kgm2 * self.Izz_kgm2 - self.Ixz_kgm2**2,
+            self.wing_area_m2,
+            self.span_m,
+            self.chord_m,
+            self.thrust_angle_rad,
+            self.thrust_offset_m,
+            self.gravity_mps2,
+        )
 
 
 class AirData(NamedTuple):
     """Eqs 18-20: airspeed, incidence angles and dynamic pressure."""
+
     airspeed_mps: float
     alpha_rad: float
     beta_rad: float
@@ -66,8 +91,14 @@ def air_data(x, altitude_m: float | None = None) -> AirData:
     return AirData(vt, alpha, beta, 0.5 * density(h) * vt * vt)
 
 
-def forces_and_moments(x, thrust_N: float, elevator_rad: float, aileron_rad: float,
-                       rudder_rad: float, params: AirframeParams):
+def forces_and_moments(
+    x,
+    thrust_N: float,
+    elevator_rad: float,
+    aileron_rad: float,
+    rudder_rad: float,
+    params: AirframeParams,
+):
     """Eqs 22-23: body-axis force (N) and moment (N m) vectors as two 3-tuples."""
     m, _, _, _, _, _, S, b, c, af, zf, g = params.constants
     u, v, w = x[U], x[V], x[W]
@@ -77,8 +108,16 @@ def forces_and_moments(x, thrust_N: float, elevator_rad: float, aileron_rad: flo
     qs = 0.5 * density(-x[DOWN]) * vt2 * S
     k = 0.5 / vt
     cl, cd, cy, cl_roll, cm, cn = coefficients(
-        params.aero, alpha, beta, x[P] * b * k, x[Q] * c * k, x[R] * b * k,
-        elevator_rad, aileron_rad, rudder_rad)
+        params.aero,
+        alpha,
+        beta,
+        x[P] * b * k,
+        x[Q] * c * k,
+        x[R] * b * k,
+        elevator_rad,
+        aileron_rad,
+        rudder_rad,
+    )
     drag, side, lift = qs * cd, qs * cy, qs * cl
     ca, sa, cb, sb = cos(alpha), sin(alpha), cos(beta), sin(beta)
     mg = m * g
@@ -101,15 +140,25 @@ def rigid_body_derivatives(x, forces, moments, params: AirframeParams) -> list:
     cps, sps = cos(psi), sin(psi)
     qs_rc = q * sph + r * cph
     return [
-        fx / m - q * w + r * v,                                                   # Eq. 14
+        fx / m - q * w + r * v,  # Eq. 14
         fy / m - r * u + p * w,
         fz / m - p * v + q * u,
-        (ixz * (ixx - iyy + izz) * p * q - (izz * (izz - iyy) + ixz * ixz) * q * r
-         + izz * el + ixz * en) / gamma,                                          # Eq. 15
+        (
+            ixz * (ixx - iyy + izz) * p * q
+            - (izz * (izz - iyy) + ixz * ixz) * q * r
+            + izz * el
+            + ixz * en
+        )
+        / gamma,  # Eq. 15
         ((izz - ixx) * p * r - ixz * (p * p - r * r) + em) / iyy,
-        (((ixx - iyy) * ixx + ixz * ixz) * p * q - ixz * (ixx - iyy + izz) * q * r
-         + ixz * el + ixx * en) / gamma,
-        p + sth / cth * qs_rc,                                                    # Eqs 16-17
+        (
+            ((ixx - iyy) * ixx + ixz * ixz) * p * q
+            - ixz * (ixx - iyy + izz) * q * r
+            + ixz * el
+            + ixx * en
+        )
+        / gamma,
+        p + sth / cth * qs_rc,  # Eqs 16-17
         q * cph - r * sph,
         qs_rc / cth,
         u * cth * cps + v * (sph * sth * cps - cph * sps) + w * (cph * sth * cps + sph * sps),
@@ -118,8 +167,14 @@ def rigid_body_derivatives(x, forces, moments, params: AirframeParams) -> list:
     ]
 
 
-def derivatives(x, thrust_N: float, elevator_rad: float, aileron_rad: float, rudder_rad: float,
-                params: AirframeParams) -> list:
+def derivatives(
+    x,
+    thrust_N: float,
+    elevator_rad: float,
+    aileron_rad: float,
+    rudder_rad: float,
+    params: AirframeParams,
+) -> list:
     """dx/dt of the airframe (a list) for given thrust and surface deflections."""
     forces, moments = forces_and_moments(x, thrust_N, elevator_rad, aileron_rad, rudder_rad, params)
     return rigid_body_derivatives(x, forces, moments, params)
@@ -140,9 +195,15 @@ def load_factors(x, forces, thrust_N: float, params: AirframeParams):
     return ((fx + mg * sth) / mg, (fy - mg * cth * sph) / mg, (fz - mg * cth * cph) / mg)
 
 
-def state_from_flight(airspeed_mps: float, alpha_rad: float, theta_rad: float,
-                      altitude_m: float, beta_rad: float = 0.0, phi_rad: float = 0.0,
-                      psi_rad: float = 0.0) -> list:
+def state_from_flight(
+    airspeed_mps: float,
+    alpha_rad: float,
+    theta_rad: float,
+    altitude_m: float,
+    beta_rad: float = 0.0,
+    phi_rad: float = 0.0,
+    psi_rad: float = 0.0,
+) -> list:
     """Rigid-body state (12 floats) for a steady condition at the given air data."""
     x = [0.0] * 12
     x[U] = airspeed_mps * cos(alpha_rad) * cos(beta_rad)
@@ -153,8 +214,9 @@ def state_from_flight(airspeed_mps: float, alpha_rad: float, theta_rad: float,
     return x
 
 
-def derivatives_list(xs: list, thrust_N: float, commands, params: AirframeParams,
-                     surface_actuators, modes=None) -> list:
+def derivatives_list(
+    xs: list, thrust_N: float, commands, params: AirframeParams, surface_actuators, modes=None
+) -> list:
     """dx/dt of the 15 states [12 rigid body, elevator, aileron, rudder] (a list of floats)
     for surface commands (elevator, aileron, rudder) through first-order actuators
     (components.actuators): what the Airframe FMU integrates. ``modes``: the actuators'

@@ -18,24 +18,31 @@ paper's exponent implies (so dp/dH is continuous at 11 km too); the density is p
 the paper's R = 287.3, as in Eq. 21. The altitude is taken as geopotential (below 20 km it
 differs from the geometric altitude by less than 0.32 %, which the paper ignores too).
 """
+
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
-T0_K = 288.15            # sea-level temperature
+T0_K = 288.15  # sea-level temperature
 LAPSE_RATE_KPM = -6.5e-3  # temperature gradient a (the paper's "km^-1" is K/m)
-R_JPKGK = 287.3          # gas constant as printed in the paper
-P0_PA = 101300.0         # sea-level pressure as printed in the paper
+R_JPKGK = 287.3  # gas constant as printed in the paper
+P0_PA = 101300.0  # sea-level pressure as printed in the paper
 PRESSURE_EXPONENT = 5.2561
-G_MPS2 = 9.80665         # not stated in the paper; standard gravity
+G_MPS2 = 9.80665  # not stated in the paper; standard gravity
 R_HYDROSTATIC_JPKGK = G_MPS2 / (PRESSURE_EXPONENT * -LAPSE_RATE_KPM)  # 287.04: the exponent's R
-ALTITUDE_MIN_M = -2000.0   # the standard's lower end
+ALTITUDE_MIN_M = -2000.0  # the standard's lower end
 TROPOPAUSE_M = 11000.0
-ALTITUDE_MAX_M = 84852.0   # top of the standard's last layer (geopotential)
+ALTITUDE_MAX_M = 84852.0  # top of the standard's last layer (geopotential)
 # base altitude (m) and temperature gradient (K/m) of each layer above the troposphere
-UPPER_LAYERS = ((11000.0, 0.0), (20000.0, 1.0e-3), (32000.0, 2.8e-3), (47000.0, 0.0),
-                (51000.0, -2.8e-3), (71000.0, -2.0e-3))
+UPPER_LAYERS = (
+    (11000.0, 0.0),
+    (20000.0, 1.0e-3),
+    (32000.0, 2.8e-3),
+    (47000.0, 0.0),
+    (51000.0, -2.8e-3),
+    (71000.0, -2.0e-3),
+)
 
 
 class AtmosphereRangeError(ValueError):
@@ -50,18 +57,23 @@ class AtmosphereState:
     density_kgpm3: float
 
 
-def check_altitude(altitude_m: float, low_m: float = ALTITUDE_MIN_M, high_m: float = ALTITUDE_MAX_M,
-                   model: str = "the ISA atmosphere model") -> None:
+def check_altitude(
+    altitude_m: float,
+    low_m: float = ALTITUDE_MIN_M,
+    high_m: float = ALTITUDE_MAX_M,
+    model: str = "the ISA atmosphere model",
+) -> None:
     """Raise AtmosphereRangeError unless low_m <= altitude_m <= high_m (and finite)."""
     if not (low_m <= altitude_m <= high_m):
         raise AtmosphereRangeError(
             f"altitude_m={float(altitude_m)!r} is outside {model} "
-            f"(expected {low_m:g}..{high_m:g} m)")
+            f"(expected {low_m:g}..{high_m:g} m)"
+        )
 
 
 def _troposphere(altitude_m: float) -> tuple[float, float]:
     ratio = 1.0 + LAPSE_RATE_KPM * altitude_m / T0_K
-    return T0_K * ratio, P0_PA * ratio ** PRESSURE_EXPONENT
+    return T0_K * ratio, P0_PA * ratio**PRESSURE_EXPONENT
 
 
 def _layer_bases() -> list[tuple[float, float, float, float]]:

@@ -19,6 +19,7 @@ with the matrix exponential computed here in Python floats (the matrices are at 
 Model Exchange integrates dx/dt itself (``Compensator.derivative``), with the output limits
 and the anti-windup switch held as modes between events (``limit_modes``).
 """
+
 from __future__ import annotations
 
 import math
@@ -34,6 +35,7 @@ FEEDBACK_SIGNALS = ("airspeed", "alpha", "q", "theta")
 @dataclass(frozen=True)
 class AutopilotParams:
     """Gains in SI units (rad, m/s, s); defaults: MODEL.md's reading of Eq. 38, no feedback."""
+
     airspeed_trim_mps: float = 54.0
     alpha_trim_rad: float = 0.0
     theta_trim_rad: float = 0.0
@@ -75,8 +77,10 @@ class AutopilotParams:
 
     @property
     def gamma_tf(self):
-        return ((self.gamma_num_2, self.gamma_num_1, self.gamma_num_0),
-                (self.gamma_den_2, self.gamma_den_1, self.gamma_den_0))
+        return (
+            (self.gamma_num_2, self.gamma_num_1, self.gamma_num_0),
+            (self.gamma_den_2, self.gamma_den_1, self.gamma_den_0),
+        )
 
     @property
     def speed_tf(self):
@@ -86,8 +90,10 @@ class AutopilotParams:
     def gain_rows(self) -> tuple:
         """K as two tuples of floats, rows (elevator, throttle), columns FEEDBACK_SIGNALS
         (computed once; the dataclass is frozen)."""
-        return tuple(tuple(getattr(self, f"k_{u}_{y}") for y in FEEDBACK_SIGNALS)
-                     for u in ("elevator", "throttle"))
+        return tuple(
+            tuple(getattr(self, f"k_{u}_{y}") for y in FEEDBACK_SIGNALS)
+            for u in ("elevator", "throttle")
+        )
 
     @classmethod
     def names(cls) -> tuple:
@@ -144,14 +150,14 @@ def expm(m: list) -> list:
     of an 18-term Taylor series (after scaling the norm is below 0.5, so the truncation
     is below 1e-19)."""
     size = len(m)
-    norm = 0.0   # the largest absolute row sum
+    norm = 0.0  # the largest absolute row sum
     for row in m:
         total = 0.0
         for v in row:
             total += abs(v)
         norm = total if total > norm else norm
     squarings = max(0, math.ceil(math.log2(norm / 0.5))) if norm > 0.5 else 0
-    x = [[v / 2.0 ** squarings for v in row] for row in m]
+    x = [[v / 2.0**squarings for v in row] for row in m]
     result = term = [[1.0 if j == i else 0.0 for j in range(size)] for i in range(size)]
     for k in range(1, 19):
         term = [[v / k for v in row] for row in _matmul(term, x)]
@@ -179,7 +185,7 @@ class Compensator:
     def __init__(self, num, den):
         self.a, self.b, self.c, self.d = realize(num, den)
         trimmed = _trim_leading_zeros(den)
-        self.integrating = len(trimmed) > 1 and trimmed[-1] == 0.0   # a pole at s = 0
+        self.integrating = len(trimmed) > 1 and trimmed[-1] == 0.0  # a pole at s = 0
         self.x = [0.0] * len(self.b)
         self._c = self.c
         self._step = None
@@ -231,6 +237,7 @@ class Compensator:
 
 class Measurements(NamedTuple):
     """The airframe outputs the law uses (SI units)."""
+
     airspeed_mps: float
     alpha_rad: float
     beta_rad: float
@@ -242,22 +249,37 @@ class Measurements(NamedTuple):
     flight_path_rad: float
 
 
-def feedback_deviation(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
-                       flight_path_ref_rad: float) -> list:
+def feedback_deviation(
+    p: AutopilotParams, m: Measurements, airspeed_ref_mps: float, flight_path_ref_rad: float
+) -> list:
     """dy of the law, in the order of FEEDBACK_SIGNALS."""
     gamma_trim = p.theta_trim_rad - p.alpha_trim_rad
-    return [m.airspeed_mps - airspeed_ref_mps, m.alpha_rad - p.alpha_trim_rad,
-            m.q_radps, m.theta_rad - p.theta_trim_rad - (flight_path_ref_rad - gamma_trim)]
+    return [
+        m.airspeed_mps - airspeed_ref_mps,
+        m.alpha_rad - p.alpha_trim_rad,
+        m.q_radps,
+        m.theta_rad - p.theta_trim_rad - (flight_path_ref_rad - gamma_trim),
+    ]
 
 
-def unlimited_commands(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
-                       flight_path_ref_rad: float, v_elevator: float, v_throttle: float):
+def unlimited_commands(
+    p: AutopilotParams,
+    m: Measurements,
+    airspeed_ref_mps: float,
+    flight_path_ref_rad: float,
+    v_elevator: float,
+    v_throttle: float,
+):
     """(elevator, throttle) commands of the law before the output limits."""
     d0, d1, d2, d3 = feedback_deviation(p, m, airspeed_ref_mps, flight_path_ref_rad)
     (e0, e1, e2, e3), (t0, t1, t2, t3) = p.gain_rows
-    return (p.elevator_trim_rad + v_elevator - (e0 * d0 + e1 * d1 + e2 * d2 + e3 * d3)
-            - p.k_elevator_speed_change * (m.airspeed_mps - p.airspeed_trim_mps),
-            p.throttle_trim_norm + v_throttle - (t0 * d0 + t1 * d1 + t2 * d2 + t3 * d3))
+    return (
+        p.elevator_trim_rad
+        + v_elevator
+        - (e0 * d0 + e1 * d1 + e2 * d2 + e3 * d3)
+        - p.k_elevator_speed_change * (m.airspeed_mps - p.airspeed_trim_mps),
+        p.throttle_trim_norm + v_throttle - (t0 * d0 + t1 * d1 + t2 * d2 + t3 * d3),
+    )
 
 
 def _clip(value: float, lo: float, hi: float) -> float:
@@ -268,27 +290,44 @@ def _held(value: float, lo: float, hi: float, mode: int) -> float:
     return lo if mode < 0 else hi if mode > 0 else value
 
 
-def commands(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
-             flight_path_ref_rad: float, v_elevator: float, v_throttle: float, modes=None):
+def commands(
+    p: AutopilotParams,
+    m: Measurements,
+    airspeed_ref_mps: float,
+    flight_path_ref_rad: float,
+    v_elevator: float,
+    v_throttle: float,
+    modes=None,
+):
     """(elevator_cmd_rad, throttle_cmd_norm, aileron_cmd_rad, rudder_cmd_rad), the
     elevator and throttle clipped to their limits (with ``modes``, ``limit_modes``' held
     limit of each instead)."""
-    elevator, throttle = unlimited_commands(p, m, airspeed_ref_mps, flight_path_ref_rad,
-                                            v_elevator, v_throttle)
+    elevator, throttle = unlimited_commands(
+        p, m, airspeed_ref_mps, flight_path_ref_rad, v_elevator, v_throttle
+    )
     if modes is None:
         elevator = _clip(elevator, p.elevator_cmd_min_rad, p.elevator_cmd_max_rad)
         throttle = _clip(throttle, p.throttle_cmd_min_norm, p.throttle_cmd_max_norm)
     else:
         elevator = _held(elevator, p.elevator_cmd_min_rad, p.elevator_cmd_max_rad, modes[0])
         throttle = _held(throttle, p.throttle_cmd_min_norm, p.throttle_cmd_max_norm, modes[1])
-    return (elevator, throttle,
-            -(p.k_aileron_phi * m.phi_rad + p.k_aileron_p * m.p_radps),
-            -(p.k_rudder_r * m.r_radps + p.k_rudder_beta * m.beta_rad))
+    return (
+        elevator,
+        throttle,
+        -(p.k_aileron_phi * m.phi_rad + p.k_aileron_p * m.p_radps),
+        -(p.k_rudder_r * m.r_radps + p.k_rudder_beta * m.beta_rad),
+    )
 
 
-def advance_compensators(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
-                         flight_path_ref_rad: float, gamma: Compensator, speed: Compensator,
-                         step_s: float) -> None:
+def advance_compensators(
+    p: AutopilotParams,
+    m: Measurements,
+    airspeed_ref_mps: float,
+    flight_path_ref_rad: float,
+    gamma: Compensator,
+    speed: Compensator,
+    step_s: float,
+) -> None:
     """Advance both compensators over one step, with anti-windup by conditional integration.
 
     A compensator with a pole at s = 0 keeps its state when its channel's unlimited
@@ -297,10 +336,13 @@ def advance_compensators(p: AutopilotParams, m: Measurements, airspeed_ref_mps: 
     without integral action always advance: their state is bounded."""
     e_gamma = flight_path_ref_rad - m.flight_path_rad
     e_speed = airspeed_ref_mps - m.airspeed_mps
-    raw = unlimited_commands(p, m, airspeed_ref_mps, flight_path_ref_rad, gamma.output(e_gamma),
-                             speed.output(e_speed))
-    limits = ((p.elevator_cmd_min_rad, p.elevator_cmd_max_rad),
-              (p.throttle_cmd_min_norm, p.throttle_cmd_max_norm))
+    raw = unlimited_commands(
+        p, m, airspeed_ref_mps, flight_path_ref_rad, gamma.output(e_gamma), speed.output(e_speed)
+    )
+    limits = (
+        (p.elevator_cmd_min_rad, p.elevator_cmd_max_rad),
+        (p.throttle_cmd_min_norm, p.throttle_cmd_max_norm),
+    )
     for comp, error, value, (lo, hi) in zip((gamma, speed), (e_gamma, e_speed), raw, limits):
         if comp.integrating and (value > hi or value < lo):
             before, state = comp.output(error), comp.x
@@ -320,33 +362,55 @@ def advance_compensators(p: AutopilotParams, m: Measurements, airspeed_ref_mps: 
 INDICATORS = (
     ("elevator_cmd_max", "the unlimited elevator command - elevator_cmd_max_rad"),
     ("elevator_cmd_min", "the unlimited elevator command - elevator_cmd_min_rad"),
-    ("gamma_windup", "beyond an elevator limit: d/dt of the gamma compensator's output through "
-                     "its state (its sign freezes an integrating compensator); else 1"),
+    (
+        "gamma_windup",
+        "beyond an elevator limit: d/dt of the gamma compensator's output through "
+        "its state (its sign freezes an integrating compensator); else 1",
+    ),
     ("throttle_cmd_max", "the unlimited throttle command - throttle_cmd_max_norm"),
     ("throttle_cmd_min", "the unlimited throttle command - throttle_cmd_min_norm"),
-    ("speed_windup", "beyond a throttle limit: d/dt of the speed compensator's output through "
-                     "its state; else 1"))  # (name, expression)
+    (
+        "speed_windup",
+        "beyond a throttle limit: d/dt of the speed compensator's output through its state; else 1",
+    ),
+)  # (name, expression)
 
 
-def _channels(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
-              flight_path_ref_rad: float, gamma: Compensator, speed: Compensator):
+def _channels(
+    p: AutopilotParams,
+    m: Measurements,
+    airspeed_ref_mps: float,
+    flight_path_ref_rad: float,
+    gamma: Compensator,
+    speed: Compensator,
+):
     """((compensator, error, unlimited command, lo, hi) of the elevator and the throttle."""
     e_gamma = flight_path_ref_rad - m.flight_path_rad
     e_speed = airspeed_ref_mps - m.airspeed_mps
-    raw = unlimited_commands(p, m, airspeed_ref_mps, flight_path_ref_rad, gamma.output(e_gamma),
-                             speed.output(e_speed))
-    return ((gamma, e_gamma, raw[0], p.elevator_cmd_min_rad, p.elevator_cmd_max_rad),
-            (speed, e_speed, raw[1], p.throttle_cmd_min_norm, p.throttle_cmd_max_norm))
+    raw = unlimited_commands(
+        p, m, airspeed_ref_mps, flight_path_ref_rad, gamma.output(e_gamma), speed.output(e_speed)
+    )
+    return (
+        (gamma, e_gamma, raw[0], p.elevator_cmd_min_rad, p.elevator_cmd_max_rad),
+        (speed, e_speed, raw[1], p.throttle_cmd_min_norm, p.throttle_cmd_max_norm),
+    )
 
 
-def limit_modes(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
-                flight_path_ref_rad: float, gamma: Compensator, speed: Compensator) -> tuple:
+def limit_modes(
+    p: AutopilotParams,
+    m: Measurements,
+    airspeed_ref_mps: float,
+    flight_path_ref_rad: float,
+    gamma: Compensator,
+    speed: Compensator,
+) -> tuple:
     """The modes at this point: each command's limit, and each integrating compensator
     frozen where its command is beyond a limit and its state would drive it further out
     (C dx/dt of the same sign as the excess: ``advance_compensators``' test, per unit time)."""
     limits, frozen = [], []
-    for comp, error, value, lo, hi in _channels(p, m, airspeed_ref_mps, flight_path_ref_rad,
-                                                gamma, speed):
+    for comp, error, value, lo, hi in _channels(
+        p, m, airspeed_ref_mps, flight_path_ref_rad, gamma, speed
+    ):
         mode = -1 if value < lo else 1 if value > hi else 0
         rate = comp.output_rate(error) if comp.integrating and mode else 0.0
         limits.append(mode)
@@ -354,28 +418,45 @@ def limit_modes(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
     return (limits[0], limits[1], frozen[0], frozen[1])
 
 
-def compensator_derivatives(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
-                            flight_path_ref_rad: float, gamma: Compensator, speed: Compensator,
-                            modes) -> tuple:
+def compensator_derivatives(
+    p: AutopilotParams,
+    m: Measurements,
+    airspeed_ref_mps: float,
+    flight_path_ref_rad: float,
+    gamma: Compensator,
+    speed: Compensator,
+    modes,
+) -> tuple:
     """(dx/dt of the gamma compensator, of the speed compensator) for the held modes: zero
     while a compensator is frozen."""
     out = []
     for (comp, error, _, _, _), frozen in zip(
-            _channels(p, m, airspeed_ref_mps, flight_path_ref_rad, gamma, speed), modes[2:]):
+        _channels(p, m, airspeed_ref_mps, flight_path_ref_rad, gamma, speed), modes[2:]
+    ):
         out.append([0.0] * len(comp.x) if frozen else comp.derivative(error))
     return tuple(out)
 
 
-def limit_indicators(p: AutopilotParams, m: Measurements, airspeed_ref_mps: float,
-                     flight_path_ref_rad: float, gamma: Compensator, speed: Compensator,
-                     modes) -> list:
+def limit_indicators(
+    p: AutopilotParams,
+    m: Measurements,
+    airspeed_ref_mps: float,
+    flight_path_ref_rad: float,
+    gamma: Compensator,
+    speed: Compensator,
+    modes,
+) -> list:
     """Three event indicators per channel (INDICATORS), smooth while the modes are held:
     unlimited command - upper limit, - lower limit, and the anti-windup switch C dx/dt
     while the command is beyond a limit (1 within the limits or without integral action,
     where the switch cannot act)."""
     out = []
     for (comp, error, value, lo, hi), mode in zip(
-            _channels(p, m, airspeed_ref_mps, flight_path_ref_rad, gamma, speed), modes[:2]):
-        out += (value - hi, value - lo,
-                comp.output_rate(error) if comp.integrating and mode else 1.0)
+        _channels(p, m, airspeed_ref_mps, flight_path_ref_rad, gamma, speed), modes[:2]
+    ):
+        out += (
+            value - hi,
+            value - lo,
+            comp.output_rate(error) if comp.integrating and mode else 1.0,
+        )
     return out

@@ -12,14 +12,15 @@ Low-speed rule (both models): thrust T = throttle * P_av(V) / V is singular
 at V = 0, so below ``min_airspeed_mps`` the thrust is held at its value at
 that speed (a finite static thrust); negative or non-finite airspeed raises.
 """
+
 from __future__ import annotations
 
 import hashlib
 import json
 import math
-from math import fsum
 from dataclasses import dataclass, field
 from functools import lru_cache
+from math import fsum
 from pathlib import Path
 from typing import NamedTuple
 
@@ -29,7 +30,7 @@ HP_W = 745.7
 DATA_DIR = Path(__file__).with_name("data")
 ENGINE_TABLE_FILE = "simonini_victor1plus.csv"
 PROPELLER_CHART_FILE = "propeller_5868-9_20deg.csv"
-FIT_TABLE_FILE = "engine_complex_fits.json"   # written by cruisefmu.flight.engine_fits
+FIT_TABLE_FILE = "engine_complex_fits.json"  # written by cruisefmu.flight.engine_fits
 
 
 # The engine models' altitudes: the troposphere, continued below sea level as the ISA is
@@ -49,6 +50,7 @@ def check_engine_altitude(altitude_m: float) -> None:
 
 class EngineOutput(NamedTuple):
     """What an engine model returns (a NamedTuple: cheap to build at every step)."""
+
     thrust_N: float
     power_available_W: float
     propeller_efficiency: float
@@ -72,7 +74,8 @@ def _thrust(throttle_norm: float, power_W: float, airspeed_mps: float, floor_mps
 @dataclass(frozen=True)
 class SimpleEngineParams:
     """Simple model: P_av = eta * phi(H) * P_brake (Eqs 2, 4)."""
-    brake_power_W: float = 47.45 * HP_W   # Table 2 maximum, sea level
+
+    brake_power_W: float = 47.45 * HP_W  # Table 2 maximum, sea level
     propeller_efficiency: float = 0.8115  # calibrated to Table 4, see docs/validation.md
     min_airspeed_mps: float = 10.0
     # 0: thrust from the current airspeed, T = throttle * P_av / V (Eq. 24, the default).
@@ -91,12 +94,18 @@ class SimpleEngine:
         p = self.params
         return p.propeller_efficiency * power_altitude_factor(altitude_m) * p.brake_power_W
 
-    def evaluate(self, throttle_norm: float, airspeed_mps: float, altitude_m: float) -> EngineOutput:
+    def evaluate(
+        self, throttle_norm: float, airspeed_mps: float, altitude_m: float
+    ) -> EngineOutput:
         check_inputs(throttle_norm, airspeed_mps, altitude_m)
         power = self.power_available_W(airspeed_mps, altitude_m)
         fixed = self.params.thrust_speed_mps
-        thrust = _thrust(throttle_norm, power, fixed if fixed > 0.0 else airspeed_mps,
-                         self.params.min_airspeed_mps)
+        thrust = _thrust(
+            throttle_norm,
+            power,
+            fixed if fixed > 0.0 else airspeed_mps,
+            self.params.min_airspeed_mps,
+        )
         return EngineOutput(thrust, throttle_norm * power, self.params.propeller_efficiency)
 
 
@@ -129,7 +138,8 @@ def read_table(name: str) -> tuple:
         return TABLES[name]
     except KeyError:
         raise EngineInputError(
-            f"data table {name!r} is unknown (expected one of {', '.join(TABLES)})") from None
+            f"data table {name!r} is unknown (expected one of {', '.join(TABLES)})"
+        ) from None
 
 
 def column(table: tuple, index: int) -> tuple:
@@ -139,11 +149,12 @@ def column(table: tuple, index: int) -> tuple:
 @dataclass(frozen=True)
 class ComplexEngineParams:
     """Complex model settings; data files are looked up by name in components/data."""
+
     propeller_diameter_m: float = 0.947
-    fit_advance_ratio_min: float = 0.3   # chart range used for f1, f2 (spec 9.2)
+    fit_advance_ratio_min: float = 0.3  # chart range used for f1, f2 (spec 9.2)
     fit_advance_ratio_max: float = 1.0
     weight_band_power_coefficient: float = 0.004  # C_P band over which a point fades out
-    speed_min_mps: float = 20.0   # P_av(V) is held constant outside this range
+    speed_min_mps: float = 20.0  # P_av(V) is held constant outside this range
     speed_max_mps: float = 90.0
     altitude_step_m: float = 50.0  # grid of the P_av(V) coefficient table
     min_airspeed_mps: float = 10.0
@@ -158,23 +169,32 @@ class ComplexEngineParams:
 
 # The parameters the propeller fits and the P_av(V) coefficient table depend on: the
 # key of a table in components/data/engine_complex_fits.json.
-FIT_PARAMETERS = ("propeller_diameter_m", "fit_advance_ratio_min", "fit_advance_ratio_max",
-                  "weight_band_power_coefficient", "altitude_step_m", "engine_table",
-                  "propeller_chart")
+FIT_PARAMETERS = (
+    "propeller_diameter_m",
+    "fit_advance_ratio_min",
+    "fit_advance_ratio_max",
+    "weight_band_power_coefficient",
+    "altitude_step_m",
+    "engine_table",
+    "propeller_chart",
+)
 
 
 def fit_key(params: ComplexEngineParams) -> dict:
     """What the fits of ``params`` depend on: FIT_PARAMETERS and the two tables' SHA-256."""
     key = {name: getattr(params, name) for name in FIT_PARAMETERS}
-    key["sources_sha256"] = {name: TABLE_DIGESTS.get(getattr(params, name), "")
-                             for name in ("engine_table", "propeller_chart")}
+    key["sources_sha256"] = {
+        name: TABLE_DIGESTS.get(getattr(params, name), "")
+        for name in ("engine_table", "propeller_chart")
+    }
     return key
 
 
 @dataclass(frozen=True)
 class PropellerFits:
     """Least-squares cubics J = f1(C_P) (Eqs 5, 7) and eta = f2(J) (Eqs 6, 8)."""
-    advance_ratio_of_cp: tuple = field(repr=False)   # polyfit order: highest power first
+
+    advance_ratio_of_cp: tuple = field(repr=False)  # polyfit order: highest power first
     efficiency_of_j: tuple = field(repr=False)
     cp_min: float = 0.0
     cp_max: float = 0.0
@@ -227,13 +247,17 @@ def polyval(coefficients, x: float) -> float:
 def fit_propeller(params: ComplexEngineParams) -> PropellerFits:
     """f1, f2 over the chart rows with fit_advance_ratio_min <= J <= fit_advance_ratio_max."""
     chart = read_table(params.propeller_chart)
-    sel = [row for row in chart
-           if params.fit_advance_ratio_min <= row[0] <= params.fit_advance_ratio_max]
+    sel = [
+        row
+        for row in chart
+        if params.fit_advance_ratio_min <= row[0] <= params.fit_advance_ratio_max
+    ]
     if not sel:
         raise EngineInputError(
             f"no row of {params.propeller_chart} has fit_advance_ratio_min="
             f"{params.fit_advance_ratio_min!r} <= J <= fit_advance_ratio_max="
-            f"{params.fit_advance_ratio_max!r}")
+            f"{params.fit_advance_ratio_max!r}"
+        )
     j, cp, eta = column(sel, 0), column(sel, 2), column(sel, 3)
     return PropellerFits(polyfit3(cp, j), polyfit3(j, eta), min(cp), max(cp))
 
@@ -246,14 +270,16 @@ def _smoothstep(x: float) -> float:
 @dataclass(frozen=True)
 class PowerCurvePoints:
     """The engine points of Eqs 3-10 at one altitude, with their fit weights (tuples)."""
+
     speed_mps: tuple
     power_available_W: tuple
     efficiency: tuple
     weight: tuple
 
 
-def engine_points(params: ComplexEngineParams, fits: PropellerFits, table: tuple,
-                  altitude_m: float) -> PowerCurvePoints:
+def engine_points(
+    params: ComplexEngineParams, fits: PropellerFits, table: tuple, altitude_m: float
+) -> PowerCurvePoints:
     """Eqs 3-10 for every row of the engine table at altitude_m.
 
     A point whose C_P lies outside the fitted chart range cannot be absorbed
@@ -269,13 +295,15 @@ def engine_points(params: ComplexEngineParams, fits: PropellerFits, table: tuple
     for rpm, hp in table:
         n = rpm / 60.0
         brake = hp * HP_W
-        cp = phi * brake / (rho * n ** 3 * d ** 5)                   # Eq. 3
-        j = polyval(fits.advance_ratio_of_cp, cp)                    # Eqs 5, 7
-        eta = polyval(fits.efficiency_of_j, j)                       # Eqs 6, 8
-        speed.append(j * n * d)                                      # Eq. 10
-        power.append(eta * phi * brake)                              # Eq. 9
+        cp = phi * brake / (rho * n**3 * d**5)  # Eq. 3
+        j = polyval(fits.advance_ratio_of_cp, cp)  # Eqs 5, 7
+        eta = polyval(fits.efficiency_of_j, j)  # Eqs 6, 8
+        speed.append(j * n * d)  # Eq. 10
+        power.append(eta * phi * brake)  # Eq. 9
         efficiency.append(eta)
-        weight.append(_smoothstep((fits.cp_max - cp) / band) * _smoothstep((cp - fits.cp_min) / band))
+        weight.append(
+            _smoothstep((fits.cp_max - cp) / band) * _smoothstep((cp - fits.cp_min) / band)
+        )
     return PowerCurvePoints(tuple(speed), tuple(power), tuple(efficiency), tuple(weight))
 
 
@@ -288,8 +316,9 @@ def fit_power_curve(points: PowerCurvePoints) -> tuple:
         raise EngineInputError("fewer than 4 engine points lie inside the propeller chart")
     v = [points.speed_mps[i] for i in usable]
     w = [math.sqrt(points.weight[i]) for i in usable]
-    return (polyfit3(v, [points.power_available_W[i] for i in usable], w)
-            + polyfit3(v, [points.efficiency[i] for i in usable], w))
+    return polyfit3(v, [points.power_available_W[i] for i in usable], w) + polyfit3(
+        v, [points.efficiency[i] for i in usable], w
+    )
 
 
 def altitude_grid(step_m: float) -> tuple:
@@ -306,9 +335,10 @@ def altitude_grid(step_m: float) -> tuple:
 
 class CoefficientTable(NamedTuple):
     """The fits of one parameter set: f1, f2 and the Eq. 11 cubics on the altitude grid."""
+
     fits: PropellerFits
     altitude_grid_m: tuple
-    coefficients: tuple   # one 8-tuple (P_av cubic, eta cubic) per node
+    coefficients: tuple  # one 8-tuple (P_av cubic, eta cubic) per node
 
 
 def compute_coefficient_table(params: ComplexEngineParams) -> CoefficientTable:
@@ -316,18 +346,31 @@ def compute_coefficient_table(params: ComplexEngineParams) -> CoefficientTable:
     fits = fit_propeller(params)
     table = read_table(params.engine_table)
     grid = altitude_grid(params.altitude_step_m)
-    return CoefficientTable(fits, grid, tuple(fit_power_curve(engine_points(params, fits, table, h))
-                                              for h in grid))
+    return CoefficientTable(
+        fits, grid, tuple(fit_power_curve(engine_points(params, fits, table, h)) for h in grid)
+    )
 
 
 def _shipped_tables() -> list:
     """[(key, CoefficientTable)] of components/data/engine_complex_fits.json."""
     out = []
     for entry in _FIT_RECORD.get("tables", ()):
-        fits = PropellerFits(tuple(entry["advance_ratio_of_cp"]), tuple(entry["efficiency_of_j"]),
-                             entry["cp_min"], entry["cp_max"])
-        out.append((entry["key"], CoefficientTable(
-            fits, tuple(entry["altitude_grid_m"]), tuple(tuple(r) for r in entry["coefficients"]))))
+        fits = PropellerFits(
+            tuple(entry["advance_ratio_of_cp"]),
+            tuple(entry["efficiency_of_j"]),
+            entry["cp_min"],
+            entry["cp_max"],
+        )
+        out.append(
+            (
+                entry["key"],
+                CoefficientTable(
+                    fits,
+                    tuple(entry["altitude_grid_m"]),
+                    tuple(tuple(r) for r in entry["coefficients"]),
+                ),
+            )
+        )
     return out
 
 
@@ -358,13 +401,15 @@ class ComplexEngine:
     def __init__(self, params: ComplexEngineParams = ComplexEngineParams()):
         self.params = params
         if not (params.power_available_scale > 0.0 and math.isfinite(params.power_available_scale)):
-            raise EngineInputError(f"power_available_scale={params.power_available_scale!r} must be "
-                                   "finite and > 0")
+            raise EngineInputError(
+                f"power_available_scale={params.power_available_scale!r} must be finite and > 0"
+            )
         self.table = read_table(params.engine_table)
         self.max_brake_power_W = max(column(self.table, 1)) * HP_W
         # the fits do not depend on the scale or the speed limits: one table for all of them
-        fitted = coefficient_table(ComplexEngineParams(**{n: getattr(params, n)
-                                                          for n in FIT_PARAMETERS}))
+        fitted = coefficient_table(
+            ComplexEngineParams(**{n: getattr(params, n) for n in FIT_PARAMETERS})
+        )
         self.fits = fitted.fits
         self.altitude_grid_m, self.coefficients = fitted.altitude_grid_m, fitted.coefficients
         self._scale = float(params.power_available_scale)
@@ -401,8 +446,10 @@ class ComplexEngine:
         ceiling = power_altitude_factor(altitude_m) * self.max_brake_power_W
         efficiency = ((e0 * v + e1) * v + e2) * v + e3
         # comparisons, not min/max: this runs at every step (docs/benchmarks.md)
-        return (self._scale * (0.0 if power < 0.0 else ceiling if power > ceiling else power),
-                0.0 if efficiency < 0.0 else 1.0 if efficiency > 1.0 else efficiency)
+        return (
+            self._scale * (0.0 if power < 0.0 else ceiling if power > ceiling else power),
+            0.0 if efficiency < 0.0 else 1.0 if efficiency > 1.0 else efficiency,
+        )
 
     def efficiency(self, airspeed_mps: float, altitude_m: float) -> float:
         """Propeller efficiency of the full-throttle equilibrium at this speed.
@@ -414,15 +461,19 @@ class ComplexEngine:
         """Full-throttle P_av(V, H), bounded to 0..phi*P_brake,max."""
         return self._curves(airspeed_mps, altitude_m)[0]
 
-    def evaluate(self, throttle_norm: float, airspeed_mps: float, altitude_m: float) -> EngineOutput:
+    def evaluate(
+        self, throttle_norm: float, airspeed_mps: float, altitude_m: float
+    ) -> EngineOutput:
         check_inputs(throttle_norm, airspeed_mps, altitude_m)
         power, efficiency = self._curves(airspeed_mps, altitude_m)
         thrust = _thrust(throttle_norm, power, airspeed_mps, self.params.min_airspeed_mps)
         return EngineOutput(thrust, throttle_norm * power, efficiency)
 
 
-ENGINE_MODELS = {"simple": (SimpleEngine, SimpleEngineParams),
-                 "complex": (ComplexEngine, ComplexEngineParams)}
+ENGINE_MODELS = {
+    "simple": (SimpleEngine, SimpleEngineParams),
+    "complex": (ComplexEngine, ComplexEngineParams),
+}
 
 
 def make_engine(name: str, **params):
@@ -431,5 +482,6 @@ def make_engine(name: str, **params):
         cls, params_cls = ENGINE_MODELS[name]
     except KeyError:
         raise EngineInputError(
-            f"engine {name!r} is unknown (expected one of {', '.join(ENGINE_MODELS)})") from None
+            f"engine {name!r} is unknown (expected one of {', '.join(ENGINE_MODELS)})"
+        ) from None
     return cls(params_cls(**params))

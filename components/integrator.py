@@ -4,6 +4,7 @@ The state is a list of floats (what the FMUs integrate: the stage arithmetic on
 Python floats), a float, or any vector type with ``+`` and multiplication by a
 float, such as the tool's numpy arrays; this module needs neither.
 """
+
 from __future__ import annotations
 
 import math
@@ -43,8 +44,10 @@ def advance(f: Derivative, t: float, x, duration: float, max_step: float):
         raise ValueError(f"cannot integrate {duration!r} s with steps of {max_step!r} s")
     n = max(1, math.ceil(duration / max_step - 1e-9))
     if n > MAX_SUBSTEPS:
-        raise ValueError(f"{duration:g} s in steps of at most {max_step:g} s needs {n:.3g} RK4 "
-                         f"steps (more than {MAX_SUBSTEPS}): the internal step is too small")
+        raise ValueError(
+            f"{duration:g} s in steps of at most {max_step:g} s needs {n:.3g} RK4 "
+            f"steps (more than {MAX_SUBSTEPS}): the internal step is too small"
+        )
     h = duration / n
     step = rk4_step_list if isinstance(x, list) else rk4_step
     for i in range(n):

@@ -7,21 +7,37 @@ propagates with its traceback; the run's samples so far go with it as ``exc.resu
 (status ``failed``). SIGINT/SIGTERM during a run raise ``cruisefmu.Interrupted`` (a
 ``KeyboardInterrupt``) once the run is wound up, its ``result`` the samples so far.
 """
+
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import replace
 from pathlib import Path
-from typing import Callable, Iterable, Mapping
 
 from .cosim import interrupts, scenario_file
 from .cosim.events import FunctionSignal
 from .cosim.master import Master
 from .cosim.observers import MemoryRecorder, Progress
-from .cosim.records import (NAME_RE, Algorithm, Connection, InstanceSpec, Port, Reference,
-                            Scenario, parse_port)
+from .cosim.records import (
+    NAME_RE,
+    Algorithm,
+    Connection,
+    InstanceSpec,
+    Port,
+    Reference,
+    Scenario,
+    parse_port,
+)
 from .cosim.results import Result
-from .cosim.system import (System, build_system, check_connection, check_parameter, read_fmu,
-                           require_port, variable_rows)
+from .cosim.system import (
+    System,
+    build_system,
+    check_connection,
+    check_parameter,
+    read_fmu,
+    require_port,
+    variable_rows,
+)
 from .errors import UserError
 from .flight import INITIALIZERS
 from .fmu_build.folder import located, stand_in
@@ -30,12 +46,20 @@ from .shipped import find
 from .stepping import OpenSystem
 
 #: how each change is named in messages: the API's argument names (the CLI passes its options)
-API_NAMES = {"swap": "swap=", "set": "set=", "stop_time": "stop_time=", "signals": "signals=",
-             "record": "record=", "algorithm": "algorithm=", "algorithm_options": "algorithm_options="}
+API_NAMES = {
+    "swap": "swap=",
+    "set": "set=",
+    "stop_time": "stop_time=",
+    "signals": "signals=",
+    "record": "record=",
+    "algorithm": "algorithm=",
+    "algorithm_options": "algorithm_options=",
+}
 
 
-def load_scenario(path: Path | str, fmu_dir: Path | str | None = None,
-                  initializers: Mapping | None = None) -> Scenario:
+def load_scenario(
+    path: Path | str, fmu_dir: Path | str | None = None, initializers: Mapping | None = None
+) -> Scenario:
     """A scenario file (TOML, docs/scenarios.md) or an SSP 1.0 package (``.ssp``) as a
     checked record. ``path``: a file, or the name of a scenario (``velocity_step``) of the
     working folder's ``scenarios/`` or shipped with cruisefmu; a relative path or name is
@@ -47,14 +71,18 @@ def load_scenario(path: Path | str, fmu_dir: Path | str | None = None,
     ``initializers``: the ``[initial]`` plug-ins offered, {flag key: class or
     "module:Class"} (default ``cruisefmu.flight.INITIALIZERS``, the trim)."""
     if str(path).lower().endswith(".fmu"):
-        raise UserError(f"{path}: is an FMU, expected a scenario file (TOML) or an SSP package "
-                        f"(.ssp); 'cruisefmu inspect {path}' lists its variables")
+        raise UserError(
+            f"{path}: is an FMU, expected a scenario file (TOML) or an SSP package "
+            f"(.ssp); 'cruisefmu inspect {path}' lists its variables"
+        )
     if str(path).lower().endswith(".ssp"):
         from .cosim.ssp.read import read_ssp
+
         sc = read_ssp(path)
     else:
-        sc = scenario_file.load(find(path, "scenario").path,
-                                INITIALIZERS if initializers is None else initializers)
+        sc = scenario_file.load(
+            find(path, "scenario").path, INITIALIZERS if initializers is None else initializers
+        )
     return located(sc, fmu_dir)
 
 
@@ -66,7 +94,7 @@ def _initial_key(name, sc: Scenario) -> str | None:
     """KEY of a ``set=`` name ``initial.KEY`` (a key of the scenario's initializer, e.g. the
     trim's airspeed_mps), unless the scenario has an instance named ``initial``."""
     if isinstance(name, str) and name.startswith("initial.") and "initial" not in sc.instances:
-        return name[len("initial."):]
+        return name[len("initial.") :]
     return None
 
 
@@ -75,9 +103,11 @@ def _signal(name: str, function, where: str) -> FunctionSignal:
     (a constant value is ``set=``'s)."""
     port = _port(name, f"{where} {name!r}")
     if not callable(function):
-        raise UserError(f"{where} {{{str(port)!r}: {function!r}}}: expected a function of the "
-                        f"time t_s giving the input's value; a constant is set={{{str(port)!r}: "
-                        f"{function!r}}}")
+        raise UserError(
+            f"{where} {{{str(port)!r}: {function!r}}}: expected a function of the "
+            f"time t_s giving the input's value; a constant is set={{{str(port)!r}: "
+            f"{function!r}}}"
+        )
     return FunctionSignal(port, function)
 
 
@@ -89,18 +119,28 @@ def _as_scenario(scenario) -> Scenario:
     return load_scenario(scenario)
 
 
-def with_changes(scenario, swap: Mapping[str, str] | None = None,
-                 set: Mapping[str, float] | None = None, stop_time: float | None = None,
-                 signals: Mapping[str, Callable[[float], float]] | None = None,
-                 record: Iterable[str] | None = None, algorithm: str | None = None,
-                 algorithm_options: Mapping[str, object] | None = None,
-                 names: Mapping[str, str] = API_NAMES) -> Scenario:
+def with_changes(
+    scenario,
+    swap: Mapping[str, str] | None = None,
+    set: Mapping[str, float] | None = None,
+    stop_time: float | None = None,
+    signals: Mapping[str, Callable[[float], float]] | None = None,
+    record: Iterable[str] | None = None,
+    algorithm: str | None = None,
+    algorithm_options: Mapping[str, object] | None = None,
+    names: Mapping[str, str] = API_NAMES,
+) -> Scenario:
     """The scenario with the changes of ``simulate`` applied (the file is untouched).
     ``names``: how each change is called in error messages (an option ``key`` of the
     algorithm by ``names["option:key"]`` when there is one, e.g. a command-line flag)."""
     sc = _as_scenario(scenario)
-    sc = replace(sc, change_names={**sc.change_names,
-                                   **{k: names[k] for k in ("set", "swap", "signals") if k in names}})
+    sc = replace(
+        sc,
+        change_names={
+            **sc.change_names,
+            **{k: names[k] for k in ("set", "swap", "signals") if k in names},
+        },
+    )
     for instance, fmu in (swap or {}).items():
         sc = sc.with_fmu(instance, fmu, names["swap"])
     for name, value in (set or {}).items():
@@ -118,26 +158,39 @@ def with_changes(scenario, swap: Mapping[str, str] | None = None,
         sc = sc.with_signal(_signal(name, function, names["signals"]))
     if algorithm is not None or algorithm_options:
         given = names.get("algorithm_options", API_NAMES["algorithm_options"])
-        sc = sc.with_algorithm(algorithm, algorithm_options, names.get("algorithm", "algorithm="),
-                               {k: names.get(f"option:{k}", f"{given} {k!r}")
-                                for k in algorithm_options or {}})
+        sc = sc.with_algorithm(
+            algorithm,
+            algorithm_options,
+            names.get("algorithm", "algorithm="),
+            {k: names.get(f"option:{k}", f"{given} {k!r}") for k in algorithm_options or {}},
+        )
     if stop_time is not None:
         sc = sc.with_stop_time(stop_time, names["stop_time"])
     if record is not None:
         if isinstance(record, str):
             record = [record]
-        sc = replace(sc, record=tuple(_port(r, f"{names['record']} {r!r}") for r in record),
-                     change_names={**sc.change_names, "record": names["record"]})
+        sc = replace(
+            sc,
+            record=tuple(_port(r, f"{names['record']} {r!r}") for r in record),
+            change_names={**sc.change_names, "record": names["record"]},
+        )
     return located(sc)  # a swap to one of our FMUs in a fmus/ folder that does not hold it
 
 
-def simulate(scenario, swap: Mapping[str, str] | None = None,
-             set: Mapping[str, float] | None = None, stop_time: float | None = None,
-             record: Iterable[str] | None = None,
-             signals: Mapping[str, Callable[[float], float]] | None = None,
-             events=(), pool=None, progress: bool = False, algorithm: str | None = None,
-             algorithm_options: Mapping[str, object] | None = None,
-             allow_large: bool = False) -> Result:
+def simulate(
+    scenario,
+    swap: Mapping[str, str] | None = None,
+    set: Mapping[str, float] | None = None,
+    stop_time: float | None = None,
+    record: Iterable[str] | None = None,
+    signals: Mapping[str, Callable[[float], float]] | None = None,
+    events=(),
+    pool=None,
+    progress: bool = False,
+    algorithm: str | None = None,
+    algorithm_options: Mapping[str, object] | None = None,
+    allow_large: bool = False,
+) -> Result:
     """Run a scenario (a path, a ``Scenario`` or a ``SystemBuilder``) and return its
     ``Result``.
 
@@ -157,8 +210,7 @@ def simulate(scenario, swap: Mapping[str, str] | None = None,
     during the run (e.g. no trim) raises ``UserError``, an exception in ``signals=`` or
     ``events=`` propagates, and SIGINT/SIGTERM raise ``Interrupted``, each with the
     samples so far as ``exc.result``."""
-    sc = with_changes(scenario, swap, set, stop_time, signals, record, algorithm,
-                      algorithm_options)
+    sc = with_changes(scenario, swap, set, stop_time, signals, record, algorithm, algorithm_options)
     system = build_system(sc)
     check_size(system, allow_large)
     recorder = MemoryRecorder()
@@ -185,14 +237,23 @@ def _attach(exc: BaseException, result: Result) -> None:
         except AttributeError:
             return
         if hasattr(exc, "add_note"):
-            exc.add_note(f"cruisefmu: the run of {result.name!r} stopped at t="
-                         f"{result.state.time_s:g} s (status {result.status}); its "
-                         f"{len(result.time_s)} samples so far are in the exception's .result")
+            exc.add_note(
+                f"cruisefmu: the run of {result.name!r} stopped at t="
+                f"{result.state.time_s:g} s (status {result.status}); its "
+                f"{len(result.time_s)} samples so far are in the exception's .result"
+            )
 
 
-def run(scenario, out_dir: Path | str | None = None, figures: bool = True,
-        progress: bool = False, pool=None, events=(), allow_large: bool = False,
-        **changes) -> FolderRun:
+def run(
+    scenario,
+    out_dir: Path | str | None = None,
+    figures: bool = True,
+    progress: bool = False,
+    pool=None,
+    events=(),
+    allow_large: bool = False,
+    **changes,
+) -> FolderRun:
     """Run a scenario into a folder as ``cruisefmu run`` does: ``results.csv``,
     ``run.json`` and (with ``figures``) ``outputs.png``, ``commands.png``. ``out_dir``
     defaults to ``out/<variant>`` (the scenario's name, its swaps and set values);
@@ -200,17 +261,21 @@ def run(scenario, out_dir: Path | str | None = None, figures: bool = True,
     and the ``Result``. A file that cannot be written raises ``OutputError``, another run
     writing into the folder too; whatever ends the run, run.json is final."""
     from .output_paths import writable_folder
+
     sc = with_changes(scenario, **changes)
     system = build_system(sc)
     check_size(system, allow_large)
-    out = writable_folder(out_dir if out_dir is not None else Path("out") / variant_folder(sc),
-                          "out_dir=")
-    return run_to_folder(system, out, progress=progress, figures=figures, pool=pool,
-                         option="out_dir=", events=events)
+    out = writable_folder(
+        out_dir if out_dir is not None else Path("out") / variant_folder(sc), "out_dir="
+    )
+    return run_to_folder(
+        system, out, progress=progress, figures=figures, pool=pool, option="out_dir=", events=events
+    )
 
 
-def export_fmu(scenario, out_path: Path | str, threads: bool = False, fmi_version: str = "2.0",
-               **changes):
+def export_fmu(
+    scenario, out_path: Path | str, threads: bool = False, fmi_version: str = "2.0", **changes
+):
     """Write the scenario's system as one FMI 2.0 (``fmi_version="3.0"``: FMI 3.0)
     Co-Simulation FMU, as ``cruisefmu export-fmu`` does (docs/scenarios.md, "One FMU of the
     whole system"): the child FMUs inside an FMU container, stepped with the scenario's
@@ -221,6 +286,7 @@ def export_fmu(scenario, out_path: Path | str, threads: bool = False, fmi_versio
     outputs, baked start values)."""
     from .export import export_fmu as export
     from .output_paths import writable_file
+
     sc = with_changes(scenario, **changes)
     writable_file(out_path, "out_path=")
     return export(sc, out_path, threads=threads, fmi_version=fmi_version)
@@ -256,8 +322,15 @@ class SystemBuilder:
         result = simulate(b)
     """
 
-    def __init__(self, name: str = "system", step_s: float = 0.01, stop_time_s: float = 10.0,
-                 method: str = "gauss-seidel", start_time_s: float = 0.0, record_stride: int = 1):
+    def __init__(
+        self,
+        name: str = "system",
+        step_s: float = 0.01,
+        stop_time_s: float = 10.0,
+        method: str = "gauss-seidel",
+        start_time_s: float = 0.0,
+        record_stride: int = 1,
+    ):
         self.name = name
         self._instances: dict[str, InstanceSpec] = {}
         self._connections: list[Connection] = []
@@ -266,36 +339,54 @@ class SystemBuilder:
         self._signals: list[FunctionSignal] = []
         self._record: list[Port] = []
         self._initializer = None
-        self._fmus = {}   # instance -> FmuInfo, read by add: every later call is checked at once
-        self.algorithm(method=method, step_s=step_s, stop_time_s=stop_time_s,
-                       start_time_s=start_time_s, record_stride=record_stride)
+        self._fmus = {}  # instance -> FmuInfo, read by add: every later call is checked at once
+        self.algorithm(
+            method=method,
+            step_s=step_s,
+            stop_time_s=stop_time_s,
+            start_time_s=start_time_s,
+            record_stride=record_stride,
+        )
 
     @property
     def path(self) -> Path:
         return Path(f"<python:{self.name}>")
 
-    def algorithm(self, method: str | None = None, step_s: float | None = None,
-                  stop_time_s: float | None = None, start_time_s: float | None = None,
-                  record_stride: int | None = None, order: Iterable[str] | None = None,
-                  iterate_loops: bool | None = None, **options):
+    def algorithm(
+        self,
+        method: str | None = None,
+        step_s: float | None = None,
+        stop_time_s: float | None = None,
+        start_time_s: float | None = None,
+        record_stride: int | None = None,
+        order: Iterable[str] | None = None,
+        iterate_loops: bool | None = None,
+        **options,
+    ):
         """The ``[algorithm]`` table: what is given changes; ``options`` are the
         algorithm's own keys (e.g. ``rtol=1e-4``), kept while the method stays."""
         old = getattr(self, "_algorithm", Algorithm())
         same = method is None or method == old.method
-        new = Algorithm(step_s if step_s is not None else old.step_s,
-                        start_time_s if start_time_s is not None else old.start_time_s,
-                        stop_time_s if stop_time_s is not None else old.stop_time_s,
-                        method if method is not None else old.method,
-                        record_stride if record_stride is not None else old.record_stride,
-                        tuple(order) if order is not None else old.order,
-                        bool(iterate_loops) if iterate_loops is not None else old.iterate_loops,
-                        {**(old.options if same else {}), **options}
-                        ).checked(f"{self.path}: algorithm")
+        new = Algorithm(
+            step_s if step_s is not None else old.step_s,
+            start_time_s if start_time_s is not None else old.start_time_s,
+            stop_time_s if stop_time_s is not None else old.stop_time_s,
+            method if method is not None else old.method,
+            record_stride if record_stride is not None else old.record_stride,
+            tuple(order) if order is not None else old.order,
+            bool(iterate_loops) if iterate_loops is not None else old.iterate_loops,
+            {**(old.options if same else {}), **options},
+        ).checked(f"{self.path}: algorithm")
         self._algorithm = new
         return self
 
-    def add(self, name: str, fmu: Path | str, parameters: Mapping[str, float] | None = None,
-            parameter_file: Path | str | None = None):
+    def add(
+        self,
+        name: str,
+        fmu: Path | str,
+        parameters: Mapping[str, float] | None = None,
+        parameter_file: Path | str | None = None,
+    ):
         """An FMU instance, with parameters (and a parameter file under them). The FMU is
         read now: a missing or unreadable file, or a parameter it does not have, is a
         one-line UserError naming this call."""
@@ -308,13 +399,18 @@ class SystemBuilder:
         pfile, file_values, digest = None, {}, None
         if parameter_file is not None:
             pfile = Path(parameter_file).resolve()
-            file_values, digest = scenario_file.load_parameter_file(pfile, f"{self.path}: {name}.parameter_file")
+            file_values, digest = scenario_file.load_parameter_file(
+                pfile, f"{self.path}: {name}.parameter_file"
+            )
         values = {k: float(v) for k, v in (parameters or {}).items()}
         for param, value in {**file_values, **values}.items():
-            check_parameter({name: info}, Port(name, param), value, f"{where}: parameters {param!r}")
+            check_parameter(
+                {name: info}, Port(name, param), value, f"{where}: parameters {param!r}"
+            )
         self._fmus[name] = info
-        self._instances[name] = InstanceSpec(name, Path(fmu).resolve(), values, pfile,
-                                             file_values, digest)
+        self._instances[name] = InstanceSpec(
+            name, Path(fmu).resolve(), values, pfile, file_values, digest
+        )
         return self
 
     def _checked(self, port, where: str, causalities=None) -> Port:
@@ -344,22 +440,35 @@ class SystemBuilder:
         self._start_values[port] = float(value)
         return self
 
-    def step(self, port: str, time_s: float, value: float | None = None,
-             delta: float | None = None):
+    def step(
+        self, port: str, time_s: float, value: float | None = None, delta: float | None = None
+    ):
         """A step of an unconnected input at ``time_s``: to ``value`` or by ``delta``."""
         self._references.append(self._reference(port, "step", time_s, 0.0, value, delta))
         return self
 
-    def ramp(self, port: str, time_s: float, duration_s: float, value: float | None = None,
-             delta: float | None = None):
+    def ramp(
+        self,
+        port: str,
+        time_s: float,
+        duration_s: float,
+        value: float | None = None,
+        delta: float | None = None,
+    ):
         self._references.append(self._reference(port, "ramp", time_s, duration_s, value, delta))
         return self
 
     def _reference(self, port, kind, time_s, duration_s, value, delta) -> Reference:
         if (value is None) == (delta is None):
             raise UserError(f"{self.path}: {kind} {port}: expected exactly one of value or delta")
-        return Reference(self._checked(port, f"{self.path}: {kind}({str(port)!r})", ("input",)),
-                         kind, float(time_s), float(duration_s), delta, value)
+        return Reference(
+            self._checked(port, f"{self.path}: {kind}({str(port)!r})", ("input",)),
+            kind,
+            float(time_s),
+            float(duration_s),
+            delta,
+            value,
+        )
 
     def signal(self, port: str, function: Callable[[float], float]):
         """Drive an unconnected input by ``function(t_s)`` at every communication point."""
@@ -380,10 +489,19 @@ class SystemBuilder:
         if not self._instances:
             raise UserError(f"{self.path}: expected at least one instance (SystemBuilder.add)")
         algorithm = self._algorithm.checked(f"{self.path}: algorithm", self._instances)
-        return Scenario(self.name, self.path, dict(self._instances), tuple(self._connections),
-                        algorithm, "", self._initializer, dict(self._start_values),
-                        tuple(self._references), tuple(self._record),
-                        signals=tuple(self._signals))
+        return Scenario(
+            self.name,
+            self.path,
+            dict(self._instances),
+            tuple(self._connections),
+            algorithm,
+            "",
+            self._initializer,
+            dict(self._start_values),
+            tuple(self._references),
+            tuple(self._record),
+            signals=tuple(self._signals),
+        )
 
     def system(self) -> System:
         """The checked blueprint (FMUs read, wiring and values checked)."""

@@ -9,6 +9,7 @@ pythonfmu's binary, which the build ships only when no C compiler is found, need
 variables. ``cruisefmu env`` prints them for the current interpreter; README, "Loading the
 FMUs in another tool".
 """
+
 from __future__ import annotations
 
 import os
@@ -21,8 +22,11 @@ def host_environment() -> dict[str, str]:
     libdir = sysconfig.get_config_var("LIBDIR") or ""
     soname = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY") or ""
     site = sysconfig.get_paths()["purelib"]
-    return {"LD_PRELOAD": os.path.join(libdir, soname), "PYTHONHOME": sys.base_prefix,
-            "PYTHONPATH": site}
+    return {
+        "LD_PRELOAD": os.path.join(libdir, soname),
+        "PYTHONHOME": sys.base_prefix,
+        "PYTHONPATH": site,
+    }
 
 
 def shell_lines() -> list[str]:

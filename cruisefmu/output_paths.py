@@ -1,6 +1,7 @@
 """Output paths checked before anything runs: a folder or file that cannot be written is
 one line naming the option, the path and the cause (exit status 2), not a traceback after
 the work is done."""
+
 from __future__ import annotations
 
 import os
@@ -24,9 +25,10 @@ def writable_folder(path, option: str):
         probe.touch()
         probe.unlink()
     except OSError as exc:
-        raise UserError(f"{option} {folder}: cannot write there: {os_reason(exc)}"
-                        + (f" ({exc.filename})" if exc.filename and str(exc.filename) != str(folder)
-                           else "")) from None
+        raise UserError(
+            f"{option} {folder}: cannot write there: {os_reason(exc)}"
+            + (f" ({exc.filename})" if exc.filename and str(exc.filename) != str(folder) else "")
+        ) from None
     return folder
 
 

@@ -1,6 +1,7 @@
 """Where a result comes from: the version, the commit of the checkout, file hashes, the
 machine and the time. The CLI's ``--version``, ``run.json`` and the paper report take
 them from here (one git look-up, one hash function)."""
+
 from __future__ import annotations
 
 import datetime
@@ -19,8 +20,9 @@ REPOSITORY_ROOT = Path(__file__).resolve().parent.parent
 
 def _git(*args: str, root: Path = REPOSITORY_ROOT) -> str | None:
     try:
-        res = subprocess.run(["git", "-C", str(root), *args], capture_output=True,
-                             text=True, timeout=10)
+        res = subprocess.run(
+            ["git", "-C", str(root), *args], capture_output=True, text=True, timeout=10
+        )
     except (OSError, subprocess.SubprocessError):
         return None
     return res.stdout.strip() if res.returncode == 0 and res.stdout.strip() else None
@@ -48,11 +50,15 @@ def source_date_epoch(root: Path = REPOSITORY_ROOT) -> int | None:
     if given is not None:
         if not given.strip().isdigit():
             from .errors import UserError
-            raise UserError(f"SOURCE_DATE_EPOCH={given!r}: expected a whole number of seconds "
-                            "since 1970-01-01 UTC")
+
+            raise UserError(
+                f"SOURCE_DATE_EPOCH={given!r}: expected a whole number of seconds "
+                "since 1970-01-01 UTC"
+            )
         return int(given)
-    if not (Path(root) / ".git").exists() or _git("status", "--porcelain",
-                                                  "--untracked-files=no", root=root):
+    if not (Path(root) / ".git").exists() or _git(
+        "status", "--porcelain", "--untracked-files=no", root=root
+    ):
         return None
     date = _git("log", "-1", "--format=%ct", root=root)
     return int(date) if date and date.isdigit() else None
@@ -64,8 +70,7 @@ def build_time(root: Path = REPOSITORY_ROOT) -> str:
     epoch = source_date_epoch(root)
     if epoch is None:
         return utc_now()
-    return datetime.datetime.fromtimestamp(epoch, datetime.timezone.utc).strftime(
-        "%Y-%m-%dT%H:%M:%SZ")
+    return datetime.datetime.fromtimestamp(epoch, datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def version_text() -> str:
@@ -87,7 +92,7 @@ def sha256_of(path: Path | str) -> str:
 
 def utc_now() -> str:
     """ISO 8601 time in UTC to the second, e.g. ``2026-12-17T07:30:00Z``."""
-    return datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+    return datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
 
 
 def machine() -> str:

@@ -8,6 +8,7 @@ stepping a system needs: a recorder (``record(...)``, then ``result()``, a ``Res
 current one refused, and every call after ``close()`` (the end of the ``with`` block)
 refused with one line saying the system is closed.
 """
+
 from __future__ import annotations
 
 import math
@@ -58,9 +59,11 @@ class OpenSystem:
 
     def _open(self, call: str) -> Master:
         if self._closed:
-            raise UserError(f"{call}: the system is closed (its with block has ended, or close() "
-                            f"was called) at t={self.time_s:g} s; open_system(...) opens it "
-                            "again, result() still gives what was recorded")
+            raise UserError(
+                f"{call}: the system is closed (its with block has ended, or close() "
+                f"was called) at t={self.time_s:g} s; open_system(...) opens it "
+                "again, result() still gives what was recorded"
+            )
         return self.master
 
     # ------------------------------------------------------------------ values
@@ -82,9 +85,11 @@ class OpenSystem:
             raise UserError(f"{call}: expected a step size in s > 0")
         n = h_s / self.step_s
         if abs(n - round(n)) > 1e-9 * max(1.0, n):
-            raise UserError(f"{call}: expected a whole number of communication steps of "
-                            f"step_s={self.step_s:g} s (the algorithm steps at fixed points), "
-                            f"e.g. step({max(1, round(n)) * self.step_s:g})")
+            raise UserError(
+                f"{call}: expected a whole number of communication steps of "
+                f"step_s={self.step_s:g} s (the algorithm steps at fixed points), "
+                f"e.g. step({max(1, round(n)) * self.step_s:g})"
+            )
         return self.simulate_until(self.time_s + round(n) * self.step_s, call)
 
     def simulate_until(self, t_s: float, call: str | None = None) -> float:
@@ -95,15 +100,19 @@ class OpenSystem:
         if not (isinstance(t_s, (int, float)) and math.isfinite(t_s)):
             raise UserError(f"{call}: expected a time in s")
         if t_s < self.time_s - 1e-9 * max(1.0, abs(self.time_s)):
-            raise UserError(f"{call}: behind the current time, t={self.time_s:g} s; the system "
-                            "does not step back (open_system(...) starts again)")
+            raise UserError(
+                f"{call}: behind the current time, t={self.time_s:g} s; the system "
+                "does not step back (open_system(...) starts again)"
+            )
         if self._recorder is None:
             return self._stepped(master.simulate_until, t_s)
         # the master's own check, before the first step (it steps in one loop, unrecorded)
         stop = self.stop_time_s
         if t_s > stop + 1e-9 * max(1.0, abs(stop)):
-            raise UserError(f"{call}: past the stop time, stop_time_s={stop:g} (the system is "
-                            f"at t={self.time_s:g} s); give a later stop_time=")
+            raise UserError(
+                f"{call}: past the stop time, stop_time_s={stop:g} (the system is "
+                f"at t={self.time_s:g} s); give a later stop_time="
+            )
         while self.time_s < t_s - 1e-9 * max(1.0, abs(t_s)):
             self._stepped(master.step)
         return self.time_s
@@ -123,16 +132,19 @@ class OpenSystem:
         return t
 
     # ------------------------------------------------------------------ recording
-    def record(self, *ports: str) -> "OpenSystem":
+    def record(self, *ports: str) -> OpenSystem:
         """Record these variables (default: what a run records) from now on, at every
         ``record_stride``-th communication step; ``result()`` gives them."""
         self._open("record()")
         if self._recorder is not None:
             raise UserError("record(): already recording; result() gives the samples so far")
-        chosen = ([p if isinstance(p, Port) else parse_port(p, f"record({p!r})") for p in ports]
-                  if ports else record_ports(self.system))
+        chosen = (
+            [p if isinstance(p, Port) else parse_port(p, f"record({p!r})") for p in ports]
+            if ports
+            else record_ports(self.system)
+        )
         for p in chosen:
-            self.master.get(p)   # an unknown variable is a UserError now, naming it
+            self.master.get(p)  # an unknown variable is a UserError now, naming it
         self._ports = chosen
         self._recorder = MemoryRecorder()
         self._recorder.started(chosen, units(self.system, chosen))
@@ -149,13 +161,19 @@ class OpenSystem:
             raise UserError("result(): nothing recorded; call record(...) before stepping")
         at_stop = self.time_s >= self.stop_time_s - 1e-9 * max(1.0, abs(self.stop_time_s))
         status = self._status or ("completed" if at_stop else "stopped")
-        message = self._message or ("" if at_stop else f"stepped by hand to t={self.time_s:g} s "
-                                                        f"of {self.stop_time_s:g} s")
+        message = self._message or (
+            "" if at_stop else f"stepped by hand to t={self.time_s:g} s of {self.stop_time_s:g} s"
+        )
         data = self._recorder.array()
         names = [str(p) for p in self._recorder.ports]
-        return Result(self.system.scenario.name, data[:, 0],
-                      {n: data[:, i + 1] for i, n in enumerate(names)},
-                      dict(zip(names, self._recorder.units)), status, message)
+        return Result(
+            self.system.scenario.name,
+            data[:, 0],
+            {n: data[:, i + 1] for i, n in enumerate(names)},
+            dict(zip(names, self._recorder.units)),
+            status,
+            message,
+        )
 
     # ------------------------------------------------------------------ the end
     def close(self) -> None:
@@ -164,7 +182,7 @@ class OpenSystem:
             self._closed = True
             self.master.close()
 
-    def __enter__(self) -> "OpenSystem":
+    def __enter__(self) -> OpenSystem:
         return self
 
     def __exit__(self, *exc) -> None:

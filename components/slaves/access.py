@@ -6,6 +6,7 @@ Outputs are computed on demand from the current inputs and internal state
 (``compute_outputs``); outputs named in ``derived_outputs``, and the continuous states and
 their derivatives (``continuous.ContinuousModel``), only when a getReal asks for one of them.
 """
+
 from __future__ import annotations
 
 import math
@@ -42,12 +43,25 @@ class VariableAccessMixin:
         if table is None:
             derived = set(self.derived_outputs)
             table = {
-                vr: (v.name, CONTINUOUS if v.name in self._continuous else
-                     0 if v.causality != Fmi2Causality.output else
-                     DERIVED if v.name in derived else OUTPUT)
-                for vr, v in self.vars.items() if isinstance(v, Real)}
-            table.update({vr: (extra.name, TIME if extra.causality == "independent" else
-                               INDICATOR) for vr, extra in self.fmi3_variables().items()})
+                vr: (
+                    v.name,
+                    CONTINUOUS
+                    if v.name in self._continuous
+                    else 0
+                    if v.causality != Fmi2Causality.output
+                    else DERIVED
+                    if v.name in derived
+                    else OUTPUT,
+                )
+                for vr, v in self.vars.items()
+                if isinstance(v, Real)
+            }
+            table.update(
+                {
+                    vr: (extra.name, TIME if extra.causality == "independent" else INDICATOR)
+                    for vr, extra in self.fmi3_variables().items()
+                }
+            )
             self._real_table = table
         entries = [table[vr] for vr in vrs]  # KeyError: not a Real
         names = [name for name, _ in entries]
@@ -64,8 +78,14 @@ class VariableAccessMixin:
             outputs, d = self._outputs, self.__dict__
             read = lambda: [outputs[n] if k else d[n] for n, k in entries]  # noqa: E731
         found = {kind for _, kind in entries}
-        return (read, bool(found - {0, TIME, INDICATOR}), DERIVED in found, CONTINUOUS in found,
-                TIME in found, INDICATOR in found)
+        return (
+            read,
+            bool(found - {0, TIME, INDICATOR}),
+            DERIVED in found,
+            CONTINUOUS in found,
+            TIME in found,
+            INDICATOR in found,
+        )
 
     def get_real(self, vrs):
         """pythonfmu's get_real without a Python call per variable: outputs are
@@ -102,18 +122,21 @@ class VariableAccessMixin:
             if var is None and isinstance(vr, int) and vr in self.fmi3_variables():
                 raise self._refuse_extra(vr)
             if var is None:
-                raise CallError(f"valueReference {vr!r} is not a variable of "
-                                f"{self.modelName}")
+                raise CallError(f"valueReference {vr!r} is not a variable of {self.modelName}")
             if not isinstance(var, Real):
                 raise CallError(f"{var.name} (valueReference {vr}) is not a Real")
             if var.causality == Fmi2Causality.output:
-                raise CallError(f"{var.name} (valueReference {vr}) is an output: "
-                                "outputs cannot be set")
+                raise CallError(
+                    f"{var.name} (valueReference {vr}) is an output: outputs cannot be set"
+                )
             if var.name in self._computed:
-                raise CallError(self._say(
-                    f"{var.name} (valueReference {vr}) is computed by the model: a continuous "
-                    "state is set through its start parameters or fmi2SetContinuousStates, a "
-                    "derivative not at all"))
+                raise CallError(
+                    self._say(
+                        f"{var.name} (valueReference {vr}) is computed by the model: a continuous "
+                        "state is set through its start parameters or fmi2SetContinuousStates, a "
+                        "derivative not at all"
+                    )
+                )
             names.append(var.name)
             if var.causality == Fmi2Causality.parameter:
                 checks.append((i, var.name))
@@ -134,11 +157,17 @@ class VariableAccessMixin:
         if len(values) != len(names):
             raise CallError(f"{len(values)} values for {len(names)} value references")
         if fixed is not None and self._running:
-            raise CallError(self._say(f"{fixed} is a fixed parameter: it can be set only "
-                                      f"before fmi2ExitInitializationMode (state {self._state})"))
+            raise CallError(
+                self._say(
+                    f"{fixed} is a fixed parameter: it can be set only "
+                    f"before fmi2ExitInitializationMode (state {self._state})"
+                )
+            )
         if parameters and self._state == CONTINUOUS_TIME_MODE:
-            raise CallError(f"{names[checks[0][0]]} is a parameter: in Model Exchange it can "
-                            "be set only in eventMode, not in continuousTimeMode (inputs only)")
+            raise CallError(
+                f"{names[checks[0][0]]} is a parameter: in Model Exchange it can "
+                "be set only in eventMode, not in continuousTimeMode (inputs only)"
+            )
         total = sum(values)
         if total - total != 0.0:  # a NaN or inf among them (or an overflow of huge values)
             for name, value in zip(names, values):
@@ -183,7 +212,7 @@ class VariableAccessMixin:
     def _refresh(self) -> None:
         try:
             outputs = self.compute_outputs()
-        except Exception as exc:  # noqa: BLE001 - no outputs for these values: say why
+        except Exception as exc:
             raise InputError(f"no outputs for the current values: {exc}") from None
         self._outputs.update(outputs)
         self._dirty = False
@@ -192,7 +221,7 @@ class VariableAccessMixin:
     def _refresh_derived(self) -> None:
         try:
             outputs = self.compute_derived_outputs()
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:
             raise InputError(f"no outputs for the current values: {exc}") from None
         self._outputs.update(outputs)
         self._derived_dirty = False
@@ -200,7 +229,7 @@ class VariableAccessMixin:
     def _refresh_continuous(self) -> None:
         try:
             super()._refresh_continuous()
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:
             raise InputError(f"no derivatives for the current values: {exc}") from None
 
     def _output(self, name: str) -> float:
@@ -209,4 +238,3 @@ class VariableAccessMixin:
         if self._derived_dirty and name in self.derived_outputs:
             self._refresh_derived()
         return self._outputs[name]
-

@@ -26,22 +26,30 @@ indicators per actuator and one for the ground (``indicators``): crossing
 simulation (terminateSimulation, the same message); leaving the altitude limits or falling
 below 1 m/s makes fmi2GetDerivatives return fmi2Discard.
 """
+
 from __future__ import annotations
 
 import math
-
 
 from .. import actuators
 from .. import airframe as af
 from ..atmosphere import ALTITUDE_MAX_M, ALTITUDE_MIN_M
 from ..integrator import advance, rk4_step_list
-from ..ports import (AIRFRAME_INPUTS, AIRFRAME_OUTPUTS, AIRFRAME_TERMINALS, CRUISE_AIRSPEED_MPS,
-                     SURFACES)
+from ..ports import (
+    AIRFRAME_INPUTS,
+    AIRFRAME_OUTPUTS,
+    AIRFRAME_TERMINALS,
+    CRUISE_AIRSPEED_MPS,
+    SURFACES,
+)
 from .base import Discarded, InputError, ModelSlave, Terminated
 from .fmu_state import are_actuator_modes, is_number
 
-DEFAULT_ACTUATORS = {"elevator": actuators.ELEVATOR, "aileron": actuators.AILERON,
-                     "rudder": actuators.RUDDER}
+DEFAULT_ACTUATORS = {
+    "elevator": actuators.ELEVATOR,
+    "aileron": actuators.AILERON,
+    "rudder": actuators.RUDDER,
+}
 GROUND_TOLERANCE_M = 1e-6  # a descent this far below the ground is contact, not round-off
 HALF_PI = 0.5 * math.pi
 # parameter ranges (docs/fmus.md): physical (positive) and finite, wide enough for studies
@@ -51,69 +59,155 @@ TIME_CONSTANT_RANGE_S = (1e-3, 10.0)
 RATE_LIMIT_RANGE_RADPS = (0.0, 100.0)
 POSITION_NOMINAL_M = 1000.0  # the nominal of the positions (the others: below)
 # the continuous states (Model Exchange), in the order of x: (name, nominal, description)
-STATES = tuple(zip(af.STATE_NAMES + tuple(f"{s}_rad" for s in SURFACES),
-                   (CRUISE_AIRSPEED_MPS,) * 3 + (1.0,) * 6 + (POSITION_NOMINAL_M,) * 3 + (1.0,) * 3,
-                   ("Body x velocity", "Body y velocity", "Body z velocity", "Roll rate",
-                    "Pitch rate", "Yaw rate", "Bank angle", "Pitch angle", "Heading",
-                    "North position", "East position", "Down position (minus the altitude)",
-                    "Elevator position", "Aileron position", "Rudder position")))
+STATES = tuple(
+    zip(
+        af.STATE_NAMES + tuple(f"{s}_rad" for s in SURFACES),
+        (CRUISE_AIRSPEED_MPS,) * 3 + (1.0,) * 6 + (POSITION_NOMINAL_M,) * 3 + (1.0,) * 3,
+        (
+            "Body x velocity",
+            "Body y velocity",
+            "Body z velocity",
+            "Roll rate",
+            "Pitch rate",
+            "Yaw rate",
+            "Bank angle",
+            "Pitch angle",
+            "Heading",
+            "North position",
+            "East position",
+            "Down position (minus the altitude)",
+            "Elevator position",
+            "Aileron position",
+            "Rudder position",
+        ),
+    )
+)
 VELOCITY = ("u_mps", "v_mps", "w_mps")
-FORCES = VELOCITY + ("p_radps", "q_radps", "r_radps", "down_m", "elevator_rad", "aileron_rad",
-                     "rudder_rad")  # what the aerodynamic forces and moments depend on
+FORCES = VELOCITY + (
+    "p_radps",
+    "q_radps",
+    "r_radps",
+    "down_m",
+    "elevator_rad",
+    "aileron_rad",
+    "rudder_rad",
+)  # what the aerodynamic forces and moments depend on
 
 
 class Airframe(ModelSlave):
     description = "ANCE UAV 6-DOF rigid-body airframe with first-order surface actuators"
     feedthrough = {"load_factor_x": ("thrust_N",), "load_factor_z": ("thrust_N",)}
     derived_outputs = ("load_factor_x", "load_factor_y", "load_factor_z")  # need the forces
-    indicators = tuple(m for s in SURFACES for m in actuators.indicator_meanings(
-        s, f"{s}_cmd_rad", f"{s}_rad", f"{s}_min_rad", f"{s}_max_rad", f"{s}_time_constant_s",
-        f"{s}_rate_limit_radps")) + (("ground_contact", f"altitude_m - (ground_altitude_m - "
-                                      f"{GROUND_TOLERANCE_M:g} m): ends the simulation "
-                                      "downwards"),)
+    indicators = tuple(
+        m
+        for s in SURFACES
+        for m in actuators.indicator_meanings(
+            s,
+            f"{s}_cmd_rad",
+            f"{s}_rad",
+            f"{s}_min_rad",
+            f"{s}_max_rad",
+            f"{s}_time_constant_s",
+            f"{s}_rate_limit_radps",
+        )
+    ) + (
+        (
+            "ground_contact",
+            f"altitude_m - (ground_altitude_m - "
+            f"{GROUND_TOLERANCE_M:g} m): ends the simulation "
+            "downwards",
+        ),
+    )
     terminals = AIRFRAME_TERMINALS
     state_dependencies = {
-        "airspeed_mps": VELOCITY, "alpha_rad": ("u_mps", "w_mps"), "beta_rad": VELOCITY,
-        **{f"{n}": (n,) for n in ("p_radps", "q_radps", "r_radps", "phi_rad", "theta_rad",
-                                  "psi_rad", "north_m", "east_m", "elevator_rad", "aileron_rad",
-                                  "rudder_rad")},
-        "flight_path_rad": VELOCITY + ("phi_rad", "theta_rad"), "altitude_m": ("down_m",),
-        **{f"load_factor_{k}": FORCES + ("phi_rad", "theta_rad") for k in "xyz"}}
+        "airspeed_mps": VELOCITY,
+        "alpha_rad": ("u_mps", "w_mps"),
+        "beta_rad": VELOCITY,
+        **{
+            f"{n}": (n,)
+            for n in (
+                "p_radps",
+                "q_radps",
+                "r_radps",
+                "phi_rad",
+                "theta_rad",
+                "psi_rad",
+                "north_m",
+                "east_m",
+                "elevator_rad",
+                "aileron_rad",
+                "rudder_rad",
+            )
+        },
+        "flight_path_rad": VELOCITY + ("phi_rad", "theta_rad"),
+        "altitude_m": ("down_m",),
+        **{f"load_factor_{k}": FORCES + ("phi_rad", "theta_rad") for k in "xyz"},
+    }
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         for name, doc in AIRFRAME_INPUTS:
             self.input(name, 0.0, doc)
-        starts = [("airspeed_start_mps", 54.0, "Initial true airspeed", 1.0, 300.0),
-                  ("alpha_start_rad", 0.0, "Initial angle of attack", -HALF_PI, HALF_PI),
-                  ("beta_start_rad", 0.0, "Initial sideslip angle", -HALF_PI, HALF_PI),
-                  ("theta_start_rad", 0.0, "Initial pitch angle", -HALF_PI, HALF_PI),
-                  ("phi_start_rad", 0.0, "Initial bank angle", -math.pi, math.pi),
-                  ("psi_start_rad", 0.0, "Initial heading", -2.0 * math.pi, 2.0 * math.pi),
-                  ("altitude_start_m", 2438.0, "Initial altitude", ALTITUDE_MIN_M, ALTITUDE_MAX_M)]
-        starts += [(f"{s}_start_rad", 0.0, f"Initial {s} position", -HALF_PI, HALF_PI)
-                   for s in SURFACES]
+        starts = [
+            ("airspeed_start_mps", 54.0, "Initial true airspeed", 1.0, 300.0),
+            ("alpha_start_rad", 0.0, "Initial angle of attack", -HALF_PI, HALF_PI),
+            ("beta_start_rad", 0.0, "Initial sideslip angle", -HALF_PI, HALF_PI),
+            ("theta_start_rad", 0.0, "Initial pitch angle", -HALF_PI, HALF_PI),
+            ("phi_start_rad", 0.0, "Initial bank angle", -math.pi, math.pi),
+            ("psi_start_rad", 0.0, "Initial heading", -2.0 * math.pi, 2.0 * math.pi),
+            ("altitude_start_m", 2438.0, "Initial altitude", ALTITUDE_MIN_M, ALTITUDE_MAX_M),
+        ]
+        starts += [
+            (f"{s}_start_rad", 0.0, f"Initial {s} position", -HALF_PI, HALF_PI) for s in SURFACES
+        ]
         for name, value, doc, low, high in starts:
             self.parameter(name, value, doc, low, high)
         p = af.AirframeParams()
         self.parameter("mass_kg", p.mass_kg, "Mass (Table 1)", *MASS_RANGE_KG)
         self.parameter("integration_step_s", 0.01, "Largest internal RK4 step", *STEP_RANGE_S)
-        self.parameter("ground_altitude_m", 0.0, "Ground level: descending through it ends the "
-                       "simulation (ground contact, fmi2Terminated)", ALTITUDE_MIN_M, ALTITUDE_MAX_M)
-        self.parameter("altitude_min_m", ALTITUDE_MIN_M, "Lowest altitude the airframe may fly at "
-                       "(the atmosphere model's lower end by default)", ALTITUDE_MIN_M, ALTITUDE_MAX_M)
-        self.parameter("altitude_max_m", ALTITUDE_MAX_M, "Highest altitude the airframe may fly at "
-                       "(the atmosphere model's upper end by default)", ALTITUDE_MIN_M, ALTITUDE_MAX_M)
+        self.parameter(
+            "ground_altitude_m",
+            0.0,
+            "Ground level: descending through it ends the "
+            "simulation (ground contact, fmi2Terminated)",
+            ALTITUDE_MIN_M,
+            ALTITUDE_MAX_M,
+        )
+        self.parameter(
+            "altitude_min_m",
+            ALTITUDE_MIN_M,
+            "Lowest altitude the airframe may fly at (the atmosphere model's lower end by default)",
+            ALTITUDE_MIN_M,
+            ALTITUDE_MAX_M,
+        )
+        self.parameter(
+            "altitude_max_m",
+            ALTITUDE_MAX_M,
+            "Highest altitude the airframe may fly at "
+            "(the atmosphere model's upper end by default)",
+            ALTITUDE_MIN_M,
+            ALTITUDE_MAX_M,
+        )
         self.ordered("altitude_min_m", "altitude_max_m")
         for s, act in DEFAULT_ACTUATORS.items():
-            self.parameter(f"{s}_time_constant_s", act.time_constant_s, f"{s} actuator lag",
-                           *TIME_CONSTANT_RANGE_S)
-            self.parameter(f"{s}_min_rad", act.position_min, f"{s} lower position limit",
-                           -HALF_PI, HALF_PI)
-            self.parameter(f"{s}_max_rad", act.position_max, f"{s} upper position limit",
-                           -HALF_PI, HALF_PI)
-            self.parameter(f"{s}_rate_limit_radps", act.rate_limit_per_s, f"{s} rate limit "
-                           "(0: the surface does not move)", *RATE_LIMIT_RANGE_RADPS)
+            self.parameter(
+                f"{s}_time_constant_s",
+                act.time_constant_s,
+                f"{s} actuator lag",
+                *TIME_CONSTANT_RANGE_S,
+            )
+            self.parameter(
+                f"{s}_min_rad", act.position_min, f"{s} lower position limit", -HALF_PI, HALF_PI
+            )
+            self.parameter(
+                f"{s}_max_rad", act.position_max, f"{s} upper position limit", -HALF_PI, HALF_PI
+            )
+            self.parameter(
+                f"{s}_rate_limit_radps",
+                act.rate_limit_per_s,
+                f"{s} rate limit (0: the surface does not move)",
+                *RATE_LIMIT_RANGE_RADPS,
+            )
             self.ordered(f"{s}_min_rad", f"{s}_max_rad")
         for name, doc in AIRFRAME_OUTPUTS:
             self.output(name, doc)
@@ -127,14 +221,26 @@ class Airframe(ModelSlave):
         return af.AirframeParams(mass_kg=self.mass_kg)
 
     def surface_actuators(self):
-        return [actuators.ActuatorParams(getattr(self, f"{s}_time_constant_s"),
-                                         getattr(self, f"{s}_min_rad"), getattr(self, f"{s}_max_rad"),
-                                         getattr(self, f"{s}_rate_limit_radps")) for s in SURFACES]
+        return [
+            actuators.ActuatorParams(
+                getattr(self, f"{s}_time_constant_s"),
+                getattr(self, f"{s}_min_rad"),
+                getattr(self, f"{s}_max_rad"),
+                getattr(self, f"{s}_rate_limit_radps"),
+            )
+            for s in SURFACES
+        ]
 
     def initial_state(self) -> list:
-        rb = af.state_from_flight(self.airspeed_start_mps, self.alpha_start_rad, self.theta_start_rad,
-                                  self.altitude_start_m, self.beta_start_rad, self.phi_start_rad,
-                                  self.psi_start_rad)
+        rb = af.state_from_flight(
+            self.airspeed_start_mps,
+            self.alpha_start_rad,
+            self.theta_start_rad,
+            self.altitude_start_m,
+            self.beta_start_rad,
+            self.phi_start_rad,
+            self.psi_start_rad,
+        )
         return rb + [getattr(self, f"{s}_start_rad") for s in SURFACES]
 
     def check_parameters(self, v) -> None:
@@ -142,8 +248,10 @@ class Airframe(ModelSlave):
         super().check_parameters(v)
         low, high, ground = v["altitude_min_m"], v["altitude_max_m"], v["ground_altitude_m"]
         if not low <= ground <= high:
-            raise InputError(f"ground_altitude_m={ground!r} is outside altitude_min_m.."
-                             f"altitude_max_m ({low:g}..{high:g} m)")
+            raise InputError(
+                f"ground_altitude_m={ground!r} is outside altitude_min_m.."
+                f"altitude_max_m ({low:g}..{high:g} m)"
+            )
         start = v["altitude_start_m"]
         if start < ground:
             raise InputError(f"altitude_start_m={start!r} is below ground_altitude_m={ground!r}")
@@ -152,8 +260,10 @@ class Airframe(ModelSlave):
         for s in SURFACES:
             position, lo, hi = v[f"{s}_start_rad"], v[f"{s}_min_rad"], v[f"{s}_max_rad"]
             if not lo <= position <= hi:
-                raise InputError(f"{s}_start_rad={position!r} is outside {s}_min_rad..{s}_max_rad "
-                                 f"({lo!r}..{hi!r} rad)")
+                raise InputError(
+                    f"{s}_start_rad={position!r} is outside {s}_min_rad..{s}_max_rad "
+                    f"({lo!r}..{hi!r} rad)"
+                )
 
     def state(self) -> list:
         if not self._running:
@@ -165,12 +275,24 @@ class Airframe(ModelSlave):
     def compute_outputs(self):
         x = self.state()
         vt, alpha, beta = af.velocity_angles(x)  # no density: the dynamic pressure is not an output
-        return {"airspeed_mps": vt, "alpha_rad": alpha, "beta_rad": beta,
-                "p_radps": x[af.P], "q_radps": x[af.Q], "r_radps": x[af.R], "phi_rad": x[af.PHI],
-                "theta_rad": x[af.THETA], "psi_rad": x[af.PSI],
-                "flight_path_rad": af.flight_path_angle(x), "altitude_m": -x[af.DOWN],
-                "north_m": x[af.NORTH], "east_m": x[af.EAST], "elevator_rad": x[12],
-                "aileron_rad": x[13], "rudder_rad": x[14]}
+        return {
+            "airspeed_mps": vt,
+            "alpha_rad": alpha,
+            "beta_rad": beta,
+            "p_radps": x[af.P],
+            "q_radps": x[af.Q],
+            "r_radps": x[af.R],
+            "phi_rad": x[af.PHI],
+            "theta_rad": x[af.THETA],
+            "psi_rad": x[af.PSI],
+            "flight_path_rad": af.flight_path_angle(x),
+            "altitude_m": -x[af.DOWN],
+            "north_m": x[af.NORTH],
+            "east_m": x[af.EAST],
+            "elevator_rad": x[12],
+            "aileron_rad": x[13],
+            "rudder_rad": x[14],
+        }
 
     def compute_derived_outputs(self):
         x = self.state()
@@ -201,6 +323,7 @@ class Airframe(ModelSlave):
 
         def f(t, x):
             return af.derivatives_list(x, thrust, commands, params, acts, modes)
+
         return f
 
     def advance(self, current_time, step_size):
@@ -213,8 +336,10 @@ class Airframe(ModelSlave):
         if altitude < self.ground_altitude_m - GROUND_TOLERANCE_M:
             self._ground_contact(f, current_time, step_size)
         if not self.altitude_min_m <= altitude <= self.altitude_max_m:
-            raise InputError(f"altitude_m={altitude:.6g} left altitude_min_m..altitude_max_m "
-                             f"({self.altitude_min_m:g}..{self.altitude_max_m:g} m)")
+            raise InputError(
+                f"altitude_m={altitude:.6g} left altitude_min_m..altitude_max_m "
+                f"({self.altitude_min_m:g}..{self.altitude_max_m:g} m)"
+            )
         if not math.sqrt(x[0] ** 2 + x[1] ** 2 + x[2] ** 2) > 1.0:
             raise InputError("airspeed fell below 1 m/s")
         self._x = x
@@ -249,18 +374,22 @@ class Airframe(ModelSlave):
     def _contact_message(self, x: list, t_contact: float) -> str:
         vt = af.velocity_angles(x)[0]
         sink = -math.sin(af.flight_path_angle(x)) * vt + 0.0  # no -0
-        return (f"ground contact at t={t_contact:.6g} s (ground_altitude_m="
-                f"{self.ground_altitude_m:g} m, sink rate {sink:.3g} m/s, airspeed {vt:.3g} m/s)")
+        return (
+            f"ground contact at t={t_contact:.6g} s (ground_altitude_m="
+            f"{self.ground_altitude_m:g} m, sink rate {sink:.3g} m/s, airspeed {vt:.3g} m/s)"
+        )
 
     def internal_state(self):
         return {"x": None if self._x is None else [float(v) for v in self._x]}
 
     def check_internal_state(self, internal, variables) -> None:
         x = internal.get("x", ()) if isinstance(internal, dict) and set(internal) == {"x"} else ()
-        if not (x is None or (isinstance(x, list) and len(x) == len(STATES)
-                              and all(map(is_number, x)))):
-            raise self._bad_state("internal", internal, f'expected {{"x": null or '
-                                  f'{len(STATES)} finite numbers}}')
+        if not (
+            x is None or (isinstance(x, list) and len(x) == len(STATES) and all(map(is_number, x)))
+        ):
+            raise self._bad_state(
+                "internal", internal, f'expected {{"x": null or {len(STATES)} finite numbers}}'
+            )
 
     def restore_internal_state(self, state):
         self._x = None if state["x"] is None else [float(v) for v in state["x"]]
@@ -277,8 +406,10 @@ class Airframe(ModelSlave):
         x = self.state()
         altitude = -x[af.DOWN]
         if not self.altitude_min_m <= altitude <= self.altitude_max_m:
-            raise Discarded(f"altitude_m={altitude:.6g} is outside altitude_min_m..altitude_max_m "
-                            f"({self.altitude_min_m:g}..{self.altitude_max_m:g} m)")
+            raise Discarded(
+                f"altitude_m={altitude:.6g} is outside altitude_min_m..altitude_max_m "
+                f"({self.altitude_min_m:g}..{self.altitude_max_m:g} m)"
+            )
         if not math.sqrt(x[0] ** 2 + x[1] ** 2 + x[2] ** 2) > 1.0:
             raise Discarded("airspeed is below 1 m/s")
         return self._rhs(modes)(self._time, x)
@@ -290,7 +421,8 @@ class Airframe(ModelSlave):
     def event_indicators(self, modes) -> list:
         x = self.state()
         return actuators.indicators(self._parts()[1], x[12:15], self._commands(), modes) + [
-            -x[af.DOWN] - (self.ground_altitude_m - GROUND_TOLERANCE_M)]
+            -x[af.DOWN] - (self.ground_altitude_m - GROUND_TOLERANCE_M)
+        ]
 
     def ended(self):
         x = self.state()
@@ -300,21 +432,32 @@ class Airframe(ModelSlave):
 
     def check_modes(self, modes) -> None:
         if not are_actuator_modes(modes, len(SURFACES)):
-            raise self._bad_state("modes", modes, f"expected {len(SURFACES)} pairs of -1, 0 "
-                                  "or 1 (position and rate limit of each surface)")
+            raise self._bad_state(
+                "modes",
+                modes,
+                f"expected {len(SURFACES)} pairs of -1, 0 "
+                "or 1 (position and rate limit of each surface)",
+            )
 
     def derivative_dependencies(self) -> dict:
         """The structure of Eqs 14-17 and the actuators (ModelStructure/Derivatives)."""
         angles = ("phi_rad", "theta_rad")
         rates = ("p_radps", "q_radps", "r_radps")
         navigation = VELOCITY + angles
-        deps = {"u_mps": FORCES + ("theta_rad", "thrust_N"), "v_mps": FORCES + angles,
-                "w_mps": FORCES + angles + ("thrust_N",), "p_radps": FORCES,
-                "q_radps": FORCES + ("thrust_N",), "r_radps": FORCES,
-                "phi_rad": rates + angles, "theta_rad": ("q_radps", "r_radps", "phi_rad"),
-                "psi_rad": ("q_radps", "r_radps") + angles,
-                "north_m": navigation + ("psi_rad",), "east_m": navigation + ("psi_rad",),
-                "down_m": navigation}
+        deps = {
+            "u_mps": FORCES + ("theta_rad", "thrust_N"),
+            "v_mps": FORCES + angles,
+            "w_mps": FORCES + angles + ("thrust_N",),
+            "p_radps": FORCES,
+            "q_radps": FORCES + ("thrust_N",),
+            "r_radps": FORCES,
+            "phi_rad": rates + angles,
+            "theta_rad": ("q_radps", "r_radps", "phi_rad"),
+            "psi_rad": ("q_radps", "r_radps") + angles,
+            "north_m": navigation + ("psi_rad",),
+            "east_m": navigation + ("psi_rad",),
+            "down_m": navigation,
+        }
         deps.update({f"{s}_rad": (f"{s}_rad", f"{s}_cmd_rad") for s in SURFACES})
         return deps
 

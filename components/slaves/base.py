@@ -25,10 +25,12 @@
 * Log messages always carry a category and never contain ``%`` (a C host would treat
   it as a printf directive).
 """
+
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Dict, Mapping, Optional, Tuple
+from collections.abc import Mapping
+from typing import Any, Callable, Dict, Optional, Tuple
 from xml.etree.ElementTree import Element
 
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
@@ -36,14 +38,23 @@ from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
 from .access import InputError, VariableAccessMixin
 from .continuous import ContinuousModel, Discarded  # noqa: F401
+from .fmi3_states import MACHINES3
+from .fmi3_variables import Fmi3VariablesMixin
+from .fmi_states import (
+    CO_SIMULATION,
+    INITIALIZATION_MODE,
+    INSTANTIATED,
+    MACHINES,
+    MODEL_EXCHANGE,
+    STEP_FAILED,
+    TERMINATED,
+    CallError,
+    StateError,
+)
 from .fmu_state import FmuStateMixin
 from .model_description import UNIT_SUFFIXES, complete, number, unit_of  # noqa: F401
 from .model_description3 import fmi3_xml, terminals_xml
-from .fmi3_states import MACHINES3
-from .fmi3_variables import Fmi3VariablesMixin
 from .model_exchange import ModelExchangeMixin
-from .fmi_states import (CO_SIMULATION, INITIALIZATION_MODE, INSTANTIATED, MACHINES,
-                         MODEL_EXCHANGE, STEP_FAILED, TERMINATED, CallError, StateError)
 
 VERSIONS = {"2.0": MACHINES, "3.0": MACHINES3}  # fmi_version -> fmu_type -> Machine
 
@@ -75,16 +86,24 @@ class Terminated(Exception):
         self.time = time
 
 
-class ModelSlave(FmuStateMixin, ModelExchangeMixin, Fmi3VariablesMixin, VariableAccessMixin,
-                 ContinuousModel, Fmi2Slave):
+class ModelSlave(
+    FmuStateMixin,
+    ModelExchangeMixin,
+    Fmi3VariablesMixin,
+    VariableAccessMixin,
+    ContinuousModel,
+    Fmi2Slave,
+):
     """Base of every cruisefmu slave; subclasses declare ports in ``__init__``."""
 
     author = "cruisefmu"
     license = "MIT"
-    log_categories = {**Fmi2Slave.log_categories,
-                      "logEvents": "Events of the model: the end of the simulation at an "
-                                   "event (Model Exchange) or in a step (FMI 3.0 "
-                                   "Co-Simulation)"}
+    log_categories = {
+        **Fmi2Slave.log_categories,
+        "logEvents": "Events of the model: the end of the simulation at an "
+        "event (Model Exchange) or in a step (FMI 3.0 "
+        "Co-Simulation)",
+    }
 
     # output name -> input names it depends on directly; None = every input
     feedthrough: Optional[Dict[str, tuple]] = None
@@ -96,8 +115,9 @@ class ModelSlave(FmuStateMixin, ModelExchangeMixin, Fmi3VariablesMixin, Variable
         interface = kwargs.get("fmu_type", CO_SIMULATION)
         version = kwargs.get("fmi_version", "2.0")
         if interface not in MACHINES:
-            raise CallError(f"fmu_type={interface!r}: expected {CO_SIMULATION!r} or "
-                            f"{MODEL_EXCHANGE!r}")
+            raise CallError(
+                f"fmu_type={interface!r}: expected {CO_SIMULATION!r} or {MODEL_EXCHANGE!r}"
+            )
         if version not in VERSIONS:
             raise CallError(f"fmi_version={version!r}: expected one of {', '.join(VERSIONS)}")
         self.interface, self.fmi_version = interface, version
@@ -149,8 +169,10 @@ class ModelSlave(FmuStateMixin, ModelExchangeMixin, Fmi3VariablesMixin, Variable
         if self._state == self._machine.failed and self._failed:
             why = f"{self._failed}; fmi2Reset or fmi2FreeInstance"
         elif self._state == STEP_FAILED and self._discarded:
-            why = (f"the last fmi2DoStep returned fmi2Discard: {self._discarded}; "
-                   "fmi2SetFMUstate to an earlier state, fmi2Terminate or fmi2Reset")
+            why = (
+                f"the last fmi2DoStep returned fmi2Discard: {self._discarded}; "
+                "fmi2SetFMUstate to an earlier state, fmi2Terminate or fmi2Reset"
+            )
         return self._machine.say(why)
 
     def _refuse(self, key: str) -> StateError:
@@ -173,42 +195,92 @@ class ModelSlave(FmuStateMixin, ModelExchangeMixin, Fmi3VariablesMixin, Variable
         the runtime asks this before the calls it answers in C (CONTRACTS.md, rule 2)."""
         allowed = self._machine.allowed.get(call)
         if allowed is None:
-            raise CallError(f"{call!r} is not an FMI {self.fmi_version} function of an "
-                            "instance")
+            raise CallError(f"{call!r} is not an FMI {self.fmi_version} function of an instance")
         if self._state not in allowed:
             raise self._machine.refusal(call, self._state, self._why())
 
     # ------------------------------------------------------------------ ports
-    def _add(self, name: str, value: float, causality, description: str, variability=None,
-             initial=None, getter: Optional[Callable[[], float]] = None, unit="suffix",
-             low: Optional[float] = None, high: Optional[float] = None) -> None:
+    def _add(
+        self,
+        name: str,
+        value: float,
+        causality,
+        description: str,
+        variability=None,
+        initial=None,
+        getter: Optional[Callable[[], float]] = None,
+        unit="suffix",
+        low: Optional[float] = None,
+        high: Optional[float] = None,
+    ) -> None:
         value = float(value)
         setattr(self, name, value)
         self.units[name] = unit_of(name) if unit == "suffix" else unit
         if causality == Fmi2Causality.parameter:
-            self.ranges[name] = (None if low is None else float(low),
-                                 None if high is None else float(high))
+            self.ranges[name] = (
+                None if low is None else float(low),
+                None if high is None else float(high),
+            )
             self._check_range(name, value)
 
         def setter(v, _name=name):  # pythonfmu's path; fmi2SetReal writes the dict directly
             setattr(self, _name, float(v))
             self._dirty = self.inputs_changed = self.parameters_changed = True
 
-        self.register_variable(Real(name, causality=causality, description=description,
-                                    variability=variability, initial=initial,
-                                    getter=getter, setter=setter), nested=False)
+        self.register_variable(
+            Real(
+                name,
+                causality=causality,
+                description=description,
+                variability=variability,
+                initial=initial,
+                getter=getter,
+                setter=setter,
+            ),
+            nested=False,
+        )
 
-    def parameter(self, name: str, value: float, description: str, low: Optional[float] = None,
-                  high: Optional[float] = None) -> None:
+    def parameter(
+        self,
+        name: str,
+        value: float,
+        description: str,
+        low: Optional[float] = None,
+        high: Optional[float] = None,
+    ) -> None:
         """A fixed parameter in [low, high] (None: unbounded, but finite)."""
-        self._add(name, value, Fmi2Causality.parameter, description, Fmi2Variability.fixed,
-                  Fmi2Initial.exact, low=low, high=high)
+        self._add(
+            name,
+            value,
+            Fmi2Causality.parameter,
+            description,
+            Fmi2Variability.fixed,
+            Fmi2Initial.exact,
+            low=low,
+            high=high,
+        )
 
-    def tunable(self, name: str, value: float, description: str, unit="suffix",
-                low: Optional[float] = None, high: Optional[float] = None) -> None:
+    def tunable(
+        self,
+        name: str,
+        value: float,
+        description: str,
+        unit="suffix",
+        low: Optional[float] = None,
+        high: Optional[float] = None,
+    ) -> None:
         """A tunable parameter in [low, high]: settable between steps, used from then on."""
-        self._add(name, value, Fmi2Causality.parameter, description, Fmi2Variability.tunable,
-                  Fmi2Initial.exact, unit=unit, low=low, high=high)
+        self._add(
+            name,
+            value,
+            Fmi2Causality.parameter,
+            description,
+            Fmi2Variability.tunable,
+            Fmi2Initial.exact,
+            unit=unit,
+            low=low,
+            high=high,
+        )
 
     def input(self, name: str, value: float, description: str) -> None:
         self._add(name, value, Fmi2Causality.input, description, Fmi2Variability.continuous)
@@ -217,9 +289,16 @@ class ModelSlave(FmuStateMixin, ModelExchangeMixin, Fmi3VariablesMixin, Variable
         self._outputs[name] = 0.0
         self._computed.add(name)
         self.units[name] = unit_of(name)
-        self.register_variable(Real(name, causality=Fmi2Causality.output, description=description,
-                                    variability=Fmi2Variability.continuous,
-                                    getter=lambda _n=name: self._output(_n)), nested=False)
+        self.register_variable(
+            Real(
+                name,
+                causality=Fmi2Causality.output,
+                description=description,
+                variability=Fmi2Variability.continuous,
+                getter=lambda _n=name: self._output(_n),
+            ),
+            nested=False,
+        )
 
     def ordered(self, low: str, high: str) -> None:
         """Parameters ``low`` < ``high`` (a pair of limits), checked with the others
@@ -253,7 +332,9 @@ class ModelSlave(FmuStateMixin, ModelExchangeMixin, Fmi3VariablesMixin, Variable
                 raise InputError(f"{low}={values[low]!r} must be below {high}={values[high]!r}")
 
     # ------------------------------------------------------------ model description
-    def to_xml(self, model_options: Dict[str, str] = dict(), model_exchange: bool = True) -> Element:
+    def to_xml(
+        self, model_options: Dict[str, str] = dict(), model_exchange: bool = True
+    ) -> Element:
         """pythonfmu's XML completed by ``model_description.complete`` (exact start values,
         ranges, units, output dependencies, InitialUnknowns, state capabilities, a GUID
         derived from the bundled code; with ``model_exchange`` the ModelExchange element,
@@ -281,8 +362,11 @@ class ModelSlave(FmuStateMixin, ModelExchangeMixin, Fmi3VariablesMixin, Variable
         """Output -> the inputs it depends on directly (direct feedthrough), in the
         order of the outputs."""
         inputs = tuple(v.name for v in self.vars.values() if v.causality == Fmi2Causality.input)
-        return {v.name: inputs if self.feedthrough is None else tuple(self.feedthrough.get(v.name, ()))
-                for v in self.vars.values() if v.causality == Fmi2Causality.output}
+        return {
+            v.name: inputs if self.feedthrough is None else tuple(self.feedthrough.get(v.name, ()))
+            for v in self.vars.values()
+            if v.causality == Fmi2Causality.output
+        }
 
     # ------------------------------------------------------------ to override
     def compute_outputs(self) -> Dict[str, float]:
@@ -306,30 +390,38 @@ class ModelSlave(FmuStateMixin, ModelExchangeMixin, Fmi3VariablesMixin, Variable
         pass
 
     # ------------------------------------------------------------ FMI calls
-    def setup_experiment(self, start_time: float, stop_time: Optional[float] = None,
-                         tolerance: Optional[float] = None):
+    def setup_experiment(
+        self,
+        start_time: float,
+        stop_time: Optional[float] = None,
+        tolerance: Optional[float] = None,
+    ):
         if self._state != INSTANTIATED:
             raise self._refuse("fmi2SetupExperiment")
         self._experiment(start_time, stop_time, tolerance)
 
-    def _experiment(self, start_time: float, stop_time: Optional[float],
-                    tolerance: Optional[float]) -> None:
+    def _experiment(
+        self, start_time: float, stop_time: Optional[float], tolerance: Optional[float]
+    ) -> None:
         """Start and stop time (FMI 2.0's fmi2SetupExperiment, FMI 3.0's
         fmi3EnterInitializationMode), checked before they are kept."""
         if not math.isfinite(start_time):
             raise CallError(f"startTime={start_time!r}: expected a finite time")
         if stop_time is not None and not (math.isfinite(stop_time) and stop_time >= start_time):
-            raise CallError(f"stopTime={stop_time!r}: expected a finite time "
-                            f">= startTime={start_time!r}")
+            raise CallError(
+                f"stopTime={stop_time!r}: expected a finite time >= startTime={start_time!r}"
+            )
         if tolerance is not None and not (math.isfinite(tolerance) and tolerance > 0.0):
-            raise CallError(f"tolerance={tolerance!r}: expected a finite "
-                            "number > 0")
+            raise CallError(f"tolerance={tolerance!r}: expected a finite number > 0")
         self._start_time, self._stop_time = float(start_time), stop_time
         self._time = self._start_time
 
-    def enter_initialization_mode(self, start_time: Optional[float] = None,
-                                  stop_time: Optional[float] = None,
-                                  tolerance: Optional[float] = None):
+    def enter_initialization_mode(
+        self,
+        start_time: Optional[float] = None,
+        stop_time: Optional[float] = None,
+        tolerance: Optional[float] = None,
+    ):
         """FMI 2.0 without arguments; FMI 3.0 with the start time (and the stop time and
         tolerance when defined) of fmi3EnterInitializationMode."""
         if self._state != INSTANTIATED:
@@ -350,7 +442,7 @@ class ModelSlave(FmuStateMixin, ModelExchangeMixin, Fmi3VariablesMixin, Variable
             self.start()
             if self.interface == MODEL_EXCHANGE:
                 self.modes = self.choose_modes()
-        except Exception as exc:  # noqa: BLE001 - any failure of the model's start
+        except Exception as exc:
             self._failed = self._clean(f"initialization failed: {exc}")
             self._enter(self._machine.failed)
             raise InitializationError(self._failed) from None
@@ -363,22 +455,29 @@ class ModelSlave(FmuStateMixin, ModelExchangeMixin, Fmi3VariablesMixin, Variable
         if self._state != self._stepping:
             raise self._refuse("fmi2DoStep")
         if self.terminated:  # FMI 3.0 (FMI 2.0 is in stepFailed then): no step after the end
-            raise CallError(self._say(
-                f"the model ended the simulation ({self._terminated_message}); fmi2Terminate, "
-                "fmi2SetFMUstate to an earlier state or fmi2Reset"))
+            raise CallError(
+                self._say(
+                    f"the model ended the simulation ({self._terminated_message}); fmi2Terminate, "
+                    "fmi2SetFMUstate to an earlier state or fmi2Reset"
+                )
+            )
         if not 0.0 < step_size < INF:
-            raise CallError(f"communicationStepSize={step_size!r} s: expected a "
-                            "finite step > 0")
+            raise CallError(f"communicationStepSize={step_size!r} s: expected a finite step > 0")
         t = self._time
         if current_time != t and not times_close(current_time, t):
-            raise CallError(f"currentCommunicationPoint={current_time!r} s, but the "
-                            f"FMU is at t={t!r} s (the end of its last step; tolerance "
-                            f"{TIME_RTOL:g} x max(1, |t|) s)")
+            raise CallError(
+                f"currentCommunicationPoint={current_time!r} s, but the "
+                f"FMU is at t={t!r} s (the end of its last step; tolerance "
+                f"{TIME_RTOL:g} x max(1, |t|) s)"
+            )
         end = current_time + step_size
         stop = self._stop_time
         if stop is not None and end > stop and not times_close(end, stop):
-            raise CallError(self._say(f"the step to t={end!r} s passes stopTime={stop!r} s "
-                                      "(fmi2SetupExperiment)"))
+            raise CallError(
+                self._say(
+                    f"the step to t={end!r} s passes stopTime={stop!r} s (fmi2SetupExperiment)"
+                )
+            )
         try:
             self.advance(current_time, step_size)
         except Terminated as exc:
@@ -392,7 +491,7 @@ class ModelSlave(FmuStateMixin, ModelExchangeMixin, Fmi3VariablesMixin, Variable
             self.log(self._terminated_message, Fmi2Status.discard, "logStatusDiscard")
             self._enter(STEP_FAILED)
             return False
-        except Exception as exc:  # noqa: BLE001 - the model refused the step: discard
+        except Exception as exc:
             self._discarded = self._clean(f"{self.instance_name} at t={current_time:g} s: {exc}")
             self.log(self._discarded, Fmi2Status.discard, "logStatusDiscard")
             if self._machine.discarded is not None:

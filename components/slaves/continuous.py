@@ -29,6 +29,7 @@ contract:
 * **Failures.** ``InputError`` (fmi2Error) or ``Discarded`` (fmi2Discard: a state outside
   what the model accepts, so a solver may retry with a smaller step), each with one message.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -39,19 +40,28 @@ from pythonfmu.enums import Fmi2Initial
 from .model_description import unit_of
 
 # the unit of a derivative, from its state's unit (model_description.BASE_UNITS has each)
-DERIVATIVE_UNITS = {"m/s": "m/s2", "rad/s": "rad/s2", "rad": "rad/s", "m": "m/s", "1": "1/s",
-                    "rad.s": "rad", "rad.s2": "rad.s"}
+DERIVATIVE_UNITS = {
+    "m/s": "m/s2",
+    "rad/s": "rad/s2",
+    "rad": "rad/s",
+    "m": "m/s",
+    "1": "1/s",
+    "rad.s": "rad",
+    "rad.s2": "rad.s",
+}
 
 
 class Discarded(ValueError):
     """The model cannot evaluate at this state (an airframe leaving its altitude limits or
     below 1 m/s): fmi2Discard with one message; nothing changes."""
+
     fmi_status = "discard"
 
 
 @dataclass(frozen=True)
 class StateVariable:
     """One continuous state: its FMI variable, unit, nominal value and description."""
+
     name: str
     unit: str
     nominal: float
@@ -69,8 +79,8 @@ class StateVariable:
 class ContinuousModel:
     """The interface above, for ``ModelSlave``; the slaves implement the model methods."""
 
-    indicators: tuple = ()   # (name, expression) of each event indicator, in order
-    state_dependencies: dict[str, tuple] = {}   # output -> the states it depends on
+    indicators: tuple = ()  # (name, expression) of each event indicator, in order
+    state_dependencies: dict[str, tuple] = {}  # output -> the states it depends on
 
     @property
     def indicator_names(self) -> tuple:
@@ -78,7 +88,7 @@ class ContinuousModel:
 
     def _init_continuous(self) -> None:
         self.states: list[StateVariable] = []
-        self.modes = None            # None: every clip as it is (Co-Simulation)
+        self.modes = None  # None: every clip as it is (Co-Simulation)
         self._continuous: set = set()  # the variables computed by _refresh_continuous
         self._continuous_dirty = True
 
@@ -89,25 +99,30 @@ class ContinuousModel:
         self.states.append(state)
         if name not in self.units:  # not an output: a local of its own
             self._computed_local(name, state.unit, f"Continuous state: {description}")
-        self._computed_local(state.derivative, state.derivative_unit,
-                             f"Derivative of {name}")
+        self._computed_local(state.derivative, state.derivative_unit, f"Derivative of {name}")
 
     def _computed_local(self, name: str, unit: str, description: str) -> None:
         self.units[name] = unit
         self._continuous.add(name)
         self._computed.add(name)
         self._outputs[name] = 0.0
-        self.register_variable(Real(name, causality=Fmi2Causality.local, description=description,
-                                    variability=Fmi2Variability.continuous,
-                                    initial=Fmi2Initial.calculated,
-                                    getter=lambda _n=name: self._continuous_value(_n)),
-                               nested=False)
+        self.register_variable(
+            Real(
+                name,
+                causality=Fmi2Causality.local,
+                description=description,
+                variability=Fmi2Variability.continuous,
+                initial=Fmi2Initial.calculated,
+                getter=lambda _n=name: self._continuous_value(_n),
+            ),
+            nested=False,
+        )
 
     def derivative_dependencies(self) -> dict[str, tuple]:
         """State -> the states and inputs its derivative depends on (default: all of them)."""
         return {s.name: self._states_and_inputs() for s in self.states}
 
-    def indicator_dependencies(self) -> Dict[str, tuple]:
+    def indicator_dependencies(self) -> dict[str, tuple]:
         """Event indicator -> the states and inputs it depends on (default: all of them;
         FMI 3.0's ModelStructure/EventIndicator)."""
         return {name: self._states_and_inputs() for name in self.indicator_names}

@@ -14,6 +14,7 @@ Model Exchange: one continuous state, the throttle position (the output
 limit) held as modes between events; its four event indicators are the actuator's. The
 engine model sees the position clamped to 0..1 (a solver may overshoot it by round-off).
 """
+
 from __future__ import annotations
 
 import math
@@ -44,15 +45,25 @@ class EngineSlave(ModelSlave):
     param_docs: dict = {}
     param_ranges: dict = {}
     ordered_params: tuple = ()
-    feedthrough = {name: ("airspeed_mps", "altitude_m") for name in
-                   ("thrust_N", "power_available_W", "propeller_efficiency_norm")}
-    indicators = actuators.indicator_meanings("throttle", "throttle_norm", "throttle_position_norm",
-                                              "0", "1", "throttle_time_constant_s",
-                                              "throttle_rate_limit_per_s")
+    feedthrough = {
+        name: ("airspeed_mps", "altitude_m")
+        for name in ("thrust_N", "power_available_W", "propeller_efficiency_norm")
+    }
+    indicators = actuators.indicator_meanings(
+        "throttle",
+        "throttle_norm",
+        "throttle_position_norm",
+        "0",
+        "1",
+        "throttle_time_constant_s",
+        "throttle_rate_limit_per_s",
+    )
     terminals = ENGINE_TERMINALS
-    state_dependencies = {"thrust_N": ("throttle_position_norm",),
-                          "power_available_W": ("throttle_position_norm",),
-                          "throttle_position_norm": ("throttle_position_norm",)}
+    state_dependencies = {
+        "thrust_N": ("throttle_position_norm",),
+        "power_available_W": ("throttle_position_norm",),
+        "throttle_position_norm": ("throttle_position_norm",),
+    }
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -61,18 +72,31 @@ class EngineSlave(ModelSlave):
         defaults = self.params_class()
         for f in fields(self.params_class):
             if f.name in self.param_docs:
-                self.parameter(f.name, getattr(defaults, f.name), self.param_docs[f.name],
-                               *self.param_ranges[f.name])
+                self.parameter(
+                    f.name,
+                    getattr(defaults, f.name),
+                    self.param_docs[f.name],
+                    *self.param_ranges[f.name],
+                )
         for low, high in self.ordered_params:
             self.ordered(low, high)
         act = actuators.THROTTLE
         self.parameter("throttle_start_norm", 0.5, "Initial throttle actuator position", 0.0, 1.0)
-        self.parameter("throttle_time_constant_s", act.time_constant_s, "Throttle actuator lag",
-                       *TIME_CONSTANT_RANGE_S)
-        self.parameter("throttle_rate_limit_per_s", act.rate_limit_per_s, "Throttle actuator rate "
-                       "limit (0: the throttle does not move)", *RATE_LIMIT_RANGE_PER_S)
-        self.parameter("integration_step_s", 0.01, "Largest internal RK4 step of the actuator",
-                       *STEP_RANGE_S)
+        self.parameter(
+            "throttle_time_constant_s",
+            act.time_constant_s,
+            "Throttle actuator lag",
+            *TIME_CONSTANT_RANGE_S,
+        )
+        self.parameter(
+            "throttle_rate_limit_per_s",
+            act.rate_limit_per_s,
+            "Throttle actuator rate limit (0: the throttle does not move)",
+            *RATE_LIMIT_RANGE_PER_S,
+        )
+        self.parameter(
+            "integration_step_s", 0.01, "Largest internal RK4 step of the actuator", *STEP_RANGE_S
+        )
         for name, doc in ENGINE_OUTPUTS:
             self.output(name, doc)
         self.continuous_state("throttle_position_norm", 1.0, "Throttle actuator position")
@@ -88,8 +112,9 @@ class EngineSlave(ModelSlave):
             if key != self._engine_key:
                 self._engine = self.engine_class(self.params_class(**values))
                 self._engine_key = key
-            self._actuator = actuators.ActuatorParams(self.throttle_time_constant_s, 0.0, 1.0,
-                                                      self.throttle_rate_limit_per_s)
+            self._actuator = actuators.ActuatorParams(
+                self.throttle_time_constant_s, 0.0, 1.0, self.throttle_rate_limit_per_s
+            )
             self.parameters_changed = False
         return self._engine
 
@@ -120,9 +145,12 @@ class EngineSlave(ModelSlave):
             out = self.engine().evaluate(clamped, self.airspeed_mps, self.altitude_m)
         except EngineInputError as exc:
             raise InputError(str(exc)) from None
-        return {"thrust_N": out.thrust_N, "power_available_W": out.power_available_W,
-                "propeller_efficiency_norm": out.propeller_efficiency,
-                "throttle_position_norm": position}
+        return {
+            "thrust_N": out.thrust_N,
+            "power_available_W": out.power_available_W,
+            "propeller_efficiency_norm": out.propeller_efficiency,
+            "throttle_position_norm": position,
+        }
 
     def start(self):
         self._throttle = min(max(self.throttle_start_norm, 0.0), 1.0)
@@ -135,21 +163,28 @@ class EngineSlave(ModelSlave):
 
     def advance(self, current_time, step_size):
         self._check()
-        x = float(advance(self._rhs(), current_time, self._throttle, step_size,
-                          self.integration_step_s))
+        x = float(
+            advance(self._rhs(), current_time, self._throttle, step_size, self.integration_step_s)
+        )
         self._throttle = 0.0 if x < 0.0 else 1.0 if x > 1.0 else x
 
     def internal_state(self):
         return {"throttle": self._throttle}
 
     def check_internal_state(self, internal, variables) -> None:
-        value = internal.get("throttle") if isinstance(internal, dict) and set(internal) == {
-            "throttle"} else None
+        value = (
+            internal.get("throttle")
+            if isinstance(internal, dict) and set(internal) == {"throttle"}
+            else None
+        )
         # Co-Simulation clamps the position to 0..1; a Model Exchange host may set any value
         low, high = (0.0, 1.0) if self.interface == "coSimulation" else (-math.inf, math.inf)
         if not (is_number(value) and low <= value <= high):
-            raise self._bad_state("internal", internal, '{"throttle": a finite number' + (
-                " in 0..1}" if low == 0.0 else "}"))
+            raise self._bad_state(
+                "internal",
+                internal,
+                '{"throttle": a finite number' + (" in 0..1}" if low == 0.0 else "}"),
+            )
 
     def restore_internal_state(self, state):
         self._throttle = state["throttle"]
@@ -164,25 +199,33 @@ class EngineSlave(ModelSlave):
     def derivatives(self, modes) -> list:
         if modes is None:
             return [self._rhs()(self._time, self.throttle_position())]
-        return actuators.rates((self.actuator(),), (self.throttle_position(),),
-                               (self.throttle_norm,), modes)
+        return actuators.rates(
+            (self.actuator(),), (self.throttle_position(),), (self.throttle_norm,), modes
+        )
 
     def choose_modes(self):
-        return tuple(actuators.modes((self.actuator(),), (self.throttle_position(),),
-                                     (self.throttle_norm,)))
+        return tuple(
+            actuators.modes((self.actuator(),), (self.throttle_position(),), (self.throttle_norm,))
+        )
 
     def event_indicators(self, modes) -> list:
-        return actuators.indicators((self.actuator(),), (self.throttle_position(),),
-                                    (self.throttle_norm,), modes)
+        return actuators.indicators(
+            (self.actuator(),), (self.throttle_position(),), (self.throttle_norm,), modes
+        )
 
     def check_modes(self, modes) -> None:
         if not are_actuator_modes(modes, 1):
-            raise self._bad_state("modes", modes, "expected one pair of -1, 0 or 1 (the "
-                                  "throttle's position and rate limit)")
+            raise self._bad_state(
+                "modes",
+                modes,
+                "expected one pair of -1, 0 or 1 (the throttle's position and rate limit)",
+            )
 
     def derivative_dependencies(self) -> dict:
         return {"throttle_position_norm": ("throttle_position_norm", "throttle_norm")}
 
     def indicator_dependencies(self) -> dict:
         """The position limits watch the command, the rate limits the command and the position."""
-        return actuators.indicator_dependencies("throttle", "throttle_norm", "throttle_position_norm")
+        return actuators.indicator_dependencies(
+            "throttle", "throttle_norm", "throttle_position_norm"
+        )

@@ -1,4 +1,5 @@
 """EngineSimple FMU: constant brake power and efficiency (Eqs 1, 2, 4, 24)."""
+
 from ..engines import SimpleEngine, SimpleEngineParams
 from .engine import EngineSlave
 
@@ -12,7 +13,7 @@ class EngineSimple(EngineSlave):
         "propeller_efficiency": "Constant propeller efficiency (calibrated to Table 4)",
         "min_airspeed_mps": "Below this speed thrust is held at its value here",
         "thrust_speed_mps": "0: thrust = throttle P_av / V (Eq. 24); > 0: P_av over this fixed "
-                            "speed (Table 3's V_T0 reading, docs/validation.md)",
+        "speed (Table 3's V_T0 reading, docs/validation.md)",
     }
     param_ranges = {
         "brake_power_W": (0.0, 1e6),

@@ -11,6 +11,7 @@ so every other one is the FMI 2.0 twin's), are computed and never set, and are n
 FMI 2.0 model description. The FMI 3.0 value types these FMUs have no variable of (every
 type but Float64) are refused by ``other_type``, naming the first value reference.
 """
+
 from __future__ import annotations
 
 from typing import Dict, NamedTuple
@@ -23,6 +24,7 @@ TIME = "time"
 
 class Extra(NamedTuple):
     """A variable of FMI 3.0 only: its name, causality, description and unit (or None)."""
+
     name: str
     causality: str
     description: str
@@ -52,16 +54,20 @@ class Fmi3VariablesMixin:
         self._outputs[TIME] = self._time
         if indicators:
             try:
-                values = self.event_indicators(self.modes if self.modes is not None else
-                                               self.choose_modes())
-            except Exception as exc:  # noqa: BLE001 - none for these values: say why
+                values = self.event_indicators(
+                    self.modes if self.modes is not None else self.choose_modes()
+                )
+            except Exception as exc:
                 raise InputError(f"no event indicators for the current values: {exc}") from None
             self._outputs.update(zip(self.indicator_names, values))
 
     def _refuse_extra(self, vr: int) -> CallError:
         extra = self.fmi3_variables()[vr]
-        what = ("the independent variable: it moves with fmi3DoStep or fmi3SetTime"
-                if extra.name == TIME else "an event indicator, computed by the model")
+        what = (
+            "the independent variable: it moves with fmi3DoStep or fmi3SetTime"
+            if extra.name == TIME
+            else "an event indicator, computed by the model"
+        )
         return CallError(f"{extra.name} (valueReference {vr}) is {what}")
 
     def other_type(self, call: str, type_name: str, vrs) -> None:
@@ -75,5 +81,7 @@ class Fmi3VariablesMixin:
         if name is None:
             raise CallError(f"valueReference {vr!r} is not a variable of {self.modelName}")
         article = "an" if type_name[0] in "IU" else "a"
-        raise CallError(f"{name} (valueReference {vr}) is a Float64, not {article} {type_name} "
-                        f"(every variable of {self.modelName} is a Float64)")
+        raise CallError(
+            f"{name} (valueReference {vr}) is a Float64, not {article} {type_name} "
+            f"(every variable of {self.modelName} is a Float64)"
+        )

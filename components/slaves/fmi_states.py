@@ -24,6 +24,7 @@ interface are never allowed. One departure, documented in docs/fmus.md: a call r
 fmi2Error because of its arguments or the state changes nothing, the state included (the
 standard would only allow fmi2Reset, fmi2FreeInstance or fmi2SetFMUstate afterwards).
 """
+
 from __future__ import annotations
 
 import re
@@ -39,17 +40,32 @@ CONTINUOUS_TIME_MODE = "continuousTimeMode"
 TERMINATED = "terminated"
 ERROR = "error"
 STATES = (INSTANTIATED, INITIALIZATION_MODE, STEP_COMPLETE, STEP_FAILED, TERMINATED, ERROR)
-ME_STATES = (INSTANTIATED, INITIALIZATION_MODE, EVENT_MODE, CONTINUOUS_TIME_MODE, TERMINATED,
-             ERROR)
+ME_STATES = (INSTANTIATED, INITIALIZATION_MODE, EVENT_MODE, CONTINUOUS_TIME_MODE, TERMINATED, ERROR)
 
 # the calls of one interface only (the rest are common to both)
-CS_CALLS = ("fmi2SetRealInputDerivatives", "fmi2GetRealOutputDerivatives", "fmi2DoStep",
-            "fmi2CancelStep", "fmi2GetStatus", "fmi2GetRealStatus", "fmi2GetIntegerStatus",
-            "fmi2GetBooleanStatus", "fmi2GetStringStatus")
-ME_CALLS = ("fmi2EnterEventMode", "fmi2NewDiscreteStates", "fmi2EnterContinuousTimeMode",
-            "fmi2CompletedIntegratorStep", "fmi2SetTime", "fmi2SetContinuousStates",
-            "fmi2GetEventIndicators", "fmi2GetContinuousStates", "fmi2GetDerivatives",
-            "fmi2GetNominalsOfContinuousStates")
+CS_CALLS = (
+    "fmi2SetRealInputDerivatives",
+    "fmi2GetRealOutputDerivatives",
+    "fmi2DoStep",
+    "fmi2CancelStep",
+    "fmi2GetStatus",
+    "fmi2GetRealStatus",
+    "fmi2GetIntegerStatus",
+    "fmi2GetBooleanStatus",
+    "fmi2GetStringStatus",
+)
+ME_CALLS = (
+    "fmi2EnterEventMode",
+    "fmi2NewDiscreteStates",
+    "fmi2EnterContinuousTimeMode",
+    "fmi2CompletedIntegratorStep",
+    "fmi2SetTime",
+    "fmi2SetContinuousStates",
+    "fmi2GetEventIndicators",
+    "fmi2GetContinuousStates",
+    "fmi2GetDerivatives",
+    "fmi2GetNominalsOfContinuousStates",
+)
 NEVER = frozenset()
 
 
@@ -66,11 +82,21 @@ def _common(states: tuple, readable: frozenset, writable: frozenset, running: fr
         "fmi2FreeInstance": every,
         **{f"fmi2Get{t}": readable for t in ("Real", "Integer", "Boolean", "String")},
         "fmi2SetReal": writable,
-        **{f"fmi2Set{t}": writable - {CONTINUOUS_TIME_MODE} for t in ("Integer", "Boolean",
-                                                                    "String")},
-        **{call: every for call in ("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate",
-                                    "fmi2SerializedFMUstateSize", "fmi2SerializeFMUstate",
-                                    "fmi2DeSerializeFMUstate")},
+        **{
+            f"fmi2Set{t}": writable - {CONTINUOUS_TIME_MODE}
+            for t in ("Integer", "Boolean", "String")
+        },
+        **{
+            call: every
+            for call in (
+                "fmi2GetFMUstate",
+                "fmi2SetFMUstate",
+                "fmi2FreeFMUstate",
+                "fmi2SerializedFMUstateSize",
+                "fmi2SerializeFMUstate",
+                "fmi2DeSerializeFMUstate",
+            )
+        },
         "fmi2GetDirectionalDerivative": readable,
     }
 
@@ -95,8 +121,7 @@ ALLOWED = {
 
 # Model Exchange: fmi2SetReal takes continuous inputs only in continuousTimeMode (the
 # slave checks which variables); the getters work from initialization mode on
-ME_READABLE = frozenset({INITIALIZATION_MODE, EVENT_MODE, CONTINUOUS_TIME_MODE, TERMINATED,
-                         ERROR})
+ME_READABLE = frozenset({INITIALIZATION_MODE, EVENT_MODE, CONTINUOUS_TIME_MODE, TERMINATED, ERROR})
 ME_WRITABLE = frozenset({INSTANTIATED, INITIALIZATION_MODE, EVENT_MODE, CONTINUOUS_TIME_MODE})
 ME_RUNNING = frozenset({EVENT_MODE, CONTINUOUS_TIME_MODE})
 
@@ -128,13 +153,30 @@ class Machine:
     (error in FMI 2.0, terminated in FMI 3.0), ``discarded`` the state a discarded step
     leaves (stepFailed in FMI 2.0; None: FMI 3.0 stays in stepMode)."""
 
-    def __init__(self, interface: str, states: tuple, allowed: dict, readable: frozenset,
-                 writable: frozenset, own: tuple, next_steps: dict, version: str = "2.0",
-                 other: tuple = (), names: dict | None = None, never: dict | None = None,
-                 chooser: str = "fmi2Instantiate's fmuType chooses the interface",
-                 failed: str = ERROR, discarded: str | None = STEP_FAILED):
+    def __init__(
+        self,
+        interface: str,
+        states: tuple,
+        allowed: dict,
+        readable: frozenset,
+        writable: frozenset,
+        own: tuple,
+        next_steps: dict,
+        version: str = "2.0",
+        other: tuple = (),
+        names: dict | None = None,
+        never: dict | None = None,
+        chooser: str = "fmi2Instantiate's fmuType chooses the interface",
+        failed: str = ERROR,
+        discarded: str | None = STEP_FAILED,
+    ):
         self.interface, self.states, self.allowed = interface, states, allowed
-        self.readable, self.writable, self.own, self.next_steps = readable, writable, own, next_steps
+        self.readable, self.writable, self.own, self.next_steps = (
+            readable,
+            writable,
+            own,
+            next_steps,
+        )
         self.version, self.other, self.names = version, other, names or {}
         self.never, self.chooser = never or {}, chooser
         self.failed, self.discarded = failed, discarded
@@ -156,7 +198,7 @@ class Machine:
         tabulates them."""
         return [call for call in self.allowed if call not in self.other]
 
-    def refusal(self, call: str, state: str, why: str = "") -> "StateError":
+    def refusal(self, call: str, state: str, why: str = "") -> StateError:
         """The StateError for ``call`` in ``state``: names both, the states that allow the
         call and what the host can do."""
         allowed = sorted(self.allowed.get(call, ()), key=self.states.index)
@@ -171,8 +213,9 @@ class Machine:
             where = f"never allowed here: {self.never[call]}"
         else:
             where = "never allowed here"
-        return StateError(f"{call} is not allowed in state {state} ({where}; "
-                          f"{why or self.next_steps[state]})")
+        return StateError(
+            f"{call} is not allowed in state {state} ({where}; {why or self.next_steps[state]})"
+        )
 
 
 _NEXT = {
@@ -181,16 +224,37 @@ _NEXT = {
     TERMINATED: "after fmi2Terminate only the getters, fmi2Reset and fmi2FreeInstance remain",
     ERROR: "the FMU failed; fmi2Reset or fmi2FreeInstance",
 }
-CO_SIMULATION_MACHINE = Machine(CO_SIMULATION, STATES, ALLOWED, READABLE, WRITABLE, CS_CALLS, {
-    **_NEXT, STEP_COMPLETE: "the FMU is initialized and stepping",
-    STEP_FAILED: "the last fmi2DoStep returned fmi2Discard; fmi2SetFMUstate to an earlier "
-                 "state, fmi2Terminate or fmi2Reset"}, other=ME_CALLS)
-MODEL_EXCHANGE_MACHINE = Machine(MODEL_EXCHANGE, ME_STATES, ME_ALLOWED, ME_READABLE, ME_WRITABLE,
-                                 ME_CALLS, {
-    **_NEXT, EVENT_MODE: "call fmi2NewDiscreteStates until it needs no new discrete states, "
-                         "then fmi2EnterContinuousTimeMode",
-    CONTINUOUS_TIME_MODE: "the FMU is initialized and integrating; fmi2EnterEventMode at an "
-                          "event"}, other=CS_CALLS)
+CO_SIMULATION_MACHINE = Machine(
+    CO_SIMULATION,
+    STATES,
+    ALLOWED,
+    READABLE,
+    WRITABLE,
+    CS_CALLS,
+    {
+        **_NEXT,
+        STEP_COMPLETE: "the FMU is initialized and stepping",
+        STEP_FAILED: "the last fmi2DoStep returned fmi2Discard; fmi2SetFMUstate to an earlier "
+        "state, fmi2Terminate or fmi2Reset",
+    },
+    other=ME_CALLS,
+)
+MODEL_EXCHANGE_MACHINE = Machine(
+    MODEL_EXCHANGE,
+    ME_STATES,
+    ME_ALLOWED,
+    ME_READABLE,
+    ME_WRITABLE,
+    ME_CALLS,
+    {
+        **_NEXT,
+        EVENT_MODE: "call fmi2NewDiscreteStates until it needs no new discrete states, "
+        "then fmi2EnterContinuousTimeMode",
+        CONTINUOUS_TIME_MODE: "the FMU is initialized and integrating; fmi2EnterEventMode at an "
+        "event",
+    },
+    other=CS_CALLS,
+)
 MACHINES = {CO_SIMULATION: CO_SIMULATION_MACHINE, MODEL_EXCHANGE: MODEL_EXCHANGE_MACHINE}
 # what a host can do next, per Co-Simulation state (the end of a refusal message)
 NEXT = CO_SIMULATION_MACHINE.next_steps

@@ -8,6 +8,7 @@ fmi2DeSerializeFMUstate): its shape, every value's type, finiteness and range, t
 machine's name and the times; one bad field is a CallError (fmi2Error) with one message
 naming it, and the instance stays as it was.
 """
+
 from __future__ import annotations
 
 import json
@@ -33,8 +34,11 @@ def is_mode(value) -> bool:
 
 def are_actuator_modes(modes, count: int) -> bool:
     """``count`` pairs [position mode, rate mode] (components.actuators.modes, as JSON)."""
-    return isinstance(modes, list) and len(modes) == count and all(
-        isinstance(m, list) and len(m) == 2 and all(map(is_mode, m)) for m in modes)
+    return (
+        isinstance(modes, list)
+        and len(modes) == count
+        and all(isinstance(m, list) and len(m) == 2 and all(map(is_mode, m)) for m in modes)
+    )
 
 
 class FmuStateMixin:
@@ -42,80 +46,118 @@ class FmuStateMixin:
     slaves check their own parts with ``check_internal_state`` and ``check_modes``."""
 
     def _get_fmu_state(self) -> Dict[str, Any]:
-        values = {var.name: self.__dict__[var.name] for var in self.vars.values()
-                  if var.name not in self._computed}
+        values = {
+            var.name: self.__dict__[var.name]
+            for var in self.vars.values()
+            if var.name not in self._computed
+        }
         modes = self.modes
-        return {"variables": values, "internal": self.internal_state(),
-                "modes": None if modes is None else json.loads(json.dumps(modes)),
-                "running": self._running, "terminated": self._terminated_message if
-                self.terminated else None,
-                "fmi": {"interface": self.interface, "state": self._state, "time": self._time,
-                        "start_time": self._start_time, "stop_time": self._stop_time,
-                        "failed": self._failed, "discarded": self._discarded}}
+        return {
+            "variables": values,
+            "internal": self.internal_state(),
+            "modes": None if modes is None else json.loads(json.dumps(modes)),
+            "running": self._running,
+            "terminated": self._terminated_message if self.terminated else None,
+            "fmi": {
+                "interface": self.interface,
+                "state": self._state,
+                "time": self._time,
+                "start_time": self._start_time,
+                "stop_time": self._stop_time,
+                "failed": self._failed,
+                "discarded": self._discarded,
+            },
+        }
 
     def _bad_state(self, field: str, value, expected: str) -> CallError:
-        return CallError(f"not an FMU state of {self.modelName}: {field}={value!r} "
-                         f"({expected})")
+        return CallError(f"not an FMU state of {self.modelName}: {field}={value!r} ({expected})")
 
     def _checked_state(self, state) -> Dict[str, Any]:
         """``state`` if every field is one this FMU could have written, else CallError
         naming the first bad one; nothing is changed."""
         if not isinstance(state, dict) or set(state) != KEYS:
-            raise CallError(f"not an FMU state of {self.modelName} (expected the keys "
-                            f"{', '.join(sorted(KEYS))})")
+            raise CallError(
+                f"not an FMU state of {self.modelName} (expected the keys "
+                f"{', '.join(sorted(KEYS))})"
+            )
         values, fmi = state["variables"], state["fmi"]
         settable = {v.name for v in self.vars.values() if v.name not in self._computed}
         if not isinstance(values, dict) or set(values) != settable:
-            raise CallError(f"not an FMU state of {self.modelName} (its variables are not "
-                            "this FMU's)")
+            raise CallError(
+                f"not an FMU state of {self.modelName} (its variables are not this FMU's)"
+            )
         for name, value in values.items():
             if not is_number(value):
                 raise CallError(f"{name}={value!r} in the state is not a finite number")
             if name in self.ranges:
                 self._check_range(name, value)
         if not isinstance(fmi, dict) or set(fmi) != FMI_KEYS:
-            raise CallError(f"not an FMU state of {self.modelName} (expected fmi with the "
-                            f"keys {', '.join(sorted(FMI_KEYS))})")
+            raise CallError(
+                f"not an FMU state of {self.modelName} (expected fmi with the "
+                f"keys {', '.join(sorted(FMI_KEYS))})"
+            )
         self._check_machine(fmi, state["running"], state["terminated"])
         modes = state["modes"]
         if self.interface == "modelExchange" and fmi["state"] not in NOT_RUNNING:
             self.check_modes(modes)
         elif modes is not None:
-            raise self._bad_state("modes", modes, "expected null: modes are chosen in Model "
-                                  "Exchange from the end of the initialization on")
+            raise self._bad_state(
+                "modes",
+                modes,
+                "expected null: modes are chosen in Model "
+                "Exchange from the end of the initialization on",
+            )
         self.check_internal_state(state["internal"], values)
         return state
 
     def _check_machine(self, fmi: dict, running, terminated) -> None:
         if fmi["interface"] != self.interface:
-            raise self._bad_state("fmi.interface", fmi["interface"],
-                                  f"this instance is {self.interface}")
+            raise self._bad_state(
+                "fmi.interface", fmi["interface"], f"this instance is {self.interface}"
+            )
         states = self._machine.states
         if fmi["state"] not in states:
-            raise self._bad_state("fmi.state", fmi["state"], "expected one of "
-                                  f"{', '.join(states)}")
+            raise self._bad_state("fmi.state", fmi["state"], f"expected one of {', '.join(states)}")
         if running is not (fmi["state"] not in NOT_RUNNING):
-            raise self._bad_state("running", running, f"expected {fmi['state'] not in NOT_RUNNING}"
-                                  f" in state {fmi['state']}")
+            raise self._bad_state(
+                "running",
+                running,
+                f"expected {fmi['state'] not in NOT_RUNNING} in state {fmi['state']}",
+            )
         start, stop, time = fmi["start_time"], fmi["stop_time"], fmi["time"]
         for field, value in (("fmi.start_time", start), ("fmi.time", time)):
             if not is_number(value):
                 raise self._bad_state(field, value, "expected a finite time in s")
         if stop is not None and not (is_number(stop) and stop >= start):
-            raise self._bad_state("fmi.stop_time", stop, f"expected null or a finite time "
-                                  f">= start_time={start!r} s")
+            raise self._bad_state(
+                "fmi.stop_time", stop, f"expected null or a finite time >= start_time={start!r} s"
+            )
         if time < start:
             raise self._bad_state("fmi.time", time, f"before start_time={start!r} s")
-        for field, value, none in (("fmi.failed", fmi["failed"], True),
-                                   ("fmi.discarded", fmi["discarded"], False),
-                                   ("terminated", terminated, True)):
+        for field, value, none in (
+            ("fmi.failed", fmi["failed"], True),
+            ("fmi.discarded", fmi["discarded"], False),
+            ("terminated", terminated, True),
+        ):
             if not (isinstance(value, str) or (none and value is None)):
-                raise self._bad_state(field, value, "expected a text" + (" or null" if none else ""))
+                raise self._bad_state(
+                    field, value, "expected a text" + (" or null" if none else "")
+                )
         failed = self._machine.failed  # FMI 2.0: error, a state of failures only; FMI 3.0:
-        if fmi["failed"] is not None and fmi["state"] != failed or (  # terminated
-                failed == "error" and fmi["state"] == failed and fmi["failed"] is None):
-            raise self._bad_state("fmi.failed", fmi["failed"], "a text exactly in state error"
-                                  if failed == "error" else "null, or a text in state terminated")
+        if (
+            fmi["failed"] is not None
+            and fmi["state"] != failed
+            or (  # terminated
+                failed == "error" and fmi["state"] == failed and fmi["failed"] is None
+            )
+        ):
+            raise self._bad_state(
+                "fmi.failed",
+                fmi["failed"],
+                "a text exactly in state error"
+                if failed == "error"
+                else "null, or a text in state terminated",
+            )
 
     def _set_fmu_state(self, state: Dict[str, Any]):
         state = self._checked_state(state)

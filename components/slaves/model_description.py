@@ -7,6 +7,7 @@ states' ``derivative`` attributes and ``Derivatives``, complete InitialUnknowns,
 ``ModelExchange`` element and ``numberOfEventIndicators`` (when the binary offers Model
 Exchange), and a GUID derived from the bundled code (so a build is reproducible).
 """
+
 from __future__ import annotations
 
 import uuid
@@ -16,24 +17,51 @@ from xml.etree.ElementTree import Element, SubElement
 from pythonfmu import Fmi2Causality
 
 UNIT_SUFFIXES = {
-    "_mps": "m/s", "_m": "m", "_rad": "rad", "_radps": "rad/s", "_N": "N", "_W": "W",
-    "_norm": "1", "_s": "s", "_kg": "kg", "_kgm2": "kg.m2", "_m2": "m2", "_per_s": "1/s",
-    "_rad_s": "rad.s", "_rad_s2": "rad.s2",
+    "_mps": "m/s",
+    "_m": "m",
+    "_rad": "rad",
+    "_radps": "rad/s",
+    "_N": "N",
+    "_W": "W",
+    "_norm": "1",
+    "_s": "s",
+    "_kg": "kg",
+    "_kgm2": "kg.m2",
+    "_m2": "m2",
+    "_per_s": "1/s",
+    "_rad_s": "rad.s",
+    "_rad_s2": "rad.s2",
 }
 
 
 BASE_UNITS = {  # FMI 2.0 BaseUnit exponents of each unit used
-    "m/s": {"m": 1, "s": -1}, "m": {"m": 1}, "rad": {"rad": 1}, "rad/s": {"rad": 1, "s": -1},
-    "N": {"kg": 1, "m": 1, "s": -2}, "W": {"kg": 1, "m": 2, "s": -3}, "1": {}, "s": {"s": 1},
-    "kg": {"kg": 1}, "kg.m2": {"kg": 1, "m": 2}, "m2": {"m": 2}, "1/s": {"s": -1},
-    "m/s2": {"m": 1, "s": -2}, "rad/s2": {"rad": 1, "s": -2}, "rad.s": {"rad": 1, "s": 1},
+    "m/s": {"m": 1, "s": -1},
+    "m": {"m": 1},
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "W": {"kg": 1, "m": 2, "s": -3},
+    "1": {},
+    "s": {"s": 1},
+    "kg": {"kg": 1},
+    "kg.m2": {"kg": 1, "m": 2},
+    "m2": {"m": 2},
+    "1/s": {"s": -1},
+    "m/s2": {"m": 1, "s": -2},
+    "rad/s2": {"rad": 1, "s": -2},
+    "rad.s": {"rad": 1, "s": 1},
     "rad.s2": {"rad": 1, "s": 2},
 }
 # the Model Exchange capabilities (the CoSimulation element's come from pythonfmu's options)
-MODEL_EXCHANGE = {"needsExecutionTool": "false", "completedIntegratorStepNotNeeded": "true",
-                  "canBeInstantiatedOnlyOncePerProcess": "false",
-                  "canNotUseMemoryManagementFunctions": "true", "canGetAndSetFMUstate": "true",
-                  "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"}
+MODEL_EXCHANGE = {
+    "needsExecutionTool": "false",
+    "completedIntegratorStepNotNeeded": "true",
+    "canBeInstantiatedOnlyOncePerProcess": "false",
+    "canNotUseMemoryManagementFunctions": "true",
+    "canGetAndSetFMUstate": "true",
+    "canSerializeFMUstate": "true",
+    "providesDirectionalDerivative": "false",
+}
 
 
 def unit_of(name: str) -> str:
@@ -54,7 +82,9 @@ def number(x: float) -> str:
 def complete(slave, root: Element, model_exchange: bool = True) -> Element:
     """``root`` (pythonfmu's XML of ``slave``) with the additions above."""
     bundle = (__package__ or "components").split(".")[0]
-    root.set("guid", "{%s}" % uuid.uuid5(uuid.NAMESPACE_URL, f"cruisefmu:{bundle}:{slave.modelName}"))
+    root.set(
+        "guid", "{%s}" % uuid.uuid5(uuid.NAMESPACE_URL, f"cruisefmu:{bundle}:{slave.modelName}")
+    )
     variables = root.find("ModelVariables")
     index = {}
     used = set()
@@ -88,8 +118,13 @@ def complete(slave, root: Element, model_exchange: bool = True) -> Element:
     position = list(root).index(cosimulation) + 1
     root.insert(position, units)
     if model_exchange:  # before CoSimulation (the schema's order)
-        root.insert(position - 1, Element("ModelExchange", {
-            "modelIdentifier": cosimulation.get("modelIdentifier"), **MODEL_EXCHANGE}))
+        root.insert(
+            position - 1,
+            Element(
+                "ModelExchange",
+                {"modelIdentifier": cosimulation.get("modelIdentifier"), **MODEL_EXCHANGE},
+            ),
+        )
         root.set("numberOfEventIndicators", str(len(slave.indicator_names)))
     _structure(slave, root.find("ModelStructure"), index)
     return root
@@ -101,13 +136,17 @@ def _structure(slave, structure: Element, index: Dict[str, int]) -> None:
     for child in list(structure):
         structure.remove(child)
     outputs = SubElement(structure, "Outputs")
-    parameters = [index[v.name] for v in slave.vars.values()
-                  if v.causality == Fmi2Causality.parameter]
+    parameters = [
+        index[v.name] for v in slave.vars.values() if v.causality == Fmi2Causality.parameter
+    ]
     initial = {}
     for name, deps in slave.dependencies().items():
         states = slave.state_dependencies.get(name, ())
-        SubElement(outputs, "Unknown", _unknown(index[name], sorted(
-            index[d] for d in (*deps, *states)), kind=True))
+        SubElement(
+            outputs,
+            "Unknown",
+            _unknown(index[name], sorted(index[d] for d in (*deps, *states)), kind=True),
+        )
         # in initialization mode an output may depend on every parameter too
         initial[index[name]] = sorted(index[d] for d in deps) + parameters
     if slave.states:
@@ -115,8 +154,11 @@ def _structure(slave, structure: Element, index: Dict[str, int]) -> None:
         needs = slave.derivative_dependencies()
         for state in slave.states:
             deps = needs[state.name]
-            SubElement(derivatives, "Unknown", _unknown(index[state.derivative],
-                                                        sorted(index[d] for d in deps), kind=True))
+            SubElement(
+                derivatives,
+                "Unknown",
+                _unknown(index[state.derivative], sorted(index[d] for d in deps), kind=True),
+            )
             inputs = [index[d] for d in deps if d not in {s.name for s in slave.states}]
             initial[index[state.derivative]] = inputs + parameters
             initial.setdefault(index[state.name], list(parameters))

@@ -16,30 +16,51 @@ value reference:
   return from fmi3DoStep, no event mode in Co-Simulation, no intermediate update;
 * ``instantiationToken`` derived from the bundled code, as the GUID is, and not the same.
 """
+
 from __future__ import annotations
 
 import uuid
 from typing import Dict
 from xml.etree.ElementTree import Element, SubElement
 
-MODEL_EXCHANGE3 = {"needsExecutionTool": "false", "canBeInstantiatedOnlyOncePerProcess": "false",
-                   "canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
-                   "providesDirectionalDerivatives": "false",
-                   "providesAdjointDerivatives": "false",
-                   "providesPerElementDependencies": "false",
-                   "needsCompletedIntegratorStep": "false",
-                   "providesEvaluateDiscreteStates": "false"}
-CO_SIMULATION3 = {"needsExecutionTool": "false", "canBeInstantiatedOnlyOncePerProcess": "false",
-                  "canGetAndSetFMUState": "true", "canSerializeFMUState": "true",
-                  "providesDirectionalDerivatives": "false", "providesAdjointDerivatives": "false",
-                  "providesPerElementDependencies": "false",
-                  "canHandleVariableCommunicationStepSize": "true",
-                  "maxOutputDerivativeOrder": "0", "providesIntermediateUpdate": "false",
-                  "mightReturnEarlyFromDoStep": "false",
-                  "canReturnEarlyAfterIntermediateUpdate": "false", "hasEventMode": "false",
-                  "providesEvaluateDiscreteStates": "false"}
-HEADER = ("modelName", "description", "author", "version", "copyright", "license",
-          "generationTool", "generationDateAndTime", "variableNamingConvention")
+MODEL_EXCHANGE3 = {
+    "needsExecutionTool": "false",
+    "canBeInstantiatedOnlyOncePerProcess": "false",
+    "canGetAndSetFMUState": "true",
+    "canSerializeFMUState": "true",
+    "providesDirectionalDerivatives": "false",
+    "providesAdjointDerivatives": "false",
+    "providesPerElementDependencies": "false",
+    "needsCompletedIntegratorStep": "false",
+    "providesEvaluateDiscreteStates": "false",
+}
+CO_SIMULATION3 = {
+    "needsExecutionTool": "false",
+    "canBeInstantiatedOnlyOncePerProcess": "false",
+    "canGetAndSetFMUState": "true",
+    "canSerializeFMUState": "true",
+    "providesDirectionalDerivatives": "false",
+    "providesAdjointDerivatives": "false",
+    "providesPerElementDependencies": "false",
+    "canHandleVariableCommunicationStepSize": "true",
+    "maxOutputDerivativeOrder": "0",
+    "providesIntermediateUpdate": "false",
+    "mightReturnEarlyFromDoStep": "false",
+    "canReturnEarlyAfterIntermediateUpdate": "false",
+    "hasEventMode": "false",
+    "providesEvaluateDiscreteStates": "false",
+}
+HEADER = (
+    "modelName",
+    "description",
+    "author",
+    "version",
+    "copyright",
+    "license",
+    "generationTool",
+    "generationDateAndTime",
+    "variableNamingConvention",
+)
 VARIABLE = ("name", "valueReference", "description", "causality", "variability", "initial")
 REAL = ("unit", "min", "max", "start")
 
@@ -91,9 +112,14 @@ def _variables(slave, fmi2: Element, out: Element) -> Dict[int, str]:
     vr_of = {}
     for vr, extra in extras.items():
         if extra.causality == "independent":
-            attrs = {"name": extra.name, "valueReference": str(vr),
-                     "description": extra.description, "causality": "independent",
-                     "variability": "continuous", "unit": extra.unit}
+            attrs = {
+                "name": extra.name,
+                "valueReference": str(vr),
+                "description": extra.description,
+                "causality": "independent",
+                "variability": "continuous",
+                "unit": extra.unit,
+            }
             SubElement(out, "Float64", attrs)
     for index, sv in enumerate(fmi2.find("ModelVariables"), start=1):
         vr_of[index] = sv.get("valueReference")
@@ -106,17 +132,29 @@ def _variables(slave, fmi2: Element, out: Element) -> Dict[int, str]:
         SubElement(out, "Float64", attrs)
     for vr, extra in extras.items():
         if extra.causality == "local":
-            SubElement(out, "Float64", {"name": extra.name, "valueReference": str(vr),
-                                        "description": extra.description, "causality": "local",
-                                        "variability": "continuous", "initial": "calculated"})
+            SubElement(
+                out,
+                "Float64",
+                {
+                    "name": extra.name,
+                    "valueReference": str(vr),
+                    "description": extra.description,
+                    "causality": "local",
+                    "variability": "continuous",
+                    "initial": "calculated",
+                },
+            )
     return vr_of
 
 
 def _structure(slave, fmi2: Element, out: Element, vr_of: Dict[int, str]) -> None:
     """Outputs, state derivatives and initial unknowns as FMI 2.0 lists them, then the
     event indicators, every reference a value reference."""
-    for list_name, element in (("Outputs", "Output"), ("Derivatives", "ContinuousStateDerivative"),
-                               ("InitialUnknowns", "InitialUnknown")):
+    for list_name, element in (
+        ("Outputs", "Output"),
+        ("Derivatives", "ContinuousStateDerivative"),
+        ("InitialUnknowns", "InitialUnknown"),
+    ):
         for unknown in fmi2.iterfind(f"{list_name}/Unknown"):
             attrs = {"valueReference": vr_of[int(unknown.get("index"))]}
             deps = unknown.get("dependencies", "").split()
@@ -141,9 +179,13 @@ def terminals_xml(slave) -> Element:
     root = Element("fmiTerminalsAndIcons", {"fmiVersion": "3.0"})
     terminals = SubElement(root, "Terminals")
     for name, description, ports in slave.terminals:
-        terminal = SubElement(terminals, "Terminal", {"name": name, "matchingRule": "bus",
-                                                      "description": description})
+        terminal = SubElement(
+            terminals, "Terminal", {"name": name, "matchingRule": "bus", "description": description}
+        )
         for port in ports:
-            SubElement(terminal, "TerminalMemberVariable", {
-                "variableName": port, "memberName": port, "variableKind": "signal"})
+            SubElement(
+                terminal,
+                "TerminalMemberVariable",
+                {"variableName": port, "memberName": port, "variableKind": "signal"},
+            )
     return root

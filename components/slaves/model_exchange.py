@@ -27,6 +27,7 @@ the end of the initialization and at each fmi2NewDiscreteStates and held in betw
 model has no time events (nextEventTimeDefined is false), never changes its states at an
 event, and ends the simulation only at an event (``ended``: the airframe's ground contact).
 """
+
 from __future__ import annotations
 
 import math
@@ -40,12 +41,14 @@ class ModelExchangeMixin:
     """The calls above, for ``ModelSlave``."""
 
     def _init_model_exchange(self) -> None:
-        self._reported_nominals = None   # the nominals a host last learned of
+        self._reported_nominals = None  # the nominals a host last learned of
 
     def _count(self, n, what: str, expected: int) -> None:
         if not (isinstance(n, int) and n == expected):
-            raise CallError(f"{what}={n!r}, but {self.modelName} has {expected} "
-                            f"{'continuous states' if what == 'nx' else 'event indicators'}")
+            raise CallError(
+                f"{what}={n!r}, but {self.modelName} has {expected} "
+                f"{'continuous states' if what == 'nx' else 'event indicators'}"
+            )
 
     def set_time(self, time: float) -> None:
         self._allow("fmi2SetTime")
@@ -59,8 +62,11 @@ class ModelExchangeMixin:
         values = [float(v) for v in x]
         for state, value in zip(self.states, values):
             if not math.isfinite(value):
-                raise CallError(self._say(f"{state.name}={value!r} (fmi2SetContinuousStates) "
-                                          "is not a finite number"))
+                raise CallError(
+                    self._say(
+                        f"{state.name}={value!r} (fmi2SetContinuousStates) is not a finite number"
+                    )
+                )
         self.set_state_vector(values)
         self._dirty = True
 
@@ -84,8 +90,7 @@ class ModelExchangeMixin:
     def get_event_indicators(self, ni: int) -> list:
         self._allow("fmi2GetEventIndicators")
         self._count(ni, "ni", len(self.indicator_names))
-        return self.event_indicators(self.modes if self.modes is not None else
-                                     self.choose_modes())
+        return self.event_indicators(self.modes if self.modes is not None else self.choose_modes())
 
     def enter_event_mode(self) -> None:
         self._allow("fmi2EnterEventMode")
@@ -109,9 +114,12 @@ class ModelExchangeMixin:
     def enter_continuous_time_mode(self) -> None:
         self._allow("fmi2EnterContinuousTimeMode")
         if self.terminated:
-            raise CallError(self._say(
-                f"the model ended the simulation ({self._terminated_message}); fmi2Terminate, "
-                "fmi2SetFMUstate to an earlier state or fmi2Reset"))
+            raise CallError(
+                self._say(
+                    f"the model ended the simulation ({self._terminated_message}); fmi2Terminate, "
+                    "fmi2SetFMUstate to an earlier state or fmi2Reset"
+                )
+            )
         self._enter(CONTINUOUS_TIME_MODE)
 
     def completed_integrator_step(self, no_set_fmu_state_prior: bool = True) -> tuple:

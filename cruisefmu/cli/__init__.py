@@ -9,6 +9,7 @@ rows kept. SIGINT (Ctrl-C) and SIGTERM end a command with one line and exit stat
 143; a run they stop ends as ``interrupted``, its rows and run.json kept
 (``cruisefmu.cosim.interrupts``).
 """
+
 from __future__ import annotations
 
 import gc
@@ -23,6 +24,7 @@ from ..errors import ClusterError, UserError, os_reason
 def build_parser():
     """The argument parser (``cruisefmu.cli.parser``, imported on first use)."""
     from .parser import build_parser as build
+
     return build()
 
 
@@ -31,6 +33,7 @@ def _user_errors() -> tuple:
     when an error is being reported, so the CLI starts without numpy)."""
     from cruisefmu_components.atmosphere import AtmosphereRangeError
     from cruisefmu_components.engines import EngineInputError
+
     return (UserError, AtmosphereRangeError, EngineInputError)
 
 
@@ -71,7 +74,7 @@ def main(argv=None) -> int:
         print(f"cruisefmu: {_interrupted(exc)}", file=sys.stderr)
         return _interrupt_status(exc)
     finally:
-        interrupts.forget()   # a caller in this process runs on without them
+        interrupts.forget()  # a caller in this process runs on without them
         if argv is None:
             _ignore_signals()
         else:

@@ -1,4 +1,5 @@
 """The argument parser: the top level, ``--version``, and each subject's commands."""
+
 from __future__ import annotations
 
 import argparse
@@ -20,8 +21,11 @@ class _Formatter(argparse.RawDescriptionHelpFormatter):
 
     def _get_help_string(self, action):
         text = action.help or ""
-        if (action.option_strings and "default" not in text
-                and not any(action.default is v for v in (None, False, True, argparse.SUPPRESS))):
+        if (
+            action.option_strings
+            and "default" not in text
+            and not any(action.default is v for v in (None, False, True, argparse.SUPPRESS))
+        ):
             text += (" " if text else "") + "(default: %(default)s)"
         return text
 
@@ -37,11 +41,17 @@ class _Parser(argparse.ArgumentParser):
 
 class _Version(argparse.Action):
     def __init__(self, option_strings, dest, **kwargs):
-        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS,
-                         help="print the version (and the git commit in a checkout) and exit")
+        super().__init__(
+            option_strings,
+            dest,
+            nargs=0,
+            default=argparse.SUPPRESS,
+            help="print the version (and the git commit in a checkout) and exit",
+        )
 
     def __call__(self, parser, namespace, values, option_string=None):
         from ..provenance import version_text
+
         print(f"cruisefmu {version_text()}")
         parser.exit()
 
@@ -62,12 +72,15 @@ def build_parser() -> argparse.ArgumentParser:
     summaries = {a.dest: a.help for a in sub._choices_actions}
     for name, p in sub.choices.items():
         p.formatter_class = _Formatter
-        if p.description is None:   # --help says what the command does, as the list of commands
+        if p.description is None:  # --help says what the command does, as the list of commands
             p.description = summaries[name][0].upper() + summaries[name][1:] + "."
         if "\n" not in p.description:
             p.description = textwrap.fill(p.description, 80)
         for action in p._actions:  # argparse writes no help line for an option without help
             if action.help is None and action.option_strings:
-                action.help = "(default: %(default)s)" if not any(
-                    action.default is v for v in (None, False, True)) else ""
+                action.help = (
+                    "(default: %(default)s)"
+                    if not any(action.default is v for v in (None, False, True))
+                    else ""
+                )
     return parser

@@ -14,6 +14,7 @@ Extraction writes only files it creates (never through an existing file or link)
 each inside the folder after resolving, and never more bytes than the member
 declares (``zipfile`` checks the data against the declared size and CRC).
 """
+
 from __future__ import annotations
 
 import shutil
@@ -24,8 +25,8 @@ from pathlib import Path
 
 from ..errors import UserError
 
-MAX_TOTAL_BYTES = 2 * 1024 ** 3  # 2 GiB uncompressed, all members together
-MAX_MEMBERS = 20_000             # files and folders
+MAX_TOTAL_BYTES = 2 * 1024**3  # 2 GiB uncompressed, all members together
+MAX_MEMBERS = 20_000  # files and folders
 _CHUNK = 1 << 20
 
 
@@ -69,7 +70,9 @@ class SafeArchive:
         except FileNotFoundError:
             raise UserError(f"{self.label}: {what} not found") from None
         except (zipfile.BadZipFile, OSError, ValueError) as exc:
-            raise UserError(f"{self.label}: not a readable {what} (expected a zip file: {exc})") from None
+            raise UserError(
+                f"{self.label}: not a readable {what} (expected a zip file: {exc})"
+            ) from None
         try:
             self.members = self._check(self.zip.infolist())
         except UserError:
@@ -81,8 +84,10 @@ class SafeArchive:
 
     def _check(self, infos: list) -> dict:
         if len(infos) > MAX_MEMBERS:
-            raise UserError(f"{self.label}: refused: {len(infos)} members, more than the "
-                            f"{MAX_MEMBERS} an archive may hold (docs/security.md)")
+            raise UserError(
+                f"{self.label}: refused: {len(infos)} members, more than the "
+                f"{MAX_MEMBERS} an archive may hold (docs/security.md)"
+            )
         total, files, seen, folders = 0, {}, {}, {}
         for info in infos:
             name = info.filename
@@ -101,8 +106,11 @@ class SafeArchive:
                 continue
             total += info.file_size
             if total > MAX_TOTAL_BYTES:
-                raise self._refuse(name, f"the members expand to more than {MAX_TOTAL_BYTES} bytes "
-                                         f"({_mib(MAX_TOTAL_BYTES)})")
+                raise self._refuse(
+                    name,
+                    f"the members expand to more than {MAX_TOTAL_BYTES} bytes "
+                    f"({_mib(MAX_TOTAL_BYTES)})",
+                )
             files[name] = info
         for name in files:
             key = _key(name)
@@ -208,12 +216,13 @@ def _inside(root: Path, name: str, refuse) -> Path:
 
 
 def _mib(n: int) -> str:
-    return f"{n / 1024 ** 2:g} MiB"
+    return f"{n / 1024**2:g} MiB"
 
 
 def _check_fmu(fmu: SafeArchive):
     """The parsed modelDescription.xml of a safe archive and safe XML."""
     from .xml_input import parse_xml
+
     if "modelDescription.xml" not in fmu.members:
         raise UserError(f"{fmu.label}: no modelDescription.xml in the FMU")
     return parse_xml(fmu.read("modelDescription.xml"), f"{fmu.label}: modelDescription.xml")
@@ -224,12 +233,12 @@ def check_fmu(path: Path | str, label: str | None = None) -> None:
     cruisefmu does not read (``fmi_versions``; one line): the check before its model
     description is handed to fmpy (``cruisefmu.cosim.system.read_fmu``)."""
     from .fmi_versions import check_version
+
     with SafeArchive(path, label, "FMU") as fmu:
         check_version(_check_fmu(fmu), fmu.label)
 
 
-def unpack_fmu(path: Path | str, folder: Path | str, label: str | None = None,
-               leave=None) -> Path:
+def unpack_fmu(path: Path | str, folder: Path | str, label: str | None = None, leave=None) -> Path:
     """The FMU at ``path`` unpacked into ``folder`` (new or empty), after the safety checks
     of ``check_fmu`` (not its FMI version: every FMU a run unpacks went through
     ``read_fmu`` first); used instead of fmpy's ``extract``, which refuses backslashes, ':' and
@@ -238,5 +247,3 @@ def unpack_fmu(path: Path | str, folder: Path | str, label: str | None = None,
     with SafeArchive(path, label, "FMU") as fmu:
         _check_fmu(fmu)
         return fmu.extract_all(folder, tuple(leave(fmu)) if leave else ())
-
-

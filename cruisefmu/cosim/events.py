@@ -8,11 +8,12 @@
 A signal is evaluated at the start of each communication step and written only
 when its value changes; a reference stops being evaluated after its last event.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 from ..errors import UserError
 from .records import Port
@@ -40,6 +41,7 @@ def reference_level(events, t: float, initial: float) -> float | None:
 
 class Signal:
     """Something that drives one input: ``value(t, initial)`` or None (leave it)."""
+
     port: Port
 
     def value(self, t: float, initial: float) -> float | None:
@@ -79,6 +81,7 @@ class ReferenceSignal(Signal):
 @dataclass(frozen=True)
 class FunctionSignal(Signal):
     """``function(t_s)`` in the variable's unit, evaluated at every communication point."""
+
     port: Port
     function: Callable[[float], float]
 
@@ -87,11 +90,14 @@ class FunctionSignal(Signal):
         try:
             v = float(v)
         except (TypeError, ValueError):
-            raise UserError(f"signals= {self.port}: the function gave {v!r} at t={t:g} s, "
-                            f"expected a number") from None
+            raise UserError(
+                f"signals= {self.port}: the function gave {v!r} at t={t:g} s, expected a number"
+            ) from None
         if not math.isfinite(v):
-            raise UserError(f"signals= {self.port}: the function gave {v!r} at t={t:g} s, "
-                            f"expected a finite number")
+            raise UserError(
+                f"signals= {self.port}: the function gave {v!r} at t={t:g} s, "
+                f"expected a finite number"
+            )
         return v
 
 
@@ -99,6 +105,7 @@ class FunctionSignal(Signal):
 class TimedEvent:
     """``action(master)`` once at ``time_s``, a communication point of the run (the master
     refuses another time), before that step. An exception in ``action`` propagates."""
+
     time_s: float
     action: Callable
 

@@ -6,6 +6,7 @@ headers, so no fmpy wrapper checks, logs or raises on the way. The three calls o
 communication step are also given as bare pointers (``fast``): ctypes objects in, no
 argument conversion, and the GIL kept (a Python FMU would take it straight back).
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -30,8 +31,13 @@ _SIGNATURES = {  # argument types after the fmi2Component
     "fmi2FreeFMUstate": (POINTER(c_void_p),),
     "fmi2SetRealInputDerivatives": (POINTER(c_uint), c_size_t, POINTER(c_int), POINTER(c_double)),
 }
-OPTIONAL = ("fmi2GetBooleanStatus", "fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate",
-            "fmi2SetRealInputDerivatives")
+OPTIONAL = (
+    "fmi2GetBooleanStatus",
+    "fmi2GetFMUstate",
+    "fmi2SetFMUstate",
+    "fmi2FreeFMUstate",
+    "fmi2SetRealInputDerivatives",
+)
 """Calls a binary may lack: the status query, and those its capability flags make optional."""
 
 
@@ -83,13 +89,21 @@ class Calls:
         bare = ctypes.PYFUNCTYPE(c_int)
         self.fast_set_real = bare(ctypes.cast(dll["fmi2SetReal"], c_void_p).value)
         self.fast_get_real = bare(ctypes.cast(dll["fmi2GetReal"], c_void_p).value)
-        self.fast_do_step = (bare(ctypes.cast(dll["fmi2DoStep"], c_void_p).value)
-                             if "fmi2DoStep" in self._typed else None)
+        self.fast_do_step = (
+            bare(ctypes.cast(dll["fmi2DoStep"], c_void_p).value)
+            if "fmi2DoStep" in self._typed
+            else None
+        )
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None) -> int:
         return self._typed["fmi2SetupExperiment"](
-            self.component, 0, 0.0, start_time, int(stop_time is not None),
-            0.0 if stop_time is None else stop_time)
+            self.component,
+            0,
+            0.0,
+            start_time,
+            int(stop_time is not None),
+            0.0 if stop_time is None else stop_time,
+        )
 
     def enter_initialization_mode(self) -> int:
         return self._typed["fmi2EnterInitializationMode"](self.component)

@@ -11,6 +11,7 @@ value references, fmi3DoStep into preallocated results. A step that ends the sim
 true and ``last_successful_time`` the moment it ended, as FMI 2.0 reports it
 (cosim/instance.py: ``Instance.step_failed``).
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -25,8 +26,15 @@ _SIGNATURES = {  # argument types after the fmi3Instance
     "fmi3Reset": (),
     "fmi3SetFloat64": (POINTER(c_uint32), c_size_t, POINTER(c_double), c_size_t),
     "fmi3GetFloat64": (POINTER(c_uint32), c_size_t, POINTER(c_double), c_size_t),
-    "fmi3DoStep": (c_double, c_double, c_bool, POINTER(c_bool), POINTER(c_bool), POINTER(c_bool),
-                   POINTER(c_double)),
+    "fmi3DoStep": (
+        c_double,
+        c_double,
+        c_bool,
+        POINTER(c_bool),
+        POINTER(c_bool),
+        POINTER(c_bool),
+        POINTER(c_double),
+    ),
     "fmi3GetFMUState": (POINTER(c_void_p),),
     "fmi3SetFMUState": (c_void_p,),
     "fmi3FreeFMUState": (POINTER(c_void_p),),
@@ -34,13 +42,19 @@ _SIGNATURES = {  # argument types after the fmi3Instance
 OPTIONAL = ("fmi3GetFMUState", "fmi3SetFMUState", "fmi3FreeFMUState")
 """Calls a binary may lack (canGetAndSetFMUState false)."""
 # the FMI 2.0 names the algorithms and the master give the calls -> FMI 3.0's
-NAMES = {"fmi2SetupExperiment": "fmi3EnterInitializationMode",
-         "fmi2EnterInitializationMode": "fmi3EnterInitializationMode",
-         "fmi2ExitInitializationMode": "fmi3ExitInitializationMode",
-         "fmi2SetReal": "fmi3SetFloat64", "fmi2GetReal": "fmi3GetFloat64",
-         "fmi2DoStep": "fmi3DoStep", "fmi2Terminate": "fmi3Terminate", "fmi2Reset": "fmi3Reset",
-         "fmi2GetFMUstate": "fmi3GetFMUState", "fmi2SetFMUstate": "fmi3SetFMUState",
-         "fmi2FreeFMUstate": "fmi3FreeFMUState"}
+NAMES = {
+    "fmi2SetupExperiment": "fmi3EnterInitializationMode",
+    "fmi2EnterInitializationMode": "fmi3EnterInitializationMode",
+    "fmi2ExitInitializationMode": "fmi3ExitInitializationMode",
+    "fmi2SetReal": "fmi3SetFloat64",
+    "fmi2GetReal": "fmi3GetFloat64",
+    "fmi2DoStep": "fmi3DoStep",
+    "fmi2Terminate": "fmi3Terminate",
+    "fmi2Reset": "fmi3Reset",
+    "fmi2GetFMUstate": "fmi3GetFMUState",
+    "fmi2SetFMUstate": "fmi3SetFMUState",
+    "fmi2FreeFMUstate": "fmi3FreeFMUState",
+}
 
 
 class Calls3(Calls):
@@ -56,8 +70,12 @@ class Calls3(Calls):
         self._start_time = 0.0
         self._event, self._terminate, self._early = c_bool(), c_bool(), c_bool()
         self.last_successful_time = c_double(0.0)
-        self._flags = (ctypes.byref(self._event), ctypes.byref(self._terminate),
-                       ctypes.byref(self._early), ctypes.byref(self.last_successful_time))
+        self._flags = (
+            ctypes.byref(self._event),
+            ctypes.byref(self._terminate),
+            ctypes.byref(self._early),
+            ctypes.byref(self.last_successful_time),
+        )
         set_float64, get_float64 = self._typed["fmi3SetFloat64"], self._typed["fmi3GetFloat64"]
         do_step = self._typed["fmi3DoStep"]
 
@@ -82,8 +100,13 @@ class Calls3(Calls):
     def enter_initialization_mode(self) -> int:
         stop = getattr(self, "_stop_time", None)
         return self._typed["fmi3EnterInitializationMode"](
-            self.component, False, 0.0, self._start_time, stop is not None,
-            0.0 if stop is None else stop)
+            self.component,
+            False,
+            0.0,
+            self._start_time,
+            stop is not None,
+            0.0 if stop is None else stop,
+        )
 
     def reset(self) -> int:
         self._terminate.value = False

@@ -6,6 +6,7 @@ attribute its version requires, is one line naming the file, not fmpy's error ab
 missing element. ``READABLE`` maps each version read (FMI 2.0 and, issue 29, FMI 3.0) to
 the check of what it requires.
 """
+
 from __future__ import annotations
 
 from xml.etree.ElementTree import Element
@@ -16,8 +17,10 @@ from ..errors import UserError
 def _require(element: Element, attributes, where: str, label: str, version: str) -> None:
     for attribute in attributes:
         if not element.get(attribute):
-            raise UserError(f"{label}: modelDescription.xml: {where} has no {attribute} "
-                            f"attribute (FMI {version} requires it)")
+            raise UserError(
+                f"{label}: modelDescription.xml: {where} has no {attribute} "
+                f"attribute (FMI {version} requires it)"
+            )
 
 
 def _check(root: Element, label: str, version: str, token: str, variables: str) -> None:
@@ -33,8 +36,10 @@ def _check(root: Element, label: str, version: str, token: str, variables: str) 
         where = f"{variable.tag} {k}" + (f" ({name!r})" if name else "")
         _require(variable, ("name", "valueReference"), where, label, version)
         if not variable.get("valueReference").strip().isdigit():
-            raise UserError(f"{label}: modelDescription.xml: {where}: valueReference "
-                            f"{variable.get('valueReference')!r} is not a whole number >= 0")
+            raise UserError(
+                f"{label}: modelDescription.xml: {where}: valueReference "
+                f"{variable.get('valueReference')!r} is not a whole number >= 0"
+            )
 
 
 def _check_fmi2(root: Element, label: str) -> None:
@@ -57,14 +62,19 @@ def check_version(root: Element, label: str) -> str:
     ``label`` (the FMU file) when it is not an FMI model description, not of a version
     cruisefmu reads, or lacks what its version requires."""
     if root.tag != "fmiModelDescription":
-        raise UserError(f"{label}: modelDescription.xml is not an FMI model description (its "
-                        f"root element is <{root.tag}>, expected <fmiModelDescription>)")
+        raise UserError(
+            f"{label}: modelDescription.xml is not an FMI model description (its "
+            f"root element is <{root.tag}>, expected <fmiModelDescription>)"
+        )
     version = root.get("fmiVersion")
     if version is None:
-        raise UserError(f"{label}: modelDescription.xml has no fmiVersion attribute "
-                        f"(cruisefmu reads {readable_text()})")
+        raise UserError(
+            f"{label}: modelDescription.xml has no fmiVersion attribute "
+            f"(cruisefmu reads {readable_text()})"
+        )
     if version not in READABLE:
-        raise UserError(f"{label}: FMI {version} is not supported (cruisefmu reads "
-                        f"{readable_text()})")
+        raise UserError(
+            f"{label}: FMI {version} is not supported (cruisefmu reads {readable_text()})"
+        )
     READABLE[version](root, label)
     return version

@@ -8,6 +8,7 @@ checks the system before any FMU is loaded, and computes start values with the
 instances in initialization mode. A "module:Class" string is imported only when a
 scenario uses it.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -19,11 +20,12 @@ class Initializer:
     ``start_values(master)`` returns ({Port: value}, record for run.json). Optional:
     ``as_toml()``, the ``[initial]`` keys that give it back, which ``--set initial.KEY``
     needs (``scenario_file.with_initial``)."""
+
     key = ""
     keys: tuple = ()  # the [initial] keys it reads besides its flag
 
     @classmethod
-    def parse(cls, table, instances: dict) -> "Initializer":
+    def parse(cls, table, instances: dict) -> Initializer:
         raise NotImplementedError
 
     def check(self, system) -> None:
@@ -32,9 +34,10 @@ class Initializer:
     def start_values(self, master) -> tuple[dict, dict]:
         raise NotImplementedError
 
-    def replace(self, **changes) -> "Initializer":
+    def replace(self, **changes) -> Initializer:
         """The same initializer with some fields changed (a sweep axis)."""
         import dataclasses
+
         return dataclasses.replace(self, **changes)
 
 

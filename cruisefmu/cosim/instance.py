@@ -13,6 +13,7 @@ through fmpy's native formatting proxy (``fmpy.logging.addLoggerProxy``) to one 
 logger, which hands each message to its instance by the ``componentEnvironment`` the
 instance was created with (the proxy keeps a single, process-wide target).
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -22,15 +23,23 @@ import tempfile
 import weakref
 from collections import deque
 
-from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2ValueReference,
-                       printLogMessage)
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+    fmi2Real,
+    fmi2ValueReference,
+    printLogMessage,
+)
 from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
 
 from ..errors import CruisefmuError
 from .archive import unpack_fmu
 from .fmi2 import DISCARD, FATAL, WARNING, Buffers, Calls, status_name
-from .fmi3 import NAMES as FMI3_NAMES, Calls3
+from .fmi3 import NAMES as FMI3_NAMES
+from .fmi3 import Calls3
 from .python_host import carried_interpreter
 
 
@@ -64,7 +73,7 @@ class Terminated(Exception):
         self.instance, self.time_s = instance, time_s
 
 
-_LOGGERS: dict[int, weakref.ref] = {}   # componentEnvironment -> the Instance's log method
+_LOGGERS: dict[int, weakref.ref] = {}  # componentEnvironment -> the Instance's log method
 _ENVIRONMENTS = itertools.count(1)
 
 
@@ -87,8 +96,9 @@ def _formatting(callbacks) -> None:
     with its variadic arguments; left as it is where the proxy cannot load."""
     try:
         from fmpy.logging import addLoggerProxy
+
         addLoggerProxy(ctypes.byref(callbacks))
-    except Exception:  # noqa: BLE001 - without the proxy the formats arrive unformatted
+    except Exception:
         pass
 
 
@@ -102,7 +112,7 @@ class Instance:
     # Instance3 changes the class, the model-exchange algorithm's instance both
     fmu_class = FMU2Slave
     interface = "coSimulation"
-    calls_class = Calls       # the typed calls (cosim/fmi2.py, cosim/fmi3.py)
+    calls_class = Calls  # the typed calls (cosim/fmi2.py, cosim/fmi3.py)
 
     # loggingOn: a pythonfmu FMU drops its messages unless logging is on (no measurable cost)
     def __init__(self, name: str, system, log_all: bool = True):
@@ -116,25 +126,35 @@ class Instance:
             unpack_fmu(info.path, self.unzipdir, info.path.name, leave=carried_interpreter)
         except Exception as exc:
             self.cleanup()
-            raise SimulationError(f"instance {name!r}: cannot unpack {info.path.name}: {exc}") from None
+            raise SimulationError(
+                f"instance {name!r}: cannot unpack {info.path.name}: {exc}"
+            ) from None
         md = info.description
         try:
-            self.fmu = self.fmu_class(guid=md.guid, unzipDirectory=self.unzipdir, instanceName=name,
-                                      modelIdentifier=getattr(md, self.interface).modelIdentifier)
+            self.fmu = self.fmu_class(
+                guid=md.guid,
+                unzipDirectory=self.unzipdir,
+                instanceName=name,
+                modelIdentifier=getattr(md, self.interface).modelIdentifier,
+            )
         except Exception as exc:  # e.g. no binary for this platform
             self.cleanup()
-            raise SimulationError(f"instance {name!r}: cannot load {info.path.name}: "
-                                  f"{' '.join(str(exc).split())}") from None
+            raise SimulationError(
+                f"instance {name!r}: cannot load {info.path.name}: {' '.join(str(exc).split())}"
+            ) from None
         try:
             self._instantiate(log_all)
         except Exception as exc:
             self.cleanup()
-            raise SimulationError(f"instance {name!r}: instantiation of {info.path.name} failed: "
-                                  f"{self.last_message() or exc}") from None
+            raise SimulationError(
+                f"instance {name!r}: instantiation of {info.path.name} failed: "
+                f"{self.last_message() or exc}"
+            ) from None
         self.fatal = False
         try:
-            self.calls = self.calls_class(self.fmu.dll, self.fmu.component,
-                                          self.interface == "coSimulation")
+            self.calls = self.calls_class(
+                self.fmu.dll, self.fmu.component, self.interface == "coSimulation"
+            )
         except AttributeError as exc:
             self.fmu.freeInstance()
             self.cleanup()
@@ -204,18 +224,26 @@ class Instance:
         return self.info.variables[variable].valueReference
 
     def set(self, variable: str, value: float) -> None:
-        self.check("fmi2SetReal", self.calls.set_real((fmi2ValueReference * 1)(self.vr(variable)),
-                                                      (fmi2Real * 1)(float(value))))
+        self.check(
+            "fmi2SetReal",
+            self.calls.set_real(
+                (fmi2ValueReference * 1)(self.vr(variable)), (fmi2Real * 1)(float(value))
+            ),
+        )
 
     def get(self, variable: str) -> float:
         buf = (fmi2Real * 1)()
-        self.check("fmi2GetReal", self.calls.get_real((fmi2ValueReference * 1)(self.vr(variable)), buf))
+        self.check(
+            "fmi2GetReal", self.calls.get_real((fmi2ValueReference * 1)(self.vr(variable)), buf)
+        )
         return buf[0]
 
     def get_many(self, buf: Buffers) -> None:
         """fmi2GetReal of the variables of ``buf`` into buf.value."""
         if buf.n:
-            self.check("fmi2GetReal", self.fast_get_real(self.component, buf.vr, buf.size, buf.value))
+            self.check(
+                "fmi2GetReal", self.fast_get_real(self.component, buf.vr, buf.size, buf.value)
+            )
 
     def terminated(self) -> bool:
         """fmi2GetBooleanStatus(fmi2Terminated): the FMU asks to end the simulation."""
@@ -247,7 +275,7 @@ class Instance:
         try:
             self.calls.terminate()
             self.fmu.freeInstance()
-        except Exception:  # noqa: BLE001 - freeing must not raise over the run's own outcome
+        except Exception:
             pass
         self.cleanup()
 
@@ -272,7 +300,7 @@ class Instance3(Instance):
     calls_class = Calls3
 
     def _instantiate(self, log_all: bool) -> None:
-        self._logger = fmi3LogMessageCallback(self._log3)   # kept: the FMU calls it
+        self._logger = fmi3LogMessageCallback(self._log3)  # kept: the FMU calls it
         self.fmu.instantiate(loggingOn=log_all, logMessage=self._logger)
 
     def _log3(self, environment, status, category, message):
@@ -336,7 +364,7 @@ class InstancePool:
                 inst.free()
         self._idle.clear()
 
-    def __enter__(self) -> "InstancePool":
+    def __enter__(self) -> InstancePool:
         return self
 
     def __exit__(self, *exc) -> None:

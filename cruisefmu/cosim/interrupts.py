@@ -15,6 +15,7 @@ the process, another handler is called (docs/decisions.md).
 Only the main thread takes signals; elsewhere these functions do nothing. A signal
 that was ignored (``SIG_IGN``, e.g. SIGINT of a background job) stays ignored.
 """
+
 from __future__ import annotations
 
 import signal
@@ -49,8 +50,8 @@ class Interrupted(KeyboardInterrupt):
         return text + (f"; {self.detail}" if self.detail else "")
 
 
-RESEND_S = 0.01   # how often a signal put off during an import is sent again
-_deferred: list = []   # the signal raise_interrupted put off, while an import runs
+RESEND_S = 0.01  # how often a signal put off during an import is sent again
+_deferred: list = []  # the signal raise_interrupted put off, while an import runs
 
 
 def _importing(frame) -> bool:
@@ -90,13 +91,13 @@ def _resend(signum: int) -> None:
 
 
 class _State:
-    installs = 0        # open masters (and sections) that need the handler
+    installs = 0  # open masters (and sections) that need the handler
     previous: dict = {}  # signum -> handler before ours
-    depth = 0           # nesting of sections
-    pending = None      # signum recorded inside a section
-    section = None      # the outermost open section
-    raised = None       # signum raise_interrupted raised (check() raises it again, in case
-                        # some code swallowed it: a library's ``except BaseException``)
+    depth = 0  # nesting of sections
+    pending = None  # signum recorded inside a section
+    section = None  # the outermost open section
+    raised = None  # signum raise_interrupted raised (check() raises it again, in case
+    # some code swallowed it: a library's ``except BaseException``)
 
 
 _state = _State()
@@ -117,11 +118,12 @@ def _handler(signum, frame):
 def _deliver(signum: int, section, frame=None) -> None:
     previous = _state.previous.get(signum, signal.SIG_DFL)
     if previous is raise_interrupted and section is None:
-        raise_interrupted(signum, frame)   # raises, or puts it off while an import runs
+        raise_interrupted(signum, frame)  # raises, or puts it off while an import runs
         return
     if previous in (signal.default_int_handler, raise_interrupted):
-        raise Interrupted(signum, getattr(section, "result", None),
-                          getattr(section, "where", None)) from None
+        raise Interrupted(
+            signum, getattr(section, "result", None), getattr(section, "where", None)
+        ) from None
     if previous == signal.SIG_DFL:  # the default action, now: the process ends
         signal.signal(signum, signal.SIG_DFL)
         signal.raise_signal(signum)
@@ -177,6 +179,7 @@ class Handler:
 class Section:
     """A span in which a signal is only recorded; ``result`` and ``where`` go with the
     ``Interrupted`` raised when the outermost section ends with one recorded."""
+
     result = None
     where = None
 

@@ -47,6 +47,7 @@ exception in the caller's own signal function or event action, a results file th
 cannot be written) is recorded in the state as ``failed``, the observers finish (the
 rows so far are kept), and the exception propagates with its traceback.
 """
+
 from __future__ import annotations
 
 import math
@@ -71,6 +72,7 @@ class RunState:
     """What the master reports while and after running. ``status``: ``running``,
     ``completed``, ``terminated`` (an FMU ended the run, ``message`` says why),
     ``failed`` or ``interrupted``."""
+
     status: str = "running"
     message: str = ""
     time_s: float = 0.0
@@ -170,8 +172,7 @@ class Master:
         for inst in self.instances.values():
             self._call("fmi2ExitInitializationMode", inst.exit_initialization_mode)
         self._propagate("after initialization")
-        initial = {port: self.instances[port.instance].get(port.variable)
-                   for port in system.driven}
+        initial = {port: self.instances[port.instance].get(port.variable) for port in system.driven}
         signals = [ReferenceSignal(p, evs) for p, evs in system.references.items()]
         signals += list(sc.signals)
         self._driver = SignalDriver(signals, initial, self._write)
@@ -190,11 +191,14 @@ class Master:
         if isinstance(port, str):
             port = parse_port(port, "variable")
         if port.instance not in self.instances:
-            raise UserError(f"{port}: no instance {port.instance!r} "
-                            f"(instances: {', '.join(self.system.fmus)})")
+            raise UserError(
+                f"{port}: no instance {port.instance!r} (instances: {', '.join(self.system.fmus)})"
+            )
         if port.variable not in self.instances[port.instance].info.variables:
-            raise UserError(f"{port}: {self.system.fmus[port.instance].path.name} has no "
-                            f"variable {port.variable!r}")
+            raise UserError(
+                f"{port}: {self.system.fmus[port.instance].path.name} has no "
+                f"variable {port.variable!r}"
+            )
         return port
 
     def get(self, port) -> float:
@@ -211,19 +215,28 @@ class Master:
         port = self._port(port)
         v = self.system.variable(port)
         if v.causality == "output":
-            raise UserError(f"{port} is an output: its value comes from the FMU; set an "
-                            "unconnected input or a tunable parameter")
+            raise UserError(
+                f"{port} is an output: its value comes from the FMU; set an "
+                "unconnected input or a tunable parameter"
+            )
         if v.causality == "parameter" and v.variability == "fixed" and self._initialized:
-            raise UserError(f"{port} is a fixed parameter: set it before initialization "
-                            "(--set, set=)")
-        if not (v.causality == "input" or (v.causality == "parameter"
-                                           and v.variability in ("fixed", "tunable"))):
-            raise UserError(f"{port} is a{'n' if v.causality[0] in 'aeiou' else ''} "
-                            f"{v.causality} ({v.variability}): expected an unconnected input or "
-                            "a tunable parameter")
+            raise UserError(
+                f"{port} is a fixed parameter: set it before initialization (--set, set=)"
+            )
+        if not (
+            v.causality == "input"
+            or (v.causality == "parameter" and v.variability in ("fixed", "tunable"))
+        ):
+            raise UserError(
+                f"{port} is a{'n' if v.causality[0] in 'aeiou' else ''} "
+                f"{v.causality} ({v.variability}): expected an unconnected input or "
+                "a tunable parameter"
+            )
         if port in self.system.connected:
-            raise UserError(f"{port} is connected from {self.system.connected[port]}; its value "
-                            f"comes from the connection")
+            raise UserError(
+                f"{port} is connected from {self.system.connected[port]}; its value "
+                f"comes from the connection"
+            )
         if not math.isfinite(value):
             raise UserError(f"{port}={value!r}: expected a finite number")
         self.system.fmus[port.instance].check_value(port, float(value), f"setting {port}")
@@ -248,8 +261,10 @@ class Master:
         if not self._initialized:
             raise RuntimeError("Master.step before initialize()")
         if self._steps >= self.scenario.algorithm.steps:
-            raise UserError(f"step(): the system is at its stop time, t={self.time_s:g} s "
-                            f"(stop_time_s={self.stop_time_s:g}); nothing is stepped")
+            raise UserError(
+                f"step(): the system is at its stop time, t={self.time_s:g} s "
+                f"(stop_time_s={self.stop_time_s:g}); nothing is stepped"
+            )
         self._until = self.time_s + self.step_s  # a caller may set inputs after it
         with interrupts.section():
             return self._step()
@@ -276,17 +291,24 @@ class Master:
             raise
         self._steps += 1
         self.state.steps = self._steps
-        self.time_s = self.state.time_s = self.scenario.algorithm.start_time_s + self._steps * self.step_s
+        self.time_s = self.state.time_s = (
+            self.scenario.algorithm.start_time_s + self._steps * self.step_s
+        )
         return self.time_s
 
     def _horizon(self, t: float) -> float:
         """The first time after ``t`` at which the master writes an input or stops."""
         events = self._events
-        until = min(self._until, self.stop_time_s,
-                    self._driver.next_change(t, self.step_s),
-                    events[0].time_s if events else math.inf)
+        until = min(
+            self._until,
+            self.stop_time_s,
+            self._driver.next_change(t, self.step_s),
+            events[0].time_s if events else math.inf,
+        )
         # to the communication point (the grid's own rounding), never before the next one
-        k = max(self._steps + 1, round((until - self.scenario.algorithm.start_time_s) / self.step_s))
+        k = max(
+            self._steps + 1, round((until - self.scenario.algorithm.start_time_s) / self.step_s)
+        )
         return self.scenario.algorithm.start_time_s + k * self.step_s
 
     def simulate_until(self, t_s: float) -> float:
@@ -298,8 +320,10 @@ class Master:
         if not (isinstance(t_s, (int, float)) and math.isfinite(t_s)):
             raise UserError(f"simulate_until({t_s!r}): expected a time in s")
         if t_s > stop + 1e-9 * max(1.0, abs(stop)):
-            raise UserError(f"simulate_until({t_s:g}): past the stop time, stop_time_s={stop:g} "
-                            f"(the system is at t={self.time_s:g} s); give a later stop_time=")
+            raise UserError(
+                f"simulate_until({t_s:g}): past the stop time, stop_time_s={stop:g} "
+                f"(the system is at t={self.time_s:g} s); give a later stop_time="
+            )
         self._until = t_s
         with interrupts.section():
             while self.time_s < t_s - 1e-9 * max(1.0, abs(t_s)):
@@ -369,8 +393,9 @@ class Master:
             except KeyboardInterrupt as exc:  # interrupts.Interrupted, or one raised in a callback
                 signum = getattr(exc, "signum", signal.SIGINT)
                 self.state.status = "interrupted"
-                self.state.message = (f"interrupted by {signal.Signals(signum).name} at "
-                                      f"t={self.time_s:g} s")
+                self.state.message = (
+                    f"interrupted by {signal.Signals(signum).name} at t={self.time_s:g} s"
+                )
                 if not isinstance(exc, interrupts.Interrupted):
                     error = exc
             except BaseException as exc:  # propagated after the run is wound up
@@ -395,7 +420,7 @@ class Master:
         for o in observers:
             try:
                 o.finished(self.state)
-            except Exception as exc:  # noqa: BLE001 - the other observers still finish
+            except Exception as exc:
                 if first is None:
                     first = exc
                     if self.state.status in ("completed", "terminated", "interrupted"):
@@ -430,7 +455,7 @@ class Master:
             self._initialized = False
             self._signals.release()
 
-    def __enter__(self) -> "Master":
+    def __enter__(self) -> Master:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -460,8 +485,10 @@ def check_event(event, algorithm):
     k = (t - start) / step
     if abs(k - round(k)) > 1e-6 * max(1.0, abs(k)):
         below = start + math.floor(k) * step
-        raise UserError(f"{where}: not a communication point (step_s={step:g} from "
-                        f"{start:g} s); the nearest are {below:g} and {below + step:g} s")
+        raise UserError(
+            f"{where}: not a communication point (step_s={step:g} from "
+            f"{start:g} s); the nearest are {below:g} and {below + step:g} s"
+        )
     return event
 
 
@@ -487,4 +514,3 @@ def record_ports(system: System) -> list[Port]:
 
 def units(system: System, ports) -> list[str]:
     return [system.fmus[p.instance].unit(p.variable) or "" for p in ports]
-

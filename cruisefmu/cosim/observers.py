@@ -5,6 +5,7 @@ The master calls ``started(ports, units)`` once the system is initialized,
 the order of ``ports``), ``stepped(t)`` after every step where an observer defines
 it, and ``finished(state)`` at the end, whatever the outcome.
 """
+
 from __future__ import annotations
 
 import csv
@@ -105,7 +106,7 @@ class CsvRecorder(Observer):
         view = memoryview(data)
         try:
             while view:
-                view = view[os.write(self.fd, view):]
+                view = view[os.write(self.fd, view) :]
         except OSError as exc:
             raise self._failed(exc) from exc
         self._good += len(data)
@@ -135,14 +136,17 @@ class ProgressLine:
 
     def __init__(self, total: int, desc: str, unit: str = "step", stream=None):
         import sys
+
         self.total, self.desc, self.unit = total, desc, unit
         self.stream = stream if stream is not None else sys.stderr
         self.bar = None
         self._done, self._tenth = 0, 1
         if getattr(self.stream, "isatty", lambda: False)():
             from tqdm import tqdm
-            self.bar = tqdm(total=total, desc=desc, unit=unit, leave=False, mininterval=0.5,
-                            file=self.stream)
+
+            self.bar = tqdm(
+                total=total, desc=desc, unit=unit, leave=False, mininterval=0.5, file=self.stream
+            )
 
     def update(self, n: int = 1, note: str = "") -> None:
         if self.bar is not None:
@@ -152,8 +156,12 @@ class ProgressLine:
         if self.total and self._done * 10 >= self._tenth * self.total:
             while self._done * 10 >= self._tenth * self.total and self._tenth <= 10:
                 self._tenth += 1
-            print(f"{self.desc}: {10 * (self._tenth - 1)}% ({self._done} of {self.total} "
-                  f"{self.unit}s{', ' + note if note else ''})", file=self.stream, flush=True)
+            print(
+                f"{self.desc}: {10 * (self._tenth - 1)}% ({self._done} of {self.total} "
+                f"{self.unit}s{', ' + note if note else ''})",
+                file=self.stream,
+                flush=True,
+            )
 
     def close(self) -> None:
         if self.bar is not None:

@@ -8,6 +8,7 @@ never opens them (``cruisefmu/native/embed.c``), so unpacking them is wasted: 8.
 the 8.8 MB an FMU holds, most of an instance's start-up (docs/decisions.md). Any other
 FMU unpacks whole.
 """
+
 from __future__ import annotations
 
 from .archive import SafeArchive

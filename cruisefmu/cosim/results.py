@@ -5,6 +5,7 @@ A ``Result`` is a read-only mapping from column name to numpy array: ``"time_s"`
 each recorded ``"instance.variable"``, with ``units`` per column and how the run ended
 (``status``, ``message``; ``unknown`` for results read back without their run.json). The figures take it as they take any such mapping.
 """
+
 from __future__ import annotations
 
 import csv
@@ -25,8 +26,18 @@ class Result(Mapping):
     ``state`` and ``system`` are the master's RunState and the checked System when the
     result comes from a run in this process (None when read from a file)."""
 
-    def __init__(self, name: str, time_s, values: dict, units: dict, status: str = "completed",
-                 message: str = "", state=None, system=None, algorithm_report: dict | None = None):
+    def __init__(
+        self,
+        name: str,
+        time_s,
+        values: dict,
+        units: dict,
+        status: str = "completed",
+        message: str = "",
+        state=None,
+        system=None,
+        algorithm_report: dict | None = None,
+    ):
         self.name = name
         self.time_s = np.asarray(time_s, dtype=float)
         self._columns = {n: np.asarray(v, dtype=float) for n, v in values.items()}
@@ -37,13 +48,18 @@ class Result(Mapping):
         self.state, self.system = state, system
 
     @classmethod
-    def of_run(cls, system, state, recorder) -> "Result":
+    def of_run(cls, system, state, recorder) -> Result:
         """The samples a ``MemoryRecorder`` kept during a run of ``system``."""
         data = recorder.array()
         names = [str(p) for p in recorder.ports]
-        return cls(system.scenario.name, data[:, 0],
-                   {n: data[:, i + 1] for i, n in enumerate(names)},
-                   dict(zip(names, recorder.units)), state=state, system=system)
+        return cls(
+            system.scenario.name,
+            data[:, 0],
+            {n: data[:, i + 1] for i, n in enumerate(names)},
+            dict(zip(names, recorder.units)),
+            state=state,
+            system=system,
+        )
 
     # ------------------------------------------------------------------ status
     @property
@@ -71,7 +87,9 @@ class Result(Mapping):
         try:
             return self._columns[name]
         except KeyError:
-            raise KeyError(f"{name!r} was not recorded (recorded: {', '.join(self.names)})") from None
+            raise KeyError(
+                f"{name!r} was not recorded (recorded: {', '.join(self.names)})"
+            ) from None
 
     def __iter__(self):
         yield "time_s"
@@ -81,13 +99,16 @@ class Result(Mapping):
         return 1 + len(self.names)
 
     def __repr__(self) -> str:
-        return (f"<Result {self.name}: {self.status}, {len(self.time_s)} samples "
-                f"to t={self.time_s[-1] if len(self.time_s) else 0:g} s, {len(self.names)} variables>")
+        return (
+            f"<Result {self.name}: {self.status}, {len(self.time_s)} samples "
+            f"to t={self.time_s[-1] if len(self.time_s) else 0:g} s, {len(self.names)} variables>"
+        )
 
     # ------------------------------------------------------------------ out
     def to_csv(self, path: Path | str) -> Path:
         """results.csv in the format ``cruisefmu run`` writes (units in the header)."""
         from .observers import CsvRecorder
+
         path = Path(path)
         recorder = CsvRecorder(path, self.names, [self.units[n] for n in self.names])
         columns = [self._columns[n] for n in self.names]
@@ -102,9 +123,12 @@ class Result(Mapping):
         try:
             import pandas as pd
         except ImportError:
-            raise ImportError("Result.to_dataframe needs pandas, an optional extra of cruisefmu: "
-                              "pip install 'cruisefmu[pandas]' (in a checkout: pip install -e "
-                              "'.[pandas]')", name="pandas") from None
+            raise ImportError(
+                "Result.to_dataframe needs pandas, an optional extra of cruisefmu: "
+                "pip install 'cruisefmu[pandas]' (in a checkout: pip install -e "
+                "'.[pandas]')",
+                name="pandas",
+            ) from None
         frame = pd.DataFrame(self._columns, index=pd.Index(self.time_s, name="time_s"))
         frame.attrs["units"] = dict(self.units)
         return frame
@@ -144,8 +168,10 @@ def read_results(path: Path | str) -> Result:
     path = Path(path)
     if path.is_dir():
         if not (path / "results.csv").is_file():
-            raise UserError(f"{path}: a folder without results.csv, expected a run folder "
-                            "(results.csv and run.json, as run() writes them) or a results.csv")
+            raise UserError(
+                f"{path}: a folder without results.csv, expected a run folder "
+                "(results.csv and run.json, as run() writes them) or a results.csv"
+            )
         path = path / "results.csv"
     try:
         with open(path, newline="", encoding="utf-8") as f:
@@ -179,5 +205,12 @@ def read_results(path: Path | str) -> Result:
             report = run.get("algorithm_report") or {}
         except (OSError, ValueError, AttributeError) as exc:
             message = f"{record} cannot be read: {exc}"
-    return Result(name, data[:, 0], {n: data[:, i] for i, (n, _) in enumerate(columns) if i},
-                  {n: u for n, u in columns[1:]}, status, message, algorithm_report=report)
+    return Result(
+        name,
+        data[:, 0],
+        {n: data[:, i] for i, (n, _) in enumerate(columns) if i},
+        {n: u for n, u in columns[1:]},
+        status,
+        message,
+        algorithm_report=report,
+    )

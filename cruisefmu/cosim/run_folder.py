@@ -15,6 +15,7 @@ run.json is reserved before the run starts, so a disk that fills up during the r
 gets a final run.json, and a disk too full for it fails before the run with no ``running``
 record left; every file-system failure is an ``OutputError`` naming the path.
 """
+
 from __future__ import annotations
 
 import errno
@@ -35,49 +36,74 @@ from .results import Result
 from .system import System
 
 RESULTS, RECORD, LOCK = "results.csv", "run.json", ".cruisefmu.lock"
-RUN_FILES = (RESULTS, RECORD, RECORD + ".part", RECORD + ".start", LOCK)   # what a run writes
+RUN_FILES = (RESULTS, RECORD, RECORD + ".part", RECORD + ".start", LOCK)  # what a run writes
 _held: dict[str, list] = {}  # folder -> [open lock file, depth]: the locks this process holds
 
 
-def run_record(system: System, state: RunState, started_utc: str | None = None,
-               finished_utc: str | None = None) -> dict:
+def run_record(
+    system: System, state: RunState, started_utc: str | None = None, finished_utc: str | None = None
+) -> dict:
     sc = system.scenario
     return {
-        "cruisefmu_version": __version__, "commit": commit(),
+        "cruisefmu_version": __version__,
+        "commit": commit(),
         "scenario": {"name": sc.name, "file": str(sc.path), "description": sc.description},
-        "status": state.status, "message": state.message,
-        "started_utc": started_utc, "finished_utc": finished_utc,
-        "time_reached_s": state.time_s, "steps": state.steps,
+        "status": state.status,
+        "message": state.message,
+        "started_utc": started_utc,
+        "finished_utc": finished_utc,
+        "time_reached_s": state.time_s,
+        "steps": state.steps,
         "wall_time_s": state.wall_time_s,
-        "algorithm": asdict(sc.algorithm) | {"order": list(system.order),
-                                             "options": sc.algorithm.all_options},
+        "algorithm": asdict(sc.algorithm)
+        | {"order": list(system.order), "options": sc.algorithm.all_options},
         "algorithm_report": state.algorithm_report,
         "instances": {name: _instance_record(system, name) for name in system.fmus},
-        "settings": {**{str(p): v for p, v in sc.settings.items()},
-                     **{f"initial.{k}": v for k, v in sc.initial_settings.items()}},
-        "connections": [{"from": str(c.source), "to": [str(t) for t in c.targets]}
-                        for c in sc.connections],
-        "initialization": state.initialization, "start_values": state.start_values,
+        "settings": {
+            **{str(p): v for p, v in sc.settings.items()},
+            **{f"initial.{k}": v for k, v in sc.initial_settings.items()},
+        },
+        "connections": [
+            {"from": str(c.source), "to": [str(t) for t in c.targets]} for c in sc.connections
+        ],
+        "initialization": state.initialization,
+        "start_values": state.start_values,
         "warnings": state.warnings,
-        "references": [{"variable": str(r.port), "kind": r.kind, "time_s": r.time_s,
-                        "duration_s": r.duration_s, "delta": r.delta, "value": r.value}
-                       for r in sc.references],
+        "references": [
+            {
+                "variable": str(r.port),
+                "kind": r.kind,
+                "time_s": r.time_s,
+                "duration_s": r.duration_s,
+                "delta": r.delta,
+                "value": r.value,
+            }
+            for r in sc.references
+        ],
         "fmu_log": state.fmu_log,
-        "results": RESULTS, "machine": machine(),
+        "results": RESULTS,
+        "machine": machine(),
     }
 
 
 def _instance_record(system: System, name: str) -> dict:
     info, spec = system.fmus[name], system.scenario.instances[name]
-    rec = {"fmu": str(info.path), "fmu_file": info.path.name, "guid": info.guid,
-           "sha256": info.sha256, "model": info.description.modelName,
-           "swapped_from": str(spec.original_fmu) if spec.original_fmu is not None else None,
-           "parameters": system.parameters.get(name, spec.all_parameters),
-           "parameter_file": None}
+    rec = {
+        "fmu": str(info.path),
+        "fmu_file": info.path.name,
+        "guid": info.guid,
+        "sha256": info.sha256,
+        "model": info.description.modelName,
+        "swapped_from": str(spec.original_fmu) if spec.original_fmu is not None else None,
+        "parameters": system.parameters.get(name, spec.all_parameters),
+        "parameter_file": None,
+    }
     if spec.parameter_file is not None:
-        rec["parameter_file"] = {"path": str(spec.parameter_file),
-                                 "sha256": spec.parameter_file_sha256,
-                                 "parameters": spec.file_parameters}
+        rec["parameter_file"] = {
+            "path": str(spec.parameter_file),
+            "sha256": spec.parameter_file_sha256,
+            "parameters": spec.file_parameters,
+        }
     return rec
 
 
@@ -147,6 +173,7 @@ def folder_lock(folder: Path, option: str = "out_dir="):
     it ends): a second run into the same folder at the same time refuses with one line.
     Re-entrant within a process."""
     import fcntl
+
     key = str(Path(folder).resolve())
     if key in _held:
         _held[key][1] += 1
@@ -160,17 +187,20 @@ def folder_lock(folder: Path, option: str = "out_dir="):
         Path(folder).mkdir(parents=True, exist_ok=True)
         f = open(path, "a+")
     except OSError as exc:
-        raise OutputError(f"{option} {folder}: cannot write there: {os_reason(exc)} "
-                          f"({path})") from None
+        raise OutputError(
+            f"{option} {folder}: cannot write there: {os_reason(exc)} ({path})"
+        ) from None
     try:
         fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except OSError:
         f.seek(0)
         holder = f.read().strip()
         f.close()
-        raise OutputError(f"{option} {folder}: another run is writing into this folder"
-                          f"{f' (process {holder})' if holder else ''}; wait for it or choose "
-                          f"another folder (lock {path})") from None
+        raise OutputError(
+            f"{option} {folder}: another run is writing into this folder"
+            f"{f' (process {holder})' if holder else ''}; wait for it or choose "
+            f"another folder (lock {path})"
+        ) from None
     try:  # unbuffered: nothing is left to flush when the file is closed on a full disk
         os.ftruncate(f.fileno(), 0)
         os.write(f.fileno(), str(os.getpid()).encode())
@@ -194,8 +224,9 @@ def check_in_the_way(folder: Path, names, option: str) -> None:
     for name in names:
         target = folder / name
         if target.is_dir():
-            raise OutputError(f"{option} {folder}: {target} is a folder, in the way of the "
-                              f"run's {name}")
+            raise OutputError(
+                f"{option} {folder}: {target} is a folder, in the way of the run's {name}"
+            )
 
 
 def check_run_folder(folder: Path, option: str, also=()) -> None:
@@ -203,13 +234,22 @@ def check_run_folder(folder: Path, option: str, also=()) -> None:
     way; an earlier run's folder is not (the run replaces its results), unless a folder
     sits where one of the run's files goes (``RUN_FILES`` and ``also``)."""
     if folder.exists() and not folder.is_dir():
-        raise OutputError(f"{option} {folder.parent}: {folder} is a file, in the way of the "
-                          f"run folder {folder.name}")
+        raise OutputError(
+            f"{option} {folder.parent}: {folder} is a file, in the way of the "
+            f"run folder {folder.name}"
+        )
     check_in_the_way(folder, (*RUN_FILES, *also), option)
 
 
-def run_into(system: System, out_dir: Path | str, progress: bool = True, pool=None,
-             option: str = "out_dir=", also=(), events=()) -> Result:
+def run_into(
+    system: System,
+    out_dir: Path | str,
+    progress: bool = True,
+    pool=None,
+    option: str = "out_dir=",
+    also=(),
+    events=(),
+) -> Result:
     """Run the checked ``system`` and record it into ``out_dir`` (created if need be);
     returns the run as a ``Result`` (its ``state`` says how it ended). ``option`` names
     the folder in messages; ``also`` are more file names the caller writes there (checked
@@ -229,9 +269,11 @@ def run_into(system: System, out_dir: Path | str, progress: bool = True, pool=No
         try:
             record.start(run_record(system, master.state, started))
         except OSError as exc:
-            raise OutputError(f"{option} {out_dir}: cannot write {exc.filename or record.path}: "
-                              f"{os_reason(exc)} (the space for run.json is reserved before "
-                              f"the run starts; nothing was run)") from None
+            raise OutputError(
+                f"{option} {out_dir}: cannot write {exc.filename or record.path}: "
+                f"{os_reason(exc)} (the space for run.json is reserved before "
+                f"the run starts; nothing was run)"
+            ) from None
         ports = record_ports(system)
         memory = MemoryRecorder()
         observers = [memory]
@@ -256,26 +298,46 @@ def run_into(system: System, out_dir: Path | str, progress: bool = True, pool=No
         signum = interrupts.pending()
         if signum is not None and state.status == "completed":
             state.status = "interrupted"  # the signal came after the last step: the work stopped
-            state.message = (f"interrupted by {signal.Signals(signum).name} at the end of the "
-                             f"run, t={state.time_s:g} s")
+            state.message = (
+                f"interrupted by {signal.Signals(signum).name} at the end of the "
+                f"run, t={state.time_s:g} s"
+            )
         result = Result.of_run(system, state, memory)
         section.result, section.where = result, out_dir / RESULTS
         try:
             _finish(record, system, state, started)
         except OSError as exc:
-            raise OutputError(f"{option} {out_dir}: cannot write {record.path}: {os_reason(exc)}"
-                              + (f" (and {failure.filename}: {os_reason(failure)})" if failure
-                                 else "")) from None
+            raise OutputError(
+                f"{option} {out_dir}: cannot write {record.path}: {os_reason(exc)}"
+                + (f" (and {failure.filename}: {os_reason(failure)})" if failure else "")
+            ) from None
         if failure is not None:
-            raise OutputError(f"{option} {out_dir}: cannot write {failure.filename or out_dir}: "
-                              f"{os_reason(failure)}; the run reached t={state.time_s:g} s, "
-                              f"{record.path} says failed") from None
+            raise OutputError(
+                f"{option} {out_dir}: cannot write {failure.filename or out_dir}: "
+                f"{os_reason(failure)}; the run reached t={state.time_s:g} s, "
+                f"{record.path} says failed"
+            ) from None
         return result
 
 
 def _finish(record: RunRecord, system: System, state: RunState, started: str) -> None:
     full = run_record(system, state, started, utc_now())
-    reduced = {k: full[k] for k in ("cruisefmu_version", "commit", "scenario", "status", "message",
-                                    "started_utc", "finished_utc", "time_reached_s", "steps",
-                                    "wall_time_s", "algorithm_report", "results", "machine")}
+    reduced = {
+        k: full[k]
+        for k in (
+            "cruisefmu_version",
+            "commit",
+            "scenario",
+            "status",
+            "message",
+            "started_utc",
+            "finished_utc",
+            "time_reached_s",
+            "steps",
+            "wall_time_s",
+            "algorithm_report",
+            "results",
+            "machine",
+        )
+    }
     record.finish(full, reduced)

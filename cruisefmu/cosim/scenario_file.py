@@ -5,21 +5,32 @@ initializer plug-in with a flag key (``trim = true``); which keys exist is not k
 here: the caller passes ``initializers``, {key: class or "module:Class"}, and the
 chosen class parses its own keys (``cruisefmu.flight.INITIALIZERS`` holds the trim).
 """
+
 from __future__ import annotations
 
 import hashlib
 import math
 import re
 import tomllib
+from collections.abc import Mapping
 from dataclasses import replace
 from pathlib import Path
-from typing import Mapping
 
 from ..errors import UserError, os_reason
 from .algorithms import ALGORITHMS, algorithm_class
 from .initializers import load_plugin
-from .records import (NAME_RE, Algorithm, Connection, Export, InstanceSpec, Reference,
-                      Scenario, block_label, parse_port, show_key)
+from .records import (
+    NAME_RE,
+    Algorithm,
+    Connection,
+    Export,
+    InstanceSpec,
+    Reference,
+    Scenario,
+    block_label,
+    parse_port,
+    show_key,
+)
 
 
 class _Reader:
@@ -37,7 +48,7 @@ class _Reader:
         tail = f", got {got!r}" if got is not None else ""
         return UserError(f"{self._where(name)}: expected {expected}{tail}")
 
-    def sub(self, name: str, required: bool = False) -> "_Reader":
+    def sub(self, name: str, required: bool = False) -> _Reader:
         value = self.table.get(name, None)
         if value is None:
             if required:
@@ -66,8 +77,9 @@ class _Reader:
     def string(self, name: str, default=None, choices=None) -> str:
         value = self.table.get(name, default)
         if not isinstance(value, str):
-            raise self.fail(name, "a string" if choices is None else f"one of {', '.join(choices)}",
-                            value)
+            raise self.fail(
+                name, "a string" if choices is None else f"one of {', '.join(choices)}", value
+            )
         if choices is not None and value not in choices:
             raise self.fail(name, f"one of {', '.join(choices)}", value)
         return value
@@ -75,8 +87,10 @@ class _Reader:
     def unknown(self, allowed) -> None:
         for name in self.table:
             if name not in allowed:
-                raise UserError(f"{self._where(name)}: expected one of "
-                                f"{', '.join(sorted(allowed))} (unknown key)")   # as a sweep file's
+                raise UserError(
+                    f"{self._where(name)}: expected one of "
+                    f"{', '.join(sorted(allowed))} (unknown key)"
+                )  # as a sweep file's
 
 
 def read_text(path: Path, what: str) -> str:
@@ -108,9 +122,11 @@ def read_toml(path: Path, what: str, text: str | None = None) -> dict:
     except tomllib.TOMLDecodeError as exc:
         raise UserError(f"{path}: not valid TOML: {exc}") from None
     except RecursionError:
-        raise UserError(f"{path}: not a {what} cruisefmu reads: its arrays or tables are "
-                        f"nested too deeply for the TOML parser (a {what} nests a few "
-                        "levels)") from None
+        raise UserError(
+            f"{path}: not a {what} cruisefmu reads: its arrays or tables are "
+            f"nested too deeply for the TOML parser (a {what} nests a few "
+            "levels)"
+        ) from None
 
 
 def block_lines(text: str, table: str) -> list[int]:
@@ -125,8 +141,12 @@ def load(path: Path | str, initializers: Mapping | None = None) -> Scenario:
     ``initializers``: {``[initial]`` flag key: class or "module:Class"}."""
     path = Path(path)
     text = read_text(path, "scenario file")
-    return parse(read_toml(path, "scenario file", text), path, initializers,
-                 {t: block_lines(text, t) for t in ("connections", "references")})
+    return parse(
+        read_toml(path, "scenario file", text),
+        path,
+        initializers,
+        {t: block_lines(text, t) for t in ("connections", "references")},
+    )
 
 
 def require_file(path: Path, where: str, what: str, hint: str = "") -> None:
@@ -148,8 +168,12 @@ def load_parameter_file(path: Path, where: str) -> tuple[dict, str]:
     """A parameter file: TOML with a ``[parameters]`` table name -> number.
     Other top-level tables (e.g. the design tool's ``[design]`` record) are
     ignored. Returns (parameters, sha256 of the file)."""
-    require_file(path, where, "parameter file",
-                 " (written by 'cruisefmu design')" if path.parent.name == "designs" else "")
+    require_file(
+        path,
+        where,
+        "parameter file",
+        " (written by 'cruisefmu design')" if path.parent.name == "designs" else "",
+    )
     data = read_toml(path, "parameter file")
     table = data.get("parameters")
     if not isinstance(table, dict):
@@ -177,8 +201,9 @@ def _initializer(init: _Reader, instances: dict, initializers: Mapping):
             raise init.fail(key, "true or false", flag)
         if flag:
             if chosen is not None:
-                raise UserError(f"{init._where(key)}: only one initializer, {chosen} = true "
-                                f"is already set")
+                raise UserError(
+                    f"{init._where(key)}: only one initializer, {chosen} = true is already set"
+                )
             chosen = key
     own = {"start_values", *initializers}
     if chosen is None:
@@ -202,28 +227,48 @@ def with_initial(sc: Scenario, key: str, value: float, where: str = "--set") -> 
     init = sc.initializer
     label = f"{where} initial.{key}={value:g}"
     if init is None or not hasattr(init, "as_toml"):
-        raise UserError(f"{label}: {sc.path} has no initializer whose keys can be set "
-                        "([initial] with e.g. trim = true)")
+        raise UserError(
+            f"{label}: {sc.path} has no initializer whose keys can be set "
+            "([initial] with e.g. trim = true)"
+        )
     table = init.as_toml()
-    numbers = [k for k in init.keys if isinstance(table.get(k), (int, float))
-               and not isinstance(table.get(k), bool)]
+    numbers = [
+        k
+        for k in init.keys
+        if isinstance(table.get(k), (int, float)) and not isinstance(table.get(k), bool)
+    ]
     if key not in numbers:
-        raise UserError(f"{label}: the {init.key} initializer has no number {key!r} (expected "
-                        f"one of {', '.join(numbers)})")
+        raise UserError(
+            f"{label}: the {init.key} initializer has no number {key!r} (expected "
+            f"one of {', '.join(numbers)})"
+        )
     new = type(init).parse(_Reader(Path(where), {**table, key: value}, "initial"), sc.instances)
     return replace(sc, initializer=new, initial_settings={**sc.initial_settings, key: value})
 
 
-TOP_KEYS = ("name", "description", "algorithm", "instances", "connections", "initial",
-            "references", "record", "export")
+TOP_KEYS = (
+    "name",
+    "description",
+    "algorithm",
+    "instances",
+    "connections",
+    "initial",
+    "references",
+    "record",
+    "export",
+)
 
 
-def parse(data: dict, path: Path, initializers: Mapping | None = None,
-          lines: Mapping | None = None) -> Scenario:
+def parse(
+    data: dict, path: Path, initializers: Mapping | None = None, lines: Mapping | None = None
+) -> Scenario:
     """A scenario from the TOML document ``data`` read from ``path``; ``lines``: the
     header line of each ``[[connections]]`` and ``[[references]]`` block (``block_lines``)."""
-    lines = {t: v for t, v in (lines or {}).items()
-             if isinstance(data.get(t), list) and len(v) == len(data[t])}
+    lines = {
+        t: v
+        for t, v in (lines or {}).items()
+        if isinstance(data.get(t), list) and len(v) == len(data[t])
+    }
     root = _Reader(path, data)
     root.unknown(TOP_KEYS)
     instances = _instances(root)
@@ -236,9 +281,20 @@ def parse(data: dict, path: Path, initializers: Mapping | None = None,
     name = root.string("name", path.stem)
     if not name.strip() or any(c in name for c in "/\\") or name in (".", ".."):
         raise root.fail("name", "a name usable as a folder name (no '/')", name)
-    return Scenario(name, path, instances, connections, algorithm,
-                    root.string("description", ""), initializer, start_values, references, record,
-                    export=export, block_lines=lines)
+    return Scenario(
+        name,
+        path,
+        instances,
+        connections,
+        algorithm,
+        root.string("description", ""),
+        initializer,
+        start_values,
+        references,
+        record,
+        export=export,
+        block_lines=lines,
+    )
 
 
 def _instances(root: _Reader) -> dict:
@@ -250,8 +306,10 @@ def _instances(root: _Reader) -> dict:
         raise root.fail("instances", "at least one instance")
     for name in inst_table.table:
         if not NAME_RE.fullmatch(name):
-            raise UserError(f"{path}: instances.{show_key(name)}: an instance name is letters, "
-                            f"digits and '_' (no dots)")
+            raise UserError(
+                f"{path}: instances.{show_key(name)}: an instance name is letters, "
+                f"digits and '_' (no dots)"
+            )
         r = inst_table.sub(name, required=True)
         r.unknown({"fmu", "parameters", "parameter_file"})
         fmu = _resolve(base, r.string("fmu"), r._where("fmu"))
@@ -287,13 +345,24 @@ def _connections(root: _Reader, lines) -> tuple:
             targets = [targets]
         if not isinstance(targets, list) or not targets:
             raise r.fail("to", "a port 'instance.variable' or a list of them", targets)
-        connections.append(Connection(parse_port(item.get("from"), f"{where}: from"),
-                                      tuple(parse_port(t, f"{where}: to") for t in targets)))
+        connections.append(
+            Connection(
+                parse_port(item.get("from"), f"{where}: from"),
+                tuple(parse_port(t, f"{where}: to") for t in targets),
+            )
+        )
     return tuple(connections)
 
 
-ALGORITHM_KEYS = ("step_s", "start_time_s", "stop_time_s", "method", "record_stride", "order",
-                  "iterate_loops")
+ALGORITHM_KEYS = (
+    "step_s",
+    "start_time_s",
+    "stop_time_s",
+    "method",
+    "record_stride",
+    "order",
+    "iterate_loops",
+)
 """The ``[algorithm]`` keys of every algorithm; the others are the options of the one that
 ``method`` names (its class's ``options``)."""
 
@@ -310,22 +379,30 @@ def _algorithm(root: _Reader, instances: dict) -> Algorithm:
             continue
         users = [n for n in ALGORITHMS if name in algorithm_class(n).options]
         if users:
-            raise UserError(f"{alg._where(name)}: only used with method = "
-                            f"{' or '.join(map(repr, users))} (method is {method!r})")
+            raise UserError(
+                f"{alg._where(name)}: only used with method = "
+                f"{' or '.join(map(repr, users))} (method is {method!r})"
+            )
         alg.unknown({*ALGORITHM_KEYS, *takes})
     order = alg.table.get("order", [])
     if not isinstance(order, list) or any(not isinstance(o, str) for o in order):
-        raise alg.fail("order", f"a list of distinct instance names ({', '.join(instances)})",
-                       order)
+        raise alg.fail(
+            "order", f"a list of distinct instance names ({', '.join(instances)})", order
+        )
     stride = alg.number("record_stride", 1)
     iterate = alg.table.get("iterate_loops", False)
     if not isinstance(iterate, bool):
         raise alg.fail("iterate_loops", "true or false", iterate)
-    return Algorithm(alg.number("step_s", 0.01), alg.number("start_time_s", 0.0),
-                     alg.number("stop_time_s", 30.0), method,
-                     int(stride) if stride == int(stride) else stride,
-                     tuple(order), iterate, {k: alg.table[k] for k in takes if k in alg.table}
-                     ).checked(f"{root.path}: algorithm", instances)
+    return Algorithm(
+        alg.number("step_s", 0.01),
+        alg.number("start_time_s", 0.0),
+        alg.number("stop_time_s", 30.0),
+        method,
+        int(stride) if stride == int(stride) else stride,
+        tuple(order),
+        iterate,
+        {k: alg.table[k] for k in takes if k in alg.table},
+    ).checked(f"{root.path}: algorithm", instances)
 
 
 def _initial(root: _Reader, instances: dict, initializers: Mapping) -> tuple:
@@ -334,8 +411,9 @@ def _initial(root: _Reader, instances: dict, initializers: Mapping) -> tuple:
     init = root.sub("initial")
     initializer = _initializer(init, instances, initializers)
     sv = init.sub("start_values")
-    start_values = {parse_port(k, f"{path}: initial.start_values.{show_key(k)}"): sv.number(k)
-                    for k in sv.table}
+    start_values = {
+        parse_port(k, f"{path}: initial.start_values.{show_key(k)}"): sv.number(k) for k in sv.table
+    }
     return initializer, start_values
 
 
@@ -348,15 +426,18 @@ def _references(root: _Reader, algorithm: Algorithm, lines) -> tuple:
         if not isinstance(item, dict):
             raise UserError(f"{path}: {label}: expected a table")
         r = _Reader(path, item, label)
-        r.unknown({"variable", "kind", "time_s", "duration_s", "delta", "value", "delta_deg",
-                   "value_deg"})
+        r.unknown(
+            {"variable", "kind", "time_s", "duration_s", "delta", "value", "delta_deg", "value_deg"}
+        )
         kind = r.string("kind", "step", ("step", "ramp"))
         time_s = r.number("time_s", 0.0)
         if time_s < start:
             raise r.fail("time_s", f"a time >= start_time_s={start:g}", time_s)
         k = (time_s - start) / step
         if not math.isfinite(k) or abs(k - round(k)) > 1e-6 * max(1.0, k):
-            raise r.fail("time_s", f"a communication point (a multiple of step_s={step:g} s)", time_s)
+            raise r.fail(
+                "time_s", f"a communication point (a multiple of step_s={step:g} s)", time_s
+            )
         duration = r.number("duration_s", 0.0)
         if kind == "ramp" and duration <= 0:
             raise r.fail("duration_s", "a ramp duration > 0", duration)
@@ -364,17 +445,27 @@ def _references(root: _Reader, algorithm: Algorithm, lines) -> tuple:
             raise r.fail("duration_s", "no duration for a step (kind = 'ramp' has one)", duration)
         given = [key for key in ("delta", "value", "delta_deg", "value_deg") if key in item]
         if len(given) != 1:
-            raise UserError(f"{path}: {label}: expected exactly one of 'delta', 'value', "
-                            f"'delta_deg' or 'value_deg'")
+            raise UserError(
+                f"{path}: {label}: expected exactly one of 'delta', 'value', "
+                f"'delta_deg' or 'value_deg'"
+            )
         key = given[0]
         amount = r.number(key)
         degrees = key.endswith("_deg")
         if degrees:
             amount = math.radians(amount)
         is_delta = key.startswith("delta")
-        references.append(Reference(parse_port(item.get("variable"), f"{path}: {label}: variable"),
-                                    kind, time_s, duration, amount if is_delta else None,
-                                    None if is_delta else amount, degrees))
+        references.append(
+            Reference(
+                parse_port(item.get("variable"), f"{path}: {label}: variable"),
+                kind,
+                time_s,
+                duration,
+                amount if is_delta else None,
+                None if is_delta else amount,
+                degrees,
+            )
+        )
     return tuple(references)
 
 

@@ -18,11 +18,12 @@ initialization mode the initializer (e.g. the flight trim, which overwrites file
 and inline values of the variables it writes, but not a ``--set`` value),
 ``initial.start_values`` and ``--set`` inputs.
 """
+
 from __future__ import annotations
 
 import hashlib
-from functools import lru_cache
 from dataclasses import dataclass, field, replace
+from functools import lru_cache
 from pathlib import Path
 
 from fmpy import read_model_description
@@ -33,11 +34,12 @@ from .archive import check_fmu
 from .records import Port, Scenario
 from .scenario_file import require_file
 
+
 @dataclass(frozen=True)
 class FmuInfo:
     path: Path
     description: object  # fmpy ModelDescription
-    variables: dict      # name -> fmpy ScalarVariable
+    variables: dict  # name -> fmpy ScalarVariable
     sha256: str
 
     @property
@@ -57,13 +59,17 @@ class FmuInfo:
         """What the FMU offers, for ``inspect``: "FMI 2.0 Co-Simulation and Model Exchange
         (15 continuous states, 13 event indicators)"."""
         md = self.description
-        kinds = [k for k, e in (("Co-Simulation", md.coSimulation), ("Model Exchange",
-                                                                     md.modelExchange)) if e]
+        kinds = [
+            k
+            for k, e in (("Co-Simulation", md.coSimulation), ("Model Exchange", md.modelExchange))
+            if e
+        ]
         text = f"FMI {md.fmiVersion} {' and '.join(kinds)}"
         if md.modelExchange is not None:
             nx, nz = md.numberOfContinuousStates, md.numberOfEventIndicators
-            text += (f" ({nx} continuous state{'s' * (nx != 1)}, {nz} event "
-                     f"indicator{'s' * (nz != 1)})")
+            text += (
+                f" ({nx} continuous state{'s' * (nx != 1)}, {nz} event indicator{'s' * (nz != 1)})"
+            )
         return text
 
     def inputs(self) -> list[str]:
@@ -73,12 +79,20 @@ class FmuInfo:
         """The range the FMU declares for a variable as written in its modelDescription.xml
         ('[1, 10000] kg', '>= 0 W'), None without min and max."""
         v = self.variables[name]
-        low, high = (getattr(v, a, None) or (getattr(v.declaredType, a, None)
-                     if v.declaredType is not None else None) for a in ("min", "max"))
+        low, high = (
+            getattr(v, a, None)
+            or (getattr(v.declaredType, a, None) if v.declaredType is not None else None)
+            for a in ("min", "max")
+        )
         if low is None and high is None:
             return None
-        text = (f"[{low}, {high}]" if low is not None and high is not None
-                else f">= {low}" if low is not None else f"<= {high}")
+        text = (
+            f"[{low}, {high}]"
+            if low is not None and high is not None
+            else f">= {low}"
+            if low is not None
+            else f"<= {high}"
+        )
         unit = self.unit(name)
         return f"{text} {unit}" if unit not in (None, "", "1") else text
 
@@ -86,16 +100,20 @@ class FmuInfo:
         """UserError unless ``value`` lies within the min/max the FMU declares for the
         variable (FMI 2.0: both inclusive), naming the variable and the range."""
         v = self.variables[port.variable]
-        bounds = [getattr(v, a, None) or (getattr(v.declaredType, a, None)
-                                          if v.declaredType is not None else None)
-                  for a in ("min", "max")]
+        bounds = [
+            getattr(v, a, None)
+            or (getattr(v.declaredType, a, None) if v.declaredType is not None else None)
+            for a in ("min", "max")
+        ]
         try:
             low, high = (None if b is None else float(b) for b in bounds)
         except ValueError:  # a non-numeric bound: not ours to judge
             return
         if (low is not None and not value >= low) or (high is not None and not value <= high):
-            raise UserError(f"{where}: {port}={value!r} is outside its range "
-                            f"{self.range_text(port.variable)} ({self.path.name})")
+            raise UserError(
+                f"{where}: {port}={value!r} is outside its range "
+                f"{self.range_text(port.variable)} ({self.path.name})"
+            )
 
     def feedthrough(self) -> dict:
         """output name -> set of input names it depends on directly."""
@@ -130,16 +148,25 @@ def start_value(v):
             return {"true": True, "false": False, "1": True, "0": False}[str(text).strip()]
         return int(text)
     except (KeyError, ValueError):
-        return text   # not what FMI allows: shown as written
+        return text  # not what FMI allows: shown as written
 
 
 def variable_rows(info: FmuInfo) -> list[dict]:
     """An FMU's variables: name, causality, variability, type, unit, start (a number for a
     number), description, value_reference, in the model description's order."""
-    return [{"name": name, "causality": v.causality, "variability": v.variability,
-             "type": v.type, "unit": info.unit(name) or "", "start": start_value(v),
-             "description": v.description or "", "value_reference": v.valueReference}
-            for name, v in info.variables.items()]
+    return [
+        {
+            "name": name,
+            "causality": v.causality,
+            "variability": v.variability,
+            "type": v.type,
+            "unit": info.unit(name) or "",
+            "start": start_value(v),
+            "description": v.description or "",
+            "value_reference": v.valueReference,
+        }
+        for name, v in info.variables.items()
+    ]
 
 
 # Keyed by path, size and modification time: a sweep worker reads each FMU file once.
@@ -160,12 +187,13 @@ def read_fmu(path: Path, instance: str, where: str | None = None) -> FmuInfo:
     path = Path(path)
     w = f"instance {instance!r}" if where is None else where
     lead = f"{w}: " if w else ""
-    require_file(path, w, "FMU file",
-                 " (run 'cruisefmu build' first)" if path.parent.name == "fmus" else "")
+    require_file(
+        path, w, "FMU file", " (run 'cruisefmu build' first)" if path.parent.name == "fmus" else ""
+    )
     try:
         stat = path.stat()
         md = _model_description(str(path.resolve()), stat.st_size, stat.st_mtime_ns, str(path))
-    except UserError as exc:   # it names the path
+    except UserError as exc:  # it names the path
         raise UserError(f"{lead}{exc}") from None
     except Exception as exc:  # BadZipFile, KeyError, XML errors; fmpy raises bare Exception
         reason = " ".join(str(exc).split()) or type(exc).__name__
@@ -179,15 +207,15 @@ def read_fmu(path: Path, instance: str, where: str | None = None) -> FmuInfo:
 @dataclass(frozen=True)
 class System:
     scenario: Scenario
-    fmus: dict          # instance -> FmuInfo
-    order: tuple        # instance names in Gauss-Seidel call order
-    inputs_of: dict     # instance -> list of (input variable, source Port)
+    fmus: dict  # instance -> FmuInfo
+    order: tuple  # instance names in Gauss-Seidel call order
+    inputs_of: dict  # instance -> list of (input variable, source Port)
     parameters: dict = field(default_factory=dict)  # instance -> {name: value}, all layers merged
-    explicit: dict = field(default_factory=dict)    # Port -> value of a --set parameter
-    overrides: dict = field(default_factory=dict)   # Port -> value: --set of unconnected inputs
+    explicit: dict = field(default_factory=dict)  # Port -> value of a --set parameter
+    overrides: dict = field(default_factory=dict)  # Port -> value: --set of unconnected inputs
     references: dict = field(default_factory=dict)  # Port -> events sorted by time
-    connected: dict = field(default_factory=dict)   # input Port -> source Port
-    driven: tuple = ()        # Ports written by references and signals during the run
+    connected: dict = field(default_factory=dict)  # input Port -> source Port
+    driven: tuple = ()  # Ports written by references and signals during the run
     unset_inputs: tuple = ()  # (Port, start value): inputs not connected, set or driven
 
     def variable(self, port: Port):
@@ -208,8 +236,15 @@ class System:
                 value = self.parameters.get(name, {}).get(row["name"])
                 value = self.overrides.get(port, sc.start_values.get(port, value))
                 source = self.connected.get(port)
-                rows.append({"instance": name, "port": str(port), **row, "value": value,
-                             "connected_from": str(source) if source is not None else None})
+                rows.append(
+                    {
+                        "instance": name,
+                        "port": str(port),
+                        **row,
+                        "value": value,
+                        "connected_from": str(source) if source is not None else None,
+                    }
+                )
         return rows
 
 
@@ -217,23 +252,28 @@ def require_port(fmus: dict, port: Port, where: str, causalities=None):
     """The variable ``port`` names among ``fmus`` ({instance: FmuInfo}), of one of
     ``causalities`` if given; a one-line UserError naming ``where`` otherwise."""
     if port.instance not in fmus:
-        raise UserError(f"{where}: unknown instance {port.instance!r} "
-                        f"(instances: {', '.join(fmus)})")
+        raise UserError(
+            f"{where}: unknown instance {port.instance!r} (instances: {', '.join(fmus)})"
+        )
     info = fmus[port.instance]
     if port.variable not in info.variables:
         raise UserError(f"{where}: {info.path.name} has no variable {port.variable!r}")
     v = info.variables[port.variable]
     if causalities and v.causality not in causalities:
-        raise UserError(f"{where}: {port} is a{'n' if v.causality[0] in 'aeiou' else ''} "
-                        f"{v.causality}, expected {' or '.join(causalities)}")
+        raise UserError(
+            f"{where}: {port} is a{'n' if v.causality[0] in 'aeiou' else ''} "
+            f"{v.causality}, expected {' or '.join(causalities)}"
+        )
     return v
 
 
 def check_parameter(fmus: dict, port: Port, value: float, where: str) -> None:
     v = require_port(fmus, port, where)
     if v.causality != "parameter" or v.variability not in ("fixed", "tunable"):
-        raise UserError(f"{where}: {port} is not a tunable or fixed parameter (causality "
-                        f"{v.causality}, variability {v.variability})")
+        raise UserError(
+            f"{where}: {port} is not a tunable or fixed parameter (causality "
+            f"{v.causality}, variability {v.variability})"
+        )
     fmus[port.instance].check_value(port, value, where)
 
 
@@ -243,13 +283,17 @@ def _check_settable(fmus: dict, connected: dict, port: Port, where: str) -> str:
     v = require_port(fmus, port, where)
     if v.causality == "input":
         if port in connected:
-            raise UserError(f"{where}: {port} is connected from {connected[port]}; its value "
-                            f"comes from the connection")
+            raise UserError(
+                f"{where}: {port} is connected from {connected[port]}; its value "
+                f"comes from the connection"
+            )
         return "input"
     if v.causality == "parameter" and v.variability in ("fixed", "tunable"):
         return "parameter"
-    raise UserError(f"{where}: {port} is not a tunable or fixed parameter or an unconnected "
-                    f"input (causality {v.causality}, variability {v.variability})")
+    raise UserError(
+        f"{where}: {port} is not a tunable or fixed parameter or an unconnected "
+        f"input (causality {v.causality}, variability {v.variability})"
+    )
 
 
 def _uses(scenario: Scenario, name: str) -> dict:
@@ -276,13 +320,17 @@ def _check_swap(scenario: Scenario, name: str, info: FmuInfo) -> None:
         if v is None:
             missing.append(f"{var} ({'/'.join(sorted(causalities))})")
         elif v.causality not in causalities:
-            wrong.append(f"{var} is {'an' if v.causality[0] in 'aeiou' else 'a'} {v.causality}, "
-                         f"expected {' or '.join(sorted(causalities))}")
+            wrong.append(
+                f"{var} is {'an' if v.causality[0] in 'aeiou' else 'a'} {v.causality}, "
+                f"expected {' or '.join(sorted(causalities))}"
+            )
     if missing or wrong:
         parts = ([f"missing {', '.join(missing)}"] if missing else []) + wrong
-        raise UserError(f"{scenario.named('swap', name)} {name}={info.path}: {info.path.name} "
-                        f"does not fit instance {name!r} of {scenario.path.name}: "
-                        f"{'; '.join(parts)}")
+        raise UserError(
+            f"{scenario.named('swap', name)} {name}={info.path}: {info.path.name} "
+            f"does not fit instance {name!r} of {scenario.path.name}: "
+            f"{'; '.join(parts)}"
+        )
 
 
 def _order(scenario: Scenario, fmus: dict, edges: list) -> tuple:
@@ -316,8 +364,10 @@ def algebraic_loop(connections, feed: dict) -> list:
         for target in c.targets:
             after.setdefault(c.source, []).append(target)
             after.setdefault(target, []).extend(
-                Port(target.instance, out) for out, deps in feed[target.instance].items()
-                if target.variable in deps)
+                Port(target.instance, out)
+                for out, deps in feed[target.instance].items()
+                if target.variable in deps
+            )
     done, on_path = set(), {}
     for root in after:
         if root in done:
@@ -332,7 +382,7 @@ def algebraic_loop(connections, feed: dict) -> list:
                 del on_path[node]
                 done.add(node)
             elif nxt in on_path:
-                return path[on_path[nxt]:] + [nxt]
+                return path[on_path[nxt] :] + [nxt]
             elif nxt not in done:
                 on_path[nxt] = len(path)
                 path.append(nxt)
@@ -346,8 +396,13 @@ def check_connection(fmus: dict, source: Port, target: Port, where: str) -> None
     src = require_port(fmus, source, f"{where}: from", ("output",))
     dst = require_port(fmus, target, f"{where}: to", ("input",))
     if value_type(src) != value_type(dst):
-        raise UserError(f"{where}: type mismatch, {source} is {src.type} but {target} is {dst.type}")
-    su, du = fmus[source.instance].unit(source.variable), fmus[target.instance].unit(target.variable)
+        raise UserError(
+            f"{where}: type mismatch, {source} is {src.type} but {target} is {dst.type}"
+        )
+    su, du = (
+        fmus[source.instance].unit(source.variable),
+        fmus[target.instance].unit(target.variable),
+    )
     if su is not None and du is not None and su != du:
         raise UserError(f"{where}: unit mismatch, {source} is in {su!r} but {target} is in {du!r}")
 
@@ -356,8 +411,11 @@ def build_system(scenario: Scenario) -> System:
     where = str(scenario.path)
     fmus = {}
     for name, spec in scenario.instances.items():
-        key = (f"{scenario.named('swap', name)} {name}=..." if spec.original_fmu is not None
-               else f"{where}: instances.{name}.fmu")
+        key = (
+            f"{scenario.named('swap', name)} {name}=..."
+            if spec.original_fmu is not None
+            else f"{where}: instances.{name}.fmu"
+        )
         fmus[name] = read_fmu(spec.fmu, name, key)
         if spec.original_fmu is not None:
             _check_swap(scenario, name, fmus[name])
@@ -365,39 +423,46 @@ def build_system(scenario: Scenario) -> System:
     connected = {}
     edges = []
     feed = {name: info.feedthrough() for name, info in fmus.items()}
-    read = {c.source for c in scenario.connections}   # the outputs a connection reads
+    read = {c.source for c in scenario.connections}  # the outputs a connection reads
     for i, c in enumerate(scenario.connections):
         w = f"{where}: {scenario.block('connections', i)}"
         require_port(fmus, c.source, f"{w}: from", ("output",))
         for target in c.targets:
             check_connection(fmus, c.source, target, w)
             if target in connected:
-                raise UserError(f"{w}: to: input {target} is already connected from "
-                                f"{connected[target]}")
+                raise UserError(
+                    f"{w}: to: input {target} is already connected from {connected[target]}"
+                )
             connected[target] = c.source
             inputs_of[target.instance].append((target.variable, c.source))
-            if any(target.variable in deps and Port(target.instance, out) in read
-                   for out, deps in feed[target.instance].items()):
+            if any(
+                target.variable in deps and Port(target.instance, out) in read
+                for out, deps in feed[target.instance].items()
+            ):
                 edges.append((c.source.instance, target.instance))
 
     loop = algebraic_loop(scenario.connections, feed)
     alg = scenario.algorithm
     if loop and not (alg.iterate_loops or algorithm_class(alg.method).solves_loops(alg.options)):
-        raise UserError(f"{where}: connections: an algebraic loop of direct feedthrough, "
-                        f"{' -> '.join(map(str, loop))} (each output depends directly on the "
-                        "input before it, ModelStructure); break it, set algorithm."
-                        "max_iterations > 1 to iterate every step (gauss-seidel, jacobi), or "
-                        "algorithm.iterate_loops = true to iterate it at initialization only")
+        raise UserError(
+            f"{where}: connections: an algebraic loop of direct feedthrough, "
+            f"{' -> '.join(map(str, loop))} (each output depends directly on the "
+            "input before it, ModelStructure); break it, set algorithm."
+            "max_iterations > 1 to iterate every step (gauss-seidel, jacobi), or "
+            "algorithm.iterate_loops = true to iterate it at initialization only"
+        )
 
     parameters, explicit, overrides = {}, {}, {}
     for name, spec in scenario.instances.items():
         if spec.parameter_file is not None:
             for param, value in spec.file_parameters.items():
-                check_parameter(fmus, Port(name, param), value,
-                                f"{spec.parameter_file}: parameters.{param}")
+                check_parameter(
+                    fmus, Port(name, param), value, f"{spec.parameter_file}: parameters.{param}"
+                )
         for param, value in spec.parameters.items():
-            check_parameter(fmus, Port(name, param), value,
-                            f"{where}: instances.{name}.parameters.{param}")
+            check_parameter(
+                fmus, Port(name, param), value, f"{where}: instances.{name}.parameters.{param}"
+            )
         parameters[name] = dict(spec.all_parameters)
     for port, value in scenario.settings.items():
         kind = _check_settable(fmus, connected, port, f"{scenario.named('set')} {port}")
@@ -415,32 +480,56 @@ def build_system(scenario: Scenario) -> System:
     for i, ref in enumerate(scenario.references):
         label = f"{where}: {scenario.block('references', i)}"
         _check_driven(fmus, connected, ref.port, f"{label}: variable")
-        if ref.in_degrees and fmus[ref.port.instance].unit(ref.port.variable) not in ("rad", "rad/s"):
-            raise UserError(f"{label}: delta_deg/value_deg need a variable in "
-                            f"rad, {ref.port} is in {fmus[ref.port.instance].unit(ref.port.variable)!r}")
+        if ref.in_degrees and fmus[ref.port.instance].unit(ref.port.variable) not in (
+            "rad",
+            "rad/s",
+        ):
+            raise UserError(
+                f"{label}: delta_deg/value_deg need a variable in "
+                f"rad, {ref.port} is in {fmus[ref.port.instance].unit(ref.port.variable)!r}"
+            )
         references.setdefault(ref.port, []).append(ref)
     references = {p: tuple(sorted(evs, key=lambda e: e.time_s)) for p, evs in references.items()}
     for signal in scenario.signals:
         named = f"{scenario.named('signals')} {signal.port}"
         _check_driven(fmus, connected, signal.port, named)
         if signal.port in references:
-            raise UserError(f"{named}: the input is already driven by the "
-                            f"scenario's references; one driver per input")
+            raise UserError(
+                f"{named}: the input is already driven by the "
+                f"scenario's references; one driver per input"
+            )
     driven = tuple(dict.fromkeys([*references, *(s.port for s in scenario.signals)]))
     record_key = scenario.change_names.get("record", f"{where}: record.variables")
     for port in scenario.record:
-        require_port(fmus, port, f"{record_key} {str(port)!r}" if "record" in scenario.change_names
-                 else record_key)
-    system = System(scenario, fmus, _order(scenario, fmus, edges), inputs_of, parameters, explicit,
-                    overrides, references, connected, driven)
+        require_port(
+            fmus,
+            port,
+            f"{record_key} {str(port)!r}" if "record" in scenario.change_names else record_key,
+        )
+    system = System(
+        scenario,
+        fmus,
+        _order(scenario, fmus, edges),
+        inputs_of,
+        parameters,
+        explicit,
+        overrides,
+        references,
+        connected,
+        driven,
+    )
     if scenario.initializer is not None:
         scenario.initializer.check(system)
     algorithm_class(scenario.algorithm.method).check(system)
     written = set(connected) | set(overrides) | set(scenario.start_values) | set(driven)
     if scenario.initializer is not None:
         written |= set(getattr(scenario.initializer, "writes", lambda s: ())(system))
-    unset = tuple((Port(name, v), _start(info.variables[v])) for name, info in fmus.items()
-                  for v in info.inputs() if Port(name, v) not in written)
+    unset = tuple(
+        (Port(name, v), _start(info.variables[v]))
+        for name, info in fmus.items()
+        for v in info.inputs()
+        if Port(name, v) not in written
+    )
     return replace(system, unset_inputs=unset)
 
 
@@ -456,8 +545,12 @@ def _check_driven(fmus: dict, connected: dict, port: Port, where: str) -> None:
     """A reference or signal target: an unconnected input or a tunable parameter."""
     v = require_port(fmus, port, where, ("input", "parameter"))
     if v.causality == "parameter" and v.variability != "tunable":
-        raise UserError(f"{where}: {port} is a {v.variability} parameter; references drive "
-                        f"unconnected inputs or tunable parameters")
+        raise UserError(
+            f"{where}: {port} is a {v.variability} parameter; references drive "
+            f"unconnected inputs or tunable parameters"
+        )
     if port in connected:
-        raise UserError(f"{where}: {port} is connected from {connected[port]}; references "
-                        f"drive unconnected inputs only")
+        raise UserError(
+            f"{where}: {port} is connected from {connected[port]}; references "
+            f"drive unconnected inputs only"
+        )

@@ -8,6 +8,7 @@ master). ``plan`` computes what is exposed and baked, ``container`` builds the c
 ``package`` writes the model description and the archive, ``documentation`` the page
 ``documentation/index.html``.
 """
+
 from __future__ import annotations
 
 import re
@@ -19,8 +20,14 @@ from ..cosim.system import build_system
 from ..errors import OutputError, UserError, os_reason
 from .container import CONFIG, build_container, exposed_inputs, keep_host_inputs
 from .documentation import index_html
-from .package import (MODEL_DESCRIPTION, content_guid, model_description, read_entries,
-                      toolbox_version, write_fmu)
+from .package import (
+    MODEL_DESCRIPTION,
+    content_guid,
+    model_description,
+    read_entries,
+    toolbox_version,
+    write_fmu,
+)
 from .plan import ExportPlan, make_plan
 
 IDENTIFIER_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
@@ -30,6 +37,7 @@ LICENSE_ENTRY = "documentation/licenses/fmu-manipulation-toolbox.txt"
 @dataclass(frozen=True)
 class ExportedFmu:
     """The file written and what it holds (``plan``: ports, start values, the trim)."""
+
     path: Path
     identifier: str
     plan: ExportPlan
@@ -41,14 +49,17 @@ def _identifier(out_path: Path) -> str:
         raise UserError(f"{out_path}: the FMU file name must end in .fmu")
     stem = out_path.stem
     if not IDENTIFIER_RE.fullmatch(stem):
-        raise UserError(f"{out_path}: the file name without .fmu is the FMU's model identifier "
-                        f"(the name of its binary): letters, digits and '_', not starting with a "
-                        f"digit, got {stem!r}")
+        raise UserError(
+            f"{out_path}: the file name without .fmu is the FMU's model identifier "
+            f"(the name of its binary): letters, digits and '_', not starting with a "
+            f"digit, got {stem!r}"
+        )
     return stem
 
 
 def _toolbox_license() -> bytes:
     from importlib.metadata import distribution
+
     dist = distribution("fmu-manipulation-toolbox")
     for name in ("licenses/LICENSE.txt", "LICENSE.txt"):
         text = dist.read_text(name)
@@ -60,8 +71,9 @@ def _toolbox_license() -> bytes:
 FMI_VERSIONS = ("2.0", "3.0")  # of the container's interface (the toolbox builds both)
 
 
-def export_fmu(scenario, out_path: Path | str, threads: bool = False,
-               fmi_version: str = "2.0") -> ExportedFmu:
+def export_fmu(
+    scenario, out_path: Path | str, threads: bool = False, fmi_version: str = "2.0"
+) -> ExportedFmu:
     """Write the scenario's system (a ``Scenario``, its swaps and settings applied) as the
     FMU ``out_path`` (its stem is the model identifier), an FMI ``fmi_version`` ("2.0" or
     "3.0") Co-Simulation FMU; its children are the scenario's FMUs, of either version.
@@ -71,30 +83,38 @@ def export_fmu(scenario, out_path: Path | str, threads: bool = False,
     out_path = Path(out_path)
     identifier = _identifier(out_path)
     if fmi_version not in FMI_VERSIONS:
-        raise UserError(f"export: fmi_version={fmi_version!r}: expected one of "
-                        f"{', '.join(FMI_VERSIONS)}")
+        raise UserError(
+            f"export: fmi_version={fmi_version!r}: expected one of {', '.join(FMI_VERSIONS)}"
+        )
     alg = scenario.algorithm
     if alg.method not in ("gauss-seidel", "jacobi") or alg.options:
         given = f" with options {alg.options}" if alg.options else ""
-        raise UserError(f"export: the FMU container steps its children by Gauss-Seidel or Jacobi "
-                        f"at a fixed step, with no options; {scenario.path} uses "
-                        f"{alg.method!r}{given}")
+        raise UserError(
+            f"export: the FMU container steps its children by Gauss-Seidel or Jacobi "
+            f"at a fixed step, with no options; {scenario.path} uses "
+            f"{alg.method!r}{given}"
+        )
     if threads and scenario.algorithm.method != "jacobi":
-        raise UserError(f"threads (--threads): the children step in threads of their own with "
-                        f"method 'jacobi' only; {scenario.path} uses {scenario.algorithm.method!r}")
+        raise UserError(
+            f"threads (--threads): the children step in threads of their own with "
+            f"method 'jacobi' only; {scenario.path} uses {scenario.algorithm.method!r}"
+        )
     plan = make_plan(build_system(scenario))
     with tempfile.TemporaryDirectory(prefix="cruisefmu-export-") as tmp:
         try:
             built, messages = build_container(plan, identifier, Path(tmp), threads, fmi_version)
             entries = read_entries(built)
         except OSError as exc:  # e.g. the temporary folder's disk full
-            raise OutputError(f"{out_path}: cannot build the FMU in the temporary folder: "
-                              f"cannot write {exc.filename or tmp}: {os_reason(exc)}") from None
+            raise OutputError(
+                f"{out_path}: cannot build the FMU in the temporary folder: "
+                f"cannot write {exc.filename or tmp}: {os_reason(exc)}"
+            ) from None
     entries[CONFIG] = keep_host_inputs(entries[CONFIG], exposed_inputs(plan))
     toolbox = toolbox_version()
     original = entries[MODEL_DESCRIPTION]
-    entries["documentation/index.html"] = index_html(plan, identifier, threads, toolbox,
-                                                     messages, fmi_version).encode("utf-8")
+    entries["documentation/index.html"] = index_html(
+        plan, identifier, threads, toolbox, messages, fmi_version
+    ).encode("utf-8")
     entries[LICENSE_ENTRY] = _toolbox_license()
     entries[MODEL_DESCRIPTION] = model_description(original, plan, identifier, "{}")
     guid = content_guid(entries)

@@ -22,6 +22,7 @@ input with a start value between instantiation and initialization, which fmpy's
 values, so they are set once, in fmi2SetupExperiment, and the host's value wins. The
 children keep a value set before initialization (tests/test_fmus.py).
 """
+
 from __future__ import annotations
 
 import logging
@@ -63,7 +64,7 @@ def _toolbox_messages():
 
 
 CONFIG = "resources/container.txt"
-CONFIG_VERSION = "# Version 7"   # fmu-manipulation-toolbox 2.0's container.txt
+CONFIG_VERSION = "# Version 7"  # fmu-manipulation-toolbox 2.0's container.txt
 
 
 def keep_host_inputs(config: bytes, exposed: set) -> bytes:
@@ -72,8 +73,10 @@ def keep_host_inputs(config: bytes, exposed: set) -> bytes:
     configuration of another format, or one without such a start value, is refused."""
     lines = config.decode("utf-8").split("\n")
     if lines[0].strip() != CONFIG_VERSION:
-        raise UserError(f"export: {CONFIG} of fmu-manipulation-toolbox starts with "
-                        f"{lines[0]!r}, expected {CONFIG_VERSION!r} (the pinned version's)")
+        raise UserError(
+            f"export: {CONFIG} of fmu-manipulation-toolbox starts with "
+            f"{lines[0]!r}, expected {CONFIG_VERSION!r} (the pinned version's)"
+        )
     child, found = None, set()
     for i, line in enumerate(lines):
         if line.startswith("#"):
@@ -97,8 +100,13 @@ def keep_host_inputs(config: bytes, exposed: set) -> bytes:
     return "\n".join(lines).encode("utf-8")
 
 
-def build_container(plan: ExportPlan, identifier: str, work_dir: Path,
-                    threads: bool = False, fmi_version: str = "2.0") -> tuple[Path, list[str]]:
+def build_container(
+    plan: ExportPlan,
+    identifier: str,
+    work_dir: Path,
+    threads: bool = False,
+    fmi_version: str = "2.0",
+) -> tuple[Path, list[str]]:
     """Build ``work_dir/<identifier>.fmu``, a container of FMI ``fmi_version`` ("2.0" or
     "3.0"); returns it and the toolbox's warnings. Raises UserError when the toolbox refuses
     the system."""
@@ -116,8 +124,12 @@ def build_container(plan: ExportPlan, identifier: str, work_dir: Path,
             for connection in plan.scenario.connections:
                 source = connection.source
                 for target in connection.targets:
-                    c.add_link(child_file(source.instance), source.variable,
-                               child_file(target.instance), target.variable)
+                    c.add_link(
+                        child_file(source.instance),
+                        source.variable,
+                        child_file(target.instance),
+                        target.variable,
+                    )
             for e in plan.inputs:
                 c.add_input(e.name, child_file(e.port.instance), e.port.variable)
             for e in plan.outputs:
@@ -126,11 +138,17 @@ def build_container(plan: ExportPlan, identifier: str, work_dir: Path,
                 c.add_start_value(child_file(port.instance), port.variable, repr(float(value)))
             for e in plan.inputs:
                 c.add_start_value(child_file(e.port.instance), e.port.variable, repr(e.start))
-            c.make_fmu(f"{identifier}.fmu", step_size=alg.step_s, mt=threads,
-                       sequential=alg.method == "gauss-seidel")
+            c.make_fmu(
+                f"{identifier}.fmu",
+                step_size=alg.step_s,
+                mt=threads,
+                sequential=alg.method == "gauss-seidel",
+            )
         except FMUContainerError as exc:
-            raise UserError(f"export: fmu-manipulation-toolbox refused the system: "
-                            f"{' '.join(str(getattr(exc, 'reason', exc)).split())}") from None
+            raise UserError(
+                f"export: fmu-manipulation-toolbox refused the system: "
+                f"{' '.join(str(getattr(exc, 'reason', exc)).split())}"
+            ) from None
     warnings = [r.getMessage() for r in records if r.levelno >= logging.WARNING]
     return work_dir / f"{identifier}.fmu", warnings
 
@@ -138,5 +156,10 @@ def build_container(plan: ExportPlan, identifier: str, work_dir: Path,
 def exposed_inputs(plan: ExportPlan) -> set:
     """{(child file, value reference)} of the children's inputs the container exposes."""
     fmus = plan.system.fmus
-    return {(child_file(e.port.instance),
-             fmus[e.port.instance].variables[e.port.variable].valueReference) for e in plan.inputs}
+    return {
+        (
+            child_file(e.port.instance),
+            fmus[e.port.instance].variables[e.port.variable].valueReference,
+        )
+        for e in plan.inputs
+    }

@@ -13,6 +13,7 @@ keep their names and get their units too.
 The archive is written with sorted entries and fixed timestamps, and the GUID is derived
 from the content, so exporting the same system twice gives the same bytes.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -22,8 +23,8 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from ..cosim.archive import SafeArchive
-from ..errors import OutputError, os_reason
 from ..cosim.xml_input import parse_xml
+from ..errors import OutputError, os_reason
 from ..version import __version__
 from .plan import ExportPlan
 
@@ -36,6 +37,7 @@ _AFTER = ("ModelExchange", "CoSimulation")
 
 def toolbox_version() -> str:
     from importlib.metadata import version
+
     return version("fmu-manipulation-toolbox")
 
 
@@ -65,10 +67,16 @@ def model_description(xml: bytes, plan: ExportPlan, identifier: str, guid: str) 
     fmi3 = root.get("fmiVersion", "").startswith("3.")
     root.set("modelName", identifier)
     root.set("instantiationToken" if fmi3 else "guid", guid)
-    root.set("description", f"{sc.name}: {sc.description or 'cruisefmu scenario'} (closed loop "
-                            f"of {', '.join(plan.system.order)} as one FMU; documentation/index.html)")
-    root.set("generationTool", f"cruisefmu {__version__} export-fmu (FMUContainer of "
-                               f"fmu-manipulation-toolbox {toolbox_version()})")
+    root.set(
+        "description",
+        f"{sc.name}: {sc.description or 'cruisefmu scenario'} (closed loop "
+        f"of {', '.join(plan.system.order)} as one FMU; documentation/index.html)",
+    )
+    root.set(
+        "generationTool",
+        f"cruisefmu {__version__} export-fmu (FMUContainer of "
+        f"fmu-manipulation-toolbox {toolbox_version()})",
+    )
     root.set("author", "cruisefmu")
     # the container steps whole inner steps: a shorter doStep does nothing until the next
     # inner step is due and then takes the inputs set meanwhile (a host splitting steps at
@@ -77,7 +85,7 @@ def model_description(xml: bytes, plan: ExportPlan, identifier: str, guid: str) 
     exposed = {e.name: e for e in (*plan.inputs, *plan.outputs)}
     links = {f"{c.source.instance}.{c.source.variable}": c.source for c in sc.connections}
     used = set()
-    for sv in root.find("ModelVariables"):   # FMI 2.0 ScalarVariable/Real, FMI 3.0 Float64
+    for sv in root.find("ModelVariables"):  # FMI 2.0 ScalarVariable/Real, FMI 3.0 Float64
         real = sv if sv.tag == "Float64" else sv.find("Real")
         name = sv.get("name")
         if real is None:
@@ -101,8 +109,13 @@ def model_description(xml: bytes, plan: ExportPlan, identifier: str, guid: str) 
         position = max(i for i, child in enumerate(root) if child.tag in _AFTER) + 1
         root.insert(position, units)
     experiment = root.find("DefaultExperiment")
-    experiment.attrib.update({"startTime": repr(alg.start_time_s), "stopTime": repr(alg.stop_time_s),
-                              "stepSize": repr(alg.step_s)})
+    experiment.attrib.update(
+        {
+            "startTime": repr(alg.start_time_s),
+            "stopTime": repr(alg.stop_time_s),
+            "stepSize": repr(alg.step_s),
+        }
+    )
     ET.indent(root)
     return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
 
@@ -133,8 +146,9 @@ def write_fmu(entries: dict, out_path: Path) -> Path:
         tmp.replace(out_path)
     except OSError as exc:  # a full disk: the path, not only "No space left on device"
         tmp.unlink(missing_ok=True)
-        raise OutputError(f"{out_path}: cannot write {exc.filename or tmp}: "
-                          f"{os_reason(exc)}") from None
+        raise OutputError(
+            f"{out_path}: cannot write {exc.filename or tmp}: {os_reason(exc)}"
+        ) from None
     except BaseException:
         tmp.unlink(missing_ok=True)
         raise

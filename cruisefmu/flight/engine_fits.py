@@ -15,6 +15,7 @@ the file's to within a stated tolerance, and the report's figures draw.
 
     python -m cruisefmu.flight.engine_fits      rewrites the file (tests check it is current)
 """
+
 from __future__ import annotations
 
 import json
@@ -26,13 +27,21 @@ from pathlib import Path
 import numpy as np
 
 from cruisefmu_components import engines
-from cruisefmu_components.engines import (ENGINE_ALTITUDE_MAX_M, ENGINE_ALTITUDE_MIN_M, HP_W,
-                                ComplexEngineParams, CoefficientTable, EngineInputError,
-                                PowerCurvePoints, PropellerFits, fit_key)
 from cruisefmu_components.atmosphere import density, power_altitude_factor
+from cruisefmu_components.engines import (
+    ENGINE_ALTITUDE_MAX_M,
+    ENGINE_ALTITUDE_MIN_M,
+    HP_W,
+    CoefficientTable,
+    ComplexEngineParams,
+    EngineInputError,
+    PowerCurvePoints,
+    PropellerFits,
+    fit_key,
+)
 
 FIT_FILE = engines.DATA_DIR / engines.FIT_TABLE_FILE
-SHIPPED_PARAMETERS = (ComplexEngineParams(),)   # the parameter sets the file holds
+SHIPPED_PARAMETERS = (ComplexEngineParams(),)  # the parameter sets the file holds
 
 
 def table(name: str) -> np.ndarray:
@@ -45,8 +54,12 @@ def fit_propeller(params: ComplexEngineParams) -> PropellerFits:
     chart = table(params.propeller_chart)
     j, cp, eta = chart[:, 0], chart[:, 2], chart[:, 3]
     sel = (j >= params.fit_advance_ratio_min) & (j <= params.fit_advance_ratio_max)
-    return PropellerFits(np.polyfit(cp[sel], j[sel], 3), np.polyfit(j[sel], eta[sel], 3),
-                         float(cp[sel].min()), float(cp[sel].max()))
+    return PropellerFits(
+        np.polyfit(cp[sel], j[sel], 3),
+        np.polyfit(j[sel], eta[sel], 3),
+        float(cp[sel].min()),
+        float(cp[sel].max()),
+    )
 
 
 def _smoothstep(x: np.ndarray) -> np.ndarray:
@@ -54,17 +67,18 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
-def engine_points(params: ComplexEngineParams, fits: PropellerFits, engine_table: np.ndarray,
-                  altitude_m: float) -> PowerCurvePoints:
+def engine_points(
+    params: ComplexEngineParams, fits: PropellerFits, engine_table: np.ndarray, altitude_m: float
+) -> PowerCurvePoints:
     """Eqs 3-10 for every row of the engine table (arrays; see components.engines)."""
     rho = density(altitude_m)
     phi = power_altitude_factor(altitude_m)
     d = params.propeller_diameter_m
     n = engine_table[:, 0] / 60.0
     brake = engine_table[:, 1] * HP_W
-    cp = phi * brake / (rho * n ** 3 * d ** 5)                       # Eq. 3
-    j = np.polyval(fits.advance_ratio_of_cp, cp)                     # Eqs 5, 7
-    eta = np.polyval(fits.efficiency_of_j, j)                        # Eqs 6, 8
+    cp = phi * brake / (rho * n**3 * d**5)  # Eq. 3
+    j = np.polyval(fits.advance_ratio_of_cp, cp)  # Eqs 5, 7
+    eta = np.polyval(fits.efficiency_of_j, j)  # Eqs 6, 8
     band = params.weight_band_power_coefficient
     weight = _smoothstep((fits.cp_max - cp) / band) * _smoothstep((cp - fits.cp_min) / band)
     return PowerCurvePoints(j * n * d, eta * phi * brake, eta, weight)  # Eqs 10, 9
@@ -76,8 +90,12 @@ def fit_power_curve(points: PowerCurvePoints) -> np.ndarray:
     if np.count_nonzero(usable) < 4:
         raise EngineInputError("fewer than 4 engine points lie inside the propeller chart")
     v, w = points.speed_mps[usable], np.sqrt(points.weight[usable])
-    return np.concatenate([np.polyfit(v, points.power_available_W[usable], 3, w=w),
-                           np.polyfit(v, points.efficiency[usable], 3, w=w)])
+    return np.concatenate(
+        [
+            np.polyfit(v, points.power_available_W[usable], 3, w=w),
+            np.polyfit(v, points.efficiency[usable], 3, w=w),
+        ]
+    )
 
 
 def coefficient_table(params: ComplexEngineParams) -> CoefficientTable:
@@ -90,8 +108,12 @@ def coefficient_table(params: ComplexEngineParams) -> CoefficientTable:
     # uniform nodes, the first exactly at -2 km, the last exactly at 11 km
     grid = np.linspace(ENGINE_ALTITUDE_MIN_M, ENGINE_ALTITUDE_MAX_M, cells + 1)
     rows = np.array([fit_power_curve(engine_points(params, fits, engine_table, h)) for h in grid])
-    floats = PropellerFits(tuple(fits.advance_ratio_of_cp.tolist()),
-                           tuple(fits.efficiency_of_j.tolist()), fits.cp_min, fits.cp_max)
+    floats = PropellerFits(
+        tuple(fits.advance_ratio_of_cp.tolist()),
+        tuple(fits.efficiency_of_j.tolist()),
+        fits.cp_min,
+        fits.cp_max,
+    )
     return CoefficientTable(floats, tuple(grid.tolist()), tuple(map(tuple, rows.tolist())))
 
 
@@ -101,21 +123,31 @@ def fit_file_text(parameter_sets=SHIPPED_PARAMETERS) -> str:
     tables = []
     for params in parameter_sets:
         t = engines.compute_coefficient_table(params)
-        tables.append({"key": fit_key(params),
-                       "advance_ratio_of_cp": list(t.fits.advance_ratio_of_cp),
-                       "efficiency_of_j": list(t.fits.efficiency_of_j),
-                       "cp_min": t.fits.cp_min, "cp_max": t.fits.cp_max,
-                       "altitude_grid_m": list(t.altitude_grid_m),
-                       "coefficients": [list(r) for r in t.coefficients]})
-    record = {"about": "Fits of the complex engine model (components.engines): f1 = J(C_P) and "
-                       "f2 = eta(J) (Eqs 5-8, highest power first), and per altitude node the "
-                       "cubics P_av(V) and eta(V) of Eq. 11. Computed in Python floats "
-                       "(components.engines.compute_coefficient_table) and written by "
-                       "`python -m cruisefmu.flight.engine_fits`; do not edit.",
-              "tables": tables}
+        tables.append(
+            {
+                "key": fit_key(params),
+                "advance_ratio_of_cp": list(t.fits.advance_ratio_of_cp),
+                "efficiency_of_j": list(t.fits.efficiency_of_j),
+                "cp_min": t.fits.cp_min,
+                "cp_max": t.fits.cp_max,
+                "altitude_grid_m": list(t.altitude_grid_m),
+                "coefficients": [list(r) for r in t.coefficients],
+            }
+        )
+    record = {
+        "about": "Fits of the complex engine model (components.engines): f1 = J(C_P) and "
+        "f2 = eta(J) (Eqs 5-8, highest power first), and per altitude node the "
+        "cubics P_av(V) and eta(V) of Eq. 11. Computed in Python floats "
+        "(components.engines.compute_coefficient_table) and written by "
+        "`python -m cruisefmu.flight.engine_fits`; do not edit.",
+        "tables": tables,
+    }
     # one line per list of numbers (a node's coefficients, the grid)
-    text = re.sub(r"\[([^\[\]{}\"]*)\]", lambda m: "[" + " ".join(m.group(1).split()) + "]",
-                  json.dumps(record, indent=1))
+    text = re.sub(
+        r"\[([^\[\]{}\"]*)\]",
+        lambda m: "[" + " ".join(m.group(1).split()) + "]",
+        json.dumps(record, indent=1),
+    )
     return text + "\n"
 
 

@@ -19,6 +19,7 @@ ones stay visible on top of it. Reference lines carry the gid 'reference'
 (an id in the SVG). ``svg=True`` writes an SVG beside the PNG. Matplotlib's
 Agg canvas is used directly (no pyplot, no display needed).
 """
+
 from __future__ import annotations
 
 import math
@@ -29,7 +30,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 DEG = math.degrees(1.0)
-THROTTLE_AXIS = (-0.04, 1.08)   # the actuator's 0..1 with room for the marks
+THROTTLE_AXIS = (-0.04, 1.08)  # the actuator's 0..1 with room for the marks
 
 # (panel title, y label, candidate variable names, factor)
 OUTPUT_PANELS = (
@@ -46,14 +47,24 @@ COMMAND_PANELS = (
     ("Throttle", "throttle (fraction)", ("throttle_cmd_norm",), ("throttle_position_norm",), 1.0),
 )
 STYLES = (  # colour, line style, marker: Okabe-Ito colours of distinct lightness
-    ("#000000", "-", None), ("#D55E00", "--", "o"), ("#0072B2", "-.", "s"),
-    ("#009E73", ":", "^"), ("#CC79A7", (0, (5, 1, 1, 1)), "v"), ("#E69F00", (0, (1, 1)), "D"),
+    ("#000000", "-", None),
+    ("#D55E00", "--", "o"),
+    ("#0072B2", "-.", "s"),
+    ("#009E73", ":", "^"),
+    ("#CC79A7", (0, (5, 1, 1, 1)), "v"),
+    ("#E69F00", (0, (1, 1)), "D"),
 )
 # a fixed title height: matplotlib otherwise measures the top tick labels of every panel at
 # every draw to place its title above them (no panel has top tick labels)
 TITLE = {"fontsize": 10, "y": 1.0, "pad": 4.0}
-REFERENCE_STYLE = {"color": "0.45", "lw": 1.0, "ls": (0, (6, 3)), "gid": "reference",
-                   "label": "reference", "zorder": 1}
+REFERENCE_STYLE = {
+    "color": "0.45",
+    "lw": 1.0,
+    "ls": (0, (6, 3)),
+    "gid": "reference",
+    "label": "reference",
+    "zorder": 1,
+}
 
 
 def find_column(data: dict, candidates) -> str | None:
@@ -81,14 +92,28 @@ def line_style(k: int, n: int, thin: bool = False) -> dict:
     """Matplotlib line keywords for curve k of n: colour, dash and marker from STYLES, the
     first curve widest so that curves drawn over it stay visible."""
     color, ls, marker = STYLES[k % len(STYLES)]
-    width = 0.8 if thin else 1.2 + 1.2 * (n - 1 - k) / max(n - 1, 1)   # first widest
-    return {"color": color, "ls": ls, "lw": width, "marker": marker, "markevery": 0.1 + 0.013 * k,
-            "markersize": 4, "markerfacecolor": "none"}
+    width = 0.8 if thin else 1.2 + 1.2 * (n - 1 - k) / max(n - 1, 1)  # first widest
+    return {
+        "color": color,
+        "ls": ls,
+        "lw": width,
+        "marker": marker,
+        "markevery": 0.1 + 0.013 * k,
+        "markersize": 4,
+        "markerfacecolor": "none",
+    }
 
 
 def _missing(ax, what: str) -> None:
-    ax.text(0.5, 0.5, f"{what} not recorded", transform=ax.transAxes, ha="center",
-            va="center", color="0.5")
+    ax.text(
+        0.5,
+        0.5,
+        f"{what} not recorded",
+        transform=ax.transAxes,
+        ha="center",
+        va="center",
+        color="0.5",
+    )
 
 
 def _draw_references(ax, names, factor: float, references: dict | None) -> None:
@@ -131,8 +156,15 @@ def _draw_commands(axes, variants: dict, references: dict | None = None) -> None
             if cmd is not None:
                 y = np.asarray(data[cmd]) * factor
                 if throttle:
-                    peaks.append((k, float(y.max()), float(t[int(np.argmax(y))]),
-                                  float(y.min()), float(t[int(np.argmin(y))])))
+                    peaks.append(
+                        (
+                            k,
+                            float(y.max()),
+                            float(t[int(np.argmax(y))]),
+                            float(y.min()),
+                            float(t[int(np.argmin(y))]),
+                        )
+                    )
                     y = np.clip(y, 0.0, 1.0)
                 style = line_style(k, n, thin=True)
                 style.update(ls="-", marker="x", markevery=0.07 + 0.011 * k, alpha=0.9)
@@ -162,8 +194,9 @@ def _mark_excursions(ax, peaks, n: int) -> None:
             ax.plot([t_low], [-0.02], marker="v", color=color, ms=6, clip_on=False)
             lines.append((color, f"command minimum {low:.2f} at {t_low:.1f} s"))
     for i, (color, text) in enumerate(lines):
-        ax.text(0.99, 0.60 - 0.08 * i, text, transform=ax.transAxes, ha="right", fontsize=7,
-                color=color)
+        ax.text(
+            0.99, 0.60 - 0.08 * i, text, transform=ax.transAxes, ha="right", fontsize=7, color=color
+        )
 
 
 def _power_columns(data: dict):
@@ -226,8 +259,15 @@ def _finish(fig: Figure, axes, path, title: str | None, svg: bool = False) -> Pa
 # Fixed margins, inches: tick labels and a y label on the left of each panel, its title
 # above, the time label under the last row. tight_layout would measure every text first,
 # a whole extra draw of the figure (a third of the time a run's figures take).
-MARGINS_IN = {"left": 0.9, "right": 0.15, "bottom": 0.55, "top": 0.35, "suptitle": 0.3,
-              "wspace": 0.95, "hspace": 0.6}
+MARGINS_IN = {
+    "left": 0.9,
+    "right": 0.15,
+    "bottom": 0.55,
+    "top": 0.35,
+    "suptitle": 0.3,
+    "wspace": 0.95,
+    "hspace": 0.6,
+}
 
 
 def _layout(fig: Figure, axes, title: bool) -> None:
@@ -237,8 +277,14 @@ def _layout(fig: Figure, axes, title: bool) -> None:
     top = m["top"] + (m["suptitle"] if title else 0.0)
     axis_w = (w - m["left"] - m["right"] - (cols - 1) * m["wspace"]) / cols
     axis_h = (h - m["bottom"] - top - (rows - 1) * m["hspace"]) / rows
-    fig.subplots_adjust(left=m["left"] / w, right=1.0 - m["right"] / w, bottom=m["bottom"] / h,
-                        top=1.0 - top / h, wspace=m["wspace"] / axis_w, hspace=m["hspace"] / axis_h)
+    fig.subplots_adjust(
+        left=m["left"] / w,
+        right=1.0 - m["right"] / w,
+        bottom=m["bottom"] / h,
+        top=1.0 - top / h,
+        wspace=m["wspace"] / axis_w,
+        hspace=m["hspace"] / axis_h,
+    )
 
 
 def build_outputs(variants: dict, references: dict | None = None):
@@ -255,16 +301,26 @@ def build_commands(variants: dict, references: dict | None = None):
     return fig, axes
 
 
-def outputs_figure(variants: dict, path, title: str | None = None, references: dict | None = None,
-                   svg: bool = False) -> Path:
+def outputs_figure(
+    variants: dict,
+    path,
+    title: str | None = None,
+    references: dict | None = None,
+    svg: bool = False,
+) -> Path:
     """Six panels of measured outputs, one curve per variant; ``references``:
     {variable name: (time_s, value)} drawn as reference lines. Returns the path."""
     fig, axes = build_outputs(variants, references)
     return _finish(fig, axes, path, title, svg)
 
 
-def commands_figure(variants: dict, path, title: str | None = None, references: dict | None = None,
-                    svg: bool = False) -> Path:
+def commands_figure(
+    variants: dict,
+    path,
+    title: str | None = None,
+    references: dict | None = None,
+    svg: bool = False,
+) -> Path:
     """Elevator and throttle, one curve per variant; returns the path."""
     fig, axes = build_commands(variants, references)
     return _finish(fig, axes, path, title, svg)
@@ -278,8 +334,13 @@ def propulsion_figure(variants: dict, path, title: str | None = None, svg: bool 
     return _finish(fig, axes, path, title, svg)
 
 
-def compare_figure(variants: dict, path, title: str | None = None, references: dict | None = None,
-                   svg: bool = False) -> Path:
+def compare_figure(
+    variants: dict,
+    path,
+    title: str | None = None,
+    references: dict | None = None,
+    svg: bool = False,
+) -> Path:
     """Outputs and commands on one page (4 x 2 panels), one curve per variant."""
     fig = Figure(figsize=(10, 11))
     axes = list(fig.subplots(4, 2).ravel())

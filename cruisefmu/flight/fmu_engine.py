@@ -8,6 +8,7 @@ in initialization mode and queried there: inputs (and the throttle actuator's
 start position when it has one) are set and the outputs read, which FMI 2.0 and 3.0
 allow for outputs depending on inputs. Each query is a few FMI calls.
 """
+
 from __future__ import annotations
 
 import shutil
@@ -17,7 +18,13 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
 from cruisefmu_components.engines import EngineOutput, check_inputs
-from cruisefmu_components.ports import ENGINE_INPUTS, ENGINE_OUTPUTS, ENGINE_REQUIRED, ENGINE_THROTTLE_START, names
+from cruisefmu_components.ports import (
+    ENGINE_INPUTS,
+    ENGINE_OUTPUTS,
+    ENGINE_REQUIRED,
+    ENGINE_THROTTLE_START,
+    names,
+)
 
 from ..cosim.archive import unpack_fmu
 from ..cosim.python_host import carried_interpreter
@@ -32,8 +39,10 @@ class FmuEngine:
         self.variables = info.variables
         for name in ENGINE_REQUIRED:
             if name not in self.variables:
-                raise UserError(f"{path}: engine FMU has no variable {name!r} "
-                                "(expected the engine port contract, see README)")
+                raise UserError(
+                    f"{path}: engine FMU has no variable {name!r} "
+                    "(expected the engine port contract, see README)"
+                )
         self.path = path
         self._dir = tempfile.mkdtemp(prefix="cruisefmu_fmu_")
         try:
@@ -43,8 +52,11 @@ class FmuEngine:
             raise
         fmi3 = md.fmiVersion.startswith("3.")
         self.fmu = (FMU3Slave if fmi3 else FMU2Slave)(
-            guid=md.guid, unzipDirectory=self._dir, modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName="engine")
+            guid=md.guid,
+            unzipDirectory=self._dir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName="engine",
+        )
         self.fmu.instantiate()
         if fmi3:
             self.fmu.enterInitializationMode(startTime=0.0)
@@ -61,13 +73,18 @@ class FmuEngine:
         self._out_names = [n for n in outs if n in self.variables]
         self._out = [self.variables[n].valueReference for n in self._out_names]
 
-    def evaluate(self, throttle_norm: float, airspeed_mps: float, altitude_m: float) -> EngineOutput:
+    def evaluate(
+        self, throttle_norm: float, airspeed_mps: float, altitude_m: float
+    ) -> EngineOutput:
         check_inputs(throttle_norm, airspeed_mps, altitude_m)
-        values = [throttle_norm, airspeed_mps, altitude_m, throttle_norm][:len(self._in)]
+        values = [throttle_norm, airspeed_mps, altitude_m, throttle_norm][: len(self._in)]
         self._set(self._in, values)
         out = dict(zip(self._out_names, self._get(self._out)))
-        return EngineOutput(out["thrust_N"], out.get("power_available_W", float("nan")),
-                            out.get("propeller_efficiency_norm", float("nan")))
+        return EngineOutput(
+            out["thrust_N"],
+            out.get("power_available_W", float("nan")),
+            out.get("propeller_efficiency_norm", float("nan")),
+        )
 
     def close(self) -> None:
         try:  # held in initialization mode: FMI 2.0 and 3.0 allow no terminate there

@@ -1,4 +1,5 @@
 """Linear models about a trim and their named modes (Eqs 27-31)."""
+
 from __future__ import annotations
 
 import math
@@ -29,15 +30,29 @@ class LinearModel:
     input_names: tuple
     output_names: tuple
 
-    def subset(self, states, inputs) -> "LinearModel":
+    def subset(self, states, inputs) -> LinearModel:
         i = [self.state_names.index(s) for s in states]
         j = [self.input_names.index(s) for s in inputs]
-        return LinearModel(self.A[np.ix_(i, i)], self.B[np.ix_(i, j)], self.C[:, i],
-                           self.D[:, j], tuple(states), tuple(inputs), self.output_names)
+        return LinearModel(
+            self.A[np.ix_(i, i)],
+            self.B[np.ix_(i, j)],
+            self.C[:, i],
+            self.D[:, j],
+            tuple(states),
+            tuple(inputs),
+            self.output_names,
+        )
 
     def ss(self) -> control.StateSpace:
-        return control.ss(self.A, self.B, self.C, self.D, states=list(self.state_names),
-                          inputs=list(self.input_names), outputs=list(self.output_names))
+        return control.ss(
+            self.A,
+            self.B,
+            self.C,
+            self.D,
+            states=list(self.state_names),
+            inputs=list(self.input_names),
+            outputs=list(self.output_names),
+        )
 
 
 @dataclass(frozen=True)
@@ -53,10 +68,14 @@ class Mode:
         return 2 * math.pi / self.eigenvalue_imag if self.eigenvalue_imag > 0 else math.inf
 
     def as_dict(self) -> dict:
-        return {"name": self.name, "eigenvalue_real": self.eigenvalue_real,
-                "eigenvalue_imag": self.eigenvalue_imag,
-                "natural_frequency_radps": self.natural_frequency_radps, "zeta": self.zeta,
-                "period_s": None if math.isinf(self.period_s) else self.period_s}
+        return {
+            "name": self.name,
+            "eigenvalue_real": self.eigenvalue_real,
+            "eigenvalue_imag": self.eigenvalue_imag,
+            "natural_frequency_radps": self.natural_frequency_radps,
+            "zeta": self.zeta,
+            "period_s": None if math.isinf(self.period_s) else self.period_s,
+        }
 
 
 def linearize(aircraft: Aircraft, point: TrimPoint) -> LinearModel:
@@ -67,8 +86,15 @@ def linearize(aircraft: Aircraft, point: TrimPoint) -> LinearModel:
     (a trim at 0 m would otherwise be evaluated at -1e-6 m and fail)."""
     eps = -1e-6 if point.altitude_m < 0.5 * ALTITUDE_MAX_M else 1e-6
     lin = control.linearize(aircraft.iosys(), point.state(), point.inputs(), eps=eps)
-    return LinearModel(np.asarray(lin.A), np.asarray(lin.B), np.asarray(lin.C),
-                       np.asarray(lin.D), af.STATE_NAMES, INPUT_NAMES, OUTPUT_NAMES)
+    return LinearModel(
+        np.asarray(lin.A),
+        np.asarray(lin.B),
+        np.asarray(lin.C),
+        np.asarray(lin.D),
+        af.STATE_NAMES,
+        INPUT_NAMES,
+        OUTPUT_NAMES,
+    )
 
 
 def _mode(name: str, lam: complex) -> Mode:

@@ -12,9 +12,10 @@ shrinks (docs/master.md).
 Commands are functions of time, held over each integration step at their
 value at the start of it (so a step command at a grid time is exact).
 """
+
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -27,9 +28,26 @@ from . import arrays
 
 COMMANDS = ("elevator_cmd_rad", "aileron_cmd_rad", "rudder_cmd_rad", "throttle_norm")
 # recorded signals, named as the FMU outputs (airframe.*, engine.*)
-OUTPUTS = ("airspeed_mps", "alpha_rad", "beta_rad", "p_radps", "q_radps", "r_radps", "phi_rad",
-           "theta_rad", "psi_rad", "flight_path_rad", "altitude_m", "north_m", "east_m",
-           "elevator_rad", "aileron_rad", "rudder_rad", "thrust_N", "throttle_position_norm")
+OUTPUTS = (
+    "airspeed_mps",
+    "alpha_rad",
+    "beta_rad",
+    "p_radps",
+    "q_radps",
+    "r_radps",
+    "phi_rad",
+    "theta_rad",
+    "psi_rad",
+    "flight_path_rad",
+    "altitude_m",
+    "north_m",
+    "east_m",
+    "elevator_rad",
+    "aileron_rad",
+    "rudder_rad",
+    "thrust_N",
+    "throttle_position_norm",
+)
 SURFACE_ACTUATORS = (actuators.ELEVATOR, actuators.AILERON, actuators.RUDDER)
 N_STATES = 16  # 12 rigid body, elevator, aileron, rudder, throttle position
 
@@ -40,15 +58,38 @@ def _constant(value: float) -> Callable[[float], float]:
 
 def _outputs(x: np.ndarray, thrust: float) -> list:
     ad = af.air_data(x[:12])
-    return [ad.airspeed_mps, ad.alpha_rad, ad.beta_rad, x[af.P], x[af.Q], x[af.R], x[af.PHI],
-            x[af.THETA], x[af.PSI], af.flight_path_angle(x[:12]), -x[af.DOWN], x[af.NORTH],
-            x[af.EAST], x[12], x[13], x[14], thrust, x[15]]
+    return [
+        ad.airspeed_mps,
+        ad.alpha_rad,
+        ad.beta_rad,
+        x[af.P],
+        x[af.Q],
+        x[af.R],
+        x[af.PHI],
+        x[af.THETA],
+        x[af.PSI],
+        af.flight_path_angle(x[:12]),
+        -x[af.DOWN],
+        x[af.NORTH],
+        x[af.EAST],
+        x[12],
+        x[13],
+        x[14],
+        thrust,
+        x[15],
+    ]
 
 
-def simulate(engine, point, commands: dict | None = None, duration_s: float = 10.0,
-             step_s: float = 0.001, airframe: af.AirframeParams | None = None,
-             throttle_actuator: actuators.ActuatorParams = actuators.THROTTLE,
-             record_every: int = 1) -> dict:
+def simulate(
+    engine,
+    point,
+    commands: dict | None = None,
+    duration_s: float = 10.0,
+    step_s: float = 0.001,
+    airframe: af.AirframeParams | None = None,
+    throttle_actuator: actuators.ActuatorParams = actuators.THROTTLE,
+    record_every: int = 1,
+) -> dict:
     """Integrate airframe + engine + actuators from a trim point.
 
     engine: a name ('simple', 'complex') or a model with ``evaluate``;
@@ -62,12 +103,20 @@ def simulate(engine, point, commands: dict | None = None, duration_s: float = 10
     params = airframe or af.AirframeParams()
     n = int(round(duration_s / step_s))
     if n < 1 or abs(n * step_s - duration_s) > 1e-9 * max(1.0, duration_s):
-        raise ValueError(f"duration {duration_s!r} s is not a whole number of steps of {step_s!r} s")
-    held = {"elevator_cmd_rad": _constant(point.elevator_rad), "aileron_cmd_rad": _constant(0.0),
-            "rudder_cmd_rad": _constant(0.0), "throttle_norm": _constant(point.throttle_norm)}
+        raise ValueError(
+            f"duration {duration_s!r} s is not a whole number of steps of {step_s!r} s"
+        )
+    held = {
+        "elevator_cmd_rad": _constant(point.elevator_rad),
+        "aileron_cmd_rad": _constant(0.0),
+        "rudder_cmd_rad": _constant(0.0),
+        "throttle_norm": _constant(point.throttle_norm),
+    }
     unknown = set(commands or ()) - set(COMMANDS)
     if unknown:
-        raise ValueError(f"unknown command(s) {', '.join(sorted(unknown))} (expected {', '.join(COMMANDS)})")
+        raise ValueError(
+            f"unknown command(s) {', '.join(sorted(unknown))} (expected {', '.join(COMMANDS)})"
+        )
     funcs = [({**held, **(commands or {})})[c] for c in COMMANDS]
 
     def thrust_of(x) -> float:
@@ -83,13 +132,14 @@ def simulate(engine, point, commands: dict | None = None, duration_s: float = 10
 
         def f(_t, s, cmd=cmd):
             ds = np.empty(N_STATES)
-            ds[:15] = arrays.derivatives_with_actuators(s[:15], thrust_of(s), cmd[:3], params,
-                                                        SURFACE_ACTUATORS)
+            ds[:15] = arrays.derivatives_with_actuators(
+                s[:15], thrust_of(s), cmd[:3], params, SURFACE_ACTUATORS
+            )
             ds[15] = throttle_actuator.derivative(s[15], cmd[3])
             return ds
 
         x = rk4_step(f, t, x, step_s)
-        x[15] = min(max(x[15], 0.0), 1.0)   # as the engine FMU clamps its actuator
+        x[15] = min(max(x[15], 0.0), 1.0)  # as the engine FMU clamps its actuator
         if (k + 1) % record_every == 0 or k + 1 == n:
             times.append((k + 1) * step_s)
             rows.append(_outputs(x, thrust_of(x)))
@@ -107,13 +157,22 @@ def piecewise(initial: float, events) -> Callable[[float], float]:
             if t >= time_s - 1e-9:
                 value = v
         return value
+
     return command
 
 
 # --------------------------------------------------------------------- closed loop, in-process
-def simulate_closed_loop(engine, point, autopilot, speed_ref, gamma_ref, duration_s: float = 30.0,
-                         comm_step_s: float = 0.01, airframe_step_s: float = 0.01,
-                         engine_step_s: float = 0.01) -> dict:
+def simulate_closed_loop(
+    engine,
+    point,
+    autopilot,
+    speed_ref,
+    gamma_ref,
+    duration_s: float = 30.0,
+    comm_step_s: float = 0.01,
+    airframe_step_s: float = 0.01,
+    engine_step_s: float = 0.01,
+) -> dict:
     """The co-simulated system computed in one process without FMI: the physics floor.
 
     Same models and the same sampled structure as the FMUs wired by the master
@@ -124,8 +183,10 @@ def simulate_closed_loop(engine, point, autopilot, speed_ref, gamma_ref, duratio
     speed_ref, gamma_ref: functions of time (m/s, rad). Returns time, V, gamma,
     altitude, throttle position and elevator position arrays.
     """
-    from cruisefmu_components.autopilot import Compensator, Measurements, advance_compensators, commands as law
+    from cruisefmu_components.autopilot import Compensator, Measurements, advance_compensators
+    from cruisefmu_components.autopilot import commands as law
     from cruisefmu_components.integrator import advance
+
     model = make_engine(engine) if isinstance(engine, str) else engine
     params = af.AirframeParams()
     acts = SURFACE_ACTUATORS
@@ -137,15 +198,30 @@ def simulate_closed_loop(engine, point, autopilot, speed_ref, gamma_ref, duratio
 
     def measure(x):
         ad = af.air_data(x)
-        return Measurements(ad.airspeed_mps, ad.alpha_rad, ad.beta_rad, x[af.P], x[af.Q], x[af.R],
-                            x[af.PHI], x[af.THETA], af.flight_path_angle(x)), ad
+        return Measurements(
+            ad.airspeed_mps,
+            ad.alpha_rad,
+            ad.beta_rad,
+            x[af.P],
+            x[af.Q],
+            x[af.R],
+            x[af.PHI],
+            x[af.THETA],
+            af.flight_path_angle(x),
+        ), ad
 
     n = int(round(duration_s / comm_step_s))
     m, ad = measure(x)
     thrust = model.evaluate(throttle, ad.airspeed_mps, -x[af.DOWN]).thrust_N
     vr, gr = speed_ref(0.0), gamma_ref(0.0)
-    cmd = law(autopilot, m, vr, gr, gamma_c.output(gr - m.flight_path_rad),
-              speed_c.output(vr - m.airspeed_mps))
+    cmd = law(
+        autopilot,
+        m,
+        vr,
+        gr,
+        gamma_c.output(gr - m.flight_path_rad),
+        speed_c.output(vr - m.airspeed_mps),
+    )
     rows = [(0.0, ad.airspeed_mps, m.flight_path_rad, -x[af.DOWN], throttle, x[12])]
     for k in range(n):
         t = k * comm_step_s
@@ -157,23 +233,46 @@ def simulate_closed_loop(engine, point, autopilot, speed_ref, gamma_ref, duratio
 
         x = advance(f, t, x, comm_step_s, airframe_step_s)
         m, ad = measure(x)
-        throttle = float(advance(lambda _t, s: thr_act.derivative(s, c[1]), t, throttle,
-                                 comm_step_s, engine_step_s))
+        throttle = float(
+            advance(
+                lambda _t, s: thr_act.derivative(s, c[1]), t, throttle, comm_step_s, engine_step_s
+            )
+        )
         throttle = 0.0 if throttle < 0.0 else 1.0 if throttle > 1.0 else throttle
         thrust = model.evaluate(throttle, ad.airspeed_mps, -x[af.DOWN]).thrust_N
         e_g, e_v = gr - m.flight_path_rad, vr - m.airspeed_mps
         advance_compensators(autopilot, m, vr, gr, gamma_c, speed_c, comm_step_s)
         cmd = law(autopilot, m, vr, gr, gamma_c.output(e_g), speed_c.output(e_v))
-        rows.append((t + comm_step_s, ad.airspeed_mps, m.flight_path_rad, -x[af.DOWN], throttle, x[12]))
+        rows.append(
+            (t + comm_step_s, ad.airspeed_mps, m.flight_path_rad, -x[af.DOWN], throttle, x[12])
+        )
     out = np.array(rows)
-    return {name: out[:, i] for i, name in enumerate(
-        ("time_s", "airspeed_mps", "flight_path_rad", "altitude_m", "throttle_position_norm",
-         "elevator_rad"))}
+    return {
+        name: out[:, i]
+        for i, name in enumerate(
+            (
+                "time_s",
+                "airspeed_mps",
+                "flight_path_rad",
+                "altitude_m",
+                "throttle_position_norm",
+                "elevator_rad",
+            )
+        )
+    }
 
 
 # --------------------------------------------------------------------- closed loop, one ODE
-def closed_loop(engine, point, autopilot, speed_ref, gamma_ref, duration_s: float = 10.0,
-                step_s: float = 0.0005, record_every: int = 1) -> dict:
+def closed_loop(
+    engine,
+    point,
+    autopilot,
+    speed_ref,
+    gamma_ref,
+    duration_s: float = 10.0,
+    step_s: float = 0.0005,
+    record_every: int = 1,
+) -> dict:
     """The closed loop of the shipped scenarios as **one** system: airframe, surface
     actuators, throttle actuator and the autopilot's compensators (continuous, their
     realization (A, B, C, D) of ``components.autopilot.realize``) in one state vector, the
@@ -189,25 +288,44 @@ def closed_loop(engine, point, autopilot, speed_ref, gamma_ref, duration_s: floa
     Returns time, airspeed, flight-path angle, pitch angle, altitude, elevator command and
     throttle position arrays every ``record_every`` steps; a command at t is the one of the
     references before their change at t, as the master samples (docs/master.md)."""
-    from cruisefmu_components.autopilot import Compensator, Measurements, commands, unlimited_commands
+    from cruisefmu_components.autopilot import (
+        Compensator,
+        Measurements,
+        commands,
+        unlimited_commands,
+    )
     from cruisefmu_components.integrator import rk4_step_list
+
     model = make_engine(engine) if isinstance(engine, str) else engine
     params, acts, throttle_actuator = af.AirframeParams(), SURFACE_ACTUATORS, actuators.THROTTLE
     p = autopilot
     comps = [Compensator(*p.gamma_tf), Compensator(*p.speed_tf)]
     sizes = [len(c.b) for c in comps]
     first = (16, 16 + sizes[0])
-    limits = ((p.elevator_cmd_min_rad, p.elevator_cmd_max_rad),
-              (p.throttle_cmd_min_norm, p.throttle_cmd_max_norm))
+    limits = (
+        (p.elevator_cmd_min_rad, p.elevator_cmd_max_rad),
+        (p.throttle_cmd_min_norm, p.throttle_cmd_max_norm),
+    )
 
     def law(s, vr, gr):
         ad = af.air_data(s)
-        m = Measurements(ad.airspeed_mps, ad.alpha_rad, ad.beta_rad, s[af.P], s[af.Q], s[af.R],
-                         s[af.PHI], s[af.THETA], af.flight_path_angle(s))
+        m = Measurements(
+            ad.airspeed_mps,
+            ad.alpha_rad,
+            ad.beta_rad,
+            s[af.P],
+            s[af.Q],
+            s[af.R],
+            s[af.PHI],
+            s[af.THETA],
+            af.flight_path_angle(s),
+        )
         errors = (gr - m.flight_path_rad, vr - m.airspeed_mps)
-        states = [s[k:k + n] for k, n in zip(first, sizes)]
-        v = [c.d * e + sum(ci * xi for ci, xi in zip(c.c, x))
-             for c, e, x in zip(comps, errors, states)]
+        states = [s[k : k + n] for k, n in zip(first, sizes)]
+        v = [
+            c.d * e + sum(ci * xi for ci, xi in zip(c.c, x))
+            for c, e, x in zip(comps, errors, states)
+        ]
         return m, ad, errors, states, v
 
     def f(_t, s, vr, gr):
@@ -234,7 +352,9 @@ def closed_loop(engine, point, autopilot, speed_ref, gamma_ref, duration_s: floa
 
     n = int(round(duration_s / step_s))
     if n < 1 or abs(n * step_s - duration_s) > 1e-9 * max(1.0, duration_s):
-        raise ValueError(f"duration {duration_s!r} s is not a whole number of steps of {step_s!r} s")
+        raise ValueError(
+            f"duration {duration_s!r} s is not a whole number of steps of {step_s!r} s"
+        )
     s = point.state().tolist() + [point.elevator_rad, 0.0, 0.0, point.throttle_norm]
     s += [0.0] * sum(sizes)
     rows = [row(0.0, s, speed_ref(0.0), gamma_ref(0.0))]
@@ -246,6 +366,17 @@ def closed_loop(engine, point, autopilot, speed_ref, gamma_ref, duration_s: floa
         if (k + 1) % record_every == 0 or k + 1 == n:
             rows.append(row((k + 1) * step_s, s, vr, gr))
     out = np.array(rows)
-    return {name: out[:, i] for i, name in enumerate(
-        ("time_s", "airspeed_mps", "flight_path_rad", "theta_rad", "altitude_m",
-         "elevator_cmd_rad", "throttle_position_norm"))}
+    return {
+        name: out[:, i]
+        for i, name in enumerate(
+            (
+                "time_s",
+                "airspeed_mps",
+                "flight_path_rad",
+                "theta_rad",
+                "altitude_m",
+                "elevator_cmd_rad",
+                "throttle_position_norm",
+            )
+        )
+    }

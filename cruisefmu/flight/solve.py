@@ -7,11 +7,12 @@ forward-difference Jacobian and a backtracking line search on the residual norm
 regula falsi safeguarded with bisection (the bracket always shrinks, at least
 geometrically every other step).
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Callable, Sequence
 
 import numpy as np
 
@@ -21,14 +22,19 @@ _EPS = np.finfo(float).eps
 @dataclass(frozen=True)
 class NewtonResult:
     x: np.ndarray
-    residual: float      # max |F(x)|
+    residual: float  # max |F(x)|
     converged: bool
     iterations: int
     message: str
 
 
-def newton(residual: Callable[[np.ndarray], np.ndarray], guess: Sequence[float],
-           typical: Sequence[float], xtol: float = 1e-13, max_iter: int = 60) -> NewtonResult:
+def newton(
+    residual: Callable[[np.ndarray], np.ndarray],
+    guess: Sequence[float],
+    typical: Sequence[float],
+    xtol: float = 1e-13,
+    max_iter: int = 60,
+) -> NewtonResult:
     """Solve F(x) = 0 from ``guess``; ``typical`` are the unknowns' magnitudes (their scale
     for the differences and the step test). Converged when a full Newton step changes no
     unknown by more than ``xtol`` times max(|x_i|, typical_i), or F(x) = 0 exactly."""
@@ -40,8 +46,9 @@ def newton(residual: Callable[[np.ndarray], np.ndarray], guess: Sequence[float],
         if norm == 0.0:
             return NewtonResult(x, 0.0, True, k - 1, "the residual is zero")
         if not math.isfinite(norm):
-            return NewtonResult(x, math.inf, False, k - 1,
-                                "the equations gave a non-finite value on the way")
+            return NewtonResult(
+                x, math.inf, False, k - 1, "the equations gave a non-finite value on the way"
+            )
         jac = np.empty((f.size, x.size))
         for j in range(x.size):  # forward differences, step sqrt(eps) relative
             h = math.sqrt(_EPS) * max(abs(x[j]), scale[j])
@@ -53,8 +60,9 @@ def newton(residual: Callable[[np.ndarray], np.ndarray], guess: Sequence[float],
         except np.linalg.LinAlgError:
             step = np.linalg.lstsq(jac, -f, rcond=None)[0]
         if not np.all(np.isfinite(step)):
-            return NewtonResult(x, float(np.max(np.abs(f))), False, k,
-                                "the Jacobian of the equations is singular")
+            return NewtonResult(
+                x, float(np.max(np.abs(f))), False, k, "the Jacobian of the equations is singular"
+            )
         small = bool(np.all(np.abs(step) <= xtol * np.maximum(np.abs(x), scale)))
         t = 1.0
         while True:  # backtrack until the squared residual decreases (Armijo, c = 1e-4)
@@ -68,16 +76,27 @@ def newton(residual: Callable[[np.ndarray], np.ndarray], guess: Sequence[float],
                 break
         if t < 1e-10:  # no decrease along the Newton direction
             if small:  # already at the rounding floor of F
-                return NewtonResult(x, float(np.max(np.abs(f))), True, k,
-                                    "the step is below the tolerance")
-            return NewtonResult(x, float(np.max(np.abs(f))), False, k,
-                                "the iteration is not making progress (the residual stopped "
-                                f"decreasing at {math.sqrt(norm):.3g})")
+                return NewtonResult(
+                    x, float(np.max(np.abs(f))), True, k, "the step is below the tolerance"
+                )
+            return NewtonResult(
+                x,
+                float(np.max(np.abs(f))),
+                False,
+                k,
+                "the iteration is not making progress (the residual stopped "
+                f"decreasing at {math.sqrt(norm):.3g})",
+            )
         x, f = trial, ft
         if small and t == 1.0:
             return _polished(residual, jac, x, f, k)
-    return NewtonResult(x, float(np.max(np.abs(f))), False, max_iter,
-                        f"no convergence in {max_iter} Newton iterations")
+    return NewtonResult(
+        x,
+        float(np.max(np.abs(f))),
+        False,
+        max_iter,
+        f"no convergence in {max_iter} Newton iterations",
+    )
 
 
 def _polished(residual, jac, x, f, k) -> NewtonResult:
@@ -96,8 +115,9 @@ def _polished(residual, jac, x, f, k) -> NewtonResult:
     return NewtonResult(x, best, True, k, "the step is below the tolerance")
 
 
-def bracketed_root(f: Callable[[float], float], lo: float, hi: float,
-                   xtol: float = 1e-14, max_iter: int = 200) -> float:
+def bracketed_root(
+    f: Callable[[float], float], lo: float, hi: float, xtol: float = 1e-14, max_iter: int = 200
+) -> float:
     """x in [lo, hi] with f(x) = 0 (to within xtol in x), given f(lo) and f(hi) of opposite
     signs (ValueError otherwise, naming both values)."""
     a, b = float(lo), float(hi)

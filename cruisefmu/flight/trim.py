@@ -1,4 +1,5 @@
 """Steady wings-level trim (Eqs 25-26): straight and level, climb or descent."""
+
 from __future__ import annotations
 
 import math
@@ -49,8 +50,9 @@ class TrimPoint:
             object.__setattr__(self, name, float(value))
 
     def state(self) -> np.ndarray:
-        return arrays.state_from_flight(self.airspeed_mps, self.alpha_rad, self.theta_rad,
-                                    self.altitude_m)
+        return arrays.state_from_flight(
+            self.airspeed_mps, self.alpha_rad, self.theta_rad, self.altitude_m
+        )
 
     def inputs(self) -> np.ndarray:
         return np.array([self.throttle_norm, self.elevator_rad, 0.0, 0.0])
@@ -62,6 +64,7 @@ class TrimPoint:
 @dataclass(frozen=True)
 class AirframeTrim:
     """Trim of the airframe alone: the thrust it needs instead of a throttle."""
+
     alpha_rad: float
     elevator_rad: float
     thrust_N: float
@@ -73,11 +76,13 @@ def check_altitude_range(altitude_m: float, low_m: float, high_m: float, what: s
     if not math.isfinite(altitude_m):
         raise TrimError("altitude", f"altitude {altitude_m!r} m: expected a finite altitude")
     if altitude_m > high_m:
-        raise TrimError("altitude", f"altitude {altitude_m:g} m is above {what}, which end at "
-                        f"{high_m:g} m")
+        raise TrimError(
+            "altitude", f"altitude {altitude_m:g} m is above {what}, which end at {high_m:g} m"
+        )
     if altitude_m < low_m:
-        raise TrimError("altitude", f"altitude {altitude_m:g} m is below {what}, which start at "
-                        f"{low_m:g} m")
+        raise TrimError(
+            "altitude", f"altitude {altitude_m:g} m is below {what}, which start at {low_m:g} m"
+        )
 
 
 def check_speed(airspeed_mps: float) -> None:
@@ -90,8 +95,10 @@ def _check_condition(airspeed_mps: float, altitude_m: float, flight_path_rad: fl
     check_speed(airspeed_mps)
     check_altitude_range(altitude_m, ALTITUDE_MIN_M, ALTITUDE_MAX_M, "the atmosphere model")
     if not abs(flight_path_rad) < math.pi / 4:
-        raise TrimError("flight-path angle", f"flight-path angle {math.degrees(flight_path_rad):g} "
-                        "deg is outside +-45 deg")
+        raise TrimError(
+            "flight-path angle",
+            f"flight-path angle {math.degrees(flight_path_rad):g} deg is outside +-45 deg",
+        )
 
 
 def _slowest_speed(params: af.AirframeParams, altitude_m: float, flight_path_rad: float) -> float:
@@ -103,8 +110,9 @@ def _slowest_speed(params: af.AirframeParams, altitude_m: float, flight_path_rad
     return math.sqrt(2.0 * weight / (density(altitude_m) * params.wing_area_m2 * cl_max))
 
 
-def trim_airframe(params: af.AirframeParams, airspeed_mps: float, altitude_m: float,
-                  flight_path_rad: float = 0.0) -> AirframeTrim:
+def trim_airframe(
+    params: af.AirframeParams, airspeed_mps: float, altitude_m: float, flight_path_rad: float = 0.0
+) -> AirframeTrim:
     """Solve u' = w' = q' = 0 (Eq. 25) for (alpha, elevator, thrust), theta = alpha + gamma."""
     _check_condition(airspeed_mps, altitude_m, flight_path_rad)
 
@@ -119,49 +127,80 @@ def trim_airframe(params: af.AirframeParams, airspeed_mps: float, altitude_m: fl
     alpha = float(sol.x[0])
     if abs(alpha) > ALPHA_LIMIT_RAD and sol.residual <= 1e-8:
         slowest = _slowest_speed(params, altitude_m, flight_path_rad)
-        raise TrimError("speed", f"speed {airspeed_mps:g} m/s is too slow at {altitude_m:g} m: "
-                        f"the angle of attack would be {math.degrees(alpha):.1f} deg, beyond the "
-                        f"+-{math.degrees(ALPHA_LIMIT_RAD):.0f} deg of the linear aerodynamic model"
-                        + (f" (about {slowest:.0f} m/s or more trims there)"
-                           if slowest > airspeed_mps else ""))
+        raise TrimError(
+            "speed",
+            f"speed {airspeed_mps:g} m/s is too slow at {altitude_m:g} m: "
+            f"the angle of attack would be {math.degrees(alpha):.1f} deg, beyond the "
+            f"+-{math.degrees(ALPHA_LIMIT_RAD):.0f} deg of the linear aerodynamic model"
+            + (f" (about {slowest:.0f} m/s or more trims there)" if slowest > airspeed_mps else ""),
+        )
     if sol.residual > 1e-8 or abs(alpha) > ALPHA_LIMIT_RAD:
-        raise TrimError("angle of attack", f"angle of attack: no solution within the linear "
-                        f"aerodynamic model at {airspeed_mps:g} m/s, {altitude_m:g} m "
-                        f"({sol.message})")
+        raise TrimError(
+            "angle of attack",
+            f"angle of attack: no solution within the linear "
+            f"aerodynamic model at {airspeed_mps:g} m/s, {altitude_m:g} m "
+            f"({sol.message})",
+        )
     return AirframeTrim(alpha, float(sol.x[1]), float(sol.x[2]), sol.residual)
 
 
-def throttle_for_thrust(thrust_N: float, full_thrust_N: float, airspeed_mps: float,
-                        altitude_m: float, flight_path_rad: float) -> float:
+def throttle_for_thrust(
+    thrust_N: float,
+    full_thrust_N: float,
+    airspeed_mps: float,
+    altitude_m: float,
+    flight_path_rad: float,
+) -> float:
     """Throttle giving thrust_N when thrust is linear in throttle (Eq. 24); 0..1 or TrimError."""
     if full_thrust_N <= 0.0:
-        raise TrimError("power", f"power: the engine gives no thrust at {airspeed_mps:g} m/s, "
-                        f"{altitude_m:g} m")
+        raise TrimError(
+            "power", f"power: the engine gives no thrust at {airspeed_mps:g} m/s, {altitude_m:g} m"
+        )
     throttle = thrust_N / full_thrust_N
-    condition = (f"{airspeed_mps:g} m/s at {altitude_m:g} m, gamma "
-                 f"{math.degrees(flight_path_rad):g} deg")
+    condition = (
+        f"{airspeed_mps:g} m/s at {altitude_m:g} m, gamma {math.degrees(flight_path_rad):g} deg"
+    )
     if throttle > 1.0:
-        raise TrimError("power", f"power is insufficient for {condition}: throttle would be "
-                        f"{throttle:.3f} (> 1)")
+        raise TrimError(
+            "power",
+            f"power is insufficient for {condition}: throttle would be {throttle:.3f} (> 1)",
+        )
     if throttle < 0.0:
-        raise TrimError("power", f"power: no trim at {condition}: throttle would be "
-                        f"{throttle:.3f} (< 0, the flight needs less than no thrust)")
+        raise TrimError(
+            "power",
+            f"power: no trim at {condition}: throttle would be "
+            f"{throttle:.3f} (< 0, the flight needs less than no thrust)",
+        )
     return throttle
 
 
-def trim(aircraft: Aircraft, airspeed_mps: float, altitude_m: float,
-         flight_path_rad: float = 0.0) -> TrimPoint:
+def trim(
+    aircraft: Aircraft, airspeed_mps: float, altitude_m: float, flight_path_rad: float = 0.0
+) -> TrimPoint:
     """Steady wings-level flight at the given speed, altitude and flight-path angle.
 
     Raises TrimError if the altitude is outside the engine data, the throttle needed lies
     outside 0..1 or no solution is found.
     """
     check_speed(airspeed_mps)  # then the engine's range, before the airframe's
-    check_altitude_range(altitude_m, ENGINE_ALTITUDE_MIN_M, ENGINE_ALTITUDE_MAX_M,
-                         "the engine data")
+    check_altitude_range(
+        altitude_m, ENGINE_ALTITUDE_MIN_M, ENGINE_ALTITUDE_MAX_M, "the engine data"
+    )
     a = trim_airframe(aircraft.airframe, airspeed_mps, altitude_m, flight_path_rad)
-    x = arrays.state_from_flight(airspeed_mps, a.alpha_rad, a.alpha_rad + flight_path_rad, altitude_m)
-    throttle = throttle_for_thrust(a.thrust_N, aircraft.thrust_N(x, 1.0), airspeed_mps,
-                                   altitude_m, flight_path_rad)
-    return TrimPoint(airspeed_mps, altitude_m, flight_path_rad, a.alpha_rad,
-                     a.alpha_rad + flight_path_rad, a.elevator_rad, throttle, a.thrust_N, a.residual)
+    x = arrays.state_from_flight(
+        airspeed_mps, a.alpha_rad, a.alpha_rad + flight_path_rad, altitude_m
+    )
+    throttle = throttle_for_thrust(
+        a.thrust_N, aircraft.thrust_N(x, 1.0), airspeed_mps, altitude_m, flight_path_rad
+    )
+    return TrimPoint(
+        airspeed_mps,
+        altitude_m,
+        flight_path_rad,
+        a.alpha_rad,
+        a.alpha_rad + flight_path_rad,
+        a.elevator_rad,
+        throttle,
+        a.thrust_N,
+        a.residual,
+    )

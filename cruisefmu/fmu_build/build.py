@@ -40,6 +40,7 @@ The zip is written with fixed timestamps and sorted entries, and
 without uncommitted changes (``provenance.build_time``), so two builds of one commit are
 the same bytes (the same SHA-256 in run.json and the report).
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -55,11 +56,19 @@ from xml.dom.minidom import parseString
 
 import cruisefmu_components
 
-from .carried_python import (FIXED_DATE, PYTHON_DIR, Modules, carried_python, collect_modules,
-                             libpython_path)
-from ..cosim.python_host import RECORD_NAME  # in resources/: what the runtime needs (native/embed.c)
-from ..version import __version__
+from ..cosim.python_host import (
+    RECORD_NAME,  # in resources/: what the runtime needs (native/embed.c)
+)
 from ..provenance import build_time
+from ..version import __version__
+from .carried_python import (
+    FIXED_DATE,
+    PYTHON_DIR,
+    Modules,
+    carried_python,
+    collect_modules,
+    libpython_path,
+)
 from .fmi3_files import fmi3_files
 from .native import native_binary, pythonfmu_binary
 
@@ -67,23 +76,36 @@ COMPONENTS_DIR = Path(cruisefmu_components.__file__).parent
 FMI_VERSIONS = ("2.0", "3.0")
 OUT_DIRS = {"2.0": "fmus", "3.0": "fmus/fmi3"}  # each version's default folder
 PLATFORMS = {"2.0": "linux64", "3.0": "x86_64-linux"}  # the binaries' folder (platform tuple)
-FRAMEWORK_MODULES = ("_version", "enums", "logmsg", "default_experiment", "variables",
-                     "fmi2slave")     # pythonfmu's modules a slave needs at run time
+FRAMEWORK_MODULES = (
+    "_version",
+    "enums",
+    "logmsg",
+    "default_experiment",
+    "variables",
+    "fmi2slave",
+)  # pythonfmu's modules a slave needs at run time
 
 
 @dataclass(frozen=True)
 class FmuSpec:
-    model: str        # modelIdentifier and class name
-    module: str       # module in components/slaves
+    model: str  # modelIdentifier and class name
+    module: str  # module in components/slaves
 
 
-FMUS = (FmuSpec("EngineSimple", "engine_simple"), FmuSpec("EngineComplex", "engine_complex"),
-        FmuSpec("Airframe", "airframe"), FmuSpec("Autopilot", "autopilot"))
+FMUS = (
+    FmuSpec("EngineSimple", "engine_simple"),
+    FmuSpec("EngineComplex", "engine_complex"),
+    FmuSpec("Airframe", "airframe"),
+    FmuSpec("Autopilot", "autopilot"),
+)
 
 
 def _bundled_files(components_dir: Path = COMPONENTS_DIR) -> list[Path]:
-    return sorted(p for p in components_dir.rglob("*")
-                  if p.is_file() and "__pycache__" not in p.parts and p.suffix in (".py", ".csv", ".json"))
+    return sorted(
+        p
+        for p in components_dir.rglob("*")
+        if p.is_file() and "__pycache__" not in p.parts and p.suffix in (".py", ".csv", ".json")
+    )
 
 
 def code_hash(components_dir: Path | str | None = None) -> str:
@@ -122,7 +144,8 @@ def _framework_files() -> dict[str, bytes]:
         b"from .default_experiment import DefaultExperiment  # noqa: F401\n"
         b"from .enums import Fmi2Causality, Fmi2Initial, Fmi2Variability  # noqa: F401\n"
         b"from .fmi2slave import Fmi2Slave  # noqa: F401\n"
-        b"from .variables import Boolean, Integer, Real, String  # noqa: F401\n")
+        b"from .variables import Boolean, Integer, Real, String  # noqa: F401\n"
+    )
     return files
 
 
@@ -145,20 +168,24 @@ def _framework_name(files: dict[str, bytes]) -> str:
 # the dict appended to a list in itself) keeps the count short by one per
 # instance and the dict is freed too early, and then released again, when the
 # interpreter is finalized.
-REFCOUNT_PIN = ('if locals() is not globals():  # re-executed by pythonfmu, see cruisefmu.fmu_build.build\n'
-                '    import ctypes\n'
-                '    ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))')
+REFCOUNT_PIN = (
+    "if locals() is not globals():  # re-executed by pythonfmu, see cruisefmu.fmu_build.build\n"
+    "    import ctypes\n"
+    "    ctypes.pythonapi.Py_IncRef(ctypes.py_object(globals()))"
+)
 
 # In a host that is not Python (a C/C++ FMI tool) pythonfmu starts the
 # interpreter itself and finalizes it from a C++ static destructor at process
 # exit, after the C++ statics of scipy's _uarray extension are destroyed; the
 # module's free function then corrupts the heap (an intermittent SIGSEGV as the
 # host exits). Keeping that module alive (one extra reference) skips its free.
-EXIT_PIN = ('if locals() is globals():  # first import, see cruisefmu.fmu_build.build.EXIT_PIN\n'
-            '    import ctypes as _ctypes, sys as _sys\n'
-            '    for _name in ("scipy._lib._uarray._uarray",):\n'
-            '        if _name in _sys.modules:\n'
-            '            _ctypes.pythonapi.Py_IncRef(_ctypes.py_object(_sys.modules[_name]))')
+EXIT_PIN = (
+    "if locals() is globals():  # first import, see cruisefmu.fmu_build.build.EXIT_PIN\n"
+    "    import ctypes as _ctypes, sys as _sys\n"
+    '    for _name in ("scipy._lib._uarray._uarray",):\n'
+    "        if _name in _sys.modules:\n"
+    "            _ctypes.pythonapi.Py_IncRef(_ctypes.py_object(_sys.modules[_name]))"
+)
 
 # The native runtime's entry module. It runs in any CPython >= 3.9 and holds the
 # interpreter's import lock throughout, so no other thread imports meanwhile.
@@ -263,21 +290,30 @@ finally:
     _imp.release_lock()
 {model} = _sys.modules[{slave!r}].{model}
 '''
-BYTECODE = f"/{PYTHON_DIR}/bytecode.bin"  # in resources/: the bundle compiled for the carried CPython
+BYTECODE = (
+    f"/{PYTHON_DIR}/bytecode.bin"  # in resources/: the bundle compiled for the carried CPython
+)
 
 
 def _entry_source(spec: FmuSpec, bundle: str, framework: str | None, pins: bool = False) -> str:
     """The entry module: imports this FMU's slave and exposes its class. ``framework``:
     the private pythonfmu (native runtime); None imports the host's pythonfmu and the
     whole bundle at once (pythonfmu's binary, with ``pins``: its workarounds)."""
-    head = (f'"""{spec.model} FMU entry point generated by cruisefmu build.\n\n'
-            f'Loads the model code bundled in this FMU as package {bundle}."""\n')
+    head = (
+        f'"""{spec.model} FMU entry point generated by cruisefmu build.\n\n'
+        f'Loads the model code bundled in this FMU as package {bundle}."""\n'
+    )
     if framework is None:
         lines = [f"import {bundle}.slaves.{s.module}  # noqa: F401" for s in FMUS]
         lines.append(f"from {bundle}.slaves.{spec.module} import {spec.model}  # noqa: F401")
         return head + "\n".join(lines) + "\n" + (f"\n{REFCOUNT_PIN}\n{EXIT_PIN}\n" if pins else "")
-    return head + PRIVATE_IMPORT.format(bundle=bundle, framework=framework, bytecode=BYTECODE,
-                                        slave=f"{bundle}.slaves.{spec.module}", model=spec.model)
+    return head + PRIVATE_IMPORT.format(
+        bundle=bundle,
+        framework=framework,
+        bytecode=BYTECODE,
+        slave=f"{bundle}.slaves.{spec.module}",
+        model=spec.model,
+    )
 
 
 def compiled_bundle(stage: Path, packages: list[str]) -> bytes:
@@ -285,6 +321,7 @@ def compiled_bundle(stage: Path, packages: list[str]) -> bytes:
     its magic number, then a marshalled {module: (is package, path in resources/, marshalled
     code)}: only the modules an FMU imports are unmarshalled."""
     import marshal
+
     table = {}
     for package in packages:
         for source in sorted((stage / package).rglob("*.py")):
@@ -299,14 +336,23 @@ def compiled_bundle(stage: Path, packages: list[str]) -> bytes:
 
 def _record_text(spec: FmuSpec, module: str, guid: str, mods: Modules) -> bytes:
     ver = f"{sys.version_info[0]}.{sys.version_info[1]}"
-    record = {"version": [ver], "libpython": [f"{PYTHON_DIR}/{libpython_path().name}"],
-              "stdlib": [f"{PYTHON_DIR}/python{ver.replace('.', '')}.zip", f"{PYTHON_DIR}/lib-dynload"],
-              "module": [module], "class": [spec.model], "guid": [guid],
-              "needs": mods.needs, "extra": mods.extra_paths, "preload": mods.order}
-    lines = ["# cruisefmu runtime: what this FMU's binary reads (cruisefmu/native/embed.c).",
-             "# libpython and stdlib are relative to resources/; extra paths (the build machine's,",
-             "# for the packages named by needs) are used only where they exist.",
-             "# Overrides: CRUISEFMU_LIBPYTHON, CRUISEFMU_PYTHONPATH (README)."]
+    record = {
+        "version": [ver],
+        "libpython": [f"{PYTHON_DIR}/{libpython_path().name}"],
+        "stdlib": [f"{PYTHON_DIR}/python{ver.replace('.', '')}.zip", f"{PYTHON_DIR}/lib-dynload"],
+        "module": [module],
+        "class": [spec.model],
+        "guid": [guid],
+        "needs": mods.needs,
+        "extra": mods.extra_paths,
+        "preload": mods.order,
+    }
+    lines = [
+        "# cruisefmu runtime: what this FMU's binary reads (cruisefmu/native/embed.c).",
+        "# libpython and stdlib are relative to resources/; extra paths (the build machine's,",
+        "# for the packages named by needs) are used only where they exist.",
+        "# Overrides: CRUISEFMU_LIBPYTHON, CRUISEFMU_PYTHONPATH (README).",
+    ]
     for key, values in record.items():
         for v in values:
             if "\n" in v or "\r" in v:
@@ -320,8 +366,9 @@ def _pretty(xml: ET.Element) -> bytes:
     return parseString(ET.tostring(xml, "UTF-8")).toprettyxml(encoding="UTF-8")
 
 
-def _model_description(stage: Path, module: str, cls: str, native: bool, built: str,
-                       fmi_version: str = "2.0") -> tuple[dict[str, bytes], ET.Element]:
+def _model_description(
+    stage: Path, module: str, cls: str, native: bool, built: str, fmi_version: str = "2.0"
+) -> tuple[dict[str, bytes], ET.Element]:
     """modelDescription.xml from the slave's own ``to_xml`` or ``to_xml3`` (imported from the
     stage), with ``built`` as its generationDateAndTime (pythonfmu writes the time of the
     call); FMI 3.0 adds terminalsAndIcons/ and documentation/ (``fmi3_files``). The files
@@ -329,7 +376,8 @@ def _model_description(stage: Path, module: str, cls: str, native: bool, built: 
     sys.path.insert(0, str(stage))
     try:
         slave = getattr(importlib.import_module(module), cls)(
-            instance_name="build", resources=str(stage), fmi_version=fmi_version)
+            instance_name="build", resources=str(stage), fmi_version=fmi_version
+        )
     finally:
         sys.path.remove(str(stage))
     if fmi_version == "3.0":
@@ -346,8 +394,11 @@ def _model_description(stage: Path, module: str, cls: str, native: bool, built: 
 
 
 def _tree(folder: Path, prefix: str) -> dict[str, bytes]:
-    return {f"{prefix}/{p.relative_to(folder).as_posix()}": p.read_bytes()
-            for p in sorted(folder.rglob("*")) if p.is_file() and "__pycache__" not in p.parts}
+    return {
+        f"{prefix}/{p.relative_to(folder).as_posix()}": p.read_bytes()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file() and "__pycache__" not in p.parts
+    }
 
 
 def _write_fmu(entries: dict[str, bytes], dest: Path) -> None:
@@ -370,9 +421,13 @@ def _forget(prefixes: tuple[str, ...]) -> None:
             del sys.modules[name]
 
 
-def build(out_dir: Path | str | None = None, only: tuple[str, ...] = (),
-          components_dir: Path | str | None = None, native: bool | None = None,
-          fmi_version: str = "2.0") -> list[Path]:
+def build(
+    out_dir: Path | str | None = None,
+    only: tuple[str, ...] = (),
+    components_dir: Path | str | None = None,
+    native: bool | None = None,
+    fmi_version: str = "2.0",
+) -> list[Path]:
     """Build the FMUs (all, or those named in ``only``) into out_dir; return their paths.
 
     ``out_dir`` defaults to ``fmus`` (FMI 2.0) or ``fmus/fmi3`` (FMI 3.0, ``OUT_DIRS``).
@@ -385,8 +440,10 @@ def build(out_dir: Path | str | None = None, only: tuple[str, ...] = (),
     if fmi_version not in FMI_VERSIONS:
         raise ValueError(f"fmi_version={fmi_version!r}: expected one of {', '.join(FMI_VERSIONS)}")
     if fmi_version != "2.0" and native is False:
-        raise ValueError(f"FMI {fmi_version} FMUs need the native runtime (native=False asks "
-                         "for pythonfmu's binary, which is FMI 2.0 only)")
+        raise ValueError(
+            f"FMI {fmi_version} FMUs need the native runtime (native=False asks "
+            "for pythonfmu's binary, which is FMI 2.0 only)"
+        )
     out_dir = Path(OUT_DIRS[fmi_version] if out_dir is None else out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     root = Path(components_dir) if components_dir is not None else COMPONENTS_DIR
@@ -416,7 +473,8 @@ def build(out_dir: Path | str | None = None, only: tuple[str, ...] = (),
         modules = {s: f"{s.module}_{digest}" for s in FMUS}
         for spec in FMUS:
             (stage / f"{modules[spec]}.py").write_text(
-                _entry_source(spec, bundle, framework, pins=binary is None))
+                _entry_source(spec, bundle, framework, pins=binary is None)
+            )
         mods = None
         if binary is not None:
             mods = collect_modules(stage, [(modules[s], s.model) for s in FMUS])
@@ -428,8 +486,9 @@ def build(out_dir: Path | str | None = None, only: tuple[str, ...] = (),
                 entries = {n.replace("{model}", spec.model): d for n, d in common.items()}
                 entries[f"resources/{module}.py"] = (stage / f"{module}.py").read_bytes()
                 entries["resources/slavemodule.txt"] = module.encode()
-                files, xml = _model_description(stage, module, spec.model, binary is not None,
-                                                built, fmi_version)
+                files, xml = _model_description(
+                    stage, module, spec.model, binary is not None, built, fmi_version
+                )
                 entries.update(files)
                 if binary is not None:
                     guid = xml.get("guid") or xml.get("instantiationToken")

@@ -3,6 +3,7 @@ running them in a subprocess, ``collect_modules``) and the CPython itself
 (``carried_python``: the build interpreter's libpython stripped, the standard-library
 modules compiled into a zip of stored entries, the extension modules among them).
 """
+
 from __future__ import annotations
 
 import io
@@ -16,8 +17,8 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-PYTHON_DIR = "python"                 # in resources/: the carried CPython
-FIXED_DATE = (2020, 1, 1, 0, 0, 0)    # every zip entry's time: builds are reproducible
+PYTHON_DIR = "python"  # in resources/: the carried CPython
+FIXED_DATE = (2020, 1, 1, 0, 0, 0)  # every zip entry's time: builds are reproducible
 
 
 # ---------------------------------------------------------------- what the slaves load
@@ -25,7 +26,7 @@ FIXED_DATE = (2020, 1, 1, 0, 0, 0)    # every zip entry's time: builds are repro
 # carried interpreter starts): imports the entry modules and takes one instance of
 # each slave, each interface of each FMI version, through the FMI calls (refused ones
 # included), then prints every loaded module with its origin.
-COLLECTOR = r'''
+COLLECTOR = r"""
 import sys
 sys.path[:0] = STAGE
 ENTRIES = ENTRY_LIST
@@ -114,28 +115,41 @@ for name, module in loaded:
     is_package = bool(getattr(spec, "submodule_search_locations", None))
     out.append("%s\t%s\t%d" % (name, origin, is_package))
 sys.stdout.write("\n".join(out) + "\n")
-'''
+"""
 
 
 @dataclass
 class Modules:
     """What the slaves loaded, by where it comes from."""
-    stdlib: dict[str, tuple[Path, bool]]   # module -> (source file, is a package)
-    extensions: dict[str, Path]            # module -> extension module file (.so)
-    needs: list[str]                       # top-level packages outside the standard library
-    extra_paths: list[str]                 # the build's sys.path entries those come from
-    order: list[str]                       # standard-library modules in the order loaded
+
+    stdlib: dict[str, tuple[Path, bool]]  # module -> (source file, is a package)
+    extensions: dict[str, Path]  # module -> extension module file (.so)
+    needs: list[str]  # top-level packages outside the standard library
+    extra_paths: list[str]  # the build's sys.path entries those come from
+    order: list[str]  # standard-library modules in the order loaded
 
 
 def collect_modules(stage: Path, entries: list[tuple[str, str]]) -> Modules:
     """Import the entry modules in a subprocess and list what they loaded."""
     stdlib_dir = Path(sysconfig.get_paths()["stdlib"]).resolve()
-    search = [p for p in sys.path if p and Path(p).resolve() != Path.cwd().resolve()
-              and Path(p).is_dir() and not str(Path(p).resolve()).startswith(str(stdlib_dir))]
-    code = (f"STAGE = [{str(stage)!r}]\nENTRY_LIST = {entries!r}\nEXTRA = {search!r}\n"
-            "import sys\nsys.path.extend(EXTRA)\n" + COLLECTOR)
-    res = subprocess.run([sys.executable, "-I", "-S", "-X", "utf8", "-c", code],
-                         capture_output=True, text=True, cwd=stage)
+    search = [
+        p
+        for p in sys.path
+        if p
+        and Path(p).resolve() != Path.cwd().resolve()
+        and Path(p).is_dir()
+        and not str(Path(p).resolve()).startswith(str(stdlib_dir))
+    ]
+    code = (
+        f"STAGE = [{str(stage)!r}]\nENTRY_LIST = {entries!r}\nEXTRA = {search!r}\n"
+        "import sys\nsys.path.extend(EXTRA)\n" + COLLECTOR
+    )
+    res = subprocess.run(
+        [sys.executable, "-I", "-S", "-X", "utf8", "-c", code],
+        capture_output=True,
+        text=True,
+        cwd=stage,
+    )
     if res.returncode != 0:
         tail = (res.stderr.strip().splitlines() or [f"exit status {res.returncode}"])[-1]
         raise RuntimeError(f"cannot import the slaves to see what they need: {tail}")
@@ -168,8 +182,13 @@ def collect_modules(stage: Path, entries: list[tuple[str, str]]) -> Modules:
 def _strip(path: Path, dest: Path) -> None:
     """dest = path without symbols not needed at run time (a plain copy without strip)."""
     strip = shutil.which("strip")
-    if strip and subprocess.run([strip, "--strip-unneeded", "-o", str(dest), str(path)],
-                                capture_output=True).returncode == 0:
+    if (
+        strip
+        and subprocess.run(
+            [strip, "--strip-unneeded", "-o", str(dest), str(path)], capture_output=True
+        ).returncode
+        == 0
+    ):
         return
     shutil.copyfile(path, dest)
 
@@ -180,8 +199,10 @@ def libpython_path() -> Path:
     name = sysconfig.get_config_var("INSTSONAME") or ""
     path = Path(libdir) / name
     if not sysconfig.get_config_var("Py_ENABLE_SHARED") or not path.is_file():
-        raise RuntimeError(f"{sys.executable} has no shared libpython ({path or 'INSTSONAME unset'}): "
-                           "the FMUs carry one; build with a CPython configured --enable-shared")
+        raise RuntimeError(
+            f"{sys.executable} has no shared libpython ({path or 'INSTSONAME unset'}): "
+            "the FMUs carry one; build with a CPython configured --enable-shared"
+        )
     return path
 
 
@@ -196,8 +217,13 @@ def _stdlib_zip(mods: Modules, tmp: Path) -> bytes:
             rel = source.relative_to(stdlib_dir).with_suffix(".pyc")
             pyc = tmp / "pyc" / rel
             pyc.parent.mkdir(parents=True, exist_ok=True)
-            py_compile.compile(str(source), cfile=str(pyc), dfile=str(rel.with_suffix(".py")),
-                               doraise=True, invalidation_mode=py_compile.PycInvalidationMode.UNCHECKED_HASH)
+            py_compile.compile(
+                str(source),
+                cfile=str(pyc),
+                dfile=str(rel.with_suffix(".py")),
+                doraise=True,
+                invalidation_mode=py_compile.PycInvalidationMode.UNCHECKED_HASH,
+            )
             info = zipfile.ZipInfo(str(rel), FIXED_DATE)
             info.external_attr = 0o644 << 16
             z.writestr(info, pyc.read_bytes())

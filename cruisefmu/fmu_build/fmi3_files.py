@@ -11,6 +11,7 @@
   (cruisefmu's model code and runtime, pythonfmu's slave framework, CPython), each license
   text as installed.
 """
+
 from __future__ import annotations
 
 import html
@@ -65,9 +66,11 @@ call and the state; every refused call changes nothing.</li>
 </table>
 </body></html>
 """
-EXTERNAL = ("None beyond the C library (glibc 2.34 or later: libc, libdl, libpthread). The FMU "
-            "carries the CPython it runs in (resources/python/) and finds it by itself; no "
-            "Python, environment variable or setting is needed on the machine.\n")
+EXTERNAL = (
+    "None beyond the C library (glibc 2.34 or later: libc, libdl, libpthread). The FMU "
+    "carries the CPython it runs in (resources/python/) and finds it by itself; no "
+    "Python, environment variable or setting is needed on the machine.\n"
+)
 
 
 def _row(cells) -> str:
@@ -85,27 +88,54 @@ def index_html(slave, xml: ET.Element) -> bytes:
     """documentation/index.html of ``slave``'s FMI 3.0 model description ``xml``."""
     variables = list(xml.find("ModelVariables"))
     name_of = {v.get("valueReference"): v.get("name") for v in variables}
-    rows = [_row((v.get("name"), v.get("valueReference"), v.get("causality"),
-                  v.get("variability"), v.get("unit") or "", v.get("start") or "", _range(v),
-                  v.get("description") or "")) for v in variables]
+    rows = [
+        _row(
+            (
+                v.get("name"),
+                v.get("valueReference"),
+                v.get("causality"),
+                v.get("variability"),
+                v.get("unit") or "",
+                v.get("start") or "",
+                _range(v),
+                v.get("description") or "",
+            )
+        )
+        for v in variables
+    ]
     derivatives = xml.findall("ModelStructure/ContinuousStateDerivative")
     by_vr = {v.get("valueReference"): v for v in variables}
     states = []
     for k, (state, unknown) in enumerate(zip(slave.states, derivatives), 1):
         derivative = by_vr[unknown.get("valueReference")]
-        states.append(_row((k, name_of[derivative.get("derivative")], state.unit,
-                            repr(state.nominal), derivative.get("name"))))
+        states.append(
+            _row(
+                (
+                    k,
+                    name_of[derivative.get("derivative")],
+                    state.unit,
+                    repr(state.nominal),
+                    derivative.get("name"),
+                )
+            )
+        )
     indicators = [_row((k, name, text)) for k, (name, text) in enumerate(slave.indicators, 1)]
     terminals = [_row((name, ", ".join(ports), text)) for name, text, ports in slave.terminals]
     python = f"{sys.version_info[0]}.{sys.version_info[1]}"
-    page = PAGE.format(model=html.escape(xml.get("modelName")),
-                       description=html.escape(xml.get("description") or ""),
-                       tool=html.escape(xml.get("generationTool") or ""),
-                       date=html.escape(xml.get("generationDateAndTime") or ""),
-                       token=html.escape(xml.get("instantiationToken")), python=python,
-                       n_states=len(slave.states), n_indicators=len(slave.indicators),
-                       variables="\n".join(rows), states="\n".join(states),
-                       indicators="\n".join(indicators), terminals="\n".join(terminals))
+    page = PAGE.format(
+        model=html.escape(xml.get("modelName")),
+        description=html.escape(xml.get("description") or ""),
+        tool=html.escape(xml.get("generationTool") or ""),
+        date=html.escape(xml.get("generationDateAndTime") or ""),
+        token=html.escape(xml.get("instantiationToken")),
+        python=python,
+        n_states=len(slave.states),
+        n_indicators=len(slave.indicators),
+        variables="\n".join(rows),
+        states="\n".join(states),
+        indicators="\n".join(indicators),
+        terminals="\n".join(terminals),
+    )
     return page.encode()
 
 
@@ -125,11 +155,19 @@ def _license_file(distribution: str) -> bytes | None:
 
 def licenses() -> dict[str, bytes]:
     """documentation/licenses/: license.txt naming what the FMU carries, and their texts."""
-    parts = [("cruisefmu", "the model code and the FMI runtime", "MIT License"),
-             ("pythonfmu", "pythonfmu's slave framework (resources/cruisefmu_pythonfmu_*)",
-              "MIT License"),
-             ("CPython", "the carried CPython (resources/python/)",
-              "Python Software Foundation License Version 2")]
+    parts = [
+        ("cruisefmu", "the model code and the FMI runtime", "MIT License"),
+        (
+            "pythonfmu",
+            "pythonfmu's slave framework (resources/cruisefmu_pythonfmu_*)",
+            "MIT License",
+        ),
+        (
+            "CPython",
+            "the carried CPython (resources/python/)",
+            "Python Software Foundation License Version 2",
+        ),
+    ]
     texts = {"cruisefmu": _license_file("cruisefmu"), "pythonfmu": _license_file("pythonfmu")}
     stdlib_license = Path(sysconfig.get_paths()["stdlib"]) / "LICENSE.txt"
     texts["CPython"] = stdlib_license.read_bytes() if stdlib_license.is_file() else None
@@ -147,6 +185,9 @@ def licenses() -> dict[str, bytes]:
 
 def fmi3_files(slave, xml: ET.Element, terminals: bytes) -> dict[str, bytes]:
     """Archive path -> content of the files above, for ``slave`` and its model description."""
-    return {"terminalsAndIcons/terminalsAndIcons.xml": terminals,
-            "documentation/index.html": index_html(slave, xml),
-            "documentation/externalDependencies.txt": EXTERNAL.encode(), **licenses()}
+    return {
+        "terminalsAndIcons/terminalsAndIcons.xml": terminals,
+        "documentation/index.html": index_html(slave, xml),
+        "documentation/externalDependencies.txt": EXTERNAL.encode(),
+        **licenses(),
+    }

@@ -105,8 +105,9 @@ def cached(log: Callable[[str], None] = _stderr, fmi_version: str = "2.0") -> Pa
     return folder
 
 
-def default_folder(names=None, log: Callable[[str], None] = _stderr,
-                   fmi_version: str = "2.0") -> Path:
+def default_folder(
+    names=None, log: Callable[[str], None] = _stderr, fmi_version: str = "2.0"
+) -> Path:
     """The FMU folder for the FMUs named (default: all four): ``./fmus`` (FMI 3.0:
     ``./fmus/fmi3``) where it holds them, else the per-user cache."""
     here = Path(FMU_FOLDER) / FMI3_FOLDER if fmi_version == "3.0" else Path(FMU_FOLDER)

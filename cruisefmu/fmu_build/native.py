@@ -3,6 +3,7 @@ compiler against the official FMI 2.0 and 3.0 headers fmpy ships and this interp
 Python headers, with the front end of one FMI version (fmi2*.c or fmi3*.c) over the glue
 both share; or, for FMI 2.0 without a working compiler, pythonfmu's own binary.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -16,10 +17,11 @@ from pathlib import Path
 
 NATIVE_DIR = Path(__file__).resolve().parents[1] / "native"
 # the glue every FMI version shares (runtime.h), and each version's front end
-COMMON_SOURCES = ("embed.c", "start.c", "live.c", "slave.c", "instance.c", "fmu_state.c",
-                  "calls.c")
-FRONT_ENDS = {"2.0": ("fmi2.c", "fmi2_cs.c", "fmi2_me.c"),
-              "3.0": ("fmi3.c", "fmi3_values.c", "fmi3_cs.c", "fmi3_me.c")}
+COMMON_SOURCES = ("embed.c", "start.c", "live.c", "slave.c", "instance.c", "fmu_state.c", "calls.c")
+FRONT_ENDS = {
+    "2.0": ("fmi2.c", "fmi2_cs.c", "fmi2_me.c"),
+    "3.0": ("fmi3.c", "fmi3_values.c", "fmi3_cs.c", "fmi3_me.c"),
+}
 NATIVE_SOURCES = COMMON_SOURCES + FRONT_ENDS["2.0"] + FRONT_ENDS["3.0"]  # with runtime.h
 
 
@@ -51,13 +53,33 @@ def compile_runtime(dest: Path, cc: str, fmi_version: str = "2.0") -> None:
     ``-Wl,-z,defs``: the library links only libc (every Python C-API function is
     looked up at run time), so it loads in any process."""
     include = sysconfig.get_paths()["include"]
-    cmd = [cc, "-std=gnu11", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-Wall", "-Wextra",
-           "-Wno-format-truncation", f"-I{fmi_headers()}", f"-I{include}", "-o", str(dest),
-           *COMMON_SOURCES, *FRONT_ENDS[fmi_version], "-Wl,-z,defs", "-ldl", "-lpthread"]
+    cmd = [
+        cc,
+        "-std=gnu11",
+        "-O2",
+        "-fPIC",
+        "-shared",
+        "-fvisibility=hidden",
+        "-Wall",
+        "-Wextra",
+        "-Wno-format-truncation",
+        f"-I{fmi_headers()}",
+        f"-I{include}",
+        "-o",
+        str(dest),
+        *COMMON_SOURCES,
+        *FRONT_ENDS[fmi_version],
+        "-Wl,-z,defs",
+        "-ldl",
+        "-lpthread",
+    ]
     res = subprocess.run(cmd, cwd=NATIVE_DIR, capture_output=True, text=True)
     if res.returncode != 0 or not dest.is_file():
-        errors = [line for line in res.stderr.splitlines() if "error" in line] or \
-            res.stderr.strip().splitlines() or [f"exit status {res.returncode}"]
+        errors = (
+            [line for line in res.stderr.splitlines() if "error" in line]
+            or res.stderr.strip().splitlines()
+            or [f"exit status {res.returncode}"]
+        )
         raise RuntimeError(f"{cc} failed on {NATIVE_DIR}: {errors[0]}")
 
 
@@ -89,14 +111,21 @@ def native_binary(tmp: Path, native: bool | None, fmi_version: str = "2.0") -> P
     if native:
         raise RuntimeError(f"cannot build the native FMU runtime: {why}")
     if fmi_version != "2.0":
-        raise RuntimeError(f"cannot build the native FMU runtime, which FMI {fmi_version} FMUs "
-                           f"need (pythonfmu's binary is FMI 2.0 only): {why}")
-    print(f"cruisefmu build: {why}; the FMUs get pythonfmu's binary, which needs a host set up "
-          "as `cruisefmu env` prints (README, \"Loading the FMUs in another tool\")",
-          file=sys.stderr)
+        raise RuntimeError(
+            f"cannot build the native FMU runtime, which FMI {fmi_version} FMUs "
+            f"need (pythonfmu's binary is FMI 2.0 only): {why}"
+        )
+    print(
+        f"cruisefmu build: {why}; the FMUs get pythonfmu's binary, which needs a host set up "
+        'as `cruisefmu env` prints (README, "Loading the FMUs in another tool")',
+        file=sys.stderr,
+    )
     return None
 
 
 def pythonfmu_binary() -> bytes:
     import pythonfmu
-    return (Path(pythonfmu.__file__).parent / "resources/binaries/linux64/libpythonfmu-export.so").read_bytes()
+
+    return (
+        Path(pythonfmu.__file__).parent / "resources/binaries/linux64/libpythonfmu-export.so"
+    ).read_bytes()

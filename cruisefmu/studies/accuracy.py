@@ -10,6 +10,7 @@ from their values after the master's initialization (the trim's included). ``err
 linearly between its own samples (its step is fine: the interpolation error is below
 1e-9 of each signal here).
 """
+
 from __future__ import annotations
 
 import math
@@ -31,13 +32,13 @@ from ..flight.plant import Aircraft
 from ..flight.trim import trim
 from .convergence import e3
 
-SIGNALS = {"airframe.airspeed_mps": ("airspeed_mps", "V", "m/s", 1.0),
-           "airframe.flight_path_rad": ("flight_path_rad", "γ", "deg", math.degrees(1.0)),
-           "airframe.theta_rad": ("theta_rad", "θ", "deg", math.degrees(1.0)),
-           "autopilot.elevator_cmd_rad": ("elevator_cmd_rad", "elevator cmd", "deg",
-                                          math.degrees(1.0)),
-           "engine.throttle_position_norm": ("throttle_position_norm", "throttle position", "",
-                                             1.0)}
+SIGNALS = {
+    "airframe.airspeed_mps": ("airspeed_mps", "V", "m/s", 1.0),
+    "airframe.flight_path_rad": ("flight_path_rad", "γ", "deg", math.degrees(1.0)),
+    "airframe.theta_rad": ("theta_rad", "θ", "deg", math.degrees(1.0)),
+    "autopilot.elevator_cmd_rad": ("elevator_cmd_rad", "elevator cmd", "deg", math.degrees(1.0)),
+    "engine.throttle_position_norm": ("throttle_position_norm", "throttle position", "", 1.0),
+}
 """Compared signals: port -> (the reference's name, label, reported unit, factor to it)."""
 
 ENGINES = {"EngineComplex": "complex", "EngineSimple": "simple"}
@@ -47,23 +48,26 @@ ENGINES = {"EngineComplex": "complex", "EngineSimple": "simple"}
 @dataclass(frozen=True)
 class Reference:
     """The monolithic closed loop of a scenario, ``data`` its arrays (time_s, ...)."""
+
     scenario: object
     data: dict
     step_s: float
 
     @classmethod
-    def of(cls, scenario, duration_s: float, step_s: float = 0.0005) -> "Reference":
+    def of(cls, scenario, duration_s: float, step_s: float = 0.0005) -> Reference:
         spec = scenario.initializer
         system = build_system(scenario)
         engine = ENGINES[system.fmus["engine"].description.modelName]
-        point = trim(Aircraft.with_engine(engine), spec.airspeed_mps, spec.altitude_m,
-                     spec.flight_path_rad)
+        point = trim(
+            Aircraft.with_engine(engine), spec.airspeed_mps, spec.altitude_m, spec.flight_path_rad
+        )
         refs = [Port("autopilot", v) for v in ("airspeed_ref_mps", "flight_path_ref_rad")]
         with Master(system) as master:  # the parameters and references as initialized
             master.initialize()
             initial = {p: master.get(p) for p in refs}
-            autopilot = AutopilotParams(**{name: master.get(Port("autopilot", name))
-                                           for name in AutopilotParams.names()})
+            autopilot = AutopilotParams(
+                **{name: master.get(Port("autopilot", name)) for name in AutopilotParams.names()}
+            )
 
         def signal(port: Port):
             events, start = system.references.get(port, ()), initial[port]
@@ -71,6 +75,7 @@ class Reference:
             def value(t: float) -> float:
                 level = reference_level(events, t, start)
                 return start if level is None else level
+
             return value
 
         data = closed_loop(engine, point, autopilot, *map(signal, refs), duration_s, step_s)
@@ -79,25 +84,35 @@ class Reference:
     def errors(self, result) -> dict:
         """Port -> the largest |result - reference| over the samples, in the reported unit."""
         t = result.time_s
-        return {port: float(np.max(np.abs(result[port] - np.interp(
-                    t, self.data["time_s"], self.data[name])))) * factor
-                for port, (name, _, _, factor) in SIGNALS.items()}
+        return {
+            port: float(
+                np.max(np.abs(result[port] - np.interp(t, self.data["time_s"], self.data[name])))
+            )
+            * factor
+            for port, (name, _, _, factor) in SIGNALS.items()
+        }
 
     def scales(self) -> dict:
         """Port -> the largest |value| of the reference (the magnitude rtol is relative to),
         in the signal's own unit."""
-        return {port: float(np.max(np.abs(self.data[name])))
-                for port, (name, _, _, _) in SIGNALS.items()}
+        return {
+            port: float(np.max(np.abs(self.data[name])))
+            for port, (name, _, _, _) in SIGNALS.items()
+        }
 
 
-def run(scenario, method: str, options=None, step_s: float | None = None,
-        duration_s: float = 10.0) -> tuple:
+def run(
+    scenario, method: str, options=None, step_s: float | None = None, duration_s: float = 10.0
+) -> tuple:
     """(``Result``, wall time s) of the scenario through the master with ``method`` and
     ``options`` (and the communication step ``step_s`` when given), recording SIGNALS,
     from the FMU files to the samples in memory."""
     alg = scenario.algorithm
-    sc = replace(scenario, record=tuple(parse_port(p, "accuracy") for p in SIGNALS),
-                 algorithm=replace(alg, step_s=step_s or alg.step_s, record_stride=1))
+    sc = replace(
+        scenario,
+        record=tuple(parse_port(p, "accuracy") for p in SIGNALS),
+        algorithm=replace(alg, step_s=step_s or alg.step_s, record_stride=1),
+    )
     sc = sc.with_algorithm(method, options or {}, "accuracy")
     started = time.perf_counter()
     system = build_system(sc.with_stop_time(alg.start_time_s + duration_s, "accuracy"))
@@ -105,8 +120,9 @@ def run(scenario, method: str, options=None, step_s: float | None = None,
     state = Master(system).run([recorder])
     wall = time.perf_counter() - started
     if state.status != "completed":
-        raise RuntimeError(f"{sc.name} with {method} {options or ''}: {state.status}: "
-                           f"{state.message}")
+        raise RuntimeError(
+            f"{sc.name} with {method} {options or ''}: {state.status}: {state.message}"
+        )
     return Result.of_run(system, state, recorder), wall
 
 
@@ -120,5 +136,7 @@ def table_row(method: str, parameter: str, steps, errors: dict, wall_s: float | 
 
 def table_head() -> list:
     heads = [f"{label} ({unit})" if unit else label for _, label, unit, _ in SIGNALS.values()]
-    return ["| method | step or tolerance | steps | " + " | ".join(heads) + " | wall (s) |",
-            "|---" * (len(heads) + 4) + "|"]
+    return [
+        "| method | step or tolerance | steps | " + " | ".join(heads) + " | wall (s) |",
+        "|---" * (len(heads) + 4) + "|",
+    ]

@@ -13,6 +13,7 @@ inversely proportional to it:
 (``cruisefmu.flight.solve.bracketed_root`` on the full trim, not the closed form, so any
 engine model with such a parameter works), docs/validation.md section 3.4.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -42,8 +43,11 @@ def trim_throttle(engine: str, **engine_params) -> float:
 
 def calibrate(engine: str, target_throttle_norm: float | None = None) -> Calibration:
     """The calibration parameter's value giving Table 4's trim throttle (or ``target``)."""
-    target = TABLE4["throttle_norm"][engine] if target_throttle_norm is None else target_throttle_norm
+    target = (
+        TABLE4["throttle_norm"][engine] if target_throttle_norm is None else target_throttle_norm
+    )
     name = CALIBRATION_PARAMETER[engine]
-    value = bracketed_root(lambda v: trim_throttle(engine, **{name: v}) - target,
-                           *BRACKET[engine], xtol=1e-12)
+    value = bracketed_root(
+        lambda v: trim_throttle(engine, **{name: v}) - target, *BRACKET[engine], xtol=1e-12
+    )
     return Calibration(engine, name, float(value), target, trim_throttle(engine, **{name: value}))

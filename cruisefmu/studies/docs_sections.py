@@ -3,13 +3,15 @@
 docs/design.md and docs/validation.md, each benchmark script's part of docs/benchmarks.md);
 writing one section leaves the rest of the file as it is.
 """
+
 from __future__ import annotations
 
 import re
 from pathlib import Path
 
-_BLOCK = re.compile(r"<!-- section:(?P<name>[\w-]+) -->\n(?P<body>.*?)<!-- /section:(?P=name) -->\n?",
-                    re.S)
+_BLOCK = re.compile(
+    r"<!-- section:(?P<name>[\w-]+) -->\n(?P<body>.*?)<!-- /section:(?P=name) -->\n?", re.S
+)
 
 
 def _block(name: str, body: str) -> str:
@@ -33,7 +35,7 @@ def write_section(path: Path | str, name: str, body: str) -> bool:
     if found is None:
         new = (text.rstrip() + "\n\n" if text.strip() else "") + _block(name, body)
     else:
-        new = text[:found.start()] + _block(name, body) + text[found.end():]
+        new = text[: found.start()] + _block(name, body) + text[found.end() :]
     if new != text:
         path.write_text(new, encoding="utf-8")
     return new != text
@@ -44,5 +46,5 @@ def write_head(path: Path | str, body: str) -> None:
     path = Path(path)
     text = path.read_text(encoding="utf-8") if path.exists() else ""
     first = _BLOCK.search(text)
-    tail = text[first.start():] if first else ""
+    tail = text[first.start() :] if first else ""
     path.write_text(body.rstrip() + "\n" + ("\n" + tail if tail else ""), encoding="utf-8")

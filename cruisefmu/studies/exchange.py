@@ -8,6 +8,7 @@ parameters of the scenario, with the scenario's reference steps. The table and i
 ``accuracy_markdown``; benchmarks/model_exchange.py writes them into docs/master.md and
 tests/test_exchange_doc.py checks their numbers.
 """
+
 from __future__ import annotations
 
 import math
@@ -29,11 +30,12 @@ from ..cosim.system import build_system
 from ..flight import continuous
 
 ME = "model-exchange"
-SIGNALS = {"airframe.airspeed_mps": ("V", "m/s", 1.0, "airspeed_mps"),
-           "airframe.flight_path_rad": ("γ", "deg", math.degrees(1.0), "flight_path_rad"),
-           "airframe.theta_rad": ("θ", "deg", math.degrees(1.0), "theta_rad"),
-           "engine.throttle_position_norm": ("throttle position", "", 1.0,
-                                             "throttle_position_norm")}
+SIGNALS = {
+    "airframe.airspeed_mps": ("V", "m/s", 1.0, "airspeed_mps"),
+    "airframe.flight_path_rad": ("γ", "deg", math.degrees(1.0), "flight_path_rad"),
+    "airframe.theta_rad": ("θ", "deg", math.degrees(1.0), "theta_rad"),
+    "engine.throttle_position_norm": ("throttle position", "", 1.0, "throttle_position_norm"),
+}
 """Compared: label, reported unit, factor to it, the reference's name."""
 REFERENCE_STEP_S = 2e-3
 
@@ -43,6 +45,7 @@ class Row:
     """One run: ``method`` with ``tolerance`` (model-exchange's rtol = atol) or None;
     ``errors``: signal -> largest |run - reference| at the communication points (reported
     units); ``report``: the algorithm's; ``wall_time_s``: the run's."""
+
     method: str
     tolerance: float | None
     errors: dict
@@ -75,38 +78,63 @@ def _held(events, initial: float):
     steps = [(e.time_s, e.target(initial)) for e in events]
     if any(e.kind != "step" for e in events):
         raise ValueError("the continuous reference takes step references only")
-    return (lambda t: next((v for when, v in reversed(steps) if t >= when - 1e-9), initial),
-            [when for when, _ in steps])
+    return (
+        lambda t: next((v for when, v in reversed(steps) if t >= when - 1e-9), initial),
+        [when for when, _ in steps],
+    )
 
 
 def reference(result: Result) -> dict:
     """The closed loop of ``result``'s run as one continuous system, from its initial values."""
     system, start = result.system, result.state.start_values
-    params = {**system.parameters["autopilot"],
-              **{k.split(".", 1)[1]: v for k, v in start.items() if k.startswith("autopilot.")}}
-    autopilot = AutopilotParams(**{f.name: float(params[f.name]) for f in fields(AutopilotParams)
-                                   if f.name in params})
-    state = af.state_from_flight(start["airframe.airspeed_start_mps"],
-                                 start["airframe.alpha_start_rad"],
-                                 start["airframe.theta_start_rad"],
-                                 start["airframe.altitude_start_m"])
-    point = SimpleNamespace(state=lambda: np.array(state),
-                            elevator_rad=start["airframe.elevator_start_rad"],
-                            throttle_norm=start["engine.throttle_start_norm"])
-    kind = next(k for k in ENGINE_MODELS if system.fmus["engine"].description.modelName ==
-                f"Engine{k.capitalize()}")
-    engine = make_engine(kind, **{k: v for k, v in system.parameters["engine"].items()
-                                  if k in {f.name for f in fields(ENGINE_MODELS[kind][1])}})
-    refs = {p.variable: events for p, events in system.references.items()
-            if p.instance == "autopilot"}
+    params = {
+        **system.parameters["autopilot"],
+        **{k.split(".", 1)[1]: v for k, v in start.items() if k.startswith("autopilot.")},
+    }
+    autopilot = AutopilotParams(
+        **{f.name: float(params[f.name]) for f in fields(AutopilotParams) if f.name in params}
+    )
+    state = af.state_from_flight(
+        start["airframe.airspeed_start_mps"],
+        start["airframe.alpha_start_rad"],
+        start["airframe.theta_start_rad"],
+        start["airframe.altitude_start_m"],
+    )
+    point = SimpleNamespace(
+        state=lambda: np.array(state),
+        elevator_rad=start["airframe.elevator_start_rad"],
+        throttle_norm=start["engine.throttle_start_norm"],
+    )
+    kind = next(
+        k
+        for k in ENGINE_MODELS
+        if system.fmus["engine"].description.modelName == f"Engine{k.capitalize()}"
+    )
+    engine = make_engine(
+        kind,
+        **{
+            k: v
+            for k, v in system.parameters["engine"].items()
+            if k in {f.name for f in fields(ENGINE_MODELS[kind][1])}
+        },
+    )
+    refs = {
+        p.variable: events for p, events in system.references.items() if p.instance == "autopilot"
+    }
     speed, speed_at = _held(refs.get("airspeed_ref_mps", ()), params["airspeed_ref_mps"])
     gamma, gamma_at = _held(refs.get("flight_path_ref_rad", ()), params["flight_path_ref_rad"])
     alg = system.scenario.algorithm
-    return continuous.simulate(engine, point, autopilot, speed, gamma,
-                               changes=sorted({*speed_at, *gamma_at}),
-                               duration_s=alg.stop_time_s - alg.start_time_s,
-                               step_s=REFERENCE_STEP_S,
-                               record_every=round(alg.step_s / REFERENCE_STEP_S))
+    return continuous.simulate(
+        engine,
+        point,
+        autopilot,
+        speed,
+        gamma,
+        changes=sorted({*speed_at, *gamma_at}),
+        duration_s=alg.stop_time_s - alg.start_time_s,
+        step_s=REFERENCE_STEP_S,
+        record_every=round(alg.step_s / REFERENCE_STEP_S),
+    )
 
 
 def accuracy(scenario, tolerances=(1e-4, 1e-6, 1e-8, 1e-10)) -> list[Row]:
@@ -117,8 +145,10 @@ def accuracy(scenario, tolerances=(1e-4, 1e-6, 1e-8, 1e-10)) -> list[Row]:
     for method, tol in [(ME, t) for t in tolerances] + [("gauss-seidel", None)]:
         result, wall = run(scenario, method, {"rtol": tol, "atol": tol} if tol else None)
         ref = ref if ref is not None else reference(result)
-        errors = {name: float(np.max(np.abs(result[name] - ref[key]))) * factor
-                  for name, (_, _, factor, key) in SIGNALS.items()}
+        errors = {
+            name: float(np.max(np.abs(result[name] - ref[key]))) * factor
+            for name, (_, _, factor, key) in SIGNALS.items()
+        }
         report = {**result.algorithm_report, "step_s": scenario.algorithm.step_s}
         rows.append(Row(method, tol, errors, report, wall))
     return rows
@@ -132,28 +162,46 @@ def accuracy_markdown(rows: list[Row], duration_s: float, walls=None) -> str:
     """The table of docs/master.md with the ratios it shows; ``walls``: {label: wall time s}
     (a column when given: they are the machine's)."""
     heads = [f"{label} ({unit})" if unit else label for label, unit, _, _ in SIGNALS.values()]
-    lines = ["| run | " + " | ".join(heads) + " | right-hand sides | solver steps |"
-             + (" wall (s) |" if walls else ""),
-             "|---" * (len(heads) + 3 + bool(walls)) + "|"]
+    lines = [
+        "| run | "
+        + " | ".join(heads)
+        + " | right-hand sides | solver steps |"
+        + (" wall (s) |" if walls else ""),
+        "|---" * (len(heads) + 3 + bool(walls)) + "|",
+    ]
     for r in rows:
         me = r.method == ME
-        cells = [r.label, *(_e(r.errors[n]) for n in SIGNALS),
-                 str(r.report["rhs_evaluations"]) if me else "-",
-                 str(r.report["solver_steps"]) if me else "-"]
+        cells = [
+            r.label,
+            *(_e(r.errors[n]) for n in SIGNALS),
+            str(r.report["rhs_evaluations"]) if me else "-",
+            str(r.report["solver_steps"]) if me else "-",
+        ]
         if walls:
             cells.append(f"{walls[r.label]:.2f}")
         lines.append("| " + " | ".join(cells) + " |")
     gs = rows[-1]
     default = next(r for r in rows if r.method == ME and r.tolerance == 1e-6)
-    ratios = ", ".join(f"{gs.errors[n] / default.errors[n]:.0f} x in {label}"
-                       for n, (label, _, _, _) in SIGNALS.items())
+    ratios = ", ".join(
+        f"{gs.errors[n] / default.errors[n]:.0f} x in {label}"
+        for n, (label, _, _, _) in SIGNALS.items()
+    )
     tight = next(r for r in rows if r.method == ME and r.tolerance == 1e-8)
-    return "\n".join([
-        f"Against the continuous closed loop (`cruisefmu.flight.continuous`, RK4 at "
-        f"{REFERENCE_STEP_S * 1e3:g} ms with its events located) over {duration_s:g} s, at the "
-        "communication points:", "", *lines, "",
-        f"At the default tolerances (rtol = atol = 1e-6) model-exchange is more accurate than "
-        f"{gs.label} by {ratios}; at 1e-8 its errors are "
-        f"{_e(tight.errors['airframe.airspeed_mps'])} m/s in V and "
-        f"{_e(tight.errors['airframe.flight_path_rad'])} deg in γ. Its error falls "
-        "with the tolerance, Gauss-Seidel's only with the step (first order, above)."]) + "\n"
+    return (
+        "\n".join(
+            [
+                f"Against the continuous closed loop (`cruisefmu.flight.continuous`, RK4 at "
+                f"{REFERENCE_STEP_S * 1e3:g} ms with its events located) over {duration_s:g} s, at the "
+                "communication points:",
+                "",
+                *lines,
+                "",
+                f"At the default tolerances (rtol = atol = 1e-6) model-exchange is more accurate than "
+                f"{gs.label} by {ratios}; at 1e-8 its errors are "
+                f"{_e(tight.errors['airframe.airspeed_mps'])} m/s in V and "
+                f"{_e(tight.errors['airframe.flight_path_rad'])} deg in γ. Its error falls "
+                "with the tolerance, Gauss-Seidel's only with the step (first order, above).",
+            ]
+        )
+        + "\n"
+    )

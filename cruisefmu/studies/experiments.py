@@ -4,6 +4,7 @@ Each experiment is a shipped scenario (scenarios/<file>): a reference step at
 t = 1 s from the 54 m/s, 2438 m trim, 30 s. It is flown with an autopilot
 design (a parameter file of ``cruisefmu design``) and an engine FMU.
 """
+
 from __future__ import annotations
 
 import math
@@ -15,7 +16,7 @@ import numpy as np
 from .paper_data import CRUISE_AIRSPEED_MPS, FULL_THROTTLE_NORM, PAPER_RESULTS, VELOCITY_STEP_MPS
 
 STEADY_WINDOW_S = 2.0
-STEP_TIME_S = 1.0   # every experiment steps its references at this time (the scenarios' time_s)
+STEP_TIME_S = 1.0  # every experiment steps its references at this time (the scenarios' time_s)
 
 
 @dataclass(frozen=True)
@@ -25,16 +26,34 @@ class Experiment:
     scenario: str
     speed_step_mps: float
     gamma_step_deg: float
-    paper: dict        # what the paper reports (paper_data.PAPER_RESULTS)
+    paper: dict  # what the paper reports (paper_data.PAPER_RESULTS)
 
 
 EXPERIMENTS = (
-    Experiment("velocity", "Velocity step 54 -> 58 m/s, flight-path angle held",
-               "velocity_step.toml", VELOCITY_STEP_MPS, 0.0, PAPER_RESULTS["velocity"]),
-    Experiment("flight_path", "Flight-path angle step 0 -> 2 deg, airspeed held",
-               "flight_path_step.toml", 0.0, 2.0, PAPER_RESULTS["flight_path"]),
-    Experiment("combined", "Velocity +2 m/s and flight-path angle 1 deg",
-               "combined_step.toml", 2.0, 1.0, PAPER_RESULTS["combined"]),
+    Experiment(
+        "velocity",
+        "Velocity step 54 -> 58 m/s, flight-path angle held",
+        "velocity_step.toml",
+        VELOCITY_STEP_MPS,
+        0.0,
+        PAPER_RESULTS["velocity"],
+    ),
+    Experiment(
+        "flight_path",
+        "Flight-path angle step 0 -> 2 deg, airspeed held",
+        "flight_path_step.toml",
+        0.0,
+        2.0,
+        PAPER_RESULTS["flight_path"],
+    ),
+    Experiment(
+        "combined",
+        "Velocity +2 m/s and flight-path angle 1 deg",
+        "combined_step.toml",
+        2.0,
+        1.0,
+        PAPER_RESULTS["combined"],
+    ),
 )
 
 V, GAMMA, H = "airframe.airspeed_mps", "airframe.flight_path_rad", "airframe.altitude_m"
@@ -55,16 +74,20 @@ def step_response(t: np.ndarray, y: np.ndarray, t_step: float, y0: float, y1: fl
     settle = float(ta[outside[-1]] - t_step) if outside.size else 0.0
     if outside.size and outside[-1] == frac.size - 1:
         settle = None  # not settled within the run
-    return {"rise_time_s": rise, "settling_time_s": settle,
-            "overshoot_percent": float(max(0.0, frac.max() - 1.0) * 100)}
+    return {
+        "rise_time_s": rise,
+        "settling_time_s": settle,
+        "overshoot_percent": float(max(0.0, frac.max() - 1.0) * 100),
+    }
 
 
 def run_metrics(r: dict, exp: Experiment, t_step: float = STEP_TIME_S) -> dict:
     return response_metrics(r, exp.speed_step_mps, exp.gamma_step_deg, t_step)
 
 
-def response_metrics(r: dict, speed_step_mps: float, gamma_step_deg: float,
-                     t_step: float = STEP_TIME_S) -> dict:
+def response_metrics(
+    r: dict, speed_step_mps: float, gamma_step_deg: float, t_step: float = STEP_TIME_S
+) -> dict:
     """Tracking, saturation and steady-throttle metrics of one closed-loop run."""
     t = r["time_s"]
     v, g = r[V], r[GAMMA]
@@ -73,7 +96,8 @@ def response_metrics(r: dict, speed_step_mps: float, gamma_step_deg: float,
     dt = np.diff(t, prepend=t[0])
     throttle = r[THROTTLE]
     out = {
-        "final_speed_mps": float(v[-1]), "final_gamma_deg": math.degrees(g[-1]),
+        "final_speed_mps": float(v[-1]),
+        "final_gamma_deg": math.degrees(g[-1]),
         "final_speed_error_mps": float(v_ref - v[-1]),
         "final_gamma_error_deg": math.degrees(g_ref - g[-1]),
         "altitude_change_m": float(r[H][-1] - r[H][0]),
@@ -88,10 +112,13 @@ def response_metrics(r: dict, speed_step_mps: float, gamma_step_deg: float,
     after = t >= t_step
     if speed_step_mps:
         out["final_speed_error_percent"] = 100 * out["final_speed_error_mps"] / speed_step_mps
-        out["mean_speed_error_percent"] = float(100 * np.mean(np.abs(v_ref - v[after])) / speed_step_mps)
+        out["mean_speed_error_percent"] = float(
+            100 * np.mean(np.abs(v_ref - v[after])) / speed_step_mps
+        )
     if gamma_step_deg:
         out["mean_gamma_error_percent"] = float(
-            100 * np.mean(np.abs(g_ref - g[after])) / math.radians(gamma_step_deg))
+            100 * np.mean(np.abs(g_ref - g[after])) / math.radians(gamma_step_deg)
+        )
     return out
 
 
@@ -101,11 +128,13 @@ def engine_differences(by_engine: dict, complex_key: str = "complex") -> dict:
     c, s = by_engine[complex_key], by_engine["simple"]
     return {
         "steady_throttle_difference_points": 100 * (c["steady_throttle"] - s["steady_throttle"]),
-        "steady_throttle_difference_percent": 100 * (c["steady_throttle"] - s["steady_throttle"])
+        "steady_throttle_difference_percent": 100
+        * (c["steady_throttle"] - s["steady_throttle"])
         / c["steady_throttle"],
         "final_speed_difference_mps": c["final_speed_mps"] - s["final_speed_mps"],
         "final_gamma_difference_deg": c["final_gamma_deg"] - s["final_gamma_deg"],
-        "full_throttle_time_difference_s": c["time_at_full_throttle_s"] - s["time_at_full_throttle_s"],
+        "full_throttle_time_difference_s": c["time_at_full_throttle_s"]
+        - s["time_at_full_throttle_s"],
     }
 
 
@@ -118,18 +147,26 @@ def scenario_path(scenarios_dir: Path, exp: Experiment) -> Path:
 class Reading:
     """A reading of the paper's experiment 1 with the simple engine (complex design); the
     paper study flies each (``cruisefmu.studies.paper.study``)."""
+
     key: str
     title: str
-    engine_parameters: dict | None   # EngineSimple parameters of a co-simulation; None: linear
+    engine_parameters: dict | None  # EngineSimple parameters of a co-simulation; None: linear
     throttle_limited: bool = True
 
 
 READINGS = (
     Reading("default", "Eq. 24 thrust T = throttle P_av / V, throttle 0..1 (this model)", {}),
-    Reading("thrust_at_trim_speed", "thrust with the trim speed V_T0 as Table 3 writes it, "
-            f"T = throttle P_av / V_T0 (EngineSimple thrust_speed_mps = {CRUISE_AIRSPEED_MPS:g})",
-            {"thrust_speed_mps": CRUISE_AIRSPEED_MPS}),
+    Reading(
+        "thrust_at_trim_speed",
+        "thrust with the trim speed V_T0 as Table 3 writes it, "
+        f"T = throttle P_av / V_T0 (EngineSimple thrust_speed_mps = {CRUISE_AIRSPEED_MPS:g})",
+        {"thrust_speed_mps": CRUISE_AIRSPEED_MPS},
+    ),
     Reading("linear_limited", "linear plant about the trim, throttle command 0..1", None, True),
-    Reading("linear_unlimited", "linear plant about the trim, no throttle limit "
-            "(the paper's 'unfeasible' throttle)", None, False),
+    Reading(
+        "linear_unlimited",
+        "linear plant about the trim, no throttle limit (the paper's 'unfeasible' throttle)",
+        None,
+        False,
+    ),
 )

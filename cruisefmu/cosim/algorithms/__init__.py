@@ -10,6 +10,7 @@ Algorithms are known by name through ``ALGORITHMS``, {name: "module:Class"}, the
 scenario's ``algorithm.method``; a module is imported only when a scenario names it, and
 nothing registers itself at import.
 """
+
 from __future__ import annotations
 
 from ...errors import UserError

@@ -26,6 +26,7 @@ fmi2GetFMUstate/fmi2SetFMUstate when its error is too large.
   run ends within ``step_min_s`` of the FMU's event (the airframe's ground contact).
 * FMUs that cannot get and set their state are refused, naming them (``check``).
 """
+
 from __future__ import annotations
 
 import math
@@ -46,21 +47,30 @@ class Adaptive(Sweeping):
     name = "adaptive"
     sequential = True
     looks_ahead = True
-    options = {"extrapolation": one_of("quadratic", *ORDERS), **ERROR_OPTIONS,
-               "step_min_s": number(1e-6, above=0.0), "step_max_s": number(1.0, above=0.0),
-               "samples": one_of("interpolated", "interpolated", "steps"),
-               "max_iterations": whole(1, 1)}
+    options = {
+        "extrapolation": one_of("quadratic", *ORDERS),
+        **ERROR_OPTIONS,
+        "step_min_s": number(1e-6, above=0.0),
+        "step_max_s": number(1.0, above=0.0),
+        "samples": one_of("interpolated", "interpolated", "steps"),
+        "max_iterations": whole(1, 1),
+    }
 
     @classmethod
     def check(cls, system) -> None:
         settings = {**cls.defaults(), **system.scenario.algorithm.options}
         if settings["step_min_s"] > settings["step_max_s"]:
-            raise UserError(f"{system.scenario.path}: algorithm.step_min_s = "
-                            f"{settings['step_min_s']:g} is above algorithm.step_max_s = "
-                            f"{settings['step_max_s']:g}")
-        require_fmu_state(system, f"algorithm {cls.name!r}",
-                          "a rejected step is rolled back through; run them with method = "
-                          "'gauss-seidel' and extrapolation = 'linear' (a fixed step) instead")
+            raise UserError(
+                f"{system.scenario.path}: algorithm.step_min_s = "
+                f"{settings['step_min_s']:g} is above algorithm.step_max_s = "
+                f"{settings['step_max_s']:g}"
+            )
+        require_fmu_state(
+            system,
+            f"algorithm {cls.name!r}",
+            "a rejected step is rolled back through; run them with method = "
+            "'gauss-seidel' and extrapolation = 'linear' (a fixed step) instead",
+        )
 
     def setup(self, plan) -> None:
         super().setup(plan)
@@ -147,8 +157,10 @@ class Adaptive(Sweeping):
         deviation from their extrapolation), so the samples between steps are as good."""
         super().step(time_s, step_s, saved)
         if self.dense is not None:
-            self.last_error = max(self.last_error, self.dense.deviation(
-                time_s + step_s, self.order, self.rtol, self.atol))
+            self.last_error = max(
+                self.last_error,
+                self.dense.deviation(time_s + step_s, self.order, self.rtol, self.atol),
+            )
 
     def retry(self, step_s: float, error: float) -> float | None:
         """None to accept a step of ``step_s`` with local error ``error`` (<= 1, or the
@@ -178,8 +190,15 @@ class Adaptive(Sweeping):
         if self.step_times is not None:
             self._pending.append(t + h)
         e = max(error, 1e-10)
-        factor = SAFETY * e ** (-0.7 / q) * (self.previous_error ** (0.4 / q)
-                                             if self.previous_error is not None else e ** (-0.3 / q))
+        factor = (
+            SAFETY
+            * e ** (-0.7 / q)
+            * (
+                self.previous_error ** (0.4 / q)
+                if self.previous_error is not None
+                else e ** (-0.3 / q)
+            )
+        )
         factor = min(1.0 if rejected else GROW, max(SHRINK, factor))
         self.h = self.rung(max(self.step_min, min(self.step_max, h * factor)))
         self.previous_error = e
@@ -192,17 +211,21 @@ class Adaptive(Sweeping):
 
         def sample(time_s: float | None = None) -> list:
             return dense.at(self.now if time_s is None else time_s)
+
         return sample
 
     def _step_times(self, time_s: float) -> list:
         close = 1e-12 * max(1.0, abs(time_s))
         due = [t for t in self._pending if t <= time_s + close]
-        del self._pending[:len(due)]
+        del self._pending[: len(due)]
         return due
 
     def report(self) -> dict:
-        return {**super().report(), "smallest_step_s": self.smallest if self.steps else None,
-                "largest_step_s": self.largest if self.steps else None}
+        return {
+            **super().report(),
+            "smallest_step_s": self.smallest if self.steps else None,
+            "largest_step_s": self.largest if self.steps else None,
+        }
 
 
 class Dense:
@@ -226,8 +249,10 @@ class Dense:
                 buf = Buffers([inst.vr(v) for v in variables])
                 self.reads.append((inst, buf))
                 where.update({(name, v): (buf.value, k) for k, v in enumerate(variables)})
-        self.picks = [(coupling.outputs, slots[p]) if p in slots
-                      else where[(p.instance, p.variable)] for p in ports]
+        self.picks = [
+            (coupling.outputs, slots[p]) if p in slots else where[(p.instance, p.variable)]
+            for p in ports
+        ]
         self.extra = tuple(k for k, p in enumerate(ports) if p not in slots)
         self.times: list = []
         self.rows: list = []
@@ -257,12 +282,15 @@ class Dense:
     def _polynomial(self, low: int, last: int, time_s: float, columns) -> dict | list:
         """The polynomials through the points max(low, since[c]) .. last of each column at
         ``time_s``: a row when no column restarted after ``low``, else {column: value}."""
+
         def through(start: int) -> list:
-            times = self.times[start:last + 1]
-            return combine(lagrange(times, time_s) if len(times) > 1 else [1.0],
-                           self.rows[start:last + 1])
+            times = self.times[start : last + 1]
+            return combine(
+                lagrange(times, time_s) if len(times) > 1 else [1.0], self.rows[start : last + 1]
+            )
+
         since = self.since
-        if max(since) <= low:   # the usual case: one polynomial for the whole row
+        if max(since) <= low:  # the usual case: one polynomial for the whole row
             return through(low)
         first = {c: max(low, since[c]) for c in columns}
         values = {}
@@ -283,8 +311,9 @@ class Dense:
         low = max(0, last - order)
         counted = [c for c in self.extra if max(low, self.since[c]) < last or not order]
         predicted = self._polynomial(low, last, time_s, counted)
-        return max((abs(predicted[c] - row[c]) / (atol + rtol * abs(row[c])) for c in counted),
-                   default=0.0)
+        return max(
+            (abs(predicted[c] - row[c]) / (atol + rtol * abs(row[c])) for c in counted), default=0.0
+        )
 
     def at(self, time_s: float) -> list:
         """The row at ``time_s`` (within the accepted points): the point itself, or per
@@ -294,7 +323,7 @@ class Dense:
         close = 1e-12 * max(1.0, abs(time_s))
         j = bisect_left(times, time_s - close)
         j = min(j, len(times) - 1)
-        if j > 3:   # a later sample needs no earlier point
+        if j > 3:  # a later sample needs no earlier point
             drop = j - 3
             del times[:drop], self.rows[:drop]
             self.since = [k - drop if k > drop else 0 for k in self.since]

@@ -23,11 +23,13 @@
   values; ``report()``: what the algorithm did, for ``run.json`` and ``Result``;
   ``close()``: before the instances are freed.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Callable, ClassVar, Mapping
+from typing import ClassVar
 
 from ...errors import UserError
 from .coupling import Coupling, Plan
@@ -37,6 +39,7 @@ from .coupling import Coupling, Plan
 class Option:
     """One ``[algorithm]`` key an algorithm takes: its ``default``, what it expects (for
     messages) and ``convert``, which returns the value or None when it is not acceptable."""
+
     default: object
     expected: str
     convert: Callable[[object], object]
@@ -51,25 +54,33 @@ def _real(value):
 
 def number(default: float, above: float | None = None) -> Option:
     """A finite number, greater than ``above`` when given (``rtol``, ``step_min_s``)."""
+
     def convert(value):
         x = _real(value)
         return None if x is None or (above is not None and not x > above) else x
-    return Option(default, "a finite number" + (f" > {above:g}" if above is not None else ""),
-                  convert)
+
+    return Option(
+        default, "a finite number" + (f" > {above:g}" if above is not None else ""), convert
+    )
 
 
 def whole(default: int, minimum: int) -> Option:
     """A whole number >= ``minimum`` (``max_iterations``)."""
+
     def convert(value):
         x = _real(value)
         return int(x) if x is not None and x == int(x) and x >= minimum else None
+
     return Option(default, f"a whole number >= {minimum}", convert)
 
 
 def one_of(default: str, *choices: str) -> Option:
     """One of the given strings (``extrapolation``)."""
-    return Option(default, f"one of {', '.join(choices)}",
-                  lambda value: value if isinstance(value, str) and value in choices else None)
+    return Option(
+        default,
+        f"one of {', '.join(choices)}",
+        lambda value: value if isinstance(value, str) and value in choices else None,
+    )
 
 
 class Algorithm:
@@ -81,6 +92,7 @@ class Algorithm:
     calls ``lookahead(until_s)`` before each ``do_step``. ``step_times``: None, or a
     function of the master's time giving the times at which the recorder samples instead
     of its grid (an adaptive algorithm's own step times)."""
+
     name: ClassVar[str] = ""
     options: ClassVar[Mapping[str, Option]] = {}
     looks_ahead: ClassVar[bool] = False
@@ -97,8 +109,9 @@ class Algorithm:
             option = cls.options.get(key)
             if option is None:
                 takes = ", ".join(cls.options) or "none"
-                raise UserError(f"{label}: not an option of algorithm {cls.name!r} "
-                                f"(its options: {takes})")
+                raise UserError(
+                    f"{label}: not an option of algorithm {cls.name!r} (its options: {takes})"
+                )
             converted = option.convert(value)
             if converted is None:
                 raise UserError(f"{label}: expected {option.expected}, got {value!r}")
@@ -130,6 +143,7 @@ class Algorithm:
         """The instance ``name`` of the system (a Co-Simulation ``Instance`` of its FMU's
         FMI version), from ``pool`` when there is one."""
         from ..instance import open_instance  # fmpy: only once something runs
+
         if pool is not None:
             return pool.acquire(name, self.system)
         return open_instance(name, self.system)

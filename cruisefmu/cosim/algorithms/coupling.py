@@ -12,6 +12,7 @@ what an extrapolation keeps as history, a fixed-point iteration compares, a reco
 Every FMI status worse than fmi2Warning raises through the instance (``Instance.fail``,
 ``Instance.step_failed``: ``FmuCallError``, or ``Terminated`` when an FMU ends the run).
 """
+
 from __future__ import annotations
 
 from ctypes import c_double, c_void_p
@@ -25,6 +26,7 @@ from ..records import Port
 @dataclass(frozen=True)
 class Link:
     """One connection: the output in slot ``output`` feeds the input in slot ``input``."""
+
     source: Port
     target: Port
     output: int
@@ -38,6 +40,7 @@ class Member:
     in ``sources``; ``outputs``: its outputs that a connection reads (one fmi2GetReal,
     slots ``first_output`` on); ``feedthrough``: each of those outputs -> the connected
     inputs it depends on directly (the FMU's ModelStructure)."""
+
     name: str
     instance: object  # cosim.instance.Instance (or what the algorithm instantiated)
     inputs: tuple
@@ -52,6 +55,7 @@ class Member:
 class Plan:
     """The coupling of a system: ``members`` in call order, the Port of every output slot
     and input slot, and the ``links`` between them (one per connection target)."""
+
     members: tuple
     outputs: tuple
     inputs: tuple
@@ -86,9 +90,18 @@ def plan_of(system, instances: dict) -> Plan:
             links.append(Link(src, Port(name, variable), slot[src], len(inputs)))
             inputs.append(Port(name, variable))
         feed = system.fmus[name].feedthrough()
-        members.append(Member(name, instances[name], names, tuple(slot[s] for _, s in connected),
-                              first_input, own[name], first_output[name],
-                              {o: frozenset(feed.get(o, ())) & frozenset(names) for o in own[name]}))
+        members.append(
+            Member(
+                name,
+                instances[name],
+                names,
+                tuple(slot[s] for _, s in connected),
+                first_input,
+                own[name],
+                first_output[name],
+                {o: frozenset(feed.get(o, ())) & frozenset(names) for o in own[name]},
+            )
+        )
     return Plan(tuple(members), tuple(outputs), tuple(inputs), tuple(links))
 
 
@@ -104,18 +117,34 @@ class Node:
     true unless an algorithm will roll the FMU back to an earlier state. ``set_values``:
     its connected inputs to values an algorithm computed; ``save``/``restore``: its FMU
     state (fmi2GetFMUstate/fmi2SetFMUstate, one state kept and overwritten)."""
-    __slots__ = ("member", "instance", "component", "inputs", "outputs", "sources",
-                 "no_prior_state", "_state", "_set", "_do_step", "_get")
+
+    __slots__ = (
+        "member",
+        "instance",
+        "component",
+        "inputs",
+        "outputs",
+        "sources",
+        "no_prior_state",
+        "_state",
+        "_set",
+        "_do_step",
+        "_get",
+    )
 
     def __init__(self, member: Member, outputs, inputs):
         inst = member.instance
         self.member, self.instance, self.component = member, inst, inst.component
         self._set, self._get = inst.fast_set_real, inst.fast_get_real
         self._do_step = getattr(inst, "fast_do_step", None)  # none in a Model Exchange instance
-        self.inputs = Buffers([inst.vr(v) for v in member.inputs],
-                              _view(inputs, member.first_input, len(member.inputs)))
-        self.outputs = Buffers([inst.vr(v) for v in member.outputs],
-                               _view(outputs, member.first_output, len(member.outputs)))
+        self.inputs = Buffers(
+            [inst.vr(v) for v in member.inputs],
+            _view(inputs, member.first_input, len(member.inputs)),
+        )
+        self.outputs = Buffers(
+            [inst.vr(v) for v in member.outputs],
+            _view(outputs, member.first_output, len(member.outputs)),
+        )
         self.sources = member.sources
         self.no_prior_state = 1
         self._state = None
@@ -200,13 +229,17 @@ class Coupling:
                 return []
             moving = [str(p) for p, x, y in zip(self.plan.outputs, before, after) if x != y]
             before = after
-        return [f"initialization: the connected values did not settle {when} after {passes} "
-                f"passes (an algebraic loop?); still changing: {', '.join(moving[:6])}"]
+        return [
+            f"initialization: the connected values did not settle {when} after {passes} "
+            f"passes (an algebraic loop?); still changing: {', '.join(moving[:6])}"
+        ]
 
     def values(self) -> dict:
         """Port -> value of every connected output (as last read) and input (as last set)."""
-        return {**dict(zip(self.plan.outputs, self.outputs)),
-                **dict(zip(self.plan.inputs, self.inputs))}
+        return {
+            **dict(zip(self.plan.outputs, self.outputs)),
+            **dict(zip(self.plan.inputs, self.inputs)),
+        }
 
     def sampler(self, ports):
         """A function returning the values of ``ports`` now: connected outputs from the
@@ -230,4 +263,5 @@ class Coupling:
             for inst, buf in reads:
                 inst.get_many(buf)
             return [a[i] for a, i in picks]
+
         return sample

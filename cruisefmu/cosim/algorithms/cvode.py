@@ -11,15 +11,37 @@ recoverably for ``Recoverable`` (CVODE then retries a smaller step: what FMI 2.0
 host after fmi2Discard), unrecoverably otherwise. CVODE's own errors become ``SolverError``
 with its message (its handler prints nothing).
 """
+
 from __future__ import annotations
 
-from ctypes import (CFUNCTYPE, POINTER, byref, c_char_p, c_int, c_long, c_void_p,
-                    create_string_buffer)
+from ctypes import (
+    CFUNCTYPE,
+    POINTER,
+    byref,
+    c_char_p,
+    c_int,
+    c_long,
+    c_void_p,
+    create_string_buffer,
+)
 
-from fmpy.sundials.cvode import (CV_BDF, CV_NORMAL, CV_ROOT_RETURN, CVode, CVodeCreate, CVodeFree,
-                                 CVodeGetRootInfo, CVodeInit, CVodeReInit, CVodeRootInit,
-                                 CVodeSetMaxNumSteps, CVodeSetNoInactiveRootWarn,
-                                 CVodeSVtolerances, CVRhsFn, CVRootFn)
+from fmpy.sundials.cvode import (
+    CV_BDF,
+    CV_NORMAL,
+    CV_ROOT_RETURN,
+    CVode,
+    CVodeCreate,
+    CVodeFree,
+    CVodeGetRootInfo,
+    CVodeInit,
+    CVodeReInit,
+    CVodeRootInit,
+    CVodeSetMaxNumSteps,
+    CVodeSetNoInactiveRootWarn,
+    CVodeSVtolerances,
+    CVRhsFn,
+    CVRootFn,
+)
 from fmpy.sundials.cvode_ls import CVodeSetLinearSolver
 from fmpy.sundials.libraries import sundials_core, sundials_cvode
 from fmpy.sundials.nvector_serial import NV_DATA_S, N_VDestroy_Serial, N_VNew_Serial
@@ -29,12 +51,15 @@ from fmpy.sundials.sundials_version import SUNDIALSGetVersionNumber
 from fmpy.sundials.sunlinsol_dense import SUNLinSol_Dense
 from fmpy.sundials.sunmatrix_dense import SUNDenseMatrix
 
-MAX_STEPS = 100_000   # steps per advance: a bound instead of a hang
-STATISTICS = {"steps": "CVodeGetNumSteps", "rhs_evaluations": "CVodeGetNumRhsEvals",
-              "root_evaluations": "CVodeGetNumGEvals",
-              "error_test_failures": "CVodeGetNumErrTestFails",
-              "jacobian_evaluations": "CVodeGetNumJacEvals",
-              "jacobian_rhs_evaluations": "CVodeGetNumLinRhsEvals"}  # its finite differences
+MAX_STEPS = 100_000  # steps per advance: a bound instead of a hang
+STATISTICS = {
+    "steps": "CVodeGetNumSteps",
+    "rhs_evaluations": "CVodeGetNumRhsEvals",
+    "root_evaluations": "CVodeGetNumGEvals",
+    "error_test_failures": "CVodeGetNumErrTestFails",
+    "jacobian_evaluations": "CVodeGetNumJacEvals",
+    "jacobian_rhs_evaluations": "CVodeGetNumLinRhsEvals",
+}  # its finite differences
 # SUNErrHandlerFn(line, function, file, message, code, user data, context)
 ERROR_HANDLER = CFUNCTYPE(None, c_int, c_char_p, c_char_p, c_char_p, c_int, c_void_p, c_void_p)
 
@@ -45,11 +70,14 @@ def _bound(library, name: str, restype, *argtypes):
     return function
 
 
-_COUNT = {key: _bound(sundials_cvode, name, c_int, c_void_p, POINTER(c_long))
-          for key, name in STATISTICS.items()}
+_COUNT = {
+    key: _bound(sundials_cvode, name, c_int, c_void_p, POINTER(c_long))
+    for key, name in STATISTICS.items()
+}
 _CLEAR_HANDLERS = _bound(sundials_core, "SUNContext_ClearErrHandlers", c_int, c_void_p)
-_PUSH_HANDLER = _bound(sundials_core, "SUNContext_PushErrHandler", c_int, c_void_p, ERROR_HANDLER,
-                       c_void_p)
+_PUSH_HANDLER = _bound(
+    sundials_core, "SUNContext_PushErrHandler", c_int, c_void_p, ERROR_HANDLER, c_void_p
+)
 _FREE_CONTEXT = _bound(sundials_core, "SUNContext_Free", c_int, POINTER(c_void_p))
 _FREE_MATRIX = _bound(sundials_core, "SUNMatDestroy", None, c_void_p)
 _FREE_SOLVER = _bound(sundials_core, "SUNLinSolFree", c_int, c_void_p)
@@ -63,8 +91,10 @@ def version() -> str:
     return ".".join(str(n.value) for n in numbers)
 
 
-SOLVER = (f"SUNDIALS {version()} CVODE: BDF (orders 1-5), Newton with a dense direct solver, root "
-          "finding (fmpy.sundials)")
+SOLVER = (
+    f"SUNDIALS {version()} CVODE: BDF (orders 1-5), Newton with a dense direct solver, root "
+    "finding (fmpy.sundials)"
+)
 
 
 class Recoverable(Exception):
@@ -80,7 +110,7 @@ class Cvode:
     ``roots(t, x, z)`` fill dx and z; ``atol``: the absolute tolerance of each state (n
     floats), ``rtol`` the relative one. ``x`` points at the states after ``advance``."""
 
-    description = SOLVER   # for reports
+    description = SOLVER  # for reports
 
     def __init__(self, n: int, nz: int, rhs, roots, t0: float, x0, rtol: float, atol):
         self.n, self.nz, self.rtol = n, nz, rtol
@@ -105,8 +135,9 @@ class Cvode:
             self._check(CVodeSetNoInactiveRootWarn(self.memory), "CVodeSetNoInactiveRootWarn")
         self.matrix = SUNDenseMatrix(n, n, self.context)
         self.solver = SUNLinSol_Dense(self.y, self.matrix, self.context)
-        self._check(CVodeSetLinearSolver(self.memory, self.solver, self.matrix),
-                    "CVodeSetLinearSolver")
+        self._check(
+            CVodeSetLinearSolver(self.memory, self.solver, self.matrix), "CVodeSetLinearSolver"
+        )
         self._check(CVodeSetMaxNumSteps(self.memory, MAX_STEPS), "CVodeSetMaxNumSteps")
         self._found = (c_int * max(nz, 1))()
         self.t = realtype(t0)
@@ -121,8 +152,9 @@ class Cvode:
 
     def _check(self, flag: int, call: str) -> None:
         if flag < 0:
-            raise SolverError(f"{call} failed (flag {flag}){': ' if self.message else ''}"
-                              f"{self.message}")
+            raise SolverError(
+                f"{call} failed (flag {flag}){': ' if self.message else ''}{self.message}"
+            )
 
     def _set(self, x, atol) -> None:
         for i in range(self.n):
@@ -141,9 +173,9 @@ class Cvode:
             fn(t, x, out)
             return 0
         except Recoverable as exc:
-            self.failure = exc   # kept in case CVODE gives up after it
+            self.failure = exc  # kept in case CVODE gives up after it
             return 1
-        except BaseException as exc:   # raised again from advance
+        except BaseException as exc:  # raised again from advance
             self.failure = exc
             return -1
 
@@ -158,8 +190,10 @@ class Cvode:
         if failure is not None and (flag < 0 or not isinstance(failure, Recoverable)):
             raise failure
         if flag < 0:
-            raise SolverError(f"CVODE could not go on at t={self.t.value:.9g} s (flag {flag})"
-                              f"{': ' if self.message else ''}{self.message}")
+            raise SolverError(
+                f"CVODE could not go on at t={self.t.value:.9g} s (flag {flag})"
+                f"{': ' if self.message else ''}{self.message}"
+            )
         if flag == CV_ROOT_RETURN:
             self._check(CVodeGetRootInfo(self.memory, self._found), "CVodeGetRootInfo")
             return self.t.value, [i for i in range(self.nz) if self._found[i]]

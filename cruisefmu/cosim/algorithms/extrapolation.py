@@ -17,6 +17,7 @@ The extrapolation's value at t + h against the source's actual output there is t
 *mismatch* of the connection: the local error of the coupling in the step, what
 ``report`` keeps per connection and the adaptive step controls.
 """
+
 from __future__ import annotations
 
 import math
@@ -108,7 +109,7 @@ class History:
             return list(range(len(self.depth)))
         return [k for k, d in enumerate(self.depth) if d > 1]
 
-    def weights(self, t: float, h: float) -> "StepWeights":
+    def weights(self, t: float, h: float) -> StepWeights:
         """The weights of the step [t, t + h] (t the last point of the history)."""
         return StepWeights(self, t, h)
 
@@ -121,16 +122,18 @@ class StepWeights:
     def __init__(self, history: History, t: float, h: float):
         times, points, depth, order = history.times, history.points, history.depth, history.order
         self.depth = depth
-        self.forward = {}   # depth -> (weights, the points before the new value)
+        self.forward = {}  # depth -> (weights, the points before the new value)
         by_depth = {}
         for d in set(depth):
             mean_w, end_w = step_weights(times[-d:], t, h)
             by_depth[d] = (combine(mean_w, points[-d:]), combine(end_w, points[-d:]))
             back = min(order, d)
-            self.forward[d] = (step_weights(times[-back:] + [t + h] if back else [t + h], t, h)[0],
-                               points[-back:] if back else [])
+            self.forward[d] = (
+                step_weights(times[-back:] + [t + h] if back else [t + h], t, h)[0],
+                points[-back:] if back else [],
+            )
         if len(by_depth) == 1:
-            (self.mean, self.end), = by_depth.values()
+            ((self.mean, self.end),) = by_depth.values()
         else:
             self.mean = [by_depth[d][0][k] for k, d in enumerate(depth)]
             self.end = [by_depth[d][1][k] for k, d in enumerate(depth)]

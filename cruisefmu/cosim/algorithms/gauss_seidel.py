@@ -4,6 +4,7 @@ connected outputs (docs/master.md). With ``extrapolation`` linear or quadratic, 
 whose source comes later in the order is extrapolated from the last communication points,
 one whose source has stepped is interpolated through its new value (``sweep.Sweeping``);
 ``max_iterations`` > 1 iterates each step."""
+
 from __future__ import annotations
 
 from .sweep import Sweeping

@@ -2,6 +2,7 @@
 all read their outputs (docs/master.md). With ``extrapolation`` linear or quadratic every
 input is extrapolated from the last communication points (``sweep.Sweeping``);
 ``max_iterations`` > 1 iterates each step."""
+
 from __future__ import annotations
 
 from .sweep import Sweeping

@@ -8,6 +8,7 @@ continuous) while the FMU is in continuousTimeMode enters event mode first, sinc
 takes those only at an event; the algorithm then runs the event iteration (its
 ``inputs_changed``) before it integrates again.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -23,10 +24,15 @@ EVENT, CONTINUOUS = "eventMode", "continuousTimeMode"
 
 class EventInfo(ctypes.Structure):
     """fmi2EventInfo."""
-    _fields_ = [("newDiscreteStatesNeeded", c_int), ("terminateSimulation", c_int),
-                ("nominalsOfContinuousStatesChanged", c_int),
-                ("valuesOfContinuousStatesChanged", c_int), ("nextEventTimeDefined", c_int),
-                ("nextEventTime", c_double)]
+
+    _fields_ = [
+        ("newDiscreteStatesNeeded", c_int),
+        ("terminateSimulation", c_int),
+        ("nominalsOfContinuousStatesChanged", c_int),
+        ("valuesOfContinuousStatesChanged", c_int),
+        ("nextEventTimeDefined", c_int),
+        ("nextEventTime", c_double),
+    ]
 
 
 _SIGNATURES = {  # argument types after the fmi2Component
@@ -54,9 +60,12 @@ class ModelExchangeInstance(Instance):
         super().__init__(name, system, log_all)
         md = self.info.description
         self.nx, self.nz = md.numberOfContinuousStates, md.numberOfEventIndicators
-        self.continuous_inputs = {v.name for v in md.modelVariables
-                                  if v.causality == "input" and v.variability == "continuous"}
-        self.mode: str | None = None   # initialization until exit_initialization_mode
+        self.continuous_inputs = {
+            v.name
+            for v in md.modelVariables
+            if v.causality == "input" and v.variability == "continuous"
+        }
+        self.mode: str | None = None  # initialization until exit_initialization_mode
         dll = self.fmu.dll
         self._typed = {}
         for call, args in _SIGNATURES.items():
@@ -112,8 +121,7 @@ class ModelExchangeInstance(Instance):
         self._call("fmi2GetContinuousStates", ctypes.addressof(out) + 8 * offset, self.nx)
 
     def nominals(self, out, offset: int = 0) -> None:
-        self._call("fmi2GetNominalsOfContinuousStates", ctypes.addressof(out) + 8 * offset,
-                   self.nx)
+        self._call("fmi2GetNominalsOfContinuousStates", ctypes.addressof(out) + 8 * offset, self.nx)
 
     def reset(self) -> bool:
         """Never kept by a pool for another run: freed (an instance of this interface is

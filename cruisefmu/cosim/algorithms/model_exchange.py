@@ -23,6 +23,7 @@ ODE by SUNDIALS CVODE, error-controlled with the scenario's ``rtol`` and ``atol`
   point t with its inputs at t (fmi2DoStep(t, h)); its outputs, read at t, are held over
   [t, t + h], and those it gives at t + h act from there, a time event when they changed.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -63,19 +64,21 @@ class ModelExchange(Algorithm):
     def check(cls, system) -> None:
         if not any(cls.integrates(info) for info in system.fmus.values()):
             fmus = ", ".join(f"{n} ({i.path.name})" for n, i in system.fmus.items())
-            raise UserError(f"{system.scenario.path}: algorithm.method = \"model-exchange\": no "
-                            f"instance's FMU offers FMI 2.0 Model Exchange ({fmus}); use gauss-seidel or "
-                            "jacobi")
+            raise UserError(
+                f'{system.scenario.path}: algorithm.method = "model-exchange": no '
+                f"instance's FMU offers FMI 2.0 Model Exchange ({fmus}); use gauss-seidel or "
+                "jacobi"
+            )
 
     def __init__(self, system, options=None):
         super().__init__(system, options)
         self.me, self.cs, self.nx, self.nz = [], [], 0, 0
-        self.solver: Any = None   # a solver_class from the initial event on
+        self.solver: Any = None  # a solver_class from the initial event on
         self.counts = {"state_events": 0, "time_events": 0, "event_iterations": 0}
         self.totals: dict = {}
         self._pending = False
-        self._placed = None   # (t, the states' bytes) of the last _place
-        self.next_event_s = math.inf   # the earliest nextEventTime a member gave
+        self._placed = None  # (t, the states' bytes) of the last _place
+        self.next_event_s = math.inf  # the earliest nextEventTime a member gave
 
     def instantiate(self, name: str, pool=None):
         """A Model Exchange instance where the FMU offers it in FMI 2.0 (never pooled), else
@@ -96,8 +99,11 @@ class ModelExchange(Algorithm):
             self.indicator_at.append(self.nz)
             self.nx, self.nz = self.nx + node.instance.nx, self.nz + node.instance.nz
         order = {m.name: k for k, m in enumerate(plan.members)}
-        fed_back = {link.target.instance for link in plan.links
-                    if order[link.source.instance] >= order[link.target.instance]}
+        fed_back = {
+            link.target.instance
+            for link in plan.links
+            if order[link.source.instance] >= order[link.target.instance]
+        }
         self.again = [n for n in self.me if n.member.name in fed_back]
         self.x = (c_double * max(self.nx, 1))()
         self.nominal = (c_double * max(self.nx, 1))()
@@ -118,8 +124,9 @@ class ModelExchange(Algorithm):
             if status > WARNING:
                 inst.fail("fmi2SetTime", status)
             if inst.nx:
-                status = inst.fast_set_states(node.component, c_void_p(x_address + 8 * k),
-                                              c_size_t(inst.nx))
+                status = inst.fast_set_states(
+                    node.component, c_void_p(x_address + 8 * k), c_size_t(inst.nx)
+                )
                 if status > WARNING:
                     inst.fail("fmi2SetContinuousStates", status)
         self._connect()
@@ -142,7 +149,7 @@ class ModelExchange(Algorithm):
             n = getattr(inst, count)
             if n:
                 status = getattr(inst, fast)(node.component, c_void_p(base + 8 * k), c_size_t(n))
-                if status == DISCARD:   # the solver tries a smaller step (FMI 2.0, 2.1.3)
+                if status == DISCARD:  # the solver tries a smaller step (FMI 2.0, 2.1.3)
                     raise Recoverable(f"instance {inst.name!r}: {call}: {inst.last_text()}")
                 if status > WARNING:
                     inst.fail(call, status)
@@ -151,8 +158,9 @@ class ModelExchange(Algorithm):
         self._evaluate(t, x, dx, self.state_at, "fast_derivatives", "nx", "fmi2GetDerivatives")
 
     def _roots(self, t, x, z) -> None:
-        self._evaluate(t, x, z, self.indicator_at, "fast_indicators", "nz",
-                       "fmi2GetEventIndicators")
+        self._evaluate(
+            t, x, z, self.indicator_at, "fast_indicators", "nz", "fmi2GetEventIndicators"
+        )
 
     # ------------------------------------------------------------------ events
     def _event(self, t: float) -> None:
@@ -169,19 +177,30 @@ class ModelExchange(Algorithm):
                 info = node.instance.new_discrete_states()
                 if info.terminateSimulation:
                     inst = node.instance
-                    raise Terminated(inst.name, inst.last_text() or "the FMU ended the "
-                                     "simulation (terminateSimulation)", time_s=t)
+                    raise Terminated(
+                        inst.name,
+                        inst.last_text() or "the FMU ended the simulation (terminateSimulation)",
+                        time_s=t,
+                    )
                 needed |= bool(info.newDiscreteStatesNeeded)
             before = list(outputs)
             self._connect()
             if not needed and list(outputs) == before:
                 break
         else:
-            raise SimulationError(f"model-exchange: the event iteration at t={t:g} s did not "
-                                  f"settle after {MAX_EVENT_ITERATIONS} rounds")
-        self.next_event_s = min([n.instance.info_buffer.nextEventTime for n in self.me
-                                 if n.instance.info_buffer.nextEventTimeDefined
-                                 and n.instance.info_buffer.nextEventTime > t], default=math.inf)
+            raise SimulationError(
+                f"model-exchange: the event iteration at t={t:g} s did not "
+                f"settle after {MAX_EVENT_ITERATIONS} rounds"
+            )
+        self.next_event_s = min(
+            [
+                n.instance.info_buffer.nextEventTime
+                for n in self.me
+                if n.instance.info_buffer.nextEventTimeDefined
+                and n.instance.info_buffer.nextEventTime > t
+            ],
+            default=math.inf,
+        )
         for node, k in zip(self.me, self.state_at, strict=True):
             inst = node.instance
             inst.enter_continuous_time_mode()
@@ -190,14 +209,15 @@ class ModelExchange(Algorithm):
                 inst.nominals(self.nominal, k)
         atol = [self.settings["atol"] * abs(self.nominal[i]) for i in range(self.nx)]
         if self.solver is None:
-            self.solver = self.solver_class(self.nx, self.nz, self._rhs, self._roots, t, self.x,
-                                            self.settings["rtol"], atol)
+            self.solver = self.solver_class(
+                self.nx, self.nz, self._rhs, self._roots, t, self.x, self.settings["rtol"], atol
+            )
         else:
             self._add_statistics()
             self.solver.reinit(t, self.x, atol)
 
     def _add_statistics(self) -> None:
-        for key, value in self.solver.statistics().items():   # CVODE's restart at 0
+        for key, value in self.solver.statistics().items():  # CVODE's restart at 0
             self.totals[key] = self.totals.get(key, 0) + value
 
     # ------------------------------------------------------------------ the run
@@ -210,17 +230,17 @@ class ModelExchange(Algorithm):
 
     def do_step(self, time_s: float, step_s: float) -> None:
         coupling, end = self.coupling, time_s + step_s
-        self._placed = None   # the master may have written inputs since
+        self._placed = None  # the master may have written inputs since
         if self._pending or any(n.instance.mode != CONTINUOUS for n in self.me):
-            self._pending = False   # the members are at time_s since the last step
+            self._pending = False  # the members are at time_s since the last step
             self.counts["time_events"] += 1
             self._event(time_s)
-        if self.cs:   # stepped at the communication point; their outputs held over the step
+        if self.cs:  # stepped at the communication point; their outputs held over the step
             coupling.time_s.value, coupling.step_s.value = time_s, step_s
             for node in self.cs:
                 node.set_inputs(coupling.outputs)
                 node.do_step(coupling.time_s, coupling.step_s)
-        while True:   # to the end of the step, stopping at each state and time event
+        while True:  # to the end of the step, stopping at each state and time event
             t, roots = self._advance(min(end, self.next_event_s))
             if not roots and t != self.next_event_s:
                 break
@@ -245,9 +265,11 @@ class ModelExchange(Algorithm):
     def _advance(self, end: float):
         try:
             return self.solver.advance(end)
-        except Recoverable as exc:   # discarded again and again: CVODE gave up
-            raise SimulationError(f"model-exchange: near t={self.solver.time:g} s CVODE "
-                                  f"could not go on: {exc} (fmi2Discard)") from None
+        except Recoverable as exc:  # discarded again and again: CVODE gave up
+            raise SimulationError(
+                f"model-exchange: near t={self.solver.time:g} s CVODE "
+                f"could not go on: {exc} (fmi2Discard)"
+            ) from None
         except SolverError as exc:
             raise SimulationError(f"model-exchange: {exc}") from None
 
@@ -265,19 +287,23 @@ class ModelExchange(Algorithm):
         steps, the right-hand sides evaluated (the Jacobians' finite differences included),
         the events, and the members stepped as Co-Simulation."""
         totals = self.statistics()
-        return {"steps": self.steps, "solver": self.solver_class.description,
-                "rtol": self.settings["rtol"],
-                "atol": self.settings["atol"], "states": self.nx, "event_indicators": self.nz,
-                "solver_steps": totals.get("steps", 0),
-                "rhs_evaluations": totals.get("rhs_evaluations", 0)
-                + totals.get("jacobian_rhs_evaluations", 0),
-                "jacobian_evaluations": totals.get("jacobian_evaluations", 0),
-                "root_evaluations": totals.get("root_evaluations", 0),
-                "error_test_failures": totals.get("error_test_failures", 0),
-                "events": {"state": self.counts["state_events"],
-                           "time": self.counts["time_events"]},
-                "event_iterations": self.counts["event_iterations"],
-                "cosimulation_members": [n.member.name for n in self.cs]}
+        return {
+            "steps": self.steps,
+            "solver": self.solver_class.description,
+            "rtol": self.settings["rtol"],
+            "atol": self.settings["atol"],
+            "states": self.nx,
+            "event_indicators": self.nz,
+            "solver_steps": totals.get("steps", 0),
+            "rhs_evaluations": totals.get("rhs_evaluations", 0)
+            + totals.get("jacobian_rhs_evaluations", 0),
+            "jacobian_evaluations": totals.get("jacobian_evaluations", 0),
+            "root_evaluations": totals.get("root_evaluations", 0),
+            "error_test_failures": totals.get("error_test_failures", 0),
+            "events": {"state": self.counts["state_events"], "time": self.counts["time_events"]},
+            "event_iterations": self.counts["event_iterations"],
+            "cosimulation_members": [n.member.name for n in self.cs],
+        }
 
     def close(self) -> None:
         if self.solver is not None:

@@ -10,6 +10,7 @@ steps after the ones before it in call order, whose new outputs it interpolates)
 ``Jacobi`` (every member from the values at t) set the order. With constant extrapolation
 and one iteration they step exactly as before, on their own short path.
 """
+
 from __future__ import annotations
 
 from typing import ClassVar
@@ -32,12 +33,17 @@ EXTRAPOLATION = one_of("constant", *ORDERS)
 def require_fmu_state(system, who: str, why: str) -> None:
     """A one-line UserError naming every FMU of ``system`` that cannot get and set its FMU
     state (canGetAndSetFMUstate), which ``who`` needs for ``why``."""
-    unable = [f"{name} ({info.path.name})" for name, info in system.fmus.items()
-              if not getattr(info.description.coSimulation, "canGetAndSetFMUstate", False)]
+    unable = [
+        f"{name} ({info.path.name})"
+        for name, info in system.fmus.items()
+        if not getattr(info.description.coSimulation, "canGetAndSetFMUstate", False)
+    ]
     if unable:
-        raise UserError(f"{system.scenario.path}: {who}: {', '.join(unable)} cannot get and set "
-                        f"{'its' if len(unable) == 1 else 'their'} FMU state "
-                        f"(canGetAndSetFMUstate), which {why}")
+        raise UserError(
+            f"{system.scenario.path}: {who}: {', '.join(unable)} cannot get and set "
+            f"{'its' if len(unable) == 1 else 'their'} FMU state "
+            f"(canGetAndSetFMUstate), which {why}"
+        )
 
 
 class ErrorRecord:
@@ -51,7 +57,7 @@ class ErrorRecord:
 
     def __init__(self, plan, rtol: float, atol: float, links):
         self.plan, self.rtol, self.atol = plan, rtol, atol
-        self.links = tuple(links)                 # the connections that are extrapolated
+        self.links = tuple(links)  # the connections that are extrapolated
         self.slots = tuple(link.output for link in self.links)
         self.largest = [0.0] * len(self.links)
         self.last = [0.0] * len(plan.outputs)
@@ -80,12 +86,17 @@ class ErrorRecord:
     def report(self) -> dict:
         per = {str(link.target): 0.0 for link in self.plan.links}
         per.update({str(link.target): d for link, d in zip(self.links, self.largest)})
-        return {"largest_local_error": self.worst, "rtol": self.rtol, "atol": self.atol,
-                "largest_mismatch": per}
+        return {
+            "largest_local_error": self.worst,
+            "rtol": self.rtol,
+            "atol": self.atol,
+            "largest_mismatch": per,
+        }
 
 
 class Sweeping(Algorithm):
     """Members stepped over [t, t + h] with extrapolated inputs, iterated when asked."""
+
     sequential: ClassVar[bool] = True
     options = {"extrapolation": EXTRAPOLATION, "max_iterations": whole(1, 1), **ERROR_OPTIONS}
 
@@ -96,8 +107,11 @@ class Sweeping(Algorithm):
     @classmethod
     def check(cls, system) -> None:
         if cls.solves_loops(system.scenario.algorithm.options):
-            require_fmu_state(system, f"algorithm {cls.name!r} with max_iterations > 1",
-                              "an iteration rolls each step back through")
+            require_fmu_state(
+                system,
+                f"algorithm {cls.name!r} with max_iterations > 1",
+                "an iteration rolls each step back through",
+            )
 
     def setup(self, plan) -> None:
         super().setup(plan)
@@ -112,16 +126,23 @@ class Sweeping(Algorithm):
         self.routes = []
         backward = []
         for k, member in enumerate(plan.members):
-            route = [(o, self.sequential and position[plan.outputs[o].instance] < k)
-                     for o in member.sources]
+            route = [
+                (o, self.sequential and position[plan.outputs[o].instance] < k)
+                for o in member.sources
+            ]
             self.routes.append(route)
-            backward += [link for link in plan.links[member.first_input:
-                                                     member.first_input + len(member.inputs)]
-                         if not route[link.input - member.first_input][1]]
+            backward += [
+                link
+                for link in plan.links[member.first_input : member.first_input + len(member.inputs)]
+                if not route[link.input - member.first_input][1]
+            ]
         self.errors = ErrorRecord(plan, self.rtol, self.atol, backward)
         behind = {plan.inputs[link.input].instance for link in backward}
-        self.behind = tuple(n for n in self.coupling.nodes if n.member.name in behind) \
-            if self.sequential else ()
+        self.behind = (
+            tuple(n for n in self.coupling.nodes if n.member.name in behind)
+            if self.sequential
+            else ()
+        )
         self.fast = self.order == 0 and self.max_iterations == 1
         if self.max_iterations > 1:
             for node in self.coupling.nodes:
@@ -187,8 +208,9 @@ class Sweeping(Algorithm):
                 self.unsettled += 1
             self.last_iterated = k > 0
         self.last_weights = weights
-        self.last_error = self.errors.step_error(weights.end, coupling.outputs,
-                                                 self.history.measured())
+        self.last_error = self.errors.step_error(
+            weights.end, coupling.outputs, self.history.measured()
+        )
 
     def _settled(self, before, after) -> bool:
         rtol, atol = self.rtol, self.atol
@@ -209,8 +231,12 @@ class Sweeping(Algorithm):
         mean, end, interpolated = w.mean, w.end, w.interpolated
         if self.sequential:
             for node, route in zip(coupling.nodes, self.routes):
-                node.set_values([interpolated(o, out[o]) if ahead or iterating else mean[o]
-                                 for o, ahead in route])
+                node.set_values(
+                    [
+                        interpolated(o, out[o]) if ahead or iterating else mean[o]
+                        for o, ahead in route
+                    ]
+                )
                 node.do_step(t, h)
                 node.set_values([out[o] if ahead or iterating else end[o] for o, ahead in route])
                 node.get_outputs()
@@ -228,9 +254,13 @@ class Sweeping(Algorithm):
 
     # ------------------------------------------------------------------ the end
     def report(self) -> dict:
-        return {"steps": self.steps, "rejected": self.rejected, "iterated": self.iterated,
-                **({"unsettled": self.unsettled} if self.max_iterations > 1 else {}),
-                **self.errors.report()}
+        return {
+            "steps": self.steps,
+            "rejected": self.rejected,
+            "iterated": self.iterated,
+            **({"unsettled": self.unsettled} if self.max_iterations > 1 else {}),
+            **self.errors.report(),
+        }
 
     def close(self) -> None:
         for node in getattr(getattr(self, "coupling", None), "nodes", ()):

@@ -9,6 +9,7 @@ except in cruisefmu's own annotation. Elements that SSP defines but cruisefmu do
 run (sub-systems, signal dictionaries, ...) pass here and are refused by the reader
 with their own message.
 """
+
 from __future__ import annotations
 
 from xml.etree import ElementTree as ET
@@ -23,10 +24,24 @@ _GEOMETRY = {"ElementGeometry", "ConnectorGeometry", "ConnectionGeometry", "Syst
 
 # parent (local name) -> the children (local names) SSP 1.0 allows in it
 CHILDREN = {
-    "SystemStructureDescription": {"System", "Enumerations", "Units", "DefaultExperiment",
-                                   "Annotations"},
-    "System": {"Connectors", "ElementGeometry", "ParameterBindings", "Elements", "Connections",
-               "SignalDictionaries", "SystemGeometry", "GraphicalElements", "Annotations"},
+    "SystemStructureDescription": {
+        "System",
+        "Enumerations",
+        "Units",
+        "DefaultExperiment",
+        "Annotations",
+    },
+    "System": {
+        "Connectors",
+        "ElementGeometry",
+        "ParameterBindings",
+        "Elements",
+        "Connections",
+        "SignalDictionaries",
+        "SystemGeometry",
+        "GraphicalElements",
+        "Annotations",
+    },
     "Elements": {"Component", "SignalDictionaryReference", "System"},
     "Component": {"Connectors", "ElementGeometry", "ParameterBindings", "Annotations"},
     "SignalDictionaryReference": {"Connectors", "ElementGeometry", "Annotations"},
@@ -39,9 +54,14 @@ CHILDREN = {
     "Parameters": {"Parameter"},
     "Parameter": _TYPES | {"Annotations"},
     "Connections": {"Connection"},
-    "Connection": {"LinearTransformation", "BooleanMappingTransformation",
-                   "IntegerMappingTransformation", "EnumerationMappingTransformation",
-                   "ConnectionGeometry", "Annotations"},
+    "Connection": {
+        "LinearTransformation",
+        "BooleanMappingTransformation",
+        "IntegerMappingTransformation",
+        "EnumerationMappingTransformation",
+        "ConnectionGeometry",
+        "Annotations",
+    },
     "BooleanMappingTransformation": {"MapEntry"},
     "IntegerMappingTransformation": {"MapEntry"},
     "EnumerationMappingTransformation": {"MapEntry"},
@@ -55,14 +75,23 @@ CHILDREN = {
     "GraphicalElements": {"Note"},
     "DefaultExperiment": {"Annotations"},
     "Annotations": {"Annotation"},
-    **{leaf: set() for leaf in _TYPES - {"Enumeration"} | _GEOMETRY
-       | {"LinearTransformation", "MapEntry", "BaseUnit", "Item", "Note"}},
+    **{
+        leaf: set()
+        for leaf in _TYPES - {"Enumeration"}
+        | _GEOMETRY
+        | {"LinearTransformation", "MapEntry", "BaseUnit", "Item", "Note"}
+    },
 }
 # not looked into: their content is another schema's, and the reader refuses them anyway
 OPAQUE = {"ParameterMapping"}
 # cruisefmu's own annotation (cruisefmu/cosim/ssp/write.py writes it)
-OWN = {"Annotation": {"Master", "References"}, "References": {"Reference"},
-       "Master": {"Option"}, "Option": set(), "Reference": set()}
+OWN = {
+    "Annotation": {"Master", "References"},
+    "References": {"Reference"},
+    "Master": {"Option"},
+    "Option": set(),
+    "Reference": set(),
+}
 
 
 def parse(data: bytes) -> tuple[ET.Element, dict]:
@@ -85,8 +114,9 @@ def parse(data: bytes) -> tuple[ET.Element, dict]:
     try:
         parser.Parse(data, True)
     except expat.ExpatError as exc:
-        error = ET.ParseError(f"{expat.errors.messages[exc.code]}: line {exc.lineno}, "
-                              f"column {exc.offset}")
+        error = ET.ParseError(
+            f"{expat.errors.messages[exc.code]}: line {exc.lineno}, column {exc.offset}"
+        )
         error.code, error.position = exc.code, (exc.lineno, exc.offset)
         raise error from None
     return builder.close(), lines
@@ -122,7 +152,8 @@ def check(root: ET.Element, lines: dict, where: str) -> None:
                     f"{where}: line {lines.get(child, '?')}: unknown element <{shown(tag)}> in "
                     f"<{shown(element.tag)}> (expected "
                     + (f"one of {', '.join(expected)}" if expected else "no elements in it")
-                    + "; docs/scenarios.md lists what cruisefmu reads)")
+                    + "; docs/scenarios.md lists what cruisefmu reads)"
+                )
             if name == "Annotation" and not own:
                 if child.get("type") == ANNOTATION_TYPE:
                     walk(child, OWN, True)

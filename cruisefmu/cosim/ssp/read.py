@@ -16,6 +16,7 @@ Without the master annotation the communication step is the fixed step another t
 annotation gives (``FOREIGN_STEPS``: OMSimulator's, OSP libcosim's), or else 0.01 s,
 said in the scenario's ``notes``.
 """
+
 from __future__ import annotations
 
 import atexit
@@ -26,10 +27,9 @@ from pathlib import Path, PurePosixPath
 from xml.etree import ElementTree as ET
 
 from ...errors import UserError
-from ..archive import SafeArchive
 from ..algorithms import ALGORITHMS, algorithm_class
-from ..records import (Algorithm, Connection, InstanceSpec, Port, Reference, Scenario,
-                       check_times)
+from ..archive import SafeArchive
+from ..records import Algorithm, Connection, InstanceSpec, Port, Reference, Scenario, check_times
 from ..xml_input import parse_xml
 from . import known
 from .schema import ANNOTATION_TYPE, NS, OMSIMULATOR_ANNOTATION_TYPE, OSP_ANNOTATION_TYPE
@@ -38,8 +38,10 @@ DEFAULT_STEP_S = 0.01
 #: where other tools write a fixed communication step: (annotation type, the annotation's
 #: parent, the element's local name, its attribute in s); matched by local name, so a tool's
 #: schema address may change
-FOREIGN_STEPS = ((OMSIMULATOR_ANNOTATION_TYPE, "System", "FixedStepMaster", "stepSize"),
-                 (OSP_ANNOTATION_TYPE, "DefaultExperiment", "FixedStepAlgorithm", "baseStepSize"))
+FOREIGN_STEPS = (
+    (OMSIMULATOR_ANNOTATION_TYPE, "System", "FixedStepMaster", "stepSize"),
+    (OSP_ANNOTATION_TYPE, "DefaultExperiment", "FixedStepAlgorithm", "baseStepSize"),
+)
 _SSD, _SSC, _SSV, _CF = (f"{{{NS[k]}}}" for k in ("ssd", "ssc", "ssv", "cf"))
 _extracted: list[str] = []
 
@@ -117,9 +119,11 @@ class _Package:
 
 def _refuse(where: str, element: ET.Element, pkg: _Package | None = None) -> UserError:
     at = pkg.at(element) if pkg is not None else ""
-    return UserError(f"{where}: <{_local(element.tag)}> is not supported by cruisefmu "
-                     f"({at + '; ' if at else ''}docs/scenarios.md lists what an SSP package "
-                     f"may hold)")
+    return UserError(
+        f"{where}: <{_local(element.tag)}> is not supported by cruisefmu "
+        f"({at + '; ' if at else ''}docs/scenarios.md lists what an SSP package "
+        f"may hold)"
+    )
 
 
 def _parameter_values(pkg: _Package, binding: ET.Element, where: str) -> list[tuple[str, float]]:
@@ -142,9 +146,12 @@ def _parameter_values(pkg: _Package, binding: ET.Element, where: str) -> list[tu
         real = [t for t in typed if _local(t.tag) == "Real"]
         if not real:
             kinds = ", ".join(_local(t.tag) for t in typed) or "no value"
-            raise UserError(f"{where}: parameter {name!r}: only Real values are supported, "
-                            f"got {kinds}")
-        values.append((prefix + name, _number(real[0].get("value"), f"{where}: parameter {name!r}")))
+            raise UserError(
+                f"{where}: parameter {name!r}: only Real values are supported, got {kinds}"
+            )
+        values.append(
+            (prefix + name, _number(real[0].get("value"), f"{where}: parameter {name!r}"))
+        )
     return values
 
 
@@ -177,7 +184,7 @@ def _read(pkg: _Package, path: Path, read_fmu) -> Scenario:
 
     instances, fmus, values = {}, {}, []
     elements = system.find(f"{_SSD}Elements")
-    for el in (elements if elements is not None else ()):
+    for el in elements if elements is not None else ():
         if _local(el.tag) != "Component":
             raise _refuse(f"{where}: Elements", el, pkg)
         name = el.get("name", "")
@@ -188,22 +195,27 @@ def _read(pkg: _Package, path: Path, read_fmu) -> Scenario:
         if kind != "application/x-fmu-sharedlibrary":
             raise UserError(f"{w}: type {kind!r} is not supported (expected an FMU)")
         if el.get("implementation", "CoSimulation") not in ("CoSimulation", "any"):
-            raise UserError(f"{w}: implementation {el.get('implementation')!r}: expected CoSimulation")
+            raise UserError(
+                f"{w}: implementation {el.get('implementation')!r}: expected CoSimulation"
+            )
         fmu = pkg.file(el.get("source", ""), w)
         info = read_fmu(fmu, name, w)
         connectors = el.find(f"{_SSD}Connectors")
-        for c in (connectors if connectors is not None else ()):
+        for c in connectors if connectors is not None else ():
             if c.get("name") not in info.variables:
-                raise UserError(f"{w}: unknown connector {c.get('name')!r} "
-                                f"({fmu.name} has no such variable)")
+                raise UserError(
+                    f"{w}: unknown connector {c.get('name')!r} ({fmu.name} has no such variable)"
+                )
         for binding in el.iter(f"{_SSD}ParameterBinding"):
-            values += [(f"{name}.{n}", v) for n, v in
-                       _parameter_values(pkg, binding, f"{w}: ParameterBinding")]
+            values += [
+                (f"{name}.{n}", v)
+                for n, v in _parameter_values(pkg, binding, f"{w}: ParameterBinding")
+            ]
         instances[name], fmus[name] = fmu, info
     if not instances:
         raise UserError(f"{where}: no Component in <Elements>")
     bindings = system.find(f"{_SSD}ParameterBindings")
-    for binding in (bindings if bindings is not None else ()):
+    for binding in bindings if bindings is not None else ():
         values += _parameter_values(pkg, binding, f"{where}: ParameterBinding")
 
     connections = []
@@ -228,8 +240,10 @@ def _read(pkg: _Package, path: Path, read_fmu) -> Scenario:
     for name, value in values:
         instance, _, variable = name.partition(".")
         if instance not in fmus or variable not in fmus[instance].variables:
-            raise UserError(f"{path}: parameter {name!r}: no such variable "
-                            f"(expected component.variable of {', '.join(fmus)})")
+            raise UserError(
+                f"{path}: parameter {name!r}: no such variable "
+                f"(expected component.variable of {', '.join(fmus)})"
+            )
         v = fmus[instance].variables[variable]
         if v.causality == "input":
             start_values[Port(instance, variable)] = value
@@ -239,11 +253,23 @@ def _read(pkg: _Package, path: Path, read_fmu) -> Scenario:
     algorithm, references, notes = _experiment(root, system, path)
     unknown = [name for name in algorithm.order if name not in instances]
     if unknown:
-        raise UserError(f"{path}: DefaultExperiment: Master order names {', '.join(unknown)}, "
-                        f"which are not components ({', '.join(instances)})")
+        raise UserError(
+            f"{path}: DefaultExperiment: Master order names {', '.join(unknown)}, "
+            f"which are not components ({', '.join(instances)})"
+        )
     specs = {n: InstanceSpec(n, instances[n], parameters[n]) for n in instances}
-    return Scenario(sysname, path, specs, tuple(connections), algorithm,
-                    root.get("description", ""), None, start_values, references, notes=notes)
+    return Scenario(
+        sysname,
+        path,
+        specs,
+        tuple(connections),
+        algorithm,
+        root.get("description", ""),
+        None,
+        start_values,
+        references,
+        notes=notes,
+    )
 
 
 def _annotation(parent: ET.Element | None, kind: str = ANNOTATION_TYPE):
@@ -270,8 +296,11 @@ def _experiment(root: ET.Element, system: ET.Element, path: Path) -> tuple[Algor
     exp = root.find(f"{_SSD}DefaultExperiment")
     w = f"{path}: DefaultExperiment"
     start = _number(exp.get("startTime", "0"), f"{w} startTime") if exp is not None else 0.0
-    stop = _number(exp.get("stopTime"), f"{w} stopTime") if exp is not None and exp.get("stopTime") \
+    stop = (
+        _number(exp.get("stopTime"), f"{w} stopTime")
+        if exp is not None and exp.get("stopTime")
         else start + 10.0
+    )
     master = _annotation(exp)
     m = master.find(f"{_CF}Master") if master is not None else None
     step, method, order, stride, options = DEFAULT_STEP_S, "gauss-seidel", (), 1, {}
@@ -280,32 +309,45 @@ def _experiment(root: ET.Element, system: ET.Element, path: Path) -> tuple[Algor
         step = _foreign_step({"System": system, "DefaultExperiment": exp}, w)
         if step is None:
             step = DEFAULT_STEP_S
-            notes = (f"{path}: the package gives no communication step (no annotation of "
-                     f"cruisefmu, OMSimulator or OSP libcosim): {DEFAULT_STEP_S:g} s, the "
-                     "default",)
+            notes = (
+                f"{path}: the package gives no communication step (no annotation of "
+                f"cruisefmu, OMSimulator or OSP libcosim): {DEFAULT_STEP_S:g} s, the "
+                "default",
+            )
     else:
         step = _number(m.get("stepSize", DEFAULT_STEP_S), f"{w}: Master stepSize")
         method = m.get("method", method)
         if method not in ALGORITHMS:
-            raise UserError(f"{w}: Master method: expected one of {', '.join(ALGORITHMS)}, got {method!r}")
+            raise UserError(
+                f"{w}: Master method: expected one of {', '.join(ALGORITHMS)}, got {method!r}"
+            )
         options = algorithm_class(method).check_options(
-            {o.get("name"): _option(o.get("value")) for o in m.iter(f"{_CF}Option")}, f"{w}: Master")
+            {o.get("name"): _option(o.get("value")) for o in m.iter(f"{_CF}Option")}, f"{w}: Master"
+        )
         order = tuple(m.get("order", "").split())
         stride = int(_number(m.get("recordStride", "1"), f"{w}: Master recordStride"))
     references = []
     ann = _annotation(system)
-    for r in (ann.iter(f"{_CF}Reference") if ann is not None else ()):
+    for r in ann.iter(f"{_CF}Reference") if ann is not None else ():
         rw = f"{path}: Reference {r.get('variable')!r}"
         instance, _, variable = (r.get("variable") or "").partition(".")
         delta = r.get("delta")
-        references.append(Reference(Port(instance, variable), r.get("kind", "step"),
-                                    _number(r.get("time"), f"{rw} time"),
-                                    _number(r.get("duration", "0"), f"{rw} duration"),
-                                    _number(delta, f"{rw} delta") if delta is not None else None,
-                                    _number(r.get("value"), f"{rw} value") if delta is None else None))
+        references.append(
+            Reference(
+                Port(instance, variable),
+                r.get("kind", "step"),
+                _number(r.get("time"), f"{rw} time"),
+                _number(r.get("duration", "0"), f"{rw} duration"),
+                _number(delta, f"{rw} delta") if delta is not None else None,
+                _number(r.get("value"), f"{rw} value") if delta is None else None,
+            )
+        )
     check_times(step, start, stop, f"{w} stopTime")  # a whole number of steps
-    return (Algorithm(step, start, stop, method, stride, order, options=options), tuple(references),
-            notes)
+    return (
+        Algorithm(step, start, stop, method, stride, order, options=options),
+        tuple(references),
+        notes,
+    )
 
 
 def _option(text: str | None):

@@ -32,6 +32,7 @@ inputs are not exposed as connectors (an SSP master would drive every exposed in
 fmpy's from a connection or 0.0); their start values are in the parameter set. See
 docs/master.md.
 """
+
 from __future__ import annotations
 
 import zipfile
@@ -43,8 +44,13 @@ from ...version import __version__
 from ..master import initial_values
 from ..records import Port, Scenario
 from ..system import System, build_system, value_type
-from .schema import (ANNOTATION_TYPE, FMU_COMPONENT_TYPE, OMSIMULATOR_ANNOTATION_TYPE,
-                     OSP_ANNOTATION_TYPE, qualified)
+from .schema import (
+    ANNOTATION_TYPE,
+    FMU_COMPONENT_TYPE,
+    OMSIMULATOR_ANNOTATION_TYPE,
+    OSP_ANNOTATION_TYPE,
+    qualified,
+)
 
 _q = qualified
 
@@ -79,8 +85,11 @@ def _unit_element(parent, fmus, unit: str) -> None:
     u = ET.SubElement(parent, _q("ssc", "Unit"), name=unit)
     attrs = {}
     if base is not None:
-        attrs = {k: str(getattr(base, k)) for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
-                 if getattr(base, k)}
+        attrs = {
+            k: str(getattr(base, k))
+            for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+            if getattr(base, k)
+        }
         if base.factor != 1.0:
             attrs["factor"] = _num(base.factor)
         if base.offset != 0.0:
@@ -101,25 +110,40 @@ def parameter_values(system: System, start_values: dict) -> dict:
 def _omsimulator_annotation(annotations: ET.Element, step_s: float) -> None:
     """OMSimulator's system annotation: its fixed-step master ("oms-ma") at ``step_s``; the
     tolerances are its defaults and unused by a fixed-step master."""
-    info = ET.SubElement(ET.SubElement(ET.SubElement(annotations, _q("ssc", "Annotation"),
-                                                     type=OMSIMULATOR_ANNOTATION_TYPE),
-                                       _q("oms", "Annotations")),
-                         _q("oms", "SimulationInformation"))
-    ET.SubElement(info, _q("oms", "FixedStepMaster"),
-                  {"description": "oms-ma", "stepSize": _num(step_s),
-                   "absoluteTolerance": "0.0001", "relativeTolerance": "0.0001"})
+    info = ET.SubElement(
+        ET.SubElement(
+            ET.SubElement(annotations, _q("ssc", "Annotation"), type=OMSIMULATOR_ANNOTATION_TYPE),
+            _q("oms", "Annotations"),
+        ),
+        _q("oms", "SimulationInformation"),
+    )
+    ET.SubElement(
+        info,
+        _q("oms", "FixedStepMaster"),
+        {
+            "description": "oms-ma",
+            "stepSize": _num(step_s),
+            "absoluteTolerance": "0.0001",
+            "relativeTolerance": "0.0001",
+        },
+    )
 
 
 def ssv_names(system: System, values: dict) -> dict:
     """Instance -> the resource of its parameter set, for the instances that have values."""
-    return {name: f"resources/{name}.ssv" for name in system.fmus
-            if any(port.instance == name for port in values)}
+    return {
+        name: f"resources/{name}.ssv"
+        for name in system.fmus
+        if any(port.instance == name for port in values)
+    }
 
 
 def ssd_document(system: System, values: dict, resources: dict, ssvs: dict) -> ET.Element:
     sc = system.scenario
-    root = ET.Element(_q("ssd", "SystemStructureDescription"),
-                      {"version": "1.0", "name": sc.name, "generationTool": f"cruisefmu {__version__}"})
+    root = ET.Element(
+        _q("ssd", "SystemStructureDescription"),
+        {"version": "1.0", "name": sc.name, "generationTool": f"cruisefmu {__version__}"},
+    )
     if sc.description:
         root.set("description", sc.description)
     sysel = ET.SubElement(root, _q("ssd", "System"), name=sc.name)
@@ -127,9 +151,16 @@ def ssd_document(system: System, values: dict, resources: dict, ssvs: dict) -> E
     units = set()
     for name in system.fmus:
         info = system.fmus[name]
-        comp = ET.SubElement(elements, _q("ssd", "Component"),
-                             {"name": name, "type": FMU_COMPONENT_TYPE, "source": resources[name],
-                              "implementation": "CoSimulation"})
+        comp = ET.SubElement(
+            elements,
+            _q("ssd", "Component"),
+            {
+                "name": name,
+                "type": FMU_COMPONENT_TYPE,
+                "source": resources[name],
+                "implementation": "CoSimulation",
+            },
+        )
         connectors = ET.SubElement(comp, _q("ssd", "Connectors"))
         connected = {var for var, _ in system.inputs_of[name]}
         for var, v in info.variables.items():
@@ -145,20 +176,35 @@ def ssd_document(system: System, values: dict, resources: dict, ssvs: dict) -> E
             c = ET.SubElement(connectors, _q("ssd", "Connector"), name=var, kind=kind)
             unit = info.unit(var)
             kind_of = value_type(v)  # FMI 3.0's Float64 is ssc:Real too
-            typed = ET.SubElement(c, _q("ssc", kind_of if kind_of in ("Real", "Integer", "Boolean",
-                                                                       "String") else "Real"))
+            typed = ET.SubElement(
+                c,
+                _q(
+                    "ssc",
+                    kind_of if kind_of in ("Real", "Integer", "Boolean", "String") else "Real",
+                ),
+            )
             if kind_of == "Real" and unit:
                 typed.set("unit", unit)
                 units.add(unit)
         if name in ssvs:
-            ET.SubElement(ET.SubElement(comp, _q("ssd", "ParameterBindings")),
-                          _q("ssd", "ParameterBinding"), source=ssvs[name])
+            ET.SubElement(
+                ET.SubElement(comp, _q("ssd", "ParameterBindings")),
+                _q("ssd", "ParameterBinding"),
+                source=ssvs[name],
+            )
     connections = ET.SubElement(sysel, _q("ssd", "Connections"))
     for c in sc.connections:
         for target in c.targets:
-            ET.SubElement(connections, _q("ssd", "Connection"),
-                          {"startElement": c.source.instance, "startConnector": c.source.variable,
-                           "endElement": target.instance, "endConnector": target.variable})
+            ET.SubElement(
+                connections,
+                _q("ssd", "Connection"),
+                {
+                    "startElement": c.source.instance,
+                    "startConnector": c.source.variable,
+                    "endElement": target.instance,
+                    "endConnector": target.variable,
+                },
+            )
     if not len(connections):
         sysel.remove(connections)
     annotations = ET.SubElement(sysel, _q("ssd", "Annotations"))
@@ -179,28 +225,46 @@ def ssd_document(system: System, values: dict, resources: dict, ssvs: dict) -> E
         for unit in sorted(units):
             _unit_element(unit_el, system.fmus.values(), unit)
     alg = sc.algorithm
-    exp = ET.SubElement(root, _q("ssd", "DefaultExperiment"),
-                        startTime=_num(alg.start_time_s), stopTime=_num(alg.stop_time_s))
+    exp = ET.SubElement(
+        root,
+        _q("ssd", "DefaultExperiment"),
+        startTime=_num(alg.start_time_s),
+        stopTime=_num(alg.stop_time_s),
+    )
     annotations = ET.SubElement(exp, _q("ssd", "Annotations"))
     osp = ET.SubElement(annotations, _q("ssc", "Annotation"), type=OSP_ANNOTATION_TYPE)
-    ET.SubElement(ET.SubElement(osp, _q("osp", "Algorithm")), _q("osp", "FixedStepAlgorithm"),
-                  baseStepSize=_num(alg.step_s))
+    ET.SubElement(
+        ET.SubElement(osp, _q("osp", "Algorithm")),
+        _q("osp", "FixedStepAlgorithm"),
+        baseStepSize=_num(alg.step_s),
+    )
     ann = ET.SubElement(annotations, _q("ssc", "Annotation"), type=ANNOTATION_TYPE)
-    master = ET.SubElement(ann, _q("cf", "Master"),
-                           {"stepSize": _num(alg.step_s), "method": alg.method,
-                            "order": " ".join(system.order),
-                            "recordStride": str(alg.record_stride)})
+    master = ET.SubElement(
+        ann,
+        _q("cf", "Master"),
+        {
+            "stepSize": _num(alg.step_s),
+            "method": alg.method,
+            "order": " ".join(system.order),
+            "recordStride": str(alg.record_stride),
+        },
+    )
     for key, value in alg.options.items():
-        ET.SubElement(master, _q("cf", "Option"), name=key,
-                      value=_num(value) if isinstance(value, float) else str(value))
+        ET.SubElement(
+            master,
+            _q("cf", "Option"),
+            name=key,
+            value=_num(value) if isinstance(value, float) else str(value),
+        )
     return root
 
 
 def ssv_document(system: System, values: dict, instance: str) -> ET.Element:
     """The parameter set of one instance: its values in ``values``, named by variable."""
-    root = ET.Element(_q("ssv", "ParameterSet"),
-                      {"version": "1.0", "name": instance,
-                       "generationTool": f"cruisefmu {__version__}"})
+    root = ET.Element(
+        _q("ssv", "ParameterSet"),
+        {"version": "1.0", "name": instance, "generationTool": f"cruisefmu {__version__}"},
+    )
     params = ET.SubElement(root, _q("ssv", "Parameters"))
     units = set()
     for port, value in values.items():
@@ -263,6 +327,7 @@ def fmpy_parameter_set(package: Path | str):
     takes (fmpy applies no ParameterBinding itself): every component's set, merged, its names
     made ``instance.variable``."""
     from fmpy.ssp.ssd import read_ssv
+
     with zipfile.ZipFile(package) as z:
         members = sorted(n for n in z.namelist() if n.endswith(".ssv"))
     merged = None

@@ -5,6 +5,7 @@
 engine and cruise point, the tuning, the measured steps, margins and velocity step, the
 criteria, the optimizer's outcome and the closed-loop poles.
 """
+
 from __future__ import annotations
 
 import math
@@ -26,12 +27,21 @@ SHIPPED_DESIGNS = shipped_root() / FOLDERS["design"]
 # The optimizer's resolution (docs/design.md): COBYLA ends in a trust region of 1e-4, and
 # LAPACK's last digits differ by CPU, so a design made again elsewhere can land on a
 # neighbour of the shipped one. Within these it is the same design.
-TUNING_RTOL = 5e-3           # each tuning value, relative
-MARGIN_ATOL = 0.01           # the flight-path and airspeed loops' margins, dB and deg
-STEP_RTOL = 1e-2             # the unit steps' overshoot, rise and settling times, relative
+TUNING_RTOL = 5e-3  # each tuning value, relative
+MARGIN_ATOL = 0.01  # the flight-path and airspeed loops' margins, dB and deg
+STEP_RTOL = 1e-2  # the unit steps' overshoot, rise and settling times, relative
 
-RECORD_TABLES = ("tuning", "gamma_step", "speed_step", "gamma_loop_margins",
-                 "speed_loop_margins", "velocity_step", "bandwidths", "criteria", "optimizer")
+RECORD_TABLES = (
+    "tuning",
+    "gamma_step",
+    "speed_step",
+    "gamma_loop_margins",
+    "speed_loop_margins",
+    "velocity_step",
+    "bandwidths",
+    "criteria",
+    "optimizer",
+)
 
 
 def file_name(engine: str) -> str:
@@ -53,12 +63,20 @@ def _toml_value(v) -> str:
 
 def design_record(d: Design) -> dict:
     """Everything the report needs, JSON-ready."""
-    return {"engine": d.engine, "trim": d.point.as_dict(), "tuning": asdict(d.tuning),
-            "gamma_step": asdict(d.gamma_step), "speed_step": asdict(d.speed_step),
-            "gamma_loop_margins": asdict(d.gamma_margins), "speed_loop_margins": asdict(d.speed_margins),
-            "velocity_step": asdict(d.velocity_step), "bandwidths": d.bandwidths,
-            "criteria": asdict(d.criteria), "closed_loop_poles": [[z.real, z.imag] for z in d.poles],
-            "optimizer": d.optimizer}
+    return {
+        "engine": d.engine,
+        "trim": d.point.as_dict(),
+        "tuning": asdict(d.tuning),
+        "gamma_step": asdict(d.gamma_step),
+        "speed_step": asdict(d.speed_step),
+        "gamma_loop_margins": asdict(d.gamma_margins),
+        "speed_loop_margins": asdict(d.speed_margins),
+        "velocity_step": asdict(d.velocity_step),
+        "bandwidths": d.bandwidths,
+        "criteria": asdict(d.criteria),
+        "closed_loop_poles": [[z.real, z.imag] for z in d.poles],
+        "optimizer": d.optimizer,
+    }
 
 
 def write_design(d: Design, path) -> None:
@@ -66,19 +84,32 @@ def write_design(d: Design, path) -> None:
     table, replaced whole (through a ``.part`` file): a file-system failure is an
     ``OutputError`` naming the file, the file before kept."""
     path = Path(path)
-    lines = [f"# Autopilot design for the {d.engine} engine, written by `cruisefmu design`.",
-             "# [parameters] are the Autopilot FMU's parameters (scenario: parameter_file = ...).",
-             "", "[parameters]"]
+    lines = [
+        f"# Autopilot design for the {d.engine} engine, written by `cruisefmu design`.",
+        "# [parameters] are the Autopilot FMU's parameters (scenario: parameter_file = ...).",
+        "",
+        "[parameters]",
+    ]
     lines += [f"{k} = {_toml_value(float(v))}" for k, v in asdict(d.params).items()]
     rec = design_record(d)
-    lines += ["", "[design]", f"engine = {_toml_value(d.engine)}",
-              f"airspeed_mps = {_toml_value(d.point.airspeed_mps)}",
-              f"altitude_m = {_toml_value(d.point.altitude_m)}"]
+    lines += [
+        "",
+        "[design]",
+        f"engine = {_toml_value(d.engine)}",
+        f"airspeed_mps = {_toml_value(d.point.airspeed_mps)}",
+        f"altitude_m = {_toml_value(d.point.altitude_m)}",
+    ]
     for table in RECORD_TABLES:
-        lines += ["", f"[design.{table}]"] + [f"{k} = {_toml_value(v)}" for k, v in rec[table].items()]
-    lines += ["", "[design.closed_loop_poles]",
-              "real = [" + ", ".join(repr(z[0]) for z in rec["closed_loop_poles"]) + "]",
-              "imag = [" + ", ".join(repr(z[1]) for z in rec["closed_loop_poles"]) + "]", ""]
+        lines += ["", f"[design.{table}]"] + [
+            f"{k} = {_toml_value(v)}" for k, v in rec[table].items()
+        ]
+    lines += [
+        "",
+        "[design.closed_loop_poles]",
+        "real = [" + ", ".join(repr(z[0]) for z in rec["closed_loop_poles"]) + "]",
+        "imag = [" + ", ".join(repr(z[1]) for z in rec["closed_loop_poles"]) + "]",
+        "",
+    ]
     tmp = path.with_name(path.name + ".part")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -101,11 +132,14 @@ def read_design_record(path) -> dict:
         rec["closed_loop_poles"] = [list(z) for z in zip(poles["real"], poles["imag"])]
         rec["parameters"] = doc["parameters"]
     except KeyError as exc:
-        raise UserError(f"{path}: not a design file written by `cruisefmu design` "
-                        f"(it has no {exc} key)") from None
+        raise UserError(
+            f"{path}: not a design file written by `cruisefmu design` (it has no {exc} key)"
+        ) from None
     except (TypeError, AttributeError):
-        raise UserError(f"{path}: not a design file written by `cruisefmu design` (its "
-                        "[design] tables are not those `design` writes)") from None
+        raise UserError(
+            f"{path}: not a design file written by `cruisefmu design` (its "
+            "[design] tables are not those `design` writes)"
+        ) from None
     return rec
 
 
@@ -146,8 +180,12 @@ def compare_designs(new: dict, shipped: dict) -> dict:
             if not abs(value - old) <= STEP_RTOL * abs(old) + 1e-9:
                 outside.append(f"{step}.{name} {old!r} -> {value!r}")
     largest = max(changes.items(), key=lambda item: item[1])
-    return {"identical": new["parameters"] == shipped["parameters"], "same": not outside,
-            "largest_tuning_change": largest, "outside": outside}
+    return {
+        "identical": new["parameters"] == shipped["parameters"],
+        "same": not outside,
+        "largest_tuning_change": largest,
+        "outside": outside,
+    }
 
 
 def comparison_text(c: dict) -> str:
@@ -157,6 +195,8 @@ def comparison_text(c: dict) -> str:
         return "matches bit for bit"
     name, change = c["largest_tuning_change"]
     if c["same"]:
-        return (f"matches to the optimizer's resolution (largest tuning change "
-                f"{100 * change:.2g} %, {name})")
+        return (
+            f"matches to the optimizer's resolution (largest tuning change "
+            f"{100 * change:.2g} %, {name})"
+        )
     return "DIFFERS: " + "; ".join(c["outside"])

@@ -2,6 +2,7 @@
 Python-Markdown (``tables`` extension: header rows are <th>); figures are embedded as data
 URIs with their captions, so the page is one file.
 """
+
 from __future__ import annotations
 
 import base64
@@ -36,10 +37,15 @@ def to_html(report_md: str, out_dir: Path) -> str:
         if not path.is_file():
             return match.group(0)
         data = base64.b64encode(path.read_bytes()).decode()
-        return (f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
-                f"<figcaption>{html.escape(alt)}</figcaption></figure>")
+        return (
+            f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
+            f"<figcaption>{html.escape(alt)}</figcaption></figure>"
+        )
+
     body = re.sub(r'<p><img alt="([^"]*)" src="([^"]+\.png)"\s*/?></p>', figure, body)
-    return ("<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
-            "<meta name='viewport' content='width=device-width, initial-scale=1'>"
-            f"<title>cruisefmu: the paper's experiments</title><style>{CSS}</style></head>"
-            f"<body>\n{body}\n</body></html>\n")
+    return (
+        "<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'>"
+        "<meta name='viewport' content='width=device-width, initial-scale=1'>"
+        f"<title>cruisefmu: the paper's experiments</title><style>{CSS}</style></head>"
+        f"<body>\n{body}\n</body></html>\n"
+    )

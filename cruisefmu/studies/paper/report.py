@@ -1,5 +1,6 @@
 """``write_report``: the paper study's report into its folder: the figures (PNG and SVG),
 report.md and the self-contained report.html."""
+
 from __future__ import annotations
 
 from pathlib import Path

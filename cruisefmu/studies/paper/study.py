@@ -14,6 +14,7 @@
 Progress goes to stderr: one line per stage, a bar over the runs (on a terminal; in a
 log, one line per 10 % of the runs).
 """
+
 from __future__ import annotations
 
 import json
@@ -23,7 +24,6 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
-
 
 from cruisefmu_components.autopilot import AutopilotParams
 
@@ -43,8 +43,16 @@ from ...shipped import root as shipped_root
 from ...version import __version__
 from .. import experiments as ex
 from ..calibration import Calibration, calibrate
-from ..design.design_file import (SHIPPED_DESIGNS, compare_designs, comparison_text, design_record,
-                                  file_name, read_design_record, read_parameters, write_design)
+from ..design.design_file import (
+    SHIPPED_DESIGNS,
+    compare_designs,
+    comparison_text,
+    design_record,
+    file_name,
+    read_design_record,
+    read_parameters,
+    write_design,
+)
 from ..design.loop import LoopAnalysis
 from ..design.optimizer import Criteria, design
 from ..design.tuning import longitudinal_measured
@@ -69,6 +77,7 @@ def _design_pool():
     handler set later would leave their start-up open to it), so SIGINT is ignored here while
     they are made, a few milliseconds."""
     import signal
+
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         return multiprocessing.get_context("spawn").Pool(len(DESIGNS))
@@ -94,37 +103,52 @@ def _designs(out_dir: Path, designs_dir: Path | None, log) -> dict:
     if designs_dir is None:
         # independent: one process each ("spawn": no state of this process, e.g. a
         # loaded FMU, is copied into the children); each reports on stderr
-        log(f"designing the autopilot with the {' and '.join(DESIGNS)} engine models "
-            "(two processes)")
+        log(
+            f"designing the autopilot with the {' and '.join(DESIGNS)} engine models "
+            "(two processes)"
+        )
         # the children leave Ctrl-C to this process, which ends them (Pool's exit) at once
         with _design_pool() as pool:
             done = dict(zip(DESIGNS, pool.map(_design_for, DESIGNS)))
         for engine in DESIGNS:
             path = out_dir / "designs" / file_name(engine)
             write_design(done[engine], path)
-            designs[engine] = {"file": path, "record": design_record(done[engine]),
-                               "source": "designed"}
+            designs[engine] = {
+                "file": path,
+                "record": design_record(done[engine]),
+                "source": "designed",
+            }
     else:
         for engine in DESIGNS:
             path = find(Path(designs_dir) / file_name(engine), "design").path
             if not path.is_file():
-                raise UserError(f"{path}: no design file for the {engine} engine "
-                                f"(write it with: cruisefmu design --engine {engine} --out {path})")
+                raise UserError(
+                    f"{path}: no design file for the {engine} engine "
+                    f"(write it with: cruisefmu design --engine {engine} --out {path})"
+                )
             designs[engine] = {"file": path, "record": read_design_record(path), "source": "read"}
     for engine, d in designs.items():
         shipped = SHIPPED_DESIGNS / file_name(engine)
         d["shipped"] = str(shipped.relative_to(shipped_root())) if shipped.is_file() else None
-        compared = d["source"] == "designed" and shipped.is_file()   # a file read is the file
-        c = d["shipped_comparison"] = (compare_designs(read_design_record(d["file"]),
-                                                       read_design_record(shipped))
-                                       if compared else None)
+        compared = d["source"] == "designed" and shipped.is_file()  # a file read is the file
+        c = d["shipped_comparison"] = (
+            compare_designs(read_design_record(d["file"]), read_design_record(shipped))
+            if compared
+            else None
+        )
         d["shipped_matches"] = None if c is None else c["same"]
         m = d["record"]["gamma_loop_margins"]
-        where = (f"read from {_shown(d['file'])}" if d["source"] == "read" else
-                 f"shipped {d['shipped']} {comparison_text(c)}" if c is not None else
-                 "no shipped design to compare")
-        log(f"design with the {engine} engine: flight-path loop {m['gain_margin_dB']:.1f} dB / "
-            f"{m['phase_margin_deg']:.1f} deg; {where}")
+        where = (
+            f"read from {_shown(d['file'])}"
+            if d["source"] == "read"
+            else f"shipped {d['shipped']} {comparison_text(c)}"
+            if c is not None
+            else "no shipped design to compare"
+        )
+        log(
+            f"design with the {engine} engine: flight-path loop {m['gain_margin_dB']:.1f} dB / "
+            f"{m['phase_margin_deg']:.1f} deg; {where}"
+        )
     return designs
 
 
@@ -138,31 +162,50 @@ def _shown(path: Path) -> str:
 
 def provenance(fmu_dir: Path) -> dict:
     """Date, version, commit (when in a git checkout) and the FMU files' SHA-256."""
-    return {"date_utc": utc_now(), "version": __version__, "commit": commit(),
-            "fmus": {p.name: sha256_of(p) for p in sorted(Path(fmu_dir).glob("*.fmu"))}}
+    return {
+        "date_utc": utc_now(),
+        "version": __version__,
+        "commit": commit(),
+        "fmus": {p.name: sha256_of(p) for p in sorted(Path(fmu_dir).glob("*.fmu"))},
+    }
 
 
-def run_study(out_dir: Path, fmu_dir: Path, scenarios_dir: Path, stop_time_s: float | None = None,
-              log=_stderr, designs_dir: Path | None = None, progress: bool = True) -> dict:
+def run_study(
+    out_dir: Path,
+    fmu_dir: Path,
+    scenarios_dir: Path,
+    stop_time_s: float | None = None,
+    log=_stderr,
+    designs_dir: Path | None = None,
+    progress: bool = True,
+) -> dict:
     """The whole study into out_dir; returns the metrics (also in metrics.json)."""
     out_dir, fmu_dir = Path(out_dir), Path(fmu_dir)
-    missing = [n for n in (*ENGINE_FMUS.values(), "Airframe.fmu", "Autopilot.fmu")
-               if not (fmu_dir / n).is_file()]
+    missing = [
+        n
+        for n in (*ENGINE_FMUS.values(), "Airframe.fmu", "Autopilot.fmu")
+        if not (fmu_dir / n).is_file()
+    ]
     if missing:
         raise UserError(f"{fmu_dir}: missing {', '.join(missing)} (run 'cruisefmu build' first)")
     started = time.perf_counter()
     out_dir.mkdir(parents=True, exist_ok=True)
     log("calibrating the complex engine to Table 4's trim throttle")
     calibration = calibrate("complex")
-    log(f"  {calibration.parameter} = {calibration.value:.6f} "
-        f"(trim throttle {100 * calibration.trim_throttle_norm:.3f} %)")
+    log(
+        f"  {calibration.parameter} = {calibration.value:.6f} "
+        f"(trim throttle {100 * calibration.trim_throttle_norm:.3f} %)"
+    )
     designs = _designs(out_dir, designs_dir, log)
 
-    jobs = [(exp, designed, flown) for exp in ex.EXPERIMENTS for designed in DESIGNS
-            for flown in FLOWN]
+    jobs = [
+        (exp, designed, flown) for exp in ex.EXPERIMENTS for designed in DESIGNS for flown in FLOWN
+    ]
     extra = list(ex.READINGS)
-    log(f"flying {len(jobs)} runs (3 experiments x {len(DESIGNS)} designs x {len(FLOWN)} engines) "
-        f"and {len(extra)} readings of experiment 1")
+    log(
+        f"flying {len(jobs)} runs (3 experiments x {len(DESIGNS)} designs x {len(FLOWN)} engines) "
+        f"and {len(extra)} readings of experiment 1"
+    )
     bar = None
     if progress:
         bar = ProgressLine(len(jobs) + len(extra), "paper runs", "run")
@@ -174,7 +217,8 @@ def run_study(out_dir: Path, fmu_dir: Path, scenarios_dir: Path, stop_time_s: fl
             if stop_time_s is not None:
                 sc = sc.with_stop_time(stop_time_s)
             bases[exp.key] = sc.with_fmu("airframe", fmu_dir / "Airframe.fmu").with_fmu(
-                "autopilot", fmu_dir / "Autopilot.fmu")
+                "autopilot", fmu_dir / "Autopilot.fmu"
+            )
         return bases[exp.key]
 
     def fly(exp, designed, fmu, settings, run_dir):
@@ -193,14 +237,17 @@ def run_study(out_dir: Path, fmu_dir: Path, scenarios_dir: Path, stop_time_s: fl
         fmu, settings = _engine_settings(flown, calibration)
         run_dir = out_dir / "runs" / exp.key / f"design_{designed}__engine_{flown}"
         r = fly(exp, designed, fmu, settings, run_dir)
-        runs[(exp.key, designed, flown)] = {"dir": run_dir, "results": r,
-                                            "metrics": ex.run_metrics(r, exp)}
+        runs[(exp.key, designed, flown)] = {
+            "dir": run_dir,
+            "results": r,
+            "metrics": ex.run_metrics(r, exp),
+        }
     velocity = next(e for e in ex.EXPERIMENTS if e.key == "velocity")
     readings = {}
     for reading in extra:
-        if reading.key == "default":            # the matrix run
+        if reading.key == "default":  # the matrix run
             readings[reading.key] = runs[("velocity", "complex", "simple")]["metrics"]
-        elif reading.engine_parameters is None:   # in-process, linear plant
+        elif reading.engine_parameters is None:  # in-process, linear plant
             readings[reading.key] = linear_reading(reading, designs["complex"]["file"], velocity)
         else:
             run_dir = out_dir / "runs" / "velocity_readings" / reading.key
@@ -225,54 +272,84 @@ def linear_reading(reading: ex.Reading, design_file: Path, exp: ex.Experiment) -
     aircraft = Aircraft.with_engine("simple")
     point = trim(aircraft, CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M)
     A, B = longitudinal_measured(linearize(aircraft, point), point)
-    p = replace(AutopilotParams(**read_parameters(design_file)), alpha_trim_rad=point.alpha_rad,
-                theta_trim_rad=point.theta_rad, elevator_trim_rad=point.elevator_rad,
-                throttle_trim_norm=point.throttle_norm)
+    p = replace(
+        AutopilotParams(**read_parameters(design_file)),
+        alpha_trim_rad=point.alpha_rad,
+        theta_trim_rad=point.theta_rad,
+        elevator_trim_rad=point.elevator_rad,
+        throttle_trim_norm=point.throttle_norm,
+    )
     if not reading.throttle_limited:
         p = replace(p, throttle_cmd_min_norm=-math.inf, throttle_cmd_max_norm=math.inf)
     v = LoopAnalysis(A, B, p, point).velocity_step(exp.speed_step_mps, duration_s=29.0)
-    return {"final_speed_error_mps": v.final_speed_error_mps,
-            "final_speed_error_percent": 100 * v.final_speed_error_mps / exp.speed_step_mps,
-            "time_at_full_throttle_s": v.full_throttle_s,
-            "gamma_range_deg": [v.gamma_min_deg, v.gamma_max_deg],
-            "peak_throttle_command": v.peak_throttle_command_unlimited}
+    return {
+        "final_speed_error_mps": v.final_speed_error_mps,
+        "final_speed_error_percent": 100 * v.final_speed_error_mps / exp.speed_step_mps,
+        "time_at_full_throttle_s": v.full_throttle_s,
+        "gamma_range_deg": [v.gamma_min_deg, v.gamma_max_deg],
+        "peak_throttle_command": v.peak_throttle_command_unlimited,
+    }
 
 
 def trims(calibration: Calibration) -> dict:
     """Table 4: the trim of each engine (the calibrated complex one included)."""
-    engines = {"simple": Aircraft.with_engine("simple"), "complex": Aircraft.with_engine("complex"),
-               "complex_calibrated": Aircraft.with_engine(
-                   "complex", **{calibration.parameter: calibration.value})}
+    engines = {
+        "simple": Aircraft.with_engine("simple"),
+        "complex": Aircraft.with_engine("complex"),
+        "complex_calibrated": Aircraft.with_engine(
+            "complex", **{calibration.parameter: calibration.value}
+        ),
+    }
     out = {}
     for name, aircraft in engines.items():
         point = trim(aircraft, CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M)
-        out[name] = {"alpha_deg": math.degrees(point.alpha_rad),
-                     "theta_deg": math.degrees(point.theta_rad),
-                     "elevator_deg": math.degrees(point.elevator_rad),
-                     "throttle_percent": 100 * point.throttle_norm, "thrust_N": point.thrust_N,
-                     "power_required_W": point.thrust_N * point.airspeed_mps,
-                     "power_available_W": aircraft.engine.power_available_W(
-                         point.airspeed_mps, point.altitude_m)}
+        out[name] = {
+            "alpha_deg": math.degrees(point.alpha_rad),
+            "theta_deg": math.degrees(point.theta_rad),
+            "elevator_deg": math.degrees(point.elevator_rad),
+            "throttle_percent": 100 * point.throttle_norm,
+            "thrust_N": point.thrust_N,
+            "power_required_W": point.thrust_N * point.airspeed_mps,
+            "power_available_W": aircraft.engine.power_available_W(
+                point.airspeed_mps, point.altitude_m
+            ),
+        }
     return out
 
 
 def _metrics(designs, runs, calibration: Calibration, readings: dict) -> dict:
-    out = {"calibration": {"parameter": calibration.parameter, "value": calibration.value,
-                           "target_throttle_norm": calibration.target_throttle_norm,
-                           "trim_throttle_norm": calibration.trim_throttle_norm},
-           "table4": trims(calibration),
-           "designs": {e: {**d["record"], "source": d["source"], "file": _shown(d["file"]),
-                           "shipped": d["shipped"], "shipped_matches": d["shipped_matches"],
-                           "shipped_comparison": d["shipped_comparison"]}
-                       for e, d in designs.items()},
-           "experiments": {}, "velocity_readings": readings}
+    out = {
+        "calibration": {
+            "parameter": calibration.parameter,
+            "value": calibration.value,
+            "target_throttle_norm": calibration.target_throttle_norm,
+            "trim_throttle_norm": calibration.trim_throttle_norm,
+        },
+        "table4": trims(calibration),
+        "designs": {
+            e: {
+                **d["record"],
+                "source": d["source"],
+                "file": _shown(d["file"]),
+                "shipped": d["shipped"],
+                "shipped_matches": d["shipped_matches"],
+                "shipped_comparison": d["shipped_comparison"],
+            }
+            for e, d in designs.items()
+        },
+        "experiments": {},
+        "velocity_readings": readings,
+    }
     for exp in ex.EXPERIMENTS:
         entry = {"title": exp.title, "paper": exp.paper, "by_design": {}}
         for designed in DESIGNS:
             by_engine = {flown: runs[(exp.key, designed, flown)]["metrics"] for flown in FLOWN}
             entry["by_design"][designed] = {
                 "engines": by_engine,
-                "differences": {c: ex.engine_differences(by_engine, c)
-                                for c in ("complex", "complex_calibrated")}}
+                "differences": {
+                    c: ex.engine_differences(by_engine, c)
+                    for c in ("complex", "complex_calibrated")
+                },
+            }
         out["experiments"][exp.key] = entry
     return out

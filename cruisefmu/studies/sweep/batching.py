@@ -15,11 +15,12 @@ time of one run:
 3. but at least ``TASKS_PER_WORKER`` tasks per worker while the cases allow, so the last
    tasks do not leave workers idle.
 """
+
 from __future__ import annotations
 
 import math
 
-TASK_COST_S = 0.010          # the scheduler's, transport's and client's time per task, s
+TASK_COST_S = 0.010  # the scheduler's, transport's and client's time per task, s
 OVERHEAD_SHARE = 0.05
 SCHEDULER_SHARE = 0.2
 TASKS_PER_WORKER = 4
@@ -30,12 +31,13 @@ def cases_per_task(run_s: float, workers: int, cases: int, task_cost_s: float = 
     ``cases`` left to run (1 when the run time is unknown)."""
     if not (math.isfinite(run_s) and run_s > 0.0) or cases < 1 or workers < 1:
         return 1
-    needed = max(task_cost_s / (OVERHEAD_SHARE * run_s),
-                 workers * task_cost_s / (SCHEDULER_SHARE * run_s))
+    needed = max(
+        task_cost_s / (OVERHEAD_SHARE * run_s), workers * task_cost_s / (SCHEDULER_SHARE * run_s)
+    )
     balance = cases // (TASKS_PER_WORKER * workers)
     return max(1, min(math.ceil(needed), balance))
 
 
 def batches(items: list, size: int) -> list[list]:
     """``items`` in consecutive lists of ``size`` (the last one shorter)."""
-    return [items[i:i + size] for i in range(0, len(items), size)]
+    return [items[i : i + size] for i in range(0, len(items), size)]

@@ -5,6 +5,7 @@ instances between runs (``warm_up``, an InstancePool per process, ``close_pool``
 end of the sweep). ``empty_row``: the row of a run without metrics (one that killed its
 process, a task that failed on the cluster).
 """
+
 from __future__ import annotations
 
 import math
@@ -21,7 +22,7 @@ from ...cosim.scenario_file import load
 from ...cosim.system import build_system
 from ...errors import UserError
 from ...flight import INITIALIZERS
-from ..experiments import GAMMA, H, THROTTLE, THROTTLE_CMD, V, response_metrics
+from ..experiments import GAMMA, THROTTLE, THROTTLE_CMD, H, V, response_metrics
 from .spec import METRICS, Sweep, apply_case, case_id
 
 TRIM_METRICS = METRICS[:3]
@@ -30,16 +31,18 @@ RESPONSES = {"speed": "airspeed", "gamma": "flight-path angle"}
 
 
 def _response_row(m: dict) -> dict:
-    return {"steady_throttle": m["steady_throttle"],
-            "final_speed_error_mps": m["final_speed_error_mps"],
-            "final_gamma_error_deg": m["final_gamma_error_deg"],
-            "time_at_full_throttle_s": m["time_at_full_throttle_s"],
-            "speed_rise_time_s": m["speed"]["rise_time_s"],
-            "speed_settling_time_s": m["speed"]["settling_time_s"],
-            "speed_overshoot_percent": m["speed"]["overshoot_percent"],
-            "gamma_settling_time_s": m["gamma"]["settling_time_s"],
-            "altitude_change_m": m["altitude_change_m"],
-            "peak_throttle_command": m["peak_throttle_command"]}
+    return {
+        "steady_throttle": m["steady_throttle"],
+        "final_speed_error_mps": m["final_speed_error_mps"],
+        "final_gamma_error_deg": m["final_gamma_error_deg"],
+        "time_at_full_throttle_s": m["time_at_full_throttle_s"],
+        "speed_rise_time_s": m["speed"]["rise_time_s"],
+        "speed_settling_time_s": m["speed"]["settling_time_s"],
+        "speed_overshoot_percent": m["speed"]["overshoot_percent"],
+        "gamma_settling_time_s": m["gamma"]["settling_time_s"],
+        "altitude_change_m": m["altitude_change_m"],
+        "peak_throttle_command": m["peak_throttle_command"],
+    }
 
 
 def _why_not_computed(m: dict, end_s: float) -> dict:
@@ -48,14 +51,20 @@ def _why_not_computed(m: dict, end_s: float) -> dict:
     for key, what in RESPONSES.items():
         r = m[key]
         names = [f"{key}_rise_time_s", f"{key}_settling_time_s", f"{key}_overshoot_percent"]
-        if r["rise_time_s"] is None and r["settling_time_s"] is None and r["overshoot_percent"] is None:
+        if (
+            r["rise_time_s"] is None
+            and r["settling_time_s"] is None
+            and r["overshoot_percent"] is None
+        ):
             why.update(dict.fromkeys(names, f"no {what} step in this run"))
             continue
         if r["rise_time_s"] is None:
             why[names[0]] = f"the {what} never reached 90 percent of its step by t={end_s:g} s"
         if r["settling_time_s"] is None:
-            why[names[1]] = (f"the {what} had not settled within 2 percent of its step by the end "
-                             f"of the run (t={end_s:g} s)")
+            why[names[1]] = (
+                f"the {what} had not settled within 2 percent of its step by the end "
+                f"of the run (t={end_s:g} s)"
+            )
     return why
 
 
@@ -72,9 +81,17 @@ def _steps(sc) -> tuple[float, float]:
     speed = gamma = 0.0
     for r in sc.references:
         if r.port.variable == "airspeed_ref_mps":
-            speed = r.delta if r.delta is not None else r.value - (sc.initializer.airspeed_mps if sc.initializer else 0)
+            speed = (
+                r.delta
+                if r.delta is not None
+                else r.value - (sc.initializer.airspeed_mps if sc.initializer else 0)
+            )
         if r.port.variable == "flight_path_ref_rad":
-            g = r.delta if r.delta is not None else r.value - (sc.initializer.flight_path_rad if sc.initializer else 0)
+            g = (
+                r.delta
+                if r.delta is not None
+                else r.value - (sc.initializer.flight_path_rad if sc.initializer else 0)
+            )
             gamma = math.degrees(g)
     return speed, gamma
 
@@ -101,12 +118,18 @@ def _first_row(case: dict) -> dict:
     return {"run_id": case_id(case), **{k: v[1] for k, v in case.items()}}
 
 
-def empty_row(sweep: Sweep, case: dict, status: str, message: str,
-              wall_time_s: float = 0.0) -> dict:
+def empty_row(
+    sweep: Sweep, case: dict, status: str, message: str, wall_time_s: float = 0.0
+) -> dict:
     """The summary row of a case without metrics: ``crashed`` (the run killed the process
     it ran in) or ``failed`` (e.g. its task failed on the cluster), with why."""
-    return {**_first_row(case), **{m: None for m in sweep.metrics},
-            "status": status, "message": message, "wall_time_s": wall_time_s}
+    return {
+        **_first_row(case),
+        **{m: None for m in sweep.metrics},
+        "status": status,
+        "message": message,
+        "wall_time_s": wall_time_s,
+    }
 
 
 def run_case(sweep: Sweep, case: dict, reuse: bool = True) -> dict:
@@ -117,8 +140,11 @@ def run_case(sweep: Sweep, case: dict, reuse: bool = True) -> dict:
     try:
         sc = apply_case(load(sweep.base, INITIALIZERS), sweep, case)
         # record only what the metrics read (when the scenario has those instances)
-        wanted = tuple(Port(*n.split(".")) for n in (V, GAMMA, H, THROTTLE, THROTTLE_CMD)
-                       if n.split(".")[0] in sc.instances)
+        wanted = tuple(
+            Port(*n.split("."))
+            for n in (V, GAMMA, H, THROTTLE, THROTTLE_CMD)
+            if n.split(".")[0] in sc.instances
+        )
         if not sc.record and wanted:
             sc = replace(sc, record=wanted)
         system = build_system(sc)
@@ -129,24 +155,32 @@ def run_case(sweep: Sweep, case: dict, reuse: bool = True) -> dict:
         state = master.run([CallbackObserver(lambda t, values: rows.append([t, *values]))])
         metrics, why = {}, {}
         if state.initialization:
-            metrics.update(trim_throttle=state.initialization["throttle_norm"],
-                           trim_alpha_deg=state.initialization["alpha_deg"],
-                           trim_elevator_deg=state.initialization["elevator_deg"])
+            metrics.update(
+                trim_throttle=state.initialization["throttle_norm"],
+                trim_alpha_deg=state.initialization["alpha_deg"],
+                trim_elevator_deg=state.initialization["elevator_deg"],
+            )
         elif getattr(sc.initializer, "key", None) != "trim":
             why.update(dict.fromkeys(TRIM_METRICS, "the base scenario has no trim"))
         if state.status == "completed" and len(rows) > 1:
             data = np.array(rows)
             r = {"time_s": data[:, 0], **{n: data[:, i + 1] for i, n in enumerate(names)}}
             try:
-                m = response_metrics(r, *_steps(sc), t_step=min((x.time_s for x in sc.references),
-                                                                default=sc.algorithm.start_time_s))
+                m = response_metrics(
+                    r,
+                    *_steps(sc),
+                    t_step=min(
+                        (x.time_s for x in sc.references), default=sc.algorithm.start_time_s
+                    ),
+                )
                 metrics.update(_response_row(m))
                 why.update(_why_not_computed(m, float(r["time_s"][-1])))
             except KeyError as exc:
                 why.update(dict.fromkeys(RESPONSE_METRICS, f"the run does not record {exc}"))
             except (ValueError, IndexError) as exc:  # e.g. the run ends before its reference step
-                why.update(dict.fromkeys(RESPONSE_METRICS, "not computed: "
-                                         + " ".join(str(exc).split())))
+                why.update(
+                    dict.fromkeys(RESPONSE_METRICS, "not computed: " + " ".join(str(exc).split()))
+                )
         elif state.status == "completed":
             why.update(dict.fromkeys(RESPONSE_METRICS, "the run recorded fewer than two samples"))
         row.update({m: metrics.get(m) for m in sweep.metrics})
@@ -189,6 +223,6 @@ def warm_up(sweep: Sweep) -> float:
             pool = _pool()
             for name in system.order:
                 pool.release(pool.acquire(name, system))
-        except Exception:  # noqa: BLE001 - the run will say what is wrong
+        except Exception:
             pass
     return time.perf_counter() - started

@@ -13,6 +13,7 @@ with the worker's instances (``SweepFolder``), and by the client when a worker c
 may kill before Dask gives up on it) for the sweep, the scheduler's own value restored
 after. Dask itself is imported only when a sweep has runs to do.
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -35,9 +36,16 @@ DEFAULT_CONNECT_TIMEOUT_S = 10.0
 FOLDER_PREFIX = "cruisefmu-sweep-"
 # what distributed logs while a sweep handles it (a lost connection, a worker killed by a
 # crashing run, the client's reconnection): the sweep says it in one line instead
-QUIET_LOGGERS = ("distributed.client", "distributed.core", "distributed.comm",
-                 "distributed.batched", "distributed.nanny", "distributed.scheduler",
-                 "distributed.worker", "distributed.utils_perf")
+QUIET_LOGGERS = (
+    "distributed.client",
+    "distributed.core",
+    "distributed.comm",
+    "distributed.batched",
+    "distributed.nanny",
+    "distributed.scheduler",
+    "distributed.worker",
+    "distributed.utils_perf",
+)
 
 
 def _cause(exc: BaseException) -> str:
@@ -46,14 +54,20 @@ def _cause(exc: BaseException) -> str:
 
 def _refusal(scheduler: str, timeout_s: float, cause: str) -> UserError:
     if any(word in cause for word in ("SSL", "TLS", "certificate")):
-        return UserError(f"--scheduler {scheduler}: the TLS handshake failed: the cluster did "
-                         f"not accept this client's certificate, or its own is not signed by "
-                         f"--tls-ca-file ({cause})")
+        return UserError(
+            f"--scheduler {scheduler}: the TLS handshake failed: the cluster did "
+            f"not accept this client's certificate, or its own is not signed by "
+            f"--tls-ca-file ({cause})"
+        )
     if scheduler.startswith("tcp://") and "reset by peer" in cause:
-        cause += ("; a TLS scheduler closes plain tcp:// connections: try tls:// with the "
-                  "certificate options")
-    return UserError(f"--scheduler: no Dask scheduler answered at {scheduler} within "
-                     f"{timeout_s:g} s (--connect-timeout): {cause}")
+        cause += (
+            "; a TLS scheduler closes plain tcp:// connections: try tls:// with the "
+            "certificate options"
+        )
+    return UserError(
+        f"--scheduler: no Dask scheduler answered at {scheduler} within "
+        f"{timeout_s:g} s (--connect-timeout): {cause}"
+    )
 
 
 def _identity(scheduler: str, timeout_s: float, security) -> dict:
@@ -61,6 +75,7 @@ def _identity(scheduler: str, timeout_s: float, security) -> dict:
     in ``timeout_s``; raises what went wrong (TimeoutError when nothing answered)."""
     from distributed.comm import connect as open_comm
     from distributed.security import Security
+
     args = (security or Security()).get_connection_args("client")
 
     async def ask():
@@ -76,7 +91,7 @@ def _identity(scheduler: str, timeout_s: float, security) -> dict:
     def in_a_thread():  # a loop of its own: the caller's thread may run one already
         try:
             outcome["answer"] = asyncio.run(asyncio.wait_for(ask(), timeout_s))
-        except BaseException as exc:  # noqa: BLE001 - any failure means no scheduler here
+        except BaseException as exc:
             outcome["error"] = exc
 
     thread = threading.Thread(target=in_a_thread, daemon=True)
@@ -89,8 +104,12 @@ def _identity(scheduler: str, timeout_s: float, security) -> dict:
     return outcome["answer"]
 
 
-def connect(scheduler: str, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S, security=None,
-            reconnect_timeout_s: float = 0.0):
+def connect(
+    scheduler: str,
+    timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S,
+    security=None,
+    reconnect_timeout_s: float = 0.0,
+):
     """A Client of the cluster at ``scheduler`` with at least one worker, or a one-line
     UserError after ``timeout_s`` (no scheduler answering, something else answering, a TLS
     handshake refused, or a scheduler without workers). ``security``: a
@@ -99,13 +118,18 @@ def connect(scheduler: str, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S, securi
     to reconnect for ``reconnect_timeout_s`` when its connection breaks."""
     try:
         answer = _identity(scheduler, timeout_s, security)
-    except (TimeoutError, asyncio.TimeoutError):
-        raise _refusal(scheduler, timeout_s, "nothing that speaks Dask's protocol answered") from None
+    except TimeoutError:
+        raise _refusal(
+            scheduler, timeout_s, "nothing that speaks Dask's protocol answered"
+        ) from None
     except OSError as exc:  # refused, reset, a TLS handshake, ...
         raise _refusal(scheduler, timeout_s, _cause(exc)) from None
-    except Exception as exc:  # noqa: BLE001 - e.g. a banner read as a frame of 2.8 EiB
-        raise _refusal(scheduler, timeout_s, "something answered, but not in Dask's protocol "
-                       f"({type(exc).__name__})") from None
+    except Exception as exc:
+        raise _refusal(
+            scheduler,
+            timeout_s,
+            f"something answered, but not in Dask's protocol ({type(exc).__name__})",
+        ) from None
     if not isinstance(answer, dict) or answer.get("type") != "Scheduler":
         kind = answer.get("type") if isinstance(answer, dict) else type(answer).__name__
         raise _refusal(scheduler, timeout_s, f"it answered as {kind!r}, not as a scheduler")
@@ -117,8 +141,10 @@ def connect(scheduler: str, timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S, securi
         client.wait_for_workers(1, timeout=timeout_s)
     except (OSError, TimeoutError):
         client.close()
-        raise UserError(f"--scheduler {scheduler}: the scheduler has no workers after "
-                        f"{timeout_s:g} s (start some with `dask worker {scheduler}`)") from None
+        raise UserError(
+            f"--scheduler {scheduler}: the scheduler has no workers after "
+            f"{timeout_s:g} s (start some with `dask worker {scheduler}`)"
+        ) from None
     return client
 
 
@@ -128,14 +154,20 @@ def local_client(workers: int, local_directory: Path | str | None = None):
     dashboard on a free local port; the scratch folders of its scheduler and workers in
     ``local_directory``, default Dask's), all closed on exit."""
     import dask
+
     where = {} if local_directory is None else {"temporary-directory": str(local_directory)}
     # silence_logs: the workers' own log (a task cancelled when Ctrl-C closes the cluster
     # under a running run, a heartbeat that meets the closing scheduler after a crash
     # restarted its worker) would read as failures; the sweep reports every failure itself,
     # in the rows (a task that failed on the cluster included) or in one line
     with dask.config.set(where):
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address="127.0.0.1:0", silence_logs=logging.CRITICAL)
+        cluster = LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address="127.0.0.1:0",
+            silence_logs=logging.CRITICAL,
+        )
         try:
             with Client(cluster) as client:
                 client.wait_for_workers(workers)
@@ -203,7 +235,7 @@ class SweepFolder(WorkerPlugin):
         shutil.rmtree(self.folder, ignore_errors=True)
         parent = self.folder.parent
         for other in parent.glob("worker-*"):
-            pid = other.name[len("worker-"):]
+            pid = other.name[len("worker-") :]
             if pid.isdigit() and not _pid_alive(int(pid)):
                 shutil.rmtree(other, ignore_errors=True)
         try:
@@ -224,8 +256,9 @@ class Session:
     by ``stop``; ``folder`` is the sweep's temporary folder on this machine, ``scheduler``
     the cluster's address for messages."""
 
-    def __init__(self, client, crash_retries: int, name: str | None = None,
-                 scheduler: str = "the cluster"):
+    def __init__(
+        self, client, crash_retries: int, name: str | None = None, scheduler: str = "the cluster"
+    ):
         self.client, self.crash_retries, self.scheduler = client, crash_retries, scheduler
         self.name = name or new_folder_name()
         self.folder = Path(tempfile.gettempdir()) / self.name
@@ -235,11 +268,14 @@ class Session:
     def start(self) -> None:
         self.client.register_plugin(SweepFolder(self.name), name=self.name)
         try:
-            self.allowed_before = self.client.run_on_scheduler(_allowed_failures,
-                                                               self.crash_retries)
-        except Exception as exc:  # noqa: BLE001 - a scheduler that runs no client code
-            self.notes.append(f"the scheduler's allowed-failures could not be set for the "
-                              f"sweep ({_cause(exc)}): its own value applies")
+            self.allowed_before = self.client.run_on_scheduler(
+                _allowed_failures, self.crash_retries
+            )
+        except Exception as exc:
+            self.notes.append(
+                f"the scheduler's allowed-failures could not be set for the "
+                f"sweep ({_cause(exc)}): its own value applies"
+            )
 
     def connected(self) -> bool:
         return self.client.status == "running"
@@ -251,12 +287,12 @@ class Session:
             return
         try:
             self.client.unregister_worker_plugin(self.name)
-        except Exception:  # noqa: BLE001 - e.g. no worker left to tell
+        except Exception:
             pass
         if self.allowed_before is not None:
             try:
                 self.client.run_on_scheduler(_allowed_failures, self.allowed_before)
-            except Exception:  # noqa: BLE001 - the sweep's outcome matters more
+            except Exception:
                 pass
 
 

@@ -21,13 +21,14 @@ into one task per case first, so a crash costs no other run its row. A lost sche
 a cluster left without workers, is waited for ``reconnect_timeout_s`` (the unfinished
 runs are then submitted again) and is then a one-line ``ClusterError``, the rows kept.
 """
+
 from __future__ import annotations
 
 import math
 import signal
 import statistics
 import time
-from concurrent.futures import CancelledError   # what distributed raises for a lost future
+from concurrent.futures import CancelledError  # what distributed raises for a lost future
 from contextlib import contextmanager, nullcontext
 from pathlib import Path
 
@@ -38,13 +39,21 @@ from ...errors import ClusterError, OutputError, UserError, os_reason
 from .batching import TASK_COST_S, batches, cases_per_task
 from .plots import plot_paths, write_plots
 from .spec import Sweep, case_id
-from .summary import (Rows, columns, compact, drop_torn_row, finished_runs, latest_rows,
-                      prepare_output, status_counts)
+from .summary import (
+    Rows,
+    columns,
+    compact,
+    drop_torn_row,
+    finished_runs,
+    latest_rows,
+    prepare_output,
+    status_counts,
+)
 
 DEFAULT_CONNECT_TIMEOUT_S = 10.0
-CRASH_RETRIES = 2          # a run that kills its worker is tried on 3 workers, then alone
+CRASH_RETRIES = 2  # a run that kills its worker is tried on 3 workers, then alone
 RECONNECT_TIMEOUT_S = 10.0
-POLL_S = 0.5               # how often a waiting sweep looks at its cluster
+POLL_S = 0.5  # how often a waiting sweep looks at its cluster
 
 
 def _whole(value, name: str, low: int = 0) -> None:
@@ -52,11 +61,21 @@ def _whole(value, name: str, low: int = 0) -> None:
         raise UserError(f"{name}={value!r}: expected a whole number >= {low}")
 
 
-def run_sweep(sweep: Sweep, out_dir: Path | str, client=None, workers: int = 2,
-              scheduler: str | None = None, progress: bool = True, retry_failed: bool = False,
-              connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S, security=None,
-              batch: int | None = None, crash_retries: int = CRASH_RETRIES,
-              reconnect_timeout_s: float = RECONNECT_TIMEOUT_S, on_note=None) -> dict:
+def run_sweep(
+    sweep: Sweep,
+    out_dir: Path | str,
+    client=None,
+    workers: int = 2,
+    scheduler: str | None = None,
+    progress: bool = True,
+    retry_failed: bool = False,
+    connect_timeout_s: float = DEFAULT_CONNECT_TIMEOUT_S,
+    security=None,
+    batch: int | None = None,
+    crash_retries: int = CRASH_RETRIES,
+    reconnect_timeout_s: float = RECONNECT_TIMEOUT_S,
+    on_note=None,
+) -> dict:
     """Run every unfinished case (and the failed and crashed ones again with
     ``retry_failed``) on ``client`` (a dask.distributed Client, left open), or without one
     on a cluster made for the runs, none when no run is left: the scheduler at
@@ -71,10 +90,14 @@ def run_sweep(sweep: Sweep, out_dir: Path | str, client=None, workers: int = 2,
     if batch is not None:
         _whole(batch, "batch", 1)
     _whole(crash_retries, "crash_retries")
-    if not (isinstance(reconnect_timeout_s, (int, float)) and reconnect_timeout_s >= 0
-            and math.isfinite(reconnect_timeout_s)):
-        raise UserError(f"reconnect_timeout_s={reconnect_timeout_s!r}: expected a number of "
-                        "seconds >= 0")
+    if not (
+        isinstance(reconnect_timeout_s, (int, float))
+        and reconnect_timeout_s >= 0
+        and math.isfinite(reconnect_timeout_s)
+    ):
+        raise UserError(
+            f"reconnect_timeout_s={reconnect_timeout_s!r}: expected a number of seconds >= 0"
+        )
     out_dir = Path(out_dir)
     summary = prepare_output(out_dir)
     notes = []
@@ -92,33 +115,67 @@ def run_sweep(sweep: Sweep, out_dir: Path | str, client=None, workers: int = 2,
         done = finished_runs(summary, retry_failed)
         todo = [c for c in cases if case_id(c) not in done]
         cols = columns(sweep)
-        counts = {"total": len(cases), "skipped": len(cases) - len(todo), "ran": 0,
-                  "retried": len(set(map(case_id, todo)) & set(latest_rows(summary))),
-                  "notes": notes}
+        counts = {
+            "total": len(cases),
+            "skipped": len(cases) - len(todo),
+            "ran": 0,
+            "retried": len(set(map(case_id, todo)) & set(latest_rows(summary))),
+            "notes": notes,
+        }
         started = time.perf_counter()
         try:
             if todo:
-                with _cluster_for(client, workers, scheduler, connect_timeout_s, security,
-                                  reconnect_timeout_s, crash_retries) as session:
+                with _cluster_for(
+                    client,
+                    workers,
+                    scheduler,
+                    connect_timeout_s,
+                    security,
+                    reconnect_timeout_s,
+                    crash_retries,
+                ) as session:
                     for line in session.notes:
                         note(line)
-                    _run_cases(session, sweep, todo, summary, cols, counts, started, batch,
-                               progress, reconnect_timeout_s, connect_timeout_s)
+                    _run_cases(
+                        session,
+                        sweep,
+                        todo,
+                        summary,
+                        cols,
+                        counts,
+                        started,
+                        batch,
+                        progress,
+                        reconnect_timeout_s,
+                        connect_timeout_s,
+                    )
         except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM: the finished runs are in the summary
-            raise Interrupted(getattr(exc, "signum", signal.SIGINT), detail=(
-                f"{counts['ran']} of {len(todo)} runs finished now, in {summary}; the same "
-                "command again runs the rest")) from None
+            raise Interrupted(
+                getattr(exc, "signum", signal.SIGINT),
+                detail=(
+                    f"{counts['ran']} of {len(todo)} runs finished now, in {summary}; the same "
+                    "command again runs the rest"
+                ),
+            ) from None
         except ClusterError as exc:
-            raise ClusterError(f"{exc}; {counts['ran']} of {len(todo)} runs finished now, "
-                               f"their rows kept in {summary}; the same command again runs "
-                               "the rest") from None
+            raise ClusterError(
+                f"{exc}; {counts['ran']} of {len(todo)} runs finished now, "
+                f"their rows kept in {summary}; the same command again runs "
+                "the rest"
+            ) from None
         counts["wall_time_s"] = time.perf_counter() - started
         rows = compact(summary, cols, cases)
         counts.update(status_counts(rows))
         if counts["ran"] or torn or not _plots_current(sweep, out_dir):
             _writing(out_dir, lambda: write_plots(sweep, out_dir))
-        record = {"sweep": str(sweep.path), "base": str(sweep.base), "workers": workers,
-                  "scheduler": scheduler, "tls": security is not None, **counts}
+        record = {
+            "sweep": str(sweep.path),
+            "base": str(sweep.base),
+            "workers": workers,
+            "scheduler": scheduler,
+            "tls": security is not None,
+            **counts,
+        }
         _writing(out_dir, lambda: write_json(out_dir / "sweep.json", record))
     return counts
 
@@ -137,30 +194,45 @@ def _writing(out_dir: Path, write) -> None:
     try:
         write()
     except OSError as exc:
-        raise OutputError(f"--out {out_dir}: cannot write {exc.filename or out_dir}: "
-                          f"{os_reason(exc)}; summary.csv keeps every row") from None
+        raise OutputError(
+            f"--out {out_dir}: cannot write {exc.filename or out_dir}: "
+            f"{os_reason(exc)}; summary.csv keeps every row"
+        ) from None
 
 
 @contextmanager
-def _cluster_for(client, workers: int, scheduler: str | None, connect_timeout_s: float,
-                 security, reconnect_timeout_s: float, crash_retries: int):
+def _cluster_for(
+    client,
+    workers: int,
+    scheduler: str | None,
+    connect_timeout_s: float,
+    security,
+    reconnect_timeout_s: float,
+    crash_retries: int,
+):
     """A ``cluster.Session`` on the given client (left open), else on a client of the
     scheduler or of a new local cluster (closed after); the sweep's temporary folder
     removed at the end, whatever the workers managed."""
     from . import cluster
+
     name = cluster.new_folder_name()
     folder = Path(cluster.tempfile.gettempdir()) / name
     if client is not None:
         made = nullcontext(client)
     elif scheduler:
-        made = _closing(cluster.connect(scheduler, connect_timeout_s, security,
-                                        reconnect_timeout_s))
+        made = _closing(
+            cluster.connect(scheduler, connect_timeout_s, security, reconnect_timeout_s)
+        )
     else:
         made = cluster.local_client(workers, folder / "dask")
     try:
         with made as runner, cluster.quiet():
-            session = cluster.Session(runner, crash_retries, name, scheduler or
-                                      getattr(runner.scheduler, "address", "the cluster"))
+            session = cluster.Session(
+                runner,
+                crash_retries,
+                name,
+                scheduler or getattr(runner.scheduler, "address", "the cluster"),
+            )
             session.start()
             try:
                 yield session
@@ -176,15 +248,28 @@ def _closing(client):
         yield client
     finally:
         from .cluster import quiet
+
         with quiet():
             client.close()
 
 
-def _run_cases(session, sweep, todo, summary, cols, counts, started, batch, progress,
-               reconnect_timeout_s, connect_timeout_s) -> None:
+def _run_cases(
+    session,
+    sweep,
+    todo,
+    summary,
+    cols,
+    counts,
+    started,
+    batch,
+    progress,
+    reconnect_timeout_s,
+    connect_timeout_s,
+) -> None:
     """The runs of ``todo`` on the session's cluster, each finished run's row appended to
     the summary (``Rows``): two cases per worker first, one per task, timed, then batches."""
     from .cases import warm_up
+
     runner = session.client
     counts["workers"] = len(runner.scheduler_info(n_workers=-1).get("workers", {}))
     if len(todo) > counts["workers"]:  # a worker with more than one run: it loads the FMUs once
@@ -193,6 +278,7 @@ def _run_cases(session, sweep, todo, summary, cols, counts, started, batch, prog
     bar = ProgressLine(len(todo), sweep.name, "run") if progress else None
     try:
         with Rows(summary, cols) as summary_rows:
+
             def record(rows: list) -> None:
                 summary_rows.extend(rows)
                 counts["ran"] += len(rows)
@@ -202,15 +288,17 @@ def _run_cases(session, sweep, todo, summary, cols, counts, started, batch, prog
             tasks = _Tasks(session, sweep, record, reconnect_timeout_s, connect_timeout_s)
             rest, size, n = todo, batch, max(1, counts["workers"])
             if size is None:  # two cases per worker first, one per task, timed
-                first, rest = todo[:2 * n], todo[2 * n:]
+                first, rest = todo[: 2 * n], todo[2 * n :]
                 wave = time.perf_counter()
                 for case in first:
                     tasks.submit([case])
-                times = [row["wall_time_s"] for row in tasks.finish()
-                         if row["status"] != "crashed"]
+                times = [row["wall_time_s"] for row in tasks.finish() if row["status"] != "crashed"]
                 # a worker's first run is slower (its caches fill): the faster half
-                run_s = statistics.median(sorted(times)[:max(1, len(times) // 2)]) if times \
+                run_s = (
+                    statistics.median(sorted(times)[: max(1, len(times) // 2)])
+                    if times
                     else float("nan")
+                )
                 # what the wave took beyond the workers' runs, per task: the scheduler's
                 # and the transport's share (more than TASK_COST_S on a loaded machine)
                 beyond = time.perf_counter() - wave - sum(times) / n
@@ -239,7 +327,7 @@ class _Tasks:
     def __init__(self, session, sweep, record, reconnect_timeout_s, connect_timeout_s):
         self.session, self.sweep, self.record = session, sweep, record
         self.reconnect_timeout_s, self.connect_timeout_s = reconnect_timeout_s, connect_timeout_s
-        self.pending: dict = {}   # future -> (cases, why it runs alone or None)
+        self.pending: dict = {}  # future -> (cases, why it runs alone or None)
         self.rows: list = []
         self.splits = 0
         self.no_workers_since = None
@@ -247,6 +335,7 @@ class _Tasks:
     def submit(self, cases: list, alone: str | None = None) -> None:
         from .cases import run_cases
         from .isolated import run_alone
+
         client = self.session.client
         if alone is None:
             future = client.submit(run_cases, self.sweep, cases, pure=False)
@@ -257,6 +346,7 @@ class _Tasks:
     def finish(self) -> list:
         """Wait for every task submitted; returns the rows they gave (also recorded)."""
         from distributed import wait
+
         self.rows = []
         while self.pending:
             try:
@@ -278,7 +368,9 @@ class _Tasks:
 
     def _settle(self, future) -> None:
         from distributed.scheduler import KilledWorker
+
         from .cases import empty_row
+
         cases, alone = self.pending.pop(future)
         if future.status == "finished":
             try:
@@ -293,16 +385,26 @@ class _Tasks:
             self._give([result] if alone is not None else result)
             return
         if future.status != "error" or not self.session.connected():
-            self.pending[future] = (cases, alone)   # cancelled: the connection was lost
-            self._lost()   # waits for the scheduler, submits every unfinished case again
+            self.pending[future] = (cases, alone)  # cancelled: the connection was lost
+            self._lost()  # waits for the scheduler, submits every unfinished case again
             return
         exc = future.exception()
         if isinstance(exc, KilledWorker):
-            killed = (f"it killed the worker process it ran in {exc.allowed_failures + 1} "
-                      f"time(s) (the last {_address(exc)})")
-            if alone is not None:   # the worker running the child died too
-                self._give([empty_row(self.sweep, cases[0], "crashed", f"{alone}; {killed} "
-                                      "again, alone in a child process")])
+            killed = (
+                f"it killed the worker process it ran in {exc.allowed_failures + 1} "
+                f"time(s) (the last {_address(exc)})"
+            )
+            if alone is not None:  # the worker running the child died too
+                self._give(
+                    [
+                        empty_row(
+                            self.sweep,
+                            cases[0],
+                            "crashed",
+                            f"{alone}; {killed} again, alone in a child process",
+                        )
+                    ]
+                )
             elif len(cases) > 1:
                 self.splits += 1
                 for case in cases:
@@ -310,8 +412,9 @@ class _Tasks:
             else:
                 self.submit(cases, alone=killed)
             return
-        message = f"the task failed on the cluster: {type(exc).__name__}: " \
-                  f"{' '.join(str(exc).split())}"
+        message = (
+            f"the task failed on the cluster: {type(exc).__name__}: {' '.join(str(exc).split())}"
+        )
         self._give([empty_row(self.sweep, c, "failed", message) for c in cases])
 
     def _check_cluster(self) -> None:
@@ -320,9 +423,10 @@ class _Tasks:
             self._lost()
             return
         from .cluster import worker_count
+
         try:
             workers = worker_count(self.session.client)
-        except Exception:  # noqa: BLE001 - the connection broke meanwhile
+        except Exception:
             self._lost()
             return
         if workers:
@@ -331,8 +435,10 @@ class _Tasks:
         now = time.monotonic()
         self.no_workers_since = self.no_workers_since or now
         if now - self.no_workers_since > self.reconnect_timeout_s:
-            raise ClusterError(f"the cluster at {self.session.scheduler} has had no workers "
-                               f"for {self.reconnect_timeout_s:g} s (--reconnect-timeout)")
+            raise ClusterError(
+                f"the cluster at {self.session.scheduler} has had no workers "
+                f"for {self.reconnect_timeout_s:g} s (--reconnect-timeout)"
+            )
 
     def _lost(self) -> None:
         """The connection to the scheduler broke: every task of it is gone. Wait for the
@@ -344,16 +450,21 @@ class _Tasks:
         while not session.connected() and time.monotonic() < deadline:
             time.sleep(0.1)
         if not session.connected():
-            raise ClusterError(f"the scheduler at {session.scheduler} was lost (its connection "
-                               f"broke and it did not answer again within "
-                               f"{self.reconnect_timeout_s:g} s, --reconnect-timeout)")
+            raise ClusterError(
+                f"the scheduler at {session.scheduler} was lost (its connection "
+                f"broke and it did not answer again within "
+                f"{self.reconnect_timeout_s:g} s, --reconnect-timeout)"
+            )
         try:
-            session.client.wait_for_workers(1, timeout=max(1.0, deadline - time.monotonic(),
-                                                           self.connect_timeout_s))
+            session.client.wait_for_workers(
+                1, timeout=max(1.0, deadline - time.monotonic(), self.connect_timeout_s)
+            )
             session.start()
-        except Exception as exc:  # noqa: BLE001 - no workers, or the connection broke again
-            raise ClusterError(f"the scheduler at {session.scheduler} came back but the sweep "
-                               f"could not go on there ({' '.join(str(exc).split())})") from None
+        except Exception as exc:
+            raise ClusterError(
+                f"the scheduler at {session.scheduler} came back but the sweep "
+                f"could not go on there ({' '.join(str(exc).split())})"
+            ) from None
         for cases, alone in lost:
             self.submit(cases, alone)
 

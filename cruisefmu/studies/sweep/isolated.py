@@ -10,6 +10,7 @@ code, the worker Dask last lost to it and the child's fatal-error line (Python's
 cruisefmu.studies.sweep.isolated``: the sweep and the case come pickled on its stdin, the
 row goes back pickled on its stdout (anything the FMUs print goes to stderr).
 """
+
 from __future__ import annotations
 
 import os
@@ -51,23 +52,32 @@ def run_alone(sweep, case: dict, killed: str) -> dict:
     # the child's temporary files (its unpacked FMUs) go where this worker's go: the
     # sweep's folder, which the sweep removes even when the child cannot
     env = {**os.environ, "TMPDIR": tempfile.gettempdir()}
-    proc = subprocess.run([sys.executable, "-X", "faulthandler", "-m", __name__],
-                          input=pickle.dumps((sweep, case)), capture_output=True, env=env)
+    proc = subprocess.run(
+        [sys.executable, "-X", "faulthandler", "-m", __name__],
+        input=pickle.dumps((sweep, case)),
+        capture_output=True,
+        env=env,
+    )
     if proc.returncode == 0:
         try:
             return pickle.loads(proc.stdout)
-        except Exception:  # noqa: BLE001 - reported as a crash below
+        except Exception:
             pass
     line = _fatal_line(proc.stderr)
-    return empty_row(sweep, case, "crashed", f"{killed}; run alone in a child process it "
-                     f"{exit_text(proc.returncode)}" + (f": {line}" if line else ""),
-                     time.perf_counter() - started)
+    return empty_row(
+        sweep,
+        case,
+        "crashed",
+        f"{killed}; run alone in a child process it "
+        f"{exit_text(proc.returncode)}" + (f": {line}" if line else ""),
+        time.perf_counter() - started,
+    )
 
 
 def main() -> None:
     """The child: one case from stdin, its row to stdout."""
     out = os.fdopen(os.dup(1), "wb")
-    os.dup2(2, 1)   # what the FMUs or the model print must not mix with the row
+    os.dup2(2, 1)  # what the FMUs or the model print must not mix with the row
     sweep, case = pickle.load(sys.stdin.buffer)
     row = run_case(sweep, case, reuse=False)
     out.write(pickle.dumps(row))

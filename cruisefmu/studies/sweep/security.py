@@ -8,6 +8,7 @@ connection. ``open_network_warning`` is the one-line warning for a plain ``tcp:/
 ``ws://`` scheduler on a host other than this one (and for ``wss://``, whose client
 certificates these options do not give).
 """
+
 from __future__ import annotations
 
 import ipaddress
@@ -36,7 +37,7 @@ def _is_local(host: str) -> bool:
         return False
 
 
-PLAIN = {"tcp": "plain TCP", "ws": "a plain WebSocket"}   # no encryption, no client check
+PLAIN = {"tcp": "plain TCP", "ws": "a plain WebSocket"}  # no encryption, no client check
 
 
 def open_network_warning(scheduler: str | None) -> str | None:
@@ -49,12 +50,16 @@ def open_network_warning(scheduler: str | None) -> str | None:
         return None
     advice = "use tls:// with --tls-ca-file, --tls-cert and --tls-key (docs/security.md)"
     if protocol == "wss":
-        return (f"warning: --scheduler {scheduler} is WebSocket over TLS without this client's "
-                "certificate (the certificate options are for tls://): unless the cluster "
-                "requires certificates of its own configuration, anyone who reaches it can run "
-                f"code on its workers; {advice}")
-    return (f"warning: --scheduler {scheduler} is {PLAIN[protocol]}: the cluster is open to its "
-            f"network (anyone who reaches it can run code on its workers); {advice}")
+        return (
+            f"warning: --scheduler {scheduler} is WebSocket over TLS without this client's "
+            "certificate (the certificate options are for tls://): unless the cluster "
+            "requires certificates of its own configuration, anyone who reaches it can run "
+            f"code on its workers; {advice}"
+        )
+    return (
+        f"warning: --scheduler {scheduler} is {PLAIN[protocol]}: the cluster is open to its "
+        f"network (anyone who reaches it can run code on its workers); {advice}"
+    )
 
 
 def cluster_security(scheduler: str | None, ca_file=None, cert=None, key=None):
@@ -73,17 +78,22 @@ def cluster_security(scheduler: str | None, ca_file=None, cert=None, key=None):
     if protocol != "tls":
         return None
     from distributed.security import Security
+
     # an option not given is Dask's configuration (distributed.comm.tls.*), as Security reads it
     fields = dict(zip(OPTIONS, ("tls_ca_file", "tls_client_cert", "tls_client_key")))
     security = Security(require_encryption=True, **{fields[o]: str(v) for o, v in given.items()})
     if not security.tls_client_cert:
-        raise UserError(f"--scheduler {scheduler}: a TLS cluster needs this client's certificate: "
-                        "--tls-cert and --tls-key (with --tls-ca-file, the CA that signed the "
-                        "cluster's), or Dask's distributed.comm.tls.client configuration "
-                        "(docs/sweeps.md)")
+        raise UserError(
+            f"--scheduler {scheduler}: a TLS cluster needs this client's certificate: "
+            "--tls-cert and --tls-key (with --tls-ca-file, the CA that signed the "
+            "cluster's), or Dask's distributed.comm.tls.client configuration "
+            "(docs/sweeps.md)"
+        )
     try:
         security.get_connection_args("client")  # loads the CA, certificate and key now
     except (ssl.SSLError, OSError, ValueError) as exc:
-        raise UserError(f"--scheduler {scheduler}: the TLS certificate options do not load "
-                        f"({' '.join(str(exc).split())})") from None
+        raise UserError(
+            f"--scheduler {scheduler}: the TLS certificate options do not load "
+            f"({' '.join(str(exc).split())})"
+        ) from None
     return security

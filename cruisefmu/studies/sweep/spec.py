@@ -5,6 +5,7 @@ Grid axes form a Cartesian product; random axes (seeded) are drawn jointly, one 
 run, and crossed with the grid. ``load_sweep`` checks the file and builds the base scenario
 with each axis's first value, so a bad target is a one-line error before any run.
 """
+
 from __future__ import annotations
 
 import hashlib
@@ -23,24 +24,36 @@ from ...errors import UserError
 from ...flight import INITIALIZERS
 from ...fmu_build.folder import located
 
-METRICS = ("trim_throttle", "trim_alpha_deg", "trim_elevator_deg", "steady_throttle",
-           "final_speed_error_mps", "final_gamma_error_deg", "time_at_full_throttle_s",
-           "speed_rise_time_s", "speed_settling_time_s", "speed_overshoot_percent",
-           "gamma_settling_time_s", "altitude_change_m", "peak_throttle_command")
+METRICS = (
+    "trim_throttle",
+    "trim_alpha_deg",
+    "trim_elevator_deg",
+    "steady_throttle",
+    "final_speed_error_mps",
+    "final_gamma_error_deg",
+    "time_at_full_throttle_s",
+    "speed_rise_time_s",
+    "speed_settling_time_s",
+    "speed_overshoot_percent",
+    "gamma_settling_time_s",
+    "altitude_change_m",
+    "peak_throttle_command",
+)
 TRIM_TARGETS = ("trim.airspeed_mps", "trim.altitude_m", "trim.flight_path_deg")
-MAX_RUNS = 100_000   # more is a typo, and would not fit in memory as a list of cases
+MAX_RUNS = 100_000  # more is a typo, and would not fit in memory as a list of cases
 
 
 @dataclass(frozen=True)
 class Axis:
     """One sweep dimension: ``target`` is trim.*, ``fmu:<instance>``,
     ``<instance>.<parameter>`` or ``reference.<instance>.<variable>.delta|value``."""
+
     name: str
     target: str
     values: tuple
     labels: tuple
     random: bool = False
-    key: str = "axes"     # where it is in the sweep file: axes[<index>]
+    key: str = "axes"  # where it is in the sweep file: axes[<index>]
 
 
 @dataclass(frozen=True)
@@ -51,7 +64,7 @@ class Sweep:
     axes: tuple
     metrics: tuple
     stop_time_s: float | None = None
-    fmu_dir: Path | None = None   # --fmu-dir: every FMU by its file name from there
+    fmu_dir: Path | None = None  # --fmu-dir: every FMU by its file name from there
 
     def cases(self) -> list[dict]:
         """Every run as {axis name: (value, label)}, in a stable order."""
@@ -73,7 +86,9 @@ def case_id(case: dict) -> str:
 
 
 def _fail(path, key, expected, got=None) -> UserError:
-    return UserError(f"{path}: {key}: expected {expected}" + (f", got {got!r}" if got is not None else ""))
+    return UserError(
+        f"{path}: {key}: expected {expected}" + (f", got {got!r}" if got is not None else "")
+    )
 
 
 def _finite(v) -> bool:
@@ -111,11 +126,18 @@ def _axis(path: Path, i: int, item) -> Axis:
     allowed = {"name", "target", "values", "labels", "grid", "random"}
     for k in item:
         if k not in allowed:
-            raise _fail(path, f"{key}.{show_key(k)}", f"one of {', '.join(sorted(allowed))} (unknown key)")
+            raise _fail(
+                path, f"{key}.{show_key(k)}", f"one of {', '.join(sorted(allowed))} (unknown key)"
+            )
     target = item.get("target")
     if not isinstance(target, str) or not target:
-        raise _fail(path, f"{key}.target", "a string such as trim.airspeed_mps, fmu:engine, "
-                    "airframe.mass_kg or reference.autopilot.airspeed_ref_mps.delta", target)
+        raise _fail(
+            path,
+            f"{key}.target",
+            "a string such as trim.airspeed_mps, fmu:engine, "
+            "airframe.mass_kg or reference.autopilot.airspeed_ref_mps.delta",
+            target,
+        )
     _check_target_form(path, f"{key}.target", target)
     name = item.get("name", target)
     if not isinstance(name, str):
@@ -126,8 +148,12 @@ def _axis(path: Path, i: int, item) -> Axis:
     is_random = False
     if target.startswith("fmu:"):
         vals = item.get("values")
-        if given != ["values"] or not isinstance(vals, list) or not vals or \
-                not all(isinstance(v, str) for v in vals):
+        if (
+            given != ["values"]
+            or not isinstance(vals, list)
+            or not vals
+            or not all(isinstance(v, str) for v in vals)
+        ):
             raise _fail(path, f"{key}.values", "a list of FMU file paths", vals)
         values = tuple(str(_resolved(path, f"{key}.values", v)) for v in vals)
         labels = item.get("labels", [Path(v).stem for v in vals])
@@ -168,8 +194,10 @@ def _axis(path: Path, i: int, item) -> Axis:
     return Axis(name, target, values, tuple(repr(v) for v in values), is_random, key)
 
 
-TARGET_FORMS = ("trim.airspeed_mps, trim.altitude_m, trim.flight_path_deg, fmu:<instance>, "
-                "<instance>.<parameter> or reference.<instance>.<variable>.delta|value")
+TARGET_FORMS = (
+    "trim.airspeed_mps, trim.altitude_m, trim.flight_path_deg, fmu:<instance>, "
+    "<instance>.<parameter> or reference.<instance>.<variable>.delta|value"
+)
 
 
 def _check_target_form(path, key: str, target: str) -> None:
@@ -212,7 +240,9 @@ def load_sweep(path: Path | str, fmu_dir: Path | str | None = None) -> Sweep:
     rand = [a for a in parsed if a.random]
     if len({len(a.values) for a in rand}) > 1:
         raise _fail(path, "axes", "the same number of samples in every random axis")
-    runs = math.prod(len(a.values) for a in parsed if not a.random) * (len(rand[0].values) if rand else 1)
+    runs = math.prod(len(a.values) for a in parsed if not a.random) * (
+        len(rand[0].values) if rand else 1
+    )
     if runs > MAX_RUNS:
         raise _fail(path, "axes", f"at most {MAX_RUNS} runs", runs)
     metrics = data.get("metrics", list(METRICS))
@@ -220,19 +250,32 @@ def load_sweep(path: Path | str, fmu_dir: Path | str | None = None) -> Sweep:
         raise _fail(path, "metrics", f"a list of metric names ({', '.join(METRICS)})", metrics)
     unknown = [m for m in metrics if m not in METRICS]
     if unknown:
-        raise UserError(f"{path}: metrics: {', '.join(repr(m) for m in unknown)} "
-                        f"{'is not a metric' if len(unknown) == 1 else 'are not metrics'} "
-                        f"(expected names among {', '.join(METRICS)})")
+        raise UserError(
+            f"{path}: metrics: {', '.join(repr(m) for m in unknown)} "
+            f"{'is not a metric' if len(unknown) == 1 else 'are not metrics'} "
+            f"(expected names among {', '.join(METRICS)})"
+        )
     stop = data.get("stop_time_s")
     if stop is not None and (not _finite(stop) or stop <= 0):
         raise _fail(path, "stop_time_s", "a finite number > 0", stop)
-    name = data.get("name", path.stem)   # the default output folder is out/sweeps/<name>
-    if (not isinstance(name, str) or not name.strip() or not name.isprintable()
-            or any(c in name for c in "/\\") or name in (".", "..")):
+    name = data.get("name", path.stem)  # the default output folder is out/sweeps/<name>
+    if (
+        not isinstance(name, str)
+        or not name.strip()
+        or not name.isprintable()
+        or any(c in name for c in "/\\")
+        or name in (".", "..")
+    ):
         raise _fail(path, "name", "a name usable as a folder name (no '/')", name)
-    sweep = Sweep(path, name, _resolved(path, "base", base), parsed,
-                  tuple(metrics), None if stop is None else float(stop),
-                  None if fmu_dir is None else Path(fmu_dir).resolve())
+    sweep = Sweep(
+        path,
+        name,
+        _resolved(path, "base", base),
+        parsed,
+        tuple(metrics),
+        None if stop is None else float(stop),
+        None if fmu_dir is None else Path(fmu_dir).resolve(),
+    )
     check_targets(sweep, base)
     return sweep
 
@@ -252,19 +295,26 @@ def check_targets(sweep: Sweep, base_text: str) -> None:
             build_system(apply_case(scenario, replace(sweep, axes=(axis,)), first))
         except UserError as exc:
             text = _strip_path(str(exc), path)
-            text = text[len(f"axis {axis.name!r}: "):] if text.startswith(f"axis {axis.name!r}: ") else text
-            raise UserError(f"{path}: {axis.key}.target = {axis.target!r} (axis {axis.name!r}): "
-                            f"{text}") from None
+            text = (
+                text[len(f"axis {axis.name!r}: ") :]
+                if text.startswith(f"axis {axis.name!r}: ")
+                else text
+            )
+            raise UserError(
+                f"{path}: {axis.key}.target = {axis.target!r} (axis {axis.name!r}): {text}"
+            ) from None
     try:
         build_system(apply_case(scenario, sweep, first))
     except UserError as exc:
-        raise UserError(f"{path}: the first run ({', '.join(f'{k} = {v[1]}' for k, v in first.items())}): "
-                        f"{_strip_path(str(exc), path)}") from None
+        raise UserError(
+            f"{path}: the first run ({', '.join(f'{k} = {v[1]}' for k, v in first.items())}): "
+            f"{_strip_path(str(exc), path)}"
+        ) from None
 
 
 def _strip_path(message: str, path: Path) -> str:
     prefix = f"{path}: "
-    return message[len(prefix):] if message.startswith(prefix) else message
+    return message[len(prefix) :] if message.startswith(prefix) else message
 
 
 def apply_case(sc, sweep: Sweep, case: dict):
@@ -277,31 +327,55 @@ def apply_case(sc, sweep: Sweep, case: dict):
     for axis in sweep.axes:
         value = case[axis.name][0]
         t = axis.target
-        inst = t[4:] if t.startswith("fmu:") else t.split(".")[1] if t.startswith("reference.") \
-            else None if t in TRIM_TARGETS else t.split(".")[0]
+        inst = (
+            t[4:]
+            if t.startswith("fmu:")
+            else t.split(".")[1]
+            if t.startswith("reference.")
+            else None
+            if t in TRIM_TARGETS
+            else t.split(".")[0]
+        )
         if inst is not None and inst not in sc.instances:
-            raise UserError(f"{where} {axis.name!r}: the base scenario {sc.path} has no instance "
-                            f"{inst!r} (instances: {', '.join(sc.instances)})")
+            raise UserError(
+                f"{where} {axis.name!r}: the base scenario {sc.path} has no instance "
+                f"{inst!r} (instances: {', '.join(sc.instances)})"
+            )
         if t.startswith("fmu:"):
             sc = sc.with_fmu(t[4:], Path(value))
         elif t in TRIM_TARGETS:
             if getattr(sc.initializer, "key", None) != "trim":
-                raise UserError(f"{where} {axis.name!r}: {t} needs a scenario with [initial] trim = true")
+                raise UserError(
+                    f"{where} {axis.name!r}: {t} needs a scenario with [initial] trim = true"
+                )
             field_name = t.split(".")[1]
             v = math.radians(value) if field_name == "flight_path_deg" else value
-            sc = sc.with_initializer(sc.initializer.replace(**{"flight_path_rad" if field_name ==
-                                                      "flight_path_deg" else field_name: v}))
+            sc = sc.with_initializer(
+                sc.initializer.replace(
+                    **{"flight_path_rad" if field_name == "flight_path_deg" else field_name: v}
+                )
+            )
         elif t.startswith("reference."):
             parts = t.split(".")
             if len(parts) != 4 or parts[3] not in ("delta", "value"):
-                raise UserError(f"{where} {axis.name!r}: expected reference.<instance>.<variable>."
-                                f"delta|value, got {t!r}")
+                raise UserError(
+                    f"{where} {axis.name!r}: expected reference.<instance>.<variable>."
+                    f"delta|value, got {t!r}"
+                )
             port = Port(parts[1], parts[2])
             refs = [r for r in sc.references if r.port == port]
             if not refs:
-                raise UserError(f"{where} {axis.name!r}: the base scenario has no reference on {port}")
-            new = [replace(r, delta=value, value=None) if parts[3] == "delta" else
-                   replace(r, value=value, delta=None) if r is refs[-1] else r for r in sc.references]
+                raise UserError(
+                    f"{where} {axis.name!r}: the base scenario has no reference on {port}"
+                )
+            new = [
+                replace(r, delta=value, value=None)
+                if parts[3] == "delta"
+                else replace(r, value=value, delta=None)
+                if r is refs[-1]
+                else r
+                for r in sc.references
+            ]
             sc = replace(sc, references=tuple(new))
         elif t.count(".") == 1:
             inst, param = t.split(".")

@@ -8,6 +8,7 @@ disk) is cut back to the last whole row before the one-line error, and a writer 
 mid-row leaves at most one torn line at the end, which ``drop_torn_row`` removes at the
 next start (that run is made again).
 """
+
 from __future__ import annotations
 
 import csv
@@ -25,7 +26,14 @@ RETRIED = ("failed", "crashed")
 
 
 def columns(sweep: Sweep) -> list[str]:
-    return ["run_id", *[a.name for a in sweep.axes], *sweep.metrics, "status", "message", "wall_time_s"]
+    return [
+        "run_id",
+        *[a.name for a in sweep.axes],
+        *sweep.metrics,
+        "status",
+        "message",
+        "wall_time_s",
+    ]
 
 
 def latest_rows(summary: Path) -> dict:
@@ -37,8 +45,10 @@ def latest_rows(summary: Path) -> dict:
         with open(summary, newline="", encoding="utf-8") as f:
             return {row["run_id"]: row for row in csv.DictReader(f) if row.get("run_id")}
     except (OSError, UnicodeDecodeError, csv.Error, KeyError) as exc:
-        raise UserError(f"{summary}: cannot read the summary of the earlier runs ({exc}); "
-                        "move it away or choose another --out") from None
+        raise UserError(
+            f"{summary}: cannot read the summary of the earlier runs ({exc}); "
+            "move it away or choose another --out"
+        ) from None
 
 
 def finished_runs(summary: Path, retry_failed: bool = False) -> set:
@@ -76,7 +86,7 @@ def csv_text(cols: list, rows, header: bool = False) -> bytes:
 def _write_all(fd: int, data: bytes) -> None:
     view = memoryview(data)
     while view:
-        view = view[os.write(fd, view):]
+        view = view[os.write(fd, view) :]
 
 
 class Rows:
@@ -105,19 +115,23 @@ class Rows:
                 os.ftruncate(self.fd, size)  # the rows before stay whole; these are lost
             except OSError:
                 pass
-            raise self._error(exc, f"; the summary is cut back to its last whole row, "
-                                   f"{len(rows)} run(s) not recorded") from None
+            raise self._error(
+                exc,
+                f"; the summary is cut back to its last whole row, {len(rows)} run(s) not recorded",
+            ) from None
 
     def _error(self, exc: OSError, more: str = "") -> OutputError:
-        return OutputError(f"{self.option} {self.summary.parent}: cannot write {self.summary}: "
-                           f"{os_reason(exc)}{more}")
+        return OutputError(
+            f"{self.option} {self.summary.parent}: cannot write {self.summary}: "
+            f"{os_reason(exc)}{more}"
+        )
 
     def close(self) -> None:
         if self.fd is not None:
             os.close(self.fd)
             self.fd = None
 
-    def __enter__(self) -> "Rows":
+    def __enter__(self) -> Rows:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -134,8 +148,9 @@ def drop_torn_row(summary: Path, option: str = "--out") -> str | None:
     except FileNotFoundError:
         return None
     except OSError as exc:
-        raise UserError(f"{summary}: cannot read the summary of the earlier runs "
-                        f"({os_reason(exc)})") from None
+        raise UserError(
+            f"{summary}: cannot read the summary of the earlier runs ({os_reason(exc)})"
+        ) from None
     if not data or data.endswith(b"\n"):
         return None
     keep = data.rfind(b"\n") + 1
@@ -143,16 +158,25 @@ def drop_torn_row(summary: Path, option: str = "--out") -> str | None:
     try:
         os.truncate(summary, keep)
     except OSError as exc:
-        raise OutputError(f"{option} {summary.parent}: cannot cut the torn last row of "
-                          f"{summary}: {os_reason(exc)}") from None
+        raise OutputError(
+            f"{option} {summary.parent}: cannot cut the torn last row of "
+            f"{summary}: {os_reason(exc)}"
+        ) from None
     if keep == 0:
-        return (f"{summary}: its header was cut short ({len(torn)} bytes, a sweep stopped "
-                "while writing it): removed; every run is made")
+        return (
+            f"{summary}: its header was cut short ({len(torn)} bytes, a sweep stopped "
+            "while writing it): removed; every run is made"
+        )
     run_id = torn[:12].decode("ascii", "replace")
-    which = (f"run {run_id}" if len(torn) > 12 and torn[12:13] == b","
-             and all(c in "0123456789abcdef" for c in run_id) else "that run")
-    return (f"{summary}: its last row was cut short ({len(torn)} bytes, a sweep stopped "
-            f"while writing it): removed; {which} is made again")
+    which = (
+        f"run {run_id}"
+        if len(torn) > 12 and torn[12:13] == b"," and all(c in "0123456789abcdef" for c in run_id)
+        else "that run"
+    )
+    return (
+        f"{summary}: its last row was cut short ({len(torn)} bytes, a sweep stopped "
+        f"while writing it): removed; {which} is made again"
+    )
 
 
 def compact(summary: Path, cols: list, cases: list, option: str = "--out") -> list[dict]:
@@ -161,7 +185,9 @@ def compact(summary: Path, cols: list, cases: list, option: str = "--out") -> li
     rewritten when it is so already."""
     rows = latest_rows(summary)
     order = [case_id(c) for c in cases]
-    kept = [rows[i] for i in order if i in rows] + [r for i, r in rows.items() if i not in set(order)]
+    kept = [rows[i] for i in order if i in rows] + [
+        r for i, r in rows.items() if i not in set(order)
+    ]
     text = csv_text(cols, kept, header=True)
     try:
         same = summary.read_bytes() == text
@@ -174,8 +200,10 @@ def compact(summary: Path, cols: list, cases: list, option: str = "--out") -> li
             tmp.replace(summary)
         except OSError as exc:
             tmp.unlink(missing_ok=True)
-            raise OutputError(f"{option} {summary.parent}: cannot write {tmp}: "
-                              f"{os_reason(exc)}; {summary} keeps every row") from None
+            raise OutputError(
+                f"{option} {summary.parent}: cannot write {tmp}: "
+                f"{os_reason(exc)}; {summary} keeps every row"
+            ) from None
     return [r for r in kept if r["run_id"] in set(order)]
 
 
@@ -192,6 +220,7 @@ def prepare_output(out_dir: Path, option: str = "--out") -> Path:
             with open(summary, "a", encoding="utf-8"):
                 pass
         except OSError as exc:
-            raise UserError(f"{option} {out_dir}: cannot write {summary}: "
-                            f"{os_reason(exc)}") from None
+            raise UserError(
+                f"{option} {out_dir}: cannot write {summary}: {os_reason(exc)}"
+            ) from None
     return summary
