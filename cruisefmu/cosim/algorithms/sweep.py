@@ -254,6 +254,8 @@ class Sweeping(Algorithm):
 
     # ------------------------------------------------------------------ the end
     def report(self) -> dict:
+        if not hasattr(self, "errors"):  # the run ended before setup (a signal while loading)
+            return super().report()
         return {
             "steps": self.steps,
             "rejected": self.rejected,
