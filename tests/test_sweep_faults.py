@@ -140,7 +140,10 @@ def test_a_batch_with_a_crashing_run_is_split_and_every_other_row_equals_a_clean
     sweep = load_sweep(path)
     counts = run_sweep(sweep, tmp_path / "out", dask_client, progress=False, batch=3,
                        crash_retries=0)
-    assert counts["cases_per_task"] == 3 and counts["crash_splits"] == 1
+    # the crashing batch is split; the other batch is split too when the scheduler had it
+    # queued on the worker that died (Dask counts a worker's death against every task it was
+    # processing): which one depends on timing
+    assert counts["cases_per_task"] == 3 and counts["crash_splits"] in (1, 2)
     assert counts["completed"] == 5 and counts["crashed"] == 1 and counts["ran"] == 6
     rows = _table(tmp_path / "out" / "summary.csv")
     crashed = [i for i, r in rows.items() if r["status"] == "crashed"]
