@@ -173,8 +173,8 @@ def test_shipped_design_is_regenerated_to_the_optimizers_resolution(engine, tmp_
     """The optimizer run again gives the shipped design: bit for bit on the CPU that made it
     (an Intel Xeon). Elsewhere LAPACK's last digits steer COBYLA (its final trust region 1e-4
     in the logs of the tuning) to a neighbour: on an AMD EPYC the simple engine's tuning
-    moves by up to 0.11 % and its gain margin by 0.0006 dB, within the resolution that
-    ``compare_designs`` allows (the tests below check its thresholds)."""
+    moves by up to 1.5 % (gamma_b1) and its flight-path phase margin by 0.014 deg, within the
+    resolution that ``compare_designs`` allows (the tests below check its thresholds)."""
     d = design(Aircraft.with_engine(engine), engine, log=None)
     write_design(d, tmp_path / "d.toml")
     c = compare_designs(read_design_record(tmp_path / "d.toml"),
@@ -191,10 +191,10 @@ def _moved(record: dict, table: str, name: str, by: float, relative: bool = True
 
 
 @pytest.mark.parametrize("table, name, by, relative, same", [
-    ("tuning", "gamma_gain", 1e-3, True, True),
-    ("tuning", "gamma_gain", 1e-2, True, False),
-    ("gamma_loop_margins", "gain_margin_dB", 0.006, False, True),
-    ("speed_loop_margins", "phase_margin_deg", 0.02, False, False),
+    ("tuning", "gamma_gain", 2e-2, True, True),
+    ("tuning", "gamma_gain", 4e-2, True, False),
+    ("gamma_loop_margins", "gain_margin_dB", 0.02, False, True),
+    ("speed_loop_margins", "phase_margin_deg", 0.04, False, False),
     ("gamma_step", "settling_time_s", 5e-3, True, True),
     ("gamma_step", "overshoot", 2e-2, True, False),
 ])

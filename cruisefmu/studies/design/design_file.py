@@ -26,9 +26,11 @@ SHIPPED_DESIGNS = shipped_root() / FOLDERS["design"]
 
 # The optimizer's resolution (docs/design.md): COBYLA ends in a trust region of 1e-4, and
 # LAPACK's last digits differ by CPU, so a design made again elsewhere can land on a
-# neighbour of the shipped one. Within these it is the same design.
-TUNING_RTOL = 5e-3  # each tuning value, relative
-MARGIN_ATOL = 0.01  # the flight-path and airspeed loops' margins, dB and deg
+# neighbour of the shipped one. Within these it is the same design: twice the largest move
+# measured between two CPUs (an Intel Xeon and an AMD EPYC: 1.5 % in the simple engine's
+# gamma_b1, 0.014 deg in its flight-path phase margin, which sits on its 60 deg bound).
+TUNING_RTOL = 3e-2  # each tuning value, relative
+MARGIN_ATOL = 0.03  # the flight-path and airspeed loops' margins, dB and deg
 STEP_RTOL = 1e-2  # the unit steps' overshoot, rise and settling times, relative
 
 RECORD_TABLES = (
