@@ -48,6 +48,23 @@ def test_the_velocity_step_of_fmi3_fmus_only_gives_the_fmi2_result(fmu3_dir, fmi
     _same(fmi2_run, simulate(load_scenario(SCENARIO, fmu_dir=fmu3_dir)))
 
 
+def test_model_exchange_integrates_fmi3_fmus_as_their_fmi2_twins(fmu_dir, fmu3_dir):
+    """The model-exchange algorithm takes an FMI 3.0 FMU's Model Exchange interface
+    (fmi3InstantiateModelExchange, fmi3UpdateDiscreteStates) as it takes FMI 2.0's: an FMI 3.0
+    engine, or every FMU FMI 3.0, gives the FMI 2.0 run, the same solver work included."""
+    sc = load_scenario(SCENARIO, fmu_dir=fmu_dir).with_stop_time(10.0, "test")
+    two = simulate(sc, algorithm="model-exchange")
+    mixed = simulate(sc, algorithm="model-exchange",
+                     swap={"engine": str(fmu3_dir / "EngineComplex.fmu")})
+    three = simulate(load_scenario(SCENARIO, fmu_dir=fmu3_dir).with_stop_time(10.0, "test"),
+                     algorithm="model-exchange")
+    for run in (mixed, three):
+        assert run.status == "completed", run.message
+        assert run.algorithm_report["cosimulation_members"] == []
+        assert run.algorithm_report["rhs_evaluations"] == two.algorithm_report["rhs_evaluations"]
+        _same(two, run)
+
+
 def test_ground_contact_of_an_fmi3_airframe_ends_the_run_at_the_moment_of_contact(fmu_dir,
                                                                                  fmu3_dir,
                                                                                  tmp_path):

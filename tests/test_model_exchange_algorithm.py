@@ -184,7 +184,7 @@ def test_the_options_and_the_system_are_checked_with_one_line_each(folder, fmu_d
     engine = _cosimulation_only(fmu_dir / "EngineComplex.fmu", tmp_path / "EngineComplex.fmu")
     airframe = _cosimulation_only(fmu_dir / "Airframe.fmu", tmp_path / "Airframe.fmu")
     sc = load_scenario(folder / "dive.toml")
-    with pytest.raises(UserError, match="no instance's FMU offers FMI 2.0 Model Exchange"):
+    with pytest.raises(UserError, match="no instance's FMU offers Model Exchange"):
         build_system(sc.with_algorithm(ME).with_fmu("engine", engine).with_fmu("airframe",
                                                                               airframe))
     assert main(["run", str(folder / "velocity_step.toml"), "--algorithm", ME, "--atol", "0",

@@ -66,7 +66,9 @@ class Calls3(Calls):
 
     def __init__(self, dll, component: int, step: bool = True):
         self.component = c_void_p(component)
-        self._typed = typed_functions(dll, _SIGNATURES, optional=OPTIONAL)
+        # step: Co-Simulation (fmi3DoStep required); a Model Exchange instance may lack it
+        optional = set(OPTIONAL) | (set() if step else {"fmi3DoStep"})
+        self._typed = typed_functions(dll, _SIGNATURES, optional=optional)
         self._start_time = 0.0
         self._event, self._terminate, self._early = c_bool(), c_bool(), c_bool()
         self.last_successful_time = c_double(0.0)
@@ -77,7 +79,7 @@ class Calls3(Calls):
             ctypes.byref(self.last_successful_time),
         )
         set_float64, get_float64 = self._typed["fmi3SetFloat64"], self._typed["fmi3GetFloat64"]
-        do_step = self._typed["fmi3DoStep"]
+        do_step = self._typed.get("fmi3DoStep")
 
         def fast_set_real(component, vr, size, value):
             return set_float64(component, vr, size, value, size)
@@ -90,7 +92,7 @@ class Calls3(Calls):
             return DISCARD if status == OK and self._terminate.value else status
 
         self.fast_set_real, self.fast_get_real = fast_set_real, fast_get_real
-        self.fast_do_step = fast_do_step
+        self.fast_do_step = fast_do_step if do_step is not None else None
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None) -> int:
         """No call in FMI 3.0: the start time goes with fmi3EnterInitializationMode."""

@@ -36,7 +36,7 @@ from ..fmi2 import DISCARD, WARNING
 from ..instance import SimulationError, Terminated
 from .base import Algorithm, number
 from .cvode import Cvode, Recoverable, SolverError
-from .me_instance import CONTINUOUS, ModelExchangeInstance
+from .me_instance import CONTINUOUS, ModelExchangeInstance, ModelExchangeInstance3
 
 MAX_EVENT_ITERATIONS = 20
 
@@ -54,11 +54,9 @@ class ModelExchange(Algorithm):
 
     @staticmethod
     def integrates(info) -> bool:
-        """Whether the FMU's equations join the ODE: an FMI 2.0 FMU that offers Model
-        Exchange. An FMI 3.0 one is stepped through its Co-Simulation interface, as a
-        Co-Simulation member (docs/master.md, "The model-exchange algorithm")."""
-        md = info.description
-        return md.modelExchange is not None and md.fmiVersion == "2.0"
+        """Whether the FMU's equations join the ODE: it offers Model Exchange (FMI 2.0 or
+        3.0)."""
+        return info.description.modelExchange is not None
 
     @classmethod
     def check(cls, system) -> None:
@@ -66,7 +64,7 @@ class ModelExchange(Algorithm):
             fmus = ", ".join(f"{n} ({i.path.name})" for n, i in system.fmus.items())
             raise UserError(
                 f'{system.scenario.path}: algorithm.method = "model-exchange": no '
-                f"instance's FMU offers FMI 2.0 Model Exchange ({fmus}); use gauss-seidel or "
+                f"instance's FMU offers Model Exchange ({fmus}); use gauss-seidel or "
                 "jacobi"
             )
 
@@ -81,18 +79,21 @@ class ModelExchange(Algorithm):
         self.next_event_s = math.inf  # the earliest nextEventTime a member gave
 
     def instantiate(self, name: str, pool=None):
-        """A Model Exchange instance where the FMU offers it in FMI 2.0 (never pooled), else
-        the base's Co-Simulation instance."""
-        if not self.integrates(self.system.fmus[name]):
+        """A Model Exchange instance where the FMU offers it (never pooled; of its FMI
+        version), else the base's Co-Simulation instance."""
+        info = self.system.fmus[name]
+        if not self.integrates(info):
             return super().instantiate(name, pool)
+        if info.description.fmiVersion.startswith("3."):
+            return ModelExchangeInstance3(name, self.system)
         return ModelExchangeInstance(name, self.system)
 
     # ------------------------------------------------------------------ setup
     def setup(self, plan) -> None:
         super().setup(plan)
         nodes = self.coupling.nodes
-        self.me = [n for n in nodes if isinstance(n.instance, ModelExchangeInstance)]
-        self.cs = [n for n in nodes if not isinstance(n.instance, ModelExchangeInstance)]
+        self.me = [n for n in nodes if n.instance.interface == "modelExchange"]
+        self.cs = [n for n in nodes if n.instance.interface != "modelExchange"]
         self.state_at, self.indicator_at = [], []
         for node in self.me:
             self.state_at.append(self.nx)
