@@ -65,6 +65,17 @@ def test_model_exchange_integrates_fmi3_fmus_as_their_fmi2_twins(fmu_dir, fmu3_d
         _same(two, run)
 
 
+def test_the_adaptive_step_rolls_fmi3_fmus_back_as_fmi2_ones(fmu_dir, fmu3_dir):
+    """Rollback through fmi3GetFMUState/fmi3SetFMUState: the same steps, rejections and
+    samples as the FMI 2.0 run."""
+    runs = [simulate(load_scenario(SCENARIO, fmu_dir=d).with_stop_time(10.0, "test"),
+                     algorithm="adaptive", algorithm_options={"rtol": 1e-4})
+            for d in (fmu_dir, fmu3_dir)]
+    assert runs[0].algorithm_report["rejected"] > 0
+    assert runs[1].algorithm_report == runs[0].algorithm_report
+    _same(*runs)
+
+
 def test_ground_contact_of_an_fmi3_airframe_ends_the_run_at_the_moment_of_contact(fmu_dir,
                                                                                  fmu3_dir,
                                                                                  tmp_path):
