@@ -61,7 +61,10 @@ class FmuCallError(SimulationError):
         at = f" at t={self.time_s:g} s" if self.time_s is not None else ""
         head = f"{self.context}: " if self.context else ""
         tail = f": {self.log}" if self.log else ""
-        return f"{head}instance {self.instance!r}{at}: {self.call} returned {status_name(self.status)}{tail}"
+        return (
+            f"{head}instance {self.instance!r}{at}: {self.call} returned "
+            f"{status_name(self.status)}{tail}"
+        )
 
 
 class Terminated(Exception):

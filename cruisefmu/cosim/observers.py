@@ -91,7 +91,9 @@ class CsvRecorder(Observer):
     def _open(self, ports, units) -> None:
         self.buffer = io.StringIO()
         self.writer = csv.writer(self.buffer)
-        self.writer.writerow(["time_s [s]"] + [f"{p} [{u}]" for p, u in zip(ports, units)])
+        self.writer.writerow(
+            ["time_s [s]"] + [f"{p} [{u}]" for p, u in zip(ports, units, strict=True)]
+        )
         try:
             self.fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
         except OSError as exc:

@@ -3,7 +3,8 @@ reads back from a ``results.csv``.
 
 A ``Result`` is a read-only mapping from column name to numpy array: ``"time_s"`` and
 each recorded ``"instance.variable"``, with ``units`` per column and how the run ended
-(``status``, ``message``; ``unknown`` for results read back without their run.json). The figures take it as they take any such mapping.
+(``status``, ``message``; ``unknown`` for results read back without their run.json). The
+figures take it as they take any such mapping.
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ class Result(Mapping):
             system.scenario.name,
             data[:, 0],
             {n: data[:, i + 1] for i, n in enumerate(names)},
-            dict(zip(names, recorder.units)),
+            dict(zip(names, recorder.units, strict=True)),
             state=state,
             system=system,
         )
@@ -143,7 +144,7 @@ class Result(Mapping):
         fig = Figure(figsize=(8, 1.8 * len(names) + 0.6), layout="constrained")
         FigureCanvasAgg(fig)
         axes = fig.subplots(len(names), 1, sharex=True, squeeze=False)[:, 0]
-        for ax, name in zip(axes, names):
+        for ax, name in zip(axes, names, strict=True):
             ax.plot(self.time_s, self[name], lw=1.2)
             ax.set_ylabel(f"{name}\n[{self.units.get(name) or '-'}]", fontsize=8)
             ax.grid(True, alpha=0.3)

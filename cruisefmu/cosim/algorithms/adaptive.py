@@ -271,7 +271,9 @@ class Dense:
     def jumped(self) -> None:
         """The row at the last point again, after the master wrote inputs there."""
         row, last = self.read(), len(self.rows) - 1
-        self.since = [last if a != b else k for a, b, k in zip(row, self.rows[-1], self.since)]
+        self.since = [
+            last if a != b else k for a, b, k in zip(row, self.rows[-1], self.since, strict=True)
+        ]
         self.rows[-1] = row
 
     def push(self, time_s: float) -> None:

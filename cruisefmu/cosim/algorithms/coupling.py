@@ -227,7 +227,9 @@ class Coupling:
             after = list(outputs)
             if after == before:
                 return []
-            moving = [str(p) for p, x, y in zip(self.plan.outputs, before, after) if x != y]
+            moving = [
+                str(p) for p, x, y in zip(self.plan.outputs, before, after, strict=True) if x != y
+            ]
             before = after
         return [
             f"initialization: the connected values did not settle {when} after {passes} "
@@ -237,8 +239,8 @@ class Coupling:
     def values(self) -> dict:
         """Port -> value of every connected output (as last read) and input (as last set)."""
         return {
-            **dict(zip(self.plan.outputs, self.outputs)),
-            **dict(zip(self.plan.inputs, self.inputs)),
+            **dict(zip(self.plan.outputs, self.outputs, strict=True)),
+            **dict(zip(self.plan.inputs, self.inputs, strict=True)),
         }
 
     def sampler(self, ports):

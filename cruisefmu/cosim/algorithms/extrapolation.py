@@ -48,7 +48,7 @@ def step_weights(times, t: float, h: float) -> tuple:
         return [1.0], [1.0]
     low = lagrange(times, t + h * (0.5 - _GAUSS))
     high = lagrange(times, t + h * (0.5 + _GAUSS))
-    return [0.5 * (a + b) for a, b in zip(low, high)], lagrange(times, t + h)
+    return [0.5 * (a + b) for a, b in zip(low, high, strict=True)], lagrange(times, t + h)
 
 
 def combine(weights, points) -> list:
@@ -57,12 +57,12 @@ def combine(weights, points) -> list:
         return [weights[0] * a for a in points[0]] if weights[0] != 1.0 else list(points[0])
     if len(points) == 2:
         w0, w1 = weights
-        return [w0 * a + w1 * b for a, b in zip(*points)]
+        return [w0 * a + w1 * b for a, b in zip(*points, strict=True)]
     if len(points) == 3:
         w0, w1, w2 = weights
-        return [w0 * a + w1 * b + w2 * c for a, b, c in zip(*points)]
+        return [w0 * a + w1 * b + w2 * c for a, b, c in zip(*points, strict=True)]
     w0, w1, w2, w3 = weights
-    return [w0 * a + w1 * b + w2 * c + w3 * d for a, b, c, d in zip(*points)]
+    return [w0 * a + w1 * b + w2 * c + w3 * d for a, b, c, d in zip(*points, strict=True)]
 
 
 class History:
@@ -87,7 +87,7 @@ class History:
         whose value changed (a discontinuity) begin again, the others keep their history.
         Returns the slots that jumped."""
         last = self.points[-1]
-        changed = [k for k, (a, b) in enumerate(zip(last, values)) if a != b]
+        changed = [k for k, (a, b) in enumerate(zip(last, values, strict=True)) if a != b]
         self.points[-1] = list(values)
         for k in changed:
             self.depth[k] = 1
@@ -143,6 +143,6 @@ class StepWeights:
         at t + h."""
         w, points = self.forward[self.depth[slot]]
         value = w[-1] * new
-        for wj, p in zip(w, points):
+        for wj, p in zip(w, points, strict=False):
             value += wj * p[slot]
         return value

@@ -68,7 +68,7 @@ class ErrorRecord:
         ``predicted`` each output slot's polynomial at the end of the step; the deviations
         are kept for ``accept``."""
         rtol, atol = self.rtol, self.atol
-        self.last = deviation = [abs(p - y) for p, y in zip(predicted, outputs)]
+        self.last = deviation = [abs(p - y) for p, y in zip(predicted, outputs, strict=True)]
         worst = 0.0
         for k in range(len(deviation)) if measured is None else measured:
             e = deviation[k] / (atol + rtol * abs(outputs[k]))
@@ -81,11 +81,13 @@ class ErrorRecord:
         if error > self.worst:
             self.worst = error
         last = self.last
-        self.largest = [a if a > last[o] else last[o] for a, o in zip(self.largest, self.slots)]
+        self.largest = [
+            a if a > last[o] else last[o] for a, o in zip(self.largest, self.slots, strict=True)
+        ]
 
     def report(self) -> dict:
         per = {str(link.target): 0.0 for link in self.plan.links}
-        per.update({str(link.target): d for link, d in zip(self.links, self.largest)})
+        per.update({str(link.target): d for link, d in zip(self.links, self.largest, strict=True)})
         return {
             "largest_local_error": self.worst,
             "rtol": self.rtol,
@@ -214,7 +216,7 @@ class Sweeping(Algorithm):
 
     def _settled(self, before, after) -> bool:
         rtol, atol = self.rtol, self.atol
-        return all(abs(a - b) <= atol + rtol * abs(b) for a, b in zip(before, after))
+        return all(abs(a - b) <= atol + rtol * abs(b) for a, b in zip(before, after, strict=True))
 
     def _sweep(self, w, iterating: bool) -> None:
         """One pass: each member's inputs set to the mean of their polynomials over the
@@ -230,7 +232,7 @@ class Sweeping(Algorithm):
         out, t, h = coupling.outputs, coupling.time_s, coupling.step_s
         mean, end, interpolated = w.mean, w.end, w.interpolated
         if self.sequential:
-            for node, route in zip(coupling.nodes, self.routes):
+            for node, route in zip(coupling.nodes, self.routes, strict=True):
                 node.set_values(
                     [
                         interpolated(o, out[o]) if ahead or iterating else mean[o]
@@ -244,11 +246,11 @@ class Sweeping(Algorithm):
                 node.set_inputs(out)
             return
         nodes = coupling.nodes
-        for node, route in zip(nodes, self.routes):
+        for node, route in zip(nodes, self.routes, strict=True):
             node.set_values([interpolated(o, out[o]) if iterating else mean[o] for o, _ in route])
         for node in nodes:
             node.do_step(t, h)
-        for node, route in zip(nodes, self.routes):
+        for node, route in zip(nodes, self.routes, strict=True):
             node.set_values([out[o] if iterating else end[o] for o, _ in route])
             node.get_outputs()
 
