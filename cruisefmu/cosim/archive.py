@@ -88,7 +88,9 @@ class SafeArchive:
                 f"{self.label}: refused: {len(infos)} members, more than the "
                 f"{MAX_MEMBERS} an archive may hold (docs/security.md)"
             )
-        total, files, seen, folders = 0, {}, {}, {}
+        total, files = 0, {}
+        seen: dict[str, str] = {}  # folded name -> the member's name
+        folders: dict[str, str] = {}  # folded folder -> a member in it
         for info in infos:
             name = info.filename
             why = name_problem(name)
@@ -136,7 +138,9 @@ class SafeArchive:
         """The bytes of member ``name`` (checked against its declared size and CRC)."""
         info = self._require(name)
         with self._open(info) as src:
-            return self._copy(info, src, None)
+            data = self._copy(info, src, None)
+        assert data is not None  # no destination: the bytes
+        return data
 
     def extract(self, name: str, folder: Path | str) -> Path:
         """Write member ``name`` under ``folder`` (creating its sub-folders) and return its path."""

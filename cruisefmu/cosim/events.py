@@ -3,7 +3,8 @@
 * ``ReferenceSignal``: the steps and ramps of a scenario's ``[[references]]`` on one
   unconnected input or tunable parameter, relative to its initial value.
 * ``FunctionSignal``: an input given as a Python function of time, ``f(t_s) -> value``.
-* ``TimedEvent``: a function called once with the master at a communication point.
+* ``TimedEvent``: a function called once with the master at a communication point
+  (``check_event``: the master's check that it is one, within the run).
 
 A signal is evaluated at the start of each communication step and written only
 when its value changes; a reference stops being evaluated after its last event.
@@ -137,3 +138,23 @@ class SignalDriver:
     def next_change(self, t: float, step_s: float) -> float:
         """The first communication point after ``t`` at which a signal may write."""
         return min((s.next_change(t, step_s) for s in self._active), default=math.inf)
+
+
+def check_event(event, algorithm):
+    """A TimedEvent at a communication point within the run; a UserError naming the time,
+    the step and the nearest communication points otherwise."""
+    start, step, stop = algorithm.start_time_s, algorithm.step_s, algorithm.stop_time_s
+    t = event.time_s
+    where = f"events=: TimedEvent({t!r})"
+    if not (isinstance(t, (int, float)) and math.isfinite(t)):
+        raise UserError(f"{where}: expected a time in s")
+    if t < start - 1e-9 * max(1.0, abs(start)) or t > stop + 1e-9 * max(1.0, abs(stop)):
+        raise UserError(f"{where}: outside the run, {start:g}..{stop:g} s")
+    k = (t - start) / step
+    if abs(k - round(k)) > 1e-6 * max(1.0, abs(k)):
+        below = start + math.floor(k) * step
+        raise UserError(
+            f"{where}: not a communication point (step_s={step:g} from "
+            f"{start:g} s); the nearest are {below:g} and {below + step:g} s"
+        )
+    return event

@@ -10,6 +10,7 @@ argument conversion, and the GIL kept (a Python FMU would take it straight back)
 from __future__ import annotations
 
 import ctypes
+from collections.abc import Callable
 from ctypes import POINTER, c_double, c_int, c_size_t, c_uint, c_void_p
 
 STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
@@ -43,6 +44,13 @@ OPTIONAL = (
 
 def status_name(status: int) -> str:
     return STATUS[status] if 0 <= status < len(STATUS) else str(status)
+
+
+def _address(dll, name: str) -> int:
+    """The address of the library's function ``name`` (a symbol the loader resolved)."""
+    address = ctypes.cast(dll[name], c_void_p).value
+    assert address is not None, f"{name} resolved to NULL"
+    return address
 
 
 def typed_functions(dll, signatures: dict, optional=()) -> dict:
@@ -87,12 +95,11 @@ class Calls:
         optional = set(OPTIONAL) | (set() if step else {"fmi2DoStep"})
         self._typed = typed_functions(dll, _SIGNATURES, optional=optional)
         bare = ctypes.PYFUNCTYPE(c_int)
-        self.fast_set_real = bare(ctypes.cast(dll["fmi2SetReal"], c_void_p).value)
-        self.fast_get_real = bare(ctypes.cast(dll["fmi2GetReal"], c_void_p).value)
-        self.fast_do_step = (
-            bare(ctypes.cast(dll["fmi2DoStep"], c_void_p).value)
-            if "fmi2DoStep" in self._typed
-            else None
+        # the step's calls: ctypes pointers here, Python functions in fmi3.Calls3
+        self.fast_set_real: Callable[..., int] = bare(_address(dll, "fmi2SetReal"))
+        self.fast_get_real: Callable[..., int] = bare(_address(dll, "fmi2GetReal"))
+        self.fast_do_step: Callable[..., int] | None = (
+            bare(_address(dll, "fmi2DoStep")) if "fmi2DoStep" in self._typed else None
         )
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None) -> int:

@@ -35,7 +35,7 @@ def _check(root: Element, label: str, version: str, token: str, variables: str) 
         name = variable.get("name")
         where = f"{variable.tag} {k}" + (f" ({name!r})" if name else "")
         _require(variable, ("name", "valueReference"), where, label, version)
-        if not variable.get("valueReference").strip().isdigit():
+        if not variable.attrib["valueReference"].strip().isdigit():  # _require: it is there
             raise UserError(
                 f"{label}: modelDescription.xml: {where}: valueReference "
                 f"{variable.get('valueReference')!r} is not a whole number >= 0"

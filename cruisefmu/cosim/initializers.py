@@ -12,6 +12,7 @@ scenario uses it.
 from __future__ import annotations
 
 import importlib
+from typing import Any, ClassVar
 
 
 class Initializer:
@@ -23,6 +24,7 @@ class Initializer:
 
     key = ""
     keys: tuple = ()  # the [initial] keys it reads besides its flag
+    __dataclass_fields__: ClassVar[dict[str, Any]]  # an initializer is a dataclass (replace)
 
     @classmethod
     def parse(cls, table, instances: dict) -> Initializer:

@@ -301,6 +301,7 @@ class Instance3(Instance):
 
     fmu_class = FMU3Slave
     calls_class = Calls3
+    calls: Calls3  # what calls_class makes
 
     def _instantiate(self, log_all: bool) -> None:
         self._logger = fmi3LogMessageCallback(self._log3)  # kept: the FMU calls it

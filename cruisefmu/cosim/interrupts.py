@@ -87,6 +87,7 @@ def _resend(signum: int) -> None:
     """The put-off signal, again, while a handler of this module still takes it."""
     if _deferred and signal.getsignal(signum) in (raise_interrupted, _handler):
         _deferred.clear()
+        assert _MAIN is not None  # the main thread has run since before this module's import
         signal.pthread_kill(_MAIN, signum)
 
 
@@ -94,9 +95,9 @@ class _State:
     installs = 0  # open masters (and sections) that need the handler
     previous: dict = {}  # signum -> handler before ours
     depth = 0  # nesting of sections
-    pending = None  # signum recorded inside a section
-    section = None  # the outermost open section
-    raised = None  # signum raise_interrupted raised (check() raises it again, in case
+    pending: int | None = None  # signum recorded inside a section
+    section: Section | None = None  # the outermost open section
+    raised: int | None = None  # signum raise_interrupted raised (check() raises it again, in case
     # some code swallowed it: a library's ``except BaseException``)
 
 

@@ -60,9 +60,12 @@ from ..errors import UserError
 from . import interrupts
 from .algorithms import algorithm_class
 from .algorithms.coupling import plan_of
-from .events import ReferenceSignal, SignalDriver
+from .events import ReferenceSignal, Signal, SignalDriver
+from .events import check_event as check_event
 from .instance import FmuCallError, Instance, InstancePool, SimulationError, Terminated
 from .observers import Observer
+from .observers import record_ports as record_ports
+from .observers import units as units
 from .records import Port, parse_port
 from .system import System
 
@@ -173,7 +176,7 @@ class Master:
             self._call("fmi2ExitInitializationMode", inst.exit_initialization_mode)
         self._propagate("after initialization")
         initial = {port: self.instances[port.instance].get(port.variable) for port in system.driven}
-        signals = [ReferenceSignal(p, evs) for p, evs in system.references.items()]
+        signals: list[Signal] = [ReferenceSignal(p, evs) for p, evs in system.references.items()]
         signals += list(sc.signals)
         self._driver = SignalDriver(signals, initial, self._write)
         with self._calls():
@@ -351,7 +354,7 @@ class Master:
         stepped = [o.stepped for o in observers if type(o).stepped is not Observer.stepped]
         alg = self.scenario.algorithm
         started = wallclock.perf_counter()
-        error = None
+        error: BaseException | None = None
         with interrupts.section():
             try:
                 self.initialize()
@@ -472,26 +475,6 @@ def _describe(exc: BaseException, time_s: float) -> str:
     return f"{type(exc).__name__} at t={time_s:g} s" + (f": {text}" if text else "")
 
 
-def check_event(event, algorithm):
-    """A TimedEvent at a communication point within the run; a UserError naming the time,
-    the step and the nearest communication points otherwise."""
-    start, step, stop = algorithm.start_time_s, algorithm.step_s, algorithm.stop_time_s
-    t = event.time_s
-    where = f"events=: TimedEvent({t!r})"
-    if not (isinstance(t, (int, float)) and math.isfinite(t)):
-        raise UserError(f"{where}: expected a time in s")
-    if t < start - 1e-9 * max(1.0, abs(start)) or t > stop + 1e-9 * max(1.0, abs(stop)):
-        raise UserError(f"{where}: outside the run, {start:g}..{stop:g} s")
-    k = (t - start) / step
-    if abs(k - round(k)) > 1e-6 * max(1.0, abs(k)):
-        below = start + math.floor(k) * step
-        raise UserError(
-            f"{where}: not a communication point (step_s={step:g} from "
-            f"{start:g} s); the nearest are {below:g} and {below + step:g} s"
-        )
-    return event
-
-
 def initial_values(system: System) -> tuple[dict, dict]:
     """The start values the master would set (the initializer's included) and the
     initializer's record, by initializing the system without stepping it."""
@@ -501,16 +484,3 @@ def initial_values(system: System) -> tuple[dict, dict]:
         return dict(master.start_values), dict(master.state.initialization)
     finally:
         master.close()
-
-
-def record_ports(system: System) -> list[Port]:
-    """Recorded variables: the scenario's list, or every output of every instance and
-    then every input the references and signals drive."""
-    if system.scenario.record:
-        return list(system.scenario.record)
-    outputs = [Port(name, v) for name in system.fmus for v in system.fmus[name].outputs()]
-    return outputs + [p for p in system.driven if p not in outputs]
-
-
-def units(system: System, ports) -> list[str]:
-    return [system.fmus[p.instance].unit(p.variable) or "" for p in ports]

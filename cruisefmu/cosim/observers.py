@@ -3,7 +3,8 @@
 The master calls ``started(ports, units)`` once the system is initialized,
 ``sample(t, values)`` at t = start and every ``record_stride`` steps (values in
 the order of ``ports``), ``stepped(t)`` after every step where an observer defines
-it, and ``finished(state)`` at the end, whatever the outcome.
+it, and ``finished(state)`` at the end, whatever the outcome. What they are given:
+``record_ports`` (the variables a run records) and their ``units``.
 """
 
 from __future__ import annotations
@@ -12,11 +13,30 @@ import csv
 import io
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import os_reason
+from .ports import Port
+
+if TYPE_CHECKING:
+    from .system import System
+
+
+def record_ports(system: System) -> list[Port]:
+    """Recorded variables: the scenario's list, or every output of every instance and
+    then every input the references and signals drive."""
+    if system.scenario.record:
+        return list(system.scenario.record)
+    outputs = [Port(name, v) for name in system.fmus for v in system.fmus[name].outputs()]
+    return outputs + [p for p in system.driven if p not in outputs]
+
+
+def units(system: System, ports) -> list[str]:
+    return [system.fmus[p.instance].unit(p.variable) or "" for p in ports]
 
 
 class Observer:
@@ -35,6 +55,10 @@ class Observer:
 
 class CallbackObserver(Observer):
     """``record(t, values)`` per sample: the plainest observer."""
+
+    # the caller's function itself, no wrapper frame per sample; mypy reads an instance
+    # attribute over a method as a class attribute of another type
+    sample: Callable[[float, list[float]], None]  # type: ignore[assignment]
 
     def __init__(self, record):
         self.sample = record
@@ -68,7 +92,7 @@ class CsvRecorder(Observer):
         in initialization still leaves a results.csv), else when the run starts."""
         self.path = Path(path)
         self.flush_every_s = flush_every_s
-        self.fd = None
+        self.fd: int | None = None
         self.rows = 0
         self._good = 0  # bytes of whole rows on disk
         if ports is not None:
@@ -102,13 +126,15 @@ class CsvRecorder(Observer):
 
     def flush(self) -> None:
         """Write the rows so far to the file."""
+        fd = self.fd
+        assert fd is not None  # called only while the file is open
         data = self.buffer.getvalue().encode("utf-8")
         self.buffer.seek(0)
         self.buffer.truncate()
         view = memoryview(data)
         try:
             while view:
-                view = view[os.write(self.fd, view) :]
+                view = view[os.write(fd, view) :]
         except OSError as exc:
             raise self._failed(exc) from exc
         self._good += len(data)
@@ -175,7 +201,7 @@ class Progress(Observer):
 
     def __init__(self, total_steps: int, desc: str, stream=None):
         self.total, self.desc, self.stream = total_steps, desc, stream
-        self.line = None
+        self.line: ProgressLine | None = None
 
     def started(self, ports, units) -> None:
         self.line = ProgressLine(self.total, self.desc, "step", self.stream)

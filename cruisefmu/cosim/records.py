@@ -20,17 +20,10 @@ from pathlib import Path
 
 from ..errors import UserError
 from .algorithms import algorithm_class
+from .initializers import Initializer
+from .ports import Port
 
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
-
-
-@dataclass(frozen=True)
-class Port:
-    instance: str
-    variable: str
-
-    def __str__(self) -> str:
-        return f"{self.instance}.{self.variable}"
 
 
 @dataclass(frozen=True)
@@ -73,7 +66,10 @@ class Reference:
     in_degrees: bool = False
 
     def target(self, initial: float) -> float:
-        return initial + self.delta if self.delta is not None else self.value
+        if self.delta is not None:
+            return initial + self.delta
+        assert self.value is not None  # every reader gives a delta or a value
+        return self.value
 
 
 @dataclass(frozen=True)
@@ -87,7 +83,7 @@ class Algorithm:
     start_time_s: float = 0.0
     stop_time_s: float = 30.0
     method: str = "gauss-seidel"
-    record_stride: int = 1
+    record_stride: int | float = 1  # as given: a whole number (an int) once ``checked``
     order: tuple = ()
     # an algebraic loop of direct feedthrough is an error unless this is true; then the
     # initialization's propagation iterates it (a bounded number of passes)
@@ -149,7 +145,7 @@ class Scenario:
     connections: tuple
     algorithm: Algorithm
     description: str = ""
-    initializer: object | None = None  # a cosim.initializers.Initializer, from [initial]
+    initializer: Initializer | None = None  # from [initial]
     start_values: dict = field(default_factory=dict)
     references: tuple = ()
     record: tuple = ()

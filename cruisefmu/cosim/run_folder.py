@@ -30,8 +30,8 @@ from ..errors import OutputError, os_reason
 from ..provenance import commit, machine, utc_now
 from ..version import __version__
 from . import interrupts
-from .master import Master, RunState, record_ports, units
-from .observers import CsvRecorder, MemoryRecorder, Progress
+from .master import Master, RunState
+from .observers import CsvRecorder, MemoryRecorder, Observer, Progress, record_ports, units
 from .results import Result
 from .system import System
 
@@ -276,7 +276,7 @@ def run_into(
             ) from None
         ports = record_ports(system)
         memory = MemoryRecorder()
-        observers = [memory]
+        observers: list[Observer] = [memory]
         if progress:
             observers.append(Progress(system.scenario.algorithm.steps, system.scenario.name))
         failure = None

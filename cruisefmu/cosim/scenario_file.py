@@ -8,17 +8,14 @@ chosen class parses its own keys (``cruisefmu.flight.INITIALIZERS`` holds the tr
 
 from __future__ import annotations
 
-import hashlib
 import math
-import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import replace
 from pathlib import Path
 
-from ..errors import UserError, os_reason
+from ..errors import UserError
 from .algorithms import ALGORITHMS, algorithm_class
-from .initializers import load_plugin
+from .initializers import Initializer, load_plugin
 from .records import (
     NAME_RE,
     Algorithm,
@@ -31,109 +28,12 @@ from .records import (
     parse_port,
     show_key,
 )
-
-
-class _Reader:
-    """Typed access to a TOML table with errors that name the file and key."""
-
-    def __init__(self, path: Path, table: dict, key: str = ""):
-        self.path, self.table, self.key = path, table, key
-
-    def _where(self, name: str) -> str:
-        if self.key.startswith("[["):  # a block label: "[[connections]] 2 (line 9): to"
-            return f"{self.path}: {self.key}: {show_key(name)}"
-        return f"{self.path}: {self.key + '.' if self.key else ''}{show_key(name)}"
-
-    def fail(self, name: str, expected: str, got=None) -> UserError:
-        tail = f", got {got!r}" if got is not None else ""
-        return UserError(f"{self._where(name)}: expected {expected}{tail}")
-
-    def sub(self, name: str, required: bool = False) -> _Reader:
-        value = self.table.get(name, None)
-        if value is None:
-            if required:
-                raise self.fail(name, "a table")
-            value = {}
-        if not isinstance(value, dict):
-            raise self.fail(name, "a table", value)
-        return _Reader(self.path, value, f"{self.key + '.' if self.key else ''}{show_key(name)}")
-
-    def number(self, name: str, default=None, positive=False, finite=True) -> float:
-        value = self.table.get(name, default)
-        if value is None:
-            raise self.fail(name, "a number")
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.fail(name, "a number", value)
-        try:
-            value = float(value)
-        except OverflowError:  # an integer beyond the float range
-            raise self.fail(name, "a finite number", value) from None
-        if finite and not math.isfinite(value):
-            raise self.fail(name, "a finite number", value)
-        if positive and value <= 0:
-            raise self.fail(name, "a number > 0", value)
-        return value
-
-    def string(self, name: str, default=None, choices=None) -> str:
-        value = self.table.get(name, default)
-        if not isinstance(value, str):
-            raise self.fail(
-                name, "a string" if choices is None else f"one of {', '.join(choices)}", value
-            )
-        if choices is not None and value not in choices:
-            raise self.fail(name, f"one of {', '.join(choices)}", value)
-        return value
-
-    def unknown(self, allowed) -> None:
-        for name in self.table:
-            if name not in allowed:
-                raise UserError(
-                    f"{self._where(name)}: expected one of "
-                    f"{', '.join(sorted(allowed))} (unknown key)"
-                )  # as a sweep file's
-
-
-def read_text(path: Path, what: str) -> str:
-    """A TOML file's text; a one-line UserError naming the file otherwise (a folder, a zip
-    such as an FMU, not UTF-8)."""
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise UserError(f"{path}: {what} not found") from None
-    except IsADirectoryError:
-        raise UserError(f"{path}: is a folder, expected a {what} (TOML)") from None
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read {what} ({os_reason(exc)})") from None
-    if data.startswith(b"PK\x03\x04"):
-        kind = {".fmu": "an FMU", ".ssp": "an SSP package"}.get(path.suffix.lower(), "a zip file")
-        raise UserError(f"{path}: is {kind}, expected a {what} (TOML)")
-    try:
-        return data.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise UserError(f"{path}: cannot read {what}: not UTF-8 text (byte {exc.start})") from None
-
-
-def read_toml(path: Path, what: str, text: str | None = None) -> dict:
-    """A TOML file as a dict; a one-line UserError naming the file otherwise (arrays or
-    tables nested deeper than the parser's recursion can follow included)."""
-    text = read_text(path, what) if text is None else text
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise UserError(f"{path}: not valid TOML: {exc}") from None
-    except RecursionError:
-        raise UserError(
-            f"{path}: not a {what} cruisefmu reads: its arrays or tables are "
-            f"nested too deeply for the TOML parser (a {what} nests a few "
-            "levels)"
-        ) from None
-
-
-def block_lines(text: str, table: str) -> list[int]:
-    """The 1-based line of each ``[[table]]`` header in the TOML text (tomllib gives no
-    positions)."""
-    header = re.compile(rf"^\s*\[\[\s*{re.escape(table)}\s*\]\]\s*(#.*)?$")
-    return [n for n, line in enumerate(text.splitlines(), 1) if header.match(line)]
+from .toml_input import TableReader
+from .toml_input import block_lines as block_lines
+from .toml_input import load_parameter_file as load_parameter_file
+from .toml_input import read_text as read_text
+from .toml_input import read_toml as read_toml
+from .toml_input import require_file as require_file
 
 
 def load(path: Path | str, initializers: Mapping | None = None) -> Scenario:
@@ -149,40 +49,6 @@ def load(path: Path | str, initializers: Mapping | None = None) -> Scenario:
     )
 
 
-def require_file(path: Path, where: str, what: str, hint: str = "") -> None:
-    """A one-line UserError unless ``path`` is a readable file; ``hint`` ends the not-found
-    message. ``where`` (the key that named the file) starts it, unless empty."""
-    lead = f"{where}: " if where else ""
-    try:
-        found, folder = path.is_file(), path.is_dir()
-    except OSError as exc:  # e.g. a file name too long
-        raise UserError(f"{lead}cannot read {what} {path} ({exc.strerror})") from None
-    if folder:
-        article = "an" if what.startswith(("FMU", "SSP", "a", "e", "i", "o", "u")) else "a"
-        raise UserError(f"{lead}{path} is a folder, expected {article} {what}")
-    if not found:
-        raise UserError(f"{lead}{what} {path} not found" + hint)
-
-
-def load_parameter_file(path: Path, where: str) -> tuple[dict, str]:
-    """A parameter file: TOML with a ``[parameters]`` table name -> number.
-    Other top-level tables (e.g. the design tool's ``[design]`` record) are
-    ignored. Returns (parameters, sha256 of the file)."""
-    require_file(
-        path,
-        where,
-        "parameter file",
-        " (written by 'cruisefmu design')" if path.parent.name == "designs" else "",
-    )
-    data = read_toml(path, "parameter file")
-    table = data.get("parameters")
-    if not isinstance(table, dict):
-        raise UserError(f"{path}: parameters: expected a [parameters] table of name = number")
-    r = _Reader(path, table, "parameters")
-    values = {name: r.number(name) for name in table}
-    return values, hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def _resolve(base: Path, text: str, where: str) -> Path:
     try:
         p = Path(text).expanduser()
@@ -191,7 +57,7 @@ def _resolve(base: Path, text: str, where: str) -> Path:
         raise UserError(f"{where}: not a usable path {text!r} ({exc})") from None
 
 
-def _initializer(init: _Reader, instances: dict, initializers: Mapping):
+def _initializer(init: TableReader, instances: dict, initializers: Mapping) -> Initializer | None:
     """The initializer that ``[initial]`` selects with ``<key> = true``, parsed by its
     own class, or None."""
     chosen = None
@@ -211,11 +77,12 @@ def _initializer(init: _Reader, instances: dict, initializers: Mapping):
             if name in own:
                 continue
             for key, target in initializers.items():
-                if name in load_plugin(target).keys:
+                offered: type[Initializer] = load_plugin(target)
+                if name in offered.keys:
                     raise UserError(f"{init._where(name)}: only used with {key} = true")
         init.unknown(own)
         return None
-    cls = load_plugin(initializers[chosen])
+    cls: type[Initializer] = load_plugin(initializers[chosen])
     init.unknown(own | set(cls.keys))
     return cls.parse(init, instances)
 
@@ -242,7 +109,7 @@ def with_initial(sc: Scenario, key: str, value: float, where: str = "--set") -> 
             f"{label}: the {init.key} initializer has no number {key!r} (expected "
             f"one of {', '.join(numbers)})"
         )
-    new = type(init).parse(_Reader(Path(where), {**table, key: value}, "initial"), sc.instances)
+    new = type(init).parse(TableReader(Path(where), {**table, key: value}, "initial"), sc.instances)
     return replace(sc, initializer=new, initial_settings={**sc.initial_settings, key: value})
 
 
@@ -269,7 +136,7 @@ def parse(
         for t, v in (lines or {}).items()
         if isinstance(data.get(t), list) and len(v) == len(data[t])
     }
-    root = _Reader(path, data)
+    root = TableReader(path, data)
     root.unknown(TOP_KEYS)
     instances = _instances(root)
     connections = _connections(root, lines.get("connections", ()))
@@ -297,7 +164,7 @@ def parse(
     )
 
 
-def _instances(root: _Reader) -> dict:
+def _instances(root: TableReader) -> dict:
     """``[instances.<name>]``: FMU file, inline parameters, parameter file."""
     path, base = root.path, root.path.parent
     instances = {}
@@ -315,7 +182,8 @@ def _instances(root: _Reader) -> dict:
         fmu = _resolve(base, r.string("fmu"), r._where("fmu"))
         params = r.sub("parameters")
         values = {k: params.number(k) for k in params.table}
-        pfile, file_values, digest = None, {}, None
+        pfile, digest = None, None
+        file_values: dict[str, float] = {}
         if "parameter_file" in r.table:
             pfile = _resolve(base, r.string("parameter_file"), r._where("parameter_file"))
             file_values, digest = load_parameter_file(pfile, r._where("parameter_file"))
@@ -323,14 +191,14 @@ def _instances(root: _Reader) -> dict:
     return instances
 
 
-def _blocks(root: _Reader, table: str) -> list:
+def _blocks(root: TableReader, table: str) -> list:
     raw = root.table.get(table, [])
     if not isinstance(raw, list):
         raise root.fail(table, f"an array of tables [[{table}]]", raw)
     return raw
 
 
-def _connections(root: _Reader, lines) -> tuple:
+def _connections(root: TableReader, lines) -> tuple:
     """``[[connections]]``: ``from`` one output ``to`` one or more inputs."""
     path, connections = root.path, []
     for i, item in enumerate(_blocks(root, "connections")):
@@ -338,7 +206,7 @@ def _connections(root: _Reader, lines) -> tuple:
         where = f"{path}: {label}"
         if not isinstance(item, dict):
             raise UserError(f"{where}: expected a table with 'from' and 'to'")
-        r = _Reader(path, item, label)
+        r = TableReader(path, item, label)
         r.unknown({"from", "to"})
         targets = item.get("to")
         if isinstance(targets, str):
@@ -367,7 +235,7 @@ ALGORITHM_KEYS = (
 ``method`` names (its class's ``options``)."""
 
 
-def _algorithm(root: _Reader, instances: dict) -> Algorithm:
+def _algorithm(root: TableReader, instances: dict) -> Algorithm:
     """``[algorithm]``: typed here, its values checked by ``Algorithm.checked``."""
     alg = root.sub("algorithm")
     method = alg.table.get("method", "gauss-seidel")
@@ -405,7 +273,7 @@ def _algorithm(root: _Reader, instances: dict) -> Algorithm:
     ).checked(f"{root.path}: algorithm", instances)
 
 
-def _initial(root: _Reader, instances: dict, initializers: Mapping) -> tuple:
+def _initial(root: TableReader, instances: dict, initializers: Mapping) -> tuple:
     """``[initial]``: the initializer it selects and ``start_values``."""
     path = root.path
     init = root.sub("initial")
@@ -417,7 +285,7 @@ def _initial(root: _Reader, instances: dict, initializers: Mapping) -> tuple:
     return initializer, start_values
 
 
-def _references(root: _Reader, algorithm: Algorithm, lines) -> tuple:
+def _references(root: TableReader, algorithm: Algorithm, lines) -> tuple:
     """``[[references]]``: steps and ramps of unconnected inputs at communication points."""
     path, references = root.path, []
     start, step = algorithm.start_time_s, algorithm.step_s
@@ -425,7 +293,7 @@ def _references(root: _Reader, algorithm: Algorithm, lines) -> tuple:
         label = block_label("references", i, lines)
         if not isinstance(item, dict):
             raise UserError(f"{path}: {label}: expected a table")
-        r = _Reader(path, item, label)
+        r = TableReader(path, item, label)
         r.unknown(
             {"variable", "kind", "time_s", "duration_s", "delta", "value", "delta_deg", "value_deg"}
         )
@@ -469,24 +337,24 @@ def _references(root: _Reader, algorithm: Algorithm, lines) -> tuple:
     return tuple(references)
 
 
-def _record(root: _Reader) -> tuple:
+def _record(root: TableReader) -> tuple:
     """``[record]``: the variables to record (none: every output)."""
     path = root.path
     rec = root.table.get("record", {})
     if not isinstance(rec, dict):
         raise root.fail("record", "a table with 'variables'", rec)
-    _Reader(path, rec, "record").unknown({"variables"})
+    TableReader(path, rec, "record").unknown({"variables"})
     variables = rec.get("variables", [])
     if not isinstance(variables, list):
         raise UserError(f"{path}: record.variables: expected a list of 'instance.variable'")
     return tuple(parse_port(v, f"{path}: record.variables") for v in variables)
 
 
-def _export(table: _Reader) -> Export:
+def _export(table: TableReader) -> Export:
     """``[export]``: ``inputs`` and ``outputs``, lists of 'instance.variable' (absent: the
     default); which ports they may name is checked against the FMUs by the exporter."""
     table.unknown({"inputs", "outputs"})
-    lists = {}
+    lists: dict[str, tuple | None] = {}
     for key in ("inputs", "outputs"):
         if key not in table.table:
             lists[key] = None

@@ -13,8 +13,13 @@ nothing registers itself at import.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from ...errors import UserError
 from ..initializers import load_plugin
+
+if TYPE_CHECKING:
+    from .base import Algorithm
 
 ALGORITHMS = {
     "gauss-seidel": "cruisefmu.cosim.algorithms.gauss_seidel:GaussSeidel",
@@ -24,7 +29,7 @@ ALGORITHMS = {
 }
 
 
-def algorithm_class(name: str, where: str = "algorithm.method") -> type:
+def algorithm_class(name: str, where: str = "algorithm.method") -> type[Algorithm]:
     """The class ``name`` stands for in ``ALGORITHMS`` (imported now); a one-line UserError
     naming ``where`` for a name that is not there."""
     target = ALGORITHMS.get(name) if isinstance(name, str) else None

@@ -81,8 +81,8 @@ class Adaptive(Sweeping):
         self.step_min, self.step_max = s["step_min_s"], s["step_max_s"]
         self.first_step = self.rung(min(self.step_max, self.system.scenario.algorithm.step_s))
         self.until = math.inf
-        self.ends_by = None  # the end of a step in which an FMU ended the run
-        self.dense = None
+        self.ends_by: float | None = None  # the end of a step in which an FMU ended the run
+        self.dense: Dense | None = None
         self.smallest, self.largest = math.inf, 0.0
         self._pending: list = []
         if s["samples"] == "steps":
@@ -99,7 +99,8 @@ class Adaptive(Sweeping):
     def start(self, time_s: float) -> None:
         super().start(time_s)
         self.fmu_time = self.now = time_s
-        self.h, self.previous_error = self.first_step, None
+        self.h = self.first_step
+        self.previous_error: float | None = None
 
     def inputs_changed(self, time_s: float, ports: tuple) -> None:
         super().inputs_changed(time_s, ports)  # propagated again, what jumped restarts

@@ -96,7 +96,7 @@ class Algorithm:
     name: ClassVar[str] = ""
     options: ClassVar[Mapping[str, Option]] = {}
     looks_ahead: ClassVar[bool] = False
-    step_times = None
+    step_times: Callable[[float], list[float]] | None = None
 
     @classmethod
     def check_options(cls, given: Mapping, where: str, names: Mapping | None = None) -> dict:

@@ -15,12 +15,17 @@ Every FMI status worse than fmi2Warning raises through the instance (``Instance.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from ctypes import c_double, c_void_p
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from .. import interrupts
 from ..fmi2 import WARNING, Buffers
-from ..records import Port
+from ..ports import Port
+
+if TYPE_CHECKING:
+    from ..instance import Instance
 
 
 @dataclass(frozen=True)
@@ -42,7 +47,7 @@ class Member:
     inputs it depends on directly (the FMU's ModelStructure)."""
 
     name: str
-    instance: object  # cosim.instance.Instance (or what the algorithm instantiated)
+    instance: Instance  # or the subclass the algorithm instantiated
     inputs: tuple
     sources: tuple
     first_input: int
@@ -72,11 +77,15 @@ class Plan:
 def plan_of(system, instances: dict) -> Plan:
     """The plan of a checked ``System`` whose instances (name -> instance) exist."""
     read: dict[str, set] = {}  # instance -> its outputs that a connection reads
-    for inputs in system.inputs_of.values():
-        for _, src in inputs:
+    for wired in system.inputs_of.values():
+        for _, src in wired:
             read.setdefault(src.instance, set()).add(src.variable)
-    outputs, inputs, links, members = [], [], [], []
-    first_output, own = {}, {}
+    outputs: list[Port] = []
+    inputs: list[Port] = []
+    links: list[Link] = []
+    members: list[Member] = []
+    first_output: dict[str, int] = {}
+    own: dict[str, tuple[str, ...]] = {}
     for name in system.order:
         first_output[name] = len(outputs)
         own[name] = tuple(v for v in system.fmus[name].outputs() if v in read.get(name, ()))
@@ -131,6 +140,8 @@ class Node:
         "_do_step",
         "_get",
     )
+    _state: c_void_p | None
+    _do_step: Callable[..., int] | None
 
     def __init__(self, member: Member, outputs, inputs):
         inst = member.instance
@@ -176,6 +187,7 @@ class Node:
 
     def restore(self) -> None:
         """fmi2SetFMUstate to the state ``save`` took."""
+        assert self._state is not None  # a restore follows a save
         self.instance.restore_state(self._state)
 
     def free(self) -> None:
@@ -185,7 +197,9 @@ class Node:
             self._state = None
 
     def do_step(self, time_s: c_double, step_s: c_double) -> None:
-        status = self._do_step(self.component, time_s, step_s, self.no_prior_state)
+        do_step = self._do_step
+        assert do_step is not None  # only a Co-Simulation member is stepped this way
+        status = do_step(self.component, time_s, step_s, self.no_prior_state)
         if status > WARNING:
             self.instance.step_failed(status)
 

@@ -127,9 +127,10 @@ def _refuse(where: str, element: ET.Element, pkg: _Package | None = None) -> Use
 
 
 def _parameter_values(pkg: _Package, binding: ET.Element, where: str) -> list[tuple[str, float]]:
-    if binding.find(f"{_SSD}ParameterMapping") is not None:
-        raise _refuse(where, binding.find(f"{_SSD}ParameterMapping"), pkg)
+    if (mapping := binding.find(f"{_SSD}ParameterMapping")) is not None:
+        raise _refuse(where, mapping, pkg)
     source = binding.get("source")
+    root: ET.Element | None
     if source:
         root = pkg.xml(source, "parameter set", "ParameterSet")
         where = f"{where} ({source})"
@@ -157,7 +158,7 @@ def _parameter_values(pkg: _Package, binding: ET.Element, where: str) -> list[tu
 
 def read_ssp(path: Path | str) -> Scenario:
     """An SSP 1.0 package as a Scenario (see the module docstring for what is read)."""
-    from ..system import read_fmu
+    from ..fmu_info import read_fmu
 
     path = Path(path)
     pkg = _Package(path)
@@ -177,10 +178,10 @@ def _read(pkg: _Package, path: Path, read_fmu) -> Scenario:
         raise UserError(f"{path}: SystemStructure.ssd: no <System>")
     sysname = system.get("name") or path.stem
     where = f"{path}: System {sysname!r}"
-    if system.find(f"{_SSD}Connectors") is not None and len(system.find(f"{_SSD}Connectors")):
-        raise _refuse(f"{where}: Connectors", system.find(f"{_SSD}Connectors")[0], pkg)
-    if system.find(f"{_SSD}SignalDictionaries") is not None:
-        raise _refuse(where, system.find(f"{_SSD}SignalDictionaries"), pkg)
+    if (own := system.find(f"{_SSD}Connectors")) is not None and len(own):
+        raise _refuse(f"{where}: Connectors", own[0], pkg)
+    if (dictionaries := system.find(f"{_SSD}SignalDictionaries")) is not None:
+        raise _refuse(where, dictionaries, pkg)
 
     instances, fmus, values = {}, {}, []
     elements = system.find(f"{_SSD}Elements")
@@ -233,10 +234,11 @@ def _read(pkg: _Package, path: Path, read_fmu) -> Scenario:
         transforms = [t for t in c if _local(t.tag) not in ("ConnectionGeometry", "Annotations")]
         if transforms:
             raise _refuse(w, transforms[0], pkg)
+        assert ends[1] is not None and ends[3] is not None  # connectors of the FMUs (above)
         connections.append(Connection(Port(ends[0], ends[1]), (Port(ends[2], ends[3]),)))
 
-    parameters = {name: {} for name in instances}
-    start_values = {}
+    parameters: dict[str, dict[str, float]] = {name: {} for name in instances}
+    start_values: dict[Port, float] = {}
     for name, value in values:
         instance, _, variable = name.partition(".")
         if instance not in fmus or variable not in fmus[instance].variables:
@@ -304,11 +306,12 @@ def _experiment(root: ET.Element, system: ET.Element, path: Path) -> tuple[Algor
     master = _annotation(exp)
     m = master.find(f"{_CF}Master") if master is not None else None
     step, method, order, stride, options = DEFAULT_STEP_S, "gauss-seidel", (), 1, {}
-    notes = ()
+    notes: tuple[str, ...] = ()
     if m is None:
-        step = _foreign_step({"System": system, "DefaultExperiment": exp}, w)
-        if step is None:
-            step = DEFAULT_STEP_S
+        foreign = _foreign_step({"System": system, "DefaultExperiment": exp}, w)
+        if foreign is not None:
+            step = foreign
+        else:
             notes = (
                 f"{path}: the package gives no communication step (no annotation of "
                 f"cruisefmu, OMSimulator or OSP libcosim): {DEFAULT_STEP_S:g} s, the "
@@ -352,6 +355,8 @@ def _experiment(root: ET.Element, system: ET.Element, path: Path) -> tuple[Algor
 
 def _option(text: str | None):
     """An algorithm option's value as written: a number where it reads as one."""
+    if text is None:
+        return text
     try:
         return float(text)
     except (TypeError, ValueError):

@@ -41,9 +41,10 @@ from xml.etree import ElementTree as ET
 
 from ...errors import OutputError, UserError, os_reason
 from ...version import __version__
+from ..fmu_info import value_type
 from ..master import initial_values
 from ..records import Port, Scenario
-from ..system import System, build_system, value_type
+from ..system import System, build_system
 from .schema import (
     ANNOTATION_TYPE,
     FMU_COMPONENT_TYPE,
