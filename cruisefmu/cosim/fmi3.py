@@ -88,6 +88,7 @@ class Calls3(Calls):
             return get_float64(component, vr, size, value, size)
 
         def fast_do_step(component, time_s, step_s, no_prior_state):
+            assert do_step is not None  # bound only where the binary has fmi3DoStep
             status = do_step(component, time_s, step_s, bool(no_prior_state), *self._flags)
             return DISCARD if status == OK and self._terminate.value else status
 

@@ -63,7 +63,7 @@ _SIGNATURES3 = {  # FMI 3.0's calls for the same roles, argument types after the
     "fmi3UpdateDiscreteStates": (POINTER(c_bool),) * 5 + (POINTER(c_double),),
     "fmi3CompletedIntegratorStep": (c_bool, POINTER(c_bool), POINTER(c_bool)),
 }
-ROLES3 = dict(zip(_SIGNATURES, _SIGNATURES3))
+ROLES3 = dict(zip(_SIGNATURES, _SIGNATURES3, strict=True))
 """FMI 2.0's name of each Model Exchange call -> FMI 3.0's."""
 
 
