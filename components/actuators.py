@@ -123,7 +123,7 @@ def indicators(actuators, positions, commands, modes) -> list:
     position_min, command - position_max (the position clip switches where they cross zero),
     rate - rate_limit, rate + rate_limit (the rate clip), the rate being the unlimited one
     towards the target of the held position mode."""
-    out = []
+    out: list[float] = []
     for act, position, command, (held, _) in zip(actuators, positions, commands, modes):
         lo, hi, tau, limit = act.limits
         rate = ((lo if held < 0 else hi if held > 0 else command) - position) / tau

@@ -450,7 +450,7 @@ def limit_indicators(
     unlimited command - upper limit, - lower limit, and the anti-windup switch C dx/dt
     while the command is beyond a limit (1 within the limits or without integral action,
     where the switch cannot act)."""
-    out = []
+    out: list[float] = []
     for (comp, error, value, lo, hi), mode in zip(
         _channels(p, m, airspeed_ref_mps, flight_path_ref_rad, gamma, speed), modes[:2]
     ):

@@ -18,6 +18,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from math import fsum
@@ -142,7 +143,7 @@ def read_table(name: str) -> tuple:
         ) from None
 
 
-def column(table: tuple, index: int) -> tuple:
+def column(table: Sequence[Sequence[float]], index: int) -> tuple:
     return tuple(row[index] for row in table)
 
 

@@ -12,10 +12,16 @@ from __future__ import annotations
 import math
 from collections import ChainMap
 from operator import itemgetter
+from typing import TYPE_CHECKING
 
 from pythonfmu import Fmi2Causality, Fmi2Variability, Real
 
 from .fmi_states import CONTINUOUS_TIME_MODE, CallError
+
+if TYPE_CHECKING:
+    from .members import SlaveMembers
+else:
+    SlaveMembers = object
 
 # what _reader's table calls the computed variables (TIME and INDICATOR: FMI 3.0's time and
 # event indicators, fmi3_variables)
@@ -27,7 +33,7 @@ class InputError(ValueError):
     sets it or reads outputs computed from it, fmi2Discard from fmi2DoStep."""
 
 
-class VariableAccessMixin:
+class VariableAccessMixin(SlaveMembers):
     # Outputs named in ``derived_outputs`` are computed by ``compute_derived_outputs``
     # only when a getReal asks for one of them (the airframe's load factors need a
     # force evaluation that its other outputs do not).
@@ -149,6 +155,7 @@ class VariableAccessMixin:
         if not self._writable:
             raise self._refuse("fmi2SetReal")
         if vrs == self._set_vrs:
+            assert self._set_plan is not None  # set with _set_vrs
             names, fixed, checks, parameters = self._set_plan
         else:
             plan = self._plan(vrs)

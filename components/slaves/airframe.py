@@ -352,6 +352,7 @@ class Airframe(ModelSlave):
         n = max(1, math.ceil(step_size / self.integration_step_s - 1e-9))
         h = step_size / n
         x = self._x
+        assert x is not None  # the step started from it (advance)
         for i in range(n):
             t = current_time + i * h
             x_next = rk4_step_list(f, t, x, h)

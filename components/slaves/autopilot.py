@@ -82,6 +82,11 @@ class Autopilot(ModelSlave):
     indicators = INDICATORS
     terminals = AUTOPILOT_TERMINALS
     state_dependencies = {"elevator_cmd_rad": GAMMA_STATES, "throttle_cmd_norm": SPEED_STATES}
+    # the compensators (None before the initialization) and the parameters they were built
+    # from, by _compensators
+    _gamma: Compensator | None
+    _speed: Compensator | None
+    _params: AutopilotParams
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -190,6 +195,7 @@ class Autopilot(ModelSlave):
     def internal_state(self):
         if self._gamma is None:
             return {"gamma": None, "speed": None, "padding": list(self._padding)}
+        assert self._speed is not None  # built with _gamma
         return {
             "gamma": [float(v) for v in self._gamma.x],
             "speed": [float(v) for v in self._speed.x],
@@ -211,6 +217,7 @@ class Autopilot(ModelSlave):
             ok = internal["speed"] is None
         elif ok:
             p = AutopilotParams(**{f.name: variables[f.name] for f in fields(AutopilotParams)})
+            sizes: tuple[int, ...]
             try:
                 sizes = len(Compensator(*p.gamma_tf).x), len(Compensator(*p.speed_tf).x)
             except ValueError:
@@ -233,6 +240,7 @@ class Autopilot(ModelSlave):
         self._padding = list(state["padding"])
         self._compensators()
         if state["gamma"] is not None:
+            assert self._gamma is not None and self._speed is not None  # just built
             self._gamma.x = [float(v) for v in state["gamma"]]
             self._speed.x = [float(v) for v in state["speed"]]
 

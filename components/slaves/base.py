@@ -13,7 +13,8 @@
   (finite; parameters within their range; fixed parameters only before the end of
   initialization) before it writes any (``access.VariableAccessMixin``).
 * Ports are Real variables whose FMI unit follows from the name's suffix
-  (``UNIT_SUFFIXES``); parameters carry a range (``min``/``max`` in the XML).
+  (``UNIT_SUFFIXES``); parameters carry a range (``min``/``max`` in the XML):
+  ``port_declarations.PortDeclarationsMixin``.
 * Outputs are computed on demand from the current inputs and internal state, so they
   are valid right after initialization and reflect direct feedthrough; fmi2GetReal
   of outputs the model cannot compute is an error, never stale values with fmi2OK.
@@ -29,14 +30,13 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from typing import Any, Callable, Dict, Optional, Tuple
+from typing import Any
 from xml.etree.ElementTree import Element
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
-from pythonfmu.enums import Fmi2Initial, Fmi2Status
+from pythonfmu import Fmi2Causality, Fmi2Slave
+from pythonfmu.enums import Fmi2Status
 
-from .access import InputError, VariableAccessMixin
+from .access import InputError, VariableAccessMixin  # noqa: F401
 from .continuous import ContinuousModel, Discarded  # noqa: F401
 from .fmi3_states import MACHINES3
 from .fmi3_variables import Fmi3VariablesMixin
@@ -55,6 +55,7 @@ from .fmu_state import FmuStateMixin
 from .model_description import UNIT_SUFFIXES, complete, number, unit_of  # noqa: F401
 from .model_description3 import fmi3_xml, terminals_xml
 from .model_exchange import ModelExchangeMixin
+from .port_declarations import PortDeclarationsMixin
 
 VERSIONS = {"2.0": MACHINES, "3.0": MACHINES3}  # fmi_version -> fmu_type -> Machine
 
@@ -81,7 +82,7 @@ class Terminated(Exception):
     with terminateSimulation true and lastSuccessfulTime ``time`` (the moment the model
     ended it, where the state stays; stepMode, and no further step)."""
 
-    def __init__(self, message: str, time: Optional[float] = None):
+    def __init__(self, message: str, time: float | None = None):
         super().__init__(message)
         self.time = time
 
@@ -91,6 +92,7 @@ class ModelSlave(
     ModelExchangeMixin,
     Fmi3VariablesMixin,
     VariableAccessMixin,
+    PortDeclarationsMixin,
     ContinuousModel,
     Fmi2Slave,
 ):
@@ -106,7 +108,7 @@ class ModelSlave(
     }
 
     # output name -> input names it depends on directly; None = every input
-    feedthrough: Optional[Dict[str, tuple]] = None
+    feedthrough: dict[str, tuple] | None = None
     # the ports grouped into terminals (FMI 3.0): (name, description, port names)
     terminals: tuple = ()
 
@@ -124,20 +126,17 @@ class ModelSlave(
         self._machine = VERSIONS[version][interface]
         # the state fmi2DoStep/fmi3DoStep needs (None in Model Exchange: never)
         self._stepping = self._machine.started if interface == CO_SIMULATION else None
-        self.units: Dict[str, Optional[str]] = {}
-        # parameter -> (min, max), None where unbounded (every value must be finite)
-        self.ranges: Dict[str, Tuple[Optional[float], Optional[float]]] = {}
-        self._ordered: list = []  # (low, high) parameter pairs that must keep low < high
+        self._init_port_declarations()
         self._dirty = True
         self._running = False  # initialization exited (successfully or not)
-        self._outputs: Dict[str, float] = {}
+        self._outputs: dict[str, float] = {}
         self._computed: set = set()  # outputs, states and derivatives: never set, not in a state
         self._real_table = None
-        self._readers: Dict[tuple, tuple] = {}  # getReal value references -> _reader()
+        self._readers: dict[tuple, tuple] = {}  # getReal value references -> _reader()
         self._set_vrs = None  # the value references of the last fmi2SetReal, and its plan
         self._set_plan = None
         self._derived_dirty = True
-        self._failed: Optional[str] = None  # why the initialization failed
+        self._failed: str | None = None  # why the initialization failed
         self._discarded = ""  # why the last step was discarded
         # True once an event of the model ended the simulation (see Terminated); a new
         # instance (fmi2Reset builds one) starts False again
@@ -199,157 +198,30 @@ class ModelSlave(
         if self._state not in allowed:
             raise self._machine.refusal(call, self._state, self._why())
 
-    # ------------------------------------------------------------------ ports
-    def _add(
-        self,
-        name: str,
-        value: float,
-        causality,
-        description: str,
-        variability=None,
-        initial=None,
-        getter: Optional[Callable[[], float]] = None,
-        unit="suffix",
-        low: Optional[float] = None,
-        high: Optional[float] = None,
-    ) -> None:
-        value = float(value)
-        setattr(self, name, value)
-        self.units[name] = unit_of(name) if unit == "suffix" else unit
-        if causality == Fmi2Causality.parameter:
-            self.ranges[name] = (
-                None if low is None else float(low),
-                None if high is None else float(high),
-            )
-            self._check_range(name, value)
-
-        def setter(v, _name=name):  # pythonfmu's path; fmi2SetReal writes the dict directly
-            setattr(self, _name, float(v))
-            self._dirty = self.inputs_changed = self.parameters_changed = True
-
-        self.register_variable(
-            Real(
-                name,
-                causality=causality,
-                description=description,
-                variability=variability,
-                initial=initial,
-                getter=getter,
-                setter=setter,
-            ),
-            nested=False,
-        )
-
-    def parameter(
-        self,
-        name: str,
-        value: float,
-        description: str,
-        low: Optional[float] = None,
-        high: Optional[float] = None,
-    ) -> None:
-        """A fixed parameter in [low, high] (None: unbounded, but finite)."""
-        self._add(
-            name,
-            value,
-            Fmi2Causality.parameter,
-            description,
-            Fmi2Variability.fixed,
-            Fmi2Initial.exact,
-            low=low,
-            high=high,
-        )
-
-    def tunable(
-        self,
-        name: str,
-        value: float,
-        description: str,
-        unit="suffix",
-        low: Optional[float] = None,
-        high: Optional[float] = None,
-    ) -> None:
-        """A tunable parameter in [low, high]: settable between steps, used from then on."""
-        self._add(
-            name,
-            value,
-            Fmi2Causality.parameter,
-            description,
-            Fmi2Variability.tunable,
-            Fmi2Initial.exact,
-            unit=unit,
-            low=low,
-            high=high,
-        )
-
-    def input(self, name: str, value: float, description: str) -> None:
-        self._add(name, value, Fmi2Causality.input, description, Fmi2Variability.continuous)
-
-    def output(self, name: str, description: str) -> None:
-        self._outputs[name] = 0.0
-        self._computed.add(name)
-        self.units[name] = unit_of(name)
-        self.register_variable(
-            Real(
-                name,
-                causality=Fmi2Causality.output,
-                description=description,
-                variability=Fmi2Variability.continuous,
-                getter=lambda _n=name: self._output(_n),
-            ),
-            nested=False,
-        )
-
-    def ordered(self, low: str, high: str) -> None:
-        """Parameters ``low`` < ``high`` (a pair of limits), checked with the others
-        (``check_parameters``)."""
-        self._ordered.append((low, high))
-
-    # ------------------------------------------------------------------ parameter checks
-    def range_text(self, name: str) -> str:
-        """'[1, 10000] kg', '>= 0 W', 'any finite value'."""
-        low, high = self.ranges.get(name, (None, None))
-        unit = self.units.get(name)
-        unit = f" {unit}" if unit and unit != "1" else ""
-        if low is not None and high is not None:
-            return f"[{number(low)}, {number(high)}]{unit}"
-        if low is not None:
-            return f">= {number(low)}{unit}"
-        if high is not None:
-            return f"<= {number(high)}{unit}"
-        return "any finite value"
-
-    def _check_range(self, name: str, value: float) -> None:
-        low, high = self.ranges[name]
-        if (low is not None and not value >= low) or (high is not None and not value <= high):
-            raise InputError(f"{name}={value!r} is outside its range {self.range_text(name)}")
-
-    def check_parameters(self, values: Mapping[str, float]) -> None:
-        """Raise InputError for parameter values that do not fit together (``values``: name
-        -> value of every variable). Subclasses add their own relations to these pairs."""
-        for low, high in self._ordered:
-            if not values[low] < values[high]:
-                raise InputError(f"{low}={values[low]!r} must be below {high}={values[high]!r}")
-
     # ------------------------------------------------------------ model description
     def to_xml(
-        self, model_options: Dict[str, str] = dict(), model_exchange: bool = True
+        self, model_options: dict[str, Any] | None = None, model_exchange: bool = True
     ) -> Element:
         """pythonfmu's XML completed by ``model_description.complete`` (exact start values,
         ranges, units, output dependencies, InitialUnknowns, state capabilities, a GUID
         derived from the bundled code; with ``model_exchange`` the ModelExchange element,
-        Derivatives and the event indicators)."""
-        options = {"canGetAndSetFMUstate": True, "canSerializeFMUstate": True, **model_options}
+        Derivatives and the event indicators); ``model_options``: pythonfmu's, over ours."""
+        options = {
+            "canGetAndSetFMUstate": True,
+            "canSerializeFMUstate": True,
+            **(model_options or {}),
+        }
         # pythonfmu reads each start value with get_real, which the state machine refuses
-        # before initialization: read the attributes directly meanwhile
-        self.get_real = lambda vrs: [getattr(self, self.vars[vr].name) for vr in vrs]
+        # before initialization: read the attributes directly meanwhile (an instance
+        # attribute over the method)
+        self.__dict__["get_real"] = lambda vrs: [getattr(self, self.vars[vr].name) for vr in vrs]
         try:
             root = super().to_xml(options)
         finally:
-            del self.get_real
+            del self.__dict__["get_real"]
         return complete(self, root, model_exchange)
 
-    def to_xml3(self, model_options: Dict[str, str] = dict()) -> Element:
+    def to_xml3(self, model_options: dict[str, Any] | None = None) -> Element:
         """The FMI 3.0 model description (``model_description3.fmi3_xml``) of a slave made
         with fmi_version "3.0": the FMI 2.0 one in FMI 3.0's terms."""
         return fmi3_xml(self, self.to_xml(model_options, model_exchange=True))
@@ -358,7 +230,7 @@ class ModelSlave(
         """terminalsAndIcons.xml of the slave's ``terminals`` (FMI 3.0)."""
         return terminals_xml(self)
 
-    def dependencies(self) -> Dict[str, tuple]:
+    def dependencies(self) -> dict[str, tuple]:
         """Output -> the inputs it depends on directly (direct feedthrough), in the
         order of the outputs."""
         inputs = tuple(v.name for v in self.vars.values() if v.causality == Fmi2Causality.input)
@@ -369,11 +241,11 @@ class ModelSlave(
         }
 
     # ------------------------------------------------------------ to override
-    def compute_outputs(self) -> Dict[str, float]:
+    def compute_outputs(self) -> dict[str, float]:
         """Outputs from the current inputs, parameters and internal state."""
         raise NotImplementedError
 
-    def compute_derived_outputs(self) -> Dict[str, float]:
+    def compute_derived_outputs(self) -> dict[str, float]:
         """The ``derived_outputs``, after compute_outputs for the same inputs."""
         return {}
 
@@ -383,25 +255,25 @@ class ModelSlave(
     def advance(self, current_time: float, step_size: float) -> None:
         """Integrate the internal state over one communication step."""
 
-    def internal_state(self) -> Dict[str, Any]:
+    def internal_state(self) -> dict[str, Any]:
         return {}
 
-    def restore_internal_state(self, state: Dict[str, Any]) -> None:
+    def restore_internal_state(self, state: dict[str, Any]) -> None:
         pass
 
     # ------------------------------------------------------------ FMI calls
     def setup_experiment(
         self,
         start_time: float,
-        stop_time: Optional[float] = None,
-        tolerance: Optional[float] = None,
+        stop_time: float | None = None,
+        tolerance: float | None = None,
     ):
         if self._state != INSTANTIATED:
             raise self._refuse("fmi2SetupExperiment")
         self._experiment(start_time, stop_time, tolerance)
 
     def _experiment(
-        self, start_time: float, stop_time: Optional[float], tolerance: Optional[float]
+        self, start_time: float, stop_time: float | None, tolerance: float | None
     ) -> None:
         """Start and stop time (FMI 2.0's fmi2SetupExperiment, FMI 3.0's
         fmi3EnterInitializationMode), checked before they are kept."""
@@ -418,9 +290,9 @@ class ModelSlave(
 
     def enter_initialization_mode(
         self,
-        start_time: Optional[float] = None,
-        stop_time: Optional[float] = None,
-        tolerance: Optional[float] = None,
+        start_time: float | None = None,
+        stop_time: float | None = None,
+        tolerance: float | None = None,
     ):
         """FMI 2.0 without arguments; FMI 3.0 with the start time (and the stop time and
         tolerance when defined) of fmi3EnterInitializationMode."""

@@ -32,23 +32,18 @@ contract:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from pythonfmu import Fmi2Causality, Fmi2Variability, Real
 from pythonfmu.enums import Fmi2Initial
 
+from .computed_variables import StateVariable
 from .model_description import unit_of
 
-# the unit of a derivative, from its state's unit (model_description.BASE_UNITS has each)
-DERIVATIVE_UNITS = {
-    "m/s": "m/s2",
-    "rad/s": "rad/s2",
-    "rad": "rad/s",
-    "m": "m/s",
-    "1": "1/s",
-    "rad.s": "rad",
-    "rad.s2": "rad.s",
-}
+if TYPE_CHECKING:
+    from .members import SlaveMembers
+else:
+    SlaveMembers = object
 
 
 class Discarded(ValueError):
@@ -58,25 +53,7 @@ class Discarded(ValueError):
     fmi_status = "discard"
 
 
-@dataclass(frozen=True)
-class StateVariable:
-    """One continuous state: its FMI variable, unit, nominal value and description."""
-
-    name: str
-    unit: str
-    nominal: float
-    description: str
-
-    @property
-    def derivative(self) -> str:
-        return f"der({self.name})"
-
-    @property
-    def derivative_unit(self) -> str:
-        return DERIVATIVE_UNITS[self.unit]
-
-
-class ContinuousModel:
+class ContinuousModel(SlaveMembers):
     """The interface above, for ``ModelSlave``; the slaves implement the model methods."""
 
     indicators: tuple = ()  # (name, expression) of each event indicator, in order

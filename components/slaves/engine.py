@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import fields
+from typing import TYPE_CHECKING, Any, Callable
 
 from .. import actuators
 from ..atmosphere import AtmosphereRangeError
@@ -27,6 +28,9 @@ from ..integrator import advance
 from ..ports import ENGINE_INPUTS, ENGINE_OUTPUTS, ENGINE_TERMINALS
 from .base import InputError, ModelSlave
 from .fmu_state import are_actuator_modes, is_number
+
+if TYPE_CHECKING:
+    from ..engines import ComplexEngine, SimpleEngine
 
 INPUT_STARTS = {"throttle_norm": 0.5, "airspeed_mps": 54.0, "altitude_m": 2438.0}
 # parameter ranges of the throttle actuator (docs/fmus.md)
@@ -40,8 +44,8 @@ class EngineSlave(ModelSlave):
     (name -> (min, max), None for unbounded) of the model parameters they expose, and
     ``ordered_params``, pairs (low, high) that must keep low < high."""
 
-    engine_class = None
-    params_class = None
+    engine_class: Callable[[Any], SimpleEngine | ComplexEngine]  # set by each subclass
+    params_class: type[Any]  # the engine's parameters (a dataclass), set by each subclass
     param_docs: dict = {}
     param_ranges: dict = {}
     ordered_params: tuple = ()

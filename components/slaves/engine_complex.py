@@ -1,4 +1,5 @@
-"""EngineComplex FMU: engine table + propeller chart, P_av(V) rebuilt with altitude (Eqs 3-11, 24)."""
+"""EngineComplex FMU: engine table + propeller chart, P_av(V) rebuilt with altitude
+(Eqs 3-11, 24)."""
 
 from ..engines import ComplexEngine, ComplexEngineParams
 from .engine import EngineSlave

@@ -14,29 +14,24 @@ type but Float64) are refused by ``other_type``, naming the first value referenc
 
 from __future__ import annotations
 
-from typing import Dict, NamedTuple
+from typing import TYPE_CHECKING
 
 from .access import InputError
+from .computed_variables import TIME, Extra
 from .fmi_states import CallError
 
-TIME = "time"
+if TYPE_CHECKING:
+    from .members import SlaveMembers
+else:
+    SlaveMembers = object
 
 
-class Extra(NamedTuple):
-    """A variable of FMI 3.0 only: its name, causality, description and unit (or None)."""
-
-    name: str
-    causality: str
-    description: str
-    unit: object
-
-
-class Fmi3VariablesMixin:
+class Fmi3VariablesMixin(SlaveMembers):
     """The variables above and the other value types, for ``ModelSlave``."""
 
     _extras = None
 
-    def fmi3_variables(self) -> Dict[int, Extra]:
+    def fmi3_variables(self) -> dict[int, Extra]:
         """value reference -> the variable, for an FMI 3.0 instance (empty in FMI 2.0)."""
         if self._extras is None:
             extras = {}

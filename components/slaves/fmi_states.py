@@ -66,7 +66,7 @@ ME_CALLS = (
     "fmi2GetDerivatives",
     "fmi2GetNominalsOfContinuousStates",
 )
-NEVER = frozenset()
+NEVER: frozenset[str] = frozenset()
 
 
 def _common(states: tuple, readable: frozenset, writable: frozenset, running: frozenset) -> dict:

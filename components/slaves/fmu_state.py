@@ -13,16 +13,23 @@ from __future__ import annotations
 
 import json
 import math
-from typing import Any, Dict
+from typing import TYPE_CHECKING, Any
 
 from .fmi_states import CallError
+
+if TYPE_CHECKING:
+    from typing import TypeGuard  # Python 3.10 (only in annotations here)
+
+    from .members import SlaveMembers
+else:
+    SlaveMembers = object
 
 KEYS = {"variables", "internal", "modes", "running", "terminated", "fmi"}
 FMI_KEYS = {"interface", "state", "time", "start_time", "stop_time", "failed", "discarded"}
 NOT_RUNNING = {"instantiated", "initializationMode"}  # before fmi2ExitInitializationMode
 
 
-def is_number(value) -> bool:
+def is_number(value) -> TypeGuard[float]:
     """A finite float (JSON gives floats for them; bool and int are not the FMU's)."""
     return isinstance(value, float) and math.isfinite(value)
 
@@ -41,11 +48,11 @@ def are_actuator_modes(modes, count: int) -> bool:
     )
 
 
-class FmuStateMixin:
+class FmuStateMixin(SlaveMembers):
     """``_get_fmu_state``/``_set_fmu_state`` for ``ModelSlave`` (the runtime calls them);
     slaves check their own parts with ``check_internal_state`` and ``check_modes``."""
 
-    def _get_fmu_state(self) -> Dict[str, Any]:
+    def _get_fmu_state(self) -> dict[str, Any]:
         values = {
             var.name: self.__dict__[var.name]
             for var in self.vars.values()
@@ -72,7 +79,7 @@ class FmuStateMixin:
     def _bad_state(self, field: str, value, expected: str) -> CallError:
         return CallError(f"not an FMU state of {self.modelName}: {field}={value!r} ({expected})")
 
-    def _checked_state(self, state) -> Dict[str, Any]:
+    def _checked_state(self, state) -> dict[str, Any]:
         """``state`` if every field is one this FMU could have written, else CallError
         naming the first bad one; nothing is changed."""
         if not isinstance(state, dict) or set(state) != KEYS:
@@ -159,7 +166,7 @@ class FmuStateMixin:
                 else "null, or a text in state terminated",
             )
 
-    def _set_fmu_state(self, state: Dict[str, Any]):
+    def _set_fmu_state(self, state: dict[str, Any]):
         state = self._checked_state(state)
         fmi = state["fmi"]
         self.__dict__.update(state["variables"])
@@ -175,7 +182,7 @@ class FmuStateMixin:
         self._enter(fmi["state"])
         self._dirty = self._derived_dirty = self._continuous_dirty = True
 
-    def _fmu_state_from_bytes(self, data: bytes) -> Dict[str, Any]:
+    def _fmu_state_from_bytes(self, data: bytes) -> dict[str, Any]:
         """fmi2DeSerializeFMUstate: the JSON checked as fmi2SetFMUstate checks it."""
         try:
             state = json.loads(bytes(data).decode("utf-8"))

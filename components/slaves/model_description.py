@@ -11,7 +11,6 @@ Exchange), and a GUID derived from the bundled code (so a build is reproducible)
 from __future__ import annotations
 
 import uuid
-from typing import Dict
 from xml.etree.ElementTree import Element, SubElement
 
 from pythonfmu import Fmi2Causality
@@ -79,18 +78,25 @@ def number(x: float) -> str:
     return text[:-2] if text.endswith(".0") else text
 
 
+def child(element: Element, path: str) -> Element:
+    """The element at ``path`` under ``element``, one that a model description always has."""
+    found = element.find(path)
+    if found is None:
+        raise ValueError(f"no {path} in the {element.tag} element")
+    return found
+
+
 def complete(slave, root: Element, model_exchange: bool = True) -> Element:
     """``root`` (pythonfmu's XML of ``slave``) with the additions above."""
     bundle = (__package__ or "components").split(".")[0]
-    root.set(
-        "guid", "{%s}" % uuid.uuid5(uuid.NAMESPACE_URL, f"cruisefmu:{bundle}:{slave.modelName}")
-    )
-    variables = root.find("ModelVariables")
+    guid = uuid.uuid5(uuid.NAMESPACE_URL, f"cruisefmu:{bundle}:{slave.modelName}")
+    root.set("guid", f"{{{guid}}}")
+    variables = child(root, "ModelVariables")
     index = {}
     used = set()
     derivative_of = {s.derivative: s.name for s in slave.states}
     for i, sv in enumerate(variables, start=1):
-        name = sv.get("name")
+        name = sv.attrib["name"]
         index[name] = i
         real = sv[0]
         attrs = {}
@@ -114,7 +120,7 @@ def complete(slave, root: Element, model_exchange: bool = True) -> Element:
         u = SubElement(units, "Unit", name=unit)
         if BASE_UNITS[unit]:
             SubElement(u, "BaseUnit", {k: str(v) for k, v in BASE_UNITS[unit].items()})
-    cosimulation = root.find("CoSimulation")
+    cosimulation = child(root, "CoSimulation")
     position = list(root).index(cosimulation) + 1
     root.insert(position, units)
     if model_exchange:  # before CoSimulation (the schema's order)
@@ -122,15 +128,15 @@ def complete(slave, root: Element, model_exchange: bool = True) -> Element:
             position - 1,
             Element(
                 "ModelExchange",
-                {"modelIdentifier": cosimulation.get("modelIdentifier"), **MODEL_EXCHANGE},
+                {"modelIdentifier": cosimulation.attrib["modelIdentifier"], **MODEL_EXCHANGE},
             ),
         )
         root.set("numberOfEventIndicators", str(len(slave.indicator_names)))
-    _structure(slave, root.find("ModelStructure"), index)
+    _structure(slave, child(root, "ModelStructure"), index)
     return root
 
 
-def _structure(slave, structure: Element, index: Dict[str, int]) -> None:
+def _structure(slave, structure: Element, index: dict[str, int]) -> None:
     """Outputs (on inputs and states), Derivatives (on states and inputs) and the
     InitialUnknowns: every output, state and derivative, on the inputs and all parameters."""
     for child in list(structure):
@@ -167,7 +173,7 @@ def _structure(slave, structure: Element, index: Dict[str, int]) -> None:
         SubElement(unknowns, "Unknown", _unknown(i, sorted(set(initial[i]))))
 
 
-def _unknown(index: int, dependencies: list, kind: bool = False) -> Dict[str, str]:
+def _unknown(index: int, dependencies: list, kind: bool = False) -> dict[str, str]:
     attrs = {"index": str(index), "dependencies": " ".join(map(str, dependencies))}
     if kind and dependencies:
         attrs["dependenciesKind"] = " ".join("dependent" for _ in dependencies)

@@ -20,8 +20,9 @@ value reference:
 from __future__ import annotations
 
 import uuid
-from typing import Dict
 from xml.etree.ElementTree import Element, SubElement
+
+from .model_description import child
 
 MODEL_EXCHANGE3 = {
     "needsExecutionTool": "false",
@@ -68,7 +69,8 @@ REAL = ("unit", "min", "max", "start")
 def instantiation_token(model_name: str) -> str:
     """The instantiation token of the FMI 3.0 build of ``model_name`` with this code."""
     bundle = (__package__ or "components").split(".")[0]
-    return "{%s}" % uuid.uuid5(uuid.NAMESPACE_URL, f"cruisefmu:fmi3:{bundle}:{model_name}")
+    token = uuid.uuid5(uuid.NAMESPACE_URL, f"cruisefmu:fmi3:{bundle}:{model_name}")
+    return f"{{{token}}}"
 
 
 def fmi3_xml(slave, fmi2: Element) -> Element:
@@ -76,40 +78,41 @@ def fmi3_xml(slave, fmi2: Element) -> Element:
     from its FMI 2.0 one, ``fmi2``."""
     root = Element("fmiModelDescription", {"fmiVersion": "3.0"})
     for key in HEADER:
-        if fmi2.get(key) is not None:
-            root.set(key, fmi2.get(key))
+        value = fmi2.get(key)
+        if value is not None:
+            root.set(key, value)
         if key == "modelName":
             root.set("instantiationToken", instantiation_token(slave.modelName))
-    identifier = fmi2.find("CoSimulation").get("modelIdentifier")
+    identifier = child(fmi2, "CoSimulation").attrib["modelIdentifier"]
     SubElement(root, "ModelExchange", {"modelIdentifier": identifier, **MODEL_EXCHANGE3})
     SubElement(root, "CoSimulation", {"modelIdentifier": identifier, **CO_SIMULATION3})
     for name in ("UnitDefinitions", "LogCategories", "DefaultExperiment"):
         element = fmi2.find(name)
         if element is not None:
             root.append(element)
-    _define_seconds(root.find("UnitDefinitions"))
+    _define_seconds(child(root, "UnitDefinitions"))
     for category in root.iterfind("LogCategories/Category"):
         text = category.get("description")
         if text:
             category.set("description", text.replace("fmi2", "fmi3"))
     vr_of = _variables(slave, fmi2, SubElement(root, "ModelVariables"))
-    _structure(slave, fmi2.find("ModelStructure"), SubElement(root, "ModelStructure"), vr_of)
+    _structure(slave, child(fmi2, "ModelStructure"), SubElement(root, "ModelStructure"), vr_of)
     return root
 
 
 def _define_seconds(units: Element) -> None:
     """The unit of ``time``, s, among the units (sorted by name, as FMI 2.0's are)."""
-    names = [u.get("name") for u in units]
+    names = [u.attrib["name"] for u in units]
     if "s" not in names:
         unit = Element("Unit", {"name": "s"})
         SubElement(unit, "BaseUnit", {"s": "1"})
         units.insert(sum(1 for n in names if n < "s"), unit)
 
 
-def _variables(slave, fmi2: Element, out: Element) -> Dict[int, str]:
+def _variables(slave, fmi2: Element, out: Element) -> dict[int, str]:
     """The Float64 variables into ``out``; FMI 2.0 index (1-based) -> value reference."""
     extras = slave.fmi3_variables()
-    vr_of = {}
+    vr_of: dict[int, str] = {}
     for vr, extra in extras.items():
         if extra.causality == "independent":
             attrs = {
@@ -121,14 +124,16 @@ def _variables(slave, fmi2: Element, out: Element) -> Dict[int, str]:
                 "unit": extra.unit,
             }
             SubElement(out, "Float64", attrs)
-    for index, sv in enumerate(fmi2.find("ModelVariables"), start=1):
-        vr_of[index] = sv.get("valueReference")
-    for sv in fmi2.find("ModelVariables"):
-        real = sv.find("Real")
-        attrs = {key: sv.get(key) for key in VARIABLE if sv.get(key) is not None}
-        attrs.update({key: real.get(key) for key in REAL if real.get(key) is not None})
-        if real.get("derivative") is not None:
-            attrs["derivative"] = vr_of[int(real.get("derivative"))]
+    variables = child(fmi2, "ModelVariables")
+    for index, sv in enumerate(variables, start=1):
+        vr_of[index] = sv.attrib["valueReference"]
+    for sv in variables:
+        real = child(sv, "Real")
+        attrs = {key: sv.attrib[key] for key in VARIABLE if key in sv.attrib}
+        attrs.update({key: real.attrib[key] for key in REAL if key in real.attrib})
+        derivative = real.get("derivative")
+        if derivative is not None:
+            attrs["derivative"] = vr_of[int(derivative)]
         SubElement(out, "Float64", attrs)
     for vr, extra in extras.items():
         if extra.causality == "local":
@@ -147,7 +152,7 @@ def _variables(slave, fmi2: Element, out: Element) -> Dict[int, str]:
     return vr_of
 
 
-def _structure(slave, fmi2: Element, out: Element, vr_of: Dict[int, str]) -> None:
+def _structure(slave, fmi2: Element, out: Element, vr_of: dict[int, str]) -> None:
     """Outputs, state derivatives and initial unknowns as FMI 2.0 lists them, then the
     event indicators, every reference a value reference."""
     for list_name, element in (
@@ -156,11 +161,12 @@ def _structure(slave, fmi2: Element, out: Element, vr_of: Dict[int, str]) -> Non
         ("InitialUnknowns", "InitialUnknown"),
     ):
         for unknown in fmi2.iterfind(f"{list_name}/Unknown"):
-            attrs = {"valueReference": vr_of[int(unknown.get("index"))]}
+            attrs = {"valueReference": vr_of[int(unknown.attrib["index"])]}
             deps = unknown.get("dependencies", "").split()
             attrs["dependencies"] = " ".join(vr_of[int(i)] for i in deps)
-            if unknown.get("dependenciesKind") is not None:
-                attrs["dependenciesKind"] = unknown.get("dependenciesKind")
+            kind = unknown.get("dependenciesKind")
+            if kind is not None:
+                attrs["dependenciesKind"] = kind
             SubElement(out, element, attrs)
     vr = {v.name: v.value_reference for v in slave.vars.values()}
     vr.update({extra.name: i for i, extra in slave.fmi3_variables().items()})

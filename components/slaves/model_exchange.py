@@ -31,13 +31,19 @@ event, and ends the simulation only at an event (``ended``: the airframe's groun
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 from pythonfmu.enums import Fmi2Status
 
 from .fmi_states import CONTINUOUS_TIME_MODE, EVENT_MODE, CallError
 
+if TYPE_CHECKING:
+    from .members import SlaveMembers
+else:
+    SlaveMembers = object
 
-class ModelExchangeMixin:
+
+class ModelExchangeMixin(SlaveMembers):
     """The calls above, for ``ModelSlave``."""
 
     def _init_model_exchange(self) -> None:
