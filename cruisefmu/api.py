@@ -14,30 +14,13 @@ from collections.abc import Callable, Iterable, Mapping
 from dataclasses import replace
 from pathlib import Path
 
+from .builder import SystemBuilder, as_port, function_signal  # SystemBuilder: public here too
 from .cosim import interrupts, scenario_file
-from .cosim.events import FunctionSignal
 from .cosim.master import Master
 from .cosim.observers import MemoryRecorder, Progress
-from .cosim.records import (
-    NAME_RE,
-    Algorithm,
-    Connection,
-    InstanceSpec,
-    Port,
-    Reference,
-    Scenario,
-    parse_port,
-)
+from .cosim.records import Scenario
 from .cosim.results import Result
-from .cosim.system import (
-    System,
-    build_system,
-    check_connection,
-    check_parameter,
-    read_fmu,
-    require_port,
-    variable_rows,
-)
+from .cosim.system import build_system, read_fmu, variable_rows
 from .errors import UserError
 from .flight import INITIALIZERS
 from .fmu_build.folder import located, stand_in
@@ -86,29 +69,12 @@ def load_scenario(
     return located(sc, fmu_dir)
 
 
-def _port(text, where: str) -> Port:
-    return text if isinstance(text, Port) else parse_port(text, where)
-
-
 def _initial_key(name, sc: Scenario) -> str | None:
     """KEY of a ``set=`` name ``initial.KEY`` (a key of the scenario's initializer, e.g. the
     trim's airspeed_mps), unless the scenario has an instance named ``initial``."""
     if isinstance(name, str) and name.startswith("initial.") and "initial" not in sc.instances:
         return name[len("initial.") :]
     return None
-
-
-def _signal(name: str, function, where: str) -> FunctionSignal:
-    """An input driven by ``function(t_s)``; anything but a callable is a one-line UserError
-    (a constant value is ``set=``'s)."""
-    port = _port(name, f"{where} {name!r}")
-    if not callable(function):
-        raise UserError(
-            f"{where} {{{str(port)!r}: {function!r}}}: expected a function of the "
-            f"time t_s giving the input's value; a constant is set={{{str(port)!r}: "
-            f"{function!r}}}"
-        )
-    return FunctionSignal(port, function)
 
 
 def _as_scenario(scenario) -> Scenario:
@@ -153,9 +119,9 @@ def with_changes(
         if key is not None:
             sc = scenario_file.with_initial(sc, key, number, names["set"])
         else:
-            sc = sc.with_setting(_port(name, where), number, names["set"])
+            sc = sc.with_setting(as_port(name, where), number, names["set"])
     for name, function in (signals or {}).items():
-        sc = sc.with_signal(_signal(name, function, names["signals"]))
+        sc = sc.with_signal(function_signal(name, function, names["signals"]))
     if algorithm is not None or algorithm_options:
         given = names.get("algorithm_options", API_NAMES["algorithm_options"])
         sc = sc.with_algorithm(
@@ -171,7 +137,7 @@ def with_changes(
             record = [record]
         sc = replace(
             sc,
-            record=tuple(_port(r, f"{names['record']} {r!r}") for r in record),
+            record=tuple(as_port(r, f"{names['record']} {r!r}") for r in record),
             change_names={**sc.change_names, "record": names["record"]},
         )
     return located(sc)  # a swap to one of our FMUs in a fmus/ folder that does not hold it
@@ -257,9 +223,10 @@ def run(
     """Run a scenario into a folder as ``cruisefmu run`` does: ``results.csv``,
     ``run.json`` and (with ``figures``) ``outputs.png``, ``commands.png``. ``out_dir``
     defaults to ``out/<variant>`` (the scenario's name, its swaps and set values);
-    ``events``, ``allow_large`` and ``changes`` are those of ``simulate``. Returns the folder, the figures
-    and the ``Result``. A file that cannot be written raises ``OutputError``, another run
-    writing into the folder too; whatever ends the run, run.json is final."""
+    ``events``, ``allow_large`` and ``changes`` are those of ``simulate``. Returns the
+    folder, the figures and the ``Result``. A file that cannot be written raises
+    ``OutputError``, another run writing into the folder too; whatever ends the run,
+    run.json is final."""
     from .output_paths import writable_folder
 
     sc = with_changes(scenario, **changes)
@@ -310,199 +277,3 @@ def inspect_fmu(path: Path | str) -> list[dict]:
     """The variables of an FMU: name, causality, variability, type, unit, start,
     description, in value-reference order."""
     return variable_rows(read_fmu(stand_in(path), Path(path).stem, ""))  # messages name the path
-
-
-class SystemBuilder:
-    """A system built in Python instead of TOML; gives the same ``Scenario`` record a
-    file would, so every check of the blueprint applies::
-
-        b = SystemBuilder("engines", step_s=0.01, stop_time_s=2.0)
-        b.add("simple", "fmus/EngineSimple.fmu", parameters={"throttle_start_norm": 0.4})
-        b.connect("simple.thrust_N", "other.thrust_N")
-        result = simulate(b)
-    """
-
-    def __init__(
-        self,
-        name: str = "system",
-        step_s: float = 0.01,
-        stop_time_s: float = 10.0,
-        method: str = "gauss-seidel",
-        start_time_s: float = 0.0,
-        record_stride: int = 1,
-    ):
-        self.name = name
-        self._instances: dict[str, InstanceSpec] = {}
-        self._connections: list[Connection] = []
-        self._start_values: dict[Port, float] = {}
-        self._references: list[Reference] = []
-        self._signals: list[FunctionSignal] = []
-        self._record: list[Port] = []
-        self._initializer = None
-        self._fmus = {}  # instance -> FmuInfo, read by add: every later call is checked at once
-        self.algorithm(
-            method=method,
-            step_s=step_s,
-            stop_time_s=stop_time_s,
-            start_time_s=start_time_s,
-            record_stride=record_stride,
-        )
-
-    @property
-    def path(self) -> Path:
-        return Path(f"<python:{self.name}>")
-
-    def algorithm(
-        self,
-        method: str | None = None,
-        step_s: float | None = None,
-        stop_time_s: float | None = None,
-        start_time_s: float | None = None,
-        record_stride: int | None = None,
-        order: Iterable[str] | None = None,
-        iterate_loops: bool | None = None,
-        **options,
-    ):
-        """The ``[algorithm]`` table: what is given changes; ``options`` are the
-        algorithm's own keys (e.g. ``rtol=1e-4``), kept while the method stays."""
-        old = getattr(self, "_algorithm", Algorithm())
-        same = method is None or method == old.method
-        new = Algorithm(
-            step_s if step_s is not None else old.step_s,
-            start_time_s if start_time_s is not None else old.start_time_s,
-            stop_time_s if stop_time_s is not None else old.stop_time_s,
-            method if method is not None else old.method,
-            record_stride if record_stride is not None else old.record_stride,
-            tuple(order) if order is not None else old.order,
-            bool(iterate_loops) if iterate_loops is not None else old.iterate_loops,
-            {**(old.options if same else {}), **options},
-        ).checked(f"{self.path}: algorithm")
-        self._algorithm = new
-        return self
-
-    def add(
-        self,
-        name: str,
-        fmu: Path | str,
-        parameters: Mapping[str, float] | None = None,
-        parameter_file: Path | str | None = None,
-    ):
-        """An FMU instance, with parameters (and a parameter file under them). The FMU is
-        read now: a missing or unreadable file, or a parameter it does not have, is a
-        one-line UserError naming this call."""
-        where = f"{self.path}: add({name!r}, {str(fmu)!r})"
-        if not NAME_RE.fullmatch(name):
-            raise UserError(f"{self.path}: instance {name!r}: a name is letters, digits and '_'")
-        if name in self._instances:
-            raise UserError(f"{self.path}: instance {name!r} is already added")
-        info = read_fmu(Path(fmu), name, where)
-        pfile, file_values, digest = None, {}, None
-        if parameter_file is not None:
-            pfile = Path(parameter_file).resolve()
-            file_values, digest = scenario_file.load_parameter_file(
-                pfile, f"{self.path}: {name}.parameter_file"
-            )
-        values = {k: float(v) for k, v in (parameters or {}).items()}
-        for param, value in {**file_values, **values}.items():
-            check_parameter(
-                {name: info}, Port(name, param), value, f"{where}: parameters {param!r}"
-            )
-        self._fmus[name] = info
-        self._instances[name] = InstanceSpec(
-            name, Path(fmu).resolve(), values, pfile, file_values, digest
-        )
-        return self
-
-    def _checked(self, port, where: str, causalities=None) -> Port:
-        """``port`` parsed and found among the instances added so far."""
-        port = _port(port, where)
-        require_port(self._fmus, port, where, causalities)
-        return port
-
-    def connect(self, source: str, *targets: str):
-        """``source`` output to one or more inputs (``"instance.variable"``), checked now:
-        instances added, an output to inputs, one type and unit."""
-        where = f"{self.path}: connect({', '.join(repr(str(p)) for p in (source, *targets))})"
-        if not targets:
-            raise UserError(f"{where}: expected at least one target")
-        src = self._checked(source, where, ("output",))
-        dsts = tuple(_port(t, where) for t in targets)
-        for target in dsts:
-            check_connection(self._fmus, src, target, where)
-        self._connections.append(Connection(src, dsts))
-        return self
-
-    def start(self, port: str, value: float):
-        """A start value: a parameter or an unconnected input (``initial.start_values``)."""
-        where = f"{self.path}: start({str(port)!r}, {value!r})"
-        port = self._checked(port, where, ("input", "parameter"))
-        self._fmus[port.instance].check_value(port, float(value), where)
-        self._start_values[port] = float(value)
-        return self
-
-    def step(
-        self, port: str, time_s: float, value: float | None = None, delta: float | None = None
-    ):
-        """A step of an unconnected input at ``time_s``: to ``value`` or by ``delta``."""
-        self._references.append(self._reference(port, "step", time_s, 0.0, value, delta))
-        return self
-
-    def ramp(
-        self,
-        port: str,
-        time_s: float,
-        duration_s: float,
-        value: float | None = None,
-        delta: float | None = None,
-    ):
-        self._references.append(self._reference(port, "ramp", time_s, duration_s, value, delta))
-        return self
-
-    def _reference(self, port, kind, time_s, duration_s, value, delta) -> Reference:
-        if (value is None) == (delta is None):
-            raise UserError(f"{self.path}: {kind} {port}: expected exactly one of value or delta")
-        return Reference(
-            self._checked(port, f"{self.path}: {kind}({str(port)!r})", ("input",)),
-            kind,
-            float(time_s),
-            float(duration_s),
-            delta,
-            value,
-        )
-
-    def signal(self, port: str, function: Callable[[float], float]):
-        """Drive an unconnected input by ``function(t_s)`` at every communication point."""
-        self._checked(port, f"{self.path}: signal({str(port)!r})", ("input",))
-        self._signals.append(_signal(port, function, f"{self.path}: signal()"))
-        return self
-
-    def record(self, *ports: str):
-        self._record += [self._checked(p, f"{self.path}: record({str(p)!r})") for p in ports]
-        return self
-
-    def initializer(self, initializer):
-        """An initializer plug-in, e.g. ``TrimInitializer(54.0, 2438.0)``."""
-        self._initializer = initializer
-        return self
-
-    def scenario(self) -> Scenario:
-        if not self._instances:
-            raise UserError(f"{self.path}: expected at least one instance (SystemBuilder.add)")
-        algorithm = self._algorithm.checked(f"{self.path}: algorithm", self._instances)
-        return Scenario(
-            self.name,
-            self.path,
-            dict(self._instances),
-            tuple(self._connections),
-            algorithm,
-            "",
-            self._initializer,
-            dict(self._start_values),
-            tuple(self._references),
-            tuple(self._record),
-            signals=tuple(self._signals),
-        )
-
-    def system(self) -> System:
-        """The checked blueprint (FMUs read, wiring and values checked)."""
-        return build_system(self.scenario())

@@ -144,7 +144,8 @@ static void path_text(PyObject *path, char *where, size_t size)
 /* Import the entry module, with resources/ first on sys.path (and, in an interpreter
  * of the build's version, the carried standard library last) only meanwhile: sys.path
  * stays as it was. The entry module itself removes what a failed import left (see
- * cruisefmu/fmu_build/build.py). With the GIL; a new reference to the class, or NULL with err. */
+ * cruisefmu/fmu_build/entry_module.py). With the GIL; a new reference to the class, or NULL
+ * with err. */
 static PyObject *load_class(Instance *in, char *err, size_t errsize)
 {
     PyObject *sys = py.Import_ImportModule("sys");
