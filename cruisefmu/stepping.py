@@ -170,7 +170,7 @@ class OpenSystem:
             self.system.scenario.name,
             data[:, 0],
             {n: data[:, i + 1] for i, n in enumerate(names)},
-            dict(zip(names, self._recorder.units)),
+            dict(zip(names, self._recorder.units, strict=True)),
             status,
             message,
         )

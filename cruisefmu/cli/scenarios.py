@@ -1,5 +1,5 @@
-"""``run``, ``compare``, ``export-ssp``, ``export-fmu`` and ``inspect``: scenarios and FMUs, through the
-Python API (``cruisefmu.api``)."""
+"""``run``, ``compare``, ``export-ssp``, ``export-fmu`` and ``inspect``: scenarios and FMUs,
+through the Python API (``cruisefmu.api``)."""
 
 from __future__ import annotations
 
@@ -99,7 +99,7 @@ def cmd_inspect(args) -> None:
     widths[-1] = 0  # the last column is not padded
 
     def line(cells):
-        return "  ".join(f"{cell:<{w}}" for cell, w in zip(cells, widths)).rstrip()
+        return "  ".join(f"{cell:<{w}}" for cell, w in zip(cells, widths, strict=True)).rstrip()
 
     print(line(columns))
     for cells in text:
@@ -227,7 +227,7 @@ def cmd_compare(args) -> int:
         raise UserError(f"--swap-each {args.swap_each!r}: expected INSTANCE=A.fmu,B.fmu")
     variants = {
         name: located(sc.with_fmu(instance, path, "--swap-each"))
-        for name, path in zip(variant_names(paths), paths)
+        for name, path in zip(variant_names(paths), paths, strict=True)
     }
     out = Path(args.out) if args.out else Path("out") / f"{variant_folder(sc)}_compare"
     status = 0

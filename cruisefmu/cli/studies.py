@@ -35,25 +35,31 @@ def cmd_design(args) -> None:
     write_design(d, args.out)
     gm, sm = d.gamma_margins, d.speed_margins
     print(
-        f"autopilot design for the {name} engine at {args.speed:g} m/s, {args.altitude:g} m -> {args.out}"
+        f"autopilot design for the {name} engine at {args.speed:g} m/s, {args.altitude:g} m "
+        f"-> {args.out}"
     )
     print(
-        f"  flight-path loop: gain margin {gm.gain_margin_dB:.1f} dB, phase margin {gm.phase_margin_deg:.1f} deg"
+        f"  flight-path loop: gain margin {gm.gain_margin_dB:.1f} dB, "
+        f"phase margin {gm.phase_margin_deg:.1f} deg"
     )
     print(
-        f"  airspeed loop:    gain margin {sm.gain_margin_dB:.1f} dB, phase margin {sm.phase_margin_deg:.1f} deg"
+        f"  airspeed loop:    gain margin {sm.gain_margin_dB:.1f} dB, "
+        f"phase margin {sm.phase_margin_deg:.1f} deg"
     )
     print(
-        f"  gamma step: overshoot {100 * d.gamma_step.overshoot:.1f} percent, settling {d.gamma_step.settling_time_s:.2f} s"
+        f"  gamma step: overshoot {100 * d.gamma_step.overshoot:.1f} percent, "
+        f"settling {d.gamma_step.settling_time_s:.2f} s"
     )
     print(
-        f"  speed step: overshoot {100 * d.speed_step.overshoot:.1f} percent, settling {d.speed_step.settling_time_s:.2f} s"
+        f"  speed step: overshoot {100 * d.speed_step.overshoot:.1f} percent, "
+        f"settling {d.speed_step.settling_time_s:.2f} s"
     )
     vs = d.velocity_step
     print(
         f"  velocity step (+{d.criteria.velocity_step_mps:g} m/s, linear, throttle limited): "
         f"gamma {vs.gamma_min_deg:+.2f} .. "
-        f"{vs.gamma_max_deg:+.2f} deg, altitude {vs.altitude_min_m:+.2f} .. {vs.altitude_max_m:+.2f} m, "
+        f"{vs.gamma_max_deg:+.2f} deg, altitude {vs.altitude_min_m:+.2f} .. "
+        f"{vs.altitude_max_m:+.2f} m, "
         f"full throttle {vs.full_throttle_s:.2f} s"
     )
     print(

@@ -76,6 +76,7 @@ def index_html(
     alg = sc.algorithm
     h = alg.step_s
     do_step = f"fmi{fmi_version[0]}DoStep"
+    fmus = ", ".join(f"<code>{_e(n)}</code>" for n in system.order)
     parts = [
         f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         f"<title>{_e(identifier)}</title><style>{STYLE}</style></head><body>",
@@ -83,7 +84,7 @@ def index_html(
         f"<p>{_e(sc.description)}</p>" if sc.description else "",
         f"<p>An FMI {fmi_version} Co-Simulation FMU holding the closed loop of the cruisefmu "
         "scenario "
-        f"<code>{_e(sc.name)}</code>: the FMUs {', '.join(f'<code>{_e(n)}</code>' for n in system.order)} "
+        f"<code>{_e(sc.name)}</code>: the FMUs {fmus} "
         "wired as in the scenario, stepped inside with the scenario's algorithm and step, and "
         "starting from the state the scenario's initialization computed. The host drives the "
         "inputs and reads the outputs like those of any FMU.</p>",
@@ -104,9 +105,11 @@ def index_html(
         "<h2>Start state</h2>",
     ]
     if plan.initialization:
+        default = sc.initializer.key if sc.initializer else ""
+        initializer = plan.initialization.get("initializer", default)
         parts.append(
             f"<p>Computed at export by the scenario's initializer "
-            f"<code>{_e(plan.initialization.get('initializer', sc.initializer.key if sc.initializer else ''))}</code> "
+            f"<code>{_e(initializer)}</code> "
             "and baked into the child FMUs as start values (the FMU does not compute it "
             "again: another start point is another export, e.g. with <code>--set</code> or "
             "another <code>[initial]</code> table):</p>"

@@ -125,7 +125,7 @@ def _draw_references(ax, names, factor: float, references: dict | None) -> None:
 
 def _draw_outputs(axes, variants: dict, references: dict | None = None) -> None:
     n = len(variants)
-    for ax, (title, ylabel, names, factor) in zip(axes, OUTPUT_PANELS):
+    for ax, (title, ylabel, names, factor) in zip(axes, OUTPUT_PANELS, strict=True):
         drawn = False
         for k, (label, data) in enumerate(variants.items()):
             col = find_column(data, names)
@@ -143,7 +143,7 @@ def _draw_outputs(axes, variants: dict, references: dict | None = None) -> None:
 
 def _draw_commands(axes, variants: dict, references: dict | None = None) -> None:
     n = len(variants)
-    for ax, (title, ylabel, commands, positions, factor) in zip(axes, COMMAND_PANELS):
+    for ax, (title, ylabel, commands, positions, factor) in zip(axes, COMMAND_PANELS, strict=True):
         throttle = title == "Throttle"
         drawn = both = False
         peaks = []

@@ -79,7 +79,7 @@ class FmuEngine:
         check_inputs(throttle_norm, airspeed_mps, altitude_m)
         values = [throttle_norm, airspeed_mps, altitude_m, throttle_norm][: len(self._in)]
         self._set(self._in, values)
-        out = dict(zip(self._out_names, self._get(self._out)))
+        out = dict(zip(self._out_names, self._get(self._out), strict=True))
         return EngineOutput(
             out["thrust_N"],
             out.get("power_available_W", float("nan")),

@@ -111,7 +111,7 @@ def _split(eigs):
 
 
 def _name(names, values):
-    return [_mode(n, v) for n, v in zip(names, values)]
+    return [_mode(n, v) for n, v in zip(names, values, strict=False)]
 
 
 def longitudinal_modes(model: LinearModel) -> list[Mode]:

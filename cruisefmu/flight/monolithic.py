@@ -235,7 +235,11 @@ def simulate_closed_loop(
         m, ad = measure(x)
         throttle = float(
             advance(
-                lambda _t, s: thr_act.derivative(s, c[1]), t, throttle, comm_step_s, engine_step_s
+                lambda _t, s, u=c[1]: thr_act.derivative(s, u),
+                t,
+                throttle,
+                comm_step_s,
+                engine_step_s,
             )
         )
         throttle = 0.0 if throttle < 0.0 else 1.0 if throttle > 1.0 else throttle
@@ -321,10 +325,10 @@ def closed_loop(
             af.flight_path_angle(s),
         )
         errors = (gr - m.flight_path_rad, vr - m.airspeed_mps)
-        states = [s[k : k + n] for k, n in zip(first, sizes)]
+        states = [s[k : k + n] for k, n in zip(first, sizes, strict=True)]
         v = [
-            c.d * e + sum(ci * xi for ci, xi in zip(c.c, x))
-            for c, e, x in zip(comps, errors, states)
+            c.d * e + sum(ci * xi for ci, xi in zip(c.c, x, strict=True))
+            for c, e, x in zip(comps, errors, states, strict=True)
         ]
         return m, ad, errors, states, v
 
@@ -336,10 +340,13 @@ def closed_loop(
         ds = af.derivatives_list(s[:15], thrust, (cmd[0], cmd[2], cmd[3]), params, acts)
         ds.append(throttle_actuator.derivative(s[15], cmd[1]))
         raw = unlimited_commands(p, m, vr, gr, *v)
-        for c, e, x, value, (lo, hi) in zip(comps, errors, states, raw, limits):
-            dx = [sum(a * xi for a, xi in zip(row, x)) + b * e for row, b in zip(c.a, c.b)]
+        for c, e, x, value, (lo, hi) in zip(comps, errors, states, raw, limits, strict=True):
+            dx = [
+                sum(a * xi for a, xi in zip(row, x, strict=True)) + b * e
+                for row, b in zip(c.a, c.b, strict=True)
+            ]
             if c.integrating and (value > hi or value < lo):
-                change = sum(ci * d for ci, d in zip(c.c, dx))
+                change = sum(ci * d for ci, d in zip(c.c, dx, strict=True))
                 if (value > hi and change > 0.0) or (value < lo and change < 0.0):
                     dx = [0.0] * len(dx)
             ds += dx
@@ -361,7 +368,7 @@ def closed_loop(
     for k in range(n):
         t = k * step_s
         vr, gr = speed_ref(t), gamma_ref(t)
-        s = rk4_step_list(lambda tt, x: f(tt, x, vr, gr), t, s, step_s)
+        s = rk4_step_list(lambda tt, x, vr=vr, gr=gr: f(tt, x, vr, gr), t, s, step_s)
         s[15] = min(max(s[15], 0.0), 1.0)
         if (k + 1) % record_every == 0 or k + 1 == n:
             rows.append(row((k + 1) * step_s, s, vr, gr))

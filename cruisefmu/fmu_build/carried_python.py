@@ -242,7 +242,8 @@ def _fallback_extensions(mods: Modules) -> dict[str, Path]:
     for module, names in FALLBACKS.items():
         if module in mods.stdlib and dynload is not None:
             for name in names:
-                out.update({name: so for so in dynload.glob(f"{name}.*.so")})
+                for so in dynload.glob(f"{name}.*.so"):  # the last one found, as before
+                    out[name] = so
     return out
 
 
@@ -255,7 +256,7 @@ def carried_python(mods: Modules, tmp: Path) -> dict[str, bytes]:
     _strip(lib, stripped)
     out[f"{PYTHON_DIR}/{lib.name}"] = stripped.read_bytes()
     out[f"{PYTHON_DIR}/python{ver}.zip"] = _stdlib_zip(mods, tmp)
-    for name, so in sorted({**_fallback_extensions(mods), **mods.extensions}.items()):
+    for _name, so in sorted({**_fallback_extensions(mods), **mods.extensions}.items()):
         dest = tmp / so.name
         _strip(so, dest)
         out[f"{PYTHON_DIR}/lib-dynload/{so.name}"] = dest.read_bytes()

@@ -106,7 +106,7 @@ def index_html(slave, xml: ET.Element) -> bytes:
     derivatives = xml.findall("ModelStructure/ContinuousStateDerivative")
     by_vr = {v.get("valueReference"): v for v in variables}
     states = []
-    for k, (state, unknown) in enumerate(zip(slave.states, derivatives), 1):
+    for k, (state, unknown) in enumerate(zip(slave.states, derivatives, strict=True), 1):
         derivative = by_vr[unknown.get("valueReference")]
         states.append(
             _row(

@@ -8,7 +8,8 @@ hold it (an installed package, a project not built yet), is taken from the FMU f
 ``./fmus`` (what ``cruisefmu build`` writes) where it holds the file, else the per-user
 cache, where the FMUs are built once, the first time a command needs them, with one line
 saying so. The FMI 3.0 builds the same way: ``fmus/fmi3/<Model>.fmu``, from ``./fmus/fmi3``
-(``cruisefmu build --fmi-version 3``) or the cache's ``fmi3`` folder. ``--fmu-dir`` (``fmu_dir=``) instead takes every instance's FMU from one folder.
+(``cruisefmu build --fmi-version 3``) or the cache's ``fmi3`` folder. ``--fmu-dir``
+(``fmu_dir=``) instead takes every instance's FMU from one folder.
 """
 
 from __future__ import annotations

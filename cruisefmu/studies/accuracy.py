@@ -6,9 +6,9 @@ one system (``cruisefmu.flight.monolithic.closed_loop`` at a fine step), and its
 ``Reference.of(scenario)`` reads what the one system needs from the scenario itself: the
 trim condition of its initializer, the engine model of its engine FMU, the autopilot's
 parameters and its references on the autopilot's airspeed and flight-path angle inputs,
-from their values after the master's initialization (the trim's included). ``errors`` compares at every recorded sample, the reference interpolated
-linearly between its own samples (its step is fine: the interpolation error is below
-1e-9 of each signal here).
+from their values after the master's initialization (the trim's included). ``errors``
+compares at every recorded sample, the reference interpolated linearly between its own
+samples (its step is fine: the interpolation error is below 1e-9 of each signal here).
 """
 
 from __future__ import annotations

@@ -50,7 +50,7 @@ def observed_orders(points) -> list[float]:
     """log2-type order between successive steps: log(e1/e2)/log(h1/h2)."""
     return [
         math.log(a.error / b.error) / math.log(a.step_s / b.step_s)
-        for a, b in zip(points, points[1:])
+        for a, b in zip(points, points[1:], strict=False)
     ]
 
 
@@ -96,7 +96,9 @@ def convergence(
         ports = record_ports(system)
         rows = []
         started = time.perf_counter()
-        state = Master(system).run([CallbackObserver(lambda t, row: rows.append([t] + row))])
+        state = Master(system).run(
+            [CallbackObserver(lambda t, row, rows=rows: rows.append([t] + row))]
+        )
         if state.status != "completed":
             raise RuntimeError(f"co-simulation at step {h:g} s {state.status}: {state.message}")
         wall = time.perf_counter() - started
@@ -192,7 +194,7 @@ def closed_loop_markdown(points, reference_step_s: float, duration_s: float, wal
     orders = {
         n: [
             math.log(a.errors[n] / b.errors[n]) / math.log(a.step_s / b.step_s)
-            for a, b in zip(points, points[1:])
+            for a, b in zip(points, points[1:], strict=False)
         ]
         for n in CLOSED_LOOP
     }

@@ -127,7 +127,7 @@ def design_markdown(records: dict) -> str:
         ),
     )
     for label, name, k1, k2, fmt in pairs:
-        row(label, lambda r: fmt.format(r[name][k1], r[name][k2]))
+        row(label, lambda r, f=fmt, t=name, a=k1, b=k2: f.format(r[t][a], r[t][b]))
     row("velocity step: full throttle", lambda r: f"{r['velocity_step']['full_throttle_s']:.2f} s")
     row(
         "velocity step: peak command before the limit",
@@ -178,7 +178,8 @@ def design_markdown(records: dict) -> str:
             f"alpha, q, theta) = [[{', '.join(f'{k:.4g}' for k in K[0])}], "
             f"[{', '.join(f'{k:.4g}' for k in K[1])}]] (the elevator's speed-error gain zeroed); "
             f"`k_elevator_speed_change` {p['k_elevator_speed_change']:.4g} rad per m/s; "
-            f"Tf_gamma = {p['gamma_num_2']:.4g} (s^2 + {t['gamma_b1']:.4g} s + {t['gamma_b0']:.4g}) "
+            f"Tf_gamma = {p['gamma_num_2']:.4g} (s^2 + {t['gamma_b1']:.4g} s + "
+            f"{t['gamma_b0']:.4g}) "
             f"/ (s (s + {p['gamma_den_1']:g})); Tf_V = {p['speed_num_1']:.4g} (s + "
             f"{p['speed_num_0'] / p['speed_num_1']:.4g}) / (s + {p['speed_den_0']:g}).",
             "",
@@ -204,15 +205,17 @@ def validation_markdown(m: dict) -> str:
     """The generated part of docs/validation.md sections 3.4-3.6, from a study's metrics."""
     cal, t4 = m["calibration"], m["table4"]
     where = f"{CRUISE_AIRSPEED_MPS:g} m/s, {CRUISE_ALTITUDE_M:g} m"
+    simple_W = t4["simple"]["power_available_W"]
     L = [
         f"Calibration: `{cal['parameter']}` = {cal['value']:.6f}; trim throttle "
-        f"{100 * cal['trim_throttle_norm']:.3f} % (Table 4: {100 * cal['target_throttle_norm']:.2f} %; "
+        f"{100 * cal['trim_throttle_norm']:.3f} % "
+        f"(Table 4: {100 * cal['target_throttle_norm']:.2f} %; "
         f"decoded {t4['complex']['throttle_percent']:.2f} %). Full-throttle P_av at {where}: "
         f"simple {t4['simple']['power_available_W'] / 1e3:.3f} kW, complex decoded "
         f"{t4['complex']['power_available_W'] / 1e3:.3f} kW, calibrated "
         f"{t4['complex_calibrated']['power_available_W'] / 1e3:.3f} kW (ratios to the simple "
-        f"model {t4['complex']['power_available_W'] / t4['simple']['power_available_W']:.3f} and "
-        f"{t4['complex_calibrated']['power_available_W'] / t4['simple']['power_available_W']:.3f}).",
+        f"model {t4['complex']['power_available_W'] / simple_W:.3f} and "
+        f"{t4['complex_calibrated']['power_available_W'] / simple_W:.3f}).",
         "",
         "Steady throttle difference, complex minus simple engine, design made with the complex "
         "model (`cruisefmu paper`):",

@@ -191,13 +191,13 @@ def accuracy_markdown(rows: list[Row], duration_s: float, walls=None) -> str:
         "\n".join(
             [
                 f"Against the continuous closed loop (`cruisefmu.flight.continuous`, RK4 at "
-                f"{REFERENCE_STEP_S * 1e3:g} ms with its events located) over {duration_s:g} s, at the "
-                "communication points:",
+                f"{REFERENCE_STEP_S * 1e3:g} ms with its events located) over {duration_s:g} s, "
+                "at the communication points:",
                 "",
                 *lines,
                 "",
-                f"At the default tolerances (rtol = atol = 1e-6) model-exchange is more accurate than "
-                f"{gs.label} by {ratios}; at 1e-8 its errors are "
+                "At the default tolerances (rtol = atol = 1e-6) model-exchange is more accurate "
+                f"than {gs.label} by {ratios}; at 1e-8 its errors are "
                 f"{_e(tight.errors['airframe.airspeed_mps'])} m/s in V and "
                 f"{_e(tight.errors['airframe.flight_path_rad'])} deg in γ. Its error falls "
                 "with the tolerance, Gauss-Seidel's only with the step (first order, above).",

@@ -129,7 +129,9 @@ def read_design_record(path) -> dict:
         rec = {k: v for k, v in d.items() if isinstance(v, dict)}
         rec["engine"] = d["engine"]
         poles = rec.pop("closed_loop_poles")
-        rec["closed_loop_poles"] = [list(z) for z in zip(poles["real"], poles["imag"])]
+        rec["closed_loop_poles"] = [
+            list(z) for z in zip(poles["real"], poles["imag"], strict=False)
+        ]
         rec["parameters"] = doc["parameters"]
     except KeyError as exc:
         raise UserError(

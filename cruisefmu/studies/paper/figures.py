@@ -71,7 +71,8 @@ def figures(out_dir: Path, runs: dict, metrics: dict, calibration) -> dict:
         (
             "fig2b_power_available.png",
             f"Full-throttle power available P_av(V) at {h:g} m of the "
-            f"three engines, the power required in level flight, and the trim throttles at {v:g} m/s.",
+            "three engines, the power required in level flight, and the trim throttles at "
+            f"{v:g} m/s.",
         ),
     ]
     for designed in DESIGNS:
@@ -125,8 +126,11 @@ def figures(out_dir: Path, runs: dict, metrics: dict, calibration) -> dict:
     return out
 
 
-def _power_required(speeds=np.linspace(25.0, 90.0, 66)):
-    """Level-flight power required T V at the cruise altitude from the airframe trim."""
+def _power_required(speeds=None):
+    """Level-flight power required T V at the cruise altitude from the airframe trim
+    (``speeds``, m/s: default 25 to 90 by 1)."""
+    if speeds is None:
+        speeds = np.linspace(25.0, 90.0, 66)
     v_ok, p_ok = [], []
     for v in speeds:
         try:

@@ -399,7 +399,10 @@ def _experiment1(m: dict) -> str:
             f"Within {READING_MATCH_POINTS:g} points of {SIMPLE_ERROR_PERCENT:g} percent: "
             f"{', '.join(close)}"
             if close
-            else f"None is within {READING_MATCH_POINTS:g} points of {SIMPLE_ERROR_PERCENT:g} percent"
+            else (
+                f"None is within {READING_MATCH_POINTS:g} points of "
+                f"{SIMPLE_ERROR_PERCENT:g} percent"
+            )
         )
         + " (section *Experiment 1 with the simple engine*)."
     )

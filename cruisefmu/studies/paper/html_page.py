@@ -15,7 +15,8 @@ import markdown
 CSS = """
 body { font-family: system-ui, -apple-system, 'Segoe UI', sans-serif; max-width: 1150px;
        margin: 2em auto; padding: 0 1.2em; line-height: 1.45; color: #222; }
-h1 { font-size: 1.6em; } h2 { margin-top: 2em; border-bottom: 1px solid #ccc; padding-bottom: .2em; }
+h1 { font-size: 1.6em; } \
+h2 { margin-top: 2em; border-bottom: 1px solid #ccc; padding-bottom: .2em; }
 table { border-collapse: collapse; margin: .6em 0 1.4em; font-size: .9em; }
 th, td { border: 1px solid #bbb; padding: .3em .6em; text-align: left; vertical-align: top; }
 th { background: #eef1f5; }

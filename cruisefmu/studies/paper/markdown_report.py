@@ -53,8 +53,8 @@ def _shipped_cell(d: dict) -> str:
         return "designed here: matches the shipped one bit for bit"
     if c["same"]:
         return (
-            f"designed here: matches the shipped one to {100 * c['largest_tuning_change'][1]:.2g} % "
-            "(the optimizer's resolution)"
+            "designed here: matches the shipped one to "
+            f"{100 * c['largest_tuning_change'][1]:.2g} % (the optimizer's resolution)"
         )
     return "designed here: differs from the shipped one"
 
@@ -149,7 +149,10 @@ def render_markdown(m: dict, figs: dict) -> str:
                 f"{_f(g['gain_margin_dB'], '.1f')} / {g['phase_margin_deg']:.1f}",
                 f"{_f(s['gain_margin_dB'], '.1f')} / {s['phase_margin_deg']:.1f}",
                 f"{d['bandwidths']['gamma_radps']:.2f} / {d['bandwidths']['speed_radps']:.2f}",
-                f"{d['gamma_step']['settling_time_s']:.2f} / {d['speed_step']['settling_time_s']:.2f}",
+                (
+                    f"{d['gamma_step']['settling_time_s']:.2f} / "
+                    f"{d['speed_step']['settling_time_s']:.2f}"
+                ),
                 "yes"
                 if d["optimizer"]["constraints_met"]
                 else "no: " + ", ".join(d["optimizer"].get("unmet", [])),

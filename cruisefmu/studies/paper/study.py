@@ -109,7 +109,7 @@ def _designs(out_dir: Path, designs_dir: Path | None, log) -> dict:
         )
         # the children leave Ctrl-C to this process, which ends them (Pool's exit) at once
         with _design_pool() as pool:
-            done = dict(zip(DESIGNS, pool.map(_design_for, DESIGNS)))
+            done = dict(zip(DESIGNS, pool.map(_design_for, DESIGNS), strict=True))
         for engine in DESIGNS:
             path = out_dir / "designs" / file_name(engine)
             write_design(done[engine], path)

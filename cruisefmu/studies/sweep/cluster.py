@@ -190,7 +190,7 @@ def quiet(names=QUIET_LOGGERS):
     try:
         yield
     finally:
-        for lg, level in zip(loggers, levels):
+        for lg, level in zip(loggers, levels, strict=True):
             lg.setLevel(level)
 
 

@@ -98,7 +98,7 @@ def write_plots(sweep: Sweep, out_dir: Path) -> list[Path]:
         FigureCanvasAgg(fig)
         axs = fig.subplots(math.ceil(n / cols), cols, squeeze=False)
         marks_used = set()
-        for ax, metric in zip(axs.flat, metrics):
+        for ax, metric in zip(axs.flat, metrics, strict=False):
             bottom = blended_transform_factory(ax.transData, ax.transAxes)
             groups: dict = {}
             for r in rows:
@@ -113,7 +113,7 @@ def write_plots(sweep: Sweep, out_dir: Path) -> list[Path]:
                 )
                 line, marker = style[skey]
                 if pts:
-                    x, y = zip(*pts)
+                    x, y = zip(*pts, strict=True)
                     ax.plot(
                         x,
                         y,

@@ -66,7 +66,7 @@ def cluster_security(scheduler: str | None, ca_file=None, cert=None, key=None):
     """The Security for ``scheduler`` (None: Dask's default), or a one-line UserError:
     certificate options without a tls:// scheduler, a file that is not there, a tls://
     scheduler without this client's certificate, a certificate or key that does not load."""
-    given = {o: v for o, v in zip(OPTIONS, (ca_file, cert, key)) if v}
+    given = {o: v for o, v in zip(OPTIONS, (ca_file, cert, key), strict=True) if v}
     protocol = _protocol_and_host(scheduler)[0] if scheduler else None
     if given and protocol != "tls":
         option = next(iter(given))
@@ -80,7 +80,7 @@ def cluster_security(scheduler: str | None, ca_file=None, cert=None, key=None):
     from distributed.security import Security
 
     # an option not given is Dask's configuration (distributed.comm.tls.*), as Security reads it
-    fields = dict(zip(OPTIONS, ("tls_ca_file", "tls_client_cert", "tls_client_key")))
+    fields = dict(zip(OPTIONS, ("tls_ca_file", "tls_client_cert", "tls_client_key"), strict=True))
     security = Security(require_encryption=True, **{fields[o]: str(v) for o, v in given.items()})
     if not security.tls_client_cert:
         raise UserError(

@@ -74,7 +74,9 @@ class Sweep:
         out = []
         for combo in itertools.product(*[range(len(a.values)) for a in grid]):
             for k in range(samples):
-                case = {a.name: (a.values[i], a.labels[i]) for a, i in zip(grid, combo)}
+                case = {
+                    a.name: (a.values[i], a.labels[i]) for a, i in zip(grid, combo, strict=True)
+                }
                 case.update({a.name: (a.values[k], a.labels[k]) for a in rand})
                 out.append(case)
         return out
