@@ -13,11 +13,12 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import replace
 from pathlib import Path
+from typing import Protocol, cast
 
 from .builder import SystemBuilder, as_port, function_signal  # SystemBuilder: public here too
 from .cosim import interrupts, scenario_file
 from .cosim.master import Master
-from .cosim.observers import MemoryRecorder, Progress
+from .cosim.observers import MemoryRecorder, Observer, Progress
 from .cosim.records import Scenario
 from .cosim.results import Result
 from .cosim.system import build_system, read_fmu, variable_rows
@@ -180,7 +181,7 @@ def simulate(
     system = build_system(sc)
     check_size(system, allow_large)
     recorder = MemoryRecorder()
-    observers = [recorder]
+    observers: list[Observer] = [recorder]
     if progress:
         observers.append(Progress(sc.algorithm.steps, sc.name))
     with interrupts.section() as section:
@@ -194,12 +195,18 @@ def simulate(
     return result
 
 
+class _WithResult(Protocol):
+    """An exception given the run's samples (``_attach``)."""
+
+    result: Result
+
+
 def _attach(exc: BaseException, result: Result) -> None:
     """The samples so far go with an exception out of a run, as ``exc.result`` (unless the
     exception has its own attribute of that name), and a note says so."""
     if not hasattr(exc, "result") or getattr(exc, "result", None) is None:
         try:
-            exc.result = result
+            cast(_WithResult, exc).result = result  # an attribute of this exception object
         except AttributeError:
             return
         if hasattr(exc, "add_note"):

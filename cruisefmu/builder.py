@@ -20,6 +20,7 @@ from .cosim.records import (
     parse_port,
 )
 from .cosim.system import (
+    FmuInfo,
     System,
     build_system,
     check_connection,
@@ -74,7 +75,8 @@ class SystemBuilder:
         self._signals: list[FunctionSignal] = []
         self._record: list[Port] = []
         self._initializer = None
-        self._fmus = {}  # instance -> FmuInfo, read by add: every later call is checked at once
+        # instance -> FmuInfo, read by add: every later call is checked at once
+        self._fmus: dict[str, FmuInfo] = {}
         self.algorithm(
             method=method,
             step_s=step_s,
@@ -131,7 +133,9 @@ class SystemBuilder:
         if name in self._instances:
             raise UserError(f"{self.path}: instance {name!r} is already added")
         info = read_fmu(Path(fmu), name, where)
-        pfile, file_values, digest = None, {}, None
+        pfile: Path | None = None
+        file_values: dict = {}
+        digest: str | None = None
         if parameter_file is not None:
             pfile = Path(parameter_file).resolve()
             file_values, digest = scenario_file.load_parameter_file(
@@ -170,9 +174,9 @@ class SystemBuilder:
     def start(self, port: str, value: float):
         """A start value: a parameter or an unconnected input (``initial.start_values``)."""
         where = f"{self.path}: start({str(port)!r}, {value!r})"
-        port = self._checked(port, where, ("input", "parameter"))
-        self._fmus[port.instance].check_value(port, float(value), where)
-        self._start_values[port] = float(value)
+        checked = self._checked(port, where, ("input", "parameter"))
+        self._fmus[checked.instance].check_value(checked, float(value), where)
+        self._start_values[checked] = float(value)
         return self
 
     def step(

@@ -10,7 +10,7 @@ from pathlib import Path
 from .errors import UserError, os_reason
 
 
-def writable_folder(path, option: str):
+def writable_folder(path: str | os.PathLike[str], option: str) -> Path:
     """Create the output folder ``path`` if need be and check that a file can be written in
     it; a one-line UserError naming the option, the path and the cause otherwise."""
     folder = Path(path)
@@ -32,7 +32,7 @@ def writable_folder(path, option: str):
     return folder
 
 
-def writable_file(path, option: str):
+def writable_file(path: str | os.PathLike[str], option: str) -> Path:
     """The same for an output file: not a folder, and its folder writable."""
     target = Path(path)
     if target.is_dir():

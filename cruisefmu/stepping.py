@@ -152,6 +152,7 @@ class OpenSystem:
         return self
 
     def _sample(self) -> None:
+        assert self._recorder is not None  # called while recording only
         self._recorder.sample(self.time_s, self.master.snapshot(self._ports))
 
     def result(self) -> Result:

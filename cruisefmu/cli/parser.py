@@ -73,7 +73,9 @@ def build_parser() -> argparse.ArgumentParser:
     for name, p in sub.choices.items():
         p.formatter_class = _Formatter
         if p.description is None:  # --help says what the command does, as the list of commands
-            p.description = summaries[name][0].upper() + summaries[name][1:] + "."
+            summary = summaries[name]
+            assert summary is not None  # every command is added with its help=
+            p.description = summary[0].upper() + summary[1:] + "."
         if "\n" not in p.description:
             p.description = textwrap.fill(p.description, 80)
         for action in p._actions:  # argparse writes no help line for an option without help

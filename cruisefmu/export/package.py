@@ -49,7 +49,7 @@ def read_entries(path: Path) -> dict:
 
 def _unit_elements(plan: ExportPlan, used: set) -> list:
     """<Unit> elements of the units ``used``, from the children's model descriptions."""
-    found = {}
+    found: dict[str | None, ET.Element] = {}
     for info in plan.system.fmus.values():
         with SafeArchive(info.path, str(info.path), "FMU") as z:  # checked as read_fmu checks it
             root = parse_xml(z.read(MODEL_DESCRIPTION), f"{info.path}: {MODEL_DESCRIPTION}")
@@ -81,11 +81,16 @@ def model_description(xml: bytes, plan: ExportPlan, identifier: str, guid: str) 
     # the container steps whole inner steps: a shorter doStep does nothing until the next
     # inner step is due and then takes the inputs set meanwhile (a host splitting steps at
     # input events, as fmpy does when it may, would move the events)
-    root.find("CoSimulation").set("canHandleVariableCommunicationStepSize", "false")
+    cosimulation = root.find("CoSimulation")
+    variables = root.find("ModelVariables")
+    experiment = root.find("DefaultExperiment")
+    # the toolbox's container model description has all three
+    assert cosimulation is not None and variables is not None and experiment is not None
+    cosimulation.set("canHandleVariableCommunicationStepSize", "false")
     exposed = {e.name: e for e in (*plan.inputs, *plan.outputs)}
     links = {f"{c.source.instance}.{c.source.variable}": c.source for c in sc.connections}
     used = set()
-    for sv in root.find("ModelVariables"):  # FMI 2.0 ScalarVariable/Real, FMI 3.0 Float64
+    for sv in variables:  # FMI 2.0 ScalarVariable/Real, FMI 3.0 Float64
         real = sv if sv.tag == "Float64" else sv.find("Real")
         name = sv.get("name")
         if real is None:
@@ -108,7 +113,6 @@ def model_description(xml: bytes, plan: ExportPlan, identifier: str, guid: str) 
         units.extend(_unit_elements(plan, used))
         position = max(i for i, child in enumerate(root) if child.tag in _AFTER) + 1
         root.insert(position, units)
-    experiment = root.find("DefaultExperiment")
     experiment.attrib.update(
         {
             "startTime": repr(alg.start_time_s),

@@ -22,6 +22,7 @@ import json
 import math
 import re
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +36,6 @@ from cruisefmu_components.engines import (
     CoefficientTable,
     ComplexEngineParams,
     EngineInputError,
-    PowerCurvePoints,
     PropellerFits,
     fit_key,
 )
@@ -49,12 +49,34 @@ def table(name: str) -> np.ndarray:
     return np.array(engines.read_table(name), dtype=float, ndmin=2)
 
 
-def fit_propeller(params: ComplexEngineParams) -> PropellerFits:
+@dataclass(frozen=True)
+class ArrayFits:
+    """``components.engines.PropellerFits`` with numpy arrays: f1 = J(C_P) (Eqs 5, 7) and
+    f2 = eta(J) (Eqs 6, 8), coefficients highest power first, and the fitted C_P range."""
+
+    advance_ratio_of_cp: np.ndarray = field(repr=False)
+    efficiency_of_j: np.ndarray = field(repr=False)
+    cp_min: float = 0.0
+    cp_max: float = 0.0
+
+
+@dataclass(frozen=True)
+class ArrayPoints:
+    """``components.engines.PowerCurvePoints`` as numpy arrays: the engine points of
+    Eqs 3-10 at one altitude (m/s, W, efficiency) and their fit weights."""
+
+    speed_mps: np.ndarray
+    power_available_W: np.ndarray
+    efficiency: np.ndarray
+    weight: np.ndarray
+
+
+def fit_propeller(params: ComplexEngineParams) -> ArrayFits:
     """f1 (Eqs 5, 7) and f2 (Eqs 6, 8) by numpy.polyfit, coefficients as arrays."""
     chart = table(params.propeller_chart)
     j, cp, eta = chart[:, 0], chart[:, 2], chart[:, 3]
     sel = (j >= params.fit_advance_ratio_min) & (j <= params.fit_advance_ratio_max)
-    return PropellerFits(
+    return ArrayFits(
         np.polyfit(cp[sel], j[sel], 3),
         np.polyfit(j[sel], eta[sel], 3),
         float(cp[sel].min()),
@@ -68,8 +90,8 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
 
 
 def engine_points(
-    params: ComplexEngineParams, fits: PropellerFits, engine_table: np.ndarray, altitude_m: float
-) -> PowerCurvePoints:
+    params: ComplexEngineParams, fits: ArrayFits, engine_table: np.ndarray, altitude_m: float
+) -> ArrayPoints:
     """Eqs 3-10 for every row of the engine table (arrays; see components.engines)."""
     rho = density(altitude_m)
     phi = power_altitude_factor(altitude_m)
@@ -81,10 +103,10 @@ def engine_points(
     eta = np.polyval(fits.efficiency_of_j, j)  # Eqs 6, 8
     band = params.weight_band_power_coefficient
     weight = _smoothstep((fits.cp_max - cp) / band) * _smoothstep((cp - fits.cp_min) / band)
-    return PowerCurvePoints(j * n * d, eta * phi * brake, eta, weight)  # Eqs 10, 9
+    return ArrayPoints(j * n * d, eta * phi * brake, eta, weight)  # Eqs 10, 9
 
 
-def fit_power_curve(points: PowerCurvePoints) -> np.ndarray:
+def fit_power_curve(points: ArrayPoints) -> np.ndarray:
     """Eq. 11 by numpy.polyfit: 8 coefficients, P_av(V) then eta(V), highest power first."""
     usable = points.weight > 0.0
     if np.count_nonzero(usable) < 4:
@@ -151,7 +173,7 @@ def fit_file_text(parameter_sets=SHIPPED_PARAMETERS) -> str:
     return text + "\n"
 
 
-def write_fit_file(path: Path = FIT_FILE) -> Path:
+def write_fit_file(path: Path | str = FIT_FILE) -> Path:
     path = Path(path)
     path.write_text(fit_file_text(), encoding="utf-8")
     return path

@@ -80,7 +80,7 @@ def reference_lines(data) -> dict:
     """The recorded reference inputs of a run as ``references`` for the figures:
     {output variable: (time_s, values)}, ``x_ref_unit`` drawn on the panel of ``x_unit``
     (``autopilot.airspeed_ref_mps`` on the airspeed panel)."""
-    refs = {}
+    refs: dict[str, tuple] = {}
     for column in data:
         variable = column.split(".", 1)[-1]
         if "_ref_" in variable:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+from typing import Any
 
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
@@ -35,7 +36,7 @@ from ..errors import UserError
 class FmuEngine:
     def __init__(self, path):
         info = read_fmu(path, "engine", f"--engine-fmu {path}")  # its archive and XML checked
-        md = info.description
+        md: Any = info.description  # fmpy's ModelDescription (fmpy has no types)
         self.variables = info.variables
         for name in ENGINE_REQUIRED:
             if name not in self.variables:

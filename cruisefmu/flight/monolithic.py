@@ -16,6 +16,7 @@ value at the start of it (so a step command at a grid time is exact).
 from __future__ import annotations
 
 from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 
@@ -231,17 +232,12 @@ def simulate_closed_loop(
         def f(_t, s, surfaces=(c[0], c[2], c[3]), thrust=held_thrust):
             return af.derivatives_list(s, thrust, surfaces, params, acts)
 
+        def throttle_rate(_t, s, command=c[1]):
+            return thr_act.derivative(s, command)
+
         x = advance(f, t, x, comm_step_s, airframe_step_s)
         m, ad = measure(x)
-        throttle = float(
-            advance(
-                lambda _t, s, u=c[1]: thr_act.derivative(s, u),
-                t,
-                throttle,
-                comm_step_s,
-                engine_step_s,
-            )
-        )
+        throttle = float(advance(throttle_rate, t, throttle, comm_step_s, engine_step_s))
         throttle = 0.0 if throttle < 0.0 else 1.0 if throttle > 1.0 else throttle
         thrust = model.evaluate(throttle, ad.airspeed_mps, -x[af.DOWN]).thrust_N
         e_g, e_v = gr - m.flight_path_rad, vr - m.airspeed_mps
@@ -368,7 +364,7 @@ def closed_loop(
     for k in range(n):
         t = k * step_s
         vr, gr = speed_ref(t), gamma_ref(t)
-        s = rk4_step_list(lambda tt, x, vr=vr, gr=gr: f(tt, x, vr, gr), t, s, step_s)
+        s = rk4_step_list(partial(f, vr=vr, gr=gr), t, s, step_s)
         s[15] = min(max(s[15], 0.0), 1.0)
         if (k + 1) % record_every == 0 or k + 1 == n:
             rows.append(row((k + 1) * step_s, s, vr, gr))

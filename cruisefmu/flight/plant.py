@@ -9,7 +9,7 @@ surface deflections and throttle *after* the actuators.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     import control
 
 from cruisefmu_components import airframe as af
-from cruisefmu_components.engines import make_engine
+from cruisefmu_components.engines import EngineOutput, make_engine
 
 from . import arrays
 
@@ -38,11 +38,20 @@ OUTPUT_NAMES = (
 THROTTLE, ELEVATOR, AILERON, RUDDER = range(4)
 
 
+class EngineModel(Protocol):
+    """The common interface of an engine model (``components.engines``' models, an engine
+    FMU's ``FmuEngine``)."""
+
+    def evaluate(
+        self, throttle_norm: float, airspeed_mps: float, altitude_m: float
+    ) -> EngineOutput: ...
+
+
 @dataclass(frozen=True)
 class Aircraft:
     """Airframe parameters plus an engine model with the common interface."""
 
-    engine: object
+    engine: EngineModel
     airframe: af.AirframeParams = field(default_factory=af.AirframeParams)
 
     @classmethod

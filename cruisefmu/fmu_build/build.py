@@ -329,13 +329,13 @@ def build(
     specs = [s for s in FMUS if not only or s.model in only]
     built = build_time()
     written = []
-    with tempfile.TemporaryDirectory(prefix="cruisefmu_build_") as tmp:
-        tmp = Path(tmp)
+    with tempfile.TemporaryDirectory(prefix="cruisefmu_build_") as tmp_name:
+        tmp = Path(tmp_name)
         stage = tmp / "stage"
         package = _stage(stage, bundle, root)
         binary = native_binary(tmp, native, fmi_version)
         platform = PLATFORMS[fmi_version]
-        framework = None
+        framework: str | None = None
         common = _tree(package, f"resources/{bundle}")
         if binary is not None:
             files = _framework_files()
@@ -354,6 +354,7 @@ def build(
             )
         mods = None
         if binary is not None:
+            assert framework is not None  # set with the binary above
             mods = collect_modules(stage, [(modules[s], s.model) for s in FMUS])
             common.update({f"resources/{k}": v for k, v in carried_python(mods, tmp).items()})
             common[f"resources{BYTECODE}"] = compiled_bundle(stage, [bundle, framework])
@@ -369,6 +370,8 @@ def build(
                 entries.update(files)
                 if binary is not None:
                     guid = xml.get("guid") or xml.get("instantiationToken")
+                    # the slave's model description has one; mods: collected with the binary
+                    assert guid is not None and mods is not None
                     entries[f"resources/{RECORD_NAME}"] = _record_text(spec, module, guid, mods)
                 dest = out_dir / f"{spec.model}.fmu"
                 _write_fmu(entries, dest)

@@ -86,7 +86,9 @@ def _range(var) -> str:
 
 def index_html(slave, xml: ET.Element) -> bytes:
     """documentation/index.html of ``slave``'s FMI 3.0 model description ``xml``."""
-    variables = list(xml.find("ModelVariables"))
+    model_variables = xml.find("ModelVariables")
+    assert model_variables is not None  # the slave's to_xml3 writes it
+    variables = list(model_variables)
     name_of = {v.get("valueReference"): v.get("name") for v in variables}
     rows = [
         _row(
@@ -123,11 +125,11 @@ def index_html(slave, xml: ET.Element) -> bytes:
     terminals = [_row((name, ", ".join(ports), text)) for name, text, ports in slave.terminals]
     python = f"{sys.version_info[0]}.{sys.version_info[1]}"
     page = PAGE.format(
-        model=html.escape(xml.get("modelName")),
+        model=html.escape(xml.attrib["modelName"]),
         description=html.escape(xml.get("description") or ""),
         tool=html.escape(xml.get("generationTool") or ""),
         date=html.escape(xml.get("generationDateAndTime") or ""),
-        token=html.escape(xml.get("instantiationToken")),
+        token=html.escape(xml.attrib["instantiationToken"]),
         python=python,
         n_states=len(slave.states),
         n_indicators=len(slave.indicators),
@@ -147,7 +149,7 @@ def _license_file(distribution: str) -> bytes | None:
         return None
     for path in dist.files or ():
         if Path(str(path)).name.upper().startswith(("LICENSE", "LICENCE", "COPYING")):
-            located = Path(dist.locate_file(path))
+            located = Path(str(dist.locate_file(path)))  # a Path (typeshed: SimplePath)
             if located.is_file():
                 return located.read_bytes()
     return None

@@ -78,7 +78,8 @@ class Reference:
 
             return value
 
-        data = closed_loop(engine, point, autopilot, *map(signal, refs), duration_s, step_s)
+        speed_ref, gamma_ref = map(signal, refs)
+        data = closed_loop(engine, point, autopilot, speed_ref, gamma_ref, duration_s, step_s)
         return cls(scenario, data, step_s)
 
     def errors(self, result) -> dict:

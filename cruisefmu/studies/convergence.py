@@ -38,7 +38,9 @@ class ConvergencePoint:
     step_s: float
     errors: dict  # signal -> max |co-sim - monolithic| over the run (reported units)
     wall_time_s: float
-    relative: dict = None  # signal -> error / peak-to-peak excursion of the monolithic signal
+    relative: dict | None = (
+        None  # signal -> error / peak-to-peak excursion of the monolithic signal
+    )
 
     @property
     def error(self) -> float:
@@ -94,11 +96,13 @@ def convergence(
         run = replace(sc, algorithm=replace(sc.algorithm, step_s=h, record_stride=1))
         system = build_system(run)
         ports = record_ports(system)
-        rows = []
+        rows: list[list[float]] = []
+
+        def keep(t, row, rows=rows):
+            rows.append([t] + row)
+
         started = time.perf_counter()
-        state = Master(system).run(
-            [CallbackObserver(lambda t, row, rows=rows: rows.append([t] + row))]
-        )
+        state = Master(system).run([CallbackObserver(keep)])
         if state.status != "completed":
             raise RuntimeError(f"co-simulation at step {h:g} s {state.status}: {state.message}")
         wall = time.perf_counter() - started

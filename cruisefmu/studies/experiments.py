@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -71,7 +72,7 @@ def step_response(t: np.ndarray, y: np.ndarray, t_step: float, y0: float, y1: fl
     lo, hi = np.nonzero(frac >= 0.1)[0], np.nonzero(frac >= 0.9)[0]
     rise = float(ta[hi[0]] - ta[lo[0]]) if hi.size and lo.size else None
     outside = np.nonzero(np.abs(frac - 1.0) > 0.02)[0]
-    settle = float(ta[outside[-1]] - t_step) if outside.size else 0.0
+    settle: float | None = float(ta[outside[-1]] - t_step) if outside.size else 0.0
     if outside.size and outside[-1] == frac.size - 1:
         settle = None  # not settled within the run
     return {
@@ -95,7 +96,7 @@ def response_metrics(
     steady = t >= t[-1] - STEADY_WINDOW_S
     dt = np.diff(t, prepend=t[0])
     throttle = r[THROTTLE]
-    out = {
+    out: dict[str, Any] = {
         "final_speed_mps": float(v[-1]),
         "final_gamma_deg": math.degrees(g[-1]),
         "final_speed_error_mps": float(v_ref - v[-1]),

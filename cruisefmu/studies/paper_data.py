@@ -5,10 +5,12 @@ Everything else imports it: every number copied from the paper is here.
 
 from __future__ import annotations
 
+from typing import Any
+
 from cruisefmu_components.ports import CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M  # noqa: F401 (re-exported)
 
 #: Table 4: trim at the cruise point (deg, and throttle 0..1 per engine model)
-TABLE4 = {
+TABLE4: dict[str, Any] = {  # numbers, and the throttle per engine model
     "alpha_deg": 0.754,
     "theta_deg": 0.754,
     "elevator_deg": -3.118,
@@ -27,7 +29,7 @@ PAPER_FULL_THROTTLE_S = 4.0
 #: "throttle_difference": the paper writes "a difference of 7 / 12 / 10 percent in the final
 #: throttle"; the reading the figures support is percentage points of throttle
 #: (docs/validation.md section 3.5). The bands are the axes of Fig. 3.
-PAPER_RESULTS = {
+PAPER_RESULTS: dict[str, dict[str, Any]] = {  # numbers, and texts of bounds
     "velocity": {
         "complex_full_throttle_s": f"> {PAPER_FULL_THROTTLE_S:g}",
         "throttle_difference": 7.0,

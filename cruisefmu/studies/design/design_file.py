@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from ...cosim.scenario_file import read_toml
 from ...errors import OutputError, UserError, os_reason
@@ -126,7 +126,7 @@ def read_design_record(path) -> dict:
     doc = _load(path)
     try:
         d = doc["design"]
-        rec = {k: v for k, v in d.items() if isinstance(v, dict)}
+        rec: dict[str, Any] = {k: v for k, v in d.items() if isinstance(v, dict)}
         rec["engine"] = d["engine"]
         poles = rec.pop("closed_loop_poles")
         rec["closed_loop_poles"] = [

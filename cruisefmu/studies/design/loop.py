@@ -44,7 +44,7 @@ def closed_loop(
     p: AutopilotParams,
     elevator_tau=actuators.ELEVATOR.time_constant_s,
     throttle_tau=actuators.THROTTLE.time_constant_s,
-    open_at: str | None = None,
+    open_at: str | tuple[str, ...] | None = None,
     delay_s: float = LOOP_DELAY_S,
 ):
     """Linear closed loop of Fig. 1 with actuators, inputs [V_ref, gamma_ref].
@@ -309,7 +309,7 @@ def _constant_input_response(Ad, Bd, C, D, n: int) -> np.ndarray:
         return Y.real.transpose(0, 2, 1) + D[None, :, :]
     X, out = np.zeros(Bd.shape), np.empty((n + 1, C.shape[0], Bd.shape[1]))
     out[0] = D
-    for k in range(n):
+    for j in range(n):
         X = Ad @ X + Bd
-        out[k + 1] = C @ X + D
+        out[j + 1] = C @ X + D
     return out

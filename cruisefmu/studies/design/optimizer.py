@@ -302,6 +302,7 @@ def design(
         report(f"start {k}/{len(starts)}", res, key)
         if best is None or key < best_key:
             best, best_key = res, key
+    assert best is not None and best_key is not None, "design: no start given (starts=)"
     # polish the best start with a smaller trust region: the constraints of the velocity
     # step are active at the optimum and the first pass often ends just outside them
     res, key = run(best.x, 0.1, polish_iterations)

@@ -43,8 +43,9 @@ def _references(exp: ex.Experiment, data: dict) -> dict:
 
 
 def figures(out_dir: Path, runs: dict, metrics: dict, calibration) -> dict:
-    """All figures (PNG + SVG); returns {key: [(file name, caption), ...]}."""
-    out = {}
+    """All figures (PNG + SVG); returns {key: [(file name, caption), ...]}: "engines", and
+    (experiment, design) for each experiment flown with each design."""
+    out: dict[str | tuple[str, str], list[tuple[str, str]]] = {}
     v, h = CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M
     propeller_figure(out_dir / "fig2_propeller.png", svg=True)
     engines = {

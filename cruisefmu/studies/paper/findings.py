@@ -101,15 +101,15 @@ def paper_rows(m: dict) -> list[Row]:
     t4 = m["table4"]
     g = m["designs"]["complex"]["gamma_loop_margins"]
 
-    def both(fn):
+    def both(fn) -> tuple[float, float]:
         return fn("complex"), fn("complex_calibrated")
 
-    def points(key):
+    def points(key) -> tuple[float, float]:
         return both(
             lambda c: difference(m, key, complex_key=c)["steady_throttle_difference_points"]
         )
 
-    def percent(key):
+    def percent(key) -> tuple[float, float]:
         return both(
             lambda c: difference(m, key, complex_key=c)["steady_throttle_difference_percent"]
         )

@@ -24,8 +24,10 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 from cruisefmu_components.autopilot import AutopilotParams
+from cruisefmu_components.engines import make_engine
 
 from ...cosim.observers import ProgressLine
 from ...cosim.records import Port
@@ -99,7 +101,7 @@ def _designs(out_dir: Path, designs_dir: Path | None, log) -> dict:
     """{engine: {"file", "record", "source", "shipped", "shipped_comparison",
     "shipped_matches"}}: designed here, and then compared with the shipped design, or read
     from ``designs_dir`` (``source`` "read": nothing to compare, the report says where from)."""
-    designs = {}
+    designs: dict[str, dict[str, Any]] = {}
     if designs_dir is None:
         # independent: one process each ("spawn": no state of this process, e.g. a
         # loaded FMU, is copied into the children); each reports on stderr
@@ -294,15 +296,13 @@ def linear_reading(reading: ex.Reading, design_file: Path, exp: ex.Experiment) -
 def trims(calibration: Calibration) -> dict:
     """Table 4: the trim of each engine (the calibrated complex one included)."""
     engines = {
-        "simple": Aircraft.with_engine("simple"),
-        "complex": Aircraft.with_engine("complex"),
-        "complex_calibrated": Aircraft.with_engine(
-            "complex", **{calibration.parameter: calibration.value}
-        ),
+        "simple": make_engine("simple"),
+        "complex": make_engine("complex"),
+        "complex_calibrated": make_engine("complex", **{calibration.parameter: calibration.value}),
     }
     out = {}
-    for name, aircraft in engines.items():
-        point = trim(aircraft, CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M)
+    for name, engine in engines.items():
+        point = trim(Aircraft(engine), CRUISE_AIRSPEED_MPS, CRUISE_ALTITUDE_M)
         out[name] = {
             "alpha_deg": math.degrees(point.alpha_rad),
             "theta_deg": math.degrees(point.theta_rad),
@@ -310,9 +310,7 @@ def trims(calibration: Calibration) -> dict:
             "throttle_percent": 100 * point.throttle_norm,
             "thrust_N": point.thrust_N,
             "power_required_W": point.thrust_N * point.airspeed_mps,
-            "power_available_W": aircraft.engine.power_available_W(
-                point.airspeed_mps, point.altitude_m
-            ),
+            "power_available_W": engine.power_available_W(point.airspeed_mps, point.altitude_m),
         }
     return out
 
@@ -341,7 +339,7 @@ def _metrics(designs, runs, calibration: Calibration, readings: dict) -> dict:
         "velocity_readings": readings,
     }
     for exp in ex.EXPERIMENTS:
-        entry = {"title": exp.title, "paper": exp.paper, "by_design": {}}
+        entry: dict[str, Any] = {"title": exp.title, "paper": exp.paper, "by_design": {}}
         for designed in DESIGNS:
             by_engine = {flown: runs[(exp.key, designed, flown)]["metrics"] for flown in FLOWN}
             entry["by_design"][designed] = {

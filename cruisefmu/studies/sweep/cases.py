@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 
@@ -153,7 +154,8 @@ def run_case(sweep: Sweep, case: dict, reuse: bool = True) -> dict:
         rows = []
         master = Master(system, _pool() if reuse else None)
         state = master.run([CallbackObserver(lambda t, values: rows.append([t, *values]))])
-        metrics, why = {}, {}
+        metrics: dict[str, Any] = {}
+        why: dict[str, str] = {}
         if state.initialization:
             metrics.update(
                 trim_throttle=state.initialization["throttle_norm"],

@@ -218,7 +218,7 @@ class SweepFolder(WorkerPlugin):
     def __init__(self, name: str):
         self.name = name
         self.folder: Path | None = None
-        self.previous = None
+        self.previous: str | None = None  # tempfile.tempdir before the sweep
 
     def setup(self, worker=None) -> None:
         self.previous = tempfile.tempdir

@@ -29,8 +29,9 @@ import signal
 import statistics
 import time
 from concurrent.futures import CancelledError  # what distributed raises for a lost future
-from contextlib import contextmanager, nullcontext
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from pathlib import Path
+from typing import Any
 
 from ...cosim.interrupts import Interrupted
 from ...cosim.observers import ProgressLine
@@ -217,6 +218,7 @@ def _cluster_for(
 
     name = cluster.new_folder_name()
     folder = Path(cluster.tempfile.gettempdir()) / name
+    made: AbstractContextManager[Any]  # yields the client
     if client is not None:
         made = nullcontext(client)
     elif scheduler:
@@ -231,7 +233,7 @@ def _cluster_for(
                 runner,
                 crash_retries,
                 name,
-                scheduler or getattr(runner.scheduler, "address", "the cluster"),
+                scheduler if scheduler else getattr(runner.scheduler, "address", "the cluster"),
             )
             session.start()
             try:

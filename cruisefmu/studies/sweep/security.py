@@ -82,7 +82,7 @@ def cluster_security(scheduler: str | None, ca_file=None, cert=None, key=None):
     # an option not given is Dask's configuration (distributed.comm.tls.*), as Security reads it
     fields = dict(zip(OPTIONS, ("tls_ca_file", "tls_client_cert", "tls_client_key"), strict=True))
     security = Security(require_encryption=True, **{fields[o]: str(v) for o, v in given.items()})
-    if not security.tls_client_cert:
+    if not security.tls_client_cert:  # type: ignore[attr-defined]  # a __slots__ field
         raise UserError(
             f"--scheduler {scheduler}: a TLS cluster needs this client's certificate: "
             "--tls-cert and --tls-key (with --tls-ca-file, the CA that signed the "

@@ -157,11 +157,11 @@ def _axis(path: Path, i: int, item) -> Axis:
             or not all(isinstance(v, str) for v in vals)
         ):
             raise _fail(path, f"{key}.values", "a list of FMU file paths", vals)
-        values = tuple(str(_resolved(path, f"{key}.values", v)) for v in vals)
+        files = tuple(str(_resolved(path, f"{key}.values", v)) for v in vals)
         labels = item.get("labels", [Path(v).stem for v in vals])
-        if not isinstance(labels, list) or len(labels) != len(values):
-            raise _fail(path, f"{key}.labels", f"a list of {len(values)} names", labels)
-        return Axis(name, target, values, tuple(str(x) for x in labels), key=key)
+        if not isinstance(labels, list) or len(labels) != len(files):
+            raise _fail(path, f"{key}.labels", f"a list of {len(files)} names", labels)
+        return Axis(name, target, files, tuple(str(x) for x in labels), key=key)
     if "values" in item:
         values = _number_list(path, f"{key}.values", item["values"])
     elif "grid" in item:

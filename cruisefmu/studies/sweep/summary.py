@@ -96,7 +96,8 @@ class Rows:
     size before the batch and the error is an ``OutputError`` naming the file."""
 
     def __init__(self, summary: Path, cols: list, option: str = "--out"):
-        self.summary, self.cols, self.option, self.fd = summary, cols, option, None
+        self.summary, self.cols, self.option = summary, cols, option
+        self.fd: int | None = None  # opened at the first batch
 
     def extend(self, rows: list) -> None:
         if not rows:
