@@ -152,6 +152,7 @@ class OpenSystem:
         return self
 
     def _sample(self) -> None:
+        assert self._recorder is not None  # called while recording only
         self._recorder.sample(self.time_s, self.master.snapshot(self._ports))
 
     def result(self) -> Result:
@@ -170,7 +171,7 @@ class OpenSystem:
             self.system.scenario.name,
             data[:, 0],
             {n: data[:, i + 1] for i, n in enumerate(names)},
-            dict(zip(names, self._recorder.units)),
+            dict(zip(names, self._recorder.units, strict=True)),
             status,
             message,
         )

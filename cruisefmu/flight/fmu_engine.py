@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+from typing import Any
 
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
@@ -35,7 +36,7 @@ from ..errors import UserError
 class FmuEngine:
     def __init__(self, path):
         info = read_fmu(path, "engine", f"--engine-fmu {path}")  # its archive and XML checked
-        md = info.description
+        md: Any = info.description  # fmpy's ModelDescription (fmpy has no types)
         self.variables = info.variables
         for name in ENGINE_REQUIRED:
             if name not in self.variables:
@@ -79,7 +80,7 @@ class FmuEngine:
         check_inputs(throttle_norm, airspeed_mps, altitude_m)
         values = [throttle_norm, airspeed_mps, altitude_m, throttle_norm][: len(self._in)]
         self._set(self._in, values)
-        out = dict(zip(self._out_names, self._get(self._out)))
+        out = dict(zip(self._out_names, self._get(self._out), strict=True))
         return EngineOutput(
             out["thrust_N"],
             out.get("power_available_W", float("nan")),

@@ -38,7 +38,9 @@ class ConvergencePoint:
     step_s: float
     errors: dict  # signal -> max |co-sim - monolithic| over the run (reported units)
     wall_time_s: float
-    relative: dict = None  # signal -> error / peak-to-peak excursion of the monolithic signal
+    relative: dict | None = (
+        None  # signal -> error / peak-to-peak excursion of the monolithic signal
+    )
 
     @property
     def error(self) -> float:
@@ -50,7 +52,7 @@ def observed_orders(points) -> list[float]:
     """log2-type order between successive steps: log(e1/e2)/log(h1/h2)."""
     return [
         math.log(a.error / b.error) / math.log(a.step_s / b.step_s)
-        for a, b in zip(points, points[1:])
+        for a, b in zip(points, points[1:], strict=False)
     ]
 
 
@@ -94,9 +96,13 @@ def convergence(
         run = replace(sc, algorithm=replace(sc.algorithm, step_s=h, record_stride=1))
         system = build_system(run)
         ports = record_ports(system)
-        rows = []
+        rows: list[list[float]] = []
+
+        def keep(t, row, rows=rows):
+            rows.append([t] + row)
+
         started = time.perf_counter()
-        state = Master(system).run([CallbackObserver(lambda t, row: rows.append([t] + row))])
+        state = Master(system).run([CallbackObserver(keep)])
         if state.status != "completed":
             raise RuntimeError(f"co-simulation at step {h:g} s {state.status}: {state.message}")
         wall = time.perf_counter() - started
@@ -192,7 +198,7 @@ def closed_loop_markdown(points, reference_step_s: float, duration_s: float, wal
     orders = {
         n: [
             math.log(a.errors[n] / b.errors[n]) / math.log(a.step_s / b.step_s)
-            for a, b in zip(points, points[1:])
+            for a, b in zip(points, points[1:], strict=False)
         ]
         for n in CLOSED_LOOP
     }

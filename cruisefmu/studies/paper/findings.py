@@ -101,15 +101,15 @@ def paper_rows(m: dict) -> list[Row]:
     t4 = m["table4"]
     g = m["designs"]["complex"]["gamma_loop_margins"]
 
-    def both(fn):
+    def both(fn) -> tuple[float, float]:
         return fn("complex"), fn("complex_calibrated")
 
-    def points(key):
+    def points(key) -> tuple[float, float]:
         return both(
             lambda c: difference(m, key, complex_key=c)["steady_throttle_difference_points"]
         )
 
-    def percent(key):
+    def percent(key) -> tuple[float, float]:
         return both(
             lambda c: difference(m, key, complex_key=c)["steady_throttle_difference_percent"]
         )
@@ -399,7 +399,10 @@ def _experiment1(m: dict) -> str:
             f"Within {READING_MATCH_POINTS:g} points of {SIMPLE_ERROR_PERCENT:g} percent: "
             f"{', '.join(close)}"
             if close
-            else f"None is within {READING_MATCH_POINTS:g} points of {SIMPLE_ERROR_PERCENT:g} percent"
+            else (
+                f"None is within {READING_MATCH_POINTS:g} points of "
+                f"{SIMPLE_ERROR_PERCENT:g} percent"
+            )
         )
         + " (section *Experiment 1 with the simple engine*)."
     )
