@@ -239,8 +239,9 @@ def cost_section(rounds: int) -> str:
             f"{version('libcosimpy')}. Re-run: `.venv/bin/python benchmarks/accuracy.py`.", "",
             f"Each scenario for {DURATION_S:g} s from the FMU files to the samples in memory; the "
             "error of a signal is its largest difference, at the run's samples, from the closed "
-            "loop as one system (`cruisefmu.flight.monolithic.closed_loop`, RK4 at "
-            f"{REFERENCE_STEP_S:g} s). Gauss-Seidel and Jacobi sample at their step, the "
+            "loop as one continuous system (`cruisefmu.studies.reference`: "
+            f"`cruisefmu.flight.continuous`, RK4 at {REFERENCE_STEP_S:g} s with its events "
+            "located). Gauss-Seidel and Jacobi sample at their step, the "
             "adaptive step on the 0.01 s grid of the scenario (interpolated), libcosim at its "
             f"steps; ECCO (at most {ECCO_MAX_STEP_S:g} s, change rate 0.2 .. 1.5, PI gains 0.2 "
             "and 0.15, relative and absolute tolerance `tol`, a power bond thrust x airspeed "

@@ -16,7 +16,6 @@ value at the start of it (so a step command at a grid time is exact).
 from __future__ import annotations
 
 from collections.abc import Callable
-from functools import partial
 
 import numpy as np
 
@@ -257,129 +256,6 @@ def simulate_closed_loop(
                 "altitude_m",
                 "throttle_position_norm",
                 "elevator_rad",
-            )
-        )
-    }
-
-
-# --------------------------------------------------------------------- closed loop, one ODE
-def closed_loop(
-    engine,
-    point,
-    autopilot,
-    speed_ref,
-    gamma_ref,
-    duration_s: float = 10.0,
-    step_s: float = 0.0005,
-    record_every: int = 1,
-) -> dict:
-    """The closed loop of the shipped scenarios as **one** system: airframe, surface
-    actuators, throttle actuator and the autopilot's compensators (continuous, their
-    realization (A, B, C, D) of ``components.autopilot.realize``) in one state vector, the
-    commands and the thrust evaluated inside every RK4 stage from the current state: the
-    reference the co-simulation converges to as its step shrinks (docs/master.md).
-
-    The law and its limits are those of the Autopilot FMU (``commands``); its anti-windup
-    in continuous form: an integrating compensator's state stops while its unlimited
-    command is beyond a limit and the state would drive the output further beyond (the
-    FMU's conditional integration, as the step goes to 0). The throttle position is
-    clamped to 0..1 after each RK4 step, as the engine FMU clamps it. speed_ref, gamma_ref:
-    functions of time (m/s, rad), held over each RK4 step at their value at its start.
-    Returns time, airspeed, flight-path angle, pitch angle, altitude, elevator command and
-    throttle position arrays every ``record_every`` steps; a command at t is the one of the
-    references before their change at t, as the master samples (docs/master.md)."""
-    from cruisefmu_components.autopilot import (
-        Compensator,
-        Measurements,
-        commands,
-        unlimited_commands,
-    )
-    from cruisefmu_components.integrator import rk4_step_list
-
-    model = make_engine(engine) if isinstance(engine, str) else engine
-    params, acts, throttle_actuator = af.AirframeParams(), SURFACE_ACTUATORS, actuators.THROTTLE
-    p = autopilot
-    comps = [Compensator(*p.gamma_tf), Compensator(*p.speed_tf)]
-    sizes = [len(c.b) for c in comps]
-    first = (16, 16 + sizes[0])
-    limits = (
-        (p.elevator_cmd_min_rad, p.elevator_cmd_max_rad),
-        (p.throttle_cmd_min_norm, p.throttle_cmd_max_norm),
-    )
-
-    def law(s, vr, gr):
-        ad = af.air_data(s)
-        m = Measurements(
-            ad.airspeed_mps,
-            ad.alpha_rad,
-            ad.beta_rad,
-            s[af.P],
-            s[af.Q],
-            s[af.R],
-            s[af.PHI],
-            s[af.THETA],
-            af.flight_path_angle(s),
-        )
-        errors = (gr - m.flight_path_rad, vr - m.airspeed_mps)
-        states = [s[k : k + n] for k, n in zip(first, sizes, strict=True)]
-        v = [
-            c.d * e + sum(ci * xi for ci, xi in zip(c.c, x, strict=True))
-            for c, e, x in zip(comps, errors, states, strict=True)
-        ]
-        return m, ad, errors, states, v
-
-    def f(_t, s, vr, gr):
-        m, ad, errors, states, v = law(s, vr, gr)
-        cmd = commands(p, m, vr, gr, *v)
-        position = min(max(s[15], 0.0), 1.0)
-        thrust = model.evaluate(position, ad.airspeed_mps, -s[af.DOWN]).thrust_N
-        ds = af.derivatives_list(s[:15], thrust, (cmd[0], cmd[2], cmd[3]), params, acts)
-        ds.append(throttle_actuator.derivative(s[15], cmd[1]))
-        raw = unlimited_commands(p, m, vr, gr, *v)
-        for c, e, x, value, (lo, hi) in zip(comps, errors, states, raw, limits, strict=True):
-            dx = [
-                sum(a * xi for a, xi in zip(row, x, strict=True)) + b * e
-                for row, b in zip(c.a, c.b, strict=True)
-            ]
-            if c.integrating and (value > hi or value < lo):
-                change = sum(ci * d for ci, d in zip(c.c, dx, strict=True))
-                if (value > hi and change > 0.0) or (value < lo and change < 0.0):
-                    dx = [0.0] * len(dx)
-            ds += dx
-        return ds
-
-    def row(t, s, vr, gr):  # the references of the step that ends at t (a left limit)
-        m, ad, _, _, v = law(s, vr, gr)
-        cmd = commands(p, m, vr, gr, *v)
-        return (t, ad.airspeed_mps, m.flight_path_rad, s[af.THETA], -s[af.DOWN], cmd[0], s[15])
-
-    n = int(round(duration_s / step_s))
-    if n < 1 or abs(n * step_s - duration_s) > 1e-9 * max(1.0, duration_s):
-        raise ValueError(
-            f"duration {duration_s!r} s is not a whole number of steps of {step_s!r} s"
-        )
-    s = point.state().tolist() + [point.elevator_rad, 0.0, 0.0, point.throttle_norm]
-    s += [0.0] * sum(sizes)
-    rows = [row(0.0, s, speed_ref(0.0), gamma_ref(0.0))]
-    for k in range(n):
-        t = k * step_s
-        vr, gr = speed_ref(t), gamma_ref(t)
-        s = rk4_step_list(partial(f, vr=vr, gr=gr), t, s, step_s)
-        s[15] = min(max(s[15], 0.0), 1.0)
-        if (k + 1) % record_every == 0 or k + 1 == n:
-            rows.append(row((k + 1) * step_s, s, vr, gr))
-    out = np.array(rows)
-    return {
-        name: out[:, i]
-        for i, name in enumerate(
-            (
-                "time_s",
-                "airspeed_mps",
-                "flight_path_rad",
-                "theta_rad",
-                "altitude_m",
-                "elevator_cmd_rad",
-                "throttle_position_norm",
             )
         )
     }

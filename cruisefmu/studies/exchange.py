@@ -12,22 +12,11 @@ tests/test_exchange_doc.py checks their numbers.
 from __future__ import annotations
 
 import math
-import time
-from dataclasses import dataclass, fields, replace
-from types import SimpleNamespace
+from dataclasses import dataclass
 
 import numpy as np
 
-from cruisefmu_components import airframe as af
-from cruisefmu_components.autopilot import AutopilotParams
-from cruisefmu_components.engines import ENGINE_MODELS, make_engine
-
-from ..cosim.master import Master
-from ..cosim.observers import MemoryRecorder
-from ..cosim.records import parse_port
-from ..cosim.results import Result
-from ..cosim.system import build_system
-from ..flight import continuous
+from .reference import closed_loop_of, timed_run
 
 ME = "model-exchange"
 SIGNALS = {
@@ -59,81 +48,22 @@ class Row:
         return f"{self.method}, h = {self.report.get('step_s', 0.0):g} s"
 
 
-def run(scenario, method: str, options=None) -> tuple[Result, float]:
+def run(scenario, method: str, options=None) -> tuple:
     """The scenario through the master with ``method`` and ``options``: the Result (every
     compared signal recorded) and the wall time (FMU files to the samples in memory)."""
-    record = tuple(parse_port(name, "exchange") for name in SIGNALS)
-    sc = replace(scenario, record=record).with_algorithm(method, options or {}, "exchange")
-    started = time.perf_counter()
-    system = build_system(sc)
-    recorder = MemoryRecorder()
-    state = Master(system).run([recorder])
-    if state.status != "completed":
-        raise RuntimeError(f"{method} {options or ''}: {state.status}: {state.message}")
-    return Result.of_run(system, state, recorder), time.perf_counter() - started
+    return timed_run(scenario, method, options, SIGNALS, "exchange")
 
 
-def _held(events, initial: float):
-    """A reference's piecewise-constant value as a function of time, and its change times."""
-    steps = [(e.time_s, e.target(initial)) for e in events]
-    if any(e.kind != "step" for e in events):
-        raise ValueError("the continuous reference takes step references only")
-    return (
-        lambda t: next((v for when, v in reversed(steps) if t >= when - 1e-9), initial),
-        [when for when, _ in steps],
-    )
-
-
-def reference(result: Result) -> dict:
-    """The closed loop of ``result``'s run as one continuous system, from its initial values."""
-    system, start = result.system, result.state.start_values
-    params = {
-        **system.parameters["autopilot"],
-        **{k.split(".", 1)[1]: v for k, v in start.items() if k.startswith("autopilot.")},
-    }
-    autopilot = AutopilotParams(
-        **{f.name: float(params[f.name]) for f in fields(AutopilotParams) if f.name in params}
-    )
-    state = af.state_from_flight(
-        start["airframe.airspeed_start_mps"],
-        start["airframe.alpha_start_rad"],
-        start["airframe.theta_start_rad"],
-        start["airframe.altitude_start_m"],
-    )
-    point = SimpleNamespace(
-        state=lambda: np.array(state),
-        elevator_rad=start["airframe.elevator_start_rad"],
-        throttle_norm=start["engine.throttle_start_norm"],
-    )
-    kind = next(
-        k
-        for k in ENGINE_MODELS
-        if system.fmus["engine"].description.modelName == f"Engine{k.capitalize()}"
-    )
-    engine = make_engine(
-        kind,
-        **{
-            k: v
-            for k, v in system.parameters["engine"].items()
-            if k in {f.name for f in fields(ENGINE_MODELS[kind][1])}
-        },
-    )
-    refs = {
-        p.variable: events for p, events in system.references.items() if p.instance == "autopilot"
-    }
-    speed, speed_at = _held(refs.get("airspeed_ref_mps", ()), params["airspeed_ref_mps"])
-    gamma, gamma_at = _held(refs.get("flight_path_ref_rad", ()), params["flight_path_ref_rad"])
-    alg = system.scenario.algorithm
-    return continuous.simulate(
-        engine,
-        point,
-        autopilot,
-        speed,
-        gamma,
-        changes=sorted({*speed_at, *gamma_at}),
-        duration_s=alg.stop_time_s - alg.start_time_s,
-        step_s=REFERENCE_STEP_S,
-        record_every=round(alg.step_s / REFERENCE_STEP_S),
+def reference(result) -> dict:
+    """The closed loop of ``result``'s run as one continuous system, from its initial values,
+    sampled at its communication points."""
+    alg = result.system.scenario.algorithm
+    return closed_loop_of(
+        result.system,
+        result.state.start_values,
+        alg.stop_time_s - alg.start_time_s,
+        REFERENCE_STEP_S,
+        round(alg.step_s / REFERENCE_STEP_S),
     )
 
 
