@@ -44,6 +44,7 @@ from ..ports import (
 )
 from .base import Discarded, InputError, ModelSlave, Terminated
 from .fmu_state import are_actuator_modes, is_number
+from .interpolation import InputInterpolationMixin
 
 DEFAULT_ACTUATORS = {
     "elevator": actuators.ELEVATOR,
@@ -94,7 +95,7 @@ FORCES = VELOCITY + (
 )  # what the aerodynamic forces and moments depend on
 
 
-class Airframe(ModelSlave):
+class Airframe(InputInterpolationMixin, ModelSlave):
     description = "ANCE UAV 6-DOF rigid-body airframe with first-order surface actuators"
     feedthrough = {"load_factor_x": ("thrust_N",), "load_factor_z": ("thrust_N",)}
     derived_outputs = ("load_factor_x", "load_factor_y", "load_factor_z")  # need the forces
@@ -119,6 +120,7 @@ class Airframe(ModelSlave):
         ),
     )
     terminals = AIRFRAME_TERMINALS
+    interpolated_inputs = tuple(name for name, _ in AIRFRAME_INPUTS)  # canInterpolateInputs
     state_dependencies = {
         "airspeed_mps": VELOCITY,
         "alpha_rad": ("u_mps", "w_mps"),
@@ -315,11 +317,20 @@ class Airframe(ModelSlave):
     def _commands(self) -> tuple:
         return (self.elevator_cmd_rad, self.aileron_cmd_rad, self.rudder_cmd_rad)
 
-    def _rhs(self, modes):
+    def _rhs(self, modes, start=None):
         """f(t, x) of the 15 states for the current inputs: the function both interfaces
-        integrate (Co-Simulation with modes None)."""
+        integrate (Co-Simulation with modes None); in a step from ``start`` with input
+        derivatives, the inputs' polynomials at t."""
         params, acts = self._parts()
         thrust, commands = self.thrust_N, self._commands()
+        inputs = self.inputs_over_step(start)
+        if inputs is not None:  # thrust_N, then the commands (AIRFRAME_INPUTS)
+
+            def varying(t, x):
+                u = inputs(t)
+                return af.derivatives_list(x, u[0], u[1:], params, acts, modes)
+
+            return varying
 
         def f(t, x):
             return af.derivatives_list(x, thrust, commands, params, acts, modes)
@@ -327,7 +338,7 @@ class Airframe(ModelSlave):
         return f
 
     def advance(self, current_time, step_size):
-        f = self._rhs(None)
+        f = self._rhs(None, current_time)
         x = advance(f, current_time, self._x, step_size, self.integration_step_s)
         total = sum(x)
         if not total - total == 0.0 and not all(map(math.isfinite, x)):

@@ -27,6 +27,7 @@ from ..integrator import advance
 from ..ports import ENGINE_INPUTS, ENGINE_OUTPUTS, ENGINE_TERMINALS
 from .base import InputError, ModelSlave
 from .fmu_state import are_actuator_modes, is_number
+from .interpolation import InputInterpolationMixin
 
 INPUT_STARTS = {"throttle_norm": 0.5, "airspeed_mps": 54.0, "altitude_m": 2438.0}
 # parameter ranges of the throttle actuator (docs/fmus.md)
@@ -35,7 +36,7 @@ RATE_LIMIT_RANGE_PER_S = (0.0, 100.0)
 STEP_RANGE_S = (1e-6, 1.0)
 
 
-class EngineSlave(ModelSlave):
+class EngineSlave(InputInterpolationMixin, ModelSlave):
     """Subclasses set ``engine_class``, ``params_class``, ``param_docs`` and ``param_ranges``
     (name -> (min, max), None for unbounded) of the model parameters they expose, and
     ``ordered_params``, pairs (low, high) that must keep low < high."""
@@ -59,6 +60,7 @@ class EngineSlave(ModelSlave):
         "throttle_rate_limit_per_s",
     )
     terminals = ENGINE_TERMINALS
+    interpolated_inputs = tuple(name for name, _ in ENGINE_INPUTS)  # canInterpolateInputs
     state_dependencies = {
         "thrust_N": ("throttle_position_norm",),
         "power_available_W": ("throttle_position_norm",),
@@ -156,15 +158,25 @@ class EngineSlave(ModelSlave):
         self._throttle = min(max(self.throttle_start_norm, 0.0), 1.0)
         self.engine()
 
-    def _rhs(self):
-        """f(t, x) of the throttle position with the clips as they are (Co-Simulation)."""
+    def _rhs(self, start=None):
+        """f(t, x) of the throttle position with the clips as they are (Co-Simulation); in
+        a step from ``start`` with input derivatives, the command's polynomial at t."""
         act, command = self.actuator(), self.throttle_norm
+        inputs = self.inputs_over_step(start)
+        if inputs is not None:
+            return lambda t, x: act.derivative(x, inputs(t)[0])
         return lambda t, x: act.derivative(x, command)
 
     def advance(self, current_time, step_size):
         self._check()
         x = float(
-            advance(self._rhs(), current_time, self._throttle, step_size, self.integration_step_s)
+            advance(
+                self._rhs(current_time),
+                current_time,
+                self._throttle,
+                step_size,
+                self.integration_step_s,
+            )
         )
         self._throttle = 0.0 if x < 0.0 else 1.0 if x > 1.0 else x
 

@@ -384,7 +384,10 @@ def _model_description(
         xml = slave.to_xml3()
     else:
         xml = slave.to_xml(model_exchange=native)  # pythonfmu's binary has Co-Simulation only
-        xml.find("CoSimulation").set("needsExecutionTool", "false" if native else "true")
+        cosimulation = xml.find("CoSimulation")
+        cosimulation.set("needsExecutionTool", "false" if native else "true")
+        if not native:  # pythonfmu's binary refuses fmi2SetRealInputDerivatives
+            cosimulation.set("canInterpolateInputs", "false")
     xml.set("generationTool", f"cruisefmu {__version__} ({xml.get('generationTool')})")
     xml.set("generationDateAndTime", built)
     files = {"modelDescription.xml": _pretty(xml)}

@@ -5,8 +5,9 @@
  * simulation), an exception the rule of slave.c. Steps are synchronous: the status
  * inquiries answer from the runtime's bookkeeping of the last step (last successful time,
  * last status, terminated), which a failed call leaves as it was; they, cancel and the
- * input and output derivatives ask slave.check_call first, so an instance of Model Exchange
- * refuses them too.
+ * output derivatives ask slave.check_call first, so an instance of Model Exchange refuses
+ * them too. fmi2SetRealInputDerivatives goes to the slave where it interpolates its inputs
+ * (whose state machine refuses it as check_call would), else it is refused the same way.
  */
 #include "runtime.h"
 
@@ -17,11 +18,50 @@ static fmi2Status unsupported(fmi2Component c, const char *call_name, const char
     return (fmi2Status)cf_refuse(c, call_name, why);
 }
 
+/* 1 when the slave takes input derivatives (its set_real_input_derivatives: the FMUs that
+ * declare canInterpolateInputs), 0 when not, -1 (logged) when the instance has no slave */
+static int interpolates(Instance *in)
+{
+    PyGILState_STATE gil;
+    if (cf_enter(in, &gil) != 0)
+        return -1;
+    int has = py.Object_HasAttrString(in->slave, "set_real_input_derivatives");
+    cf_leave(in, gil, CF_OK);
+    return has;
+}
+
+/* slave.set_real_input_derivatives(vrs, orders, values), which checks the state and every
+ * reference, order and value (docs/fmus.md, "Input derivatives"); the others refuse it */
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[])
 {
-    (void)vr, (void)nvr, (void)order, (void)value;
-    return unsupported(c, "fmi2SetRealInputDerivatives", "not supported (canInterpolateInputs is false)");
+    static const char *call_name = "fmi2SetRealInputDerivatives";
+    Instance *in = cf_live_instance(c);
+    if (!in)
+        return fmi2Error;
+    int has = interpolates(in);
+    if (has < 0)
+        return fmi2Error;
+    if (!has)
+        return unsupported(c, call_name, "not supported (canInterpolateInputs is false)");
+    cf_status s;
+    if (!cf_variables_instance(c, call_name, vr, nvr, value, &s))
+        return (fmi2Status)s;
+    if (!order)
+        return (fmi2Status)cf_null_argument(in, call_name, "order");
+    PyGILState_STATE gil;
+    if (cf_enter(in, &gil) != 0)
+        return fmi2Error;
+    PyObject *vrs = cf_value_list(vr, nvr, cf_from_vr);
+    PyObject *orders = cf_value_list(order, nvr, cf_from_integer);
+    PyObject *values = cf_value_list(value, nvr, cf_from_real);
+    s = vrs && orders && values
+        ? cf_call_method(in, call_name, "set_real_input_derivatives", vrs, orders, values)
+        : cf_failed(in, call_name);
+    cf_decref(vrs);
+    cf_decref(orders);
+    cf_decref(values);
+    return (fmi2Status)cf_leave(in, gil, s);
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
