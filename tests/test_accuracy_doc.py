@@ -19,7 +19,7 @@ from cruisefmu.studies.docs_sections import read_section
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 import accuracy  # noqa: E402  (benchmarks/accuracy.py: the steps, reference and section)
-from helpers.doc_numbers import assert_same_numbers  # noqa: E402
+from helpers.doc_numbers import assert_same_numbers, unit_of_last_digit  # noqa: E402
 
 @pytest.fixture(scope="module")
 def section() -> str:
@@ -72,7 +72,7 @@ def test_the_accuracy_against_cost_rows_of_the_docs_are_what_the_code_gives(fmu_
         now = table_row(m.family, m.parameter, steps, errors, None)
         cells = [c.strip() for c in doc.split("|")[1:-2]]   # without the wall time
         for a, b in zip(cells[2:], [c.strip() for c in now.split("|")[1:-2]][2:]):
-            assert abs(float(a) - float(b)) <= 1.0001 * _unit_of_last_digit(a), (m, a, b)
+            assert abs(float(a) - float(b)) <= 1.0001 * unit_of_last_digit(a), (m, a, b)
 
 
 def test_the_figure_of_accuracy_against_cost_is_shipped_and_shown(cost_section):

@@ -239,12 +239,33 @@ def case_stale_outputs(m: Model) -> list[str]:
         "terminate", "free"]
 
 
+INTERPOLATING = ("EngineSimple", "EngineComplex", "Airframe")  # canInterpolateInputs
+D1, D2, H_DER = 0.5, 1.0, 0.05  # the derivatives of case_input_derivatives, its step
+
+
+def case_input_derivatives(m: Model) -> list[str]:
+    """fmi2SetRealInputDerivatives in each state the standard allows it, with a bad value
+    reference, an output, a parameter, orders 0 and 3, a NaN and one bad reference among
+    valid ones; a step with them, a step after it; then after fmi2Terminate."""
+    vr = m.vr[m.inputs[0]]
+    parameter = (m.fixed + m.tunable)[0]
+    return [
+        "instantiate", f"der {vr}:1={D1!r}",                                     # instantiated
+        "setup 0", "enter", f"der {vr}:1={D1!r} {vr}:2={D2!r}", "exit",     # initializationMode
+        f"der {vr}:1={D1!r}",                                                     # stepComplete
+        f"der {BAD_VR}:1=1.0", f"der {m.vr[m.outputs[0]]}:1=1.0", f"der {m.vr[parameter]}:1=1.0",
+        f"der {vr}:0=1.0", f"der {vr}:3=1.0", f"der {vr}:1=nan", f"der {vr}:1=9.0 {BAD_VR}:1=1.0",
+        f"get {vr}", f"step 0 {H_DER!r}", f"get {vr}", f"step {H_DER!r} {H_DER!r}", f"get {vr}",
+        "terminate", f"der {vr}:1={D1!r}", "free"]
+
+
 def case_start_values(m: Model) -> list[str]:
     return ["instantiate", "setup 0", "enter", f"get {_vals(m, _all_settable(m))}", "exit",
             "terminate", "free"]
 
 
 CASES = {name[5:]: fn for name, fn in globals().items() if name.startswith("case_")}
+FMI2_ONLY = ("input_derivatives",)  # FMI 3.0 has no input derivatives
 
 
 # ------------------------------------------------------------------------- the drivers
@@ -277,6 +298,9 @@ def _run_fmpy(m: Model) -> dict:
         "step": lambda a: ("fmi2DoStep", lambda: s.doStep(float(a[0]), float(a[1]))),
         "set": lambda a: ("fmi2SetReal", lambda: s.setReal(*pairs(a))),
         "get": lambda a: ("fmi2GetReal", lambda: list(s.getReal([int(x) for x in a]))),
+        "der": lambda a: ("fmi2SetRealInputDerivatives", lambda: s.setRealInputDerivatives(
+            [int(x.split(":")[0]) for x in a], [int(x.split(":")[1].split("=")[0]) for x in a],
+            [float(x.split("=")[1]) for x in a])),
         "getstate": lambda a: ("fmi2GetFMUstate",
                                lambda: states.__setitem__(a[0], s.getFMUstate())),
         "setstate": lambda a: ("fmi2SetFMUstate", lambda: s.setFMUstate(states[a[0]])),
@@ -573,3 +597,44 @@ def test_calls_on_a_freed_instance_are_refused_not_a_crash(host, models, model, 
         ("fmi2DoStep", ERROR), ("fmi2FreeInstance", "done"), ("fmi2Instantiate", "ok"),
         ("fmi2SetupExperiment", OK), ("fmi2EnterInitializationMode", OK),
         ("fmi2ExitInitializationMode", OK), ("fmi2FreeInstance", "done")]
+
+
+@pytest.mark.parametrize("driver", DRIVERS)
+@pytest.mark.parametrize("model", MODELS)
+def test_input_derivatives_are_taken_in_the_states_the_standard_allows_and_checked(
+        results, models, model, driver):
+    """The FMUs that declare canInterpolateInputs take derivatives of orders 1 and 2 of a
+    continuous input in instantiated, initializationMode and stepComplete; the step
+    integrates the input's polynomial, which it then holds at its end; the derivatives
+    apply to that step only. Every bad call is fmi2Error with one line naming the variable,
+    order or value, and sets nothing; the Autopilot refuses the call."""
+    m, events = models[model], results[driver][model]["input_derivatives"]
+    inp = m.inputs[0]
+    ders = [e for e in events if e.call == "fmi2SetRealInputDerivatives"]
+    assert len(ders) == 11
+    _refused(ders[-1], "fmi2SetRealInputDerivatives is not allowed in state terminated")
+    if model not in INTERPOLATING:
+        for event in ders[:-1]:
+            _refused(event, "fmi2SetRealInputDerivatives: not supported (canInterpolateInputs "
+                            "is false)")
+        return
+    for event in ders[:3]:
+        _clean(event)
+    parameter = (m.fixed + m.tunable)[0]
+    _refused(ders[3], f"valueReference {BAD_VR} is not a variable of {model}")
+    _refused(ders[4], f"{m.outputs[0]} (valueReference {m.vr[m.outputs[0]]}) is an output, not "
+                      "a continuous input: only ")
+    _refused(ders[5], f"{parameter} (valueReference {m.vr[parameter]}) is a parameter, not a "
+                      "continuous input")
+    _refused(ders[6], f"order 0 for {inp}: expected 1 or 2")
+    _refused(ders[7], f"order 3 for {inp}: expected 1 or 2")
+    _refused(ders[8], f"derivative 1 of {inp}=nan is not a finite number")
+    _refused(ders[9], f"valueReference {BAD_VR} is not a variable of {model}")
+    before, after, later = (e.values[0] for e in events if e.call == "fmi2GetReal")
+    start = float(m.starts[inp])
+    assert before == start
+    # u + u' h + u'' h^2 / 2 with the order 1 of stepComplete (the refused 9.0 not taken)
+    assert after == pytest.approx(start + D1 * H_DER + 0.5 * D2 * H_DER ** 2, abs=1e-15)
+    assert later == after                                      # the next step holds it
+    assert [e.status for e in events if e.call == "fmi2DoStep"] == [OK, OK]
+

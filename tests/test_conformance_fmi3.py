@@ -52,7 +52,8 @@ def to_fmi3(lines: list[str]) -> list[str]:
 
 
 # every Co-Simulation case of test_conformance.py, in FMI 3.0's calls
-CASES = {name: (lambda m, _fn=fn: to_fmi3(_fn(m))) for name, fn in fmi2_cases.CASES.items()}
+CASES = {name: (lambda m, _fn=fn: to_fmi3(_fn(m))) for name, fn in fmi2_cases.CASES.items()
+         if name not in fmi2_cases.FMI2_ONLY}
 
 
 def case_logging(m: Model) -> list[str]:

@@ -1,14 +1,21 @@
 """Input extrapolation (issue 30): the polynomials over a step (their mean, which an FMU
-holding its input integrates, and their value at the end), and the order of convergence it
-gives Gauss-Seidel and Jacobi on the open-loop doublet of docs/master.md against the
-monolithic model. (Constant extrapolation gives the results of before bit for bit:
-tests/test_same_results.py.)"""
+holding its input integrates, their value at the end, their derivatives at the start, which
+an FMU that interpolates its inputs takes), and the order of convergence it gives
+Gauss-Seidel and Jacobi on the open-loop doublet of docs/master.md against the monolithic
+model, with the FMUs interpolating and with one that does not. (Constant extrapolation
+gives the results of before bit for bit: tests/test_same_results.py; the FMUs' own
+interpolation: tests/test_input_derivatives.py.)"""
 from __future__ import annotations
 
 import pytest
 
 from cruisefmu.api import load_scenario
-from cruisefmu.cosim.algorithms.extrapolation import History, step_weights
+import zipfile
+from dataclasses import replace
+
+from cruisefmu.cosim.algorithms.extrapolation import History, derivative_weights, step_weights
+from cruisefmu.cosim.master import Master
+from cruisefmu.cosim.system import build_system
 from cruisefmu.studies.convergence import convergence, observed_orders
 from cruisefmu.errors import UserError
 
@@ -23,6 +30,15 @@ def test_the_mean_and_end_of_a_quadratic_over_a_step_are_exact():
     exact_mean = (3.0 * h - (t + h) ** 2 + t ** 2 + 0.7 * ((t + h) ** 3 - t ** 3) / 3.0) / h
     assert sum(w * y(s) for w, s in zip(mean, times)) == pytest.approx(exact_mean, rel=1e-13)
     assert sum(w * y(s) for w, s in zip(end, times)) == pytest.approx(y(t + h), rel=1e-13)
+
+
+def test_the_derivatives_at_the_start_of_a_quadratic_are_exact():
+    times, t = [0.1, 0.25, 0.3], 0.3
+    first, second = derivative_weights(times, t)
+    values = [3.0 - 2.0 * s + 0.7 * s * s for s in times]
+    assert sum(w * y for w, y in zip(first, values)) == pytest.approx(-2.0 + 1.4 * t, rel=1e-12)
+    assert sum(w * y for w, y in zip(second, values)) == pytest.approx(1.4, rel=1e-10)
+    assert derivative_weights([0.3, 0.38], 0.3) == (pytest.approx([-12.5, 12.5]), [0.0, 0.0])
 
 
 def test_the_history_keeps_what_the_degree_needs_and_restarts_at_a_discontinuity():
@@ -47,23 +63,51 @@ def doublet(fmu_dir, tmp_path_factory):
 
 @pytest.mark.parametrize("method", ["gauss-seidel", "jacobi"])
 @pytest.mark.parametrize("extrapolation, order", [("constant", 1.0), ("linear", 2.0),
-                                                  ("quadratic", 2.0)])
+                                                  ("quadratic", 3.0)])
 def test_the_coupling_converges_at_the_order_of_its_extrapolation(doublet, method,
                                                                  extrapolation, order):
     """The doublet of docs/master.md (4 s, communication steps 0.04 .. 0.005 s, the
     airframe's internal step at the reference's 0.001 s, so only the coupling differs):
-    the error of the thrust the airframe holds over a step falls as h^(p+1) for an
-    extrapolation of degree p, so the run converges at order 1 (constant) and 2 (linear).
-    The airframe holds its input constant over a step, at the mean of the polynomial: that
-    leaves an error of order 2 however good the polynomial (the input's variation inside
-    the step), so quadratic extrapolation is order 2 with a smaller error, unless the FMU
-    takes the polynomial itself (canInterpolateInputs)."""
+    the error of the thrust the airframe integrates over a step falls as h^(p+1) for an
+    extrapolation of degree p, so the run converges at order 1 (constant), 2 (linear) and 3
+    (quadratic): the FMUs interpolate their inputs (canInterpolateInputs), so they are given
+    the polynomial itself, its value and derivatives at the start of the step."""
     sc = doublet.with_algorithm(method, {"extrapolation": extrapolation})
     points, _ = convergence(sc, "complex")
     orders = observed_orders(points)
     assert all(abs(o - order) <= 0.3 for o in orders), orders
-    # at 0.005 s: 2.1e-6 (Gauss-Seidel) and 6.3e-6 (Jacobi) held, 8e-8 or less extrapolated
-    assert points[-1].error < (1e-5 if extrapolation == "constant" else 3e-7)
+    # at 0.005 s: 2.1e-6 (Gauss-Seidel) and 6.3e-6 (Jacobi) held, 4e-8 or less linear,
+    # 3.2e-10 or less quadratic
+    assert points[-1].error < {"constant": 1e-5, "linear": 1e-7, "quadratic": 1e-9}[extrapolation]
+
+
+def _declaring_no_interpolation(fmu_dir, dest):
+    """A folder of the FMUs with the Airframe's modelDescription.xml saying
+    canInterpolateInputs="false" (its binary unchanged)."""
+    dest.mkdir()
+    for fmu in fmu_dir.glob("*.fmu"):
+        with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(dest / fmu.name, "w") as out:
+            for item in src.infolist():
+                data = src.read(item)
+                if fmu.stem == "Airframe" and item.filename == "modelDescription.xml":
+                    data = data.replace(b'canInterpolateInputs="true"', b'canInterpolateInputs="false"')
+                out.writestr(item, data)
+    return dest
+
+
+def test_an_fmu_that_does_not_interpolate_its_inputs_is_given_their_mean(fmu_dir, tmp_path):
+    """A mixed system: the Airframe not declaring canInterpolateInputs holds its thrust at
+    the quadratic's mean over the step (which leaves an error of order 2: the input's
+    variation inside the step), while the engine is given the derivatives; the report
+    names the FMUs given them."""
+    folder = _declaring_no_interpolation(fmu_dir, tmp_path / "fmus")
+    path = copy_scenario("open_loop", tmp_path / "ol", folder)
+    sc = load_scenario(path).with_stop_time(4.0).with_algorithm(
+        "gauss-seidel", {"extrapolation": "quadratic"})
+    points, _ = convergence(sc, "complex")
+    assert all(abs(o - 2.0) <= 0.3 for o in observed_orders(points)), observed_orders(points)
+    short = replace(sc, algorithm=replace(sc.algorithm, stop_time_s=0.1))
+    assert Master(build_system(short)).run([]).algorithm_report["input_derivatives"] == ["engine"]
 
 
 def test_an_unknown_extrapolation_is_one_line_naming_the_flag(doublet):

@@ -123,6 +123,10 @@ class Calls:
     def get_real(self, vrs, values) -> int:
         return self._typed["fmi2GetReal"](self.component, vrs, len(vrs), values)
 
+    def set_real_input_derivatives(self, vrs, n: c_size_t, orders, values) -> int:
+        """fmi2SetRealInputDerivatives of ``n`` (value reference, order, value) triples."""
+        return self._typed["fmi2SetRealInputDerivatives"](self.component, vrs, n, orders, values)
+
     def get_state(self, state: c_void_p) -> int:
         """fmi2GetFMUstate into ``state`` (a new state when its value is None, else the one
         it holds, overwritten)."""

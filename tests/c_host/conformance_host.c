@@ -16,6 +16,7 @@
  *   step T H                  fmi2DoStep(T, H, fmi2True)
  *   set VR=VALUE ...          one fmi2SetReal of all pairs (VALUE as strtod reads it: nan, inf)
  *   get VR ...                one fmi2GetReal
+ *   der VR:ORDER=VALUE ...    one fmi2SetRealInputDerivatives of all triples
  *   setint VR=N | getint VR   fmi2SetInteger / fmi2GetInteger (these FMUs have none)
  *   getstate S | setstate S | freestate S      fmi2Get/Set/FreeFMUstate, slot S (0..7)
  *   serialize S | deserialize S                the state of slot S to bytes and back into S
@@ -68,6 +69,8 @@ typedef fmi2Status (*GetStatus)(fmi2Component, const fmi2StatusKind, fmi2Status 
 typedef fmi2Status (*GetRealStatus)(fmi2Component, const fmi2StatusKind, fmi2Real *);
 typedef fmi2Status (*GetBooleanStatus)(fmi2Component, const fmi2StatusKind, fmi2Boolean *);
 typedef fmi2Status (*DebugLogging)(fmi2Component, fmi2Boolean, size_t, const fmi2String[]);
+typedef fmi2Status (*InputDerivatives)(fmi2Component, const fmi2ValueReference[], size_t,
+                                       const fmi2Integer[], const fmi2Real[]);
 
 /* getx | getdx | nominals | indicators N [null]: one array getter of Model Exchange */
 static void real_array(const char *call, RealArray f, fmi2Component c, char **tok, int n, int line,
@@ -130,6 +133,16 @@ static int command(const char *cmd, char **arg, int nargs, int line)
         fmi2Status s = FN(GetReal, fmi2GetReal)(c, vr, k, value);
         done("fmi2GetReal", s);
         print_values(s, value, k);
+    } else if (!strcmp(cmd, "der")) {
+        size_t k = pairs(HOST, arg, nargs, vr, value, line);
+        for (size_t i = 0; i < k; i++) {
+            char *colon = strchr(arg[i], ':');
+            if (!colon)
+                bad_script(HOST, line, "expected VR:ORDER=VALUE");
+            ivalue[i] = (fmi2Integer)strtol(colon + 1, NULL, 10);
+        }
+        done("fmi2SetRealInputDerivatives",
+             FN(InputDerivatives, fmi2SetRealInputDerivatives)(c, vr, k, ivalue, value));
     } else if (!strcmp(cmd, "setint")) {
         size_t k = pairs(HOST, arg, nargs, vr, value, line);
         for (size_t i = 0; i < k; i++)

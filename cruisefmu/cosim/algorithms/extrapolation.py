@@ -13,6 +13,10 @@ t + h and the points before: interpolation. The degree is lower while the histor
 shorter: after the start, and for a slot whose value jumped when the master wrote an input
 (``jumped``: the others keep their points).
 
+An FMU that interpolates its inputs (canInterpolateInputs) takes the polynomial itself:
+its value at t and its first and second derivatives there (``StepWeights.taylor``,
+``taylor_through``: fmi2SetRealInputDerivatives), so no mean stands for it.
+
 The extrapolation's value at t + h against the source's actual output there is the
 *mismatch* of the connection: the local error of the coupling in the step, what
 ``report`` keeps per connection and the adaptive step controls.
@@ -39,6 +43,36 @@ def lagrange(times, x: float) -> list:
                 w *= (x - tm) / (tj - tm)
         weights.append(w)
     return weights
+
+
+def derivative_weights(times, x: float) -> tuple:
+    """The weights of the first and second derivatives at ``x`` of the polynomial through
+    the points ``times``: (sum(w1[j] y[j]), sum(w2[j] y[j])) are its y' and y'' there."""
+    n = len(times)
+    first, second = [], []
+    for j, tj in enumerate(times):
+        others = [tm for m, tm in enumerate(times) if m != j]
+        scale = 1.0
+        for tm in others:
+            scale *= tj - tm
+        # l_j(x) = prod(x - tm) / scale: its derivatives by the product rule
+        d1 = d2 = 0.0
+        for a in range(n - 1):
+            rest = 1.0
+            for b, tb in enumerate(others):
+                if b != a:
+                    rest *= x - tb
+            d1 += rest
+            for c in range(n - 1):
+                if c != a:
+                    pair = 1.0
+                    for b, tb in enumerate(others):
+                        if b != a and b != c:
+                            pair *= x - tb
+                    d2 += pair
+        first.append(d1 / scale)
+        second.append(d2 / scale)
+    return first, second
 
 
 def step_weights(times, t: float, h: float) -> tuple:
@@ -82,12 +116,17 @@ class History:
         self.points = [list(values)]
         self.depth = [1] * len(self.points[0])
 
-    def jumped(self, values) -> list:
+    def jumped(self, values, candidates=None) -> list:
         """The values at the last point after the master wrote inputs there: the slots
-        whose value changed (a discontinuity) begin again, the others keep their history.
-        Returns the slots that jumped."""
+        whose value changed (a discontinuity; among ``candidates``, the slots that can
+        jump, when given) begin again, the others keep their history. Returns the slots
+        that jumped."""
         last = self.points[-1]
-        changed = [k for k, (a, b) in enumerate(zip(last, values)) if a != b]
+        changed = [
+            k
+            for k, (a, b) in enumerate(zip(last, values))
+            if a != b and (candidates is None or k in candidates)
+        ]
         self.points[-1] = list(values)
         for k in changed:
             self.depth[k] = 1
@@ -109,9 +148,10 @@ class History:
             return list(range(len(self.depth)))
         return [k for k, d in enumerate(self.depth) if d > 1]
 
-    def weights(self, t: float, h: float) -> StepWeights:
-        """The weights of the step [t, t + h] (t the last point of the history)."""
-        return StepWeights(self, t, h)
+    def weights(self, t: float, h: float, taylor: bool = False) -> StepWeights:
+        """The weights of the step [t, t + h] (t the last point of the history); with
+        ``taylor`` the derivatives at t too."""
+        return StepWeights(self, t, h, taylor)
 
 
 class StepWeights:
@@ -119,9 +159,9 @@ class StepWeights:
     extrapolated from its points, and ``interpolated``, the mean of the polynomial through
     a slot's points and its new value at t + h."""
 
-    def __init__(self, history: History, t: float, h: float):
+    def __init__(self, history: History, t: float, h: float, taylor: bool = False):
         times, points, depth, order = history.times, history.points, history.depth, history.order
-        self.depth = depth
+        self.depth, self.points = depth, points
         self.forward = {}  # depth -> (weights, the points before the new value)
         by_depth = {}
         for d in set(depth):
@@ -132,11 +172,41 @@ class StepWeights:
                 step_weights(times[-back:] + [t + h] if back else [t + h], t, h)[0],
                 points[-back:] if back else [],
             )
+        if taylor:  # the derivatives at t, for the FMUs that take them
+            self.slopes = {}  # depth -> (y' weights, y'' weights) of the extrapolation
+            self.forward_slopes = {}  # depth -> the same through the points and t + h
+            for d in set(depth):
+                self.slopes[d] = derivative_weights(times[-d:], t)
+                back = min(order, d)
+                self.forward_slopes[d] = derivative_weights(
+                    (times[-back:] if back else []) + [t + h], t
+                )
         if len(by_depth) == 1:
             ((self.mean, self.end),) = by_depth.values()
         else:
             self.mean = [by_depth[d][0][k] for k, d in enumerate(depth)]
             self.end = [by_depth[d][1][k] for k, d in enumerate(depth)]
+
+    def taylor(self, slot: int) -> tuple:
+        """(y, y', y'') at t of the polynomial extrapolated for the slot (y its last point)."""
+        d = self.depth[slot]
+        w1, w2 = self.slopes[d]
+        points = self.points[-d:]
+        return (
+            points[-1][slot],
+            sum(w * p[slot] for w, p in zip(w1, points)),
+            sum(w * p[slot] for w, p in zip(w2, points)),
+        )
+
+    def taylor_through(self, slot: int, new: float) -> tuple:
+        """(y, y', y'') at t of the polynomial through the slot's points and ``new`` at
+        t + h (the interpolation of a source that has stepped)."""
+        d = self.depth[slot]
+        w1, w2 = self.forward_slopes[d]
+        points = self.forward[d][1]
+        first = w1[-1] * new + sum(w * p[slot] for w, p in zip(w1, points))
+        second = w2[-1] * new + sum(w * p[slot] for w, p in zip(w2, points))
+        return self.points[-1][slot], first, second
 
     def interpolated(self, slot: int, new: float) -> float:
         """The mean over the step of the polynomial through the slot's points and ``new``

@@ -18,6 +18,7 @@ from typing import ClassVar
 from ...errors import UserError
 from .base import Algorithm, number, one_of, whole
 from .extrapolation import ORDERS, History
+from .input_derivatives import of_members
 
 ERROR_OPTIONS = {
     "rtol": number(1e-4, above=0.0),
@@ -44,6 +45,34 @@ def require_fmu_state(system, who: str, why: str) -> None:
             f"{'its' if len(unable) == 1 else 'their'} FMU state "
             f"(canGetAndSetFMUstate), which {why}"
         )
+
+
+def jumping_slots(system, plan, ports) -> frozenset:
+    """The output slots whose value may jump when the master writes ``ports``: the outputs
+    that depend directly on a written input (the FMU's ModelStructure) or are of an FMU
+    whose parameter was written, and, through the connections, those that depend directly
+    on an input fed by one of them. Any other connected output that moves when the values
+    are propagated again is a correction of the coupling at t (Jacobi's extrapolated inputs
+    taking the outputs they extrapolated), not a discontinuity."""
+    slots: set = set()
+    frontier = [(p.instance, p.variable) for p in ports]
+    while frontier:
+        name, variable = frontier.pop()
+        info = system.fmus[name]
+        v = info.variables.get(variable)
+        every = v is None or v.causality != "input"  # a parameter: any output may jump
+        member = plan.member(name)
+        feed = info.feedthrough()
+        for k, output in enumerate(member.outputs):
+            slot = member.first_output + k
+            if slot not in slots and (every or variable in feed.get(output, ())):
+                slots.add(slot)
+                frontier += [
+                    (link.target.instance, link.target.variable)
+                    for link in plan.links
+                    if link.output == slot
+                ]
+    return frozenset(slots)
 
 
 class ErrorRecord:
@@ -144,6 +173,10 @@ class Sweeping(Algorithm):
             else ()
         )
         self.fast = self.order == 0 and self.max_iterations == 1
+        # per node: the FMU takes the polynomials (canInterpolateInputs), or None: the mean
+        self.derivatives = of_members(self.system, self.coupling, self.order)
+        self.taylor = any(d is not None for d in self.derivatives)
+        self._jumping: dict = {}  # written ports -> the slots that may jump
         if self.max_iterations > 1:
             for node in self.coupling.nodes:
                 node.no_prior_state = 0
@@ -157,10 +190,15 @@ class Sweeping(Algorithm):
     def inputs_changed(self, time_s: float, ports: tuple) -> None:
         """The master wrote inputs at ``time_s``: with a history (or an iteration) the
         connected values are propagated again, so the step starts from the outputs after
-        the write, and the history of each output that jumped begins there."""
+        the write, and the history of each output that jumped there (one the write reaches
+        by direct feedthrough, ``jumping_slots``) begins there; the others keep their
+        points, the last one corrected."""
         if not self.fast:
             self.coupling.propagate("after the inputs changed", self._passes())
-            self.history.jumped(self.coupling.outputs)
+            jumping = self._jumping.get(ports)
+            if jumping is None:
+                jumping = self._jumping[ports] = jumping_slots(self.system, self.plan, ports)
+            self.history.jumped(self.coupling.outputs, jumping)
 
     def _passes(self) -> int:
         """Propagation passes: one per member plus one, or more when iterating."""
@@ -185,7 +223,7 @@ class Sweeping(Algorithm):
         error, ``last_iterated``: whether it took more than one pass."""
         coupling = self.coupling
         coupling.time_s.value, coupling.step_s.value = time_s, step_s
-        weights = self.history.weights(time_s, step_s)
+        weights = self.history.weights(time_s, step_s, self.taylor)
         nodes = coupling.nodes
         self.last_iterated = False
         if self.max_iterations == 1:
@@ -219,24 +257,28 @@ class Sweeping(Algorithm):
     def _sweep(self, w, iterating: bool) -> None:
         """One pass: each member's inputs set to the mean of their polynomials over the
         step (an input whose source has stepped, or every input in an iteration after the
-        first, interpolated through the source's new output), fmi2DoStep, then its inputs
-        set to their values at the end of the step (the source's new output, or the
-        extrapolation to t + h), so an output read then has the state and the inputs of
-        t + h, and the outputs read. Gauss-Seidel: once all have stepped, the members with
-        extrapolated inputs take the sources' outputs at t + h (no connected output of
-        theirs depends on those directly, or the call order would differ; a recorded one
-        may, as the Airframe's load factors on the thrust)."""
+        first, interpolated through the source's new output), or, for an FMU that
+        interpolates its inputs, to their value and derivatives at t (``_give``),
+        fmi2DoStep, then its inputs set to their values at the end of the step (the
+        source's new output, or the extrapolation to t + h), so an output read then has the
+        state and the inputs of t + h, and the outputs read. Gauss-Seidel: once all have
+        stepped, the members with extrapolated inputs take the sources' outputs at t + h (no
+        connected output of theirs depends on those directly, or the call order would
+        differ; a recorded one may, as the Airframe's load factors on the thrust)."""
         coupling = self.coupling
         out, t, h = coupling.outputs, coupling.time_s, coupling.step_s
         mean, end, interpolated = w.mean, w.end, w.interpolated
         if self.sequential:
-            for node, route in zip(coupling.nodes, self.routes):
-                node.set_values(
-                    [
-                        interpolated(o, out[o]) if ahead or iterating else mean[o]
-                        for o, ahead in route
-                    ]
-                )
+            for node, route, given in zip(coupling.nodes, self.routes, self.derivatives):
+                if given is None:
+                    node.set_values(
+                        [
+                            interpolated(o, out[o]) if ahead or iterating else mean[o]
+                            for o, ahead in route
+                        ]
+                    )
+                else:
+                    self._give(node, given, route, w, iterating)
                 node.do_step(t, h)
                 node.set_values([out[o] if ahead or iterating else end[o] for o, ahead in route])
                 node.get_outputs()
@@ -244,13 +286,36 @@ class Sweeping(Algorithm):
                 node.set_inputs(out)
             return
         nodes = coupling.nodes
-        for node, route in zip(nodes, self.routes):
-            node.set_values([interpolated(o, out[o]) if iterating else mean[o] for o, _ in route])
+        for node, route, given in zip(nodes, self.routes, self.derivatives):
+            if given is None:
+                node.set_values(
+                    [interpolated(o, out[o]) if iterating else mean[o] for o, _ in route]
+                )
+            else:
+                self._give(node, given, route, w, iterating)
         for node in nodes:
             node.do_step(t, h)
         for node, route in zip(nodes, self.routes):
             node.set_values([out[o] if iterating else end[o] for o, _ in route])
             node.get_outputs()
+
+    def _give(self, node, given, route, w, iterating: bool) -> None:
+        """The inputs of an FMU that interpolates them: each continuous one's polynomial
+        at t (its value, fmi2SetReal) and its derivatives there (one
+        fmi2SetRealInputDerivatives), through the source's new output where it has stepped
+        (or in an iteration); any other input the mean, as for the other FMUs."""
+        out = self.coupling.outputs
+        values, derivatives = [], []
+        for (o, ahead), taylor in zip(route, given.mask):
+            through = ahead or iterating
+            if taylor:
+                y, d1, d2 = w.taylor_through(o, out[o]) if through else w.taylor(o)
+                values.append(y)
+                derivatives.append((d1, d2))
+            else:
+                values.append(w.interpolated(o, out[o]) if through else w.mean[o])
+        node.set_values(values)
+        given.set(derivatives)
 
     # ------------------------------------------------------------------ the end
     def report(self) -> dict:
@@ -260,6 +325,17 @@ class Sweeping(Algorithm):
             "iterated": self.iterated,
             **({"unsettled": self.unsettled} if self.max_iterations > 1 else {}),
             **self.errors.report(),
+            **(
+                {
+                    "input_derivatives": [
+                        node.member.name
+                        for node, d in zip(self.coupling.nodes, self.derivatives)
+                        if d is not None
+                    ]
+                }
+                if self.taylor
+                else {}
+            ),
         }
 
     def close(self) -> None:
