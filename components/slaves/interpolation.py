@@ -42,8 +42,12 @@ class InputInterpolationMixin:
 
     interpolated_inputs: tuple[str, ...] = ()
 
-    # name -> [first, second] derivative at the start of the next step
-    _input_derivatives: dict[str, list[float]] = {}
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        # name -> [first, second] derivative at the start of the next step
+        self._input_derivatives: dict[str, list[float]] = {}
+        # (value references, orders) of a call -> its checked plan (``_derivative_plan``)
+        self._derivative_plans: dict = {}
 
     if TYPE_CHECKING:  # what ModelSlave provides
         vars: dict
@@ -62,9 +66,30 @@ class InputInterpolationMixin:
             raise CallError(
                 f"{len(vrs)} value references, {len(orders)} orders and {len(values)} values"
             )
-        interpolated = set(self.interpolated_inputs)
+        key = (tuple(vrs), tuple(orders))
+        plan = self._derivative_plans.get(key)
+        if plan is None:
+            plan = self._derivative_plan(vrs, orders)
+            if len(self._derivative_plans) < 16:
+                self._derivative_plans[key] = plan
+        total = sum(values)
+        if not (isinstance(total, (int, float)) and total - total == 0.0):  # a NaN, an inf
+            for (name, order), value in zip(plan, values):
+                if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                    raise CallError(
+                        f"derivative {order + 1} of {name}={value!r} is not a finite number"
+                    )
         new = {name: list(d) for name, d in self._input_derivatives.items()}
-        for vr, order, value in zip(vrs, orders, values):
+        for (name, order), value in zip(plan, values):
+            new.setdefault(name, [0.0, 0.0])[order] = float(value)
+        self._input_derivatives = {n: d for n, d in new.items() if d != [0.0, 0.0]}
+
+    def _derivative_plan(self, vrs, orders) -> list:
+        """[(input name, order - 1)] of a call's value references and orders, or CallError
+        naming the first that cannot take a derivative."""
+        interpolated = set(self.interpolated_inputs)
+        plan = []
+        for vr, order in zip(vrs, orders):
             var = self.vars.get(vr) if isinstance(vr, int) else None
             if var is None:
                 raise CallError(f"valueReference {vr!r} is not a variable of {self.modelName}")
@@ -80,12 +105,8 @@ class InputInterpolationMixin:
                     f"order {order!r} for {var.name}: expected 1 or 2 (the derivatives this "
                     "FMU interpolates; order 0, the value, is fmi2SetReal's)"
                 )
-            if not (isinstance(value, (int, float)) and math.isfinite(value)):
-                raise CallError(
-                    f"derivative {order} of {var.name}={value!r} is not a finite number"
-                )
-            new.setdefault(var.name, [0.0, 0.0])[order - 1] = float(value)
-        self._input_derivatives = {n: d for n, d in new.items() if d != [0.0, 0.0]}
+            plan.append((var.name, order - 1))
+        return plan
 
     def inputs_over_step(self, start: float | None) -> Callable[[float], list] | None:
         """t -> the values of ``interpolated_inputs`` at t in the step from ``start`` (their

@@ -86,6 +86,7 @@ class Calls:
         self.component = c_void_p(component)
         optional = set(OPTIONAL) | (set() if step else {"fmi2DoStep"})
         self._typed = typed_functions(dll, _SIGNATURES, optional=optional)
+        self._dll = dll
         bare = ctypes.PYFUNCTYPE(c_int)
         self.fast_set_real = bare(ctypes.cast(dll["fmi2SetReal"], c_void_p).value)
         self.fast_get_real = bare(ctypes.cast(dll["fmi2GetReal"], c_void_p).value)
@@ -123,9 +124,13 @@ class Calls:
     def get_real(self, vrs, values) -> int:
         return self._typed["fmi2GetReal"](self.component, vrs, len(vrs), values)
 
-    def set_real_input_derivatives(self, vrs, n: c_size_t, orders, values) -> int:
-        """fmi2SetRealInputDerivatives of ``n`` (value reference, order, value) triples."""
-        return self._typed["fmi2SetRealInputDerivatives"](self.component, vrs, n, orders, values)
+    def input_derivatives_call(self):
+        """fmi2SetRealInputDerivatives as a bare pointer (component, vr, n, order, value:
+        ctypes objects), or None where the binary has none."""
+        if "fmi2SetRealInputDerivatives" not in self._typed:
+            return None
+        address = ctypes.cast(self._dll["fmi2SetRealInputDerivatives"], c_void_p).value
+        return ctypes.PYFUNCTYPE(c_int)(address)
 
     def get_state(self, state: c_void_p) -> int:
         """fmi2GetFMUstate into ``state`` (a new state when its value is None, else the one

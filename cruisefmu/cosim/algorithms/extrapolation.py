@@ -47,32 +47,19 @@ def lagrange(times, x: float) -> list:
 
 def derivative_weights(times, x: float) -> tuple:
     """The weights of the first and second derivatives at ``x`` of the polynomial through
-    the points ``times``: (sum(w1[j] y[j]), sum(w2[j] y[j])) are its y' and y'' there."""
+    the points ``times`` (one to three): (sum(w1[j] y[j]), sum(w2[j] y[j])) are its y' and
+    y'' there. With l_j(x) = prod_(m != j) (x - t_m) / d_j, d_j = prod_(m != j) (t_j - t_m)."""
     n = len(times)
-    first, second = [], []
-    for j, tj in enumerate(times):
-        others = [tm for m, tm in enumerate(times) if m != j]
-        scale = 1.0
-        for tm in others:
-            scale *= tj - tm
-        # l_j(x) = prod(x - tm) / scale: its derivatives by the product rule
-        d1 = d2 = 0.0
-        for a in range(n - 1):
-            rest = 1.0
-            for b, tb in enumerate(others):
-                if b != a:
-                    rest *= x - tb
-            d1 += rest
-            for c in range(n - 1):
-                if c != a:
-                    pair = 1.0
-                    for b, tb in enumerate(others):
-                        if b != a and b != c:
-                            pair *= x - tb
-                    d2 += pair
-        first.append(d1 / scale)
-        second.append(d2 / scale)
-    return first, second
+    if n == 1:
+        return [0.0], [0.0]
+    if n == 2:
+        a, b = times
+        w = 1.0 / (a - b)
+        return [w, -w], [0.0, 0.0]
+    a, b, c = times
+    da, db, dc = (a - b) * (a - c), (b - a) * (b - c), (c - a) * (c - b)
+    first = [(2.0 * x - b - c) / da, (2.0 * x - a - c) / db, (2.0 * x - a - b) / dc]
+    return first, [2.0 / da, 2.0 / db, 2.0 / dc]
 
 
 def step_weights(times, t: float, h: float) -> tuple:

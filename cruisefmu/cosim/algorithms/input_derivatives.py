@@ -46,7 +46,7 @@ class InputDerivatives:
         self.mask = [False] * len(node.member.inputs)
         for i in positions:
             self.mask[i] = True
-        self._calls = inst.calls
+        self._call = inst.calls.input_derivatives_call()
 
     def set(self, derivatives) -> None:
         """fmi2SetRealInputDerivatives of ``derivatives``: (first, second) per position."""
@@ -55,7 +55,7 @@ class InputDerivatives:
             values[:] = [d1 for d1, _ in derivatives]
         else:
             values[:] = [d for pair in derivatives for d in pair]
-        status = self._calls.set_real_input_derivatives(self.vr, self.n, self.orders, values)
+        status = self._call(self.node.component, self.vr, self.n, self.orders, values)
         if status > WARNING:
             self.node.instance.fail(CALL, status)
 
