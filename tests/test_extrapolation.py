@@ -10,8 +10,10 @@ from __future__ import annotations
 import pytest
 
 from cruisefmu.api import load_scenario
+import re
 import zipfile
 from dataclasses import replace
+from pathlib import Path
 
 from cruisefmu.cosim.algorithms.extrapolation import History, derivative_weights, step_weights
 from cruisefmu.cosim.master import Master
@@ -19,7 +21,10 @@ from cruisefmu.cosim.system import build_system
 from cruisefmu.studies.convergence import convergence, observed_orders
 from cruisefmu.errors import UserError
 
+from helpers.doc_numbers import unit_of_last_digit
 from helpers.scenario_files import copy_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_the_mean_and_end_of_a_quadratic_over_a_step_are_exact():
@@ -61,26 +66,6 @@ def doublet(fmu_dir, tmp_path_factory):
     return load_scenario(path).with_stop_time(4.0)
 
 
-@pytest.mark.parametrize("method", ["gauss-seidel", "jacobi"])
-@pytest.mark.parametrize("extrapolation, order", [("constant", 1.0), ("linear", 2.0),
-                                                  ("quadratic", 3.0)])
-def test_the_coupling_converges_at_the_order_of_its_extrapolation(doublet, method,
-                                                                 extrapolation, order):
-    """The doublet of docs/master.md (4 s, communication steps 0.04 .. 0.005 s, the
-    airframe's internal step at the reference's 0.001 s, so only the coupling differs):
-    the error of the thrust the airframe integrates over a step falls as h^(p+1) for an
-    extrapolation of degree p, so the run converges at order 1 (constant), 2 (linear) and 3
-    (quadratic): the FMUs interpolate their inputs (canInterpolateInputs), so they are given
-    the polynomial itself, its value and derivatives at the start of the step."""
-    sc = doublet.with_algorithm(method, {"extrapolation": extrapolation})
-    points, _ = convergence(sc, "complex")
-    orders = observed_orders(points)
-    assert all(abs(o - order) <= 0.3 for o in orders), orders
-    # at 0.005 s: 2.1e-6 (Gauss-Seidel) and 6.3e-6 (Jacobi) held, 4e-8 or less linear,
-    # 3.2e-10 or less quadratic
-    assert points[-1].error < {"constant": 1e-5, "linear": 1e-7, "quadratic": 1e-9}[extrapolation]
-
-
 def _declaring_no_interpolation(fmu_dir, dest):
     """A folder of the FMUs with the Airframe's modelDescription.xml saying
     canInterpolateInputs="false" (its binary unchanged)."""
@@ -95,19 +80,70 @@ def _declaring_no_interpolation(fmu_dir, dest):
     return dest
 
 
-def test_an_fmu_that_does_not_interpolate_its_inputs_is_given_their_mean(fmu_dir, tmp_path):
+@pytest.fixture(scope="module")
+def mixed(fmu_dir, tmp_path_factory):
+    """The doublet with the Airframe not declaring canInterpolateInputs."""
+    root = tmp_path_factory.mktemp("mixed")
+    path = copy_scenario("open_loop", root / "ol", _declaring_no_interpolation(fmu_dir, root / "fmus"))
+    return load_scenario(path).with_stop_time(4.0)
+
+
+_RUNS: dict = {}
+
+
+def _points(scenario, method: str, extrapolation: str, key: str) -> list:
+    """The convergence points of a doublet with this coupling (each computed once)."""
+    if (key, method, extrapolation) not in _RUNS:
+        sc = scenario.with_algorithm(method, {"extrapolation": extrapolation})
+        _RUNS[key, method, extrapolation] = convergence(sc, "complex")[0]
+    return _RUNS[key, method, extrapolation]
+
+
+@pytest.mark.parametrize("method", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("extrapolation, order", [("constant", 1.0), ("linear", 2.0),
+                                                  ("quadratic", 3.0)])
+def test_the_coupling_converges_at_the_order_of_its_extrapolation(doublet, method,
+                                                                 extrapolation, order):
+    """The doublet of docs/master.md (4 s, communication steps 0.04 .. 0.005 s, the
+    airframe's internal step at the reference's 0.001 s, so only the coupling differs):
+    the error of the thrust the airframe integrates over a step falls as h^(p+1) for an
+    extrapolation of degree p, so the run converges at order 1 (constant), 2 (linear) and 3
+    (quadratic): the FMUs interpolate their inputs (canInterpolateInputs), so they are given
+    the polynomial itself, its value and derivatives at the start of the step."""
+    points = _points(doublet, method, extrapolation, "doublet")
+    orders = observed_orders(points)
+    assert all(abs(o - order) <= 0.3 for o in orders), orders
+    # at 0.005 s: 2.1e-6 (Gauss-Seidel) and 6.3e-6 (Jacobi) held, 4e-8 or less linear,
+    # 3.2e-10 or less quadratic
+    assert points[-1].error < {"constant": 1e-5, "linear": 1e-7, "quadratic": 1e-9}[extrapolation]
+
+
+def test_an_fmu_that_does_not_interpolate_its_inputs_is_given_their_mean(mixed):
     """A mixed system: the Airframe not declaring canInterpolateInputs holds its thrust at
     the quadratic's mean over the step (which leaves an error of order 2: the input's
     variation inside the step), while the engine is given the derivatives; the report
     names the FMUs given them."""
-    folder = _declaring_no_interpolation(fmu_dir, tmp_path / "fmus")
-    path = copy_scenario("open_loop", tmp_path / "ol", folder)
-    sc = load_scenario(path).with_stop_time(4.0).with_algorithm(
-        "gauss-seidel", {"extrapolation": "quadratic"})
-    points, _ = convergence(sc, "complex")
-    assert all(abs(o - 2.0) <= 0.3 for o in observed_orders(points)), observed_orders(points)
+    orders = observed_orders(_points(mixed, "gauss-seidel", "quadratic", "mixed"))
+    assert all(abs(o - 2.0) <= 0.3 for o in orders), orders
+    sc = mixed.with_algorithm("gauss-seidel", {"extrapolation": "quadratic"})
     short = replace(sc, algorithm=replace(sc.algorithm, stop_time_s=0.1))
     assert Master(build_system(short)).run([]).algorithm_report["input_derivatives"] == ["engine"]
+
+
+def test_the_table_of_orders_in_the_docs_is_what_the_code_gives(doublet, mixed):
+    """docs/master.md, "Input extrapolation": each cell's order (between the two finest
+    steps, within 0.01) and error at 0.005 s (within one unit of its last digit)."""
+    text = (ROOT / "docs" / "master.md").read_text()
+    rows = re.findall(r"^\| (constant|linear|quadratic)(, the Airframe holding its mean)? \| "
+                      r"([\d.]+) \(([\d.e-]+)\) \| ([\d.]+) \(([\d.e-]+)\) \|$", text, re.M)
+    assert len(rows) == 4
+    for extrapolation, held, *cells in rows:
+        for method, order, error in zip(("gauss-seidel", "jacobi"), cells[::2], cells[1::2]):
+            points = _points(mixed if held else doublet, method, extrapolation,
+                             "mixed" if held else "doublet")
+            assert observed_orders(points)[-1] == pytest.approx(float(order), abs=0.01)
+            assert abs(points[-1].error - float(error)) <= 1.0001 * unit_of_last_digit(error), (
+                extrapolation, held, method, points[-1].error, error)
 
 
 def test_an_unknown_extrapolation_is_one_line_naming_the_flag(doublet):
