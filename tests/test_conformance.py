@@ -22,7 +22,10 @@ same statuses and the same one-line messages. What each case checks (docs/fmus.m
 * fmi2GetReal never returns fmi2OK with outputs the model cannot compute, and a discarded
   step leaves the FMU in stepFailed (no further step, fmi2SetFMUstate brings it back);
 * every ``start`` of modelDescription.xml is the shortest text of the FMU's own default
-  (``repr``), bit for bit.
+  (``repr``), bit for bit;
+* fmi2SetRealInputDerivatives (``case_input_derivatives``): taken in the states FMI 2.0
+  allows it by the FMUs that declare canInterpolateInputs, integrated in the next step only,
+  every bad reference, order or value refused naming it; the Autopilot refuses the call.
 """
 from __future__ import annotations
 
