@@ -146,6 +146,26 @@ def test_the_table_of_orders_in_the_docs_is_what_the_code_gives(doublet, mixed):
                 extrapolation, held, method, points[-1].error, error)
 
 
+def test_a_write_restarts_only_the_outputs_it_reaches_by_direct_feedthrough(fmu_dir, tmp_path):
+    """The velocity step's reference: the Autopilot's longitudinal commands depend on it
+    directly (they jump), the engine's thrust depends on the throttle command only through the actuator's
+    state, so nothing further jumps; a written parameter may move every output of its FMU."""
+    from cruisefmu.cosim.algorithms.coupling import plan_of
+    from cruisefmu.cosim.algorithms.sweep import jumping_slots
+    from cruisefmu.cosim.records import Port
+
+    system = build_system(load_scenario(copy_scenario("velocity_step", tmp_path, fmu_dir)))
+    plan = plan_of(system, {name: None for name in system.order})
+    jumped = {plan.outputs[k] for k in jumping_slots(
+        system, plan, (Port("autopilot", "airspeed_ref_mps"),))}
+    # the longitudinal law's commands; the lateral ones (aileron, rudder) do not depend on it
+    assert jumped == {Port("autopilot", "throttle_cmd_norm"), Port("autopilot", "elevator_cmd_rad")}
+    everything = {plan.outputs[k] for k in jumping_slots(
+        system, plan, (Port("engine", "throttle_time_constant_s"),))}
+    assert {p for p in plan.outputs if p.instance == "engine"} <= everything
+    assert jumping_slots(system, plan, ()) == frozenset()
+
+
 def test_an_unknown_extrapolation_is_one_line_naming_the_flag(doublet):
     from cruisefmu.cli.scenarios import CLI_NAMES
     from cruisefmu.api import with_changes

@@ -130,7 +130,7 @@ class Calls:
         if "fmi2SetRealInputDerivatives" not in self._typed:
             return None
         address = ctypes.cast(self._dll["fmi2SetRealInputDerivatives"], c_void_p).value
-        return ctypes.PYFUNCTYPE(c_int)(address)
+        return ctypes.PYFUNCTYPE(c_int)(address) if address else None
 
     def get_state(self, state: c_void_p) -> int:
         """fmi2GetFMUstate into ``state`` (a new state when its value is None, else the one
