@@ -94,6 +94,7 @@ class Calls:
         self.component = c_void_p(component)
         optional = set(OPTIONAL) | (set() if step else {"fmi2DoStep"})
         self._typed = typed_functions(dll, _SIGNATURES, optional=optional)
+        self._dll = dll
         bare = ctypes.PYFUNCTYPE(c_int)
         # the step's calls: ctypes pointers here, Python functions in fmi3.Calls3
         self.fast_set_real: Callable[..., int] = bare(_address(dll, "fmi2SetReal"))
@@ -129,6 +130,14 @@ class Calls:
 
     def get_real(self, vrs, values) -> int:
         return self._typed["fmi2GetReal"](self.component, vrs, len(vrs), values)
+
+    def input_derivatives_call(self):
+        """fmi2SetRealInputDerivatives as a bare pointer (component, vr, n, order, value:
+        ctypes objects), or None where the binary has none."""
+        if "fmi2SetRealInputDerivatives" not in self._typed:
+            return None
+        address = ctypes.cast(self._dll["fmi2SetRealInputDerivatives"], c_void_p).value
+        return ctypes.PYFUNCTYPE(c_int)(address) if address else None
 
     def get_state(self, state: c_void_p) -> int:
         """fmi2GetFMUstate into ``state`` (a new state when its value is None, else the one
