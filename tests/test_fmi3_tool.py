@@ -67,9 +67,11 @@ def test_model_exchange_integrates_fmi3_fmus_as_their_fmi2_twins(fmu_dir, fmu3_d
 
 def test_the_adaptive_step_rolls_fmi3_fmus_back_as_fmi2_ones(fmu_dir, fmu3_dir):
     """Rollback through fmi3GetFMUState/fmi3SetFMUState: the same steps, rejections and
-    samples as the FMI 2.0 run."""
+    samples as the FMI 2.0 run. With constant extrapolation: FMI 3.0 has no input derivatives,
+    which the FMI 2.0 engine and airframe take with linear or quadratic extrapolation."""
     runs = [simulate(load_scenario(SCENARIO, fmu_dir=d).with_stop_time(10.0, "test"),
-                     algorithm="adaptive", algorithm_options={"rtol": 1e-4})
+                     algorithm="adaptive",
+                     algorithm_options={"rtol": 1e-3, "extrapolation": "constant"})
             for d in (fmu_dir, fmu3_dir)]
     assert runs[0].algorithm_report["rejected"] > 0
     assert runs[1].algorithm_report == runs[0].algorithm_report
