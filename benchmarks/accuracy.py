@@ -150,6 +150,25 @@ def targets(name: str, rows: list) -> list:
                  + "; ".join(f"{family} {base['errors'][V] / v:.3g} x and "
                              f"{base['errors'][GAMMA] / g:.3g} x less"
                              for _, family, v, g in shown) + ".")
+    if not met:  # what the same step gives, and at what cost
+        same = [r for r in rows if r["parameter"] == BASELINE[1] and r["family"] != BASELINE[0]
+                and not r["family"].startswith("libcosim")]
+        if same:
+            b = max(same, key=lambda r: min(base["errors"][V] / r["errors"][V],
+                                            base["errors"][GAMMA] / r["errors"][GAMMA]))
+            ratio_v = base["errors"][V] / b["errors"][V]
+            ratio_g = base["errors"][GAMMA] / b["errors"][GAMMA]
+            text = (f"  At the same step of {BASELINE[1]} s, {b['family']} has {ratio_v:.3g} x "
+                    f"and {ratio_g:.3g} x less error for {b['wall'] / base['wall']:.2f} x the "
+                    "wall time")
+            if min(ratio_v, ratio_g) >= 10.0 and b["wall"] > base["wall"]:
+                text += (": what extrapolation adds per step (the history of the outputs, the "
+                         "polynomials, the derivatives, one more fmi2SetReal per member) is paid "
+                         "at every step, and within the baseline's wall time only a coarser step "
+                         "fits, where the error grows again with the step.")
+            else:
+                text += ": less than 10 x even at the same step."
+            lines.append(text)
     shown = [c for k, c in enumerate(cheaper) if k < 4 or c[1] == "adaptive"]
     met = cheaper and cheaper[0][0] >= 3.0
     lines.append(f"- 3 x less wall time at its error in V and γ: **{'met' if met else 'not met'}"
