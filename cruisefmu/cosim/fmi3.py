@@ -87,13 +87,18 @@ class Calls3(Calls):
         def fast_get_real(component, vr, size, value):
             return get_float64(component, vr, size, value, size)
 
-        def fast_do_step(component, time_s, step_s, no_prior_state):
-            assert do_step is not None  # bound only where the binary has fmi3DoStep
-            status = do_step(component, time_s, step_s, bool(no_prior_state), *self._flags)
-            return DISCARD if status == OK and self._terminate.value else status
-
         self.fast_set_real, self.fast_get_real = fast_set_real, fast_get_real
-        self.fast_do_step = fast_do_step if do_step is not None else None
+        self.fast_do_step = None if do_step is None else self._stepper(do_step)
+
+    def _stepper(self, do_step):
+        """fmi3DoStep in fmi2DoStep's shape: terminateSimulation reported as DISCARD."""
+        flags, terminate = self._flags, self._terminate
+
+        def fast_do_step(component, time_s, step_s, no_prior_state):
+            status = do_step(component, time_s, step_s, bool(no_prior_state), *flags)
+            return DISCARD if status == OK and terminate.value else status
+
+        return fast_do_step
 
     def setup_experiment(self, start_time: float, stop_time: float | None = None) -> int:
         """No call in FMI 3.0: the start time goes with fmi3EnterInitializationMode."""

@@ -48,6 +48,22 @@ OUTPUTS = (
 MAX_EVENTS_PER_STEP = 100  # a bound instead of a hang where modes would chatter
 
 
+def measure(x: list) -> Measurements:
+    """What the Autopilot measures of the airframe's state ``x`` (its first 12 entries)."""
+    ad = af.air_data(x)
+    return Measurements(
+        ad.airspeed_mps,
+        ad.alpha_rad,
+        ad.beta_rad,
+        x[af.P],
+        x[af.Q],
+        x[af.R],
+        x[af.PHI],
+        x[af.THETA],
+        af.flight_path_angle(x),
+    )
+
+
 class ClosedLoop:
     """The closed loop's right-hand side, event indicators and modes, for references held at
     ``refs`` = (airspeed m/s, flight-path angle rad)."""
@@ -62,18 +78,7 @@ class ClosedLoop:
     def _law(self, x: list, modes):
         """(measurements, commands) at x; the autopilot's modes chosen there when None."""
         self.gamma.x, self.speed.x = x[16 : 16 + self.ng], x[16 + self.ng :]
-        ad = af.air_data(x)
-        m = Measurements(
-            ad.airspeed_mps,
-            ad.alpha_rad,
-            ad.beta_rad,
-            x[af.P],
-            x[af.Q],
-            x[af.R],
-            x[af.PHI],
-            x[af.THETA],
-            af.flight_path_angle(x),
-        )
+        m = measure(x)
         vr, gr = self.refs
         if modes is None:
             modes = limit_modes(self.p, m, vr, gr, self.gamma, self.speed)

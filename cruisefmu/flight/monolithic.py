@@ -183,9 +183,11 @@ def simulate_closed_loop(
     speed_ref, gamma_ref: functions of time (m/s, rad). Returns time, V, gamma,
     altitude, throttle position and elevator position arrays.
     """
-    from cruisefmu_components.autopilot import Compensator, Measurements, advance_compensators
+    from cruisefmu_components.autopilot import Compensator, advance_compensators
     from cruisefmu_components.autopilot import commands as law
     from cruisefmu_components.integrator import advance
+
+    from .continuous import measure
 
     model = make_engine(engine) if isinstance(engine, str) else engine
     params = af.AirframeParams()
@@ -196,23 +198,9 @@ def simulate_closed_loop(
     x = point.state().tolist() + [point.elevator_rad, 0.0, 0.0]
     throttle = point.throttle_norm
 
-    def measure(x):
-        ad = af.air_data(x)
-        return Measurements(
-            ad.airspeed_mps,
-            ad.alpha_rad,
-            ad.beta_rad,
-            x[af.P],
-            x[af.Q],
-            x[af.R],
-            x[af.PHI],
-            x[af.THETA],
-            af.flight_path_angle(x),
-        ), ad
-
     n = int(round(duration_s / comm_step_s))
-    m, ad = measure(x)
-    thrust = model.evaluate(throttle, ad.airspeed_mps, -x[af.DOWN]).thrust_N
+    m = measure(x)
+    thrust = model.evaluate(throttle, m.airspeed_mps, -x[af.DOWN]).thrust_N
     vr, gr = speed_ref(0.0), gamma_ref(0.0)
     cmd = law(
         autopilot,
@@ -222,7 +210,7 @@ def simulate_closed_loop(
         gamma_c.output(gr - m.flight_path_rad),
         speed_c.output(vr - m.airspeed_mps),
     )
-    rows = [(0.0, ad.airspeed_mps, m.flight_path_rad, -x[af.DOWN], throttle, x[12])]
+    rows = [(0.0, m.airspeed_mps, m.flight_path_rad, -x[af.DOWN], throttle, x[12])]
     for k in range(n):
         t = k * comm_step_s
         vr, gr = speed_ref(t), gamma_ref(t)
@@ -235,15 +223,15 @@ def simulate_closed_loop(
             return thr_act.derivative(s, command)
 
         x = advance(f, t, x, comm_step_s, airframe_step_s)
-        m, ad = measure(x)
+        m = measure(x)
         throttle = float(advance(throttle_rate, t, throttle, comm_step_s, engine_step_s))
         throttle = 0.0 if throttle < 0.0 else 1.0 if throttle > 1.0 else throttle
-        thrust = model.evaluate(throttle, ad.airspeed_mps, -x[af.DOWN]).thrust_N
+        thrust = model.evaluate(throttle, m.airspeed_mps, -x[af.DOWN]).thrust_N
         e_g, e_v = gr - m.flight_path_rad, vr - m.airspeed_mps
         advance_compensators(autopilot, m, vr, gr, gamma_c, speed_c, comm_step_s)
         cmd = law(autopilot, m, vr, gr, gamma_c.output(e_g), speed_c.output(e_v))
         rows.append(
-            (t + comm_step_s, ad.airspeed_mps, m.flight_path_rad, -x[af.DOWN], throttle, x[12])
+            (t + comm_step_s, m.airspeed_mps, m.flight_path_rad, -x[af.DOWN], throttle, x[12])
         )
     out = np.array(rows)
     return {

@@ -20,6 +20,7 @@ from cruisefmu_components import airframe as af
 from cruisefmu_components.autopilot import AutopilotParams
 from cruisefmu_components.engines import ENGINE_MODELS, make_engine
 
+from ..cosim.events import reference_level
 from ..cosim.master import Master
 from ..cosim.observers import MemoryRecorder
 from ..cosim.records import parse_port
@@ -29,14 +30,16 @@ from ..flight import continuous
 
 
 def _held(events, initial: float):
-    """A reference's piecewise-constant value as a function of time, and its change times."""
+    """A reference's piecewise-constant value as a function of time (the master's
+    ``reference_level``), and its change times."""
     if any(e.kind != "step" for e in events):
         raise ValueError("the continuous reference takes step references only")
-    steps = [(e.time_s, e.target(initial)) for e in events]
-    return (
-        lambda t: next((v for when, v in reversed(steps) if t >= when - 1e-9), initial),
-        [when for when, _ in steps],
-    )
+
+    def value(t: float) -> float:
+        level = reference_level(events, t, initial)
+        return initial if level is None else level
+
+    return value, [e.time_s for e in events]
 
 
 def closed_loop_of(
