@@ -33,6 +33,7 @@ from contextlib import AbstractContextManager, contextmanager, nullcontext
 from pathlib import Path
 from typing import Any
 
+from ...cosim import interrupts
 from ...cosim.interrupts import Interrupted
 from ...cosim.observers import ProgressLine
 from ...cosim.run_folder import folder_lock, write_json
@@ -137,19 +138,20 @@ def run_sweep(
                 ) as session:
                     for line in session.notes:
                         note(line)
-                    _run_cases(
-                        session,
-                        sweep,
-                        todo,
-                        summary,
-                        cols,
-                        counts,
-                        started,
-                        batch,
-                        progress,
-                        reconnect_timeout_s,
-                        connect_timeout_s,
-                    )
+                    with interrupts.section():  # raised where it waits (_run_cases)
+                        _run_cases(
+                            session,
+                            sweep,
+                            todo,
+                            summary,
+                            cols,
+                            counts,
+                            started,
+                            batch,
+                            progress,
+                            reconnect_timeout_s,
+                            connect_timeout_s,
+                        )
         except KeyboardInterrupt as exc:  # Ctrl-C, SIGTERM: the finished runs are in the summary
             raise Interrupted(
                 getattr(exc, "signum", signal.SIGINT),
@@ -269,7 +271,10 @@ def _run_cases(
     connect_timeout_s,
 ) -> None:
     """The runs of ``todo`` on the session's cluster, each finished run's row appended to
-    the summary (``Rows``): two cases per worker first, one per task, timed, then batches."""
+    the summary (``Rows``): two cases per worker first, one per task, timed, then batches.
+    SIGINT and SIGTERM are only recorded meanwhile and raised where the sweep waits
+    (``_Tasks.finish``): raised inside one of distributed's blocking calls, a
+    KeyboardInterrupt races its event loop, which then logs a traceback."""
     from .cases import warm_up
 
     runner = session.client
@@ -351,6 +356,7 @@ class _Tasks:
 
         self.rows = []
         while self.pending:
+            interrupts.check()  # a signal recorded since the last poll (_run_cases)
             try:
                 done, _ = wait(list(self.pending), timeout=POLL_S, return_when="FIRST_COMPLETED")
             except TimeoutError:
@@ -450,6 +456,7 @@ class _Tasks:
         session = self.session
         deadline = time.monotonic() + self.reconnect_timeout_s
         while not session.connected() and time.monotonic() < deadline:
+            interrupts.check()
             time.sleep(0.1)
         if not session.connected():
             raise ClusterError(
